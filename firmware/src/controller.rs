@@ -1,0 +1,235 @@
+//! One robot's controller: fixed-capacity sensing buffers and the control law
+//! of equation (4) (SPEC section 3).
+
+use crate::blocks::{bump, phi, sigma1, sigma1_vec};
+use crate::buffer::NearestBuffer;
+use crate::math::sqrt;
+use crate::neighbour::Neighbour;
+use crate::obstacle::{BetaAgent, ObstacleShape};
+use crate::{AgentState, ControlLaw, TargetTerm, Vector};
+
+/// What happened to one sensed item.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sensed {
+    /// It is in range and now in the buffer (possibly displacing a farther one).
+    Kept,
+    /// It is out of range (||q_j - q_i|| >= r, or ||qhat - q_i|| >= r'), or
+    /// has no beta-agent (a robot exactly at a sphere's centre).
+    OutOfRange,
+    /// It contains NaN or infinity; the step's output will be zero.
+    NotFinite,
+}
+
+/// Whether the step's input could be used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// u was computed from the sensed state.
+    Ok,
+    /// Some input was NaN or infinite; u is zero.
+    NonFiniteInput,
+}
+
+/// The result of one control step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Control<const D: usize> {
+    /// The commanded acceleration u_i.
+    pub u: Vector<D>,
+    /// Whether u was computed or zeroed.
+    pub status: Status,
+    /// Neighbours in range that did not fit the buffer this step.
+    pub dropped_neighbours: u16,
+    /// Obstacles in range that did not fit the buffer this step.
+    pub dropped_obstacles: u16,
+}
+
+/// The flocking controller of one robot, with room for `N` neighbours and
+/// `K` obstacles (beta-agents).
+///
+/// Each control step is `begin` (own state), any number of
+/// `sense_neighbour` / `sense_obstacle` calls, then `control` (target
+/// state). When more neighbours or obstacles are in range than fit, the
+/// nearest are kept (ties broken by a total order on their state, so the
+/// result does not depend on the sensing order) and the rest are counted.
+/// Nothing here allocates or panics.
+///
+/// ```
+/// use flocktune_firmware::{AgentState, ControlLaw, Controller, Status, TargetTerm, Vector};
+/// use flocktune_shared::{FlockParams, Gains};
+/// let law = ControlLaw::new(
+///     FlockParams::PAPER.validate().unwrap(),
+///     Gains::paper(20).unwrap().validate().unwrap(),
+///     TargetTerm::Linear,
+/// );
+/// let mut robot: Controller<2, 8, 2> = Controller::new(law);
+/// robot.begin(AgentState { q: Vector::<2>::new(0.0, 0.0), p: Vector::<2>::zeros() });
+/// robot.sense_neighbour(AgentState { q: Vector::<2>::new(6.5, 0.0), p: Vector::<2>::zeros() });
+/// let target = AgentState { q: Vector::<2>::new(1.0, 0.0), p: Vector::<2>::zeros() };
+/// let out = robot.control(&target);
+/// assert_eq!(out.status, Status::Ok);
+/// // At the lattice distance the neighbour exerts no force: only the target pulls.
+/// assert!((out.u.x - law.gains().c1t).abs() < 1e-3);
+/// ```
+#[derive(Clone, Debug)]
+pub struct Controller<const D: usize, const N: usize, const K: usize> {
+    law: ControlLaw,
+    own: AgentState<D>,
+    neighbours: NearestBuffer<Neighbour<D>, N>,
+    obstacles: NearestBuffer<BetaAgent<D>, K>,
+    dropped_neighbours: u16,
+    dropped_obstacles: u16,
+    non_finite: bool,
+    total_dropped_neighbours: u32,
+    total_dropped_obstacles: u32,
+}
+
+fn finite<const D: usize>(v: &Vector<D>) -> bool {
+    v.iter().all(|c| c.is_finite())
+}
+
+impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
+    /// Neighbour capacity `N`.
+    pub const NEIGHBOUR_CAPACITY: usize = N;
+    /// Obstacle capacity `K`.
+    pub const OBSTACLE_CAPACITY: usize = K;
+
+    /// A controller with empty buffers; `const` so it can live in a `static`.
+    pub const fn new(law: ControlLaw) -> Self {
+        Self {
+            law,
+            own: AgentState { q: crate::zero_vector(), p: crate::zero_vector() },
+            neighbours: NearestBuffer::new(),
+            obstacles: NearestBuffer::new(),
+            dropped_neighbours: 0,
+            dropped_obstacles: 0,
+            non_finite: false,
+            total_dropped_neighbours: 0,
+            total_dropped_obstacles: 0,
+        }
+    }
+
+    /// The control law in use.
+    pub const fn law(&self) -> &ControlLaw {
+        &self.law
+    }
+
+    /// Starts a control step from the robot's own state; empties the buffers.
+    pub fn begin(&mut self, own: AgentState<D>) {
+        self.own = own;
+        self.neighbours.clear();
+        self.obstacles.clear();
+        self.dropped_neighbours = 0;
+        self.dropped_obstacles = 0;
+        self.non_finite = !(finite(&own.q) && finite(&own.p));
+    }
+
+    /// Senses another robot; it counts as a neighbour while ||q_j - q_i|| < r.
+    pub fn sense_neighbour(&mut self, other: AgentState<D>) -> Sensed {
+        if !(finite(&other.q) && finite(&other.p)) {
+            self.non_finite = true;
+            return Sensed::NotFinite;
+        }
+        let dist2 = (other.q - self.own.q).norm_squared();
+        if !(dist2 < self.law.r2) {
+            return Sensed::OutOfRange;
+        }
+        if self.neighbours.offer(Neighbour { q: other.q, p: other.p, dist2 }).is_err() {
+            self.dropped_neighbours = self.dropped_neighbours.saturating_add(1);
+            self.total_dropped_neighbours = self.total_dropped_neighbours.saturating_add(1);
+        }
+        Sensed::Kept
+    }
+
+    /// Senses an obstacle; its beta-agent counts while ||qhat_ik - q_i|| < r'.
+    pub fn sense_obstacle(&mut self, shape: &ObstacleShape<D>) -> Sensed {
+        let shape_finite = match shape {
+            ObstacleShape::Sphere { centre, radius } => finite(centre) && radius.is_finite(),
+            ObstacleShape::Wall { point, normal } => finite(point) && finite(normal),
+        };
+        if !shape_finite {
+            self.non_finite = true;
+            return Sensed::NotFinite;
+        }
+        let Some(beta) = BetaAgent::of(&self.own, shape) else {
+            return Sensed::OutOfRange;
+        };
+        if !(beta.dist2 < self.law.r_obs2) {
+            return Sensed::OutOfRange;
+        }
+        if self.obstacles.offer(beta).is_err() {
+            self.dropped_obstacles = self.dropped_obstacles.saturating_add(1);
+            self.total_dropped_obstacles = self.total_dropped_obstacles.saturating_add(1);
+        }
+        Sensed::Kept
+    }
+
+    /// Computes u_i (equation 4) from the sensed state and the target's state.
+    ///
+    /// Neighbours and beta-agents are summed nearest first, so the same
+    /// sensed set gives bit-identical output on every target.
+    pub fn control(&mut self, target: &AgentState<D>) -> Control<D> {
+        let mut out = Control {
+            u: Vector::<D>::zeros(),
+            status: Status::Ok,
+            dropped_neighbours: self.dropped_neighbours,
+            dropped_obstacles: self.dropped_obstacles,
+        };
+        if self.non_finite || !(finite(&target.q) && finite(&target.p)) {
+            out.status = Status::NonFiniteInput;
+            return out;
+        }
+        let law = &self.law;
+        let (p, g) = (&law.params, &law.gains);
+        let own = &self.own;
+        let mut gradient = Vector::<D>::zeros();
+        let mut consensus = Vector::<D>::zeros();
+        for nb in self.neighbours.as_slice() {
+            let z = nb.q - own.q;
+            let s = sqrt(1.0 + p.eps * nb.dist2);
+            let z_sigma = nb.dist2 / (s + 1.0);
+            // a_ij = rho_h(||q_j - q_i||_s / r_a) is also phi_alpha's bump factor.
+            let a_ij = bump(z_sigma / law.r_alpha, p.h_alpha);
+            gradient += (z / s) * (a_ij * phi(z_sigma - law.d_alpha, p.a, p.b, law.c));
+            consensus += (nb.p - own.p) * a_ij;
+        }
+        let mut repulsion = Vector::<D>::zeros();
+        let mut damping = Vector::<D>::zeros();
+        for beta in self.obstacles.as_slice() {
+            let z = beta.q - own.q;
+            let s = sqrt(1.0 + p.eps * beta.dist2);
+            let z_sigma = beta.dist2 / (s + 1.0);
+            // b_ik = rho_h(||qhat - q_i||_s / d_b) is also phi_beta's bump factor.
+            let b_ik = bump(z_sigma / law.d_beta, p.h_beta);
+            repulsion += (z / s) * (b_ik * (sigma1(z_sigma - law.d_beta) - 1.0));
+            damping += (beta.p - own.p) * b_ik;
+        }
+        let offset = own.q - target.q;
+        let pull = match law.target {
+            TargetTerm::Linear => offset,
+            TargetTerm::Bounded => sigma1_vec(&offset),
+        };
+        out.u = gradient * g.c1a + consensus * g.c2a + repulsion * g.c1b + damping * g.c2b
+            - pull * g.c1t
+            - (own.p - target.p) * g.c2t;
+        out
+    }
+
+    /// Neighbours kept this step, nearest first.
+    pub fn neighbours(&self) -> &[Neighbour<D>] {
+        self.neighbours.as_slice()
+    }
+
+    /// Beta-agents kept this step, nearest first.
+    pub fn beta_agents(&self) -> &[BetaAgent<D>] {
+        self.obstacles.as_slice()
+    }
+
+    /// Neighbours dropped for lack of room since this controller was made.
+    pub const fn total_dropped_neighbours(&self) -> u32 {
+        self.total_dropped_neighbours
+    }
+
+    /// Obstacles dropped for lack of room since this controller was made.
+    pub const fn total_dropped_obstacles(&self) -> u32 {
+        self.total_dropped_obstacles
+    }
+}

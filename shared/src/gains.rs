@@ -1,0 +1,211 @@
+//! The six controller gains of equation (4) and their one-time validation.
+
+use core::fmt;
+use serde::{Deserialize, Serialize};
+
+/// The gains (c1a, c2a, c1b, c2b, c1t, c2t) of the control law, equation (4).
+///
+/// `c1*` weight the position (gradient) terms, `c2*` the velocity terms; `a`
+/// is the robot-robot (alpha) interaction, `b` the obstacle (beta) one, `t`
+/// the target (gamma) tracking. This field order is the genetic string
+/// `Omega = (c1a, c2a, c1b, c2b, c1t, c2t)` of the paper's section III.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gains {
+    /// c1 alpha: weight of the alpha-lattice gradient term.
+    pub c1a: f32,
+    /// c2 alpha: weight of the velocity-consensus term.
+    pub c2a: f32,
+    /// c1 beta: weight of the obstacle-repulsion gradient term.
+    pub c1b: f32,
+    /// c2 beta: weight of the obstacle velocity term.
+    pub c2b: f32,
+    /// c1 t: weight of the target position term.
+    pub c1t: f32,
+    /// c2 t: weight of the target velocity term.
+    pub c2t: f32,
+}
+
+/// The paper's Table I: optimal gains found by its GA, per flock size.
+pub const TABLE_I: [(u32, Gains); 5] = [
+    (20, Gains::table(31.99523, 23.32457, 45.05901, 32.92191, 919.91231, 52.57912)),
+    (45, Gains::table(33.00721, 24.65109, 46.08719, 34.66901, 940.15267, 56.33411)),
+    (60, Gains::table(35.32712, 25.66322, 46.45919, 36.67810, 949.91510, 64.45910)),
+    (90, Gains::table(38.79923, 26.73234, 47.13214, 39.74959, 1090.92536, 70.53211)),
+    (115, Gains::table(41.48864, 26.89120, 50.29770, 43.87073, 1200.88581, 71.44092)),
+];
+
+impl Gains {
+    /// Builds gains from a row in Table I's column order (c1a, c2a, c1t, c2t, c1b, c2b).
+    const fn table(c1a: f32, c2a: f32, c1t: f32, c2t: f32, c1b: f32, c2b: f32) -> Self {
+        Self { c1a, c2a, c1b, c2b, c1t, c2t }
+    }
+
+    /// The Table I row for a flock of `agents` robots, if the paper has one.
+    ///
+    /// ```
+    /// use flocktune_shared::Gains;
+    /// assert_eq!(Gains::paper(45).unwrap().c1b, 940.15267);
+    /// assert!(Gains::paper(50).is_none());
+    /// ```
+    pub fn paper(agents: u32) -> Option<Self> {
+        TABLE_I.iter().find(|(n, _)| *n == agents).map(|(_, g)| *g)
+    }
+
+    /// The gains as the genetic string (c1a, c2a, c1b, c2b, c1t, c2t).
+    pub const fn to_array(self) -> [f32; 6] {
+        [self.c1a, self.c2a, self.c1b, self.c2b, self.c1t, self.c2t]
+    }
+
+    /// Gains from the genetic string (c1a, c2a, c1b, c2b, c1t, c2t).
+    pub const fn from_array(v: [f32; 6]) -> Self {
+        Self { c1a: v[0], c2a: v[1], c1b: v[2], c2b: v[3], c1t: v[4], c2t: v[5] }
+    }
+
+    /// Checks the gains once and returns a value the controller trusts.
+    ///
+    /// Rules: every gain finite and strictly positive, and the paper's
+    /// ordering c_alpha < c_t < c_beta for both the position gains (c1) and
+    /// the velocity gains (c2).
+    ///
+    /// ```
+    /// use flocktune_shared::{GainField, Gains, GainsError};
+    /// let g = Gains::paper(20).unwrap();
+    /// assert!(g.validate().is_ok());
+    /// let bad = Gains { c1t: 1000.0, ..g };
+    /// assert_eq!(bad.validate(), Err(GainsError::Unordered(GainField::C1t)));
+    /// ```
+    pub fn validate(self) -> Result<ValidGains, GainsError> {
+        use GainField as F;
+        let fields = [
+            (F::C1a, self.c1a),
+            (F::C2a, self.c2a),
+            (F::C1b, self.c1b),
+            (F::C2b, self.c2b),
+            (F::C1t, self.c1t),
+            (F::C2t, self.c2t),
+        ];
+        for (field, value) in fields {
+            if !value.is_finite() {
+                return Err(GainsError::NotFinite(field));
+            }
+            if value <= 0.0 {
+                return Err(GainsError::NotPositive(field));
+            }
+        }
+        if !(self.c1a < self.c1t && self.c1t < self.c1b) {
+            return Err(GainsError::Unordered(F::C1t));
+        }
+        if !(self.c2a < self.c2t && self.c2t < self.c2b) {
+            return Err(GainsError::Unordered(F::C2t));
+        }
+        Ok(ValidGains(self))
+    }
+}
+
+/// Gains that passed [`Gains::validate`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValidGains(Gains);
+
+impl ValidGains {
+    /// The validated values.
+    pub const fn get(&self) -> &Gains {
+        &self.0
+    }
+}
+
+/// Names one gain in an error.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GainField {
+    /// `c1a`
+    C1a,
+    /// `c2a`
+    C2a,
+    /// `c1b`
+    C1b,
+    /// `c2b`
+    C2b,
+    /// `c1t`
+    C1t,
+    /// `c2t`
+    C2t,
+}
+
+impl GainField {
+    /// The gain's name as written in gain files.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::C1a => "c1a",
+            Self::C2a => "c2a",
+            Self::C1b => "c1b",
+            Self::C2b => "c2b",
+            Self::C1t => "c1t",
+            Self::C2t => "c2t",
+        }
+    }
+}
+
+/// Why [`Gains::validate`] refused a gain set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GainsError {
+    /// The gain is NaN or infinite.
+    NotFinite(GainField),
+    /// The gain is zero or negative.
+    NotPositive(GainField),
+    /// The ordering c_alpha < c_t < c_beta fails for the position gains
+    /// (reported as `c1t`) or the velocity gains (reported as `c2t`).
+    Unordered(GainField),
+}
+
+impl fmt::Display for GainsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NotFinite(g) => write!(f, "gain `{}` is not a finite number", g.name()),
+            Self::NotPositive(g) => write!(f, "gain `{}` must be positive", g.name()),
+            Self::Unordered(GainField::C2t) => {
+                f.write_str("velocity gains must satisfy c2a < c2t < c2b (the paper's ordering)")
+            }
+            Self::Unordered(_) => {
+                f.write_str("position gains must satisfy c1a < c1t < c1b (the paper's ordering)")
+            }
+        }
+    }
+}
+
+impl core::error::Error for GainsError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_table_row_validates() {
+        for (_, g) in TABLE_I {
+            g.validate().unwrap();
+        }
+    }
+
+    #[test]
+    fn table_columns_land_in_the_right_fields() {
+        let g = Gains::paper(115).unwrap();
+        assert_eq!(g.to_array(), [41.48864, 26.89120, 1200.88581, 71.44092, 50.29770, 43.87073]);
+        assert_eq!(Gains::from_array(g.to_array()), g);
+    }
+
+    #[test]
+    fn rejections() {
+        let g = Gains::paper(20).unwrap();
+        assert_eq!(Gains { c2b: f32::NAN, ..g }.validate(), Err(GainsError::NotFinite(GainField::C2b)));
+        assert_eq!(Gains { c1a: -1.0, ..g }.validate(), Err(GainsError::NotPositive(GainField::C1a)));
+        assert_eq!(Gains { c1a: 50.0, ..g }.validate(), Err(GainsError::Unordered(GainField::C1t)));
+        assert_eq!(Gains { c2t: 60.0, ..g }.validate(), Err(GainsError::Unordered(GainField::C2t)));
+    }
+
+    #[test]
+    fn postcard_round_trip() {
+        let g = Gains::paper(60).unwrap();
+        let bytes = postcard::to_allocvec(&g).unwrap();
+        assert_eq!(bytes.len(), 24);
+        assert_eq!(postcard::from_bytes::<Gains>(&bytes).unwrap(), g);
+    }
+}

@@ -1,0 +1,21 @@
+//! Types that the flocktune firmware and host agree on.
+//!
+//! Everything here is `no_std` and allocation-free so that the same
+//! definitions serve the controller on a robot and the simulator on a host:
+//!
+//! - [`FlockParams`]: the flocking parameters of Olfati-Saber's algorithm
+//!   (d, r, eps, a, b, both bump widths h, d', r'), validated once into
+//!   [`ValidParams`];
+//! - [`Gains`]: the six gains of equation (4) of La & Sheng (2009),
+//!   validated once into [`ValidGains`]; the paper's Table I is [`TABLE_I`];
+//! - [`scenario`]: the description of an experiment (target path,
+//!   obstacles, spawn box, flock size).
+#![no_std]
+#![deny(missing_docs)]
+
+pub mod gains;
+pub mod params;
+pub mod scenario;
+
+pub use gains::{GainField, Gains, GainsError, ValidGains, TABLE_I};
+pub use params::{FlockParams, ParamField, ParamsError, ValidParams};
