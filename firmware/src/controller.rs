@@ -27,6 +27,9 @@ pub enum Status {
     Ok,
     /// Some input was NaN or infinite; u is zero.
     NonFiniteInput,
+    /// Finite input overflowed f32 on the way to u (e.g. coordinates near
+    /// f32::MAX); u is zero.
+    Overflow,
 }
 
 /// The result of one control step.
@@ -129,7 +132,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
             return Sensed::NotFinite;
         }
         let dist2 = (other.q - self.own.q).norm_squared();
-        if !(dist2 < self.law.r2) {
+        if dist2 >= self.law.r2 {
             return Sensed::OutOfRange;
         }
         if self.neighbours.offer(Neighbour { q: other.q, p: other.p, dist2 }).is_err() {
@@ -152,7 +155,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         let Some(beta) = BetaAgent::of(&self.own, shape) else {
             return Sensed::OutOfRange;
         };
-        if !(beta.dist2 < self.law.r_obs2) {
+        if beta.dist2 >= self.law.r_obs2 {
             return Sensed::OutOfRange;
         }
         if self.obstacles.offer(beta).is_err() {
@@ -207,9 +210,14 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
             TargetTerm::Linear => offset,
             TargetTerm::Bounded => sigma1_vec(&offset),
         };
-        out.u = gradient * g.c1a + consensus * g.c2a + repulsion * g.c1b + damping * g.c2b
+        let u = gradient * g.c1a + consensus * g.c2a + repulsion * g.c1b + damping * g.c2b
             - pull * g.c1t
             - (own.p - target.p) * g.c2t;
+        if finite(&u) {
+            out.u = u;
+        } else {
+            out.status = Status::Overflow;
+        }
         out
     }
 

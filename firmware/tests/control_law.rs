@@ -192,6 +192,11 @@ fn non_finite_input_commands_zero() {
     let out = ctl.control(&st([50.0, 0.0, 0.0], [0.0, 0.0, 0.0]));
     assert_eq!(out.status, Status::NonFiniteInput);
     assert_eq!(out.u, Vector::<3>::zeros());
+    // Finite input that overflows f32 is caught too.
+    ctl.begin(st([3e38, 0.0, 0.0], [0.0, 0.0, 0.0]));
+    let out = ctl.control(&st([-3e38, 0.0, 0.0], [0.0, 0.0, 0.0]));
+    assert_eq!(out.status, Status::Overflow);
+    assert_eq!(out.u, Vector::<3>::zeros());
     // The next step starts clean.
     ctl.begin(st([0.0, 0.0, 0.0], [0.0, 0.0, 0.0]));
     let out = ctl.control(&st([f32::INFINITY, 0.0, 0.0], [0.0, 0.0, 0.0]));

@@ -1,1 +1,15 @@
+//! Host side of flocktune: simulate flocks of firmware controllers.
+//!
+//! - [`sim`]: the simulator and its integrators;
+//! - [`grid`]: O(n) neighbour search;
+//! - [`metrics`]: CoM error, cost F (equation 7), formation, distances, components;
+//! - [`target`], [`world`]: the target's path and the obstacles;
+//! - [`stability`]: linear stability of the integrators at given gains.
+#![deny(missing_docs)]
 
+pub mod grid;
+pub mod metrics;
+pub mod sim;
+pub mod stability;
+pub mod target;
+pub mod world;

@@ -1,1 +1,221 @@
-fn main() {}
+//! `flocktune`: simulate flocks of firmware flocking controllers.
+
+mod input;
+mod output;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use flocktune::sim::{self, Integrator, RunSpec};
+use flocktune::stability;
+use flocktune_firmware::TargetTerm;
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "flocktune",
+    version,
+    about = "Flocking control for mobile sensor robots: simulate, tune, deploy"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a flock tracking a moving target (La & Sheng 2009).
+    Simulate(SimulateArgs),
+    /// Print the linear stability of both integrators at the given gains and dt.
+    Stability(StabilityArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum IntegratorArg {
+    /// The paper's update: q += dt p + dt^2/2 u, p = (q_new - q) / dt.
+    Paper,
+    /// u held over dt, physics in semi-implicit Euler sub-steps.
+    Symplectic,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum TargetTermArg {
+    /// -c1t (q_i - q_t) - c2t (p_i - p_t), the paper's equation (4).
+    Linear,
+    /// -c1t sigma_1(q_i - q_t) - c2t (p_i - p_t), Olfati-Saber's bounded pull.
+    Bounded,
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// Built-in scenario (paper-free, paper-obstacles) or a TOML scenario file.
+    #[arg(long, default_value = "paper-free")]
+    scenario: String,
+    /// Flock size n [default: the scenario's, or the rows of --initial-positions].
+    #[arg(long)]
+    agents: Option<usize>,
+    /// Seed of the random start positions.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Iterations Kd [default: the scenario's].
+    #[arg(long)]
+    steps: Option<u32>,
+    /// Controller period dt [default: the scenario's].
+    #[arg(long)]
+    dt: Option<f64>,
+    /// `paper` (the Table I row for the flock size) or a TOML gains file.
+    #[arg(long, default_value = "paper")]
+    gains: String,
+    /// CSV of start positions, one `x,y` (or `x,y,z`) line per robot.
+    #[arg(long)]
+    initial_positions: Option<PathBuf>,
+    /// Integrator.
+    #[arg(long, value_enum, default_value = "paper")]
+    integrator: IntegratorArg,
+    /// Physics sub-steps per controller period (symplectic integrator).
+    #[arg(long, default_value_t = 10)]
+    substeps: u32,
+    /// Target term of the control law.
+    #[arg(long, value_enum, default_value = "linear")]
+    target_term: TargetTermArg,
+    /// Robot radius: robots closer than twice this collide.
+    #[arg(long, default_value_t = 0.5)]
+    robot_radius: f64,
+    /// Write summary.json, metrics.csv and trajectories.csv into this folder.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the summary as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct StabilityArgs {
+    /// Flock size whose Table I gains to analyse.
+    #[arg(long, default_value_t = 115)]
+    agents: usize,
+    /// `paper` or a TOML gains file.
+    #[arg(long, default_value = "paper")]
+    gains: String,
+    /// Controller period dt.
+    #[arg(long, default_value_t = 0.02)]
+    dt: f64,
+    /// Physics sub-steps of the symplectic integrator.
+    #[arg(long, default_value_t = 10)]
+    substeps: u32,
+    /// Neighbours at full consensus weight in the dense-cluster mode.
+    #[arg(long, default_value_t = 6)]
+    neighbours: usize,
+}
+
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Simulate(args) => simulate(args),
+        Command::Stability(args) => stability_table(args),
+    }
+}
+
+fn simulate(args: SimulateArgs) -> Result<()> {
+    let scenario = input::load_scenario(&args.scenario)?;
+    let initial_positions = args.initial_positions.as_deref().map(input::load_positions).transpose()?;
+    let agents = match (args.agents, &initial_positions) {
+        (Some(n), _) => n,
+        (None, Some(rows)) => rows.len(),
+        (None, None) => scenario.agents as usize,
+    };
+    let gains = input::load_gains(&args.gains, agents)?;
+    let params = scenario.params.validate().context("invalid flocking parameters")?;
+    let integrator = match args.integrator {
+        IntegratorArg::Paper => Integrator::Paper,
+        IntegratorArg::Symplectic => Integrator::Symplectic { substeps: args.substeps },
+    };
+    let spec = RunSpec {
+        params,
+        gains,
+        agents,
+        steps: args.steps.unwrap_or(scenario.steps),
+        dt: args.dt.unwrap_or(scenario.dt),
+        integrator,
+        target_term: match args.target_term {
+            TargetTermArg::Linear => TargetTerm::Linear,
+            TargetTermArg::Bounded => TargetTerm::Bounded,
+        },
+        seed: args.seed,
+        initial_positions,
+        robot_radius: args.robot_radius,
+        record_trajectories: args.out.is_some(),
+        scenario,
+    };
+    let out = sim::run(&spec)?;
+    if let Some(dir) = &args.out {
+        output::write_run(dir, &out)?;
+    }
+    let s = &out.summary;
+    if let Some(step) = s.diverged_at_step {
+        eprintln!("warning: the state became non-finite at step {step}; the run stopped there");
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(s)?);
+    } else {
+        println!(
+            "{} robots, {}-D, {} steps of dt = {}, integrator {}, target term {}",
+            s.agents, s.dimension, s.steps, s.dt, s.integrator, s.target_term
+        );
+        println!("cost F (eq. 7)            {:.6}", s.cost_f);
+        let at = |k: usize| s.com_error.get(k).copied().unwrap_or(f64::NAN);
+        println!(
+            "CoM error k=0 / 180 / end {:.4} / {:.4} / {:.4}",
+            at(0),
+            at(180),
+            at(s.com_error.len() - 1)
+        );
+        println!(
+            "min pair distance         {}",
+            s.min_pair_distance.map_or("no pair within r".into(), |d| format!("{d:.4}"))
+        );
+        println!("collisions (< 2 x {})     {} pairs", s.robot_radius, s.collisions);
+        if let Some(c) = s.min_obstacle_clearance {
+            println!("min obstacle clearance    {c:.4}");
+        }
+        println!("components final / max    {} / {}", s.final_components, s.max_components);
+        if let Some(dir) = &args.out {
+            println!("wrote {}", dir.display());
+        }
+    }
+    Ok(())
+}
+
+fn stability_table(args: StabilityArgs) -> Result<()> {
+    if !(args.dt.is_finite() && args.dt > 0.0) {
+        bail!("--dt must be a positive finite number");
+    }
+    let gains = input::load_gains(&args.gains, args.agents)?;
+    let modes = stability::modes(
+        gains.get(),
+        &flocktune_shared::FlockParams::PAPER,
+        args.dt,
+        args.substeps,
+        args.neighbours,
+    );
+    println!("dt = {}, symplectic sub-steps = {}; stable when rho < 1", args.dt, args.substeps);
+    println!(
+        "{:<52} {:>10} {:>9} {:>11} {:>15}",
+        "mode", "stiffness", "damping", "rho paper", "rho symplectic"
+    );
+    for m in modes {
+        println!(
+            "{:<52} {:>10.2} {:>9.2} {:>11.4} {:>15.4}",
+            m.name, m.stiffness, m.damping, m.rho_paper, m.rho_symplectic
+        );
+    }
+    Ok(())
+}

@@ -27,6 +27,9 @@ pub struct Gains {
 }
 
 /// The paper's Table I: optimal gains found by its GA, per flock size.
+///
+/// The literals are the paper's digits; f32 keeps about seven of them.
+#[allow(clippy::excessive_precision)]
 pub const TABLE_I: [(u32, Gains); 5] = [
     (20, Gains::table(31.99523, 23.32457, 45.05901, 32.92191, 919.91231, 52.57912)),
     (45, Gains::table(33.00721, 24.65109, 46.08719, 34.66901, 940.15267, 56.33411)),
@@ -186,6 +189,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::excessive_precision)]
     fn table_columns_land_in_the_right_fields() {
         let g = Gains::paper(115).unwrap();
         assert_eq!(g.to_array(), [41.48864, 26.89120, 1200.88581, 71.44092, 50.29770, 43.87073]);

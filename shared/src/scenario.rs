@@ -21,6 +21,10 @@ pub const MAX_NAME_LEN: usize = 32;
 pub type Point = Vec<f32, 3>;
 
 /// The path of the moving target (the gamma-agent).
+///
+/// The waypoint variant holds its points inline (no allocation), so it is
+/// larger than the others; scenarios are few and long-lived.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields)]
 pub enum TargetPath {
@@ -106,7 +110,7 @@ pub struct Scenario {
     /// Default number of iterations Kd.
     pub steps: u32,
     /// Default time step (controller period) dt.
-    pub dt: f32,
+    pub dt: f64,
     /// Flocking parameters; the paper's when omitted.
     #[serde(default)]
     pub params: FlockParams,
@@ -198,7 +202,9 @@ impl Scenario {
         if self.steps == 0 {
             return Err(E::NoSteps);
         }
-        check_positive(self.dt, Item::Dt)?;
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(if self.dt.is_finite() { E::NotPositive(Item::Dt) } else { E::NotFinite(Item::Dt) });
+        }
         self.params.validate().map_err(E::Params)?;
         check_point(&self.spawn.min, m, Item::SpawnBox)?;
         check_point(&self.spawn.max, m, Item::SpawnBox)?;

@@ -1,0 +1,96 @@
+//! Writing a run's results: CSV files and a JSON summary, each written to a
+//! temporary file and renamed into place, so an interrupted write never
+//! leaves a truncated file where a good one was.
+
+use anyhow::{Context, Result};
+use flocktune::metrics::RunOutput;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+
+/// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let mut tmp =
+        tempfile::NamedTempFile::new_in(dir).with_context(|| format!("cannot write in {}", dir.display()))?;
+    tmp.write_all(bytes).with_context(|| format!("cannot write {}", path.display()))?;
+    tmp.persist(path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or_else(String::new, |x| x.to_string())
+}
+
+/// `metrics.csv`: one row per step.
+pub fn metrics_csv(out: &RunOutput) -> String {
+    let d = out.summary.dimension;
+    let axes = ["x", "y", "z"];
+    let mut s = String::from("step,t");
+    for a in &axes[..d] {
+        let _ = write!(s, ",com_{a}");
+    }
+    for a in &axes[..d] {
+        let _ = write!(s, ",target_{a}");
+    }
+    s.push_str(
+        ",com_error,target_distance_sum,min_pair_distance,colliding_pairs,min_obstacle_clearance,\
+         edges,components,formation_variance,iteration_difference,dropped_neighbours,dropped_obstacles\n",
+    );
+    for m in &out.steps {
+        let _ = write!(s, "{},{}", m.step, m.t);
+        for v in m.com.iter().chain(&m.target) {
+            let _ = write!(s, ",{v}");
+        }
+        let _ = writeln!(
+            s,
+            ",{},{},{},{},{},{},{},{},{},{},{}",
+            m.com_error,
+            m.target_distance_sum,
+            opt(m.min_pair_distance),
+            m.colliding_pairs,
+            opt(m.min_obstacle_clearance),
+            m.edges,
+            m.components,
+            opt(m.formation_variance),
+            opt(m.iteration_difference),
+            m.dropped_neighbours,
+            m.dropped_obstacles
+        );
+    }
+    s
+}
+
+/// `trajectories.csv`: one row per step and robot.
+pub fn trajectories_csv(out: &RunOutput, values: &[f64]) -> String {
+    let d = out.summary.dimension;
+    let axes = ["x", "y", "z"];
+    let mut s = String::from("step,robot");
+    for a in &axes[..d] {
+        let _ = write!(s, ",{a}");
+    }
+    for a in &axes[..d] {
+        let _ = write!(s, ",v{a}");
+    }
+    s.push('\n');
+    let n = out.summary.agents;
+    for (row, state) in values.chunks_exact(2 * d).enumerate() {
+        let _ = write!(s, "{},{}", out.steps[row / n].step, row % n);
+        for v in state {
+            let _ = write!(s, ",{v}");
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Writes `summary.json`, `metrics.csv` and (if recorded) `trajectories.csv` into `dir`.
+pub fn write_run(dir: &Path, out: &RunOutput) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
+    write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&out.summary)?.as_bytes())?;
+    write_atomic(&dir.join("metrics.csv"), metrics_csv(out).as_bytes())?;
+    if let Some(values) = &out.trajectories {
+        write_atomic(&dir.join("trajectories.csv"), trajectories_csv(out, values).as_bytes())?;
+    }
+    Ok(())
+}

@@ -1,0 +1,146 @@
+//! Linear stability of the integrators at given gains and dt.
+//!
+//! Each mode is a scalar second-order system x'' = -k x - c x' under the
+//! controller (u = -k x - c v computed once per period dt). The update over
+//! one period is linear, x(k+1) = A x(k), and the mode is stable when the
+//! spectral radius of A is below 1:
+//!
+//! - `paper`: A = [[1 - k dt^2/2, dt - c dt^2/2], [-k dt/2, 1 - c dt/2]];
+//! - `symplectic` with S sub-steps (u held over dt):
+//!   A = [[1 - k dt^2 (S+1)/(2S), dt - c dt^2 (S+1)/(2S)], [-k dt, 1 - c dt]].
+//!
+//! The modes are the ones the gains set directly: the centre of mass
+//! (equation 8: k = c1t, c = c2t, exact in free space), a pair of robots
+//! at the lattice distance, a robot on an obstacle's surface, and a robot
+//! whose every neighbour is at full velocity-consensus weight.
+
+use crate::sim::Integrator;
+use flocktune_shared::{FlockParams, Gains};
+use serde::Serialize;
+
+/// Spectral radius of the one-period update of the mode x'' = -k x - c x'.
+///
+/// ```
+/// use flocktune::{sim::Integrator, stability::spectral_radius};
+/// // Pure damping c: the paper's update multiplies v by 1 - c dt / 2.
+/// let rho = spectral_radius(Integrator::Paper, 0.0, 50.0, 0.02);
+/// assert!((rho - 0.5).abs() < 1e-12);
+/// ```
+pub fn spectral_radius(integrator: Integrator, k: f64, c: f64, dt: f64) -> f64 {
+    let (a, b, cc, d) = match integrator {
+        Integrator::Paper => {
+            (1.0 - k * dt * dt / 2.0, dt - c * dt * dt / 2.0, -k * dt / 2.0, 1.0 - c * dt / 2.0)
+        }
+        Integrator::Symplectic { substeps } => {
+            let s = f64::from(substeps.max(1));
+            let w = dt * dt * (s + 1.0) / (2.0 * s);
+            (1.0 - k * w, dt - c * w, -k * dt, 1.0 - c * dt)
+        }
+    };
+    let trace = a + d;
+    let det = a * d - b * cc;
+    let disc = trace * trace - 4.0 * det;
+    if disc >= 0.0 {
+        let r = disc.sqrt();
+        ((trace + r) / 2.0).abs().max(((trace - r) / 2.0).abs())
+    } else {
+        det.abs().sqrt()
+    }
+}
+
+/// One linear mode of the closed loop.
+#[derive(Clone, Debug, Serialize)]
+pub struct Mode {
+    /// What the mode is.
+    pub name: String,
+    /// Stiffness k.
+    pub stiffness: f64,
+    /// Damping c.
+    pub damping: f64,
+    /// Spectral radius under the paper's integrator.
+    pub rho_paper: f64,
+    /// Spectral radius under the symplectic integrator.
+    pub rho_symplectic: f64,
+}
+
+fn sigma_norm(s: f64, eps: f64) -> f64 {
+    ((1.0 + eps * s * s).sqrt() - 1.0) / eps
+}
+
+fn bump(z: f64, h: f64) -> f64 {
+    if (0.0..h).contains(&z) {
+        1.0
+    } else if (h..=1.0).contains(&z) {
+        0.5 * (1.0 + (std::f64::consts::PI * (z - h) / (1.0 - h)).cos())
+    } else {
+        0.0
+    }
+}
+
+/// The modes of [`spectral_radius`] for `gains`, `params`, `dt`, with `neighbours`
+/// at full consensus weight in the dense-cluster mode.
+pub fn modes(gains: &Gains, params: &FlockParams, dt: f64, substeps: u32, neighbours: usize) -> Vec<Mode> {
+    let g = |x: f32| f64::from(x);
+    let (eps, a, b) = (g(params.eps), g(params.a), g(params.b));
+    let c = (a - b).abs() / (4.0 * a * b).sqrt();
+    let r_a = sigma_norm(g(params.r), eps);
+    let d_a = sigma_norm(g(params.d), eps);
+    // Attraction between two robots at separation s (positive: pulls together).
+    let force = |s: f64| {
+        let z = sigma_norm(s, eps);
+        let phi = 0.5 * ((a + b) * ((z - d_a + c) / (1.0 + (z - d_a + c).powi(2)).sqrt()) + (a - b));
+        bump(z / r_a, g(params.h_alpha)) * phi * s / (1.0 + eps * s * s).sqrt()
+    };
+    let d = g(params.d);
+    let h = 1e-4 * d;
+    let pair_stiffness = 2.0 * g(gains.c1a) * (force(d + h) - force(d - h)) / (2.0 * h) + g(gains.c1t);
+    let a_lattice = bump(d_a / r_a, g(params.h_alpha));
+    let specs = [
+        ("centre of mass (eq. 8)".to_owned(), g(gains.c1t), g(gains.c2t)),
+        (
+            "pair separation at the lattice distance d".to_owned(),
+            pair_stiffness,
+            2.0 * g(gains.c2a) * a_lattice + g(gains.c2t),
+        ),
+        ("robot on an obstacle surface (b_ik = 1)".to_owned(), g(gains.c1t), g(gains.c2b) + g(gains.c2t)),
+        (
+            format!("robot with {neighbours} neighbours at a_ij = 1 (dense cluster)"),
+            g(gains.c1t),
+            g(gains.c2a) * (neighbours as f64 + 1.0) + g(gains.c2t),
+        ),
+    ];
+    specs
+        .into_iter()
+        .map(|(name, k, damping)| Mode {
+            name,
+            stiffness: k,
+            damping,
+            rho_paper: spectral_radius(Integrator::Paper, k, damping, dt),
+            rho_symplectic: spectral_radius(Integrator::Symplectic { substeps }, k, damping, dt),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn damping_limits() {
+        // Paper: v *= 1 - c dt / 2, stable for c < 4 / dt; symplectic: 1 - c dt, c < 2 / dt.
+        let dt = 0.02;
+        assert!(spectral_radius(Integrator::Paper, 0.0, 199.0, dt) < 1.0);
+        assert!(spectral_radius(Integrator::Paper, 0.0, 201.0, dt) > 1.0);
+        let sym = Integrator::Symplectic { substeps: 10 };
+        assert!(spectral_radius(sym, 0.0, 99.0, dt) < 1.0);
+        assert!(spectral_radius(sym, 0.0, 101.0, dt) > 1.0);
+    }
+
+    #[test]
+    fn com_mode_is_stable_at_every_table_row() {
+        for (_, gains) in flocktune_shared::TABLE_I {
+            let m = &modes(&gains, &FlockParams::PAPER, 0.02, 10, 6)[0];
+            assert!(m.rho_paper < 1.0 && m.rho_symplectic < 1.0, "{m:?}");
+        }
+    }
+}
