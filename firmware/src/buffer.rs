@@ -11,10 +11,13 @@ pub trait Nearest: Copy {
     fn cmp_nearest(&self, other: &Self) -> Ordering;
 }
 
-/// Holds at most `N` items, sorted nearest first.
+/// Holds at most `N` items: the nearest of those offered.
 ///
 /// When full, offering an item drops the farthest of the `N + 1` and hands
 /// it back, like heapless's `Vec::push` hands back what did not fit.
+/// Items are kept in arrival order and put nearest first by
+/// [`NearestBuffer::sorted`]; because the order is total, the sorted
+/// contents do not depend on the order of the offers.
 ///
 /// ```
 /// use core::cmp::Ordering;
@@ -29,7 +32,7 @@ pub trait Nearest: Copy {
 /// assert_eq!(b.offer(D(1.0)), Ok(()));
 /// assert_eq!(b.offer(D(2.0)), Err(D(3.0))); // the farthest is dropped
 /// assert_eq!(b.offer(D(5.0)), Err(D(5.0)));
-/// assert_eq!(b.as_slice(), &[D(1.0), D(2.0)]);
+/// assert_eq!(b.sorted(), &[D(1.0), D(2.0)]);
 /// ```
 #[derive(Clone, Debug)]
 pub struct NearestBuffer<T, const N: usize> {
@@ -46,14 +49,18 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     /// `Err(dropped)` with the item that no longer fits (the offered one or a
     /// farther one it displaced).
     pub fn offer(&mut self, item: T) -> Result<(), T> {
-        let pos = self.items.partition_point(|kept| kept.cmp_nearest(&item) != Ordering::Greater);
-        if pos >= N {
-            return Err(item);
+        let Err(item) = self.items.push(item) else {
+            return Ok(());
+        };
+        // Full: the farthest of the N kept items and the offered one goes.
+        let farthest =
+            self.items
+                .iter_mut()
+                .reduce(|far, x| if x.cmp_nearest(far) == Ordering::Greater { x } else { far });
+        match farthest {
+            Some(far) if item.cmp_nearest(far) == Ordering::Less => Err(core::mem::replace(far, item)),
+            _ => Err(item),
         }
-        let evicted = if self.items.is_full() { self.items.pop() } else { None };
-        // There is room now: pos <= len < N.
-        let _ = self.items.insert(pos, item);
-        evicted.map_or(Ok(()), Err)
     }
 
     /// Empties the buffer.
@@ -61,7 +68,13 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
         self.items.clear();
     }
 
-    /// The kept items, nearest first.
+    /// Puts the kept items nearest first and returns them.
+    pub fn sorted(&mut self) -> &[T] {
+        self.items.sort_unstable_by(T::cmp_nearest);
+        &self.items
+    }
+
+    /// The kept items, in no particular order.
     pub fn as_slice(&self) -> &[T] {
         &self.items
     }
@@ -108,8 +121,8 @@ mod tests {
             let _ = backward.offer(*it);
         }
         assert_eq!(dropped, 3);
-        assert_eq!(forward.as_slice(), &[Item(0.5, 0), Item(1.0, 0), Item(3.0, 0)]);
-        assert_eq!(forward.as_slice(), backward.as_slice());
+        assert_eq!(forward.sorted(), &[Item(0.5, 0), Item(1.0, 0), Item(3.0, 0)]);
+        assert_eq!(forward.sorted(), backward.sorted());
     }
 
     #[test]

@@ -185,7 +185,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         let own = &self.own;
         let mut gradient = Vector::<D>::zeros();
         let mut consensus = Vector::<D>::zeros();
-        for nb in self.neighbours.as_slice() {
+        for nb in self.neighbours.sorted() {
             let z = nb.q - own.q;
             let s = sqrt(1.0 + p.eps * nb.dist2);
             let z_sigma = nb.dist2 / (s + 1.0);
@@ -196,7 +196,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         }
         let mut repulsion = Vector::<D>::zeros();
         let mut damping = Vector::<D>::zeros();
-        for beta in self.obstacles.as_slice() {
+        for beta in self.obstacles.sorted() {
             let z = beta.q - own.q;
             let s = sqrt(1.0 + p.eps * beta.dist2);
             let z_sigma = beta.dist2 / (s + 1.0);
@@ -222,13 +222,13 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     }
 
     /// Neighbours kept this step, nearest first.
-    pub fn neighbours(&self) -> &[Neighbour<D>] {
-        self.neighbours.as_slice()
+    pub fn neighbours(&mut self) -> &[Neighbour<D>] {
+        self.neighbours.sorted()
     }
 
     /// Beta-agents kept this step, nearest first.
-    pub fn beta_agents(&self) -> &[BetaAgent<D>] {
-        self.obstacles.as_slice()
+    pub fn beta_agents(&mut self) -> &[BetaAgent<D>] {
+        self.obstacles.sorted()
     }
 
     /// Neighbours dropped for lack of room since this controller was made.

@@ -1,40 +1,53 @@
-//! Neighbour search in O(n): a spatial hash of cells as wide as the sensing range.
+//! Neighbour search in O(n): a cell list with cells as wide as the sensing range.
 //!
-//! Every robot is binned into the cell `floor(q / cell_size)`; cells are
-//! hashed into a table of at least 2n buckets and the robots sorted by
-//! bucket (a counting sort, O(n) per rebuild). A query visits the 3^D cells
-//! around a robot; entries of other cells that share a bucket are skipped
-//! by comparing cells, so each candidate is reported once. The table never
-//! grows with the extent of the flock, so a robot far away costs nothing.
+//! Every robot is binned into the cell `floor((q - origin) / cell_size)`
+//! and the robots are sorted by cell with a counting sort (O(n) per
+//! rebuild). Two layouts share that scheme:
+//!
+//! - **dense** (the usual case): the cells of the flock's bounding box in
+//!   row-major order. The 3 cells of a row around a robot are then one
+//!   contiguous run of slots, so a query scans 3 (2-D) or 9 (3-D) runs.
+//! - **hashed**, when the bounding box would need more than 4n + 1024
+//!   cells (a flock spread thin, or a robot gone far off): cells are hashed
+//!   into at least 2n buckets, a query visits the 3^D buckets of the cells
+//!   around a robot and skips entries of other cells that share a bucket.
+//!
+//! Either way each candidate is reported once and memory stays O(n).
 
 use crate::target::WorldVector;
 
 /// Cell coordinates of a robot.
-type Cell<const D: usize> = [i32; D];
+type Cell<const D: usize> = [i64; D];
 
-/// The spatial hash, rebuilt from the positions once per step.
+#[derive(Clone, Debug)]
+enum Layout<const D: usize> {
+    Dense { dims: [i64; D] },
+    Hashed { mask: usize },
+}
+
+/// The cell list, rebuilt from the positions once per step.
 #[derive(Clone, Debug)]
 pub struct Grid<const D: usize> {
     cell_size: f64,
-    mask: usize,
-    /// `starts[b]..starts[b + 1]` is bucket b's range in `order`.
+    layout: Layout<D>,
+    /// `starts[b]..starts[b + 1]` is cell (or bucket) b's range of slots.
     starts: Vec<u32>,
-    /// Robot indices, sorted by bucket.
+    fill: Vec<u32>,
+    /// Robot indices, sorted by cell (or bucket).
     order: Vec<u32>,
     /// Cell of every robot, by robot index.
     cells: Vec<Cell<D>>,
-    /// Cell of `order[k]`, for a cache-friendly scan.
+    /// Cell of the robot in each slot (hashed layout).
     sorted_cells: Vec<Cell<D>>,
 }
 
 fn hash<const D: usize>(c: &Cell<D>) -> usize {
-    const PRIMES: [u32; 3] = [73_856_093, 19_349_663, 83_492_791];
-    let mut h = 0u32;
+    const PRIMES: [u64; 3] = [73_856_093, 19_349_663, 83_492_791];
+    let mut h = 0u64;
     for (k, &x) in c.iter().enumerate() {
-        h ^= (x as u32).wrapping_mul(PRIMES[k % 3]);
+        h ^= (x as u64).wrapping_mul(PRIMES[k % 3]);
     }
-    // Spread the high bits into the low ones before masking.
-    (h ^ (h >> 16)) as usize
+    (h ^ (h >> 17) ^ (h >> 31)) as usize
 }
 
 impl<const D: usize> Grid<D> {
@@ -42,26 +55,65 @@ impl<const D: usize> Grid<D> {
     pub fn new(cell_size: f64) -> Self {
         Self {
             cell_size,
-            mask: 0,
+            layout: Layout::Hashed { mask: 0 },
             starts: Vec::new(),
+            fill: Vec::new(),
             order: Vec::new(),
             cells: Vec::new(),
             sorted_cells: Vec::new(),
         }
     }
 
+    fn bucket(&self, c: &Cell<D>) -> usize {
+        match &self.layout {
+            Layout::Dense { dims } => {
+                let mut index = 0i64;
+                for k in (0..D).rev() {
+                    index = index * dims[k] + c[k];
+                }
+                index as usize
+            }
+            Layout::Hashed { mask } => hash(c) & mask,
+        }
+    }
+
     /// Bins the robots at positions `q`.
     pub fn rebuild(&mut self, q: &[WorldVector<D>]) {
         let n = q.len();
-        let buckets = (2 * n).next_power_of_two().max(16);
-        self.mask = buckets - 1;
+        let mut lo = [f64::INFINITY; D];
+        for x in q {
+            for k in 0..D {
+                lo[k] = lo[k].min(x[k]);
+            }
+        }
+        let origin: [f64; D] = core::array::from_fn(|k| if lo[k].is_finite() { lo[k] } else { 0.0 });
+        // `as` saturates: a NaN or far-off robot lands in an edge cell.
         self.cells.clear();
-        // `as` saturates: a robot gone far off (or NaN) lands in an edge cell.
-        self.cells.extend(q.iter().map(|x| core::array::from_fn(|k| (x[k] / self.cell_size).floor() as i32)));
+        self.cells.extend(
+            q.iter().map(|x| core::array::from_fn(|k| ((x[k] - origin[k]) / self.cell_size).floor() as i64)),
+        );
+        let mut dims = [1i64; D];
+        for c in &self.cells {
+            for k in 0..D {
+                dims[k] = dims[k].max(c[k].saturating_add(1));
+            }
+        }
+        let limit = 4 * n as i64 + 1024;
+        let dense = self.cells.iter().all(|c| c.iter().all(|&x| x >= 0))
+            && dims.iter().try_fold(1i64, |acc, &d| acc.checked_mul(d).filter(|&t| t <= limit)).is_some();
+        let buckets = if dense {
+            self.layout = Layout::Dense { dims };
+            dims.iter().product::<i64>() as usize
+        } else {
+            let buckets = (2 * n).next_power_of_two().max(16);
+            self.layout = Layout::Hashed { mask: buckets - 1 };
+            buckets
+        };
         self.starts.clear();
         self.starts.resize(buckets + 1, 0);
         for c in &self.cells {
-            self.starts[(hash(c) & self.mask) + 1] += 1;
+            let b = self.bucket(c);
+            self.starts[b + 1] += 1;
         }
         for b in 0..buckets {
             self.starts[b + 1] += self.starts[b];
@@ -70,36 +122,74 @@ impl<const D: usize> Grid<D> {
         self.order.resize(n, 0);
         self.sorted_cells.clear();
         self.sorted_cells.resize(n, [0; D]);
-        let mut fill = self.starts.clone();
-        for (i, c) in self.cells.iter().enumerate() {
-            let b = hash(c) & self.mask;
-            let slot = fill[b] as usize;
-            fill[b] += 1;
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.starts[..buckets]);
+        for i in 0..n {
+            let c = self.cells[i];
+            let b = self.bucket(&c);
+            let slot = self.fill[b] as usize;
+            self.fill[b] += 1;
             self.order[slot] = i as u32;
-            self.sorted_cells[slot] = *c;
+            self.sorted_cells[slot] = c;
         }
+    }
+
+    /// Robot indices in slot order: slot k holds robot `order()[k]`.
+    pub fn order(&self) -> &[u32] {
+        &self.order
     }
 
     /// Calls `f(j)` for every robot j != i in the 3^D cells around robot i's
     /// cell: a superset of the robots within `cell_size` of robot i.
     #[inline]
     pub fn for_each_candidate(&self, i: usize, mut f: impl FnMut(usize)) {
+        self.for_each_candidate_slot(i, |k| f(self.order[k] as usize));
+    }
+
+    /// Like [`Grid::for_each_candidate`], but reports slots k (robot
+    /// `order()[k]`), so callers can scan data laid out in slot order.
+    #[inline]
+    pub fn for_each_candidate_slot(&self, i: usize, mut f: impl FnMut(usize)) {
         let home = self.cells[i];
-        let offsets = 3usize.pow(D as u32);
-        for o in 0..offsets {
-            let mut cell = home;
-            let mut rest = o;
-            for c in cell.iter_mut() {
-                *c = c.wrapping_add((rest % 3) as i32 - 1);
-                rest /= 3;
+        let me = i as u32;
+        match &self.layout {
+            Layout::Dense { dims } => {
+                // Rows along axis 0 are contiguous: one run per row.
+                let (x_lo, x_hi) = ((home[0] - 1).max(0), (home[0] + 1).min(dims[0] - 1));
+                let rows = 3usize.pow(D as u32 - 1);
+                'rows: for o in 0..rows {
+                    let mut cell = home;
+                    let mut rest = o;
+                    for k in 1..D {
+                        cell[k] += (rest % 3) as i64 - 1;
+                        rest /= 3;
+                        if cell[k] < 0 || cell[k] >= dims[k] {
+                            continue 'rows;
+                        }
+                    }
+                    cell[0] = x_lo;
+                    let first = self.bucket(&cell);
+                    let last = first + (x_hi - x_lo) as usize;
+                    for k in self.starts[first] as usize..self.starts[last + 1] as usize {
+                        if self.order[k] != me {
+                            f(k);
+                        }
+                    }
+                }
             }
-            let b = hash(&cell) & self.mask;
-            let (lo, hi) = (self.starts[b] as usize, self.starts[b + 1] as usize);
-            for k in lo..hi {
-                if self.sorted_cells[k] == cell {
-                    let j = self.order[k] as usize;
-                    if j != i {
-                        f(j);
+            Layout::Hashed { mask } => {
+                for o in 0..3usize.pow(D as u32) {
+                    let mut cell = home;
+                    let mut rest = o;
+                    for c in cell.iter_mut() {
+                        *c = c.wrapping_add((rest % 3) as i64 - 1);
+                        rest /= 3;
+                    }
+                    let b = hash(&cell) & mask;
+                    for k in self.starts[b] as usize..self.starts[b + 1] as usize {
+                        if self.sorted_cells[k] == cell && self.order[k] != me {
+                            f(k);
+                        }
                     }
                 }
             }
@@ -126,6 +216,11 @@ impl<const D: usize> Grid<D> {
             });
         }
     }
+
+    /// Whether the last rebuild used the dense layout.
+    pub fn is_dense(&self) -> bool {
+        matches!(self.layout, Layout::Dense { .. })
+    }
 }
 
 #[cfg(test)]
@@ -146,32 +241,44 @@ mod tests {
         out
     }
 
-    fn check<const D: usize>(seed: u64, n: usize, extent: f64) {
+    fn check<const D: usize>(seed: u64, n: usize, extent: f64, outlier: bool, dense: bool) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut q: Vec<WorldVector<D>> =
             (0..n).map(|_| WorldVector::<D>::from_fn(|_, _| rng.gen_range(-extent..extent))).collect();
-        q.push(WorldVector::<D>::from_element(1e12)); // far away, and saturating
+        if outlier {
+            q.push(WorldVector::<D>::from_element(1e12)); // far away, saturating
+        }
         let mut grid = Grid::new(7.8);
         grid.rebuild(&q);
+        assert_eq!(grid.is_dense(), dense);
         let mut found = Vec::new();
         grid.for_each_pair_within(&q, 7.8, |i, j, _| found.push((i, j)));
         found.sort_unstable();
         assert_eq!(found, brute_pairs(&q, 7.8));
-        // Each candidate once.
         for i in 0..q.len() {
             let mut c = Vec::new();
             grid.for_each_candidate(i, |j| c.push(j));
             let len = c.len();
             c.sort_unstable();
             c.dedup();
-            assert_eq!(c.len(), len);
+            assert_eq!(c.len(), len, "a candidate reported twice");
         }
     }
 
     #[test]
-    fn pairs_match_brute_force_in_2d_and_3d() {
-        check::<2>(1, 500, 60.0);
-        check::<2>(2, 300, 2000.0);
-        check::<3>(3, 500, 30.0);
+    fn pairs_match_brute_force_in_both_layouts() {
+        check::<2>(1, 500, 60.0, false, true);
+        check::<2>(2, 500, 60.0, true, false);
+        check::<2>(3, 300, 2000.0, false, false);
+        check::<3>(4, 500, 30.0, false, true);
+        check::<3>(5, 500, 30.0, true, false);
+    }
+
+    #[test]
+    fn non_finite_positions_do_not_panic() {
+        let q = vec![WorldVector::<2>::new(f64::NAN, 0.0), WorldVector::<2>::new(1.0, f64::INFINITY)];
+        let mut grid = Grid::new(7.8);
+        grid.rebuild(&q);
+        grid.for_each_candidate(0, |_| {});
     }
 }

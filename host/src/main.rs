@@ -60,7 +60,7 @@ struct SimulateArgs {
     #[arg(long)]
     steps: Option<u32>,
     /// Controller period dt [default: the scenario's].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     dt: Option<f64>,
     /// `paper` (the Table I row for the flock size) or a TOML gains file.
     #[arg(long, default_value = "paper")]
@@ -78,7 +78,7 @@ struct SimulateArgs {
     #[arg(long, value_enum, default_value = "linear")]
     target_term: TargetTermArg,
     /// Robot radius: robots closer than twice this collide.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     robot_radius: f64,
     /// Write summary.json, metrics.csv and trajectories.csv into this folder.
     #[arg(long)]
@@ -97,7 +97,7 @@ struct StabilityArgs {
     #[arg(long, default_value = "paper")]
     gains: String,
     /// Controller period dt.
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
     dt: f64,
     /// Physics sub-steps of the symplectic integrator.
     #[arg(long, default_value_t = 10)]

@@ -185,6 +185,7 @@ pub fn random_positions<const D: usize>(
 }
 
 /// A flock of robots in a world, advanced one controller period at a time.
+#[derive(Clone)]
 pub struct Simulation<const D: usize> {
     q: Vec<WorldVector<D>>,
     p: Vec<WorldVector<D>>,
@@ -194,7 +195,6 @@ pub struct Simulation<const D: usize> {
     obstacles: Vec<WorldObstacle<D>>,
     target: TargetPath,
     grid: Grid<D>,
-    range2: f64,
     obstacle_range: f64,
     dt: f64,
     integrator: Integrator,
@@ -223,9 +223,8 @@ impl<const D: usize> Simulation<D> {
             obstacles: spec.scenario.obstacles.iter().map(WorldObstacle::new).collect(),
             target: spec.scenario.target.clone(),
             grid: Grid::new(f64::from(params.r)),
-            // A hair above r and r' in f64: the controller makes the exact
-            // (f32) decision itself.
-            range2: (f64::from(params.r) * (1.0 + 1e-5)).powi(2),
+            // A hair above r' in f64: the controller makes the exact (f32)
+            // decision itself.
             obstacle_range: f64::from(params.r_obs) * (1.0 + 1e-5),
             dt: spec.dt,
             integrator: spec.integrator,
@@ -303,21 +302,23 @@ impl<const D: usize> Simulation<D> {
     pub fn compute_controls(&mut self) {
         let (qt, pt) = self.target_state();
         let target = AgentState { q: sensed_vector(&qt), p: sensed_vector(&pt) };
+        // What each robot broadcasts, in f32, laid out in the grid's bucket
+        // order so that scanning a cell reads contiguous memory.
         self.sensed.clear();
-        self.sensed.extend(
-            self.q.iter().zip(&self.p).map(|(q, p)| AgentState { q: sensed_vector(q), p: sensed_vector(p) }),
-        );
-        let (q, sensed, grid) = (&self.q, &self.sensed, &self.grid);
-        let (range2, obstacle_range) = (self.range2, self.obstacle_range);
+        self.sensed.extend(self.grid.order().iter().map(|&j| {
+            let j = j as usize;
+            AgentState { q: sensed_vector(&self.q[j]), p: sensed_vector(&self.p[j]) }
+        }));
+        let (q, p, sensed, grid) = (&self.q, &self.p, &self.sensed, &self.grid);
+        let obstacle_range = self.obstacle_range;
         let mut dropped = (0u32, 0u32);
         let mut non_finite = 0u64;
         for (i, (ctl, u)) in self.controllers.iter_mut().zip(self.u.iter_mut()).enumerate() {
             let qi = q[i];
-            ctl.begin(sensed[i]);
-            grid.for_each_candidate(i, |j| {
-                if (q[j] - qi).norm_squared() < range2 {
-                    ctl.sense_neighbour(sensed[j]);
-                }
+            ctl.begin(AgentState { q: sensed_vector(&qi), p: sensed_vector(&p[i]) });
+            // The controller decides who is within r, in f32, as on the robot.
+            grid.for_each_candidate_slot(i, |k| {
+                ctl.sense_neighbour(sensed[k]);
             });
             for ob in &self.obstacles {
                 if ob.clearance(&qi).abs() < obstacle_range {

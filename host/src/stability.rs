@@ -22,9 +22,10 @@ use serde::Serialize;
 ///
 /// ```
 /// use flocktune::{sim::Integrator, stability::spectral_radius};
-/// // Pure damping c: the paper's update multiplies v by 1 - c dt / 2.
-/// let rho = spectral_radius(Integrator::Paper, 0.0, 50.0, 0.02);
-/// assert!((rho - 0.5).abs() < 1e-12);
+/// // Pure damping c: the paper's update multiplies v by 1 - c dt / 2,
+/// // which for c = 300, dt = 0.02 is -2: unstable.
+/// let rho = spectral_radius(Integrator::Paper, 0.0, 300.0, 0.02);
+/// assert!((rho - 2.0).abs() < 1e-12);
 /// ```
 pub fn spectral_radius(integrator: Integrator, k: f64, c: f64, dt: f64) -> f64 {
     let (a, b, cc, d) = match integrator {
@@ -127,13 +128,18 @@ mod tests {
 
     #[test]
     fn damping_limits() {
-        // Paper: v *= 1 - c dt / 2, stable for c < 4 / dt; symplectic: 1 - c dt, c < 2 / dt.
+        // With k = 0 the position is neutral (eigenvalue 1) and the velocity
+        // eigenvalue is 1 - c dt / 2 (paper: |.| < 1 for c < 4 / dt) or
+        // 1 - c dt (symplectic: c < 2 / dt).
         let dt = 0.02;
-        assert!(spectral_radius(Integrator::Paper, 0.0, 199.0, dt) < 1.0);
-        assert!(spectral_radius(Integrator::Paper, 0.0, 201.0, dt) > 1.0);
         let sym = Integrator::Symplectic { substeps: 10 };
-        assert!(spectral_radius(sym, 0.0, 99.0, dt) < 1.0);
-        assert!(spectral_radius(sym, 0.0, 101.0, dt) > 1.0);
+        assert!((spectral_radius(Integrator::Paper, 0.0, 199.0, dt) - 1.0).abs() < 1e-12);
+        assert!((spectral_radius(Integrator::Paper, 0.0, 201.0, dt) - 1.01).abs() < 1e-12);
+        assert!((spectral_radius(sym, 0.0, 99.0, dt) - 1.0).abs() < 1e-12);
+        assert!((spectral_radius(sym, 0.0, 101.0, dt) - 1.02).abs() < 1e-12);
+        // Adding stiffness makes a well-damped mode strictly stable.
+        assert!(spectral_radius(Integrator::Paper, 10.0, 50.0, dt) < 1.0);
+        assert!(spectral_radius(sym, 10.0, 50.0, dt) < 1.0);
     }
 
     #[test]

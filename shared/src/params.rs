@@ -8,8 +8,10 @@ use serde::{Deserialize, Serialize};
 /// Distances are in the scenario's length unit. [`FlockParams::PAPER`] holds
 /// the values of La & Sheng (2009), completed by Olfati-Saber's ratios where
 /// the paper is silent (d = r / 1.2, d' = 0.6 d, r' = 1.2 d').
+///
+/// In a scenario file, fields left out take the paper's values.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct FlockParams {
     /// Desired inter-robot distance d of the alpha-lattice (equation 3).
     pub d: f32,

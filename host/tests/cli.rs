@@ -1,0 +1,230 @@
+//! The `flocktune` binary: outputs, and clear errors (never a panic) on bad input.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn flocktune(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flocktune")).args(args).output().expect("the binary runs")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Runs, expects failure with a message containing every one of `needles`.
+fn fails_with(args: &[&str], needles: &[&str]) {
+    let out = flocktune(args);
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: `{n}` not in: {err}");
+    }
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_owned()
+}
+
+const GOOD: &str = r#"
+name = "t"
+dimension = 2
+agents = 20
+steps = 50
+dt = 0.02
+[spawn]
+min = [0, 0]
+max = [50, 50]
+[target.line]
+start = [60, 25]
+velocity = [10, 0]
+[[obstacles]]
+sphere = { centre = [120, 25], radius = RADIUS }
+"#;
+
+#[test]
+fn json_summary_has_the_documented_fields() {
+    let out = flocktune(&["simulate", "--agents", "20", "--steps", "200", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "agents",
+        "dimension",
+        "steps",
+        "dt",
+        "integrator",
+        "cost_f",
+        "com_error",
+        "min_pair_distance",
+        "collisions",
+        "min_obstacle_clearance",
+        "final_components",
+        "max_components",
+        "final_formation_variance",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(v["agents"], 20);
+    assert_eq!(v["dimension"], 2);
+    assert_eq!(v["integrator"], "paper");
+    assert_eq!(v["com_error"].as_array().unwrap().len(), 201);
+    assert!(v["min_obstacle_clearance"].is_null());
+    assert!(v["cost_f"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn out_folder_gets_metrics_and_trajectories() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("run");
+    let out = flocktune(&[
+        "simulate",
+        "--scenario",
+        "paper-obstacles",
+        "--agents",
+        "20",
+        "--steps",
+        "30",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let metrics = std::fs::read_to_string(out_dir.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 1 + 31);
+    assert!(metrics.starts_with("step,t,com_x,com_y,target_x,target_y,com_error,"));
+    let traj = std::fs::read_to_string(out_dir.join("trajectories.csv")).unwrap();
+    assert_eq!(traj.lines().count(), 1 + 31 * 20);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["obstacle_clearances"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn initial_positions_override_the_random_start_and_set_the_flock_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows: String = (0..20).map(|i| format!("{},{}\n", 3 * i, 2 * i)).collect();
+    let csv = write(dir.path(), "start.csv", &format!("# x,y\n{rows}"));
+    let out = flocktune(&["simulate", "--initial-positions", &csv, "--steps", "10", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["agents"], 20);
+    // CoM of the given start: (28.5, 19); target at (100, 135).
+    let e0 = v["com_error"][0].as_f64().unwrap();
+    assert!((e0 - (71.5f64.powi(2) + 116.0f64.powi(2)).sqrt()).abs() < 1e-9);
+}
+
+#[test]
+fn bad_scenarios_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let malformed = write(d, "malformed.toml", "name = \"x\"\ndimension = [");
+    fails_with(
+        &["simulate", "--scenario", &malformed, "--gains", "paper", "--agents", "20"],
+        &["malformed scenario file"],
+    );
+    let negative = write(d, "negative.toml", &GOOD.replace("RADIUS", "-4"));
+    fails_with(&["simulate", "--scenario", &negative], &["invalid scenario file", "obstacle 0", "positive"]);
+    let nan = write(d, "nan.toml", &GOOD.replace("RADIUS", "nan"));
+    fails_with(&["simulate", "--scenario", &nan], &["obstacle 0", "not a finite number"]);
+    let unknown_field =
+        write(d, "field.toml", &GOOD.replace("RADIUS", "4").replace("dt = 0.02", "dt = 0.02\nspeed = 3"));
+    fails_with(&["simulate", "--scenario", &unknown_field], &["malformed scenario file", "speed"]);
+    let bad_params =
+        write(d, "params.toml", &format!("{}\n[params]\nr = 5.0\n", GOOD.replace("RADIUS", "4")));
+    fails_with(&["simulate", "--scenario", &bad_params], &["r > d"]);
+    fails_with(
+        &["simulate", "--scenario", "paper-freee"],
+        &["unknown scenario `paper-freee`", "paper-free, paper-obstacles"],
+    );
+    let good = write(d, "good.toml", &GOOD.replace("RADIUS", "4"));
+    assert!(flocktune(&["simulate", "--scenario", &good]).status.success());
+}
+
+#[test]
+fn bad_positions_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let short = write(d, "short.csv", "1,2\n3,4\n");
+    fails_with(
+        &["simulate", "--agents", "20", "--initial-positions", &short],
+        &["2 rows for a flock of 20 robots"],
+    );
+    let rows: String = (0..19).map(|i| format!("{i},{i}\n")).collect();
+    let nan = write(d, "nan.csv", &format!("{rows}NaN,1\n"));
+    fails_with(&["simulate", "--initial-positions", &nan], &["line 20", "not a finite number"]);
+    let three = write(d, "three.csv", &(0..20).map(|i| format!("{i},{i},{i}\n")).collect::<String>());
+    fails_with(&["simulate", "--initial-positions", &three], &["line 1", "3 coordinates", "2-D"]);
+    let text = write(d, "text.csv", "1,2\nx,y\n");
+    fails_with(&["simulate", "--initial-positions", &text], &["line 2", "not a list of numbers"]);
+    fails_with(&["simulate", "--initial-positions", "/nonexistent/start.csv"], &["cannot read"]);
+}
+
+#[test]
+fn bad_gains_and_numbers_are_named() {
+    fails_with(&["simulate", "--agents", "50"], &["no gains for 50 robots", "20, 45, 60, 90, 115"]);
+    let dir = tempfile::tempdir().unwrap();
+    let gains = write(
+        dir.path(),
+        "gains.toml",
+        "c1a = 30.0\nc2a = 20.0\nc1b = 900.0\nc2b = 50.0\nc1t = 950.0\nc2t = 30.0\n",
+    );
+    fails_with(&["simulate", "--agents", "20", "--gains", &gains], &["invalid gains", "c1a < c1t < c1b"]);
+    fails_with(&["simulate", "--agents", "20", "--dt", "NaN"], &["dt must be a positive finite number"]);
+    fails_with(&["simulate", "--agents", "20", "--dt", "-0.1"], &["dt must be a positive finite number"]);
+    fails_with(&["simulate", "--agents", "20", "--robot-radius", "-1"], &["robot radius"]);
+    fails_with(
+        &["simulate", "--agents", "20", "--integrator", "symplectic", "--substeps", "0"],
+        &["sub-steps"],
+    );
+    let good = write(
+        dir.path(),
+        "good.toml",
+        "c1a = 30.0\nc2a = 20.0\nc1b = 900.0\nc2b = 50.0\nc1t = 45.0\nc2t = 30.0\n",
+    );
+    fails_with(&["simulate", "--agents", "0", "--gains", &good], &["at least one robot"]);
+    let out = flocktune(&["simulate", "--agents", "30", "--steps", "20", "--gains", &good]);
+    assert!(out.status.success(), "{}", stderr(&out));
+}
+
+#[test]
+fn a_failed_run_leaves_existing_output_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("run");
+    std::fs::create_dir(&out_dir).unwrap();
+    std::fs::write(out_dir.join("metrics.csv"), "precious").unwrap();
+    fails_with(&["simulate", "--agents", "50", "--out", out_dir.to_str().unwrap()], &["no gains"]);
+    assert_eq!(std::fs::read_to_string(out_dir.join("metrics.csv")).unwrap(), "precious");
+}
+
+#[test]
+fn same_seed_same_result_other_seed_other_start() {
+    let run = |seed: &str| {
+        flocktune(&["simulate", "--agents", "20", "--steps", "50", "--seed", seed, "--json"]).stdout
+    };
+    assert_eq!(run("7"), run("7"));
+    assert_ne!(run("7"), run("8"));
+}
+
+#[test]
+fn every_example_scenario_file_runs() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let out = flocktune(&[
+                "simulate",
+                "--scenario",
+                path.to_str().unwrap(),
+                "--agents",
+                "20",
+                "--steps",
+                "20",
+            ]);
+            assert!(out.status.success(), "{}: {}", path.display(), stderr(&out));
+            seen += 1;
+        }
+    }
+    assert!(seen >= 5);
+}
