@@ -99,6 +99,9 @@ pub struct Summary {
     pub min_obstacle_clearance: Option<f64>,
     /// Smallest clearance per obstacle over the run, in scenario order.
     pub obstacle_clearances: Vec<f64>,
+    /// Robots whose body touched or entered an obstacle (clearance below
+    /// the robot radius) at some step.
+    pub robots_hit_obstacles: usize,
     /// Components of the r-disk graph at the last step.
     pub final_components: usize,
     /// Most components at any step.
@@ -131,6 +134,7 @@ pub struct Recorder {
     steps: Vec<StepMetrics>,
     trajectories: Option<Vec<f64>>,
     collided: BTreeSet<(u32, u32)>,
+    hit_obstacle: Vec<bool>,
     collision_range: f64,
     range: f64,
 }
@@ -165,6 +169,7 @@ impl Recorder {
                 first_collision_step: None,
                 min_obstacle_clearance: None,
                 obstacle_clearances: vec![f64::INFINITY; spec.scenario.obstacles.len()],
+                robots_hit_obstacles: 0,
                 final_components: 0,
                 max_components: 0,
                 final_formation_variance: None,
@@ -176,6 +181,7 @@ impl Recorder {
             steps: Vec::with_capacity(spec.steps as usize + 1),
             trajectories: spec.record_trajectories.then(Vec::new),
             collided: BTreeSet::new(),
+            hit_obstacle: vec![false; spec.agents],
             collision_range: 2.0 * spec.robot_radius,
             range: f64::from(spec.params.get().r),
         }
@@ -216,7 +222,12 @@ impl Recorder {
         });
         let mut min_clearance: Option<f64> = None;
         for (k, ob) in sim.obstacles().iter().enumerate() {
-            let c = q.iter().map(|x| ob.clearance(x)).fold(f64::INFINITY, f64::min);
+            let mut c = f64::INFINITY;
+            for (x, hit) in q.iter().zip(self.hit_obstacle.iter_mut()) {
+                let clearance = ob.clearance(x);
+                *hit |= clearance < self.summary.robot_radius;
+                c = c.min(clearance);
+            }
             self.summary.obstacle_clearances[k] = self.summary.obstacle_clearances[k].min(c);
             min_clearance = Some(min_clearance.map_or(c, |m| m.min(c)));
         }
@@ -267,6 +278,7 @@ impl Recorder {
         let s = &mut self.summary;
         s.cost_f = cost_f(&self.steps.iter().map(|m| m.target_distance_sum).collect::<Vec<_>>(), s.dt);
         s.collisions = self.collided.len();
+        s.robots_hit_obstacles = self.hit_obstacle.iter().filter(|h| **h).count();
         if let Some(last) = self.steps.last() {
             s.final_components = last.components;
             s.final_formation_variance = last.formation_variance;
