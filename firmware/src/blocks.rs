@@ -1,6 +1,6 @@
 //! The building blocks of Olfati-Saber (2006), section II and VIII (SPEC section 2).
 
-use crate::math::{cos, sqrt};
+use crate::math::{cos, inv_sqrt, sqrt};
 use crate::Vector;
 use core::f32::consts::PI;
 
@@ -27,7 +27,7 @@ pub fn sigma_norm_of_squared(n2: f32, eps: f32) -> f32 {
 /// sigma_eps(z) = z / sqrt(1 + eps ||z||^2), the gradient of the sigma-norm (eq. 9).
 #[inline]
 pub fn sigma_grad<const D: usize>(z: &Vector<D>, eps: f32) -> Vector<D> {
-    z / sqrt(1.0 + eps * z.norm_squared())
+    z * inv_sqrt(1.0 + eps * z.norm_squared())
 }
 
 /// Bump function rho_h(z) (Olfati-Saber eq. 10): 1 on [0, h), a cosine ramp
@@ -42,25 +42,45 @@ pub fn sigma_grad<const D: usize>(z: &Vector<D>, eps: f32) -> Vector<D> {
 /// ```
 #[inline]
 pub fn bump(z: f32, h: f32) -> f32 {
-    if (0.0..h).contains(&z) {
-        1.0
-    } else if (h..=1.0).contains(&z) {
-        0.5 * (1.0 + cos(PI * (z - h) / (1.0 - h)))
-    } else {
-        0.0
+    Bump::new(h).eval(z)
+}
+
+/// The bump function rho_h with its constant pi / (1 - h) computed once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bump {
+    h: f32,
+    scale: f32,
+}
+
+impl Bump {
+    /// rho_h for a width `h` in (0, 1).
+    pub fn new(h: f32) -> Self {
+        Self { h, scale: PI / (1.0 - h) }
+    }
+
+    /// rho_h(z) (Olfati-Saber eq. 10); exactly 1 on [0, h] and 0 from 1 on.
+    #[inline]
+    pub fn eval(&self, z: f32) -> f32 {
+        if (0.0..=self.h).contains(&z) {
+            1.0
+        } else if z > self.h && z < 1.0 {
+            0.5 * (1.0 + cos((z - self.h) * self.scale))
+        } else {
+            0.0
+        }
     }
 }
 
 /// sigma_1(z) = z / sqrt(1 + z^2) (Olfati-Saber, after eq. 15).
 #[inline]
 pub fn sigma1(z: f32) -> f32 {
-    z / sqrt(1.0 + z * z)
+    z * inv_sqrt(1.0 + z * z)
 }
 
 /// sigma_1 of a vector, z / sqrt(1 + ||z||^2): the bounded target pull of Algorithm 3.
 #[inline]
 pub fn sigma1_vec<const D: usize>(z: &Vector<D>) -> Vector<D> {
-    z / sqrt(1.0 + z.norm_squared())
+    z * inv_sqrt(1.0 + z.norm_squared())
 }
 
 /// Action function phi(z) = ((a + b) sigma_1(z + c) + (a - b)) / 2 with

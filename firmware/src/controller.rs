@@ -1,9 +1,9 @@
 //! One robot's controller: fixed-capacity sensing buffers and the control law
 //! of equation (4) (SPEC section 3).
 
-use crate::blocks::{bump, phi, sigma1, sigma1_vec};
+use crate::blocks::{phi, sigma1, sigma1_vec};
 use crate::buffer::NearestBuffer;
-use crate::math::sqrt;
+use crate::math::inv_sqrt;
 use crate::neighbour::Neighbour;
 use crate::obstacle::{BetaAgent, ObstacleShape};
 use crate::{AgentState, ControlLaw, TargetTerm, Vector};
@@ -186,23 +186,24 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         let mut gradient = Vector::<D>::zeros();
         let mut consensus = Vector::<D>::zeros();
         for nb in self.neighbours.sorted() {
-            let z = nb.q - own.q;
-            let s = sqrt(1.0 + p.eps * nb.dist2);
-            let z_sigma = nb.dist2 / (s + 1.0);
+            // s = sqrt(1 + eps ||z||^2); ||z||_s = ||z||^2 / (s + 1); n_ij = z / s.
+            let w = 1.0 + p.eps * nb.dist2;
+            let inv_s = inv_sqrt(w);
+            let z_sigma = nb.dist2 / (w * inv_s + 1.0);
             // a_ij = rho_h(||q_j - q_i||_s / r_a) is also phi_alpha's bump factor.
-            let a_ij = bump(z_sigma / law.r_alpha, p.h_alpha);
-            gradient += (z / s) * (a_ij * phi(z_sigma - law.d_alpha, p.a, p.b, law.c));
+            let a_ij = law.alpha_bump.eval(z_sigma * law.inv_r_alpha);
+            gradient += (nb.q - own.q) * (inv_s * a_ij * phi(z_sigma - law.d_alpha, p.a, p.b, law.c));
             consensus += (nb.p - own.p) * a_ij;
         }
         let mut repulsion = Vector::<D>::zeros();
         let mut damping = Vector::<D>::zeros();
         for beta in self.obstacles.sorted() {
-            let z = beta.q - own.q;
-            let s = sqrt(1.0 + p.eps * beta.dist2);
-            let z_sigma = beta.dist2 / (s + 1.0);
+            let w = 1.0 + p.eps * beta.dist2;
+            let inv_s = inv_sqrt(w);
+            let z_sigma = beta.dist2 / (w * inv_s + 1.0);
             // b_ik = rho_h(||qhat - q_i||_s / d_b) is also phi_beta's bump factor.
-            let b_ik = bump(z_sigma / law.d_beta, p.h_beta);
-            repulsion += (z / s) * (b_ik * (sigma1(z_sigma - law.d_beta) - 1.0));
+            let b_ik = law.beta_bump.eval(z_sigma * law.inv_d_beta);
+            repulsion += (beta.q - own.q) * (inv_s * b_ik * (sigma1(z_sigma - law.d_beta) - 1.0));
             damping += (beta.p - own.p) * b_ik;
         }
         let offset = own.q - target.q;

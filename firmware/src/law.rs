@@ -1,7 +1,7 @@
 //! The validated control law: parameters, gains and the target term, with
 //! the constants derived from them computed once.
 
-use crate::blocks::{phi_offset, sigma_norm_of_squared};
+use crate::blocks::{phi_offset, sigma_norm_of_squared, Bump};
 use flocktune_shared::{FlockParams, Gains, ValidGains, ValidParams};
 
 /// How the target (gamma-agent) term pulls a robot.
@@ -38,6 +38,14 @@ pub struct ControlLaw {
     pub(crate) d_beta: f32,
     /// c = |a - b| / sqrt(4ab) of phi.
     pub(crate) c: f32,
+    /// 1 / r_a.
+    pub(crate) inv_r_alpha: f32,
+    /// 1 / d_b.
+    pub(crate) inv_d_beta: f32,
+    /// rho_h with h = h_alpha.
+    pub(crate) alpha_bump: Bump,
+    /// rho_h with h = h_beta.
+    pub(crate) beta_bump: Bump,
 }
 
 impl ControlLaw {
@@ -56,16 +64,22 @@ impl ControlLaw {
     pub fn new(params: ValidParams, gains: ValidGains, target: TargetTerm) -> Self {
         let params = *params.get();
         let eps = params.eps;
+        let r_alpha = sigma_norm_of_squared(params.r * params.r, eps);
+        let d_beta = sigma_norm_of_squared(params.d_obs * params.d_obs, eps);
         Self {
             params,
             gains: *gains.get(),
             target,
             r2: params.r * params.r,
             r_obs2: params.r_obs * params.r_obs,
-            r_alpha: sigma_norm_of_squared(params.r * params.r, eps),
+            r_alpha,
             d_alpha: sigma_norm_of_squared(params.d * params.d, eps),
-            d_beta: sigma_norm_of_squared(params.d_obs * params.d_obs, eps),
+            d_beta,
             c: phi_offset(params.a, params.b),
+            inv_r_alpha: 1.0 / r_alpha,
+            inv_d_beta: 1.0 / d_beta,
+            alpha_bump: Bump::new(params.h_alpha),
+            beta_bump: Bump::new(params.h_beta),
         }
     }
 

@@ -7,14 +7,38 @@
 //! be compared bit for bit with a native one.
 //!
 //! Accuracy, measured by this module's tests against f64:
-//! - [`sqrt`]: micromath's bit-level estimate (up to about 6 % off) refined by
-//!   two Newton–Raphson steps; relative error below 2e-6 over [1e-12, 1e12].
+//! - [`inv_sqrt`]: micromath's bit-level estimate (up to about 3.5 % off)
+//!   refined by three Newton–Raphson steps, which need no division; relative
+//!   error below 1e-6 over [1e-12, 1e12]. [`sqrt`] is x times it.
 //! - [`cos`]: micromath's approximation as it is; absolute error below 2e-3,
-//!   exact at 0 and pi (so the bump function's edges are exact).
+//!   exact at 0 and pi.
 
 use micromath::F32;
 
-/// Square root of `x >= 0`: micromath's estimate refined by two Newton steps.
+/// 1 / sqrt(x) for x > 0: micromath's estimate refined by three Newton steps
+/// y <- y (3/2 - x y^2 / 2).
+///
+/// Returns infinity for 0 and NaN for negative or NaN input.
+///
+/// ```
+/// assert!((flocktune_firmware::math::inv_sqrt(4.0) - 0.5).abs() < 1e-6);
+/// ```
+#[inline]
+pub fn inv_sqrt(x: f32) -> f32 {
+    if x > 0.0 {
+        let mut y = F32(x).invsqrt().0;
+        let half_x = 0.5 * x;
+        y *= 1.5 - half_x * y * y;
+        y *= 1.5 - half_x * y * y;
+        y * (1.5 - half_x * y * y)
+    } else if x == 0.0 {
+        f32::INFINITY
+    } else {
+        f32::NAN
+    }
+}
+
+/// Square root of `x >= 0`, as x / sqrt(x) with [`inv_sqrt`].
 ///
 /// Returns 0 for 0 and NaN for negative or NaN input.
 ///
@@ -25,11 +49,10 @@ use micromath::F32;
 #[inline]
 pub fn sqrt(x: f32) -> f32 {
     if x == 0.0 {
-        return 0.0;
+        0.0
+    } else {
+        x * inv_sqrt(x)
     }
-    let mut y = F32(x).sqrt().0;
-    y = 0.5 * (y + x / y);
-    0.5 * (y + x / y)
 }
 
 /// Cosine, as micromath approximates it (absolute error below 2e-3).
@@ -49,22 +72,26 @@ mod tests {
         assert_eq!(sqrt(0.0), 0.0);
         assert!(sqrt(-1.0).is_nan());
         assert!(sqrt(f32::NAN).is_nan());
-        assert_eq!(sqrt(1.0), 1.0);
-        assert!((sqrt(25.0) - 5.0).abs() <= 5.0 * 2e-6);
-        assert!((sqrt(2.0) - core::f32::consts::SQRT_2).abs() <= core::f32::consts::SQRT_2 * 2e-6);
+        assert!((sqrt(1.0) - 1.0).abs() <= 1e-6);
+        assert!((sqrt(25.0) - 5.0).abs() <= 5.0 * 1e-6);
+        assert!((sqrt(2.0) - core::f32::consts::SQRT_2).abs() <= core::f32::consts::SQRT_2 * 1e-6);
+        assert_eq!(inv_sqrt(0.0), f32::INFINITY);
+        assert!(inv_sqrt(-4.0).is_nan());
+        assert!((inv_sqrt(0.25) - 2.0).abs() <= 2.0 * 1e-6);
     }
 
     #[test]
-    fn sqrt_relative_error_is_below_2e_6() {
+    fn sqrt_and_inv_sqrt_relative_error_is_below_1e_6() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let mut worst = 0.0f64;
+        let (mut worst_sqrt, mut worst_inv) = (0.0f64, 0.0f64);
         for _ in 0..200_000 {
             let x: f32 = 10f32.powf(rng.gen_range(-12.0..12.0));
             let exact = f64::from(x).sqrt();
-            let rel = ((f64::from(sqrt(x)) - exact) / exact).abs();
-            worst = worst.max(rel);
+            worst_sqrt = worst_sqrt.max(((f64::from(sqrt(x)) - exact) / exact).abs());
+            worst_inv = worst_inv.max(((f64::from(inv_sqrt(x)) * exact) - 1.0).abs());
         }
-        assert!(worst < 2e-6, "worst relative error {worst:e}");
+        assert!(worst_sqrt < 1e-6, "sqrt: worst relative error {worst_sqrt:e}");
+        assert!(worst_inv < 1e-6, "inv_sqrt: worst relative error {worst_inv:e}");
     }
 
     #[test]

@@ -103,9 +103,9 @@ mod tests {
         let shape =
             ObstacleShape::Wall { point: Vector::<2>::new(0.0, 5.0), normal: Vector::<2>::new(0.0, -2.0) };
         let b = BetaAgent::of(&state([3.0, 1.0], [1.0, 1.0]), &shape).unwrap();
-        assert_eq!(b.q, Vector::<2>::new(3.0, 5.0));
-        assert_eq!(b.p, Vector::<2>::new(1.0, 0.0));
-        assert_eq!(b.dist2, 16.0);
+        assert!((b.q - Vector::<2>::new(3.0, 5.0)).norm() < 1e-5);
+        assert!((b.p - Vector::<2>::new(1.0, 0.0)).norm() < 1e-5);
+        assert!((b.dist2 - 16.0).abs() < 1e-4);
     }
 
     #[test]
