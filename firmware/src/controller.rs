@@ -85,6 +85,15 @@ pub struct Controller<const D: usize, const N: usize, const K: usize> {
     total_dropped_obstacles: u32,
 }
 
+/// For a vector z with ||z||^2 = `dist2`: its sigma-norm ||z||_s and
+/// 1 / s with s = sqrt(1 + eps ||z||^2), so that sigma_eps(z) = z / s.
+#[inline]
+fn sigma_parts(dist2: f32, eps: f32) -> (f32, f32) {
+    let w = 1.0 + eps * dist2;
+    let inv_s = inv_sqrt(w);
+    (dist2 / (w * inv_s + 1.0), inv_s)
+}
+
 fn finite<const D: usize>(v: &Vector<D>) -> bool {
     v.iter().all(|c| c.is_finite())
 }
@@ -186,10 +195,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         let mut gradient = Vector::<D>::zeros();
         let mut consensus = Vector::<D>::zeros();
         for nb in self.neighbours.sorted() {
-            // s = sqrt(1 + eps ||z||^2); ||z||_s = ||z||^2 / (s + 1); n_ij = z / s.
-            let w = 1.0 + p.eps * nb.dist2;
-            let inv_s = inv_sqrt(w);
-            let z_sigma = nb.dist2 / (w * inv_s + 1.0);
+            let (z_sigma, inv_s) = sigma_parts(nb.dist2, p.eps);
             // a_ij = rho_h(||q_j - q_i||_s / r_a) is also phi_alpha's bump factor.
             let a_ij = law.alpha_bump.eval(z_sigma * law.inv_r_alpha);
             gradient += (nb.q - own.q) * (inv_s * a_ij * phi(z_sigma - law.d_alpha, p.a, p.b, law.c));
@@ -198,9 +204,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         let mut repulsion = Vector::<D>::zeros();
         let mut damping = Vector::<D>::zeros();
         for beta in self.obstacles.sorted() {
-            let w = 1.0 + p.eps * beta.dist2;
-            let inv_s = inv_sqrt(w);
-            let z_sigma = beta.dist2 / (w * inv_s + 1.0);
+            let (z_sigma, inv_s) = sigma_parts(beta.dist2, p.eps);
             // b_ik = rho_h(||qhat - q_i||_s / d_b) is also phi_beta's bump factor.
             let b_ik = law.beta_bump.eval(z_sigma * law.inv_d_beta);
             repulsion += (beta.q - own.q) * (inv_s * b_ik * (sigma1(z_sigma - law.d_beta) - 1.0));

@@ -326,3 +326,45 @@ proptest! {
         prop_assert!(out.u.norm() <= scale, "u = {:?}", out.u);
     }
 }
+
+proptest! {
+    /// The kept neighbours are the N nearest, and u does not depend on the
+    /// order in which the robot sensed its neighbours and obstacles: the
+    /// same set in reverse or rotated order gives bit-identical output.
+    #[test]
+    fn full_buffers_keep_the_nearest_and_output_is_order_independent(
+        own in finite_state::<2>(),
+        offsets in prop::collection::vec((prop::array::uniform2(-7.5f32..7.5), prop::array::uniform2(-10f32..10.0)), 0..24),
+        rotate in 0usize..24,
+    ) {
+        let nbs: Vec<AgentState<2>> = offsets
+            .iter()
+            .map(|(z, v)| AgentState { q: own.q + Vector::<2>::from(*z), p: Vector::<2>::from(*v) })
+            .collect();
+        let walls = [
+            ObstacleShape::Wall { point: own.q + Vector::<2>::new(0.0, 2.0), normal: Vector::<2>::new(0.0, -1.0) },
+            ObstacleShape::Wall { point: own.q + Vector::<2>::new(-3.0, 0.0), normal: Vector::<2>::new(1.0, 0.0) },
+            ObstacleShape::Sphere { centre: own.q + Vector::<2>::new(4.0, 4.0), radius: 3.0 },
+        ];
+        let target = AgentState { q: own.q + Vector::<2>::new(30.0, -5.0), p: Vector::<2>::new(1.0, 2.0) };
+        let mut a: Controller<2, 6, 2> = Controller::new(law(TargetTerm::Linear));
+        let mut b: Controller<2, 6, 2> = Controller::new(law(TargetTerm::Linear));
+        let out_a = run(&mut a, own, &nbs, &walls, &target);
+        let mut shuffled = nbs.clone();
+        shuffled.reverse();
+        let k = if shuffled.is_empty() { 0 } else { rotate % shuffled.len() };
+        shuffled.rotate_left(k);
+        let mut walls_b = walls;
+        walls_b.reverse();
+        let out_b = run(&mut b, own, &shuffled, &walls_b, &target);
+        prop_assert_eq!(out_a, out_b);
+        // The kept ones are the nearest in-range ones.
+        let r2 = 7.8f32 * 7.8;
+        let mut in_range: Vec<f32> =
+            nbs.iter().map(|n| (n.q - own.q).norm_squared()).filter(|d2| *d2 < r2).collect();
+        in_range.sort_by(f32::total_cmp);
+        let kept: Vec<f32> = a.neighbours().iter().map(|n| n.dist2).collect();
+        prop_assert_eq!(&kept[..], &in_range[..in_range.len().min(6)]);
+        prop_assert_eq!(usize::from(out_a.dropped_neighbours), in_range.len().saturating_sub(6));
+    }
+}

@@ -8,7 +8,6 @@
 use divan::counter::ItemsCount;
 use divan::Bencher;
 use flocktune::sim::{Integrator, RunSpec, Simulation};
-use flocktune_firmware::TargetTerm;
 use flocktune_shared::scenario::{Point, Scenario};
 use flocktune_shared::Gains;
 
@@ -18,20 +17,9 @@ fn spec(agents: usize, integrator: Integrator) -> RunSpec {
     let mut scenario = Scenario::paper_free();
     let side = 100.0 * (agents as f32 / 115.0).sqrt();
     scenario.spawn.max = Point::from_slice(&[side, side]).unwrap();
-    RunSpec {
-        params: scenario.params.validate().unwrap(),
-        gains: Gains::paper(115).unwrap().validate().unwrap(),
-        agents,
-        steps: 400,
-        dt: 0.02,
-        integrator,
-        target_term: TargetTerm::Linear,
-        seed: 1,
-        initial_positions: None,
-        robot_radius: 0.5,
-        record_trajectories: false,
-        scenario,
-    }
+    let params = scenario.params.validate().unwrap();
+    let gains = Gains::paper(115).unwrap().validate().unwrap();
+    RunSpec { integrator, ..RunSpec::new(scenario, params, gains, agents) }
 }
 
 fn bench_steps(bencher: Bencher, agents: usize, integrator: Integrator) {

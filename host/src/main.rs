@@ -139,9 +139,6 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         IntegratorArg::Symplectic => Integrator::Symplectic { substeps: args.substeps },
     };
     let spec = RunSpec {
-        params,
-        gains,
-        agents,
         steps: args.steps.unwrap_or(scenario.steps),
         dt: args.dt.unwrap_or(scenario.dt),
         integrator,
@@ -153,7 +150,7 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         initial_positions,
         robot_radius: args.robot_radius,
         record_trajectories: args.out.is_some(),
-        scenario,
+        ..RunSpec::new(scenario, params, gains, agents)
     };
     let out = sim::run(&spec)?;
     if let Some(dir) = &args.out {

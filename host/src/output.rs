@@ -24,6 +24,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// `,{prefix}x,{prefix}y(,{prefix}z)` for `d` dimensions.
+fn axis_columns(prefix: &str, d: usize) -> String {
+    ["x", "y", "z"][..d].iter().map(|a| format!(",{prefix}{a}")).collect()
+}
+
 fn opt(v: Option<f64>) -> String {
     v.map_or_else(String::new, |x| x.to_string())
 }
@@ -31,14 +36,7 @@ fn opt(v: Option<f64>) -> String {
 /// `metrics.csv`: one row per step.
 pub fn metrics_csv(out: &RunOutput) -> String {
     let d = out.summary.dimension;
-    let axes = ["x", "y", "z"];
-    let mut s = String::from("step,t");
-    for a in &axes[..d] {
-        let _ = write!(s, ",com_{a}");
-    }
-    for a in &axes[..d] {
-        let _ = write!(s, ",target_{a}");
-    }
+    let mut s = format!("step,t{}{}", axis_columns("com_", d), axis_columns("target_", d));
     s.push_str(
         ",com_error,target_distance_sum,min_pair_distance,colliding_pairs,min_obstacle_clearance,\
          edges,components,formation_variance,iteration_difference,dropped_neighbours,dropped_obstacles\n",
@@ -70,15 +68,7 @@ pub fn metrics_csv(out: &RunOutput) -> String {
 /// `trajectories.csv`: one row per step and robot.
 pub fn trajectories_csv(out: &RunOutput, values: &[f64]) -> String {
     let d = out.summary.dimension;
-    let axes = ["x", "y", "z"];
-    let mut s = String::from("step,robot");
-    for a in &axes[..d] {
-        let _ = write!(s, ",{a}");
-    }
-    for a in &axes[..d] {
-        let _ = write!(s, ",v{a}");
-    }
-    s.push('\n');
+    let mut s = format!("step,robot{}{}\n", axis_columns("", d), axis_columns("v", d));
     let n = out.summary.agents;
     for (row, state) in values.chunks_exact(2 * d).enumerate() {
         let _ = write!(s, "{},{}", out.steps[row / n].step, row % n);

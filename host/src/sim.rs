@@ -138,6 +138,27 @@ impl fmt::Display for SpecError {
 impl std::error::Error for SpecError {}
 
 impl RunSpec {
+    /// A run of a validated `scenario` with `agents` robots and `gains`, and
+    /// the defaults of `flocktune simulate`: the scenario's steps, dt and
+    /// parameters, the paper's integrator and linear target term, seed 1, a
+    /// random start, robot radius 0.5, no trajectories.
+    pub fn new(scenario: Scenario, params: ValidParams, gains: ValidGains, agents: usize) -> Self {
+        Self {
+            params,
+            gains,
+            agents,
+            steps: scenario.steps,
+            dt: scenario.dt,
+            integrator: Integrator::Paper,
+            target_term: TargetTerm::Linear,
+            seed: 1,
+            initial_positions: None,
+            robot_radius: 0.5,
+            record_trajectories: false,
+            scenario,
+        }
+    }
+
     /// Checks what the scenario's own validation does not cover.
     pub fn check(&self) -> Result<(), SpecError> {
         if !(self.dt.is_finite() && self.dt > 0.0) {

@@ -2,7 +2,6 @@
 #![deny(missing_docs)]
 
 use flocktune::sim::{Integrator, RunSpec};
-use flocktune_firmware::TargetTerm;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::Gains;
 
@@ -13,20 +12,8 @@ use flocktune_shared::Gains;
 /// If the paper has no Table I row for `agents`.
 pub fn paper_spec(scenario: Scenario, agents: usize, integrator: Integrator) -> RunSpec {
     let gains = Gains::paper(agents as u32).expect("a Table I row").validate().expect("valid Table I gains");
-    RunSpec {
-        params: scenario.params.validate().expect("valid paper parameters"),
-        gains,
-        agents,
-        steps: scenario.steps,
-        dt: scenario.dt,
-        integrator,
-        target_term: TargetTerm::Linear,
-        seed: 1,
-        initial_positions: None,
-        robot_radius: 0.5,
-        record_trajectories: false,
-        scenario,
-    }
+    let params = scenario.params.validate().expect("valid paper parameters");
+    RunSpec { integrator, ..RunSpec::new(scenario, params, gains, agents) }
 }
 
 /// Both integrators, as the paper's experiments are run with them.
