@@ -14,6 +14,7 @@
 //! - [`obstacle`]: beta-agents of spheres and walls;
 //! - [`buffer`]: the fixed-capacity nearest-first sensing buffer;
 //! - [`Controller`]: one robot's controller, capacities as const generics;
+//! - [`blob`]: the gain blob flashed onto a robot: encoding, decoding, validation;
 //! - [`math`]: the micromath-based scalar functions, and their measured accuracy.
 //!
 //! Parameters and gains are validated once ([`flocktune_shared::FlockParams::validate`],
@@ -22,6 +23,7 @@
 #![no_std]
 #![deny(missing_docs)]
 
+pub mod blob;
 pub mod blocks;
 pub mod buffer;
 pub mod controller;

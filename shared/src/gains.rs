@@ -1,6 +1,7 @@
 //! The six controller gains of equation (4) and their one-time validation.
 
 use core::fmt;
+use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
 /// The gains (c1a, c2a, c1b, c2b, c1t, c2t) of the control law, equation (4).
@@ -9,7 +10,7 @@ use serde::{Deserialize, Serialize};
 /// is the robot-robot (alpha) interaction, `b` the obstacle (beta) one, `t`
 /// the target (gamma) tracking. This field order is the genetic string
 /// `Omega = (c1a, c2a, c1b, c2b, c1t, c2t)` of the paper's section III.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
 #[serde(deny_unknown_fields)]
 pub struct Gains {
     /// c1 alpha: weight of the alpha-lattice gradient term.

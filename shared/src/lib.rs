@@ -8,6 +8,8 @@
 //!   [`ValidParams`];
 //! - [`Gains`]: the six gains of equation (4) of La & Sheng (2009),
 //!   validated once into [`ValidGains`]; the paper's Table I is [`TABLE_I`];
+//! - [`GainRecord`]: tuned gains with what they were tuned for, the
+//!   payload of a gain blob;
 //! - [`scenario`]: the description of an experiment (target path,
 //!   obstacles, spawn box, flock size).
 #![no_std]
@@ -15,7 +17,9 @@
 
 pub mod gains;
 pub mod params;
+pub mod record;
 pub mod scenario;
 
 pub use gains::{GainField, Gains, GainsError, ValidGains, TABLE_I};
 pub use params::{FlockParams, ParamField, ParamsError, ValidParams};
+pub use record::GainRecord;

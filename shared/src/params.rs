@@ -1,6 +1,7 @@
 //! Flocking parameters (SPEC section 1 and 2) and their one-time validation.
 
 use core::fmt;
+use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
 /// The flocking parameters of Olfati-Saber's alpha-lattice algorithm.
@@ -10,7 +11,7 @@ use serde::{Deserialize, Serialize};
 /// the paper is silent (d = r / 1.2, d' = 0.6 d, r' = 1.2 d').
 ///
 /// In a scenario file, fields left out take the paper's values.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FlockParams {
     /// Desired inter-robot distance d of the alpha-lattice (equation 3).
