@@ -4,11 +4,13 @@
 //! - [`grid`]: O(n) neighbour search;
 //! - [`metrics`]: CoM error, cost F (equation 7), formation, distances, components;
 //! - [`target`], [`world`]: the target's path and the obstacles;
-//! - [`stability`]: linear stability of the integrators at given gains.
+//! - [`stability`]: linear stability of the integrators at given gains;
+//! - [`optimize`]: the paper's genetic algorithm.
 #![deny(missing_docs)]
 
 pub mod grid;
 pub mod metrics;
+pub mod optimize;
 pub mod sim;
 pub mod stability;
 pub mod target;

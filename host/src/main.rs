@@ -1,6 +1,8 @@
 //! `flocktune`: simulate flocks of firmware flocking controllers.
 
+mod blobs;
 mod input;
+mod optimize_cli;
 mod output;
 
 use anyhow::{bail, Context, Result};
@@ -25,24 +27,60 @@ struct Cli {
 enum Command {
     /// Simulate a flock tracking a moving target (La & Sheng 2009).
     Simulate(SimulateArgs),
+    /// Tune the six gains with the paper's genetic algorithm; write gain blobs.
+    Optimize(optimize_cli::OptimizeArgs),
+    /// Print every field of a gain blob (non-zero exit for a bad blob).
+    Inspect {
+        /// The blob.
+        blob: PathBuf,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Turn a TOML gains file (a blob's twin) into a gain blob.
+    Pack {
+        /// The TOML file: dimension, agents, [gains], optionally scenario, fitness, seed, [params].
+        gains: PathBuf,
+        /// The blob to write.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Print the linear stability of both integrators at the given gains and dt.
     Stability(StabilityArgs),
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum IntegratorArg {
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub(crate) enum IntegratorArg {
     /// The paper's update: q += dt p + dt^2/2 u, p = (q_new - q) / dt.
     Paper,
     /// u held over dt, physics in semi-implicit Euler sub-steps.
     Symplectic,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum TargetTermArg {
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub(crate) enum TargetTermArg {
     /// -c1t (q_i - q_t) - c2t (p_i - p_t), the paper's equation (4).
     Linear,
     /// -c1t sigma_1(q_i - q_t) - c2t (p_i - p_t), Olfati-Saber's bounded pull.
     Bounded,
+}
+
+impl IntegratorArg {
+    pub(crate) fn with_substeps(self, substeps: u32) -> Integrator {
+        match self {
+            Self::Paper => Integrator::Paper,
+            Self::Symplectic => Integrator::Symplectic { substeps },
+        }
+    }
+}
+
+impl TargetTermArg {
+    pub(crate) fn term(self) -> TargetTerm {
+        match self {
+            Self::Linear => TargetTerm::Linear,
+            Self::Bounded => TargetTerm::Bounded,
+        }
+    }
 }
 
 #[derive(clap::Args)]
@@ -62,7 +100,7 @@ struct SimulateArgs {
     /// Controller period dt [default: the scenario's].
     #[arg(long, allow_negative_numbers = true)]
     dt: Option<f64>,
-    /// `paper` (the Table I row for the flock size) or a TOML gains file.
+    /// `paper` (the Table I row for the flock size), a gain blob, or a TOML gains file.
     #[arg(long, default_value = "paper")]
     gains: String,
     /// CSV of start positions, one `x,y` (or `x,y,z`) line per robot.
@@ -120,6 +158,9 @@ fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Simulate(args) => simulate(args),
+        Command::Optimize(args) => optimize_cli::optimize(args),
+        Command::Inspect { blob, json } => blobs::inspect(&blob, json),
+        Command::Pack { gains, output } => blobs::pack(&gains, &output),
         Command::Stability(args) => stability_table(args),
     }
 }
@@ -132,20 +173,31 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         (None, Some(rows)) => rows.len(),
         (None, None) => scenario.agents as usize,
     };
-    let gains = input::load_gains(&args.gains, agents)?;
-    let params = scenario.params.validate().context("invalid flocking parameters")?;
-    let integrator = match args.integrator {
-        IntegratorArg::Paper => Integrator::Paper,
-        IntegratorArg::Symplectic => Integrator::Symplectic { substeps: args.substeps },
+    let loaded = input::load_gains(&args.gains, agents)?;
+    let gains = loaded.gains;
+    let params = match loaded.params {
+        Some(blob_params) => {
+            if blob_params.get() != &scenario.params {
+                eprintln!("note: using the flocking parameters stored with the gains, not the scenario's");
+            }
+            blob_params
+        }
+        None => scenario.params.validate().context("invalid flocking parameters")?,
     };
+    if let Some((n, m)) = loaded.tuned_for {
+        if n as usize != agents || m != scenario.dimension {
+            eprintln!(
+                "note: the gains were tuned for {n} robots in {m}-D; simulating {agents} in {}-D",
+                scenario.dimension
+            );
+        }
+    }
+    let integrator = args.integrator.with_substeps(args.substeps);
     let spec = RunSpec {
         steps: args.steps.unwrap_or(scenario.steps),
         dt: args.dt.unwrap_or(scenario.dt),
         integrator,
-        target_term: match args.target_term {
-            TargetTermArg::Linear => TargetTerm::Linear,
-            TargetTermArg::Bounded => TargetTerm::Bounded,
-        },
+        target_term: args.target_term.term(),
         seed: args.seed,
         initial_positions,
         robot_radius: args.robot_radius,
@@ -195,14 +247,9 @@ fn stability_table(args: StabilityArgs) -> Result<()> {
     if !(args.dt.is_finite() && args.dt > 0.0) {
         bail!("--dt must be a positive finite number");
     }
-    let gains = input::load_gains(&args.gains, args.agents)?;
-    let modes = stability::modes(
-        gains.get(),
-        &flocktune_shared::FlockParams::PAPER,
-        args.dt,
-        args.substeps,
-        args.neighbours,
-    );
+    let loaded = input::load_gains(&args.gains, args.agents)?;
+    let params = loaded.params.map_or(flocktune_shared::FlockParams::PAPER, |p| *p.get());
+    let modes = stability::modes(loaded.gains.get(), &params, args.dt, args.substeps, args.neighbours);
     println!("dt = {}, symplectic sub-steps = {}; stable when rho < 1", args.dt, args.substeps);
     println!(
         "{:<52} {:>10} {:>9} {:>11} {:>15}",

@@ -8,7 +8,7 @@
 
 use crate::grid::Grid;
 use crate::metrics::{Measurement, Recorder, RunOutput};
-use crate::target::{target_position, target_velocity, world_point, WorldVector};
+use crate::target::{target_position, target_velocity, WorldVector};
 use crate::world::{sensed_vector, WorldObstacle};
 use flocktune_firmware::{AgentState, ControlLaw, Controller, Status, TargetTerm};
 use flocktune_shared::scenario::{Scenario, TargetPath};
@@ -191,17 +191,18 @@ impl RunSpec {
     }
 }
 
-/// Random start positions: uniform in the scenario's spawn box, from `seed`.
-pub fn random_positions<const D: usize>(
-    scenario: &Scenario,
-    agents: usize,
-    seed: u64,
-) -> Vec<WorldVector<D>> {
+/// Random start positions: uniform in the scenario's spawn box, from `seed`,
+/// one row of `dimension` coordinates per robot.
+pub fn random_layout(scenario: &Scenario, agents: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let lo = world_point::<D>(&scenario.spawn.min);
-    let hi = world_point::<D>(&scenario.spawn.max);
+    let (lo, hi) = (&scenario.spawn.min, &scenario.spawn.max);
     (0..agents)
-        .map(|_| WorldVector::<D>::from_fn(|k, _| lo[k] + (hi[k] - lo[k]) * rng.gen::<f64>()))
+        .map(|_| {
+            lo.iter()
+                .zip(hi)
+                .map(|(&l, &h)| f64::from(l) + (f64::from(h) - f64::from(l)) * rng.gen::<f64>())
+                .collect()
+        })
         .collect()
 }
 
@@ -262,7 +263,10 @@ impl<const D: usize> Simulation<D> {
     pub fn start_positions(spec: &RunSpec) -> Vec<WorldVector<D>> {
         match &spec.initial_positions {
             Some(rows) => rows.iter().map(|r| WorldVector::<D>::from_fn(|k, _| r[k])).collect(),
-            None => random_positions::<D>(&spec.scenario, spec.agents, spec.seed),
+            None => random_layout(&spec.scenario, spec.agents, spec.seed)
+                .iter()
+                .map(|r| WorldVector::<D>::from_fn(|k, _| r[k]))
+                .collect(),
         }
     }
 
