@@ -228,3 +228,88 @@ fn every_example_scenario_file_runs() {
     }
     assert!(seen >= 5);
 }
+
+const TWIN: &str = r#"
+dimension = 2
+agents = 20
+scenario = "hand-tuned"
+[gains]
+c1a = 30.0
+c2a = 20.0
+c1b = 900.0
+c2b = 50.0
+c1t = 45.0
+c2t = 30.0
+"#;
+
+#[test]
+fn pack_inspect_and_simulate_with_a_blob() {
+    let dir = tempfile::tempdir().unwrap();
+    let twin = write(dir.path(), "twin.toml", TWIN);
+    let blob = dir.path().join("g.blob");
+    let b = blob.to_str().unwrap();
+    let out = flocktune(&["pack", &twin, "-o", b]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let bytes = std::fs::read(&blob).unwrap();
+    assert!(bytes.starts_with(b"FTGB"));
+
+    let text = flocktune(&["inspect", b]);
+    let shown = String::from_utf8_lossy(&text.stdout);
+    assert!(text.status.success());
+    for needle in
+        ["CRC ok", "20 robots in 2-D", "`hand-tuned`", "fitness F      unknown", "c1b 900", "r_obs 4.68"]
+    {
+        assert!(shown.contains(needle), "{needle} not in {shown}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_slice(&flocktune(&["inspect", b, "--json"]).stdout).unwrap();
+    assert_eq!(json["gains"]["c2b"], 50.0);
+    assert_eq!(json["agents"], 20);
+    assert!(json["fitness"].is_null());
+
+    let sim = flocktune(&["simulate", "--gains", b, "--steps", "20", "--json"]);
+    assert!(sim.status.success(), "{}", stderr(&sim));
+    let v: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    assert_eq!(v["gains"]["c1t"], 45.0);
+    assert_eq!(v["agents"], 115);
+    assert!(stderr(&sim).contains("tuned for 20 robots"), "a mismatch is pointed out");
+}
+
+#[test]
+fn bad_blobs_are_refused_with_the_defect_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let twin = write(dir.path(), "twin.toml", TWIN);
+    let good = dir.path().join("g.blob");
+    assert!(flocktune(&["pack", &twin, "-o", good.to_str().unwrap()]).status.success());
+    let bytes = std::fs::read(&good).unwrap();
+    let variant = |name: &str, b: &[u8]| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, b).unwrap();
+        p.to_str().unwrap().to_owned()
+    };
+    let mut corrupt = bytes.clone();
+    corrupt[20] ^= 0xff;
+    let mut version = bytes.clone();
+    version[4] = 9;
+    let mut trailing = bytes.clone();
+    trailing.push(7);
+    for (file, needle) in [
+        (variant("corrupt.blob", &corrupt), "corrupt gain blob: CRC"),
+        (variant("short.blob", &bytes[..30]), "truncated gain blob"),
+        (variant("version.blob", &version), "version 9 is not supported"),
+        (variant("trailing.blob", &trailing), "1 trailing bytes"),
+    ] {
+        fails_with(&["inspect", &file], &[needle]);
+        fails_with(&["simulate", "--gains", &file, "--steps", "5"], &[needle]);
+    }
+    let text = variant("text.blob", b"hello world, not a blob");
+    fails_with(&["inspect", &text], &["bad magic"]);
+    fails_with(&["simulate", "--gains", &text, "--steps", "5"], &["malformed gains file"]);
+    fails_with(&["inspect", "/nonexistent.blob"], &["cannot read"]);
+    let unordered = write(dir.path(), "bad.toml", &TWIN.replace("c1t = 45.0", "c1t = 4500.0"));
+    fails_with(&["pack", &unordered, "-o", good.to_str().unwrap()], &["c1a < c1t < c1b"]);
+    let wrong_dim = write(dir.path(), "dim.toml", &TWIN.replace("dimension = 2", "dimension = 5"));
+    fails_with(&["pack", &wrong_dim, "-o", good.to_str().unwrap()], &["dimension 5"]);
+    // A refused pack leaves the existing blob alone.
+    assert_eq!(std::fs::read(&good).unwrap(), bytes);
+}
