@@ -93,6 +93,9 @@ pub struct Summary {
     pub robot_radius: f64,
     /// Distinct pairs that came closer than twice the robot radius.
     pub collisions: usize,
+    /// Of those, pairs that were not already that close at step 0: the
+    /// collisions the controller caused (what `optimize --require-safe` rejects).
+    pub collisions_after_start: usize,
     /// First step with a collision.
     pub first_collision_step: Option<u32>,
     /// Smallest signed clearance to any obstacle over the run (negative: inside).
@@ -134,6 +137,7 @@ pub struct Recorder {
     steps: Vec<StepMetrics>,
     trajectories: Option<Vec<f64>>,
     collided: BTreeSet<(u32, u32)>,
+    collided_at_start: BTreeSet<(u32, u32)>,
     hit_obstacle: Vec<bool>,
     collision_range: f64,
     range: f64,
@@ -166,6 +170,7 @@ impl Recorder {
                 min_pair_distance: None,
                 robot_radius: spec.robot_radius,
                 collisions: 0,
+                collisions_after_start: 0,
                 first_collision_step: None,
                 min_obstacle_clearance: None,
                 obstacle_clearances: vec![f64::INFINITY; spec.scenario.obstacles.len()],
@@ -181,6 +186,7 @@ impl Recorder {
             steps: Vec::with_capacity(spec.steps as usize + 1),
             trajectories: spec.record_trajectories.then(Vec::new),
             collided: BTreeSet::new(),
+            collided_at_start: BTreeSet::new(),
             hit_obstacle: vec![false; spec.agents],
             collision_range: 2.0 * spec.robot_radius,
             range: f64::from(spec.params.get().r),
@@ -208,7 +214,11 @@ impl Recorder {
             min_pair = Some(min_pair.map_or(dist, |m: f64| m.min(dist)));
             if dist < self.collision_range {
                 colliding += 1;
-                self.collided.insert((i as u32, j as u32));
+                let pair = (i as u32, j as u32);
+                self.collided.insert(pair);
+                if step == 0 {
+                    self.collided_at_start.insert(pair);
+                }
             }
             let (a, b) = (scratch.find(i as u32), scratch.find(j as u32));
             if a != b {
@@ -278,6 +288,7 @@ impl Recorder {
         let s = &mut self.summary;
         s.cost_f = cost_f(&self.steps.iter().map(|m| m.target_distance_sum).collect::<Vec<_>>(), s.dt);
         s.collisions = self.collided.len();
+        s.collisions_after_start = self.collided.difference(&self.collided_at_start).count();
         s.robots_hit_obstacles = self.hit_obstacle.iter().filter(|h| **h).count();
         if let Some(last) = self.steps.last() {
             s.final_components = last.components;

@@ -37,7 +37,8 @@ pub enum Verdict {
     NotConverged,
     /// On some layout the state became non-finite.
     Diverged,
-    /// With `--require-safe`: on some layout two robots collided.
+    /// With `--require-safe`: on some layout two robots collided that were
+    /// not already that close in the random start.
     Collision,
     /// With `--require-safe`: on some layout a robot touched an obstacle.
     Obstacle,
@@ -134,7 +135,7 @@ impl Problem {
             Verdict::Diverged
         } else if !converged(&out, &self.thresholds) {
             Verdict::NotConverged
-        } else if self.require_safe && s.collisions > 0 {
+        } else if self.require_safe && s.collisions_after_start > 0 {
             Verdict::Collision
         } else if self.require_safe && s.robots_hit_obstacles > 0 {
             Verdict::Obstacle

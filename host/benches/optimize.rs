@@ -1,0 +1,46 @@
+//! One full default optimisation (`flocktune optimize`: 45 robots on
+//! `paper-free`, M = 15, K = 10, G = 15, one layout, seed 1), in simulations
+//! per second, with one thread and with all cores. Figures: `docs/benchmarks.md`.
+
+use divan::counter::ItemsCount;
+use divan::Bencher;
+use flocktune::optimize::fitness::{Problem, Thresholds};
+use flocktune::optimize::{derive_seed, Ga, GaConfig, GaState};
+use flocktune::sim::{random_layout, RunSpec};
+use flocktune_shared::scenario::Scenario;
+use flocktune_shared::Gains;
+
+fn problem() -> Problem {
+    let scenario = Scenario::paper_free();
+    let params = scenario.params.validate().unwrap();
+    let gains = Gains::paper(45).unwrap().validate().unwrap();
+    Problem {
+        layouts: vec![random_layout(&scenario, 45, derive_seed(1, 45, 1))],
+        template: RunSpec::new(scenario, params, gains, 45),
+        thresholds: Thresholds::default(),
+        require_safe: false,
+    }
+}
+
+fn optimise(config: &GaConfig, problem: &Problem) -> GaState {
+    let ga = Ga::new(config, problem).unwrap();
+    let mut state = ga.start(derive_seed(1, 45, 0)).unwrap();
+    while !ga.finished(&state) {
+        ga.step(&mut state).unwrap();
+    }
+    state
+}
+
+#[divan::bench(args = [1, 2], sample_count = 3)]
+fn default_optimisation(bencher: Bencher, threads: usize) {
+    let (config, problem) = (GaConfig::default(), problem());
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let simulations = pool.install(|| optimise(&config, &problem)).evaluations;
+    bencher
+        .counter(ItemsCount::new(simulations))
+        .bench_local(|| pool.install(|| optimise(&config, &problem)));
+}
+
+fn main() {
+    divan::main();
+}
