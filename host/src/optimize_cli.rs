@@ -219,6 +219,7 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
                 .progress_chars("=> "),
         );
         bar.set_prefix(format!("{agents} robots"));
+        bar.set_message("simulating the initial population");
         let started = Instant::now();
         let evals_before = resumed.as_ref().map_or(0, |s| s.evaluations);
         let mut state = match resumed {
@@ -244,12 +245,12 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
         });
         let best = &state.population[0];
         eprintln!(
-            "{agents} robots: best F {:.5} (worst layout {:.5}) after {} generations, {} simulations, {} rejected, {:.1} s",
+            "{agents} robots: best F {:.5} (worst layout {:.5}) after {} generations, {} strings simulated, {}, {:.1} s",
             best.eval.mean,
             best.eval.worst,
             state.generation,
             state.evaluations,
-            state.rejections.total(),
+            rejection_summary(&state.rejections),
             started.elapsed().as_secs_f64()
         );
         results.push(SizeResult { agents, state, paper });
@@ -260,6 +261,18 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     }
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+fn rejection_summary(r: &flocktune::optimize::fitness::Rejections) -> String {
+    format!(
+        "{} rejected ({} not converged, {} diverged, {} collided, {} touched an obstacle, {} invalid)",
+        r.total(),
+        r.not_converged,
+        r.diverged,
+        r.collision,
+        r.obstacle,
+        r.invalid_gains
+    )
 }
 
 fn save_checkpoint(out: &Path, fingerprint: &Fingerprint, state: &GaState) -> Result<()> {
@@ -345,6 +358,16 @@ fn write_outputs(
             &args.out.join(format!("gains-{}.toml", r.agents)),
             blobs::twin_toml(&record, &blob_name)?.as_bytes(),
         )?;
+    }
+    md.push('\n');
+    for r in results {
+        let _ = writeln!(
+            md,
+            "- {} robots: {} strings simulated, {}.",
+            r.agents,
+            r.state.evaluations,
+            rejection_summary(&r.state.rejections)
+        );
     }
     output::write_atomic(&args.out.join("history.csv"), history.as_bytes())?;
     output::write_atomic(&args.out.join("table.md"), md.as_bytes())?;
