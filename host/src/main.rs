@@ -1,6 +1,7 @@
 //! `flocktune`: simulate flocks of firmware flocking controllers.
 
 mod blobs;
+mod flash;
 mod input;
 mod optimize_cli;
 mod output;
@@ -42,6 +43,18 @@ enum Command {
         /// The TOML file: dimension, agents, [gains], optionally scenario, fitness, seed, [params].
         gains: PathBuf,
         /// The blob to write.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Write a gain blob into the gain slot of a firmware image (ELF).
+    Flash {
+        /// The firmware image.
+        #[arg(long)]
+        image: PathBuf,
+        /// The gain blob.
+        #[arg(long)]
+        gains: PathBuf,
+        /// The image to write, with the gains in its slot.
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -161,6 +174,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Optimize(args) => optimize_cli::optimize(args),
         Command::Inspect { blob, json } => blobs::inspect(&blob, json),
         Command::Pack { gains, output } => blobs::pack(&gains, &output),
+        Command::Flash { image, gains, output } => flash::flash(&image, &gains, &output),
         Command::Stability(args) => stability_table(args),
     }
 }

@@ -1,0 +1,50 @@
+//! CMSDK UART0 of mps2-an386 (0x4000_4000), polled.
+
+const BASE: usize = 0x4000_4000;
+const DATA: *mut u32 = BASE as *mut u32;
+const STATE: *mut u32 = (BASE + 0x04) as *mut u32;
+const CTRL: *mut u32 = (BASE + 0x08) as *mut u32;
+const BAUDDIV: *mut u32 = (BASE + 0x10) as *mut u32;
+
+const TX_FULL: u32 = 1 << 0;
+const TX_ENABLE: u32 = 1 << 0;
+const RX_ENABLE: u32 = 1 << 1;
+
+/// The UART, enabled for transmit and receive.
+pub struct Uart0(());
+
+impl Uart0 {
+    /// Enables the UART. Call once, at boot.
+    pub fn take() -> Self {
+        // SAFETY: fixed MMIO registers of the CMSDK UART; single-threaded boot code.
+        unsafe {
+            core::ptr::write_volatile(BAUDDIV, 16);
+            core::ptr::write_volatile(CTRL, TX_ENABLE | RX_ENABLE);
+        }
+        Self(())
+    }
+
+    /// Sends one byte, waiting while the transmit buffer is full.
+    pub fn write_byte(&mut self, b: u8) {
+        // SAFETY: as in `take`.
+        unsafe {
+            while core::ptr::read_volatile(STATE) & TX_FULL != 0 {}
+            core::ptr::write_volatile(DATA, u32::from(b));
+        }
+    }
+
+    /// Waits until the last byte has left the transmit buffer.
+    pub fn flush(&mut self) {
+        // SAFETY: as in `take`.
+        unsafe { while core::ptr::read_volatile(STATE) & TX_FULL != 0 {} }
+    }
+}
+
+impl core::fmt::Write for Uart0 {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        for b in s.bytes() {
+            self.write_byte(b);
+        }
+        Ok(())
+    }
+}
