@@ -15,6 +15,7 @@
 //! - [`buffer`]: the fixed-capacity nearest-first sensing buffer;
 //! - [`Controller`]: one robot's controller, capacities as const generics;
 //! - [`blob`]: the gain blob flashed onto a robot: encoding, decoding, validation;
+//! - [`link`], [`hil`]: the serial framing and the robot's side of hardware-in-the-loop;
 //! - [`math`]: the micromath-based scalar functions, and their measured accuracy.
 //!
 //! Parameters and gains are validated once ([`flocktune_shared::FlockParams::validate`],
@@ -27,7 +28,9 @@ pub mod blob;
 pub mod blocks;
 pub mod buffer;
 pub mod controller;
+pub mod hil;
 pub mod law;
+pub mod link;
 pub mod math;
 pub mod neighbour;
 pub mod obstacle;

@@ -41,6 +41,19 @@ pub fn find_slot(elf: &[u8]) -> Result<Slot> {
 
 /// `flocktune flash --image ELF --gains BLOB -o OUT`.
 pub fn flash(image: &Path, gains: &Path, output: &Path) -> Result<()> {
+    let (bytes, slot) = write_slot(image, gains, output)?;
+    println!(
+        "wrote {}: {bytes} bytes of gains at {:#010x} (slot of {} bytes)",
+        output.display(),
+        slot.address,
+        slot.len
+    );
+    Ok(())
+}
+
+/// Writes the validated blob `gains` into the slot of `image`, as `output`;
+/// returns the blob's length and the slot.
+pub fn write_slot(image: &Path, gains: &Path, output: &Path) -> Result<(usize, Slot)> {
     let blob = std::fs::read(gains).with_context(|| format!("cannot read {}", gains.display()))?;
     flocktune_firmware::blob::decode(&blob)
         .with_context(|| format!("{} is not a valid gain blob", gains.display()))?;
@@ -54,12 +67,5 @@ pub fn flash(image: &Path, gains: &Path, output: &Path) -> Result<()> {
     sector.fill(0xFF);
     sector[..blob.len()].copy_from_slice(&blob);
     crate::output::write_atomic(output, &elf)?;
-    println!(
-        "wrote {}: {} bytes of gains at {:#010x} (slot of {} bytes)",
-        output.display(),
-        blob.len(),
-        slot.address,
-        slot.len
-    );
-    Ok(())
+    Ok((blob.len(), slot))
 }

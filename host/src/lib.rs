@@ -2,6 +2,7 @@
 //!
 //! - [`sim`]: the simulator and its integrators;
 //! - [`grid`]: O(n) neighbour search;
+//! - [`hil`]: robots controlled by firmware images under QEMU;
 //! - [`metrics`]: CoM error, cost F (equation 7), formation, distances, components;
 //! - [`target`], [`world`]: the target's path and the obstacles;
 //! - [`stability`]: linear stability of the integrators at given gains;
@@ -9,6 +10,7 @@
 #![deny(missing_docs)]
 
 pub mod grid;
+pub mod hil;
 pub mod metrics;
 pub mod optimize;
 pub mod sim;

@@ -2,6 +2,7 @@
 
 mod blobs;
 mod flash;
+mod hil_cli;
 mod input;
 mod optimize_cli;
 mod output;
@@ -58,6 +59,8 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Run a scenario with some robots controlled by firmware images under QEMU.
+    Hil(hil_cli::HilArgs),
     /// Print the linear stability of both integrators at the given gains and dt.
     Stability(StabilityArgs),
 }
@@ -97,7 +100,7 @@ impl TargetTermArg {
 }
 
 #[derive(clap::Args)]
-struct SimulateArgs {
+pub(crate) struct SimulateArgs {
     /// Built-in scenario (paper-free, paper-obstacles) or a TOML scenario file.
     #[arg(long, default_value = "paper-free")]
     scenario: String,
@@ -175,11 +178,13 @@ fn run(cli: Cli) -> Result<()> {
         Command::Inspect { blob, json } => blobs::inspect(&blob, json),
         Command::Pack { gains, output } => blobs::pack(&gains, &output),
         Command::Flash { image, gains, output } => flash::flash(&image, &gains, &output),
+        Command::Hil(args) => hil_cli::hil(args),
         Command::Stability(args) => stability_table(args),
     }
 }
 
-fn simulate(args: SimulateArgs) -> Result<()> {
+/// The run `simulate` (and `hil`) performs for these arguments, validated.
+pub(crate) fn build_spec(args: &SimulateArgs) -> Result<RunSpec> {
     let scenario = input::load_scenario(&args.scenario)?;
     let initial_positions = args.initial_positions.as_deref().map(input::load_positions).transpose()?;
     let agents = match (args.agents, &initial_positions) {
@@ -218,6 +223,11 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         record_trajectories: args.out.is_some(),
         ..RunSpec::new(scenario, params, gains, agents)
     };
+    Ok(spec)
+}
+
+fn simulate(args: SimulateArgs) -> Result<()> {
+    let spec = build_spec(&args)?;
     let out = sim::run(&spec)?;
     if let Some(dir) = &args.out {
         output::write_run(dir, &out)?;

@@ -10,7 +10,8 @@ use crate::grid::Grid;
 use crate::metrics::{Measurement, Recorder, RunOutput};
 use crate::target::{target_position, target_velocity, WorldVector};
 use crate::world::{sensed_vector, WorldObstacle};
-use flocktune_firmware::{AgentState, ControlLaw, Controller, Status, TargetTerm};
+use flocktune_firmware::{AgentState, ControlLaw, Controller, ObstacleShape, Status, TargetTerm};
+use flocktune_shared::frame::{ControlFrame, ObstacleFrame, SenseFrame, StateFrame, FRAME_OBSTACLES};
 use flocktune_shared::scenario::{Scenario, TargetPath};
 use flocktune_shared::{ValidGains, ValidParams};
 use rand::{Rng, SeedableRng};
@@ -206,6 +207,55 @@ pub fn random_layout(scenario: &Scenario, agents: usize, seed: u64) -> Vec<Vec<f
         .collect()
 }
 
+/// Controllers outside the simulator (hardware in the loop) for some robots.
+///
+/// For each robot it handles, the simulator first runs that robot's native
+/// controller's sensing (so the frame holds exactly the neighbours the
+/// native controller keeps, nearest first), then hands the frame over. A
+/// `None` answer (a failed link) falls back to the native controller's u.
+pub trait Remote {
+    /// Whether robot `robot` is controlled remotely.
+    fn handles(&self, robot: usize) -> bool;
+    /// The remote controller's answer to one sense frame.
+    fn control(&mut self, robot: usize, step: u32, frame: &SenseFrame) -> Option<ControlFrame>;
+}
+
+fn state_frame<const D: usize>(
+    q: &flocktune_firmware::Vector<D>,
+    p: &flocktune_firmware::Vector<D>,
+) -> StateFrame {
+    let mut s = StateFrame::default();
+    s.q[..D].copy_from_slice(q.as_slice());
+    s.p[..D].copy_from_slice(p.as_slice());
+    s
+}
+
+fn obstacle_frame<const D: usize>(shape: &ObstacleShape<D>) -> ObstacleFrame {
+    let v = |x: &flocktune_firmware::Vector<D>| {
+        let mut a = [0.0f32; 3];
+        a[..D].copy_from_slice(x.as_slice());
+        a
+    };
+    match shape {
+        ObstacleShape::Sphere { centre, radius } => {
+            ObstacleFrame::Sphere { centre: v(centre), radius: *radius }
+        }
+        ObstacleShape::Wall { point, normal } => ObstacleFrame::Wall { point: v(point), normal: v(normal) },
+    }
+}
+
+/// No remote controllers: every robot runs its native controller.
+pub struct NoRemote;
+
+impl Remote for NoRemote {
+    fn handles(&self, _: usize) -> bool {
+        false
+    }
+    fn control(&mut self, _: usize, _: u32, _: &SenseFrame) -> Option<ControlFrame> {
+        None
+    }
+}
+
 /// A flock of robots in a world, advanced one controller period at a time.
 #[derive(Clone)]
 pub struct Simulation<const D: usize> {
@@ -325,6 +375,11 @@ impl<const D: usize> Simulation<D> {
 
     /// Runs every robot's controller on what it senses now (fills u).
     pub fn compute_controls(&mut self) {
+        self.compute_controls_with(&mut NoRemote);
+    }
+
+    /// Like [`Simulation::compute_controls`], with some robots controlled by `remote`.
+    pub fn compute_controls_with<R: Remote + ?Sized>(&mut self, remote: &mut R) {
         let (qt, pt) = self.target_state();
         let target = AgentState { q: sensed_vector(&qt), p: sensed_vector(&pt) };
         // What each robot broadcasts, in f32, laid out in the grid's bucket
@@ -345,16 +400,36 @@ impl<const D: usize> Simulation<D> {
             grid.for_each_candidate_slot(i, |k| {
                 ctl.sense_neighbour(sensed[k]);
             });
+            let mut frame_obstacles = heapless::Vec::<ObstacleFrame, FRAME_OBSTACLES>::new();
             for ob in &self.obstacles {
                 if ob.clearance(&qi).abs() < obstacle_range {
                     ctl.sense_obstacle(&ob.sensed);
+                    let _ = frame_obstacles.push(obstacle_frame(&ob.sensed));
                 }
             }
+            let remote_u = match remote.handles(i) {
+                true => {
+                    let own = sensed_vector(&qi);
+                    let frame = SenseFrame {
+                        seq: 0,
+                        dimension: D as u8,
+                        own: state_frame(&own, &sensed_vector(&p[i])),
+                        target: state_frame(&target.q, &target.p),
+                        neighbours: ctl.neighbours().iter().map(|n| state_frame(&n.q, &n.p)).collect(),
+                        obstacles: frame_obstacles,
+                    };
+                    remote.control(i, self.step, &frame)
+                }
+                false => None,
+            };
             let out = ctl.control(&target);
             non_finite += u64::from(out.status != Status::Ok);
             dropped.0 += u32::from(out.dropped_neighbours);
             dropped.1 += u32::from(out.dropped_obstacles);
-            *u = out.u.cast::<f64>();
+            *u = match remote_u {
+                Some(reply) => flocktune_firmware::Vector::<D>::from_fn(|k, _| reply.u[k]).cast::<f64>(),
+                None => out.u.cast::<f64>(),
+            };
         }
         self.last_dropped = dropped;
         self.non_finite_controls += non_finite;
@@ -403,20 +478,25 @@ impl<const D: usize> Simulation<D> {
 
 /// Runs a whole experiment, measuring every step.
 pub fn run(spec: &RunSpec) -> Result<RunOutput, SpecError> {
+    run_with(spec, &mut NoRemote)
+}
+
+/// Runs a whole experiment with some robots controlled by `remote`.
+pub fn run_with<R: Remote + ?Sized>(spec: &RunSpec, remote: &mut R) -> Result<RunOutput, SpecError> {
     spec.check()?;
     Ok(match spec.scenario.dimension {
-        2 => run_in::<2>(spec),
-        _ => run_in::<3>(spec),
+        2 => run_in::<2, R>(spec, remote),
+        _ => run_in::<3, R>(spec, remote),
     })
 }
 
-fn run_in<const D: usize>(spec: &RunSpec) -> RunOutput {
+fn run_in<const D: usize, R: Remote + ?Sized>(spec: &RunSpec, remote: &mut R) -> RunOutput {
     let mut sim = Simulation::<D>::new(spec, Simulation::<D>::start_positions(spec));
     let mut recorder = Recorder::new(spec, D);
     let mut measurement = Measurement::new(sim.positions().len());
     recorder.record(&mut measurement, &sim, None);
     for _ in 0..spec.steps {
-        sim.compute_controls();
+        sim.compute_controls_with(remote);
         let e = sim.integrate();
         if !sim.is_finite() {
             recorder.diverged(sim.step_index());

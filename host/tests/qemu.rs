@@ -6,10 +6,15 @@
 //! `bash .ci/run` provides both. Without them the tests say so and pass
 //! locally, but fail under CI (`CI` set).
 
+use flocktune::hil::{Fault, HilError, HilRemote, QemuLink};
+use flocktune::sim::{run, run_with, Remote, RunSpec};
+use flocktune_firmware::hil::Responder;
+use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame, StateFrame};
+use flocktune_shared::scenario::Scenario;
+use flocktune_shared::Gains;
 use object::{Object, ObjectSection};
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 fn image() -> Option<PathBuf> {
@@ -25,31 +30,21 @@ fn image() -> Option<PathBuf> {
     }
 }
 
-/// Boots an image; returns its UART output and whether it exited with success.
-fn boot(image: &Path) -> (String, bool) {
-    let mut child = Command::new("qemu-system-arm")
-        .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-display", "none", "-monitor", "none"])
-        .args(["-serial", "stdio", "-semihosting-config", "enable=on,target=native", "-kernel"])
-        .arg(image)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("qemu-system-arm runs");
-    let started = Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status;
-        }
-        if started.elapsed() > Duration::from_secs(30) {
-            let _ = child.kill();
-            panic!("the image did not finish within 30 s");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let mut out = String::new();
-    child.stdout.take().unwrap().read_to_string(&mut out).unwrap();
-    (out, status.success())
+/// Boots an image and returns its link (boot line read).
+fn boot(image: &Path) -> QemuLink {
+    QemuLink::spawn(image, Duration::from_secs(30)).expect("the image boots")
+}
+
+fn frame(seq: u32) -> SenseFrame {
+    let state = |x: f32| StateFrame { q: [x, 0.0, 0.0], p: [0.0; 3] };
+    SenseFrame {
+        seq,
+        dimension: 2,
+        own: state(0.0),
+        target: state(10.0),
+        neighbours: [state(3.0), state(-5.0)].into_iter().collect(),
+        obstacles: heapless::Vec::new(),
+    }
 }
 
 fn flocktune(args: &[&str]) -> std::process::Output {
@@ -89,11 +84,21 @@ fn with_slot(image: &Path, blob: &[u8], out: &Path) {
 #[test]
 fn boots_and_refuses_to_run_without_gains() {
     let Some(image) = image() else { return };
-    let (out, ok) = boot(&image);
-    assert!(!ok, "an image without gains must not report success");
-    assert!(
-        out.contains("no valid gains (not a gain blob (bad magic)); commanding zero acceleration"),
-        "{out}"
+    let mut link = boot(&image);
+    assert_eq!(
+        link.boot_line,
+        "flocktune-image: no valid gains (not a gain blob (bad magic)); commanding zero acceleration"
+    );
+    let x = link.exchange(&frame(5), Duration::from_secs(10), 0, None).unwrap();
+    assert_eq!(
+        x.reply,
+        ControlFrame {
+            seq: 5,
+            u: [0.0; 3],
+            status: ControlStatus::NoGains,
+            dropped_neighbours: 0,
+            dropped_obstacles: 0
+        }
     );
 }
 
@@ -116,8 +121,17 @@ fn accepts_a_flashed_blob_and_names_each_defect() {
         flashed.to_str().unwrap(),
     ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let (out, ok) = boot(&flashed);
-    assert!(ok && out.contains("gains ok: 45 robots, 2-D, scenario qemu"), "{out}");
+    let mut link = boot(&flashed);
+    assert_eq!(link.boot_line, "flocktune-image: gains ok: 45 robots, 2-D, scenario qemu");
+    // It answers as the native controller with the same gains does, bit for bit.
+    let x = link.exchange(&frame(9), Duration::from_secs(10), 0, None).unwrap();
+    let valid = flocktune_firmware::blob::decode(&blob).unwrap();
+    let mut native: Responder<64, 8> =
+        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)));
+    let expected = native.respond(&frame(9));
+    assert_eq!(x.reply.status, ControlStatus::Ok);
+    assert_eq!(x.reply.u.map(f32::to_bits), expected.u.map(f32::to_bits));
+    drop(link);
 
     let mut corrupt = blob.clone();
     corrupt[30] ^= 0x10;
@@ -139,9 +153,11 @@ fn accepts_a_flashed_blob_and_names_each_defect() {
     ] {
         let path = dir.path().join(format!("{name}.elf"));
         with_slot(&image, &bytes, &path);
-        let (out, ok) = boot(&path);
-        assert!(!ok, "{name}: must not run on these gains");
+        let mut link = boot(&path);
+        let out = link.boot_line.clone();
         assert!(out.contains(reason) && out.contains("commanding zero acceleration"), "{name}: {out}");
+        let x = link.exchange(&frame(1), Duration::from_secs(10), 0, None).unwrap();
+        assert_eq!(x.reply.status, ControlStatus::NoGains, "{name}: must not run on these gains");
     }
     // flash itself refuses a bad blob and an image without a slot.
     std::fs::write(dir.path().join("bad.blob"), &blob[..50]).unwrap();
@@ -196,4 +212,105 @@ fn image_fits_its_memory_budget_and_has_no_allocator() {
         let name = object::ObjectSymbol::name(&sym).unwrap_or("");
         assert!(!name.contains("__rust_alloc") && !name.contains("__rg_alloc"), "allocator symbol {name}");
     }
+}
+
+fn flashed_image(dir: &Path) -> Option<PathBuf> {
+    let image = image()?;
+    good_blob(dir);
+    let out = dir.join("robot.elf");
+    let blob = dir.join("g.blob");
+    let r = flocktune(&[
+        "flash",
+        "--image",
+        image.to_str().unwrap(),
+        "--gains",
+        blob.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success());
+    Some(out)
+}
+
+#[test]
+fn the_link_survives_each_fault() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(image) = flashed_image(dir.path()) else { return };
+    let mut link = boot(&image);
+    let short = Duration::from_millis(1500);
+    // A corrupted frame: the robot answers BadFrame, the host sends again.
+    let x = link.exchange(&frame(1), short, 2, Some(Fault::Corrupt)).unwrap();
+    assert_eq!((x.reply.seq, x.reply.status, x.attempts), (1, ControlStatus::Ok, 2));
+    // Garbage on the line: answered with BadFrame, and the robot keeps serving.
+    link.send_raw(b"\x13\x37garbage\x00").unwrap();
+    let r = link.next_reply(Duration::from_secs(10)).unwrap().unwrap();
+    assert_eq!(r.status, ControlStatus::BadFrame);
+    // A dropped frame: no answer within the deadline, the retry gets through.
+    let x = link.exchange(&frame(2), short, 2, Some(Fault::Drop)).unwrap();
+    assert_eq!((x.reply.seq, x.attempts), (2, 2));
+    // A reply that never comes (the robot hangs): fails within the deadlines, no hang.
+    let pid = link.pid().to_string();
+    assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    let started = Instant::now();
+    let e = link.exchange(&frame(3), Duration::from_millis(300), 2, None).unwrap_err();
+    assert_eq!(e, HilError::Timeout { attempts: 3 });
+    assert!(started.elapsed() < Duration::from_secs(5));
+    let _ = Command::new("kill").args(["-CONT", &pid]).status();
+    // A robot that died: fails at once.
+    link.kill();
+    assert_eq!(link.exchange(&frame(4), short, 2, None).unwrap_err(), HilError::Died);
+}
+
+/// Kills robot 0's QEMU process at step 10 of a run.
+struct KillAt(HilRemote);
+
+impl Remote for KillAt {
+    fn handles(&self, robot: usize) -> bool {
+        self.0.handles(robot)
+    }
+    fn control(&mut self, robot: usize, step: u32, frame: &SenseFrame) -> Option<ControlFrame> {
+        if step == 10 && robot == 0 {
+            self.0.kill(0);
+        }
+        self.0.control(robot, step, frame)
+    }
+}
+
+#[test]
+fn a_run_goes_on_when_a_robot_dies_and_reports_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(image) = flashed_image(dir.path()) else { return };
+    let links = vec![boot(&image), boot(&image)];
+    let scenario = Scenario::paper_free();
+    let params = scenario.params.validate().unwrap();
+    // The image's blob has other gains than Table I: use the same for the native robots.
+    let gains =
+        Gains { c1a: 33.0, c2a: 24.6, c1b: 940.0, c2b: 56.3, c1t: 46.0, c2t: 34.6 }.validate().unwrap();
+    let spec = RunSpec { steps: 25, record_trajectories: true, ..RunSpec::new(scenario, params, gains, 20) };
+    let mut remote = KillAt(HilRemote::new(links, Duration::from_secs(5), 2));
+    let out = run_with(&spec, &mut remote).unwrap();
+    assert_eq!(out.steps.len(), 26, "the run finished");
+    let stats = &remote.0.stats;
+    assert_eq!(stats.failed_robots.len(), 1, "{:?}", stats.failed_robots);
+    assert_eq!((stats.failed_robots[0].robot, stats.failed_robots[0].step), (0, 10));
+    assert_eq!(stats.frames_failed, 1);
+    assert_eq!(stats.frames_sent, 25 + 11, "robot 1 every step, robot 0 until it failed");
+    // The fallback is the native controller, which is what the image runs: the run equals the native one.
+    let native = run(&spec).unwrap();
+    assert_eq!(native.trajectories, out.trajectories);
+}
+
+#[test]
+fn hil_run_of_the_paper_scenario_equals_the_native_run() {
+    let Some(image) = image() else { return };
+    let r = flocktune(&["hil", "--image", image.to_str().unwrap(), "--mcu", "3", "--agents", "45", "--json"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(v["identical_to_native"], true);
+    assert_eq!(v["max_abs_difference"], 0.0);
+    assert_eq!(v["mcu_robots"], 3);
+    assert_eq!(v["frames_sent"], 1200);
+    assert_eq!(v["frames_failed"], 0);
+    assert!(v["mean_round_trip_us"].as_f64().unwrap() > 0.0);
 }

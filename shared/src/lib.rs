@@ -10,11 +10,13 @@
 //!   validated once into [`ValidGains`]; the paper's Table I is [`TABLE_I`];
 //! - [`GainRecord`]: tuned gains with what they were tuned for, the
 //!   payload of a gain blob;
+//! - [`frame`]: the hardware-in-the-loop sense and control frames;
 //! - [`scenario`]: the description of an experiment (target path,
 //!   obstacles, spawn box, flock size).
 #![no_std]
 #![deny(missing_docs)]
 
+pub mod frame;
 pub mod gains;
 pub mod params;
 pub mod record;

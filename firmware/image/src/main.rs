@@ -4,13 +4,17 @@
 //! At boot the image reads the gain blob from its flash slot (`.gain_slot`,
 //! the last 4 KiB sector of the 1 MiB flash, see `memory.x`), validates it
 //! with the same decoder the host uses, and reports the result over UART0
-//! as one line:
+//! as one text line:
 //!
 //! - `flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>`
 //! - `flocktune-image: no valid gains (<reason>); commanding zero acceleration`
 //!
-//! It then ends the QEMU run through semihosting, with success for valid
-//! gains and failure otherwise.
+//! Then it serves hardware-in-the-loop frames on the same UART forever:
+//! each sense frame (postcard + CRC-32 + COBS, `docs/wire-format.md`) is
+//! answered by a control frame from the same controller the simulator runs
+//! (`Controller<D, 64, 8>`); without valid gains every answer is zero
+//! acceleration with status `NoGains`, and bytes that are not a valid frame
+//! get a `BadFrame` answer. The link never stops serving.
 #![no_std]
 #![no_main]
 
@@ -18,8 +22,16 @@ mod uart;
 
 use core::fmt::Write;
 use cortex_m_rt::entry;
-use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
+use cortex_m_semihosting::debug::{self, EXIT_FAILURE};
 use flocktune_firmware::blob::{self, CRC_LEN, HEADER_LEN, MAX_BLOB_LEN, MAX_PAYLOAD_LEN};
+use flocktune_firmware::hil::Responder;
+use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE};
+use flocktune_firmware::TargetTerm;
+use flocktune_shared::frame::{ControlFrame, SenseFrame};
+
+/// Neighbours and obstacles the robot's controller holds (as in the simulator).
+const NEIGHBOURS: usize = 64;
+const OBSTACLES: usize = 8;
 
 /// Size of the flash sector that holds the gain blob.
 const SLOT_LEN: usize = 4096;
@@ -47,7 +59,7 @@ fn read_slot(buf: &mut [u8; MAX_BLOB_LEN]) -> &[u8] {
 fn main() -> ! {
     let mut uart = uart::Uart0::take();
     let mut buf = [0u8; MAX_BLOB_LEN];
-    let ok = match blob::decode(read_slot(&mut buf)) {
+    let law = match blob::decode(read_slot(&mut buf)) {
         Ok(valid) => {
             let r = valid.record();
             let _ = writeln!(
@@ -55,17 +67,33 @@ fn main() -> ! {
                 "flocktune-image: gains ok: {} robots, {}-D, scenario {}",
                 r.agents, r.dimension, r.scenario
             );
-            true
+            Some(valid.law(TargetTerm::Linear))
         }
         Err(e) => {
             let _ = writeln!(uart, "flocktune-image: no valid gains ({e}); commanding zero acceleration");
-            false
+            None
         }
     };
-    uart.flush();
-    debug::exit(if ok { EXIT_SUCCESS } else { EXIT_FAILURE });
+    serve(&mut uart, Responder::new(law))
+}
+
+/// Answers every frame received on the UART, forever.
+fn serve(uart: &mut uart::Uart0, mut responder: Responder<NEIGHBOURS, OBSTACLES>) -> ! {
+    let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
+    let mut scratch = [0u8; 64];
+    let mut wire = [0u8; MAX_CONTROL_WIRE];
     loop {
-        cortex_m::asm::wfi();
+        let byte = uart.read_byte();
+        let Some(received) = reader.push(byte) else { continue };
+        let reply: ControlFrame = match received.and_then(link::decode::<SenseFrame>) {
+            Ok(frame) => responder.respond(&frame),
+            Err(_) => Responder::<NEIGHBOURS, OBSTACLES>::bad_frame(),
+        };
+        if let Ok(len) = link::encode(&reply, &mut scratch, &mut wire) {
+            for &b in &wire[..len] {
+                uart.write_byte(b);
+            }
+        }
     }
 }
 

@@ -7,6 +7,7 @@ const CTRL: *mut u32 = (BASE + 0x08) as *mut u32;
 const BAUDDIV: *mut u32 = (BASE + 0x10) as *mut u32;
 
 const TX_FULL: u32 = 1 << 0;
+const RX_FULL: u32 = 1 << 1;
 const TX_ENABLE: u32 = 1 << 0;
 const RX_ENABLE: u32 = 1 << 1;
 
@@ -33,10 +34,13 @@ impl Uart0 {
         }
     }
 
-    /// Waits until the last byte has left the transmit buffer.
-    pub fn flush(&mut self) {
+    /// Receives one byte, waiting until one arrives.
+    pub fn read_byte(&mut self) -> u8 {
         // SAFETY: as in `take`.
-        unsafe { while core::ptr::read_volatile(STATE) & TX_FULL != 0 {} }
+        unsafe {
+            while core::ptr::read_volatile(STATE) & RX_FULL == 0 {}
+            core::ptr::read_volatile(DATA) as u8
+        }
     }
 }
 

@@ -1,0 +1,32 @@
+//! Fuzzes the serial frame reader and decoders the firmware runs on its UART:
+//! arbitrary bytes never panic, and every sense frame that decodes answers
+//! with a control frame that encodes and decodes back to itself.
+#![no_main]
+
+use flocktune_firmware::hil::Responder;
+use flocktune_firmware::link::{decode, encode, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE};
+use flocktune_shared::frame::{ControlFrame, SenseFrame};
+use flocktune_shared::{FlockParams, Gains};
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    let law = flocktune_firmware::ControlLaw::new(
+        FlockParams::PAPER.validate().unwrap(),
+        Gains::paper(45).unwrap().validate().unwrap(),
+        flocktune_firmware::TargetTerm::Linear,
+    );
+    let mut responder: Responder<64, 8> = Responder::new(Some(law));
+    let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
+    for &b in data {
+        let Some(received) = reader.push(b) else { continue };
+        let reply = match received.and_then(decode::<SenseFrame>) {
+            Ok(frame) => responder.respond(&frame),
+            Err(_) => Responder::<64, 8>::bad_frame(),
+        };
+        let (mut scratch, mut wire) = ([0u8; 64], [0u8; MAX_CONTROL_WIRE]);
+        let n = encode(&reply, &mut scratch, &mut wire).expect("a control frame always fits");
+        let back: ControlFrame = decode(&mut wire[..n - 1]).expect("decodes back");
+        assert_eq!(back.seq, reply.seq);
+        assert_eq!(back.status, reply.status);
+    }
+});

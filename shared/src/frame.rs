@@ -1,0 +1,91 @@
+//! Hardware-in-the-loop frames: what the host sends a robot each control
+//! step and what the robot answers (format: `docs/wire-format.md`).
+//!
+//! Vectors are three f32 whatever the dimension; in 2-D the third is 0.
+
+use heapless::Vec;
+use postcard::experimental::max_size::MaxSize;
+use serde::{Deserialize, Serialize};
+
+/// Most neighbours a sense frame carries (the nearest, as the host keeps them).
+pub const FRAME_NEIGHBOURS: usize = 64;
+/// Most obstacles a sense frame carries.
+pub const FRAME_OBSTACLES: usize = 8;
+
+/// Position and velocity of a robot or of the target.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct StateFrame {
+    /// Position q.
+    pub q: [f32; 3],
+    /// Velocity p.
+    pub p: [f32; 3],
+}
+
+/// An obstacle as the robot senses it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+pub enum ObstacleFrame {
+    /// A circle or sphere.
+    Sphere {
+        /// Centre.
+        centre: [f32; 3],
+        /// Radius.
+        radius: f32,
+    },
+    /// A wall through `point` with normal `normal`.
+    Wall {
+        /// A point on the wall.
+        point: [f32; 3],
+        /// Its normal.
+        normal: [f32; 3],
+    },
+}
+
+/// Host to robot: everything the robot senses in one control step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct SenseFrame {
+    /// Sequence number, echoed in the answer.
+    pub seq: u32,
+    /// Dimension of the vectors, 2 or 3.
+    pub dimension: u8,
+    /// The robot's own state.
+    pub own: StateFrame,
+    /// The target's state.
+    pub target: StateFrame,
+    /// Other robots within range.
+    pub neighbours: Vec<StateFrame, FRAME_NEIGHBOURS>,
+    /// Obstacles within range.
+    pub obstacles: Vec<ObstacleFrame, FRAME_OBSTACLES>,
+}
+
+/// How the robot handled a sense frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum ControlStatus {
+    /// u was computed.
+    Ok,
+    /// The frame held NaN or infinity; u is zero.
+    NonFiniteInput,
+    /// The computation overflowed; u is zero.
+    Overflow,
+    /// The robot has no valid gains; u is zero.
+    NoGains,
+    /// The frame's dimension is not 2 or 3; u is zero.
+    BadDimension,
+    /// The bytes received were not a valid frame (bad COBS, CRC or
+    /// contents); u is zero and `seq` is 0.
+    BadFrame,
+}
+
+/// Robot to host: the commanded acceleration for one sense frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct ControlFrame {
+    /// The sense frame's sequence number (0 for `BadFrame`).
+    pub seq: u32,
+    /// The commanded acceleration u_i.
+    pub u: [f32; 3],
+    /// How the frame was handled.
+    pub status: ControlStatus,
+    /// Neighbours in range that did not fit the robot's buffer.
+    pub dropped_neighbours: u16,
+    /// Obstacles in range that did not fit the robot's buffer.
+    pub dropped_obstacles: u16,
+}
