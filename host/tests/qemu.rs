@@ -314,3 +314,34 @@ fn hil_run_of_the_paper_scenario_equals_the_native_run() {
     assert_eq!(v["frames_failed"], 0);
     assert!(v["mean_round_trip_us"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn stack_high_water_mark_of_the_worst_case_is_within_budget() {
+    let Some(_) = image() else { return };
+    let measure = PathBuf::from(
+        std::env::var_os("FLOCKTUNE_MEASURE_IMAGE").expect("bash .ci/run sets FLOCKTUNE_MEASURE_IMAGE"),
+    );
+    let out = Command::new("qemu-system-arm")
+        .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-display", "none", "-monitor", "none"])
+        .args(["-serial", "null", "-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(&measure)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("worst case: 64 neighbours, 8 obstacles in the frame; status Ok"), "{text}");
+    let used: u64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("stack high-water: "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("a high-water line");
+    let budget: toml::Value = toml::from_str(
+        &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware/image/budget.toml"))
+            .unwrap(),
+    )
+    .unwrap();
+    let limit = budget["ram"]["stack"].as_integer().unwrap() as u64;
+    assert!(used > 1024 && used <= limit, "stack {used} bytes, budget {limit}");
+}

@@ -18,6 +18,8 @@
 #![no_std]
 #![no_main]
 
+#[cfg(feature = "measure-stack")]
+mod measure;
 mod uart;
 
 use core::fmt::Write;
@@ -57,6 +59,10 @@ fn read_slot(buf: &mut [u8; MAX_BLOB_LEN]) -> &[u8] {
 
 #[entry]
 fn main() -> ! {
+    if cfg!(feature = "measure-stack") {
+        #[cfg(feature = "measure-stack")]
+        measure::run();
+    }
     let mut uart = uart::Uart0::take();
     let mut buf = [0u8; MAX_BLOB_LEN];
     let law = match blob::decode(read_slot(&mut buf)) {
