@@ -31,9 +31,12 @@ use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WI
 use flocktune_firmware::TargetTerm;
 use flocktune_shared::frame::{ControlFrame, SenseFrame};
 
-/// Neighbours and obstacles the robot's controller holds (as in the simulator).
-const NEIGHBOURS: usize = 64;
-const OBSTACLES: usize = 8;
+/// The controller's buffer capacities, from `FLOCKTUNE_CAPACITY` at build
+/// time (default 64 neighbours and 8 obstacles, as in the simulator).
+mod capacity {
+    include!(concat!(env!("OUT_DIR"), "/capacity.rs"));
+}
+use capacity::{NEIGHBOURS, OBSTACLES};
 
 /// Size of the flash sector that holds the gain blob.
 const SLOT_LEN: usize = 4096;

@@ -28,7 +28,7 @@ fn worst_case() {
         return;
     };
     let law = flocktune_firmware::ControlLaw::new(params, gains, TargetTerm::Linear);
-    let mut responder: Responder<64, 8> = Responder::new(Some(law));
+    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> = Responder::new(Some(law));
     let mut frame = SenseFrame {
         seq: 1,
         dimension: 3,
@@ -57,7 +57,9 @@ fn worst_case() {
                 let (mut s, mut w) = ([0u8; 64], [0u8; MAX_CONTROL_WIRE]);
                 let _ = link::encode(&reply, &mut s, &mut w);
                 hprintln!(
-                    "worst case: {} neighbours, {} obstacles in the frame; status {:?}, {} neighbours and {} obstacles dropped",
+                    "worst case: capacity {}/{}; {} neighbours, {} obstacles in the frame; status {:?}, {} neighbours and {} obstacles dropped",
+                    crate::NEIGHBOURS,
+                    crate::OBSTACLES,
                     sense.neighbours.len(),
                     sense.obstacles.len(),
                     reply.status,
