@@ -4,8 +4,8 @@
 # (the table in docs/memory.md). Needs what .ci/run installs.
 set -euo pipefail
 cd "$(dirname "$0")/../firmware/image"
-echo "| capacity (neighbours/obstacles) | flash (bytes) | static RAM (bytes) | stack high-water (bytes) |"
-echo "|---|---|---|---|"
+echo "| capacity (neighbours/obstacles) | flash (bytes) | static RAM (bytes) | stack high-water (bytes) | instructions per u_i, full frame |"
+echo "|---|---|---|---|---|"
 for cap in 8,2 32,8 64,8; do
     dir="target/cap-${cap/,/-}"
     for features in "" "--features measure-stack"; do
@@ -16,8 +16,10 @@ for cap in 8,2 32,8 64,8; do
     elf="$dir/thumbv7em-none-eabihf/release/flocktune-image"
     flash=$(llvm-size -A "$elf" | awk '$1 ~ /^\.(vector_table|text|rodata)$/ { s += $2 } END { print s }')
     ram=$(llvm-size -A "$elf" | awk '$1 ~ /^\.(data|bss|uninit)$/ { s += $2 } END { print s }')
-    stack=$(qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -display none -monitor none -serial null \
-        -semihosting-config enable=on,target=native -kernel "$dir-measure/thumbv7em-none-eabihf/release/flocktune-image" \
-        | sed -n 's/^stack high-water: \([0-9]*\).*/\1/p')
-    echo "| ${cap/,//} | $flash | $ram | $stack |"
+    report=$(qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -display none -monitor none -serial null \
+        -icount shift=0 -semihosting-config enable=on,target=native \
+        -kernel "$dir-measure/thumbv7em-none-eabihf/release/flocktune-image")
+    stack=$(sed -n 's/^stack high-water: \([0-9]*\).*/\1/p' <<<"$report")
+    instructions=$(sed -n 's/.* \([0-9]*\) instructions per u_i.*/\1/p' <<<"$report")
+    echo "| ${cap/,//} | $flash | $ram | $stack | $instructions |"
 done

@@ -316,21 +316,29 @@ fn hil_run_of_the_paper_scenario_equals_the_native_run() {
 }
 
 #[test]
-fn stack_high_water_mark_of_the_worst_case_is_within_budget() {
+fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let Some(_) = image() else { return };
     let measure = PathBuf::from(
         std::env::var_os("FLOCKTUNE_MEASURE_IMAGE").expect("bash .ci/run sets FLOCKTUNE_MEASURE_IMAGE"),
     );
     let out = Command::new("qemu-system-arm")
         .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-display", "none", "-monitor", "none"])
-        .args(["-serial", "null", "-semihosting-config", "enable=on,target=native", "-kernel"])
+        .args([
+            "-serial",
+            "null",
+            "-icount",
+            "shift=0",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-kernel",
+        ])
         .arg(&measure)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
     assert!(out.status.success(), "{text}");
-    assert!(text.contains("worst case: 64 neighbours, 8 obstacles in the frame; status Ok"), "{text}");
+    assert!(text.contains("64 neighbours, 8 obstacles in the frame; status Ok"), "{text}");
     let used: u64 = text
         .lines()
         .find_map(|l| l.strip_prefix("stack high-water: "))
@@ -344,4 +352,13 @@ fn stack_high_water_mark_of_the_worst_case_is_within_budget() {
     .unwrap();
     let limit = budget["ram"]["stack"].as_integer().unwrap() as u64;
     assert!(used > 1024 && used <= limit, "stack {used} bytes, budget {limit}");
+    // SysTick counts one tick per 40 instructions under -icount shift=0: checked on a known loop.
+    assert!(text.contains("calibration: 2000000 instructions in 50000 ticks"), "{text}");
+    let per_step: u64 = text
+        .lines()
+        .find_map(|l| l.split(" instructions per u_i").next().filter(|_| l.contains("instructions per u_i")))
+        .and_then(|l| l.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("an instructions line");
+    assert!(per_step > 1_000 && per_step < 1_000_000, "{per_step} instructions per control step");
 }

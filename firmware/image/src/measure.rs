@@ -4,7 +4,11 @@
 //! stack pointer, runs the heaviest path the image has (a sense frame with
 //! full neighbour and obstacle buffers: frame reader, decoder, controller,
 //! encoder), finds the lowest address whose paint was overwritten, and
-//! reports the stack used over semihosting; then ends the QEMU run.
+//! reports the stack used over semihosting. Then it times the control
+//! step alone (u_i from a full frame, 1000 times) with SysTick, which
+//! under `qemu-system-arm -icount shift=0` (one instruction per virtual
+//! nanosecond) counts instructions: SysTick runs on the 25 MHz core clock
+//! of mps2-an386, so one tick is 40 instructions. Then it ends the run.
 
 use cortex_m_semihosting::{debug, hprintln};
 use flocktune_firmware::hil::Responder;
@@ -56,6 +60,7 @@ fn worst_case() {
                 let reply = responder.respond(&sense);
                 let (mut s, mut w) = ([0u8; 64], [0u8; MAX_CONTROL_WIRE]);
                 let _ = link::encode(&reply, &mut s, &mut w);
+                time_control(&mut responder, &sense);
                 hprintln!(
                     "worst case: capacity {}/{}; {} neighbours, {} obstacles in the frame; status {:?}, {} neighbours and {} obstacles dropped",
                     crate::NEIGHBOURS,
@@ -69,6 +74,44 @@ fn worst_case() {
             }
         }
     }
+}
+
+/// Times `responder.respond(frame)`, the control step alone, with SysTick.
+#[inline(never)]
+fn time_control(responder: &mut Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }>, frame: &SenseFrame) {
+    const RUNS: u32 = 1000;
+    // SAFETY: the measurement owns the core; nothing else uses SysTick.
+    let mut syst = unsafe { cortex_m::Peripherals::steal() }.SYST;
+    syst.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
+    syst.set_reload(0x00FF_FFFF);
+    syst.clear_current();
+    syst.enable_counter();
+    let start = cortex_m::peripheral::SYST::get_current();
+    let mut sink = 0.0f32;
+    for _ in 0..RUNS {
+        sink += core::hint::black_box(responder.respond(core::hint::black_box(frame))).u[0];
+    }
+    let end = cortex_m::peripheral::SYST::get_current();
+    syst.disable_counter();
+    let ticks = start.wrapping_sub(end) & 0x00FF_FFFF;
+    // Calibration: a loop of exactly 2 instructions per turn (subs, bne).
+    syst.clear_current();
+    syst.enable_counter();
+    let c0 = cortex_m::peripheral::SYST::get_current();
+    // SAFETY: a register-only countdown loop.
+    unsafe {
+        core::arch::asm!("1:", "subs {n}, #1", "bne 1b", n = inout(reg) 1_000_000u32 => _, options(nomem, nostack));
+    }
+    let c1 = cortex_m::peripheral::SYST::get_current();
+    syst.disable_counter();
+    hprintln!("calibration: 2000000 instructions in {} ticks", c0.wrapping_sub(c1) & 0x00FF_FFFF);
+    hprintln!(
+        "control step: {} ticks for {} runs, {} instructions per u_i under -icount shift=0 (u_x sum {})",
+        ticks,
+        RUNS,
+        u64::from(ticks) * 40 / u64::from(RUNS),
+        sink
+    );
 }
 
 /// Measures and reports, then ends the run.
