@@ -99,6 +99,23 @@ impl TargetTermArg {
     }
 }
 
+/// How a run is integrated and judged; shared by `simulate`, `optimize` and `hil`.
+#[derive(clap::Args)]
+pub(crate) struct DynamicsArgs {
+    /// Integrator.
+    #[arg(long, value_enum, default_value = "paper")]
+    pub(crate) integrator: IntegratorArg,
+    /// Physics sub-steps per controller period (symplectic integrator).
+    #[arg(long, default_value_t = 10)]
+    pub(crate) substeps: u32,
+    /// Target term of the control law.
+    #[arg(long, value_enum, default_value = "linear")]
+    pub(crate) target_term: TargetTermArg,
+    /// Robot radius: robots closer than twice this collide.
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub(crate) robot_radius: f64,
+}
+
 #[derive(clap::Args)]
 pub(crate) struct SimulateArgs {
     /// Built-in scenario (paper-free, paper-obstacles) or a TOML scenario file.
@@ -122,18 +139,8 @@ pub(crate) struct SimulateArgs {
     /// CSV of start positions, one `x,y` (or `x,y,z`) line per robot.
     #[arg(long)]
     initial_positions: Option<PathBuf>,
-    /// Integrator.
-    #[arg(long, value_enum, default_value = "paper")]
-    integrator: IntegratorArg,
-    /// Physics sub-steps per controller period (symplectic integrator).
-    #[arg(long, default_value_t = 10)]
-    substeps: u32,
-    /// Target term of the control law.
-    #[arg(long, value_enum, default_value = "linear")]
-    target_term: TargetTermArg,
-    /// Robot radius: robots closer than twice this collide.
-    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
-    robot_radius: f64,
+    #[command(flatten)]
+    dynamics: DynamicsArgs,
     /// Write summary.json, metrics.csv and trajectories.csv into this folder.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -211,15 +218,15 @@ pub(crate) fn build_spec(args: &SimulateArgs) -> Result<RunSpec> {
             );
         }
     }
-    let integrator = args.integrator.with_substeps(args.substeps);
+    let integrator = args.dynamics.integrator.with_substeps(args.dynamics.substeps);
     let spec = RunSpec {
         steps: args.steps.unwrap_or(scenario.steps),
         dt: args.dt.unwrap_or(scenario.dt),
         integrator,
-        target_term: args.target_term.term(),
+        target_term: args.dynamics.target_term.term(),
         seed: args.seed,
         initial_positions,
-        robot_radius: args.robot_radius,
+        robot_radius: args.dynamics.robot_radius,
         record_trajectories: args.out.is_some(),
         ..RunSpec::new(scenario, params, gains, agents)
     };

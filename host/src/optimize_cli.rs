@@ -1,7 +1,7 @@
 //! `flocktune optimize`: the GA for one or several flock sizes, with
 //! progress, checkpoints, resume, and the deployable outputs.
 
-use crate::{blobs, input, output, IntegratorArg, TargetTermArg};
+use crate::{blobs, input, output, DynamicsArgs};
 use anyhow::{bail, Context, Result};
 use flocktune::optimize::fitness::{Evaluation, Problem, Thresholds};
 use flocktune::optimize::{derive_seed, Ga, GaConfig, GaState};
@@ -57,18 +57,8 @@ pub(crate) struct OptimizeArgs {
     /// Most strings drawn for one slot before giving up.
     #[arg(long, default_value_t = 100)]
     max_draws: usize,
-    /// Integrator of the simulations.
-    #[arg(long, value_enum, default_value = "paper")]
-    integrator: IntegratorArg,
-    /// Physics sub-steps (symplectic integrator).
-    #[arg(long, default_value_t = 10)]
-    substeps: u32,
-    /// Target term of the control law.
-    #[arg(long, value_enum, default_value = "linear")]
-    target_term: TargetTermArg,
-    /// Robot radius for collisions (with --require-safe).
-    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
-    robot_radius: f64,
+    #[command(flatten)]
+    dynamics: DynamicsArgs,
     /// Output folder.
     #[arg(long, default_value = "out")]
     out: PathBuf,
@@ -145,7 +135,7 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
         ..GaConfig::default()
     };
     let params = scenario.params.validate().context("invalid flocking parameters")?;
-    let integrator = args.integrator.with_substeps(args.substeps);
+    let integrator = args.dynamics.integrator.with_substeps(args.dynamics.substeps);
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = args.threads {
         pool = pool.num_threads(n);
@@ -161,8 +151,8 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
             steps: args.steps.unwrap_or(scenario.steps),
             dt: args.dt.unwrap_or(scenario.dt),
             integrator,
-            target_term: args.target_term.term(),
-            robot_radius: args.robot_radius,
+            target_term: args.dynamics.target_term.term(),
+            robot_radius: args.dynamics.robot_radius,
             ..RunSpec::new(scenario.clone(), params, gains, agents)
         };
         template.check()?;
@@ -177,9 +167,9 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
             steps: problem.template.steps,
             dt: problem.template.dt,
             integrator: integrator.name().to_owned(),
-            substeps: args.substeps,
-            target_term: format!("{:?}", args.target_term).to_lowercase(),
-            robot_radius: args.robot_radius,
+            substeps: args.dynamics.substeps,
+            target_term: format!("{:?}", args.dynamics.target_term).to_lowercase(),
+            robot_radius: args.dynamics.robot_radius,
             seed: args.seed,
             layouts: args.layouts,
             thresholds,
