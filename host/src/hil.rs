@@ -21,6 +21,21 @@ use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
+/// qemu-system-arm's arguments for an mps2-an386 robot with semihosting,
+/// before the UART's `-serial` choice and `-kernel IMAGE`.
+pub const QEMU_MACHINE: [&str; 10] = [
+    "-cpu",
+    "cortex-m4",
+    "-machine",
+    "mps2-an386",
+    "-display",
+    "none",
+    "-monitor",
+    "none",
+    "-semihosting-config",
+    "enable=on,target=native",
+];
+
 /// Why a link or an exchange failed.
 #[derive(Clone, Debug, PartialEq)]
 pub enum HilError {
@@ -88,8 +103,8 @@ impl QemuLink {
     /// Boots `image` under QEMU (mps2-an386) and waits for its boot line.
     pub fn spawn(image: &Path, boot_timeout: Duration) -> Result<Self, HilError> {
         let mut child = Command::new("qemu-system-arm")
-            .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-display", "none", "-monitor", "none"])
-            .args(["-serial", "stdio", "-semihosting-config", "enable=on,target=native", "-kernel"])
+            .args(QEMU_MACHINE)
+            .args(["-serial", "stdio", "-kernel"])
             .arg(image)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())

@@ -400,14 +400,18 @@ impl<const D: usize> Simulation<D> {
             grid.for_each_candidate_slot(i, |k| {
                 ctl.sense_neighbour(sensed[k]);
             });
+            // Obstacle frames are built only for robots on a remote link.
+            let is_remote = remote.handles(i);
             let mut frame_obstacles = heapless::Vec::<ObstacleFrame, FRAME_OBSTACLES>::new();
             for ob in &self.obstacles {
                 if ob.clearance(&qi).abs() < obstacle_range {
                     ctl.sense_obstacle(&ob.sensed);
-                    let _ = frame_obstacles.push(obstacle_frame(&ob.sensed));
+                    if is_remote {
+                        let _ = frame_obstacles.push(obstacle_frame(&ob.sensed));
+                    }
                 }
             }
-            let remote_u = match remote.handles(i) {
+            let remote_u = match is_remote {
                 true => {
                     let own = sensed_vector(&qi);
                     let frame = SenseFrame {

@@ -6,7 +6,7 @@
 //! `bash .ci/run` provides both. Without them the tests say so and pass
 //! locally, but fail under CI (`CI` set).
 
-use flocktune::hil::{Fault, HilError, HilRemote, QemuLink};
+use flocktune::hil::{Fault, HilError, HilRemote, QemuLink, QEMU_MACHINE};
 use flocktune::sim::{run, run_with, Remote, RunSpec};
 use flocktune_firmware::hil::Responder;
 use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame, StateFrame};
@@ -322,16 +322,8 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         std::env::var_os("FLOCKTUNE_MEASURE_IMAGE").expect("bash .ci/run sets FLOCKTUNE_MEASURE_IMAGE"),
     );
     let out = Command::new("qemu-system-arm")
-        .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-display", "none", "-monitor", "none"])
-        .args([
-            "-serial",
-            "null",
-            "-icount",
-            "shift=0",
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-kernel",
-        ])
+        .args(QEMU_MACHINE)
+        .args(["-serial", "null", "-icount", "shift=0", "-kernel"])
         .arg(&measure)
         .output()
         .unwrap();
