@@ -19,6 +19,7 @@ for cap in 8,2 32,8 64,8; do
     report=$(qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -display none -monitor none -serial null \
         -icount shift=0 -semihosting-config enable=on,target=native \
         -kernel "$dir-measure/thumbv7em-none-eabihf/release/flocktune-image")
+    grep "^phases" <<<"$report" | sed "s|^|${cap/,//}: |" >&2
     stack=$(sed -n 's/^stack high-water: \([0-9]*\).*/\1/p' <<<"$report")
     instructions=$(sed -n 's/.* \([0-9]*\) instructions per u_i.*/\1/p' <<<"$report")
     echo "| ${cap/,//} | $flash | $ram | $stack | $instructions |"

@@ -9,6 +9,44 @@ use heapless::Vec;
 pub trait Nearest: Copy {
     /// Compares two items; `Less` means `self` is nearer.
     fn cmp_nearest(&self, other: &Self) -> Ordering;
+
+    /// A coarse rank that agrees with [`Nearest::cmp_nearest`]: if
+    /// `a.rank_key() < b.rank_key()` then `a` is nearer than `b`. Items with
+    /// equal keys are told apart by `cmp_nearest`, so a constant key (the
+    /// default) is correct but makes sorting compare everything in full.
+    fn rank_key(&self) -> u32 {
+        0
+    }
+}
+
+/// [`Nearest::cmp_nearest`], decided by the rank keys where they differ
+/// (one integer comparison instead of the full one).
+#[inline]
+fn cmp_ranked<T: Nearest>(a: &T, b: &T) -> Ordering {
+    match a.rank_key().cmp(&b.rank_key()) {
+        Ordering::Equal => a.cmp_nearest(b),
+        unequal => unequal,
+    }
+}
+
+/// An `f32`'s IEEE total order as a `u32`: `total_order_key(a) <
+/// total_order_key(b)` exactly when `a.total_cmp(&b)` is `Less`.
+///
+/// ```
+/// use flocktune_firmware::buffer::total_order_key;
+/// assert!(total_order_key(-1.0) < total_order_key(-0.0));
+/// assert!(total_order_key(-0.0) < total_order_key(0.0));
+/// assert!(total_order_key(0.0) < total_order_key(f32::MIN_POSITIVE));
+/// assert!(total_order_key(2.0) < total_order_key(f32::INFINITY));
+/// ```
+pub const fn total_order_key(x: f32) -> u32 {
+    let bits = x.to_bits();
+    // Negative: flip all bits (larger magnitude sorts first); positive: set the sign bit.
+    if bits >> 31 == 1 {
+        !bits
+    } else {
+        bits | 0x8000_0000
+    }
 }
 
 /// Holds at most `N` items: the nearest of those offered.
@@ -54,11 +92,9 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
         };
         // Full: the farthest of the N kept items and the offered one goes.
         let farthest =
-            self.items
-                .iter_mut()
-                .reduce(|far, x| if x.cmp_nearest(far) == Ordering::Greater { x } else { far });
+            self.items.iter_mut().reduce(|far, x| if cmp_ranked(x, far).is_gt() { x } else { far });
         match farthest {
-            Some(far) if item.cmp_nearest(far) == Ordering::Less => Err(core::mem::replace(far, item)),
+            Some(far) if cmp_ranked(&item, far).is_lt() => Err(core::mem::replace(far, item)),
             _ => Err(item),
         }
     }
@@ -69,10 +105,56 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     }
 
     /// Puts the kept items nearest first and returns them.
+    ///
+    /// Sorts 32-bit words that hold an item's [`Nearest::rank_key`] in the
+    /// high bits and its index in the low bits (enough for `N - 1`; on the
+    /// stack, 4 bytes per item), orders runs of equal truncated keys by
+    /// [`Nearest::cmp_nearest`], then moves each item once into place by
+    /// following the permutation's cycles. On a Cortex-M4F this takes
+    /// less than half the instructions of sorting the items directly
+    /// (`docs/memory.md`).
     pub fn sorted(&mut self) -> &[T] {
-        self.items.sort_unstable_by(T::cmp_nearest);
-        &self.items
+        let () = Self::INDEX_FITS;
+        let bits = Self::INDEX_BITS;
+        let index_mask = ((1u64 << bits) - 1) as u32;
+        let items = self.items.as_mut_slice();
+        let mut order = [0u32; N];
+        let order = &mut order[..items.len()];
+        for (k, (o, item)) in order.iter_mut().zip(items.iter()).enumerate() {
+            *o = (item.rank_key() & !index_mask) | k as u32; // k < N <= 2^INDEX_BITS
+        }
+        order.sort_unstable();
+        let index = |o: u32| (o & index_mask) as usize;
+        for run in order.chunk_by_mut(|a, b| a & !index_mask == b & !index_mask).filter(|run| run.len() > 1) {
+            run.sort_unstable_by(|&a, &b| items[index(a)].cmp_nearest(&items[index(b)]));
+        }
+        // order[j] names the item that belongs at j; a placed one is marked
+        // by pointing at itself.
+        for start in 0..order.len() {
+            if index(order[start]) == start {
+                continue;
+            }
+            let held = items[start];
+            let mut j = start;
+            loop {
+                let from = index(order[j]);
+                order[j] = j as u32;
+                if from == start {
+                    items[j] = held;
+                    break;
+                }
+                items[j] = items[from];
+                j = from;
+            }
+        }
+        items
     }
+
+    /// Bits of a sort word that hold the item's index: enough for `N - 1`.
+    const INDEX_BITS: u32 = usize::BITS - N.saturating_sub(1).leading_zeros();
+
+    /// A sort word holds any index below `N`.
+    const INDEX_FITS: () = assert!(Self::INDEX_BITS <= 32, "NearestBuffer capacity must fit in 32 bits");
 
     /// The kept items, in no particular order.
     pub fn as_slice(&self) -> &[T] {
@@ -106,6 +188,36 @@ mod tests {
         fn cmp_nearest(&self, o: &Self) -> Ordering {
             self.0.total_cmp(&o.0).then(self.1.cmp(&o.1))
         }
+        fn rank_key(&self) -> u32 {
+            total_order_key(self.0)
+        }
+    }
+
+    /// The same order with the default (constant) rank key.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct Unkeyed(Item);
+    impl Nearest for Unkeyed {
+        fn cmp_nearest(&self, o: &Self) -> Ordering {
+            self.0.cmp_nearest(&o.0)
+        }
+    }
+
+    #[test]
+    fn total_order_key_agrees_with_total_cmp() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let specials = [0.0, -0.0, 1.0, -1.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, -f32::NAN];
+        for _ in 0..100_000 {
+            let mut pick = || {
+                if rng.gen_bool(0.1) {
+                    specials[rng.gen_range(0..specials.len())]
+                } else {
+                    f32::from_bits(rng.gen())
+                }
+            };
+            let (a, b) = (pick(), pick());
+            assert_eq!(total_order_key(a).cmp(&total_order_key(b)), a.total_cmp(&b), "{a:e} vs {b:e}");
+        }
     }
 
     #[test]
@@ -123,6 +235,53 @@ mod tests {
         assert_eq!(dropped, 3);
         assert_eq!(forward.sorted(), &[Item(0.5, 0), Item(1.0, 0), Item(3.0, 0)]);
         assert_eq!(forward.sorted(), backward.sorted());
+    }
+
+    #[test]
+    fn sorted_equals_a_direct_sort_of_the_items() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..2000 {
+            let mut b: NearestBuffer<Item, 40> = NearestBuffer::new();
+            let len = rng.gen_range(0..=40);
+            for _ in 0..len {
+                // Few distinct distances, so ties and long cycles are common.
+                assert_eq!(b.offer(Item(f32::from(rng.gen_range(0u8..6)), rng.gen_range(0..4))), Ok(()));
+            }
+            let mut expected = [Item(0.0, 0); 40];
+            expected[..len].copy_from_slice(b.as_slice());
+            expected[..len].sort_unstable_by(Item::cmp_nearest);
+            assert_eq!(b.sorted(), &expected[..len]);
+            assert_eq!(b.sorted(), &expected[..len], "sorting twice changes nothing");
+            let mut unkeyed: NearestBuffer<Unkeyed, 40> = NearestBuffer::new();
+            for &it in b.as_slice().iter().rev() {
+                assert_eq!(unkeyed.offer(Unkeyed(it)), Ok(()));
+            }
+            assert!(unkeyed.sorted().iter().map(|u| u.0).eq(expected[..len].iter().copied()));
+        }
+    }
+
+    #[test]
+    fn a_full_buffer_keeps_the_nearest_of_all_offers() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..2000 {
+            let mut keyed: NearestBuffer<Item, 8> = NearestBuffer::new();
+            let mut unkeyed: NearestBuffer<Unkeyed, 8> = NearestBuffer::new();
+            let mut all = [Item(0.0, 0); 40];
+            let len = rng.gen_range(0..=40);
+            let mut dropped = 0;
+            for slot in &mut all[..len] {
+                *slot = Item(f32::from(rng.gen_range(0u8..6)), rng.gen_range(0..4));
+                dropped += usize::from(keyed.offer(*slot).is_err());
+                let _ = unkeyed.offer(Unkeyed(*slot));
+            }
+            all[..len].sort_unstable_by(Item::cmp_nearest);
+            let kept = len.min(8);
+            assert_eq!(dropped, len - kept);
+            assert_eq!(keyed.sorted(), &all[..kept]);
+            assert!(unkeyed.sorted().iter().map(|u| u.0).eq(all[..kept].iter().copied()));
+        }
     }
 
     #[test]

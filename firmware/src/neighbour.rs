@@ -19,6 +19,10 @@ impl<const D: usize> Nearest for Neighbour<D> {
     fn cmp_nearest(&self, other: &Self) -> Ordering {
         cmp_state(self.dist2, &self.q, &self.p, other.dist2, &other.q, &other.p)
     }
+
+    fn rank_key(&self) -> u32 {
+        crate::buffer::total_order_key(self.dist2)
+    }
 }
 
 /// Nearest first; equal distances are ordered by position, then velocity,

@@ -78,6 +78,10 @@ impl<const D: usize> Nearest for BetaAgent<D> {
     fn cmp_nearest(&self, other: &Self) -> Ordering {
         crate::neighbour::cmp_state(self.dist2, &self.q, &self.p, other.dist2, &other.q, &other.p)
     }
+
+    fn rank_key(&self) -> u32 {
+        crate::buffer::total_order_key(self.dist2)
+    }
 }
 
 #[cfg(test)]

@@ -249,6 +249,12 @@ pub struct HilStats {
     pub retries: u64,
     /// Mean host-side round trip of successful exchanges, microseconds.
     pub mean_round_trip_us: f64,
+    /// Sense frames that carried at least one obstacle.
+    pub frames_with_obstacles: u64,
+    /// Neighbours the firmware reported dropped (buffer full), summed over replies.
+    pub dropped_neighbours: u64,
+    /// Obstacles the firmware reported dropped, summed over replies.
+    pub dropped_obstacles: u64,
     /// Robots whose link failed, and when.
     pub failed_robots: Vec<Failure>,
 }
@@ -301,12 +307,15 @@ impl Remote for HilRemote {
         let frame = SenseFrame { seq: self.seq, ..frame.clone() };
         let fault = self.inject.filter(|(r, s, _)| *r == robot && *s == step).map(|(_, _, f)| f);
         self.stats.frames_sent += 1;
+        self.stats.frames_with_obstacles += u64::from(!frame.obstacles.is_empty());
         match link.exchange(&frame, self.deadline, self.retries, fault) {
             Ok(x) => {
                 self.stats.retries += u64::from(x.attempts - 1);
                 self.ok += 1;
                 self.total_round_trip += x.round_trip;
                 self.stats.mean_round_trip_us = self.total_round_trip.as_secs_f64() * 1e6 / self.ok as f64;
+                self.stats.dropped_neighbours += u64::from(x.reply.dropped_neighbours);
+                self.stats.dropped_obstacles += u64::from(x.reply.dropped_obstacles);
                 Some(x.reply)
             }
             Err(e) => {

@@ -85,6 +85,9 @@ pub(crate) fn hil(args: HilArgs) -> Result<()> {
         "frames_failed": stats.frames_failed,
         "retries": stats.retries,
         "mean_round_trip_us": stats.mean_round_trip_us,
+        "frames_with_obstacles": stats.frames_with_obstacles,
+        "dropped_neighbours": stats.dropped_neighbours,
+        "dropped_obstacles": stats.dropped_obstacles,
         "failed_robots": stats.failed_robots,
         "cost_f_native": native.summary.cost_f,
         "cost_f_hil": hil.summary.cost_f,
@@ -93,11 +96,12 @@ pub(crate) fn hil(args: HilArgs) -> Result<()> {
         println!("{report}");
     } else {
         println!(
-            "{} of {} robots on QEMU, {} steps: {} frames, {} failed, {} retries, mean round trip {:.0} us",
+            "{} of {} robots on QEMU, {} steps: {} frames ({} with obstacles), {} failed, {} retries, mean round trip {:.0} us",
             args.mcu,
             spec.agents,
             spec.steps,
             stats.frames_sent,
+            stats.frames_with_obstacles,
             stats.frames_failed,
             stats.retries,
             stats.mean_round_trip_us

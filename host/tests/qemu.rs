@@ -316,6 +316,34 @@ fn hil_run_of_the_paper_scenario_equals_the_native_run() {
 }
 
 #[test]
+fn hil_runs_of_the_obstacle_and_3d_scenarios_equal_the_native_runs() {
+    let Some(image) = image() else { return };
+    let sine_3d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/sine-3d.toml");
+    for scenario in ["paper-obstacles", sine_3d.to_str().unwrap()] {
+        let r = flocktune(&[
+            "hil",
+            "--image",
+            image.to_str().unwrap(),
+            "--mcu",
+            "3",
+            "--agents",
+            "45",
+            "--scenario",
+            scenario,
+            "--json",
+        ]);
+        assert!(r.status.success(), "{scenario}: {}", String::from_utf8_lossy(&r.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+        println!("{scenario}: {v}");
+        assert_eq!(v["identical_to_native"], true, "{scenario}");
+        assert_eq!(v["max_abs_difference"], 0.0, "{scenario}");
+        assert_eq!(v["frames_failed"], 0, "{scenario}");
+        let obstacle_frames = v["frames_with_obstacles"].as_u64().unwrap();
+        assert!(obstacle_frames > 0, "{scenario}: the QEMU robots never sensed an obstacle");
+    }
+}
+
+#[test]
 fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let Some(_) = image() else { return };
     let measure = PathBuf::from(
@@ -353,4 +381,5 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|n| n.parse().ok())
         .expect("an instructions line");
     assert!(per_step > 1_000 && per_step < 1_000_000, "{per_step} instructions per control step");
+    assert!(text.contains("phases of a bare 3-D controller: sense "), "{text}");
 }

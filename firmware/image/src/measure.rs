@@ -13,7 +13,7 @@
 use cortex_m_semihosting::{debug, hprintln};
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE, SENSE_SCRATCH};
-use flocktune_firmware::TargetTerm;
+use flocktune_firmware::{AgentState, ControlLaw, Controller, ObstacleShape, TargetTerm, Vector};
 use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::{FlockParams, Gains};
 
@@ -24,15 +24,16 @@ extern "C" {
     static _stack_start: u32;
 }
 
-#[inline(never)]
-fn worst_case() {
+/// The paper's control law (Table I gains for 115 robots, linear target
+/// term) and the heaviest frame: 3-D, 64 neighbours all within r, 8 walls
+/// all within r'.
+fn worst_frame() -> Option<(ControlLaw, SenseFrame)> {
     let (Ok(params), Some(Ok(gains))) =
         (FlockParams::PAPER.validate(), Gains::paper(115).map(Gains::validate))
     else {
-        return;
+        return None;
     };
-    let law = flocktune_firmware::ControlLaw::new(params, gains, TargetTerm::Linear);
-    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> = Responder::new(Some(law));
+    let law = ControlLaw::new(params, gains, TargetTerm::Linear);
     let mut frame = SenseFrame {
         seq: 1,
         dimension: 3,
@@ -41,7 +42,6 @@ fn worst_case() {
         neighbours: heapless::Vec::new(),
         obstacles: heapless::Vec::new(),
     };
-    // A grid of neighbours, all within r of the robot, and walls within r'.
     for k in 0..FRAME_NEIGHBOURS {
         let (x, y) = ((k % 8) as f32 * 0.9 - 3.2, (k / 8) as f32 * 0.9 - 3.2);
         let _ = frame.neighbours.push(StateFrame { q: [x, y, 0.5], p: [0.5; 3] });
@@ -50,17 +50,21 @@ fn worst_case() {
         let x = 1.0 + 0.4 * k as f32;
         let _ = frame.obstacles.push(ObstacleFrame::Wall { point: [x, 0.0, 0.0], normal: [-1.0, 0.1, 0.0] });
     }
-    let mut scratch = [0u8; SENSE_SCRATCH];
-    let mut wire = [0u8; MAX_SENSE_WIRE];
-    let Ok(n) = link::encode(&frame, &mut scratch, &mut wire) else { return };
+    Some((law, frame))
+}
+
+/// The serving path on the worst-case frame as it arrives on the wire:
+/// byte-wise frame reader, decode, respond, encode the reply.
+#[inline(never)]
+fn worst_case(law: ControlLaw, wire: &[u8]) {
+    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> = Responder::new(Some(law));
     let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
-    for &b in &wire[..n] {
+    for &b in wire {
         if let Some(Ok(received)) = reader.push(b) {
             if let Ok(sense) = link::decode::<SenseFrame>(received) {
                 let reply = responder.respond(&sense);
                 let (mut s, mut w) = ([0u8; 64], [0u8; MAX_CONTROL_WIRE]);
                 let _ = link::encode(&reply, &mut s, &mut w);
-                time_control(&mut responder, &sense);
                 hprintln!(
                     "worst case: capacity {}/{}; {} neighbours, {} obstacles in the frame; status {:?}, {} neighbours and {} obstacles dropped",
                     crate::NEIGHBOURS,
@@ -76,9 +80,10 @@ fn worst_case() {
     }
 }
 
-/// Times `responder.respond(frame)`, the control step alone, with SysTick.
-#[inline(never)]
-fn time_control(responder: &mut Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }>, frame: &SenseFrame) {
+/// Runs `f` `RUNS` times under SysTick and returns instructions per run
+/// (one tick is 40 instructions under `-icount shift=0`; checked by the
+/// calibration line).
+fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
     const RUNS: u32 = 1000;
     // SAFETY: the measurement owns the core; nothing else uses SysTick.
     let mut syst = unsafe { cortex_m::Peripherals::steal() }.SYST;
@@ -89,12 +94,30 @@ fn time_control(responder: &mut Responder<{ crate::NEIGHBOURS }, { crate::OBSTAC
     let start = cortex_m::peripheral::SYST::get_current();
     let mut sink = 0.0f32;
     for _ in 0..RUNS {
-        sink += core::hint::black_box(responder.respond(core::hint::black_box(frame))).u[0];
+        sink += f();
     }
     let end = cortex_m::peripheral::SYST::get_current();
     syst.disable_counter();
-    let ticks = start.wrapping_sub(end) & 0x00FF_FFFF;
+    core::hint::black_box(sink);
+    u64::from(start.wrapping_sub(end) & 0x00FF_FFFF) * 40 / u64::from(RUNS)
+}
+
+/// Times `responder.respond(frame)`, the control step alone (after the
+/// stack measurement, so its extra controller is not counted), with SysTick,
+/// then the phases of the same step on a bare 3-D controller: sensing
+/// (range checks, buffer offers and evictions, beta-agents), sorting the
+/// buffers, and the sums of the control law.
+#[inline(never)]
+fn time_control(
+    law: ControlLaw,
+    responder: &mut Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }>,
+    frame: &SenseFrame,
+) {
     // Calibration: a loop of exactly 2 instructions per turn (subs, bne).
+    // SAFETY: the measurement owns the core; nothing else uses SysTick.
+    let mut syst = unsafe { cortex_m::Peripherals::steal() }.SYST;
+    syst.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
+    syst.set_reload(0x00FF_FFFF);
     syst.clear_current();
     syst.enable_counter();
     let c0 = cortex_m::peripheral::SYST::get_current();
@@ -105,17 +128,76 @@ fn time_control(responder: &mut Responder<{ crate::NEIGHBOURS }, { crate::OBSTAC
     let c1 = cortex_m::peripheral::SYST::get_current();
     syst.disable_counter();
     hprintln!("calibration: 2000000 instructions in {} ticks", c0.wrapping_sub(c1) & 0x00FF_FFFF);
+
+    let respond =
+        instructions_per_run(|| core::hint::black_box(responder.respond(core::hint::black_box(frame))).u[0]);
+    hprintln!("control step: {} instructions per u_i under -icount shift=0", respond);
+
+    let mut ctl: Controller<3, { crate::NEIGHBOURS }, { crate::OBSTACLES }> = Controller::new(law);
+    let v = |a: &[f32; 3]| Vector::<3>::new(a[0], a[1], a[2]);
+    let state = |s: &StateFrame| AgentState { q: v(&s.q), p: v(&s.p) };
+    let shapes = frame.obstacles.iter().map(|o| match o {
+        ObstacleFrame::Sphere { centre, radius } => {
+            ObstacleShape::Sphere { centre: v(centre), radius: *radius }
+        }
+        ObstacleFrame::Wall { point, normal } => ObstacleShape::Wall { point: v(point), normal: v(normal) },
+    });
+    let shapes: heapless::Vec<ObstacleShape<3>, FRAME_OBSTACLES> = shapes.collect();
+    let own = state(&frame.own);
+    let target = state(&frame.target);
+    let sense = |ctl: &mut Controller<3, { crate::NEIGHBOURS }, { crate::OBSTACLES }>| {
+        ctl.begin(own);
+        for n in &frame.neighbours {
+            ctl.sense_neighbour(state(core::hint::black_box(n)));
+        }
+        for o in &shapes {
+            ctl.sense_obstacle(core::hint::black_box(o));
+        }
+    };
+    let sensing = instructions_per_run(|| {
+        sense(&mut ctl);
+        0.0
+    });
+    let sorting = instructions_per_run(|| {
+        sense(&mut ctl);
+        ctl.neighbours().len() as f32 + ctl.beta_agents().len() as f32
+    });
+    let controlling = instructions_per_run(|| {
+        sense(&mut ctl);
+        ctl.control(&target).u[0]
+    });
     hprintln!(
-        "control step: {} ticks for {} runs, {} instructions per u_i under -icount shift=0 (u_x sum {})",
-        ticks,
-        RUNS,
-        u64::from(ticks) * 40 / u64::from(RUNS),
-        sink
+        "phases of a bare 3-D controller: sense {} (range checks, offers, evictions, beta-agents), sort {}, sums {}; all {} instructions",
+        sensing,
+        sorting.saturating_sub(sensing),
+        controlling.saturating_sub(sorting),
+        controlling
     );
 }
 
 /// Measures and reports, then ends the run.
 pub fn run() -> ! {
+    let top = core::ptr::addr_of!(_stack_start) as usize;
+    let above = top - cortex_m::register::msp::read() as usize;
+    measure(above)
+}
+
+/// `above`: the stack the image used before the measurement began (reset
+/// handler, `main`), counted in the result.
+#[inline(never)]
+fn measure(above: usize) -> ! {
+    // The host's side of the exchange: built before painting, in this
+    // function's frame, so it is not counted.
+    let Some((law, frame)) = worst_frame() else {
+        debug::exit(debug::EXIT_FAILURE);
+        loop {}
+    };
+    let mut scratch = [0u8; SENSE_SCRATCH];
+    let mut wire = [0u8; MAX_SENSE_WIRE];
+    let Ok(n) = link::encode(&frame, &mut scratch, &mut wire) else {
+        debug::exit(debug::EXIT_FAILURE);
+        loop {}
+    };
     let sp = cortex_m::register::msp::read() as usize;
     let bottom = core::ptr::addr_of_mut!(__sheap) as usize;
     let top = core::ptr::addr_of!(_stack_start) as usize;
@@ -126,13 +208,18 @@ pub fn run() -> ! {
         unsafe { core::ptr::write_volatile(p as *mut u32, PAINT) };
         p += 4;
     }
-    worst_case();
+    worst_case(law, &wire[..n]);
     let mut p = bottom;
     // SAFETY: as above.
     while p < limit && unsafe { core::ptr::read_volatile(p as *const u32) } == PAINT {
         p += 4;
     }
-    hprintln!("stack high-water: {} bytes (of {} between statics and stack top)", top - p, top - bottom);
+    hprintln!(
+        "stack high-water: {} bytes (of {} between statics and stack top)",
+        above + (sp - p),
+        top - bottom
+    );
+    time_control(law, &mut Responder::new(Some(law)), &frame);
     debug::exit(debug::EXIT_SUCCESS);
     loop {
         cortex_m::asm::wfi();
