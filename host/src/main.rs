@@ -63,6 +63,14 @@ enum Command {
     Hil(hil_cli::HilArgs),
     /// Print the linear stability of both integrators at the given gains and dt.
     Stability(StabilityArgs),
+    /// Redraw the figures of a run or optimisation folder from its CSV files, without simulating.
+    Plot {
+        /// A folder written by `simulate --out`, `hil --out` or `optimize --out`.
+        dir: PathBuf,
+        /// Also draw run.gif in each run folder.
+        #[arg(long)]
+        gif: bool,
+    },
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -141,12 +149,16 @@ pub(crate) struct SimulateArgs {
     initial_positions: Option<PathBuf>,
     #[command(flatten)]
     dynamics: DynamicsArgs,
-    /// Write summary.json, metrics.csv and trajectories.csv into this folder.
+    /// Write summary.json, scenario.json, metrics.csv, trajectories.csv, the
+    /// figures (PNG and SVG) and report.md into this folder.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     json: bool,
+    /// Also draw the run as an animated GIF (run.gif in --out; slower).
+    #[arg(long, requires = "out")]
+    gif: bool,
 }
 
 #[derive(clap::Args)]
@@ -187,6 +199,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Flash { image, gains, output } => flash::flash(&image, &gains, &output),
         Command::Hil(args) => hil_cli::hil(args),
         Command::Stability(args) => stability_table(args),
+        Command::Plot { dir, gif } => output::plot(&dir, gif),
     }
 }
 
@@ -237,7 +250,8 @@ fn simulate(args: SimulateArgs) -> Result<()> {
     let spec = build_spec(&args)?;
     let out = sim::run(&spec)?;
     if let Some(dir) = &args.out {
-        output::write_run(dir, &out)?;
+        output::write_run(dir, &out, &spec.scenario)?;
+        output::finish_run(dir, args.gif, "")?;
     }
     let s = &out.summary;
     if let Some(step) = s.diverged_at_step {

@@ -1,7 +1,7 @@
 //! What a run measures (SPEC section 5), step by step and over the run.
 
 use crate::sim::{RunSpec, Simulation};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 
 /// Measurements of one step k (the state q(k), p(k)).
@@ -60,8 +60,18 @@ impl Measurement {
     }
 }
 
-/// The summary of a run, as `simulate --json` prints it.
-#[derive(Clone, Debug, Serialize)]
+/// JSON writes non-finite numbers as `null`; read them back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// As [`nan_if_null`], for each element.
+fn nans_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    Ok(Vec::<Option<f64>>::deserialize(d)?.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+}
+
+/// The summary of a run, as `simulate --json` prints it and `summary.json` holds it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,
@@ -74,18 +84,20 @@ pub struct Summary {
     /// Controller period.
     pub dt: f64,
     /// Integrator name.
-    pub integrator: &'static str,
+    pub integrator: String,
     /// Physics sub-steps per period (1 for the paper integrator).
     pub substeps: u32,
     /// Target term, `linear` or `bounded`.
-    pub target_term: &'static str,
+    pub target_term: String,
     /// Seed of the random start.
     pub seed: u64,
     /// Gains (c1a, c2a, c1b, c2b, c1t, c2t).
     pub gains: flocktune_shared::Gains,
     /// Cost F of equation (7), trapezoid rule over k = 0..Kd.
+    #[serde(deserialize_with = "nan_if_null")]
     pub cost_f: f64,
     /// ||qbar - q_t|| for k = 0..=steps.
+    #[serde(deserialize_with = "nans_if_null")]
     pub com_error: Vec<f64>,
     /// Smallest distance between two robots over the run, among pairs closer than r.
     pub min_pair_distance: Option<f64>,
@@ -157,12 +169,13 @@ impl Recorder {
                 dimension,
                 steps: spec.steps,
                 dt: spec.dt,
-                integrator: spec.integrator.name(),
+                integrator: spec.integrator.name().to_owned(),
                 substeps,
                 target_term: match spec.target_term {
                     flocktune_firmware::TargetTerm::Linear => "linear",
                     flocktune_firmware::TargetTerm::Bounded => "bounded",
-                },
+                }
+                .to_owned(),
                 seed: spec.seed,
                 gains: *spec.gains.get(),
                 cost_f: f64::NAN,

@@ -3,8 +3,10 @@
 
 use crate::{blobs, input, output, DynamicsArgs};
 use anyhow::{bail, Context, Result};
+use flocktune::folders;
 use flocktune::optimize::fitness::{Evaluation, Problem, Thresholds};
 use flocktune::optimize::{derive_seed, Ga, GaConfig, GaState};
+use flocktune::report;
 use flocktune::sim::{random_layout, RunSpec};
 use flocktune_shared::{GainRecord, Gains};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -68,6 +70,9 @@ pub(crate) struct OptimizeArgs {
     /// Continue an interrupted run from the checkpoints in the output folder.
     #[arg(long)]
     resume: bool,
+    /// Also draw each flock size's run as an animated GIF (runs/N/run.gif; slower).
+    #[arg(long)]
+    gif: bool,
 }
 
 /// Everything that determines a run's result; a checkpoint is resumed only
@@ -100,6 +105,7 @@ struct SizeResult {
     agents: usize,
     state: GaState,
     paper: Option<(Gains, Evaluation)>,
+    problem: Problem,
 }
 
 fn checkpoint_path(out: &Path, agents: usize) -> PathBuf {
@@ -243,9 +249,10 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
             rejection_summary(&state.rejections),
             started.elapsed().as_secs_f64()
         );
-        results.push(SizeResult { agents, state, paper });
+        results.push(SizeResult { agents, state, paper, problem });
     }
-    write_outputs(&args, &scenario, &results)?;
+    let table = write_outputs(&args, &scenario, &results)?;
+    write_runs_and_report(&args, &scenario, &results, &table)?;
     for r in &results {
         let _ = std::fs::remove_file(checkpoint_path(&args.out, r.agents));
     }
@@ -270,11 +277,13 @@ fn save_checkpoint(out: &Path, fingerprint: &Fingerprint, state: &GaState) -> Re
     output::write_atomic(&checkpoint_path(out, fingerprint.agents), serde_json::to_string(&cp)?.as_bytes())
 }
 
+/// Writes history.csv, table.md, table.csv and the gain blobs; returns the
+/// table of table.md.
 fn write_outputs(
     args: &OptimizeArgs,
     scenario: &flocktune_shared::scenario::Scenario,
     results: &[SizeResult],
-) -> Result<()> {
+) -> Result<String> {
     let mut history = String::from(
         "agents,generation,best,mean,worst,best_worst_layout,evaluations,\
          rejected_not_converged,rejected_diverged,rejected_collision,rejected_obstacle,rejected_invalid\n",
@@ -362,5 +371,99 @@ fn write_outputs(
     output::write_atomic(&args.out.join("history.csv"), history.as_bytes())?;
     output::write_atomic(&args.out.join("table.md"), md.as_bytes())?;
     output::write_atomic(&args.out.join("table.csv"), csv.as_bytes())?;
+    Ok(md)
+}
+
+/// Replays the tuned gains and Table I's (where the paper has a row) on the
+/// first start layout of each flock size into `runs/`, draws every figure,
+/// and writes report.md.
+fn write_runs_and_report(
+    args: &OptimizeArgs,
+    scenario: &flocktune_shared::scenario::Scenario,
+    results: &[SizeResult],
+    table: &str,
+) -> Result<()> {
+    let started = Instant::now();
+    for r in results {
+        let tuned = Gains::from_array(r.state.population[0].string).validate()?;
+        let runs = std::iter::once((tuned, false))
+            .chain(r.paper.and_then(|(g, _)| g.validate().ok()).map(|g| (g, true)));
+        for (gains, table_i) in runs {
+            let out = r.problem.replay(gains, 0)?;
+            output::write_run(&folders::size_run_dir(&args.out, r.agents, table_i), &out, scenario)?;
+        }
+    }
+    let figures = folders::finish_optimization(&args.out, args.gif, true)
+        .with_context(|| format!("cannot draw the figures of {}", args.out.display()))?;
+    let mut md = format!(
+        "# Optimisation report: `{}`, {} robots\n\n",
+        scenario.name,
+        results.iter().map(|r| r.agents.to_string()).collect::<Vec<_>>().join(", ")
+    );
+    md.push_str(table.trim_start_matches("# Tuned gains\n\n"));
+    md.push_str("\n## Fitness per generation (Fig. 2(a))\n\n![Fitness per generation](fitness.png)\n\n");
+    for r in results {
+        let h = &r.state.history;
+        let (Some(first), Some(last)) = (h.first(), h.last()) else { continue };
+        let change = |a: f64, b: f64| 100.0 * (b - a) / a;
+        let _ = writeln!(
+            md,
+            "- {} robots: best F {:.6} in generation 0, {:.6} in generation {} ({:+.2} %); population mean {:.4} -> {:.4} ({:+.1} %).",
+            r.agents,
+            first.best,
+            last.best,
+            last.generation,
+            change(first.best, last.best),
+            first.mean,
+            last.mean,
+            change(first.mean, last.mean)
+        );
+    }
+    md.push_str(
+        "\nThe paper's Fig. 2(a) shows the fitness falling over the generations. Where the best F above \
+         changes by less than 0.1 %, the best string was already in the initial population and the run \
+         does not reproduce that fall for the best; the population mean is what falls.\n",
+    );
+    md.push_str(
+        "\n## CoM tracking error per flock size (Fig. 2(b))\n\n![CoM tracking error](com_error.png)\n\n",
+    );
+    md.push_str(
+        "Solid: the tuned gains; dashed: Table I's, on the same start layout (the first of --layouts).\n",
+    );
+    for r in results {
+        let _ = writeln!(md, "\n## {} robots\n", r.agents);
+        if let Some((_, paper)) = r.paper {
+            let best = r.state.population[0].eval.mean;
+            let _ = writeln!(
+                md,
+                "Tuned F {best:.5} against Table I's {:.5} in this simulator: {:.1} % {}.\n",
+                paper.mean,
+                100.0 * (best - paper.mean).abs() / paper.mean,
+                if best <= paper.mean { "lower" } else { "higher" }
+            );
+        }
+        let dir = folders::size_run_dir(&args.out, r.agents, false);
+        let run = flocktune::rundata::RunData::load(&dir)?;
+        let rel = |name: &str| format!("runs/{}/{name}", r.agents);
+        let _ = writeln!(
+            md,
+            "The tuned gains' run: [report]({}), layout 0.\n\n![Robots, {} robots]({})\n\n![Distances, {} robots]({})\n",
+            rel("report.md"),
+            r.agents,
+            rel("snapshots.png"),
+            r.agents,
+            rel("distances.png")
+        );
+        if r.paper.is_some() {
+            let _ = writeln!(md, "Table I's run: [report](runs/{}-table-i/report.md).\n", r.agents);
+        }
+        md.push_str(&report::claims_markdown(&run));
+    }
+    output::write_atomic(&args.out.join("report.md"), md.as_bytes())?;
+    eprintln!(
+        "{} figures and the reports: {:.2} s",
+        figures.files().count(),
+        started.elapsed().as_secs_f64()
+    );
     Ok(())
 }

@@ -4,24 +4,13 @@
 
 use anyhow::{Context, Result};
 use flocktune::metrics::RunOutput;
+use flocktune_shared::scenario::Scenario;
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
 
-/// Writes `bytes` to `path` atomically: to a temporary file in the same
-/// folder, flushed to disk, then renamed over `path`.
+/// Writes `bytes` to `path` atomically ([`flocktune::files::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let name = path.file_name().with_context(|| format!("{} is not a file path", path.display()))?;
-    let tmp = path.with_file_name(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
-    let written = std::fs::File::create(&tmp).and_then(|mut f| {
-        f.write_all(bytes)?;
-        f.sync_all()
-    });
-    if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e).with_context(|| format!("cannot write {}", path.display()));
-    }
-    Ok(())
+    flocktune::files::write_atomic(path, bytes).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// `,{prefix}x,{prefix}y(,{prefix}z)` for `d` dimensions.
@@ -80,13 +69,59 @@ pub fn trajectories_csv(out: &RunOutput, values: &[f64]) -> String {
     s
 }
 
-/// Writes `summary.json`, `metrics.csv` and (if recorded) `trajectories.csv` into `dir`.
-pub fn write_run(dir: &Path, out: &RunOutput) -> Result<()> {
+/// Writes `summary.json`, `scenario.json`, `metrics.csv` and (if recorded)
+/// `trajectories.csv` into `dir`: what `flocktune::rundata` reads back.
+pub fn write_run(dir: &Path, out: &RunOutput, scenario: &Scenario) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
     write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&out.summary)?.as_bytes())?;
+    write_atomic(&dir.join("scenario.json"), serde_json::to_string_pretty(scenario)?.as_bytes())?;
     write_atomic(&dir.join("metrics.csv"), metrics_csv(out).as_bytes())?;
     if let Some(values) = &out.trajectories {
         write_atomic(&dir.join("trajectories.csv"), trajectories_csv(out, values).as_bytes())?;
     }
+    Ok(())
+}
+
+/// Draws a run folder's figures and writes its `report.md` (with `extra`
+/// after the title), timing it on stderr.
+pub fn finish_run(dir: &Path, gif: bool, extra: &str) -> Result<flocktune::figures::RunFigures> {
+    let started = std::time::Instant::now();
+    let figures = flocktune::folders::finish_run(dir, gif, extra)
+        .with_context(|| format!("cannot draw the figures of {}", dir.display()))?;
+    eprintln!("figures and report: {:.2} s", started.elapsed().as_secs_f64());
+    Ok(figures)
+}
+
+/// `flocktune plot DIR`: redraws the figures of an optimisation folder (it
+/// has `history.csv`) or a run folder from its files; reports are left as
+/// the run wrote them.
+pub fn plot(dir: &Path, gif: bool) -> Result<()> {
+    if !dir.is_dir() {
+        anyhow::bail!("{} is not a folder", dir.display());
+    }
+    let started = std::time::Instant::now();
+    let files: Vec<std::path::PathBuf> = if dir.join("history.csv").exists() {
+        flocktune::folders::finish_optimization(dir, gif, false)
+            .with_context(|| format!("cannot redraw {}", dir.display()))?
+            .files()
+            .cloned()
+            .collect()
+    } else if dir.join("metrics.csv").exists() {
+        let run = flocktune::rundata::RunData::load(dir)?;
+        flocktune::figures::draw_run(&run, gif)
+            .with_context(|| format!("cannot redraw {}", dir.display()))?
+            .files()
+            .cloned()
+            .collect()
+    } else {
+        anyhow::bail!(
+            "{} holds neither history.csv (an optimisation) nor metrics.csv (a run)",
+            dir.display()
+        );
+    };
+    for f in &files {
+        println!("{}", f.display());
+    }
+    eprintln!("{} figures in {:.2} s", files.len(), started.elapsed().as_secs_f64());
     Ok(())
 }

@@ -3,7 +3,7 @@
 
 use super::operators::GeneticString;
 use crate::metrics::RunOutput;
-use crate::sim::{run, RunSpec};
+use crate::sim::{run, RunSpec, SpecError};
 use flocktune_shared::Gains;
 use serde::{Deserialize, Serialize};
 
@@ -143,6 +143,18 @@ impl Problem {
             Verdict::Accepted
         };
         (verdict, s.cost_f)
+    }
+
+    /// The run of `gains` on start layout `layout` with every robot's state
+    /// recorded: the run [`Problem::run_one`] scored for that layout.
+    pub fn replay(&self, gains: flocktune_shared::ValidGains, layout: usize) -> Result<RunOutput, SpecError> {
+        let spec = RunSpec {
+            gains,
+            initial_positions: self.layouts.get(layout).cloned(),
+            record_trajectories: true,
+            ..self.template.clone()
+        };
+        run(&spec)
     }
 
     /// Combines the per-layout results of one string (in layout order).
