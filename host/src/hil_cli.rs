@@ -1,7 +1,7 @@
 //! `flocktune hil`: a scenario with `--mcu K` robots controlled by firmware
 //! images under QEMU, compared with the all-native run of the same seed.
 
-use crate::{blobs, build_spec, flash, SimulateArgs};
+use crate::{blobs, build_spec, flash, output, SimulateArgs};
 use anyhow::{bail, Context, Result};
 use flocktune::hil::{HilRemote, QemuLink};
 use flocktune::sim::{run, run_with};
@@ -117,6 +117,34 @@ pub(crate) fn hil(args: HilArgs) -> Result<()> {
                 f.robot, f.step, f.reason
             );
         }
+    }
+    if let Some(dir) = &args.sim.out {
+        output::write_run(dir, &hil, &spec.scenario)?;
+        output::write_atomic(&dir.join("hil.json"), serde_json::to_string_pretty(&report)?.as_bytes())?;
+        let mut extra = format!(
+            "## Hardware in the loop\n\nRobots 0..{} of {} were controlled by {} QEMU instances of `{}` over their \
+             UARTs, the rest by the native controller; the figures and measurements below are of that run.\n\n\
+             | identical to the all-native run | largest position difference | frames | with obstacles | failed | retries | mean round trip |\n\
+             |---|---|---|---|---|---|---|\n| {} | {} | {} | {} | {} | {} | {:.0} us |\n\n",
+            args.mcu - 1,
+            spec.agents,
+            args.mcu,
+            args.image.display(),
+            if identical { "yes, bit for bit" } else { "no" },
+            if max_abs_difference == 0.0 { "0".into() } else { format!("{max_abs_difference:e}") },
+            stats.frames_sent,
+            stats.frames_with_obstacles,
+            stats.frames_failed,
+            stats.retries,
+            stats.mean_round_trip_us
+        );
+        for f in &stats.failed_robots {
+            extra.push_str(&format!(
+                "- robot {} failed at step {}: {} (driven by its native controller from then on)\n",
+                f.robot, f.step, f.reason
+            ));
+        }
+        output::finish_run(dir, args.sim.gif, &extra)?;
     }
     Ok(())
 }

@@ -128,7 +128,7 @@ pub(crate) struct DynamicsArgs {
 pub(crate) struct SimulateArgs {
     /// Built-in scenario (paper-free, paper-obstacles) or a TOML scenario file.
     #[arg(long, default_value = "paper-free")]
-    scenario: String,
+    pub(crate) scenario: String,
     /// Flock size n [default: the scenario's, or the rows of --initial-positions].
     #[arg(long)]
     agents: Option<usize>,
@@ -152,13 +152,13 @@ pub(crate) struct SimulateArgs {
     /// Write summary.json, scenario.json, metrics.csv, trajectories.csv, the
     /// figures (PNG and SVG) and report.md into this folder.
     #[arg(long)]
-    out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
-    json: bool,
+    pub(crate) json: bool,
     /// Also draw the run as an animated GIF (run.gif in --out; slower).
     #[arg(long, requires = "out")]
-    gif: bool,
+    pub(crate) gif: bool,
 }
 
 #[derive(clap::Args)]

@@ -244,3 +244,24 @@ pub fn run_report(run: &RunData, figures: &RunFigures, extra: &str) -> String {
     r.push_str(&run_section(run, figures, 2, &run.dir));
     r
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gains_table_puts_table_i_beside_where_the_paper_has_a_row() {
+        let paper = Gains::paper(45).unwrap();
+        let t = gains_table(&paper, 45);
+        assert!(
+            t.contains("| this run | 33.00721 | 24.65109 | 940.15265 | 56.33411 | 46.08719 | 34.66901 |"),
+            "{t}"
+        );
+        assert!(t.contains("| Table I, 45 robots | 33.00721 |"), "{t}");
+        assert!(t.contains("These are the paper's Table I gains."));
+        let other = Gains { c1a: 1.0, ..paper };
+        assert!(!gains_table(&other, 45).contains("These are the paper's"));
+        let t = gains_table(&paper, 30);
+        assert!(t.contains("Table I has no row for 30 robots.") && !t.contains("| Table I,"), "{t}");
+    }
+}

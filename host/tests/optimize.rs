@@ -148,6 +148,22 @@ fn the_default_run_improves_over_the_generations() {
     for f in ["gains-45.blob", "gains-45.toml", "table.md", "table.csv"] {
         assert!(out.join(f).exists(), "{f}");
     }
+    // The report and its figures (their contents are checked in tests/figures.rs).
+    let report = String::from_utf8(read(&out.join("report.md"))).unwrap();
+    for f in [
+        "fitness.png",
+        "com_error.png",
+        "runs/45/snapshots.png",
+        "runs/45/distances.png",
+        "runs/45/report.md",
+        "runs/45-table-i/report.md",
+    ] {
+        assert!(report.contains(f), "report.md links {f}");
+        assert!(out.join(f).exists(), "{f}");
+    }
+    for f in ["fitness.svg", "com_error.svg", "runs/45/com_error.png", "runs/45-table-i/snapshots.svg"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
     let table = String::from_utf8(read(&out.join("table.md"))).unwrap();
     assert!(table.contains("| 45 | GA |") && table.contains("| 45 | Table I |"));
     let inspect = flocktune(&["inspect", out.join("gains-45.blob").to_str().unwrap(), "--json"]);

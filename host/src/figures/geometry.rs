@@ -57,7 +57,7 @@ impl View {
             }
         }
         (lo < hi && lo.is_finite() && hi.is_finite())
-            .then(|| [(p.0 + lo * dir.0, p.1 + lo * dir.1), (p.0 + hi * dir.0, p.1 + hi * dir.1)])
+            .then_some([(p.0 + lo * dir.0, p.1 + lo * dir.1), (p.0 + hi * dir.0, p.1 + hi * dir.1)])
     }
 }
 
