@@ -4,19 +4,31 @@
 //!
 //! A run folder holds `summary.json` ([`Summary`]), `scenario.json` (the
 //! [`Scenario`] as simulated), `metrics.csv` (one row per step) and
-//! `trajectories.csv` (one row per step and robot).
+//! `trajectories.csv` (one row per step and robot); [`write_run`] writes
+//! them, [`RunData::load`] reads them back.
 
 use crate::metrics::Summary;
 use flocktune_shared::scenario::Scenario;
-use std::collections::HashMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
+use table::Table;
 
-/// What is wrong with a run folder's files.
+mod table;
+mod write;
+pub use write::{metrics_csv, trajectories_csv, write_run};
+
+/// What went wrong reading or writing a run folder's files.
 #[derive(Debug)]
 pub enum DataError {
     /// A file is missing or unreadable.
     Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A file could not be written.
+    Write {
         /// The file.
         path: PathBuf,
         /// Why.
@@ -37,6 +49,7 @@ impl fmt::Display for DataError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Read { path, source } => write!(f, "cannot read {}: {source}", path.display()),
+            Self::Write { path, source } => write!(f, "cannot write {}: {source}", path.display()),
             Self::Malformed { path, line: 0, reason } => write!(f, "{}: {reason}", path.display()),
             Self::Malformed { path, line, reason } => write!(f, "{} line {line}: {reason}", path.display()),
         }
@@ -46,7 +59,7 @@ impl fmt::Display for DataError {
 impl std::error::Error for DataError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            Self::Read { source, .. } => Some(source),
+            Self::Read { source, .. } | Self::Write { source, .. } => Some(source),
             Self::Malformed { .. } => None,
         }
     }
@@ -96,74 +109,6 @@ fn read(path: &Path) -> Result<String, DataError> {
 
 fn malformed(path: &Path, line: usize, reason: impl Into<String>) -> DataError {
     DataError::Malformed { path: path.to_owned(), line, reason: reason.into() }
-}
-
-/// A CSV file of numbers with a header: columns by name, empty cells `None`.
-struct Table<'a> {
-    path: &'a Path,
-    columns: HashMap<&'a str, usize>,
-    rows: Vec<(usize, Vec<&'a str>)>,
-}
-
-impl<'a> Table<'a> {
-    fn parse(path: &'a Path, text: &'a str) -> Result<Self, DataError> {
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-        let (_, header) = lines.next().ok_or_else(|| malformed(path, 0, "empty file"))?;
-        let columns: HashMap<_, _> = header.split(',').enumerate().map(|(k, c)| (c.trim(), k)).collect();
-        let width = columns.len();
-        let mut rows = Vec::new();
-        for (k, line) in lines {
-            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-            if cells.len() != width {
-                return Err(malformed(path, k + 1, format!("{} cells, the header has {width}", cells.len())));
-            }
-            rows.push((k + 1, cells));
-        }
-        Ok(Self { path, columns, rows })
-    }
-
-    fn column(&self, name: &str) -> Result<usize, DataError> {
-        self.columns.get(name).copied().ok_or_else(|| malformed(self.path, 1, format!("no column `{name}`")))
-    }
-
-    fn optional(&self, row: usize, column: usize) -> Result<Option<f64>, DataError> {
-        let (line, cells) = &self.rows[row];
-        match cells[column] {
-            "" => Ok(None),
-            cell => cell
-                .parse::<f64>()
-                .map(Some)
-                .map_err(|_| malformed(self.path, *line, format!("`{cell}` is not a number"))),
-        }
-    }
-
-    fn number(&self, row: usize, column: usize) -> Result<f64, DataError> {
-        self.optional(row, column)?.ok_or_else(|| malformed(self.path, self.rows[row].0, "an empty cell"))
-    }
-
-    fn count(&self, row: usize, column: usize) -> Result<u64, DataError> {
-        let (line, cells) = &self.rows[row];
-        cells[column]
-            .parse::<u64>()
-            .map_err(|_| malformed(self.path, *line, format!("`{}` is not a count", cells[column])))
-    }
-
-    /// Columns `{prefix}x`, `{prefix}y` and, if present, `{prefix}z`.
-    fn axes(&self, prefix: &str) -> Result<Vec<usize>, DataError> {
-        let mut axes = vec![self.column(&format!("{prefix}x"))?, self.column(&format!("{prefix}y"))?];
-        if let Ok(z) = self.column(&format!("{prefix}z")) {
-            axes.push(z);
-        }
-        Ok(axes)
-    }
-
-    fn point(&self, row: usize, axes: &[usize]) -> Result<[f64; 3], DataError> {
-        let mut p = [0.0; 3];
-        for (c, &k) in p.iter_mut().zip(axes) {
-            *c = self.number(row, k)?;
-        }
-        Ok(p)
-    }
 }
 
 /// Rows of `history.csv` that the fitness figure needs.

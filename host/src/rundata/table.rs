@@ -1,0 +1,74 @@
+//! The CSV files of a run folder, read by column name.
+
+use super::{malformed, DataError};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// A CSV file of numbers with a header: columns by name, empty cells `None`.
+pub(super) struct Table<'a> {
+    pub(super) path: &'a Path,
+    columns: HashMap<&'a str, usize>,
+    pub(super) rows: Vec<(usize, Vec<&'a str>)>,
+}
+
+impl<'a> Table<'a> {
+    pub(super) fn parse(path: &'a Path, text: &'a str) -> Result<Self, DataError> {
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let (_, header) = lines.next().ok_or_else(|| malformed(path, 0, "empty file"))?;
+        let columns: HashMap<_, _> = header.split(',').enumerate().map(|(k, c)| (c.trim(), k)).collect();
+        let width = columns.len();
+        let mut rows = Vec::new();
+        for (k, line) in lines {
+            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+            if cells.len() != width {
+                return Err(malformed(path, k + 1, format!("{} cells, the header has {width}", cells.len())));
+            }
+            rows.push((k + 1, cells));
+        }
+        Ok(Self { path, columns, rows })
+    }
+
+    pub(super) fn column(&self, name: &str) -> Result<usize, DataError> {
+        self.columns.get(name).copied().ok_or_else(|| malformed(self.path, 1, format!("no column `{name}`")))
+    }
+
+    pub(super) fn optional(&self, row: usize, column: usize) -> Result<Option<f64>, DataError> {
+        let (line, cells) = &self.rows[row];
+        match cells[column] {
+            "" => Ok(None),
+            cell => cell
+                .parse::<f64>()
+                .map(Some)
+                .map_err(|_| malformed(self.path, *line, format!("`{cell}` is not a number"))),
+        }
+    }
+
+    pub(super) fn number(&self, row: usize, column: usize) -> Result<f64, DataError> {
+        self.optional(row, column)?.ok_or_else(|| malformed(self.path, self.rows[row].0, "an empty cell"))
+    }
+
+    pub(super) fn count(&self, row: usize, column: usize) -> Result<u64, DataError> {
+        let (line, cells) = &self.rows[row];
+        cells[column]
+            .parse::<u64>()
+            .map_err(|_| malformed(self.path, *line, format!("`{}` is not a count", cells[column])))
+    }
+
+    /// Columns `{prefix}x`, `{prefix}y` and, if present, `{prefix}z`.
+    pub(super) fn axes(&self, prefix: &str) -> Result<Vec<usize>, DataError> {
+        let mut axes = vec![self.column(&format!("{prefix}x"))?, self.column(&format!("{prefix}y"))?];
+        if let Ok(z) = self.column(&format!("{prefix}z")) {
+            axes.push(z);
+        }
+        Ok(axes)
+    }
+
+    pub(super) fn point(&self, row: usize, axes: &[usize]) -> Result<[f64; 3], DataError> {
+        let mut p = [0.0; 3];
+        for (c, &k) in p.iter_mut().zip(axes) {
+            *c = self.number(row, k)?;
+        }
+        Ok(p)
+    }
+}
+
