@@ -39,7 +39,9 @@ fn still_figures_obstacles(bencher: Bencher, agents: usize) {
 fn gif(bencher: Bencher, agents: usize) {
     let dir = folder(Scenario::paper_free(), agents);
     let data = RunData::load(dir.path()).unwrap();
-    bencher.bench_local(|| flocktune::figures::animation::write_gif(&data, &dir.path().join("run.gif")).unwrap());
+    bencher.bench_local(|| {
+        flocktune::figures::animation::write_gif(&data, &dir.path().join("run.gif")).unwrap()
+    });
 }
 
 fn main() {

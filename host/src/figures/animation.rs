@@ -63,7 +63,7 @@ fn draw_frames(run: &RunData, tmp: &Path) -> Result<(), FigureError> {
         let c = PALETTE[0];
         chart
             .draw_series(
-                edges(&points, r)
+                edges(&run.positions[s], r)
                     .into_iter()
                     .map(|(i, j)| PathElement::new(vec![points[i], points[j]], c.mix(0.5))),
             )

@@ -287,7 +287,7 @@ impl Figure for SnapshotChart<'_> {
         for (k, (&s, name)) in snaps.iter().zip(["start", middle, "end"]).enumerate() {
             let c = [PALETTE[0], PALETTE[1], PALETTE[2]][k];
             let points: Vec<(f64, f64)> = run.positions[s].iter().map(xy).collect();
-            let lines = edges(&points, r)
+            let lines = edges(&run.positions[s], r)
                 .into_iter()
                 .map(|(i, j)| PathElement::new(vec![points[i], points[j]], c.mix(0.6)));
             chart.draw_series(lines)?;

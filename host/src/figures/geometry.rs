@@ -93,19 +93,20 @@ pub fn outline(o: &Obstacle, view: &View) -> Option<Outline> {
     }
 }
 
-/// Pairs of points closer than `r` (the r-disk graph's edges), by a sweep
-/// along x: O(n log n + |E|) for points spread in the plane.
-pub fn edges(points: &[(f64, f64)], r: f64) -> Vec<(usize, usize)> {
-    let mut order: Vec<usize> = (0..points.len()).filter(|&i| points[i].0.is_finite()).collect();
-    order.sort_by(|&a, &b| points[a].0.total_cmp(&points[b].0));
+/// Pairs of points closer than `r` in space (the r-disk graph's edges), by
+/// a sweep along x: O(n log n + |E|) for points spread out.
+pub fn edges(points: &[[f64; 3]], r: f64) -> Vec<(usize, usize)> {
+    let mut order: Vec<usize> =
+        (0..points.len()).filter(|&i| points[i].iter().all(|c| c.is_finite())).collect();
+    order.sort_by(|&a, &b| points[a][0].total_cmp(&points[b][0]));
     let mut out = Vec::new();
     for (k, &i) in order.iter().enumerate() {
         for &j in &order[k + 1..] {
-            let (dx, dy) = (points[j].0 - points[i].0, points[j].1 - points[i].1);
-            if dx >= r {
+            let d = [points[j][0] - points[i][0], points[j][1] - points[i][1], points[j][2] - points[i][2]];
+            if d[0] >= r {
                 break;
             }
-            if dx * dx + dy * dy < r * r {
+            if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r * r {
                 out.push((i.min(j), i.max(j)));
             }
         }
@@ -120,9 +121,12 @@ mod tests {
 
     #[test]
     fn edges_are_the_pairs_within_r() {
-        let p = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.5), (5.0, 5.0), (1.0, 1.0)];
+        let p = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.5, 0.0], [5.0, 5.0, 0.0], [1.0, 1.0, 0.0]];
         assert_eq!(edges(&p, 1.2), vec![(0, 1), (1, 4), (2, 4)]);
         assert_eq!(edges(&p, 1.6), vec![(0, 1), (0, 2), (0, 4), (1, 4), (2, 4)]);
+        // In 3-D a pair that is close in the x-y plane may be far apart.
+        let lifted = [[0.0, 0.0, 0.0], [1.0, 0.0, 5.0]];
+        assert!(edges(&lifted, 1.2).is_empty());
     }
 
     #[test]

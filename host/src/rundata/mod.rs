@@ -228,3 +228,47 @@ impl RunData {
             .map_or(self.metrics.len() / 2, |(k, _)| k)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{run, RunSpec};
+    use flocktune_shared::Gains;
+
+    #[test]
+    fn a_written_run_reads_back_as_it_was() {
+        let scenario = Scenario::paper_obstacles();
+        let params = scenario.params.validate().unwrap();
+        let gains = Gains::paper(20).unwrap().validate().unwrap();
+        let spec =
+            RunSpec { steps: 30, record_trajectories: true, ..RunSpec::new(scenario, params, gains, 20) };
+        let out = run(&spec).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        write_run(dir.path(), &out, &spec.scenario).unwrap();
+        let back = RunData::load(dir.path()).unwrap();
+        assert_eq!(back.scenario, spec.scenario);
+        assert_eq!(back.summary.cost_f, out.summary.cost_f);
+        assert_eq!(back.metrics.len(), 31);
+        for (m, o) in back.metrics.iter().zip(&out.steps) {
+            assert_eq!(
+                (m.step, m.com_error, m.min_obstacle_clearance),
+                (o.step, o.com_error, o.min_obstacle_clearance)
+            );
+            assert_eq!(&m.com[..2], &o.com[..]);
+        }
+        let q = out.trajectories.as_ref().unwrap();
+        assert_eq!(back.positions[30][7][..2], q[(30 * 20 + 7) * 4..][..2]);
+    }
+
+    #[test]
+    fn history_rows_are_read_by_column() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("history.csv");
+        std::fs::write(&path, "agents,generation,best,mean,worst\n45,0,0.5,0.7,0.9\n45,1,0.4,0.6,0.8\n")
+            .unwrap();
+        let h = load_history(&path).unwrap();
+        assert_eq!(h[1], HistoryRow { agents: 45, generation: 1, best: 0.4, mean: 0.6 });
+        let err = load_history(&dir.path().join("absent.csv")).unwrap_err().to_string();
+        assert!(err.starts_with("cannot read ") && err.contains("absent.csv"), "{err}");
+    }
+}

@@ -72,3 +72,26 @@ impl<'a> Table<'a> {
     }
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_by_name_empty_cells_and_errors_with_lines() {
+        let p = Path::new("t.csv");
+        let t = Table::parse(p, "a,b,c_x,c_y\n1,,3,4\n\n5,6,7,8\n").unwrap();
+        let (a, b) = (t.column("a").unwrap(), t.column("b").unwrap());
+        assert_eq!(t.optional(0, b).unwrap(), None);
+        assert_eq!(t.number(1, b).unwrap(), 6.0);
+        assert_eq!(t.count(1, a).unwrap(), 5);
+        assert_eq!(t.point(1, &t.axes("c_").unwrap()).unwrap(), [7.0, 8.0, 0.0]);
+        assert_eq!(t.number(0, b).unwrap_err().to_string(), "t.csv line 2: an empty cell");
+        assert_eq!(t.column("z").unwrap_err().to_string(), "t.csv line 1: no column `z`");
+        let e = Table::parse(p, "a,b\n1,2\n3\n").err().unwrap();
+        assert_eq!(e.to_string(), "t.csv line 3: 1 cells, the header has 2");
+        let t = Table::parse(p, "a\n1.5\nx\n").unwrap();
+        assert_eq!(t.count(0, 0).unwrap_err().to_string(), "t.csv line 2: `1.5` is not a count");
+        assert_eq!(t.number(1, 0).unwrap_err().to_string(), "t.csv line 3: `x` is not a number");
+        assert_eq!(Table::parse(p, "").err().unwrap().to_string(), "t.csv: empty file");
+    }
+}

@@ -63,7 +63,8 @@ pub fn trajectories_csv(out: &RunOutput, values: &[f64]) -> String {
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
-    crate::files::write_atomic(path, bytes).map_err(|source| DataError::Write { path: path.to_owned(), source })
+    crate::files::write_atomic(path, bytes)
+        .map_err(|source| DataError::Write { path: path.to_owned(), source })
 }
 
 fn json<T: serde::Serialize>(value: &T) -> String {
@@ -83,4 +84,3 @@ pub fn write_run(dir: &Path, out: &RunOutput, scenario: &Scenario) -> Result<(),
     }
     Ok(())
 }
-
