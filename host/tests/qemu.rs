@@ -319,6 +319,8 @@ fn hil_run_of_the_paper_scenario_equals_the_native_run() {
 fn hil_runs_of_the_obstacle_and_3d_scenarios_equal_the_native_runs() {
     let Some(image) = image() else { return };
     let sine_3d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/sine-3d.toml");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("hil");
     for scenario in ["paper-obstacles", sine_3d.to_str().unwrap()] {
         let r = flocktune(&[
             "hil",
@@ -331,6 +333,8 @@ fn hil_runs_of_the_obstacle_and_3d_scenarios_equal_the_native_runs() {
             "--scenario",
             scenario,
             "--json",
+            "--out",
+            out.to_str().unwrap(),
         ]);
         assert!(r.status.success(), "{scenario}: {}", String::from_utf8_lossy(&r.stderr));
         let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
@@ -340,6 +344,18 @@ fn hil_runs_of_the_obstacle_and_3d_scenarios_equal_the_native_runs() {
         assert_eq!(v["frames_failed"], 0, "{scenario}");
         let obstacle_frames = v["frames_with_obstacles"].as_u64().unwrap();
         assert!(obstacle_frames > 0, "{scenario}: the QEMU robots never sensed an obstacle");
+        // --out: the HIL run's folder, its figures, and a report with the HIL results.
+        let saved: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("hil.json")).unwrap()).unwrap();
+        assert_eq!(saved, v);
+        let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(
+            report.contains("## Hardware in the loop") && report.contains("| yes, bit for bit | 0 | 1200 |"),
+            "{report}"
+        );
+        for f in ["snapshots.png", "distances.svg", "com_error.png", "trajectories.csv"] {
+            assert!(out.join(f).exists(), "{scenario}: {f}");
+        }
     }
 }
 
