@@ -49,6 +49,38 @@ macro_rules! legend_dashes {
     }};
 }
 
+/// A chart with f64 axes.
+pub(super) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws the legend of `chart` at `position`.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    position: SeriesLabelPosition,
+) -> DrawResult<DB> {
+    chart
+        .configure_series_labels()
+        .label_font((FONT_FAMILY, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(position)
+        .draw()
+}
+
+/// A chart on `area` with a caption and the figures' margins.
+fn line_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    x: Range<f64>,
+    y: Range<f64>,
+) -> Result<Chart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    ChartBuilder::on(area)
+        .caption(title, (FONT_FAMILY, 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d(x, y)
+}
+
 fn integer(x: &f64) -> String {
     format!("{x:.0}")
 }
@@ -71,12 +103,7 @@ impl Figure for FitnessChart<'_> {
         sizes.dedup();
         let generations = self.history.iter().map(|h| h.generation).max().unwrap_or(1).max(1);
         let y = range(self.history.iter().flat_map(|h| [h.best, h.mean]), true);
-        let mut chart = ChartBuilder::on(root)
-            .caption("Fitness F per generation (GA)", (FONT_FAMILY, 26))
-            .margin(16)
-            .x_label_area_size(48)
-            .y_label_area_size(72)
-            .build_cartesian_2d(0f64..f64::from(generations), y)?;
+        let mut chart = line_chart(root, "Fitness F per generation (GA)", 0f64..f64::from(generations), y)?;
         chart
             .configure_mesh()
             .x_desc("generation")
@@ -104,13 +131,7 @@ impl Figure for FitnessChart<'_> {
                 .label(format!("{n} robots: population mean"))
                 .legend(legend_dashes!(c));
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT_FAMILY, 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
+        legend(&mut chart, SeriesLabelPosition::UpperRight)
     }
 }
 
@@ -145,12 +166,7 @@ impl Figure for ComErrorChart<'_> {
         let steps =
             self.series.iter().flat_map(|s| s.metrics.last()).map(|m| m.step).max().unwrap_or(1).max(1);
         let y = range(self.series.iter().flat_map(|s| s.metrics.iter().map(|m| m.com_error)), true);
-        let mut chart = ChartBuilder::on(root)
-            .caption(&self.title, (FONT_FAMILY, 26))
-            .margin(16)
-            .x_label_area_size(48)
-            .y_label_area_size(72)
-            .build_cartesian_2d(0f64..f64::from(steps), y)?;
+        let mut chart = line_chart(root, &self.title, 0f64..f64::from(steps), y)?;
         chart
             .configure_mesh()
             .x_desc("iteration k")
@@ -173,19 +189,13 @@ impl Figure for ComErrorChart<'_> {
                     .legend(legend_line(c));
             }
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT_FAMILY, 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
+        legend(&mut chart, SeriesLabelPosition::UpperRight)
     }
 }
 
 /// Draws the run's obstacles in the x-y plane; the first is labelled.
 pub(super) fn draw_obstacles<DB: DrawingBackend>(
-    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    chart: &mut Chart<'_, DB>,
     run: &RunData,
     view: &View,
 ) -> DrawResult<DB> {
@@ -298,13 +308,7 @@ impl Figure for SnapshotChart<'_> {
             let target = xy(&run.metrics[s].target);
             chart.draw_series(std::iter::once(TriangleMarker::new(target, 9, c.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT_FAMILY, 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)
     }
 }
 
@@ -326,12 +330,7 @@ fn distance_panel<DB: DrawingBackend>(
     references: &[(String, RGBColor, f64)],
 ) -> DrawResult<DB> {
     let y = range(series.2.iter().map(|p| p.1).chain(references.iter().map(|r| r.2)), true);
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT_FAMILY, 22))
-        .margin(14)
-        .x_label_area_size(44)
-        .y_label_area_size(72)
-        .build_cartesian_2d(0f64..steps, y)?;
+    let mut chart = line_chart(area, title, 0f64..steps, y)?;
     chart
         .configure_mesh()
         .x_desc("iteration k")
@@ -348,13 +347,7 @@ fn distance_panel<DB: DrawingBackend>(
             .label(label.as_str())
             .legend(legend_dashes!(c));
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT_FAMILY, 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 impl Figure for DistanceChart<'_> {
