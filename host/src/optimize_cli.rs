@@ -218,17 +218,24 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
         bar.set_message("simulating the initial population");
         let started = Instant::now();
         let evals_before = resumed.as_ref().map_or(0, |s| s.evaluations);
+        // A run that fails (too many rejected draws) fails the same way when
+        // resumed with the same flags: its checkpoint is of no use, so it goes.
+        let give_up = |e: flocktune::optimize::GaError| {
+            let _ = std::fs::remove_file(checkpoint_path(&args.out, agents));
+            anyhow::Error::new(e)
+                .context(format!("{agents} robots: the GA stopped (its checkpoint is removed)"))
+        };
         let mut state = match resumed {
             Some(state) => state,
             None => {
-                let state = pool.install(|| ga.start(derive_seed(args.seed, agents, 0)))?;
+                let state = pool.install(|| ga.start(derive_seed(args.seed, agents, 0))).map_err(give_up)?;
                 save_checkpoint(&args.out, &fingerprint, &state)?;
                 state
             }
         };
         bar.set_position(u64::from(state.generation));
         while !ga.finished(&state) {
-            pool.install(|| ga.step(&mut state))?;
+            pool.install(|| ga.step(&mut state)).map_err(give_up)?;
             save_checkpoint(&args.out, &fingerprint, &state)?;
             let rate = (state.evaluations - evals_before) as f64 / started.elapsed().as_secs_f64();
             bar.set_message(format!("best F {:.5}  {rate:.1} eval/s", state.population[0].eval.mean));

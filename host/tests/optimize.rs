@@ -215,4 +215,22 @@ fn impossible_thresholds_give_up_with_the_rejection_counts() {
     ]);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && err.contains("rejected") && err.contains("not converged"), "{err}");
+    assert!(err.contains("its checkpoint is removed"), "{err}");
+    // Nothing to resume: the same run with other flags starts afresh (and fails the same way).
+    assert!(!o.join("checkpoint-20.json").exists(), "no stale checkpoint");
+    let again = flocktune(&[
+        "optimize",
+        "--agents",
+        "20",
+        "--steps",
+        "50",
+        "--theta2",
+        "0.0001",
+        "--max-draws",
+        "4",
+        "--out",
+        o.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(!err.contains("--resume"), "{err}");
 }
