@@ -101,6 +101,11 @@ pub trait Figure {
 }
 
 /// Registers the shipped font with plotters, once per process.
+///
+/// # Panics
+///
+/// If the font compiled into the binary does not parse, which
+/// `host/tests/figures.rs` would catch: it is not input.
 pub fn register_font() {
     static REGISTERED: OnceLock<()> = OnceLock::new();
     REGISTERED.get_or_init(|| {
