@@ -29,6 +29,24 @@ fn cmp_ranked<T: Nearest>(a: &T, b: &T) -> Ordering {
     }
 }
 
+/// Restores the max-heap property below `i` (farthest at the root).
+fn sift_down<T: Nearest>(items: &mut [T], mut i: usize) {
+    loop {
+        let left = 2 * i + 1;
+        let Some(l) = items.get(left) else { return };
+        let child = match items.get(left + 1) {
+            Some(r) if cmp_ranked(r, l).is_gt() => left + 1,
+            _ => left,
+        };
+        if cmp_ranked(&items[child], &items[i]).is_gt() {
+            items.swap(i, child);
+            i = child;
+        } else {
+            return;
+        }
+    }
+}
+
 /// An `f32`'s IEEE total order as a `u32`: `total_order_key(a) <
 /// total_order_key(b)` exactly when `a.total_cmp(&b)` is `Less`.
 ///
@@ -52,10 +70,12 @@ pub const fn total_order_key(x: f32) -> u32 {
 /// Holds at most `N` items: the nearest of those offered.
 ///
 /// When full, offering an item drops the farthest of the `N + 1` and hands
-/// it back, like heapless's `Vec::push` hands back what did not fit.
-/// Items are kept in arrival order and put nearest first by
-/// [`NearestBuffer::sorted`]; because the order is total, the sorted
-/// contents do not depend on the order of the offers.
+/// it back, like heapless's `Vec::push` hands back what did not fit. Items
+/// are kept in arrival order until the first eviction, which arranges them
+/// as a max-heap (farthest first) so that each eviction costs O(log N)
+/// comparisons; [`NearestBuffer::sorted`] puts them nearest first. Because
+/// the order is total, the sorted contents do not depend on the order of
+/// the offers.
 ///
 /// ```
 /// use core::cmp::Ordering;
@@ -75,12 +95,15 @@ pub const fn total_order_key(x: f32) -> u32 {
 #[derive(Clone, Debug)]
 pub struct NearestBuffer<T, const N: usize> {
     items: Vec<T, N>,
+    /// `items` is a max-heap under `cmp_ranked`: set by the first eviction,
+    /// cleared by [`NearestBuffer::sorted`] and [`NearestBuffer::clear`].
+    heap: bool,
 }
 
 impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     /// An empty buffer; `const` so a buffer can live in a `static`.
     pub const fn new() -> Self {
-        Self { items: Vec::new() }
+        Self { items: Vec::new(), heap: false }
     }
 
     /// Offers an item: `Ok(())` if it was kept without loss, otherwise
@@ -91,10 +114,19 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
             return Ok(());
         };
         // Full: the farthest of the N kept items and the offered one goes.
-        let farthest =
-            self.items.iter_mut().reduce(|far, x| if cmp_ranked(x, far).is_gt() { x } else { far });
-        match farthest {
-            Some(far) if cmp_ranked(&item, far).is_lt() => Err(core::mem::replace(far, item)),
+        let items = self.items.as_mut_slice();
+        if !self.heap {
+            for i in (0..items.len() / 2).rev() {
+                sift_down(items, i);
+            }
+            self.heap = true;
+        }
+        match items.first_mut() {
+            Some(far) if cmp_ranked(&item, far).is_lt() => {
+                let dropped = core::mem::replace(far, item);
+                sift_down(items, 0);
+                Err(dropped)
+            }
             _ => Err(item),
         }
     }
@@ -102,6 +134,7 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     /// Empties the buffer.
     pub fn clear(&mut self) {
         self.items.clear();
+        self.heap = false;
     }
 
     /// Puts the kept items nearest first and returns them.
@@ -115,6 +148,7 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     /// (`docs/memory.md`).
     pub fn sorted(&mut self) -> &[T] {
         let () = Self::INDEX_FITS;
+        self.heap = false;
         let bits = Self::INDEX_BITS;
         let index_mask = ((1u64 << bits) - 1) as u32;
         let items = self.items.as_mut_slice();
@@ -281,6 +315,27 @@ mod tests {
             assert_eq!(dropped, len - kept);
             assert_eq!(keyed.sorted(), &all[..kept]);
             assert!(unkeyed.sorted().iter().map(|u| u.0).eq(all[..kept].iter().copied()));
+        }
+    }
+
+    #[test]
+    fn sorting_between_offers_keeps_the_nearest() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        for _ in 0..500 {
+            let mut b: NearestBuffer<Item, 5> = NearestBuffer::new();
+            let mut all = [Item(0.0, 0); 30];
+            for k in 0..all.len() {
+                all[k] = Item(f32::from(rng.gen_range(0u8..20)), rng.gen_range(0..3));
+                let _ = b.offer(all[k]);
+                if rng.gen_bool(0.3) {
+                    let mut seen = all;
+                    seen[..=k].sort_unstable_by(Item::cmp_nearest);
+                    assert_eq!(b.sorted(), &seen[..(k + 1).min(5)], "after {} offers", k + 1);
+                }
+            }
+            all.sort_unstable_by(Item::cmp_nearest);
+            assert_eq!(b.sorted(), &all[..5]);
         }
     }
 
