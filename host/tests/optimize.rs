@@ -200,37 +200,18 @@ fn bad_settings_fail_before_touching_the_output() {
 fn impossible_thresholds_give_up_with_the_rejection_counts() {
     let dir = tempfile::tempdir().unwrap();
     let o = dir.path().join("out");
-    let r = flocktune(&[
-        "optimize",
-        "--agents",
-        "20",
-        "--steps",
-        "50",
-        "--theta2",
-        "0.0001",
-        "--max-draws",
-        "3",
-        "--out",
-        o.to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(!r.status.success() && err.contains("rejected") && err.contains("not converged"), "{err}");
+    let give_up = |draws: &str| {
+        let args =
+            ["optimize", "--agents", "20", "--steps", "50", "--theta2", "0.0001", "--max-draws", draws];
+        let r = flocktune(&[&args[..], &["--out", o.to_str().unwrap()]].concat());
+        assert!(!r.status.success());
+        String::from_utf8_lossy(&r.stderr).into_owned()
+    };
+    let err = give_up("3");
+    assert!(err.contains("rejected") && err.contains("not converged"), "{err}");
     assert!(err.contains("its checkpoint is removed"), "{err}");
     // Nothing to resume: the same run with other flags starts afresh (and fails the same way).
     assert!(!o.join("checkpoint-20.json").exists(), "no stale checkpoint");
-    let again = flocktune(&[
-        "optimize",
-        "--agents",
-        "20",
-        "--steps",
-        "50",
-        "--theta2",
-        "0.0001",
-        "--max-draws",
-        "4",
-        "--out",
-        o.to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&again.stderr);
+    let err = give_up("4");
     assert!(!err.contains("--resume"), "{err}");
 }
