@@ -10,11 +10,13 @@ pub struct Responder<const N: usize, const K: usize> {
     spatial: Option<Controller<3, N, K>>,
 }
 
-fn state<const D: usize>(s: &StateFrame) -> AgentState<D> {
+/// A wire state as the controller's `D`-dimensional state (the first `D` coordinates).
+pub fn agent_state<const D: usize>(s: &StateFrame) -> AgentState<D> {
     AgentState { q: Vector::<D>::from_fn(|k, _| s.q[k]), p: Vector::<D>::from_fn(|k, _| s.p[k]) }
 }
 
-fn shape<const D: usize>(o: &ObstacleFrame) -> ObstacleShape<D> {
+/// A wire obstacle as the controller's `D`-dimensional shape.
+pub fn obstacle_shape<const D: usize>(o: &ObstacleFrame) -> ObstacleShape<D> {
     let v = |a: &[f32; 3]| Vector::<D>::from_fn(|k, _| a[k]);
     match o {
         ObstacleFrame::Sphere { centre, radius } => {
@@ -28,14 +30,14 @@ fn step<const D: usize, const N: usize, const K: usize>(
     ctl: &mut Controller<D, N, K>,
     f: &SenseFrame,
 ) -> ControlFrame {
-    ctl.begin(state(&f.own));
+    ctl.begin(agent_state(&f.own));
     for n in &f.neighbours {
-        ctl.sense_neighbour(state(n));
+        ctl.sense_neighbour(agent_state(n));
     }
     for o in &f.obstacles {
-        ctl.sense_obstacle(&shape(o));
+        ctl.sense_obstacle(&obstacle_shape(o));
     }
-    let out = ctl.control(&state(&f.target));
+    let out = ctl.control(&agent_state(&f.target));
     let mut u = [0.0; 3];
     u[..D].copy_from_slice(out.u.as_slice());
     ControlFrame {

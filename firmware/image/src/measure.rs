@@ -11,9 +11,9 @@
 //! of mps2-an386, so one tick is 40 instructions. Then it ends the run.
 
 use cortex_m_semihosting::{debug, hprintln};
-use flocktune_firmware::hil::Responder;
+use flocktune_firmware::hil::{agent_state, obstacle_shape, Responder};
 use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE, SENSE_SCRATCH};
-use flocktune_firmware::{AgentState, ControlLaw, Controller, ObstacleShape, TargetTerm, Vector};
+use flocktune_firmware::{ControlLaw, Controller, ObstacleShape, TargetTerm};
 use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::{FlockParams, Gains};
 
@@ -80,11 +80,9 @@ fn worst_case(law: ControlLaw, wire: &[u8]) {
     }
 }
 
-/// Runs `f` `RUNS` times under SysTick and returns instructions per run
-/// (one tick is 40 instructions under `-icount shift=0`; checked by the
-/// calibration line).
-fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
-    const RUNS: u32 = 1000;
+/// SysTick ticks (core clock) that `f` takes; 24 bits, so at most about
+/// 16.7 million ticks.
+fn ticks(f: impl FnOnce()) -> u32 {
     // SAFETY: the measurement owns the core; nothing else uses SysTick.
     let mut syst = unsafe { cortex_m::Peripherals::steal() }.SYST;
     syst.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
@@ -92,14 +90,25 @@ fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
     syst.clear_current();
     syst.enable_counter();
     let start = cortex_m::peripheral::SYST::get_current();
-    let mut sink = 0.0f32;
-    for _ in 0..RUNS {
-        sink += f();
-    }
+    f();
     let end = cortex_m::peripheral::SYST::get_current();
     syst.disable_counter();
-    core::hint::black_box(sink);
-    u64::from(start.wrapping_sub(end) & 0x00FF_FFFF) * 40 / u64::from(RUNS)
+    start.wrapping_sub(end) & 0x00FF_FFFF
+}
+
+/// Runs `f` `RUNS` times under SysTick and returns instructions per run
+/// (one tick is 40 instructions under `-icount shift=0`; checked by the
+/// calibration line).
+fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
+    const RUNS: u32 = 1000;
+    let elapsed = ticks(|| {
+        let mut sink = 0.0f32;
+        for _ in 0..RUNS {
+            sink += f();
+        }
+        core::hint::black_box(sink);
+    });
+    u64::from(elapsed) * 40 / u64::from(RUNS)
 }
 
 /// Times `responder.respond(frame)`, the control step alone (after the
@@ -114,41 +123,27 @@ fn time_control(
     frame: &SenseFrame,
 ) {
     // Calibration: a loop of exactly 2 instructions per turn (subs, bne).
-    // SAFETY: the measurement owns the core; nothing else uses SysTick.
-    let mut syst = unsafe { cortex_m::Peripherals::steal() }.SYST;
-    syst.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
-    syst.set_reload(0x00FF_FFFF);
-    syst.clear_current();
-    syst.enable_counter();
-    let c0 = cortex_m::peripheral::SYST::get_current();
-    // SAFETY: a register-only countdown loop.
-    unsafe {
-        core::arch::asm!("1:", "subs {n}, #1", "bne 1b", n = inout(reg) 1_000_000u32 => _, options(nomem, nostack));
-    }
-    let c1 = cortex_m::peripheral::SYST::get_current();
-    syst.disable_counter();
-    hprintln!("calibration: 2000000 instructions in {} ticks", c0.wrapping_sub(c1) & 0x00FF_FFFF);
+    let calibration = ticks(|| {
+        // SAFETY: a register-only countdown loop.
+        unsafe {
+            core::arch::asm!("1:", "subs {n}, #1", "bne 1b", n = inout(reg) 1_000_000u32 => _, options(nomem, nostack));
+        }
+    });
+    hprintln!("calibration: 2000000 instructions in {} ticks", calibration);
 
     let respond =
         instructions_per_run(|| core::hint::black_box(responder.respond(core::hint::black_box(frame))).u[0]);
     hprintln!("control step: {} instructions per u_i under -icount shift=0", respond);
 
     let mut ctl: Controller<3, { crate::NEIGHBOURS }, { crate::OBSTACLES }> = Controller::new(law);
-    let v = |a: &[f32; 3]| Vector::<3>::new(a[0], a[1], a[2]);
-    let state = |s: &StateFrame| AgentState { q: v(&s.q), p: v(&s.p) };
-    let shapes = frame.obstacles.iter().map(|o| match o {
-        ObstacleFrame::Sphere { centre, radius } => {
-            ObstacleShape::Sphere { centre: v(centre), radius: *radius }
-        }
-        ObstacleFrame::Wall { point, normal } => ObstacleShape::Wall { point: v(point), normal: v(normal) },
-    });
-    let shapes: heapless::Vec<ObstacleShape<3>, FRAME_OBSTACLES> = shapes.collect();
-    let own = state(&frame.own);
-    let target = state(&frame.target);
+    let shapes: heapless::Vec<ObstacleShape<3>, FRAME_OBSTACLES> =
+        frame.obstacles.iter().map(obstacle_shape).collect();
+    let own = agent_state(&frame.own);
+    let target = agent_state(&frame.target);
     let sense = |ctl: &mut Controller<3, { crate::NEIGHBOURS }, { crate::OBSTACLES }>| {
         ctl.begin(own);
         for n in &frame.neighbours {
-            ctl.sense_neighbour(state(core::hint::black_box(n)));
+            ctl.sense_neighbour(agent_state(core::hint::black_box(n)));
         }
         for o in &shapes {
             ctl.sense_obstacle(core::hint::black_box(o));
