@@ -17,10 +17,15 @@ use std::path::{Path, PathBuf};
 pub fn finish_run(dir: &Path, gif: bool, extra: &str) -> Result<RunFigures, FigureError> {
     let run = RunData::load(dir)?;
     let figures = figures::draw_run(&run, gif)?;
-    let path = dir.join("report.md");
-    crate::files::write_atomic(&path, report::run_report(&run, &figures, extra).as_bytes())
-        .map_err(|source| FigureError::Write { path, source })?;
+    write_report(&run, &figures, extra)?;
     Ok(figures)
+}
+
+/// Writes a loaded run folder's `report.md`, with `extra` after the title.
+fn write_report(run: &RunData, figures: &RunFigures, extra: &str) -> Result<(), FigureError> {
+    let path = run.dir.join("report.md");
+    crate::files::write_atomic(&path, report::run_report(run, figures, extra).as_bytes())
+        .map_err(|source| FigureError::Write { path, source })
 }
 
 /// A run folder of an optimisation: its flock size and whether it holds
@@ -68,14 +73,25 @@ pub struct OptimizationFigures {
     pub fitness: Vec<PathBuf>,
     /// `com_error.{png,svg}`: every flock size, tuned and Table I.
     pub com_error: Vec<PathBuf>,
-    /// Each run folder's figures.
-    pub runs: Vec<(SizeRun, RunFigures)>,
+    /// Each run folder, as loaded, with its figures.
+    pub runs: Vec<FinishedRun>,
+}
+
+/// A run folder of an optimisation, loaded and drawn.
+#[derive(Clone, Debug)]
+pub struct FinishedRun {
+    /// Which flock size and gains.
+    pub size: SizeRun,
+    /// Its files.
+    pub data: RunData,
+    /// Its figures.
+    pub figures: RunFigures,
 }
 
 impl OptimizationFigures {
     /// Every figure file written.
     pub fn files(&self) -> impl Iterator<Item = &PathBuf> {
-        self.fitness.iter().chain(&self.com_error).chain(self.runs.iter().flat_map(|(_, f)| f.files()))
+        self.fitness.iter().chain(&self.com_error).chain(self.runs.iter().flat_map(|r| r.figures.files()))
     }
 }
 
@@ -88,20 +104,20 @@ pub fn finish_optimization(out: &Path, gif: bool, reports: bool) -> Result<Optim
     // Only the flock sizes of this optimisation: runs/ may hold others from earlier ones.
     let size_runs: Vec<SizeRun> =
         size_runs(out)?.into_iter().filter(|s| history.iter().any(|h| h.agents == s.agents)).collect();
-    let mut loaded = Vec::new();
     let mut runs = Vec::new();
-    for s in &size_runs {
-        let run = RunData::load(&s.dir)?;
-        let figures = if reports { finish_run(&s.dir, gif, "")? } else { figures::draw_run(&run, gif)? };
-        runs.push((s.clone(), figures));
-        loaded.push(run);
+    for size in size_runs {
+        let data = RunData::load(&size.dir)?;
+        let figures = figures::draw_run(&data, gif)?;
+        if reports {
+            write_report(&data, &figures, "")?;
+        }
+        runs.push(FinishedRun { size, data, figures });
     }
-    let mut sizes: Vec<usize> = size_runs.iter().map(|s| s.agents).collect();
+    let mut sizes: Vec<usize> = runs.iter().map(|r| r.size.agents).collect();
     sizes.dedup();
-    let series = size_runs
+    let series = runs
         .iter()
-        .zip(&loaded)
-        .map(|(s, run)| charts::ComSeries {
+        .map(|FinishedRun { size: s, data: run, .. }| charts::ComSeries {
             label: format!(
                 "{} robots, {}",
                 s.agents,

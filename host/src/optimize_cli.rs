@@ -449,8 +449,12 @@ fn write_runs_and_report(
                 if best <= paper.mean { "lower" } else { "higher" }
             );
         }
-        let dir = folders::size_run_dir(&args.out, r.agents, false);
-        let run = flocktune::rundata::RunData::load(&dir)?;
+        let run = &figures
+            .runs
+            .iter()
+            .find(|f| f.size.agents == r.agents && !f.size.table_i)
+            .context("the tuned run folder was just written")?
+            .data;
         let rel = |name: &str| format!("runs/{}/{name}", r.agents);
         let _ = writeln!(
             md,
@@ -464,7 +468,7 @@ fn write_runs_and_report(
         if r.paper.is_some() {
             let _ = writeln!(md, "Table I's run: [report](runs/{}-table-i/report.md).\n", r.agents);
         }
-        md.push_str(&report::claims_markdown(&run));
+        md.push_str(&report::claims_markdown(run));
     }
     output::write_atomic(&args.out.join("report.md"), md.as_bytes())?;
     eprintln!(

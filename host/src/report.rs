@@ -106,8 +106,13 @@ pub fn gains_table(gains: &Gains, agents: usize) -> String {
     t
 }
 
+/// `(x, y)` or `(x, y, z)`.
+fn coords(v: &[f32]) -> String {
+    format!("({})", v.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(", "))
+}
+
 fn describe_target(t: &TargetPath) -> String {
-    let p = |v: &[f32]| format!("({})", v.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(", "));
+    let p = coords;
     match t {
         TargetPath::Sine { origin, speed, amplitude, omega } => {
             format!("sine from {}, speed {speed}, amplitude {amplitude}, omega {omega}", p(origin))
@@ -121,7 +126,7 @@ fn describe_target(t: &TargetPath) -> String {
 }
 
 fn describe_obstacle(o: &Obstacle) -> String {
-    let p = |v: &[f32]| format!("({})", v.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(", "));
+    let p = coords;
     match o {
         Obstacle::Sphere { centre, radius } => format!("sphere at {}, radius {radius}", p(centre)),
         Obstacle::Wall { point, normal } => format!("wall through {}, normal {}", p(point), p(normal)),

@@ -118,8 +118,16 @@ pub fn write_gif(run: &RunData, path: &Path) -> Result<(), FigureError> {
         encoder.set_repeat(gif::Repeat::Infinite).map_err(gif_error)?;
         let mut rgb = vec![0u8; size];
         for &s in &steps {
-            draw_frame(run, &view, s, &mut rgb)?;
-            let indices: Vec<u8> = rgb.chunks_exact(3).map(|p| mapper.index([p[0], p[1], p[2]])).collect();
+            // The first and last frames are already drawn (for the palette).
+            let pixels = match s {
+                0 => &first,
+                s if s == last => &end,
+                _ => {
+                    draw_frame(run, &view, s, &mut rgb)?;
+                    &rgb
+                }
+            };
+            let indices: Vec<u8> = pixels.chunks_exact(3).map(|p| mapper.index([p[0], p[1], p[2]])).collect();
             let frame = gif::Frame {
                 delay: FRAME_DELAY,
                 width: w as u16,

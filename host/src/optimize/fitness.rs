@@ -121,13 +121,7 @@ impl Problem {
         let Ok(gains) = Gains::from_array(*string).validate() else {
             return (Verdict::InvalidGains, f64::INFINITY);
         };
-        let spec = RunSpec {
-            gains,
-            initial_positions: Some(self.layouts[layout].clone()),
-            record_trajectories: false,
-            ..self.template.clone()
-        };
-        let Ok(out) = run(&spec) else {
+        let Ok(out) = run(&self.spec(gains, layout, false)) else {
             return (Verdict::InvalidGains, f64::INFINITY);
         };
         let s = &out.summary;
@@ -148,13 +142,17 @@ impl Problem {
     /// The run of `gains` on start layout `layout` with every robot's state
     /// recorded: the run [`Problem::run_one`] scored for that layout.
     pub fn replay(&self, gains: flocktune_shared::ValidGains, layout: usize) -> Result<RunOutput, SpecError> {
-        let spec = RunSpec {
+        run(&self.spec(gains, layout, true))
+    }
+
+    /// The template run with `gains` from start layout `layout`.
+    fn spec(&self, gains: flocktune_shared::ValidGains, layout: usize, record_trajectories: bool) -> RunSpec {
+        RunSpec {
             gains,
             initial_positions: self.layouts.get(layout).cloned(),
-            record_trajectories: true,
+            record_trajectories,
             ..self.template.clone()
-        };
-        run(&spec)
+        }
     }
 
     /// Combines the per-layout results of one string (in layout order).
