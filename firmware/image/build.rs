@@ -1,6 +1,8 @@
 //! Puts memory.x where cortex-m-rt's link.x finds it, and fixes the
 //! controller's buffer capacities from `FLOCKTUNE_CAPACITY` ("N,K"
-//! neighbours and obstacles; default "64,8", the simulator's).
+//! neighbours and obstacles; by default as many as a sense frame carries,
+//! which is also the simulator's). The generated constants are checked
+//! against the frame's capacities at compile time.
 use std::{env, fs, path::PathBuf};
 
 fn main() {
@@ -9,18 +11,28 @@ fn main() {
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
     println!("cargo:rerun-if-env-changed=FLOCKTUNE_CAPACITY");
-    let spec = env::var("FLOCKTUNE_CAPACITY").unwrap_or_else(|_| "64,8".to_owned());
-    let parsed: Vec<usize> =
-        spec.split(',').map(|x| x.trim().parse().ok()).collect::<Option<_>>().unwrap_or_default();
-    let [n, k] = parsed[..] else {
-        panic!("FLOCKTUNE_CAPACITY must be \"N,K\" (neighbours, obstacles), not {spec:?}");
+    let (n, k) = match env::var("FLOCKTUNE_CAPACITY") {
+        Err(_) => (
+            "flocktune_shared::frame::FRAME_NEIGHBOURS".to_owned(),
+            "flocktune_shared::frame::FRAME_OBSTACLES".to_owned(),
+        ),
+        Ok(spec) => {
+            let parsed: Vec<usize> =
+                spec.split(',').map(|x| x.trim().parse().ok()).collect::<Option<_>>().unwrap_or_default();
+            let [n, k] = parsed[..] else {
+                panic!("FLOCKTUNE_CAPACITY must be \"N,K\" (neighbours, obstacles), not {spec:?}");
+            };
+            (n.to_string(), k.to_string())
+        }
     };
-    assert!(n <= 64 && k <= 8, "FLOCKTUNE_CAPACITY: at most 64 neighbours and 8 obstacles fit a sense frame");
     fs::write(
         out.join("capacity.rs"),
         format!(
             "/// Neighbours the controller holds.\npub const NEIGHBOURS: usize = {n};\n\
-             /// Obstacles the controller holds.\npub const OBSTACLES: usize = {k};\n"
+             /// Obstacles the controller holds.\npub const OBSTACLES: usize = {k};\n\
+             const _: () = assert!(\n    NEIGHBOURS <= flocktune_shared::frame::FRAME_NEIGHBOURS\n        \
+             && OBSTACLES <= flocktune_shared::frame::FRAME_OBSTACLES,\n    \
+             \"FLOCKTUNE_CAPACITY: a sense frame carries at most FRAME_NEIGHBOURS neighbours and FRAME_OBSTACLES obstacles\"\n);\n"
         ),
     )
     .expect("OUT_DIR is writable");

@@ -17,6 +17,7 @@
 
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
+use flocktune_shared::scenario::MAX_AGENTS;
 use flocktune_shared::{GainRecord, GainsError, ParamsError, ValidGains, ValidParams};
 use postcard::experimental::max_size::MaxSize;
 
@@ -39,6 +40,7 @@ const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
 /// Why a blob was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum BlobError {
     /// Fewer bytes than the header or its payload length call for.
     Truncated {
@@ -68,6 +70,8 @@ pub enum BlobError {
     Dimension(u8),
     /// The flock size is zero.
     NoAgents,
+    /// The flock size exceeds [`flocktune_shared::scenario::MAX_AGENTS`].
+    TooManyAgents(u32),
     /// The flocking parameters are invalid.
     Params(ParamsError),
     /// The gains are out of range or unordered.
@@ -92,6 +96,7 @@ impl fmt::Display for BlobError {
             Self::Malformed => f.write_str("gain blob payload is malformed"),
             Self::Dimension(m) => write!(f, "gain blob: dimension {m}, must be 2 or 3"),
             Self::NoAgents => f.write_str("gain blob: flock size is zero"),
+            Self::TooManyAgents(n) => write!(f, "gain blob: flock size {n} exceeds {MAX_AGENTS}"),
             Self::Params(e) => write!(f, "gain blob: {e}"),
             Self::Gains(e) => write!(f, "gain blob: {e}"),
         }
@@ -102,6 +107,7 @@ impl core::error::Error for BlobError {}
 
 /// Why [`encode`] could not write a blob.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum EncodeError {
     /// The output buffer is smaller than the blob.
     BufferTooSmall {
@@ -134,6 +140,13 @@ pub struct ValidBlob {
 }
 
 impl ValidBlob {
+    /// Checks a record from elsewhere (a TOML twin) exactly as [`decode`]
+    /// checks a blob's contents.
+    pub fn from_record(record: GainRecord) -> Result<Self, BlobError> {
+        let (params, gains) = check_record(&record)?;
+        Ok(Self { record, params, gains })
+    }
+
     /// The record.
     pub fn record(&self) -> &GainRecord {
         &self.record
@@ -161,6 +174,9 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains), BlobEr
     }
     if record.agents == 0 {
         return Err(BlobError::NoAgents);
+    }
+    if record.agents > MAX_AGENTS {
+        return Err(BlobError::TooManyAgents(record.agents));
     }
     let params = record.params.validate().map_err(BlobError::Params)?;
     let gains = record.gains.validate().map_err(BlobError::Gains)?;

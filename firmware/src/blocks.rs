@@ -1,10 +1,14 @@
-//! The building blocks of Olfati-Saber (2006), section II and VIII (SPEC section 2).
+//! The scalar building blocks of Olfati-Saber's algorithm (IEEE TAC 2006,
+//! sections II and VIII): the sigma-norm, the bump function, the action
+//! function phi and sigma_1 (`docs/equations.md`, equations O8-O15).
+//!
+//! The scalar functions are generic over [`Real`]: the controller evaluates
+//! them in `f32`, the host's stability analysis in `f64`, from this one source.
 
-use crate::math::{cos, inv_sqrt, sqrt};
+use crate::math::{inv_sqrt, Real};
 use crate::Vector;
-use core::f32::consts::PI;
 
-/// sigma-norm ||z||_s = (sqrt(1 + eps ||z||^2) - 1) / eps (Olfati-Saber eq. 8).
+/// sigma-norm ||z||_s = (sqrt(1 + eps ||z||^2) - 1) / eps (equation O8).
 ///
 /// Computed as ||z||^2 / (sqrt(1 + eps ||z||^2) + 1), the same value without
 /// the cancellation of the textbook form near z = 0.
@@ -18,95 +22,99 @@ pub fn sigma_norm<const D: usize>(z: &Vector<D>, eps: f32) -> f32 {
     sigma_norm_of_squared(z.norm_squared(), eps)
 }
 
-/// sigma-norm of a vector given its squared Euclidean norm `n2` (eq. 8).
+/// sigma-norm of a vector given its squared Euclidean norm `n2` (equation O8).
 #[inline]
-pub fn sigma_norm_of_squared(n2: f32, eps: f32) -> f32 {
-    n2 / (sqrt(1.0 + eps * n2) + 1.0)
+pub fn sigma_norm_of_squared<R: Real>(n2: R, eps: R) -> R {
+    n2 / ((R::ONE + eps * n2).sqrt() + R::ONE)
 }
 
-/// sigma_eps(z) = z / sqrt(1 + eps ||z||^2), the gradient of the sigma-norm (eq. 9).
+/// sigma_eps(z) = z / sqrt(1 + eps ||z||^2), the gradient of the sigma-norm (equation O9).
 #[inline]
 pub fn sigma_grad<const D: usize>(z: &Vector<D>, eps: f32) -> Vector<D> {
     z * inv_sqrt(1.0 + eps * z.norm_squared())
 }
 
-/// Bump function rho_h(z) (Olfati-Saber eq. 10): 1 on [0, h), a cosine ramp
-/// down to 0 on [h, 1], 0 elsewhere.
+/// For a vector z with ||z||^2 = `n2`: its sigma-norm ||z||_s (equation
+/// O8) and 1 / sqrt(1 + eps ||z||^2), the factor that turns z into its
+/// sigma-gradient sigma_eps(z) (equation O9), from one square root.
+///
+/// ```
+/// use flocktune_firmware::blocks::{sigma_norm_of_squared, sigma_parts};
+/// let (z, inv_s) = sigma_parts(25.0, 0.1);
+/// assert_eq!(z, sigma_norm_of_squared(25.0f32, 0.1));
+/// assert!((inv_s - 1.0 / 3.5f32.sqrt()).abs() < 1e-6);
+/// ```
+#[inline]
+pub fn sigma_parts(n2: f32, eps: f32) -> (f32, f32) {
+    let w = 1.0 + eps * n2;
+    let inv_s = inv_sqrt(w);
+    (n2 / (w * inv_s + 1.0), inv_s)
+}
+
+/// Bump function rho_h(z) (equation O10): 1 on [0, h], a cosine ramp down
+/// to 0 on (h, 1), 0 elsewhere.
 ///
 /// ```
 /// use flocktune_firmware::blocks::bump;
-/// assert_eq!(bump(0.1, 0.2), 1.0);
-/// assert_eq!(bump(0.2, 0.2), 1.0);
-/// assert_eq!(bump(1.0, 0.2), 0.0);
-/// assert_eq!(bump(1.5, 0.2), 0.0);
+/// assert_eq!(bump(0.1f32, 0.2), 1.0);
+/// assert_eq!(bump(0.2f32, 0.2), 1.0);
+/// assert_eq!(bump(1.0f32, 0.2), 0.0);
+/// assert_eq!(bump(1.5f64, 0.2), 0.0);
 /// ```
 #[inline]
-pub fn bump(z: f32, h: f32) -> f32 {
+pub fn bump<R: Real>(z: R, h: R) -> R {
     Bump::new(h).eval(z)
 }
 
 /// The bump function rho_h with its constant pi / (1 - h) computed once.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Bump {
-    h: f32,
-    scale: f32,
+pub struct Bump<R> {
+    h: R,
+    scale: R,
 }
 
-impl Bump {
+impl<R: Real> Bump<R> {
     /// rho_h for a width `h` in (0, 1).
-    pub fn new(h: f32) -> Self {
-        Self { h, scale: PI / (1.0 - h) }
+    pub fn new(h: R) -> Self {
+        Self { h, scale: R::PI / (R::ONE - h) }
     }
 
-    /// rho_h(z) (Olfati-Saber eq. 10); exactly 1 on [0, h] and 0 from 1 on.
+    /// rho_h(z) (equation O10); exactly 1 on [0, h] and 0 from 1 on.
     #[inline]
-    pub fn eval(&self, z: f32) -> f32 {
-        if (0.0..=self.h).contains(&z) {
-            1.0
-        } else if z > self.h && z < 1.0 {
-            0.5 * (1.0 + cos((z - self.h) * self.scale))
+    pub fn eval(&self, z: R) -> R {
+        if z >= R::ZERO && z <= self.h {
+            R::ONE
+        } else if z > self.h && z < R::ONE {
+            R::HALF * (R::ONE + ((z - self.h) * self.scale).cos())
         } else {
-            0.0
+            R::ZERO
         }
     }
 }
 
-/// sigma_1(z) = z / sqrt(1 + z^2) (Olfati-Saber, after eq. 15).
+/// sigma_1(z) = z / sqrt(1 + z^2) (equation O14).
 #[inline]
-pub fn sigma1(z: f32) -> f32 {
-    z * inv_sqrt(1.0 + z * z)
+pub fn sigma1<R: Real>(z: R) -> R {
+    z * (R::ONE + z * z).inv_sqrt()
 }
 
-/// sigma_1 of a vector, z / sqrt(1 + ||z||^2): the bounded target pull of Algorithm 3.
+/// sigma_1 of a vector, z / sqrt(1 + ||z||^2) (equation O14): the bounded target pull.
 #[inline]
 pub fn sigma1_vec<const D: usize>(z: &Vector<D>) -> Vector<D> {
     z * inv_sqrt(1.0 + z.norm_squared())
 }
 
 /// Action function phi(z) = ((a + b) sigma_1(z + c) + (a - b)) / 2 with
-/// c = |a - b| / sqrt(4ab) (Olfati-Saber eq. 15); phi(0) = 0.
+/// c = |a - b| / sqrt(4ab) (equation O15); phi(0) = 0.
 #[inline]
-pub fn phi(z: f32, a: f32, b: f32, c: f32) -> f32 {
-    0.5 * ((a + b) * sigma1(z + c) + (a - b))
+pub fn phi<R: Real>(z: R, a: R, b: R, c: R) -> R {
+    R::HALF * ((a + b) * sigma1(z + c) + (a - b))
 }
 
-/// The constant c = |a - b| / sqrt(4ab) of [`phi`].
+/// The constant c = |a - b| / sqrt(4ab) of [`phi`] (equation O15).
 #[inline]
-pub fn phi_offset(a: f32, b: f32) -> f32 {
-    (a - b).abs() / sqrt(4.0 * a * b)
-}
-
-/// phi_alpha(z) = rho_h(z / r_a) phi(z - d_a), the pairwise action (Olfati-Saber eq. 16).
-#[inline]
-pub fn phi_alpha(z: f32, r_a: f32, d_a: f32, h: f32, a: f32, b: f32, c: f32) -> f32 {
-    bump(z / r_a, h) * phi(z - d_a, a, b, c)
-}
-
-/// phi_beta(z) = rho_h(z / d_b) (sigma_1(z - d_b) - 1), the obstacle repulsion
-/// (Olfati-Saber eq. 56); never positive.
-#[inline]
-pub fn phi_beta(z: f32, d_b: f32, h: f32) -> f32 {
-    bump(z / d_b, h) * (sigma1(z - d_b) - 1.0)
+pub fn phi_offset<R: Real>(a: R, b: R) -> R {
+    (a - b).abs() / (R::from_f32(4.0) * a * b).sqrt()
 }
 
 #[cfg(test)]
@@ -128,6 +136,18 @@ mod tests {
         // r_a for the paper: (sqrt(1 + 0.1 * 7.8^2) - 1) / 0.1 = 16.305...
         let r_a = sigma_norm_of_squared(P.r * P.r, P.eps);
         assert!(close(r_a, ((1.0f64 + 0.1 * 7.8 * 7.8).sqrt() as f32 - 1.0) / 0.1, 1e-4));
+        // The f64 evaluation of the same source agrees with the textbook form.
+        let exact = ((1.0f64 + 0.1 * 25.0).sqrt() - 1.0) / 0.1;
+        assert!((sigma_norm_of_squared(25.0f64, 0.1) - exact).abs() < 1e-14);
+    }
+
+    #[test]
+    fn sigma_parts_are_the_sigma_norm_and_gradient_scale_bit_for_bit() {
+        for n2 in [0.0f32, 1e-6, 0.5, 25.0, 60.84, 1e6] {
+            let (z, inv_s) = sigma_parts(n2, P.eps);
+            assert_eq!(z.to_bits(), sigma_norm_of_squared(n2, P.eps).to_bits(), "{n2}");
+            assert_eq!(inv_s.to_bits(), inv_sqrt(1.0 + P.eps * n2).to_bits(), "{n2}");
+        }
     }
 
     #[test]
@@ -140,51 +160,33 @@ mod tests {
 
     #[test]
     fn bump_edges_and_middle() {
-        assert_eq!(bump(0.0, 0.2), 1.0);
-        assert_eq!(bump(0.199, 0.2), 1.0);
-        assert_eq!(bump(0.2, 0.2), 1.0);
-        assert_eq!(bump(1.0, 0.2), 0.0);
-        assert_eq!(bump(1.0001, 0.2), 0.0);
-        assert_eq!(bump(-0.1, 0.2), 0.0);
+        assert_eq!(bump(0.0f32, 0.2), 1.0);
+        assert_eq!(bump(0.199f32, 0.2), 1.0);
+        assert_eq!(bump(0.2f32, 0.2), 1.0);
+        assert_eq!(bump(1.0f32, 0.2), 0.0);
+        assert_eq!(bump(1.0001f32, 0.2), 0.0);
+        assert_eq!(bump(-0.1f32, 0.2), 0.0);
         // Halfway along the ramp the bump is 1/2 (cos(pi/2) = 0, micromath within 2e-3).
-        assert!(close(bump(0.6, 0.2), 0.5, 1e-3));
-        assert!(close(bump(0.95, 0.9), 0.5, 1e-3));
+        assert!(close(bump(0.6f32, 0.2), 0.5, 1e-3));
+        assert!(close(bump(0.95f32, 0.9), 0.5, 1e-3));
+        // In f64 (libm) the midpoint is 1/2 to rounding.
+        assert!((bump(0.6f64, 0.2) - 0.5).abs() < 1e-15);
+        assert!(bump(f32::NAN, 0.2).to_bits() == 0f32.to_bits());
     }
 
     #[test]
     fn sigma1_and_phi_literals() {
-        assert_eq!(sigma1(0.0), 0.0);
-        assert!(close(sigma1(1.0), core::f32::consts::FRAC_1_SQRT_2, 2e-6));
-        assert_eq!(phi_offset(5.0, 5.0), 0.0);
-        assert_eq!(phi(0.0, 5.0, 5.0, 0.0), 0.0);
+        assert_eq!(sigma1(0.0f32), 0.0);
+        assert!(close(sigma1(1.0f32), core::f32::consts::FRAC_1_SQRT_2, 2e-6));
+        assert_eq!(phi_offset(5.0f32, 5.0), 0.0);
+        assert_eq!(phi(0.0f32, 5.0, 5.0, 0.0), 0.0);
         // a != b: c = |a-b|/sqrt(4ab) makes phi(0) = 0 all the same.
-        let c = phi_offset(2.0, 8.0);
+        let c = phi_offset(2.0f32, 8.0);
         assert!(close(c, 0.75, 1e-6));
         assert!(close(phi(0.0, 2.0, 8.0, c), 0.0, 1e-6));
         // phi tends to a far out (bounded attraction) and to -b close in.
         assert!(close(phi(1e4, 2.0, 8.0, c), 2.0, 1e-3));
         assert!(close(phi(-1e4, 2.0, 8.0, c), -8.0, 1e-3));
-    }
-
-    #[test]
-    fn phi_alpha_vanishes_at_lattice_distance_and_beyond_range() {
-        let r_a = sigma_norm_of_squared(P.r * P.r, P.eps);
-        let d_a = sigma_norm_of_squared(P.d * P.d, P.eps);
-        let pa = |z| phi_alpha(z, r_a, d_a, P.h_alpha, P.a, P.b, 0.0);
-        assert_eq!(pa(d_a), 0.0);
-        assert_eq!(pa(r_a), 0.0);
-        assert_eq!(pa(r_a * 1.5), 0.0);
-        assert!(pa(d_a * 0.5) < 0.0, "repulsive inside the lattice distance");
-        assert!(pa((d_a + r_a) * 0.5) > 0.0, "attractive between d and r");
-    }
-
-    #[test]
-    fn phi_beta_is_repulsive_inside_d_b_and_zero_beyond() {
-        let d_b = sigma_norm_of_squared(P.d_obs * P.d_obs, P.eps);
-        assert_eq!(phi_beta(d_b, d_b, P.h_beta), 0.0);
-        assert_eq!(phi_beta(d_b * 2.0, d_b, P.h_beta), 0.0);
-        // At z = 0: sigma1(-d_b) - 1 times rho(0) = 1.
-        assert!(close(phi_beta(0.0, d_b, P.h_beta), sigma1(-d_b) - 1.0, 1e-6));
-        assert!(phi_beta(0.5 * d_b, d_b, P.h_beta) < 0.0);
+        assert_eq!(phi_offset(2.0f64, 8.0), 0.75);
     }
 }

@@ -1,12 +1,11 @@
 //! One robot's controller: fixed-capacity sensing buffers and the control law
-//! of equation (4) (SPEC section 3).
+//! of equation (4) (`docs/equations.md`).
 
-use crate::blocks::{phi, sigma1, sigma1_vec};
+use crate::blocks::sigma_parts;
 use crate::buffer::NearestBuffer;
-use crate::math::inv_sqrt;
 use crate::neighbour::Neighbour;
 use crate::obstacle::{BetaAgent, ObstacleShape};
-use crate::{AgentState, ControlLaw, TargetTerm, Vector};
+use crate::{AgentState, ControlLaw, Vector};
 
 /// What happened to one sensed item.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -83,15 +82,6 @@ pub struct Controller<const D: usize, const N: usize, const K: usize> {
     non_finite: bool,
     total_dropped_neighbours: u32,
     total_dropped_obstacles: u32,
-}
-
-/// For a vector z with ||z||^2 = `dist2`: its sigma-norm ||z||_s and
-/// 1 / s with s = sqrt(1 + eps ||z||^2), so that sigma_eps(z) = z / s.
-#[inline]
-fn sigma_parts(dist2: f32, eps: f32) -> (f32, f32) {
-    let w = 1.0 + eps * dist2;
-    let inv_s = inv_sqrt(w);
-    (dist2 / (w * inv_s + 1.0), inv_s)
 }
 
 fn finite<const D: usize>(v: &Vector<D>) -> bool {
@@ -190,40 +180,42 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
             return out;
         }
         let law = &self.law;
-        let (p, g) = (&law.params, &law.gains);
+        let (eps, g) = (law.params.eps, &law.gains);
         let own = &self.own;
         let mut gradient = Vector::<D>::zeros();
         let mut consensus = Vector::<D>::zeros();
         for nb in self.neighbours.sorted() {
-            let (z_sigma, inv_s) = sigma_parts(nb.dist2, p.eps);
-            // a_ij = rho_h(||q_j - q_i||_s / r_a) is also phi_alpha's bump factor.
-            let a_ij = law.alpha_bump.eval(z_sigma * law.inv_r_alpha);
-            gradient += (nb.q - own.q) * (inv_s * a_ij * phi(z_sigma - law.d_alpha, p.a, p.b, law.c));
-            consensus += (nb.p - own.p) * a_ij;
+            // ||q_j - q_i||_s, and n_ij = (q_j - q_i) * inv_s (equation O9).
+            let (z_sigma, inv_s) = sigma_parts(nb.dist2, eps);
+            // Its bump factor is the adjacency a_ij (equation O11).
+            let phi_alpha = law.alpha.phi_alpha(z_sigma);
+            gradient += (nb.q - own.q) * (inv_s * phi_alpha.bump * phi_alpha.action);
+            consensus += (nb.p - own.p) * phi_alpha.bump;
         }
         let mut repulsion = Vector::<D>::zeros();
         let mut damping = Vector::<D>::zeros();
         for beta in self.obstacles.sorted() {
-            let (z_sigma, inv_s) = sigma_parts(beta.dist2, p.eps);
-            // b_ik = rho_h(||qhat - q_i||_s / d_b) is also phi_beta's bump factor.
-            let b_ik = law.beta_bump.eval(z_sigma * law.inv_d_beta);
-            repulsion += (beta.q - own.q) * (inv_s * b_ik * (sigma1(z_sigma - law.d_beta) - 1.0));
-            damping += (beta.p - own.p) * b_ik;
+            let (z_sigma, inv_s) = sigma_parts(beta.dist2, eps);
+            // Its bump factor is b_ik (equation O57).
+            let phi_beta = law.beta.phi_beta(z_sigma);
+            repulsion += (beta.q - own.q) * (inv_s * phi_beta.bump * phi_beta.action);
+            damping += (beta.p - own.p) * phi_beta.bump;
         }
-        let offset = own.q - target.q;
-        let pull = match law.target {
-            TargetTerm::Linear => offset,
-            TargetTerm::Bounded => sigma1_vec(&offset),
-        };
+        let gamma = law.target.feedback(own, target);
         let u = gradient * g.c1a + consensus * g.c2a + repulsion * g.c1b + damping * g.c2b
-            - pull * g.c1t
-            - (own.p - target.p) * g.c2t;
+            - gamma.position * g.c1t
+            - gamma.velocity * g.c2t;
         if finite(&u) {
             out.u = u;
         } else {
             out.status = Status::Overflow;
         }
         out
+    }
+
+    /// The robot's own state, as given to [`Controller::begin`].
+    pub const fn own(&self) -> &AgentState<D> {
+        &self.own
     }
 
     /// Neighbours kept this step, nearest first.

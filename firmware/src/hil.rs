@@ -1,29 +1,14 @@
 //! The robot's side of hardware-in-the-loop: answer a sense frame with a
 //! control frame, running the same controller as the simulator.
 
-use crate::{AgentState, ControlLaw, Controller, ObstacleShape, Status, Vector};
-use flocktune_shared::frame::{ControlFrame, ControlStatus, ObstacleFrame, SenseFrame, StateFrame};
+use crate::wire::{agent_state, control_frame, obstacle_shape};
+use crate::{ControlLaw, Controller};
+use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame};
 
 /// Answers sense frames with a controller of capacities `N`, `K` in 2-D or 3-D.
 pub struct Responder<const N: usize, const K: usize> {
     planar: Option<Controller<2, N, K>>,
     spatial: Option<Controller<3, N, K>>,
-}
-
-/// A wire state as the controller's `D`-dimensional state (the first `D` coordinates).
-pub fn agent_state<const D: usize>(s: &StateFrame) -> AgentState<D> {
-    AgentState { q: Vector::<D>::from_fn(|k, _| s.q[k]), p: Vector::<D>::from_fn(|k, _| s.p[k]) }
-}
-
-/// A wire obstacle as the controller's `D`-dimensional shape.
-pub fn obstacle_shape<const D: usize>(o: &ObstacleFrame) -> ObstacleShape<D> {
-    let v = |a: &[f32; 3]| Vector::<D>::from_fn(|k, _| a[k]);
-    match o {
-        ObstacleFrame::Sphere { centre, radius } => {
-            ObstacleShape::Sphere { centre: v(centre), radius: *radius }
-        }
-        ObstacleFrame::Wall { point, normal } => ObstacleShape::Wall { point: v(point), normal: v(normal) },
-    }
 }
 
 fn step<const D: usize, const N: usize, const K: usize>(
@@ -37,20 +22,7 @@ fn step<const D: usize, const N: usize, const K: usize>(
     for o in &f.obstacles {
         ctl.sense_obstacle(&obstacle_shape(o));
     }
-    let out = ctl.control(&agent_state(&f.target));
-    let mut u = [0.0; 3];
-    u[..D].copy_from_slice(out.u.as_slice());
-    ControlFrame {
-        seq: f.seq,
-        u,
-        status: match out.status {
-            Status::Ok => ControlStatus::Ok,
-            Status::NonFiniteInput => ControlStatus::NonFiniteInput,
-            Status::Overflow => ControlStatus::Overflow,
-        },
-        dropped_neighbours: out.dropped_neighbours,
-        dropped_obstacles: out.dropped_obstacles,
-    }
+    control_frame(f.seq, &ctl.control(&agent_state(&f.target)))
 }
 
 impl<const N: usize, const K: usize> Responder<N, K> {

@@ -1,21 +1,9 @@
 //! The validated control law: parameters, gains and the target term, with
 //! the constants derived from them computed once.
 
-use crate::blocks::{phi_offset, sigma_norm_of_squared, Bump};
+use crate::action::{AlphaAction, BetaAction};
+use crate::TargetTerm;
 use flocktune_shared::{FlockParams, Gains, ValidGains, ValidParams};
-
-/// How the target (gamma-agent) term pulls a robot.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum TargetTerm {
-    /// The paper's equation (4): -c1t (q_i - q_t) - c2t (p_i - p_t).
-    /// The pull grows without bound with the distance to the target.
-    #[default]
-    Linear,
-    /// Olfati-Saber's Algorithm 3: -c1t sigma_1(q_i - q_t) - c2t (p_i - p_t);
-    /// the position pull is bounded by c1t, so it cannot overpower the
-    /// obstacle repulsion far from the target.
-    Bounded,
-}
 
 /// Everything the controller needs besides what the robot senses.
 ///
@@ -30,22 +18,10 @@ pub struct ControlLaw {
     pub(crate) r2: f32,
     /// r'^2, for the obstacle test ||qhat - q_i|| < r'.
     pub(crate) r_obs2: f32,
-    /// r_a = ||r||_s.
-    pub(crate) r_alpha: f32,
-    /// d_a = ||d||_s.
-    pub(crate) d_alpha: f32,
-    /// d_b = ||d'||_s.
-    pub(crate) d_beta: f32,
-    /// c = |a - b| / sqrt(4ab) of phi.
-    pub(crate) c: f32,
-    /// 1 / r_a.
-    pub(crate) inv_r_alpha: f32,
-    /// 1 / d_b.
-    pub(crate) inv_d_beta: f32,
-    /// rho_h with h = h_alpha.
-    pub(crate) alpha_bump: Bump,
-    /// rho_h with h = h_beta.
-    pub(crate) beta_bump: Bump,
+    /// phi_alpha and a_ij.
+    pub(crate) alpha: AlphaAction<f32>,
+    /// phi_beta and b_ik.
+    pub(crate) beta: BetaAction<f32>,
 }
 
 impl ControlLaw {
@@ -63,23 +39,14 @@ impl ControlLaw {
     /// ```
     pub fn new(params: ValidParams, gains: ValidGains, target: TargetTerm) -> Self {
         let params = *params.get();
-        let eps = params.eps;
-        let r_alpha = sigma_norm_of_squared(params.r * params.r, eps);
-        let d_beta = sigma_norm_of_squared(params.d_obs * params.d_obs, eps);
         Self {
             params,
             gains: *gains.get(),
             target,
             r2: params.r * params.r,
             r_obs2: params.r_obs * params.r_obs,
-            r_alpha,
-            d_alpha: sigma_norm_of_squared(params.d * params.d, eps),
-            d_beta,
-            c: phi_offset(params.a, params.b),
-            inv_r_alpha: 1.0 / r_alpha,
-            inv_d_beta: 1.0 / d_beta,
-            alpha_bump: Bump::new(params.h_alpha),
-            beta_bump: Bump::new(params.h_beta),
+            alpha: AlphaAction::new(&params),
+            beta: BetaAction::new(&params),
         }
     }
 
@@ -96,5 +63,15 @@ impl ControlLaw {
     /// The target term.
     pub const fn target_term(&self) -> TargetTerm {
         self.target
+    }
+
+    /// phi_alpha and the adjacency a_ij with this law's constants.
+    pub const fn alpha(&self) -> &AlphaAction<f32> {
+        &self.alpha
+    }
+
+    /// phi_beta and b_ik with this law's constants.
+    pub const fn beta(&self) -> &BetaAction<f32> {
+        &self.beta
     }
 }

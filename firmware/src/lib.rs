@@ -10,13 +10,23 @@
 //!     - c1t (q_i - q_t) - c2t (p_i - p_t)
 //! ```
 //!
-//! - [`blocks`]: sigma-norm, bump, phi, phi_alpha, phi_beta;
+//! Every equation is restated, with the function that implements it, in
+//! `docs/equations.md`. The modules:
+//!
+//! - [`math`]: the micromath-based scalar functions, their measured
+//!   accuracy, and [`math::Real`] (one source, two precisions);
+//! - [`blocks`]: sigma-norm, bump, phi, sigma_1;
+//! - [`action`]: phi_alpha and phi_beta with their adjacency factors;
+//! - [`gamma`]: the target (gamma-agent) term;
 //! - [`obstacle`]: beta-agents of spheres and walls;
+//! - [`neighbour`]: sensed neighbours (alpha-agents) and their order;
 //! - [`buffer`]: the fixed-capacity nearest-first sensing buffer;
-//! - [`Controller`]: one robot's controller, capacities as const generics;
+//! - [`law`]: the validated control law and its derived constants;
+//! - [`controller`]: one robot's controller, capacities as const generics;
 //! - [`blob`]: the gain blob flashed onto a robot: encoding, decoding, validation;
-//! - [`link`], [`hil`]: the serial framing and the robot's side of hardware-in-the-loop;
-//! - [`math`]: the micromath-based scalar functions, and their measured accuracy.
+//! - [`boot`]: the line the firmware image reports at boot;
+//! - [`wire`]: conversions between the controller's types and the HIL frames;
+//! - [`link`], [`hil`]: the serial framing and the robot's side of hardware-in-the-loop.
 //!
 //! Parameters and gains are validated once ([`flocktune_shared::FlockParams::validate`],
 //! [`flocktune_shared::Gains::validate`]) into a [`ControlLaw`] that the
@@ -24,19 +34,24 @@
 #![no_std]
 #![deny(missing_docs)]
 
+pub mod action;
 pub mod blob;
 pub mod blocks;
+pub mod boot;
 pub mod buffer;
 pub mod controller;
+pub mod gamma;
 pub mod hil;
 pub mod law;
 pub mod link;
 pub mod math;
 pub mod neighbour;
 pub mod obstacle;
+pub mod wire;
 
 pub use controller::{Control, Controller, Sensed, Status};
-pub use law::{ControlLaw, TargetTerm};
+pub use gamma::TargetTerm;
+pub use law::ControlLaw;
 pub use neighbour::Neighbour;
 pub use obstacle::{BetaAgent, ObstacleShape};
 

@@ -24,9 +24,13 @@ pub const SENSE_SCRATCH: usize = SenseFrame::POSTCARD_MAX_SIZE + 4;
 
 /// Why a frame could not be encoded or decoded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum LinkError {
-    /// An output or scratch buffer is too small.
+    /// An output or scratch buffer is too small for the encoded frame.
     BufferTooSmall,
+    /// A received frame was longer than the [`FrameReader`]'s buffer; its
+    /// bytes up to the delimiter were discarded.
+    FrameTooLong,
     /// The bytes are not valid COBS.
     Cobs,
     /// Fewer than the 4 CRC bytes after decoding.
@@ -41,6 +45,7 @@ impl fmt::Display for LinkError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             Self::BufferTooSmall => "frame buffer too small",
+            Self::FrameTooLong => "received frame longer than the reader's buffer",
             Self::Cobs => "frame is not valid COBS",
             Self::Truncated => "frame too short for its CRC",
             Self::BadCrc => "frame CRC does not match",
@@ -87,7 +92,7 @@ pub fn decode<T: DeserializeOwned>(frame: &mut [u8]) -> Result<T, LinkError> {
 /// Collects received bytes into frames: feed bytes one at a time; a
 /// complete frame (its bytes without the delimiter) comes back when the
 /// 0x00 delimiter arrives. A frame longer than the buffer is discarded up
-/// to its delimiter and reported as `Err(BufferTooSmall)`.
+/// to its delimiter and reported as `Err(FrameTooLong)`.
 pub struct FrameReader<const CAP: usize> {
     buf: [u8; CAP],
     len: usize,
@@ -106,7 +111,7 @@ impl<const CAP: usize> FrameReader<CAP> {
             let (len, overflowed) = (self.len, self.overflowed);
             self.len = 0;
             self.overflowed = false;
-            return Some(if overflowed { Err(LinkError::BufferTooSmall) } else { Ok(&mut self.buf[..len]) });
+            return Some(if overflowed { Err(LinkError::FrameTooLong) } else { Ok(&mut self.buf[..len]) });
         }
         if self.len < CAP {
             self.buf[self.len] = byte;

@@ -12,8 +12,103 @@
 //!   error below 1e-6 over [1e-12, 1e12]. [`sqrt`] is x times it.
 //! - [`cos`]: micromath's approximation as it is; absolute error below 2e-3,
 //!   exact at 0 and pi.
+//!
+//! [`Real`] lets the scalar equations of [`crate::blocks`] and
+//! [`crate::action`] be written once and evaluated in both precisions: in
+//! `f32` with the functions above (what the controller runs) and in `f64`
+//! with libm's correctly rounded ones (what the host's stability analysis
+//! uses).
 
+use core::ops::{Add, Div, Mul, Neg, Sub};
 use micromath::F32;
+
+/// A floating-point type the scalar equations can be evaluated in.
+///
+/// `f32` uses this module's micromath-based [`sqrt`], [`inv_sqrt`] and
+/// [`cos`], so generic code evaluated in `f32` performs exactly the
+/// operations of the controller; `f64` uses libm.
+pub trait Real:
+    Copy
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// 1/2.
+    const HALF: Self;
+    /// pi.
+    const PI: Self;
+    /// Square root (0 for 0, NaN below 0).
+    fn sqrt(self) -> Self;
+    /// 1 / square root (infinity for 0, NaN below 0).
+    fn inv_sqrt(self) -> Self;
+    /// Cosine.
+    fn cos(self) -> Self;
+    /// Absolute value.
+    fn abs(self) -> Self;
+    /// The value of an `f32` (exact in both precisions).
+    fn from_f32(x: f32) -> Self;
+}
+
+impl Real for f32 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    const HALF: Self = 0.5;
+    const PI: Self = core::f32::consts::PI;
+    #[inline]
+    fn sqrt(self) -> Self {
+        sqrt(self)
+    }
+    #[inline]
+    fn inv_sqrt(self) -> Self {
+        inv_sqrt(self)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        cos(self)
+    }
+    #[inline]
+    fn abs(self) -> Self {
+        f32::abs(self)
+    }
+    #[inline]
+    fn from_f32(x: f32) -> Self {
+        x
+    }
+}
+
+impl Real for f64 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    const HALF: Self = 0.5;
+    const PI: Self = core::f64::consts::PI;
+    #[inline]
+    fn sqrt(self) -> Self {
+        libm::sqrt(self)
+    }
+    #[inline]
+    fn inv_sqrt(self) -> Self {
+        1.0 / libm::sqrt(self)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        libm::cos(self)
+    }
+    #[inline]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline]
+    fn from_f32(x: f32) -> Self {
+        f64::from(x)
+    }
+}
 
 /// 1 / sqrt(x) for x > 0: micromath's estimate refined by three Newton steps
 /// y <- y (3/2 - x y^2 / 2).

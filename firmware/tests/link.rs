@@ -79,5 +79,5 @@ fn each_defect_is_refused() {
     // A frame longer than the reader's buffer is dropped up to its delimiter.
     let mut small: FrameReader<8> = FrameReader::new();
     let results: Vec<_> = good.iter().filter_map(|&b| small.push(b).map(|r| r.map(|f| f.len()))).collect();
-    assert_eq!(results, [Err(LinkError::BufferTooSmall)]);
+    assert_eq!(results, [Err(LinkError::FrameTooLong)]);
 }

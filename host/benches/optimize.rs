@@ -4,9 +4,11 @@
 
 use divan::counter::ItemsCount;
 use divan::Bencher;
-use flocktune::optimize::fitness::{Problem, Thresholds};
+use flocktune::metrics::Thresholds;
+use flocktune::optimize::fitness::Problem;
 use flocktune::optimize::{derive_seed, Ga, GaConfig, GaState};
-use flocktune::sim::{random_layout, RunSpec};
+use flocktune::sim::layout::random_layout;
+use flocktune::sim::RunSpec;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::Gains;
 

@@ -1,27 +1,35 @@
-//! Host side of flocktune: simulate flocks of firmware controllers.
+//! Host side of flocktune: simulate flocks of firmware controllers, tune
+//! their gains, and deploy them.
 //!
-//! - [`sim`]: the simulator and its integrators;
-//! - [`grid`]: O(n) neighbour search;
-//! - [`hil`]: robots controlled by firmware images under QEMU;
-//! - [`metrics`]: CoM error, cost F (equation 7), formation, distances, components;
-//! - [`target`], [`world`]: the target's path and the obstacles;
-//! - [`stability`]: linear stability of the integrators at given gains;
-//! - [`optimize`]: the paper's genetic algorithm;
-//! - [`rundata`], [`figures`], [`report`], [`folders`]: a run folder read back, its figures, its
-//!   report, and finishing run and optimisation folders;
-//! - [`files`]: atomic file writes.
+//! The modules, from the bottom up (each uses only those above it):
+//!
+//! - [`files`], [`limits`]: atomic files and folders, bounded reads; every
+//!   user-given count's upper bound;
+//! - [`sim`]: the simulated world (spec, layout, target, obstacles, cell
+//!   list, integrators, remote robots) stepping firmware controllers;
+//! - [`metrics`]: what each step and a whole run measure (CoM, F, Tcf,
+//!   contacts, clearances, components) and the warnings a run calls for;
+//! - [`run`]: a run from start to end, each step shown to an observer;
+//! - [`input`]: the user's files (scenarios, gains, start positions);
+//! - [`optimize`]: the paper's genetic algorithm, its fitness and checkpoints;
+//! - [`hil`]: robots on firmware images under QEMU, compared with the native run;
+//! - [`image`]: the gain slot of a firmware image;
+//! - [`output`]: run and optimisation folders: data, figures, reports;
+//! - [`stability`]: linear stability of the integrators at given gains.
+//!
+//! Equations are restated, with the function implementing each, in
+//! `docs/equations.md`.
 #![deny(missing_docs)]
+#![warn(clippy::too_many_lines)]
 
-pub mod figures;
 pub mod files;
-pub mod folders;
-pub mod grid;
 pub mod hil;
+pub mod image;
+pub mod input;
+pub mod limits;
 pub mod metrics;
 pub mod optimize;
-pub mod report;
-pub mod rundata;
+pub mod output;
+pub mod run;
 pub mod sim;
 pub mod stability;
-pub mod target;
-pub mod world;

@@ -15,6 +15,9 @@
 //! whose every neighbour is at full velocity-consensus weight.
 
 use crate::sim::Integrator;
+use flocktune_firmware::action::AlphaAction;
+use flocktune_firmware::blocks::{bump, sigma_norm_of_squared};
+use flocktune_firmware::math::Real;
 use flocktune_shared::{FlockParams, Gains};
 use serde::Serialize;
 
@@ -64,38 +67,23 @@ pub struct Mode {
     pub rho_symplectic: f64,
 }
 
-fn sigma_norm(s: f64, eps: f64) -> f64 {
-    ((1.0 + eps * s * s).sqrt() - 1.0) / eps
-}
-
-fn bump(z: f64, h: f64) -> f64 {
-    if (0.0..h).contains(&z) {
-        1.0
-    } else if (h..=1.0).contains(&z) {
-        0.5 * (1.0 + (std::f64::consts::PI * (z - h) / (1.0 - h)).cos())
-    } else {
-        0.0
-    }
-}
-
 /// The modes of [`spectral_radius`] for `gains`, `params`, `dt`, with `neighbours`
 /// at full consensus weight in the dense-cluster mode.
 pub fn modes(gains: &Gains, params: &FlockParams, dt: f64, substeps: u32, neighbours: usize) -> Vec<Mode> {
     let g = |x: f32| f64::from(x);
-    let (eps, a, b) = (g(params.eps), g(params.a), g(params.b));
-    let c = (a - b).abs() / (4.0 * a * b).sqrt();
-    let r_a = sigma_norm(g(params.r), eps);
-    let d_a = sigma_norm(g(params.d), eps);
-    // Attraction between two robots at separation s (positive: pulls together).
+    let eps = g(params.eps);
+    // phi_alpha and a_ij from the controller's own equations, evaluated in f64.
+    let alpha = AlphaAction::<f64>::new(params);
+    // Attraction between two robots at separation s (positive: pulls
+    // together): phi_alpha(||s||_s) times the sigma-gradient's length.
     let force = |s: f64| {
-        let z = sigma_norm(s, eps);
-        let phi = 0.5 * ((a + b) * ((z - d_a + c) / (1.0 + (z - d_a + c).powi(2)).sqrt()) + (a - b));
-        bump(z / r_a, g(params.h_alpha)) * phi * s / (1.0 + eps * s * s).sqrt()
+        let z = sigma_norm_of_squared(s * s, eps);
+        alpha.phi_alpha(z).value() * s * (1.0 + eps * s * s).inv_sqrt()
     };
     let d = g(params.d);
     let h = 1e-4 * d;
     let pair_stiffness = 2.0 * g(gains.c1a) * (force(d + h) - force(d - h)) / (2.0 * h) + g(gains.c1t);
-    let a_lattice = bump(d_a / r_a, g(params.h_alpha));
+    let a_lattice = bump(alpha.d_alpha() / alpha.r_alpha(), g(params.h_alpha));
     let specs = [
         ("centre of mass (eq. 8)".to_owned(), g(gains.c1t), g(gains.c2t)),
         (

@@ -121,15 +121,15 @@ fn bad_scenarios_are_named() {
     let malformed = write(d, "malformed.toml", "name = \"x\"\ndimension = [");
     fails_with(
         &["simulate", "--scenario", &malformed, "--gains", "paper", "--agents", "20"],
-        &["malformed scenario file"],
+        &["scenario file", "malformed.toml: malformed", "line 2"],
     );
     let negative = write(d, "negative.toml", &GOOD.replace("RADIUS", "-4"));
-    fails_with(&["simulate", "--scenario", &negative], &["invalid scenario file", "obstacle 0", "positive"]);
+    fails_with(&["simulate", "--scenario", &negative], &["negative.toml: invalid", "obstacle 0", "positive"]);
     let nan = write(d, "nan.toml", &GOOD.replace("RADIUS", "nan"));
     fails_with(&["simulate", "--scenario", &nan], &["obstacle 0", "not a finite number"]);
     let unknown_field =
         write(d, "field.toml", &GOOD.replace("RADIUS", "4").replace("dt = 0.02", "dt = 0.02\nspeed = 3"));
-    fails_with(&["simulate", "--scenario", &unknown_field], &["malformed scenario file", "speed"]);
+    fails_with(&["simulate", "--scenario", &unknown_field], &["field.toml: malformed", "speed"]);
     let bad_params =
         write(d, "params.toml", &format!("{}\n[params]\nr = 5.0\n", GOOD.replace("RADIUS", "4")));
     fails_with(&["simulate", "--scenario", &bad_params], &["r > d"]);
@@ -175,14 +175,14 @@ fn bad_gains_and_numbers_are_named() {
     fails_with(&["simulate", "--agents", "20", "--robot-radius", "-1"], &["robot radius"]);
     fails_with(
         &["simulate", "--agents", "20", "--integrator", "symplectic", "--substeps", "0"],
-        &["sub-steps"],
+        &["--substeps", "1..=10000"],
     );
     let good = write(
         dir.path(),
         "good.toml",
         "c1a = 30.0\nc2a = 20.0\nc1b = 900.0\nc2b = 50.0\nc1t = 45.0\nc2t = 30.0\n",
     );
-    fails_with(&["simulate", "--agents", "0", "--gains", &good], &["at least one robot"]);
+    fails_with(&["simulate", "--agents", "0", "--gains", &good], &["--agents", "0 is not in 1..=1000000"]);
     let out = flocktune(&["simulate", "--agents", "30", "--steps", "20", "--gains", &good]);
     assert!(out.status.success(), "{}", stderr(&out));
 }
@@ -304,7 +304,10 @@ fn bad_blobs_are_refused_with_the_defect_named() {
     }
     let text = variant("text.blob", b"hello world, not a blob");
     fails_with(&["inspect", &text], &["bad magic"]);
-    fails_with(&["simulate", "--gains", &text, "--steps", "5"], &["malformed gains file"]);
+    fails_with(
+        &["simulate", "--gains", &text, "--steps", "5"],
+        &["gains file", "text.blob: malformed", "line 1"],
+    );
     fails_with(&["inspect", "/nonexistent.blob"], &["cannot read"]);
     let unordered = write(dir.path(), "bad.toml", &TWIN.replace("c1t = 45.0", "c1t = 4500.0"));
     fails_with(&["pack", &unordered, "-o", good.to_str().unwrap()], &["c1a < c1t < c1b"]);

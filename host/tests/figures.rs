@@ -2,9 +2,9 @@
 //! not blank, and shows its series; `flocktune plot` redraws them from the
 //! CSV files alone; bad folders get clear errors.
 
-use flocktune::figures::animation::GIF_SIZE;
-use flocktune::figures::charts::{CHART_SIZE, SNAPSHOT_SIZE};
-use flocktune::figures::{OBSTACLE_COLOUR, PALETTE, REFERENCE_COLOUR};
+use flocktune::output::figures::animation::GIF_SIZE;
+use flocktune::output::figures::charts::{CHART_SIZE, SNAPSHOT_SIZE};
+use flocktune::output::figures::{OBSTACLE_COLOUR, PALETTE, REFERENCE_COLOUR};
 use plotters::style::RGBColor;
 use std::collections::HashSet;
 use std::path::Path;
@@ -271,7 +271,7 @@ fn bad_folders_get_clear_errors_and_keep_their_figures() {
     let traj = std::fs::read_to_string(dir.join("trajectories.csv")).unwrap();
     let short: String = traj.lines().take(100).map(|l| format!("{l}\n")).collect();
     std::fs::write(dir.join("trajectories.csv"), short).unwrap();
-    fails(&["plot", d], &["trajectories.csv", "rows, expected 41 steps x 20 robots"]);
+    fails(&["plot", d], &["trajectories.csv", "41 steps x 20 robots"]);
     std::fs::write(dir.join("trajectories.csv"), traj).unwrap();
     // A corrupt summary.
     std::fs::write(dir.join("summary.json"), "{").unwrap();

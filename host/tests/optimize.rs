@@ -1,10 +1,13 @@
 //! The optimiser: reproducible across thread counts, resumable after a kill,
 //! improving over generations, and careful with existing output.
 
-use flocktune::optimize::fitness::{Problem, Thresholds};
+use flocktune::metrics::Thresholds;
+use flocktune::optimize::checkpoint::Checkpoint;
+use flocktune::optimize::fitness::Problem;
 use flocktune::optimize::operators::{is_ordered, SearchBox};
 use flocktune::optimize::{Ga, GaConfig, GaState};
-use flocktune::sim::{random_layout, RunSpec};
+use flocktune::sim::layout::random_layout;
+use flocktune::sim::RunSpec;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::Gains;
 use std::path::Path;
@@ -67,62 +70,115 @@ fn read(p: &Path) -> Vec<u8> {
 const SMALL: [&str; 10] =
     ["optimize", "--agents", "20", "--steps", "80", "--theta2", "30", "--generations", "40", "--seed"];
 
-#[test]
-fn a_killed_run_resumes_to_the_uninterrupted_result() {
-    let dir = tempfile::tempdir().unwrap();
-    let (whole, killed) = (dir.path().join("whole"), dir.path().join("killed"));
-    let args = |out: &Path| -> Vec<String> {
-        SMALL
-            .iter()
-            .map(|s| s.to_string())
-            .chain(["5".into(), "--out".into(), out.display().to_string()])
-            .collect()
-    };
-    let out = Command::new(env!("CARGO_BIN_EXE_flocktune")).args(args(&whole)).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+fn small_args(out: &Path) -> Vec<String> {
+    SMALL
+        .iter()
+        .map(|s| s.to_string())
+        .chain(["5".into(), "--out".into(), out.display().to_string()])
+        .collect()
+}
 
+/// The generation of the checkpoint at `path`, if it is there.
+fn checkpoint_generation(path: &Path) -> Option<u32> {
+    let bytes = std::fs::read(path).ok()?;
+    Some(Checkpoint::decode(&bytes).expect("checkpoints are written atomically").state.generation)
+}
+
+/// Starts a one-thread run into `out` and kills it (SIGKILL) once `ready` holds.
+fn kill_when(out: &Path, ready: impl Fn() -> bool) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_flocktune"))
-        .args(args(&killed))
+        .args(small_args(out))
         .args(["--threads", "1"])
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let checkpoint = killed.join("checkpoint-20.json");
     let started = Instant::now();
-    let generation = loop {
-        if let Ok(text) = std::fs::read_to_string(&checkpoint) {
-            let v: serde_json::Value =
-                serde_json::from_str(&text).expect("checkpoints are written atomically");
-            let g = v["state"]["generation"].as_u64().unwrap();
-            if g >= 3 {
-                break g;
-            }
-        }
-        assert!(started.elapsed() < Duration::from_secs(120), "no checkpoint");
-        std::thread::sleep(Duration::from_millis(5));
-    };
+    while !ready() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before the kill point");
+        assert!(started.elapsed() < Duration::from_secs(120), "the kill point never came");
+        std::thread::sleep(Duration::from_micros(500));
+    }
     child.kill().unwrap();
     child.wait().unwrap();
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&checkpoint).unwrap()).unwrap();
-    let at_kill = v["state"]["generation"].as_u64().unwrap();
-    assert!(
-        at_kill >= generation && at_kill < 40,
-        "the run must really be interrupted (generation {at_kill})"
-    );
-    assert!(!killed.join("table.csv").exists());
+}
 
-    // Without --resume the interrupted run is not thrown away.
-    let again = Command::new(env!("CARGO_BIN_EXE_flocktune")).args(args(&killed)).output().unwrap();
-    assert!(!again.status.success());
-    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+/// The staging folder of a run into `out`, if one exists.
+fn staging_of(out: &Path) -> bool {
+    let name = format!(".{}.tmp-", out.file_name().unwrap().to_string_lossy());
+    std::fs::read_dir(out.parent().unwrap())
+        .unwrap()
+        .flatten()
+        .any(|e| e.file_name().to_string_lossy().starts_with(&name))
+}
 
-    let resumed =
-        Command::new(env!("CARGO_BIN_EXE_flocktune")).args(args(&killed)).arg("--resume").output().unwrap();
-    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
-    for file in ["gains-20.blob", "gains-20.toml", "history.csv", "table.csv", "table.md"] {
-        assert_eq!(read(&whole.join(file)), read(&killed.join(file)), "{file}");
+#[test]
+fn a_killed_run_resumes_to_the_uninterrupted_result_from_every_kill_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    let out = flocktune(&small_args(&whole).iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let files = [
+        "gains-20.blob",
+        "gains-20.toml",
+        "history.csv",
+        "table.csv",
+        "table.md",
+        "report.md",
+        "runs/20/metrics.csv",
+        "runs/20/trajectories.csv",
+        "runs/20-table-i/summary.json",
+    ];
+    // An older folder at the target: an interrupted run must leave it byte for byte.
+    let older = dir.path().join("older");
+    let o = small_args(&older);
+    let mut args: Vec<&str> = o.iter().map(String::as_str).collect();
+    args[8] = "2";
+    assert!(flocktune(&args).status.success());
+    let killed = dir.path().join("killed");
+    let checkpoint = dir.path().join(".killed.checkpoints/checkpoint-20.ftck");
+    type KillPoint<'a> = (&'a str, Box<dyn Fn() -> bool + 'a>);
+    let points: [KillPoint; 3] = [
+        ("after the initial population", Box::new(|| checkpoint_generation(&checkpoint).is_some())),
+        ("mid-run", Box::new(|| checkpoint_generation(&checkpoint).is_some_and(|g| g >= 3))),
+        ("while the outputs are written", Box::new(|| staging_of(&killed))),
+    ];
+    for (point, ready) in points {
+        let _ = std::fs::remove_dir_all(&killed);
+        let _ = std::fs::remove_dir_all(checkpoint.parent().unwrap());
+        copy_tree(&older, &killed);
+        kill_when(&killed, ready);
+        let at_kill = checkpoint_generation(&checkpoint).expect("a checkpoint survives the kill");
+        assert!(at_kill <= 40, "{point}: generation {at_kill}");
+        for f in files {
+            assert_eq!(read(&older.join(f)), read(&killed.join(f)), "{point}: {f} changed by the killed run");
+        }
+        // Without --resume the interrupted run is not thrown away.
+        let again = flocktune(&small_args(&killed).iter().map(String::as_str).collect::<Vec<_>>());
+        assert!(
+            !again.status.success() && String::from_utf8_lossy(&again.stderr).contains("--resume"),
+            "{point}"
+        );
+        let mut resume = small_args(&killed);
+        resume.push("--resume".into());
+        let resumed = flocktune(&resume.iter().map(String::as_str).collect::<Vec<_>>());
+        assert!(resumed.status.success(), "{point}: {}", String::from_utf8_lossy(&resumed.stderr));
+        for f in files {
+            assert_eq!(read(&whole.join(f)), read(&killed.join(f)), "{point}: {f}");
+        }
+        assert!(!checkpoint.exists(), "{point}: a finished run removes its checkpoints");
+        assert!(!staging_of(&killed), "{point}: no staging folder is left");
     }
-    assert!(!checkpoint.exists(), "a finished run removes its checkpoint");
+}
+
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&e.path(), &to.join(e.file_name()));
+        } else {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
 }
 
 #[test]
@@ -135,15 +191,20 @@ fn the_default_run_improves_over_the_generations() {
     let rows: Vec<Vec<f64>> =
         history.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
     assert_eq!(rows.len(), 16, "generation 0 and 15 more");
-    let (best, mean) = (|r: &Vec<f64>| r[2], |r: &Vec<f64>| r[3]);
-    for w in rows.windows(2) {
-        assert!(best(&w[1]) <= best(&w[0]), "the best string is never lost");
-    }
-    assert!(
-        mean(&rows[15]) < 0.8 * mean(&rows[0]),
-        "population mean F falls: {} -> {}",
-        mean(&rows[0]),
-        mean(&rows[15])
+    // The run is deterministic: pin what it measures (docs/results.md reports it).
+    // The best string is already in generation 0 and improves only in the
+    // ninth digit, at generation 12; the population mean falls by a third.
+    let cells =
+        |g: usize| history.lines().nth(1 + g).unwrap().split(',').take(7).collect::<Vec<_>>().join(",");
+    assert_eq!(
+        cells(0),
+        "45,0,0.11764825255867528,0.27011859782565234,0.5098643598442021,0.11764825255867528,16"
+    );
+    assert_eq!(cells(11).split(',').nth(2), Some("0.11764825255867528"));
+    assert_eq!(cells(12).split(',').nth(2), Some("0.11764825113303977"));
+    assert_eq!(
+        cells(15),
+        "45,15,0.11764825113303977,0.17696481380468485,0.47421901043877096,0.11764825113303977,244"
     );
     for f in ["gains-45.blob", "gains-45.toml", "table.md", "table.csv"] {
         assert!(out.join(f).exists(), "{f}");
@@ -182,10 +243,17 @@ fn bad_settings_fail_before_touching_the_output() {
     for (args, message) in [
         (vec!["optimize", "--keep", "3", "--out", o], "--keep must be even"),
         (vec!["optimize", "--keep", "16", "--out", o], "below --population"),
-        (vec!["optimize", "--layouts", "0", "--out", o], "--layouts must be at least 1"),
+        (vec!["optimize", "--layouts", "0", "--out", o], "0 is not in 1..=1000"),
         (vec!["optimize", "--theta1", "NaN", "--out", o], "--theta1 must be a positive finite number"),
-        (vec!["optimize", "--agents", "20,0", "--out", o], "at least 1 robot"),
-        (vec!["optimize", "--threads", "0", "--out", o], "--threads must be at least 1"),
+        (vec!["optimize", "--agents", "20,0", "--out", o], "0 is not in 1..=1000000"),
+        (vec!["optimize", "--threads", "0", "--out", o], "0 is not in 1..=1024"),
+        (vec!["optimize", "--agents", "20,20", "--out", o], "flock size 20 twice"),
+        (vec!["optimize", "--agents", "1", "--out", o], "a flock of 1 robot has no pairs"),
+        (vec!["optimize", "--population", "1000000000", "--out", o], "1000000000 is not in 3..=10000"),
+        (vec!["optimize", "--layouts", "1000000000", "--out", o], "1000000000 is not in 1..=1000"),
+        (vec!["optimize", "--steps", "4294967295", "--out", o], "4294967295 is not in 1..=1000000"),
+        (vec!["optimize", "--agents", "100000000", "--out", o], "100000000 is not in 1..=1000000"),
+        (vec!["optimize", "--generations", "-5", "--out", o], "-5 is not in 0..=100000"),
         (vec!["optimize", "--scenario", "nope", "--out", o], "unknown scenario"),
         (vec!["optimize", "--dt", "-1", "--out", o], "dt must be a positive finite number"),
     ] {
@@ -211,7 +279,7 @@ fn impossible_thresholds_give_up_with_the_rejection_counts() {
     assert!(err.contains("rejected") && err.contains("not converged"), "{err}");
     assert!(err.contains("its checkpoint is removed"), "{err}");
     // Nothing to resume: the same run with other flags starts afresh (and fails the same way).
-    assert!(!o.join("checkpoint-20.json").exists(), "no stale checkpoint");
+    assert!(!dir.path().join(".out.checkpoints/checkpoint-20.ftck").exists(), "no stale checkpoint");
     let err = give_up("4");
     assert!(!err.contains("--resume"), "{err}");
 }

@@ -7,8 +7,10 @@
 //! locally, but fail under CI (`CI` set).
 
 use flocktune::hil::{Fault, HilError, HilRemote, QemuLink, QEMU_MACHINE};
-use flocktune::sim::{run, run_with, Remote, RunSpec};
+use flocktune::run::{run_observed, Recording};
+use flocktune::sim::{NoRemote, Remote, RunSpec, SensedRobot};
 use flocktune_firmware::hil::Responder;
+use flocktune_firmware::Vector;
 use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame, StateFrame};
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::Gains;
@@ -268,11 +270,11 @@ impl Remote for KillAt {
     fn handles(&self, robot: usize) -> bool {
         self.0.handles(robot)
     }
-    fn control(&mut self, robot: usize, step: u32, frame: &SenseFrame) -> Option<ControlFrame> {
-        if step == 10 && robot == 0 {
+    fn control<const D: usize>(&mut self, sensed: SensedRobot<'_, D>) -> Option<Vector<D>> {
+        if sensed.step == 10 && sensed.robot == 0 {
             self.0.kill(0);
         }
-        self.0.control(robot, step, frame)
+        self.0.control(sensed)
     }
 }
 
@@ -286,9 +288,10 @@ fn a_run_goes_on_when_a_robot_dies_and_reports_it() {
     // The image's blob has other gains than Table I: use the same for the native robots.
     let gains =
         Gains { c1a: 33.0, c2a: 24.6, c1b: 940.0, c2b: 56.3, c1t: 46.0, c2t: 34.6 }.validate().unwrap();
-    let spec = RunSpec { steps: 25, record_trajectories: true, ..RunSpec::new(scenario, params, gains, 20) };
+    let spec = RunSpec { steps: 25, ..RunSpec::new(scenario, params, gains, 20) };
     let mut remote = KillAt(HilRemote::new(links, Duration::from_secs(5), 2));
-    let out = run_with(&spec, &mut remote).unwrap();
+    let mut out = Recording::default();
+    run_observed(&spec, &mut remote, &mut out).unwrap();
     assert_eq!(out.steps.len(), 26, "the run finished");
     let stats = &remote.0.stats;
     assert_eq!(stats.failed_robots.len(), 1, "{:?}", stats.failed_robots);
@@ -296,8 +299,9 @@ fn a_run_goes_on_when_a_robot_dies_and_reports_it() {
     assert_eq!(stats.frames_failed, 1);
     assert_eq!(stats.frames_sent, 25 + 11, "robot 1 every step, robot 0 until it failed");
     // The fallback is the native controller, which is what the image runs: the run equals the native one.
-    let native = run(&spec).unwrap();
-    assert_eq!(native.trajectories, out.trajectories);
+    let mut native = Recording::default();
+    run_observed(&spec, &mut NoRemote, &mut native).unwrap();
+    assert_eq!(native.states, out.states);
 }
 
 #[test]

@@ -66,9 +66,14 @@ impl Gains {
         Self { c1a: v[0], c2a: v[1], c1b: v[2], c2b: v[3], c1t: v[4], c2t: v[5] }
     }
 
+    /// The largest value any gain may take: far above the paper's search
+    /// box (at most 1500), small enough that the control law's sums stay
+    /// finite in `f32` for any state the simulator accepts.
+    pub const MAX: f32 = 1.0e6;
+
     /// Checks the gains once and returns a value the controller trusts.
     ///
-    /// Rules: every gain finite and strictly positive, and the paper's
+    /// Rules: every gain finite, strictly positive and at most [`Gains::MAX`], and the paper's
     /// ordering c_alpha < c_t < c_beta for both the position gains (c1) and
     /// the velocity gains (c2).
     ///
@@ -95,6 +100,9 @@ impl Gains {
             }
             if value <= 0.0 {
                 return Err(GainsError::NotPositive(field));
+            }
+            if value > Self::MAX {
+                return Err(GainsError::TooLarge(field));
             }
         }
         if !(self.c1a < self.c1t && self.c1t < self.c1b) {
@@ -151,11 +159,14 @@ impl GainField {
 
 /// Why [`Gains::validate`] refused a gain set.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum GainsError {
     /// The gain is NaN or infinite.
     NotFinite(GainField),
     /// The gain is zero or negative.
     NotPositive(GainField),
+    /// The gain exceeds [`Gains::MAX`].
+    TooLarge(GainField),
     /// The ordering c_alpha < c_t < c_beta fails for the position gains
     /// (reported as `c1t`) or the velocity gains (reported as `c2t`).
     Unordered(GainField),
@@ -166,6 +177,9 @@ impl fmt::Display for GainsError {
         match self {
             Self::NotFinite(g) => write!(f, "gain `{}` is not a finite number", g.name()),
             Self::NotPositive(g) => write!(f, "gain `{}` must be positive", g.name()),
+            Self::TooLarge(g) => {
+                write!(f, "gain `{}` exceeds the largest allowed gain {:e}", g.name(), Gains::MAX)
+            }
             Self::Unordered(GainField::C2t) => {
                 f.write_str("velocity gains must satisfy c2a < c2t < c2b (the paper's ordering)")
             }
@@ -202,6 +216,7 @@ mod tests {
         let g = Gains::paper(20).unwrap();
         assert_eq!(Gains { c2b: f32::NAN, ..g }.validate(), Err(GainsError::NotFinite(GainField::C2b)));
         assert_eq!(Gains { c1a: -1.0, ..g }.validate(), Err(GainsError::NotPositive(GainField::C1a)));
+        assert_eq!(Gains { c1b: 1e37, ..g }.validate(), Err(GainsError::TooLarge(GainField::C1b)));
         assert_eq!(Gains { c1a: 50.0, ..g }.validate(), Err(GainsError::Unordered(GainField::C1t)));
         assert_eq!(Gains { c2t: 60.0, ..g }.validate(), Err(GainsError::Unordered(GainField::C2t)));
     }

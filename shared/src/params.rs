@@ -1,4 +1,5 @@
-//! Flocking parameters (SPEC section 1 and 2) and their one-time validation.
+//! Flocking parameters of Olfati-Saber's algorithm (`docs/equations.md`) and
+//! their one-time validation.
 
 use core::fmt;
 use postcard::experimental::max_size::MaxSize;
@@ -40,9 +41,14 @@ impl FlockParams {
     pub const PAPER: Self =
         Self { d: 6.5, r: 7.8, eps: 0.1, a: 5.0, b: 5.0, h_alpha: 0.2, h_beta: 0.9, d_obs: 3.9, r_obs: 4.68 };
 
+    /// The largest value any parameter may take: far beyond any robot's
+    /// scale, small enough that eps r^2 and every product the controller
+    /// forms stay finite in `f32`.
+    pub const MAX: f32 = 1.0e6;
+
     /// Checks every parameter once and returns a value the controller trusts.
     ///
-    /// Rules: all finite; d, r, eps, a, d', r' strictly positive; a <= b;
+    /// Rules: all finite and at most [`FlockParams::MAX`]; d, r, eps, a, d', r' strictly positive; a <= b;
     /// r > d (a neighbour at the lattice distance must be inside the range);
     /// r' > d' (likewise for obstacles); 0 < h < 1 for both bumps.
     ///
@@ -71,6 +77,9 @@ impl FlockParams {
             }
             if value <= 0.0 {
                 return Err(ParamsError::NotPositive(field));
+            }
+            if value > Self::MAX {
+                return Err(ParamsError::TooLarge(field));
             }
         }
         if self.a > self.b {
@@ -150,11 +159,14 @@ impl ParamField {
 
 /// Why [`FlockParams::validate`] refused a parameter set.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum ParamsError {
     /// The field is NaN or infinite.
     NotFinite(ParamField),
     /// The field is zero or negative.
     NotPositive(ParamField),
+    /// The field exceeds [`FlockParams::MAX`].
+    TooLarge(ParamField),
     /// a > b; the action function phi needs 0 < a <= b.
     AAboveB,
     /// r <= d: neighbours at the lattice distance would be out of range.
@@ -170,6 +182,14 @@ impl fmt::Display for ParamsError {
         match self {
             Self::NotFinite(p) => write!(f, "flocking parameter `{}` is not a finite number", p.name()),
             Self::NotPositive(p) => write!(f, "flocking parameter `{}` must be positive", p.name()),
+            Self::TooLarge(p) => {
+                write!(
+                    f,
+                    "flocking parameter `{}` exceeds the largest allowed value {:e}",
+                    p.name(),
+                    FlockParams::MAX
+                )
+            }
             Self::AAboveB => f.write_str("flocking parameters need a <= b"),
             Self::RangeNotAboveDistance => {
                 f.write_str("flocking parameters need r > d (interaction range above lattice distance)")
@@ -204,6 +224,7 @@ mod tests {
             (FlockParams { eps: f32::INFINITY, ..p }, ParamsError::NotFinite(ParamField::Eps)),
             (FlockParams { d: -1.0, ..p }, ParamsError::NotPositive(ParamField::D)),
             (FlockParams { r_obs: 0.0, ..p }, ParamsError::NotPositive(ParamField::RObs)),
+            (FlockParams { r: 1e30, ..p }, ParamsError::TooLarge(ParamField::R)),
             (FlockParams { a: 6.0, ..p }, ParamsError::AAboveB),
             (FlockParams { r: 6.5, ..p }, ParamsError::RangeNotAboveDistance),
             (FlockParams { r_obs: 3.0, ..p }, ParamsError::ObstacleRangeNotAboveDistance),

@@ -16,6 +16,15 @@ pub const MAX_OBSTACLES: usize = 64;
 pub const MAX_WAYPOINTS: usize = 64;
 /// Longest scenario name, in bytes.
 pub const MAX_NAME_LEN: usize = 32;
+/// Largest flock a scenario (or a run) may have.
+pub const MAX_AGENTS: u32 = 1_000_000;
+/// Most iterations a scenario (or a run) may have.
+pub const MAX_STEPS: u32 = 1_000_000;
+/// Largest magnitude of a coordinate, length, speed or angle in a scenario.
+/// Robots sense in `f32`, whose resolution at this magnitude is 1/16.
+pub const MAX_COORDINATE: f32 = 1.0e6;
+/// Longest controller period dt.
+pub const MAX_DT: f64 = 1.0e3;
 
 /// A point or vector with as many coordinates as the scenario's dimension (2 or 3).
 pub type Point = Vec<f32, 3>;
@@ -133,8 +142,8 @@ fn point(coords: &[f32]) -> Point {
 }
 
 impl Scenario {
-    /// The paper's free-space experiment (SPEC section 4): 115 robots in
-    /// [0, 100]^2, the sine target, 400 iterations of dt = 0.02.
+    /// The paper's free-space experiment (section IV of the paper): 115
+    /// robots in [0, 100]^2, the sine target, 400 iterations of dt = 0.02.
     pub fn paper_free() -> Self {
         let mut name = String::new();
         let _ = name.push_str("paper-free");
@@ -199,11 +208,20 @@ impl Scenario {
         if self.agents == 0 {
             return Err(E::NoAgents);
         }
+        if self.agents > MAX_AGENTS {
+            return Err(E::TooManyAgents(self.agents));
+        }
         if self.steps == 0 {
             return Err(E::NoSteps);
         }
+        if self.steps > MAX_STEPS {
+            return Err(E::TooManySteps(self.steps));
+        }
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return Err(if self.dt.is_finite() { E::NotPositive(Item::Dt) } else { E::NotFinite(Item::Dt) });
+        }
+        if self.dt > MAX_DT {
+            return Err(E::TooLarge(Item::Dt));
         }
         self.params.validate().map_err(E::Params)?;
         check_point(&self.spawn.min, m, Item::SpawnBox)?;
@@ -262,11 +280,14 @@ fn check_point(p: &Point, m: usize, item: Item) -> Result<(), ScenarioError> {
     check_finite(p, item)
 }
 
+/// Every value finite and at most [`MAX_COORDINATE`] in magnitude.
 fn check_finite(values: &[f32], item: Item) -> Result<(), ScenarioError> {
-    if values.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
+    if !values.iter().all(|v| v.is_finite()) {
         Err(ScenarioError::NotFinite(item))
+    } else if values.iter().any(|v| v.abs() > MAX_COORDINATE) {
+        Err(ScenarioError::TooLarge(item))
+    } else {
+        Ok(())
     }
 }
 
@@ -305,15 +326,23 @@ impl fmt::Display for Item {
 
 /// Why [`Scenario::validate`] refused a scenario.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum ScenarioError {
     /// The dimension is neither 2 nor 3.
     Dimension(u8),
     /// The flock has no robots.
     NoAgents,
+    /// The flock has more than [`MAX_AGENTS`] robots.
+    TooManyAgents(u32),
     /// The run has no steps.
     NoSteps,
+    /// The run has more than [`MAX_STEPS`] steps.
+    TooManySteps(u32),
     /// A value is NaN or infinite.
     NotFinite(Item),
+    /// A coordinate, length or speed exceeds [`MAX_COORDINATE`] in
+    /// magnitude, or dt exceeds [`MAX_DT`].
+    TooLarge(Item),
     /// A length, radius, speed or time step is zero or negative.
     NotPositive(Item),
     /// A point has the wrong number of coordinates.
@@ -340,8 +369,14 @@ impl fmt::Display for ScenarioError {
         match self {
             Self::Dimension(m) => write!(f, "dimension must be 2 or 3, not {m}"),
             Self::NoAgents => f.write_str("the flock must have at least one robot"),
+            Self::TooManyAgents(n) => write!(f, "{n} robots: a flock may have at most {MAX_AGENTS}"),
             Self::NoSteps => f.write_str("the run must have at least one step"),
+            Self::TooManySteps(n) => write!(f, "{n} steps: a run may have at most {MAX_STEPS}"),
             Self::NotFinite(item) => write!(f, "{item}: a value is not a finite number"),
+            Self::TooLarge(Item::Dt) => write!(f, "dt: the controller period may be at most {MAX_DT}"),
+            Self::TooLarge(item) => {
+                write!(f, "{item}: a value exceeds {MAX_COORDINATE:e} in magnitude, the largest allowed")
+            }
             Self::NotPositive(item) => write!(f, "{item}: a length, radius, speed or step must be positive"),
             Self::WrongLength { item, expected, found } => {
                 write!(f, "{item}: a point has {found} coordinates, the scenario's dimension is {expected}")
@@ -354,14 +389,7 @@ impl fmt::Display for ScenarioError {
     }
 }
 
-impl core::error::Error for ScenarioError {
-    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
-        match self {
-            Self::Params(e) => Some(e),
-            _ => None,
-        }
-    }
-}
+impl core::error::Error for ScenarioError {}
 
 #[cfg(test)]
 mod tests {
@@ -387,6 +415,24 @@ mod tests {
         );
         s.obstacles[1] = Obstacle::Wall { point: point(&[1.0, 2.0]), normal: point(&[0.0, 0.0]) };
         assert_eq!(s.validate(), Err(ScenarioError::ZeroNormal(1)));
+        s.obstacles[1] = Obstacle::Sphere { centre: point(&[3e38, 2.0]), radius: 3.0 };
+        assert_eq!(s.validate(), Err(ScenarioError::TooLarge(Item::Obstacle(1))));
+    }
+
+    #[test]
+    fn counts_and_periods_have_bounds() {
+        let s = Scenario::paper_free();
+        assert_eq!(
+            Scenario { agents: MAX_AGENTS + 1, ..s.clone() }.validate(),
+            Err(ScenarioError::TooManyAgents(MAX_AGENTS + 1))
+        );
+        assert_eq!(
+            Scenario { steps: u32::MAX, ..s.clone() }.validate(),
+            Err(ScenarioError::TooManySteps(u32::MAX))
+        );
+        assert_eq!(Scenario { dt: 1e300, ..s.clone() }.validate(), Err(ScenarioError::TooLarge(Item::Dt)));
+        let fast = TargetPath::Sine { origin: point(&[0.0, 0.0]), speed: 3e38, amplitude: 1.0, omega: 1.0 };
+        assert_eq!(Scenario { target: fast, ..s }.validate(), Err(ScenarioError::TooLarge(Item::Target)));
     }
 
     #[test]

@@ -2,8 +2,9 @@
 //! paper's equation (8), ubar = -c1t (qbar - q_t) - c2t (pbar - p_t), exactly:
 //! the simulated CoM must follow that linear recursion.
 
-use flocktune::sim::{run, Integrator};
-use flocktune::target::{target_position, target_velocity, WorldVector};
+use flocktune::run::run;
+use flocktune::sim::target::{target_position, target_velocity, WorldVector};
+use flocktune::sim::Integrator;
 use flocktune_shared::scenario::Scenario;
 use flocktune_tests::{paper_spec, INTEGRATORS};
 

@@ -4,7 +4,7 @@
 //! test asserts it has fallen below 5 % of its initial value by iteration
 //! 180, and prints F and the collision figures that `docs/results.md` reports.
 
-use flocktune::sim::run;
+use flocktune::run::run;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::TABLE_I;
 use flocktune_tests::{paper_spec, INTEGRATORS};

@@ -4,7 +4,8 @@
 //! At boot the image reads the gain blob from its flash slot (`.gain_slot`,
 //! the last 4 KiB sector of the 1 MiB flash, see `memory.x`), validates it
 //! with the same decoder the host uses, and reports the result over UART0
-//! as one text line:
+//! as one text line ([`flocktune_firmware::boot::BootLine`], which the host
+//! parses):
 //!
 //! - `flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>`
 //! - `flocktune-image: no valid gains (<reason>); commanding zero acceleration`
@@ -26,6 +27,7 @@ use core::fmt::Write;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE};
 use flocktune_firmware::blob::{self, CRC_LEN, HEADER_LEN, MAX_BLOB_LEN, MAX_PAYLOAD_LEN};
+use flocktune_firmware::boot::{BootLine, NoGainsLine};
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE};
 use flocktune_firmware::TargetTerm;
@@ -71,15 +73,12 @@ fn main() -> ! {
     let law = match blob::decode(read_slot(&mut buf)) {
         Ok(valid) => {
             let r = valid.record();
-            let _ = writeln!(
-                uart,
-                "flocktune-image: gains ok: {} robots, {}-D, scenario {}",
-                r.agents, r.dimension, r.scenario
-            );
+            let line = BootLine::GainsOk { agents: r.agents, dimension: r.dimension, scenario: &r.scenario };
+            let _ = writeln!(uart, "{line}");
             Some(valid.law(TargetTerm::Linear))
         }
         Err(e) => {
-            let _ = writeln!(uart, "flocktune-image: no valid gains ({e}); commanding zero acceleration");
+            let _ = writeln!(uart, "{}", NoGainsLine(e));
             None
         }
     };

@@ -11,8 +11,9 @@
 //! of mps2-an386, so one tick is 40 instructions. Then it ends the run.
 
 use cortex_m_semihosting::{debug, hprintln};
-use flocktune_firmware::hil::{agent_state, obstacle_shape, Responder};
+use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE, SENSE_SCRATCH};
+use flocktune_firmware::wire::{agent_state, obstacle_shape};
 use flocktune_firmware::{ControlLaw, Controller, ObstacleShape, TargetTerm};
 use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::{FlockParams, Gains};

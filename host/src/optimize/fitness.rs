@@ -1,31 +1,13 @@
 //! The fitness of a genetic string: F (equation 7) over seeded layouts,
-//! with the paper's acceptance conditions (SPEC section 6, step 2).
+//! with the paper's acceptance conditions (rule G2 of `docs/equations.md`).
 
 use super::operators::GeneticString;
-use crate::metrics::RunOutput;
-use crate::sim::{run, RunSpec, SpecError};
-use flocktune_shared::Gains;
+use crate::metrics::{Convergence, Summary, Thresholds};
+use crate::run::{run_observed, RunError};
+use crate::sim::layout::Layout;
+use crate::sim::{NoRemote, RunSpec, SpecError};
+use flocktune_shared::{Gains, ValidGains};
 use serde::{Deserialize, Serialize};
-
-/// The acceptance thresholds Theta1..Theta3.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Thresholds {
-    /// Theta1: bound on the iteration difference e(k).
-    pub iteration_difference: f64,
-    /// Theta2: bound on the CoM distance ||qbar - q_t||.
-    pub com_distance: f64,
-    /// Theta3: bound on the formation variance Tcf.
-    pub formation_variance: f64,
-}
-
-impl Default for Thresholds {
-    /// Theta1 = 0.01, Theta2 = 2.0, Theta3 = 4.0: met by every Table I row
-    /// on `paper-free` well before iteration 400 (e(k) about 0.004,
-    /// ||qbar - q_t|| below 2 after about 170 iterations, Tcf about 3).
-    fn default() -> Self {
-        Self { iteration_difference: 0.01, com_distance: 2.0, formation_variance: 4.0 }
-    }
-}
 
 /// Whether a string was accepted, and if not, why.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -37,13 +19,27 @@ pub enum Verdict {
     NotConverged,
     /// On some layout the state became non-finite.
     Diverged,
-    /// With `--require-safe`: on some layout two robots collided that were
-    /// not already that close in the random start.
+    /// With `--require-safe`: on some layout two robots were in contact
+    /// (closer than twice the robot radius) at some step.
     Collision,
     /// With `--require-safe`: on some layout a robot touched an obstacle.
     Obstacle,
     /// The gains failed validation (e.g. a child on the ordering boundary).
     InvalidGains,
+}
+
+impl Verdict {
+    /// The verdict as `table.csv` writes it.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Accepted => "accepted",
+            Self::NotConverged => "not-converged",
+            Self::Diverged => "diverged",
+            Self::Collision => "collision",
+            Self::Obstacle => "obstacle",
+            Self::InvalidGains => "invalid-gains",
+        }
+    }
 }
 
 /// Rejections by reason.
@@ -97,62 +93,48 @@ pub struct Problem {
     /// Scenario, flock size, steps, dt, integrator, ...; gains and start are replaced.
     pub template: RunSpec,
     /// Start positions, one set per layout.
-    pub layouts: Vec<Vec<Vec<f64>>>,
+    pub layouts: Vec<Layout>,
     /// The acceptance thresholds.
     pub thresholds: Thresholds,
-    /// Reject strings whose runs collide or touch an obstacle.
+    /// Reject strings whose runs put robots in contact or touch an obstacle.
     pub require_safe: bool,
 }
 
-/// The paper's acceptance test on one run: some iteration k < Kd with
-/// e(k-1) <= Theta1, ||qbar(k) - q_t(k)|| <= Theta2 and Tcf(k) <= Theta3.
-pub fn converged(out: &RunOutput, t: &Thresholds) -> bool {
-    let kd = out.summary.steps;
-    out.steps.iter().take_while(|m| m.step < kd).any(|m| {
-        m.iteration_difference.is_some_and(|e| e <= t.iteration_difference)
-            && m.com_error <= t.com_distance
-            && m.formation_variance.is_some_and(|v| v <= t.formation_variance)
-    })
+/// The verdict on one run's summary, given whether it converged.
+pub fn verdict(summary: &Summary, converged: bool, require_safe: bool) -> Verdict {
+    if summary.diverged_at_step.is_some() || !summary.cost_f.is_finite() {
+        Verdict::Diverged
+    } else if !converged {
+        Verdict::NotConverged
+    } else if require_safe && summary.collisions > 0 {
+        Verdict::Collision
+    } else if require_safe && summary.robots_hit_obstacles > 0 {
+        Verdict::Obstacle
+    } else {
+        Verdict::Accepted
+    }
 }
 
 impl Problem {
     /// The verdict and F of one string on one layout.
-    pub fn run_one(&self, string: &GeneticString, layout: usize) -> (Verdict, f64) {
+    pub fn run_one(&self, string: &GeneticString, layout: usize) -> Result<(Verdict, f64), SpecError> {
         let Ok(gains) = Gains::from_array(*string).validate() else {
-            return (Verdict::InvalidGains, f64::INFINITY);
+            return Ok((Verdict::InvalidGains, f64::INFINITY));
         };
-        let Ok(out) = run(&self.spec(gains, layout, false)) else {
-            return (Verdict::InvalidGains, f64::INFINITY);
+        let spec = self.spec(gains, layout);
+        let mut convergence = Convergence::new(self.thresholds, spec.steps);
+        let s = match run_observed(&spec, &mut NoRemote, &mut convergence) {
+            Ok(s) => s,
+            Err(RunError::Spec(e)) => return Err(e),
+            Err(RunError::Observer(never)) => match never {},
         };
-        let s = &out.summary;
-        let verdict = if s.diverged_at_step.is_some() || !s.cost_f.is_finite() {
-            Verdict::Diverged
-        } else if !converged(&out, &self.thresholds) {
-            Verdict::NotConverged
-        } else if self.require_safe && s.collisions_after_start > 0 {
-            Verdict::Collision
-        } else if self.require_safe && s.robots_hit_obstacles > 0 {
-            Verdict::Obstacle
-        } else {
-            Verdict::Accepted
-        };
-        (verdict, s.cost_f)
+        Ok((verdict(&s, convergence.converged(), self.require_safe), s.cost_f))
     }
 
-    /// The run of `gains` on start layout `layout` with every robot's state
-    /// recorded: the run [`Problem::run_one`] scored for that layout.
-    pub fn replay(&self, gains: flocktune_shared::ValidGains, layout: usize) -> Result<RunOutput, SpecError> {
-        run(&self.spec(gains, layout, true))
-    }
-
-    /// The template run with `gains` from start layout `layout`.
-    fn spec(&self, gains: flocktune_shared::ValidGains, layout: usize, record_trajectories: bool) -> RunSpec {
-        RunSpec {
-            gains,
-            initial_positions: self.layouts.get(layout).cloned(),
-            record_trajectories,
-            ..self.template.clone()
-        }
+    /// The template run with `gains` from start layout `layout`: the run
+    /// [`Problem::run_one`] scores for that layout.
+    pub fn spec(&self, gains: ValidGains, layout: usize) -> RunSpec {
+        RunSpec { gains, initial_positions: self.layouts.get(layout).cloned(), ..self.template.clone() }
     }
 
     /// Combines the per-layout results of one string (in layout order).

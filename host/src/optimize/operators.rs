@@ -1,4 +1,4 @@
-//! The genetic operators of the paper's section III (SPEC section 6).
+//! The genetic operators of the paper's section III (rules G1 and G4 of `docs/equations.md`).
 
 use flocktune_shared::Gains;
 use rand::Rng;

@@ -1,0 +1,186 @@
+//! `flocktune hil`: a scenario with `--mcu K` robots controlled by firmware
+//! images under QEMU, compared with the all-native run of the same seed.
+
+use super::args::{count, OutArgs, RunArgs};
+use super::gains::encode;
+use super::spec::build_spec;
+use anyhow::{bail, Context, Result};
+use flocktune::files::{read_bounded, write_atomic, FolderKind, StagedDir};
+use flocktune::hil::report::Outcome;
+use flocktune::hil::{compare_with_native, HilRemote, HilReport, QemuLink};
+use flocktune::limits::{MAX_DEADLINE_MS, MAX_IMAGE_BYTES, MAX_MCU, MAX_RETRIES};
+use flocktune::output::folders::finish_run;
+use flocktune::output::rundata::RunWriter;
+use flocktune::run::Observer;
+use flocktune::sim::RunSpec;
+use flocktune_firmware::boot::BootLine;
+use flocktune_firmware::TargetTerm;
+use flocktune_shared::GainRecord;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+#[derive(clap::Args)]
+pub(crate) struct HilArgs {
+    /// The firmware image (ELF) built from firmware/image.
+    #[arg(long)]
+    image: PathBuf,
+    /// Robots controlled by QEMU instances (robots 0..K).
+    #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_MCU as i64))]
+    mcu: usize,
+    /// Deadline for one reply, milliseconds.
+    #[arg(long, default_value_t = 2000, allow_negative_numbers = true, value_parser = count::<u64>(1, MAX_DEADLINE_MS as i64))]
+    deadline_ms: u64,
+    /// Retries of an exchange before its robot is marked failed.
+    #[arg(long, default_value_t = 2, allow_negative_numbers = true, value_parser = count::<u32>(0, i64::from(MAX_RETRIES)))]
+    retries: u32,
+    #[command(flatten)]
+    run: RunArgs,
+    #[command(flatten)]
+    out: OutArgs,
+}
+
+pub(crate) fn hil(args: HilArgs) -> Result<()> {
+    let spec = build_spec(&args.run)?;
+    if spec.target_term != TargetTerm::Linear {
+        bail!("the firmware image runs the paper's linear target term; drop --target-term");
+    }
+    if args.mcu > spec.agents {
+        bail!("--mcu {} exceeds the flock size ({})", args.mcu, spec.agents);
+    }
+    let folder = args.out.out.as_deref().map(|dir| StagedDir::begin(dir, FolderKind::Run)).transpose()?;
+    let dir = tempfile::tempdir().context("cannot create a temporary folder")?;
+    let image = flashed_image(&args.image, &spec, dir.path())?;
+    let links = boot(&image, args.mcu, &spec)?;
+    let mut remote = HilRemote::new(links, Duration::from_millis(args.deadline_ms), args.retries);
+    let (outcome, writer) = match &folder {
+        Some(staged) => {
+            let mut writer = RunWriter::create(
+                staged.path(),
+                usize::from(spec.scenario.dimension),
+                true,
+                args.out.record_every,
+            )?;
+            (compare(&spec, &mut remote, &mut writer)?, Some(writer))
+        }
+        None => (compare(&spec, &mut remote, &mut ())?, None),
+    };
+    let report = HilReport::new(&outcome, &remote, args.mcu);
+    print_report(&report, &outcome, args.out.json)?;
+    if let (Some(staged), Some(writer)) = (folder, writer) {
+        writer.finish(&outcome.hil, &spec.scenario)?;
+        let json = serde_json::to_string_pretty(&report)?;
+        write_atomic(&staged.path().join("hil.json"), json.as_bytes())?;
+        finish_run(staged.path(), args.out.gif, &report_section(&report, &args.image))?;
+        staged.commit()?;
+    }
+    Ok(())
+}
+
+fn compare<O: Observer>(spec: &RunSpec, remote: &mut HilRemote, observer: &mut O) -> Result<Outcome>
+where
+    O::Error: std::error::Error + Send + Sync + 'static,
+{
+    Ok(compare_with_native(spec, remote, observer)?)
+}
+
+/// The image with the spec's gains in its slot, written into `dir`.
+fn flashed_image(image: &Path, spec: &RunSpec, dir: &Path) -> Result<PathBuf> {
+    let record = GainRecord {
+        dimension: spec.scenario.dimension,
+        agents: spec.agents as u32,
+        params: *spec.params.get(),
+        gains: *spec.gains.get(),
+        scenario: spec.scenario.name.clone(),
+        fitness: f32::NAN,
+        seed: spec.seed,
+    };
+    let elf = read_bounded(image, MAX_IMAGE_BYTES)?;
+    let (elf, _) = flocktune::image::with_blob(elf, &encode(&record)?)
+        .with_context(|| format!("{} is not a flocktune firmware image", image.display()))?;
+    let path = dir.join("robot.elf");
+    write_atomic(&path, &elf).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(path)
+}
+
+/// Boots `mcu` robots and checks that each accepted the gains it was given.
+fn boot(image: &Path, mcu: usize, spec: &RunSpec) -> Result<Vec<QemuLink>> {
+    let mut links = Vec::with_capacity(mcu);
+    for robot in 0..mcu {
+        let link =
+            QemuLink::spawn(image, Duration::from_secs(30)).with_context(|| format!("robot {robot}"))?;
+        match link.boot().with_context(|| format!("robot {robot}"))? {
+            BootLine::GainsOk { agents, dimension, .. }
+                if agents as usize == spec.agents && dimension == spec.scenario.dimension => {}
+            BootLine::GainsOk { agents, dimension, .. } => {
+                bail!("robot {robot}'s image holds gains for {agents} robots in {dimension}-D, not the run's")
+            }
+            BootLine::NoGains { reason } => bail!("robot {robot}'s image refused its gains: {reason}"),
+        }
+        links.push(link);
+    }
+    Ok(links)
+}
+
+fn print_report(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(report)?);
+        return Ok(());
+    }
+    println!(
+        "{} of {} robots on QEMU, {} steps: {} frames ({} with obstacles), {} failed, {} retries, mean round trip {:.0} us",
+        report.mcu_robots,
+        report.agents,
+        report.steps,
+        report.frames_sent,
+        report.frames_with_obstacles,
+        report.frames_failed,
+        report.retries,
+        report.mean_round_trip_us
+    );
+    if outcome.comparison.identical {
+        println!("identical to the all-native run, bit for bit");
+    } else {
+        println!(
+            "differs from the all-native run: largest position difference {:e}",
+            report.max_abs_difference
+        );
+    }
+    for f in report.failed_robots {
+        println!(
+            "robot {} failed at step {}: {} (driven by its native controller from then on)",
+            f.robot, f.step, f.error
+        );
+    }
+    for w in &outcome.hil.warnings {
+        println!("warning: {w}");
+    }
+    Ok(())
+}
+
+/// The HIL section of the run folder's report.
+fn report_section(report: &HilReport<'_>, image: &Path) -> String {
+    let mut extra = format!(
+        "## Hardware in the loop\n\nRobots 0..{} of {} were controlled by {} QEMU instances of `{}` over their \
+         UARTs, the rest by the native controller; the figures and measurements below are of that run.\n\n\
+         | identical to the all-native run | largest position difference | frames | with obstacles | failed | retries | mean round trip |\n\
+         |---|---|---|---|---|---|---|\n| {} | {} | {} | {} | {} | {} | {:.0} us |\n\n",
+        report.mcu_robots - 1,
+        report.agents,
+        report.mcu_robots,
+        image.display(),
+        if report.identical_to_native { "yes, bit for bit" } else { "no" },
+        if report.max_abs_difference == 0.0 { "0".into() } else { format!("{:e}", report.max_abs_difference) },
+        report.frames_sent,
+        report.frames_with_obstacles,
+        report.frames_failed,
+        report.retries,
+        report.mean_round_trip_us
+    );
+    for f in report.failed_robots {
+        extra.push_str(&format!(
+            "- robot {} failed at step {}: {} (driven by its native controller from then on)\n",
+            f.robot, f.step, f.error
+        ));
+    }
+    extra
+}

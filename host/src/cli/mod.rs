@@ -1,0 +1,99 @@
+//! The `flocktune` command line: one thin module per subcommand over the
+//! library; errors are reported here, at the edge, with their causes.
+
+mod args;
+mod flash;
+mod gains;
+mod hil;
+mod optimize;
+mod plot;
+mod simulate;
+mod spec;
+mod stability;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "flocktune",
+    version,
+    about = "Flocking control for mobile sensor robots: simulate, tune, deploy"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a flock tracking a moving target (La & Sheng 2009).
+    Simulate(simulate::SimulateArgs),
+    /// Tune the six gains with the paper's genetic algorithm; write gain blobs.
+    Optimize(optimize::OptimizeArgs),
+    /// Print every field of a gain blob (non-zero exit for a bad blob).
+    Inspect {
+        /// The blob.
+        blob: PathBuf,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Turn a TOML gains file (a blob's twin) into a gain blob.
+    Pack {
+        /// The TOML file: dimension, agents, [gains], optionally scenario, fitness, seed, [params].
+        gains: PathBuf,
+        /// The blob to write.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Write a gain blob into the gain slot of a firmware image (ELF).
+    Flash {
+        /// The firmware image.
+        #[arg(long)]
+        image: PathBuf,
+        /// The gain blob.
+        #[arg(long)]
+        gains: PathBuf,
+        /// The image to write, with the gains in its slot.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Run a scenario with some robots controlled by firmware images under QEMU.
+    Hil(hil::HilArgs),
+    /// Print the linear stability of both integrators at the given gains and dt.
+    Stability(stability::StabilityArgs),
+    /// Redraw the figures of a run or optimisation folder from its CSV files, without simulating.
+    Plot {
+        /// A folder written by `simulate --out`, `hil --out` or `optimize --out`.
+        dir: PathBuf,
+        /// Also draw run.gif in each run folder.
+        #[arg(long)]
+        gif: bool,
+    },
+}
+
+/// Parses the command line, runs it, and reports an error with its causes.
+pub(crate) fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Simulate(args) => simulate::simulate(args),
+        Command::Optimize(args) => optimize::optimize(args),
+        Command::Inspect { blob, json } => gains::inspect(&blob, json),
+        Command::Pack { gains, output } => gains::pack(&gains, &output),
+        Command::Flash { image, gains, output } => flash::flash(&image, &gains, &output),
+        Command::Hil(args) => hil::hil(args),
+        Command::Stability(args) => stability::stability_table(args),
+        Command::Plot { dir, gif } => plot::plot(&dir, gif),
+    }
+}

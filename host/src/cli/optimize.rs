@@ -1,0 +1,320 @@
+//! `flocktune optimize`: the GA for one or several flock sizes, with
+//! progress, checkpoints, resume, and the deployable outputs.
+//!
+//! Checkpoints live beside the output folder (`.NAME.checkpoints/`), the
+//! outputs are built in a staging folder beside it and moved into place
+//! when complete, so a killed or failed run leaves an existing folder as
+//! it was, and `--resume` continues from the last finished generation.
+
+use super::args::{count, wide, DynamicsArgs};
+use anyhow::{bail, Context, Result};
+use flocktune::files::{check_replaceable, read_bounded, write_atomic, FolderKind, StagedDir};
+use flocktune::input::ScenarioSource;
+use flocktune::limits::{
+    MAX_AGENTS, MAX_CHECKPOINT_BYTES, MAX_DRAWS, MAX_FLOCK_SIZES, MAX_GENERATIONS, MAX_LAYOUTS,
+    MAX_POPULATION, MAX_STEPS, MAX_THREADS,
+};
+use flocktune::metrics::Thresholds;
+use flocktune::optimize::checkpoint::{Checkpoint, Fingerprint};
+use flocktune::optimize::fitness::Problem;
+use flocktune::optimize::{derive_seed, Ga, GaConfig, GaError, GaState};
+use flocktune::output::optimization::{rejection_summary, write_optimization, Settings, SizeOutcome};
+use flocktune::sim::layout::random_layout;
+use flocktune::sim::RunSpec;
+use flocktune_shared::scenario::Scenario;
+use flocktune_shared::Gains;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub(crate) struct OptimizeArgs {
+    /// Built-in scenario or TOML scenario file to tune on.
+    #[arg(long, default_value = "paper-free")]
+    scenario: ScenarioSource,
+    /// Flock sizes, comma-separated; each is tuned in turn.
+    #[arg(long, value_delimiter = ',', default_value = "45", allow_negative_numbers = true,
+          value_parser = count::<usize>(1, i64::from(MAX_AGENTS)))]
+    agents: Vec<usize>,
+    /// M: strings per generation.
+    #[arg(long, default_value_t = 15, allow_negative_numbers = true, value_parser = count::<usize>(3, MAX_POPULATION as i64))]
+    population: usize,
+    /// K: parents kept and mated each generation (even; M - K new strings join).
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true, value_parser = count::<usize>(2, MAX_POPULATION as i64))]
+    keep: usize,
+    /// G: generations after the initial population.
+    #[arg(long, default_value_t = 15, allow_negative_numbers = true, value_parser = count::<u32>(0, i64::from(MAX_GENERATIONS)))]
+    generations: u32,
+    /// Iterations Kd per simulation [default: the scenario's].
+    #[arg(long, allow_negative_numbers = true, value_parser = count::<u32>(1, i64::from(MAX_STEPS)))]
+    steps: Option<u32>,
+    /// Controller period dt [default: the scenario's].
+    #[arg(long, allow_negative_numbers = true)]
+    dt: Option<f64>,
+    /// Seed of every random draw.
+    #[arg(long, default_value_t = 1, value_parser = wide(0, u64::MAX))]
+    seed: u64,
+    /// S: seeded random start layouts each string is scored on (mean and worst F).
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_LAYOUTS as i64))]
+    layouts: usize,
+    /// Theta1: acceptance bound on the iteration difference e(k).
+    #[arg(long, default_value_t = Thresholds::default().iteration_difference, allow_negative_numbers = true)]
+    theta1: f64,
+    /// Theta2: acceptance bound on the CoM distance to the target.
+    #[arg(long, default_value_t = Thresholds::default().com_distance, allow_negative_numbers = true)]
+    theta2: f64,
+    /// Theta3: acceptance bound on the formation variance Tcf.
+    #[arg(long, default_value_t = Thresholds::default().formation_variance, allow_negative_numbers = true)]
+    theta3: f64,
+    /// Also reject strings whose runs put robots in contact or touch an obstacle.
+    #[arg(long)]
+    require_safe: bool,
+    /// Most strings drawn for one slot before giving up.
+    #[arg(long, default_value_t = 100, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_DRAWS as i64))]
+    max_draws: usize,
+    #[command(flatten)]
+    dynamics: DynamicsArgs,
+    /// Output folder (built beside it and moved into place when complete).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Worker threads for the simulations [default: all cores]; the result does not depend on it.
+    #[arg(long, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_THREADS as i64))]
+    threads: Option<usize>,
+    /// Continue an interrupted run from its checkpoints.
+    #[arg(long)]
+    resume: bool,
+    /// Also draw each flock size's run as an animated GIF (runs/N/run.gif; slower).
+    #[arg(long)]
+    gif: bool,
+}
+
+/// One flock size, ready to tune.
+struct Plan {
+    agents: usize,
+    problem: Problem,
+    fingerprint: Fingerprint,
+    resumed: Option<GaState>,
+}
+
+pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
+    let scenario = args.scenario.load()?;
+    let thresholds = thresholds(&args)?;
+    let config = GaConfig {
+        population: args.population,
+        keep: args.keep,
+        generations: args.generations,
+        max_draws: args.max_draws,
+        ..GaConfig::default()
+    };
+    config.check()?;
+    check_replaceable(&args.out, FolderKind::Optimization)?;
+    let checkpoints = StagedDir::sibling(&args.out, "checkpoints")?;
+    let mut plans = plan(&args, &scenario, &config, thresholds)?;
+    for p in &mut plans {
+        p.resumed = resumed_state(&checkpoints, p, &config, args.resume)?;
+    }
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = args.threads {
+        pool = pool.num_threads(n);
+    }
+    let pool = pool.build().context("cannot start worker threads")?;
+    let mut outcomes = Vec::with_capacity(plans.len());
+    for p in plans {
+        outcomes.push(tune(p, &config, &pool, &checkpoints, args.seed)?);
+    }
+    let settings = Settings {
+        scenario: &scenario,
+        layouts: args.layouts,
+        seed: args.seed,
+        config: &config,
+        thresholds,
+        require_safe: args.require_safe,
+    };
+    write_folder(&args, &settings, &outcomes)?;
+    // The outputs are in place: the checkpoints are of no further use.
+    let _ = std::fs::remove_dir_all(&checkpoints);
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+fn thresholds(args: &OptimizeArgs) -> Result<Thresholds> {
+    for (name, t) in [("--theta1", args.theta1), ("--theta2", args.theta2), ("--theta3", args.theta3)] {
+        if !(t.is_finite() && t > 0.0) {
+            bail!("{name} must be a positive finite number");
+        }
+    }
+    if args.agents.len() > MAX_FLOCK_SIZES {
+        bail!(
+            "--agents lists {} flock sizes; at most {MAX_FLOCK_SIZES} are tuned in one run",
+            args.agents.len()
+        );
+    }
+    for (k, n) in args.agents.iter().enumerate() {
+        if args.agents[..k].contains(n) {
+            bail!("--agents lists flock size {n} twice");
+        }
+    }
+    Ok(Thresholds {
+        iteration_difference: args.theta1,
+        com_distance: args.theta2,
+        formation_variance: args.theta3,
+    })
+}
+
+/// Each flock size's problem and fingerprint, checked before any work.
+fn plan(
+    args: &OptimizeArgs,
+    scenario: &Scenario,
+    config: &GaConfig,
+    thresholds: Thresholds,
+) -> Result<Vec<Plan>> {
+    let params = scenario.params.validate().context("invalid flocking parameters")?;
+    // Placeholder gains: every evaluation replaces them.
+    let gains = Gains::paper(20).and_then(|g| g.validate().ok()).context("Table I row")?;
+    let mut plans = Vec::with_capacity(args.agents.len());
+    for &agents in &args.agents {
+        let template = RunSpec {
+            steps: args.steps.unwrap_or(scenario.steps),
+            dt: args.dt.unwrap_or(scenario.dt),
+            integrator: args.dynamics.integrator(),
+            target_term: args.dynamics.target_term(),
+            robot_radius: args.dynamics.robot_radius,
+            ..RunSpec::new(scenario.clone(), params, gains, agents)
+        };
+        template.check().with_context(|| format!("{agents} robots"))?;
+        let layouts = (0..args.layouts as u64)
+            .map(|s| random_layout(scenario, agents, derive_seed(args.seed, agents, 1 + s)))
+            .collect();
+        let problem = Problem { template, layouts, thresholds, require_safe: args.require_safe };
+        Ga::new(config, &problem).with_context(|| format!("{agents} robots"))?;
+        let t = &problem.template;
+        let fingerprint = Fingerprint {
+            scenario: scenario.clone(),
+            agents,
+            steps: t.steps,
+            dt: t.dt,
+            integrator: t.integrator,
+            target_term: t.target_term,
+            robot_radius: t.robot_radius,
+            seed: args.seed,
+            layouts: args.layouts,
+            thresholds,
+            require_safe: args.require_safe,
+            config: config.clone(),
+        };
+        plans.push(Plan { agents, problem, fingerprint, resumed: None });
+    }
+    Ok(plans)
+}
+
+fn checkpoint_path(dir: &Path, agents: usize) -> PathBuf {
+    dir.join(format!("checkpoint-{agents}.ftck"))
+}
+
+/// The saved state to continue from, if there is one (and `--resume` asks for it).
+fn resumed_state(dir: &Path, plan: &Plan, config: &GaConfig, resume: bool) -> Result<Option<GaState>> {
+    let path = checkpoint_path(dir, plan.agents);
+    if !path.exists() {
+        return Ok(None);
+    }
+    if !resume {
+        bail!(
+            "{} holds an interrupted run: pass --resume to continue it, or delete it to start over",
+            path.display()
+        );
+    }
+    let bytes = read_bounded(&path, MAX_CHECKPOINT_BYTES as u64)?;
+    let cp = Checkpoint::decode(&bytes).with_context(|| format!("{} cannot be resumed", path.display()))?;
+    if cp.fingerprint != plan.fingerprint {
+        bail!("{} is from a run with other settings; resume it with the same flags", path.display());
+    }
+    Ga::new(config, &plan.problem)?
+        .check_state(&cp.state)
+        .with_context(|| format!("{} cannot be resumed", path.display()))?;
+    Ok(Some(cp.state))
+}
+
+fn save_checkpoint(dir: &Path, fingerprint: &Fingerprint, state: &GaState) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let cp = Checkpoint { fingerprint: fingerprint.clone(), state: state.clone() };
+    let path = checkpoint_path(dir, fingerprint.agents);
+    write_atomic(&path, &cp.encode()).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn progress_bar(agents: usize, generations: u32) -> ProgressBar {
+    let bar = ProgressBar::new(u64::from(generations));
+    if let Ok(style) = ProgressStyle::with_template("{prefix} [{bar:30}] gen {pos}/{len} {msg} ETA {eta}") {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_prefix(format!("{agents} robots"));
+    bar.set_message("simulating the initial population");
+    bar
+}
+
+/// Runs (or continues) the GA for one flock size, checkpointing every generation.
+fn tune(
+    plan: Plan,
+    config: &GaConfig,
+    pool: &rayon::ThreadPool,
+    dir: &Path,
+    seed: u64,
+) -> Result<SizeOutcome> {
+    let Plan { agents, problem, fingerprint, resumed } = plan;
+    let ga = Ga::new(config, &problem)?;
+    let bar = progress_bar(agents, config.generations);
+    let started = Instant::now();
+    let evals_before = resumed.as_ref().map_or(0, |s| s.evaluations);
+    // A run that fails (too many rejected draws) fails the same way when
+    // resumed with the same flags: its checkpoint is of no use, so it goes.
+    let give_up = |e: GaError| {
+        let _ = std::fs::remove_file(checkpoint_path(dir, agents));
+        anyhow::Error::new(e).context(format!("{agents} robots: the GA stopped (its checkpoint is removed)"))
+    };
+    let mut state = match resumed {
+        Some(state) => state,
+        None => {
+            let state = pool.install(|| ga.start(derive_seed(seed, agents, 0))).map_err(give_up)?;
+            save_checkpoint(dir, &fingerprint, &state)?;
+            state
+        }
+    };
+    bar.set_position(u64::from(state.generation));
+    while !ga.finished(&state) {
+        pool.install(|| ga.step(&mut state)).map_err(give_up)?;
+        save_checkpoint(dir, &fingerprint, &state)?;
+        let rate = (state.evaluations - evals_before) as f64 / started.elapsed().as_secs_f64();
+        bar.set_message(format!("best F {:.5}  {rate:.1} eval/s", state.population[0].eval.mean));
+        bar.set_position(u64::from(state.generation));
+    }
+    bar.finish_and_clear();
+    let paper = match Gains::paper(agents as u32) {
+        Some(g) => Some((g, pool.install(|| ga.evaluate(&[g.to_array()]))?[0])),
+        None => None,
+    };
+    let best = &state.population[0];
+    eprintln!(
+        "{agents} robots: best F {:.5} (worst layout {:.5}) after {} generations, {} strings simulated, {}, {:.1} s",
+        best.eval.mean,
+        best.eval.worst,
+        state.generation,
+        state.evaluations,
+        rejection_summary(&state.rejections),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(SizeOutcome { agents, state, paper, problem })
+}
+
+/// Builds the output folder beside `--out` and moves it into place.
+fn write_folder(args: &OptimizeArgs, settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> Result<()> {
+    let started = Instant::now();
+    let staged = StagedDir::begin(&args.out, FolderKind::Optimization)?;
+    let figures = write_optimization(staged.path(), settings, outcomes, args.gif)
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    staged.commit()?;
+    eprintln!(
+        "{} figures and the reports: {:.2} s",
+        figures.files().count(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,92 @@
+//! `flocktune simulate`: one run, its summary, and optionally its folder.
+
+use super::args::{OutArgs, RunArgs};
+use super::spec::build_spec;
+use anyhow::{Context, Result};
+use flocktune::files::{FolderKind, StagedDir};
+use flocktune::metrics::Summary;
+use flocktune::output::folders::finish_run;
+use flocktune::output::rundata::RunWriter;
+use flocktune::run::run_observed;
+use flocktune::sim::{NoRemote, RunSpec};
+
+#[derive(clap::Args)]
+pub(crate) struct SimulateArgs {
+    #[command(flatten)]
+    run: RunArgs,
+    #[command(flatten)]
+    out: OutArgs,
+}
+
+pub(crate) fn simulate(args: SimulateArgs) -> Result<()> {
+    let spec = build_spec(&args.run)?;
+    let summary = match &args.out.out {
+        Some(dir) => run_into_folder(&spec, dir, &args.out)?,
+        None => run_observed(&spec, &mut NoRemote, &mut ())?,
+    };
+    if args.out.json {
+        // The summary holds the warnings; a person watching stderr sees them too.
+        for w in &summary.warnings {
+            eprintln!("warning: {w}");
+        }
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        print!("{}", summary_text(&summary));
+        if let Some(dir) = &args.out.out {
+            println!("wrote {}", dir.display());
+        }
+    }
+    Ok(())
+}
+
+/// Runs `spec` into a staging folder beside `dir`, draws it, moves it into place.
+fn run_into_folder(spec: &RunSpec, dir: &std::path::Path, out: &OutArgs) -> Result<Summary> {
+    let staged = StagedDir::begin(dir, FolderKind::Run)?;
+    let mut writer =
+        RunWriter::create(staged.path(), usize::from(spec.scenario.dimension), true, out.record_every)?;
+    let summary = run_observed(spec, &mut NoRemote, &mut writer)?;
+    writer.finish(&summary, &spec.scenario)?;
+    let started = std::time::Instant::now();
+    finish_run(staged.path(), out.gif, "")
+        .with_context(|| format!("cannot draw the figures of {}", dir.display()))?;
+    eprintln!("figures and report: {:.2} s", started.elapsed().as_secs_f64());
+    staged.commit()?;
+    Ok(summary)
+}
+
+/// The summary as `simulate` prints it, warnings first.
+pub(crate) fn summary_text(s: &Summary) -> String {
+    let mut t = String::new();
+    for w in &s.warnings {
+        t += &format!("warning: {w}\n");
+    }
+    t += &format!(
+        "{} robots, {}-D, {} steps of dt = {}, integrator {}, target term {}\n",
+        s.agents,
+        s.dimension,
+        s.steps,
+        s.dt,
+        s.integrator.name(),
+        s.target_term.name()
+    );
+    t += &format!("cost F (eq. 7)            {:.6}\n", s.cost_f);
+    let at = |k: usize| s.com_error.get(k).copied().unwrap_or(f64::NAN);
+    let last = s.com_error.len().saturating_sub(1);
+    t += &format!("CoM error k=0 / 180 / end {:.4} / {:.4} / {:.4}\n", at(0), at(180), at(last));
+    t += &format!(
+        "min pair distance         {}\n",
+        s.min_pair_distance.map_or("no pair within r".into(), |d| format!("{d:.4}"))
+    );
+    t += &format!(
+        "collisions (< 2 x {})     {} pairs ({} in contact at the start)\n",
+        s.robot_radius, s.collisions, s.collisions_at_start
+    );
+    if let Some(c) = s.min_obstacle_clearance {
+        t += &format!(
+            "min obstacle clearance    {c:.4} ({} robots touched an obstacle)\n",
+            s.robots_hit_obstacles
+        );
+    }
+    t += &format!("components final / max    {} / {}\n", s.final_components, s.max_components);
+    t
+}

@@ -1,0 +1,50 @@
+//! The run `simulate` and `hil` perform for their arguments, validated.
+
+use super::args::RunArgs;
+use anyhow::{Context, Result};
+use flocktune::input::positions::load_positions;
+use flocktune::sim::RunSpec;
+
+/// The validated run for `args`; notes on stderr where stored gains were
+/// tuned for something else.
+pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
+    let scenario = args.scenario.load()?;
+    let dimension = usize::from(scenario.dimension);
+    let initial_positions =
+        args.initial_positions.as_deref().map(|p| load_positions(p, dimension)).transpose()?;
+    let agents = match (args.agents, &initial_positions) {
+        (Some(n), _) => n,
+        (None, Some(rows)) => rows.len(),
+        (None, None) => scenario.agents as usize,
+    };
+    let loaded = args.gains.load(agents)?;
+    let params = match loaded.params {
+        Some(stored) => {
+            if stored.get() != &scenario.params {
+                eprintln!("note: using the flocking parameters stored with the gains, not the scenario's");
+            }
+            stored
+        }
+        None => scenario.params.validate().context("invalid flocking parameters")?,
+    };
+    if let Some((n, m)) = loaded.tuned_for {
+        if n as usize != agents || m != scenario.dimension {
+            eprintln!(
+                "note: the gains were tuned for {n} robots in {m}-D; simulating {agents} in {}-D",
+                scenario.dimension
+            );
+        }
+    }
+    let spec = RunSpec {
+        steps: args.steps.unwrap_or(scenario.steps),
+        dt: args.dt.unwrap_or(scenario.dt),
+        integrator: args.dynamics.integrator(),
+        target_term: args.dynamics.target_term(),
+        seed: args.seed,
+        initial_positions,
+        robot_radius: args.dynamics.robot_radius,
+        ..RunSpec::new(scenario, params, loaded.gains, agents)
+    };
+    spec.check()?;
+    Ok(spec)
+}

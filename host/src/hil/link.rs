@@ -1,0 +1,243 @@
+//! One robot's link: a firmware image under QEMU, over its UART (the QEMU
+//! process's stdin and stdout).
+//!
+//! Each exchange sends one sense frame and waits for the control frame with
+//! the same sequence number. A reply that does not come within the
+//! deadline, or a `BadFrame` answer (the robot received corrupted bytes), is
+//! retried up to `retries` times; after that the exchange fails. A link
+//! whose QEMU process has exited fails at once.
+
+use flocktune_firmware::boot::BootLine;
+use flocktune_firmware::link::{
+    self, FrameReader, LinkError, MAX_CONTROL_WIRE, MAX_SENSE_WIRE, SENSE_SCRATCH,
+};
+use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame};
+use std::fmt;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::path::Path;
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+/// qemu-system-arm's arguments for an mps2-an386 robot with semihosting,
+/// before the UART's `-serial` choice and `-kernel IMAGE`.
+pub const QEMU_MACHINE: [&str; 10] = [
+    "-cpu",
+    "cortex-m4",
+    "-machine",
+    "mps2-an386",
+    "-display",
+    "none",
+    "-monitor",
+    "none",
+    "-semihosting-config",
+    "enable=on,target=native",
+];
+
+/// Why a link or an exchange failed.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum HilError {
+    /// qemu-system-arm could not be started.
+    Spawn(String),
+    /// The QEMU process was started without pipes to its UART.
+    NoPipes,
+    /// The image printed no boot line in time.
+    NoBoot,
+    /// The image's first line is not a boot line.
+    UnknownBootLine(String),
+    /// The QEMU process has exited (or its UART closed).
+    Died,
+    /// No valid reply within the deadline, after every retry.
+    Timeout {
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// The frame could not be encoded.
+    Encode(LinkError),
+}
+
+impl fmt::Display for HilError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Spawn(e) => write!(f, "cannot start qemu-system-arm: {e}"),
+            Self::NoPipes => f.write_str("the QEMU process has no pipes to its UART"),
+            Self::NoBoot => f.write_str("the firmware image did not boot (no boot line on its UART)"),
+            Self::UnknownBootLine(line) => {
+                write!(f, "the firmware image's first line is not a flocktune boot line: {line:?}")
+            }
+            Self::Died => f.write_str("the QEMU process exited"),
+            Self::Timeout { attempts } => write!(f, "no valid reply after {attempts} attempts"),
+            Self::Encode(e) => write!(f, "cannot encode the sense frame: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for HilError {}
+
+/// A fault to inject into the first attempt of an exchange (for tests).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fault {
+    /// Flip a byte of the frame on the wire.
+    Corrupt,
+    /// Do not send the frame at all.
+    Drop,
+}
+
+/// One QEMU robot.
+pub struct QemuLink {
+    child: Child,
+    stdin: ChildStdin,
+    replies: Receiver<Result<ControlFrame, LinkError>>,
+    /// The image's boot line.
+    pub boot_line: String,
+    scratch: Vec<u8>,
+    wire: Vec<u8>,
+}
+
+/// A completed exchange.
+#[derive(Clone, Copy, Debug)]
+pub struct Exchange {
+    /// The robot's answer.
+    pub reply: ControlFrame,
+    /// Attempts it took (1 without retries).
+    pub attempts: u32,
+    /// Time from the last send to the reply.
+    pub round_trip: Duration,
+}
+
+impl QemuLink {
+    /// Boots `image` under QEMU (mps2-an386) and waits for its boot line.
+    pub fn spawn(image: &Path, boot_timeout: Duration) -> Result<Self, HilError> {
+        let mut child = Command::new("qemu-system-arm")
+            .args(QEMU_MACHINE)
+            .args(["-serial", "stdio", "-kernel"])
+            .arg(image)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .map_err(|e| HilError::Spawn(e.to_string()))?;
+        let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(HilError::NoPipes);
+        };
+        let (boot_tx, boot_rx) = mpsc::channel();
+        let (tx, replies) = mpsc::channel();
+        std::thread::spawn(move || {
+            let mut reader = BufReader::new(stdout);
+            let mut line = String::new();
+            if reader.read_line(&mut line).unwrap_or(0) == 0 {
+                return;
+            }
+            let _ = boot_tx.send(line.trim_end().to_owned());
+            let mut frames: FrameReader<{ 2 * MAX_CONTROL_WIRE }> = FrameReader::new();
+            for byte in reader.bytes() {
+                let Ok(byte) = byte else { return };
+                if let Some(frame) = frames.push(byte) {
+                    let msg = frame.and_then(link::decode::<ControlFrame>);
+                    if tx.send(msg).is_err() {
+                        return;
+                    }
+                }
+            }
+        });
+        let mut link = Self {
+            child,
+            stdin,
+            replies,
+            boot_line: String::new(),
+            scratch: vec![0; SENSE_SCRATCH],
+            wire: vec![0; MAX_SENSE_WIRE],
+        };
+        match boot_rx.recv_timeout(boot_timeout) {
+            Ok(line) => link.boot_line = line,
+            Err(_) => {
+                link.kill();
+                return Err(HilError::NoBoot);
+            }
+        }
+        Ok(link)
+    }
+
+    /// What the image's boot line says about its gains.
+    pub fn boot(&self) -> Result<BootLine<'_>, HilError> {
+        BootLine::parse(&self.boot_line).ok_or_else(|| HilError::UnknownBootLine(self.boot_line.clone()))
+    }
+
+    /// The QEMU process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Writes raw bytes to the robot's UART.
+    pub fn send_raw(&mut self, bytes: &[u8]) -> Result<(), HilError> {
+        self.stdin.write_all(bytes).and_then(|()| self.stdin.flush()).map_err(|_| HilError::Died)
+    }
+
+    /// Waits up to `deadline` for the next reply of any kind.
+    pub fn next_reply(&mut self, deadline: Duration) -> Result<Result<ControlFrame, LinkError>, HilError> {
+        match self.replies.recv_timeout(deadline) {
+            Ok(r) => Ok(r),
+            Err(RecvTimeoutError::Timeout) => Err(HilError::Timeout { attempts: 1 }),
+            Err(RecvTimeoutError::Disconnected) => Err(HilError::Died),
+        }
+    }
+
+    /// Sends `frame` and waits for its answer, retrying as described above.
+    pub fn exchange(
+        &mut self,
+        frame: &SenseFrame,
+        deadline: Duration,
+        retries: u32,
+        fault: Option<Fault>,
+    ) -> Result<Exchange, HilError> {
+        let len = link::encode(frame, &mut self.scratch, &mut self.wire).map_err(HilError::Encode)?;
+        for attempt in 1..=retries + 1 {
+            let mut bytes = self.wire[..len].to_vec();
+            match (attempt, fault) {
+                (1, Some(Fault::Drop)) => bytes.clear(),
+                (1, Some(Fault::Corrupt)) => bytes[len / 2] ^= 0x5a,
+                _ => {}
+            }
+            if !bytes.is_empty() && bytes[len / 2] == 0 {
+                // A corruption that made a delimiter; the robot sees two bad frames.
+                bytes[len / 2] = 1;
+            }
+            let sent = Instant::now();
+            self.send_raw(&bytes)?;
+            let until = sent + deadline;
+            loop {
+                let left = until.saturating_duration_since(Instant::now());
+                match self.replies.recv_timeout(left) {
+                    Ok(Ok(reply)) if reply.seq == frame.seq && reply.status != ControlStatus::BadFrame => {
+                        return Ok(Exchange { reply, attempts: attempt, round_trip: sent.elapsed() });
+                    }
+                    // A BadFrame answer: our bytes arrived damaged; send again.
+                    Ok(Ok(reply)) if reply.status == ControlStatus::BadFrame => break,
+                    // A stale or damaged reply: keep waiting for ours.
+                    Ok(_) => continue,
+                    Err(RecvTimeoutError::Timeout) => break,
+                    Err(RecvTimeoutError::Disconnected) => return Err(HilError::Died),
+                }
+            }
+            if self.child.try_wait().ok().flatten().is_some() {
+                return Err(HilError::Died);
+            }
+        }
+        Err(HilError::Timeout { attempts: retries + 1 })
+    }
+
+    /// Ends the QEMU process.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for QemuLink {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}

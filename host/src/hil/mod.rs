@@ -1,0 +1,15 @@
+//! Hardware in the loop: robots of a simulated flock controlled by
+//! firmware images under QEMU, compared step by step with the all-native
+//! run of the same spec.
+//!
+//! - [`link`]: one robot's QEMU process and the frame exchange over its UART;
+//! - [`remote`]: robots 0..K of a flock on their links, with counters;
+//! - [`report`]: the lockstep comparison with the native run and the HIL report.
+
+pub mod link;
+pub mod remote;
+pub mod report;
+
+pub use link::{Exchange, Fault, HilError, QemuLink, QEMU_MACHINE};
+pub use remote::{Failure, HilRemote, HilStats};
+pub use report::{compare_with_native, Comparison, HilReport};

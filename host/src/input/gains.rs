@@ -1,0 +1,273 @@
+//! Gains as a user gives them: `paper` (the Table I row for the flock
+//! size), a gain blob, a TOML file of the six gains, or a blob's TOML twin
+//! (what `flocktune pack` turns into a blob and `optimize` writes beside
+//! each blob).
+
+use super::InputError;
+use crate::files::read_bounded;
+use crate::limits::{MAX_GAINS_BYTES, MAX_NAME_LEN};
+use flocktune_firmware::blob::{self, BlobError, ValidBlob};
+use flocktune_shared::{FlockParams, GainRecord, Gains, GainsError, ValidGains, ValidParams};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::PathBuf;
+
+/// Where gains come from (`--gains`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum GainSource {
+    /// The paper's Table I row for the flock size.
+    Paper,
+    /// A gain blob, a TOML gains file or a blob's twin.
+    File(PathBuf),
+}
+
+impl std::str::FromStr for GainSource {
+    type Err = std::convert::Infallible;
+    /// `paper`, or else a path.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Ok(if s == "paper" { Self::Paper } else { Self::File(PathBuf::from(s)) })
+    }
+}
+
+/// The human-readable twin of a gain blob.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainTwin {
+    /// Blob format version the twin describes.
+    #[serde(default = "current_version")]
+    pub format_version: u16,
+    /// Dimension the gains are for (2 or 3).
+    pub dimension: u8,
+    /// Flock size the gains are for.
+    pub agents: u32,
+    /// Scenario they were tuned on.
+    #[serde(default = "custom")]
+    pub scenario: String,
+    /// Fitness F they reached (omitted: unknown).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fitness: Option<f32>,
+    /// The optimiser's seed.
+    #[serde(default)]
+    pub seed: u64,
+    /// The six gains.
+    pub gains: Gains,
+    /// The flocking parameters (omitted: the paper's).
+    #[serde(default)]
+    pub params: FlockParams,
+}
+
+fn current_version() -> u16 {
+    blob::VERSION
+}
+
+fn custom() -> String {
+    "custom".to_owned()
+}
+
+/// What is wrong with a gains file.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum GainsFileError {
+    /// Neither a gain blob nor UTF-8 text.
+    NotText,
+    /// A gain blob that fails the firmware's checks.
+    Blob(BlobError),
+    /// A twin whose record fails the checks a blob's contents must pass.
+    Twin(BlobError),
+    /// The twin's scenario name is longer than [`MAX_NAME_LEN`] bytes.
+    NameTooLong(usize),
+    /// Malformed TOML, or not the structure of its format (the parser's
+    /// message, with line and column). A file with a `[gains]` table is
+    /// read as a twin, any other as the six gains.
+    Toml(String),
+    /// The six gains break a rule of [`Gains::validate`].
+    Invalid(GainsError),
+}
+
+impl fmt::Display for GainsFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NotText => f.write_str("neither a gain blob nor text"),
+            Self::Blob(e) => write!(f, "not a valid gain blob: {e}"),
+            Self::Twin(e) => write!(f, "the blob it describes would be invalid: {e}"),
+            Self::NameTooLong(n) => {
+                write!(f, "the scenario name is {n} bytes long; at most {MAX_NAME_LEN} are allowed")
+            }
+            Self::Toml(e) => write!(f, "malformed: {}", e.trim_end()),
+            Self::Invalid(e) => write!(f, "invalid gains: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for GainsFileError {}
+
+impl GainTwin {
+    /// The twin of a record.
+    pub fn of(record: &GainRecord) -> Self {
+        Self {
+            format_version: blob::VERSION,
+            dimension: record.dimension,
+            agents: record.agents,
+            scenario: record.scenario.as_str().to_owned(),
+            fitness: record.fitness.is_finite().then_some(record.fitness),
+            seed: record.seed,
+            gains: record.gains,
+            params: record.params,
+        }
+    }
+
+    /// The record the twin describes, checked as a blob's contents are.
+    pub fn record(&self) -> Result<ValidBlob, GainsFileError> {
+        if self.format_version != blob::VERSION {
+            return Err(GainsFileError::Twin(BlobError::UnsupportedVersion(self.format_version)));
+        }
+        let scenario = heapless::String::try_from(self.scenario.as_str())
+            .map_err(|_| GainsFileError::NameTooLong(self.scenario.len()))?;
+        ValidBlob::from_record(GainRecord {
+            dimension: self.dimension,
+            agents: self.agents,
+            params: self.params,
+            gains: self.gains,
+            scenario,
+            fitness: self.fitness.unwrap_or(f32::NAN),
+            seed: self.seed,
+        })
+        .map_err(GainsFileError::Twin)
+    }
+
+    /// The twin as TOML, with a header comment naming its blob. Numbers are
+    /// written in their shortest `f32` form, so reading the twin back gives
+    /// the same bits.
+    pub fn to_toml(&self, blob_name: &str) -> String {
+        let (g, p) = (&self.gains, &self.params);
+        let mut s = format!(
+            "# flocktune gains: the human-readable twin of {blob_name}.\n\
+             # `flocktune pack` turns this file back into the blob.\n\
+             format_version = {}\ndimension = {}\nagents = {}\nscenario = {}\n",
+            self.format_version,
+            self.dimension,
+            self.agents,
+            toml::Value::String(self.scenario.clone()),
+        );
+        if let Some(fitness) = self.fitness {
+            s += &format!("fitness = {fitness:?}\n");
+        }
+        s += &format!("seed = {}\n\n[gains]\n", self.seed);
+        for (name, v) in
+            [("c1a", g.c1a), ("c2a", g.c2a), ("c1b", g.c1b), ("c2b", g.c2b), ("c1t", g.c1t), ("c2t", g.c2t)]
+        {
+            s += &format!("{name} = {v:?}\n");
+        }
+        s += "\n[params]\n";
+        for (name, v) in [
+            ("d", p.d),
+            ("r", p.r),
+            ("eps", p.eps),
+            ("a", p.a),
+            ("b", p.b),
+            ("h_alpha", p.h_alpha),
+            ("h_beta", p.h_beta),
+            ("d_obs", p.d_obs),
+            ("r_obs", p.r_obs),
+        ] {
+            s += &format!("{name} = {v:?}\n");
+        }
+        s
+    }
+}
+
+/// Gains as read from `--gains`, with what a blob or twin says they are for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoadedGains {
+    /// The gains.
+    pub gains: ValidGains,
+    /// The flocking parameters, when the source is a blob or a twin.
+    pub params: Option<ValidParams>,
+    /// Flock size and dimension a blob or twin was tuned for.
+    pub tuned_for: Option<(u32, u8)>,
+}
+
+impl From<&ValidBlob> for LoadedGains {
+    fn from(valid: &ValidBlob) -> Self {
+        let r = valid.record();
+        Self { gains: valid.gains(), params: Some(valid.params()), tuned_for: Some((r.agents, r.dimension)) }
+    }
+}
+
+/// Reads a twin from TOML text (what `pack` reads).
+pub fn parse_twin(text: &str) -> Result<ValidBlob, GainsFileError> {
+    let twin: GainTwin = toml::from_str(text).map_err(|e| GainsFileError::Toml(e.to_string()))?;
+    twin.record()
+}
+
+/// Reads a gains file's bytes: a blob (by its magic), a twin (a TOML file
+/// with a `[gains]` table) or the six gains as TOML keys.
+pub fn parse_gains(bytes: &[u8]) -> Result<LoadedGains, GainsFileError> {
+    if bytes.starts_with(&blob::MAGIC) {
+        let valid = blob::decode(bytes).map_err(GainsFileError::Blob)?;
+        return Ok(LoadedGains::from(&valid));
+    }
+    let text = std::str::from_utf8(bytes).map_err(|_| GainsFileError::NotText)?;
+    let table: toml::Table = toml::from_str(text).map_err(|e| GainsFileError::Toml(e.to_string()))?;
+    if table.contains_key("gains") {
+        return Ok(LoadedGains::from(&parse_twin(text)?));
+    }
+    let gains: Gains = toml::from_str(text).map_err(|e| GainsFileError::Toml(e.to_string()))?;
+    let gains = gains.validate().map_err(GainsFileError::Invalid)?;
+    Ok(LoadedGains { gains, params: None, tuned_for: None })
+}
+
+impl GainSource {
+    /// The gains for a flock of `agents` robots.
+    pub fn load(&self, agents: usize) -> Result<LoadedGains, InputError> {
+        match self {
+            Self::Paper => {
+                let gains = u32::try_from(agents)
+                    .ok()
+                    .and_then(Gains::paper)
+                    .and_then(|g| g.validate().ok())
+                    .ok_or(InputError::NoTableRow { agents })?;
+                Ok(LoadedGains { gains, params: None, tuned_for: None })
+            }
+            Self::File(path) => {
+                let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
+                parse_gains(&bytes).map_err(|error| InputError::Gains { path: path.clone(), error })
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_format_reports_its_own_error() {
+        // A plain file's own error, not the twin's "unknown field".
+        let err = parse_gains(b"c1a = 1.0\nc2a = \"x\"\n").unwrap_err();
+        assert!(
+            matches!(&err, GainsFileError::Toml(m) if m.contains("c2a") && !m.contains("unknown field `c1a`")),
+            "{err}"
+        );
+        // A twin the blob encoder would refuse is refused here too.
+        let twin = GainTwin::of(&GainRecord {
+            dimension: 5,
+            agents: 45,
+            params: FlockParams::PAPER,
+            gains: Gains::paper(45).unwrap(),
+            scenario: heapless::String::try_from("x").unwrap(),
+            fitness: 0.1,
+            seed: 1,
+        });
+        assert_eq!(
+            parse_gains(twin.to_toml("x.blob").as_bytes()),
+            Err(GainsFileError::Twin(BlobError::Dimension(5)))
+        );
+        let zero = GainTwin { dimension: 2, agents: 0, ..twin };
+        assert_eq!(
+            parse_gains(zero.to_toml("x.blob").as_bytes()),
+            Err(GainsFileError::Twin(BlobError::NoAgents))
+        );
+        assert_eq!(parse_gains(&[0xff, 0xfe]), Err(GainsFileError::NotText));
+    }
+}

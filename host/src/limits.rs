@@ -1,0 +1,49 @@
+//! The upper bound of every count and size a user gives, in one place.
+//!
+//! Each is checked before anything is allocated, with an error naming the
+//! limit. The bounds are far above any realistic use and low enough that
+//! no product of them overflows or exhausts memory before the work starts.
+//! The scenario's own bounds (robots, steps, coordinates, dt, obstacles,
+//! waypoints) live with the scenario in [`flocktune_shared::scenario`],
+//! the gains' and parameters' with them.
+
+pub use crate::optimize::checkpoint::MAX_CHECKPOINT_BYTES;
+pub use crate::sim::integrator::MAX_SUBSTEPS;
+pub use flocktune_shared::scenario::{
+    MAX_AGENTS, MAX_COORDINATE, MAX_DT, MAX_NAME_LEN, MAX_OBSTACLES, MAX_STEPS, MAX_WAYPOINTS,
+};
+
+/// Most start layouts each string is scored on (`optimize --layouts`).
+pub const MAX_LAYOUTS: usize = 1_000;
+/// Most strings per generation (`optimize --population`).
+pub const MAX_POPULATION: usize = 10_000;
+/// Most generations (`optimize --generations`).
+pub const MAX_GENERATIONS: u32 = 100_000;
+/// Most draws for one slot before the GA gives up (`optimize --max-draws`).
+pub const MAX_DRAWS: usize = 1_000_000;
+/// Most flock sizes one optimisation tunes (`optimize --agents A,B,...`).
+pub const MAX_FLOCK_SIZES: usize = 64;
+/// Most worker threads (`--threads`).
+pub const MAX_THREADS: usize = 1_024;
+/// Most robots on firmware images in one HIL run (`hil --mcu`).
+pub const MAX_MCU: usize = 16;
+/// Most retries of one HIL exchange (`hil --retries`).
+pub const MAX_RETRIES: u32 = 100;
+/// Longest deadline of one HIL exchange, milliseconds (`hil --deadline-ms`).
+pub const MAX_DEADLINE_MS: u64 = 600_000;
+/// Every how many steps trajectories are written, at most (`--record-every`).
+pub const MAX_RECORD_EVERY: u32 = MAX_STEPS;
+/// Neighbours at full consensus weight in `stability --neighbours`, at most.
+pub const MAX_STABILITY_NEIGHBOURS: usize = 10_000;
+
+/// Largest scenario file read, bytes.
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+/// Largest gains file (TOML or blob) read, bytes.
+pub const MAX_GAINS_BYTES: u64 = 64 << 10;
+/// Largest initial-positions CSV read, bytes (a million robots in 3-D fit).
+pub const MAX_POSITIONS_BYTES: u64 = 256 << 20;
+/// Largest firmware image read, bytes.
+pub const MAX_IMAGE_BYTES: u64 = 64 << 20;
+/// Largest run-folder file read back (summary, metrics, history), bytes;
+/// trajectories are read as a stream and need no bound.
+pub const MAX_RUN_FILE_BYTES: u64 = 1 << 30;

@@ -1,0 +1,62 @@
+//! The paper's acceptance test (section III, step 2; `docs/equations.md`,
+//! rule G2): a run converges when at some iteration k < Kd the iteration
+//! difference, the CoM distance to the target and the formation variance
+//! are all within their thresholds.
+
+use super::StepMetrics;
+use serde::{Deserialize, Serialize};
+
+/// The acceptance thresholds Theta1..Theta3.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Thresholds {
+    /// Theta1: bound on the iteration difference e(k).
+    pub iteration_difference: f64,
+    /// Theta2: bound on the CoM distance ||qbar - q_t||.
+    pub com_distance: f64,
+    /// Theta3: bound on the formation variance Tcf.
+    pub formation_variance: f64,
+}
+
+impl Default for Thresholds {
+    /// Theta1 = 0.01, Theta2 = 2.0, Theta3 = 4.0: met by every Table I row
+    /// on `paper-free` well before iteration 400 (e(k) about 0.004,
+    /// ||qbar - q_t|| below 2 after about 170 iterations, Tcf about 3).
+    fn default() -> Self {
+        Self { iteration_difference: 0.01, com_distance: 2.0, formation_variance: 4.0 }
+    }
+}
+
+impl Thresholds {
+    /// Whether step `m` meets all three: e(k-1) <= Theta1,
+    /// ||qbar(k) - q_t(k)|| <= Theta2 and Tcf(k) <= Theta3.
+    pub fn met_by(&self, m: &StepMetrics) -> bool {
+        m.iteration_difference.is_some_and(|e| e <= self.iteration_difference)
+            && m.com_error <= self.com_distance
+            && m.formation_variance.is_some_and(|v| v <= self.formation_variance)
+    }
+}
+
+/// Watches a run's steps for the acceptance test.
+#[derive(Clone, Copy, Debug)]
+pub struct Convergence {
+    thresholds: Thresholds,
+    steps: u32,
+    met: bool,
+}
+
+impl Convergence {
+    /// For a run of `steps` iterations (Kd): steps k < Kd count.
+    pub fn new(thresholds: Thresholds, steps: u32) -> Self {
+        Self { thresholds, steps, met: false }
+    }
+
+    /// Looks at one step's measurements.
+    pub fn observe(&mut self, m: &StepMetrics) {
+        self.met |= m.step < self.steps && self.thresholds.met_by(m);
+    }
+
+    /// Whether some step so far met all three thresholds.
+    pub fn converged(&self) -> bool {
+        self.met
+    }
+}

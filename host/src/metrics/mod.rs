@@ -1,0 +1,213 @@
+//! What a run measures, step by step and over the run (`docs/equations.md`,
+//! equations 6 and 7 and rules M1-M4): the centre of mass and its tracking
+//! error, the cost F, the formation variance Tcf, pair distances and
+//! contacts, obstacle clearances, and the r-disk graph's components.
+//!
+//! - [`recorder`]: measures each step of a [`crate::sim::Simulation`];
+//! - [`cost`]: the cost F, accumulated step by step;
+//! - [`convergence`]: the paper's acceptance thresholds Theta1..Theta3;
+//! - [`Summary`] and [`Warning`]: a whole run, and what makes it untrustworthy.
+
+pub mod convergence;
+pub mod cost;
+pub mod recorder;
+
+pub use convergence::{Convergence, Thresholds};
+pub use recorder::Recorder;
+
+use crate::sim::IntegratorKind;
+use flocktune_firmware::TargetTerm;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Measurements of one step k (the state q(k), p(k)).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepMetrics {
+    /// Step k.
+    pub step: u32,
+    /// Time t = k dt.
+    pub t: f64,
+    /// Centre of mass qbar (equation 6).
+    pub com: Vec<f64>,
+    /// Target position q_t.
+    pub target: Vec<f64>,
+    /// Tracking error ||qbar - q_t||.
+    pub com_error: f64,
+    /// sum_i ||q_i - q_t||, the integrand of equation (7).
+    pub target_distance_sum: f64,
+    /// Smallest distance between two robots closer than r (`None`: no pair within r).
+    pub min_pair_distance: Option<f64>,
+    /// Pairs closer than twice the robot radius.
+    pub colliding_pairs: usize,
+    /// Smallest signed clearance of a robot to an obstacle surface (`None`: no obstacles).
+    pub min_obstacle_clearance: Option<f64>,
+    /// Edges |E| of the r-disk graph.
+    pub edges: usize,
+    /// Connected components of the r-disk graph.
+    pub components: usize,
+    /// Tcf: mean of (||q_i - q_j|| - mean edge length)^2 over E (`None`: no edges).
+    pub formation_variance: Option<f64>,
+    /// The paper's iteration difference e(k-1) that led to this step (`None` at k = 0).
+    pub iteration_difference: Option<f64>,
+    /// Neighbours dropped for buffer capacity, all robots, in the control step that led here.
+    pub dropped_neighbours: u32,
+    /// Obstacles dropped for buffer capacity, all robots, in the control step that led here.
+    pub dropped_obstacles: u32,
+}
+
+/// JSON writes non-finite numbers as `null`; read them back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// As [`nan_if_null`], for each element.
+fn nans_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    Ok(Vec::<Option<f64>>::deserialize(d)?.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+}
+
+/// The summary of a run, as `simulate --json` prints it and `summary.json` holds it.
+///
+/// Fields added after the first release default when absent, so older run
+/// folders still load.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Flock size n.
+    pub agents: usize,
+    /// Dimension m.
+    pub dimension: usize,
+    /// Iterations Kd requested.
+    pub steps: u32,
+    /// Controller period.
+    pub dt: f64,
+    /// Integrator.
+    pub integrator: IntegratorKind,
+    /// Physics sub-steps per period (1 for the paper integrator).
+    pub substeps: u32,
+    /// Target term.
+    pub target_term: TargetTerm,
+    /// Seed of the random start.
+    pub seed: u64,
+    /// Gains (c1a, c2a, c1b, c2b, c1t, c2t).
+    pub gains: flocktune_shared::Gains,
+    /// Cost F of equation (7), trapezoid rule over k = 0..Kd.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub cost_f: f64,
+    /// ||qbar - q_t|| for k = 0..=steps.
+    #[serde(deserialize_with = "nans_if_null")]
+    pub com_error: Vec<f64>,
+    /// Smallest distance between two robots over the run, among pairs closer than r.
+    pub min_pair_distance: Option<f64>,
+    /// Robot radius used for contacts.
+    pub robot_radius: f64,
+    /// Distinct pairs that came closer than twice the robot radius, those
+    /// in contact at the start included: what safety verdicts count.
+    pub collisions: usize,
+    /// Of those, pairs that were not already that close at step 0.
+    pub collisions_after_start: usize,
+    /// First step with a collision.
+    pub first_collision_step: Option<u32>,
+    /// Smallest signed clearance to any obstacle over the run (negative: inside).
+    pub min_obstacle_clearance: Option<f64>,
+    /// Smallest clearance per obstacle over the run, in scenario order.
+    pub obstacle_clearances: Vec<f64>,
+    /// Robots whose body touched or entered an obstacle (clearance below
+    /// the robot radius) at some step, the start included.
+    pub robots_hit_obstacles: usize,
+    /// Components of the r-disk graph at the last step.
+    pub final_components: usize,
+    /// Most components at any step.
+    pub max_components: usize,
+    /// Tcf at the last step.
+    pub final_formation_variance: Option<f64>,
+    /// Neighbours dropped for buffer capacity, over the run.
+    pub dropped_neighbours: u64,
+    /// Obstacles dropped for buffer capacity, over the run.
+    pub dropped_obstacles: u64,
+    /// Controller outputs zeroed because of non-finite input or overflow.
+    pub non_finite_controls: u64,
+    /// Step at which some state became non-finite (the run stopped there).
+    pub diverged_at_step: Option<u32>,
+    /// Pairs closer than twice the robot radius at step 0.
+    #[serde(default)]
+    pub collisions_at_start: usize,
+    /// Robots whose body overlapped an obstacle at step 0.
+    #[serde(default)]
+    pub robots_started_in_obstacles: usize,
+    /// Everything that makes the run's results untrustworthy or unsafe.
+    #[serde(default)]
+    pub warnings: Vec<Warning>,
+}
+
+/// Something a user must know before trusting a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Warning {
+    /// The state became non-finite at `step`; the run stopped there.
+    Diverged {
+        /// The step.
+        step: u32,
+    },
+    /// `count` of the `of` controller outputs were zeroed because their
+    /// input was non-finite or the computation overflowed.
+    ControlsZeroed {
+        /// Zeroed outputs.
+        count: u64,
+        /// Controller outputs computed in the run.
+        of: u64,
+    },
+    /// Neighbours in range did not fit the controllers' buffers.
+    DroppedNeighbours {
+        /// Over the run, all robots.
+        count: u64,
+    },
+    /// Obstacles in range did not fit the controllers' buffers.
+    DroppedObstacles {
+        /// Over the run, all robots.
+        count: u64,
+    },
+    /// Pairs of robots were in contact at the start.
+    StartedInContact {
+        /// The pairs.
+        pairs: usize,
+    },
+    /// Robots started overlapping an obstacle.
+    StartedInObstacles {
+        /// The robots.
+        robots: usize,
+    },
+}
+
+impl fmt::Display for Warning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Diverged { step } => {
+                write!(f, "the state became non-finite at step {step}; the run stopped there")
+            }
+            Self::ControlsZeroed { count, of } if count == of => write!(
+                f,
+                "every one of the {of} controller outputs was zeroed (non-finite input or overflow): \
+                 the robots were not controlled"
+            ),
+            Self::ControlsZeroed { count, of } => write!(
+                f,
+                "{count} of {of} controller outputs were zeroed (non-finite input or overflow)"
+            ),
+            Self::DroppedNeighbours { count } => {
+                write!(f, "{count} neighbours in range did not fit the controllers' buffers and were ignored")
+            }
+            Self::DroppedObstacles { count } => {
+                write!(f, "{count} obstacles in range did not fit the controllers' buffers and were ignored")
+            }
+            Self::StartedInContact { pairs } => write!(
+                f,
+                "{pairs} pairs of robots start in contact (closer than 2 x robot radius); they count as collisions"
+            ),
+            Self::StartedInObstacles { robots } => write!(
+                f,
+                "{robots} robots start overlapping an obstacle; they count as obstacle contacts"
+            ),
+        }
+    }
+}

@@ -1,0 +1,279 @@
+//! Measuring a run step by step: each step's [`StepMetrics`], and the
+//! run-wide figures of its [`Summary`].
+
+use super::cost::CostIntegral;
+use super::{StepMetrics, Summary, Warning};
+use crate::sim::target::WorldVector;
+use crate::sim::{RunSpec, Simulation};
+use std::collections::BTreeSet;
+
+/// Reusable scratch space for measuring a step in O(n + |E|).
+struct Measurement {
+    parent: Vec<u32>,
+}
+
+impl Measurement {
+    /// Scratch space for `n` robots.
+    pub fn new(n: usize) -> Self {
+        Self { parent: Vec::with_capacity(n) }
+    }
+
+    fn reset(&mut self, n: usize) {
+        self.parent.clear();
+        self.parent.extend(0..n as u32);
+    }
+
+    fn find(&mut self, mut i: u32) -> u32 {
+        while self.parent[i as usize] != i {
+            let grand = self.parent[self.parent[i as usize] as usize];
+            self.parent[i as usize] = grand;
+            i = grand;
+        }
+        i
+    }
+
+    /// Joins the components of `i` and `j`; whether they were apart.
+    fn union(&mut self, i: u32, j: u32) -> bool {
+        let (a, b) = (self.find(i), self.find(j));
+        if a != b {
+            self.parent[a as usize] = b;
+        }
+        a != b
+    }
+}
+
+/// What the pair scan of one step finds over the r-disk graph.
+struct Pairs {
+    edges: usize,
+    sum: f64,
+    sum2: f64,
+    min: Option<f64>,
+    colliding: usize,
+    components: usize,
+}
+
+impl Pairs {
+    /// Tcf (rule M1): the variance of the edge lengths.
+    fn formation_variance(&self) -> Option<f64> {
+        (self.edges > 0).then(|| {
+            let mean = self.sum / self.edges as f64;
+            (self.sum2 / self.edges as f64 - mean * mean).max(0.0)
+        })
+    }
+}
+
+/// Collects measurements while a run goes.
+pub struct Recorder {
+    summary: Summary,
+    cost: CostIntegral,
+    scratch: Measurement,
+    collided: BTreeSet<(u32, u32)>,
+    collided_at_start: BTreeSet<(u32, u32)>,
+    hit_obstacle: Vec<bool>,
+    collision_range: f64,
+    range: f64,
+    last: Option<StepMetrics>,
+}
+
+impl Recorder {
+    /// A recorder for `spec` in `dimension` dimensions.
+    pub fn new(spec: &RunSpec, dimension: usize) -> Self {
+        Self {
+            summary: Summary {
+                scenario: spec.scenario.name.as_str().to_owned(),
+                agents: spec.agents,
+                dimension,
+                steps: spec.steps,
+                dt: spec.dt,
+                integrator: spec.integrator.kind(),
+                substeps: spec.integrator.substeps(),
+                target_term: spec.target_term,
+                seed: spec.seed,
+                gains: *spec.gains.get(),
+                cost_f: f64::NAN,
+                com_error: Vec::with_capacity(spec.steps as usize + 1),
+                min_pair_distance: None,
+                robot_radius: spec.robot_radius,
+                collisions: 0,
+                collisions_after_start: 0,
+                first_collision_step: None,
+                min_obstacle_clearance: None,
+                obstacle_clearances: vec![f64::INFINITY; spec.scenario.obstacles.len()],
+                robots_hit_obstacles: 0,
+                final_components: 0,
+                max_components: 0,
+                final_formation_variance: None,
+                dropped_neighbours: 0,
+                dropped_obstacles: 0,
+                non_finite_controls: 0,
+                diverged_at_step: None,
+                collisions_at_start: 0,
+                robots_started_in_obstacles: 0,
+                warnings: Vec::new(),
+            },
+            cost: CostIntegral::new(spec.dt),
+            scratch: Measurement::new(spec.agents),
+            collided: BTreeSet::new(),
+            collided_at_start: BTreeSet::new(),
+            hit_obstacle: vec![false; spec.agents],
+            collision_range: 2.0 * spec.robot_radius,
+            range: f64::from(spec.params.get().r),
+            last: None,
+        }
+    }
+
+    /// Measures the simulation's current step; `e` is the iteration
+    /// difference of the step that led here (`None` at the start).
+    pub fn record<const D: usize>(&mut self, sim: &Simulation<D>, e: Option<f64>) -> &StepMetrics {
+        let q = sim.positions();
+        let n = q.len();
+        let (qt, _) = sim.target_state();
+        let com = q.iter().sum::<WorldVector<D>>() / n as f64;
+        let target_distance_sum: f64 = q.iter().map(|x| (x - qt).norm()).sum();
+        let pairs = self.scan_pairs(sim);
+        let min_clearance = self.scan_obstacles(sim);
+        let step = sim.step_index();
+        let com_error = (com - qt).norm();
+        self.cost.add(target_distance_sum);
+        self.update_summary(step, com_error, &pairs, min_clearance);
+        let dropped = if e.is_some() { sim.last_dropped() } else { (0, 0) };
+        self.last.insert(StepMetrics {
+            step,
+            t: sim.time(),
+            com: com.iter().copied().collect(),
+            target: qt.iter().copied().collect(),
+            com_error,
+            target_distance_sum,
+            min_pair_distance: pairs.min,
+            colliding_pairs: pairs.colliding,
+            min_obstacle_clearance: min_clearance,
+            edges: pairs.edges,
+            components: pairs.components,
+            formation_variance: pairs.formation_variance(),
+            iteration_difference: e,
+            dropped_neighbours: dropped.0,
+            dropped_obstacles: dropped.1,
+        })
+    }
+
+    /// Edges, distances, contacts and components of the r-disk graph.
+    fn scan_pairs<const D: usize>(&mut self, sim: &Simulation<D>) -> Pairs {
+        let q = sim.positions();
+        let step = sim.step_index();
+        self.scratch.reset(q.len());
+        let mut p = Pairs { edges: 0, sum: 0.0, sum2: 0.0, min: None, colliding: 0, components: q.len() };
+        let (scratch, collided, at_start) =
+            (&mut self.scratch, &mut self.collided, &mut self.collided_at_start);
+        let collision_range = self.collision_range;
+        sim.grid().for_each_pair_within(q, self.range, |i, j, dist| {
+            p.edges += 1;
+            p.sum += dist;
+            p.sum2 += dist * dist;
+            p.min = Some(p.min.map_or(dist, |m: f64| m.min(dist)));
+            if dist < collision_range {
+                p.colliding += 1;
+                let pair = (i as u32, j as u32);
+                collided.insert(pair);
+                if step == 0 {
+                    at_start.insert(pair);
+                }
+            }
+            if scratch.union(i as u32, j as u32) {
+                p.components -= 1;
+            }
+        });
+        p
+    }
+
+    /// The smallest clearance to any obstacle (`None` without obstacles);
+    /// marks robots whose body touches one.
+    fn scan_obstacles<const D: usize>(&mut self, sim: &Simulation<D>) -> Option<f64> {
+        let q = sim.positions();
+        let radius = self.summary.robot_radius;
+        let mut min_clearance: Option<f64> = None;
+        let mut started_inside = 0;
+        for (k, ob) in sim.obstacles().iter().enumerate() {
+            let mut c = f64::INFINITY;
+            for (x, hit) in q.iter().zip(self.hit_obstacle.iter_mut()) {
+                let clearance = ob.clearance(x);
+                *hit |= clearance < radius;
+                c = c.min(clearance);
+            }
+            self.summary.obstacle_clearances[k] = self.summary.obstacle_clearances[k].min(c);
+            min_clearance = Some(min_clearance.map_or(c, |m| m.min(c)));
+        }
+        if sim.step_index() == 0 {
+            started_inside = self.hit_obstacle.iter().filter(|h| **h).count();
+        }
+        self.summary.robots_started_in_obstacles += started_inside;
+        min_clearance
+    }
+
+    fn update_summary(&mut self, step: u32, com_error: f64, pairs: &Pairs, min_clearance: Option<f64>) {
+        let s = &mut self.summary;
+        s.com_error.push(com_error);
+        if let Some(m) = pairs.min {
+            s.min_pair_distance = Some(s.min_pair_distance.map_or(m, |old| old.min(m)));
+        }
+        if pairs.colliding > 0 && s.first_collision_step.is_none() {
+            s.first_collision_step = Some(step);
+        }
+        if let Some(c) = min_clearance {
+            s.min_obstacle_clearance = Some(s.min_obstacle_clearance.map_or(c, |old| old.min(c)));
+        }
+        s.max_components = s.max_components.max(pairs.components);
+    }
+
+    /// The measurements of the last recorded step.
+    pub fn last(&self) -> Option<&StepMetrics> {
+        self.last.as_ref()
+    }
+
+    /// Notes that the state became non-finite at `step`.
+    pub fn diverged(&mut self, step: u32) {
+        self.summary.diverged_at_step = Some(step);
+    }
+
+    /// Closes the run: computes F, the run-wide figures and the warnings.
+    pub fn finish<const D: usize>(mut self, sim: &Simulation<D>) -> Summary {
+        let s = &mut self.summary;
+        s.cost_f = self.cost.value();
+        s.collisions = self.collided.len();
+        s.collisions_after_start = self.collided.difference(&self.collided_at_start).count();
+        s.collisions_at_start = self.collided_at_start.len();
+        s.robots_hit_obstacles = self.hit_obstacle.iter().filter(|h| **h).count();
+        if let Some(last) = &self.last {
+            s.final_components = last.components;
+            s.final_formation_variance = last.formation_variance;
+        }
+        (s.dropped_neighbours, s.dropped_obstacles) = sim.total_dropped();
+        s.non_finite_controls = sim.zeroed_controls();
+        let controls = s.agents as u64 * u64::from(sim.step_index().max(1));
+        s.warnings = warnings(s, controls);
+        self.summary
+    }
+}
+
+/// The warnings a finished summary calls for.
+fn warnings(s: &Summary, controls: u64) -> Vec<Warning> {
+    let mut w = Vec::new();
+    if let Some(step) = s.diverged_at_step {
+        w.push(Warning::Diverged { step });
+    }
+    if s.non_finite_controls > 0 {
+        w.push(Warning::ControlsZeroed { count: s.non_finite_controls, of: controls });
+    }
+    if s.dropped_neighbours > 0 {
+        w.push(Warning::DroppedNeighbours { count: s.dropped_neighbours });
+    }
+    if s.dropped_obstacles > 0 {
+        w.push(Warning::DroppedObstacles { count: s.dropped_obstacles });
+    }
+    if s.collisions_at_start > 0 {
+        w.push(Warning::StartedInContact { pairs: s.collisions_at_start });
+    }
+    if s.robots_started_in_obstacles > 0 {
+        w.push(Warning::StartedInObstacles { robots: s.robots_started_in_obstacles });
+    }
+    w
+}

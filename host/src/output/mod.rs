@@ -1,0 +1,14 @@
+//! What runs leave behind: run and optimisation folders, read back, drawn
+//! and reported.
+//!
+//! - [`rundata`]: a run folder's files, written while the run goes and read back;
+//! - [`figures`]: the figures, drawn from those files;
+//! - [`report`]: `report.md`, with the figures and the paper's claims checked;
+//! - [`folders`]: finishing a run or optimisation folder (figures and reports);
+//! - [`optimization`]: an optimisation folder's data, gains, replays and report.
+
+pub mod figures;
+pub mod folders;
+pub mod optimization;
+pub mod report;
+pub mod rundata;

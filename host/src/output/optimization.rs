@@ -1,0 +1,335 @@
+//! An optimisation folder's contents: `history.csv`, `table.md` /
+//! `table.csv` beside the paper's Table I, the gain blobs and their TOML
+//! twins, a replayed run folder per flock size (`runs/N`, and
+//! `runs/N-table-i` for Table I's row on the same layout), the figures and
+//! `report.md`.
+
+use super::figures::FigureError;
+use super::folders::{finish_optimization, size_run_dir, OptimizationFigures};
+use super::report::claims_markdown;
+use super::rundata::{DataError, RunWriter};
+use crate::files::write_atomic;
+use crate::input::GainTwin;
+use crate::metrics::Thresholds;
+use crate::optimize::fitness::{Evaluation, Problem, Rejections};
+use crate::optimize::{GaConfig, GaState};
+use crate::run::{run_observed, RunError};
+use crate::sim::NoRemote;
+use flocktune_firmware::blob::{self, EncodeError, MAX_BLOB_LEN};
+use flocktune_shared::scenario::Scenario;
+use flocktune_shared::{GainRecord, Gains};
+use std::fmt::{self, Write as _};
+use std::path::Path;
+
+/// What an optimisation was run with.
+pub struct Settings<'a> {
+    /// The scenario.
+    pub scenario: &'a Scenario,
+    /// Layouts per string.
+    pub layouts: usize,
+    /// The run's seed.
+    pub seed: u64,
+    /// The GA's constants.
+    pub config: &'a GaConfig,
+    /// Acceptance thresholds.
+    pub thresholds: Thresholds,
+    /// Whether safety was required.
+    pub require_safe: bool,
+}
+
+/// What the GA found for one flock size.
+pub struct SizeOutcome {
+    /// Flock size.
+    pub agents: usize,
+    /// The GA's final state.
+    pub state: GaState,
+    /// The paper's Table I row and its evaluation, where the paper has one.
+    pub paper: Option<(Gains, Evaluation)>,
+    /// The problem it was tuned on.
+    pub problem: Problem,
+}
+
+/// Why an optimisation folder could not be written.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum OutputError {
+    /// A data file could not be written.
+    Data(DataError),
+    /// A figure could not be drawn.
+    Figure(FigureError),
+    /// A gain record was refused by the blob encoder.
+    Blob(EncodeError),
+    /// A replay could not run.
+    Replay(crate::sim::SpecError),
+}
+
+impl fmt::Display for OutputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Data(e) => e.fmt(f),
+            Self::Figure(e) => e.fmt(f),
+            Self::Blob(e) => e.fmt(f),
+            Self::Replay(e) => write!(f, "cannot replay the tuned gains: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for OutputError {}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), OutputError> {
+    let path = dir.join(name);
+    write_atomic(&path, bytes).map_err(|source| OutputError::Data(DataError::Write { path, source }))
+}
+
+/// Rejections by reason, in words.
+pub fn rejection_summary(r: &Rejections) -> String {
+    format!(
+        "{} rejected ({} not converged, {} diverged, {} collided, {} touched an obstacle, {} invalid)",
+        r.total(),
+        r.not_converged,
+        r.diverged,
+        r.collision,
+        r.obstacle,
+        r.invalid_gains
+    )
+}
+
+/// `history.csv`: one row per flock size and generation.
+pub fn history_csv(outcomes: &[SizeOutcome]) -> String {
+    let mut history = String::from(
+        "agents,generation,best,mean,worst,best_worst_layout,evaluations,\
+         rejected_not_converged,rejected_diverged,rejected_collision,rejected_obstacle,rejected_invalid\n",
+    );
+    for r in outcomes {
+        for h in &r.state.history {
+            let x = &h.rejections;
+            let _ = writeln!(
+                history,
+                "{},{},{},{},{},{},{},{},{},{},{},{}",
+                r.agents,
+                h.generation,
+                h.best,
+                h.mean,
+                h.worst,
+                h.best_worst_layout,
+                h.evaluations,
+                x.not_converged,
+                x.diverged,
+                x.collision,
+                x.obstacle,
+                x.invalid_gains
+            );
+        }
+    }
+    history
+}
+
+/// `table.md` and `table.csv`: the tuned gains beside Table I's, same layouts.
+pub fn tables(settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> (String, String) {
+    let c = settings.config;
+    let header =
+        "| robots | gains | c1a | c2a | c1t | c2t | c1b | c2b | F (mean) | F (worst layout) | accepted |";
+    let mut md = format!(
+        "# Tuned gains\n\nScenario `{}`, {} layout(s), seed {}, M = {}, K = {}, G = {}, Theta = ({}, {}, {}){}.\n\
+         Each row is simulated by the same simulator on the same layouts; Table I columns in the paper's order.\n\n\
+         {header}\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        settings.scenario.name,
+        settings.layouts,
+        settings.seed,
+        c.population,
+        c.keep,
+        c.generations,
+        settings.thresholds.iteration_difference,
+        settings.thresholds.com_distance,
+        settings.thresholds.formation_variance,
+        if settings.require_safe { ", safety required" } else { "" }
+    );
+    let mut csv = String::from("agents,gains,c1a,c2a,c1t,c2t,c1b,c2b,f_mean,f_worst,verdict\n");
+    for r in outcomes {
+        let best = r.state.population[0];
+        let rows = std::iter::once(("GA", Gains::from_array(best.string), best.eval))
+            .chain(r.paper.map(|(g, e)| ("Table I", g, e)));
+        for (label, g, e) in rows {
+            let verdict = e.verdict.name();
+            let _ = writeln!(
+                md,
+                "| {} | {label} | {:.5} | {:.5} | {:.5} | {:.5} | {:.5} | {:.5} | {:.5} | {:.5} | {verdict} |",
+                r.agents, g.c1a, g.c2a, g.c1t, g.c2t, g.c1b, g.c2b, e.mean, e.worst
+            );
+            let _ = writeln!(
+                csv,
+                "{},{label},{},{},{},{},{},{},{},{},{verdict}",
+                r.agents, g.c1a, g.c2a, g.c1t, g.c2t, g.c1b, g.c2b, e.mean, e.worst
+            );
+        }
+    }
+    md.push('\n');
+    for r in outcomes {
+        let _ = writeln!(
+            md,
+            "- {} robots: {} strings simulated, {}.",
+            r.agents,
+            r.state.evaluations,
+            rejection_summary(&r.state.rejections)
+        );
+    }
+    (md, csv)
+}
+
+/// The record the tuned gains of one flock size ship in.
+pub fn gain_record(settings: &Settings<'_>, r: &SizeOutcome) -> GainRecord {
+    let best = r.state.population[0];
+    GainRecord {
+        dimension: settings.scenario.dimension,
+        agents: r.agents as u32,
+        params: settings.scenario.params,
+        gains: Gains::from_array(best.string),
+        scenario: settings.scenario.name.clone(),
+        fitness: best.eval.mean as f32,
+        seed: settings.seed,
+    }
+}
+
+/// `gains-N.blob` and its twin `gains-N.toml`.
+fn write_gains(dir: &Path, settings: &Settings<'_>, r: &SizeOutcome) -> Result<(), OutputError> {
+    let record = gain_record(settings, r);
+    let mut slot = [0u8; MAX_BLOB_LEN];
+    let len = blob::encode(&record, &mut slot).map_err(OutputError::Blob)?;
+    let blob_name = format!("gains-{}.blob", r.agents);
+    write(dir, &blob_name, &slot[..len])?;
+    write(dir, &format!("gains-{}.toml", r.agents), GainTwin::of(&record).to_toml(&blob_name).as_bytes())
+}
+
+/// Replays the tuned gains and Table I's (where the paper has a row) on the
+/// first start layout into `runs/N` and `runs/N-table-i`.
+fn write_replays(dir: &Path, r: &SizeOutcome) -> Result<(), OutputError> {
+    let Ok(tuned) = Gains::from_array(r.state.population[0].string).validate() else {
+        return Ok(());
+    };
+    let runs = std::iter::once((tuned, false))
+        .chain(r.paper.and_then(|(g, _)| g.validate().ok()).map(|g| (g, true)));
+    for (gains, table_i) in runs {
+        let spec = r.problem.spec(gains, 0);
+        let folder = size_run_dir(dir, r.agents, table_i);
+        let mut writer = RunWriter::create(&folder, usize::from(spec.scenario.dimension), true, 1)
+            .map_err(OutputError::Data)?;
+        let summary = run_observed(&spec, &mut NoRemote, &mut writer).map_err(|e| match e {
+            RunError::Spec(e) => OutputError::Replay(e),
+            RunError::Observer(e) => OutputError::Data(e),
+        })?;
+        writer.finish(&summary, &spec.scenario).map_err(OutputError::Data)?;
+    }
+    Ok(())
+}
+
+/// Writes everything into `dir` (a staging folder): data, gains, replays,
+/// figures and `report.md`.
+pub fn write_optimization(
+    dir: &Path,
+    settings: &Settings<'_>,
+    outcomes: &[SizeOutcome],
+    gif: bool,
+) -> Result<OptimizationFigures, OutputError> {
+    let (md, csv) = tables(settings, outcomes);
+    write(dir, "history.csv", history_csv(outcomes).as_bytes())?;
+    write(dir, "table.md", md.as_bytes())?;
+    write(dir, "table.csv", csv.as_bytes())?;
+    for r in outcomes {
+        write_gains(dir, settings, r)?;
+        write_replays(dir, r)?;
+    }
+    let figures = finish_optimization(dir, dir, gif, true).map_err(OutputError::Figure)?;
+    write(dir, "report.md", report(settings, outcomes, &md, &figures)?.as_bytes())?;
+    Ok(figures)
+}
+
+/// The fitness over the generations, per flock size.
+fn fitness_section(outcomes: &[SizeOutcome]) -> String {
+    let mut md =
+        String::from("\n## Fitness per generation (Fig. 2(a))\n\n![Fitness per generation](fitness.png)\n\n");
+    for r in outcomes {
+        let h = &r.state.history;
+        let (Some(first), Some(last)) = (h.first(), h.last()) else { continue };
+        let change = |a: f64, b: f64| 100.0 * (b - a) / a;
+        let _ = writeln!(
+            md,
+            "- {} robots: best F {:.6} in generation 0, {:.6} in generation {} ({:+.2} %); population mean {:.4} -> {:.4} ({:+.1} %).",
+            r.agents,
+            first.best,
+            last.best,
+            last.generation,
+            change(first.best, last.best),
+            first.mean,
+            last.mean,
+            change(first.mean, last.mean)
+        );
+    }
+    md.push_str(
+        "\nThe paper's Fig. 2(a) shows the fitness falling over the generations. Where the best F above \
+         changes by less than 0.1 %, the best string was already in the initial population and the run \
+         does not reproduce that fall for the best; the population mean is what falls.\n",
+    );
+    md
+}
+
+/// One flock size's section: F against Table I, its run's figures and claims.
+fn size_section(r: &SizeOutcome, figures: &OptimizationFigures) -> Result<String, OutputError> {
+    let mut md = format!("\n## {} robots\n\n", r.agents);
+    if let Some((_, paper)) = r.paper {
+        let best = r.state.population[0].eval.mean;
+        let _ = writeln!(
+            md,
+            "Tuned F {best:.5} against Table I's {:.5} in this simulator: {:.1} % {}.\n",
+            paper.mean,
+            100.0 * (best - paper.mean).abs() / paper.mean,
+            if best <= paper.mean { "lower" } else { "higher" }
+        );
+    }
+    let run = &figures
+        .runs
+        .iter()
+        .find(|f| f.size.agents == r.agents && !f.size.table_i)
+        .ok_or_else(|| OutputError::Figure(FigureError::Missing(format!("runs/{}", r.agents))))?
+        .data;
+    let rel = |name: &str| format!("runs/{}/{name}", r.agents);
+    let _ = writeln!(
+        md,
+        "The tuned gains' run: [report]({}), layout 0.\n\n![Robots, {} robots]({})\n\n![Distances, {} robots]({})\n",
+        rel("report.md"),
+        r.agents,
+        rel("snapshots.png"),
+        r.agents,
+        rel("distances.png")
+    );
+    if r.paper.is_some() {
+        let _ = writeln!(md, "Table I's run: [report](runs/{}-table-i/report.md).\n", r.agents);
+    }
+    md.push_str(&claims_markdown(run));
+    Ok(md)
+}
+
+/// `report.md` of the optimisation folder.
+fn report(
+    settings: &Settings<'_>,
+    outcomes: &[SizeOutcome],
+    table: &str,
+    figures: &OptimizationFigures,
+) -> Result<String, OutputError> {
+    let mut md = format!(
+        "# Optimisation report: `{}`, {} robots\n\n",
+        settings.scenario.name,
+        outcomes.iter().map(|r| r.agents.to_string()).collect::<Vec<_>>().join(", ")
+    );
+    md.push_str(table.trim_start_matches("# Tuned gains\n\n"));
+    md.push_str(&fitness_section(outcomes));
+    md.push_str(
+        "\n## CoM tracking error per flock size (Fig. 2(b))\n\n![CoM tracking error](com_error.png)\n\n",
+    );
+    md.push_str(
+        "Solid: the tuned gains; dashed: Table I's, on the same start layout (the first of --layouts).\n",
+    );
+    for r in outcomes {
+        md.push_str(&size_section(r, figures)?);
+    }
+    Ok(md)
+}

@@ -1,0 +1,109 @@
+//! How positions and velocities advance over one controller period
+//! (`docs/equations.md`, rules U1 and U2).
+
+use super::target::WorldVector;
+use serde::{Deserialize, Serialize};
+
+/// Most physics sub-steps per controller period.
+pub const MAX_SUBSTEPS: u32 = 10_000;
+
+/// How positions and velocities advance over one controller period dt.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Integrator {
+    /// The paper's update (rule U1): q(k+1) = q + dt p + dt^2/2 u,
+    /// p(k+1) = (q(k+1) - q(k)) / dt, which makes p(k+1) = p + (dt/2) u.
+    Paper,
+    /// Rule U2: u held for the controller period dt (zero-order hold) while the
+    /// physics advances in `substeps` semi-implicit Euler steps of dt /
+    /// substeps: p += h u, then q += h p. Consistent with q' = p, p' = u.
+    Symplectic {
+        /// Physics sub-steps per controller period, 1 to [`MAX_SUBSTEPS`].
+        substeps: u32,
+    },
+}
+
+/// Which integrator, without its settings: how summaries name it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntegratorKind {
+    /// [`Integrator::Paper`].
+    Paper,
+    /// [`Integrator::Symplectic`].
+    Symplectic,
+}
+
+impl IntegratorKind {
+    /// The name used on the command line and in reports.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Symplectic => "symplectic",
+        }
+    }
+}
+
+impl Integrator {
+    /// The integrator's kind.
+    pub const fn kind(&self) -> IntegratorKind {
+        match self {
+            Self::Paper => IntegratorKind::Paper,
+            Self::Symplectic { .. } => IntegratorKind::Symplectic,
+        }
+    }
+
+    /// The name used on the command line and in reports.
+    pub const fn name(&self) -> &'static str {
+        self.kind().name()
+    }
+
+    /// Physics sub-steps per controller period (1 for the paper's update).
+    pub const fn substeps(&self) -> u32 {
+        match self {
+            Self::Paper => 1,
+            Self::Symplectic { substeps } => *substeps,
+        }
+    }
+
+    /// Advances one robot's position `q` and velocity `p` by `dt` under `u`.
+    #[inline]
+    pub fn advance<const D: usize>(
+        &self,
+        q: &mut WorldVector<D>,
+        p: &mut WorldVector<D>,
+        u: &WorldVector<D>,
+        dt: f64,
+    ) {
+        match *self {
+            Self::Paper => {
+                let before = *q;
+                *q += *p * dt + *u * (0.5 * dt * dt);
+                *p = (*q - before) / dt;
+            }
+            Self::Symplectic { substeps } => {
+                let h = dt / f64::from(substeps);
+                for _ in 0..substeps {
+                    *p += *u * h;
+                    *q += *p * h;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paper_update_gains_half_the_velocity_change() {
+        let (mut q, mut p) = (WorldVector::<2>::new(1.0, 0.0), WorldVector::<2>::new(2.0, 0.0));
+        Integrator::Paper.advance(&mut q, &mut p, &WorldVector::<2>::new(4.0, 0.0), 0.5);
+        // q = 1 + 0.5 * 2 + 0.125 * 4 = 2.5; p = (2.5 - 1) / 0.5 = 3 = 2 + (0.5 / 2) 4.
+        assert_eq!((q.x, p.x), (2.5, 3.0));
+        let (mut q, mut p) = (WorldVector::<2>::zeros(), WorldVector::<2>::zeros());
+        Integrator::Symplectic { substeps: 2 }.advance(&mut q, &mut p, &WorldVector::<2>::new(4.0, 0.0), 1.0);
+        // Two steps of h = 0.5: p = 2, q = 1; p = 4, q = 3.
+        assert_eq!((q.x, p.x), (3.0, 4.0));
+    }
+}

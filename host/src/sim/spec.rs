@@ -1,0 +1,239 @@
+//! What a run is: a validated scenario, parameters, gains, flock size,
+//! steps, dt, integrator, target term, start and robot radius.
+
+use super::integrator::{Integrator, MAX_SUBSTEPS};
+use super::layout::Layout;
+use super::target::{target_position, target_velocity};
+use flocktune_firmware::TargetTerm;
+use flocktune_shared::scenario::{Scenario, MAX_AGENTS, MAX_COORDINATE, MAX_DT, MAX_STEPS};
+use flocktune_shared::{ValidGains, ValidParams};
+use std::fmt;
+
+/// Everything a run needs; [`RunSpec::check`] validates what the types do not.
+#[derive(Clone, Debug)]
+pub struct RunSpec {
+    /// The scenario (validated).
+    pub scenario: Scenario,
+    /// Flocking parameters.
+    pub params: ValidParams,
+    /// Gains.
+    pub gains: ValidGains,
+    /// Flock size n, 1 to [`MAX_AGENTS`].
+    pub agents: usize,
+    /// Iterations Kd, 1 to [`MAX_STEPS`].
+    pub steps: u32,
+    /// Controller period dt, in (0, [`MAX_DT`]].
+    pub dt: f64,
+    /// Integrator.
+    pub integrator: Integrator,
+    /// Target term of the control law.
+    pub target_term: TargetTerm,
+    /// Seed of the random start.
+    pub seed: u64,
+    /// Start positions overriding the random ones (one per robot).
+    pub initial_positions: Option<Layout>,
+    /// Robot radius: two robots closer than twice this are in contact.
+    pub robot_radius: f64,
+}
+
+/// Why a run cannot start.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum SpecError {
+    /// The flock has no robots.
+    NoAgents,
+    /// The flock has more than [`MAX_AGENTS`] robots.
+    TooManyAgents(usize),
+    /// The run has no steps.
+    NoSteps,
+    /// The run has more than [`MAX_STEPS`] steps.
+    TooManySteps(u32),
+    /// dt is not a positive finite number.
+    Dt,
+    /// dt exceeds [`MAX_DT`].
+    DtTooLarge,
+    /// The robot radius is not a finite number in [0, `MAX_COORDINATE`].
+    RobotRadius,
+    /// Sub-steps outside 1 to [`MAX_SUBSTEPS`].
+    Substeps(u32),
+    /// The scenario's dimension differs from the simulation's.
+    Dimension {
+        /// The scenario's.
+        scenario: u8,
+        /// The simulation's.
+        simulation: usize,
+    },
+    /// `initial_positions` has the wrong number of rows.
+    InitialRows {
+        /// Rows needed (the flock size).
+        expected: usize,
+        /// Rows given.
+        found: usize,
+    },
+    /// A start position has the wrong number of coordinates.
+    InitialColumns {
+        /// The robot (0-based).
+        robot: usize,
+        /// Coordinates needed (the dimension).
+        expected: usize,
+        /// Coordinates given.
+        found: usize,
+    },
+    /// A start position is NaN or infinite.
+    InitialNotFinite {
+        /// The robot (0-based).
+        robot: usize,
+    },
+    /// A start coordinate exceeds [`MAX_COORDINATE`] in magnitude.
+    InitialTooFar {
+        /// The robot (0-based).
+        robot: usize,
+    },
+    /// The target's path leaves the coordinate bound (or is not finite)
+    /// during the run.
+    TargetOutOfBounds {
+        /// The first step at which it does.
+        step: u32,
+    },
+}
+
+impl fmt::Display for SpecError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NoAgents => f.write_str("a run needs at least one robot"),
+            Self::TooManyAgents(n) => write!(f, "{n} robots: a run may have at most {MAX_AGENTS}"),
+            Self::NoSteps => f.write_str("a run needs at least one step"),
+            Self::TooManySteps(n) => write!(f, "{n} steps: a run may have at most {MAX_STEPS}"),
+            Self::Dt => f.write_str("dt must be a positive finite number"),
+            Self::DtTooLarge => write!(f, "dt may be at most {MAX_DT}"),
+            Self::RobotRadius => {
+                write!(f, "robot radius must be a finite number between 0 and {MAX_COORDINATE:e}")
+            }
+            Self::Substeps(n) => write!(f, "{n} sub-steps: between 1 and {MAX_SUBSTEPS} are allowed"),
+            Self::Dimension { scenario, simulation } => {
+                write!(f, "the scenario is {scenario}-D, the simulation {simulation}-D")
+            }
+            Self::InitialRows { expected, found } => {
+                write!(f, "initial positions: {found} rows for a flock of {expected} robots")
+            }
+            Self::InitialColumns { robot, expected, found } => write!(
+                f,
+                "initial position of robot {robot}: {found} coordinates, the scenario is {expected}-D"
+            ),
+            Self::InitialNotFinite { robot } => {
+                write!(f, "initial position of robot {robot}: not a finite number")
+            }
+            Self::InitialTooFar { robot } => write!(
+                f,
+                "initial position of robot {robot}: a coordinate exceeds {MAX_COORDINATE:e} in magnitude"
+            ),
+            Self::TargetOutOfBounds { step } => {
+                write!(f, "the target's path leaves the coordinate bound {MAX_COORDINATE:e} at step {step}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for SpecError {}
+
+impl RunSpec {
+    /// A run of a validated `scenario` with `agents` robots and `gains`, and
+    /// the defaults of `flocktune simulate`: the scenario's steps, dt and
+    /// parameters, the paper's integrator and linear target term, seed 1, a
+    /// random start, robot radius 0.5.
+    pub fn new(scenario: Scenario, params: ValidParams, gains: ValidGains, agents: usize) -> Self {
+        Self {
+            params,
+            gains,
+            agents,
+            steps: scenario.steps,
+            dt: scenario.dt,
+            integrator: Integrator::Paper,
+            target_term: TargetTerm::Linear,
+            seed: 1,
+            initial_positions: None,
+            robot_radius: 0.5,
+            scenario,
+        }
+    }
+
+    /// Checks what the scenario's own validation does not cover, before
+    /// anything is allocated: counts, dt, radius, sub-steps, the start
+    /// positions, and that the target stays within the coordinate bound.
+    pub fn check(&self) -> Result<(), SpecError> {
+        self.check_counts()?;
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(SpecError::Dt);
+        }
+        if self.dt > MAX_DT {
+            return Err(SpecError::DtTooLarge);
+        }
+        if !(self.robot_radius.is_finite() && (0.0..=f64::from(MAX_COORDINATE)).contains(&self.robot_radius))
+        {
+            return Err(SpecError::RobotRadius);
+        }
+        let substeps = self.integrator.substeps();
+        if !(1..=MAX_SUBSTEPS).contains(&substeps) {
+            return Err(SpecError::Substeps(substeps));
+        }
+        if let Some(rows) = &self.initial_positions {
+            self.check_start(rows)?;
+        }
+        self.check_target()
+    }
+
+    fn check_counts(&self) -> Result<(), SpecError> {
+        match self.agents {
+            0 => return Err(SpecError::NoAgents),
+            n if n > MAX_AGENTS as usize => return Err(SpecError::TooManyAgents(n)),
+            _ => {}
+        }
+        match self.steps {
+            0 => Err(SpecError::NoSteps),
+            n if n > MAX_STEPS => Err(SpecError::TooManySteps(n)),
+            _ => Ok(()),
+        }
+    }
+
+    fn check_start(&self, rows: &Layout) -> Result<(), SpecError> {
+        if rows.len() != self.agents {
+            return Err(SpecError::InitialRows { expected: self.agents, found: rows.len() });
+        }
+        let m = usize::from(self.scenario.dimension);
+        for (robot, r) in rows.iter().enumerate() {
+            if r.len() != m {
+                return Err(SpecError::InitialColumns { robot, expected: m, found: r.len() });
+            }
+            if !r.iter().all(|x| x.is_finite()) {
+                return Err(SpecError::InitialNotFinite { robot });
+            }
+            if r.iter().any(|x| x.abs() > f64::from(MAX_COORDINATE)) {
+                return Err(SpecError::InitialTooFar { robot });
+            }
+        }
+        Ok(())
+    }
+
+    /// The target's position and velocity stay finite and within the
+    /// coordinate bound at every step (O(steps), no allocation).
+    fn check_target(&self) -> Result<(), SpecError> {
+        match self.scenario.dimension {
+            2 => self.check_target_in::<2>(),
+            3 => self.check_target_in::<3>(),
+            m => Err(SpecError::Dimension { scenario: m, simulation: 3 }),
+        }
+    }
+
+    fn check_target_in<const D: usize>(&self) -> Result<(), SpecError> {
+        let bound = f64::from(MAX_COORDINATE);
+        let path = &self.scenario.target;
+        for step in 0..=self.steps {
+            let t = f64::from(step) * self.dt;
+            let (q, p) = (target_position::<D>(path, t), target_velocity::<D>(path, t, self.dt));
+            if !q.iter().chain(p.iter()).all(|x| x.is_finite() && x.abs() <= bound) {
+                return Err(SpecError::TargetOutOfBounds { step });
+            }
+        }
+        Ok(())
+    }
+}
