@@ -1,11 +1,9 @@
 //! The action functions of Olfati-Saber (2006): phi_alpha between two
-//! robots (equation O16) and phi_beta between a robot and a beta-agent
-//! (equation O56), with their constants computed once from the flocking
+//! robots (B6) and phi_beta between a robot and a beta-agent (B8), with their constants computed once from the flocking
 //! parameters (`docs/equations.md`).
 //!
 //! Each is returned in factored form, [`Factored`]: the bump factor is also
-//! the adjacency element the velocity terms use (a_ij, equation O11; b_ik,
-//! equation O57), so the controller evaluates it once for both.
+//! the adjacency element the velocity terms use (a_ij, B7; b_ik, B9), so the controller evaluates it once for both.
 
 use crate::blocks::{phi, phi_offset, sigma1, sigma_norm_of_squared, Bump};
 use crate::math::Real;
@@ -15,7 +13,7 @@ use flocktune_shared::FlockParams;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Factored<R> {
     /// The bump factor rho_h(z / r_a) or rho_h(z / d_b): the adjacency
-    /// element a_ij (equation O11) or b_ik (equation O57).
+    /// element a_ij (B7) or b_ik (B9).
     pub bump: R,
     /// The other factor: phi(z - d_a) for phi_alpha, sigma_1(z - d_b) - 1 for phi_beta.
     pub action: R,
@@ -30,7 +28,7 @@ impl<R: Real> Factored<R> {
 }
 
 /// phi_alpha with its constants r_a = ||r||_s, d_a = ||d||_s and phi's
-/// a, b, c (equations O15, O16).
+/// a, b, c (B5, B6).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AlphaAction<R> {
     r_alpha: R,
@@ -62,7 +60,7 @@ impl<R: Real> AlphaAction<R> {
     }
 
     /// phi_alpha(z) = rho_h(z / r_a) phi(z - d_a) at a sigma-norm distance
-    /// z = ||q_j - q_i||_s (equation O16); its bump factor is a_ij (equation O11).
+    /// z = ||q_j - q_i||_s (B6); its bump factor is a_ij (B7).
     ///
     /// ```
     /// use flocktune_firmware::action::AlphaAction;
@@ -91,7 +89,7 @@ impl<R: Real> AlphaAction<R> {
     }
 }
 
-/// phi_beta with its constant d_b = ||d'||_s (equation O56).
+/// phi_beta with its constant d_b = ||d'||_s (B8).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BetaAction<R> {
     d_beta: R,
@@ -109,8 +107,8 @@ impl<R: Real> BetaAction<R> {
     }
 
     /// phi_beta(z) = rho_h(z / d_b) (sigma_1(z - d_b) - 1) at a sigma-norm
-    /// distance z = ||qhat_ik - q_i||_s (equation O56), never positive; its
-    /// bump factor is b_ik (equation O57).
+    /// distance z = ||qhat_ik - q_i||_s (B8), never positive; its
+    /// bump factor is b_ik (B9).
     ///
     /// ```
     /// use flocktune_firmware::action::BetaAction;

@@ -1,6 +1,6 @@
 //! The scalar building blocks of Olfati-Saber's algorithm (IEEE TAC 2006,
 //! sections II and VIII): the sigma-norm, the bump function, the action
-//! function phi and sigma_1 (`docs/equations.md`, equations O8-O15).
+//! function phi and sigma_1 (`docs/equations.md`, B1-B5).
 //!
 //! The scalar functions are generic over [`Real`]: the controller evaluates
 //! them in `f32`, the host's stability analysis in `f64`, from this one source.
@@ -8,7 +8,7 @@
 use crate::math::{inv_sqrt, Real};
 use crate::Vector;
 
-/// sigma-norm ||z||_s = (sqrt(1 + eps ||z||^2) - 1) / eps (equation O8).
+/// sigma-norm ||z||_s = (sqrt(1 + eps ||z||^2) - 1) / eps (B1).
 ///
 /// Computed as ||z||^2 / (sqrt(1 + eps ||z||^2) + 1), the same value without
 /// the cancellation of the textbook form near z = 0.
@@ -22,21 +22,21 @@ pub fn sigma_norm<const D: usize>(z: &Vector<D>, eps: f32) -> f32 {
     sigma_norm_of_squared(z.norm_squared(), eps)
 }
 
-/// sigma-norm of a vector given its squared Euclidean norm `n2` (equation O8).
+/// sigma-norm of a vector given its squared Euclidean norm `n2` (B1).
 #[inline]
 pub fn sigma_norm_of_squared<R: Real>(n2: R, eps: R) -> R {
     n2 / ((R::ONE + eps * n2).sqrt() + R::ONE)
 }
 
-/// sigma_eps(z) = z / sqrt(1 + eps ||z||^2), the gradient of the sigma-norm (equation O9).
+/// sigma_eps(z) = z / sqrt(1 + eps ||z||^2), the gradient of the sigma-norm (B2).
 #[inline]
 pub fn sigma_grad<const D: usize>(z: &Vector<D>, eps: f32) -> Vector<D> {
     z * inv_sqrt(1.0 + eps * z.norm_squared())
 }
 
-/// For a vector z with ||z||^2 = `n2`: its sigma-norm ||z||_s (equation
-/// O8) and 1 / sqrt(1 + eps ||z||^2), the factor that turns z into its
-/// sigma-gradient sigma_eps(z) (equation O9), from one square root.
+/// For a vector z with ||z||^2 = `n2`: its sigma-norm ||z||_s (B1) and
+/// 1 / sqrt(1 + eps ||z||^2), the factor that turns z into its
+/// sigma-gradient sigma_eps(z) (B2), from one square root.
 ///
 /// ```
 /// use flocktune_firmware::blocks::{sigma_norm_of_squared, sigma_parts};
@@ -51,7 +51,7 @@ pub fn sigma_parts(n2: f32, eps: f32) -> (f32, f32) {
     (n2 / (w * inv_s + 1.0), inv_s)
 }
 
-/// Bump function rho_h(z) (equation O10): 1 on [0, h], a cosine ramp down
+/// Bump function rho_h(z) (B3): 1 on [0, h], a cosine ramp down
 /// to 0 on (h, 1), 0 elsewhere.
 ///
 /// ```
@@ -79,7 +79,7 @@ impl<R: Real> Bump<R> {
         Self { h, scale: R::PI / (R::ONE - h) }
     }
 
-    /// rho_h(z) (equation O10); exactly 1 on [0, h] and 0 from 1 on.
+    /// rho_h(z) (B3); exactly 1 on [0, h] and 0 from 1 on.
     #[inline]
     pub fn eval(&self, z: R) -> R {
         if z >= R::ZERO && z <= self.h {
@@ -92,26 +92,26 @@ impl<R: Real> Bump<R> {
     }
 }
 
-/// sigma_1(z) = z / sqrt(1 + z^2) (equation O14).
+/// sigma_1(z) = z / sqrt(1 + z^2) (B4).
 #[inline]
 pub fn sigma1<R: Real>(z: R) -> R {
     z * (R::ONE + z * z).inv_sqrt()
 }
 
-/// sigma_1 of a vector, z / sqrt(1 + ||z||^2) (equation O14): the bounded target pull.
+/// sigma_1 of a vector, z / sqrt(1 + ||z||^2) (B4): the bounded target pull.
 #[inline]
 pub fn sigma1_vec<const D: usize>(z: &Vector<D>) -> Vector<D> {
     z * inv_sqrt(1.0 + z.norm_squared())
 }
 
 /// Action function phi(z) = ((a + b) sigma_1(z + c) + (a - b)) / 2 with
-/// c = |a - b| / sqrt(4ab) (equation O15); phi(0) = 0.
+/// c = |a - b| / sqrt(4ab) (B5); phi(0) = 0.
 #[inline]
 pub fn phi<R: Real>(z: R, a: R, b: R, c: R) -> R {
     R::HALF * ((a + b) * sigma1(z + c) + (a - b))
 }
 
-/// The constant c = |a - b| / sqrt(4ab) of [`phi`] (equation O15).
+/// The constant c = |a - b| / sqrt(4ab) of [`phi`] (B5).
 #[inline]
 pub fn phi_offset<R: Real>(a: R, b: R) -> R {
     (a - b).abs() / (R::from_f32(4.0) * a * b).sqrt()

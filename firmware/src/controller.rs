@@ -185,9 +185,9 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         let mut gradient = Vector::<D>::zeros();
         let mut consensus = Vector::<D>::zeros();
         for nb in self.neighbours.sorted() {
-            // ||q_j - q_i||_s, and n_ij = (q_j - q_i) * inv_s (equation O9).
+            // ||q_j - q_i||_s, and n_ij = (q_j - q_i) * inv_s (B2).
             let (z_sigma, inv_s) = sigma_parts(nb.dist2, eps);
-            // Its bump factor is the adjacency a_ij (equation O11).
+            // Its bump factor is the adjacency a_ij (B7).
             let phi_alpha = law.alpha.phi_alpha(z_sigma);
             gradient += (nb.q - own.q) * (inv_s * phi_alpha.bump * phi_alpha.action);
             consensus += (nb.p - own.p) * phi_alpha.bump;
@@ -196,7 +196,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         let mut damping = Vector::<D>::zeros();
         for beta in self.obstacles.sorted() {
             let (z_sigma, inv_s) = sigma_parts(beta.dist2, eps);
-            // Its bump factor is b_ik (equation O57).
+            // Its bump factor is b_ik (B9).
             let phi_beta = law.beta.phi_beta(z_sigma);
             repulsion += (beta.q - own.q) * (inv_s * phi_beta.bump * phi_beta.action);
             damping += (beta.p - own.p) * phi_beta.bump;

@@ -14,7 +14,7 @@ pub enum TargetTerm {
     /// The pull grows without bound with the distance to the target.
     #[default]
     Linear,
-    /// Olfati-Saber's Algorithm 3 (equation O14 on the position error):
+    /// Olfati-Saber's Algorithm 3 (B4 on the position error):
     /// -c1t sigma_1(q_i - q_t) - c2t (p_i - p_t); the position pull is
     /// bounded by c1t, so it cannot overpower the obstacle repulsion far
     /// from the target.

@@ -1,4 +1,5 @@
-//! Obstacles and their beta-agents (Olfati-Saber 2006, section VII; SPEC section 2).
+//! Obstacles and their beta-agents (Olfati-Saber 2006, section VII;
+//! `docs/equations.md`, B10 and B11).
 
 use crate::buffer::Nearest;
 use crate::math::sqrt;
@@ -25,7 +26,7 @@ pub enum ObstacleShape<const D: usize> {
 }
 
 /// The beta-agent (qhat_ik, phat_ik) of robot i on an obstacle: the robot's
-/// projection onto the obstacle's surface (Olfati-Saber eqs. 58-61).
+/// projection onto the obstacle's surface (B10, B11).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BetaAgent<const D: usize> {
     /// Position qhat_ik on the surface.

@@ -20,7 +20,7 @@ fn st<const D: usize>(q: [f32; D], p: [f32; D]) -> AgentState<D> {
     AgentState { q: Vector::<D>::from(q), p: Vector::<D>::from(p) }
 }
 
-/// The control law of SPEC section 3 in f64 with std's exact functions.
+/// The control law of equation (4) (`docs/equations.md`) in f64 with std's exact functions.
 fn reference_u<const D: usize>(
     own: &AgentState<D>,
     neighbours: &[AgentState<D>],
@@ -366,5 +366,62 @@ proptest! {
         let kept: Vec<f32> = a.neighbours().iter().map(|n| n.dist2).collect();
         prop_assert_eq!(&kept[..], &in_range[..in_range.len().min(6)]);
         prop_assert_eq!(usize::from(out_a.dropped_neighbours), in_range.len().saturating_sub(6));
+    }
+}
+
+/// Equation (4) assembled from the crate's named functions (B1-B11 and the
+/// target term of `docs/equations.md`), in `f32`, in the controller's order.
+fn assembled_u<const D: usize>(
+    own: &AgentState<D>,
+    neighbours: &[AgentState<D>],
+    obstacles: &[ObstacleShape<D>],
+    target: &AgentState<D>,
+    law: &ControlLaw,
+) -> Vector<D> {
+    use flocktune_firmware::blocks::sigma_parts;
+    use flocktune_firmware::BetaAgent;
+    let (eps, g) = (law.params().eps, law.gains());
+    let (mut gradient, mut consensus) = (Vector::<D>::zeros(), Vector::<D>::zeros());
+    for nb in neighbours {
+        let (z, inv_s) = sigma_parts((nb.q - own.q).norm_squared(), eps);
+        let phi_alpha = law.alpha().phi_alpha(z);
+        gradient += (nb.q - own.q) * (inv_s * phi_alpha.bump * phi_alpha.action);
+        consensus += (nb.p - own.p) * phi_alpha.bump;
+    }
+    let (mut repulsion, mut damping) = (Vector::<D>::zeros(), Vector::<D>::zeros());
+    for ob in obstacles {
+        let beta = BetaAgent::of(own, ob).unwrap();
+        let (z, inv_s) = sigma_parts(beta.dist2, eps);
+        let phi_beta = law.beta().phi_beta(z);
+        repulsion += (beta.q - own.q) * (inv_s * phi_beta.bump * phi_beta.action);
+        damping += (beta.p - own.p) * phi_beta.bump;
+    }
+    let gamma = law.target_term().feedback(own, target);
+    gradient * g.c1a + consensus * g.c2a + repulsion * g.c1b + damping * g.c2b
+        - gamma.position * g.c1t
+        - gamma.velocity * g.c2t
+}
+
+/// The controller runs the named functions of each equation, not copies of
+/// them: its u is bit for bit the sum assembled from them (one neighbour
+/// and one obstacle each, so that the summation order is not in question).
+#[test]
+fn the_controller_computes_equation_4_with_the_named_functions() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for target_term in [TargetTerm::Linear, TargetTerm::Bounded] {
+        let law = law(target_term);
+        let mut ctl: Controller<2, 8, 2> = Controller::new(law);
+        for _ in 0..2_000 {
+            let mut v = || Vector::<2>::new(rng.gen_range(-4.0..4.0), rng.gen_range(-4.0..4.0));
+            let own = AgentState { q: v(), p: v() };
+            let nb = AgentState { q: own.q + v(), p: v() };
+            let ob = ObstacleShape::Sphere { centre: own.q + v() * 1.5, radius: 1.0 };
+            let target = AgentState { q: v() * 10.0, p: v() };
+            let out = run(&mut ctl, own, &[nb], &[ob], &target);
+            let kept_nb: Vec<_> = ctl.neighbours().iter().map(|n| AgentState { q: n.q, p: n.p }).collect();
+            let kept_ob: Vec<_> = if ctl.beta_agents().is_empty() { vec![] } else { vec![ob] };
+            let expected = assembled_u(&own, &kept_nb, &kept_ob, &target, &law);
+            assert_eq!(out.u.map(f32::to_bits), expected.map(f32::to_bits), "{own:?} {nb:?} {ob:?}");
+        }
     }
 }

@@ -7,12 +7,19 @@
 //! waypoints) live with the scenario in [`flocktune_shared::scenario`],
 //! the gains' and parameters' with them.
 
-pub use crate::optimize::checkpoint::MAX_CHECKPOINT_BYTES;
-pub use crate::sim::integrator::MAX_SUBSTEPS;
 pub use flocktune_shared::scenario::{
     MAX_AGENTS, MAX_COORDINATE, MAX_DT, MAX_NAME_LEN, MAX_OBSTACLES, MAX_STEPS, MAX_WAYPOINTS,
 };
 
+/// Largest coordinate a robot may reach before its run counts as diverged:
+/// far beyond any scenario (whose coordinates are at most
+/// [`MAX_COORDINATE`]), where robots can no longer sense each other in `f32`.
+pub const MAX_WORLD: f64 = 1.0e9;
+/// Most physics sub-steps per controller period (`--substeps`).
+pub const MAX_SUBSTEPS: u32 = 10_000;
+/// The largest checkpoint file read (far above what the largest allowed
+/// population and history need).
+pub const MAX_CHECKPOINT_BYTES: usize = 256 << 20;
 /// Most start layouts each string is scored on (`optimize --layouts`).
 pub const MAX_LAYOUTS: usize = 1_000;
 /// Most strings per generation (`optimize --population`).

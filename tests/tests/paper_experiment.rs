@@ -1,7 +1,7 @@
 //! The paper's free-space experiment with every Table I row, both integrators.
 //!
 //! The paper claims the CoM error is "near zero after 180 iterations". This
-//! test asserts it has fallen below 5 % of its initial value by iteration
+//! test asserts it has fallen below 2 % of its initial value by iteration
 //! 180, and prints F and the collision figures that `docs/results.md` reports.
 
 use flocktune::run::run;
@@ -31,7 +31,7 @@ fn com_error_at_iteration_180_is_a_small_fraction_of_the_initial_error() {
             );
             assert!(s.diverged_at_step.is_none());
             assert!(s.cost_f.is_finite() && s.cost_f > 0.0 && s.cost_f < 1.0);
-            assert!(ratio < 0.05, "{agents} robots, {}: {ratio}", integrator.name());
+            assert!(ratio < 0.02, "{agents} robots, {}: {ratio}", integrator.name());
         }
     }
 }

@@ -1,5 +1,5 @@
 //! What a run measures, step by step and over the run (`docs/equations.md`,
-//! equations 6 and 7 and rules M1-M4): the centre of mass and its tracking
+//! equations (6) and (7) and rules M1-M4): the centre of mass and its tracking
 //! error, the cost F, the formation variance Tcf, pair distances and
 //! contacts, obstacle clearances, and the r-disk graph's components.
 //!
@@ -127,7 +127,8 @@ pub struct Summary {
     pub dropped_obstacles: u64,
     /// Controller outputs zeroed because of non-finite input or overflow.
     pub non_finite_controls: u64,
-    /// Step at which some state became non-finite (the run stopped there).
+    /// Step at which some state became non-finite or left the world
+    /// (a coordinate beyond [`crate::limits::MAX_WORLD`]); the run stopped there.
     pub diverged_at_step: Option<u32>,
     /// Pairs closer than twice the robot radius at step 0.
     #[serde(default)]
@@ -144,7 +145,7 @@ pub struct Summary {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Warning {
-    /// The state became non-finite at `step`; the run stopped there.
+    /// The state became non-finite or left the world at `step`; the run stopped there.
     Diverged {
         /// The step.
         step: u32,
@@ -182,9 +183,12 @@ pub enum Warning {
 impl fmt::Display for Warning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Diverged { step } => {
-                write!(f, "the state became non-finite at step {step}; the run stopped there")
-            }
+            Self::Diverged { step } => write!(
+                f,
+                "the state diverged at step {step} (a value became non-finite or a robot went beyond {:e} \
+                 from the origin); the run stopped there",
+                crate::limits::MAX_WORLD
+            ),
             Self::ControlsZeroed { count, of } if count == of => write!(
                 f,
                 "every one of the {of} controller outputs was zeroed (non-finite input or overflow): \
@@ -200,10 +204,16 @@ impl fmt::Display for Warning {
             Self::DroppedObstacles { count } => {
                 write!(f, "{count} obstacles in range did not fit the controllers' buffers and were ignored")
             }
+            Self::StartedInContact { pairs: 1 } => f.write_str(
+                "1 pair of robots starts in contact (closer than 2 x robot radius); it counts as a collision",
+            ),
             Self::StartedInContact { pairs } => write!(
                 f,
                 "{pairs} pairs of robots start in contact (closer than 2 x robot radius); they count as collisions"
             ),
+            Self::StartedInObstacles { robots: 1 } => {
+                f.write_str("1 robot starts overlapping an obstacle; it counts as an obstacle contact")
+            }
             Self::StartedInObstacles { robots } => write!(
                 f,
                 "{robots} robots start overlapping an obstacle; they count as obstacle contacts"

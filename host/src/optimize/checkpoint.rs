@@ -15,6 +15,7 @@
 //! killed job or a full disk.
 
 use super::{GaConfig, GaState};
+use crate::limits::MAX_CHECKPOINT_BYTES;
 use crate::metrics::Thresholds;
 use crate::sim::Integrator;
 use crc::{Crc, CRC_32_ISO_HDLC};
@@ -28,9 +29,6 @@ const MAGIC: [u8; 4] = *b"FTCK";
 pub const VERSION: u16 = 1;
 const HEADER_LEN: usize = 10;
 const CRC_LEN: usize = 4;
-/// The largest checkpoint file read (far above what the largest allowed
-/// population and history need).
-pub const MAX_CHECKPOINT_BYTES: usize = 256 << 20;
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
 /// Everything that determines a run's result; a checkpoint is resumed only

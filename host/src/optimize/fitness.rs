@@ -146,3 +146,23 @@ impl Problem {
         Evaluation { mean, worst, verdict }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flocktune_shared::scenario::Scenario;
+
+    #[test]
+    fn a_run_that_cannot_start_is_an_error_not_a_verdict_on_the_gains() {
+        let scenario = Scenario::paper_free();
+        let params = scenario.params.validate().unwrap();
+        let gains = Gains::paper(20).unwrap();
+        let template = RunSpec { steps: 0, ..RunSpec::new(scenario, params, gains.validate().unwrap(), 20) };
+        let problem =
+            Problem { template, layouts: vec![], thresholds: Thresholds::default(), require_safe: false };
+        assert_eq!(problem.run_one(&gains.to_array(), 0), Err(SpecError::NoSteps));
+        // Gains the validation refuses are a verdict on the string.
+        let bad = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0];
+        assert_eq!(problem.run_one(&bad, 0), Ok((Verdict::InvalidGains, f64::INFINITY)));
+    }
+}

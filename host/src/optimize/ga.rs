@@ -134,9 +134,10 @@ impl fmt::Display for GaError {
             ),
             Self::LayoutInContact { layout, pairs } => write!(
                 f,
-                "start layout {layout} has {pairs} pairs of robots already in contact (closer than twice the \
+                "start layout {layout} has {pairs} {} of robots already in contact (closer than twice the \
                  robot radius), so no string can be safe on it; use another --seed, a smaller --robot-radius, \
-                 or drop --require-safe"
+                 or drop --require-safe",
+                if *pairs == 1 { "pair" } else { "pairs" }
             ),
             Self::Spec(e) => e.fmt(f),
             Self::InconsistentState(why) => write!(f, "the saved state does not fit these settings: {why}"),

@@ -78,7 +78,7 @@ impl<const D: usize> Run<D> {
         }
         self.sim.compute_controls_with(remote);
         let e = self.sim.integrate();
-        if !self.sim.is_finite() {
+        if !self.sim.within_world() {
             self.recorder.diverged(self.sim.step_index());
             self.stopped = true;
             return None;

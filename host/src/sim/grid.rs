@@ -275,10 +275,26 @@ mod tests {
     }
 
     #[test]
-    fn non_finite_positions_do_not_panic() {
-        let q = vec![WorldVector::<2>::new(f64::NAN, 0.0), WorldVector::<2>::new(1.0, f64::INFINITY)];
+    fn non_finite_positions_land_in_edge_cells_and_form_no_pairs() {
+        // NaN saturates to cell 0 and infinity to the last cell (`as` casts),
+        // so robot 0 shares robot 2's cell, robot 1 is alone far off, the
+        // box is too large for the dense layout, and no distance test passes.
+        let q = vec![
+            WorldVector::<2>::new(f64::NAN, 0.0),
+            WorldVector::<2>::new(1.0, f64::INFINITY),
+            WorldVector::<2>::new(2.0, 0.0),
+        ];
         let mut grid = Grid::new(7.8);
         grid.rebuild(&q);
-        grid.for_each_candidate(0, |_| {});
+        assert!(!grid.is_dense());
+        let candidates = |i| {
+            let mut c = Vec::new();
+            grid.for_each_candidate(i, |j| c.push(j));
+            c
+        };
+        assert_eq!((candidates(0), candidates(1), candidates(2)), (vec![2], vec![], vec![0]));
+        let mut pairs = 0;
+        grid.for_each_pair_within(&q, 7.8, |_, _, _| pairs += 1);
+        assert_eq!(pairs, 0);
     }
 }

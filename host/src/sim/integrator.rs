@@ -4,8 +4,7 @@
 use super::target::WorldVector;
 use serde::{Deserialize, Serialize};
 
-/// Most physics sub-steps per controller period.
-pub const MAX_SUBSTEPS: u32 = 10_000;
+pub use crate::limits::MAX_SUBSTEPS;
 
 /// How positions and velocities advance over one controller period dt.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -26,6 +26,7 @@ pub use integrator::{Integrator, IntegratorKind};
 pub use remote::{NoRemote, Remote, SensedRobot};
 pub use spec::{RunSpec, SpecError};
 
+use crate::limits::MAX_WORLD;
 use flocktune_firmware::{AgentState, ControlLaw, Controller, Status, Vector};
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::scenario::TargetPath;
@@ -232,9 +233,11 @@ impl<const D: usize> Simulation<D> {
         self.integrate()
     }
 
-    /// Whether every position and velocity is finite.
-    pub fn is_finite(&self) -> bool {
-        self.q.iter().chain(&self.p).all(|v| v.iter().all(|x| x.is_finite()))
+    /// Whether every velocity is finite and every position finite and
+    /// within [`MAX_WORLD`] of the origin (beyond it the run has diverged).
+    pub fn within_world(&self) -> bool {
+        self.q.iter().all(|v| v.iter().all(|x| x.abs() <= MAX_WORLD))
+            && self.p.iter().all(|v| v.iter().all(|x| x.is_finite()))
     }
 }
 

@@ -237,3 +237,44 @@ impl RunSpec {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flocktune_shared::Gains;
+
+    fn spec() -> RunSpec {
+        let scenario = Scenario::paper_free();
+        let params = scenario.params.validate().unwrap();
+        RunSpec::new(scenario, params, Gains::paper(20).unwrap().validate().unwrap(), 20)
+    }
+
+    #[test]
+    fn each_defect_has_its_own_error() {
+        assert_eq!(spec().check(), Ok(()));
+        assert_eq!(RunSpec { agents: 0, ..spec() }.check(), Err(SpecError::NoAgents));
+        assert_eq!(RunSpec { steps: 0, ..spec() }.check(), Err(SpecError::NoSteps));
+        assert_eq!(RunSpec { agents: 2_000_000, ..spec() }.check(), Err(SpecError::TooManyAgents(2_000_000)));
+        assert_eq!(RunSpec { steps: u32::MAX, ..spec() }.check(), Err(SpecError::TooManySteps(u32::MAX)));
+        assert_eq!(RunSpec { dt: f64::NAN, ..spec() }.check(), Err(SpecError::Dt));
+        assert_eq!(RunSpec { dt: 1e300, ..spec() }.check(), Err(SpecError::DtTooLarge));
+        assert_eq!(RunSpec { robot_radius: -1.0, ..spec() }.check(), Err(SpecError::RobotRadius));
+        let integrator = Integrator::Symplectic { substeps: 0 };
+        assert_eq!(RunSpec { integrator, ..spec() }.check(), Err(SpecError::Substeps(0)));
+        let rows = |r: Vec<f64>| Some(vec![r; 20]);
+        assert_eq!(
+            RunSpec { initial_positions: rows(vec![1.0, 2.0, 3.0]), ..spec() }.check(),
+            Err(SpecError::InitialColumns { robot: 0, expected: 2, found: 3 })
+        );
+        assert_eq!(
+            RunSpec { initial_positions: rows(vec![1.0, f64::NAN]), ..spec() }.check(),
+            Err(SpecError::InitialNotFinite { robot: 0 })
+        );
+        assert_eq!(
+            RunSpec { initial_positions: rows(vec![1.0, 1e300]), ..spec() }.check(),
+            Err(SpecError::InitialTooFar { robot: 0 })
+        );
+        // 400 steps of dt = 1000 take the paper's sine target (35 per time unit) past 1e6 at step 29.
+        assert_eq!(RunSpec { dt: 1000.0, ..spec() }.check(), Err(SpecError::TargetOutOfBounds { step: 29 }));
+    }
+}

@@ -418,6 +418,26 @@ mod tests {
     }
 
     #[test]
+    fn a_summary_is_typed_and_its_sizes_bounded() {
+        let (_, _, summary, dir) = written(5, 1);
+        let text = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
+        let path = Path::new("summary.json");
+        let back = parse_summary(path, &text).unwrap();
+        assert_eq!((back.integrator, back.target_term), (summary.integrator, summary.target_term));
+        let bogus = text.replace("\"integrator\": \"paper\"", "\"integrator\": \"rk4\"");
+        let err = parse_summary(path, &bogus).unwrap_err().to_string();
+        assert!(err.contains("unknown variant `rk4`"), "{err}");
+        // Summaries written before warnings were recorded still load.
+        let old: String = text
+            .lines()
+            .filter(|l| !l.contains("warnings") && !l.contains("_at_start") && !l.contains("started_in"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let old = old.replace("\"diverged_at_step\": null,", "\"diverged_at_step\": null");
+        assert!(parse_summary(path, &old).unwrap().warnings.is_empty());
+    }
+
+    #[test]
     fn history_rows_are_read_by_column() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("history.csv");

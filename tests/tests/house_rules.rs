@@ -1,0 +1,252 @@
+//! Rules of the source tree that a reader relies on, checked on the
+//! sources themselves: the host's modules form layers without cycles, the
+//! simulator builds no wire frames, every public error enum is
+//! `#[non_exhaustive]`, nothing cites documents outside the repository,
+//! the module lists in the docs match the tree, and every function
+//! `docs/equations.md` names exists.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Every `.rs` file under `dir`, recursively.
+fn rust_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_owned()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                if p.file_name().is_some_and(|n| n != "target") {
+                    stack.push(p);
+                }
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The host library's top-level modules.
+fn host_modules() -> Vec<String> {
+    let src = root().join("host/src");
+    let lib = read(&src.join("lib.rs"));
+    lib.lines()
+        .filter_map(|l| l.strip_prefix("pub mod "))
+        .map(|m| m.trim_end_matches(';').to_owned())
+        .collect()
+}
+
+/// Which top-level host modules each one refers to (`crate::X`).
+fn host_dependencies() -> BTreeMap<String, BTreeSet<String>> {
+    let src = root().join("host/src");
+    let modules = host_modules();
+    let mut deps = BTreeMap::new();
+    for m in &modules {
+        let files =
+            if src.join(m).is_dir() { rust_files(&src.join(m)) } else { vec![src.join(format!("{m}.rs"))] };
+        let mut uses = BTreeSet::new();
+        for f in files {
+            let text = read(&f);
+            for other in modules.iter().filter(|o| *o != m) {
+                let refers =
+                    [format!("crate::{other}::"), format!("crate::{other};"), format!("crate::{other}}}")]
+                        .iter()
+                        .any(|pattern| text.contains(pattern));
+                if refers {
+                    uses.insert(other.clone());
+                }
+            }
+        }
+        deps.insert(m.clone(), uses);
+    }
+    deps
+}
+
+#[test]
+fn host_modules_form_layers_without_cycles() {
+    let deps = host_dependencies();
+    assert!(deps.len() >= 10, "{deps:?}");
+    // Depth-first search for a cycle.
+    fn visit(
+        m: &str,
+        deps: &BTreeMap<String, BTreeSet<String>>,
+        path: &mut Vec<String>,
+        done: &mut BTreeSet<String>,
+    ) {
+        if let Some(start) = path.iter().position(|p| p == m) {
+            panic!("module cycle: {} -> {m}", path[start..].join(" -> "));
+        }
+        if done.contains(m) {
+            return;
+        }
+        path.push(m.to_owned());
+        for d in &deps[m] {
+            visit(d, deps, path, done);
+        }
+        path.pop();
+        done.insert(m.to_owned());
+    }
+    let mut done = BTreeSet::new();
+    for m in deps.keys() {
+        visit(m, &deps, &mut Vec::new(), &mut done);
+    }
+    // The bottom layers use nothing above them.
+    for low in ["files", "sim"] {
+        let above: Vec<_> =
+            deps[low].iter().filter(|d| d.as_str() != "limits" && d.as_str() != "files").collect();
+        assert!(above.is_empty(), "`{low}` depends on {above:?}");
+    }
+}
+
+#[test]
+fn the_simulator_builds_no_wire_frames() {
+    for f in rust_files(&root().join("host/src/sim")) {
+        let text = read(&f);
+        for frame in ["SenseFrame", "ControlFrame", "StateFrame", "ObstacleFrame {"] {
+            assert!(!text.contains(frame), "{} mentions {frame}: frames are built by hil", f.display());
+        }
+    }
+}
+
+#[test]
+fn every_public_error_enum_is_non_exhaustive() {
+    let mut checked = 0;
+    for dir in ["firmware/src", "shared/src", "host/src"] {
+        for f in rust_files(&root().join(dir)) {
+            let lines: Vec<String> = read(&f).lines().map(str::to_owned).collect();
+            for (k, line) in lines.iter().enumerate() {
+                let Some(rest) = line.trim_start().strip_prefix("pub enum ") else { continue };
+                let name = rest.split(|c: char| !c.is_alphanumeric() && c != '_').next().unwrap_or("");
+                if !name.ends_with("Error") {
+                    continue;
+                }
+                checked += 1;
+                let attrs = &lines[k.saturating_sub(4)..k];
+                assert!(
+                    attrs.iter().any(|a| a.trim() == "#[non_exhaustive]"),
+                    "{}: `{name}` is not #[non_exhaustive]",
+                    f.display()
+                );
+            }
+        }
+    }
+    assert!(checked >= 20, "only {checked} error enums found");
+}
+
+#[test]
+fn sources_cite_only_documents_in_the_repository() {
+    let spec = ["SP", "EC"].concat();
+    for dir in ["firmware", "shared", "host", "tests", "fuzz"] {
+        for f in rust_files(&root().join(dir)) {
+            let text = read(&f);
+            assert!(!text.contains(&spec), "{} cites {spec}, which is not in the repository", f.display());
+            let marker = format!("{}docs/", '`');
+            for cited in text.match_indices(&marker).map(|(i, _)| &text[i + 1..]) {
+                let doc = cited.split('`').next().unwrap();
+                assert!(root().join(doc).exists(), "{} cites {doc}, which does not exist", f.display());
+            }
+        }
+    }
+}
+
+#[test]
+fn the_stability_analysis_uses_the_controllers_equations() {
+    let text = read(&root().join("host/src/stability.rs"));
+    for own in ["fn sigma_norm", "fn bump", "fn phi"] {
+        assert!(!text.contains(own), "stability.rs writes `{own}` again");
+    }
+    assert!(text.contains("AlphaAction::<f64>"));
+}
+
+#[test]
+fn module_lists_match_the_tree() {
+    // firmware/src/lib.rs lists every module of the crate.
+    let firmware = root().join("firmware/src");
+    let lib = read(&firmware.join("lib.rs"));
+    for f in std::fs::read_dir(&firmware).unwrap().flatten() {
+        let name = f.file_name().to_string_lossy().trim_end_matches(".rs").to_owned();
+        if name == "lib" {
+            continue;
+        }
+        assert!(lib.contains(&format!("pub mod {name};")), "firmware module {name} is not declared");
+        assert!(lib.contains(&format!("[`{name}`]")), "firmware/src/lib.rs does not list {name}");
+    }
+    // host/src/lib.rs and README.md list every host module.
+    let host_lib = read(&root().join("host/src/lib.rs"));
+    let readme = read(&root().join("README.md"));
+    for m in host_modules() {
+        assert!(host_lib.contains(&format!("[`{m}`]")), "host/src/lib.rs does not list {m}");
+        assert!(
+            readme.contains(&format!("`{m}/`")) || readme.contains(&format!("`{m}.rs`")),
+            "README does not list host/src/{m}"
+        );
+    }
+}
+
+/// The source file (or folder) of a module path such as `firmware::blocks`
+/// or `sim::target`, and the item path that is left.
+fn locate(path: &str) -> Option<(PathBuf, Vec<String>)> {
+    let mut parts: Vec<&str> = path.split("::").collect();
+    let base = match parts.first()? {
+        &"firmware" => root().join("firmware/src"),
+        &"shared" => root().join("shared/src"),
+        _ => {
+            parts.insert(0, "host");
+            root().join("host/src")
+        }
+    };
+    let mut here = base;
+    let mut k = 1;
+    while k < parts.len() {
+        let dir = here.join(parts[k]);
+        let file = here.join(format!("{}.rs", parts[k]));
+        if dir.is_dir() {
+            here = dir;
+        } else if file.is_file() {
+            here = file;
+            k += 1;
+            break;
+        } else {
+            break;
+        }
+        k += 1;
+    }
+    Some((here, parts[k..].iter().map(|s| s.to_string()).collect()))
+}
+
+#[test]
+fn every_function_docs_equations_names_exists() {
+    let doc = read(&root().join("docs/equations.md"));
+    let mut checked = 0;
+    for cell in doc.split('`').skip(1).step_by(2) {
+        if !cell.contains("::") || cell.contains(' ') {
+            continue;
+        }
+        let (file, items) = locate(cell).unwrap_or_else(|| panic!("cannot place `{cell}`"));
+        let text = if file.is_dir() {
+            rust_files(&file).iter().map(|f| read(f)).collect::<String>()
+        } else {
+            read(&file)
+        };
+        for item in &items {
+            let found = ["fn ", "struct ", "enum ", "const ", "type ", "trait "]
+                .iter()
+                .any(|kw| text.contains(&format!("{kw}{item}")))
+                || text.contains(&format!("    {item},"))
+                || text.contains(&format!("    {item} {{"));
+            assert!(found, "docs/equations.md names `{cell}`: no `{item}` in {}", file.display());
+        }
+        checked += 1;
+    }
+    assert!(checked >= 40, "only {checked} names checked");
+}
