@@ -197,9 +197,9 @@ fn module_lists_match_the_tree() {
 /// or `sim::target`, and the item path that is left.
 fn locate(path: &str) -> Option<(PathBuf, Vec<String>)> {
     let mut parts: Vec<&str> = path.split("::").collect();
-    let base = match parts.first()? {
-        &"firmware" => root().join("firmware/src"),
-        &"shared" => root().join("shared/src"),
+    let base = match *parts.first()? {
+        "firmware" => root().join("firmware/src"),
+        "shared" => root().join("shared/src"),
         _ => {
             parts.insert(0, "host");
             root().join("host/src")
