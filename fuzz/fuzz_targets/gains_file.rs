@@ -19,7 +19,8 @@ const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
 /// Equal records, the fitness compared by its bits (a twin without one has NaN).
 fn same(a: &GainRecord, b: &GainRecord) -> bool {
-    a.fitness.to_bits() == b.fitness.to_bits() && a == &GainRecord { fitness: a.fitness, ..b.clone() }
+    let rest = |r: &GainRecord| GainRecord { fitness: 0.0, ..r.clone() };
+    a.fitness.to_bits() == b.fitness.to_bits() && rest(a) == rest(b)
 }
 
 fn check_gains(bytes: &[u8]) {

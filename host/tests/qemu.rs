@@ -400,6 +400,9 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.rsplit(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("an instructions line");
-    assert!(per_step > 1_000 && per_step < 1_000_000, "{per_step} instructions per control step");
+    // Deterministic for a given build (QEMU counts instructions, not time):
+    // the figure docs/memory.md records. A change to the firmware or its
+    // compiler moves it; update both together.
+    assert_eq!(per_step, 29_480, "instructions per control step (docs/memory.md)");
     assert!(text.contains("phases of a bare 3-D controller: sense "), "{text}");
 }

@@ -223,7 +223,7 @@ fn values_that_overflow_are_refused_up_front() {
     );
     fails_with(
         &["simulate", "--agents", "20", "--gains", &gains],
-        &["gain `c1a` exceeds the largest allowed gain 1e6"],
+        &["gain `c1a` exceeds the largest allowed gain 1000000"],
     );
     fails_with(&["simulate", "--dt", "1e300"], &["dt may be at most 1000"]);
     let start = write(dir.path(), "start.csv", &format!("1e300,0\n{}", "1,1\n".repeat(19)));

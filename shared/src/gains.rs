@@ -27,6 +27,10 @@ pub struct Gains {
     pub c2t: f32,
 }
 
+/// [`Gains::MAX`] as an integer: messages print it without pulling float
+/// formatting into the firmware image.
+const MAX_GAIN: u32 = 1_000_000;
+
 /// The paper's Table I: optimal gains found by its GA, per flock size.
 ///
 /// The literals are the paper's digits; f32 keeps about seven of them.
@@ -69,7 +73,7 @@ impl Gains {
     /// The largest value any gain may take: far above the paper's search
     /// box (at most 1500), small enough that the control law's sums stay
     /// finite in `f32` for any state the simulator accepts.
-    pub const MAX: f32 = 1.0e6;
+    pub const MAX: f32 = MAX_GAIN as f32;
 
     /// Checks the gains once and returns a value the controller trusts.
     ///
@@ -178,7 +182,7 @@ impl fmt::Display for GainsError {
             Self::NotFinite(g) => write!(f, "gain `{}` is not a finite number", g.name()),
             Self::NotPositive(g) => write!(f, "gain `{}` must be positive", g.name()),
             Self::TooLarge(g) => {
-                write!(f, "gain `{}` exceeds the largest allowed gain {:e}", g.name(), Gains::MAX)
+                write!(f, "gain `{}` exceeds the largest allowed gain {MAX_GAIN}", g.name())
             }
             Self::Unordered(GainField::C2t) => {
                 f.write_str("velocity gains must satisfy c2a < c2t < c2b (the paper's ordering)")

@@ -44,7 +44,7 @@ impl FlockParams {
     /// The largest value any parameter may take: far beyond any robot's
     /// scale, small enough that eps r^2 and every product the controller
     /// forms stay finite in `f32`.
-    pub const MAX: f32 = 1.0e6;
+    pub const MAX: f32 = MAX_PARAM as f32;
 
     /// Checks every parameter once and returns a value the controller trusts.
     ///
@@ -105,6 +105,10 @@ impl Default for FlockParams {
         Self::PAPER
     }
 }
+
+/// [`FlockParams::MAX`] as an integer: messages print it without pulling
+/// float formatting into the firmware image.
+const MAX_PARAM: u32 = 1_000_000;
 
 /// Flocking parameters that passed [`FlockParams::validate`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -183,12 +187,7 @@ impl fmt::Display for ParamsError {
             Self::NotFinite(p) => write!(f, "flocking parameter `{}` is not a finite number", p.name()),
             Self::NotPositive(p) => write!(f, "flocking parameter `{}` must be positive", p.name()),
             Self::TooLarge(p) => {
-                write!(
-                    f,
-                    "flocking parameter `{}` exceeds the largest allowed value {:e}",
-                    p.name(),
-                    FlockParams::MAX
-                )
+                write!(f, "flocking parameter `{}` exceeds the largest allowed value {MAX_PARAM}", p.name())
             }
             Self::AAboveB => f.write_str("flocking parameters need a <= b"),
             Self::RangeNotAboveDistance => {

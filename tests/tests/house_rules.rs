@@ -250,3 +250,16 @@ fn every_function_docs_equations_names_exists() {
     }
     assert!(checked >= 40, "only {checked} names checked");
 }
+
+#[test]
+fn buffer_capacities_are_defined_once_by_the_frame() {
+    let sim = read(&root().join("host/src/sim/mod.rs"));
+    assert!(sim.contains("pub const NEIGHBOUR_CAPACITY: usize = FRAME_NEIGHBOURS;"), "the simulator's capacity");
+    assert!(sim.contains("pub const OBSTACLE_CAPACITY: usize = FRAME_OBSTACLES;"), "the simulator's capacity");
+    let build = read(&root().join("firmware/image/build.rs"));
+    assert!(build.contains("flocktune_shared::frame::FRAME_NEIGHBOURS") && !build.contains("\"64,8\""));
+    let frame = read(&root().join("shared/src/frame.rs"));
+    assert!(frame.contains("pub const FRAME_NEIGHBOURS: usize = 64;"));
+    assert_eq!(flocktune::sim::NEIGHBOUR_CAPACITY, flocktune_shared::frame::FRAME_NEIGHBOURS);
+    assert_eq!(flocktune::sim::OBSTACLE_CAPACITY, flocktune_shared::frame::FRAME_OBSTACLES);
+}

@@ -131,11 +131,11 @@ fn print_report(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result
         report.mcu_robots,
         report.agents,
         report.steps,
-        report.frames_sent,
-        report.frames_with_obstacles,
-        report.frames_failed,
-        report.retries,
-        report.mean_round_trip_us
+        report.stats.frames_sent,
+        report.stats.frames_with_obstacles,
+        report.stats.frames_failed,
+        report.stats.retries,
+        report.stats.mean_round_trip_us
     );
     if outcome.comparison.identical {
         println!("identical to the all-native run, bit for bit");
@@ -145,7 +145,7 @@ fn print_report(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result
             report.max_abs_difference
         );
     }
-    for f in report.failed_robots {
+    for f in &report.stats.failed_robots {
         println!(
             "robot {} failed at step {}: {} (driven by its native controller from then on)",
             f.robot, f.step, f.error
@@ -170,13 +170,13 @@ fn report_section(report: &HilReport<'_>, image: &Path) -> String {
         image.display(),
         if report.identical_to_native { "yes, bit for bit" } else { "no" },
         if report.max_abs_difference == 0.0 { "0".into() } else { format!("{:e}", report.max_abs_difference) },
-        report.frames_sent,
-        report.frames_with_obstacles,
-        report.frames_failed,
-        report.retries,
-        report.mean_round_trip_us
+        report.stats.frames_sent,
+        report.stats.frames_with_obstacles,
+        report.stats.frames_failed,
+        report.stats.retries,
+        report.stats.mean_round_trip_us
     );
-    for f in report.failed_robots {
+    for f in &report.stats.failed_robots {
         extra.push_str(&format!(
             "- robot {} failed at step {}: {} (driven by its native controller from then on)\n",
             f.robot, f.step, f.error

@@ -7,8 +7,10 @@ use flocktune::files::{FolderKind, StagedDir};
 use flocktune::metrics::Summary;
 use flocktune::output::folders::finish_run;
 use flocktune::output::rundata::RunWriter;
-use flocktune::run::run_observed;
-use flocktune::sim::{NoRemote, RunSpec};
+use flocktune::metrics::StepMetrics;
+use flocktune::run::{run_observed, Observer};
+use flocktune::sim::{NoRemote, RunSpec, Simulation};
+use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(clap::Args)]
 pub(crate) struct SimulateArgs {
@@ -22,7 +24,12 @@ pub(crate) fn simulate(args: SimulateArgs) -> Result<()> {
     let spec = build_spec(&args.run)?;
     let summary = match &args.out.out {
         Some(dir) => run_into_folder(&spec, dir, &args.out)?,
-        None => run_observed(&spec, &mut NoRemote, &mut ())?,
+        None => {
+            let mut progress = Progress::new(&spec, ());
+            let summary = run_observed(&spec, &mut NoRemote, &mut progress)?;
+            progress.bar.finish_and_clear();
+            summary
+        }
     };
     if args.out.json {
         // The summary holds the warnings; a person watching stderr sees them too.
@@ -42,16 +49,44 @@ pub(crate) fn simulate(args: SimulateArgs) -> Result<()> {
 /// Runs `spec` into a staging folder beside `dir`, draws it, moves it into place.
 fn run_into_folder(spec: &RunSpec, dir: &std::path::Path, out: &OutArgs) -> Result<Summary> {
     let staged = StagedDir::begin(dir, FolderKind::Run)?;
-    let mut writer =
+    let writer =
         RunWriter::create(staged.path(), usize::from(spec.scenario.dimension), true, out.record_every)?;
-    let summary = run_observed(spec, &mut NoRemote, &mut writer)?;
-    writer.finish(&summary, &spec.scenario)?;
+    let mut observer = Progress::new(spec, writer);
+    let summary = run_observed(spec, &mut NoRemote, &mut observer)?;
+    observer.bar.finish_and_clear();
+    observer.inner.finish(&summary, &spec.scenario)?;
     let started = std::time::Instant::now();
     finish_run(staged.path(), out.gif, "")
         .with_context(|| format!("cannot draw the figures of {}", dir.display()))?;
     eprintln!("figures and report: {:.2} s", started.elapsed().as_secs_f64());
     staged.commit()?;
     Ok(summary)
+}
+
+/// An observer that also shows the run's progress on a terminal (hidden
+/// when stderr is not one).
+struct Progress<O> {
+    inner: O,
+    bar: ProgressBar,
+}
+
+impl<O> Progress<O> {
+    fn new(spec: &RunSpec, inner: O) -> Self {
+        let bar = ProgressBar::new(u64::from(spec.steps));
+        if let Ok(style) = ProgressStyle::with_template("{prefix} [{bar:30}] step {pos}/{len} ETA {eta}") {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_prefix(format!("{} robots", spec.agents));
+        Self { inner, bar }
+    }
+}
+
+impl<O: Observer> Observer for Progress<O> {
+    type Error = O::Error;
+    fn observe<const D: usize>(&mut self, m: &StepMetrics, sim: &Simulation<D>) -> Result<(), O::Error> {
+        self.bar.set_position(u64::from(m.step));
+        self.inner.observe(m, sim)
+    }
 }
 
 /// The summary as `simulate` prints it, warnings first.

@@ -2,7 +2,7 @@
 //! lockstep so that neither run's trajectory has to be kept, and the
 //! report `hil --json` prints and `hil.json` holds.
 
-use super::remote::{Failure, HilRemote};
+use super::remote::{HilRemote, HilStats};
 use crate::metrics::Summary;
 use crate::run::{Observer, Run, RunError};
 use crate::sim::{NoRemote, RunSpec, Simulation};
@@ -98,22 +98,9 @@ pub struct HilReport<'a> {
     pub agents: usize,
     /// Iterations.
     pub steps: u32,
-    /// Sense frames sent (first attempts).
-    pub frames_sent: u64,
-    /// Exchanges that failed after every retry.
-    pub frames_failed: u64,
-    /// Retries made.
-    pub retries: u64,
-    /// Mean host-side round trip, microseconds.
-    pub mean_round_trip_us: f64,
-    /// Sense frames that carried at least one obstacle.
-    pub frames_with_obstacles: u64,
-    /// Neighbours the firmware reported dropped.
-    pub dropped_neighbours: u64,
-    /// Obstacles the firmware reported dropped.
-    pub dropped_obstacles: u64,
-    /// Robots whose link failed, and when.
-    pub failed_robots: &'a [Failure],
+    /// The link's counters.
+    #[serde(flatten)]
+    pub stats: &'a HilStats,
     /// F of the native run.
     pub cost_f_native: f64,
     /// F of the HIL run.
@@ -123,21 +110,13 @@ pub struct HilReport<'a> {
 impl<'a> HilReport<'a> {
     /// The report of a finished comparison.
     pub fn new(outcome: &Outcome, remote: &'a HilRemote, mcu_robots: usize) -> Self {
-        let s = &remote.stats;
         Self {
             identical_to_native: outcome.comparison.identical,
             max_abs_difference: outcome.comparison.max_abs_difference,
             mcu_robots,
             agents: outcome.hil.agents,
             steps: outcome.hil.steps,
-            frames_sent: s.frames_sent,
-            frames_failed: s.frames_failed,
-            retries: s.retries,
-            mean_round_trip_us: s.mean_round_trip_us,
-            frames_with_obstacles: s.frames_with_obstacles,
-            dropped_neighbours: s.dropped_neighbours,
-            dropped_obstacles: s.dropped_obstacles,
-            failed_robots: &s.failed_robots,
+            stats: &remote.stats,
             cost_f_native: outcome.native.cost_f,
             cost_f_hil: outcome.hil.cost_f,
         }

@@ -61,7 +61,7 @@ impl fmt::Display for ImageError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Read(e) => e.fmt(f),
-            Self::NotElf => f.write_str("not an ELF file"),
+            Self::NotElf => f.write_str("not an ELF file, so not a flocktune firmware image"),
             Self::NoSlot => {
                 write!(f, "the image has no {SLOT_SECTION} section: not a flocktune firmware image")
             }
