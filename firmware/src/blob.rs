@@ -72,6 +72,10 @@ pub enum BlobError {
     NoAgents,
     /// The flock size exceeds [`flocktune_shared::scenario::MAX_AGENTS`].
     TooManyAgents(u32),
+    /// The fitness is neither unknown (NaN) nor a finite, non-negative F.
+    Fitness,
+    /// The scenario name holds a control character.
+    ScenarioName,
     /// The flocking parameters are invalid.
     Params(ParamsError),
     /// The gains are out of range or unordered.
@@ -97,6 +101,10 @@ impl fmt::Display for BlobError {
             Self::Dimension(m) => write!(f, "gain blob: dimension {m}, must be 2 or 3"),
             Self::NoAgents => f.write_str("gain blob: flock size is zero"),
             Self::TooManyAgents(n) => write!(f, "gain blob: flock size {n} exceeds {MAX_AGENTS}"),
+            Self::Fitness => {
+                f.write_str("gain blob: the fitness must be unknown or a finite, non-negative F")
+            }
+            Self::ScenarioName => f.write_str("gain blob: the scenario name holds a control character"),
             Self::Params(e) => write!(f, "gain blob: {e}"),
             Self::Gains(e) => write!(f, "gain blob: {e}"),
         }
@@ -177,6 +185,12 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains), BlobEr
     }
     if record.agents > MAX_AGENTS {
         return Err(BlobError::TooManyAgents(record.agents));
+    }
+    if !(record.fitness.is_nan() || (record.fitness.is_finite() && record.fitness >= 0.0)) {
+        return Err(BlobError::Fitness);
+    }
+    if record.scenario.chars().any(char::is_control) {
+        return Err(BlobError::ScenarioName);
     }
     let params = record.params.validate().map_err(BlobError::Params)?;
     let gains = record.gains.validate().map_err(BlobError::Gains)?;

@@ -19,7 +19,7 @@ fn folder(scenario: Scenario, agents: usize) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let mut writer = RunWriter::create(dir.path(), 2, true, 1).unwrap();
     let summary = run_observed(&spec, &mut NoRemote, &mut writer).unwrap();
-    writer.finish(&summary, &spec.scenario).unwrap();
+    writer.finish(&summary, &spec.as_simulated()).unwrap();
     dir
 }
 

@@ -7,7 +7,6 @@ use divan::Bencher;
 use flocktune::metrics::Thresholds;
 use flocktune::optimize::fitness::Problem;
 use flocktune::optimize::{derive_seed, Ga, GaConfig, GaState};
-use flocktune::sim::layout::random_layout;
 use flocktune::sim::RunSpec;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::Gains;
@@ -17,7 +16,7 @@ fn problem() -> Problem {
     let params = scenario.params.validate().unwrap();
     let gains = Gains::paper(45).unwrap().validate().unwrap();
     Problem {
-        layouts: vec![random_layout(&scenario, 45, derive_seed(1, 45, 1))],
+        layout_seeds: vec![derive_seed(1, 45, 1)],
         template: RunSpec::new(scenario, params, gains, 45),
         thresholds: Thresholds::default(),
         require_safe: false,

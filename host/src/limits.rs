@@ -15,6 +15,10 @@ pub use flocktune_shared::scenario::{
 /// far beyond any scenario (whose coordinates are at most
 /// [`MAX_COORDINATE`]), where robots can no longer sense each other in `f32`.
 pub const MAX_WORLD: f64 = 1.0e9;
+/// Most distinct pairs in contact a run keeps track of (a flock piled onto
+/// one point has n^2 / 2): beyond it the contact counts are lower bounds,
+/// and a warning says so.
+pub const MAX_TRACKED_CONTACTS: usize = 1_000_000;
 /// Most physics sub-steps per controller period (`--substeps`).
 pub const MAX_SUBSTEPS: u32 = 10_000;
 /// The largest checkpoint file read (far above what the largest allowed

@@ -6,7 +6,6 @@ use flocktune::optimize::checkpoint::Checkpoint;
 use flocktune::optimize::fitness::Problem;
 use flocktune::optimize::operators::{is_ordered, SearchBox};
 use flocktune::optimize::{Ga, GaConfig, GaState};
-use flocktune::sim::layout::random_layout;
 use flocktune::sim::RunSpec;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::Gains;
@@ -20,7 +19,7 @@ fn small_problem(layouts: u64) -> Problem {
     let gains = Gains::paper(20).unwrap().validate().unwrap();
     let template = RunSpec { steps: 120, ..RunSpec::new(scenario.clone(), params, gains, 20) };
     Problem {
-        layouts: (0..layouts).map(|s| random_layout(&scenario, 20, 100 + s)).collect(),
+        layout_seeds: (0..layouts).map(|s| 100 + s).collect(),
         template,
         thresholds: Thresholds { com_distance: 20.0, ..Thresholds::default() },
         require_safe: false,

@@ -363,3 +363,228 @@ fn a_resumed_checkpoint_that_does_not_fit_is_refused() {
     resume(good.encode()[..20].to_vec(), "truncated checkpoint");
     resume(b"{\"state\": {}}".to_vec(), "not a flocktune checkpoint");
 }
+
+// ---- Found by probing the restructured tool ---------------------------
+
+#[test]
+fn a_flock_piled_onto_one_point_is_measured_in_bounded_memory() {
+    // 3,000 robots at one point: 4.5 million pairs in contact, more than a
+    // run tracks; the counts are said to be lower bounds.
+    let dir = tempfile::tempdir().unwrap();
+    let start = write(dir.path(), "pile.csv", &"1,1\n".repeat(3000));
+    let gains = write(
+        dir.path(),
+        "g.toml",
+        "c1a = 41.0\nc2a = 26.0\nc1b = 1200.0\nc2b = 71.0\nc1t = 50.0\nc2t = 43.0\n",
+    );
+    let out = ok(&["simulate", "--initial-positions", &start, "--gains", &gains, "--steps", "1", "--json"]);
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["collisions"], 1_000_000, "{summary}");
+    let kinds: Vec<&str> =
+        summary["warnings"].as_array().unwrap().iter().map(|w| w["kind"].as_str().unwrap()).collect();
+    assert!(kinds.contains(&"contacts-truncated"), "{kinds:?}");
+}
+
+#[test]
+fn figures_of_values_beyond_any_run_are_drawn_not_hung_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&["simulate", "--agents", "20", "--steps", "20", "--out", run.to_str().unwrap()]);
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let mut lines: Vec<String> = metrics.lines().map(str::to_owned).collect();
+    let col = lines[0].split(',').position(|c| c == "com_error").unwrap();
+    for (k, line) in lines.iter_mut().enumerate().skip(1).take(2) {
+        let mut cells: Vec<String> = line.split(',').map(str::to_owned).collect();
+        cells[col] = if k == 1 { "1e308".into() } else { "-1e308".into() };
+        *line = cells.join(",");
+    }
+    std::fs::write(run.join("metrics.csv"), lines.join("\n") + "\n").unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flocktune"))
+        .arg("plot")
+        .arg(&run)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(started.elapsed() < Duration::from_secs(60), "plot hangs on extreme values");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(child.wait().unwrap().success());
+}
+
+#[test]
+fn what_was_simulated_is_what_the_folder_records() {
+    // A twin carrying its own flocking parameters, and overridden counts.
+    let dir = tempfile::tempdir().unwrap();
+    let twin =
+        "format_version = 1\ndimension = 2\nagents = 45\n[gains]\nc1a = 33.0\nc2a = 24.6\nc1b = 940.0\n\
+                c2b = 56.3\nc1t = 46.0\nc2t = 34.6\n[params]\nd = 9.0\nr = 12.0\n";
+    let twin = write(dir.path(), "twin.toml", twin);
+    let run = dir.path().join("run");
+    ok(&[
+        "simulate",
+        "--gains",
+        &twin,
+        "--agents",
+        "45",
+        "--steps",
+        "30",
+        "--dt",
+        "0.01",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    let scenario: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("scenario.json")).unwrap()).unwrap();
+    assert_eq!((scenario["agents"].as_u64(), scenario["steps"].as_u64()), (Some(45), Some(30)));
+    assert_eq!((scenario["dt"].as_f64(), scenario["params"]["r"].as_f64()), (Some(0.01), Some(12.0)));
+    let report = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(report.contains("| 9 | 12 |"), "the report's parameters are the ones simulated");
+}
+
+#[test]
+fn flags_that_would_be_ignored_are_refused_or_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows: String = (0..20).map(|i| format!("{},0\n", 5 * i)).collect();
+    let start = write(dir.path(), "start.csv", &rows);
+    fails_with(
+        &["simulate", "--initial-positions", &start, "--seed", "5"],
+        &["--seed", "--initial-positions"],
+    );
+    fails_with(
+        &["simulate", "--agents", "20", "--substeps", "7"],
+        &["--substeps applies to --integrator symplectic"],
+    );
+    fails_with(&["simulate", "--agents", "20", "--record-every", "3"], &["--out"]);
+    let gains = write(
+        dir.path(),
+        "g.toml",
+        "c1a = 30.0\nc2a = 20.0\nc1b = 900.0\nc2b = 50.0\nc1t = 45.0\nc2t = 30.0\n",
+    );
+    fails_with(&["stability", "--gains", &gains, "--agents", "7"], &["--agents picks a Table I row"]);
+    fails_with(&["simulate", "--seed", "-1"], &["-1 is not in 0..=9223372036854775807"]);
+    fails_with(&["simulate", "--agents", "20", "--dt", "-inf"], &["dt must be a positive finite number"]);
+    // Short runs print no NaN for the CoM error at an iteration they do not reach.
+    let out = ok(&["simulate", "--agents", "20", "--steps", "50"]);
+    assert!(!text(&out.stdout).contains("NaN"), "{}", text(&out.stdout));
+    // A scenario file's flock size is what optimize tunes by default.
+    let circle = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/circle.toml");
+    let o = dir.path().join("o");
+    let out = ok(&[
+        "optimize",
+        "--scenario",
+        circle.to_str().unwrap(),
+        "--generations",
+        "0",
+        "--steps",
+        "50",
+        "--theta2",
+        "1e9",
+        "--theta1",
+        "1e9",
+        "--theta3",
+        "1e9",
+        "--out",
+        o.to_str().unwrap(),
+    ]);
+    assert!(text(&out.stderr).contains("60 robots: best F"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn blobs_refuse_what_inspect_could_not_show() {
+    let dir = tempfile::tempdir().unwrap();
+    let twin =
+        "format_version = 1\ndimension = 2\nagents = 45\nfitness = FIT\n[gains]\nc1a = 33.0\nc2a = 24.6\n\
+                c1b = 940.0\nc2b = 56.3\nc1t = 46.0\nc2t = 34.6\n";
+    let blob = dir.path().join("x.blob");
+    for fitness in ["inf", "1e39", "-5"] {
+        let t = write(dir.path(), "t.toml", &twin.replace("FIT", fitness));
+        fails_with(
+            &["pack", &t, "-o", blob.to_str().unwrap()],
+            &["fitness must be unknown or a finite, non-negative F"],
+        );
+    }
+    let t = write(dir.path(), "n.toml", &twin.replace("fitness = FIT", "scenario = \"a\\u001b[2Jb\""));
+    fails_with(&["pack", &t, "-o", blob.to_str().unwrap()], &["control character"]);
+    let scenario = write(dir.path(), "s.toml", &SCENARIO.replace("name = \"t\"", "name = \"a\\u001b[2J\""));
+    fails_with(&["simulate", "--scenario", &scenario], &["control characters are not allowed"]);
+    // A seed a twin cannot hold is refused where it is given.
+    fails_with(&["optimize", "--seed", "9223372036854775808"], &["is not in 0..=9223372036854775807"]);
+}
+
+#[cfg(unix)]
+#[test]
+fn outputs_never_replace_links_devices_or_pipes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let twin =
+        "format_version = 1\ndimension = 2\nagents = 45\n[gains]\nc1a = 33.0\nc2a = 24.6\nc1b = 940.0\n\
+                c2b = 56.3\nc1t = 46.0\nc2t = 34.6\n";
+    let t = write(d, "t.toml", twin);
+    std::fs::write(d.join("real.blob"), "keep").unwrap();
+    std::os::unix::fs::symlink(d.join("real.blob"), d.join("link.blob")).unwrap();
+    fails_with(&["pack", &t, "-o", d.join("link.blob").to_str().unwrap()], &["is not a regular file"]);
+    assert!(std::fs::symlink_metadata(d.join("link.blob")).unwrap().file_type().is_symlink());
+    assert_eq!(std::fs::read_to_string(d.join("real.blob")).unwrap(), "keep");
+    fails_with(&["pack", &t, "-o", "/dev/null"], &["/dev/null exists and is not a regular file"]);
+    // A folder reached through a link is written through it; the link stays.
+    let real = d.join("realrun");
+    ok(&["simulate", "--agents", "20", "--steps", "10", "--out", real.to_str().unwrap()]);
+    std::os::unix::fs::symlink(&real, d.join("linkrun")).unwrap();
+    ok(&["plot", d.join("linkrun").to_str().unwrap()]);
+    ok(&["simulate", "--agents", "20", "--steps", "12", "--out", d.join("linkrun").to_str().unwrap()]);
+    assert!(std::fs::symlink_metadata(d.join("linkrun")).unwrap().file_type().is_symlink());
+    let summary = std::fs::read_to_string(real.join("summary.json")).unwrap();
+    assert!(summary.contains("\"steps\": 12"), "the run went into the link's folder");
+}
+
+#[test]
+fn an_optimisation_keeps_what_it_did_not_write() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = dir.path().join("o");
+    let args =
+        ["optimize", "--agents", "20", "--generations", "0", "--steps", "60", "--theta2", "30", "--out"];
+    ok(&[&args[..], &[o.to_str().unwrap()]].concat());
+    std::fs::write(o.join("runs/NOTES.txt"), "mine").unwrap();
+    fails_with(&[&args[..], &[o.to_str().unwrap()]].concat(), &["NOTES.txt", "flocktune did not write"]);
+    std::fs::remove_file(o.join("runs/NOTES.txt")).unwrap();
+    std::fs::create_dir(o.join("runs/0045")).unwrap();
+    fails_with(&[&args[..], &[o.to_str().unwrap()]].concat(), &["0045"]);
+    std::fs::remove_dir(o.join("runs/0045")).unwrap();
+    // Another run's checkpoint beside the folder survives this run's success.
+    let other = dir.path().join(".o.checkpoints/checkpoint-45.ftck");
+    std::fs::create_dir_all(other.parent().unwrap()).unwrap();
+    std::fs::write(&other, "another run's").unwrap();
+    ok(&[&args[..], &[o.to_str().unwrap()]].concat());
+    assert_eq!(std::fs::read_to_string(&other).unwrap(), "another run's");
+}
+
+#[test]
+fn long_folder_names_and_bad_obstacles_are_handled() {
+    let dir = tempfile::tempdir().unwrap();
+    let long = dir.path().join("r".repeat(250));
+    ok(&["simulate", "--agents", "20", "--steps", "5", "--out", long.to_str().unwrap()]);
+    assert!(long.join("summary.json").exists());
+    let extra = write(
+        dir.path(),
+        "x.toml",
+        &format!("{SCENARIO}[[obstacles]]\nsphere = {{ centre = [0, 0], radius = 1 }}\nspeed = 3\n"),
+    );
+    fails_with(&["simulate", "--scenario", &extra], &["obstacle 0 has the keys `speed`, `sphere`"]);
+    let two = write(
+        dir.path(),
+        "two.toml",
+        &format!("{SCENARIO}[target.sine]\norigin = [0, 0]\nspeed = 1\namplitude = 1\nomega = 1\n"),
+    );
+    fails_with(&["simulate", "--scenario", &two], &["target has the keys `line`, `sine`"]);
+    let bom = write(
+        dir.path(),
+        "bom.csv",
+        &format!(
+            "\u{feff}{}",
+            "1,1\n".to_owned() + &(0..19).map(|i| format!("{},5\n", 5 * i)).collect::<String>()
+        ),
+    );
+    ok(&["simulate", "--initial-positions", &bom, "--steps", "5"]);
+}

@@ -205,6 +205,9 @@ impl Scenario {
         if m != 2 && m != 3 {
             return Err(E::Dimension(self.dimension));
         }
+        if self.name.chars().any(char::is_control) {
+            return Err(E::NameNotPrintable);
+        }
         if self.agents == 0 {
             return Err(E::NoAgents);
         }
@@ -330,6 +333,8 @@ impl fmt::Display for Item {
 pub enum ScenarioError {
     /// The dimension is neither 2 nor 3.
     Dimension(u8),
+    /// The name holds a control character (it is printed in reports).
+    NameNotPrintable,
     /// The flock has no robots.
     NoAgents,
     /// The flock has more than [`MAX_AGENTS`] robots.
@@ -368,6 +373,7 @@ impl fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Dimension(m) => write!(f, "dimension must be 2 or 3, not {m}"),
+            Self::NameNotPrintable => f.write_str("name: control characters are not allowed"),
             Self::NoAgents => f.write_str("the flock must have at least one robot"),
             Self::TooManyAgents(n) => write!(f, "{n} robots: a flock may have at most {MAX_AGENTS}"),
             Self::NoSteps => f.write_str("the run must have at least one step"),

@@ -254,8 +254,14 @@ fn every_function_docs_equations_names_exists() {
 #[test]
 fn buffer_capacities_are_defined_once_by_the_frame() {
     let sim = read(&root().join("host/src/sim/mod.rs"));
-    assert!(sim.contains("pub const NEIGHBOUR_CAPACITY: usize = FRAME_NEIGHBOURS;"), "the simulator's capacity");
-    assert!(sim.contains("pub const OBSTACLE_CAPACITY: usize = FRAME_OBSTACLES;"), "the simulator's capacity");
+    assert!(
+        sim.contains("pub const NEIGHBOUR_CAPACITY: usize = FRAME_NEIGHBOURS;"),
+        "the simulator's capacity"
+    );
+    assert!(
+        sim.contains("pub const OBSTACLE_CAPACITY: usize = FRAME_OBSTACLES;"),
+        "the simulator's capacity"
+    );
     let build = read(&root().join("firmware/image/build.rs"));
     assert!(build.contains("flocktune_shared::frame::FRAME_NEIGHBOURS") && !build.contains("\"64,8\""));
     let frame = read(&root().join("shared/src/frame.rs"));

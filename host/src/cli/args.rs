@@ -2,25 +2,63 @@
 //! bound every count a user gives (clap reports a value out of range with
 //! the allowed range, before anything runs).
 
-use clap::builder::{RangedI64ValueParser, RangedU64ValueParser};
+use clap::builder::TypedValueParser;
+use clap::error::ErrorKind;
+use clap::{Arg, Command};
 use flocktune::input::{GainSource, ScenarioSource};
 use flocktune::limits::{MAX_AGENTS, MAX_STEPS, MAX_SUBSTEPS};
 use flocktune::sim::Integrator;
 use flocktune_firmware::TargetTerm;
+use std::ffi::OsStr;
+use std::marker::PhantomData;
 use std::path::PathBuf;
 
-/// A count between `lo` and `hi`; negative input gets the range, not "unexpected argument".
-pub(crate) fn count<T>(lo: i64, hi: i64) -> RangedI64ValueParser<T>
-where
-    T: TryFrom<i64> + Clone + Send + Sync + 'static,
-    <T as TryFrom<i64>>::Error: std::error::Error + Send + Sync + 'static,
-{
-    RangedI64ValueParser::<T>::new().range(lo..=hi)
+/// Parses a whole number between `lo` and `hi` into `T`; anything else
+/// (negative, too large for any integer type, not a number) is refused
+/// with the allowed range (with `allow_negative_numbers`, "-5" reaches it).
+#[derive(Clone, Copy)]
+pub(crate) struct Count<T> {
+    lo: i64,
+    hi: i64,
+    _t: PhantomData<T>,
 }
 
-/// A `u64` count between `lo` and `hi` (for seeds and other full-range values: `count` for bounded ones).
-pub(crate) fn wide(lo: u64, hi: u64) -> RangedU64ValueParser<u64> {
-    RangedU64ValueParser::<u64>::new().range(lo..=hi)
+/// A count between `lo` and `hi`.
+pub(crate) fn count<T>(lo: i64, hi: i64) -> Count<T> {
+    Count { lo, hi, _t: PhantomData }
+}
+
+/// A seed: 0 to 2^63 - 1, the integers a TOML file (a blob's twin) can hold.
+pub(crate) fn seed() -> Count<u64> {
+    count::<u64>(0, i64::MAX)
+}
+
+impl<T: TryFrom<i64> + Clone + Send + Sync + 'static> TypedValueParser for Count<T> {
+    type Value = T;
+
+    fn parse_ref(&self, cmd: &Command, arg: Option<&Arg>, value: &OsStr) -> Result<T, clap::Error> {
+        let text = value.to_string_lossy();
+        let name = arg.map_or_else(|| "the value".to_owned(), |a| format!("'{a}'"));
+        let range = format!("{}..={}", self.lo, self.hi);
+        let digits = text.strip_prefix('-').unwrap_or(&text);
+        let message = match text.trim().parse::<i64>() {
+            Ok(v) if (self.lo..=self.hi).contains(&v) => {
+                return T::try_from(v)
+                    .map_err(|_| clap::Error::raw(ErrorKind::ValueValidation, "out of range\n"));
+            }
+            Ok(v) => format!("{v} is not in {range}"),
+            Err(_) if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) => {
+                format!("{text} is not in {range}")
+            }
+            Err(_) => format!("`{text}` is not a whole number"),
+        };
+        let mut err = clap::Error::raw(
+            ErrorKind::ValueValidation,
+            format!("invalid value '{text}' for {name}: {message}\n"),
+        );
+        err = err.with_cmd(cmd);
+        Err(err)
+    }
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -45,22 +83,26 @@ pub(crate) struct DynamicsArgs {
     /// Integrator.
     #[arg(long, value_enum, default_value = "paper")]
     pub(crate) integrator: IntegratorArg,
-    /// Physics sub-steps per controller period (symplectic integrator).
-    #[arg(long, default_value_t = 10, allow_negative_numbers = true, value_parser = count::<u32>(1, i64::from(MAX_SUBSTEPS)))]
-    pub(crate) substeps: u32,
+    /// Physics sub-steps per controller period, for --integrator symplectic [default: 10].
+    #[arg(long, allow_negative_numbers = true, value_parser = count::<u32>(1, i64::from(MAX_SUBSTEPS)))]
+    pub(crate) substeps: Option<u32>,
     /// Target term of the control law.
     #[arg(long, value_enum, default_value = "linear")]
     pub(crate) target_term: TargetTermArg,
     /// Robot radius: robots closer than twice this are in contact.
-    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.5, allow_hyphen_values = true)]
     pub(crate) robot_radius: f64,
 }
 
 impl DynamicsArgs {
-    pub(crate) fn integrator(&self) -> Integrator {
-        match self.integrator {
-            IntegratorArg::Paper => Integrator::Paper,
-            IntegratorArg::Symplectic => Integrator::Symplectic { substeps: self.substeps },
+    /// The integrator; `--substeps` only goes with the symplectic one.
+    pub(crate) fn integrator(&self) -> anyhow::Result<Integrator> {
+        match (self.integrator, self.substeps) {
+            (IntegratorArg::Paper, None) => Ok(Integrator::Paper),
+            (IntegratorArg::Paper, Some(_)) => {
+                anyhow::bail!("--substeps applies to --integrator symplectic; the paper's update has none")
+            }
+            (IntegratorArg::Symplectic, s) => Ok(Integrator::Symplectic { substeps: s.unwrap_or(10) }),
         }
     }
 
@@ -81,14 +123,14 @@ pub(crate) struct RunArgs {
     /// Flock size n [default: the scenario's, or the rows of --initial-positions].
     #[arg(long, allow_negative_numbers = true, value_parser = count::<usize>(1, i64::from(MAX_AGENTS)))]
     pub(crate) agents: Option<usize>,
-    /// Seed of the random start positions.
-    #[arg(long, default_value_t = 1, value_parser = wide(0, u64::MAX))]
-    pub(crate) seed: u64,
+    /// Seed of the random start positions [default: 1].
+    #[arg(long, allow_negative_numbers = true, value_parser = seed(), conflicts_with = "initial_positions")]
+    pub(crate) seed: Option<u64>,
     /// Iterations Kd [default: the scenario's].
     #[arg(long, allow_negative_numbers = true, value_parser = count::<u32>(1, i64::from(MAX_STEPS)))]
     pub(crate) steps: Option<u32>,
     /// Controller period dt [default: the scenario's].
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub(crate) dt: Option<f64>,
     /// `paper` (the Table I row for the flock size), a gain blob, or a TOML gains file.
     #[arg(long, default_value = "paper")]
@@ -108,9 +150,9 @@ pub(crate) struct OutArgs {
     /// it and moved into place when complete).
     #[arg(long)]
     pub(crate) out: Option<PathBuf>,
-    /// Write every K-th step (and the last) to metrics.csv and trajectories.csv.
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = count::<u32>(1, i64::from(flocktune::limits::MAX_RECORD_EVERY)))]
-    pub(crate) record_every: u32,
+    /// Write every K-th step (and the last) to metrics.csv and trajectories.csv [default: 1].
+    #[arg(long, requires = "out", allow_negative_numbers = true, value_parser = count::<u32>(1, i64::from(flocktune::limits::MAX_RECORD_EVERY)))]
+    pub(crate) record_every: Option<u32>,
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     pub(crate) json: bool,

@@ -52,25 +52,34 @@ pub(crate) fn hil(args: HilArgs) -> Result<()> {
     let image = flashed_image(&args.image, &spec, dir.path())?;
     let links = boot(&image, args.mcu, &spec)?;
     let mut remote = HilRemote::new(links, Duration::from_millis(args.deadline_ms), args.retries);
+    let context = || {
+        let dir = args.out.out.as_deref().unwrap_or(Path::new("")).display().to_string();
+        format!("cannot write the run folder {dir} (it is built beside it, then moved)")
+    };
     let (outcome, writer) = match &folder {
         Some(staged) => {
             let mut writer = RunWriter::create(
                 staged.path(),
                 usize::from(spec.scenario.dimension),
                 true,
-                args.out.record_every,
-            )?;
-            (compare(&spec, &mut remote, &mut writer)?, Some(writer))
+                args.out.record_every.unwrap_or(1),
+            )
+            .with_context(context)?;
+            (compare(&spec, &mut remote, &mut writer).with_context(context)?, Some(writer))
         }
         None => (compare(&spec, &mut remote, &mut ())?, None),
     };
     let report = HilReport::new(&outcome, &remote, args.mcu);
     print_report(&report, &outcome, args.out.json)?;
     if let (Some(staged), Some(writer)) = (folder, writer) {
-        writer.finish(&outcome.hil, &spec.scenario)?;
-        let json = serde_json::to_string_pretty(&report)?;
-        write_atomic(&staged.path().join("hil.json"), json.as_bytes())?;
-        finish_run(staged.path(), args.out.gif, &report_section(&report, &args.image))?;
+        let finish = || -> Result<()> {
+            writer.finish(&outcome.hil, &spec.as_simulated())?;
+            let json = serde_json::to_string_pretty(&report)?;
+            write_atomic(&staged.path().join("hil.json"), json.as_bytes())?;
+            finish_run(staged.path(), args.out.gif, &report_section(&report, &args.image))?;
+            Ok(())
+        };
+        finish().with_context(context)?;
         staged.commit()?;
     }
     Ok(())
@@ -96,7 +105,7 @@ fn flashed_image(image: &Path, spec: &RunSpec, dir: &Path) -> Result<PathBuf> {
     };
     let elf = read_bounded(image, MAX_IMAGE_BYTES)?;
     let (elf, _) = flocktune::image::with_blob(elf, &encode(&record)?)
-        .with_context(|| format!("{} is not a flocktune firmware image", image.display()))?;
+        .with_context(|| format!("firmware image {}", image.display()))?;
     let path = dir.join("robot.elf");
     write_atomic(&path, &elf).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(path)

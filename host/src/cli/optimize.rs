@@ -6,7 +6,7 @@
 //! when complete, so a killed or failed run leaves an existing folder as
 //! it was, and `--resume` continues from the last finished generation.
 
-use super::args::{count, wide, DynamicsArgs};
+use super::args::{count, seed, DynamicsArgs};
 use anyhow::{bail, Context, Result};
 use flocktune::files::{check_replaceable, read_bounded, write_atomic, FolderKind, StagedDir};
 use flocktune::input::ScenarioSource;
@@ -19,7 +19,6 @@ use flocktune::optimize::checkpoint::{Checkpoint, Fingerprint};
 use flocktune::optimize::fitness::Problem;
 use flocktune::optimize::{derive_seed, Ga, GaConfig, GaError, GaState};
 use flocktune::output::optimization::{rejection_summary, write_optimization, Settings, SizeOutcome};
-use flocktune::sim::layout::random_layout;
 use flocktune::sim::RunSpec;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::Gains;
@@ -32,8 +31,9 @@ pub(crate) struct OptimizeArgs {
     /// Built-in scenario or TOML scenario file to tune on.
     #[arg(long, default_value = "paper-free")]
     scenario: ScenarioSource,
-    /// Flock sizes, comma-separated; each is tuned in turn.
-    #[arg(long, value_delimiter = ',', default_value = "45", allow_negative_numbers = true,
+    /// Flock sizes, comma-separated; each is tuned in turn [default: 45, the
+    /// paper's GA experiment, on a built-in scenario; a scenario file's `agents`].
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true,
           value_parser = count::<usize>(1, i64::from(MAX_AGENTS)))]
     agents: Vec<usize>,
     /// M: strings per generation.
@@ -49,22 +49,22 @@ pub(crate) struct OptimizeArgs {
     #[arg(long, allow_negative_numbers = true, value_parser = count::<u32>(1, i64::from(MAX_STEPS)))]
     steps: Option<u32>,
     /// Controller period dt [default: the scenario's].
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     dt: Option<f64>,
-    /// Seed of every random draw.
-    #[arg(long, default_value_t = 1, value_parser = wide(0, u64::MAX))]
+    /// Seed of every random draw (0 to 2^63 - 1).
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = seed())]
     seed: u64,
     /// S: seeded random start layouts each string is scored on (mean and worst F).
     #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_LAYOUTS as i64))]
     layouts: usize,
     /// Theta1: acceptance bound on the iteration difference e(k).
-    #[arg(long, default_value_t = Thresholds::default().iteration_difference, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = Thresholds::default().iteration_difference, allow_hyphen_values = true)]
     theta1: f64,
     /// Theta2: acceptance bound on the CoM distance to the target.
-    #[arg(long, default_value_t = Thresholds::default().com_distance, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = Thresholds::default().com_distance, allow_hyphen_values = true)]
     theta2: f64,
     /// Theta3: acceptance bound on the formation variance Tcf.
-    #[arg(long, default_value_t = Thresholds::default().formation_variance, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = Thresholds::default().formation_variance, allow_hyphen_values = true)]
     theta3: f64,
     /// Also reject strings whose runs put robots in contact or touch an obstacle.
     #[arg(long)]
@@ -97,7 +97,14 @@ struct Plan {
 }
 
 pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
+    let mut args = args;
     let scenario = args.scenario.load()?;
+    if args.agents.is_empty() {
+        args.agents = match args.scenario {
+            ScenarioSource::Builtin(_) => vec![45],
+            ScenarioSource::File(_) => vec![scenario.agents as usize],
+        };
+    }
     let thresholds = thresholds(&args)?;
     let config = GaConfig {
         population: args.population,
@@ -113,6 +120,9 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     for p in &mut plans {
         p.resumed = resumed_state(&checkpoints, p, &config, args.resume)?;
     }
+    // Made now, so that a folder that cannot be written fails before the work.
+    std::fs::create_dir_all(&checkpoints)
+        .with_context(|| format!("cannot create {}", checkpoints.display()))?;
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = args.threads {
         pool = pool.num_threads(n);
@@ -131,8 +141,12 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
         require_safe: args.require_safe,
     };
     write_folder(&args, &settings, &outcomes)?;
-    // The outputs are in place: the checkpoints are of no further use.
-    let _ = std::fs::remove_dir_all(&checkpoints);
+    // The outputs are in place: this run's checkpoints are of no further
+    // use (others, of flock sizes another run left, stay).
+    for r in &outcomes {
+        let _ = std::fs::remove_file(checkpoint_path(&checkpoints, r.agents));
+    }
+    let _ = std::fs::remove_dir(&checkpoints);
     println!("wrote {}", args.out.display());
     Ok(())
 }
@@ -176,16 +190,14 @@ fn plan(
         let template = RunSpec {
             steps: args.steps.unwrap_or(scenario.steps),
             dt: args.dt.unwrap_or(scenario.dt),
-            integrator: args.dynamics.integrator(),
+            integrator: args.dynamics.integrator()?,
             target_term: args.dynamics.target_term(),
             robot_radius: args.dynamics.robot_radius,
             ..RunSpec::new(scenario.clone(), params, gains, agents)
         };
         template.check().with_context(|| format!("{agents} robots"))?;
-        let layouts = (0..args.layouts as u64)
-            .map(|s| random_layout(scenario, agents, derive_seed(args.seed, agents, 1 + s)))
-            .collect();
-        let problem = Problem { template, layouts, thresholds, require_safe: args.require_safe };
+        let layout_seeds = (0..args.layouts as u64).map(|s| derive_seed(args.seed, agents, 1 + s)).collect();
+        let problem = Problem { template, layout_seeds, thresholds, require_safe: args.require_safe };
         Ga::new(config, &problem).with_context(|| format!("{agents} robots"))?;
         let t = &problem.template;
         let fingerprint = Fingerprint {
@@ -215,6 +227,13 @@ fn checkpoint_path(dir: &Path, agents: usize) -> PathBuf {
 fn resumed_state(dir: &Path, plan: &Plan, config: &GaConfig, resume: bool) -> Result<Option<GaState>> {
     let path = checkpoint_path(dir, plan.agents);
     if !path.exists() {
+        if resume {
+            eprintln!(
+                "note: no checkpoint for {} robots in {}: starting at generation 0",
+                plan.agents,
+                dir.display()
+            );
+        }
         return Ok(None);
     }
     if !resume {
@@ -268,6 +287,7 @@ fn tune(
     // resumed with the same flags: its checkpoint is of no use, so it goes.
     let give_up = |e: GaError| {
         let _ = std::fs::remove_file(checkpoint_path(dir, agents));
+        let _ = std::fs::remove_dir(dir);
         anyhow::Error::new(e).context(format!("{agents} robots: the GA stopped (its checkpoint is removed)"))
     };
     let mut state = match resumed {

@@ -4,10 +4,10 @@ use super::args::{OutArgs, RunArgs};
 use super::spec::build_spec;
 use anyhow::{Context, Result};
 use flocktune::files::{FolderKind, StagedDir};
+use flocktune::metrics::StepMetrics;
 use flocktune::metrics::Summary;
 use flocktune::output::folders::finish_run;
 use flocktune::output::rundata::RunWriter;
-use flocktune::metrics::StepMetrics;
 use flocktune::run::{run_observed, Observer};
 use flocktune::sim::{NoRemote, RunSpec, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -49,15 +49,21 @@ pub(crate) fn simulate(args: SimulateArgs) -> Result<()> {
 /// Runs `spec` into a staging folder beside `dir`, draws it, moves it into place.
 fn run_into_folder(spec: &RunSpec, dir: &std::path::Path, out: &OutArgs) -> Result<Summary> {
     let staged = StagedDir::begin(dir, FolderKind::Run)?;
-    let writer =
-        RunWriter::create(staged.path(), usize::from(spec.scenario.dimension), true, out.record_every)?;
+    let context =
+        || format!("cannot write the run folder {} (it is built beside it, then moved)", dir.display());
+    let writer = RunWriter::create(
+        staged.path(),
+        usize::from(spec.scenario.dimension),
+        true,
+        out.record_every.unwrap_or(1),
+    )
+    .with_context(context)?;
     let mut observer = Progress::new(spec, writer);
-    let summary = run_observed(spec, &mut NoRemote, &mut observer)?;
+    let summary = run_observed(spec, &mut NoRemote, &mut observer).with_context(context)?;
     observer.bar.finish_and_clear();
-    observer.inner.finish(&summary, &spec.scenario)?;
+    observer.inner.finish(&summary, &spec.as_simulated()).with_context(context)?;
     let started = std::time::Instant::now();
-    finish_run(staged.path(), out.gif, "")
-        .with_context(|| format!("cannot draw the figures of {}", dir.display()))?;
+    finish_run(staged.path(), out.gif, "").with_context(context)?;
     eprintln!("figures and report: {:.2} s", started.elapsed().as_secs_f64());
     staged.commit()?;
     Ok(summary)
@@ -105,9 +111,13 @@ pub(crate) fn summary_text(s: &Summary) -> String {
         s.target_term.name()
     );
     t += &format!("cost F (eq. 7)            {:.6}\n", s.cost_f);
-    let at = |k: usize| s.com_error.get(k).copied().unwrap_or(f64::NAN);
+    let at = |k: usize| s.com_error.get(k).map_or("-".to_owned(), |e| format!("{e:.4}"));
     let last = s.com_error.len().saturating_sub(1);
-    t += &format!("CoM error k=0 / 180 / end {:.4} / {:.4} / {:.4}\n", at(0), at(180), at(last));
+    t += &if last > 180 {
+        format!("CoM error k=0 / 180 / end {} / {} / {}\n", at(0), at(180), at(last))
+    } else {
+        format!("CoM error k=0 / end       {} / {}\n", at(0), at(last))
+    };
     t += &format!(
         "min pair distance         {}\n",
         s.min_pair_distance.map_or("no pair within r".into(), |d| format!("{d:.4}"))

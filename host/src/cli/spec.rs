@@ -38,9 +38,9 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
     let spec = RunSpec {
         steps: args.steps.unwrap_or(scenario.steps),
         dt: args.dt.unwrap_or(scenario.dt),
-        integrator: args.dynamics.integrator(),
+        integrator: args.dynamics.integrator()?,
         target_term: args.dynamics.target_term(),
-        seed: args.seed,
+        seed: args.seed.unwrap_or(1),
         initial_positions,
         robot_radius: args.dynamics.robot_radius,
         ..RunSpec::new(scenario, params, loaded.gains, agents)

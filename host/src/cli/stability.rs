@@ -8,14 +8,14 @@ use flocktune::stability;
 
 #[derive(clap::Args)]
 pub(crate) struct StabilityArgs {
-    /// Flock size whose Table I gains to analyse.
-    #[arg(long, default_value_t = 115, allow_negative_numbers = true, value_parser = count::<usize>(1, i64::from(MAX_AGENTS)))]
-    agents: usize,
+    /// Flock size whose Table I gains to analyse, with `--gains paper` [default: 115].
+    #[arg(long, allow_negative_numbers = true, value_parser = count::<usize>(1, i64::from(MAX_AGENTS)))]
+    agents: Option<usize>,
     /// `paper` or a gains file.
     #[arg(long, default_value = "paper")]
     gains: GainSource,
     /// Controller period dt.
-    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.02, allow_hyphen_values = true)]
     dt: f64,
     /// Physics sub-steps of the symplectic integrator.
     #[arg(long, default_value_t = 10, allow_negative_numbers = true, value_parser = count::<u32>(1, i64::from(MAX_SUBSTEPS)))]
@@ -29,7 +29,13 @@ pub(crate) fn stability_table(args: StabilityArgs) -> Result<()> {
     if !(args.dt.is_finite() && args.dt > 0.0 && args.dt <= MAX_DT) {
         bail!("--dt must be a positive finite number of at most {MAX_DT}");
     }
-    let loaded = args.gains.load(args.agents)?;
+    let agents = match (&args.gains, args.agents) {
+        (GainSource::File(path), Some(_)) => {
+            bail!("--agents picks a Table I row; it has no effect with --gains {}", path.display())
+        }
+        (_, agents) => agents.unwrap_or(115),
+    };
+    let loaded = args.gains.load(agents)?;
     let params = loaded.params.map_or(flocktune_shared::FlockParams::PAPER, |p| *p.get());
     let modes = stability::modes(loaded.gains.get(), &params, args.dt, args.substeps, args.neighbours);
     println!("dt = {}, symplectic sub-steps = {}; stable when rho < 1", args.dt, args.substeps);

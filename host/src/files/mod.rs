@@ -16,8 +16,21 @@ use std::io::{Read as _, Write as _};
 use std::path::{Path, PathBuf};
 
 /// Writes `bytes` to `path` atomically: to a temporary file in the same
-/// folder, flushed to disk, then renamed over `path`.
+/// folder, flushed to disk, then renamed over `path`. An existing `path`
+/// that is not a regular file (a link, a device, a pipe, a folder) is
+/// refused rather than replaced.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    if let Ok(meta) = std::fs::symlink_metadata(path) {
+        if !meta.file_type().is_file() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!(
+                    "{} exists and is not a regular file (a link, device, pipe or folder)",
+                    path.display()
+                ),
+            ));
+        }
+    }
     let tmp = temporary_path(path)?;
     let written = std::fs::File::create(&tmp).and_then(|mut f| {
         f.write_all(bytes)?;

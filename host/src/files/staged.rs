@@ -136,6 +136,34 @@ pub struct StagedDir {
     done: bool,
 }
 
+/// `target`, or the folder a symbolic link at `target` points to (so the
+/// link stays a link and its folder is the one written).
+fn resolved(target: &Path) -> PathBuf {
+    match std::fs::symlink_metadata(target) {
+        Ok(meta) if meta.file_type().is_symlink() => {
+            std::fs::canonicalize(target).unwrap_or_else(|_| target.to_owned())
+        }
+        _ => target.to_owned(),
+    }
+}
+
+/// The name of a hidden sibling of the folder `name`: `.NAME.SUFFIX`, with
+/// a long name shortened (and told apart by a hash of it) so the result
+/// stays within the 255 bytes file systems allow.
+fn sibling_name(name: &str, suffix: &str) -> String {
+    if name.len() <= 160 {
+        return format!(".{name}.{suffix}");
+    }
+    let mut cut = 160;
+    while !name.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    // FNV-1a: deterministic across runs, so a resumed run finds its checkpoints.
+    let hash =
+        name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
+    format!(".{}-{hash:016x}.{suffix}", &name[..cut])
+}
+
 /// The folder holding `target` and `target`'s name.
 fn split(target: &Path) -> Result<(PathBuf, String), FolderError> {
     let name = target
@@ -154,6 +182,7 @@ fn split(target: &Path) -> Result<(PathBuf, String), FolderError> {
 /// Checks that `target` is absent, or a folder that holds only what
 /// flocktune writes into a folder of `kind`.
 pub fn check_replaceable(target: &Path, kind: FolderKind) -> Result<(), FolderError> {
+    let target = &resolved(target);
     let meta = match std::fs::symlink_metadata(target) {
         Ok(m) => m,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
@@ -170,8 +199,37 @@ pub fn check_replaceable(target: &Path, kind: FolderKind) -> Result<(), FolderEr
         if !kind.owns(&name, is_dir) {
             return Err(FolderError::Foreign { target: target.to_owned(), entry: name });
         }
+        if kind == FolderKind::Optimization && is_dir {
+            check_runs(&entry.path())?;
+        }
     }
     Ok(())
+}
+
+/// An optimisation's `runs/` holds only run folders `N` and `N-table-i`.
+fn check_runs(runs: &Path) -> Result<(), FolderError> {
+    let entries = std::fs::read_dir(runs).map_err(io(format!("list {}", runs.display())))?;
+    for entry in entries {
+        let entry = entry.map_err(io(format!("list {}", runs.display())))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
+        if !is_dir || size_run_name(&name).is_none() {
+            return Err(FolderError::Foreign { target: runs.to_owned(), entry: name });
+        }
+        check_replaceable(&entry.path(), FolderKind::Run)?;
+    }
+    Ok(())
+}
+
+/// The flock size and Table I flag of a run folder's name under `runs/`:
+/// `N` or `N-table-i`, N a flock size written without sign or leading zeros.
+pub fn size_run_name(name: &str) -> Option<(usize, bool)> {
+    let (number, table_i) = match name.strip_suffix("-table-i") {
+        Some(n) => (n, true),
+        None => (name, false),
+    };
+    let agents: usize = number.parse().ok()?;
+    (agents.to_string() == number).then_some((agents, table_i))
 }
 
 impl StagedDir {
@@ -179,10 +237,11 @@ impl StagedDir {
     /// `target` may be replaced; staging folders of this target left by
     /// processes that no longer run are removed.
     pub fn begin(target: &Path, kind: FolderKind) -> Result<Self, FolderError> {
+        let target = &resolved(target);
         check_replaceable(target, kind)?;
         let (parent, name) = split(target)?;
         remove_stale(&parent, &name);
-        let staging = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+        let staging = parent.join(sibling_name(&name, &format!("tmp-{}", std::process::id())));
         if staging.exists() {
             std::fs::remove_dir_all(&staging).map_err(io(format!("clear {}", staging.display())))?;
         }
@@ -193,17 +252,18 @@ impl StagedDir {
     /// A hidden sibling of `target` for things that belong to it but not
     /// in it (an optimisation's checkpoints): `.NAME.{suffix}`.
     pub fn sibling(target: &Path, suffix: &str) -> Result<PathBuf, FolderError> {
-        let (parent, name) = split(target)?;
-        Ok(parent.join(format!(".{name}.{suffix}")))
+        let (parent, name) = split(&resolved(target))?;
+        Ok(parent.join(sibling_name(&name, suffix)))
     }
 
     /// A staging folder that starts as a copy of the existing folder
     /// `target` (hard links where the file system allows, so large data
     /// files are not copied; files are replaced, never written in place).
     pub fn copy_of(target: &Path, kind: FolderKind) -> Result<Self, FolderError> {
+        let target = &resolved(target);
         let (parent, name) = split(target)?;
         remove_stale(&parent, &name);
-        let staging = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+        let staging = parent.join(sibling_name(&name, &format!("tmp-{}", std::process::id())));
         if staging.exists() {
             std::fs::remove_dir_all(&staging).map_err(io(format!("clear {}", staging.display())))?;
         }
@@ -242,7 +302,7 @@ impl StagedDir {
             return Ok(());
         }
         let (parent, name) = split(&self.target)?;
-        let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+        let old = parent.join(sibling_name(&name, &format!("old-{}", std::process::id())));
         std::fs::rename(&self.target, &old).map_err(io(format!("move {} aside", self.target.display())))?;
         if let Err(e) = std::fs::rename(&self.staging, &self.target) {
             let _ = std::fs::rename(&old, &self.target);
@@ -294,11 +354,12 @@ fn remove_stale(parent: &Path, name: &str) {
     if !Path::new("/proc/self").exists() {
         return;
     }
-    let prefix = format!(".{name}.tmp-");
+    let marker = sibling_name(name, "tmp-0");
+    let prefix = &marker[..marker.len() - 1];
     let Ok(entries) = std::fs::read_dir(parent) else { return };
     for entry in entries.flatten() {
         let file = entry.file_name().to_string_lossy().into_owned();
-        let Some(pid) = file.strip_prefix(&prefix).and_then(|p| p.parse::<u32>().ok()) else { continue };
+        let Some(pid) = file.strip_prefix(prefix).and_then(|p| p.parse::<u32>().ok()) else { continue };
         if pid != std::process::id() && !Path::new("/proc").join(pid.to_string()).exists() {
             let _ = std::fs::remove_dir_all(entry.path());
         }

@@ -72,6 +72,8 @@ impl std::error::Error for PositionsError {}
 /// );
 /// ```
 pub fn parse_positions(text: &str, dimension: usize) -> Result<Layout, PositionsError> {
+    // Spreadsheets often start their CSV files with a byte-order mark.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut rows = Vec::new();
     for (k, line) in text.lines().enumerate() {
         let (line_no, line) = (k + 1, line.trim());

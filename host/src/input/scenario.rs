@@ -67,6 +67,18 @@ pub enum ScenarioFileError {
     },
     /// The name is longer than [`MAX_NAME_LEN`] bytes.
     NameTooLong(usize),
+    /// An obstacle is not exactly one shape (`sphere = {...}` or `wall = {...}`).
+    ObstacleShape {
+        /// The obstacle (0-based, in file order).
+        index: usize,
+        /// The keys it has.
+        keys: String,
+    },
+    /// The target is not exactly one path table (`[target.sine]`, ...).
+    TargetPath {
+        /// The tables and keys `target` has.
+        keys: String,
+    },
     /// A point has more than three coordinates.
     PointTooLong {
         /// Where, as a TOML key path.
@@ -88,6 +100,18 @@ impl fmt::Display for ScenarioFileError {
             Self::NameTooLong(n) => {
                 write!(f, "the name is {n} bytes long; at most {MAX_NAME_LEN} are allowed")
             }
+            Self::ObstacleShape { index, keys } => write!(
+                f,
+                "obstacle {index} has {}: an obstacle is exactly one of `sphere = {{ centre, radius }}` and \
+                 `wall = {{ point, normal }}`",
+                if keys.is_empty() { "no keys".to_owned() } else { format!("the keys {keys}") }
+            ),
+            Self::TargetPath { keys } => write!(
+                f,
+                "target has {}: a target is exactly one of [target.sine], [target.line], [target.circle] and \
+                 [target.waypoints]",
+                if keys.is_empty() { "no path".to_owned() } else { format!("the keys {keys}") }
+            ),
             Self::PointTooLong { key, found } => {
                 write!(f, "`{key}` has {found} coordinates; points have 2 or 3")
             }
@@ -126,6 +150,7 @@ fn check_sizes(table: &toml::Table) -> Result<(), ScenarioFileError> {
             });
         }
     }
+    check_one_of(table)?;
     let points = table.get("target").and_then(|t| t.get("waypoints")).and_then(|w| w.get("points"));
     if let Some(toml::Value::Array(points)) = points {
         if points.len() > MAX_WAYPOINTS {
@@ -137,6 +162,33 @@ fn check_sizes(table: &toml::Table) -> Result<(), ScenarioFileError> {
         }
     }
     check_points(&toml::Value::Table(table.clone()), &mut String::new())
+}
+
+/// `a`, `b` of a TOML table's keys, for a message.
+fn key_list(t: &toml::Table) -> String {
+    t.keys().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")
+}
+
+/// Every obstacle is one shape and the target one path, so that serde's
+/// "wanted exactly 1 element" becomes a message naming what is there.
+fn check_one_of(table: &toml::Table) -> Result<(), ScenarioFileError> {
+    if let Some(toml::Value::Array(obstacles)) = table.get("obstacles") {
+        for (index, o) in obstacles.iter().enumerate() {
+            if let toml::Value::Table(t) = o {
+                let shapes = t.keys().filter(|k| *k == "sphere" || *k == "wall").count();
+                if shapes != 1 || t.len() != 1 {
+                    return Err(ScenarioFileError::ObstacleShape { index, keys: key_list(t) });
+                }
+            }
+        }
+    }
+    if let Some(toml::Value::Table(t)) = table.get("target") {
+        let paths = ["sine", "line", "circle", "waypoints"];
+        if t.len() != 1 || !t.keys().all(|k| paths.contains(&k.as_str())) {
+            return Err(ScenarioFileError::TargetPath { keys: key_list(t) });
+        }
+    }
+    Ok(())
 }
 
 /// Every array of numbers (a point) has at most three entries.

@@ -173,6 +173,12 @@ pub enum Warning {
         /// The pairs.
         pairs: usize,
     },
+    /// More distinct pairs were in contact than a run tracks: the contact
+    /// counts are lower bounds.
+    ContactsTruncated {
+        /// Pairs tracked.
+        tracked: usize,
+    },
     /// Robots started overlapping an obstacle.
     StartedInObstacles {
         /// The robots.
@@ -210,6 +216,10 @@ impl fmt::Display for Warning {
             Self::StartedInContact { pairs } => write!(
                 f,
                 "{pairs} pairs of robots start in contact (closer than 2 x robot radius); they count as collisions"
+            ),
+            Self::ContactsTruncated { tracked } => write!(
+                f,
+                "more than {tracked} distinct pairs of robots were in contact; the contact counts are lower bounds"
             ),
             Self::StartedInObstacles { robots: 1 } => {
                 f.write_str("1 robot starts overlapping an obstacle; it counts as an obstacle contact")

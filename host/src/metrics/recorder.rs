@@ -3,9 +3,10 @@
 
 use super::cost::CostIntegral;
 use super::{StepMetrics, Summary, Warning};
+use crate::limits::MAX_TRACKED_CONTACTS;
 use crate::sim::target::WorldVector;
 use crate::sim::{RunSpec, Simulation};
-use std::collections::BTreeSet;
+use std::collections::HashSet;
 
 /// Reusable scratch space for measuring a step in O(n + |E|).
 struct Measurement {
@@ -67,8 +68,11 @@ pub struct Recorder {
     summary: Summary,
     cost: CostIntegral,
     scratch: Measurement,
-    collided: BTreeSet<(u32, u32)>,
-    collided_at_start: BTreeSet<(u32, u32)>,
+    /// Distinct pairs in contact so far (i << 32 | j), at most MAX_TRACKED_CONTACTS.
+    collided: HashSet<u64>,
+    collided_at_start: HashSet<u64>,
+    /// Whether a pair in contact was not tracked for lack of room.
+    contacts_truncated: bool,
     hit_obstacle: Vec<bool>,
     collision_range: f64,
     range: f64,
@@ -113,8 +117,9 @@ impl Recorder {
             },
             cost: CostIntegral::new(spec.dt),
             scratch: Measurement::new(spec.agents),
-            collided: BTreeSet::new(),
-            collided_at_start: BTreeSet::new(),
+            collided: HashSet::new(),
+            collided_at_start: HashSet::new(),
+            contacts_truncated: false,
             hit_obstacle: vec![false; spec.agents],
             collision_range: 2.0 * spec.robot_radius,
             range: f64::from(spec.params.get().r),
@@ -164,6 +169,7 @@ impl Recorder {
         let mut p = Pairs { edges: 0, sum: 0.0, sum2: 0.0, min: None, colliding: 0, components: q.len() };
         let (scratch, collided, at_start) =
             (&mut self.scratch, &mut self.collided, &mut self.collided_at_start);
+        let truncated = &mut self.contacts_truncated;
         let collision_range = self.collision_range;
         sim.grid().for_each_pair_within(q, self.range, |i, j, dist| {
             p.edges += 1;
@@ -172,10 +178,14 @@ impl Recorder {
             p.min = Some(p.min.map_or(dist, |m: f64| m.min(dist)));
             if dist < collision_range {
                 p.colliding += 1;
-                let pair = (i as u32, j as u32);
-                collided.insert(pair);
-                if step == 0 {
-                    at_start.insert(pair);
+                let pair = (i as u64) << 32 | j as u64;
+                if collided.len() < MAX_TRACKED_CONTACTS || collided.contains(&pair) {
+                    collided.insert(pair);
+                    if step == 0 {
+                        at_start.insert(pair);
+                    }
+                } else {
+                    *truncated = true;
                 }
             }
             if scratch.union(i as u32, j as u32) {
@@ -250,6 +260,9 @@ impl Recorder {
         s.non_finite_controls = sim.zeroed_controls();
         let controls = s.agents as u64 * u64::from(sim.step_index().max(1));
         s.warnings = warnings(s, controls);
+        if self.contacts_truncated {
+            s.warnings.push(Warning::ContactsTruncated { tracked: MAX_TRACKED_CONTACTS });
+        }
         self.summary
     }
 }

@@ -4,7 +4,6 @@
 use super::operators::GeneticString;
 use crate::metrics::{Convergence, Summary, Thresholds};
 use crate::run::{run_observed, RunError};
-use crate::sim::layout::Layout;
 use crate::sim::{NoRemote, RunSpec, SpecError};
 use flocktune_shared::{Gains, ValidGains};
 use serde::{Deserialize, Serialize};
@@ -92,8 +91,10 @@ pub struct Evaluation {
 pub struct Problem {
     /// Scenario, flock size, steps, dt, integrator, ...; gains and start are replaced.
     pub template: RunSpec,
-    /// Start positions, one set per layout.
-    pub layouts: Vec<Layout>,
+    /// The seeds of the random start layouts, one per layout: each run
+    /// draws its start from its seed (`sim::layout::random_layout`), so no
+    /// layout is kept in memory between runs.
+    pub layout_seeds: Vec<u64>,
     /// The acceptance thresholds.
     pub thresholds: Thresholds,
     /// Reject strings whose runs put robots in contact or touch an obstacle.
@@ -134,7 +135,8 @@ impl Problem {
     /// The template run with `gains` from start layout `layout`: the run
     /// [`Problem::run_one`] scores for that layout.
     pub fn spec(&self, gains: ValidGains, layout: usize) -> RunSpec {
-        RunSpec { gains, initial_positions: self.layouts.get(layout).cloned(), ..self.template.clone() }
+        let seed = self.layout_seeds.get(layout).copied().unwrap_or(self.template.seed);
+        RunSpec { gains, seed, initial_positions: None, ..self.template.clone() }
     }
 
     /// Combines the per-layout results of one string (in layout order).
@@ -158,8 +160,12 @@ mod tests {
         let params = scenario.params.validate().unwrap();
         let gains = Gains::paper(20).unwrap();
         let template = RunSpec { steps: 0, ..RunSpec::new(scenario, params, gains.validate().unwrap(), 20) };
-        let problem =
-            Problem { template, layouts: vec![], thresholds: Thresholds::default(), require_safe: false };
+        let problem = Problem {
+            template,
+            layout_seeds: vec![],
+            thresholds: Thresholds::default(),
+            require_safe: false,
+        };
         assert_eq!(problem.run_one(&gains.to_array(), 0), Err(SpecError::NoSteps));
         // Gains the validation refuses are a verdict on the string.
         let bad = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0];

@@ -259,7 +259,7 @@ impl<'a> Ga<'a> {
     /// A GA, after checking its counts.
     pub fn new(config: &'a GaConfig, problem: &'a Problem) -> Result<Self, GaError> {
         config.check()?;
-        match problem.layouts.len() {
+        match problem.layout_seeds.len() {
             0 => return Err(GaError::NoLayouts),
             s if s > MAX_LAYOUTS => return Err(GaError::TooManyLayouts(s)),
             _ => {}
@@ -270,8 +270,10 @@ impl<'a> Ga<'a> {
         problem.template.check().map_err(GaError::Spec)?;
         if problem.require_safe {
             let contact = 2.0 * problem.template.robot_radius;
-            for (layout, rows) in problem.layouts.iter().enumerate() {
-                let pairs = crate::sim::layout::pairs_closer_than(rows, contact);
+            let t = &problem.template;
+            for (layout, &seed) in problem.layout_seeds.iter().enumerate() {
+                let rows = crate::sim::layout::random_layout(&t.scenario, t.agents, seed);
+                let pairs = crate::sim::layout::pairs_closer_than(&rows, contact);
                 if pairs > 0 {
                     return Err(GaError::LayoutInContact { layout, pairs });
                 }
@@ -307,7 +309,7 @@ impl<'a> Ga<'a> {
 
     /// Simulates every string on every layout, in parallel, results in order.
     pub fn evaluate(&self, strings: &[GeneticString]) -> Result<Vec<Evaluation>, GaError> {
-        let layouts = self.problem.layouts.len();
+        let layouts = self.problem.layout_seeds.len();
         let runs: Vec<_> = (0..strings.len() * layouts)
             .into_par_iter()
             .map(|i| self.problem.run_one(&strings[i / layouts], i % layouts))

@@ -62,11 +62,7 @@ pub fn size_runs(out: &Path) -> Result<Vec<SizeRun>, FigureError> {
     let mut found = Vec::new();
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        let (number, table_i) = match name.strip_suffix("-table-i") {
-            Some(n) => (n.to_owned(), true),
-            None => (name.clone(), false),
-        };
-        if let Ok(agents) = number.parse::<usize>() {
+        if let Some((agents, table_i)) = crate::files::staged::size_run_name(&name) {
             found.push(SizeRun { agents, table_i, dir: entry.path() });
         }
     }

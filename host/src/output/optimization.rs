@@ -217,7 +217,7 @@ fn write_replays(dir: &Path, r: &SizeOutcome) -> Result<(), OutputError> {
             RunError::Spec(e) => OutputError::Replay(e),
             RunError::Observer(e) => OutputError::Data(e),
         })?;
-        writer.finish(&summary, &spec.scenario).map_err(OutputError::Data)?;
+        writer.finish(&summary, &spec.as_simulated()).map_err(OutputError::Data)?;
     }
     Ok(())
 }

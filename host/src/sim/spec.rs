@@ -157,6 +157,18 @@ impl RunSpec {
         }
     }
 
+    /// The scenario as this run simulates it: its flock size, steps, dt and
+    /// flocking parameters replaced by the run's (what `scenario.json` records).
+    pub fn as_simulated(&self) -> Scenario {
+        Scenario {
+            agents: u32::try_from(self.agents).unwrap_or(u32::MAX),
+            steps: self.steps,
+            dt: self.dt,
+            params: *self.params.get(),
+            ..self.scenario.clone()
+        }
+    }
+
     /// Checks what the scenario's own validation does not cover, before
     /// anything is allocated: counts, dt, radius, sub-steps, the start
     /// positions, and that the target stays within the coordinate bound.

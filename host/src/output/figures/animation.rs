@@ -7,7 +7,7 @@
 //! cheaper than quantising every frame on its own.
 
 use super::charts::draw_obstacles;
-use super::geometry::{edges, View};
+use super::geometry::{edges, xy, View};
 use super::{register_font, FigureError, FONT_FAMILY, PALETTE};
 use crate::output::rundata::RunData;
 use plotters::prelude::*;
@@ -34,7 +34,6 @@ fn draw_frame(
     positions: &[[f64; 3]],
     rgb: &mut [u8],
 ) -> Result<(), FigureError> {
-    let xy = |p: &[f64; 3]| (p[0], p[1]);
     let root = BitMapBackend::with_buffer(rgb, GIF_SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(draw_error)?;
     let mut chart = ChartBuilder::on(&root)
@@ -100,7 +99,6 @@ type Positions = Vec<[f64; 3]>;
 /// The view holding every robot and the target over the run, and the
 /// robots at the first and last steps (one pass over `trajectories.csv`).
 fn survey(run: &RunData) -> Result<(View, Positions, Positions), FigureError> {
-    let xy = |p: &[f64; 3]| (p[0], p[1]);
     let (w, h) = GIF_SIZE;
     let last = run.metrics.len() - 1;
     let (mut lo, mut hi) = ((f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY));

@@ -1,12 +1,14 @@
 //! The figures of a run and of an optimisation.
 
-use super::geometry::{edges, outline, Outline, View};
+use super::geometry::{edges, on_chart, outline, xy, Outline, View};
 use super::{DrawResult, Figure, FONT_FAMILY, OBSTACLE_COLOUR, PALETTE, REFERENCE_COLOUR};
 use crate::output::rundata::{DataError, HistoryRow, MetricRow, RunData};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ops::Range;
+
+pub use super::geometry::PLOT_LIMIT;
 
 /// Width and height of the line charts.
 pub const CHART_SIZE: (u32, u32) = (1000, 600);
@@ -17,10 +19,12 @@ fn colour(k: usize) -> RGBColor {
     PALETTE[k % PALETTE.len()]
 }
 
-/// `lo..hi` of finite values, padded; `0..1` without any.
+/// `lo..hi` of finite values, padded; `0..1` without any. Values beyond
+/// [`PLOT_LIMIT`] in magnitude (a run gone astray) are drawn at that limit,
+/// so the axis stays one plotters can divide.
 fn range(values: impl Iterator<Item = f64>, include_zero: bool) -> Range<f64> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in values.filter(|v| v.is_finite()) {
+    for v in values.filter(|v| v.is_finite()).map(|v| v.clamp(-PLOT_LIMIT, PLOT_LIMIT)) {
         (lo, hi) = (lo.min(v), hi.max(v));
     }
     if lo > hi {
@@ -116,14 +120,14 @@ impl Figure for FitnessChart<'_> {
             let c = colour(k);
             chart
                 .draw_series(LineSeries::new(
-                    rows.iter().map(|h| (f64::from(h.generation), h.best)),
+                    rows.iter().map(|h| (f64::from(h.generation), on_chart(h.best))),
                     c.stroke_width(3),
                 ))?
                 .label(format!("{n} robots: best"))
                 .legend(legend_line(c));
             chart
                 .draw_series(DashedLineSeries::new(
-                    rows.iter().map(|h| (f64::from(h.generation), h.mean)),
+                    rows.iter().map(|h| (f64::from(h.generation), on_chart(h.mean))),
                     8,
                     6,
                     c.stroke_width(2),
@@ -176,7 +180,7 @@ impl Figure for ComErrorChart<'_> {
             .draw()?;
         for s in &self.series {
             let c = colour(s.colour);
-            let points = s.metrics.iter().map(|m| (f64::from(m.step), m.com_error));
+            let points = s.metrics.iter().map(|m| (f64::from(m.step), on_chart(m.com_error)));
             if s.dashed {
                 chart
                     .draw_series(DashedLineSeries::new(points, 8, 6, c.stroke_width(2)))?
@@ -264,7 +268,6 @@ impl Figure for SnapshotChart<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
         let run = self.run;
-        let xy = |p: &[f64; 3]| (p[0], p[1]);
         let snaps = self.snapshot_steps();
         let robots = self.positions.iter().flat_map(|p| p.iter().map(xy));
         let paths = run.metrics.iter().flat_map(|m| [xy(&m.com), xy(&m.target)]);
@@ -348,6 +351,7 @@ fn distance_panel<DB: DrawingBackend>(
         .label_style((FONT_FAMILY, 16))
         .draw()?;
     let (label, c, points) = series;
+    let points: Vec<(f64, f64)> = points.into_iter().map(|(x, y)| (x, on_chart(y))).collect();
     chart.draw_series(LineSeries::new(points, c.stroke_width(3)))?.label(label).legend(legend_line(c));
     for (label, c, at) in references {
         let c = *c;

@@ -2,6 +2,20 @@
 
 use flocktune_shared::scenario::Obstacle;
 
+/// The largest magnitude a figure's axis reaches: values beyond it (only a
+/// run gone astray has them) are drawn at the edge.
+pub const PLOT_LIMIT: f64 = 1e12;
+
+/// A value as drawn: within [`PLOT_LIMIT`] in magnitude.
+pub fn on_chart(v: f64) -> f64 {
+    v.clamp(-PLOT_LIMIT, PLOT_LIMIT)
+}
+
+/// A point's x and y as drawn.
+pub fn xy(p: &[f64; 3]) -> (f64, f64) {
+    (on_chart(p[0]), on_chart(p[1]))
+}
+
 /// An axis-aligned view of the x-y plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct View {
@@ -22,7 +36,10 @@ impl View {
     pub fn around(points: impl Iterator<Item = (f64, f64)>, pad: f64, (w, h): (u32, u32)) -> Self {
         let (mut x0, mut x1, mut y0, mut y1) =
             (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-        for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        let clamp = |v: f64| v.clamp(-PLOT_LIMIT, PLOT_LIMIT);
+        for (x, y) in
+            points.filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| (clamp(x), clamp(y)))
+        {
             (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
         }
         if x0 > x1 {

@@ -383,7 +383,7 @@ mod tests {
         let mut writer = RunWriter::create(dir.path(), 2, true, every).unwrap();
         let again = run_observed(&spec, &mut NoRemote, &mut writer).unwrap();
         assert_eq!(again.cost_f.to_bits(), summary.cost_f.to_bits());
-        writer.finish(&summary, &spec.scenario).unwrap();
+        writer.finish(&summary, &spec.as_simulated()).unwrap();
         (spec, recording, summary, dir)
     }
 
@@ -391,7 +391,7 @@ mod tests {
     fn a_written_run_reads_back_as_it_was() {
         let (spec, recording, summary, dir) = written(30, 1);
         let back = RunData::load(dir.path()).unwrap();
-        assert_eq!(back.scenario, spec.scenario);
+        assert_eq!(back.scenario, spec.as_simulated());
         assert_eq!(back.summary.cost_f, summary.cost_f);
         assert_eq!(back.metrics.len(), 31);
         for (m, o) in back.metrics.iter().zip(&recording.steps) {
