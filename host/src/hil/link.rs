@@ -34,6 +34,9 @@ pub const QEMU_MACHINE: [&str; 10] = [
     "enable=on,target=native",
 ];
 
+/// Longest boot line read from an image, bytes.
+const MAX_BOOT_LINE: u64 = 4096;
+
 /// Why a link or an exchange failed.
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
@@ -128,7 +131,8 @@ impl QemuLink {
         std::thread::spawn(move || {
             let mut reader = BufReader::new(stdout);
             let mut line = String::new();
-            if reader.read_line(&mut line).unwrap_or(0) == 0 {
+            // A boot line is short: an image that sends no newline cannot make it grow.
+            if (&mut reader).take(MAX_BOOT_LINE).read_line(&mut line).unwrap_or(0) == 0 {
                 return;
             }
             let _ = boot_tx.send(line.trim_end().to_owned());
