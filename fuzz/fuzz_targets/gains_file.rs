@@ -41,12 +41,10 @@ fn check_twin(text: &str) {
     let len = encode(valid.record(), &mut slot).expect("an accepted twin's record encodes");
     let back = decode(&slot[..len]).expect("an accepted twin's blob decodes");
     assert!(same(back.record(), valid.record()), "{:?} decoded as {:?}", valid.record(), back.record());
-    // `to_toml` writes an infinite fitness as unknown (omitted), read back as NaN.
-    if valid.record().fitness.is_finite() || valid.record().fitness.is_nan() {
-        let written = GainTwin::of(valid.record()).to_toml("x.blob");
-        let again = parse_twin(&written).unwrap_or_else(|e| panic!("written twin refused: {e}\n{written}"));
-        assert!(same(again.record(), valid.record()), "written as\n{written}");
-    }
+    // A record's fitness is unknown (NaN, written as no `fitness` key) or finite.
+    let written = GainTwin::of(valid.record()).to_toml("x.blob");
+    let again = parse_twin(&written).unwrap_or_else(|e| panic!("written twin refused: {e}\n{written}"));
+    assert!(same(again.record(), valid.record()), "written as\n{written}");
 }
 
 fuzz_target!(|data: &[u8]| {

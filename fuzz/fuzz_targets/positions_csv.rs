@@ -13,7 +13,9 @@ fuzz_target!(|data: &[u8]| {
     let dimension = 2 + usize::from(first & 1);
     let Ok(text) = std::str::from_utf8(rest) else { return };
     let Ok(rows) = parse_positions(text, dimension) else { return };
-    let lines = text.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('#')).count();
+    // A leading byte-order mark (as spreadsheets write) is not part of the first line.
+    let body = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let lines = body.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('#')).count();
     assert_eq!(rows.len(), lines, "one row per position line");
     assert!(!rows.is_empty() && rows.len() <= MAX_AGENTS as usize);
     for row in &rows {
