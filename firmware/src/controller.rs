@@ -42,6 +42,8 @@ pub struct Control<const D: usize> {
     pub dropped_neighbours: u16,
     /// Obstacles in range that did not fit the buffer this step.
     pub dropped_obstacles: u16,
+    /// Whether u was scaled back to the robot's acceleration limit.
+    pub saturated: bool,
 }
 
 /// The flocking controller of one robot, with room for `N` neighbours and
@@ -174,6 +176,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
             status: Status::Ok,
             dropped_neighbours: self.dropped_neighbours,
             dropped_obstacles: self.dropped_obstacles,
+            saturated: false,
         };
         if self.non_finite || !(finite(&target.q) && finite(&target.p)) {
             out.status = Status::NonFiniteInput;
@@ -206,7 +209,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
             - gamma.position * g.c1t
             - gamma.velocity * g.c2t;
         if finite(&u) {
-            out.u = u;
+            (out.u, out.saturated) = limit_norm(u, law.max_accel);
         } else {
             out.status = Status::Overflow;
         }
@@ -237,4 +240,22 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     pub const fn total_dropped_obstacles(&self) -> u32 {
         self.total_dropped_obstacles
     }
+}
+
+/// u scaled back to norm `limit` if it is longer (rule R1), and whether it was.
+///
+/// The norm of the result is `limit` to within a few ulps (the square root
+/// is micromath's refined by Newton steps, [`crate::math::inv_sqrt`]).
+#[inline]
+pub fn limit_norm<const D: usize>(u: Vector<D>, limit: f32) -> (Vector<D>, bool) {
+    let n2 = u.norm_squared();
+    if n2 <= limit * limit {
+        return (u, false);
+    }
+    if n2.is_finite() {
+        return (u * (limit * crate::math::inv_sqrt(n2)), true);
+    }
+    // ||u||^2 overflows f32: scale by the largest component first (finite, non-zero).
+    let v = u / u.amax();
+    (v * (limit * crate::math::inv_sqrt(v.norm_squared())), true)
 }

@@ -3,7 +3,7 @@
 
 use crate::action::{AlphaAction, BetaAction};
 use crate::TargetTerm;
-use flocktune_shared::{FlockParams, Gains, ValidGains, ValidParams};
+use flocktune_shared::{FlockParams, Gains, ValidGains, ValidParams, ValidRobot};
 
 /// Everything the controller needs besides what the robot senses.
 ///
@@ -22,6 +22,8 @@ pub struct ControlLaw {
     pub(crate) alpha: AlphaAction<f32>,
     /// phi_beta and b_ik.
     pub(crate) beta: BetaAction<f32>,
+    /// The robot's acceleration limit (infinity for none), rule R1.
+    pub(crate) max_accel: f32,
 }
 
 impl ControlLaw {
@@ -47,7 +49,33 @@ impl ControlLaw {
             r_obs2: params.r_obs * params.r_obs,
             alpha: AlphaAction::new(&params),
             beta: BetaAction::new(&params),
+            max_accel: f32::INFINITY,
         }
+    }
+
+    /// The law with its command limited to `robot`'s acceleration limit, as
+    /// on-board code must (rule R1): a u_i longer than it is scaled back to
+    /// it, direction kept. Without a limit the law is unchanged.
+    ///
+    /// ```
+    /// use flocktune_firmware::{ControlLaw, TargetTerm};
+    /// use flocktune_shared::{FlockParams, Gains, RobotModel};
+    /// let robot = RobotModel { max_accel: Some(3.0), ..RobotModel::PAPER }.validate().unwrap();
+    /// let law = ControlLaw::new(
+    ///     FlockParams::PAPER.validate().unwrap(),
+    ///     Gains::paper(20).unwrap().validate().unwrap(),
+    ///     TargetTerm::Linear,
+    /// )
+    /// .for_robot(robot);
+    /// assert_eq!(law.max_accel(), Some(3.0));
+    /// ```
+    pub fn for_robot(self, robot: ValidRobot) -> Self {
+        Self { max_accel: robot.get().max_accel.unwrap_or(f32::INFINITY), ..self }
+    }
+
+    /// The acceleration limit the law enforces, if any.
+    pub fn max_accel(&self) -> Option<f32> {
+        self.max_accel.is_finite().then_some(self.max_accel)
     }
 
     /// The flocking parameters.

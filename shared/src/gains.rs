@@ -77,16 +77,19 @@ impl Gains {
 
     /// Checks the gains once and returns a value the controller trusts.
     ///
-    /// Rules: every gain finite, strictly positive and at most [`Gains::MAX`], and the paper's
-    /// ordering c_alpha < c_t < c_beta for both the position gains (c1) and
-    /// the velocity gains (c2).
+    /// Rules: every gain finite, strictly positive and at most [`Gains::MAX`]:
+    /// what makes the control law's sums meaningful. The paper's ordering
+    /// c_alpha < c_t < c_beta is a heuristic of its genetic algorithm, not a
+    /// property of the law, and is the optimiser's to impose
+    /// ([`Gains::is_paper_ordered`]).
     ///
     /// ```
     /// use flocktune_shared::{GainField, Gains, GainsError};
     /// let g = Gains::paper(20).unwrap();
     /// assert!(g.validate().is_ok());
-    /// let bad = Gains { c1t: 1000.0, ..g };
-    /// assert_eq!(bad.validate(), Err(GainsError::Unordered(GainField::C1t)));
+    /// // Outside the paper's ordering, yet a valid gain set.
+    /// assert!(Gains { c1a: 200.0, ..g }.validate().is_ok());
+    /// assert_eq!(Gains { c1t: 0.0, ..g }.validate(), Err(GainsError::NotPositive(GainField::C1t)));
     /// ```
     pub fn validate(self) -> Result<ValidGains, GainsError> {
         use GainField as F;
@@ -109,13 +112,21 @@ impl Gains {
                 return Err(GainsError::TooLarge(field));
             }
         }
-        if !(self.c1a < self.c1t && self.c1t < self.c1b) {
-            return Err(GainsError::Unordered(F::C1t));
-        }
-        if !(self.c2a < self.c2t && self.c2t < self.c2b) {
-            return Err(GainsError::Unordered(F::C2t));
-        }
         Ok(ValidGains(self))
+    }
+
+    /// Whether the gains keep the paper's ordering c_alpha < c_t < c_beta,
+    /// for the position gains (c1) and for the velocity gains (c2), which
+    /// its genetic algorithm imposes on every string (rule G1).
+    ///
+    /// ```
+    /// use flocktune_shared::Gains;
+    /// let g = Gains::paper(45).unwrap();
+    /// assert!(g.is_paper_ordered());
+    /// assert!(!Gains { c1a: 200.0, ..g }.is_paper_ordered());
+    /// ```
+    pub fn is_paper_ordered(&self) -> bool {
+        self.c1a < self.c1t && self.c1t < self.c1b && self.c2a < self.c2t && self.c2t < self.c2b
     }
 }
 
@@ -171,9 +182,6 @@ pub enum GainsError {
     NotPositive(GainField),
     /// The gain exceeds [`Gains::MAX`].
     TooLarge(GainField),
-    /// The ordering c_alpha < c_t < c_beta fails for the position gains
-    /// (reported as `c1t`) or the velocity gains (reported as `c2t`).
-    Unordered(GainField),
 }
 
 impl fmt::Display for GainsError {
@@ -183,12 +191,6 @@ impl fmt::Display for GainsError {
             Self::NotPositive(g) => write!(f, "gain `{}` must be positive", g.name()),
             Self::TooLarge(g) => {
                 write!(f, "gain `{}` exceeds the largest allowed gain {MAX_GAIN}", g.name())
-            }
-            Self::Unordered(GainField::C2t) => {
-                f.write_str("velocity gains must satisfy c2a < c2t < c2b (the paper's ordering)")
-            }
-            Self::Unordered(_) => {
-                f.write_str("position gains must satisfy c1a < c1t < c1b (the paper's ordering)")
             }
         }
     }
@@ -221,8 +223,9 @@ mod tests {
         assert_eq!(Gains { c2b: f32::NAN, ..g }.validate(), Err(GainsError::NotFinite(GainField::C2b)));
         assert_eq!(Gains { c1a: -1.0, ..g }.validate(), Err(GainsError::NotPositive(GainField::C1a)));
         assert_eq!(Gains { c1b: 1e37, ..g }.validate(), Err(GainsError::TooLarge(GainField::C1b)));
-        assert_eq!(Gains { c1a: 50.0, ..g }.validate(), Err(GainsError::Unordered(GainField::C1t)));
-        assert_eq!(Gains { c2t: 60.0, ..g }.validate(), Err(GainsError::Unordered(GainField::C2t)));
+        // The paper's ordering is the optimiser's rule, not a validity one.
+        assert_eq!(Gains { c1a: 50.0, ..g }.validate().map(|v| *v.get()), Ok(Gains { c1a: 50.0, ..g }));
+        assert!(!Gains { c2t: 60.0, ..g }.is_paper_ordered());
     }
 
     #[test]

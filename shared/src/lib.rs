@@ -10,18 +10,25 @@
 //!   validated once into [`ValidGains`]; the paper's Table I is [`TABLE_I`];
 //! - [`GainRecord`]: tuned gains with what they were tuned for, the
 //!   payload of a gain blob;
+//! - [`robot`]: the robot's body and actuator limits ([`RobotModel`]) and
+//!   its sensing noise, delay and loss ([`Disturbance`]);
+//! - [`certificate`]: what a Monte-Carlo verification of a gain set found;
 //! - [`frame`]: the hardware-in-the-loop sense and control frames;
 //! - [`scenario`]: the description of an experiment (target path,
 //!   obstacles, spawn box, flock size).
 #![no_std]
 #![deny(missing_docs)]
 
+pub mod certificate;
 pub mod frame;
 pub mod gains;
 pub mod params;
 pub mod record;
+pub mod robot;
 pub mod scenario;
 
+pub use certificate::Certificate;
 pub use gains::{GainField, Gains, GainsError, ValidGains, TABLE_I};
 pub use params::{FlockParams, ParamField, ParamsError, ValidParams};
 pub use record::GainRecord;
+pub use robot::{Disturbance, RobotModel, ValidRobot};

@@ -8,6 +8,7 @@ use core::fmt;
 use heapless::{String, Vec};
 use serde::{Deserialize, Serialize};
 
+use crate::robot::{Disturbance, DisturbanceError, RobotError, RobotModel};
 use crate::{FlockParams, ParamsError};
 
 /// Most obstacles a scenario may hold.
@@ -130,6 +131,13 @@ pub struct Scenario {
     /// The obstacles (possibly none).
     #[serde(default)]
     pub obstacles: Vec<Obstacle, MAX_OBSTACLES>,
+    /// The robots' body and actuators; the paper's point robot (radius 0.5,
+    /// no limits) when omitted.
+    #[serde(default)]
+    pub robot: RobotModel,
+    /// The robots' sensing disturbances; none when omitted.
+    #[serde(default)]
+    pub disturbance: Disturbance,
 }
 
 fn point(coords: &[f32]) -> Point {
@@ -162,6 +170,8 @@ impl Scenario {
                 omega: 1.0,
             },
             obstacles: Vec::new(),
+            robot: RobotModel::PAPER,
+            disturbance: Disturbance::NONE,
         }
     }
 
@@ -227,6 +237,8 @@ impl Scenario {
             return Err(E::TooLarge(Item::Dt));
         }
         self.params.validate().map_err(E::Params)?;
+        self.robot.validate().map_err(E::Robot)?;
+        self.disturbance.validate().map_err(E::Disturbance)?;
         check_point(&self.spawn.min, m, Item::SpawnBox)?;
         check_point(&self.spawn.max, m, Item::SpawnBox)?;
         if self.spawn.min.iter().zip(&self.spawn.max).any(|(lo, hi)| lo > hi) {
@@ -367,6 +379,10 @@ pub enum ScenarioError {
     ZeroNormal(u16),
     /// The flocking parameters are invalid.
     Params(ParamsError),
+    /// The `[robot]` table is invalid.
+    Robot(RobotError),
+    /// The `[disturbance]` table is invalid.
+    Disturbance(DisturbanceError),
 }
 
 impl fmt::Display for ScenarioError {
@@ -391,6 +407,8 @@ impl fmt::Display for ScenarioError {
             Self::NoWaypoints => f.write_str("target path: a waypoint path needs at least one point"),
             Self::ZeroNormal(k) => write!(f, "obstacle {k}: a wall's normal must not be zero"),
             Self::Params(e) => write!(f, "{e}"),
+            Self::Robot(e) => write!(f, "{e}"),
+            Self::Disturbance(e) => write!(f, "{e}"),
         }
     }
 }

@@ -23,7 +23,8 @@ pub enum Verdict {
     Collision,
     /// With `--require-safe`: on some layout a robot touched an obstacle.
     Obstacle,
-    /// The gains failed validation (e.g. a child on the ordering boundary).
+    /// The gains failed validation or the paper's ordering (rule G1), e.g.
+    /// a child on the ordering boundary.
     InvalidGains,
 }
 
@@ -119,9 +120,13 @@ pub fn verdict(summary: &Summary, converged: bool, require_safe: bool) -> Verdic
 impl Problem {
     /// The verdict and F of one string on one layout.
     pub fn run_one(&self, string: &GeneticString, layout: usize) -> Result<(Verdict, f64), SpecError> {
-        let Ok(gains) = Gains::from_array(*string).validate() else {
+        let candidate = Gains::from_array(*string);
+        let Ok(gains) = candidate.validate() else {
             return Ok((Verdict::InvalidGains, f64::INFINITY));
         };
+        if !candidate.is_paper_ordered() {
+            return Ok((Verdict::InvalidGains, f64::INFINITY));
+        }
         let spec = self.spec(gains, layout);
         let mut convergence = Convergence::new(self.thresholds, spec.steps);
         let s = match run_observed(&spec, &mut NoRemote, &mut convergence) {

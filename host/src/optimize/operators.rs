@@ -31,8 +31,7 @@ impl SearchBox {
 /// Whether a string satisfies the paper's ordering c_alpha < c_t < c_beta
 /// for the position gains and for the velocity gains.
 pub fn is_ordered(s: &GeneticString) -> bool {
-    let g = Gains::from_array(*s);
-    g.c1a < g.c1t && g.c1t < g.c1b && g.c2a < g.c2t && g.c2t < g.c2b
+    Gains::from_array(*s).is_paper_ordered()
 }
 
 /// A random string (step 1): each gene from a Gaussian centred in its
