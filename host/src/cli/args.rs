@@ -89,9 +89,10 @@ pub(crate) struct DynamicsArgs {
     /// Target term of the control law.
     #[arg(long, value_enum, default_value = "linear")]
     pub(crate) target_term: TargetTermArg,
-    /// Robot radius: robots closer than twice this are in contact.
-    #[arg(long, default_value_t = 0.5, allow_hyphen_values = true)]
-    pub(crate) robot_radius: f64,
+    #[command(flatten)]
+    pub(crate) robot: super::robot::RobotArgs,
+    #[command(flatten)]
+    pub(crate) disturbance: super::robot::DisturbanceArgs,
 }
 
 impl DynamicsArgs {

@@ -7,6 +7,7 @@ mod gains;
 mod hil;
 mod optimize;
 mod plot;
+mod robot;
 mod simulate;
 mod spec;
 mod stability;

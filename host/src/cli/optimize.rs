@@ -192,7 +192,8 @@ fn plan(
             dt: args.dt.unwrap_or(scenario.dt),
             integrator: args.dynamics.integrator()?,
             target_term: args.dynamics.target_term(),
-            robot_radius: args.dynamics.robot_radius,
+            robot: args.dynamics.robot.model(scenario.robot)?,
+            disturbance: args.dynamics.disturbance.model(scenario.disturbance)?,
             ..RunSpec::new(scenario.clone(), params, gains, agents)
         };
         template.check().with_context(|| format!("{agents} robots"))?;
@@ -207,7 +208,8 @@ fn plan(
             dt: t.dt,
             integrator: t.integrator,
             target_term: t.target_term,
-            robot_radius: t.robot_radius,
+            robot: *t.robot.get(),
+            disturbance: t.disturbance,
             seed: args.seed,
             layouts: args.layouts,
             thresholds,

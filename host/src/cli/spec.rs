@@ -42,7 +42,8 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         target_term: args.dynamics.target_term(),
         seed: args.seed.unwrap_or(1),
         initial_positions,
-        robot_radius: args.dynamics.robot_radius,
+        robot: args.dynamics.robot.model(scenario.robot)?,
+        disturbance: args.dynamics.disturbance.model(scenario.disturbance)?,
         ..RunSpec::new(scenario, params, loaded.gains, agents)
     };
     spec.check()?;

@@ -97,7 +97,7 @@ impl Recorder {
                 cost_f: f64::NAN,
                 com_error: Vec::with_capacity(spec.steps as usize + 1),
                 min_pair_distance: None,
-                robot_radius: spec.robot_radius,
+                robot_radius: spec.robot_radius(),
                 collisions: 0,
                 collisions_after_start: 0,
                 first_collision_step: None,
@@ -121,7 +121,7 @@ impl Recorder {
             collided_at_start: HashSet::new(),
             contacts_truncated: false,
             hit_obstacle: vec![false; spec.agents],
-            collision_range: 2.0 * spec.robot_radius,
+            collision_range: 2.0 * spec.robot_radius(),
             range: f64::from(spec.params.get().r),
             last: None,
         }

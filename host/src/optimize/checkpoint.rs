@@ -20,13 +20,14 @@ use crate::metrics::Thresholds;
 use crate::sim::Integrator;
 use crc::{Crc, CRC_32_ISO_HDLC};
 use flocktune_firmware::TargetTerm;
+use flocktune_shared::robot::{Disturbance, RobotModel};
 use flocktune_shared::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
 const MAGIC: [u8; 4] = *b"FTCK";
 /// The checkpoint format version this build writes and reads.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 const HEADER_LEN: usize = 10;
 const CRC_LEN: usize = 4;
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
@@ -47,8 +48,10 @@ pub struct Fingerprint {
     pub integrator: Integrator,
     /// Target term.
     pub target_term: TargetTerm,
-    /// Robot radius.
-    pub robot_radius: f64,
+    /// The robot model.
+    pub robot: RobotModel,
+    /// The sensing disturbances.
+    pub disturbance: Disturbance,
     /// The run's seed.
     pub seed: u64,
     /// Layouts per string.

@@ -269,7 +269,7 @@ impl<'a> Ga<'a> {
         }
         problem.template.check().map_err(GaError::Spec)?;
         if problem.require_safe {
-            let contact = 2.0 * problem.template.robot_radius;
+            let contact = 2.0 * problem.template.robot_radius();
             let t = &problem.template;
             for (layout, &seed) in problem.layout_seeds.iter().enumerate() {
                 let rows = crate::sim::layout::random_layout(&t.scenario, t.agents, seed);

@@ -17,6 +17,7 @@
 pub mod grid;
 pub mod integrator;
 pub mod layout;
+pub mod preset;
 pub mod remote;
 pub mod spec;
 pub mod target;

@@ -5,6 +5,7 @@ use super::integrator::{Integrator, MAX_SUBSTEPS};
 use super::layout::Layout;
 use super::target::{target_position, target_velocity};
 use flocktune_firmware::TargetTerm;
+use flocktune_shared::robot::{Disturbance, DisturbanceError, ValidRobot};
 use flocktune_shared::scenario::{Scenario, MAX_AGENTS, MAX_COORDINATE, MAX_DT, MAX_STEPS};
 use flocktune_shared::{ValidGains, ValidParams};
 use std::fmt;
@@ -32,8 +33,11 @@ pub struct RunSpec {
     pub seed: u64,
     /// Start positions overriding the random ones (one per robot).
     pub initial_positions: Option<Layout>,
-    /// Robot radius: two robots closer than twice this are in contact.
-    pub robot_radius: f64,
+    /// The robots' body and actuators (radius, speed and acceleration
+    /// limits, actuator lag).
+    pub robot: ValidRobot,
+    /// The robots' sensing noise, delay and loss.
+    pub disturbance: Disturbance,
 }
 
 /// Why a run cannot start.
@@ -52,8 +56,8 @@ pub enum SpecError {
     Dt,
     /// dt exceeds [`MAX_DT`].
     DtTooLarge,
-    /// The robot radius is not a finite number in [0, `MAX_COORDINATE`].
-    RobotRadius,
+    /// The disturbance model is invalid.
+    Disturbance(DisturbanceError),
     /// Sub-steps outside 1 to [`MAX_SUBSTEPS`].
     Substeps(u32),
     /// The scenario's dimension differs from the simulation's.
@@ -106,9 +110,7 @@ impl fmt::Display for SpecError {
             Self::TooManySteps(n) => write!(f, "{n} steps: a run may have at most {MAX_STEPS}"),
             Self::Dt => f.write_str("dt must be a positive finite number"),
             Self::DtTooLarge => write!(f, "dt may be at most {MAX_DT}"),
-            Self::RobotRadius => {
-                write!(f, "robot radius must be a finite number between 0 and {MAX_COORDINATE:e}")
-            }
+            Self::Disturbance(e) => e.fmt(f),
             Self::Substeps(n) => write!(f, "{n} sub-steps: between 1 and {MAX_SUBSTEPS} are allowed"),
             Self::Dimension { scenario, simulation } => {
                 write!(f, "the scenario is {scenario}-D, the simulation {simulation}-D")
@@ -140,7 +142,7 @@ impl RunSpec {
     /// A run of a validated `scenario` with `agents` robots and `gains`, and
     /// the defaults of `flocktune simulate`: the scenario's steps, dt and
     /// parameters, the paper's integrator and linear target term, seed 1, a
-    /// random start, robot radius 0.5.
+    /// random start, the scenario's robot and disturbances.
     pub fn new(scenario: Scenario, params: ValidParams, gains: ValidGains, agents: usize) -> Self {
         Self {
             params,
@@ -152,21 +154,33 @@ impl RunSpec {
             target_term: TargetTerm::Linear,
             seed: 1,
             initial_positions: None,
-            robot_radius: 0.5,
+            // The scenario passed validation, its robot with it.
+            robot: scenario.robot.validate().unwrap_or(ValidRobot::PAPER),
+            disturbance: scenario.disturbance,
             scenario,
         }
     }
 
-    /// The scenario as this run simulates it: its flock size, steps, dt and
-    /// flocking parameters replaced by the run's (what `scenario.json` records).
+    /// The scenario as this run simulates it: its flock size, steps, dt,
+    /// flocking parameters, robot and disturbances replaced by the run's
+    /// (what `scenario.json` records).
     pub fn as_simulated(&self) -> Scenario {
         Scenario {
             agents: u32::try_from(self.agents).unwrap_or(u32::MAX),
             steps: self.steps,
             dt: self.dt,
             params: *self.params.get(),
+            robot: *self.robot.get(),
+            disturbance: self.disturbance,
             ..self.scenario.clone()
         }
+    }
+
+    /// The robot radius in the world's precision: the nearest `f64` to the
+    /// radius's shortest decimal form (0.3 as `f32` is 0.3 here, not
+    /// 0.30000001192...), so contacts are judged against the radius a user wrote.
+    pub fn robot_radius(&self) -> f64 {
+        widen(self.robot.get().radius)
     }
 
     /// Checks what the scenario's own validation does not cover, before
@@ -180,10 +194,7 @@ impl RunSpec {
         if self.dt > MAX_DT {
             return Err(SpecError::DtTooLarge);
         }
-        if !(self.robot_radius.is_finite() && (0.0..=f64::from(MAX_COORDINATE)).contains(&self.robot_radius))
-        {
-            return Err(SpecError::RobotRadius);
-        }
+        self.disturbance.validate().map_err(SpecError::Disturbance)?;
         let substeps = self.integrator.substeps();
         if !(1..=MAX_SUBSTEPS).contains(&substeps) {
             return Err(SpecError::Substeps(substeps));
@@ -270,7 +281,11 @@ mod tests {
         assert_eq!(RunSpec { steps: u32::MAX, ..spec() }.check(), Err(SpecError::TooManySteps(u32::MAX)));
         assert_eq!(RunSpec { dt: f64::NAN, ..spec() }.check(), Err(SpecError::Dt));
         assert_eq!(RunSpec { dt: 1e300, ..spec() }.check(), Err(SpecError::DtTooLarge));
-        assert_eq!(RunSpec { robot_radius: -1.0, ..spec() }.check(), Err(SpecError::RobotRadius));
+        let disturbance = Disturbance { loss: 2.0, ..Disturbance::NONE };
+        assert_eq!(
+            RunSpec { disturbance, ..spec() }.check(),
+            Err(SpecError::Disturbance(flocktune_shared::robot::DisturbanceError::Loss))
+        );
         let integrator = Integrator::Symplectic { substeps: 0 };
         assert_eq!(RunSpec { integrator, ..spec() }.check(), Err(SpecError::Substeps(0)));
         let rows = |r: Vec<f64>| Some(vec![r; 20]);
@@ -289,4 +304,10 @@ mod tests {
         // 400 steps of dt = 1000 take the paper's sine target (35 per time unit) past 1e6 at step 29.
         assert_eq!(RunSpec { dt: 1000.0, ..spec() }.check(), Err(SpecError::TargetOutOfBounds { step: 29 }));
     }
+}
+
+/// The nearest `f64` to the shortest decimal that reads back as `x`.
+pub fn widen(x: f32) -> f64 {
+    // Display of a finite f32 always parses as f64.
+    x.to_string().parse().unwrap_or(f64::from(x))
 }

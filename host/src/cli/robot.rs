@@ -1,0 +1,106 @@
+//! The robot-model and disturbance flags, over a scenario's `[robot]` and
+//! `[disturbance]` tables; shared by every subcommand that simulates or flashes.
+
+use anyhow::{Context, Result};
+use flocktune::sim::preset;
+use flocktune_shared::robot::{Disturbance, RobotModel, ValidRobot};
+
+/// The robot: body radius and actuator limits (each flag overrides the
+/// scenario's `[robot]` table; the defaults are the paper's point robot).
+#[derive(clap::Args, Clone, Debug, Default)]
+pub(crate) struct RobotArgs {
+    /// Start from a named robot instead of the scenario's `[robot]` table.
+    #[arg(long, value_enum)]
+    pub(crate) robot: Option<RobotPreset>,
+    /// Robot radius: robots closer than twice this are in contact [default: the scenario's, 0.5].
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) robot_radius: Option<f32>,
+    /// Largest speed ||p_i|| of a robot [default: the scenario's, none].
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) max_speed: Option<f32>,
+    /// Largest acceleration ||u_i|| (the firmware clamps its command to it) [default: the scenario's, none].
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) max_accel: Option<f32>,
+    /// Time constant of the actuators' first-order lag [default: the scenario's, none].
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) actuator_lag: Option<f32>,
+}
+
+impl RobotArgs {
+    /// `base` with the flags given applied, validated.
+    pub(crate) fn model(&self, base: RobotModel) -> Result<ValidRobot> {
+        let base = match self.robot {
+            None => base,
+            Some(RobotPreset::Paper) => RobotModel::PAPER,
+            Some(RobotPreset::SmallGround) => preset::SMALL_GROUND_ROBOT,
+        };
+        let model = RobotModel {
+            radius: self.robot_radius.unwrap_or(base.radius),
+            max_speed: self.max_speed.or(base.max_speed),
+            max_accel: self.max_accel.or(base.max_accel),
+            actuator_lag: self.actuator_lag.or(base.actuator_lag),
+        };
+        model.validate().context("invalid robot model")
+    }
+}
+
+/// Sensing disturbances (each flag overrides the scenario's `[disturbance]`
+/// table; the defaults are the paper's exact, instant, lossless sensing).
+#[derive(clap::Args, Clone, Debug, Default)]
+pub(crate) struct DisturbanceArgs {
+    /// Standard deviation of the Gaussian noise on every sensed position
+    /// coordinate (neighbours, obstacles, the target) [default: the scenario's, 0].
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) noise_position: Option<f32>,
+    /// Standard deviation of the Gaussian noise on every sensed velocity
+    /// coordinate [default: the scenario's, 0].
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) noise_velocity: Option<f32>,
+    /// Sensing delay: the controller acts on what was sensed this many
+    /// controller periods ago [default: the scenario's, 0].
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::count::<u32>(0, i64::from(Disturbance::MAX_DELAY)))]
+    pub(crate) delay: Option<u32>,
+    /// Probability that a neighbour's message is lost at a step [default: the scenario's, 0].
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) loss: Option<f32>,
+    /// Start from named disturbances instead of the scenario's `[disturbance]` table.
+    #[arg(long, value_enum)]
+    pub(crate) disturbance: Option<DisturbancePreset>,
+}
+
+/// Named robots (docs/robot-model.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum RobotPreset {
+    /// The paper's point robot with radius 0.5: no limits, no lag.
+    Paper,
+    /// A small wheeled ground robot in the paper's units: speed, traction and motor lag limited.
+    SmallGround,
+}
+
+/// Named sensing disturbances (docs/robot-model.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum DisturbancePreset {
+    /// Exact, instant, lossless sensing (the paper's).
+    None,
+    /// Noise 0.05 on positions and velocities, one period of delay, 5 % loss.
+    Realistic,
+}
+
+impl DisturbanceArgs {
+    /// `base` with the flags given applied, validated.
+    pub(crate) fn model(&self, base: Disturbance) -> Result<Disturbance> {
+        let base = match self.disturbance {
+            None => base,
+            Some(DisturbancePreset::None) => Disturbance::NONE,
+            Some(DisturbancePreset::Realistic) => preset::REALISTIC_SENSING,
+        };
+        let model = Disturbance {
+            position_noise: self.noise_position.unwrap_or(base.position_noise),
+            velocity_noise: self.noise_velocity.unwrap_or(base.velocity_noise),
+            delay: self.delay.unwrap_or(base.delay),
+            loss: self.loss.unwrap_or(base.loss),
+        };
+        model.validate().context("invalid disturbance model")?;
+        Ok(model)
+    }
+}
