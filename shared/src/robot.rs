@@ -260,6 +260,6 @@ mod tests {
     fn postcard_sizes() {
         let bytes = postcard::to_allocvec(&RobotModel::PAPER).unwrap();
         assert_eq!(bytes, [0, 0, 0, 0x3f, 0, 0, 0]);
-        assert!(RobotModel::POSTCARD_MAX_SIZE >= 16);
+        assert_eq!(RobotModel::POSTCARD_MAX_SIZE, 4 + 3 * 5);
     }
 }
