@@ -261,6 +261,12 @@ impl RunSpec {
     }
 }
 
+/// The nearest `f64` to the shortest decimal that reads back as `x`.
+pub fn widen(x: f32) -> f64 {
+    // Display of a finite f32 always parses as f64.
+    x.to_string().parse().unwrap_or(f64::from(x))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -304,10 +310,4 @@ mod tests {
         // 400 steps of dt = 1000 take the paper's sine target (35 per time unit) past 1e6 at step 29.
         assert_eq!(RunSpec { dt: 1000.0, ..spec() }.check(), Err(SpecError::TargetOutOfBounds { step: 29 }));
     }
-}
-
-/// The nearest `f64` to the shortest decimal that reads back as `x`.
-pub fn widen(x: f32) -> f64 {
-    // Display of a finite f32 always parses as f64.
-    x.to_string().parse().unwrap_or(f64::from(x))
 }
