@@ -4,37 +4,90 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic "FTGB"
-//! 4       2     format version, u16 little-endian (1)
-//! 6       2     payload length L, u16 little-endian
-//! 8       L     payload: a postcard-encoded GainRecord
+//! 4       2     format version, u16 little-endian (2 is written; 1 and 2 are read)
+//! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (222)
+//! 8       L     payload: a postcard-encoded GainRecord (version 2) or GainRecordV1 (version 1)
 //! 8 + L   4     CRC-32/ISO-HDLC of bytes 0 .. 8 + L, u32 little-endian
 //! ```
+//!
+//! The payload, in postcard's encoding: f32 as 4 little-endian bytes,
+//! unsigned integers as LEB128 varints (a u32 in 1 to 5 bytes, a u64 in 1
+//! to 10), a string as a varint byte length then its UTF-8 bytes, an
+//! option as one byte 0 (none) or 1 followed by the value. A version-2
+//! payload is a version-1 payload followed by the robot model and the
+//! certificate:
+//!
+//! ```text
+//! field                                    v1  v2  encoding (bytes)
+//! dimension                                x   x   u8 (1)
+//! agents                                   x   x   varint u32 (1-5)
+//! params: d r eps a b h_alpha h_beta
+//!         d_obs r_obs                      x   x   9 x f32 (36)
+//! gains: c1a c2a c1b c2b c1t c2t           x   x   6 x f32 (24)
+//! scenario                                 x   x   string, at most 32 bytes (1-33)
+//! fitness                                  x   x   f32 (4); NaN: unknown
+//! seed                                     x   x   varint u64 (1-10)
+//! robot: radius                                x   f32 (4)
+//!        max_speed, max_accel, actuator_lag    x   3 x option f32 (1 or 5 each)
+//! certificate                                  x   option (1, then the fields below)
+//!   scenario                                       string, at most 32 bytes (1-33)
+//!   steps                                          varint u32 (1-5)
+//!   disturbance: position_noise velocity_noise     2 x f32 (8)
+//!                delay                             varint u32 (1-5)
+//!                loss                              f32 (4)
+//!   trials                                         varint u32 (1-5)
+//!   seed                                           varint u64 (1-10)
+//!   trials_with_contacts                           varint u32 (1-5)
+//!   trials_with_obstacle_entries                   varint u32 (1-5)
+//!   worst_separation                               f32 (4)
+//!   worst_clearance                                option f32 (1 or 5)
+//! ```
+//!
+//! A version-1 blob reads as a record for the paper's robot
+//! ([`RobotModel::PAPER`](flocktune_shared::RobotModel::PAPER)) without a
+//! certificate.
 //!
 //! [`decode`] checks, in this order, and reports the first failure: length
 //! of the header, magic, version, payload length, total length (truncated
 //! or trailing bytes), CRC, payload decoding, and the record's contents
-//! (dimension, flock size, parameters, gains). It never allocates or panics.
+//! (dimension, flock size, fitness, scenario name, parameters, gains,
+//! robot model, certificate). It never allocates or panics. [`encode`]
+//! writes version 2 only.
 
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
+use flocktune_shared::certificate::CertificateError;
+use flocktune_shared::record::GainRecordV1;
+use flocktune_shared::robot::RobotError;
 use flocktune_shared::scenario::MAX_AGENTS;
-use flocktune_shared::{GainRecord, GainsError, ParamsError, ValidGains, ValidParams};
+use flocktune_shared::{
+    Certificate, GainRecord, GainsError, ParamsError, ValidGains, ValidParams, ValidRobot,
+};
 use postcard::experimental::max_size::MaxSize;
+use serde::de::DeserializeOwned;
 
 use crate::{ControlLaw, TargetTerm};
 
 /// The first four bytes of every gain blob.
 pub const MAGIC: [u8; 4] = *b"FTGB";
-/// The format version this crate writes and reads.
-pub const VERSION: u16 = 1;
+/// The format version this crate writes, and the newest it reads.
+pub const VERSION: u16 = 2;
+/// The oldest format version this crate reads.
+pub const MIN_VERSION: u16 = 1;
 /// Magic, version and payload length.
 pub const HEADER_LEN: usize = 8;
 /// The trailing CRC-32.
 pub const CRC_LEN: usize = 4;
-/// The largest payload a [`GainRecord`] can encode to (postcard's `MaxSize`).
+/// The largest payload of any version: what a version-2 [`GainRecord`]
+/// can encode to (postcard's `MaxSize`), 222 bytes.
 pub const MAX_PAYLOAD_LEN: usize = GainRecord::POSTCARD_MAX_SIZE;
-/// The largest blob: the size of the flash slot that holds one.
+/// The largest blob of any version (234 bytes): what a flash slot must hold.
 pub const MAX_BLOB_LEN: usize = HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN;
+
+// The newest record is the largest, so the bounds above hold for both
+// versions; and the payload length fits its u16 field.
+const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV1::POSTCARD_MAX_SIZE);
+const _: () = assert!(MAX_PAYLOAD_LEN <= u16::MAX as usize);
 
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
@@ -78,8 +131,13 @@ pub enum BlobError {
     ScenarioName,
     /// The flocking parameters are invalid.
     Params(ParamsError),
-    /// The gains are out of range or unordered.
+    /// The gains are out of range.
     Gains(GainsError),
+    /// The robot model is invalid.
+    Robot(RobotError),
+    /// The certificate is invalid (not merely unsafe: one that could not
+    /// describe a verification that was run).
+    Certificate(CertificateError),
 }
 
 impl fmt::Display for BlobError {
@@ -89,9 +147,10 @@ impl fmt::Display for BlobError {
                 write!(f, "truncated gain blob: {found} bytes, {needed} needed")
             }
             Self::BadMagic => f.write_str("not a gain blob (bad magic)"),
-            Self::UnsupportedVersion(v) => {
-                write!(f, "gain blob format version {v} is not supported (this is {VERSION})")
-            }
+            Self::UnsupportedVersion(v) => write!(
+                f,
+                "gain blob format version {v} is not supported (this firmware reads versions {MIN_VERSION} to {VERSION})"
+            ),
             Self::PayloadTooLong(n) => write!(f, "gain blob payload length {n} exceeds {MAX_PAYLOAD_LEN}"),
             Self::TrailingBytes(n) => write!(f, "gain blob has {n} trailing bytes after its CRC"),
             Self::BadCrc { stored, computed } => {
@@ -107,6 +166,8 @@ impl fmt::Display for BlobError {
             Self::ScenarioName => f.write_str("gain blob: the scenario name holds a control character"),
             Self::Params(e) => write!(f, "gain blob: {e}"),
             Self::Gains(e) => write!(f, "gain blob: {e}"),
+            Self::Robot(e) => write!(f, "gain blob: {e}"),
+            Self::Certificate(e) => write!(f, "gain blob: {e}"),
         }
     }
 }
@@ -139,25 +200,103 @@ impl fmt::Display for EncodeError {
 
 impl core::error::Error for EncodeError {}
 
+/// How a blob's gains were verified.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Verification<'a> {
+    /// The blob carries no certificate (every version-1 blob).
+    Unverified,
+    /// The certificate records no contact and no obstacle entry in any trial.
+    Certified(&'a Certificate),
+    /// The certificate records contacts or obstacle entries.
+    Unsafe(&'a Certificate),
+}
+
+impl<'a> Verification<'a> {
+    /// The verification of a record with `certificate`.
+    pub const fn of(certificate: Option<&'a Certificate>) -> Self {
+        match certificate {
+            None => Self::Unverified,
+            Some(c) if c.is_safe() => Self::Certified(c),
+            Some(c) => Self::Unsafe(c),
+        }
+    }
+
+    /// The certificate, if there is one.
+    pub const fn certificate(&self) -> Option<&'a Certificate> {
+        match self {
+            Self::Unverified => None,
+            Self::Certified(c) | Self::Unsafe(c) => Some(c),
+        }
+    }
+
+    /// Which of the three it is, without the certificate.
+    pub const fn state(&self) -> VerificationState {
+        match self {
+            Self::Unverified => VerificationState::Unverified,
+            Self::Certified(_) => VerificationState::Certified,
+            Self::Unsafe(_) => VerificationState::Unsafe,
+        }
+    }
+}
+
+/// [`Verification`] without the certificate: what a boot line reports.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum VerificationState {
+    /// No certificate.
+    Unverified,
+    /// A certificate recording no contact and no obstacle entry.
+    Certified,
+    /// A certificate recording contacts or obstacle entries.
+    Unsafe,
+}
+
+impl VerificationState {
+    /// `"unverified"`, `"certified"` or `"unsafe"`.
+    ///
+    /// ```
+    /// use flocktune_firmware::blob::VerificationState;
+    /// assert_eq!(VerificationState::Unsafe.name(), "unsafe");
+    /// ```
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Unverified => "unverified",
+            Self::Certified => "certified",
+            Self::Unsafe => "unsafe",
+        }
+    }
+}
+
 /// A blob that passed every check of [`decode`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ValidBlob {
     record: GainRecord,
     params: ValidParams,
     gains: ValidGains,
+    robot: ValidRobot,
+    version: u16,
 }
 
 impl ValidBlob {
     /// Checks a record from elsewhere (a TOML twin) exactly as [`decode`]
-    /// checks a blob's contents.
+    /// checks a blob's contents; its [`version`](Self::version) is
+    /// [`VERSION`], the one [`encode`] writes it in.
     pub fn from_record(record: GainRecord) -> Result<Self, BlobError> {
-        let (params, gains) = check_record(&record)?;
-        Ok(Self { record, params, gains })
+        Self::checked(record, VERSION)
     }
 
-    /// The record.
+    fn checked(record: GainRecord, version: u16) -> Result<Self, BlobError> {
+        let (params, gains, robot) = check_record(&record)?;
+        Ok(Self { record, params, gains, robot, version })
+    }
+
+    /// The record (a version-1 blob's with the paper's robot and no certificate).
     pub fn record(&self) -> &GainRecord {
         &self.record
+    }
+
+    /// The format version the blob was decoded from.
+    pub fn version(&self) -> u16 {
+        self.version
     }
 
     /// The validated flocking parameters.
@@ -170,13 +309,24 @@ impl ValidBlob {
         self.gains
     }
 
-    /// The control law the blob configures.
+    /// The validated robot model the gains were made for.
+    pub fn robot(&self) -> ValidRobot {
+        self.robot
+    }
+
+    /// How the gains were verified: the certificate, and whether it is safe.
+    pub fn verification(&self) -> Verification<'_> {
+        Verification::of(self.record.certificate.as_ref())
+    }
+
+    /// The control law the blob configures, its command limited to the
+    /// robot's acceleration ([`ControlLaw::for_robot`]).
     pub fn law(&self, target: TargetTerm) -> ControlLaw {
-        ControlLaw::new(self.params, self.gains, target)
+        ControlLaw::new(self.params, self.gains, target).for_robot(self.robot)
     }
 }
 
-fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains), BlobError> {
+fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains, ValidRobot), BlobError> {
     if record.dimension != 2 && record.dimension != 3 {
         return Err(BlobError::Dimension(record.dimension));
     }
@@ -194,14 +344,18 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains), BlobEr
     }
     let params = record.params.validate().map_err(BlobError::Params)?;
     let gains = record.gains.validate().map_err(BlobError::Gains)?;
-    Ok((params, gains))
+    let robot = record.robot.validate().map_err(BlobError::Robot)?;
+    if let Some(certificate) = &record.certificate {
+        certificate.validate().map_err(BlobError::Certificate)?;
+    }
+    Ok((params, gains, robot))
 }
 
-/// Writes `record` as a blob into `out`; returns the blob's length.
+/// Writes `record` as a version-2 blob into `out`; returns the blob's length.
 ///
 /// ```
-/// use flocktune_firmware::blob::{decode, encode, MAX_BLOB_LEN};
-/// use flocktune_shared::{FlockParams, GainRecord, Gains};
+/// use flocktune_firmware::blob::{decode, encode, VerificationState, MAX_BLOB_LEN, VERSION};
+/// use flocktune_shared::{FlockParams, GainRecord, Gains, RobotModel};
 /// let record = GainRecord {
 ///     dimension: 2,
 ///     agents: 45,
@@ -210,10 +364,15 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains), BlobEr
 ///     scenario: heapless::String::try_from("paper-free").unwrap(),
 ///     fitness: 0.16,
 ///     seed: 1,
+///     robot: RobotModel::PAPER,
+///     certificate: None,
 /// };
 /// let mut slot = [0u8; MAX_BLOB_LEN];
 /// let len = encode(&record, &mut slot).unwrap();
-/// assert_eq!(decode(&slot[..len]).unwrap().record(), &record);
+/// let valid = decode(&slot[..len]).unwrap();
+/// assert_eq!(valid.record(), &record);
+/// assert_eq!(valid.version(), VERSION);
+/// assert_eq!(valid.verification().state(), VerificationState::Unverified);
 /// ```
 pub fn encode(record: &GainRecord, out: &mut [u8]) -> Result<usize, EncodeError> {
     check_record(record).map_err(EncodeError::Invalid)?;
@@ -249,7 +408,7 @@ pub fn decode(bytes: &[u8]) -> Result<ValidBlob, BlobError> {
         return Err(BlobError::BadMagic);
     }
     let version = u16::from_le_bytes([header[4], header[5]]);
-    if version != VERSION {
+    if !(MIN_VERSION..=VERSION).contains(&version) {
         return Err(BlobError::UnsupportedVersion(version));
     }
     let stated = u16::from_le_bytes([header[6], header[7]]);
@@ -270,10 +429,18 @@ pub fn decode(bytes: &[u8]) -> Result<ValidBlob, BlobError> {
     if stored != computed {
         return Err(BlobError::BadCrc { stored, computed });
     }
-    let record = match postcard::take_from_bytes::<GainRecord>(payload) {
-        Ok((record, [])) => record,
-        _ => return Err(BlobError::Malformed),
+    let record = if version == 1 {
+        GainRecord::from(exactly::<GainRecordV1>(payload)?)
+    } else {
+        exactly::<GainRecord>(payload)?
     };
-    let (params, gains) = check_record(&record)?;
-    Ok(ValidBlob { record, params, gains })
+    ValidBlob::checked(record, version)
+}
+
+/// A `T` that takes up all of `payload`.
+fn exactly<T: DeserializeOwned>(payload: &[u8]) -> Result<T, BlobError> {
+    match postcard::take_from_bytes::<T>(payload) {
+        Ok((value, [])) => Ok(value),
+        _ => Err(BlobError::Malformed),
+    }
 }

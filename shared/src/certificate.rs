@@ -2,12 +2,13 @@
 //! version-2 gain blob, under its CRC, so a robot's gains say how they were
 //! checked.
 
+use core::fmt;
 use heapless::String;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
-use crate::robot::Disturbance;
-use crate::scenario::MAX_NAME_LEN;
+use crate::robot::{Disturbance, DisturbanceError};
+use crate::scenario::{MAX_NAME_LEN, MAX_STEPS};
 
 /// The result of verifying a gain set over random trials.
 ///
@@ -63,5 +64,184 @@ impl Certificate {
     /// ```
     pub const fn is_safe(&self) -> bool {
         self.trials > 0 && self.trials_with_contacts == 0 && self.trials_with_obstacle_entries == 0
+    }
+
+    /// Checks that the certificate describes a verification that could
+    /// have happened, and reports the first defect: the scenario name
+    /// (no control characters), the steps (1 to
+    /// [`MAX_STEPS`]), the disturbance model, the trials (at least one),
+    /// the two counts (at most the trials), the worst separation (finite,
+    /// non-negative) and the worst clearance (finite, where given).
+    ///
+    /// Whether it is safe is a separate question ([`Certificate::is_safe`]):
+    /// a valid certificate may record contacts.
+    ///
+    /// ```
+    /// # use flocktune_shared::certificate::{Certificate, CertificateError};
+    /// # use flocktune_shared::robot::Disturbance;
+    /// let c = Certificate {
+    ///     scenario: heapless::String::try_from("paper-free").unwrap(),
+    ///     steps: 400,
+    ///     disturbance: Disturbance::NONE,
+    ///     trials: 100,
+    ///     seed: 1,
+    ///     trials_with_contacts: 3,
+    ///     trials_with_obstacle_entries: 0,
+    ///     worst_separation: 0.8,
+    ///     worst_clearance: None,
+    /// };
+    /// assert_eq!(c.validate(), Ok(()));
+    /// let bad = Certificate { trials_with_contacts: 101, ..c };
+    /// assert_eq!(bad.validate(), Err(CertificateError::ContactsAboveTrials(101)));
+    /// ```
+    pub fn validate(&self) -> Result<(), CertificateError> {
+        if self.scenario.chars().any(char::is_control) {
+            return Err(CertificateError::ScenarioName);
+        }
+        if self.steps == 0 {
+            return Err(CertificateError::NoSteps);
+        }
+        if self.steps > MAX_STEPS {
+            return Err(CertificateError::TooManySteps(self.steps));
+        }
+        self.disturbance.validate().map_err(CertificateError::Disturbance)?;
+        if self.trials == 0 {
+            return Err(CertificateError::NoTrials);
+        }
+        if self.trials_with_contacts > self.trials {
+            return Err(CertificateError::ContactsAboveTrials(self.trials_with_contacts));
+        }
+        if self.trials_with_obstacle_entries > self.trials {
+            return Err(CertificateError::ObstacleEntriesAboveTrials(self.trials_with_obstacle_entries));
+        }
+        if !(self.worst_separation.is_finite() && self.worst_separation >= 0.0) {
+            return Err(CertificateError::WorstSeparation);
+        }
+        if self.worst_clearance.is_some_and(|c| !c.is_finite()) {
+            return Err(CertificateError::WorstClearance);
+        }
+        Ok(())
+    }
+}
+
+/// Why [`Certificate::validate`] refused a certificate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum CertificateError {
+    /// The scenario name holds a control character.
+    ScenarioName,
+    /// The trials ran for zero steps.
+    NoSteps,
+    /// The trials ran for more than [`MAX_STEPS`] steps.
+    TooManySteps(u32),
+    /// The disturbance model is invalid.
+    Disturbance(DisturbanceError),
+    /// The certificate records no trials.
+    NoTrials,
+    /// More trials with contacts than trials.
+    ContactsAboveTrials(u32),
+    /// More trials with obstacle entries than trials.
+    ObstacleEntriesAboveTrials(u32),
+    /// The worst separation is not a finite, non-negative distance.
+    WorstSeparation,
+    /// The worst clearance is given but not a finite number.
+    WorstClearance,
+}
+
+impl fmt::Display for CertificateError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("certificate: ")?;
+        match self {
+            Self::ScenarioName => f.write_str("the scenario name holds a control character"),
+            Self::NoSteps => f.write_str("the trials ran for zero steps"),
+            Self::TooManySteps(n) => write!(f, "{n} steps per trial exceed {MAX_STEPS}"),
+            Self::Disturbance(e) => e.fmt(f),
+            Self::NoTrials => f.write_str("no trials were run"),
+            Self::ContactsAboveTrials(n) => {
+                write!(f, "{n} trials with contacts, more than the trials run")
+            }
+            Self::ObstacleEntriesAboveTrials(n) => {
+                write!(f, "{n} trials with obstacle entries, more than the trials run")
+            }
+            Self::WorstSeparation => {
+                f.write_str("the worst separation must be a finite, non-negative distance")
+            }
+            Self::WorstClearance => f.write_str("the worst clearance must be a finite number"),
+        }
+    }
+}
+
+impl core::error::Error for CertificateError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn good() -> Certificate {
+        Certificate {
+            scenario: String::try_from("paper-obstacles").unwrap(),
+            steps: 400,
+            disturbance: Disturbance::NONE,
+            trials: 10,
+            seed: 7,
+            trials_with_contacts: 0,
+            trials_with_obstacle_entries: 10,
+            worst_separation: 0.0,
+            worst_clearance: Some(-1.5),
+        }
+    }
+
+    #[test]
+    fn each_defect_is_named() {
+        let c = good();
+        assert_eq!(c.validate(), Ok(()));
+        assert!(!c.is_safe(), "obstacle entries");
+        let name = String::try_from("a\nb").unwrap();
+        assert_eq!(Certificate { scenario: name, ..good() }.validate(), Err(CertificateError::ScenarioName));
+        assert_eq!(Certificate { steps: 0, ..good() }.validate(), Err(CertificateError::NoSteps));
+        assert_eq!(Certificate { steps: MAX_STEPS, ..good() }.validate(), Ok(()));
+        assert_eq!(
+            Certificate { steps: MAX_STEPS + 1, ..good() }.validate(),
+            Err(CertificateError::TooManySteps(MAX_STEPS + 1))
+        );
+        let noisy = Disturbance { loss: 2.0, ..Disturbance::NONE };
+        assert_eq!(
+            Certificate { disturbance: noisy, ..good() }.validate(),
+            Err(CertificateError::Disturbance(DisturbanceError::Loss))
+        );
+        assert_eq!(
+            Certificate { trials: 0, trials_with_obstacle_entries: 0, ..good() }.validate(),
+            Err(CertificateError::NoTrials)
+        );
+        assert_eq!(
+            Certificate { trials_with_contacts: 11, ..good() }.validate(),
+            Err(CertificateError::ContactsAboveTrials(11))
+        );
+        assert_eq!(
+            Certificate { trials_with_obstacle_entries: 11, ..good() }.validate(),
+            Err(CertificateError::ObstacleEntriesAboveTrials(11))
+        );
+        for bad in [-0.1, f32::NAN, f32::INFINITY] {
+            assert_eq!(
+                Certificate { worst_separation: bad, ..good() }.validate(),
+                Err(CertificateError::WorstSeparation),
+                "{bad}"
+            );
+        }
+        for bad in [f32::NAN, f32::NEG_INFINITY] {
+            assert_eq!(
+                Certificate { worst_clearance: Some(bad), ..good() }.validate(),
+                Err(CertificateError::WorstClearance),
+                "{bad}"
+            );
+        }
+        assert_eq!(Certificate { worst_clearance: None, ..good() }.validate(), Ok(()));
+    }
+
+    #[test]
+    fn errors_read_as_sentences() {
+        let mut s = String::<128>::new();
+        fmt::write(&mut s, format_args!("{}", CertificateError::ContactsAboveTrials(11))).unwrap();
+        assert_eq!(s, "certificate: 11 trials with contacts, more than the trials run");
     }
 }

@@ -8,8 +8,9 @@
 //!   [`ValidParams`];
 //! - [`Gains`]: the six gains of equation (4) of La & Sheng (2009),
 //!   validated once into [`ValidGains`]; the paper's Table I is [`TABLE_I`];
-//! - [`GainRecord`]: tuned gains with what they were tuned for, the
-//!   payload of a gain blob;
+//! - [`GainRecord`]: tuned gains with what they were tuned for (the
+//!   robot among it) and how they were verified, the payload of a gain
+//!   blob ([`record::GainRecordV1`] for the older version-1 blobs);
 //! - [`robot`]: the robot's body and actuator limits ([`RobotModel`]) and
 //!   its sensing noise, delay and loss ([`Disturbance`]);
 //! - [`certificate`]: what a Monte-Carlo verification of a gain set found;
@@ -27,7 +28,7 @@ pub mod record;
 pub mod robot;
 pub mod scenario;
 
-pub use certificate::Certificate;
+pub use certificate::{Certificate, CertificateError};
 pub use gains::{GainField, Gains, GainsError, ValidGains, TABLE_I};
 pub use params::{FlockParams, ParamField, ParamsError, ValidParams};
 pub use record::GainRecord;

@@ -102,6 +102,8 @@ fn flashed_image(image: &Path, spec: &RunSpec, dir: &Path) -> Result<PathBuf> {
         scenario: spec.scenario.name.clone(),
         fitness: f32::NAN,
         seed: spec.seed,
+        robot: *spec.robot.get(),
+        certificate: None,
     };
     let elf = read_bounded(image, MAX_IMAGE_BYTES)?;
     let (elf, _) = flocktune::image::with_blob(elf, &encode(&record)?)

@@ -7,7 +7,9 @@ use super::InputError;
 use crate::files::read_bounded;
 use crate::limits::{MAX_GAINS_BYTES, MAX_NAME_LEN};
 use flocktune_firmware::blob::{self, BlobError, ValidBlob};
-use flocktune_shared::{FlockParams, GainRecord, Gains, GainsError, ValidGains, ValidParams};
+use flocktune_shared::{
+    Certificate, FlockParams, GainRecord, Gains, GainsError, RobotModel, ValidGains, ValidParams,
+};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::PathBuf;
@@ -30,10 +32,14 @@ impl std::str::FromStr for GainSource {
 }
 
 /// The human-readable twin of a gain blob.
+///
+/// Its `[robot]` and `[certificate]` tables use the keys of a scenario
+/// file's `[robot]` and `[disturbance]` tables (`max-speed`,
+/// `trials-with-contacts`, ...); a twin of format version 1 has neither.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GainTwin {
-    /// Blob format version the twin describes.
+    /// Blob format version the twin describes (1 or 2; `pack` writes 2).
     #[serde(default = "current_version")]
     pub format_version: u16,
     /// Dimension the gains are for (2 or 3).
@@ -54,6 +60,12 @@ pub struct GainTwin {
     /// The flocking parameters (omitted: the paper's).
     #[serde(default)]
     pub params: FlockParams,
+    /// The robot the gains are for (omitted: the paper's).
+    #[serde(default)]
+    pub robot: RobotModel,
+    /// What verifying the gains found (omitted: unverified).
+    #[serde(default)]
+    pub certificate: Option<Certificate>,
 }
 
 fn current_version() -> u16 {
@@ -76,6 +88,9 @@ pub enum GainsFileError {
     Twin(BlobError),
     /// The twin's scenario name is longer than [`MAX_NAME_LEN`] bytes.
     NameTooLong(usize),
+    /// A twin of format version 1 with a `[robot]` or `[certificate]`
+    /// table (named), which a version-1 blob cannot carry.
+    NotInVersion1(&'static str),
     /// Malformed TOML, or not the structure of its format (the parser's
     /// message, with line and column). A file with a `[gains]` table is
     /// read as a twin, any other as the six gains.
@@ -92,6 +107,9 @@ impl fmt::Display for GainsFileError {
             Self::Twin(e) => write!(f, "the blob it describes would be invalid: {e}"),
             Self::NameTooLong(n) => {
                 write!(f, "the scenario name is {n} bytes long; at most {MAX_NAME_LEN} are allowed")
+            }
+            Self::NotInVersion1(table) => {
+                write!(f, "format_version 1 has no [{table}] table; write format_version = {}", blob::VERSION)
             }
             Self::Toml(e) => write!(f, "malformed: {}", e.trim_end()),
             Self::Invalid(e) => write!(f, "invalid gains: {e}"),
@@ -113,13 +131,22 @@ impl GainTwin {
             seed: record.seed,
             gains: record.gains,
             params: record.params,
+            robot: record.robot,
+            certificate: record.certificate.clone(),
         }
     }
 
-    /// The record the twin describes, checked as a blob's contents are.
+    /// The record the twin describes, checked as a blob's contents are
+    /// ([`ValidBlob::from_record`]). A twin of format version 1 (without
+    /// `[robot]` and `[certificate]`) is read as version 1 blobs are: the
+    /// paper's robot, unverified.
     pub fn record(&self) -> Result<ValidBlob, GainsFileError> {
-        if self.format_version != blob::VERSION {
-            return Err(GainsFileError::Twin(BlobError::UnsupportedVersion(self.format_version)));
+        match self.format_version {
+            blob::VERSION => {}
+            1 if self.robot != RobotModel::PAPER => return Err(GainsFileError::NotInVersion1("robot")),
+            1 if self.certificate.is_some() => return Err(GainsFileError::NotInVersion1("certificate")),
+            1 => {}
+            v => return Err(GainsFileError::Twin(BlobError::UnsupportedVersion(v))),
         }
         let scenario = heapless::String::try_from(self.scenario.as_str())
             .map_err(|_| GainsFileError::NameTooLong(self.scenario.len()))?;
@@ -131,6 +158,8 @@ impl GainTwin {
             scenario,
             fitness: self.fitness.unwrap_or(f32::NAN),
             seed: self.seed,
+            robot: self.robot,
+            certificate: self.certificate.clone(),
         })
         .map_err(GainsFileError::Twin)
     }
@@ -171,6 +200,36 @@ impl GainTwin {
             ("r_obs", p.r_obs),
         ] {
             s += &format!("{name} = {v:?}\n");
+        }
+        let r = &self.robot;
+        s += &format!("\n[robot]\nradius = {:?}\n", r.radius);
+        for (name, v) in
+            [("max-speed", r.max_speed), ("max-accel", r.max_accel), ("actuator-lag", r.actuator_lag)]
+        {
+            if let Some(v) = v {
+                s += &format!("{name} = {v:?}\n");
+            }
+        }
+        if let Some(c) = &self.certificate {
+            s += &format!(
+                "\n[certificate]\nscenario = {}\nsteps = {}\ntrials = {}\nseed = {}\n\
+                 trials-with-contacts = {}\ntrials-with-obstacle-entries = {}\nworst-separation = {:?}\n",
+                toml::Value::String(c.scenario.as_str().to_owned()),
+                c.steps,
+                c.trials,
+                c.seed,
+                c.trials_with_contacts,
+                c.trials_with_obstacle_entries,
+                c.worst_separation,
+            );
+            if let Some(clearance) = c.worst_clearance {
+                s += &format!("worst-clearance = {clearance:?}\n");
+            }
+            let d = &c.disturbance;
+            s += &format!(
+                "\n[certificate.disturbance]\nposition-noise = {:?}\nvelocity-noise = {:?}\ndelay = {}\nloss = {:?}\n",
+                d.position_noise, d.velocity_noise, d.delay, d.loss
+            );
         }
         s
     }
@@ -240,6 +299,36 @@ impl GainSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use flocktune_shared::certificate::CertificateError;
+    use flocktune_shared::robot::{Disturbance, RobotError};
+
+    fn record() -> GainRecord {
+        GainRecord {
+            dimension: 2,
+            agents: 45,
+            params: FlockParams::PAPER,
+            gains: Gains::paper(45).unwrap(),
+            scenario: heapless::String::try_from("x").unwrap(),
+            fitness: 0.1,
+            seed: 1,
+            robot: RobotModel::PAPER,
+            certificate: None,
+        }
+    }
+
+    fn certificate() -> Certificate {
+        Certificate {
+            scenario: heapless::String::try_from("paper-obstacles").unwrap(),
+            steps: 400,
+            disturbance: Disturbance { position_noise: 0.05, velocity_noise: 0.0, delay: 2, loss: 0.1 },
+            trials: 50,
+            seed: 9,
+            trials_with_contacts: 1,
+            trials_with_obstacle_entries: 0,
+            worst_separation: 0.75,
+            worst_clearance: Some(-0.25),
+        }
+    }
 
     #[test]
     fn each_format_reports_its_own_error() {
@@ -250,15 +339,7 @@ mod tests {
             "{err}"
         );
         // A twin the blob encoder would refuse is refused here too.
-        let twin = GainTwin::of(&GainRecord {
-            dimension: 5,
-            agents: 45,
-            params: FlockParams::PAPER,
-            gains: Gains::paper(45).unwrap(),
-            scenario: heapless::String::try_from("x").unwrap(),
-            fitness: 0.1,
-            seed: 1,
-        });
+        let twin = GainTwin::of(&GainRecord { dimension: 5, ..record() });
         assert_eq!(
             parse_gains(twin.to_toml("x.blob").as_bytes()),
             Err(GainsFileError::Twin(BlobError::Dimension(5)))
@@ -269,5 +350,62 @@ mod tests {
             Err(GainsFileError::Twin(BlobError::NoAgents))
         );
         assert_eq!(parse_gains(&[0xff, 0xfe]), Err(GainsFileError::NotText));
+    }
+
+    #[test]
+    fn robot_and_certificate_tables_read_back_as_written() {
+        let limited =
+            RobotModel { radius: 0.25, max_speed: None, max_accel: Some(12.5), actuator_lag: Some(0.02) };
+        for (robot, certificate) in [
+            (RobotModel::PAPER, None),
+            (limited, Some(certificate())),
+            (limited, Some(Certificate { worst_clearance: None, ..certificate() })),
+        ] {
+            let r = GainRecord { robot, certificate, ..record() };
+            let text = GainTwin::of(&r).to_toml("x.blob");
+            assert!(text.contains("[robot]\nradius = "), "{text}");
+            assert_eq!(text.contains("[certificate]"), r.certificate.is_some(), "{text}");
+            let back = parse_twin(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+            assert_eq!(back.record(), &r, "{text}");
+            assert_eq!(back.version(), blob::VERSION);
+        }
+        let text = GainTwin::of(&GainRecord { robot: limited, ..record() }).to_toml("x.blob");
+        assert!(
+            text.contains("max-accel = 12.5\nactuator-lag = 0.02\n") && !text.contains("max-speed"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn twins_are_checked_as_blobs_are() {
+        let base = GainTwin::of(&record()).to_toml("x.blob");
+        // Without [robot]: the paper's robot; without [certificate]: unverified.
+        let plain = base.split("\n[robot]").next().unwrap().to_owned();
+        let valid = parse_twin(&plain).unwrap();
+        assert_eq!(valid.record(), &record());
+        assert_eq!(valid.verification(), blob::Verification::Unverified);
+        // Each table's defects, with the blob's errors.
+        let bad_robot = format!("{plain}\n[robot]\nmax-speed = -1.0\n");
+        assert_eq!(parse_twin(&bad_robot), Err(GainsFileError::Twin(BlobError::Robot(RobotError::MaxSpeed))));
+        let cert =
+            GainTwin::of(&GainRecord { certificate: Some(certificate()), ..record() }).to_toml("x.blob");
+        let zero_trials = cert.replace("trials = 50\n", "trials = 0\n");
+        assert_eq!(
+            parse_twin(&zero_trials),
+            Err(GainsFileError::Twin(BlobError::Certificate(CertificateError::NoTrials)))
+        );
+        let unknown = cert.replace("steps = 400\n", "steps = 400\nsafe = true\n");
+        assert!(matches!(parse_twin(&unknown), Err(GainsFileError::Toml(m)) if m.contains("safe")));
+        let missing = cert.replace("steps = 400\n", "");
+        assert!(matches!(parse_twin(&missing), Err(GainsFileError::Toml(m)) if m.contains("steps")));
+        // A version-1 twin reads as a version-1 blob does, and cannot have the new tables.
+        let v1 = plain.replace("format_version = 2", "format_version = 1");
+        assert_eq!(parse_twin(&v1).map(|v| v.record().clone()), Ok(record()));
+        let v1_cert = cert.replace("format_version = 2", "format_version = 1");
+        assert_eq!(parse_twin(&v1_cert), Err(GainsFileError::NotInVersion1("certificate")));
+        let v1_robot = format!("{v1}\n[robot]\nradius = 1.0\n");
+        assert_eq!(parse_twin(&v1_robot), Err(GainsFileError::NotInVersion1("robot")));
+        let v3 = plain.replace("format_version = 2", "format_version = 3");
+        assert_eq!(parse_twin(&v3), Err(GainsFileError::Twin(BlobError::UnsupportedVersion(3))));
     }
 }

@@ -176,7 +176,9 @@ pub fn tables(settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> (String, Str
     (md, csv)
 }
 
-/// The record the tuned gains of one flock size ship in.
+/// The record the tuned gains of one flock size ship in: for the robot
+/// they were tuned for, unverified (the optimiser's acceptance test is not
+/// a verification).
 pub fn gain_record(settings: &Settings<'_>, r: &SizeOutcome) -> GainRecord {
     let best = r.state.population[0];
     GainRecord {
@@ -187,6 +189,8 @@ pub fn gain_record(settings: &Settings<'_>, r: &SizeOutcome) -> GainRecord {
         scenario: settings.scenario.name.clone(),
         fitness: best.eval.mean as f32,
         seed: settings.seed,
+        robot: *r.problem.template.robot.get(),
+        certificate: None,
     }
 }
 
