@@ -1,21 +1,43 @@
 //! The line a firmware image prints on its UART at boot, saying whether its
-//! gain slot holds valid gains: written by the image, parsed by the host.
+//! gain slot holds valid gains and how they were verified: written by the
+//! image, parsed by the host.
 //!
 //! ```text
-//! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>
+//! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, certified
+//! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, UNVERIFIED gains
+//! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, UNSAFE gains (certificate records contacts or obstacle entries)
 //! flocktune-image: no valid gains (<reason>); commanding zero acceleration
 //! ```
+//!
+//! Valid gains are run whatever their verification: refusing unverified or
+//! unsafe gains is `flocktune flash`'s policy, which `--allow-unverified`
+//! overrides, and the boot line says so where it was overridden.
 
 use core::fmt;
+
+use crate::blob::VerificationState;
 
 const GAINS_OK: &str = "flocktune-image: gains ok: ";
 const NO_GAINS: &str = "flocktune-image: no valid gains (";
 const NO_GAINS_END: &str = "); commanding zero acceleration";
+const CERTIFIED: &str = ", certified";
+const UNVERIFIED: &str = ", UNVERIFIED gains";
+const UNSAFE: &str = ", UNSAFE gains (certificate records contacts or obstacle entries)";
+
+/// The end of a "gains ok" line for each verification state.
+const fn suffix(state: VerificationState) -> &'static str {
+    match state {
+        VerificationState::Certified => CERTIFIED,
+        VerificationState::Unverified => UNVERIFIED,
+        VerificationState::Unsafe => UNSAFE,
+    }
+}
 
 /// What a boot line says.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BootLine<'a> {
-    /// The slot holds a valid blob, tuned for `agents` robots in `dimension`-D on `scenario`.
+    /// The slot holds a valid blob, tuned for `agents` robots in
+    /// `dimension`-D on `scenario`, verified as `verification` says.
     GainsOk {
         /// Flock size of the blob.
         agents: u32,
@@ -23,6 +45,8 @@ pub enum BootLine<'a> {
         dimension: u8,
         /// Scenario name of the blob.
         scenario: &'a str,
+        /// Whether the blob's certificate is safe, unsafe, or missing.
+        verification: VerificationState,
     },
     /// The slot holds no valid blob; the robot commands zero acceleration.
     NoGains {
@@ -35,24 +59,34 @@ impl<'a> BootLine<'a> {
     /// Reads a boot line (without its line ending); `None` if it is not one.
     ///
     /// ```
+    /// use flocktune_firmware::blob::VerificationState;
     /// use flocktune_firmware::boot::BootLine;
-    /// let line = "flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free";
-    /// assert_eq!(
-    ///     BootLine::parse(line),
-    ///     Some(BootLine::GainsOk { agents: 45, dimension: 2, scenario: "paper-free" })
-    /// );
-    /// assert_eq!(BootLine::parse(&BootLine::GainsOk { agents: 45, dimension: 2, scenario: "paper-free" }
-    ///     .to_string()), BootLine::parse(line));
+    /// let line = "flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, UNVERIFIED gains";
+    /// let ok = BootLine::GainsOk {
+    ///     agents: 45,
+    ///     dimension: 2,
+    ///     scenario: "paper-free",
+    ///     verification: VerificationState::Unverified,
+    /// };
+    /// assert_eq!(BootLine::parse(line), Some(ok));
+    /// assert_eq!(ok.to_string(), line);
     /// assert_eq!(BootLine::parse("hello"), None);
     /// ```
     pub fn parse(line: &'a str) -> Option<Self> {
         if let Some(rest) = line.strip_prefix(GAINS_OK) {
             let (agents, rest) = rest.split_once(" robots, ")?;
-            let (dimension, scenario) = rest.split_once("-D, scenario ")?;
+            let (dimension, rest) = rest.split_once("-D, scenario ")?;
+            // The state is at the end, so a scenario name holding one of
+            // the endings still reads back as itself.
+            let (scenario, verification) =
+                [VerificationState::Certified, VerificationState::Unverified, VerificationState::Unsafe]
+                    .into_iter()
+                    .find_map(|state| Some((rest.strip_suffix(suffix(state))?, state)))?;
             return Some(Self::GainsOk {
                 agents: agents.parse().ok()?,
                 dimension: dimension.parse().ok()?,
                 scenario,
+                verification,
             });
         }
         let reason = line.strip_prefix(NO_GAINS)?.strip_suffix(NO_GAINS_END)?;
@@ -63,8 +97,12 @@ impl<'a> BootLine<'a> {
 impl fmt::Display for BootLine<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::GainsOk { agents, dimension, scenario } => {
-                write!(f, "{GAINS_OK}{agents} robots, {dimension}-D, scenario {scenario}")
+            Self::GainsOk { agents, dimension, scenario, verification } => {
+                write!(
+                    f,
+                    "{GAINS_OK}{agents} robots, {dimension}-D, scenario {scenario}{}",
+                    suffix(*verification)
+                )
             }
             Self::NoGains { reason } => write!(f, "{NO_GAINS}{reason}{NO_GAINS_END}"),
         }
@@ -85,6 +123,12 @@ impl<E: fmt::Display> fmt::Display for NoGainsLine<E> {
 mod tests {
     use super::*;
 
+    fn written(line: &BootLine<'_>) -> heapless::String<160> {
+        let mut s = heapless::String::new();
+        fmt::write(&mut s, format_args!("{line}")).unwrap();
+        s
+    }
+
     #[test]
     fn a_refusal_reads_back_with_its_reason() {
         let mut line = heapless::String::<128>::new();
@@ -94,6 +138,43 @@ mod tests {
             "flocktune-image: no valid gains (not a gain blob (bad magic)); commanding zero acceleration"
         );
         assert_eq!(BootLine::parse(&line), Some(BootLine::NoGains { reason: "not a gain blob (bad magic)" }));
-        assert_eq!(BootLine::parse("flocktune-image: gains ok: many robots, 2-D, scenario x"), None);
+        assert_eq!(
+            BootLine::parse("flocktune-image: gains ok: many robots, 2-D, scenario x, certified"),
+            None
+        );
+    }
+
+    #[test]
+    fn each_verification_state_is_said_and_reads_back() {
+        let expected = [
+            (
+                VerificationState::Certified,
+                "flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, certified",
+            ),
+            (
+                VerificationState::Unverified,
+                "flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, UNVERIFIED gains",
+            ),
+            (
+                VerificationState::Unsafe,
+                "flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, UNSAFE gains \
+                 (certificate records contacts or obstacle entries)",
+            ),
+        ];
+        for (verification, text) in expected {
+            let line = BootLine::GainsOk { agents: 45, dimension: 2, scenario: "paper-free", verification };
+            assert_eq!(written(&line), text);
+            assert_eq!(BootLine::parse(text), Some(line));
+        }
+        // A scenario named like an ending is still read as the name it is.
+        let tricky = BootLine::GainsOk {
+            agents: 3,
+            dimension: 3,
+            scenario: "a, UNVERIFIED gains, certified",
+            verification: VerificationState::Unsafe,
+        };
+        assert_eq!(BootLine::parse(&written(&tricky)), Some(tricky));
+        // A line without a verification state is not a boot line of this firmware.
+        assert_eq!(BootLine::parse("flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free"), None);
     }
 }

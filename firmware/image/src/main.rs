@@ -7,7 +7,10 @@
 //! as one text line ([`flocktune_firmware::boot::BootLine`], which the host
 //! parses):
 //!
-//! - `flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>`
+//! - `flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, certified`
+//!   (or `, UNVERIFIED gains`, or `, UNSAFE gains (...)` when the blob's
+//!   certificate is missing or records contacts: such a blob gets in only
+//!   with `flocktune flash --allow-unverified`, and runs)
 //! - `flocktune-image: no valid gains (<reason>); commanding zero acceleration`
 //!
 //! Then it serves hardware-in-the-loop frames on the same UART forever:
@@ -43,6 +46,10 @@ use capacity::{NEIGHBOURS, OBSTACLES};
 /// Size of the flash sector that holds the gain blob.
 const SLOT_LEN: usize = 4096;
 
+// The largest blob of any version is read from the slot's start; it must
+// fit, with room for formats to come.
+const _: () = assert!(MAX_BLOB_LEN <= SLOT_LEN / 4);
+
 /// The gain slot: erased flash (0xFF) in a fresh image; `flocktune flash`
 /// writes a blob into it.
 #[link_section = ".gain_slot"]
@@ -73,7 +80,12 @@ fn main() -> ! {
     let law = match blob::decode(read_slot(&mut buf)) {
         Ok(valid) => {
             let r = valid.record();
-            let line = BootLine::GainsOk { agents: r.agents, dimension: r.dimension, scenario: &r.scenario };
+            let line = BootLine::GainsOk {
+                agents: r.agents,
+                dimension: r.dimension,
+                scenario: &r.scenario,
+                verification: valid.verification().state(),
+            };
             let _ = writeln!(uart, "{line}");
             Some(valid.law(TargetTerm::Linear))
         }
