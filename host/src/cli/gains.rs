@@ -5,8 +5,8 @@ use flocktune::files::{read_bounded, read_text_bounded, write_atomic};
 use flocktune::input::gains::parse_twin;
 use flocktune::input::GainTwin;
 use flocktune::limits::MAX_GAINS_BYTES;
-use flocktune_firmware::blob::{self, ValidBlob, MAX_BLOB_LEN};
-use flocktune_shared::GainRecord;
+use flocktune_firmware::blob::{self, ValidBlob, Verification, MAX_BLOB_LEN};
+use flocktune_shared::{GainRecord, RobotModel};
 use std::path::Path;
 
 /// Encodes a validated record.
@@ -28,8 +28,11 @@ fn read_blob(path: &Path) -> Result<(ValidBlob, usize)> {
 pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
     let (valid, len) = read_blob(path)?;
     let r = valid.record();
+    let verification = valid.verification();
     if json {
         let mut v = serde_json::to_value(GainTwin::of(r))?;
+        v["format_version"] = valid.version().into();
+        v["verification"] = verification.state().name().into();
         v["bytes"] = len.into();
         v["crc_ok"] = true.into();
         println!("{v}");
@@ -39,7 +42,7 @@ pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
     println!(
         "{}: gain blob, format version {}, {len} bytes, CRC ok, contents valid",
         path.display(),
-        blob::VERSION
+        valid.version()
     );
     println!("tuned for      {} robots in {}-D on scenario `{}`", r.agents, r.dimension, r.scenario);
     if r.fitness.is_finite() {
@@ -56,6 +59,46 @@ pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
         "parameters     d {}  r {}  eps {}  a {}  b {}  h_alpha {}  h_beta {}  d_obs {}  r_obs {}",
         p.d, p.r, p.eps, p.a, p.b, p.h_alpha, p.h_beta, p.d_obs, p.r_obs
     );
+    let limit = |v: Option<f32>| v.map_or_else(|| "none".to_owned(), |v| v.to_string());
+    let robot = &r.robot;
+    println!(
+        "robot          radius {}  max-speed {}  max-accel {}  actuator-lag {}{}",
+        robot.radius,
+        limit(robot.max_speed),
+        limit(robot.max_accel),
+        limit(robot.actuator_lag),
+        if *robot == RobotModel::PAPER { " (the paper's)" } else { "" }
+    );
+    let Some(c) = verification.certificate() else {
+        let why = if valid.version() == 1 { " (a version-1 blob carries none)" } else { "" };
+        println!("verification   unverified: no certificate{why}");
+        return Ok(());
+    };
+    match verification {
+        Verification::Certified(_) => {
+            println!("verification   certified: no contact and no obstacle entry in any trial")
+        }
+        _ => println!("verification   UNSAFE: the certificate records contacts or obstacle entries"),
+    }
+    println!(
+        "certificate    {} trials of {} steps on scenario `{}`, seed {}",
+        c.trials, c.steps, c.scenario, c.seed
+    );
+    let d = &c.disturbance;
+    println!(
+        "disturbance    position-noise {}  velocity-noise {}  delay {}  loss {}",
+        d.position_noise, d.velocity_noise, d.delay, d.loss
+    );
+    println!(
+        "trials with    contacts {} of {}, obstacle entries {} of {}",
+        c.trials_with_contacts, c.trials, c.trials_with_obstacle_entries, c.trials
+    );
+    match c.worst_clearance {
+        Some(clearance) => {
+            println!("worst          separation {}, obstacle clearance {clearance}", c.worst_separation)
+        }
+        None => println!("worst          separation {} (no obstacles)", c.worst_separation),
+    }
     Ok(())
 }
 
