@@ -1,16 +1,33 @@
-//! `flocktune flash`: a gain blob into the gain slot of a firmware image.
+//! `flocktune flash`: a gain blob into the gain slot of a firmware image,
+//! under the flashing policy (`flocktune::image::FlashPolicy`).
 
+use super::robot::RobotArgs;
 use anyhow::{Context, Result};
+use flocktune::image::{write_slot, FlashPolicy};
+use flocktune_shared::RobotModel;
 use std::path::Path;
 
-pub(crate) fn flash(image: &Path, gains: &Path, output: &Path) -> Result<()> {
-    let (bytes, slot) = flocktune::image::write_slot(image, gains, output)
+pub(crate) fn flash(
+    image: &Path,
+    gains: &Path,
+    output: &Path,
+    robot: &RobotArgs,
+    allow_unverified: bool,
+) -> Result<()> {
+    let robot = robot.model(RobotModel::PAPER)?;
+    let policy = FlashPolicy { allow_unverified };
+    let flashed = write_slot(image, gains, output, robot, policy)
         .with_context(|| format!("cannot flash {} into {}", gains.display(), image.display()))?;
+    for refusal in &flashed.overridden {
+        eprintln!("warning: --allow-unverified: flashed despite {refusal}");
+    }
     println!(
-        "wrote {}: {bytes} bytes of gains at {:#010x} (slot of {} bytes)",
+        "wrote {}: {} bytes of {} gains at {:#010x} (slot of {} bytes)",
         output.display(),
-        slot.address,
-        slot.len
+        flashed.blob_len,
+        flashed.verification.name(),
+        flashed.slot.address,
+        flashed.slot.len
     );
     Ok(())
 }

@@ -49,7 +49,10 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Write a gain blob into the gain slot of a firmware image (ELF).
+    /// Write a gain blob into the gain slot of a firmware image (ELF), for
+    /// the robot given by the robot flags (default: the paper's). Refuses
+    /// unverified gains, gains whose certificate records contacts or
+    /// obstacle entries, and gains made for another robot model.
     Flash {
         /// The firmware image.
         #[arg(long)]
@@ -60,6 +63,14 @@ enum Command {
         /// The image to write, with the gains in its slot.
         #[arg(short, long)]
         output: PathBuf,
+        /// The robot being flashed.
+        #[command(flatten)]
+        robot: robot::RobotArgs,
+        /// Flash anyway what would be refused (unverified or unsafe gains,
+        /// another robot's gains), with a warning; the image then boots
+        /// reporting them unverified or unsafe.
+        #[arg(long)]
+        allow_unverified: bool,
     },
     /// Run a scenario with some robots controlled by firmware images under QEMU.
     Hil(hil::HilArgs),
@@ -92,7 +103,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Optimize(args) => optimize::optimize(args),
         Command::Inspect { blob, json } => gains::inspect(&blob, json),
         Command::Pack { gains, output } => gains::pack(&gains, &output),
-        Command::Flash { image, gains, output } => flash::flash(&image, &gains, &output),
+        Command::Flash { image, gains, output, robot, allow_unverified } => {
+            flash::flash(&image, &gains, &output, &robot, allow_unverified)
+        }
         Command::Hil(args) => hil::hil(args),
         Command::Stability(args) => stability::stability_table(args),
         Command::Plot { dir, gif } => plot::plot(&dir, gif),

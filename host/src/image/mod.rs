@@ -2,13 +2,21 @@
 //!
 //! The image (an ELF file, as a robot's programmer flashes it) has a
 //! `.gain_slot` section: one erased 4 KiB flash sector at a fixed address.
-//! [`write_slot`] validates a blob with the firmware's decoder, writes it at
-//! the start of that section and leaves the rest of the sector erased
-//! (0xFF); nothing else in the image changes.
+//! [`write_slot`] validates a blob with the firmware's decoder, holds it to
+//! the [`FlashPolicy`], writes it at the start of that section and leaves
+//! the rest of the sector erased (0xFF); nothing else in the image changes.
+//!
+//! The policy ([`refusals`], [`check_fit`]): a robot is flashed only with
+//! gains whose certificate is safe and that were made for that robot's
+//! model. An unverified blob (every version-1 blob), a certificate that
+//! records contacts or obstacle entries, and a blob made for another robot
+//! are each refused ([`FlashRefusal`]) unless the policy allows unverified
+//! gains; the image then boots reporting them unverified or unsafe.
 
 use crate::files::{read_bounded, write_atomic, ReadError};
 use crate::limits::{MAX_GAINS_BYTES, MAX_IMAGE_BYTES};
-use flocktune_firmware::blob::{self, BlobError};
+use flocktune_firmware::blob::{self, BlobError, ValidBlob, Verification};
+use flocktune_shared::robot::ValidRobot;
 use object::{Object, ObjectSection};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -41,6 +49,9 @@ pub enum ImageError {
     SlotOutsideFile,
     /// The gains file is not a valid blob.
     Blob(BlobError),
+    /// The policy refuses the blob for the robot being flashed (every
+    /// reason, at least one).
+    Refused(Vec<FlashRefusal>),
     /// The blob is larger than the slot.
     BlobTooLarge {
         /// Blob length.
@@ -67,6 +78,16 @@ impl fmt::Display for ImageError {
             }
             Self::SlotOutsideFile => write!(f, "the image's {SLOT_SECTION} section has no bytes in the file"),
             Self::Blob(e) => write!(f, "not a valid gain blob: {e}"),
+            Self::Refused(refusals) => {
+                f.write_str("refusing to flash ")?;
+                for (i, r) in refusals.iter().enumerate() {
+                    if i > 0 {
+                        f.write_str("; and ")?;
+                    }
+                    r.fmt(f)?;
+                }
+                f.write_str(" (--allow-unverified flashes it anyway)")
+            }
             Self::BlobTooLarge { blob, slot } => {
                 write!(f, "the blob ({blob} bytes) does not fit the image's gain slot ({slot} bytes)")
             }
@@ -76,6 +97,186 @@ impl fmt::Display for ImageError {
 }
 
 impl std::error::Error for ImageError {}
+
+/// A field of a robot model, as a [`FlashRefusal`] names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RobotField {
+    /// `radius`.
+    Radius,
+    /// `max-speed`.
+    MaxSpeed,
+    /// `max-accel`.
+    MaxAccel,
+    /// `actuator-lag`.
+    ActuatorLag,
+}
+
+impl RobotField {
+    /// The field's name, as in a scenario's `[robot]` table and the robot flags.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Radius => "radius",
+            Self::MaxSpeed => "max-speed",
+            Self::MaxAccel => "max-accel",
+            Self::ActuatorLag => "actuator-lag",
+        }
+    }
+}
+
+/// Why the flashing policy refuses a valid blob for a robot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum FlashRefusal {
+    /// The blob carries no verification certificate.
+    Unverified {
+        /// The blob's format version (version 1 cannot carry a certificate).
+        version: u16,
+    },
+    /// The blob's certificate records contacts or obstacle entries.
+    Unsafe {
+        /// Trials the certificate records.
+        trials: u32,
+        /// Trials with a contact between two robots.
+        trials_with_contacts: u32,
+        /// Trials with a robot inside an obstacle.
+        trials_with_obstacle_entries: u32,
+    },
+    /// The blob was made for a robot model other than the one being flashed.
+    RobotMismatch {
+        /// The field that differs.
+        field: RobotField,
+        /// Its value in the blob (none: no limit).
+        blob: Option<f32>,
+        /// Its value for the robot being flashed.
+        robot: Option<f32>,
+    },
+}
+
+impl fmt::Display for FlashRefusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Unverified { version } => {
+                f.write_str("unverified gains: the blob carries no verification certificate")?;
+                if version == 1 {
+                    f.write_str(" (a format-version-1 blob cannot carry one)")?;
+                }
+                Ok(())
+            }
+            Self::Unsafe { trials, trials_with_contacts, trials_with_obstacle_entries } => {
+                f.write_str("unsafe gains: the blob's certificate records ")?;
+                match (trials_with_contacts, trials_with_obstacle_entries) {
+                    (c, 0) => write!(f, "contacts in {c} of {trials} trials"),
+                    (0, o) => write!(f, "obstacle entries in {o} of {trials} trials"),
+                    (c, o) => write!(f, "contacts in {c} and obstacle entries in {o} of {trials} trials"),
+                }
+            }
+            Self::RobotMismatch { field, blob, robot } => {
+                let value = |v: Option<f32>| v.map_or_else(|| "none".to_owned(), |v| v.to_string());
+                write!(
+                    f,
+                    "the blob was made for a robot with {name} {}, but the robot being flashed has {name} {}",
+                    value(blob),
+                    value(robot),
+                    name = field.name()
+                )
+            }
+        }
+    }
+}
+
+impl std::error::Error for FlashRefusal {}
+
+/// Every reason the policy refuses `blob` for `robot`: its verification
+/// first (unverified or unsafe), then each field of the robot model that
+/// differs from the blob's, in the model's order. Empty: the blob fits.
+pub fn refusals(blob: &ValidBlob, robot: ValidRobot) -> Vec<FlashRefusal> {
+    let mut out = Vec::new();
+    match blob.verification() {
+        Verification::Certified(_) => {}
+        Verification::Unverified => out.push(FlashRefusal::Unverified { version: blob.version() }),
+        Verification::Unsafe(c) => out.push(FlashRefusal::Unsafe {
+            trials: c.trials,
+            trials_with_contacts: c.trials_with_contacts,
+            trials_with_obstacle_entries: c.trials_with_obstacle_entries,
+        }),
+    }
+    let (ours, theirs) = (blob.robot(), robot);
+    let (a, b) = (ours.get(), theirs.get());
+    for (field, blob, robot) in [
+        (RobotField::Radius, Some(a.radius), Some(b.radius)),
+        (RobotField::MaxSpeed, a.max_speed, b.max_speed),
+        (RobotField::MaxAccel, a.max_accel, b.max_accel),
+        (RobotField::ActuatorLag, a.actuator_lag, b.actuator_lag),
+    ] {
+        if blob != robot {
+            out.push(FlashRefusal::RobotMismatch { field, blob, robot });
+        }
+    }
+    out
+}
+
+/// Whether `blob` may be flashed onto `robot` under the strict policy:
+/// the first of its [`refusals`], if any.
+///
+/// ```
+/// use flocktune::image::{check_fit, FlashRefusal};
+/// use flocktune_firmware::blob::ValidBlob;
+/// use flocktune_shared::{FlockParams, GainRecord, Gains, RobotModel, ValidRobot};
+/// let blob = ValidBlob::from_record(GainRecord {
+///     dimension: 2,
+///     agents: 45,
+///     params: FlockParams::PAPER,
+///     gains: Gains::paper(45).unwrap(),
+///     scenario: heapless::String::try_from("paper-free").unwrap(),
+///     fitness: f32::NAN,
+///     seed: 1,
+///     robot: RobotModel::PAPER,
+///     certificate: None,
+/// })
+/// .unwrap();
+/// assert_eq!(check_fit(&blob, ValidRobot::PAPER), Err(FlashRefusal::Unverified { version: 2 }));
+/// ```
+pub fn check_fit(blob: &ValidBlob, robot: ValidRobot) -> Result<(), FlashRefusal> {
+    refusals(blob, robot).into_iter().next().map_or(Ok(()), Err)
+}
+
+/// What `flocktune flash` lets through.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FlashPolicy {
+    /// Flash unverified and unsafe gains, and gains made for another
+    /// robot, instead of refusing them (`--allow-unverified`).
+    pub allow_unverified: bool,
+}
+
+impl FlashPolicy {
+    /// Refuses every blob that [`check_fit`] refuses.
+    pub const STRICT: Self = Self { allow_unverified: false };
+
+    /// Holds `blob` for `robot` to the policy: the refusals it overrides
+    /// (empty under [`FlashPolicy::STRICT`]), or [`ImageError::Refused`]
+    /// with every reason.
+    pub fn apply(&self, blob: &ValidBlob, robot: ValidRobot) -> Result<Vec<FlashRefusal>, ImageError> {
+        let refusals = refusals(blob, robot);
+        if refusals.is_empty() || self.allow_unverified {
+            Ok(refusals)
+        } else {
+            Err(ImageError::Refused(refusals))
+        }
+    }
+}
+
+/// What [`write_slot`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Flashed {
+    /// Length of the blob.
+    pub blob_len: usize,
+    /// Where it went.
+    pub slot: Slot,
+    /// The refusals the policy overrode (empty under the strict policy).
+    pub overridden: Vec<FlashRefusal>,
+    /// The blob's verification state, as the image will report it at boot.
+    pub verification: blob::VerificationState,
+}
 
 /// Finds the gain slot in an ELF image.
 pub fn find_slot(elf: &[u8]) -> Result<Slot, ImageError> {
@@ -92,6 +293,9 @@ pub fn find_slot(elf: &[u8]) -> Result<Slot, ImageError> {
 }
 
 /// The image `elf` with the validated `blob` in its slot, erased after it.
+///
+/// The blob is only validated, not held to a [`FlashPolicy`]: `flocktune
+/// hil` flashes its run's own, unverified gains this way.
 pub fn with_blob(mut elf: Vec<u8>, blob: &[u8]) -> Result<(Vec<u8>, Slot), ImageError> {
     blob::decode(blob).map_err(ImageError::Blob)?;
     let slot = find_slot(&elf)?;
@@ -105,11 +309,20 @@ pub fn with_blob(mut elf: Vec<u8>, blob: &[u8]) -> Result<(Vec<u8>, Slot), Image
 }
 
 /// Writes `image` with the blob file `gains` in its slot as `output`
-/// (atomically); returns the blob's length and the slot.
-pub fn write_slot(image: &Path, gains: &Path, output: &Path) -> Result<(usize, Slot), ImageError> {
+/// (atomically), for `robot` under `policy`. A refused blob, like any
+/// other error, leaves `output` as it was.
+pub fn write_slot(
+    image: &Path,
+    gains: &Path,
+    output: &Path,
+    robot: ValidRobot,
+    policy: FlashPolicy,
+) -> Result<Flashed, ImageError> {
     let blob = read_bounded(gains, MAX_GAINS_BYTES).map_err(ImageError::Read)?;
+    let valid = blob::decode(&blob).map_err(ImageError::Blob)?;
+    let overridden = policy.apply(&valid, robot)?;
     let elf = read_bounded(image, MAX_IMAGE_BYTES).map_err(ImageError::Read)?;
     let (elf, slot) = with_blob(elf, &blob)?;
     write_atomic(output, &elf).map_err(|source| ImageError::Write { path: output.to_owned(), source })?;
-    Ok((blob.len(), slot))
+    Ok(Flashed { blob_len: blob.len(), slot, overridden, verification: valid.verification().state() })
 }
