@@ -167,9 +167,12 @@ fn bad_gains_and_numbers_are_named() {
     let gains = write(
         dir.path(),
         "gains.toml",
-        "c1a = 30.0\nc2a = 20.0\nc1b = 900.0\nc2b = 50.0\nc1t = 950.0\nc2t = 30.0\n",
+        "c1a = 30.0\nc2a = 20.0\nc1b = 900.0\nc2b = 50.0\nc1t = 0.0\nc2t = 30.0\n",
     );
-    fails_with(&["simulate", "--agents", "20", "--gains", &gains], &["invalid gains", "c1a < c1t < c1b"]);
+    fails_with(
+        &["simulate", "--agents", "20", "--gains", &gains],
+        &["invalid gains", "gain `c1t` must be positive"],
+    );
     fails_with(&["simulate", "--agents", "20", "--dt", "NaN"], &["dt must be a positive finite number"]);
     fails_with(&["simulate", "--agents", "20", "--dt", "-0.1"], &["dt must be a positive finite number"]);
     fails_with(&["simulate", "--agents", "20", "--robot-radius", "-1"], &["robot radius"]);
@@ -256,9 +259,17 @@ fn pack_inspect_and_simulate_with_a_blob() {
     let text = flocktune(&["inspect", b]);
     let shown = String::from_utf8_lossy(&text.stdout);
     assert!(text.status.success());
-    for needle in
-        ["CRC ok", "20 robots in 2-D", "`hand-tuned`", "fitness F      unknown", "c1b 900", "r_obs 4.68"]
-    {
+    for needle in [
+        "format version 2",
+        "CRC ok",
+        "20 robots in 2-D",
+        "`hand-tuned`",
+        "fitness F      unknown",
+        "c1b 900",
+        "r_obs 4.68",
+        "robot          radius 0.5  max-speed none  max-accel none  actuator-lag none (the paper's)",
+        "verification   unverified: no certificate\n",
+    ] {
         assert!(shown.contains(needle), "{needle} not in {shown}");
     }
     let json: serde_json::Value =
@@ -266,6 +277,11 @@ fn pack_inspect_and_simulate_with_a_blob() {
     assert_eq!(json["gains"]["c2b"], 50.0);
     assert_eq!(json["agents"], 20);
     assert!(json["fitness"].is_null());
+    assert_eq!(json["format_version"], 2);
+    assert_eq!(json["robot"]["radius"], 0.5);
+    assert!(json["robot"]["max-accel"].is_null());
+    assert!(json["certificate"].is_null());
+    assert_eq!(json["verification"], "unverified");
 
     let sim = flocktune(&["simulate", "--gains", b, "--steps", "20", "--json"]);
     assert!(sim.status.success(), "{}", stderr(&sim));
@@ -309,8 +325,23 @@ fn bad_blobs_are_refused_with_the_defect_named() {
         &["gains file", "text.blob: malformed", "line 1"],
     );
     fails_with(&["inspect", "/nonexistent.blob"], &["cannot read"]);
-    let unordered = write(dir.path(), "bad.toml", &TWIN.replace("c1t = 45.0", "c1t = 4500.0"));
-    fails_with(&["pack", &unordered, "-o", good.to_str().unwrap()], &["c1a < c1t < c1b"]);
+    let negative = write(dir.path(), "bad.toml", &TWIN.replace("c1t = 45.0", "c1t = -45.0"));
+    fails_with(&["pack", &negative, "-o", good.to_str().unwrap()], &["gain `c1t` must be positive"]);
+    let robot = write(dir.path(), "robot.toml", &format!("{TWIN}[robot]\nmax-accel = 0.0\n"));
+    fails_with(&["pack", &robot, "-o", good.to_str().unwrap()], &["robot max-accel must be"]);
+    let cert = write(
+        dir.path(),
+        "cert.toml",
+        &format!(
+            "{TWIN}[certificate]\nscenario = \"paper-free\"\nsteps = 400\ntrials = 5\nseed = 1\n\
+             trials-with-contacts = 6\ntrials-with-obstacle-entries = 0\nworst-separation = 1.0\n\
+             [certificate.disturbance]\n"
+        ),
+    );
+    fails_with(
+        &["pack", &cert, "-o", good.to_str().unwrap()],
+        &["6 trials with contacts, more than the trials run"],
+    );
     let wrong_dim = write(dir.path(), "dim.toml", &TWIN.replace("dimension = 2", "dimension = 5"));
     fails_with(&["pack", &wrong_dim, "-o", good.to_str().unwrap()], &["dimension 5"]);
     // A refused pack leaves the existing blob alone.
