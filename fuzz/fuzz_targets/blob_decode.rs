@@ -1,18 +1,37 @@
 //! Fuzzes the firmware's gain-blob decoder: any input is either refused with
-//! an error or decodes to a record whose re-encoding decodes to the same bytes.
+//! an error or decodes to a record whose re-encoding (always version 2)
+//! decodes to the same record, verification and robot, and encodes to the
+//! same bytes again. A version-1 input reads as the paper's robot without a
+//! certificate.
 #![no_main]
 
-use flocktune_firmware::blob::{decode, encode, MAX_BLOB_LEN};
+use flocktune_firmware::blob::{decode, encode, MAX_BLOB_LEN, MIN_VERSION, VERSION};
+use flocktune_shared::{GainRecord, RobotModel};
 use libfuzzer_sys::fuzz_target;
+
+/// Equal records, the fitness compared by its bits (NaN is unknown).
+fn same(a: &GainRecord, b: &GainRecord) -> bool {
+    let rest = |r: &GainRecord| GainRecord { fitness: 0.0, ..r.clone() };
+    a.fitness.to_bits() == b.fitness.to_bits() && rest(a) == rest(b)
+}
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(valid) = decode(data) {
+        assert!((MIN_VERSION..=VERSION).contains(&valid.version()));
+        if valid.version() == 1 {
+            assert_eq!(valid.record().robot, RobotModel::PAPER);
+            assert!(valid.record().certificate.is_none());
+        }
+        assert_eq!(*valid.robot().get(), valid.record().robot);
         let mut slot = [0u8; MAX_BLOB_LEN];
         let len = encode(valid.record(), &mut slot).expect("a decoded record encodes");
+        assert!(len <= MAX_BLOB_LEN);
         let again = decode(&slot[..len]).expect("a re-encoded record decodes");
+        assert_eq!(again.version(), VERSION);
+        assert!(same(again.record(), valid.record()), "{:?} re-read as {:?}", valid.record(), again.record());
+        assert_eq!(again.verification().state(), valid.verification().state());
         let mut slot2 = [0u8; MAX_BLOB_LEN];
         let len2 = encode(again.record(), &mut slot2).expect("encodes again");
         assert_eq!(&slot[..len], &slot2[..len2]);
-        assert!(len <= MAX_BLOB_LEN);
     }
 });
