@@ -57,17 +57,65 @@ fn crc32(bytes: &[u8]) -> u32 {
     crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(bytes)
 }
 
-/// A valid 45-robot blob made by `pack`.
-fn good_blob(dir: &Path) -> Vec<u8> {
-    let twin = dir.join("g.toml");
-    std::fs::write(
-        &twin,
-        "dimension = 2\nagents = 45\nscenario = \"qemu\"\n[gains]\nc1a = 33.0\nc2a = 24.6\nc1b = 940.0\nc2b = 56.3\nc1t = 46.0\nc2t = 34.6\n",
+const TWIN: &str = "dimension = 2\nagents = 45\nscenario = \"qemu\"\n[gains]\nc1a = 33.0\nc2a = 24.6\nc1b = 940.0\nc2b = 56.3\nc1t = 46.0\nc2t = 34.6\n";
+
+/// A `[certificate]` table: `contacts` of 20 trials had contacts.
+fn certificate(contacts: u32) -> String {
+    format!(
+        "[certificate]\nscenario = \"paper-free\"\nsteps = 400\ntrials = 20\nseed = 1\n\
+         trials-with-contacts = {contacts}\ntrials-with-obstacle-entries = 0\nworst-separation = 1.5\n\
+         [certificate.disturbance]\n"
     )
-    .unwrap();
-    let blob = dir.join("g.blob");
+}
+
+/// `pack` of `TWIN` followed by `extra`, written as `dir/name.blob`.
+fn pack(dir: &Path, name: &str, extra: &str) -> Vec<u8> {
+    let twin = dir.join(format!("{name}.toml"));
+    std::fs::write(&twin, format!("{TWIN}{extra}")).unwrap();
+    let blob = dir.join(format!("{name}.blob"));
     assert!(flocktune(&["pack", twin.to_str().unwrap(), "-o", blob.to_str().unwrap()]).status.success());
     std::fs::read(blob).unwrap()
+}
+
+/// A valid, certified 45-robot blob for the paper's robot made by `pack`, as `dir/g.blob`.
+fn good_blob(dir: &Path) -> Vec<u8> {
+    pack(dir, "g", &certificate(0))
+}
+
+/// `flocktune flash` of `dir/name.blob` into `image` as `dir/name.elf`, with `flags`.
+fn flash(image: &Path, dir: &Path, name: &str, flags: &[&str]) -> (std::process::Output, PathBuf) {
+    let out = dir.join(format!("{name}.elf"));
+    let blob = dir.join(format!("{name}.blob"));
+    let mut args = vec![
+        "flash",
+        "--image",
+        image.to_str().unwrap(),
+        "--gains",
+        blob.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(flags);
+    (flocktune(&args), out)
+}
+
+/// A blob of `version` around `payload`, with its length and CRC.
+fn sealed(version: u16, payload: &[u8]) -> Vec<u8> {
+    let mut b = b"FTGB".to_vec();
+    b.extend_from_slice(&version.to_le_bytes());
+    b.extend_from_slice(&(payload.len() as u16).to_le_bytes());
+    b.extend_from_slice(payload);
+    let crc = crc32(&b);
+    b.extend_from_slice(&crc.to_le_bytes());
+    b
+}
+
+/// `blob` with its record changed by `change`, re-encoded by hand (so
+/// records the encoder refuses get in too) and sealed.
+fn with_record(blob: &[u8], change: impl FnOnce(&mut flocktune_shared::GainRecord)) -> Vec<u8> {
+    let mut record = flocktune_firmware::blob::decode(blob).unwrap().record().clone();
+    change(&mut record);
+    sealed(2, &postcard::to_allocvec(&record).unwrap())
 }
 
 /// The image with `blob` written raw into its slot (no validation, so bad blobs get in too).
@@ -124,7 +172,7 @@ fn accepts_a_flashed_blob_and_names_each_defect() {
     ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let mut link = boot(&flashed);
-    assert_eq!(link.boot_line, "flocktune-image: gains ok: 45 robots, 2-D, scenario qemu");
+    assert_eq!(link.boot_line, "flocktune-image: gains ok: 45 robots, 2-D, scenario qemu, certified");
     // It answers as the native controller with the same gains does, bit for bit.
     let x = link.exchange(&frame(9), Duration::from_secs(10), 0, None).unwrap();
     let valid = flocktune_firmware::blob::decode(&blob).unwrap();
@@ -137,18 +185,16 @@ fn accepts_a_flashed_blob_and_names_each_defect() {
 
     let mut corrupt = blob.clone();
     corrupt[30] ^= 0x10;
-    let mut unordered = blob.clone();
-    // c1t lives at payload offset 1 + 1 + 36 + 16; make it 2000 and reseal the CRC.
-    let c1t = 8 + 2 + 36 + 16;
-    unordered[c1t..c1t + 4].copy_from_slice(&2000f32.to_le_bytes());
-    let end = unordered.len() - 4;
-    let crc = crc32(&unordered[..end]);
-    unordered[end..].copy_from_slice(&crc.to_le_bytes());
+    let negative = with_record(&blob, |r| r.gains.c1t = -46.0);
+    let no_trials = with_record(&blob, |r| r.certificate.as_mut().unwrap().trials = 0);
+    let robot = with_record(&blob, |r| r.robot.actuator_lag = Some(0.0));
     let mut version = blob.clone();
     version[4] = 7;
     for (name, bytes, reason) in [
         ("corrupt", corrupt, "corrupt gain blob: CRC"),
-        ("unordered", unordered, "position gains must satisfy c1a < c1t < c1b"),
+        ("negative", negative, "gain `c1t` must be positive"),
+        ("no-trials", no_trials, "certificate: no trials were run"),
+        ("robot", robot, "robot actuator-lag must be a finite time constant"),
         ("version", version, "format version 7 is not supported"),
         // Flashing cut short: the rest of the sector is still erased, so the CRC catches it.
         ("half-written", blob[..40].to_vec(), "corrupt gain blob: CRC 0xffffffff stored"),
@@ -185,6 +231,65 @@ fn accepts_a_flashed_blob_and_names_each_defect() {
     assert!(
         !r.status.success() && String::from_utf8_lossy(&r.stderr).contains("not a flocktune firmware image")
     );
+}
+
+#[test]
+fn gains_flashed_with_allow_unverified_boot_reporting_so() {
+    let Some(image) = image() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    pack(d, "plain", "");
+    pack(d, "unsafe", &certificate(2));
+    // A version-1 blob, as the version-1 encoder wrote it: the image still reads it.
+    let plain = flocktune_firmware::blob::decode(&std::fs::read(d.join("plain.blob")).unwrap()).unwrap();
+    let r = plain.record();
+    let v1 = sealed(
+        1,
+        &postcard::to_allocvec(&flocktune_shared::record::GainRecordV1 {
+            dimension: r.dimension,
+            agents: r.agents,
+            params: r.params,
+            gains: r.gains,
+            scenario: r.scenario.clone(),
+            fitness: r.fitness,
+            seed: r.seed,
+        })
+        .unwrap(),
+    );
+    std::fs::write(d.join("v1.blob"), &v1).unwrap();
+    for (name, ending) in [
+        ("plain", ", UNVERIFIED gains"),
+        ("v1", ", UNVERIFIED gains"),
+        ("unsafe", ", UNSAFE gains (certificate records contacts or obstacle entries)"),
+    ] {
+        let (refused, out) = flash(&image, d, name, &[]);
+        assert!(!refused.status.success() && !out.exists(), "{name}: flashed without --allow-unverified");
+        let (run, out) = flash(&image, d, name, &["--allow-unverified"]);
+        assert!(run.status.success(), "{name}: {}", String::from_utf8_lossy(&run.stderr));
+        assert!(String::from_utf8_lossy(&run.stderr).contains("warning: --allow-unverified"), "{name}");
+        let mut link = boot(&out);
+        assert_eq!(
+            link.boot_line,
+            format!("flocktune-image: gains ok: 45 robots, 2-D, scenario qemu{ending}")
+        );
+        // Valid gains run, verified or not.
+        let x = link.exchange(&frame(3), Duration::from_secs(10), 0, None).unwrap();
+        assert_eq!(x.reply.status, ControlStatus::Ok, "{name}");
+    }
+    // The image limits its command to the blob's robot, as the native law does.
+    let limited = pack(d, "limited", &format!("[robot]\nmax-accel = 1.0\n{}", certificate(0)));
+    let (run, out) = flash(&image, d, "limited", &["--max-accel", "1"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let mut link = boot(&out);
+    assert!(link.boot_line.ends_with(", certified"), "{}", link.boot_line);
+    let x = link.exchange(&frame(4), Duration::from_secs(10), 0, None).unwrap();
+    let valid = flocktune_firmware::blob::decode(&limited).unwrap();
+    let mut native: Responder<64, 8> =
+        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)));
+    let expected = native.respond(&frame(4));
+    assert_eq!(x.reply.u.map(f32::to_bits), expected.u.map(f32::to_bits));
+    let norm = x.reply.u.iter().map(|u| u * u).sum::<f32>().sqrt();
+    assert!(norm <= 1.0 + 1e-5 && norm > 0.5, "|u| = {norm}: clamped to max-accel 1");
 }
 
 #[test]
