@@ -136,6 +136,18 @@ pub struct Summary {
     /// Robots whose body overlapped an obstacle at step 0.
     #[serde(default)]
     pub robots_started_in_obstacles: usize,
+    /// The robots' body and actuators.
+    #[serde(default)]
+    pub robot: flocktune_shared::RobotModel,
+    /// The robots' sensing disturbances.
+    #[serde(default)]
+    pub disturbance: flocktune_shared::Disturbance,
+    /// Robot-steps in which a robot's command or speed was at its limit.
+    #[serde(default)]
+    pub saturated_steps: u64,
+    /// Those as a share of all robot-steps (the time spent saturated).
+    #[serde(default)]
+    pub saturated_fraction: f64,
     /// Everything that makes the run's results untrustworthy or unsafe.
     #[serde(default)]
     pub warnings: Vec<Warning>,

@@ -113,6 +113,10 @@ impl Recorder {
                 diverged_at_step: None,
                 collisions_at_start: 0,
                 robots_started_in_obstacles: 0,
+                robot: *spec.robot.get(),
+                disturbance: spec.disturbance,
+                saturated_steps: 0,
+                saturated_fraction: 0.0,
                 warnings: Vec::new(),
             },
             cost: CostIntegral::new(spec.dt),
@@ -259,6 +263,8 @@ impl Recorder {
         (s.dropped_neighbours, s.dropped_obstacles) = sim.total_dropped();
         s.non_finite_controls = sim.zeroed_controls();
         let controls = s.agents as u64 * u64::from(sim.step_index().max(1));
+        s.saturated_steps = sim.saturated_steps();
+        s.saturated_fraction = s.saturated_steps as f64 / controls as f64;
         s.warnings = warnings(s, controls);
         if self.contacts_truncated {
             s.warnings.push(Warning::ContactsTruncated { tracked: MAX_TRACKED_CONTACTS });

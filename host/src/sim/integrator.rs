@@ -64,7 +64,14 @@ impl Integrator {
         }
     }
 
-    /// Advances one robot's position `q` and velocity `p` by `dt` under `u`.
+    /// Advances one robot's position `q` and velocity `p` by `dt` under the
+    /// applied acceleration `u`, its speed held to `max_speed` (rule R3);
+    /// returns whether the speed limit bound.
+    ///
+    /// With a speed limit, the paper's update scales the new velocity back
+    /// to the limit and moves the robot by dt times it; the symplectic one
+    /// scales the velocity after each sub-step's kick. Without one, both are
+    /// rules U1 and U2 exactly.
     #[inline]
     pub fn advance<const D: usize>(
         &self,
@@ -72,21 +79,45 @@ impl Integrator {
         p: &mut WorldVector<D>,
         u: &WorldVector<D>,
         dt: f64,
-    ) {
+        max_speed: Option<f64>,
+    ) -> bool {
+        let mut limited = false;
         match *self {
             Self::Paper => {
                 let before = *q;
                 *q += *p * dt + *u * (0.5 * dt * dt);
                 *p = (*q - before) / dt;
+                if let Some(v) = max_speed {
+                    if limit_speed(p, v) {
+                        *q = before + *p * dt;
+                        limited = true;
+                    }
+                }
             }
             Self::Symplectic { substeps } => {
                 let h = dt / f64::from(substeps);
                 for _ in 0..substeps {
                     *p += *u * h;
+                    if let Some(v) = max_speed {
+                        limited |= limit_speed(p, v);
+                    }
                     *q += *p * h;
                 }
             }
         }
+        limited
+    }
+}
+
+/// Scales `p` back to norm `max` if it is longer (rule R3); whether it was.
+#[inline]
+pub fn limit_speed<const D: usize>(p: &mut WorldVector<D>, max: f64) -> bool {
+    let n = p.norm();
+    if n > max {
+        *p *= max / n;
+        true
+    } else {
+        false
     }
 }
 
@@ -97,12 +128,26 @@ mod tests {
     #[test]
     fn the_paper_update_gains_half_the_velocity_change() {
         let (mut q, mut p) = (WorldVector::<2>::new(1.0, 0.0), WorldVector::<2>::new(2.0, 0.0));
-        Integrator::Paper.advance(&mut q, &mut p, &WorldVector::<2>::new(4.0, 0.0), 0.5);
+        Integrator::Paper.advance(&mut q, &mut p, &WorldVector::<2>::new(4.0, 0.0), 0.5, None);
         // q = 1 + 0.5 * 2 + 0.125 * 4 = 2.5; p = (2.5 - 1) / 0.5 = 3 = 2 + (0.5 / 2) 4.
         assert_eq!((q.x, p.x), (2.5, 3.0));
         let (mut q, mut p) = (WorldVector::<2>::zeros(), WorldVector::<2>::zeros());
-        Integrator::Symplectic { substeps: 2 }.advance(&mut q, &mut p, &WorldVector::<2>::new(4.0, 0.0), 1.0);
+        Integrator::Symplectic { substeps: 2 }.advance(&mut q, &mut p, &WorldVector::<2>::new(4.0, 0.0), 1.0, None);
         // Two steps of h = 0.5: p = 2, q = 1; p = 4, q = 3.
         assert_eq!((q.x, p.x), (3.0, 4.0));
+    }
+
+    #[test]
+    fn a_speed_limit_holds_the_velocity_and_the_displacement() {
+        let (mut q, mut p) = (WorldVector::<2>::zeros(), WorldVector::<2>::new(3.0, 0.0));
+        let u = WorldVector::<2>::new(0.0, 80.0);
+        assert!(Integrator::Paper.advance(&mut q, &mut p, &u, 0.1, Some(4.0)));
+        // Unlimited, p would be (3, 4): norm 5, scaled back to 4.
+        assert!((p.norm() - 4.0).abs() < 1e-12 && (q - p * 0.1).norm() < 1e-12, "{q} {p}");
+        let (mut q, mut p) = (WorldVector::<2>::zeros(), WorldVector::<2>::zeros());
+        assert!(Integrator::Symplectic { substeps: 4 }.advance(&mut q, &mut p, &u, 1.0, Some(30.0)));
+        assert_eq!((p.y, q.y), (30.0, 20.0 * 0.25 + 30.0 * 0.75));
+        let (mut q, mut p) = (WorldVector::<2>::zeros(), WorldVector::<2>::zeros());
+        assert!(!Integrator::Paper.advance(&mut q, &mut p, &u, 0.1, Some(4.0 + 1e-9)));
     }
 }

@@ -4,7 +4,9 @@
 //! robot's controller is fed its own state, every robot within r and every
 //! obstacle within r' (the sensing model), and the target's state, all in
 //! `f32` as a robot would sense them; the returned u_i drive the
-//! [`integrator`] in `f64`. Measuring a run is [`crate::metrics`]'s job and
+//! [`integrator`] in `f64`, through the robot's [`actuator`]s. With a
+//! disturbance model, what robots sense is noisy, late and lossy
+//! ([`sensing`]). Measuring a run is [`crate::metrics`]'s job and
 //! running one from start to end [`crate::run`]'s.
 //!
 //! - [`spec`]: what a run is, validated;
@@ -12,13 +14,18 @@
 //! - [`target`], [`world`]: the target's path and the obstacles;
 //! - [`grid`]: O(n) neighbour search;
 //! - [`remote`]: robots controlled outside the simulator (hardware in the loop);
-//! - [`integrator`]: the paper's update and the symplectic one.
+//! - [`sensing`]: noise, loss and delay of what robots sense;
+//! - [`actuator`]: acceleration limit and lag;
+//! - [`preset`]: named robots and disturbances;
+//! - [`integrator`]: the paper's update and the symplectic one (speed limit).
 
+pub mod actuator;
 pub mod grid;
 pub mod integrator;
 pub mod layout;
 pub mod preset;
 pub mod remote;
+pub mod sensing;
 pub mod spec;
 pub mod target;
 pub mod world;
@@ -28,10 +35,12 @@ pub use remote::{NoRemote, Remote, SensedRobot};
 pub use spec::{RunSpec, SpecError};
 
 use crate::limits::MAX_WORLD;
-use flocktune_firmware::{AgentState, ControlLaw, Controller, Status, Vector};
+use flocktune_firmware::{AgentState, ControlLaw, Controller, ObstacleShape, Status, Vector};
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::scenario::TargetPath;
+use actuator::Actuators;
 use grid::Grid;
+use sensing::{History, Sensing};
 use target::{target_position, target_velocity, WorldVector};
 use world::{sensed_vector, WorldObstacle};
 
@@ -64,6 +73,15 @@ pub struct Simulation<const D: usize> {
     zeroed_controls: u64,
     /// Neighbours and obstacles dropped for capacity in the last control step.
     last_dropped: (u32, u32),
+    actuators: Actuators<D>,
+    max_speed: Option<f64>,
+    sensing: Sensing,
+    /// With a sensing delay: the past states and a cell list of the delayed positions.
+    delayed: Option<(History<D>, Grid<D>)>,
+    /// Whether each robot's command or speed hit its limit this step.
+    saturated: Vec<bool>,
+    /// Robot-steps with a command or speed at its limit, over the run.
+    saturated_steps: u64,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -71,9 +89,18 @@ impl<const D: usize> Simulation<D> {
     ///
     /// The spec must have passed [`RunSpec::check`] for dimension `D`.
     pub fn new(spec: &RunSpec, start: Vec<WorldVector<D>>) -> Self {
-        let law = ControlLaw::new(spec.params, spec.gains, spec.target_term);
+        let law = ControlLaw::new(spec.params, spec.gains, spec.target_term).for_robot(spec.robot);
         let params = spec.params.get();
         let n = start.len();
+        let sensing = Sensing::new(spec.disturbance, spec.seed);
+        // Cells wide enough for a neighbour the noise moves into range.
+        let cell = f64::from(params.r) + sensing.reach();
+        let delay = spec.disturbance.delay;
+        let delayed = (delay > 0).then(|| {
+            let mut grid = Grid::new(cell);
+            grid.rebuild(&start);
+            (History::new(delay, &start, &vec![WorldVector::<D>::zeros(); n]), grid)
+        });
         let mut sim = Self {
             p: vec![WorldVector::<D>::zeros(); n],
             u: vec![WorldVector::<D>::zeros(); n],
@@ -81,7 +108,7 @@ impl<const D: usize> Simulation<D> {
             controllers: vec![Controller::new(law); n],
             obstacles: spec.scenario.obstacles.iter().map(WorldObstacle::new).collect(),
             target: spec.scenario.target.clone(),
-            grid: Grid::new(f64::from(params.r)),
+            grid: Grid::new(cell),
             // A hair above r' in f64: the controller makes the exact (f32)
             // decision itself.
             obstacle_range: f64::from(params.r_obs) * (1.0 + 1e-5),
@@ -90,6 +117,12 @@ impl<const D: usize> Simulation<D> {
             step: 0,
             zeroed_controls: 0,
             last_dropped: (0, 0),
+            actuators: Actuators::new(spec.robot, spec.dt, n),
+            max_speed: spec.robot.get().max_speed.map(f64::from),
+            sensing,
+            delayed,
+            saturated: vec![false; n],
+            saturated_steps: 0,
             q: start,
         };
         sim.grid.rebuild(&sim.q);
@@ -141,6 +174,16 @@ impl<const D: usize> Simulation<D> {
         (target_position::<D>(&self.target, t), target_velocity::<D>(&self.target, t, self.dt))
     }
 
+    /// Robot-steps whose command or speed hit the robot's limit so far.
+    pub fn saturated_steps(&self) -> u64 {
+        self.saturated_steps
+    }
+
+    /// The accelerations the actuators applied in the last period.
+    pub fn applied_accelerations(&self) -> &[WorldVector<D>] {
+        self.actuators.applied()
+    }
+
     /// Controller outputs zeroed for non-finite input or overflow so far.
     pub fn zeroed_controls(&self) -> u64 {
         self.zeroed_controls
@@ -165,39 +208,44 @@ impl<const D: usize> Simulation<D> {
 
     /// Like [`Simulation::compute_controls`], with some robots controlled by `remote`.
     pub fn compute_controls_with<R: Remote>(&mut self, remote: &mut R) {
-        let (qt, pt) = self.target_state();
-        let target = AgentState { q: sensed_vector(&qt), p: sensed_vector(&pt) };
+        // What the robots act on: the state `delay` periods ago (rule D3).
+        let observed = self.step.saturating_sub(self.sensing.model().delay);
+        let t = f64::from(observed) * self.dt;
+        let (qt, pt) = (target_position::<D>(&self.target, t), target_velocity::<D>(&self.target, t, self.dt));
+        let (q, p, grid) = match &self.delayed {
+            Some((history, grid)) => {
+                let (q, p) = history.delayed();
+                (q, p, grid)
+            }
+            None => (&self.q[..], &self.p[..], &self.grid),
+        };
         // What each robot broadcasts, in f32, laid out in the grid's bucket
         // order so that scanning a cell reads contiguous memory.
         self.sensed.clear();
-        self.sensed.extend(self.grid.order().iter().map(|&j| {
+        self.sensed.extend(grid.order().iter().map(|&j| {
             let j = j as usize;
-            AgentState { q: sensed_vector(&self.q[j]), p: sensed_vector(&self.p[j]) }
+            AgentState { q: sensed_vector(&q[j]), p: sensed_vector(&p[j]) }
         }));
-        let (q, p, sensed, grid) = (&self.q, &self.p, &self.sensed, &self.grid);
-        let (obstacles, obstacle_range, step) = (&self.obstacles, self.obstacle_range, self.step);
+        let world = World {
+            sensed: &self.sensed,
+            q,
+            p,
+            grid,
+            obstacles: &self.obstacles,
+            obstacle_range: self.obstacle_range,
+            sensing: &self.sensing,
+            observed,
+            target: (qt, pt),
+        };
+        let step = self.step;
         let mut dropped = (0u32, 0u32);
         let mut zeroed = 0u64;
-        for (i, (ctl, u)) in self.controllers.iter_mut().zip(self.u.iter_mut()).enumerate() {
-            let qi = q[i];
-            ctl.begin(AgentState { q: sensed_vector(&qi), p: sensed_vector(&p[i]) });
-            // The controller decides who is within r, in f32, as on the robot.
-            grid.for_each_candidate_slot(i, |k| {
-                ctl.sense_neighbour(sensed[k]);
-            });
-            let near = obstacles.iter().filter(|ob| ob.clearance(&qi).abs() < obstacle_range);
-            for ob in near.clone() {
-                ctl.sense_obstacle(&ob.sensed);
-            }
+        let robots = self.controllers.iter_mut().zip(self.u.iter_mut()).zip(self.saturated.iter_mut());
+        for (i, ((ctl, u), saturated)) in robots.enumerate() {
+            let target = world.sense(i, ctl);
             let remote_u = if remote.handles(i) {
-                let obstacles = remote::nearest_shapes(ctl.own(), near.map(|ob| ob.sensed));
-                remote.control(SensedRobot {
-                    robot: i,
-                    step,
-                    controller: ctl,
-                    target: &target,
-                    obstacles: &obstacles,
-                })
+                let obstacles = remote::nearest_shapes(ctl.own(), world.obstacle_shapes(i));
+                remote.control(SensedRobot { robot: i, step, controller: ctl, target: &target, obstacles: &obstacles })
             } else {
                 None
             };
@@ -205,26 +253,36 @@ impl<const D: usize> Simulation<D> {
             zeroed += u64::from(out.status != Status::Ok);
             dropped.0 += u32::from(out.dropped_neighbours);
             dropped.1 += u32::from(out.dropped_obstacles);
+            *saturated = out.saturated;
             *u = remote_u.unwrap_or(out.u).cast::<f64>();
         }
         self.last_dropped = dropped;
         self.zeroed_controls += zeroed;
     }
 
-    /// Advances positions and velocities by dt under the current u, rebins
-    /// the robots, and returns the paper's iteration difference
+    /// Advances positions and velocities by dt under the current u, through
+    /// the actuators and within the speed limit, rebins the robots, and
+    /// returns the paper's iteration difference
     /// e(k) = sum ||q_i(k+1) - q_i(k)|| / sum ||q_i(k+1)|| (rule E1).
     pub fn integrate(&mut self) -> f64 {
         let dt = self.dt;
         let (mut moved, mut magnitude) = (0.0, 0.0);
-        for ((q, p), u) in self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.u) {
+        let robots = self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.u).zip(self.saturated.iter_mut());
+        for (i, (((q, p), u), saturated)) in robots.enumerate() {
             let before = *q;
-            self.integrator.advance(q, p, u, dt);
+            let (a, accel_limited) = self.actuators.actuate(i, u);
+            let speed_limited = self.integrator.advance(q, p, &a, dt, self.max_speed);
+            *saturated |= accel_limited | speed_limited;
+            self.saturated_steps += u64::from(*saturated);
             moved += (*q - before).norm();
             magnitude += q.norm();
         }
         self.step += 1;
         self.grid.rebuild(&self.q);
+        if let Some((history, grid)) = &mut self.delayed {
+            history.push(&self.q, &self.p);
+            grid.rebuild(history.delayed().0);
+        }
         moved / magnitude
     }
 
@@ -245,4 +303,66 @@ impl<const D: usize> Simulation<D> {
 /// Converts a robot's command to the world's precision (used by remotes).
 pub fn command<const D: usize>(u: &Vector<D>) -> WorldVector<D> {
     u.cast::<f64>()
+}
+
+/// What the robots sense this step, borrowed from the simulation.
+struct World<'a, const D: usize> {
+    sensed: &'a [AgentState<D>],
+    q: &'a [WorldVector<D>],
+    p: &'a [WorldVector<D>],
+    grid: &'a Grid<D>,
+    obstacles: &'a [WorldObstacle<D>],
+    obstacle_range: f64,
+    sensing: &'a Sensing,
+    /// The step whose state the robots act on.
+    observed: u32,
+    target: (WorldVector<D>, WorldVector<D>),
+}
+
+impl<const D: usize> World<'_, D> {
+    /// Feeds robot `i`'s controller its own state, its neighbours and its
+    /// obstacles; returns the target's state as it senses it.
+    #[inline]
+    fn sense(&self, i: usize, ctl: &mut RobotController<D>) -> AgentState<D> {
+        let (sensing, k) = (self.sensing, self.observed);
+        ctl.begin(AgentState { q: sensed_vector(&self.q[i]), p: sensed_vector(&self.p[i]) });
+        // The controller decides who is within r, in f32, as on the robot.
+        if sensing.perturbs() {
+            let order = self.grid.order();
+            self.grid.for_each_candidate_slot(i, |slot| {
+                let j = order[slot] as usize;
+                if !sensing.lost(i, k, j) {
+                    let (q, p) = sensing.neighbour(i, k, j, &self.q[j], &self.p[j]);
+                    ctl.sense_neighbour(AgentState { q: sensed_vector(&q), p: sensed_vector(&p) });
+                }
+            });
+        } else {
+            self.grid.for_each_candidate_slot(i, |slot| {
+                ctl.sense_neighbour(self.sensed[slot]);
+            });
+        }
+        for shape in self.obstacle_shapes(i) {
+            ctl.sense_obstacle(&shape);
+        }
+        let (qt, pt) = if sensing.perturbs() {
+            sensing.target(i, k, &self.target.0, &self.target.1)
+        } else {
+            self.target
+        };
+        AgentState { q: sensed_vector(&qt), p: sensed_vector(&pt) }
+    }
+
+    /// The obstacles robot `i` senses, as it senses them: those near it
+    /// (every one under position noise, whose draw may bring one in range).
+    fn obstacle_shapes(&self, i: usize) -> impl Iterator<Item = ObstacleShape<D>> + Clone + '_ {
+        let qi = self.q[i];
+        let noisy = self.sensing.model().position_noise > 0.0;
+        self.obstacles.iter().enumerate().filter_map(move |(k, ob)| {
+            if noisy {
+                Some(ob.displaced(&self.sensing.obstacle::<D>(i, self.observed, k)))
+            } else {
+                (ob.clearance(&qi).abs() < self.obstacle_range).then_some(ob.sensed)
+            }
+        })
+    }
 }

@@ -43,6 +43,19 @@ impl<const D: usize> WorldObstacle<D> {
         }
     }
 
+    /// The shape as a robot senses it when its measurement is off by
+    /// `offset` (a sphere's centre or a wall's point moved; rule D1).
+    pub fn displaced(&self, offset: &WorldVector<D>) -> ObstacleShape<D> {
+        match &self.kind {
+            Kind::Sphere { centre, radius } => {
+                ObstacleShape::Sphere { centre: (centre + offset).cast::<f32>(), radius: *radius as f32 }
+            }
+            Kind::Wall { point, unit_normal } => {
+                ObstacleShape::Wall { point: (point + offset).cast::<f32>(), normal: unit_normal.cast::<f32>() }
+            }
+        }
+    }
+
     /// Signed distance from `q` to the surface: positive outside a sphere or
     /// on the normal's side of a wall, negative inside.
     pub fn clearance(&self, q: &WorldVector<D>) -> f64 {
