@@ -11,6 +11,7 @@
 //!   contacts, clearances, components) and the warnings a run calls for;
 //! - [`run`]: a run from start to end, each step shown to an observer;
 //! - [`input`]: the user's files (scenarios, gains, start positions);
+//! - [`verify`]: Monte-Carlo verification of a gain set over random trials;
 //! - [`optimize`]: the paper's genetic algorithm, its fitness and checkpoints;
 //! - [`hil`]: robots on firmware images under QEMU, compared with the native run;
 //! - [`image`]: the gain slot of a firmware image;
@@ -33,3 +34,4 @@ pub mod output;
 pub mod run;
 pub mod sim;
 pub mod stability;
+pub mod verify;

@@ -26,6 +26,10 @@ pub const MAX_SUBSTEPS: u32 = 10_000;
 pub const MAX_CHECKPOINT_BYTES: usize = 256 << 20;
 /// Most start layouts each string is scored on (`optimize --layouts`).
 pub const MAX_LAYOUTS: usize = 1_000;
+/// Most trials of one verification.
+pub const MAX_TRIALS: u32 = 1_000_000;
+/// Most worst trials a verification lists.
+pub const MAX_WORST: usize = 100;
 /// Most strings per generation (`optimize --population`).
 pub const MAX_POPULATION: usize = 10_000;
 /// Most generations (`optimize --generations`).

@@ -2,6 +2,7 @@
 //! library; errors are reported here, at the edge, with their causes.
 
 mod args;
+mod certify;
 mod flash;
 mod gains;
 mod hil;
@@ -11,6 +12,7 @@ mod robot;
 mod simulate;
 mod spec;
 mod stability;
+mod verify;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -63,6 +65,8 @@ enum Command {
     },
     /// Run a scenario with some robots controlled by firmware images under QEMU.
     Hil(hil::HilArgs),
+    /// Verify a gain set over random trials (Monte Carlo); certify a blob with the result.
+    Verify(verify::VerifyArgs),
     /// Print the linear stability of both integrators at the given gains and dt.
     Stability(stability::StabilityArgs),
     /// Redraw the figures of a run or optimisation folder from its CSV files, without simulating.
@@ -94,6 +98,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Pack { gains, output } => gains::pack(&gains, &output),
         Command::Flash { image, gains, output } => flash::flash(&image, &gains, &output),
         Command::Hil(args) => hil::hil(args),
+        Command::Verify(args) => verify::verify_command(args),
         Command::Stability(args) => stability::stability_table(args),
         Command::Plot { dir, gif } => plot::plot(&dir, gif),
     }

@@ -25,6 +25,8 @@ pub(crate) fn plot(dir: &Path, gif: bool) -> Result<()> {
                 finish_optimization(dir, staged.path(), gif, false)?.files().cloned().collect()
             }
             FolderKind::Run => redraw_run(dir, staged.path(), gif)?.files().cloned().collect(),
+            // Not chosen above: a verification is redrawn by verifying again.
+            _ => bail!("{} is not a run or optimisation folder", dir.display()),
         })
     };
     let files = redraw().with_context(|| format!("cannot redraw {}", dir.display()))?;

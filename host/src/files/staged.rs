@@ -23,7 +23,20 @@ pub enum FolderKind {
     Run,
     /// An optimisation folder (`optimize --out`).
     Optimization,
+    /// A verification folder (`verify --out`).
+    Verification,
 }
+
+/// Files a verification folder holds besides `worst/`.
+const VERIFICATION_FILES: [&str; 7] = [
+    "report.md",
+    "trials.csv",
+    "verification.json",
+    "separation.png",
+    "separation.svg",
+    "fitness.png",
+    "fitness.svg",
+];
 
 /// Files a run folder holds.
 const RUN_FILES: [&str; 13] = [
@@ -59,6 +72,13 @@ impl FolderKind {
     fn owns(self, name: &str, is_dir: bool) -> bool {
         match self {
             Self::Run => !is_dir && RUN_FILES.contains(&name),
+            Self::Verification => {
+                if is_dir {
+                    name == "worst"
+                } else {
+                    VERIFICATION_FILES.contains(&name)
+                }
+            }
             Self::Optimization => {
                 if is_dir {
                     return name == "runs";
@@ -201,6 +221,9 @@ pub fn check_replaceable(target: &Path, kind: FolderKind) -> Result<(), FolderEr
         }
         if kind == FolderKind::Optimization && is_dir {
             check_runs(&entry.path())?;
+        }
+        if kind == FolderKind::Verification && is_dir {
+            check_replaceable(&entry.path(), FolderKind::Run)?;
         }
     }
     Ok(())

@@ -21,6 +21,15 @@ pub enum GainSource {
     File(PathBuf),
 }
 
+impl std::fmt::Display for GainSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Paper => f.write_str("paper"),
+            Self::File(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
 impl std::str::FromStr for GainSource {
     type Err = std::convert::Infallible;
     /// `paper`, or else a path.

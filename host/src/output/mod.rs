@@ -5,10 +5,12 @@
 //! - [`figures`]: the figures, drawn from those files;
 //! - [`report`]: `report.md`, with the figures and the paper's claims checked;
 //! - [`folders`]: finishing a run or optimisation folder (figures and reports);
-//! - [`optimization`]: an optimisation folder's data, gains, replays and report.
+//! - [`optimization`]: an optimisation folder's data, gains, replays and report;
+//! - [`verification`]: a verification folder: trials, figures, the worst trial, report.
 
 pub mod figures;
 pub mod folders;
 pub mod optimization;
 pub mod report;
 pub mod rundata;
+pub mod verification;

@@ -132,7 +132,13 @@ mod tests {
         // q = 1 + 0.5 * 2 + 0.125 * 4 = 2.5; p = (2.5 - 1) / 0.5 = 3 = 2 + (0.5 / 2) 4.
         assert_eq!((q.x, p.x), (2.5, 3.0));
         let (mut q, mut p) = (WorldVector::<2>::zeros(), WorldVector::<2>::zeros());
-        Integrator::Symplectic { substeps: 2 }.advance(&mut q, &mut p, &WorldVector::<2>::new(4.0, 0.0), 1.0, None);
+        Integrator::Symplectic { substeps: 2 }.advance(
+            &mut q,
+            &mut p,
+            &WorldVector::<2>::new(4.0, 0.0),
+            1.0,
+            None,
+        );
         // Two steps of h = 0.5: p = 2, q = 1; p = 4, q = 3.
         assert_eq!((q.x, p.x), (3.0, 4.0));
     }

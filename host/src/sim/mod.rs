@@ -35,10 +35,10 @@ pub use remote::{NoRemote, Remote, SensedRobot};
 pub use spec::{RunSpec, SpecError};
 
 use crate::limits::MAX_WORLD;
+use actuator::Actuators;
 use flocktune_firmware::{AgentState, ControlLaw, Controller, ObstacleShape, Status, Vector};
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::scenario::TargetPath;
-use actuator::Actuators;
 use grid::Grid;
 use sensing::{History, Sensing};
 use target::{target_position, target_velocity, WorldVector};
@@ -76,6 +76,8 @@ pub struct Simulation<const D: usize> {
     actuators: Actuators<D>,
     max_speed: Option<f64>,
     sensing: Sensing,
+    /// The sensing range r.
+    range: f64,
     /// With a sensing delay: the past states and a cell list of the delayed positions.
     delayed: Option<(History<D>, Grid<D>)>,
     /// Whether each robot's command or speed hit its limit this step.
@@ -120,6 +122,7 @@ impl<const D: usize> Simulation<D> {
             actuators: Actuators::new(spec.robot, spec.dt, n),
             max_speed: spec.robot.get().max_speed.map(f64::from),
             sensing,
+            range: f64::from(params.r),
             delayed,
             saturated: vec![false; n],
             saturated_steps: 0,
@@ -211,7 +214,8 @@ impl<const D: usize> Simulation<D> {
         // What the robots act on: the state `delay` periods ago (rule D3).
         let observed = self.step.saturating_sub(self.sensing.model().delay);
         let t = f64::from(observed) * self.dt;
-        let (qt, pt) = (target_position::<D>(&self.target, t), target_velocity::<D>(&self.target, t, self.dt));
+        let (qt, pt) =
+            (target_position::<D>(&self.target, t), target_velocity::<D>(&self.target, t, self.dt));
         let (q, p, grid) = match &self.delayed {
             Some((history, grid)) => {
                 let (q, p) = history.delayed();
@@ -234,6 +238,7 @@ impl<const D: usize> Simulation<D> {
             obstacles: &self.obstacles,
             obstacle_range: self.obstacle_range,
             sensing: &self.sensing,
+            reach2: (self.range + self.sensing.reach()).powi(2),
             observed,
             target: (qt, pt),
         };
@@ -245,7 +250,13 @@ impl<const D: usize> Simulation<D> {
             let target = world.sense(i, ctl);
             let remote_u = if remote.handles(i) {
                 let obstacles = remote::nearest_shapes(ctl.own(), world.obstacle_shapes(i));
-                remote.control(SensedRobot { robot: i, step, controller: ctl, target: &target, obstacles: &obstacles })
+                remote.control(SensedRobot {
+                    robot: i,
+                    step,
+                    controller: ctl,
+                    target: &target,
+                    obstacles: &obstacles,
+                })
             } else {
                 None
             };
@@ -314,6 +325,8 @@ struct World<'a, const D: usize> {
     obstacles: &'a [WorldObstacle<D>],
     obstacle_range: f64,
     sensing: &'a Sensing,
+    /// (r + the noise's reach)^2.
+    reach2: f64,
     /// The step whose state the robots act on.
     observed: u32,
     target: (WorldVector<D>, WorldVector<D>),
@@ -329,9 +342,11 @@ impl<const D: usize> World<'_, D> {
         // The controller decides who is within r, in f32, as on the robot.
         if sensing.perturbs() {
             let order = self.grid.order();
+            let qi = self.q[i];
             self.grid.for_each_candidate_slot(i, |slot| {
                 let j = order[slot] as usize;
-                if !sensing.lost(i, k, j) {
+                // Beyond r + reach no draw can bring it in range (to 6 sigma).
+                if (self.q[j] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) {
                     let (q, p) = sensing.neighbour(i, k, j, &self.q[j], &self.p[j]);
                     ctl.sense_neighbour(AgentState { q: sensed_vector(&q), p: sensed_vector(&p) });
                 }

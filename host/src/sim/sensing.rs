@@ -54,28 +54,32 @@ impl Sensing {
         &self.model
     }
 
-    /// A uniform draw in [0, 1) for (stream, robot, step, item, coordinate).
+    /// The counter of one (stream, robot, step, item): three rounds of the
+    /// mix, one per counter pair.
     #[inline]
-    fn uniform(&self, stream: Stream, robot: usize, step: u32, item: usize, coordinate: usize) -> f64 {
-        let mut h = self.key;
-        for counter in [stream as u64, robot as u64, u64::from(step), item as u64, coordinate as u64] {
-            h = mix(h.wrapping_add(GAMMA).wrapping_add(counter.wrapping_mul(GAMMA)) ^ (h >> 29));
-        }
+    fn counter(&self, stream: Stream, robot: usize, step: u32, item: usize) -> u64 {
+        let h = mix(self.key ^ (stream as u64).wrapping_mul(GAMMA) ^ (robot as u64));
+        let h = mix(h.wrapping_add(GAMMA) ^ u64::from(step));
+        mix(h.wrapping_add(GAMMA) ^ (item as u64))
+    }
+
+    /// The `k`-th uniform draw in [0, 1) of a counter.
+    #[inline]
+    fn uniform_at(counter: u64, k: usize) -> f64 {
+        let h = mix(counter.wrapping_add((k as u64 + 1).wrapping_mul(GAMMA)));
         // The top 53 bits as a fraction.
         (h >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
-    /// A standard normal draw (Box-Muller over two uniforms).
+    /// A uniform draw in [0, 1) for (stream, robot, step, item).
     #[inline]
-    fn normal(&self, stream: Stream, robot: usize, step: u32, item: usize, coordinate: usize) -> f64 {
-        let u1 = self.uniform(stream, robot, step, item, 2 * coordinate);
-        let u2 = self.uniform(stream, robot, step, item, 2 * coordinate + 1);
-        // 1 - u1 lies in (0, 1]: its logarithm is finite.
-        (-2.0 * (1.0 - u1).ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    fn uniform(&self, stream: Stream, robot: usize, step: u32, item: usize) -> f64 {
+        Self::uniform_at(self.counter(stream, robot, step, item), 0)
     }
 
     /// A vector of independent normals of standard deviation `sigma`
-    /// (zero, and no draw, when `sigma` is 0).
+    /// (zero, and no draw, when `sigma` is 0): Box-Muller, both outputs of
+    /// each pair of uniforms used.
     #[inline]
     fn noise<const D: usize>(
         &self,
@@ -85,17 +89,29 @@ impl Sensing {
         step: u32,
         item: usize,
     ) -> WorldVector<D> {
+        let mut v = WorldVector::<D>::zeros();
         if sigma == 0.0 {
-            return WorldVector::<D>::zeros();
+            return v;
         }
         let s = f64::from(sigma);
-        WorldVector::<D>::from_fn(|c, _| s * self.normal(stream, robot, step, item, c))
+        let counter = self.counter(stream, robot, step, item);
+        for pair in 0..D.div_ceil(2) {
+            let (u1, u2) = (Self::uniform_at(counter, 2 * pair), Self::uniform_at(counter, 2 * pair + 1));
+            // 1 - u1 lies in (0, 1]: its logarithm is finite.
+            let radius = s * (-2.0 * (1.0 - u1).ln()).sqrt();
+            let (sin, cos) = (std::f64::consts::TAU * u2).sin_cos();
+            v[2 * pair] = radius * cos;
+            if 2 * pair + 1 < D {
+                v[2 * pair + 1] = radius * sin;
+            }
+        }
+        v
     }
 
     /// Whether robot `robot` loses neighbour `j`'s message at `step` (rule D2).
     #[inline]
     pub fn lost(&self, robot: usize, step: u32, j: usize) -> bool {
-        self.model.loss > 0.0 && self.uniform(Stream::Loss, robot, step, j, 0) < f64::from(self.model.loss)
+        self.model.loss > 0.0 && self.uniform(Stream::Loss, robot, step, j) < f64::from(self.model.loss)
     }
 
     /// Neighbour `j`'s position and velocity as robot `robot` senses them at `step` (rule D1).
@@ -195,10 +211,11 @@ mod tests {
     #[test]
     fn draws_are_pure_functions_of_their_counters() {
         let s = Sensing::new(Disturbance { loss: 0.5, ..Disturbance::NONE }, 7);
-        let a = s.uniform(Stream::Loss, 3, 10, 4, 0);
-        assert_eq!(a, s.uniform(Stream::Loss, 3, 10, 4, 0));
-        assert_ne!(a, s.uniform(Stream::Loss, 4, 10, 3, 0));
-        assert_ne!(a, Sensing::new(*s.model(), 8).uniform(Stream::Loss, 3, 10, 4, 0));
+        let a = s.uniform(Stream::Loss, 3, 10, 4);
+        assert_eq!(a, s.uniform(Stream::Loss, 3, 10, 4));
+        assert_ne!(a, s.uniform(Stream::Loss, 4, 10, 3));
+        assert_ne!(a, s.uniform(Stream::Obstacle, 3, 10, 4));
+        assert_ne!(a, Sensing::new(*s.model(), 8).uniform(Stream::Loss, 3, 10, 4));
         // About half the messages lost at p = 0.5, and none at p = 0.
         let lost = (0..10_000).filter(|&j| s.lost(1, 2, j)).count();
         assert!((4_800..5_200).contains(&lost), "{lost}");
@@ -209,7 +226,12 @@ mod tests {
     fn noise_has_the_model_s_spread() {
         let s = Sensing::new(Disturbance { position_noise: 0.05, ..Disturbance::NONE }, 1);
         let n = 20_000;
-        let samples: Vec<f64> = (0..n).map(|j| s.obstacle::<2>(0, 0, j).x).collect();
+        let samples: Vec<f64> = (0..n / 2)
+            .flat_map(|j| {
+                let v = s.obstacle::<3>(0, 0, j);
+                [v.x, v.z]
+            })
+            .collect();
         let mean = samples.iter().sum::<f64>() / n as f64;
         let sd = (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
         assert!(mean.abs() < 0.002, "{mean}");

@@ -50,9 +50,10 @@ impl<const D: usize> WorldObstacle<D> {
             Kind::Sphere { centre, radius } => {
                 ObstacleShape::Sphere { centre: (centre + offset).cast::<f32>(), radius: *radius as f32 }
             }
-            Kind::Wall { point, unit_normal } => {
-                ObstacleShape::Wall { point: (point + offset).cast::<f32>(), normal: unit_normal.cast::<f32>() }
-            }
+            Kind::Wall { point, unit_normal } => ObstacleShape::Wall {
+                point: (point + offset).cast::<f32>(),
+                normal: unit_normal.cast::<f32>(),
+            },
         }
     }
 

@@ -9,11 +9,13 @@
 //! - [`charts::ComErrorChart`]: CoM tracking error against iteration (Fig. 2(b), 2(c));
 //! - [`charts::SnapshotChart`]: robots, r-disk edges, obstacles, target and CoM paths (Fig. 3);
 //! - [`charts::DistanceChart`]: minimum pair distance and obstacle clearance against time;
+//! - [`histogram::HistogramChart`]: a figure's distribution over verification trials;
 //! - [`animation::write_gif`]: the run as an animated GIF.
 
 pub mod animation;
 pub mod charts;
 mod geometry;
+pub mod histogram;
 
 use crate::output::rundata::DataError;
 use plotters::coord::Shift;

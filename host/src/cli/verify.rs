@@ -1,0 +1,199 @@
+//! `flocktune verify`: Monte-Carlo verification of a gain set, its report,
+//! and a certified blob.
+
+use super::args::RunArgs;
+use super::spec::build_spec;
+use anyhow::{bail, Context, Result};
+use flocktune::limits::{MAX_THREADS, MAX_TRIALS, MAX_WORST};
+use flocktune::sim::RunSpec;
+use flocktune::verify::{verify, Percentiles, TrialResult, VerifySummary};
+use flocktune_shared::Gains;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub(crate) struct VerifyArgs {
+    #[command(flatten)]
+    pub(crate) run: RunArgs,
+    /// Trials, each a fresh random start and disturbance stream drawn from --seed.
+    #[arg(long, default_value_t = 100, allow_negative_numbers = true, value_parser = super::args::count::<u32>(1, i64::from(MAX_TRIALS)))]
+    pub(crate) trials: u32,
+    /// Worker threads [default: one per core]; results do not depend on it.
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::count::<usize>(1, MAX_THREADS as i64))]
+    pub(crate) threads: Option<usize>,
+    /// How many of the worst trials to list (smallest separation first).
+    #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = super::args::count::<usize>(0, MAX_WORST as i64))]
+    pub(crate) worst: usize,
+    /// Print the results as one JSON object on stdout.
+    #[arg(long)]
+    pub(crate) json: bool,
+    /// Write report.md, trials.csv, verification.json, the figures and the
+    /// worst trial's run folder into this folder (built beside it, moved
+    /// into place when complete).
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// Verify this gain blob and write it, with the verification as its certificate, to --output.
+    #[arg(long, requires = "output", conflicts_with = "gains")]
+    pub(crate) certify: Option<PathBuf>,
+    /// The certified blob to write (with --certify).
+    #[arg(short, long, requires = "certify")]
+    pub(crate) output: Option<PathBuf>,
+}
+
+/// One gain set's verification.
+pub(crate) struct Verified {
+    pub(crate) label: String,
+    pub(crate) spec: RunSpec,
+    pub(crate) trials: Vec<TrialResult>,
+    pub(crate) summary: VerifySummary,
+}
+
+pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
+    if let Some(blob) = &args.certify {
+        args.run.gains = flocktune::input::GainSource::File(blob.clone());
+    }
+    let spec = build_spec(&args.run)?;
+    if spec.initial_positions.is_some() {
+        bail!("verify draws a random start per trial: --initial-positions does not apply");
+    }
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = args.threads {
+        pool = pool.num_threads(n);
+    }
+    let pool = pool.build().context("cannot start worker threads")?;
+    let seed = args.run.seed.unwrap_or(1);
+    let mut sets = vec![run_set(&args.run.gains.to_string(), &spec, &args, seed, &pool)?];
+    let table_i = Gains::paper(spec.agents as u32).and_then(|g| g.validate().ok());
+    if let Some(row) = table_i.filter(|row| row != &spec.gains) {
+        let row_spec = RunSpec { gains: row, ..spec.clone() };
+        sets.push(run_set(&format!("Table I ({} robots)", spec.agents), &row_spec, &args, seed, &pool)?);
+    }
+    if let (Some(blob), Some(output)) = (&args.certify, &args.output) {
+        super::certify::certify(blob, output, &sets[0], seed)?;
+    }
+    if let Some(dir) = &args.out {
+        flocktune::output::verification::write_verification(dir, &report_sets(&sets), seed)
+            .with_context(|| format!("cannot write {}", dir.display()))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&json(&sets, seed))?);
+    } else {
+        for set in &sets {
+            print!("{}", text(set));
+        }
+        if let Some(dir) = &args.out {
+            println!("wrote {}", dir.display());
+        }
+    }
+    Ok(())
+}
+
+fn report_sets(sets: &[Verified]) -> Vec<flocktune::output::verification::VerifiedSet<'_>> {
+    sets.iter()
+        .map(|s| flocktune::output::verification::VerifiedSet {
+            label: &s.label,
+            spec: &s.spec,
+            trials: &s.trials,
+            summary: &s.summary,
+        })
+        .collect()
+}
+
+fn run_set(
+    label: &str,
+    spec: &RunSpec,
+    args: &VerifyArgs,
+    seed: u64,
+    pool: &rayon::ThreadPool,
+) -> Result<Verified> {
+    let bar = ProgressBar::new(u64::from(args.trials));
+    if let Ok(style) = ProgressStyle::with_template("{prefix} [{bar:30}] trial {pos}/{len} ETA {eta}") {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_prefix(label.to_owned());
+    let started = std::time::Instant::now();
+    let trials = verify(spec, args.trials, seed, pool, &|n| bar.set_position(n as u64))?;
+    bar.finish_and_clear();
+    eprintln!(
+        "{label}: {} trials of {} robots x {} steps in {:.2} s",
+        args.trials,
+        spec.agents,
+        spec.steps,
+        started.elapsed().as_secs_f64()
+    );
+    let summary = VerifySummary::of(&trials, args.worst);
+    Ok(Verified { label: label.to_owned(), spec: spec.clone(), trials, summary })
+}
+
+fn json(sets: &[Verified], seed: u64) -> serde_json::Value {
+    let set = |s: &Verified| {
+        serde_json::json!({
+            "gains": s.label,
+            "values": s.spec.gains.get(),
+            "summary": s.summary,
+            "trials": s.trials,
+        })
+    };
+    let first = &sets[0].spec;
+    serde_json::json!({
+        "scenario": first.scenario.name.as_str(),
+        "agents": first.agents,
+        "steps": first.steps,
+        "seed": seed,
+        "robot": first.robot.get(),
+        "disturbance": first.disturbance,
+        "sets": sets.iter().map(set).collect::<Vec<_>>(),
+    })
+}
+
+/// The verification as `verify` prints it.
+pub(crate) fn text(set: &Verified) -> String {
+    let (s, spec) = (&set.summary, &set.spec);
+    let share = |n: usize| format!("{n} of {} ({:.0} %)", s.trials, 100.0 * n as f64 / s.trials as f64);
+    let mut t = format!(
+        "{}: {} trials, {} robots on {}, {} steps\n",
+        set.label, s.trials, spec.agents, spec.scenario.name, spec.steps
+    );
+    t += &format!("trials with contacts          {}\n", share(s.trials_with_contacts));
+    t += &format!("  (new contacts after step 0) {}\n", share(s.trials_with_contacts_after_start));
+    t += &format!("trials with obstacle entries  {}\n", share(s.trials_with_obstacle_entries));
+    t += &format!("trials connected at the end   {}\n", share(s.trials_connected_at_end));
+    if s.trials_diverged > 0 {
+        t += &format!("trials diverged               {}\n", share(s.trials_diverged));
+    }
+    t += "                              min      p5       p50      p95      max\n";
+    let row = |name: &str, p: &Option<Percentiles>| match p {
+        Some(p) => {
+            format!("{name:<29} {:<8.4} {:<8.4} {:<8.4} {:<8.4} {:.4}\n", p.min, p.p5, p.p50, p.p95, p.max)
+        }
+        None => format!("{name:<29} -\n"),
+    };
+    t += &row("F", &s.cost_f);
+    t += &row("CoM error k=180", &s.com_error_180);
+    t += &row("CoM error end", &s.com_error_end);
+    t += &row("smallest pair distance", &s.min_separation);
+    t += &row("contacts per trial", &s.contacts);
+    if !spec.scenario.obstacles.is_empty() {
+        t += &row("smallest obstacle clearance", &s.min_clearance);
+        t += &row("deepest penetration", &s.deepest_penetration);
+    }
+    t += &row("time saturated", &s.saturated_fraction);
+    for &w in &s.worst {
+        let tr = &set.trials[w as usize];
+        t += &format!(
+            "worst: trial {} (seed {}): smallest distance {}, {} contacts, {} robots in obstacles\n",
+            tr.trial,
+            tr.seed,
+            tr.min_separation.map_or("-".into(), |d| format!("{d:.4}")),
+            tr.contacts,
+            tr.obstacle_contacts
+        );
+    }
+    if let Some(&w) = s.worst.first() {
+        t += &format!(
+            "  replay: flocktune simulate --seed {} (with the same flags)\n",
+            set.trials[w as usize].seed
+        );
+    }
+    t
+}

@@ -1,0 +1,167 @@
+//! What a verification's trials add up to: shares of unsafe trials,
+//! percentiles of each figure, the worst trials, and the certificate.
+
+use super::trial::TrialResult;
+use flocktune_shared::certificate::Certificate;
+use flocktune_shared::robot::Disturbance;
+use heapless::String as ShortString;
+use serde::{Deserialize, Serialize};
+
+/// Percentiles of one figure over the trials where it is defined.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    /// Trials with a value.
+    pub count: usize,
+    /// Smallest.
+    pub min: f64,
+    /// 5th percentile.
+    pub p5: f64,
+    /// Median.
+    pub p50: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Percentiles {
+    /// Of the finite values (nearest-rank percentiles); `None` if there are none.
+    pub fn of(values: impl Iterator<Item = f64>) -> Option<Self> {
+        let mut v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let rank = |p: f64| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        Some(Self {
+            count: v.len(),
+            min: v[0],
+            p5: rank(0.05),
+            p50: rank(0.5),
+            p95: rank(0.95),
+            max: v[v.len() - 1],
+        })
+    }
+}
+
+/// The verification's summary.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VerifySummary {
+    /// Trials run.
+    pub trials: usize,
+    /// Trials with some pair of robots in contact (the start included).
+    pub trials_with_contacts: usize,
+    /// Trials in which some pair that did not start in contact came into contact.
+    pub trials_with_contacts_after_start: usize,
+    /// Trials in which some robot entered an obstacle.
+    pub trials_with_obstacle_entries: usize,
+    /// Trials that diverged.
+    pub trials_diverged: usize,
+    /// Trials that ended as one connected flock.
+    pub trials_connected_at_end: usize,
+    /// F.
+    pub cost_f: Option<Percentiles>,
+    /// CoM error at k = 180.
+    pub com_error_180: Option<Percentiles>,
+    /// CoM error at the end.
+    pub com_error_end: Option<Percentiles>,
+    /// Smallest pair distance.
+    pub min_separation: Option<Percentiles>,
+    /// Contacts per trial.
+    pub contacts: Option<Percentiles>,
+    /// Smallest obstacle clearance.
+    pub min_clearance: Option<Percentiles>,
+    /// Deepest penetration.
+    pub deepest_penetration: Option<Percentiles>,
+    /// Time spent saturated.
+    pub saturated_fraction: Option<Percentiles>,
+    /// The worst trials, worst first: smallest separation, then most
+    /// contacts, then deepest penetration.
+    pub worst: Vec<u32>,
+}
+
+impl VerifySummary {
+    /// The summary of `results` (in trial order), listing the `worst` worst trials.
+    pub fn of(results: &[TrialResult], worst: usize) -> Self {
+        let p = |f: fn(&TrialResult) -> Option<f64>| Percentiles::of(results.iter().filter_map(f));
+        let mut order: Vec<&TrialResult> = results.iter().collect();
+        order.sort_by(|a, b| {
+            let sep = |t: &TrialResult| t.min_separation.unwrap_or(f64::INFINITY);
+            sep(a)
+                .total_cmp(&sep(b))
+                .then(b.contacts.cmp(&a.contacts))
+                .then(b.deepest_penetration.total_cmp(&a.deepest_penetration))
+                .then(a.trial.cmp(&b.trial))
+        });
+        Self {
+            trials: results.len(),
+            trials_with_contacts: results.iter().filter(|t| t.contacts > 0).count(),
+            trials_with_contacts_after_start: results
+                .iter()
+                .filter(|t| t.contacts > t.contacts_at_start)
+                .count(),
+            trials_with_obstacle_entries: results.iter().filter(|t| t.obstacle_contacts > 0).count(),
+            trials_diverged: results.iter().filter(|t| t.diverged).count(),
+            trials_connected_at_end: results.iter().filter(|t| t.final_components == 1).count(),
+            cost_f: p(|t| Some(t.cost_f)),
+            com_error_180: p(|t| t.com_error_180),
+            com_error_end: p(|t| Some(t.com_error_end)),
+            min_separation: p(|t| t.min_separation),
+            contacts: p(|t| Some(t.contacts as f64)),
+            min_clearance: p(|t| t.min_clearance),
+            deepest_penetration: p(|t| Some(t.deepest_penetration)),
+            saturated_fraction: p(|t| Some(t.saturated_fraction)),
+            worst: order.iter().take(worst).map(|t| t.trial).collect(),
+        }
+    }
+
+    /// The certificate these results give gains verified on `scenario` for
+    /// `steps` steps under `disturbance` with `seed`.
+    pub fn certificate(
+        &self,
+        results: &[TrialResult],
+        scenario: &str,
+        steps: u32,
+        disturbance: Disturbance,
+        seed: u64,
+    ) -> Certificate {
+        let narrow = |x: f64| x as f32;
+        let mut name = ShortString::new();
+        for c in scenario.chars() {
+            if name.push(c).is_err() {
+                break;
+            }
+        }
+        let count = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+        Certificate {
+            scenario: name,
+            steps,
+            disturbance,
+            trials: count(self.trials),
+            seed,
+            trials_with_contacts: count(self.trials_with_contacts),
+            trials_with_obstacle_entries: count(self.trials_with_obstacle_entries),
+            // No pair within r in any trial: the flock never closed in; 0 is
+            // not claimed, the sensing range is a lower bound on the separation.
+            worst_separation: narrow(
+                results.iter().filter_map(|t| t.min_separation).fold(f64::INFINITY, f64::min),
+            )
+            .min(f32::MAX),
+            worst_clearance: results.iter().filter_map(|t| t.min_clearance).reduce(f64::min).map(narrow),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let p = Percentiles::of((1..=100).map(f64::from).chain([f64::NAN])).unwrap();
+        assert_eq!((p.count, p.min, p.p5, p.p50, p.p95, p.max), (100, 1.0, 5.0, 50.0, 95.0, 100.0));
+        let one = Percentiles::of([3.0].into_iter()).unwrap();
+        assert_eq!((one.min, one.p5, one.p50, one.max), (3.0, 3.0, 3.0, 3.0));
+        assert!(Percentiles::of([f64::NAN].into_iter()).is_none());
+    }
+}

@@ -1,0 +1,76 @@
+//! What one verification trial measures (rules V1 and V2 of `docs/equations.md`).
+
+use crate::metrics::Summary;
+use crate::sim::RunSpec;
+use serde::{Deserialize, Serialize};
+
+/// The step whose CoM error the paper's Fig. 2 reads (k = 180).
+pub const COM_STEP: usize = 180;
+
+/// One trial: a random start and disturbance stream from `seed`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrialResult {
+    /// Trial number, from 0.
+    pub trial: u32,
+    /// Its seed: `flocktune simulate --seed` replays it.
+    pub seed: u64,
+    /// F of equation (7) (NaN if the run diverged).
+    pub cost_f: f64,
+    /// ||qbar - q_t|| at k = 180, if the run got there.
+    pub com_error_180: Option<f64>,
+    /// ||qbar - q_t|| at the last step.
+    pub com_error_end: f64,
+    /// Smallest distance between two robots' centres over the run (among
+    /// pairs closer than r; none if no two robots ever were).
+    pub min_separation: Option<f64>,
+    /// Pairs that came closer than twice the robot radius, the start included.
+    pub contacts: usize,
+    /// Of those, pairs that started so.
+    pub contacts_at_start: usize,
+    /// Robots whose body entered an obstacle (clearance below the radius).
+    pub obstacle_contacts: usize,
+    /// Smallest clearance from a robot's centre to an obstacle surface
+    /// (negative inside), if the scenario has obstacles.
+    pub min_clearance: Option<f64>,
+    /// How deep the deepest robot body went into an obstacle: radius minus
+    /// the smallest clearance, 0 if none entered.
+    pub deepest_penetration: f64,
+    /// Components of the r-disk graph at the end (1: one connected flock).
+    pub final_components: usize,
+    /// Most components at any step.
+    pub max_components: usize,
+    /// Share of robot-steps with the command or speed at the robot's limit.
+    pub saturated_fraction: f64,
+    /// Whether the run diverged.
+    pub diverged: bool,
+}
+
+impl TrialResult {
+    /// The figures of trial `trial`, run as `spec`, from its summary.
+    pub fn of(trial: u32, spec: &RunSpec, s: &Summary) -> Self {
+        let radius = spec.robot_radius();
+        let last = s.com_error.iter().rev().copied().find(|e| e.is_finite()).unwrap_or(f64::NAN);
+        Self {
+            trial,
+            seed: spec.seed,
+            cost_f: s.cost_f,
+            com_error_180: s.com_error.get(COM_STEP).copied(),
+            com_error_end: last,
+            min_separation: s.min_pair_distance,
+            contacts: s.collisions,
+            contacts_at_start: s.collisions_at_start,
+            obstacle_contacts: s.robots_hit_obstacles,
+            min_clearance: s.min_obstacle_clearance,
+            deepest_penetration: s.min_obstacle_clearance.map_or(0.0, |c| (radius - c).max(0.0)),
+            final_components: s.final_components,
+            max_components: s.max_components,
+            saturated_fraction: s.saturated_fraction,
+            diverged: s.diverged_at_step.is_some(),
+        }
+    }
+
+    /// Whether some pair was in contact or some robot entered an obstacle.
+    pub fn unsafe_trial(&self) -> bool {
+        self.contacts > 0 || self.obstacle_contacts > 0
+    }
+}
