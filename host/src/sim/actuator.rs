@@ -2,6 +2,7 @@
 //! R2): the commanded acceleration saturated to the robot's limit, then
 //! reached through a first-order lag.
 
+use super::spec::widen;
 use super::target::WorldVector;
 use flocktune_shared::robot::ValidRobot;
 
@@ -18,8 +19,8 @@ impl<const D: usize> Actuators<D> {
     /// `n` robots' actuators, at rest, for `robot` and controller period `dt`.
     pub fn new(robot: ValidRobot, dt: f64, n: usize) -> Self {
         let r = robot.get();
-        let blend = r.actuator_lag.map_or(1.0, |tau| -(-dt / f64::from(tau)).exp_m1());
-        Self { max_accel: r.max_accel.map(f64::from), blend, applied: vec![WorldVector::<D>::zeros(); n] }
+        let blend = r.actuator_lag.map_or(1.0, |tau| -(-dt / widen(tau)).exp_m1());
+        Self { max_accel: r.max_accel.map(widen), blend, applied: vec![WorldVector::<D>::zeros(); n] }
     }
 
     /// Robot `i`'s applied acceleration after a period under `command`;

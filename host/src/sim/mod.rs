@@ -120,7 +120,7 @@ impl<const D: usize> Simulation<D> {
             zeroed_controls: 0,
             last_dropped: (0, 0),
             actuators: Actuators::new(spec.robot, spec.dt, n),
-            max_speed: spec.robot.get().max_speed.map(f64::from),
+            max_speed: spec.robot.get().max_speed.map(spec::widen),
             sensing,
             range: f64::from(params.r),
             delayed,

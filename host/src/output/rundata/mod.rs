@@ -427,13 +427,21 @@ mod tests {
         let bogus = text.replace("\"integrator\": \"paper\"", "\"integrator\": \"rk4\"");
         let err = parse_summary(path, &bogus).unwrap_err().to_string();
         assert!(err.contains("unknown variant `rk4`"), "{err}");
-        // Summaries written before warnings were recorded still load.
-        let old: String = text
-            .lines()
-            .filter(|l| !l.contains("warnings") && !l.contains("_at_start") && !l.contains("started_in"))
-            .collect::<Vec<_>>()
-            .join("\n");
-        let old = old.replace("\"diverged_at_step\": null,", "\"diverged_at_step\": null");
+        // Summaries written before warnings, robot models and saturation were recorded still load.
+        let mut old: serde_json::Value = serde_json::from_str(&text).unwrap();
+        for key in [
+            "warnings",
+            "collisions_at_start",
+            "robots_started_in_obstacles",
+            "robot",
+            "disturbance",
+            "saturated_steps",
+            "saturated_fraction",
+        ] {
+            old.as_object_mut().unwrap().remove(key).unwrap();
+        }
+        let old = old.to_string();
+        assert_eq!(parse_summary(path, &old).unwrap().robot, flocktune_shared::RobotModel::PAPER);
         assert!(parse_summary(path, &old).unwrap().warnings.is_empty());
     }
 
