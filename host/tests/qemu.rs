@@ -320,6 +320,38 @@ fn hil_run_of_the_paper_scenario_equals_the_native_run() {
 }
 
 #[test]
+fn hil_run_with_limits_and_disturbances_equals_the_native_run() {
+    let Some(image) = image() else { return };
+    // Noise, delay, loss, saturation and lag all at work; the QEMU robots
+    // clamp their own command to the blob's acceleration limit.
+    let r = flocktune(&[
+        "hil",
+        "--image",
+        image.to_str().unwrap(),
+        "--mcu",
+        "3",
+        "--agents",
+        "45",
+        "--scenario",
+        "paper-obstacles",
+        "--steps",
+        "200",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(v["identical_to_native"], true);
+    assert_eq!(v["max_abs_difference"], 0.0);
+    assert_eq!(v["frames_sent"], 600);
+    assert_eq!(v["frames_failed"], 0);
+}
+
+#[test]
 fn hil_runs_of_the_obstacle_and_3d_scenarios_equal_the_native_runs() {
     let Some(image) = image() else { return };
     let sine_3d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/sine-3d.toml");

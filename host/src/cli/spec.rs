@@ -35,6 +35,16 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
             );
         }
     }
+    // The robot a version-2 blob was made for, unless flags say otherwise.
+    let robot_base = match loaded.robot {
+        Some(stored) => {
+            if stored.get() != &scenario.robot {
+                eprintln!("note: using the robot model stored with the gains, not the scenario's");
+            }
+            *stored.get()
+        }
+        None => scenario.robot,
+    };
     let spec = RunSpec {
         steps: args.steps.unwrap_or(scenario.steps),
         dt: args.dt.unwrap_or(scenario.dt),
@@ -42,7 +52,7 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         target_term: args.dynamics.target_term(),
         seed: args.seed.unwrap_or(1),
         initial_positions,
-        robot: args.dynamics.robot.model(scenario.robot)?,
+        robot: args.dynamics.robot.model(robot_base)?,
         disturbance: args.dynamics.disturbance.model(scenario.disturbance)?,
         ..RunSpec::new(scenario, params, loaded.gains, agents)
     };

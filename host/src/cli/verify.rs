@@ -51,8 +51,14 @@ pub(crate) struct Verified {
 pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     if let Some(blob) = &args.certify {
         args.run.gains = flocktune::input::GainSource::File(blob.clone());
+        if args.run.agents.is_none() {
+            args.run.agents = Some(args.run.gains.load(1)?.tuned_for.map_or(1, |(n, _)| n as usize));
+        }
     }
     let spec = build_spec(&args.run)?;
+    if let Some(blob) = &args.certify {
+        super::certify::check_certifiable(blob, spec.agents, spec.scenario.dimension)?;
+    }
     if spec.initial_positions.is_some() {
         bail!("verify draws a random start per trial: --initial-positions does not apply");
     }

@@ -7,6 +7,7 @@ use super::InputError;
 use crate::files::read_bounded;
 use crate::limits::{MAX_GAINS_BYTES, MAX_NAME_LEN};
 use flocktune_firmware::blob::{self, BlobError, ValidBlob};
+use flocktune_shared::robot::ValidRobot;
 use flocktune_shared::{
     Certificate, FlockParams, GainRecord, Gains, GainsError, RobotModel, ValidGains, ValidParams,
 };
@@ -253,12 +254,19 @@ pub struct LoadedGains {
     pub params: Option<ValidParams>,
     /// Flock size and dimension a blob or twin was tuned for.
     pub tuned_for: Option<(u32, u8)>,
+    /// The robot a version-2 blob or twin was made for (a version-1 one says nothing).
+    pub robot: Option<ValidRobot>,
 }
 
 impl From<&ValidBlob> for LoadedGains {
     fn from(valid: &ValidBlob) -> Self {
         let r = valid.record();
-        Self { gains: valid.gains(), params: Some(valid.params()), tuned_for: Some((r.agents, r.dimension)) }
+        Self {
+            gains: valid.gains(),
+            params: Some(valid.params()),
+            tuned_for: Some((r.agents, r.dimension)),
+            robot: (valid.version() >= 2).then(|| valid.robot()),
+        }
     }
 }
 
@@ -282,7 +290,7 @@ pub fn parse_gains(bytes: &[u8]) -> Result<LoadedGains, GainsFileError> {
     }
     let gains: Gains = toml::from_str(text).map_err(|e| GainsFileError::Toml(e.to_string()))?;
     let gains = gains.validate().map_err(GainsFileError::Invalid)?;
-    Ok(LoadedGains { gains, params: None, tuned_for: None })
+    Ok(LoadedGains { gains, params: None, tuned_for: None, robot: None })
 }
 
 impl GainSource {
@@ -295,7 +303,7 @@ impl GainSource {
                     .and_then(Gains::paper)
                     .and_then(|g| g.validate().ok())
                     .ok_or(InputError::NoTableRow { agents })?;
-                Ok(LoadedGains { gains, params: None, tuned_for: None })
+                Ok(LoadedGains { gains, params: None, tuned_for: None, robot: None })
             }
             Self::File(path) => {
                 let bytes = read_bounded(path, MAX_GAINS_BYTES)?;

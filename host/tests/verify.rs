@@ -1,0 +1,211 @@
+//! Robots with limits and disturbed sensing, and their Monte-Carlo verification.
+
+use flocktune::metrics::StepMetrics;
+use flocktune::run::{run_observed, Observer};
+use flocktune::sim::{preset, RunSpec, Simulation};
+use flocktune::verify::{trial_seed, verify, VerifySummary};
+use flocktune_shared::robot::{Disturbance, RobotModel};
+use flocktune_shared::scenario::Scenario;
+use flocktune_shared::Gains;
+use std::process::{Command, Output};
+
+fn flocktune(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flocktune")).args(args).output().expect("the binary runs")
+}
+
+fn spec(agents: usize, scenario: Scenario) -> RunSpec {
+    let params = scenario.params.validate().unwrap();
+    let gains = Gains::paper(45).unwrap().validate().unwrap();
+    RunSpec { steps: 120, ..RunSpec::new(scenario, params, gains, agents) }
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap()
+}
+
+#[test]
+fn a_verification_is_the_same_for_one_and_two_threads() {
+    let mut s = spec(20, Scenario::paper_obstacles());
+    s.robot = preset::SMALL_GROUND_ROBOT.validate().unwrap();
+    s.disturbance = preset::REALISTIC_SENSING;
+    let one = verify(&s, 6, 9, &pool(1), &|_| {}).unwrap();
+    let two = verify(&s, 6, 9, &pool(2), &|_| {}).unwrap();
+    assert_eq!(one, two);
+    assert_eq!(VerifySummary::of(&one, 3), VerifySummary::of(&two, 3));
+    // Each trial is the run `simulate --seed` makes with its seed.
+    let replay = run_observed(
+        &RunSpec { seed: trial_seed(9, 4), ..s.clone() },
+        &mut flocktune::sim::NoRemote,
+        &mut (),
+    )
+    .unwrap();
+    assert_eq!(one[4].cost_f.to_bits(), replay.cost_f.to_bits());
+    assert_eq!(one[4].contacts, replay.collisions);
+    // Trials differ from each other (fresh layout and disturbance stream).
+    assert_ne!(one[0].cost_f, one[1].cost_f);
+}
+
+/// Checks every step that no robot exceeds the robot's limits.
+struct Limits {
+    max_speed: f64,
+    max_accel: f64,
+    steps: usize,
+    saturated_seen: bool,
+}
+
+impl Observer for Limits {
+    type Error = std::convert::Infallible;
+    fn observe<const D: usize>(&mut self, _: &StepMetrics, sim: &Simulation<D>) -> Result<(), Self::Error> {
+        for v in sim.velocities() {
+            assert!(v.norm() <= self.max_speed * (1.0 + 1e-12), "speed {} > {}", v.norm(), self.max_speed);
+        }
+        for a in sim.applied_accelerations() {
+            assert!(
+                a.norm() <= self.max_accel * (1.0 + 1e-12),
+                "acceleration {} > {}",
+                a.norm(),
+                self.max_accel
+            );
+            self.saturated_seen |= a.norm() > 0.99 * self.max_accel;
+        }
+        self.steps += 1;
+        Ok(())
+    }
+}
+
+#[test]
+fn no_robot_ever_exceeds_its_limits() {
+    for (speed, accel, lag) in [(60.0, 100.0, Some(0.05)), (20.0, 500.0, None), (5.0, 30.0, Some(0.2))] {
+        let mut s = spec(45, Scenario::paper_free());
+        s.robot =
+            RobotModel { radius: 0.5, max_speed: Some(speed), max_accel: Some(accel), actuator_lag: lag }
+                .validate()
+                .unwrap();
+        s.disturbance = preset::REALISTIC_SENSING;
+        let mut check = Limits {
+            max_speed: f64::from(speed),
+            max_accel: f64::from(accel),
+            steps: 0,
+            saturated_seen: false,
+        };
+        let summary = run_observed(&s, &mut flocktune::sim::NoRemote, &mut check).unwrap();
+        assert_eq!(check.steps, 121);
+        // The paper's gains command far more than these robots can: the limits bind.
+        assert!(check.saturated_seen && summary.saturated_fraction > 0.5, "{}", summary.saturated_fraction);
+    }
+}
+
+#[test]
+fn the_ideal_world_is_the_paper_s_bit_for_bit() {
+    // Defaults reproduce the paper: an explicit ideal robot and no disturbance change nothing.
+    let s = spec(45, Scenario::paper_free());
+    let explicit =
+        RunSpec { robot: RobotModel::PAPER.validate().unwrap(), disturbance: Disturbance::NONE, ..s.clone() };
+    let (a, b) = (
+        run_observed(&s, &mut flocktune::sim::NoRemote, &mut ()).unwrap(),
+        run_observed(&explicit, &mut flocktune::sim::NoRemote, &mut ()).unwrap(),
+    );
+    assert_eq!(a.cost_f.to_bits(), b.cost_f.to_bits());
+    assert_eq!(a.saturated_steps, 0);
+    // A disturbance changes the run, deterministically.
+    let noisy =
+        RunSpec { disturbance: Disturbance { position_noise: 0.05, ..Disturbance::NONE }, ..s.clone() };
+    let (c, d) = (
+        run_observed(&noisy, &mut flocktune::sim::NoRemote, &mut ()).unwrap(),
+        run_observed(&noisy, &mut flocktune::sim::NoRemote, &mut ()).unwrap(),
+    );
+    assert_ne!(a.cost_f, c.cost_f);
+    assert_eq!(c.cost_f.to_bits(), d.cost_f.to_bits());
+    // A delay of one period changes it too; a lost message is not sensed.
+    let late = RunSpec { disturbance: Disturbance { delay: 1, ..Disturbance::NONE }, ..s.clone() };
+    assert_ne!(run_observed(&late, &mut flocktune::sim::NoRemote, &mut ()).unwrap().cost_f, a.cost_f);
+    let deaf = RunSpec { disturbance: Disturbance { loss: 1.0, ..Disturbance::NONE }, ..s };
+    let alone = run_observed(&deaf, &mut flocktune::sim::NoRemote, &mut ()).unwrap();
+    // Without neighbours every robot runs to the target alone: they pile up on it.
+    assert!(alone.collisions > a.collisions, "{} vs {}", alone.collisions, a.collisions);
+}
+
+#[test]
+fn verify_prints_json_writes_its_folder_and_certifies_a_blob() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let out = dir.join("v");
+    let r = flocktune(&[
+        "verify",
+        "--agents",
+        "20",
+        "--steps",
+        "60",
+        "--trials",
+        "4",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(v["sets"][0]["summary"]["trials"], 4);
+    assert_eq!(v["sets"][0]["trials"].as_array().unwrap().len(), 4);
+    for f in [
+        "report.md",
+        "trials.csv",
+        "verification.json",
+        "separation.png",
+        "fitness.svg",
+        "worst/snapshots.png",
+        "worst/distances.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    // One robot alone cannot collide: its certificate is clean and flash takes it.
+    let twin = dir.join("one.toml");
+    std::fs::write(&twin, "dimension = 2\nagents = 1\n[gains]\nc1a = 30.0\nc2a = 20.0\nc1b = 900.0\nc2b = 50.0\nc1t = 40.0\nc2t = 30.0\n").unwrap();
+    let blob = dir.join("one.blob");
+    let packed = flocktune(&["pack", twin.to_str().unwrap(), "-o", blob.to_str().unwrap()]);
+    assert!(packed.status.success(), "{}", String::from_utf8_lossy(&packed.stderr));
+    let certified = dir.join("one-certified.blob");
+    let r = flocktune(&[
+        "verify",
+        "--certify",
+        blob.to_str().unwrap(),
+        "-o",
+        certified.to_str().unwrap(),
+        "--trials",
+        "3",
+        "--steps",
+        "50",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let inspected = flocktune(&["inspect", certified.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&inspected.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(v["certificate"]["trials"], 3);
+    assert_eq!(v["certificate"]["trials-with-contacts"], 0);
+    // 45 robots with Table I's row collide: the certificate says so.
+    let r = flocktune(&[
+        "verify",
+        "--certify",
+        blob.to_str().unwrap(),
+        "--agents",
+        "45",
+        "-o",
+        certified.to_str().unwrap(),
+    ]);
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("holds gains for 1 robots"));
+}
+
+#[test]
+fn verify_refuses_bad_requests_clearly() {
+    for (args, needle) in [
+        (vec!["verify", "--trials", "0"], "0 is not in 1..="),
+        (vec!["verify", "--loss", "1.5"], "loss must be a probability"),
+        (vec!["verify", "--noise-position", "nan"], "position-noise"),
+        (vec!["verify", "--delay", "1000"], "1000 is not in 0..=100"),
+        (vec!["verify", "--max-accel", "-1"], "max-accel"),
+        (vec!["verify", "--certify", "/nonexistent.blob", "-o", "/tmp/x.blob"], "nonexistent"),
+    ] {
+        let r = flocktune(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success() && !err.contains("panicked") && err.contains(needle), "{args:?}: {err}");
+    }
+}
