@@ -226,7 +226,7 @@ fn locate(path: &str) -> Option<(PathBuf, Vec<String>)> {
 
 #[test]
 fn every_function_docs_equations_names_exists() {
-    let doc = read(&root().join("docs/equations.md"));
+    let doc = read(&root().join("docs/equations.md")) + &read(&root().join("docs/robot-model.md"));
     let mut checked = 0;
     for cell in doc.split('`').skip(1).step_by(2) {
         if !cell.contains("::") || cell.contains(' ') {
@@ -244,11 +244,11 @@ fn every_function_docs_equations_names_exists() {
                 .any(|kw| text.contains(&format!("{kw}{item}")))
                 || text.contains(&format!("    {item},"))
                 || text.contains(&format!("    {item} {{"));
-            assert!(found, "docs/equations.md names `{cell}`: no `{item}` in {}", file.display());
+            assert!(found, "docs/equations.md or robot-model.md names `{cell}`: no `{item}` in {}", file.display());
         }
         checked += 1;
     }
-    assert!(checked >= 40, "only {checked} names checked");
+    assert!(checked >= 55, "only {checked} names checked");
 }
 
 #[test]
