@@ -36,10 +36,10 @@ fn controller_size_is_the_empty_controller_plus_its_buffers() {
 #[cfg(target_pointer_width = "64")]
 #[test]
 fn controller_sizes_on_a_64_bit_host() {
-    assert_eq!(size_of::<Controller<2, 0, 0>>(), 184);
-    assert_eq!(size_of::<Controller<2, 8, 2>>(), 384);
-    assert_eq!(size_of::<Controller<2, 32, 8>>(), 984);
-    assert_eq!(size_of::<Controller<2, 64, 16>>(), 1784);
-    assert_eq!(size_of::<Controller<3, 32, 8>>(), 1312);
-    assert_eq!(size_of::<flocktune::sim::RobotController<2>>(), 1624);
+    assert_eq!(size_of::<Controller<2, 0, 0>>(), 192);
+    assert_eq!(size_of::<Controller<2, 8, 2>>(), 392);
+    assert_eq!(size_of::<Controller<2, 32, 8>>(), 992);
+    assert_eq!(size_of::<Controller<2, 64, 16>>(), 1792);
+    assert_eq!(size_of::<Controller<3, 32, 8>>(), 1320);
+    assert_eq!(size_of::<flocktune::sim::RobotController<2>>(), 1632);
 }
