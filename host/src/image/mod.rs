@@ -200,8 +200,8 @@ pub fn refusals(blob: &ValidBlob, robot: ValidRobot) -> Vec<FlashRefusal> {
             trials_with_obstacle_entries: c.trials_with_obstacle_entries,
         }),
     }
-    let (ours, theirs) = (blob.robot(), robot);
-    let (a, b) = (ours.get(), theirs.get());
+    let (made_for, flashed) = (blob.robot(), robot);
+    let (a, b) = (made_for.get(), flashed.get());
     for (field, blob, robot) in [
         (RobotField::Radius, Some(a.radius), Some(b.radius)),
         (RobotField::MaxSpeed, a.max_speed, b.max_speed),
@@ -325,4 +325,112 @@ pub fn write_slot(
     let (elf, slot) = with_blob(elf, &blob)?;
     write_atomic(output, &elf).map_err(|source| ImageError::Write { path: output.to_owned(), source })?;
     Ok(Flashed { blob_len: blob.len(), slot, overridden, verification: valid.verification().state() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flocktune_shared::robot::{Disturbance, RobotModel};
+    use flocktune_shared::{Certificate, FlockParams, GainRecord, Gains};
+
+    fn blob(robot: RobotModel, certificate: Option<Certificate>) -> ValidBlob {
+        ValidBlob::from_record(GainRecord {
+            dimension: 2,
+            agents: 45,
+            params: FlockParams::PAPER,
+            gains: Gains::paper(45).unwrap(),
+            scenario: heapless::String::try_from("paper-free").unwrap(),
+            fitness: f32::NAN,
+            seed: 1,
+            robot,
+            certificate,
+        })
+        .unwrap()
+    }
+
+    fn certificate(contacts: u32, entries: u32) -> Certificate {
+        Certificate {
+            scenario: heapless::String::try_from("paper-free").unwrap(),
+            steps: 400,
+            disturbance: Disturbance::NONE,
+            trials: 10,
+            seed: 1,
+            trials_with_contacts: contacts,
+            trials_with_obstacle_entries: entries,
+            worst_separation: 1.0,
+            worst_clearance: None,
+        }
+    }
+
+    #[test]
+    fn each_refusal_in_order_and_the_policy() {
+        let safe = blob(RobotModel::PAPER, Some(certificate(0, 0)));
+        assert_eq!(refusals(&safe, ValidRobot::PAPER), []);
+        assert_eq!(check_fit(&safe, ValidRobot::PAPER), Ok(()));
+        assert_eq!(FlashPolicy::STRICT.apply(&safe, ValidRobot::PAPER).unwrap(), []);
+
+        let lagging = RobotModel { max_accel: Some(2.0), actuator_lag: Some(0.5), ..RobotModel::PAPER };
+        let robot = lagging.validate().unwrap();
+        let unsafe_blob = blob(RobotModel::PAPER, Some(certificate(2, 1)));
+        let all = refusals(&unsafe_blob, robot);
+        assert_eq!(
+            all,
+            [
+                FlashRefusal::Unsafe { trials: 10, trials_with_contacts: 2, trials_with_obstacle_entries: 1 },
+                FlashRefusal::RobotMismatch { field: RobotField::MaxAccel, blob: None, robot: Some(2.0) },
+                FlashRefusal::RobotMismatch { field: RobotField::ActuatorLag, blob: None, robot: Some(0.5) },
+            ]
+        );
+        assert_eq!(check_fit(&unsafe_blob, robot), Err(all[0]));
+        let Err(ImageError::Refused(refused)) = FlashPolicy::STRICT.apply(&unsafe_blob, robot) else {
+            panic!("the strict policy refuses")
+        };
+        assert_eq!(refused, all);
+        assert_eq!(FlashPolicy { allow_unverified: true }.apply(&unsafe_blob, robot).unwrap(), all);
+
+        let unverified = blob(lagging, None);
+        assert_eq!(refusals(&unverified, robot), [FlashRefusal::Unverified { version: 2 }]);
+        assert_eq!(
+            refusals(&unverified, ValidRobot::PAPER)[1..],
+            [
+                FlashRefusal::RobotMismatch { field: RobotField::MaxAccel, blob: Some(2.0), robot: None },
+                FlashRefusal::RobotMismatch { field: RobotField::ActuatorLag, blob: Some(0.5), robot: None },
+            ]
+        );
+    }
+
+    #[test]
+    fn refusals_read_as_sentences() {
+        let said = |r: FlashRefusal| r.to_string();
+        assert_eq!(
+            said(FlashRefusal::Unverified { version: 1 }),
+            "unverified gains: the blob carries no verification certificate (a format-version-1 blob cannot carry one)"
+        );
+        assert_eq!(
+            said(FlashRefusal::Unsafe {
+                trials: 10,
+                trials_with_contacts: 0,
+                trials_with_obstacle_entries: 3
+            }),
+            "unsafe gains: the blob's certificate records obstacle entries in 3 of 10 trials"
+        );
+        assert_eq!(
+            said(FlashRefusal::RobotMismatch {
+                field: RobotField::Radius,
+                blob: Some(0.5),
+                robot: Some(0.25)
+            }),
+            "the blob was made for a robot with radius 0.5, but the robot being flashed has radius 0.25"
+        );
+        let both = ImageError::Refused(vec![
+            FlashRefusal::Unverified { version: 2 },
+            FlashRefusal::RobotMismatch { field: RobotField::MaxSpeed, blob: None, robot: Some(60.0) },
+        ]);
+        assert_eq!(
+            both.to_string(),
+            "refusing to flash unverified gains: the blob carries no verification certificate; and the blob \
+             was made for a robot with max-speed none, but the robot being flashed has max-speed 60 \
+             (--allow-unverified flashes it anyway)"
+        );
+    }
 }
