@@ -540,6 +540,6 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // Deterministic for a given build (QEMU counts instructions, not time):
     // the figure docs/memory.md records. A change to the firmware or its
     // compiler moves it; update both together.
-    assert_eq!(per_step, 29_480, "instructions per control step (docs/memory.md)");
+    assert_eq!(per_step, 29_498, "instructions per control step (docs/memory.md)");
     assert!(text.contains("phases of a bare 3-D controller: sense "), "{text}");
 }

@@ -244,7 +244,11 @@ fn every_function_docs_equations_names_exists() {
                 .any(|kw| text.contains(&format!("{kw}{item}")))
                 || text.contains(&format!("    {item},"))
                 || text.contains(&format!("    {item} {{"));
-            assert!(found, "docs/equations.md or robot-model.md names `{cell}`: no `{item}` in {}", file.display());
+            assert!(
+                found,
+                "docs/equations.md or robot-model.md names `{cell}`: no `{item}` in {}",
+                file.display()
+            );
         }
         checked += 1;
     }
