@@ -84,9 +84,10 @@ pub fn write_verification(dir: &Path, sets: &[VerifiedSet<'_>], seed: u64) -> Re
     };
     let separation = HistogramChart {
         title: "Smallest distance between two robots, per trial".into(),
-        x_desc: "smallest pair distance over the run",
+        x_desc: "log10 of the smallest pair distance over the run (floored at 1e-12)",
         series: series(|t| t.min_separation),
         reference: Some((contact, format!("contact: 2 x radius = {contact}"))),
+        log: true,
     };
     figures::save(&separation, &root.join("separation"))?;
     let fitness = HistogramChart {
@@ -94,6 +95,7 @@ pub fn write_verification(dir: &Path, sets: &[VerifiedSet<'_>], seed: u64) -> Re
         x_desc: "F (equation 7)",
         series: series(|t| Some(t.cost_f)),
         reference: None,
+        log: false,
     };
     figures::save(&fitness, &root.join("fitness"))?;
     if let Some(&worst) = first.summary.worst.first() {

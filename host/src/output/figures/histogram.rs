@@ -23,15 +23,35 @@ pub struct HistogramChart<'a> {
     pub series: Vec<HistogramSeries<'a>>,
     /// A vertical line at this x, with its label.
     pub reference: Option<(f64, String)>,
+    /// Bin log10 of the values (floored at 1e-12) instead of the values:
+    /// for figures spanning orders of magnitude.
+    pub log: bool,
 }
+
+/// The smallest value a log-binned histogram shows.
+const LOG_FLOOR: f64 = 1e-12;
 
 /// Bins of the histograms.
 const BINS: usize = 30;
 
 impl HistogramChart<'_> {
+    /// Where `v` goes on the x axis.
+    fn x(&self, v: f64) -> f64 {
+        if self.log {
+            v.max(LOG_FLOOR).log10()
+        } else {
+            v
+        }
+    }
+
     fn x_range(&self) -> (f64, f64) {
-        let finite = self.series.iter().flat_map(|s| s.values.iter().copied()).filter(|v| v.is_finite());
-        let reference = self.reference.iter().map(|(x, _)| *x);
+        let finite = self
+            .series
+            .iter()
+            .flat_map(|s| s.values.iter().copied())
+            .filter(|v| v.is_finite())
+            .map(|v| self.x(v));
+        let reference = self.reference.iter().map(|(x, _)| self.x(*x));
         let (mut lo, mut hi) = finite
             .chain(reference)
             .map(|v| v.clamp(-super::geometry::PLOT_LIMIT, super::geometry::PLOT_LIMIT))
@@ -45,7 +65,7 @@ impl HistogramChart<'_> {
 
     fn counts(&self, series: &HistogramSeries<'_>, lo: f64, width: f64) -> [u32; BINS] {
         let mut c = [0u32; BINS];
-        for v in series.values.iter().filter(|v| v.is_finite()) {
+        for v in series.values.iter().filter(|v| v.is_finite()).map(|v| self.x(*v)) {
             let k = ((v - lo) / width).floor().clamp(0.0, (BINS - 1) as f64) as usize;
             c[k] += 1;
         }
@@ -85,6 +105,7 @@ impl Figure for HistogramChart<'_> {
                 });
         }
         if let Some((x, label)) = &self.reference {
+            let x = &self.x(*x);
             chart
                 .draw_series(LineSeries::new(
                     [(*x, 0.0), (*x, f64::from(top) * 1.1)],
