@@ -26,6 +26,8 @@ pub const MAX_SUBSTEPS: u32 = 10_000;
 pub const MAX_CHECKPOINT_BYTES: usize = 256 << 20;
 /// Most start layouts each string is scored on (`optimize --layouts`).
 pub const MAX_LAYOUTS: usize = 1_000;
+/// Most robot states a sensing delay keeps, (delay + 1) x robots: 480 MB in 3-D.
+pub const MAX_DELAYED_STATES: u64 = 10_000_000;
 /// Most trials of one verification.
 pub const MAX_TRIALS: u32 = 1_000_000;
 /// Most worst trials a verification lists.

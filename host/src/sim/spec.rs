@@ -4,6 +4,7 @@
 use super::integrator::{Integrator, MAX_SUBSTEPS};
 use super::layout::Layout;
 use super::target::{target_position, target_velocity};
+use crate::limits::MAX_DELAYED_STATES;
 use flocktune_firmware::TargetTerm;
 use flocktune_shared::robot::{Disturbance, DisturbanceError, ValidRobot};
 use flocktune_shared::scenario::{Scenario, MAX_AGENTS, MAX_COORDINATE, MAX_DT, MAX_STEPS};
@@ -58,6 +59,13 @@ pub enum SpecError {
     DtTooLarge,
     /// The disturbance model is invalid.
     Disturbance(DisturbanceError),
+    /// The sensing delay would keep more than [`MAX_DELAYED_STATES`] robot states.
+    DelayTooLong {
+        /// Periods of delay.
+        delay: u32,
+        /// Robots.
+        agents: usize,
+    },
     /// Sub-steps outside 1 to [`MAX_SUBSTEPS`].
     Substeps(u32),
     /// The scenario's dimension differs from the simulation's.
@@ -111,6 +119,11 @@ impl fmt::Display for SpecError {
             Self::Dt => f.write_str("dt must be a positive finite number"),
             Self::DtTooLarge => write!(f, "dt may be at most {MAX_DT}"),
             Self::Disturbance(e) => e.fmt(f),
+            Self::DelayTooLong { delay, agents } => write!(
+                f,
+                "a delay of {delay} periods for {agents} robots keeps {} past states; at most {MAX_DELAYED_STATES} are allowed",
+                (u64::from(*delay) + 1) * *agents as u64
+            ),
             Self::Substeps(n) => write!(f, "{n} sub-steps: between 1 and {MAX_SUBSTEPS} are allowed"),
             Self::Dimension { scenario, simulation } => {
                 write!(f, "the scenario is {scenario}-D, the simulation {simulation}-D")
@@ -195,6 +208,11 @@ impl RunSpec {
             return Err(SpecError::DtTooLarge);
         }
         self.disturbance.validate().map_err(SpecError::Disturbance)?;
+        if self.disturbance.delay > 0
+            && (u64::from(self.disturbance.delay) + 1).saturating_mul(self.agents as u64) > MAX_DELAYED_STATES
+        {
+            return Err(SpecError::DelayTooLong { delay: self.disturbance.delay, agents: self.agents });
+        }
         let substeps = self.integrator.substeps();
         if !(1..=MAX_SUBSTEPS).contains(&substeps) {
             return Err(SpecError::Substeps(substeps));
@@ -291,6 +309,11 @@ mod tests {
         assert_eq!(
             RunSpec { disturbance, ..spec() }.check(),
             Err(SpecError::Disturbance(flocktune_shared::robot::DisturbanceError::Loss))
+        );
+        let late = Disturbance { delay: 100, ..Disturbance::NONE };
+        assert_eq!(
+            RunSpec { disturbance: late, agents: 100_000, ..spec() }.check(),
+            Err(SpecError::DelayTooLong { delay: 100, agents: 100_000 })
         );
         let integrator = Integrator::Symplectic { substeps: 0 };
         assert_eq!(RunSpec { integrator, ..spec() }.check(), Err(SpecError::Substeps(0)));
