@@ -59,10 +59,10 @@ fn crc32(bytes: &[u8]) -> u32 {
 
 const TWIN: &str = "dimension = 2\nagents = 45\nscenario = \"qemu\"\n[gains]\nc1a = 33.0\nc2a = 24.6\nc1b = 940.0\nc2b = 56.3\nc1t = 46.0\nc2t = 34.6\n";
 
-/// A `[certificate]` table: `contacts` of 20 trials had contacts.
+/// A `[certificate]` table: `contacts` of 100 trials had contacts.
 fn certificate(contacts: u32) -> String {
     format!(
-        "[certificate]\nscenario = \"paper-free\"\nsteps = 400\ntrials = 20\nseed = 1\n\
+        "[certificate]\nscenario = \"paper-free\"\nsteps = 400\ntrials = 100\nseed = 1\n\
          trials-with-contacts = {contacts}\ntrials-with-obstacle-entries = 0\nworst-separation = 1.5\n\
          [certificate.disturbance]\n"
     )

@@ -4,23 +4,34 @@ use super::verify::Verified;
 use anyhow::{bail, Context, Result};
 use flocktune::files::{read_bounded, write_atomic};
 use flocktune::limits::MAX_GAINS_BYTES;
+use flocktune::sim::RunSpec;
 use flocktune_firmware::blob;
 use std::path::Path;
 
-/// Checks, before the trials run, that verifying `spec`'s flock certifies
-/// the blob at `path`: the same flock size and dimension.
-pub(crate) fn check_certifiable(path: &Path, agents: usize, dimension: u8) -> Result<()> {
+/// The flock size and dimension the blob at `path` was tuned for; the
+/// file must be a gain blob (certifying rewrites one).
+pub(crate) fn tuned_for(path: &Path) -> Result<(u32, u8)> {
     let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
-    let valid =
-        blob::decode(&bytes).with_context(|| format!("{} is not a valid gain blob", path.display()))?;
-    let r = valid.record();
-    if r.agents as usize != agents || r.dimension != dimension {
+    let valid = blob::decode(&bytes).with_context(|| format!("{} is not a valid gain blob", path.display()))?;
+    Ok((valid.record().agents, valid.record().dimension))
+}
+
+/// Checks, before the trials run, that verifying `spec` can certify the
+/// blob at `path`: the same flock size and dimension, and a robot with a
+/// body (a point robot never comes into contact, so its certificate
+/// would say nothing).
+pub(crate) fn check_certifiable(path: &Path, spec: &RunSpec) -> Result<()> {
+    let (agents, dimension) = tuned_for(path)?;
+    if agents as usize != spec.agents || dimension != spec.scenario.dimension {
         bail!(
-            "{} holds gains for {} robots in {}-D: a certificate for it must verify that flock, not {agents} robots in {dimension}-D",
+            "{} holds gains for {agents} robots in {dimension}-D: a certificate for it must verify that flock, not {} robots in {}-D",
             path.display(),
-            r.agents,
-            r.dimension
+            spec.agents,
+            spec.scenario.dimension
         );
+    }
+    if spec.robot.get().radius == 0.0 {
+        bail!("a robot of radius 0 never comes into contact: give the robot's radius to certify its gains");
     }
     Ok(())
 }
@@ -33,6 +44,14 @@ pub(crate) fn certify(path: &Path, output: &Path, verified: &Verified, seed: u64
     let valid =
         blob::decode(&bytes).with_context(|| format!("{} is not a valid gain blob", path.display()))?;
     let spec = &verified.spec;
+    let diverged = verified.summary.trials_diverged;
+    if diverged > 0 {
+        bail!(
+            "{diverged} of {} trials diverged (the state became non-finite or left the world): such gains are not certified; {} was not written",
+            verified.summary.trials,
+            output.display()
+        );
+    }
     let mut record = valid.record().clone();
     if record.robot != *spec.robot.get() {
         eprintln!("note: the certified blob is for the robot verified, not the one {} named", path.display());

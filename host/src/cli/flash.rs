@@ -12,14 +12,25 @@ pub(crate) fn flash(
     gains: &Path,
     output: &Path,
     robot: &RobotArgs,
-    allow_unverified: bool,
+    policy: FlashPolicy,
 ) -> Result<()> {
     let robot = robot.model(RobotModel::PAPER)?;
-    let policy = FlashPolicy { allow_unverified };
     let flashed = write_slot(image, gains, output, robot, policy)
         .with_context(|| format!("cannot flash {} into {}", gains.display(), image.display()))?;
     for refusal in &flashed.overridden {
         eprintln!("warning: --allow-unverified: flashed despite {refusal}");
+    }
+    if let Some(c) = &flashed.certificate {
+        println!(
+            "certificate: {} trials of {} steps on `{}` (seed {}), {} with contacts, {} with obstacle entries, worst separation {}",
+            c.trials,
+            c.steps,
+            c.scenario,
+            c.seed,
+            c.trials_with_contacts,
+            c.trials_with_obstacle_entries,
+            c.worst_separation
+        );
     }
     println!(
         "wrote {}: {} bytes of {} gains at {:#010x} (slot of {} bytes)",

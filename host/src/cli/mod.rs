@@ -73,6 +73,9 @@ enum Command {
         /// reporting them unverified or unsafe.
         #[arg(long)]
         allow_unverified: bool,
+        /// The fewest verification trials a certificate may rest on.
+        #[arg(long, default_value_t = flocktune::image::FlashPolicy::MIN_TRIALS, allow_negative_numbers = true, value_parser = args::count::<u32>(1, i64::from(flocktune::limits::MAX_TRIALS)))]
+        min_trials: u32,
     },
     /// Run a scenario with some robots controlled by firmware images under QEMU.
     Hil(hil::HilArgs),
@@ -107,8 +110,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Optimize(args) => optimize::optimize(args),
         Command::Inspect { blob, json } => gains::inspect(&blob, json),
         Command::Pack { gains, output } => gains::pack(&gains, &output),
-        Command::Flash { image, gains, output, robot, allow_unverified } => {
-            flash::flash(&image, &gains, &output, &robot, allow_unverified)
+        Command::Flash { image, gains, output, robot, allow_unverified, min_trials } => {
+            let policy = flocktune::image::FlashPolicy { allow_unverified, min_trials };
+            flash::flash(&image, &gains, &output, &robot, policy)
         }
         Command::Hil(args) => hil::hil(args),
         Command::Verify(args) => verify::verify_command(args),

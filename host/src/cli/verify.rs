@@ -4,6 +4,8 @@
 use super::args::RunArgs;
 use super::spec::build_spec;
 use anyhow::{bail, Context, Result};
+use flocktune::files::{check_replaceable, FolderKind};
+use std::io::Write;
 use flocktune::limits::{MAX_THREADS, MAX_TRIALS, MAX_WORST};
 use flocktune::sim::RunSpec;
 use flocktune::verify::{verify, Percentiles, TrialResult, VerifySummary};
@@ -49,18 +51,21 @@ pub(crate) struct Verified {
 }
 
 pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
+    // Everything that can be refused is refused before the trials run.
     if let Some(blob) = &args.certify {
+        let (agents, _) = super::certify::tuned_for(blob)?;
         args.run.gains = flocktune::input::GainSource::File(blob.clone());
-        if args.run.agents.is_none() {
-            args.run.agents = Some(args.run.gains.load(1)?.tuned_for.map_or(1, |(n, _)| n as usize));
-        }
+        args.run.agents.get_or_insert(agents as usize);
+    }
+    if let Some(dir) = &args.out {
+        check_replaceable(dir, FolderKind::Verification)?;
     }
     let spec = build_spec(&args.run)?;
-    if let Some(blob) = &args.certify {
-        super::certify::check_certifiable(blob, spec.agents, spec.scenario.dimension)?;
-    }
     if spec.initial_positions.is_some() {
         bail!("verify draws a random start per trial: --initial-positions does not apply");
+    }
+    if let Some(blob) = &args.certify {
+        super::certify::check_certifiable(blob, &spec)?;
     }
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = args.threads {
@@ -74,33 +79,68 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
         let row_spec = RunSpec { gains: row, ..spec.clone() };
         sets.push(run_set(&format!("Table I ({} robots)", spec.agents), &row_spec, &args, seed, &pool)?);
     }
-    if let (Some(blob), Some(output)) = (&args.certify, &args.output) {
-        super::certify::certify(blob, output, &sets[0], seed)?;
-    }
-    if let Some(dir) = &args.out {
-        flocktune::output::verification::write_verification(dir, &report_sets(&sets), seed)
-            .with_context(|| format!("cannot write {}", dir.display()))?;
-    }
+    // The results first: a folder or blob that cannot be written loses nothing.
     if args.json {
-        println!("{}", serde_json::to_string(&json(&sets, seed))?);
+        let stdout = std::io::stdout().lock();
+        let mut out = std::io::BufWriter::new(stdout);
+        serde_json::to_writer(&mut out, &json(&sets, &args.run, seed))?;
+        writeln!(out)?;
+        out.flush()?;
     } else {
         for set in &sets {
-            print!("{}", text(set));
+            print!("{}", text(set, &args.run));
         }
-        if let Some(dir) = &args.out {
+    }
+    if let Some(dir) = &args.out {
+        flocktune::output::verification::write_verification(dir, &report_sets(&sets, &args.run), seed)
+            .with_context(|| format!("cannot write {}", dir.display()))?;
+        if !args.json {
             println!("wrote {}", dir.display());
         }
+    }
+    if let (Some(blob), Some(output)) = (&args.certify, &args.output) {
+        super::certify::certify(blob, output, &sets[0], seed)?;
     }
     Ok(())
 }
 
-fn report_sets(sets: &[Verified]) -> Vec<flocktune::output::verification::VerifiedSet<'_>> {
+/// The `simulate` command that replays trial seed `seed` of `set`.
+pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String {
+    let spec = &set.spec;
+    let gains = if set.label.starts_with("Table I") { "paper".to_owned() } else { run.gains.to_string() };
+    let mut c = format!(
+        "flocktune simulate --scenario {} --gains {gains} --agents {} --steps {} --dt {} --seed {seed}",
+        run.scenario, spec.agents, spec.steps, spec.dt
+    );
+    if spec.integrator != flocktune::sim::Integrator::Paper {
+        c += &format!(" --integrator {} --substeps {}", spec.integrator.name(), spec.integrator.substeps());
+    }
+    if spec.target_term != flocktune_firmware::TargetTerm::Linear {
+        c += &format!(" --target-term {}", spec.target_term.name());
+    }
+    let r = spec.robot.get();
+    c += &format!(" --robot paper --robot-radius {}", r.radius);
+    for (flag, v) in [("--max-speed", r.max_speed), ("--max-accel", r.max_accel), ("--actuator-lag", r.actuator_lag)] {
+        if let Some(v) = v {
+            c += &format!(" {flag} {v}");
+        }
+    }
+    let d = &spec.disturbance;
+    c += &format!(
+        " --disturbance none --noise-position {} --noise-velocity {} --delay {} --loss {}",
+        d.position_noise, d.velocity_noise, d.delay, d.loss
+    );
+    c
+}
+
+fn report_sets<'a>(sets: &'a [Verified], run: &RunArgs) -> Vec<flocktune::output::verification::VerifiedSet<'a>> {
     sets.iter()
         .map(|s| flocktune::output::verification::VerifiedSet {
             label: &s.label,
             spec: &s.spec,
             trials: &s.trials,
             summary: &s.summary,
+            replays: s.summary.worst.iter().map(|&w| replay_command(s, run, s.trials[w as usize].seed)).collect(),
         })
         .collect()
 }
@@ -131,29 +171,52 @@ fn run_set(
     Ok(Verified { label: label.to_owned(), spec: spec.clone(), trials, summary })
 }
 
-fn json(sets: &[Verified], seed: u64) -> serde_json::Value {
-    let set = |s: &Verified| {
-        serde_json::json!({
-            "gains": s.label,
-            "values": s.spec.gains.get(),
-            "summary": s.summary,
-            "trials": s.trials,
-        })
-    };
+/// One gain set in `--json`, borrowed (serialised as it is written).
+#[derive(serde::Serialize)]
+struct SetJson<'a> {
+    gains: &'a str,
+    values: &'a flocktune_shared::Gains,
+    summary: &'a VerifySummary,
+    replays: Vec<String>,
+    trials: &'a [TrialResult],
+}
+
+/// `--json`'s object.
+#[derive(serde::Serialize)]
+struct VerifyJson<'a> {
+    scenario: &'a str,
+    agents: usize,
+    steps: u32,
+    seed: u64,
+    robot: &'a flocktune_shared::RobotModel,
+    disturbance: &'a flocktune_shared::Disturbance,
+    sets: Vec<SetJson<'a>>,
+}
+
+fn json<'a>(sets: &'a [Verified], run: &RunArgs, seed: u64) -> VerifyJson<'a> {
     let first = &sets[0].spec;
-    serde_json::json!({
-        "scenario": first.scenario.name.as_str(),
-        "agents": first.agents,
-        "steps": first.steps,
-        "seed": seed,
-        "robot": first.robot.get(),
-        "disturbance": first.disturbance,
-        "sets": sets.iter().map(set).collect::<Vec<_>>(),
-    })
+    VerifyJson {
+        scenario: first.scenario.name.as_str(),
+        agents: first.agents,
+        steps: first.steps,
+        seed,
+        robot: first.robot.get(),
+        disturbance: &first.disturbance,
+        sets: sets
+            .iter()
+            .map(|s| SetJson {
+                gains: &s.label,
+                values: s.spec.gains.get(),
+                summary: &s.summary,
+                replays: s.summary.worst.iter().map(|&w| replay_command(s, run, s.trials[w as usize].seed)).collect(),
+                trials: &s.trials,
+            })
+            .collect(),
+    }
 }
 
 /// The verification as `verify` prints it.
-pub(crate) fn text(set: &Verified) -> String {
+pub(crate) fn text(set: &Verified, run: &RunArgs) -> String {
     let (s, spec) = (&set.summary, &set.spec);
     let share = |n: usize| format!("{n} of {} ({:.0} %)", s.trials, 100.0 * n as f64 / s.trials as f64);
     let mut t = format!(
@@ -196,10 +259,7 @@ pub(crate) fn text(set: &Verified) -> String {
         );
     }
     if let Some(&w) = s.worst.first() {
-        t += &format!(
-            "  replay: flocktune simulate --seed {} (with the same flags)\n",
-            set.trials[w as usize].seed
-        );
+        t += &format!("  replay: {}\n", replay_command(set, run, set.trials[w as usize].seed));
     }
     t
 }

@@ -141,6 +141,13 @@ pub enum FlashRefusal {
         /// Trials with a robot inside an obstacle.
         trials_with_obstacle_entries: u32,
     },
+    /// The certificate rests on fewer trials than the policy asks for.
+    TooFewTrials {
+        /// Trials the certificate records.
+        trials: u32,
+        /// Trials the policy asks for ([`FlashPolicy::min_trials`]).
+        required: u32,
+    },
     /// The blob was made for a robot model other than the one being flashed.
     RobotMismatch {
         /// The field that differs.
@@ -170,6 +177,10 @@ impl fmt::Display for FlashRefusal {
                     (c, o) => write!(f, "contacts in {c} and obstacle entries in {o} of {trials} trials"),
                 }
             }
+            Self::TooFewTrials { trials, required } => write!(
+                f,
+                "weak evidence: the certificate rests on {trials} trials, fewer than the {required} required (--min-trials)"
+            ),
             Self::RobotMismatch { field, blob, robot } => {
                 let value = |v: Option<f32>| v.map_or_else(|| "none".to_owned(), |v| v.to_string());
                 write!(
@@ -241,22 +252,39 @@ pub fn check_fit(blob: &ValidBlob, robot: ValidRobot) -> Result<(), FlashRefusal
 }
 
 /// What `flocktune flash` lets through.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FlashPolicy {
     /// Flash unverified and unsafe gains, and gains made for another
     /// robot, instead of refusing them (`--allow-unverified`).
     pub allow_unverified: bool,
+    /// The fewest trials a certificate may rest on (`--min-trials`).
+    pub min_trials: u32,
+}
+
+impl Default for FlashPolicy {
+    fn default() -> Self {
+        Self::STRICT
+    }
 }
 
 impl FlashPolicy {
     /// Refuses every blob that [`check_fit`] refuses.
-    pub const STRICT: Self = Self { allow_unverified: false };
+    pub const STRICT: Self = Self { allow_unverified: false, min_trials: Self::MIN_TRIALS };
+
+    /// The default fewest trials a certificate may rest on: the trials
+    /// `flocktune verify` runs by default.
+    pub const MIN_TRIALS: u32 = 100;
 
     /// Holds `blob` for `robot` to the policy: the refusals it overrides
     /// (empty under [`FlashPolicy::STRICT`]), or [`ImageError::Refused`]
     /// with every reason.
     pub fn apply(&self, blob: &ValidBlob, robot: ValidRobot) -> Result<Vec<FlashRefusal>, ImageError> {
-        let refusals = refusals(blob, robot);
+        let mut refusals = refusals(blob, robot);
+        if let Verification::Certified(c) = blob.verification() {
+            if c.trials < self.min_trials {
+                refusals.insert(0, FlashRefusal::TooFewTrials { trials: c.trials, required: self.min_trials });
+            }
+        }
         if refusals.is_empty() || self.allow_unverified {
             Ok(refusals)
         } else {
@@ -276,6 +304,8 @@ pub struct Flashed {
     pub overridden: Vec<FlashRefusal>,
     /// The blob's verification state, as the image will report it at boot.
     pub verification: blob::VerificationState,
+    /// The certificate, if the blob carries one.
+    pub certificate: Option<flocktune_shared::Certificate>,
 }
 
 /// Finds the gain slot in an ELF image.
@@ -324,7 +354,13 @@ pub fn write_slot(
     let elf = read_bounded(image, MAX_IMAGE_BYTES).map_err(ImageError::Read)?;
     let (elf, slot) = with_blob(elf, &blob)?;
     write_atomic(output, &elf).map_err(|source| ImageError::Write { path: output.to_owned(), source })?;
-    Ok(Flashed { blob_len: blob.len(), slot, overridden, verification: valid.verification().state() })
+    Ok(Flashed {
+        blob_len: blob.len(),
+        slot,
+        overridden,
+        verification: valid.verification().state(),
+        certificate: valid.record().certificate.clone(),
+    })
 }
 
 #[cfg(test)]
@@ -386,7 +422,16 @@ mod tests {
             panic!("the strict policy refuses")
         };
         assert_eq!(refused, all);
-        assert_eq!(FlashPolicy { allow_unverified: true }.apply(&unsafe_blob, robot).unwrap(), all);
+        let permissive = FlashPolicy { allow_unverified: true, ..FlashPolicy::STRICT };
+        assert_eq!(permissive.apply(&unsafe_blob, robot).unwrap(), all);
+        // A clean certificate on too few trials is weak evidence.
+        let few = blob(RobotModel::PAPER, Some(certificate(0, 0)));
+        let Err(ImageError::Refused(refused)) = FlashPolicy::STRICT.apply(&few, ValidRobot::PAPER) else {
+            panic!("10 trials are fewer than 100")
+        };
+        assert_eq!(refused, [FlashRefusal::TooFewTrials { trials: 10, required: 100 }]);
+        let lenient = FlashPolicy { min_trials: 10, ..FlashPolicy::STRICT };
+        assert_eq!(lenient.apply(&few, ValidRobot::PAPER).unwrap(), []);
 
         let unverified = blob(lagging, None);
         assert_eq!(refusals(&unverified, robot), [FlashRefusal::Unverified { version: 2 }]);

@@ -17,6 +17,16 @@ pub enum ScenarioSource {
     File(PathBuf),
 }
 
+impl std::fmt::Display for ScenarioSource {
+    /// As `--scenario` takes it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Builtin(name) => f.write_str(name),
+            Self::File(path) => write!(f, "{}", path.display()),
+        }
+    }
+}
+
 impl ScenarioSource {
     /// A built-in name, or else a file path (as `--scenario` takes it).
     pub fn parse(s: &str) -> Self {

@@ -24,6 +24,8 @@ pub struct VerifiedSet<'a> {
     pub trials: &'a [TrialResult],
     /// Their summary.
     pub summary: &'a VerifySummary,
+    /// The `simulate` command replaying each worst trial, in `summary.worst`'s order.
+    pub replays: Vec<String>,
 }
 
 /// Why a verification folder could not be written.
@@ -227,11 +229,13 @@ fn report(sets: &[VerifiedSet<'_>], seed: u64) -> String {
         t += &percentile_row("smallest obstacle clearance", &m.min_clearance);
         t += &percentile_row("deepest penetration", &m.deepest_penetration);
         t += &percentile_row("time saturated (share)", &m.saturated_fraction);
-        t += "\nWorst trials (replay with `flocktune simulate --seed SEED` and the same flags):\n\n";
-        for &w in &m.worst {
+        if !m.worst.is_empty() {
+            t += "\nWorst trials, each with the command that replays it:\n\n";
+        }
+        for (&w, replay) in m.worst.iter().zip(&s.replays) {
             let tr = &s.trials[w as usize];
             t += &format!(
-                "- trial {}, seed {}: smallest distance {}, {} contacts ({} at the start), {} robots in obstacles\n",
+                "- trial {}, seed {}: smallest distance {}, {} contacts ({} at the start), {} robots in obstacles  \n  `{replay}`\n",
                 tr.trial,
                 tr.seed,
                 tr.min_separation.map_or("-".into(), |d| format!("{d:.4}")),
