@@ -347,6 +347,7 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains, ValidRo
     let robot = record.robot.validate().map_err(BlobError::Robot)?;
     if let Some(certificate) = &record.certificate {
         certificate.validate().map_err(BlobError::Certificate)?;
+        certificate.check_for(&record.robot).map_err(BlobError::Certificate)?;
     }
     Ok((params, gains, robot))
 }

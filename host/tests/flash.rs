@@ -259,3 +259,24 @@ fn allow_unverified_flashes_anyway_and_warns_what_it_overrode() {
     assert!(!out.status.success() && stderr(&out).contains("truncated gain blob"));
     assert!(!b.path("x.elf").exists());
 }
+
+#[test]
+fn a_certificate_on_too_few_trials_is_refused_unless_asked_for() {
+    let b = Bench::new();
+    let few = b.pack("few", &certificate(0, 0).replace("trials = 100", "trials = 5"));
+    b.refused(&few, &[], &["weak evidence", "rests on 5 trials, fewer than the 100 required (--min-trials)"]);
+    let out = b.accepted(&few, &["--min-trials", "5"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("certificate: 5 trials of 400 steps on `paper-obstacles` (seed 3)"), "{text}");
+    // A certificate that contradicts itself (no contact, yet closer than 2 x radius) is not a blob.
+    let twin = b.path("odd.toml");
+    std::fs::write(
+        &twin,
+        format!("{TWIN}{}", certificate(0, 0).replace("worst-separation = 1.1", "worst-separation = 0.1")),
+    )
+    .unwrap();
+    let out = flocktune(&["pack", twin.to_str().unwrap(), "-o", b.path("odd.blob").to_str().unwrap()]);
+    assert!(
+        !out.status.success() && stderr(&out).contains("worst separation is below twice the robot's radius")
+    );
+}

@@ -209,3 +209,74 @@ fn verify_refuses_bad_requests_clearly() {
         assert!(!r.status.success() && !err.contains("panicked") && err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn certification_refuses_what_would_certify_nothing_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let twin = dir.join("g.toml");
+    std::fs::write(&twin, "dimension = 2\nagents = 20\n[gains]\nc1a = 31.99\nc2a = 23.32\nc1b = 919.9\nc2b = 52.58\nc1t = 45.06\nc2t = 32.92\n").unwrap();
+    let blob = dir.join("g.blob");
+    assert!(flocktune(&["pack", twin.to_str().unwrap(), "-o", blob.to_str().unwrap()]).status.success());
+    let out = dir.join("c.blob");
+    std::fs::write(&out, b"older").unwrap();
+    let (b, o) = (blob.to_str().unwrap(), out.to_str().unwrap());
+    for (extra, needle) in [
+        // Every trial diverges at dt = 0.5: not certified.
+        (vec!["--dt", "0.5", "--trials", "3"], "3 of 3 trials diverged"),
+        // A point robot never touches anything.
+        (vec!["--robot-radius", "0", "--trials", "3"], "radius 0 never comes into contact"),
+        // A folder that cannot be written is refused before the trials, and the blob is not written either.
+        (vec!["--trials", "3", "--out", b], "is not a folder"),
+    ] {
+        let mut args = vec!["verify", "--certify", b, "-o", o, "--steps", "30"];
+        args.extend(extra);
+        let r = flocktune(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success() && err.contains(needle), "{args:?}: {err}");
+        assert_eq!(std::fs::read(&out).unwrap(), b"older", "{args:?} wrote the blob");
+    }
+    // Contacts are searched within r: a radius above r / 2 is refused, as is noise wider than r.
+    for (args, needle) in [
+        (vec!["simulate", "--robot-radius", "10"], "may be at most r / 2"),
+        (vec!["verify", "--noise-position", "1000"], "at most the sensing range"),
+        (vec!["pack", b, "-o", o], "is already a gain blob"),
+    ] {
+        let r = flocktune(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success() && err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn a_worst_trial_s_replay_command_reproduces_it() {
+    let r = flocktune(&[
+        "verify",
+        "--agents",
+        "20",
+        "--steps",
+        "60",
+        "--trials",
+        "4",
+        "--worst",
+        "1",
+        "--json",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    for set in v["sets"].as_array().unwrap() {
+        let worst = set["summary"]["worst"][0].as_u64().unwrap() as usize;
+        let trial = &set["trials"][worst];
+        let replay = set["replays"][0].as_str().unwrap();
+        let args: Vec<&str> = replay.split(' ').skip(1).chain(["--json"]).collect();
+        let out = flocktune(&args);
+        assert!(out.status.success(), "{replay}: {}", String::from_utf8_lossy(&out.stderr));
+        let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(s["cost_f"], trial["cost_f"], "{replay}");
+        assert_eq!(s["collisions"], trial["contacts"], "{replay}");
+    }
+}

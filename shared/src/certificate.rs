@@ -7,7 +7,7 @@ use heapless::String;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
-use crate::robot::{Disturbance, DisturbanceError};
+use crate::robot::{Disturbance, DisturbanceError, RobotModel};
 use crate::scenario::{MAX_NAME_LEN, MAX_STEPS};
 
 /// The result of verifying a gain set over random trials.
@@ -124,6 +124,42 @@ impl Certificate {
     }
 }
 
+impl Certificate {
+    /// Checks that the certificate is consistent with the robot it was made
+    /// for: no trial with contacts yet a separation below 2 x radius, or no
+    /// obstacle entry yet a clearance below the radius, is refused (to a
+    /// relative 1e-6, for rounding to `f32`).
+    ///
+    /// ```
+    /// # use flocktune_shared::certificate::{Certificate, CertificateError};
+    /// # use flocktune_shared::robot::{Disturbance, RobotModel};
+    /// let c = Certificate {
+    ///     scenario: heapless::String::try_from("paper-free").unwrap(),
+    ///     steps: 400,
+    ///     disturbance: Disturbance::NONE,
+    ///     trials: 100,
+    ///     seed: 1,
+    ///     trials_with_contacts: 0,
+    ///     trials_with_obstacle_entries: 0,
+    ///     worst_separation: 0.1,
+    ///     worst_clearance: None,
+    /// };
+    /// assert_eq!(c.check_for(&RobotModel::PAPER), Err(CertificateError::SeparationBelowContact));
+    /// ```
+    pub fn check_for(&self, robot: &RobotModel) -> Result<(), CertificateError> {
+        let below = |value: f32, bound: f32| value < bound * (1.0 - 1e-6);
+        if self.trials_with_contacts == 0 && below(self.worst_separation, 2.0 * robot.radius) {
+            return Err(CertificateError::SeparationBelowContact);
+        }
+        if self.trials_with_obstacle_entries == 0
+            && self.worst_clearance.is_some_and(|c| below(c, robot.radius))
+        {
+            return Err(CertificateError::ClearanceBelowRadius);
+        }
+        Ok(())
+    }
+}
+
 /// Why [`Certificate::validate`] refused a certificate.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
@@ -146,6 +182,10 @@ pub enum CertificateError {
     WorstSeparation,
     /// The worst clearance is given but not a finite number.
     WorstClearance,
+    /// No trial had contacts, yet the worst separation is below 2 x radius.
+    SeparationBelowContact,
+    /// No trial had obstacle entries, yet the worst clearance is below the radius.
+    ClearanceBelowRadius,
 }
 
 impl fmt::Display for CertificateError {
@@ -167,6 +207,12 @@ impl fmt::Display for CertificateError {
                 f.write_str("the worst separation must be a finite, non-negative distance")
             }
             Self::WorstClearance => f.write_str("the worst clearance must be a finite number"),
+            Self::SeparationBelowContact => f.write_str(
+                "no trial had contacts, yet the worst separation is below twice the robot's radius",
+            ),
+            Self::ClearanceBelowRadius => f.write_str(
+                "no trial had obstacle entries, yet the worst clearance is below the robot's radius",
+            ),
         }
     }
 }

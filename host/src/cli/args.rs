@@ -124,7 +124,7 @@ pub(crate) struct RunArgs {
     /// Flock size n [default: the scenario's, or the rows of --initial-positions].
     #[arg(long, allow_negative_numbers = true, value_parser = count::<usize>(1, i64::from(MAX_AGENTS)))]
     pub(crate) agents: Option<usize>,
-    /// Seed of the random start positions [default: 1].
+    /// Seed of the random start positions and of the sensing disturbances (verify: of its trials) [default: 1].
     #[arg(long, allow_negative_numbers = true, value_parser = seed(), conflicts_with = "initial_positions")]
     pub(crate) seed: Option<u64>,
     /// Iterations Kd [default: the scenario's].

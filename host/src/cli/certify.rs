@@ -12,7 +12,8 @@ use std::path::Path;
 /// file must be a gain blob (certifying rewrites one).
 pub(crate) fn tuned_for(path: &Path) -> Result<(u32, u8)> {
     let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
-    let valid = blob::decode(&bytes).with_context(|| format!("{} is not a valid gain blob", path.display()))?;
+    let valid =
+        blob::decode(&bytes).with_context(|| format!("{} is not a valid gain blob", path.display()))?;
     Ok((valid.record().agents, valid.record().dimension))
 }
 

@@ -104,6 +104,13 @@ pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
 
 /// `flocktune pack`: a TOML twin to a blob.
 pub(crate) fn pack(input: &Path, output: &Path) -> Result<()> {
+    let raw = read_bounded(input, MAX_GAINS_BYTES)?;
+    if raw.starts_with(&blob::MAGIC) {
+        anyhow::bail!(
+            "{} is already a gain blob; pack reads a TOML twin (`flocktune inspect` shows a blob)",
+            input.display()
+        );
+    }
     let text = read_text_bounded(input, MAX_GAINS_BYTES)?;
     let valid = parse_twin(&text).with_context(|| format!("gains file {}", input.display()))?;
     let bytes = encode(valid.record())?;

@@ -15,7 +15,10 @@ pub(crate) fn plot(dir: &Path, gif: bool) -> Result<()> {
     } else if dir.join("metrics.csv").exists() {
         FolderKind::Run
     } else {
-        bail!("{} holds neither history.csv (an optimisation) nor metrics.csv (a run)", dir.display());
+        bail!(
+            "{} holds neither history.csv (an optimisation) nor metrics.csv (a run); a verification folder is redrawn by verifying again, its worst/ run by plot",
+            dir.display()
+        );
     };
     let started = std::time::Instant::now();
     let staged = StagedDir::copy_of(dir, kind)?;

@@ -1,5 +1,6 @@
 //! The robot-model and disturbance flags, over a scenario's `[robot]` and
-//! `[disturbance]` tables; shared by every subcommand that simulates or flashes.
+//! `[disturbance]` tables (for `flash`, over the paper's robot); shared by
+//! every subcommand that simulates or flashes.
 
 use anyhow::{Context, Result};
 use flocktune::sim::preset;
@@ -9,19 +10,19 @@ use flocktune_shared::robot::{Disturbance, RobotModel, ValidRobot};
 /// scenario's `[robot]` table; the defaults are the paper's point robot).
 #[derive(clap::Args, Clone, Debug, Default)]
 pub(crate) struct RobotArgs {
-    /// Start from a named robot instead of the scenario's `[robot]` table.
+    /// Start from a named robot instead of the scenario's `[robot]` table (or the gains').
     #[arg(long, value_enum)]
     pub(crate) robot: Option<RobotPreset>,
-    /// Robot radius: robots closer than twice this are in contact [default: the scenario's, 0.5].
+    /// Robot radius: robots closer than twice this are in contact [default: the scenario's or the gains', else 0.5].
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) robot_radius: Option<f32>,
-    /// Largest speed ||p_i|| of a robot [default: the scenario's, none].
+    /// Largest speed ||p_i|| of a robot [default: the scenario's or the gains', else none].
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) max_speed: Option<f32>,
-    /// Largest acceleration ||u_i|| (the firmware clamps its command to it) [default: the scenario's, none].
+    /// Largest acceleration ||u_i|| (the firmware clamps its command to it) [default: the scenario's or the gains', else none].
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) max_accel: Option<f32>,
-    /// Time constant of the actuators' first-order lag [default: the scenario's, none].
+    /// Time constant of the actuators' first-order lag [default: the scenario's or the gains', else none].
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) actuator_lag: Option<f32>,
 }

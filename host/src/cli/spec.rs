@@ -35,15 +35,20 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
             );
         }
     }
-    // The robot a version-2 blob was made for, unless flags say otherwise.
+    // The robot: the flags, else a scenario's own `[robot]`, else the one a
+    // version-2 blob was made for, else the paper's.
     let robot_base = match loaded.robot {
-        Some(stored) => {
+        Some(stored) if scenario.robot == flocktune_shared::RobotModel::PAPER => {
             if stored.get() != &scenario.robot {
-                eprintln!("note: using the robot model stored with the gains, not the scenario's");
+                eprintln!("note: using the robot model stored with the gains (the scenario names none)");
             }
             *stored.get()
         }
-        None => scenario.robot,
+        Some(stored) if stored.get() != &scenario.robot => {
+            eprintln!("note: using the scenario's robot model, not the one stored with the gains");
+            scenario.robot
+        }
+        _ => scenario.robot,
     };
     let spec = RunSpec {
         steps: args.steps.unwrap_or(scenario.steps),

@@ -5,12 +5,12 @@ use super::args::RunArgs;
 use super::spec::build_spec;
 use anyhow::{bail, Context, Result};
 use flocktune::files::{check_replaceable, FolderKind};
-use std::io::Write;
 use flocktune::limits::{MAX_THREADS, MAX_TRIALS, MAX_WORST};
 use flocktune::sim::RunSpec;
 use flocktune::verify::{verify, Percentiles, TrialResult, VerifySummary};
 use flocktune_shared::Gains;
 use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -120,7 +120,9 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
     }
     let r = spec.robot.get();
     c += &format!(" --robot paper --robot-radius {}", r.radius);
-    for (flag, v) in [("--max-speed", r.max_speed), ("--max-accel", r.max_accel), ("--actuator-lag", r.actuator_lag)] {
+    for (flag, v) in
+        [("--max-speed", r.max_speed), ("--max-accel", r.max_accel), ("--actuator-lag", r.actuator_lag)]
+    {
         if let Some(v) = v {
             c += &format!(" {flag} {v}");
         }
@@ -133,14 +135,22 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
     c
 }
 
-fn report_sets<'a>(sets: &'a [Verified], run: &RunArgs) -> Vec<flocktune::output::verification::VerifiedSet<'a>> {
+fn report_sets<'a>(
+    sets: &'a [Verified],
+    run: &RunArgs,
+) -> Vec<flocktune::output::verification::VerifiedSet<'a>> {
     sets.iter()
         .map(|s| flocktune::output::verification::VerifiedSet {
             label: &s.label,
             spec: &s.spec,
             trials: &s.trials,
             summary: &s.summary,
-            replays: s.summary.worst.iter().map(|&w| replay_command(s, run, s.trials[w as usize].seed)).collect(),
+            replays: s
+                .summary
+                .worst
+                .iter()
+                .map(|&w| replay_command(s, run, s.trials[w as usize].seed))
+                .collect(),
         })
         .collect()
 }
@@ -208,7 +218,12 @@ fn json<'a>(sets: &'a [Verified], run: &RunArgs, seed: u64) -> VerifyJson<'a> {
                 gains: &s.label,
                 values: s.spec.gains.get(),
                 summary: &s.summary,
-                replays: s.summary.worst.iter().map(|&w| replay_command(s, run, s.trials[w as usize].seed)).collect(),
+                replays: s
+                    .summary
+                    .worst
+                    .iter()
+                    .map(|&w| replay_command(s, run, s.trials[w as usize].seed))
+                    .collect(),
                 trials: &s.trials,
             })
             .collect(),

@@ -341,7 +341,7 @@ mod tests {
             trials: 50,
             seed: 9,
             trials_with_contacts: 1,
-            trials_with_obstacle_entries: 0,
+            trials_with_obstacle_entries: 2,
             worst_separation: 0.75,
             worst_clearance: Some(-0.25),
         }

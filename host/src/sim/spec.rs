@@ -59,6 +59,21 @@ pub enum SpecError {
     DtTooLarge,
     /// The disturbance model is invalid.
     Disturbance(DisturbanceError),
+    /// Twice the robot radius exceeds the sensing range r: contacts are
+    /// found among the pairs within r, so they would be missed.
+    RobotTooLarge {
+        /// The radius.
+        radius: f32,
+        /// The sensing range r.
+        range: f32,
+    },
+    /// The position noise exceeds the sensing range r.
+    NoiseTooLarge {
+        /// The noise's standard deviation.
+        sigma: f32,
+        /// The sensing range r.
+        range: f32,
+    },
     /// The sensing delay would keep more than [`MAX_DELAYED_STATES`] robot states.
     DelayTooLong {
         /// Periods of delay.
@@ -119,6 +134,14 @@ impl fmt::Display for SpecError {
             Self::Dt => f.write_str("dt must be a positive finite number"),
             Self::DtTooLarge => write!(f, "dt may be at most {MAX_DT}"),
             Self::Disturbance(e) => e.fmt(f),
+            Self::RobotTooLarge { radius, range } => write!(
+                f,
+                "robot radius {radius}: contacts are detected among robots within the sensing range r = {range}, so the radius may be at most r / 2"
+            ),
+            Self::NoiseTooLarge { sigma, range } => write!(
+                f,
+                "position noise {sigma}: at most the sensing range r = {range} (noise wider than what a robot can sense)"
+            ),
             Self::DelayTooLong { delay, agents } => write!(
                 f,
                 "a delay of {delay} periods for {agents} robots keeps {} past states; at most {MAX_DELAYED_STATES} are allowed",
@@ -208,6 +231,15 @@ impl RunSpec {
             return Err(SpecError::DtTooLarge);
         }
         self.disturbance.validate().map_err(SpecError::Disturbance)?;
+        let range = self.params.get().r;
+        let radius = self.robot.get().radius;
+        if 2.0 * radius > range {
+            return Err(SpecError::RobotTooLarge { radius, range });
+        }
+        let sigma = self.disturbance.position_noise;
+        if sigma > range {
+            return Err(SpecError::NoiseTooLarge { sigma, range });
+        }
         if self.disturbance.delay > 0
             && (u64::from(self.disturbance.delay) + 1).saturating_mul(self.agents as u64) > MAX_DELAYED_STATES
         {
@@ -309,6 +341,16 @@ mod tests {
         assert_eq!(
             RunSpec { disturbance, ..spec() }.check(),
             Err(SpecError::Disturbance(flocktune_shared::robot::DisturbanceError::Loss))
+        );
+        let big = flocktune_shared::RobotModel { radius: 4.0, ..flocktune_shared::RobotModel::PAPER };
+        assert_eq!(
+            RunSpec { robot: big.validate().unwrap(), ..spec() }.check(),
+            Err(SpecError::RobotTooLarge { radius: 4.0, range: 7.8 })
+        );
+        let noisy = Disturbance { position_noise: 8.0, ..Disturbance::NONE };
+        assert_eq!(
+            RunSpec { disturbance: noisy, ..spec() }.check(),
+            Err(SpecError::NoiseTooLarge { sigma: 8.0, range: 7.8 })
         );
         let late = Disturbance { delay: 100, ..Disturbance::NONE };
         assert_eq!(
