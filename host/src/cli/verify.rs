@@ -48,6 +48,8 @@ pub(crate) struct Verified {
     pub(crate) spec: RunSpec,
     pub(crate) trials: Vec<TrialResult>,
     pub(crate) summary: VerifySummary,
+    /// The `simulate` command replaying each worst trial.
+    pub(crate) replays: Vec<String>,
 }
 
 pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
@@ -83,7 +85,7 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     if args.json {
         let stdout = std::io::stdout().lock();
         let mut out = std::io::BufWriter::new(stdout);
-        serde_json::to_writer(&mut out, &json(&sets, &args.run, seed))?;
+        serde_json::to_writer(&mut out, &json(&sets, seed))?;
         writeln!(out)?;
         out.flush()?;
     } else {
@@ -92,7 +94,7 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
         }
     }
     if let Some(dir) = &args.out {
-        flocktune::output::verification::write_verification(dir, &report_sets(&sets, &args.run), seed)
+        flocktune::output::verification::write_verification(dir, &report_sets(&sets), seed)
             .with_context(|| format!("cannot write {}", dir.display()))?;
         if !args.json {
             println!("wrote {}", dir.display());
@@ -135,22 +137,14 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
     c
 }
 
-fn report_sets<'a>(
-    sets: &'a [Verified],
-    run: &RunArgs,
-) -> Vec<flocktune::output::verification::VerifiedSet<'a>> {
+fn report_sets(sets: &[Verified]) -> Vec<flocktune::output::verification::VerifiedSet<'_>> {
     sets.iter()
         .map(|s| flocktune::output::verification::VerifiedSet {
             label: &s.label,
             spec: &s.spec,
             trials: &s.trials,
             summary: &s.summary,
-            replays: s
-                .summary
-                .worst
-                .iter()
-                .map(|&w| replay_command(s, run, s.trials[w as usize].seed))
-                .collect(),
+            replays: s.replays.clone(),
         })
         .collect()
 }
@@ -178,7 +172,15 @@ fn run_set(
         started.elapsed().as_secs_f64()
     );
     let summary = VerifySummary::of(&trials, args.worst);
-    Ok(Verified { label: label.to_owned(), spec: spec.clone(), trials, summary })
+    let mut set =
+        Verified { label: label.to_owned(), spec: spec.clone(), trials, summary, replays: Vec::new() };
+    set.replays = set
+        .summary
+        .worst
+        .iter()
+        .map(|&w| replay_command(&set, &args.run, set.trials[w as usize].seed))
+        .collect();
+    Ok(set)
 }
 
 /// One gain set in `--json`, borrowed (serialised as it is written).
@@ -187,7 +189,7 @@ struct SetJson<'a> {
     gains: &'a str,
     values: &'a flocktune_shared::Gains,
     summary: &'a VerifySummary,
-    replays: Vec<String>,
+    replays: &'a [String],
     trials: &'a [TrialResult],
 }
 
@@ -203,7 +205,7 @@ struct VerifyJson<'a> {
     sets: Vec<SetJson<'a>>,
 }
 
-fn json<'a>(sets: &'a [Verified], run: &RunArgs, seed: u64) -> VerifyJson<'a> {
+fn json(sets: &[Verified], seed: u64) -> VerifyJson<'_> {
     let first = &sets[0].spec;
     VerifyJson {
         scenario: first.scenario.name.as_str(),
@@ -218,12 +220,7 @@ fn json<'a>(sets: &'a [Verified], run: &RunArgs, seed: u64) -> VerifyJson<'a> {
                 gains: &s.label,
                 values: s.spec.gains.get(),
                 summary: &s.summary,
-                replays: s
-                    .summary
-                    .worst
-                    .iter()
-                    .map(|&w| replay_command(s, run, s.trials[w as usize].seed))
-                    .collect(),
+                replays: &s.replays,
                 trials: &s.trials,
             })
             .collect(),
