@@ -280,3 +280,31 @@ fn a_worst_trial_s_replay_command_reproduces_it() {
         assert_eq!(s["collisions"], trial["contacts"], "{replay}");
     }
 }
+
+#[test]
+fn the_ground_robots_scenario_is_the_realistic_preset_spelled_out() {
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ground-robots.toml");
+    let run = |args: &[&str]| -> serde_json::Value {
+        let out = flocktune(&[&["simulate", "--steps", "60", "--json"], args].concat());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let (mut a, mut b) = (
+        run(&["--scenario", file.to_str().unwrap()]),
+        run(&[
+            "--scenario",
+            "paper-obstacles",
+            "--agents",
+            "45",
+            "--robot",
+            "small-ground",
+            "--disturbance",
+            "realistic",
+        ]),
+    );
+    assert_eq!(a["robot"]["max-accel"], 100.0);
+    assert!(a["saturated_fraction"].as_f64().unwrap() > 0.5);
+    a.as_object_mut().unwrap().remove("scenario");
+    b.as_object_mut().unwrap().remove("scenario");
+    assert_eq!(a, b);
+}
