@@ -23,6 +23,7 @@
 //! - [`buffer`]: the fixed-capacity nearest-first sensing buffer;
 //! - [`law`]: the validated control law and its derived constants;
 //! - [`controller`]: one robot's controller, capacities as const generics;
+//! - [`safety`]: the on-board safety filter (barrier certificates, an exact small QP);
 //! - [`blob`]: the gain blob flashed onto a robot: encoding, decoding, validation;
 //! - [`boot`]: the line the firmware image reports at boot;
 //! - [`wire`]: conversions between the controller's types and the HIL frames;
@@ -47,6 +48,7 @@ pub mod link;
 pub mod math;
 pub mod neighbour;
 pub mod obstacle;
+pub mod safety;
 pub mod wire;
 
 pub use controller::{Control, Controller, Sensed, Status};

@@ -1,0 +1,219 @@
+//! An on-board safety filter: the command u_i changed as little as possible
+//! so that every sensed neighbour stays at least 2 x radius + margin away
+//! and every sensed obstacle surface at least radius + margin, within the
+//! robot's acceleration limit (`docs/robot-model.md`, rules S1 to S4).
+//!
+//! Each neighbour and each beta-agent gives one linear constraint on u_i
+//! (its safety barrier certificate, [`barrier`]); the acceleration limit
+//! gives the faces of a polygon inscribed in the limit's disc (an octagon
+//! in 2-D, a cube in 3-D). The filtered command is the feasible point
+//! nearest the controller's, found exactly ([`qp`]). Bounded time and
+//! memory, no allocation: at most [`MAX_CONSTRAINTS`] constraints on the
+//! stack.
+//!
+//! ```
+//! use flocktune_firmware::safety::{Outcome, SafetyFilter};
+//! use flocktune_firmware::{AgentState, ControlLaw, Controller, TargetTerm, Vector};
+//! use flocktune_shared::{FlockParams, Gains, RobotModel};
+//! let robot = RobotModel { max_accel: Some(100.0), ..RobotModel::PAPER }.validate().unwrap();
+//! let filter = SafetyFilter::new(robot, 0.2, 1.0).unwrap();
+//! let law = ControlLaw::new(
+//!     FlockParams::PAPER.validate().unwrap(),
+//!     Gains::paper(20).unwrap().validate().unwrap(),
+//!     TargetTerm::Linear,
+//! )
+//! .for_robot(robot);
+//! let mut ctl: Controller<2, 8, 2> = Controller::new(law);
+//! // A neighbour 1.5 ahead closing at 10: the filter brakes.
+//! ctl.begin(AgentState { q: Vector::<2>::new(0.0, 0.0), p: Vector::<2>::new(5.0, 0.0) });
+//! ctl.sense_neighbour(AgentState { q: Vector::<2>::new(1.5, 0.0), p: Vector::<2>::new(-5.0, 0.0) });
+//! let out = filter.filter(&mut ctl, Vector::<2>::new(50.0, 0.0));
+//! assert_eq!(out.outcome, Outcome::Modified);
+//! assert!(out.u.x < 0.0);
+//! ```
+
+pub mod barrier;
+pub mod qp;
+
+use crate::{Controller, Vector};
+use core::fmt;
+use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
+use flocktune_shared::robot::ValidRobot;
+use qp::HalfSpace;
+
+/// Faces of the acceleration polygon, at most (the 2-D octagon).
+const POLYGON_FACES: usize = 8;
+/// The most constraints one filtering takes: a full frame's neighbours and
+/// obstacles, and the acceleration polygon.
+pub const MAX_CONSTRAINTS: usize = FRAME_NEIGHBOURS + FRAME_OBSTACLES + POLYGON_FACES;
+
+/// What the filter did to a command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// The command met every constraint and passed unchanged.
+    Unchanged,
+    /// The command was moved to the nearest one that meets them all.
+    Modified,
+    /// No command meets them all: the robot brakes as hard as its polygon
+    /// allows, against its own velocity (rule S4).
+    Infeasible,
+}
+
+/// A filtered command.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Filtered<const D: usize> {
+    /// The command to apply.
+    pub u: Vector<D>,
+    /// What the filter did.
+    pub outcome: Outcome,
+}
+
+/// Why a safety filter cannot be made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SafetyError {
+    /// The robot has no acceleration limit: the barriers need the braking
+    /// the robot can count on.
+    NoAccelLimit,
+    /// The margin is not a finite number in [0, 10^6].
+    Margin,
+    /// The barrier gain gamma is not a finite number in (0, 10^6].
+    Gamma,
+}
+
+impl fmt::Display for SafetyError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NoAccelLimit => {
+                f.write_str("a safety filter needs the robot's acceleration limit (max-accel)")
+            }
+            Self::Margin => f.write_str("safety margin must be a finite number between 0 and 1000000"),
+            Self::Gamma => f.write_str("safety barrier gain must be a finite number in (0, 1000000]"),
+        }
+    }
+}
+
+impl core::error::Error for SafetyError {}
+
+/// The filter of one robot: its body, its braking, the margin and the
+/// barrier gain gamma.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SafetyFilter {
+    radius: f32,
+    margin: f32,
+    max_accel: f32,
+    gamma: f32,
+}
+
+/// cos(pi / 8): the octagon's faces' distance from the centre, per unit radius.
+const OCTAGON_APOTHEM: f32 = 0.923_879_5;
+/// 1 / sqrt(3): the cube's.
+const CUBE_APOTHEM: f32 = 0.577_350_26;
+
+impl SafetyFilter {
+    /// A filter for `robot` (which must have an acceleration limit), keeping
+    /// `margin` beyond contact, with barrier gain `gamma`.
+    pub fn new(robot: ValidRobot, margin: f32, gamma: f32) -> Result<Self, SafetyError> {
+        let r = robot.get();
+        let max_accel = r.max_accel.ok_or(SafetyError::NoAccelLimit)?;
+        if !(margin.is_finite() && (0.0..=1e6).contains(&margin)) {
+            return Err(SafetyError::Margin);
+        }
+        if !(gamma.is_finite() && gamma > 0.0 && gamma <= 1e6) {
+            return Err(SafetyError::Gamma);
+        }
+        Ok(Self { radius: r.radius, margin, max_accel, gamma })
+    }
+
+    /// The braking the robot can count on in every direction (rule S3): the
+    /// apothem of the polygon inscribed in its acceleration limit.
+    pub fn brake<const D: usize>(&self) -> f32 {
+        self.max_accel * if D == 2 { OCTAGON_APOTHEM } else { CUBE_APOTHEM }
+    }
+
+    /// The faces of the acceleration polygon (rule S3).
+    fn polygon<const D: usize>(&self, out: &mut heapless::Vec<HalfSpace, MAX_CONSTRAINTS>) {
+        let b = self.brake::<D>();
+        if D == 2 {
+            // Unit normals at multiples of 45 degrees.
+            const S: f32 = core::f32::consts::FRAC_1_SQRT_2;
+            let normals =
+                [(1.0, 0.0), (S, S), (0.0, 1.0), (-S, S), (-1.0, 0.0), (-S, -S), (0.0, -1.0), (S, -S)];
+            for (x, y) in normals {
+                let _ = out.push(HalfSpace { a: [x, y, 0.0], b });
+            }
+        } else {
+            for k in 0..3 {
+                for sign in [1.0, -1.0] {
+                    let mut a = [0.0; 3];
+                    a[k] = sign;
+                    let _ = out.push(HalfSpace { a, b });
+                }
+            }
+        }
+    }
+
+    /// Filters robot `ctl`'s command `u` against what it sensed this step
+    /// (its kept neighbours and beta-agents; call after the sensing, before
+    /// or after [`Controller::control`]).
+    pub fn filter<const D: usize, const N: usize, const K: usize>(
+        &self,
+        ctl: &mut Controller<D, N, K>,
+        u: Vector<D>,
+    ) -> Filtered<D> {
+        const {
+            assert!(
+                N + K + POLYGON_FACES <= MAX_CONSTRAINTS,
+                "more sensing slots than the filter's constraints"
+            )
+        };
+        let own = *ctl.own();
+        let brake = self.brake::<D>();
+        let mut constraints = heapless::Vec::<HalfSpace, MAX_CONSTRAINTS>::new();
+        self.polygon::<D>(&mut constraints);
+        let obstacle_distance = self.radius + self.margin;
+        for beta in ctl.beta_agents() {
+            if let Some(c) =
+                barrier::obstacle_barrier(&own.q, &own.p, &beta.q, obstacle_distance, brake, self.gamma)
+            {
+                let _ = constraints.push(c);
+            }
+        }
+        let neighbour_distance = 2.0 * self.radius + self.margin;
+        for nb in ctl.neighbours() {
+            let c = barrier::neighbour_barrier(
+                &own.q,
+                &own.p,
+                &nb.q,
+                &nb.p,
+                neighbour_distance,
+                brake,
+                self.gamma,
+            );
+            if let Some(c) = c {
+                let _ = constraints.push(c);
+            }
+        }
+        let mut target = [0.0; 3];
+        for (t, x) in target.iter_mut().zip(u.iter()) {
+            *t = *x;
+        }
+        let met =
+            constraints.iter().all(|c| c.a[0] * target[0] + c.a[1] * target[1] + c.a[2] * target[2] <= c.b);
+        if met {
+            return Filtered { u, outcome: Outcome::Unchanged };
+        }
+        match qp::nearest_feasible(D, &target, &constraints) {
+            Some(x) => Filtered { u: Vector::<D>::from_fn(|k, _| x[k]), outcome: Outcome::Modified },
+            None => {
+                let speed2 = own.p.norm_squared();
+                let u = if speed2 > 0.0 {
+                    own.p * (-brake * crate::math::inv_sqrt(speed2))
+                } else {
+                    Vector::<D>::zeros()
+                };
+                Filtered { u, outcome: Outcome::Infeasible }
+            }
+        }
+    }
+}

@@ -1,0 +1,225 @@
+//! The on-board safety filter: robots on collision courses keep their
+//! distance, a robot driven at an obstacle stops outside it, and over
+//! random neighbourhoods the filtered command meets every barrier (or the
+//! filter says it cannot) and leaves a command that meets them alone.
+
+use flocktune_firmware::obstacle::ObstacleShape;
+use flocktune_firmware::safety::barrier::{neighbour_barrier, obstacle_barrier};
+use flocktune_firmware::safety::{Outcome, SafetyFilter};
+use flocktune_firmware::{AgentState, ControlLaw, Controller, TargetTerm, Vector};
+use flocktune_shared::{FlockParams, Gains, RobotModel, ValidRobot};
+use proptest::prelude::*;
+
+const MAX_ACCEL: f32 = 100.0;
+const MARGIN: f32 = 0.2;
+const GAMMA: f32 = 1.0;
+
+fn robot() -> ValidRobot {
+    RobotModel { max_accel: Some(MAX_ACCEL), ..RobotModel::PAPER }.validate().unwrap()
+}
+
+fn controller() -> Controller<2, 64, 8> {
+    let law = ControlLaw::new(
+        FlockParams::PAPER.validate().unwrap(),
+        Gains::paper(45).unwrap().validate().unwrap(),
+        TargetTerm::Linear,
+    )
+    .for_robot(robot());
+    Controller::new(law)
+}
+
+fn state(q: (f32, f32), p: (f32, f32)) -> AgentState<2> {
+    AgentState { q: Vector::<2>::new(q.0, q.1), p: Vector::<2>::new(p.0, p.1) }
+}
+
+/// A command to cruise at `velocity`, as hard as the robot allows,
+/// ignoring everything in the way.
+fn cruise(s: &AgentState<2>, velocity: Vector<2>) -> Vector<2> {
+    let u = (velocity - s.p) * 20.0;
+    let n = u.norm();
+    if n > MAX_ACCEL {
+        u * (MAX_ACCEL / n)
+    } else {
+        u
+    }
+}
+
+/// Advances a robot by dt under u (u held: p += dt u, q += dt p).
+fn step(s: &mut AgentState<2>, u: Vector<2>, dt: f32) {
+    s.p += u * dt;
+    s.q += s.p * dt;
+}
+
+#[test]
+fn two_robots_on_a_head_on_course_never_come_closer_than_the_bound() {
+    let filter = SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap();
+    // Closing speeds up to 40: the robots sense each other at r = 7.8, and
+    // sqrt(2 x 2 brake (r - 1.2)) = 49 is the fastest closing they can stop
+    // from there.
+    for (speed, offset) in [(10.0, 0.0), (20.0, 0.0), (20.0, 0.3), (5.0, 0.05)] {
+        let mut a = state((0.0, 0.0), (speed, 0.0));
+        let mut b = state((20.0, offset), (-speed, 0.0));
+        let (goal_a, goal_b) = (Vector::<2>::new(speed, 0.0), Vector::<2>::new(-speed, 0.0));
+        let mut closest = f32::INFINITY;
+        let (mut ca, mut cb) = (controller(), controller());
+        for _ in 0..400 {
+            ca.begin(a);
+            ca.sense_neighbour(b);
+            cb.begin(b);
+            cb.sense_neighbour(a);
+            let ua = filter.filter(&mut ca, cruise(&a, goal_a));
+            let ub = filter.filter(&mut cb, cruise(&b, goal_b));
+            assert_ne!(
+                ua.outcome,
+                Outcome::Infeasible,
+                "speed {speed}: a {a:?} b {b:?} d {}",
+                (a.q - b.q).norm()
+            );
+            assert!(ua.u.norm() <= MAX_ACCEL * (1.0 + 1e-5) && ub.u.norm() <= MAX_ACCEL * (1.0 + 1e-5));
+            step(&mut a, ua.u, 0.02);
+            step(&mut b, ub.u, 0.02);
+            closest = closest.min((a.q - b.q).norm());
+        }
+        // Contact is 2 x radius = 1; the filter aims for 1.2.
+        assert!(closest >= 1.0, "speed {speed}, offset {offset}: closest {closest}");
+        // Unfiltered, the same pulls drive them through each other.
+        let (mut a, mut b) = (state((0.0, 0.0), (speed, 0.0)), state((20.0, offset), (-speed, 0.0)));
+        let mut unfiltered = f32::INFINITY;
+        for _ in 0..400 {
+            let (ua, ub) = (cruise(&a, goal_a), cruise(&b, goal_b));
+            step(&mut a, ua, 0.02);
+            step(&mut b, ub, 0.02);
+            unfiltered = unfiltered.min((a.q - b.q).norm());
+        }
+        assert!(unfiltered < 1.0, "the course is a collision course: {unfiltered}");
+    }
+}
+
+#[test]
+fn a_robot_driven_at_an_obstacle_stops_outside_it() {
+    let filter = SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap();
+    let shapes = [
+        ObstacleShape::Wall { point: Vector::<2>::new(10.0, 0.0), normal: Vector::<2>::new(-1.0, 0.0) },
+        ObstacleShape::Sphere { centre: Vector::<2>::new(13.0, 0.0), radius: 3.0 },
+    ];
+    for shape in shapes {
+        let clearance = |q: &Vector<2>| match shape {
+            ObstacleShape::Wall { point, normal } => normal.dot(&(q - point)),
+            ObstacleShape::Sphere { centre, radius } => (q - centre).norm() - radius,
+        };
+        // Sensed at r' = 4.68: 20 is slower than sqrt(2 brake (r' - 0.7)) = 27.
+        let mut a = state((0.0, 0.0), (20.0, 0.0));
+        let mut ctl = controller();
+        let mut least = f32::INFINITY;
+        for _ in 0..400 {
+            ctl.begin(a);
+            ctl.sense_obstacle(&shape);
+            let out = filter.filter(&mut ctl, cruise(&a, Vector::<2>::new(20.0, 0.0)));
+            assert_ne!(out.outcome, Outcome::Infeasible);
+            step(&mut a, out.u, 0.02);
+            least = least.min(clearance(&a.q));
+        }
+        // The body (radius 0.5) stays out; it comes to rest near radius + margin.
+        assert!(least >= 0.5, "{shape:?}: least clearance {least}");
+        assert!(
+            clearance(&a.q) < 1.5 && a.p.norm() < 0.5,
+            "{shape:?}: stopped at {} moving {}",
+            clearance(&a.q),
+            a.p.norm()
+        );
+    }
+}
+
+#[test]
+fn when_no_command_is_safe_the_robot_brakes_as_documented() {
+    let filter = SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap();
+    let mut ctl = controller();
+    // Four neighbours inside the safe distance on every side: each demands
+    // a push away from it, together impossible.
+    ctl.begin(state((0.0, 0.0), (3.0, 4.0)));
+    for (x, y) in [(0.9, 0.0), (-0.9, 0.0), (0.0, 0.9), (0.0, -0.9)] {
+        ctl.sense_neighbour(state((x, y), (0.0, 0.0)));
+    }
+    let out = filter.filter(&mut ctl, Vector::<2>::new(10.0, 0.0));
+    assert_eq!(out.outcome, Outcome::Infeasible);
+    // Braking against the velocity (3, 4) at the octagon's apothem.
+    let brake = filter.brake::<2>();
+    assert!((out.u - Vector::<2>::new(-0.6, -0.8) * brake).norm() < 1e-3, "{}", out.u);
+    assert!((brake - MAX_ACCEL * 0.923_879_5).abs() < 1e-3);
+}
+
+#[test]
+fn a_filter_needs_a_braking_limit_and_valid_settings() {
+    use flocktune_firmware::safety::SafetyError;
+    assert_eq!(SafetyFilter::new(ValidRobot::PAPER, MARGIN, GAMMA), Err(SafetyError::NoAccelLimit));
+    assert_eq!(SafetyFilter::new(robot(), f32::NAN, GAMMA), Err(SafetyError::Margin));
+    assert_eq!(SafetyFilter::new(robot(), MARGIN, 0.0), Err(SafetyError::Gamma));
+}
+
+fn neighbourhood() -> impl Strategy<Value = (AgentState<2>, Vec<AgentState<2>>, Vec<f32>, Vector<2>)> {
+    let pair = || (-20.0f32..20.0, -20.0f32..20.0);
+    let neighbour = (1.3f32..7.5, 0.0f32..std::f32::consts::TAU, pair())
+        .prop_map(|(d, angle, (vx, vy))| state((d * angle.cos(), d * angle.sin()), (vx, vy)));
+    (
+        pair(),
+        proptest::collection::vec(neighbour, 0..10),
+        proptest::collection::vec(1.0f32..4.0, 0..3),
+        (-150.0f32..150.0, -150.0f32..150.0),
+    )
+        .prop_map(|((vx, vy), nbs, walls, (ux, uy))| {
+            (state((0.0, 0.0), (vx, vy)), nbs, walls, Vector::<2>::new(ux, uy))
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn the_filtered_command_meets_every_barrier_or_says_it_cannot(
+        (own, nbs, walls, u) in neighbourhood()
+    ) {
+        let filter = SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap();
+        let mut ctl = controller();
+        ctl.begin(own);
+        for nb in &nbs {
+            ctl.sense_neighbour(*nb);
+        }
+        // Walls at the given distances, facing the robot from the +x, +y and -x sides.
+        let normals = [(-1.0, 0.0), (0.0, -1.0), (1.0, 0.0)];
+        for (k, d) in walls.iter().enumerate() {
+            let (nx, ny) = normals[k];
+            let shape = ObstacleShape::Wall { point: Vector::<2>::new(-nx * d, -ny * d), normal: Vector::<2>::new(nx, ny) };
+            ctl.sense_obstacle(&shape);
+        }
+        let brake = filter.brake::<2>();
+        let mut barriers: Vec<_> = ctl
+            .neighbours()
+            .iter()
+            .filter_map(|nb| neighbour_barrier(&own.q, &own.p, &nb.q, &nb.p, 1.0 + MARGIN, brake, GAMMA))
+            .collect();
+        barriers.extend(ctl.beta_agents().iter().filter_map(|b| obstacle_barrier(&own.q, &own.p, &b.q, 0.5 + MARGIN, brake, GAMMA)));
+        let meets = |v: &Vector<2>, tol: f32| {
+            barriers.iter().all(|c| c.a[0] * v.x + c.a[1] * v.y <= c.b + tol * (1.0 + c.b.abs() + v.norm()))
+        };
+        let out = filter.filter(&mut ctl, u);
+        let within_polygon = |v: &Vector<2>| v.norm() <= MAX_ACCEL * (1.0 + 1e-5);
+        match out.outcome {
+            Outcome::Unchanged => {
+                prop_assert_eq!(out.u, u);
+                prop_assert!(meets(&u, 0.0) && within_polygon(&u));
+            }
+            Outcome::Modified => {
+                prop_assert!(meets(&out.u, 1e-4), "{} violates a barrier", out.u);
+                prop_assert!(out.u.norm() <= MAX_ACCEL * (1.0 + 1e-5));
+            }
+            Outcome::Infeasible => {
+                let expected = if own.p.norm() > 0.0 { brake } else { 0.0 };
+                prop_assert!((out.u.norm() - expected).abs() < 1e-2, "braking {}", out.u.norm());
+            }
+        }
+        // A command that meets every barrier and lies well inside the polygon is left alone.
+        if meets(&u, 0.0) && u.norm() < brake * 0.9 {
+            prop_assert_eq!(out.outcome, Outcome::Unchanged);
+        }
+    }
+}
