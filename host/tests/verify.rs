@@ -308,3 +308,46 @@ fn the_ground_robots_scenario_is_the_realistic_preset_spelled_out() {
     b.as_object_mut().unwrap().remove("scenario");
     assert_eq!(a, b);
 }
+
+#[test]
+fn the_safety_filter_prevents_new_contacts_where_its_model_holds() {
+    // Double integrators (the symplectic update), exact sensing, an acceleration limit.
+    let run = |filter: bool| -> serde_json::Value {
+        let mut args = vec![
+            "verify",
+            "--agents",
+            "45",
+            "--trials",
+            "10",
+            "--max-accel",
+            "100",
+            "--integrator",
+            "symplectic",
+            "--json",
+        ];
+        if filter {
+            args.push("--safety-filter");
+        }
+        let out = flocktune(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let (with, without) = (run(true), run(false));
+    let new_contacts =
+        |v: &serde_json::Value| v["sets"][0]["summary"]["trials_with_contacts_after_start"].as_u64().unwrap();
+    assert_eq!(new_contacts(&without), 10, "the paper's gains collide in every trial");
+    assert_eq!(new_contacts(&with), 0, "{}", with["sets"][0]["summary"]);
+    assert!(with["sets"][0]["trials"][0]["safety_modified_fraction"].as_f64().unwrap() > 0.0);
+    // The image does not run the filter yet: HIL with it is refused, clearly.
+    let out = flocktune(&["hil", "--image", "/nonexistent", "--max-accel", "100", "--safety-filter"]);
+    assert!(
+        !out.status.success()
+            && String::from_utf8_lossy(&out.stderr).contains("does not run the safety filter yet")
+    );
+    // A filter needs an acceleration limit.
+    let out = flocktune(&["simulate", "--safety-filter"]);
+    assert!(
+        !out.status.success()
+            && String::from_utf8_lossy(&out.stderr).contains("needs the robot's acceleration limit")
+    );
+}

@@ -32,4 +32,4 @@ pub use certificate::{Certificate, CertificateError};
 pub use gains::{GainField, Gains, GainsError, ValidGains, TABLE_I};
 pub use params::{FlockParams, ParamField, ParamsError, ValidParams};
 pub use record::GainRecord;
-pub use robot::{Disturbance, RobotModel, ValidRobot};
+pub use robot::{Disturbance, RobotModel, SafetySettings, ValidRobot};

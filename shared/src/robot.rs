@@ -228,6 +228,23 @@ impl fmt::Display for DisturbanceError {
 
 impl core::error::Error for DisturbanceError {}
 
+/// Settings of the on-board safety filter (`firmware::safety`): the
+/// margin kept beyond contact and the barrier gain gamma.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct SafetySettings {
+    /// Distance kept beyond contact: 2 x radius + margin from neighbours,
+    /// radius + margin from obstacle surfaces.
+    pub margin: f32,
+    /// Barrier gain gamma: how fast the barrier may shrink (h' >= -gamma h^3).
+    pub gamma: f32,
+}
+
+impl SafetySettings {
+    /// The defaults: margin 0.2, gamma 1.
+    pub const DEFAULT: Self = Self { margin: 0.2, gamma: 1.0 };
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

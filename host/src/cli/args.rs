@@ -93,6 +93,16 @@ pub(crate) struct DynamicsArgs {
     pub(crate) robot: super::robot::RobotArgs,
     #[command(flatten)]
     pub(crate) disturbance: super::robot::DisturbanceArgs,
+    /// Run the on-board safety filter on every robot (needs --max-accel;
+    /// docs/robot-model.md, rules S1-S4).
+    #[arg(long)]
+    pub(crate) safety_filter: bool,
+    /// Distance the safety filter keeps beyond contact [default: 0.2].
+    #[arg(long, requires = "safety_filter", allow_hyphen_values = true)]
+    pub(crate) safety_margin: Option<f32>,
+    /// The safety filter's barrier gain gamma [default: 1].
+    #[arg(long, requires = "safety_filter", allow_hyphen_values = true)]
+    pub(crate) safety_gamma: Option<f32>,
 }
 
 impl DynamicsArgs {
@@ -105,6 +115,15 @@ impl DynamicsArgs {
             }
             (IntegratorArg::Symplectic, s) => Ok(Integrator::Symplectic { substeps: s.unwrap_or(10) }),
         }
+    }
+
+    /// The safety filter's settings, if it runs (checked with the run).
+    pub(crate) fn safety(&self) -> Option<flocktune_shared::SafetySettings> {
+        let d = flocktune_shared::SafetySettings::DEFAULT;
+        self.safety_filter.then(|| flocktune_shared::SafetySettings {
+            margin: self.safety_margin.unwrap_or(d.margin),
+            gamma: self.safety_gamma.unwrap_or(d.gamma),
+        })
     }
 
     pub(crate) fn target_term(&self) -> TargetTerm {

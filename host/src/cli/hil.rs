@@ -41,6 +41,9 @@ pub(crate) struct HilArgs {
 
 pub(crate) fn hil(args: HilArgs) -> Result<()> {
     let spec = build_spec(&args.run)?;
+    if spec.safety.is_some() {
+        bail!("the firmware image does not run the safety filter yet: hil with --safety-filter would not compare like with like");
+    }
     if spec.target_term != TargetTerm::Linear {
         bail!("the firmware image runs the paper's linear target term; drop --target-term");
     }

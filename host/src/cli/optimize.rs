@@ -194,6 +194,7 @@ fn plan(
             target_term: args.dynamics.target_term(),
             robot: args.dynamics.robot.model(scenario.robot)?,
             disturbance: args.dynamics.disturbance.model(scenario.disturbance)?,
+            safety: args.dynamics.safety(),
             ..RunSpec::new(scenario.clone(), params, gains, agents)
         };
         template.check().with_context(|| format!("{agents} robots"))?;
@@ -210,6 +211,7 @@ fn plan(
             target_term: t.target_term,
             robot: *t.robot.get(),
             disturbance: t.disturbance,
+            safety: t.safety,
             seed: args.seed,
             layouts: args.layouts,
             thresholds,

@@ -59,6 +59,7 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         initial_positions,
         robot: args.dynamics.robot.model(robot_base)?,
         disturbance: args.dynamics.disturbance.model(scenario.disturbance)?,
+        safety: args.dynamics.safety(),
         ..RunSpec::new(scenario, params, loaded.gains, agents)
     };
     spec.check()?;

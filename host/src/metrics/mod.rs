@@ -148,6 +148,15 @@ pub struct Summary {
     /// Those as a share of all robot-steps (the time spent saturated).
     #[serde(default)]
     pub saturated_fraction: f64,
+    /// The on-board safety filter the robots ran, if any.
+    #[serde(default)]
+    pub safety: Option<flocktune_shared::SafetySettings>,
+    /// Commands the safety filter changed.
+    #[serde(default)]
+    pub safety_modified: u64,
+    /// Of those, commands for which no safe one existed (the robot braked).
+    #[serde(default)]
+    pub safety_infeasible: u64,
     /// Everything that makes the run's results untrustworthy or unsafe.
     #[serde(default)]
     pub warnings: Vec<Warning>,

@@ -117,6 +117,9 @@ impl Recorder {
                 disturbance: spec.disturbance,
                 saturated_steps: 0,
                 saturated_fraction: 0.0,
+                safety: spec.safety,
+                safety_modified: 0,
+                safety_infeasible: 0,
                 warnings: Vec::new(),
             },
             cost: CostIntegral::new(spec.dt),
@@ -264,6 +267,7 @@ impl Recorder {
         s.non_finite_controls = sim.zeroed_controls();
         let controls = s.agents as u64 * u64::from(sim.step_index().max(1));
         s.saturated_steps = sim.saturated_steps();
+        (s.safety_modified, s.safety_infeasible) = sim.filtered_commands();
         s.saturated_fraction = s.saturated_steps as f64 / controls as f64;
         s.warnings = warnings(s, controls);
         if self.contacts_truncated {

@@ -52,6 +52,8 @@ pub struct Fingerprint {
     pub robot: RobotModel,
     /// The sensing disturbances.
     pub disturbance: Disturbance,
+    /// The safety filter the robots run.
+    pub safety: Option<flocktune_shared::SafetySettings>,
     /// The run's seed.
     pub seed: u64,
     /// Layouts per string.

@@ -36,6 +36,7 @@ pub use spec::{RunSpec, SpecError};
 
 use crate::limits::MAX_WORLD;
 use actuator::Actuators;
+use flocktune_firmware::safety::{Outcome, SafetyFilter};
 use flocktune_firmware::{AgentState, ControlLaw, Controller, ObstacleShape, Status, Vector};
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::scenario::TargetPath;
@@ -84,6 +85,9 @@ pub struct Simulation<const D: usize> {
     saturated: Vec<bool>,
     /// Robot-steps with a command or speed at its limit, over the run.
     saturated_steps: u64,
+    safety: Option<SafetyFilter>,
+    /// Commands the safety filter changed, and those it found no safe one for.
+    filtered: (u64, u64),
 }
 
 impl<const D: usize> Simulation<D> {
@@ -126,6 +130,9 @@ impl<const D: usize> Simulation<D> {
             delayed,
             saturated: vec![false; n],
             saturated_steps: 0,
+            // The spec passed its check, which builds the filter.
+            safety: spec.safety_filter().ok().flatten(),
+            filtered: (0, 0),
             q: start,
         };
         sim.grid.rebuild(&sim.q);
@@ -242,7 +249,8 @@ impl<const D: usize> Simulation<D> {
             observed,
             target: (qt, pt),
         };
-        let step = self.step;
+        let (step, safety) = (self.step, self.safety);
+        let mut filtered = (0u64, 0u64);
         let mut dropped = (0u32, 0u32);
         let mut zeroed = 0u64;
         let robots = self.controllers.iter_mut().zip(self.u.iter_mut()).zip(self.saturated.iter_mut());
@@ -260,7 +268,13 @@ impl<const D: usize> Simulation<D> {
             } else {
                 None
             };
-            let out = ctl.control(&target);
+            let mut out = ctl.control(&target);
+            if let Some(filter) = &safety {
+                let f = filter.filter(ctl, out.u);
+                filtered.0 += u64::from(f.outcome != Outcome::Unchanged);
+                filtered.1 += u64::from(f.outcome == Outcome::Infeasible);
+                out.u = f.u;
+            }
             zeroed += u64::from(out.status != Status::Ok);
             dropped.0 += u32::from(out.dropped_neighbours);
             dropped.1 += u32::from(out.dropped_obstacles);
@@ -269,6 +283,14 @@ impl<const D: usize> Simulation<D> {
         }
         self.last_dropped = dropped;
         self.zeroed_controls += zeroed;
+        self.filtered.0 += filtered.0;
+        self.filtered.1 += filtered.1;
+    }
+
+    /// Commands the safety filter changed, and of those the ones for which
+    /// no safe command existed (the robot braked), over the run.
+    pub fn filtered_commands(&self) -> (u64, u64) {
+        self.filtered
     }
 
     /// Advances positions and velocities by dt under the current u, through

@@ -5,8 +5,9 @@ use super::integrator::{Integrator, MAX_SUBSTEPS};
 use super::layout::Layout;
 use super::target::{target_position, target_velocity};
 use crate::limits::MAX_DELAYED_STATES;
+use flocktune_firmware::safety::{SafetyError, SafetyFilter};
 use flocktune_firmware::TargetTerm;
-use flocktune_shared::robot::{Disturbance, DisturbanceError, ValidRobot};
+use flocktune_shared::robot::{Disturbance, DisturbanceError, SafetySettings, ValidRobot};
 use flocktune_shared::scenario::{Scenario, MAX_AGENTS, MAX_COORDINATE, MAX_DT, MAX_STEPS};
 use flocktune_shared::{ValidGains, ValidParams};
 use std::fmt;
@@ -39,6 +40,8 @@ pub struct RunSpec {
     pub robot: ValidRobot,
     /// The robots' sensing noise, delay and loss.
     pub disturbance: Disturbance,
+    /// The on-board safety filter every robot runs, if any.
+    pub safety: Option<SafetySettings>,
 }
 
 /// Why a run cannot start.
@@ -67,6 +70,9 @@ pub enum SpecError {
         /// The sensing range r.
         range: f32,
     },
+    /// The safety filter cannot run for this robot (no acceleration limit)
+    /// or its settings are invalid.
+    Safety(SafetyError),
     /// The position noise exceeds the sensing range r.
     NoiseTooLarge {
         /// The noise's standard deviation.
@@ -138,6 +144,7 @@ impl fmt::Display for SpecError {
                 f,
                 "robot radius {radius}: contacts are detected among robots within the sensing range r = {range}, so the radius may be at most r / 2"
             ),
+            Self::Safety(e) => e.fmt(f),
             Self::NoiseTooLarge { sigma, range } => write!(
                 f,
                 "position noise {sigma}: at most the sensing range r = {range} (noise wider than what a robot can sense)"
@@ -193,6 +200,7 @@ impl RunSpec {
             // The scenario passed validation, its robot with it.
             robot: scenario.robot.validate().unwrap_or(ValidRobot::PAPER),
             disturbance: scenario.disturbance,
+            safety: None,
             scenario,
         }
     }
@@ -210,6 +218,14 @@ impl RunSpec {
             disturbance: self.disturbance,
             ..self.scenario.clone()
         }
+    }
+
+    /// The safety filter the robots run, if any.
+    pub fn safety_filter(&self) -> Result<Option<SafetyFilter>, SpecError> {
+        self.safety
+            .map(|s| SafetyFilter::new(self.robot, s.margin, s.gamma))
+            .transpose()
+            .map_err(SpecError::Safety)
     }
 
     /// The robot radius in the world's precision: the nearest `f64` to the
@@ -236,6 +252,7 @@ impl RunSpec {
         if 2.0 * radius > range {
             return Err(SpecError::RobotTooLarge { radius, range });
         }
+        self.safety_filter()?;
         let sigma = self.disturbance.position_noise;
         if sigma > range {
             return Err(SpecError::NoiseTooLarge { sigma, range });

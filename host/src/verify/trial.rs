@@ -41,6 +41,12 @@ pub struct TrialResult {
     pub max_components: usize,
     /// Share of robot-steps with the command or speed at the robot's limit.
     pub saturated_fraction: f64,
+    /// Share of robot-steps whose command the safety filter changed.
+    #[serde(default)]
+    pub safety_modified_fraction: f64,
+    /// Commands for which the safety filter found no safe one (the robot braked).
+    #[serde(default)]
+    pub safety_infeasible: u64,
     /// Whether the run diverged.
     pub diverged: bool,
 }
@@ -65,6 +71,9 @@ impl TrialResult {
             final_components: s.final_components,
             max_components: s.max_components,
             saturated_fraction: s.saturated_fraction,
+            safety_modified_fraction: s.safety_modified as f64
+                / (s.agents as f64 * f64::from(s.steps.max(1))),
+            safety_infeasible: s.safety_infeasible,
             diverged: s.diverged_at_step.is_some(),
         }
     }
