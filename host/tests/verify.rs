@@ -157,31 +157,20 @@ fn verify_prints_json_writes_its_folder_and_certifies_a_blob() {
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
-    // One robot alone cannot collide: its certificate is clean and flash takes it.
-    let twin = dir.join("one.toml");
-    std::fs::write(&twin, "dimension = 2\nagents = 1\n[gains]\nc1a = 30.0\nc2a = 20.0\nc1b = 900.0\nc2b = 50.0\nc1t = 40.0\nc2t = 30.0\n").unwrap();
-    let blob = dir.join("one.blob");
+    // Two robots settle at the lattice distance: their certificate is clean.
+    let twin = dir.join("two.toml");
+    std::fs::write(&twin, format!("dimension = 2\nagents = 2\n{GAINS}")).unwrap();
+    let blob = dir.join("two.blob");
     let packed = flocktune(&["pack", twin.to_str().unwrap(), "-o", blob.to_str().unwrap()]);
     assert!(packed.status.success(), "{}", String::from_utf8_lossy(&packed.stderr));
-    let certified = dir.join("one-certified.blob");
-    let r = flocktune(&[
-        "verify",
-        "--certify",
-        blob.to_str().unwrap(),
-        "-o",
-        certified.to_str().unwrap(),
-        "--trials",
-        "3",
-        "--steps",
-        "50",
-    ]);
+    let certified = dir.join("two-certified.blob");
+    let r = flocktune(&["verify", "--certify", blob.to_str().unwrap(), "-o", certified.to_str().unwrap()]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let inspected = flocktune(&["inspect", certified.to_str().unwrap(), "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&inspected.stdout).unwrap();
     println!("{v}");
-    assert_eq!(v["certificate"]["trials"], 3);
+    assert_eq!(v["certificate"]["trials"], 100);
     assert_eq!(v["certificate"]["trials-with-contacts"], 0);
-    // 45 robots with Table I's row collide: the certificate says so.
     let r = flocktune(&[
         "verify",
         "--certify",
@@ -191,8 +180,11 @@ fn verify_prints_json_writes_its_folder_and_certifies_a_blob() {
         "-o",
         certified.to_str().unwrap(),
     ]);
-    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("holds gains for 1 robots"));
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("holds gains for 2 robots"));
 }
+
+/// Table I's 20-robot row as a gains table.
+const GAINS: &str = "[gains]\nc1a = 31.99\nc2a = 23.32\nc1b = 919.9\nc2b = 52.58\nc1t = 45.06\nc2t = 32.92\n";
 
 #[test]
 fn verify_refuses_bad_requests_clearly() {
@@ -214,33 +206,66 @@ fn verify_refuses_bad_requests_clearly() {
 fn certification_refuses_what_would_certify_nothing_and_writes_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    let twin = dir.join("g.toml");
-    std::fs::write(&twin, "dimension = 2\nagents = 20\n[gains]\nc1a = 31.99\nc2a = 23.32\nc1b = 919.9\nc2b = 52.58\nc1t = 45.06\nc2t = 32.92\n").unwrap();
-    let blob = dir.join("g.blob");
-    assert!(flocktune(&["pack", twin.to_str().unwrap(), "-o", blob.to_str().unwrap()]).status.success());
-    let out = dir.join("c.blob");
-    std::fs::write(&out, b"older").unwrap();
-    let (b, o) = (blob.to_str().unwrap(), out.to_str().unwrap());
-    for (extra, needle) in [
-        // Every trial diverges at dt = 0.5: not certified.
-        (vec!["--dt", "0.5", "--trials", "3"], "3 of 3 trials diverged"),
-        // A point robot never touches anything.
-        (vec!["--robot-radius", "0", "--trials", "3"], "radius 0 never comes into contact"),
-        // A folder that cannot be written is refused before the trials, and the blob is not written either.
-        (vec!["--trials", "3", "--out", b], "is not a folder"),
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_owned()
+    };
+    let twin = write("g.toml", &format!("dimension = 2\nagents = 20\n{GAINS}"));
+    let b = dir.join("g.blob").to_str().unwrap().to_owned();
+    assert!(flocktune(&["pack", &twin, "-o", &b]).status.success());
+    let one_twin = write("one.toml", &format!("dimension = 2\nagents = 1\n{GAINS}"));
+    let one = dir.join("one.blob").to_str().unwrap().to_owned();
+    assert!(flocktune(&["pack", &one_twin, "-o", &one]).status.success());
+    let o = write("c.blob", "older");
+    let line = "[target.line]\nstart = [0, 0]\nvelocity = [1, 0]\n";
+    // A scenario of its own whose dt of 0.5 makes every trial diverge.
+    let fast = write(
+        "fast.toml",
+        &format!("name = \"fast\"\ndimension = 2\nagents = 20\nsteps = 30\ndt = 0.5\n[spawn]\nmin = [0, 0]\nmax = [50, 50]\n{line}"),
+    );
+    let named = write(
+        "named.toml",
+        &format!("name = \"paper-free\"\ndimension = 2\nagents = 20\nsteps = 400\ndt = 0.02\n[spawn]\nmin = [0, 0]\nmax = [9, 9]\n{line}"),
+    );
+    for (blob, extra, needle) in [
+        (&b, vec!["--scenario", &fast, "--trials", "3"], "3 of 3 trials diverged"),
+        (&b, vec!["--robot-radius", "0", "--trials", "3"], "radius 0 never comes into contact"),
+        (&b, vec!["--steps", "5"], "the trials would run 5 steps, the scenario 400"),
+        (&b, vec!["--dt", "0.00001"], "differs from the scenario's"),
+        (&b, vec!["--integrator", "symplectic"], "the paper's update"),
+        (&b, vec!["--target-term", "bounded"], "linear target term"),
+        (&b, vec!["--scenario", &named], "named `paper-free` like the built-in one but differs"),
+        (&one, vec![], "no pair to keep apart"),
+        // A folder that cannot be written is refused before the trials; the blob is not written either.
+        (&b, vec!["--trials", "3", "--out", &b], "is not a folder"),
     ] {
-        let mut args = vec!["verify", "--certify", b, "-o", o, "--steps", "30"];
+        let mut args = vec!["verify", "--certify", blob, "-o", &o];
         args.extend(extra);
         let r = flocktune(&args);
         let err = String::from_utf8_lossy(&r.stderr);
         assert!(!r.status.success() && err.contains(needle), "{args:?}: {err}");
-        assert_eq!(std::fs::read(&out).unwrap(), b"older", "{args:?} wrote the blob");
+        assert_eq!(std::fs::read(&o).unwrap(), b"older", "{args:?} wrote the blob");
     }
+    // An output that cannot be written is refused before the trials, and no folder is written.
+    let folder = dir.join("v");
+    let r = flocktune(&[
+        "verify",
+        "--certify",
+        &b,
+        "-o",
+        "/nonexistent/x.blob",
+        "--out",
+        folder.to_str().unwrap(),
+    ]);
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("its folder does not exist"));
+    assert!(!folder.exists());
     // Contacts are searched within r: a radius above r / 2 is refused, as is noise wider than r.
     for (args, needle) in [
         (vec!["simulate", "--robot-radius", "10"], "may be at most r / 2"),
         (vec!["verify", "--noise-position", "1000"], "at most the sensing range"),
-        (vec!["pack", b, "-o", o], "is already a gain blob"),
+        (vec!["pack", &b, "-o", &o], "is already a gain blob"),
+        (vec!["pack", &twin, "-o", &twin], "would replace its own input"),
     ] {
         let r = flocktune(&args);
         let err = String::from_utf8_lossy(&r.stderr);

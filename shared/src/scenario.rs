@@ -131,10 +131,11 @@ pub struct Scenario {
     /// The obstacles (possibly none).
     #[serde(default)]
     pub obstacles: Vec<Obstacle, MAX_OBSTACLES>,
-    /// The robots' body and actuators; the paper's point robot (radius 0.5,
-    /// no limits) when omitted.
+    /// The robots' body and actuators, if the scenario names them (without:
+    /// the robot stored with the gains, else the paper's point robot of
+    /// radius 0.5 without limits, [`Scenario::robot`]).
     #[serde(default)]
-    pub robot: RobotModel,
+    pub robot: Option<RobotModel>,
     /// The robots' sensing disturbances; none when omitted.
     #[serde(default)]
     pub disturbance: Disturbance,
@@ -170,7 +171,7 @@ impl Scenario {
                 omega: 1.0,
             },
             obstacles: Vec::new(),
-            robot: RobotModel::PAPER,
+            robot: None,
             disturbance: Disturbance::NONE,
         }
     }
@@ -186,6 +187,11 @@ impl Scenario {
             let _ = s.obstacles.push(Obstacle::Sphere { centre: point(&centre), radius: 20.0 });
         }
         s
+    }
+
+    /// The robot the scenario names, or the paper's.
+    pub fn robot(&self) -> RobotModel {
+        self.robot.unwrap_or(RobotModel::PAPER)
     }
 
     /// The built-in scenario called `name`, if there is one.
@@ -237,7 +243,9 @@ impl Scenario {
             return Err(E::TooLarge(Item::Dt));
         }
         self.params.validate().map_err(E::Params)?;
-        self.robot.validate().map_err(E::Robot)?;
+        if let Some(robot) = &self.robot {
+            robot.validate().map_err(E::Robot)?;
+        }
         self.disturbance.validate().map_err(E::Disturbance)?;
         check_point(&self.spawn.min, m, Item::SpawnBox)?;
         check_point(&self.spawn.max, m, Item::SpawnBox)?;

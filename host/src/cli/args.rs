@@ -180,3 +180,23 @@ pub(crate) struct OutArgs {
     #[arg(long, requires = "out")]
     pub(crate) gif: bool,
 }
+
+/// A pool of `threads` workers (default: one per core) for runs like
+/// `spec`, fewer if the runs' delayed states would together exceed
+/// [`flocktune::limits::MAX_DELAYED_STATES`] (results do not depend on it).
+pub(crate) fn pool_for(
+    spec: &flocktune::sim::RunSpec,
+    threads: Option<usize>,
+) -> anyhow::Result<rayon::ThreadPool> {
+    use anyhow::Context as _;
+    let wanted = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    let delay = u64::from(spec.disturbance.delay);
+    let per_run = if delay > 0 { (delay + 1) * spec.agents as u64 } else { 0 };
+    let fits =
+        flocktune::limits::MAX_DELAYED_STATES.checked_div(per_run).map_or(wanted, |k| k.max(1) as usize);
+    let n = wanted.min(fits);
+    if n < wanted {
+        eprintln!("note: {n} worker threads, not {wanted}: each run keeps {per_run} delayed robot states");
+    }
+    rayon::ThreadPoolBuilder::new().num_threads(n).build().context("cannot start worker threads")
+}

@@ -18,21 +18,63 @@ pub(crate) fn tuned_for(path: &Path) -> Result<(u32, u8)> {
 }
 
 /// Checks, before the trials run, that verifying `spec` can certify the
-/// blob at `path`: the same flock size and dimension, and a robot with a
-/// body (a point robot never comes into contact, so its certificate
-/// would say nothing).
-pub(crate) fn check_certifiable(path: &Path, spec: &RunSpec) -> Result<()> {
+/// blob at `path` and that `output` can be written: the blob's flock size
+/// and dimension; a flock of two or more robots with a body; the
+/// scenario's whole run at its own dt, with the paper's update and the
+/// linear target term the image runs (what the certificate does not record
+/// must be the scenario's); a file `name`d like a built-in scenario must be it.
+pub(crate) fn check_certifiable(path: &Path, spec: &RunSpec, output: &Path) -> Result<()> {
     let (agents, dimension) = tuned_for(path)?;
-    if agents as usize != spec.agents || dimension != spec.scenario.dimension {
+    let scenario = &spec.scenario;
+    if agents as usize != spec.agents || dimension != scenario.dimension {
         bail!(
             "{} holds gains for {agents} robots in {dimension}-D: a certificate for it must verify that flock, not {} robots in {}-D",
             path.display(),
             spec.agents,
-            spec.scenario.dimension
+            scenario.dimension
         );
     }
+    let refuse = |why: &str| -> Result<()> { bail!("cannot certify: {why}") };
+    if spec.agents < 2 {
+        refuse("a flock of one robot has no pair to keep apart")?;
+    }
     if spec.robot.get().radius == 0.0 {
-        bail!("a robot of radius 0 never comes into contact: give the robot's radius to certify its gains");
+        refuse("a robot of radius 0 never comes into contact: give the robot's radius to certify its gains")?;
+    }
+    if spec.steps < scenario.steps {
+        refuse(&format!(
+            "the trials would run {} steps, the scenario {}: a certificate covers the whole run",
+            spec.steps, scenario.steps
+        ))?;
+    }
+    if spec.dt != scenario.dt {
+        refuse(&format!(
+            "dt {} differs from the scenario's {} (the certificate names the scenario, not dt)",
+            spec.dt, scenario.dt
+        ))?;
+    }
+    if spec.integrator != flocktune::sim::Integrator::Paper {
+        refuse(
+            "certificates are made with the paper's update (the certificate does not record the integrator)",
+        )?;
+    }
+    if spec.target_term != flocktune_firmware::TargetTerm::Linear {
+        refuse("the firmware image runs the linear target term")?;
+    }
+    if let Some(builtin) = flocktune_shared::scenario::Scenario::builtin(&scenario.name) {
+        let mut own = scenario.clone();
+        own.robot = None;
+        own.disturbance = builtin.disturbance;
+        if own != builtin {
+            refuse(&format!(
+                "the scenario is named `{}` like the built-in one but differs from it",
+                scenario.name
+            ))?;
+        }
+    }
+    let parent = output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !parent.is_dir() || output.is_dir() {
+        bail!("cannot write {}: its folder does not exist or it is a folder", output.display());
     }
     Ok(())
 }

@@ -29,7 +29,7 @@ pub(crate) fn flash(
             c.seed,
             c.trials_with_contacts,
             c.trials_with_obstacle_entries,
-            c.worst_separation
+            super::gains::separation(c.worst_separation)
         );
     }
     println!(

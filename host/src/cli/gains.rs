@@ -95,15 +95,22 @@ pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
     );
     match c.worst_clearance {
         Some(clearance) => {
-            println!("worst          separation {}, obstacle clearance {clearance}", c.worst_separation)
+            println!(
+                "worst          separation {}, obstacle clearance {clearance}",
+                separation(c.worst_separation)
+            )
         }
-        None => println!("worst          separation {} (no obstacles)", c.worst_separation),
+        None => println!("worst          separation {} (no obstacles)", separation(c.worst_separation)),
     }
     Ok(())
 }
 
 /// `flocktune pack`: a TOML twin to a blob.
 pub(crate) fn pack(input: &Path, output: &Path) -> Result<()> {
+    if std::fs::canonicalize(input).ok().is_some_and(|i| std::fs::canonicalize(output).is_ok_and(|o| o == i))
+    {
+        anyhow::bail!("{} would replace its own input: write the blob elsewhere", output.display());
+    }
     let raw = read_bounded(input, MAX_GAINS_BYTES)?;
     if raw.starts_with(&blob::MAGIC) {
         anyhow::bail!(
@@ -117,4 +124,14 @@ pub(crate) fn pack(input: &Path, output: &Path) -> Result<()> {
     write_atomic(output, &bytes).with_context(|| format!("cannot write {}", output.display()))?;
     println!("wrote {} ({} bytes)", output.display(), bytes.len());
     Ok(())
+}
+
+/// A certificate's worst separation as people read it: `f32::MAX` means no
+/// two robots ever came within the sensing range.
+pub(crate) fn separation(d: f32) -> String {
+    if d >= f32::MAX {
+        "none within r (no two robots ever came within the sensing range)".to_owned()
+    } else {
+        d.to_string()
+    }
 }

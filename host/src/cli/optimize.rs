@@ -123,11 +123,10 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     // Made now, so that a folder that cannot be written fails before the work.
     std::fs::create_dir_all(&checkpoints)
         .with_context(|| format!("cannot create {}", checkpoints.display()))?;
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = args.threads {
-        pool = pool.num_threads(n);
-    }
-    let pool = pool.build().context("cannot start worker threads")?;
+    let pool = match plans.iter().max_by_key(|p| p.problem.template.agents) {
+        Some(p) => super::args::pool_for(&p.problem.template, args.threads)?,
+        None => rayon::ThreadPoolBuilder::new().build().context("cannot start worker threads")?,
+    };
     let mut outcomes = Vec::with_capacity(plans.len());
     for p in plans {
         outcomes.push(tune(p, &config, &pool, &checkpoints, args.seed)?);
@@ -192,7 +191,7 @@ fn plan(
             dt: args.dt.unwrap_or(scenario.dt),
             integrator: args.dynamics.integrator()?,
             target_term: args.dynamics.target_term(),
-            robot: args.dynamics.robot.model(scenario.robot)?,
+            robot: args.dynamics.robot.model(scenario.robot())?,
             disturbance: args.dynamics.disturbance.model(scenario.disturbance)?,
             safety: args.dynamics.safety(),
             ..RunSpec::new(scenario.clone(), params, gains, agents)

@@ -37,18 +37,18 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
     }
     // The robot: the flags, else a scenario's own `[robot]`, else the one a
     // version-2 blob was made for, else the paper's.
-    let robot_base = match loaded.robot {
-        Some(stored) if scenario.robot == flocktune_shared::RobotModel::PAPER => {
-            if stored.get() != &scenario.robot {
+    let robot_base = match (loaded.robot, scenario.robot) {
+        (Some(stored), None) => {
+            if stored.get() != &flocktune_shared::RobotModel::PAPER {
                 eprintln!("note: using the robot model stored with the gains (the scenario names none)");
             }
             *stored.get()
         }
-        Some(stored) if stored.get() != &scenario.robot => {
+        (Some(stored), Some(own)) if stored.get() != &own => {
             eprintln!("note: using the scenario's robot model, not the one stored with the gains");
-            scenario.robot
+            own
         }
-        _ => scenario.robot,
+        _ => scenario.robot(),
     };
     let spec = RunSpec {
         steps: args.steps.unwrap_or(scenario.steps),

@@ -66,14 +66,10 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     if spec.initial_positions.is_some() {
         bail!("verify draws a random start per trial: --initial-positions does not apply");
     }
-    if let Some(blob) = &args.certify {
-        super::certify::check_certifiable(blob, &spec)?;
+    if let (Some(blob), Some(output)) = (&args.certify, &args.output) {
+        super::certify::check_certifiable(blob, &spec, output)?;
     }
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = args.threads {
-        pool = pool.num_threads(n);
-    }
-    let pool = pool.build().context("cannot start worker threads")?;
+    let pool = super::args::pool_for(&spec, args.threads)?;
     let seed = args.run.seed.unwrap_or(1);
     let mut sets = vec![run_set(&args.run.gains.to_string(), &spec, &args, seed, &pool)?];
     let table_i = Gains::paper(spec.agents as u32).and_then(|g| g.validate().ok());
@@ -106,13 +102,32 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     Ok(())
 }
 
+/// A path as a shell reads it: absolute, single-quoted if it holds
+/// anything but letters, digits and `/._-`.
+fn shell_path(p: &std::path::Path) -> String {
+    let text = std::path::absolute(p).unwrap_or_else(|_| p.to_owned()).display().to_string();
+    if text.chars().all(|c| c.is_ascii_alphanumeric() || "/._-".contains(c)) {
+        text
+    } else {
+        format!("'{}'", text.replace('\'', "'\\''"))
+    }
+}
+
 /// The `simulate` command that replays trial seed `seed` of `set`.
 pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String {
     let spec = &set.spec;
-    let gains = if set.label.starts_with("Table I") { "paper".to_owned() } else { run.gains.to_string() };
+    let gains = match &run.gains {
+        _ if set.label.starts_with("Table I") => "paper".to_owned(),
+        flocktune::input::GainSource::File(p) => shell_path(p),
+        flocktune::input::GainSource::Paper => "paper".to_owned(),
+    };
+    let scenario = match &run.scenario {
+        flocktune::input::ScenarioSource::File(p) => shell_path(p),
+        builtin => builtin.to_string(),
+    };
     let mut c = format!(
-        "flocktune simulate --scenario {} --gains {gains} --agents {} --steps {} --dt {} --seed {seed}",
-        run.scenario, spec.agents, spec.steps, spec.dt
+        "flocktune simulate --scenario {scenario} --gains {gains} --agents {} --steps {} --dt {} --seed {seed}",
+        spec.agents, spec.steps, spec.dt
     );
     if spec.integrator != flocktune::sim::Integrator::Paper {
         c += &format!(" --integrator {} --substeps {}", spec.integrator.name(), spec.integrator.substeps());

@@ -188,14 +188,48 @@ fn warnings_section(run: &RunData, h: &str) -> String {
     r
 }
 
-/// The flocking parameters and the robot radius.
+/// The flocking parameters and the robot radius; the robot's limits, its
+/// sensing disturbances, the safety filter and the time spent saturated
+/// where they depart from the paper's ideal world.
 fn parameters_section(run: &RunData, h: &str) -> String {
     let pr = &run.scenario.params;
-    format!(
+    let mut t = format!(
         "{h} Parameters\n\n| d | r | ε | a | b | h_α | h_β | d' | r' | robot radius |\n|---|---|---|---|---|---|---|---|---|---|\n\
          | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n\n",
         pr.d, pr.r, pr.eps, pr.a, pr.b, pr.h_alpha, pr.h_beta, pr.d_obs, pr.r_obs, run.summary.robot_radius
-    )
+    );
+    let s = &run.summary;
+    let ideal = s.robot == flocktune_shared::RobotModel::PAPER
+        && s.disturbance == flocktune_shared::Disturbance::NONE
+        && s.safety.is_none();
+    if !ideal {
+        let (r, d) = (&s.robot, &s.disturbance);
+        let limit = |x: Option<f32>| x.map_or("none".to_owned(), |v| v.to_string());
+        let _ = write!(
+            t,
+            "Not the paper's ideal world (docs/robot-model.md): max speed {}, max acceleration {}, actuator lag {}; \
+             position noise {}, velocity noise {}, delay {} periods, loss {}; safety filter {}. \
+             Robots were at their limits in {:.1} % of the robot-steps",
+            limit(r.max_speed),
+            limit(r.max_accel),
+            limit(r.actuator_lag),
+            d.position_noise,
+            d.velocity_noise,
+            d.delay,
+            d.loss,
+            s.safety.map_or("off".to_owned(), |f| format!("on (margin {}, gamma {})", f.margin, f.gamma)),
+            100.0 * s.saturated_fraction
+        );
+        if s.safety.is_some() {
+            let _ = write!(
+                t,
+                "; the filter changed {} commands and found no safe one for {}",
+                s.safety_modified, s.safety_infeasible
+            );
+        }
+        t += ".\n\n";
+    }
+    t
 }
 
 /// The measured figures, as a table.

@@ -198,7 +198,7 @@ impl RunSpec {
             seed: 1,
             initial_positions: None,
             // The scenario passed validation, its robot with it.
-            robot: scenario.robot.validate().unwrap_or(ValidRobot::PAPER),
+            robot: scenario.robot().validate().unwrap_or(ValidRobot::PAPER),
             disturbance: scenario.disturbance,
             safety: None,
             scenario,
@@ -214,7 +214,7 @@ impl RunSpec {
             steps: self.steps,
             dt: self.dt,
             params: *self.params.get(),
-            robot: *self.robot.get(),
+            robot: Some(*self.robot.get()),
             disturbance: self.disturbance,
             ..self.scenario.clone()
         }
