@@ -278,6 +278,7 @@ fn pack_inspect_and_simulate_with_a_blob() {
     assert_eq!(json["agents"], 20);
     assert!(json["fitness"].is_null());
     assert_eq!(json["format_version"], 2);
+    assert_eq!(json["robot_stored"], true);
     assert_eq!(json["robot"]["radius"], 0.5);
     assert!(json["robot"]["max-accel"].is_null());
     assert!(json["certificate"].is_null());

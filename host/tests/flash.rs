@@ -167,6 +167,10 @@ fn unverified_gains_are_refused() {
     let v1 = b.path("v1.blob");
     std::fs::write(&v1, V1_BLOB).unwrap();
     b.refused(&v1, &[], &["unverified gains", "no verification certificate", "format-version-1 blob"]);
+    // inspect says a version-1 blob's robot is the default, not stored.
+    let shown = flocktune(&["inspect", v1.to_str().unwrap(), "--json"]);
+    let json: serde_json::Value = serde_json::from_slice(&shown.stdout).unwrap();
+    assert_eq!((json["format_version"].as_u64(), json["robot_stored"].as_bool()), (Some(1), Some(false)));
     let v2 = b.pack("plain", "");
     b.refused(&v2, &[], &["unverified gains: the blob carries no verification certificate"]);
     let err = stderr(&b.flash(&v2, &b.path("x.elf"), &[]));

@@ -159,6 +159,13 @@ fn a_killed_run_resumes_to_the_uninterrupted_result_from_every_kill_point() {
         );
         let mut resume = small_args(&killed);
         resume.push("--resume".into());
+        // Resuming with another robot is refused, naming what differs; the checkpoint stays.
+        let mut other = resume.clone();
+        other.extend(["--max-accel".into(), "50".into()]);
+        let refused = flocktune(&other.iter().map(String::as_str).collect::<Vec<_>>());
+        let err = String::from_utf8_lossy(&refused.stderr);
+        assert!(!refused.status.success() && err.contains("differing: robot"), "{point}: {err}");
+        assert!(checkpoint.exists(), "{point}: a refused resume keeps the checkpoint");
         let resumed = flocktune(&resume.iter().map(String::as_str).collect::<Vec<_>>());
         assert!(resumed.status.success(), "{point}: {}", String::from_utf8_lossy(&resumed.stderr));
         for f in files {

@@ -260,6 +260,15 @@ fn certification_refuses_what_would_certify_nothing_and_writes_nothing() {
     ]);
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("its folder does not exist"));
     assert!(!folder.exists());
+    // A preset's limit can be removed with `none`; anything else is refused.
+    let r =
+        flocktune(&["simulate", "--steps", "5", "--robot", "small-ground", "--max-speed", "none", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!((v["robot"]["max-speed"].is_null(), v["robot"]["max-accel"].as_f64()), (true, Some(100.0)));
+    let r = flocktune(&["simulate", "--max-speed", "fast"]);
+    assert!(
+        !r.status.success() && String::from_utf8_lossy(&r.stderr).contains("neither a number nor `none`")
+    );
     // Contacts are searched within r: a radius above r / 2 is refused, as is noise wider than r.
     for (args, needle) in [
         (vec!["simulate", "--robot-radius", "10"], "may be at most r / 2"),

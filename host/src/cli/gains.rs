@@ -35,6 +35,8 @@ pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
         v["verification"] = verification.state().name().into();
         v["bytes"] = len.into();
         v["crc_ok"] = true.into();
+        // A version-1 blob stores no robot: its `robot` is the paper's, by default.
+        v["robot_stored"] = (valid.version() >= 2).into();
         println!("{v}");
         return Ok(());
     }

@@ -248,7 +248,11 @@ fn resumed_state(dir: &Path, plan: &Plan, config: &GaConfig, resume: bool) -> Re
     let bytes = read_bounded(&path, MAX_CHECKPOINT_BYTES as u64)?;
     let cp = Checkpoint::decode(&bytes).with_context(|| format!("{} cannot be resumed", path.display()))?;
     if cp.fingerprint != plan.fingerprint {
-        bail!("{} is from a run with other settings; resume it with the same flags", path.display());
+        bail!(
+            "{} is from a run with other settings ({}); resume it with the same flags",
+            path.display(),
+            differing_settings(&cp.fingerprint, &plan.fingerprint)
+        );
     }
     Ga::new(config, &plan.problem)?
         .check_state(&cp.state)
@@ -340,4 +344,19 @@ fn write_folder(args: &OptimizeArgs, settings: &Settings<'_>, outcomes: &[SizeOu
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The settings in which two fingerprints differ, by name (for a refused resume).
+fn differing_settings(saved: &Fingerprint, now: &Fingerprint) -> String {
+    let (Ok(serde_json::Value::Object(a)), Ok(serde_json::Value::Object(b))) =
+        (serde_json::to_value(saved), serde_json::to_value(now))
+    else {
+        return "unknown".to_owned();
+    };
+    let names: Vec<&str> = a.iter().filter(|(k, v)| b.get(*k) != Some(v)).map(|(k, _)| k.as_str()).collect();
+    if names.is_empty() {
+        "unknown".to_owned()
+    } else {
+        format!("differing: {}", names.join(", "))
+    }
 }

@@ -16,15 +16,15 @@ pub(crate) struct RobotArgs {
     /// Robot radius: robots closer than twice this are in contact [default: the scenario's or the gains', else 0.5].
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) robot_radius: Option<f32>,
-    /// Largest speed ||p_i|| of a robot [default: the scenario's or the gains', else none].
-    #[arg(long, allow_hyphen_values = true)]
-    pub(crate) max_speed: Option<f32>,
-    /// Largest acceleration ||u_i|| (the firmware clamps its command to it) [default: the scenario's or the gains', else none].
-    #[arg(long, allow_hyphen_values = true)]
-    pub(crate) max_accel: Option<f32>,
-    /// Time constant of the actuators' first-order lag [default: the scenario's or the gains', else none].
-    #[arg(long, allow_hyphen_values = true)]
-    pub(crate) actuator_lag: Option<f32>,
+    /// Largest speed ||p_i|| of a robot, or `none` [default: the scenario's or the gains', else none].
+    #[arg(long, allow_hyphen_values = true, value_parser = limit)]
+    pub(crate) max_speed: Option<Limit>,
+    /// Largest acceleration ||u_i|| (the firmware clamps its command to it), or `none` [default: the scenario's or the gains', else none].
+    #[arg(long, allow_hyphen_values = true, value_parser = limit)]
+    pub(crate) max_accel: Option<Limit>,
+    /// Time constant of the actuators' first-order lag, or `none` [default: the scenario's or the gains', else none].
+    #[arg(long, allow_hyphen_values = true, value_parser = limit)]
+    pub(crate) actuator_lag: Option<Limit>,
 }
 
 impl RobotArgs {
@@ -37,12 +37,27 @@ impl RobotArgs {
         };
         let model = RobotModel {
             radius: self.robot_radius.unwrap_or(base.radius),
-            max_speed: self.max_speed.or(base.max_speed),
-            max_accel: self.max_accel.or(base.max_accel),
-            actuator_lag: self.actuator_lag.or(base.actuator_lag),
+            max_speed: self.max_speed.map_or(base.max_speed, |l| l.0),
+            max_accel: self.max_accel.map_or(base.max_accel, |l| l.0),
+            actuator_lag: self.actuator_lag.map_or(base.actuator_lag, |l| l.0),
         };
         model.validate().context("invalid robot model")
     }
+}
+
+/// A limit given on the command line: a number, or `none` for no limit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Limit(pub(crate) Option<f32>);
+
+/// Parses a [`Limit`]: `none`, or a number (checked with the robot model).
+fn limit(text: &str) -> Result<Limit, String> {
+    if text.trim() == "none" {
+        return Ok(Limit(None));
+    }
+    text.trim()
+        .parse::<f32>()
+        .map(|v| Limit(Some(v)))
+        .map_err(|_| format!("`{text}` is neither a number nor `none`"))
 }
 
 /// Sensing disturbances (each flag overrides the scenario's `[disturbance]`
