@@ -542,4 +542,12 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // compiler moves it; update both together.
     assert_eq!(per_step, 29_498, "instructions per control step (docs/memory.md)");
     assert!(text.contains("phases of a bare 3-D controller: sense "), "{text}");
+    // The safety filter on the same full frame (docs/robot-model.md).
+    let filter: u64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("safety filter: "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("a safety filter line");
+    assert_eq!(filter, 35_947, "instructions per filtered u_i (docs/robot-model.md)");
 }

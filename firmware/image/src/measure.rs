@@ -169,6 +169,24 @@ fn time_control(
         controlling.saturating_sub(sorting),
         controlling
     );
+    // The safety filter on the same step, for a robot with an acceleration
+    // limit of 100 (all 64 neighbours and 8 walls give constraints).
+    let robot =
+        flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER };
+    let Ok(robot) = robot.validate() else { return };
+    let Ok(filter) = flocktune_firmware::safety::SafetyFilter::new(robot, 0.2, 1.0) else { return };
+    let filtering = instructions_per_run(|| {
+        sense(&mut ctl);
+        let u = ctl.control(&target).u;
+        filter.filter(&mut ctl, core::hint::black_box(u)).u[0]
+    });
+    hprintln!(
+        "safety filter: {} instructions per filtered u_i (3-D, {} neighbours, {} walls), {} with the control step",
+        filtering.saturating_sub(controlling),
+        frame.neighbours.len(),
+        shapes.len(),
+        filtering
+    );
 }
 
 /// Measures and reports, then ends the run.
