@@ -24,6 +24,27 @@ fn padded<const D: usize>(v: &Vector<D>) -> [f32; 3] {
     out
 }
 
+/// The distance d = ||dq|| > 0, 1 / d and the unit normal n = dq / d; `None`
+/// for a zero or non-finite offset (no direction to keep apart along).
+#[inline]
+fn unit_offset<const D: usize>(dq: &Vector<D>) -> Option<(f32, f32, Vector<D>)> {
+    let d2 = dq.norm_squared();
+    if d2.is_nan() || d2 <= 0.0 {
+        return None;
+    }
+    let inv_d = inv_sqrt(d2);
+    Some((d2 * inv_d, inv_d, dq * inv_d))
+}
+
+/// sqrt(2 `braking` gap) and h = it + s; `None` where the barrier is already
+/// broken (h <= 0, or the gap at or below [`AT_BOUND`]: rule S4).
+#[inline]
+fn barrier_value(gap: f32, s: f32, braking: f32) -> Option<(f32, f32)> {
+    let root = sqrt(2.0 * braking * gap.max(0.0));
+    let h = root + s;
+    (gap > AT_BOUND && h > 0.0).then_some((root, h))
+}
+
 /// Rule S1, between robot i and neighbour j: with dq = q_i - q_j,
 /// dv = p_i - p_j, d = ||dq||, s = dq . dv / d, A = 2 `brake` (both robots
 /// brake alike) and h = sqrt(2 A (d - Ds)) + s, robot i takes half of
@@ -45,22 +66,13 @@ pub fn neighbour_barrier<const D: usize>(
 ) -> Option<HalfSpace> {
     let dq = own_q - other_q;
     let dv = own_p - other_p;
-    let d2 = dq.norm_squared();
-    if d2.is_nan() || d2 <= 0.0 {
-        return None;
-    }
-    let inv_d = inv_sqrt(d2);
-    let d = d2 * inv_d;
-    let n = dq * inv_d;
+    let (d, inv_d, n) = unit_offset(&dq)?;
     let s = dq.dot(&dv) * inv_d;
     let a = 2.0 * brake;
-    let gap = d - safe_distance;
     let normal = padded(&-n);
-    let root = sqrt(2.0 * a * gap.max(0.0));
-    let h = root + s;
-    if gap <= AT_BOUND || h <= 0.0 {
+    let Some((root, h)) = barrier_value(d - safe_distance, s, a) else {
         return Some(HalfSpace { a: normal, b: -0.5 * brake });
-    }
+    };
     let b = gamma * h * h * h - s * s * inv_d + dv.norm_squared() * inv_d + a * s / root;
     Some(HalfSpace { a: normal, b: 0.5 * b })
 }
@@ -84,21 +96,11 @@ pub fn obstacle_barrier<const D: usize>(
     brake: f32,
     gamma: f32,
 ) -> Option<HalfSpace> {
-    let dq = own_q - surface;
-    let d2 = dq.norm_squared();
-    if d2.is_nan() || d2 <= 0.0 {
-        return None;
-    }
-    let inv_d = inv_sqrt(d2);
-    let d = d2 * inv_d;
-    let n = dq * inv_d;
+    let (d, _, n) = unit_offset(&(own_q - surface))?;
     let s = n.dot(own_p);
-    let gap = d - safe_distance;
     let normal = padded(&-n);
-    let root = sqrt(2.0 * brake * gap.max(0.0));
-    let h = root + s;
-    if gap <= AT_BOUND || h <= 0.0 {
+    let Some((root, h)) = barrier_value(d - safe_distance, s, brake) else {
         return Some(HalfSpace { a: normal, b: -0.5 * brake });
-    }
+    };
     Some(HalfSpace { a: normal, b: gamma * h * h * h + brake * s / root })
 }
