@@ -2,29 +2,19 @@
 
 use super::verify::Verified;
 use anyhow::{bail, Context, Result};
-use flocktune::files::{read_bounded, write_atomic};
-use flocktune::limits::MAX_GAINS_BYTES;
+use flocktune::files::write_atomic;
 use flocktune::sim::RunSpec;
-use flocktune_firmware::blob;
+use flocktune_firmware::blob::ValidBlob;
 use std::path::Path;
 
-/// The flock size and dimension the blob at `path` was tuned for; the
-/// file must be a gain blob (certifying rewrites one).
-pub(crate) fn tuned_for(path: &Path) -> Result<(u32, u8)> {
-    let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
-    let valid =
-        blob::decode(&bytes).with_context(|| format!("{} is not a valid gain blob", path.display()))?;
-    Ok((valid.record().agents, valid.record().dimension))
-}
-
 /// Checks, before the trials run, that verifying `spec` can certify the
-/// blob at `path` and that `output` can be written: the blob's flock size
+/// blob `valid` (read from `path`) and that `output` can be written: the blob's flock size
 /// and dimension; a flock of two or more robots with a body; the
 /// scenario's whole run at its own dt, with the paper's update and the
 /// linear target term the image runs (what the certificate does not record
 /// must be the scenario's); a file `name`d like a built-in scenario must be it.
-pub(crate) fn check_certifiable(path: &Path, spec: &RunSpec, output: &Path) -> Result<()> {
-    let (agents, dimension) = tuned_for(path)?;
+pub(crate) fn check_certifiable(path: &Path, valid: &ValidBlob, spec: &RunSpec, output: &Path) -> Result<()> {
+    let (agents, dimension) = (valid.record().agents, valid.record().dimension);
     let scenario = &spec.scenario;
     if agents as usize != spec.agents || dimension != scenario.dimension {
         bail!(
@@ -79,13 +69,16 @@ pub(crate) fn check_certifiable(path: &Path, spec: &RunSpec, output: &Path) -> R
     Ok(())
 }
 
-/// Writes `blob`'s record with `verified`'s certificate, and the robot it
-/// was verified for, to `output` (atomically; `blob` itself is untouched
-/// unless it is `output`).
-pub(crate) fn certify(path: &Path, output: &Path, verified: &Verified, seed: u64) -> Result<()> {
-    let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
-    let valid =
-        blob::decode(&bytes).with_context(|| format!("{} is not a valid gain blob", path.display()))?;
+/// Writes the blob `valid` (read from `path`) with `verified`'s
+/// certificate, and the robot it was verified for, to `output`
+/// (atomically; the blob's file is untouched unless it is `output`).
+pub(crate) fn certify(
+    path: &Path,
+    valid: &ValidBlob,
+    output: &Path,
+    verified: &Verified,
+    seed: u64,
+) -> Result<()> {
     let spec = &verified.spec;
     let diverged = verified.summary.trials_diverged;
     if diverged > 0 {

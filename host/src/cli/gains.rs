@@ -17,7 +17,7 @@ pub(crate) fn encode(record: &GainRecord) -> Result<Vec<u8>> {
 }
 
 /// Reads and validates a blob file with the firmware's own decoder.
-fn read_blob(path: &Path) -> Result<(ValidBlob, usize)> {
+pub(crate) fn read_blob(path: &Path) -> Result<(ValidBlob, usize)> {
     let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
     let valid =
         blob::decode(&bytes).with_context(|| format!("{} is not a valid gain blob", path.display()))?;

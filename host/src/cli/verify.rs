@@ -54,10 +54,12 @@ pub(crate) struct Verified {
 
 pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     // Everything that can be refused is refused before the trials run.
-    if let Some(blob) = &args.certify {
-        let (agents, _) = super::certify::tuned_for(blob)?;
+    // The blob to certify, read once.
+    let certifying =
+        args.certify.as_deref().map(super::gains::read_blob).transpose()?.map(|(valid, _)| valid);
+    if let (Some(blob), Some(valid)) = (&args.certify, &certifying) {
         args.run.gains = flocktune::input::GainSource::File(blob.clone());
-        args.run.agents.get_or_insert(agents as usize);
+        args.run.agents.get_or_insert(valid.record().agents as usize);
     }
     if let Some(dir) = &args.out {
         check_replaceable(dir, FolderKind::Verification)?;
@@ -66,8 +68,8 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     if spec.initial_positions.is_some() {
         bail!("verify draws a random start per trial: --initial-positions does not apply");
     }
-    if let (Some(blob), Some(output)) = (&args.certify, &args.output) {
-        super::certify::check_certifiable(blob, &spec, output)?;
+    if let (Some(blob), Some(valid), Some(output)) = (&args.certify, &certifying, &args.output) {
+        super::certify::check_certifiable(blob, valid, &spec, output)?;
     }
     let pool = super::args::pool_for(&spec, args.threads)?;
     let seed = args.run.seed.unwrap_or(1);
@@ -96,8 +98,8 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
             println!("wrote {}", dir.display());
         }
     }
-    if let (Some(blob), Some(output)) = (&args.certify, &args.output) {
-        super::certify::certify(blob, output, &sets[0], seed)?;
+    if let (Some(blob), Some(valid), Some(output)) = (&args.certify, &certifying, &args.output) {
+        super::certify::certify(blob, valid, output, &sets[0], seed)?;
     }
     Ok(())
 }

@@ -77,8 +77,8 @@ pub struct Simulation<const D: usize> {
     actuators: Actuators<D>,
     max_speed: Option<f64>,
     sensing: Sensing,
-    /// The sensing range r.
-    range: f64,
+    /// (r + the noise's reach)^2: beyond it no draw brings a neighbour in range.
+    reach2: f64,
     /// With a sensing delay: the past states and a cell list of the delayed positions.
     delayed: Option<(History<D>, Grid<D>)>,
     /// Whether each robot's command or speed hit its limit this step.
@@ -126,7 +126,7 @@ impl<const D: usize> Simulation<D> {
             actuators: Actuators::new(spec.robot, spec.dt, n),
             max_speed: spec.robot.get().max_speed.map(spec::widen),
             sensing,
-            range: f64::from(params.r),
+            reach2: (f64::from(params.r) + sensing.reach()).powi(2),
             delayed,
             saturated: vec![false; n],
             saturated_steps: 0,
@@ -245,7 +245,7 @@ impl<const D: usize> Simulation<D> {
             obstacles: &self.obstacles,
             obstacle_range: self.obstacle_range,
             sensing: &self.sensing,
-            reach2: (self.range + self.sensing.reach()).powi(2),
+            reach2: self.reach2,
             observed,
             target: (qt, pt),
         };
