@@ -6,6 +6,8 @@ use divan::counter::ItemsCount;
 use divan::Bencher;
 use flocktune::metrics::Thresholds;
 use flocktune::optimize::fitness::Problem;
+use flocktune::optimize::operators::Ordering;
+use flocktune::optimize::Objective;
 use flocktune::optimize::{derive_seed, Ga, GaConfig, GaState};
 use flocktune::sim::RunSpec;
 use flocktune_shared::scenario::Scenario;
@@ -20,6 +22,8 @@ fn problem() -> Problem {
         template: RunSpec::new(scenario, params, gains, 45),
         thresholds: Thresholds::default(),
         require_safe: false,
+        objective: Objective::Mean,
+        ordering: Ordering::Paper,
     }
 }
 

@@ -4,8 +4,10 @@
 use flocktune::metrics::Thresholds;
 use flocktune::optimize::checkpoint::Checkpoint;
 use flocktune::optimize::fitness::Problem;
+use flocktune::optimize::operators::Ordering;
 use flocktune::optimize::operators::{is_ordered, SearchBox};
-use flocktune::optimize::{Ga, GaConfig, GaState};
+use flocktune::optimize::Objective;
+use flocktune::optimize::{Algorithm, Constraints, Ga, GaConfig, GaError, GaState, Search};
 use flocktune::sim::RunSpec;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::Gains;
@@ -23,6 +25,8 @@ fn small_problem(layouts: u64) -> Problem {
         template,
         thresholds: Thresholds { com_distance: 20.0, ..Thresholds::default() },
         require_safe: false,
+        objective: Objective::Mean,
+        ordering: Ordering::Paper,
     }
 }
 
@@ -55,6 +59,165 @@ fn bit_identical_for_one_and_several_threads_and_ordered_throughout() {
     // The best never gets worse.
     for w in one.history.windows(2) {
         assert!(w[1].best <= w[0].best);
+    }
+}
+
+fn run_search(
+    threads: usize,
+    algorithm: Algorithm,
+    config: &GaConfig,
+    problem: &Problem,
+    seed: u64,
+) -> GaState {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let search = Search::new(algorithm, config, problem).unwrap();
+        let mut state = search.start(seed).unwrap();
+        while !search.finished(&state) {
+            search.step(&mut state).unwrap();
+        }
+        state
+    })
+}
+
+fn ranked_config() -> GaConfig {
+    GaConfig { population: 8, keep: 4, generations: 3, constraints: Constraints::Rank, ..GaConfig::default() }
+}
+
+#[test]
+fn cmaes_is_bit_identical_for_any_thread_count_and_spends_the_gas_budget() {
+    let config = ranked_config();
+    let problem = small_problem(2);
+    let json = |s: &GaState| serde_json::to_string(s).unwrap();
+    let one = run_search(1, Algorithm::Cmaes, &config, &problem, 11);
+    let two = run_search(2, Algorithm::Cmaes, &config, &problem, 11);
+    let three = run_search(3, Algorithm::Cmaes, &config, &problem, 11);
+    assert_eq!(json(&one), json(&two));
+    assert_eq!(json(&one), json(&three));
+    assert_ne!(json(&one), json(&run_search(2, Algorithm::Cmaes, &config, &problem, 12)), "the seed matters");
+    // M strings in each of the G + 1 generations, as the GA ranking every string.
+    let ga = run_search(2, Algorithm::Ga, &config, &problem, 11);
+    assert_eq!(one.evaluations, 8 * 4);
+    assert_eq!(ga.evaluations, one.evaluations);
+    // The archive is ranked, best first, and the best never gets worse.
+    let mut ranked = one.population.clone();
+    flocktune::optimize::rank(&mut ranked);
+    assert_eq!(ranked, one.population);
+    for w in one.history.windows(2) {
+        // NaN while nothing is feasible; once something is, it only falls.
+        assert!(w[0].best.is_nan() || w[1].best <= w[0].best, "{} then {}", w[0].best, w[1].best);
+    }
+    let d = one.distribution.as_ref().expect("CMA-ES keeps its distribution");
+    assert_eq!(d.updates, 4);
+    assert!(ga.distribution.is_none());
+}
+
+#[test]
+fn a_resumed_cmaes_state_continues_exactly() {
+    let config = ranked_config();
+    let problem = small_problem(1);
+    let search = Search::new(Algorithm::Cmaes, &config, &problem).unwrap();
+    let mut state = search.start(5).unwrap();
+    search.step(&mut state).unwrap();
+    let saved = Checkpoint { fingerprint: fingerprint_for(&problem, &config), state: state.clone() }.encode();
+    let mut resumed = Checkpoint::decode(&saved).unwrap().state;
+    search.check_state(&resumed).unwrap();
+    while !search.finished(&state) {
+        search.step(&mut state).unwrap();
+        search.step(&mut resumed).unwrap();
+    }
+    assert_eq!(serde_json::to_string(&state).unwrap(), serde_json::to_string(&resumed).unwrap());
+    // A GA cannot take it up, nor CMA-ES a GA's.
+    let ga = Search::new(Algorithm::Ga, &config, &problem).unwrap();
+    assert!(ga.check_state(&state).is_err());
+    let ga_state = ga.start(5).unwrap();
+    assert!(search.check_state(&ga_state).is_err());
+}
+
+fn fingerprint_for(problem: &Problem, config: &GaConfig) -> flocktune::optimize::checkpoint::Fingerprint {
+    let t = &problem.template;
+    flocktune::optimize::checkpoint::Fingerprint {
+        scenario: t.scenario.clone(),
+        agents: t.agents,
+        steps: t.steps,
+        dt: t.dt,
+        integrator: t.integrator,
+        target_term: t.target_term,
+        robot: *t.robot.get(),
+        disturbance: t.disturbance,
+        safety: t.safety,
+        seed: 5,
+        layouts: problem.layout_seeds.len(),
+        thresholds: problem.thresholds,
+        require_safe: problem.require_safe,
+        config: config.clone(),
+        algorithm: Algorithm::Cmaes,
+        objective: problem.objective,
+    }
+}
+
+#[test]
+fn ranking_keeps_every_string_where_rejection_redraws() {
+    // Thresholds no string meets in 80 steps: rejection gives up, ranking
+    // keeps every string (no redraw, exactly M (G + 1) simulated), ranked
+    // by how far each stayed from the thresholds.
+    let mut problem = small_problem(1);
+    problem.template.steps = 80;
+    problem.thresholds.com_distance = 1e-6;
+    let reject = GaConfig { max_draws: 3, ..ranked_config() };
+    let reject = GaConfig { constraints: Constraints::Reject, ..reject };
+    let err = Ga::new(&reject, &problem).unwrap().start(1).unwrap_err();
+    assert!(err.to_string().contains("3 strings in a row were rejected"), "{err}");
+    let state = run_search(2, Algorithm::Ga, &ranked_config(), &problem, 1);
+    assert_eq!(state.evaluations, 8 * 4);
+    assert_eq!(state.rejections.not_converged, 8 * 4);
+    assert!(state.population.iter().all(|c| !c.eval.feasible() && c.eval.violation > 0.0));
+    assert!(state.population.windows(2).all(|w| w[0].eval.violation <= w[1].eval.violation));
+    let h = state.history.last().unwrap();
+    assert_eq!(h.feasible, 0);
+    assert!(h.best.is_nan());
+    assert_eq!(h.least_violation, state.population[0].eval.violation);
+    // The least violation never grows (elitism over the ranking).
+    assert!(state.history.windows(2).all(|w| w[1].least_violation <= w[0].least_violation));
+}
+
+#[test]
+fn cmaes_refuses_rejection_and_the_gas_own_flags() {
+    let config = GaConfig { population: 8, keep: 4, generations: 3, ..GaConfig::default() };
+    let problem = small_problem(1);
+    assert!(matches!(Search::new(Algorithm::Cmaes, &config, &problem), Err(GaError::CmaesRejects)));
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o = flocktune(&["optimize", "--algorithm", "cmaes", "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--constraints rank"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = flocktune(&[
+        "optimize",
+        "--algorithm",
+        "cmaes",
+        "--constraints",
+        "rank",
+        "--keep",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--keep is the GA's"));
+    for (flag, value, says) in [
+        ("--objective", "cvar:2", "ALPHA in (0, 1]"),
+        ("--bound", "c9a=1:2", "unknown gene"),
+        ("--bound", "c1a=5:2", "0 < LO < HI"),
+        ("--bound", "c1a=200:300", "paper's ordering"),
+    ] {
+        let o = flocktune(&["optimize", flag, value, "--out", out.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(says), "{flag} {value}: {err}");
+        assert!(!out.exists());
     }
 }
 

@@ -17,7 +17,10 @@ use flocktune::limits::{
 use flocktune::metrics::Thresholds;
 use flocktune::optimize::checkpoint::{Checkpoint, Fingerprint};
 use flocktune::optimize::fitness::Problem;
-use flocktune::optimize::{derive_seed, Ga, GaConfig, GaError, GaState};
+use flocktune::optimize::operators::{Draw, Ordering, Sampling, SearchBox, GENE_NAMES};
+use flocktune::optimize::{
+    derive_seed, Algorithm, Constraints, GaConfig, GaError, GaState, Objective, Search,
+};
 use flocktune::output::optimization::{rejection_summary, write_optimization, Settings, SizeOutcome};
 use flocktune::sim::RunSpec;
 use flocktune_shared::scenario::Scenario;
@@ -39,9 +42,10 @@ pub(crate) struct OptimizeArgs {
     /// M: strings per generation.
     #[arg(long, default_value_t = 15, allow_negative_numbers = true, value_parser = count::<usize>(3, MAX_POPULATION as i64))]
     population: usize,
-    /// K: parents kept and mated each generation (even; M - K new strings join).
-    #[arg(long, default_value_t = 10, allow_negative_numbers = true, value_parser = count::<usize>(2, MAX_POPULATION as i64))]
-    keep: usize,
+    /// K: parents kept and mated each generation (even; M - K new strings
+    /// join) [default: 10; the GA's only: CMA-ES takes the best M/2].
+    #[arg(long, allow_negative_numbers = true, value_parser = count::<usize>(2, MAX_POPULATION as i64))]
+    keep: Option<usize>,
     /// G: generations after the initial population.
     #[arg(long, default_value_t = 15, allow_negative_numbers = true, value_parser = count::<u32>(0, i64::from(MAX_GENERATIONS)))]
     generations: u32,
@@ -66,9 +70,31 @@ pub(crate) struct OptimizeArgs {
     /// Theta3: acceptance bound on the formation variance Tcf.
     #[arg(long, default_value_t = Thresholds::default().formation_variance, allow_hyphen_values = true)]
     theta3: f64,
-    /// Also reject strings whose runs put robots in contact or touch an obstacle.
+    /// Also count contacts and obstacle entries as broken constraints.
     #[arg(long)]
     require_safe: bool,
+    /// Strings that break a constraint: `reject` redraws them (the paper's);
+    /// `rank` keeps them, below every feasible string, ranked by their violation.
+    #[arg(long, value_enum, default_value = "reject")]
+    constraints: ConstraintsArg,
+    /// Optimiser: the paper's GA, or CMA-ES with the same budget (M strings per generation).
+    #[arg(long, value_enum, default_value = "ga")]
+    algorithm: AlgorithmArg,
+    /// What a string's layouts' F are combined into: mean, worst, or
+    /// cvar:ALPHA (the mean of the worst ALPHA fraction).
+    #[arg(long, default_value = "mean")]
+    objective: Objective,
+    /// How new strings' genes are drawn in the search box.
+    #[arg(long, value_enum, default_value = "gaussian")]
+    sampling: SamplingArg,
+    /// Whether strings must obey the paper's c_alpha < c_t < c_beta.
+    #[arg(long, value_enum, default_value = "paper")]
+    ordering: OrderingArg,
+    /// One gene's search interval, GENE=LO:HI (repeatable; GENE one of c1a,
+    /// c2a, c1b, c2b, c1t, c2t) [default: the paper's box, c_alpha and c_t in
+    /// (1, 100), c_beta in (100, 1500)].
+    #[arg(long = "bound", value_name = "GENE=LO:HI")]
+    bounds: Vec<String>,
     /// Most strings drawn for one slot before giving up.
     #[arg(long, default_value_t = 100, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_DRAWS as i64))]
     max_draws: usize,
@@ -86,6 +112,57 @@ pub(crate) struct OptimizeArgs {
     /// Also draw each flock size's run as an animated GIF (runs/N/run.gif; slower).
     #[arg(long)]
     gif: bool,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum ConstraintsArg {
+    /// Redraw a string that breaks a constraint (the paper's).
+    Reject,
+    /// Keep it, ranked by its violation below every feasible string.
+    Rank,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum AlgorithmArg {
+    /// The paper's genetic algorithm.
+    Ga,
+    /// CMA-ES (needs --constraints rank).
+    Cmaes,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum SamplingArg {
+    /// Centred Gaussian, a quarter of the interval wide (the paper's reading).
+    Gaussian,
+    /// Uniform in the interval.
+    Uniform,
+    /// Uniform in the gene's logarithm.
+    LogUniform,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum OrderingArg {
+    /// c_alpha < c_t < c_beta for position and velocity gains.
+    Paper,
+    /// Any string in the box.
+    None,
+}
+
+/// The search box: the paper's, with the intervals `--bound` replaces.
+fn search_box(bounds: &[String]) -> Result<SearchBox> {
+    let mut b = SearchBox::PAPER;
+    for spec in bounds {
+        let parsed = spec.split_once('=').and_then(|(gene, range)| {
+            let (lo, hi) = range.split_once(':')?;
+            Some((gene.trim(), lo.trim().parse::<f32>().ok()?, hi.trim().parse::<f32>().ok()?))
+        });
+        let Some((gene, lo, hi)) = parsed else {
+            bail!("--bound {spec}: expected GENE=LO:HI, e.g. c1a=1:500");
+        };
+        let index = GENE_NAMES.iter().position(|g| *g == gene).unwrap_or(GENE_NAMES.len());
+        b = b.with_gene(index, lo, hi).with_context(|| format!("--bound {spec}"))?;
+    }
+    Ok(b)
 }
 
 /// One flock size, ready to tune.
@@ -106,12 +183,35 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
         };
     }
     let thresholds = thresholds(&args)?;
+    let keep = match (args.algorithm, args.keep) {
+        (AlgorithmArg::Cmaes, Some(_)) => {
+            bail!("--keep is the GA's: CMA-ES recombines the best half of its --population samples")
+        }
+        // Not used by CMA-ES; the smallest count the configuration check accepts.
+        (AlgorithmArg::Cmaes, None) => 2,
+        (AlgorithmArg::Ga, keep) => keep.unwrap_or(10),
+    };
     let config = GaConfig {
         population: args.population,
-        keep: args.keep,
+        keep,
         generations: args.generations,
         max_draws: args.max_draws,
-        ..GaConfig::default()
+        draw: Draw {
+            bounds: search_box(&args.bounds)?,
+            sampling: match args.sampling {
+                SamplingArg::Gaussian => Sampling::Gaussian,
+                SamplingArg::Uniform => Sampling::Uniform,
+                SamplingArg::LogUniform => Sampling::LogUniform,
+            },
+            ordering: match args.ordering {
+                OrderingArg::Paper => Ordering::Paper,
+                OrderingArg::None => Ordering::None,
+            },
+        },
+        constraints: match args.constraints {
+            ConstraintsArg::Reject => Constraints::Reject,
+            ConstraintsArg::Rank => Constraints::Rank,
+        },
     };
     config.check()?;
     check_replaceable(&args.out, FolderKind::Optimization)?;
@@ -138,6 +238,8 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
         config: &config,
         thresholds,
         require_safe: args.require_safe,
+        algorithm: algorithm(&args),
+        objective: args.objective,
     };
     write_folder(&args, &settings, &outcomes)?;
     // The outputs are in place: this run's checkpoints are of no further
@@ -148,6 +250,13 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     let _ = std::fs::remove_dir(&checkpoints);
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+fn algorithm(args: &OptimizeArgs) -> Algorithm {
+    match args.algorithm {
+        AlgorithmArg::Ga => Algorithm::Ga,
+        AlgorithmArg::Cmaes => Algorithm::Cmaes,
+    }
 }
 
 fn thresholds(args: &OptimizeArgs) -> Result<Thresholds> {
@@ -198,8 +307,15 @@ fn plan(
         };
         template.check().with_context(|| format!("{agents} robots"))?;
         let layout_seeds = (0..args.layouts as u64).map(|s| derive_seed(args.seed, agents, 1 + s)).collect();
-        let problem = Problem { template, layout_seeds, thresholds, require_safe: args.require_safe };
-        Ga::new(config, &problem).with_context(|| format!("{agents} robots"))?;
+        let problem = Problem {
+            template,
+            layout_seeds,
+            thresholds,
+            require_safe: args.require_safe,
+            objective: args.objective,
+            ordering: config.draw.ordering,
+        };
+        Search::new(algorithm(args), config, &problem).with_context(|| format!("{agents} robots"))?;
         let t = &problem.template;
         let fingerprint = Fingerprint {
             scenario: scenario.clone(),
@@ -216,6 +332,8 @@ fn plan(
             thresholds,
             require_safe: args.require_safe,
             config: config.clone(),
+            algorithm: algorithm(args),
+            objective: args.objective,
         };
         plans.push(Plan { agents, problem, fingerprint, resumed: None });
     }
@@ -254,7 +372,7 @@ fn resumed_state(dir: &Path, plan: &Plan, config: &GaConfig, resume: bool) -> Re
             differing_settings(&cp.fingerprint, &plan.fingerprint)
         );
     }
-    Ga::new(config, &plan.problem)?
+    Search::new(plan.fingerprint.algorithm, config, &plan.problem)?
         .check_state(&cp.state)
         .with_context(|| format!("{} cannot be resumed", path.display()))?;
     Ok(Some(cp.state))
@@ -286,7 +404,7 @@ fn tune(
     seed: u64,
 ) -> Result<SizeOutcome> {
     let Plan { agents, problem, fingerprint, resumed } = plan;
-    let ga = Ga::new(config, &problem)?;
+    let ga = Search::new(fingerprint.algorithm, config, &problem)?;
     let bar = progress_bar(agents, config.generations);
     let started = Instant::now();
     let evals_before = resumed.as_ref().map_or(0, |s| s.evaluations);
@@ -310,7 +428,12 @@ fn tune(
         pool.install(|| ga.step(&mut state)).map_err(give_up)?;
         save_checkpoint(dir, &fingerprint, &state)?;
         let rate = (state.evaluations - evals_before) as f64 / started.elapsed().as_secs_f64();
-        bar.set_message(format!("best F {:.5}  {rate:.1} eval/s", state.population[0].eval.mean));
+        let best = &state.population[0].eval;
+        bar.set_message(if best.feasible() {
+            format!("best F {:.5}  {rate:.1} eval/s", best.score)
+        } else {
+            format!("nothing feasible yet (least violation {:.3})  {rate:.1} eval/s", best.violation)
+        });
         bar.set_position(u64::from(state.generation));
     }
     bar.finish_and_clear();
@@ -319,15 +442,24 @@ fn tune(
         None => None,
     };
     let best = &state.population[0];
+    let verb = if config.constraints == Constraints::Rank { "infeasible" } else { "rejected" };
     eprintln!(
         "{agents} robots: best F {:.5} (worst layout {:.5}) after {} generations, {} strings simulated, {}, {:.1} s",
         best.eval.mean,
         best.eval.worst,
         state.generation,
         state.evaluations,
-        rejection_summary(&state.rejections),
+        rejection_summary(&state.rejections).replacen("rejected", verb, 1),
         started.elapsed().as_secs_f64()
     );
+    if !best.eval.feasible() {
+        eprintln!(
+            "warning: {agents} robots: no string met every constraint ({}; least violation {:.4}); \
+             the gains written are the least infeasible, not safe ones",
+            best.eval.verdict.name(),
+            best.eval.violation
+        );
+    }
     Ok(SizeOutcome { agents, state, paper, problem })
 }
 

@@ -34,6 +34,17 @@ impl Thresholds {
             && m.com_error <= self.com_distance
             && m.formation_variance.is_some_and(|v| v <= self.formation_variance)
     }
+
+    /// How far step `m` is from meeting all three, as the largest of
+    /// e(k-1) / Theta1, ||qbar(k) - q_t(k)|| / Theta2 and Tcf(k) / Theta3
+    /// (at most 1 exactly when [`Thresholds::met_by`] holds; infinite where a
+    /// measure is missing).
+    pub fn excess(&self, m: &StepMetrics) -> f64 {
+        let ratio = |x: Option<f64>, bound: f64| x.map_or(f64::INFINITY, |x| x / bound);
+        ratio(m.iteration_difference, self.iteration_difference)
+            .max(ratio(Some(m.com_error), self.com_distance))
+            .max(ratio(m.formation_variance, self.formation_variance))
+    }
 }
 
 /// Watches a run's steps for the acceptance test.
@@ -42,17 +53,35 @@ pub struct Convergence {
     thresholds: Thresholds,
     steps: u32,
     met: bool,
+    least_excess: f64,
 }
 
 impl Convergence {
     /// For a run of `steps` iterations (Kd): steps k < Kd count.
     pub fn new(thresholds: Thresholds, steps: u32) -> Self {
-        Self { thresholds, steps, met: false }
+        Self { thresholds, steps, met: false, least_excess: f64::INFINITY }
     }
 
     /// Looks at one step's measurements.
     pub fn observe(&mut self, m: &StepMetrics) {
-        self.met |= m.step < self.steps && self.thresholds.met_by(m);
+        if m.step < self.steps {
+            self.met |= self.thresholds.met_by(m);
+            let excess = self.thresholds.excess(m);
+            if excess < self.least_excess {
+                self.least_excess = excess;
+            }
+        }
+    }
+
+    /// The tracking shortfall: how far the best step so far stayed from
+    /// meeting all three thresholds (its [`Thresholds::excess`] minus 1;
+    /// 0 once some step met them; infinite before any step had every measure).
+    pub fn shortfall(&self) -> f64 {
+        if self.met {
+            0.0
+        } else {
+            (self.least_excess - 1.0).max(0.0)
+        }
     }
 
     /// Whether some step so far met all three thresholds.

@@ -4,7 +4,7 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic "FTCK"
-//! 4       2     format version, u16 little-endian (1)
+//! 4       2     format version, u16 little-endian (3)
 //! 6       4     payload length L, u32 little-endian
 //! 10      L     payload: the postcard-encoded Checkpoint
 //! 10 + L  4     CRC-32/ISO-HDLC of bytes 0 .. 10 + L, u32 little-endian
@@ -27,7 +27,7 @@ use std::fmt;
 
 const MAGIC: [u8; 4] = *b"FTCK";
 /// The checkpoint format version this build writes and reads.
-pub const VERSION: u16 = 2;
+pub const VERSION: u16 = 3;
 const HEADER_LEN: usize = 10;
 const CRC_LEN: usize = 4;
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
@@ -64,6 +64,10 @@ pub struct Fingerprint {
     pub require_safe: bool,
     /// The GA's constants.
     pub config: GaConfig,
+    /// The optimiser.
+    pub algorithm: crate::optimize::Algorithm,
+    /// How a string's layouts are combined.
+    pub objective: crate::optimize::Objective,
 }
 
 /// A saved run.

@@ -1,12 +1,16 @@
 //! The fitness of a genetic string: F (equation 7) over seeded layouts,
-//! with the paper's acceptance conditions (rule G2 of `docs/equations.md`).
+//! with the paper's acceptance conditions (rule G2 of `docs/equations.md`),
+//! the objective that combines a string's layouts (rule O1) and its
+//! constraint violation (rule O2).
 
-use super::operators::GeneticString;
+use super::operators::{GeneticString, Ordering};
 use crate::metrics::{Convergence, Summary, Thresholds};
 use crate::run::{run_observed, RunError};
 use crate::sim::{NoRemote, RunSpec, SpecError};
 use flocktune_shared::{Gains, ValidGains};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::fmt;
 
 /// Whether a string was accepted, and if not, why.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -40,6 +44,18 @@ impl Verdict {
             Self::InvalidGains => "invalid-gains",
         }
     }
+}
+
+/// How strings that break a constraint are treated (`--constraints`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Constraints {
+    /// The paper's: a rejected string is replaced by a new random one.
+    Reject,
+    /// Constraint-domination ranking (rule O3): every string is kept and
+    /// ranked, a feasible one above any infeasible one, infeasible ones by
+    /// their violation.
+    Rank,
 }
 
 /// Rejections by reason.
@@ -79,12 +95,115 @@ impl Rejections {
 /// The fitness of one string over every layout.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {
-    /// Mean of F over the layouts (what strings are ranked by).
+    /// The objective over the layouts (rule O1): what feasible strings are ranked by.
+    pub score: f64,
+    /// Mean of F over the layouts.
     pub mean: f64,
     /// Largest F over the layouts.
     pub worst: f64,
+    /// Mean constraint violation over the layouts (rule O2): 0 for a
+    /// feasible string; what infeasible strings are ranked by.
+    pub violation: f64,
     /// Accepted, or the first reason for rejection.
     pub verdict: Verdict,
+}
+
+impl Evaluation {
+    /// Whether the string meets every constraint on every layout.
+    pub fn feasible(&self) -> bool {
+        self.verdict == Verdict::Accepted
+    }
+}
+
+/// What one string's run on one layout gave.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LayoutResult {
+    /// Accepted, or why not.
+    pub verdict: Verdict,
+    /// F of the run (infinite when it did not run or diverged).
+    pub cost: f64,
+    /// Its constraint violation (rule O2; 0 when accepted).
+    pub violation: f64,
+}
+
+/// What a string's F over its layouts is combined into (`--objective`, rule O1).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Objective {
+    /// The mean F over the layouts (the paper's single layout, generalised).
+    Mean,
+    /// The largest F over the layouts.
+    Worst,
+    /// The conditional value at risk: the mean of the worst `ceil(alpha S)`
+    /// of the S layouts' F (`cvar:ALPHA`, 0 < alpha <= 1; alpha = 1 is the mean).
+    Cvar(f64),
+}
+
+impl Objective {
+    /// The objective of the layouts' F (any infinite F makes it infinite).
+    pub fn of(self, costs: &[f64]) -> f64 {
+        if costs.is_empty() {
+            return f64::INFINITY;
+        }
+        match self {
+            Self::Mean => costs.iter().sum::<f64>() / costs.len() as f64,
+            Self::Worst => costs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            Self::Cvar(alpha) => {
+                let mut sorted = costs.to_vec();
+                sorted.sort_by(|a, b| b.total_cmp(a));
+                let tail = ((alpha * costs.len() as f64).ceil() as usize).clamp(1, costs.len());
+                sorted[..tail].iter().sum::<f64>() / tail as f64
+            }
+        }
+    }
+}
+
+impl fmt::Display for Objective {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Mean => f.write_str("mean"),
+            Self::Worst => f.write_str("worst"),
+            Self::Cvar(a) => write!(f, "cvar:{a}"),
+        }
+    }
+}
+
+/// An `--objective` that cannot be read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ObjectiveError {
+    /// Neither `mean`, `worst` nor `cvar:ALPHA`.
+    Unknown,
+    /// `cvar:ALPHA` with ALPHA not a number in (0, 1].
+    Alpha,
+}
+
+impl fmt::Display for ObjectiveError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Unknown => "expected mean, worst or cvar:ALPHA",
+            Self::Alpha => "cvar:ALPHA needs ALPHA in (0, 1], e.g. cvar:0.2 for the mean of the worst fifth",
+        })
+    }
+}
+
+impl std::error::Error for ObjectiveError {}
+
+impl std::str::FromStr for Objective {
+    type Err = ObjectiveError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "mean" => Ok(Self::Mean),
+            "worst" => Ok(Self::Worst),
+            _ => {
+                let alpha = s.strip_prefix("cvar:").ok_or(ObjectiveError::Unknown)?;
+                match alpha.parse::<f64>() {
+                    Ok(a) if a > 0.0 && a <= 1.0 => Ok(Self::Cvar(a)),
+                    _ => Err(ObjectiveError::Alpha),
+                }
+            }
+        }
+    }
 }
 
 /// What every evaluation shares: the run template and the layouts.
@@ -100,6 +219,10 @@ pub struct Problem {
     pub thresholds: Thresholds,
     /// Reject strings whose runs put robots in contact or touch an obstacle.
     pub require_safe: bool,
+    /// How a string's layouts are combined.
+    pub objective: Objective,
+    /// The ordering a string must meet to be simulated.
+    pub ordering: Ordering,
 }
 
 /// The verdict on one run's summary, given whether it converged.
@@ -117,15 +240,55 @@ pub fn verdict(summary: &Summary, converged: bool, require_safe: bool) -> Verdic
     }
 }
 
+/// A run's constraint violation (rule O2 of `docs/equations.md`): the
+/// tracking shortfall (how far the best step stayed from meeting all three
+/// thresholds, as a fraction of them), plus, when safety is required, the
+/// deepest contact (2 rho minus the smallest pair distance) and the deepest
+/// obstacle penetration (rho minus the smallest clearance), both in units
+/// of the lattice distance d. Infinite for a diverged run; 0 exactly when
+/// the run is accepted.
+pub fn violation(summary: &Summary, shortfall: f64, require_safe: bool, lattice_distance: f64) -> f64 {
+    if summary.diverged_at_step.is_some() || !summary.cost_f.is_finite() {
+        return f64::INFINITY;
+    }
+    let mut v = shortfall.max(0.0);
+    if require_safe {
+        let rho = summary.robot_radius;
+        if summary.collisions > 0 {
+            let closest = summary.min_pair_distance.unwrap_or(0.0);
+            // A contact counts even where its depth rounds to nothing.
+            v += ((2.0 * rho - closest) / lattice_distance).max(f64::MIN_POSITIVE);
+        }
+        if summary.robots_hit_obstacles > 0 {
+            let clearance = summary.min_obstacle_clearance.unwrap_or(0.0);
+            v += ((rho - clearance) / lattice_distance).max(f64::MIN_POSITIVE);
+        }
+    }
+    v
+}
+
+/// How far a string is from the paper's ordering c_alpha < c_t < c_beta
+/// (rule G1): the sum of the relative excesses of its four inequalities,
+/// plus 1 so that it outweighs any simulated violation's shortfall part.
+pub fn ordering_violation(s: &GeneticString) -> f64 {
+    let excess = |lo: f32, hi: f32| (f64::from(lo) - f64::from(hi)).max(0.0) / f64::from(hi).abs().max(1e-9);
+    1.0 + excess(s[0], s[4]) + excess(s[4], s[2]) + excess(s[1], s[5]) + excess(s[5], s[3])
+}
+
 impl Problem {
-    /// The verdict and F of one string on one layout.
-    pub fn run_one(&self, string: &GeneticString, layout: usize) -> Result<(Verdict, f64), SpecError> {
+    /// The verdict, F and violation of one string on one layout.
+    pub fn run_one(&self, string: &GeneticString, layout: usize) -> Result<LayoutResult, SpecError> {
         let candidate = Gains::from_array(*string);
         let Ok(gains) = candidate.validate() else {
-            return Ok((Verdict::InvalidGains, f64::INFINITY));
+            return Ok(LayoutResult {
+                verdict: Verdict::InvalidGains,
+                cost: f64::INFINITY,
+                violation: f64::INFINITY,
+            });
         };
-        if !candidate.is_paper_ordered() {
-            return Ok((Verdict::InvalidGains, f64::INFINITY));
+        if self.ordering == Ordering::Paper && !candidate.is_paper_ordered() {
+            let violation = ordering_violation(string);
+            return Ok(LayoutResult { verdict: Verdict::InvalidGains, cost: f64::INFINITY, violation });
         }
         let spec = self.spec(gains, layout);
         let mut convergence = Convergence::new(self.thresholds, spec.steps);
@@ -134,7 +297,24 @@ impl Problem {
             Err(RunError::Spec(e)) => return Err(e),
             Err(RunError::Observer(never)) => match never {},
         };
-        Ok((verdict(&s, convergence.converged(), self.require_safe), s.cost_f))
+        let verdict = verdict(&s, convergence.converged(), self.require_safe);
+        let lattice = f64::from(spec.scenario.params.d);
+        let violation = match verdict {
+            Verdict::Accepted => 0.0,
+            _ => violation(&s, convergence.shortfall(), self.require_safe, lattice),
+        };
+        Ok(LayoutResult { verdict, cost: s.cost_f, violation })
+    }
+
+    /// Simulates every string on every layout, in parallel (on the calling
+    /// thread pool), the results in string order.
+    pub fn evaluate(&self, strings: &[GeneticString]) -> Result<Vec<Evaluation>, SpecError> {
+        let layouts = self.layout_seeds.len().max(1);
+        let runs: Vec<LayoutResult> = (0..strings.len() * layouts)
+            .into_par_iter()
+            .map(|i| self.run_one(&strings[i / layouts], i % layouts))
+            .collect::<Result<_, _>>()?;
+        Ok(runs.chunks(layouts).map(|r| self.combine(r)).collect())
     }
 
     /// The template run with `gains` from start layout `layout`: the run
@@ -145,12 +325,18 @@ impl Problem {
     }
 
     /// Combines the per-layout results of one string (in layout order).
-    pub fn combine(results: &[(Verdict, f64)]) -> Evaluation {
+    pub fn combine(&self, results: &[LayoutResult]) -> Evaluation {
         let verdict =
-            results.iter().map(|r| r.0).find(|v| *v != Verdict::Accepted).unwrap_or(Verdict::Accepted);
-        let mean = results.iter().map(|r| r.1).sum::<f64>() / results.len() as f64;
-        let worst = results.iter().map(|r| r.1).fold(f64::NEG_INFINITY, f64::max);
-        Evaluation { mean, worst, verdict }
+            results.iter().map(|r| r.verdict).find(|v| *v != Verdict::Accepted).unwrap_or(Verdict::Accepted);
+        let costs: Vec<f64> = results.iter().map(|r| r.cost).collect();
+        let n = results.len().max(1) as f64;
+        Evaluation {
+            score: self.objective.of(&costs),
+            mean: costs.iter().sum::<f64>() / n,
+            worst: costs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            violation: results.iter().map(|r| r.violation).sum::<f64>() / n,
+            verdict,
+        }
     }
 }
 
@@ -170,10 +356,42 @@ mod tests {
             layout_seeds: vec![],
             thresholds: Thresholds::default(),
             require_safe: false,
+            objective: Objective::Mean,
+            ordering: Ordering::Paper,
         };
         assert_eq!(problem.run_one(&gains.to_array(), 0), Err(SpecError::NoSteps));
         // Gains the validation refuses are a verdict on the string.
         let bad = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0];
-        assert_eq!(problem.run_one(&bad, 0), Ok((Verdict::InvalidGains, f64::INFINITY)));
+        let r = problem.run_one(&bad, 0).unwrap();
+        assert_eq!((r.verdict, r.cost), (Verdict::InvalidGains, f64::INFINITY));
+        // 1 + (1 - 1)/1 ... : on the ordering's boundary, the violation is its floor.
+        assert_eq!(r.violation, 1.0);
+    }
+
+    #[test]
+    fn objectives_combine_the_layouts() {
+        let f = [0.3, 0.1, 0.5, 0.2];
+        assert_eq!(Objective::Mean.of(&f), 0.275);
+        assert_eq!(Objective::Worst.of(&f), 0.5);
+        // The worst quarter of four layouts is one layout; the worst half, two.
+        assert_eq!(Objective::Cvar(0.25).of(&f), 0.5);
+        assert_eq!(Objective::Cvar(0.5).of(&f), 0.4);
+        assert_eq!(Objective::Cvar(1.0).of(&f), Objective::Mean.of(&f));
+        assert_eq!(Objective::Mean.of(&[0.1, f64::INFINITY]), f64::INFINITY);
+        assert_eq!("cvar:0.2".parse(), Ok(Objective::Cvar(0.2)));
+        assert_eq!("worst".parse(), Ok(Objective::Worst));
+        assert_eq!("cvar:0".parse::<Objective>(), Err(ObjectiveError::Alpha));
+        assert_eq!("cvar:1.5".parse::<Objective>(), Err(ObjectiveError::Alpha));
+        assert_eq!("median".parse::<Objective>(), Err(ObjectiveError::Unknown));
+    }
+
+    #[test]
+    fn ordering_violation_grows_with_the_excess() {
+        let ordered = [10.0, 5.0, 500.0, 500.0, 20.0, 10.0];
+        let slightly = [25.0, 5.0, 500.0, 500.0, 20.0, 10.0];
+        let badly = [80.0, 5.0, 500.0, 500.0, 20.0, 10.0];
+        assert_eq!(ordering_violation(&ordered), 1.0);
+        assert!(ordering_violation(&slightly) > 1.0);
+        assert!(ordering_violation(&badly) > ordering_violation(&slightly));
     }
 }

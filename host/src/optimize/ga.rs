@@ -9,9 +9,13 @@
 //! string so far is never lost, so the best fitness never rises.
 //!
 //! Every string (initial, child or new) is simulated on every layout and
-//! accepted only if it converges by the paper's three thresholds on each;
-//! a rejected string is replaced by a new random one, at most `max_draws`
-//! times per slot. Strings are ranked by their mean F over the layouts.
+//! accepted only if it converges by the paper's three thresholds on each
+//! (and, with safety required, touches nothing). With the paper's
+//! [`Constraints::Reject`], a rejected string is replaced by a new random
+//! one, at most `max_draws` times per slot; with [`Constraints::Rank`]
+//! every string keeps its slot and constraint-domination ranking (rule O3
+//! of `docs/equations.md`) puts it below every feasible one. Feasible
+//! strings are ranked by the objective over the layouts (rule O1).
 //!
 //! All random draws come, in a fixed order, from one ChaCha8 generator
 //! seeded from the run's seed and flock size, on the calling thread;
@@ -19,13 +23,12 @@
 //! their results are gathered in order, so the result is bit-identical for
 //! any thread count.
 
-use super::fitness::{Evaluation, Problem, Rejections, Verdict};
-use super::operators::{crossover, random_string, GeneticString, SearchBox};
+use super::fitness::{Constraints, Evaluation, Problem, Rejections};
+use super::operators::{crossover, random_string, Draw, GeneticString, Ordering};
 use crate::limits::{MAX_DRAWS, MAX_GENERATIONS, MAX_LAYOUTS, MAX_POPULATION};
 use crate::sim::SpecError;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -38,10 +41,12 @@ pub struct GaConfig {
     pub keep: usize,
     /// G: generations after the initial one.
     pub generations: u32,
-    /// Most draws for one slot before the run gives up.
+    /// Most draws for one slot before the run gives up (with [`Constraints::Reject`]).
     pub max_draws: usize,
-    /// The search box.
-    pub bounds: SearchBox,
+    /// How new strings are drawn: the search box, the genes' distribution, the ordering.
+    pub draw: Draw,
+    /// How strings that break a constraint are treated.
+    pub constraints: Constraints,
 }
 
 impl GaConfig {
@@ -60,6 +65,9 @@ impl GaConfig {
         if !(1..=MAX_DRAWS).contains(&self.max_draws) {
             return Err(GaError::Draws(self.max_draws));
         }
+        if self.draw.ordering == Ordering::Paper && !self.draw.bounds.admits_paper_ordering() {
+            return Err(GaError::NoOrderedString);
+        }
         Ok(())
     }
 }
@@ -67,7 +75,14 @@ impl GaConfig {
 impl Default for GaConfig {
     /// The paper's M = 15, K = 10 (so B = 5), G = 15, in the paper's box.
     fn default() -> Self {
-        Self { population: 15, keep: 10, generations: 15, max_draws: 100, bounds: SearchBox::PAPER }
+        Self {
+            population: 15,
+            keep: 10,
+            generations: 15,
+            max_draws: 100,
+            draw: Draw::PAPER,
+            constraints: Constraints::Reject,
+        }
     }
 }
 
@@ -88,6 +103,10 @@ pub enum GaError {
     TooManyGenerations(u32),
     /// `max_draws` is 0 or exceeds [`MAX_DRAWS`].
     Draws(usize),
+    /// The paper's ordering is asked for but no string in the box obeys it.
+    NoOrderedString,
+    /// CMA-ES ranks every sample: it cannot replace rejected ones.
+    CmaesRejects,
     /// No layouts to evaluate on.
     NoLayouts,
     /// More layouts than [`MAX_LAYOUTS`].
@@ -126,6 +145,13 @@ impl fmt::Display for GaError {
             Self::PopulationTooLarge(m) => write!(f, "--population {m}: at most {MAX_POPULATION}"),
             Self::TooManyGenerations(g) => write!(f, "--generations {g}: at most {MAX_GENERATIONS}"),
             Self::Draws(d) => write!(f, "--max-draws {d}: between 1 and {MAX_DRAWS}"),
+            Self::CmaesRejects => f.write_str(
+                "CMA-ES ranks every sample and cannot redraw rejected ones: use --constraints rank with it",
+            ),
+            Self::NoOrderedString => f.write_str(
+                "no string in the search box obeys the paper's ordering c_alpha < c_t < c_beta: \
+                 widen the box with --bound, or pass --ordering none",
+            ),
             Self::NoLayouts => f.write_str("--layouts must be at least 1"),
             Self::TooManyLayouts(s) => write!(f, "--layouts {s}: at most {MAX_LAYOUTS}"),
             Self::FlockTooSmall => f.write_str(
@@ -162,7 +188,8 @@ impl std::error::Error for GaError {}
 fn advice(r: &Rejections) -> &'static str {
     let most = [r.not_converged, r.diverged, r.collision + r.obstacle].into_iter().max().unwrap_or(0);
     if most == r.collision + r.obstacle && most > 0 {
-        "most runs were unsafe: drop --require-safe, or accept that these gains crash robots"
+        "most runs were unsafe: rank strings by their violation instead (--constraints rank), \
+         or run the safety filter (--safety-filter)"
     } else if most == r.diverged && most > 0 {
         "most runs diverged: try a smaller --dt or the symplectic integrator"
     } else {
@@ -184,14 +211,18 @@ pub struct Candidate {
 pub struct GenerationRecord {
     /// Generation (0: the initial population).
     pub generation: u32,
-    /// Best mean F in the population.
+    /// Best objective among the population's feasible strings (NaN: none is feasible).
     pub best: f64,
-    /// Mean of the population's mean F.
+    /// Mean objective of the population's feasible strings (NaN: none).
     pub mean: f64,
-    /// Worst mean F in the population.
+    /// Worst objective among the population's feasible strings (NaN: none).
     pub worst: f64,
     /// The best string's worst F over the layouts.
     pub best_worst_layout: f64,
+    /// Feasible strings in the population.
+    pub feasible: usize,
+    /// The smallest violation in the population (0 once a string is feasible).
+    pub least_violation: f64,
     /// Strings simulated so far (each on every layout).
     pub evaluations: u64,
     /// Rejections so far.
@@ -213,19 +244,31 @@ pub struct GaState {
     pub evaluations: u64,
     /// Rejections so far.
     pub rejections: Rejections,
+    /// CMA-ES's search distribution (none for the GA).
+    pub distribution: Option<super::cmaes::Distribution>,
 }
 
-/// Ranks by mean F, then worst F, then the string itself (a total order).
+/// Constraint-domination ranking (rule O3): feasible strings first, by
+/// objective, then worst F; infeasible ones after them, by violation, then
+/// objective; ties broken by the string itself (a total order). Under
+/// [`Constraints::Reject`] every ranked string is feasible, so this is the
+/// paper's ranking by F.
 pub fn rank(candidates: &mut [Candidate]) {
     candidates.sort_by(|a, b| {
-        a.eval.mean.total_cmp(&b.eval.mean).then(a.eval.worst.total_cmp(&b.eval.worst)).then_with(|| {
-            a.string
-                .iter()
-                .zip(&b.string)
-                .map(|(x, y)| x.total_cmp(y))
-                .find(|o| o.is_ne())
-                .unwrap_or(core::cmp::Ordering::Equal)
-        })
+        let (x, y) = (&a.eval, &b.eval);
+        (!x.feasible())
+            .cmp(&!y.feasible())
+            .then(x.violation.total_cmp(&y.violation))
+            .then(x.score.total_cmp(&y.score))
+            .then(x.worst.total_cmp(&y.worst))
+            .then_with(|| {
+                a.string
+                    .iter()
+                    .zip(&b.string)
+                    .map(|(x, y)| x.total_cmp(y))
+                    .find(|o| o.is_ne())
+                    .unwrap_or(core::cmp::Ordering::Equal)
+            })
     });
 }
 
@@ -268,7 +311,7 @@ impl<'a> Ga<'a> {
             return Err(GaError::FlockTooSmall);
         }
         problem.template.check().map_err(GaError::Spec)?;
-        if problem.require_safe {
+        if problem.require_safe || config.constraints == Constraints::Rank {
             let contact = 2.0 * problem.template.robot_radius();
             let t = &problem.template;
             for (layout, &seed) in problem.layout_seeds.iter().enumerate() {
@@ -283,8 +326,9 @@ impl<'a> Ga<'a> {
     }
 
     /// Checks a saved state against this configuration before it is used:
-    /// M strings, ranked, accepted, finite, at a generation within G, with
-    /// one history row per generation.
+    /// M strings, ranked, accepted (with [`Constraints::Reject`]), finite
+    /// or ranked by a violation, at a generation within G, with one history
+    /// row per generation.
     pub fn check_state(&self, state: &GaState) -> Result<(), GaError> {
         let bad = GaError::InconsistentState;
         if state.population.len() != self.config.population {
@@ -296,7 +340,14 @@ impl<'a> Ga<'a> {
         if state.history.len() != state.generation as usize + 1 {
             return Err(bad("its history does not have one row per generation"));
         }
-        if state.population.iter().any(|c| c.eval.verdict != Verdict::Accepted || !c.eval.mean.is_finite()) {
+        let reject = self.config.constraints == Constraints::Reject;
+        if state.population.iter().any(|c| {
+            let e = &c.eval;
+            (reject && !e.feasible())
+                || (e.feasible() && !(e.score.is_finite() && e.violation == 0.0))
+                || e.violation.is_nan()
+                || e.score.is_nan()
+        }) {
             return Err(bad("its population holds a rejected or non-finite string"));
         }
         let mut ranked = state.population.clone();
@@ -309,17 +360,12 @@ impl<'a> Ga<'a> {
 
     /// Simulates every string on every layout, in parallel, results in order.
     pub fn evaluate(&self, strings: &[GeneticString]) -> Result<Vec<Evaluation>, GaError> {
-        let layouts = self.problem.layout_seeds.len();
-        let runs: Vec<_> = (0..strings.len() * layouts)
-            .into_par_iter()
-            .map(|i| self.problem.run_one(&strings[i / layouts], i % layouts))
-            .collect::<Result<_, _>>()
-            .map_err(GaError::Spec)?;
-        Ok(runs.chunks(layouts).map(Problem::combine).collect())
+        self.problem.evaluate(strings).map_err(GaError::Spec)
     }
 
-    /// Evaluates `strings`, replacing each rejected one by a new random
-    /// string (drawn in slot order) until every slot holds an accepted one.
+    /// Evaluates `strings`; with [`Constraints::Reject`], replaces each
+    /// rejected one by a new random string (drawn in slot order) until
+    /// every slot holds an accepted one.
     fn fill(&self, state: &mut GaState, mut strings: Vec<GeneticString>) -> Result<Vec<Candidate>, GaError> {
         let mut done: Vec<Option<Candidate>> = vec![None; strings.len()];
         let mut pending: Vec<usize> = (0..strings.len()).collect();
@@ -330,7 +376,8 @@ impl<'a> Ga<'a> {
             state.evaluations += batch.len() as u64;
             let mut still = Vec::new();
             for (&slot, eval) in pending.iter().zip(evals) {
-                if eval.verdict == Verdict::Accepted {
+                if eval.feasible() || self.config.constraints == Constraints::Rank {
+                    state.rejections.count(eval.verdict);
                     done[slot] = Some(Candidate { string: strings[slot], eval });
                 } else {
                     state.rejections.count(eval.verdict);
@@ -341,7 +388,7 @@ impl<'a> Ga<'a> {
                         });
                     }
                     draws[slot] += 1;
-                    strings[slot] = random_string(&mut state.rng, &self.config.bounds);
+                    strings[slot] = random_string(&mut state.rng, &self.config.draw);
                     still.push(slot);
                 }
             }
@@ -351,17 +398,7 @@ impl<'a> Ga<'a> {
     }
 
     fn record(state: &mut GaState) {
-        let p = &state.population;
-        let means: Vec<f64> = p.iter().map(|c| c.eval.mean).collect();
-        state.history.push(GenerationRecord {
-            generation: state.generation,
-            best: means[0],
-            mean: means.iter().sum::<f64>() / means.len() as f64,
-            worst: means[means.len() - 1],
-            best_worst_layout: p[0].eval.worst,
-            evaluations: state.evaluations,
-            rejections: state.rejections,
-        });
+        state.history.push(GenerationRecord::of(state));
     }
 
     /// Generation 0: M random strings, evaluated and ranked.
@@ -373,9 +410,10 @@ impl<'a> Ga<'a> {
             history: Vec::new(),
             evaluations: 0,
             rejections: Rejections::default(),
+            distribution: None,
         };
         let strings =
-            (0..self.config.population).map(|_| random_string(&mut state.rng, &self.config.bounds)).collect();
+            (0..self.config.population).map(|_| random_string(&mut state.rng, &self.config.draw)).collect();
         state.population = self.fill(&mut state, strings)?;
         rank(&mut state.population);
         Self::record(&mut state);
@@ -389,7 +427,7 @@ impl<'a> Ga<'a> {
         let parents: Vec<Candidate> = state.population[..k].to_vec();
         let mut strings = mate(&mut state.rng, &parents);
         for _ in k..self.config.population {
-            strings.push(random_string(&mut state.rng, &self.config.bounds));
+            strings.push(random_string(&mut state.rng, &self.config.draw));
         }
         let evaluated = self.fill(state, strings)?;
         let (children, new) = evaluated.split_at(k);
@@ -402,6 +440,34 @@ impl<'a> Ga<'a> {
     /// Whether all G generations are done.
     pub fn finished(&self, state: &GaState) -> bool {
         state.generation >= self.config.generations
+    }
+
+    /// The problem it tunes.
+    pub fn problem(&self) -> &'a Problem {
+        self.problem
+    }
+}
+
+impl GenerationRecord {
+    /// The row for a ranked population (best first).
+    pub fn of(state: &GaState) -> Self {
+        let p = &state.population;
+        let scores: Vec<f64> = p.iter().filter(|c| c.eval.feasible()).map(|c| c.eval.score).collect();
+        let (best, mean, worst) = match (scores.first(), scores.last()) {
+            (Some(&b), Some(&w)) => (b, scores.iter().sum::<f64>() / scores.len() as f64, w),
+            _ => (f64::NAN, f64::NAN, f64::NAN),
+        };
+        Self {
+            generation: state.generation,
+            best,
+            mean,
+            worst,
+            best_worst_layout: p.first().map_or(f64::NAN, |c| c.eval.worst),
+            feasible: scores.len(),
+            least_violation: p.first().map_or(f64::NAN, |c| c.eval.violation),
+            evaluations: state.evaluations,
+            rejections: state.rejections,
+        }
     }
 }
 
@@ -418,12 +484,13 @@ pub fn derive_seed(seed: u64, agents: usize, stream: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::optimize::fitness::Verdict;
     use crate::optimize::operators::is_ordered;
 
     fn candidate(mean: f64, tag: f32) -> Candidate {
         Candidate {
             string: [tag, 2.0, 500.0, 500.0, tag + 1.0, 3.0],
-            eval: Evaluation { mean, worst: mean, verdict: Verdict::Accepted },
+            eval: Evaluation { score: mean, mean, worst: mean, violation: 0.0, verdict: Verdict::Accepted },
         }
     }
 
@@ -440,13 +507,48 @@ mod tests {
         assert_eq!(means, [0.05, 0.1, 0.2, 0.25, 0.3, 0.99]);
     }
 
+    fn scored(score: f64, violation: f64, verdict: Verdict, tag: f32) -> Candidate {
+        let mut c = candidate(score, tag);
+        c.eval.violation = violation;
+        c.eval.verdict = verdict;
+        c
+    }
+
+    #[test]
+    fn constraint_domination_ranks_feasible_first_then_by_violation() {
+        let mut pool = vec![
+            scored(0.05, 0.3, Verdict::Collision, 1.0),
+            scored(0.90, 0.0, Verdict::Accepted, 2.0),
+            scored(0.01, 2.0, Verdict::NotConverged, 3.0),
+            scored(0.20, 0.0, Verdict::Accepted, 4.0),
+            scored(f64::INFINITY, f64::INFINITY, Verdict::Diverged, 5.0),
+            scored(0.50, 0.3, Verdict::Obstacle, 6.0),
+            scored(f64::INFINITY, 1.0, Verdict::InvalidGains, 7.0),
+        ];
+        rank(&mut pool);
+        let order: Vec<f32> = pool.iter().map(|c| c.string[0]).collect();
+        // Feasible by F (0.20, 0.90), even against an infeasible string with a
+        // far lower F; then infeasible ones by violation (0.3 twice, tie broken
+        // by F; 1.0; 2.0; the diverged one last).
+        assert_eq!(order, [4.0, 2.0, 1.0, 6.0, 7.0, 3.0, 5.0]);
+    }
+
+    #[test]
+    fn a_string_with_zero_violation_that_was_rejected_is_still_infeasible() {
+        // A run can miss a threshold by less than rounding shows in its violation.
+        let mut pool =
+            vec![scored(0.1, 0.0, Verdict::NotConverged, 1.0), scored(0.9, 0.0, Verdict::Accepted, 2.0)];
+        rank(&mut pool);
+        assert_eq!(pool[0].string[0], 2.0);
+    }
+
     #[test]
     fn neighbouring_pairs_mate_two_children_each() {
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let parents: Vec<_> = (0..4)
             .map(|i| {
                 let mut c = candidate(0.1 * f64::from(i), 0.0);
-                c.string = random_string(&mut rng, &SearchBox::PAPER);
+                c.string = random_string(&mut rng, &Draw::PAPER);
                 c
             })
             .collect();

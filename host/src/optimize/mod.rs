@@ -1,13 +1,21 @@
-//! Tuning the six gains: the paper's genetic algorithm and what it needs.
+//! Tuning the six gains: the paper's genetic algorithm, CMA-ES beside it,
+//! and what both need.
 //!
 //! - [`ga`]: the GA itself (ranking, mating, selection, the generation loop);
-//! - [`operators`]: random strings and crossover in the search box;
-//! - [`fitness`]: a string's F over seeded layouts and the acceptance test;
+//! - [`cmaes`]: CMA-ES in the search box's unit cube, with the GA's budget;
+//! - [`operators`]: the search box, random strings and crossover;
+//! - [`fitness`]: a string's F over seeded layouts, the acceptance test,
+//!   the objective and the constraint violation;
+//! - [`search`]: either algorithm behind one interface;
 //! - [`checkpoint`]: the saved state of an interrupted run, bit-exact.
 
 pub mod checkpoint;
+pub mod cmaes;
 pub mod fitness;
 pub mod ga;
 pub mod operators;
+pub mod search;
 
+pub use fitness::{Constraints, Objective, Rejections};
 pub use ga::{derive_seed, rank, Candidate, Ga, GaConfig, GaError, GaState, GenerationRecord};
+pub use search::{Algorithm, Search};

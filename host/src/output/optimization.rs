@@ -35,6 +35,10 @@ pub struct Settings<'a> {
     pub thresholds: Thresholds,
     /// Whether safety was required.
     pub require_safe: bool,
+    /// The optimiser.
+    pub algorithm: crate::optimize::Algorithm,
+    /// How a string's layouts are combined.
+    pub objective: crate::optimize::Objective,
 }
 
 /// What the GA found for one flock size.
@@ -98,14 +102,15 @@ pub fn rejection_summary(r: &Rejections) -> String {
 pub fn history_csv(outcomes: &[SizeOutcome]) -> String {
     let mut history = String::from(
         "agents,generation,best,mean,worst,best_worst_layout,evaluations,\
-         rejected_not_converged,rejected_diverged,rejected_collision,rejected_obstacle,rejected_invalid\n",
+         rejected_not_converged,rejected_diverged,rejected_collision,rejected_obstacle,rejected_invalid,\
+         feasible,least_violation\n",
     );
     for r in outcomes {
         for h in &r.state.history {
             let x = &h.rejections;
             let _ = writeln!(
                 history,
-                "{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.agents,
                 h.generation,
                 h.best,
@@ -117,7 +122,9 @@ pub fn history_csv(outcomes: &[SizeOutcome]) -> String {
                 x.diverged,
                 x.collision,
                 x.obstacle,
-                x.invalid_gains
+                x.invalid_gains,
+                h.feasible,
+                h.least_violation
             );
         }
     }
@@ -130,24 +137,50 @@ pub fn tables(settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> (String, Str
     let header =
         "| robots | gains | c1a | c2a | c1t | c2t | c1b | c2b | F (mean) | F (worst layout) | accepted |";
     let mut md = format!(
-        "# Tuned gains\n\nScenario `{}`, {} layout(s), seed {}, M = {}, K = {}, G = {}, Theta = ({}, {}, {}){}.\n\
+        "# Tuned gains\n\nScenario `{}`, {} layout(s), seed {}, {}, M = {}{}, G = {}, Theta = ({}, {}, {}){}; \
+         objective {} over the layouts, constraints {}, sampling {}, ordering {}.\n\
          Each row is simulated by the same simulator on the same layouts; Table I columns in the paper's order.\n\n\
          {header}\n|---|---|---|---|---|---|---|---|---|---|---|\n",
         settings.scenario.name,
         settings.layouts,
         settings.seed,
+        match settings.algorithm {
+            crate::optimize::Algorithm::Ga => "the paper's GA",
+            crate::optimize::Algorithm::Cmaes => "CMA-ES",
+        },
         c.population,
-        c.keep,
+        match settings.algorithm {
+            crate::optimize::Algorithm::Ga => format!(", K = {}", c.keep),
+            crate::optimize::Algorithm::Cmaes => " samples per generation".to_owned(),
+        },
         c.generations,
         settings.thresholds.iteration_difference,
         settings.thresholds.com_distance,
         settings.thresholds.formation_variance,
-        if settings.require_safe { ", safety required" } else { "" }
+        if settings.require_safe { ", safety required" } else { "" },
+        settings.objective,
+        match c.constraints {
+            crate::optimize::Constraints::Reject => "reject (the paper's)",
+            crate::optimize::Constraints::Rank => "ranked by violation",
+        },
+        match c.draw.sampling {
+            crate::optimize::operators::Sampling::Gaussian => "gaussian (the paper's)",
+            crate::optimize::operators::Sampling::Uniform => "uniform",
+            crate::optimize::operators::Sampling::LogUniform => "log-uniform",
+        },
+        match c.draw.ordering {
+            crate::optimize::operators::Ordering::Paper => "c_alpha < c_t < c_beta (the paper's)",
+            crate::optimize::operators::Ordering::None => "none",
+        }
     );
     let mut csv = String::from("agents,gains,c1a,c2a,c1t,c2t,c1b,c2b,f_mean,f_worst,verdict\n");
     for r in outcomes {
         let best = r.state.population[0];
-        let rows = std::iter::once(("GA", Gains::from_array(best.string), best.eval))
+        let tuned = match settings.algorithm {
+            crate::optimize::Algorithm::Ga => "GA",
+            crate::optimize::Algorithm::Cmaes => "CMA-ES",
+        };
+        let rows = std::iter::once((tuned, Gains::from_array(best.string), best.eval))
             .chain(r.paper.map(|(g, e)| ("Table I", g, e)));
         for (label, g, e) in rows {
             let verdict = e.verdict.name();
