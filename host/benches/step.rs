@@ -24,7 +24,7 @@ fn spec(agents: usize, integrator: Integrator) -> RunSpec {
 
 fn bench_steps(bencher: Bencher, agents: usize, integrator: Integrator) {
     let spec = spec(agents, integrator);
-    let sim = Simulation::<2>::new(&spec, Simulation::<2>::start_positions(&spec));
+    let sim = Simulation::<2>::new(&spec, Simulation::<2>::start_positions(&spec).unwrap());
     bencher.counter(ItemsCount::new(agents * STEPS)).with_inputs(|| sim.clone()).bench_local_refs(|sim| {
         for _ in 0..STEPS {
             sim.step();

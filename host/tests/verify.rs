@@ -284,7 +284,7 @@ fn certification_refuses_what_would_certify_nothing_and_writes_nothing() {
 
 #[test]
 fn a_worst_trial_s_replay_command_reproduces_it() {
-    let r = flocktune(&[
+    let base = [
         "verify",
         "--agents",
         "20",
@@ -299,7 +299,28 @@ fn a_worst_trial_s_replay_command_reproduces_it() {
         "small-ground",
         "--disturbance",
         "realistic",
-    ]);
+    ];
+    replays_reproduce(&base);
+    // The start rule and the safety filter travel with the command too.
+    let filtered: Vec<&str> = base.iter().copied().chain(["--start", "apart", "--safety-filter"]).collect();
+    replays_reproduce(&filtered);
+}
+
+#[test]
+fn starts_apart_put_no_bodies_in_contact_and_a_crowded_box_is_refused() {
+    let out = flocktune(&["simulate", "--agents", "45", "--steps", "2", "--start", "apart", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(s["collisions_at_start"], 0);
+    let out =
+        flocktune(&["simulate", "--agents", "115", "--robot-radius", "3", "--start", "apart", "--json"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("cannot start apart"), "{err}");
+    assert!(!err.contains("panicked"));
+}
+
+fn replays_reproduce(args: &[&str]) {
+    let r = flocktune(args);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     for set in v["sets"].as_array().unwrap() {

@@ -105,6 +105,15 @@ pub struct SpawnBox {
     pub min: Point,
     /// Upper corner.
     pub max: Point,
+    /// Whether robots start with their bodies apart: a robot drawn closer
+    /// than twice the robot radius to one already placed is drawn again.
+    /// The paper's starts (false) may put bodies in contact.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub apart: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 /// A complete experiment description.
@@ -163,7 +172,7 @@ impl Scenario {
             steps: 400,
             dt: 0.02,
             params: FlockParams::PAPER,
-            spawn: SpawnBox { min: point(&[0.0, 0.0]), max: point(&[100.0, 100.0]) },
+            spawn: SpawnBox { min: point(&[0.0, 0.0]), max: point(&[100.0, 100.0]), apart: false },
             target: TargetPath::Sine {
                 origin: point(&[100.0, 135.0]),
                 speed: 35.0,

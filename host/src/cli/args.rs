@@ -103,6 +103,19 @@ pub(crate) struct DynamicsArgs {
     /// The safety filter's barrier gain gamma [default: 1].
     #[arg(long, requires = "safety_filter", allow_hyphen_values = true)]
     pub(crate) safety_gamma: Option<f32>,
+    /// How random starts are drawn: `uniform` in the spawn box (the paper's;
+    /// bodies may start in contact) or `apart` (no two bodies closer than
+    /// twice the robot radius) [default: the scenario's `[spawn] apart`, else uniform].
+    #[arg(long, value_enum)]
+    pub(crate) start: Option<StartArg>,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub(crate) enum StartArg {
+    /// Uniform in the spawn box (the paper's).
+    Uniform,
+    /// Uniform, each body redrawn until it touches none placed before it.
+    Apart,
 }
 
 impl DynamicsArgs {
@@ -124,6 +137,19 @@ impl DynamicsArgs {
             margin: self.safety_margin.unwrap_or(d.margin),
             gamma: self.safety_gamma.unwrap_or(d.gamma),
         })
+    }
+
+    /// The scenario with the start rule the flags ask for.
+    pub(crate) fn with_start(
+        &self,
+        mut scenario: flocktune_shared::scenario::Scenario,
+    ) -> flocktune_shared::scenario::Scenario {
+        match self.start {
+            Some(StartArg::Uniform) => scenario.spawn.apart = false,
+            Some(StartArg::Apart) => scenario.spawn.apart = true,
+            None => {}
+        }
+        scenario
     }
 
     pub(crate) fn target_term(&self) -> TargetTerm {

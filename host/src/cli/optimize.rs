@@ -175,7 +175,7 @@ struct Plan {
 
 pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     let mut args = args;
-    let scenario = args.scenario.load()?;
+    let scenario = args.dynamics.with_start(args.scenario.load()?);
     if args.agents.is_empty() {
         args.agents = match args.scenario {
             ScenarioSource::Builtin(_) => vec![45],

@@ -8,7 +8,7 @@ use flocktune::sim::RunSpec;
 /// The validated run for `args`; notes on stderr where stored gains were
 /// tuned for something else.
 pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
-    let scenario = args.scenario.load()?;
+    let scenario = args.dynamics.with_start(args.scenario.load()?);
     let dimension = usize::from(scenario.dimension);
     let initial_positions =
         args.initial_positions.as_deref().map(|p| load_positions(p, dimension)).transpose()?;

@@ -151,6 +151,10 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
         " --disturbance none --noise-position {} --noise-velocity {} --delay {} --loss {}",
         d.position_noise, d.velocity_noise, d.delay, d.loss
     );
+    if let Some(s) = spec.safety {
+        c += &format!(" --safety-filter --safety-margin {} --safety-gamma {}", s.margin, s.gamma);
+    }
+    c += if spec.scenario.spawn.apart { " --start apart" } else { " --start uniform" };
     c
 }
 

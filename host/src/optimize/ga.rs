@@ -315,7 +315,11 @@ impl<'a> Ga<'a> {
             let contact = 2.0 * problem.template.robot_radius();
             let t = &problem.template;
             for (layout, &seed) in problem.layout_seeds.iter().enumerate() {
-                let rows = crate::sim::layout::random_layout(&t.scenario, t.agents, seed);
+                let Some(rows) = crate::sim::layout::start_layout(&t.scenario, t.agents, seed, contact / 2.0)
+                else {
+                    // The run's own check names the crowding.
+                    continue;
+                };
                 let pairs = crate::sim::layout::pairs_closer_than(&rows, contact);
                 if pairs > 0 {
                     return Err(GaError::LayoutInContact { layout, pairs });

@@ -53,7 +53,7 @@ impl<const D: usize> Run<D> {
         if usize::from(spec.scenario.dimension) != D {
             return Err(SpecError::Dimension { scenario: spec.scenario.dimension, simulation: D });
         }
-        let sim = Simulation::<D>::new(spec, Simulation::<D>::start_positions(spec));
+        let sim = Simulation::<D>::new(spec, Simulation::<D>::start_positions(spec)?);
         let mut recorder = Recorder::new(spec, D);
         recorder.record(&sim, None);
         Ok(Self { sim, recorder, steps: spec.steps, stopped: false })

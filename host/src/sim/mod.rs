@@ -139,13 +139,21 @@ impl<const D: usize> Simulation<D> {
         sim
     }
 
-    /// Start positions for a spec: the given ones, or random from its seed.
-    pub fn start_positions(spec: &RunSpec) -> Vec<WorldVector<D>> {
+    /// Start positions for a spec: the given ones, or drawn from its seed
+    /// (bodies apart when the scenario asks for it).
+    pub fn start_positions(spec: &RunSpec) -> Result<Vec<WorldVector<D>>, SpecError> {
         let row = |r: &Vec<f64>| WorldVector::<D>::from_fn(|k, _| r[k]);
-        match &spec.initial_positions {
+        Ok(match &spec.initial_positions {
             Some(rows) => rows.iter().map(row).collect(),
-            None => layout::random_layout(&spec.scenario, spec.agents, spec.seed).iter().map(row).collect(),
-        }
+            None => layout::start_layout(&spec.scenario, spec.agents, spec.seed, spec.robot_radius())
+                .ok_or(SpecError::CrowdedStart {
+                    coverage: layout::body_coverage(&spec.scenario, spec.agents, spec.robot_radius()),
+                    limit: layout::max_apart_coverage(spec.scenario.dimension),
+                })?
+                .iter()
+                .map(row)
+                .collect(),
+        })
     }
 
     /// Current step k.

@@ -80,6 +80,15 @@ pub enum SpecError {
         /// The sensing range r.
         range: f32,
     },
+    /// Bodies are to start apart but the spawn box is too crowded for it:
+    /// the bodies would cover more than [`super::layout::MAX_APART_COVERAGE`]
+    /// of it (2-D; a tenth of its volume in 3-D).
+    CrowdedStart {
+        /// The fraction of the box the bodies would cover.
+        coverage: f64,
+        /// The largest fraction allowed in this dimension.
+        limit: f64,
+    },
     /// The sensing delay would keep more than [`MAX_DELAYED_STATES`] robot states.
     DelayTooLong {
         /// Periods of delay.
@@ -145,6 +154,13 @@ impl fmt::Display for SpecError {
                 "robot radius {radius}: contacts are detected among robots within the sensing range r = {range}, so the radius may be at most r / 2"
             ),
             Self::Safety(e) => e.fmt(f),
+            Self::CrowdedStart { coverage, limit } => write!(
+                f,
+                "robots cannot start apart: their bodies would cover {:.0} % of the spawn box (at most {:.0} %); \
+                 give the spawn box more room, fewer robots or a smaller radius",
+                100.0 * coverage,
+                100.0 * limit
+            ),
             Self::NoiseTooLarge { sigma, range } => write!(
                 f,
                 "position noise {sigma}: at most the sensing range r = {range} (noise wider than what a robot can sense)"
@@ -268,6 +284,12 @@ impl RunSpec {
         }
         if let Some(rows) = &self.initial_positions {
             self.check_start(rows)?;
+        } else if self.scenario.spawn.apart {
+            let coverage = super::layout::body_coverage(&self.scenario, self.agents, self.robot_radius());
+            if coverage.is_nan() || coverage > super::layout::max_apart_coverage(self.scenario.dimension) {
+                let limit = super::layout::max_apart_coverage(self.scenario.dimension);
+                return Err(SpecError::CrowdedStart { coverage, limit });
+            }
         }
         self.check_target()
     }
