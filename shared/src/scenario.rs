@@ -107,13 +107,11 @@ pub struct SpawnBox {
     pub max: Point,
     /// Whether robots start with their bodies apart: a robot drawn closer
     /// than twice the robot radius to one already placed is drawn again.
-    /// The paper's starts (false) may put bodies in contact.
-    #[serde(default, skip_serializing_if = "is_false")]
+    /// The paper's starts (false) may put bodies in contact. Always
+    /// written (binary encodings such as a checkpoint's cannot skip a
+    /// field); absent from a file, false.
+    #[serde(default)]
     pub apart: bool,
-}
-
-fn is_false(b: &bool) -> bool {
-    !*b
 }
 
 /// A complete experiment description.
