@@ -4,32 +4,34 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic "FTGB"
-//! 4       2     format version, u16 little-endian (2 is written; 1 and 2 are read)
-//! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (222)
-//! 8       L     payload: a postcard-encoded GainRecord (version 2) or GainRecordV1 (version 1)
+//! 4       2     format version, u16 little-endian (3 is written; 1 to 3 are read)
+//! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (245)
+//! 8       L     payload: a postcard-encoded GainRecord (version 3), GainRecordV2 or GainRecordV1
 //! 8 + L   4     CRC-32/ISO-HDLC of bytes 0 .. 8 + L, u32 little-endian
 //! ```
 //!
 //! The payload, in postcard's encoding: f32 as 4 little-endian bytes,
 //! unsigned integers as LEB128 varints (a u32 in 1 to 5 bytes, a u64 in 1
 //! to 10), a string as a varint byte length then its UTF-8 bytes, an
-//! option as one byte 0 (none) or 1 followed by the value. A version-2
-//! payload is a version-1 payload followed by the robot model and the
-//! certificate:
+//! option as one byte 0 (none) or 1 followed by the value, an enum as a
+//! varint variant index then its fields. A version-2 payload is a
+//! version-1 payload followed by the robot model and the certificate; a
+//! version-3 payload is a version-2 one followed by the safety filter and
+//! the trial conditions:
 //!
 //! ```text
-//! field                                    v1  v2  encoding (bytes)
-//! dimension                                x   x   u8 (1)
-//! agents                                   x   x   varint u32 (1-5)
+//! field                                    v1  v2  v3  encoding (bytes)
+//! dimension                                x   x   x   u8 (1)
+//! agents                                   x   x   x   varint u32 (1-5)
 //! params: d r eps a b h_alpha h_beta
-//!         d_obs r_obs                      x   x   9 x f32 (36)
-//! gains: c1a c2a c1b c2b c1t c2t           x   x   6 x f32 (24)
-//! scenario                                 x   x   string, at most 32 bytes (1-33)
-//! fitness                                  x   x   f32 (4); NaN: unknown
-//! seed                                     x   x   varint u64 (1-10)
-//! robot: radius                                x   f32 (4)
-//!        max_speed, max_accel, actuator_lag    x   3 x option f32 (1 or 5 each)
-//! certificate                                  x   option (1, then the fields below)
+//!         d_obs r_obs                      x   x   x   9 x f32 (36)
+//! gains: c1a c2a c1b c2b c1t c2t           x   x   x   6 x f32 (24)
+//! scenario                                 x   x   x   string, at most 32 bytes (1-33)
+//! fitness                                  x   x   x   f32 (4); NaN: unknown
+//! seed                                     x   x   x   varint u64 (1-10)
+//! robot: radius                                x   x   f32 (4)
+//!        max_speed, max_accel, actuator_lag    x   x   3 x option f32 (1 or 5 each)
+//! certificate                                  x   x   option (1, then the fields below)
 //!   scenario                                       string, at most 32 bytes (1-33)
 //!   steps                                          varint u32 (1-5)
 //!   disturbance: position_noise velocity_noise     2 x f32 (8)
@@ -41,23 +43,31 @@
 //!   trials_with_obstacle_entries                   varint u32 (1-5)
 //!   worst_separation                               f32 (4)
 //!   worst_clearance                                option f32 (1 or 5)
+//! safety: margin, gamma                            x   option (1, then 2 x f32)
+//! conditions                                       x   option (1, then the fields below)
+//!   dt                                                 f32 (4)
+//!   update: 0 paper, 1 symplectic + sub-steps          varint (1), varint u32 (1-5)
+//!   target: 0 linear, 1 bounded                        varint (1)
+//!   start: 0 uniform, 1 apart                          varint (1)
 //! ```
 //!
 //! A version-1 blob reads as a record for the paper's robot
 //! ([`RobotModel::PAPER`](flocktune_shared::RobotModel::PAPER)) without a
-//! certificate.
+//! certificate; version-1 and version-2 blobs run no safety filter and
+//! name no trial conditions.
 //!
 //! [`decode`] checks, in this order, and reports the first failure: length
 //! of the header, magic, version, payload length, total length (truncated
 //! or trailing bytes), CRC, payload decoding, and the record's contents
 //! (dimension, flock size, fitness, scenario name, parameters, gains,
-//! robot model, certificate). It never allocates or panics. [`encode`]
-//! writes version 2 only.
+//! robot model, certificate, safety filter, trial conditions). It never
+//! allocates or panics. [`encode`] writes version 3 only.
 
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
 use flocktune_shared::certificate::CertificateError;
-use flocktune_shared::record::GainRecordV1;
+use flocktune_shared::conditions::ConditionsError;
+use flocktune_shared::record::{GainRecordV1, GainRecordV2};
 use flocktune_shared::robot::RobotError;
 use flocktune_shared::scenario::MAX_AGENTS;
 use flocktune_shared::{
@@ -66,27 +76,29 @@ use flocktune_shared::{
 use postcard::experimental::max_size::MaxSize;
 use serde::de::DeserializeOwned;
 
+use crate::safety::{SafetyError, SafetyFilter};
 use crate::{ControlLaw, TargetTerm};
 
 /// The first four bytes of every gain blob.
 pub const MAGIC: [u8; 4] = *b"FTGB";
 /// The format version this crate writes, and the newest it reads.
-pub const VERSION: u16 = 2;
+pub const VERSION: u16 = 3;
 /// The oldest format version this crate reads.
 pub const MIN_VERSION: u16 = 1;
 /// Magic, version and payload length.
 pub const HEADER_LEN: usize = 8;
 /// The trailing CRC-32.
 pub const CRC_LEN: usize = 4;
-/// The largest payload of any version: what a version-2 [`GainRecord`]
-/// can encode to (postcard's `MaxSize`), 222 bytes.
+/// The largest payload of any version: what a version-3 [`GainRecord`]
+/// can encode to (postcard's `MaxSize`), 245 bytes.
 pub const MAX_PAYLOAD_LEN: usize = GainRecord::POSTCARD_MAX_SIZE;
-/// The largest blob of any version (234 bytes): what a flash slot must hold.
+/// The largest blob of any version (257 bytes): what a flash slot must hold.
 pub const MAX_BLOB_LEN: usize = HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN;
 
-// The newest record is the largest, so the bounds above hold for both
-// versions; and the payload length fits its u16 field.
+// The newest record is the largest, so the bounds above hold for every
+// version; and the payload length fits its u16 field.
 const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV1::POSTCARD_MAX_SIZE);
+const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV2::POSTCARD_MAX_SIZE);
 const _: () = assert!(MAX_PAYLOAD_LEN <= u16::MAX as usize);
 
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
@@ -138,6 +150,12 @@ pub enum BlobError {
     /// The certificate is invalid (not merely unsafe: one that could not
     /// describe a verification that was run).
     Certificate(CertificateError),
+    /// The safety filter's settings cannot run on the blob's robot.
+    Safety(SafetyError),
+    /// The trial conditions are invalid.
+    Conditions(ConditionsError),
+    /// Trial conditions without a certificate: conditions of no trials.
+    ConditionsWithoutCertificate,
 }
 
 impl fmt::Display for BlobError {
@@ -168,6 +186,11 @@ impl fmt::Display for BlobError {
             Self::Gains(e) => write!(f, "gain blob: {e}"),
             Self::Robot(e) => write!(f, "gain blob: {e}"),
             Self::Certificate(e) => write!(f, "gain blob: {e}"),
+            Self::Safety(e) => write!(f, "gain blob: {e}"),
+            Self::Conditions(e) => write!(f, "gain blob: {e}"),
+            Self::ConditionsWithoutCertificate => {
+                f.write_str("gain blob: trial conditions without a certificate")
+            }
         }
     }
 }
@@ -289,7 +312,8 @@ impl ValidBlob {
         Ok(Self { record, params, gains, robot, version })
     }
 
-    /// The record (a version-1 blob's with the paper's robot and no certificate).
+    /// The record (a version-1 blob's with the paper's robot and no
+    /// certificate; neither a version-1 nor a version-2 one runs the filter).
     pub fn record(&self) -> &GainRecord {
         &self.record
     }
@@ -317,6 +341,13 @@ impl ValidBlob {
     /// How the gains were verified: the certificate, and whether it is safe.
     pub fn verification(&self) -> Verification<'_> {
         Verification::of(self.record.certificate.as_ref())
+    }
+
+    /// The safety filter the blob asks its robots to run, if any (checked
+    /// against the robot when the blob was).
+    pub fn safety_filter(&self) -> Option<SafetyFilter> {
+        let s = self.record.safety?;
+        SafetyFilter::new(self.robot, s.margin, s.gamma).ok()
     }
 
     /// The control law the blob configures, its command limited to the
@@ -349,10 +380,19 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains, ValidRo
         certificate.validate().map_err(BlobError::Certificate)?;
         certificate.check_for(&record.robot).map_err(BlobError::Certificate)?;
     }
+    if let Some(s) = record.safety {
+        SafetyFilter::new(robot, s.margin, s.gamma).map_err(BlobError::Safety)?;
+    }
+    if let Some(c) = &record.conditions {
+        if record.certificate.is_none() {
+            return Err(BlobError::ConditionsWithoutCertificate);
+        }
+        c.validate().map_err(BlobError::Conditions)?;
+    }
     Ok((params, gains, robot))
 }
 
-/// Writes `record` as a version-2 blob into `out`; returns the blob's length.
+/// Writes `record` as a version-3 blob into `out`; returns the blob's length.
 ///
 /// ```
 /// use flocktune_firmware::blob::{decode, encode, VerificationState, MAX_BLOB_LEN, VERSION};
@@ -367,6 +407,8 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains, ValidRo
 ///     seed: 1,
 ///     robot: RobotModel::PAPER,
 ///     certificate: None,
+///     safety: None,
+///     conditions: None,
 /// };
 /// let mut slot = [0u8; MAX_BLOB_LEN];
 /// let len = encode(&record, &mut slot).unwrap();
@@ -430,10 +472,10 @@ pub fn decode(bytes: &[u8]) -> Result<ValidBlob, BlobError> {
     if stored != computed {
         return Err(BlobError::BadCrc { stored, computed });
     }
-    let record = if version == 1 {
-        GainRecord::from(exactly::<GainRecordV1>(payload)?)
-    } else {
-        exactly::<GainRecord>(payload)?
+    let record = match version {
+        1 => GainRecord::from(exactly::<GainRecordV1>(payload)?),
+        2 => GainRecord::from(exactly::<GainRecordV2>(payload)?),
+        _ => exactly::<GainRecord>(payload)?,
     };
     ValidBlob::checked(record, version)
 }

@@ -1,19 +1,22 @@
-//! Gain blobs: the exact encodings of both versions, round trips, the
+//! Gain blobs: the exact encodings of every version, round trips, the
 //! verification states, and one test per rejection.
 
 use flocktune_firmware::blob::{
     decode, encode, BlobError, EncodeError, Verification, VerificationState, MAX_BLOB_LEN, MAX_PAYLOAD_LEN,
 };
+use flocktune_firmware::safety::SafetyError;
 use flocktune_firmware::TargetTerm;
 use flocktune_shared::certificate::CertificateError;
-use flocktune_shared::record::GainRecordV1;
+use flocktune_shared::conditions::{ConditionsError, StartRule, TargetPull, TrialConditions, UpdateRule};
+use flocktune_shared::record::{GainRecordV1, GainRecordV2};
 use flocktune_shared::robot::{Disturbance, DisturbanceError, RobotError};
 use flocktune_shared::scenario::{MAX_AGENTS, MAX_STEPS};
 use flocktune_shared::{
     Certificate, FlockParams, GainField, GainRecord, Gains, GainsError, ParamsError, RobotModel,
+    SafetySettings,
 };
 
-/// The record of `GOLDEN_V1` and `GOLDEN_V2`: the paper's robot, unverified.
+/// The record of `GOLDEN_V1`, `GOLDEN_V2` and `GOLDEN_V3`: the paper's robot, unverified.
 fn record() -> GainRecord {
     GainRecord {
         dimension: 2,
@@ -25,6 +28,8 @@ fn record() -> GainRecord {
         seed: 1,
         robot: RobotModel::PAPER,
         certificate: None,
+        safety: None,
+        conditions: None,
     }
 }
 
@@ -51,6 +56,19 @@ fn certified() -> GainRecord {
     GainRecord { robot: GROUND, certificate: Some(certificate()), ..record() }
 }
 
+/// The trial conditions of `GOLDEN_V3_FILTERED`.
+const CONDITIONS: TrialConditions = TrialConditions {
+    dt: 0.02,
+    update: UpdateRule::Symplectic(10),
+    target: TargetPull::Linear,
+    start: StartRule::Apart,
+};
+
+/// The record of `GOLDEN_V3_FILTERED`: certified, with the safety filter, under `CONDITIONS`.
+fn filtered() -> GainRecord {
+    GainRecord { safety: Some(SafetySettings::DEFAULT), conditions: Some(CONDITIONS), ..certified() }
+}
+
 fn blob(r: &GainRecord) -> Vec<u8> {
     let mut slot = [0u8; MAX_BLOB_LEN];
     let len = encode(r, &mut slot).unwrap();
@@ -73,6 +91,22 @@ fn sealed(version: u16, payload: &[u8]) -> Vec<u8> {
     b.extend_from_slice(&[0; 4]);
     reseal(&mut b);
     b
+}
+
+/// What the version-2 encoder wrote: `record` without its filter and conditions.
+fn v2_blob(r: &GainRecord) -> Vec<u8> {
+    let v2 = GainRecordV2 {
+        dimension: r.dimension,
+        agents: r.agents,
+        params: r.params,
+        gains: r.gains,
+        scenario: r.scenario.clone(),
+        fitness: r.fitness,
+        seed: r.seed,
+        robot: r.robot,
+        certificate: r.certificate.clone(),
+    };
+    sealed(2, &postcard::to_allocvec(&v2).unwrap())
 }
 
 /// What the version-1 encoder wrote: `record` without its robot and certificate.
@@ -119,7 +153,7 @@ const GOLDEN_V1: [u8; 90] = [
     0xe7, 0xa3, 0x13, 0x0c,             // CRC-32/ISO-HDLC of the 86 bytes before
 ];
 
-/// The exact bytes of `record()` as version 2 writes it: the version-1
+/// The exact bytes of `record()` as version 2 wrote it: the version-1
 /// payload, then the paper's robot and no certificate.
 #[rustfmt::skip]
 const GOLDEN_V2: [u8; 98] = [
@@ -204,6 +238,71 @@ const GOLDEN_V2_CERTIFIED: [u8; 154] = [
     0x87, 0xf8, 0xf0, 0x8d,             // CRC-32/ISO-HDLC of the 150 bytes before
 ];
 
+/// The exact bytes of `record()` as version 3 writes it: the version-2
+/// payload, then no safety filter and no trial conditions.
+#[rustfmt::skip]
+const GOLDEN_V3_TAIL: [u8; 6] = [
+    0x00,                               // safety none
+    0x00,                               // conditions none
+    0x0b, 0xf3, 0x6c, 0x6c,             // CRC-32/ISO-HDLC of the 96 bytes before
+];
+
+/// The version-3 blob of `record()`: `GOLDEN_V2`'s bytes with version 3,
+/// payload length 88 and `GOLDEN_V3_TAIL` in place of its CRC.
+fn golden_v3() -> Vec<u8> {
+    let mut b = GOLDEN_V2[..GOLDEN_V2.len() - 4].to_vec();
+    b[4] = 0x03;
+    b[6] = 0x58;
+    b.extend_from_slice(&GOLDEN_V3_TAIL);
+    b
+}
+
+/// The end of `filtered()`'s version-3 blob, after `GOLDEN_V2_CERTIFIED`'s
+/// payload: the filter, the conditions and the CRC.
+#[rustfmt::skip]
+const GOLDEN_V3_FILTERED_TAIL: [u8; 22] = [
+    0x01,                               // safety Some
+    0xcd, 0xcc, 0x4c, 0x3e,             //   margin 0.2
+    0x00, 0x00, 0x80, 0x3f,             //   gamma 1
+    0x01,                               // conditions Some
+    0x0a, 0xd7, 0xa3, 0x3c,             //   dt 0.02
+    0x01, 0x0a,                         //   update: symplectic, 10 sub-steps
+    0x00,                               //   target: linear
+    0x01,                               //   start: apart
+    0xdf, 0xc5, 0xed, 0x66,             // CRC-32/ISO-HDLC of the 168 bytes before
+];
+
+#[test]
+fn golden_bytes_of_version_3() {
+    let plain = blob(&record());
+    assert_eq!(plain, golden_v3());
+    let valid = decode(&plain).unwrap();
+    assert_eq!((valid.record(), valid.version()), (&record(), 3));
+    assert_eq!(valid.safety_filter(), None);
+    let bytes = blob(&filtered());
+    let v2_payload = &GOLDEN_V2_CERTIFIED[8..GOLDEN_V2_CERTIFIED.len() - 4];
+    assert_eq!(&bytes[..4], b"FTGB");
+    assert_eq!(bytes[4..8], [0x03, 0x00, 0xa0, 0x00], "version 3, payload 160");
+    assert_eq!(&bytes[8..8 + v2_payload.len()], v2_payload);
+    assert_eq!(bytes[8 + v2_payload.len()..], GOLDEN_V3_FILTERED_TAIL);
+    let valid = decode(&bytes).unwrap();
+    assert_eq!(valid.record(), &filtered());
+    assert!(valid.safety_filter().is_some());
+    assert_eq!(valid.verification().state(), VerificationState::Certified);
+}
+
+#[test]
+fn version_2_blobs_read_without_a_filter_or_conditions() {
+    for r in [record(), certified()] {
+        let old = v2_blob(&r);
+        let valid = decode(&old).unwrap();
+        assert_eq!((valid.record(), valid.version()), (&r, 2));
+        assert_eq!(valid.safety_filter(), None);
+    }
+    assert_eq!(v2_blob(&record()), GOLDEN_V2);
+    assert_eq!(v2_blob(&certified()), GOLDEN_V2_CERTIFIED);
+}
+
 #[test]
 fn golden_bytes_of_version_1_read_as_the_papers_robot_unverified() {
     let valid = decode(&GOLDEN_V1).unwrap();
@@ -217,7 +316,6 @@ fn golden_bytes_of_version_1_read_as_the_papers_robot_unverified() {
 
 #[test]
 fn golden_bytes_of_version_2_without_a_certificate() {
-    assert_eq!(blob(&record()), GOLDEN_V2);
     let valid = decode(&GOLDEN_V2).unwrap();
     assert_eq!(valid.record(), &record());
     assert_eq!(valid.version(), 2);
@@ -232,7 +330,6 @@ fn golden_bytes_of_version_2_without_a_certificate() {
 
 #[test]
 fn golden_bytes_of_version_2_with_a_certificate() {
-    assert_eq!(blob(&certified()), GOLDEN_V2_CERTIFIED);
     let valid = decode(&GOLDEN_V2_CERTIFIED).unwrap();
     assert_eq!(valid.record(), &certified());
     assert_eq!(valid.version(), 2);
@@ -285,8 +382,16 @@ fn round_trips_in_both_dimensions_and_at_the_largest_size() {
         ..certified()
     };
     let bytes = blob(&big);
-    assert_eq!(bytes.len(), MAX_BLOB_LEN - 2 - 2 - 4);
-    assert_eq!(decode(&bytes).unwrap().record(), &big);
+    // Without a filter and conditions, one byte each instead of 9 and 13.
+    assert_eq!(bytes.len(), MAX_BLOB_LEN - 2 - 2 - 4 - 8 - 12);
+    let bytes = blob(&GainRecord {
+        safety: Some(SafetySettings::DEFAULT),
+        conditions: Some(TrialConditions { update: UpdateRule::Symplectic(10_000), ..CONDITIONS }),
+        ..big.clone()
+    });
+    // The sub-steps' varint takes 2 of its 5 bytes.
+    assert_eq!(bytes.len(), MAX_BLOB_LEN - 2 - 2 - 4 - 3);
+    assert_eq!(decode(&blob(&big)).unwrap().record(), &big);
     let mut slot = [0u8; MAX_BLOB_LEN];
     let too_many = GainRecord { agents: MAX_AGENTS + 1, ..big };
     assert_eq!(
@@ -297,14 +402,15 @@ fn round_trips_in_both_dimensions_and_at_the_largest_size() {
 
 #[test]
 fn slot_size_is_postcards_max_size_plus_header_and_crc() {
-    // Version 1's largest payload, the robot model, and an optional certificate.
-    assert_eq!(MAX_PAYLOAD_LEN, 113 + 19 + 1 + 89);
-    assert_eq!(MAX_BLOB_LEN, 8 + 222 + 4);
+    // Version 1's largest payload, the robot model, an optional
+    // certificate, an optional filter and optional conditions.
+    assert_eq!(MAX_PAYLOAD_LEN, 113 + 19 + 1 + 89 + 1 + 8 + 1 + 12);
+    assert_eq!(MAX_BLOB_LEN, 8 + 244 + 4);
 }
 
 #[test]
 fn every_rejection_has_its_own_error() {
-    for good in [GOLDEN_V1.to_vec(), GOLDEN_V2.to_vec()] {
+    for good in [GOLDEN_V1.to_vec(), GOLDEN_V2.to_vec(), golden_v3()] {
         let n = good.len();
         assert_eq!(decode(&good[..5]), Err(BlobError::Truncated { needed: 8, found: 5 }));
         assert_eq!(decode(&good[..n - 1]), Err(BlobError::Truncated { needed: n, found: n - 1 }));
@@ -314,15 +420,15 @@ fn every_rejection_has_its_own_error() {
         b[0] = b'X';
         assert_eq!(decode(&b), Err(BlobError::BadMagic));
 
-        for version in [0, 3, 0x0100] {
+        for version in [0, 4, 0x0100] {
             let mut b = good.clone();
             b[4..6].copy_from_slice(&u16::to_le_bytes(version));
             assert_eq!(decode(&b), Err(BlobError::UnsupportedVersion(version)));
         }
 
         let mut b = good.clone();
-        b[6..8].copy_from_slice(&223u16.to_le_bytes());
-        assert_eq!(decode(&b), Err(BlobError::PayloadTooLong(223)));
+        b[6..8].copy_from_slice(&245u16.to_le_bytes());
+        assert_eq!(decode(&b), Err(BlobError::PayloadTooLong(245)));
 
         let mut b = good.clone();
         b.push(0);
@@ -348,6 +454,10 @@ fn every_rejection_has_its_own_error() {
     b[4] = 2;
     reseal(&mut b);
     assert_eq!(decode(&b), Err(BlobError::Malformed));
+    let mut b = GOLDEN_V2.to_vec();
+    b[4] = 3;
+    reseal(&mut b);
+    assert_eq!(decode(&b), Err(BlobError::Malformed));
     // An option tag other than 0 or 1 (max_speed's).
     let mut b = GOLDEN_V2.to_vec();
     b[8 + 78 + 4] = 2;
@@ -355,7 +465,7 @@ fn every_rejection_has_its_own_error() {
     assert_eq!(decode(&b), Err(BlobError::Malformed));
 
     // Encoding refuses invalid records, so build the blob by hand.
-    let with = |r: GainRecord| decode(&sealed(2, &postcard::to_allocvec(&r).unwrap()));
+    let with = |r: GainRecord| decode(&sealed(3, &postcard::to_allocvec(&r).unwrap()));
     assert_eq!(with(GainRecord { dimension: 4, ..record() }), Err(BlobError::Dimension(4)));
     assert_eq!(with(GainRecord { agents: 0, ..record() }), Err(BlobError::NoAgents));
     assert_eq!(with(GainRecord { agents: u32::MAX, ..record() }), Err(BlobError::TooManyAgents(u32::MAX)));
@@ -436,13 +546,46 @@ fn every_rejection_has_its_own_error() {
     );
     // A negative clearance (a robot inside an obstacle) is a finding, not a defect.
     assert!(cert(Certificate { worst_clearance: Some(-2.0), trials_with_obstacle_entries: 1, ..c }).is_ok());
+
+    // The safety filter and the trial conditions.
+    let safety =
+        |s: SafetySettings, robot: RobotModel| with(GainRecord { safety: Some(s), robot, ..filtered() });
+    let d = SafetySettings::DEFAULT;
+    assert_eq!(safety(d, RobotModel::PAPER), Err(BlobError::Safety(SafetyError::NoAccelLimit)));
+    assert_eq!(
+        safety(SafetySettings { margin: -1.0, ..d }, GROUND),
+        Err(BlobError::Safety(SafetyError::Margin))
+    );
+    assert_eq!(
+        safety(SafetySettings { gamma: 0.0, ..d }, GROUND),
+        Err(BlobError::Safety(SafetyError::Gamma))
+    );
+    let conditions = |c: TrialConditions| with(GainRecord { conditions: Some(c), ..filtered() });
+    assert_eq!(
+        conditions(TrialConditions { dt: f32::NAN, ..CONDITIONS }),
+        Err(BlobError::Conditions(ConditionsError::Dt))
+    );
+    assert_eq!(
+        conditions(TrialConditions { update: UpdateRule::Symplectic(0), ..CONDITIONS }),
+        Err(BlobError::Conditions(ConditionsError::Substeps(0)))
+    );
+    assert_eq!(
+        with(GainRecord { certificate: None, ..filtered() }),
+        Err(BlobError::ConditionsWithoutCertificate)
+    );
+    // An enum variant index past the last (the start rule's, the payload's last byte).
+    let mut b = blob(&filtered());
+    let last = b.len() - 5;
+    b[last] = 2;
+    reseal(&mut b);
+    assert_eq!(decode(&b), Err(BlobError::Malformed));
 }
 
 #[test]
 fn errors_name_the_versions_read() {
     assert_eq!(
         BlobError::UnsupportedVersion(7).to_string(),
-        "gain blob format version 7 is not supported (this firmware reads versions 1 to 2)"
+        "gain blob format version 7 is not supported (this firmware reads versions 1 to 3)"
     );
     assert_eq!(
         BlobError::Certificate(CertificateError::NoTrials).to_string(),
@@ -465,10 +608,10 @@ fn encoding_refuses_invalid_records_and_small_buffers() {
     );
     let mut small = [0u8; 40];
     assert_eq!(encode(&record(), &mut small), Err(EncodeError::BufferTooSmall { needed: MAX_BLOB_LEN }));
-    // Room for the version-2 blob of `record()` and not a byte more: it fits.
-    let mut exact = [0u8; 98];
-    assert_eq!(encode(&record(), &mut exact), Ok(98));
-    assert_eq!(exact, GOLDEN_V2);
-    let mut short = [0u8; 97];
+    // Room for the version-3 blob of `record()` and not a byte more: it fits.
+    let mut exact = [0u8; 100];
+    assert_eq!(encode(&record(), &mut exact), Ok(100));
+    assert_eq!(exact[..], golden_v3()[..]);
+    let mut short = [0u8; 99];
     assert_eq!(encode(&record(), &mut short), Err(EncodeError::BufferTooSmall { needed: MAX_BLOB_LEN }));
 }

@@ -1,8 +1,9 @@
 //! Fuzzes the firmware's gain-blob decoder: any input is either refused with
-//! an error or decodes to a record whose re-encoding (always version 2)
-//! decodes to the same record, verification and robot, and encodes to the
-//! same bytes again. A version-1 input reads as the paper's robot without a
-//! certificate.
+//! an error or decodes to a record whose re-encoding (always the newest
+//! version) decodes to the same record, verification and robot, and
+//! encodes to the same bytes again. A version-1 input reads as the paper's
+//! robot without a certificate; version-1 and version-2 inputs as running
+//! no safety filter and naming no trial conditions.
 #![no_main]
 
 use flocktune_firmware::blob::{decode, encode, MAX_BLOB_LEN, MIN_VERSION, VERSION};
@@ -22,6 +23,12 @@ fuzz_target!(|data: &[u8]| {
             assert_eq!(valid.record().robot, RobotModel::PAPER);
             assert!(valid.record().certificate.is_none());
         }
+        if valid.version() < 3 {
+            assert!(valid.record().safety.is_none() && valid.record().conditions.is_none());
+        }
+        // Conditions come only with a certificate; a filter only for a robot with an acceleration limit.
+        assert!(valid.record().conditions.is_none() || valid.record().certificate.is_some());
+        assert_eq!(valid.safety_filter().is_some(), valid.record().safety.is_some());
         assert_eq!(*valid.robot().get(), valid.record().robot);
         let mut slot = [0u8; MAX_BLOB_LEN];
         let len = encode(valid.record(), &mut slot).expect("a decoded record encodes");

@@ -232,8 +232,6 @@ fn certification_refuses_what_would_certify_nothing_and_writes_nothing() {
         (&b, vec!["--scenario", &fast, "--trials", "3"], "3 of 3 trials diverged"),
         (&b, vec!["--robot-radius", "0", "--trials", "3"], "radius 0 never comes into contact"),
         (&b, vec!["--steps", "5"], "the trials would run 5 steps, the scenario 400"),
-        (&b, vec!["--dt", "0.00001"], "differs from the scenario's"),
-        (&b, vec!["--integrator", "symplectic"], "the paper's update"),
         (&b, vec!["--target-term", "bounded"], "linear target term"),
         (&b, vec!["--scenario", &named], "named `paper-free` like the built-in one but differs"),
         (&one, vec![], "no pair to keep apart"),
@@ -247,6 +245,34 @@ fn certification_refuses_what_would_certify_nothing_and_writes_nothing() {
         assert!(!r.status.success() && err.contains(needle), "{args:?}: {err}");
         assert_eq!(std::fs::read(&o).unwrap(), b"older", "{args:?} wrote the blob");
     }
+    // Another dt, update rule or start rule is recorded, not refused.
+    let r = flocktune(&[
+        "verify",
+        "--certify",
+        &b,
+        "-o",
+        &o,
+        "--trials",
+        "3",
+        "--dt",
+        "0.01",
+        "--integrator",
+        "symplectic",
+        "--substeps",
+        "4",
+        "--start",
+        "apart",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let json: serde_json::Value =
+        serde_json::from_slice(&flocktune(&["inspect", &o, "--json"]).stdout).unwrap();
+    assert_eq!(json["format_version"], 3);
+    assert_eq!(
+        json["conditions"],
+        serde_json::json!({"dt": f64::from(0.01f32), "update": {"symplectic": 4}, "target": "linear", "start": "apart"})
+    );
+    assert!(json["safety"].is_null());
+    std::fs::write(&o, "older").unwrap();
     // An output that cannot be written is refused before the trials, and no folder is written.
     let folder = dir.join("v");
     let r = flocktune(&[

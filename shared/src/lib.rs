@@ -10,10 +10,12 @@
 //!   validated once into [`ValidGains`]; the paper's Table I is [`TABLE_I`];
 //! - [`GainRecord`]: tuned gains with what they were tuned for (the
 //!   robot among it) and how they were verified, the payload of a gain
-//!   blob ([`record::GainRecordV1`] for the older version-1 blobs);
+//!   blob ([`record::GainRecordV2`] and [`record::GainRecordV1`] for the
+//!   older version-2 and version-1 blobs);
 //! - [`robot`]: the robot's body and actuator limits ([`RobotModel`]) and
 //!   its sensing noise, delay and loss ([`Disturbance`]);
 //! - [`certificate`]: what a Monte-Carlo verification of a gain set found;
+//! - [`conditions`]: how a verification's trials were simulated;
 //! - [`frame`]: the hardware-in-the-loop sense and control frames;
 //! - [`scenario`]: the description of an experiment (target path,
 //!   obstacles, spawn box, flock size).
@@ -21,6 +23,7 @@
 #![deny(missing_docs)]
 
 pub mod certificate;
+pub mod conditions;
 pub mod frame;
 pub mod gains;
 pub mod params;

@@ -1,21 +1,25 @@
 //! The tuned-gains record that a gain blob carries (see `docs/wire-format.md`).
 //!
-//! A version-2 blob carries a [`GainRecord`]; a version-1 blob carries the
-//! older [`GainRecordV1`], read as a [`GainRecord`] for the paper's robot
-//! without a certificate. A version-2 payload starts with exactly the
-//! bytes of the version-1 one.
+//! A version-3 blob carries a [`GainRecord`]; version-2 and version-1
+//! blobs carry the older [`GainRecordV2`] and [`GainRecordV1`], read as a
+//! [`GainRecord`] (a version-1 one for the paper's robot without a
+//! certificate; neither runs the safety filter, and a version-2
+//! certificate's trials ran under the defaults its certification
+//! required). Each version's payload starts with exactly the bytes of the
+//! version before it.
 
 use heapless::String;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
 use crate::certificate::Certificate;
-use crate::robot::RobotModel;
+use crate::conditions::TrialConditions;
+use crate::robot::{RobotModel, SafetySettings};
 use crate::scenario::MAX_NAME_LEN;
 use crate::{FlockParams, Gains};
 
 /// What the optimiser found for one flock, as flashed onto its robots
-/// (the payload of a version-2 gain blob).
+/// (the payload of a version-3 gain blob).
 ///
 /// Serialised with postcard inside a gain blob, whose header adds a magic,
 /// a format version, the payload length and a CRC-32.
@@ -42,6 +46,55 @@ pub struct GainRecord {
     /// What a Monte-Carlo verification of the gains on `robot` found, or
     /// none: the gains are unverified (always so in a version-1 blob).
     pub certificate: Option<Certificate>,
+    /// The safety filter the robots run with these gains, or none.
+    pub safety: Option<SafetySettings>,
+    /// How the certificate's trials were simulated; none where the
+    /// certificate is, or comes from a version-2 blob: the scenario's dt,
+    /// the paper's update, the linear target term and uniform starts.
+    pub conditions: Option<TrialConditions>,
+}
+
+/// The payload of a version-2 gain blob: a [`GainRecord`] without the
+/// safety filter and the trial conditions, field for field in the same order.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct GainRecordV2 {
+    /// Dimension m the gains were tuned in (2 or 3).
+    pub dimension: u8,
+    /// Flock size n the gains were tuned for.
+    pub agents: u32,
+    /// The flocking parameters the gains go with.
+    pub params: FlockParams,
+    /// The six gains.
+    pub gains: Gains,
+    /// Name of the scenario they were tuned on.
+    pub scenario: String<MAX_NAME_LEN>,
+    /// The fitness F (equation 7) they reached.
+    pub fitness: f32,
+    /// The optimiser's seed.
+    pub seed: u64,
+    /// The robot the gains were tuned for.
+    pub robot: RobotModel,
+    /// What a verification found, or none.
+    pub certificate: Option<Certificate>,
+}
+
+impl From<GainRecordV2> for GainRecord {
+    /// The version-2 record as a current one: no safety filter, the default trial conditions.
+    fn from(v2: GainRecordV2) -> Self {
+        Self {
+            dimension: v2.dimension,
+            agents: v2.agents,
+            params: v2.params,
+            gains: v2.gains,
+            scenario: v2.scenario,
+            fitness: v2.fitness,
+            seed: v2.seed,
+            robot: v2.robot,
+            certificate: v2.certificate,
+            safety: None,
+            conditions: None,
+        }
+    }
 }
 
 /// The payload of a version-1 gain blob: a [`GainRecord`] without its
@@ -77,6 +130,8 @@ impl From<GainRecordV1> for GainRecord {
             seed: v1.seed,
             robot: RobotModel::PAPER,
             certificate: None,
+            safety: None,
+            conditions: None,
         }
     }
 }
@@ -105,14 +160,43 @@ mod tests {
         let a = postcard::to_allocvec(&old).unwrap();
         let b = postcard::to_allocvec(&new).unwrap();
         assert_eq!(b[..a.len()], a[..]);
-        // The paper's robot (7 bytes) and no certificate (1 byte).
-        assert_eq!(b[a.len()..], [0, 0, 0, 0x3f, 0, 0, 0, 0]);
+        // The paper's robot (7 bytes) and no certificate (1 byte), then
+        // version 3's absent filter and conditions (1 byte each).
+        assert_eq!(b[a.len()..], [0, 0, 0, 0x3f, 0, 0, 0, 0, 0, 0]);
+    }
+
+    #[test]
+    fn a_version_3_payload_extends_the_version_2_one() {
+        let old = GainRecordV2 {
+            dimension: 2,
+            agents: 45,
+            params: FlockParams::PAPER,
+            gains: Gains::paper(45).unwrap(),
+            scenario: String::try_from("paper-free").unwrap(),
+            fitness: 0.25,
+            seed: 1,
+            robot: RobotModel::PAPER,
+            certificate: None,
+        };
+        let new = GainRecord::from(old.clone());
+        assert_eq!((new.safety, new.conditions), (None, None));
+        let a = postcard::to_allocvec(&old).unwrap();
+        let b = postcard::to_allocvec(&new).unwrap();
+        assert_eq!(b[..a.len()], a[..]);
+        // No filter, no conditions: one byte each.
+        assert_eq!(b[a.len()..], [0, 0]);
     }
 
     #[test]
     fn the_largest_payloads() {
         assert_eq!(GainRecordV1::POSTCARD_MAX_SIZE, 113);
         assert_eq!(Certificate::POSTCARD_MAX_SIZE, 89);
-        assert_eq!(GainRecord::POSTCARD_MAX_SIZE, 113 + RobotModel::POSTCARD_MAX_SIZE + 1 + 89);
+        assert_eq!(GainRecordV2::POSTCARD_MAX_SIZE, 113 + RobotModel::POSTCARD_MAX_SIZE + 1 + 89);
+        // dt (4), the update rule (1 + 5), the target term (1), the start rule (1).
+        assert_eq!(TrialConditions::POSTCARD_MAX_SIZE, 12);
+        assert_eq!(
+            GainRecord::POSTCARD_MAX_SIZE,
+            GainRecordV2::POSTCARD_MAX_SIZE + 1 + SafetySettings::POSTCARD_MAX_SIZE + 1 + 12
+        );
     }
 }

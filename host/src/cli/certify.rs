@@ -5,14 +5,16 @@ use anyhow::{bail, Context, Result};
 use flocktune::files::write_atomic;
 use flocktune::sim::RunSpec;
 use flocktune_firmware::blob::ValidBlob;
+use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
 use std::path::Path;
 
 /// Checks, before the trials run, that verifying `spec` can certify the
 /// blob `valid` (read from `path`) and that `output` can be written: the blob's flock size
 /// and dimension; a flock of two or more robots with a body; the
-/// scenario's whole run at its own dt, with the paper's update and the
-/// linear target term the image runs (what the certificate does not record
-/// must be the scenario's); a file `name`d like a built-in scenario must be it.
+/// scenario's whole run with the linear target term the image runs; a
+/// file `name`d like a built-in scenario must be it (but for how starts are
+/// drawn). The blob records dt, the update rule, the start rule and the
+/// safety filter beside the certificate.
 pub(crate) fn check_certifiable(path: &Path, valid: &ValidBlob, spec: &RunSpec, output: &Path) -> Result<()> {
     let (agents, dimension) = (valid.record().agents, valid.record().dimension);
     let scenario = &spec.scenario;
@@ -37,17 +39,6 @@ pub(crate) fn check_certifiable(path: &Path, valid: &ValidBlob, spec: &RunSpec, 
             spec.steps, scenario.steps
         ))?;
     }
-    if spec.dt != scenario.dt {
-        refuse(&format!(
-            "dt {} differs from the scenario's {} (the certificate names the scenario, not dt)",
-            spec.dt, scenario.dt
-        ))?;
-    }
-    if spec.integrator != flocktune::sim::Integrator::Paper {
-        refuse(
-            "certificates are made with the paper's update (the certificate does not record the integrator)",
-        )?;
-    }
     if spec.target_term != flocktune_firmware::TargetTerm::Linear {
         refuse("the firmware image runs the linear target term")?;
     }
@@ -55,6 +46,8 @@ pub(crate) fn check_certifiable(path: &Path, valid: &ValidBlob, spec: &RunSpec, 
         let mut own = scenario.clone();
         own.robot = None;
         own.disturbance = builtin.disturbance;
+        // The start rule is recorded with the certificate.
+        own.spawn.apart = builtin.spawn.apart;
         if own != builtin {
             refuse(&format!(
                 "the scenario is named `{}` like the built-in one but differs from it",
@@ -67,6 +60,22 @@ pub(crate) fn check_certifiable(path: &Path, valid: &ValidBlob, spec: &RunSpec, 
         bail!("cannot write {}: its folder does not exist or it is a folder", output.display());
     }
     Ok(())
+}
+
+/// How `spec`'s trials were simulated, as a blob records it.
+fn conditions(spec: &RunSpec) -> TrialConditions {
+    TrialConditions {
+        dt: spec.dt as f32,
+        update: match spec.integrator {
+            flocktune::sim::Integrator::Paper => UpdateRule::Paper,
+            flocktune::sim::Integrator::Symplectic { substeps } => UpdateRule::Symplectic(substeps),
+        },
+        target: match spec.target_term {
+            flocktune_firmware::TargetTerm::Linear => TargetPull::Linear,
+            flocktune_firmware::TargetTerm::Bounded => TargetPull::Bounded,
+        },
+        start: if spec.scenario.spawn.apart { StartRule::Apart } else { StartRule::Uniform },
+    }
 }
 
 /// Writes the blob `valid` (read from `path`) with `verified`'s
@@ -102,6 +111,8 @@ pub(crate) fn certify(
     );
     let safe = certificate.is_safe();
     record.certificate = Some(certificate);
+    record.safety = spec.safety;
+    record.conditions = Some(conditions(spec));
     let blob = super::gains::encode(&record)?;
     write_atomic(output, &blob).with_context(|| format!("cannot write {}", output.display()))?;
     eprintln!(

@@ -71,11 +71,22 @@ pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
         limit(robot.actuator_lag),
         if *robot == RobotModel::PAPER { " (the paper's)" } else { "" }
     );
+    match r.safety {
+        Some(f) => println!("safety filter  on: margin {}  gamma {}", f.margin, f.gamma),
+        None => println!("safety filter  off"),
+    }
     let Some(c) = verification.certificate() else {
         let why = if valid.version() == 1 { " (a version-1 blob carries none)" } else { "" };
         println!("verification   unverified: no certificate{why}");
         return Ok(());
     };
+    print_certificate(&valid, c);
+    Ok(())
+}
+
+/// The certificate of `valid`, line by line.
+fn print_certificate(valid: &ValidBlob, c: &flocktune_shared::Certificate) {
+    let (r, verification) = (valid.record(), valid.verification());
     match verification {
         Verification::Certified(_) => {
             println!("verification   certified: no contact and no obstacle entry in any trial")
@@ -86,6 +97,13 @@ pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
         "certificate    {} trials of {} steps on scenario `{}`, seed {}",
         c.trials, c.steps, c.scenario, c.seed
     );
+    match &r.conditions {
+        Some(t) => println!("conditions     {}", conditions(t)),
+        None => println!(
+            "conditions     the scenario's dt, the paper's update, linear target term, uniform starts{}",
+            if valid.version() < 3 { " (a version-2 certificate's)" } else { "" }
+        ),
+    }
     let d = &c.disturbance;
     println!(
         "disturbance    position-noise {}  velocity-noise {}  delay {}  loss {}",
@@ -104,7 +122,27 @@ pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
         }
         None => println!("worst          separation {} (no obstacles)", separation(c.worst_separation)),
     }
-    Ok(())
+}
+
+/// Trial conditions in words.
+fn conditions(t: &flocktune_shared::conditions::TrialConditions) -> String {
+    use flocktune_shared::conditions::{StartRule, TargetPull, UpdateRule};
+    format!(
+        "dt {}, {}, {} target term, {}",
+        t.dt,
+        match t.update {
+            UpdateRule::Paper => "the paper's update".to_owned(),
+            UpdateRule::Symplectic(n) => format!("symplectic update in {n} sub-steps"),
+        },
+        match t.target {
+            TargetPull::Linear => "linear",
+            TargetPull::Bounded => "bounded",
+        },
+        match t.start {
+            StartRule::Uniform => "uniform starts (bodies may start in contact)",
+            StartRule::Apart => "starts with bodies apart",
+        }
+    )
 }
 
 /// `flocktune pack`: a TOML twin to a blob.

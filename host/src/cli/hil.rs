@@ -107,6 +107,8 @@ fn flashed_image(image: &Path, spec: &RunSpec, dir: &Path) -> Result<PathBuf> {
         seed: spec.seed,
         robot: *spec.robot.get(),
         certificate: None,
+        safety: None,
+        conditions: None,
     };
     let elf = read_bounded(image, MAX_IMAGE_BYTES)?;
     let (elf, _) = flocktune::image::with_blob(elf, &encode(&record)?)

@@ -148,6 +148,9 @@ pub enum FlashRefusal {
         /// Trials the policy asks for ([`FlashPolicy::min_trials`]).
         required: u32,
     },
+    /// The blob asks its robots to run the safety filter, which the
+    /// firmware image does not run yet: its certificate would not hold.
+    SafetyFilterNotInImage,
     /// The blob was made for a robot model other than the one being flashed.
     RobotMismatch {
         /// The field that differs.
@@ -181,6 +184,10 @@ impl fmt::Display for FlashRefusal {
                 f,
                 "weak evidence: the certificate rests on {trials} trials, fewer than the {required} required (--min-trials)"
             ),
+            Self::SafetyFilterNotInImage => f.write_str(
+                "the gains were verified with the on-board safety filter, which this firmware image does not \
+                 run: without it the certificate does not hold",
+            ),
             Self::RobotMismatch { field, blob, robot } => {
                 let value = |v: Option<f32>| v.map_or_else(|| "none".to_owned(), |v| v.to_string());
                 write!(
@@ -198,8 +205,9 @@ impl fmt::Display for FlashRefusal {
 impl std::error::Error for FlashRefusal {}
 
 /// Every reason the policy refuses `blob` for `robot`: its verification
-/// first (unverified or unsafe), then each field of the robot model that
-/// differs from the blob's, in the model's order. Empty: the blob fits.
+/// first (unverified or unsafe), then a safety filter the image does not
+/// run, then each field of the robot model that differs from the blob's,
+/// in the model's order. Empty: the blob fits.
 pub fn refusals(blob: &ValidBlob, robot: ValidRobot) -> Vec<FlashRefusal> {
     let mut out = Vec::new();
     match blob.verification() {
@@ -210,6 +218,9 @@ pub fn refusals(blob: &ValidBlob, robot: ValidRobot) -> Vec<FlashRefusal> {
             trials_with_contacts: c.trials_with_contacts,
             trials_with_obstacle_entries: c.trials_with_obstacle_entries,
         }),
+    }
+    if blob.record().safety.is_some() {
+        out.push(FlashRefusal::SafetyFilterNotInImage);
     }
     let (made_for, flashed) = (blob.robot(), robot);
     let (a, b) = (made_for.get(), flashed.get());
@@ -243,9 +254,11 @@ pub fn refusals(blob: &ValidBlob, robot: ValidRobot) -> Vec<FlashRefusal> {
 ///     seed: 1,
 ///     robot: RobotModel::PAPER,
 ///     certificate: None,
+///     safety: None,
+///     conditions: None,
 /// })
 /// .unwrap();
-/// assert_eq!(check_fit(&blob, ValidRobot::PAPER), Err(FlashRefusal::Unverified { version: 2 }));
+/// assert_eq!(check_fit(&blob, ValidRobot::PAPER), Err(FlashRefusal::Unverified { version: 3 }));
 /// ```
 pub fn check_fit(blob: &ValidBlob, robot: ValidRobot) -> Result<(), FlashRefusal> {
     refusals(blob, robot).into_iter().next().map_or(Ok(()), Err)
@@ -381,6 +394,8 @@ mod tests {
             seed: 1,
             robot,
             certificate,
+            safety: None,
+            conditions: None,
         })
         .unwrap()
     }
@@ -435,7 +450,12 @@ mod tests {
         assert_eq!(lenient.apply(&few, ValidRobot::PAPER).unwrap(), []);
 
         let unverified = blob(lagging, None);
-        assert_eq!(refusals(&unverified, robot), [FlashRefusal::Unverified { version: 2 }]);
+        assert_eq!(refusals(&unverified, robot), [FlashRefusal::Unverified { version: 3 }]);
+        // Gains verified with the safety filter need an image that runs it.
+        let mut record = blob(lagging, Some(certificate(0, 0))).record().clone();
+        record.safety = Some(flocktune_shared::SafetySettings::DEFAULT);
+        let filtered = ValidBlob::from_record(record).unwrap();
+        assert_eq!(refusals(&filtered, robot), [FlashRefusal::SafetyFilterNotInImage]);
         assert_eq!(
             refusals(&unverified, ValidRobot::PAPER)[1..],
             [

@@ -7,9 +7,11 @@ use super::InputError;
 use crate::files::read_bounded;
 use crate::limits::{MAX_GAINS_BYTES, MAX_NAME_LEN};
 use flocktune_firmware::blob::{self, BlobError, ValidBlob};
+use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
 use flocktune_shared::robot::ValidRobot;
 use flocktune_shared::{
-    Certificate, FlockParams, GainRecord, Gains, GainsError, RobotModel, ValidGains, ValidParams,
+    Certificate, FlockParams, GainRecord, Gains, GainsError, RobotModel, SafetySettings, ValidGains,
+    ValidParams,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -76,6 +78,13 @@ pub struct GainTwin {
     /// What verifying the gains found (omitted: unverified).
     #[serde(default)]
     pub certificate: Option<Certificate>,
+    /// The safety filter the robots run (omitted: none; format 3 only).
+    #[serde(default)]
+    pub safety: Option<SafetySettings>,
+    /// How the certificate's trials were simulated (omitted: the defaults;
+    /// format 3 only).
+    #[serde(default)]
+    pub conditions: Option<TrialConditions>,
 }
 
 fn current_version() -> u16 {
@@ -101,6 +110,9 @@ pub enum GainsFileError {
     /// A twin of format version 1 with a `[robot]` or `[certificate]`
     /// table (named), which a version-1 blob cannot carry.
     NotInVersion1(&'static str),
+    /// A twin of format version 2 with a `[safety]` or `[conditions]`
+    /// table (named), which a version-2 blob cannot carry.
+    NotInVersion2(&'static str),
     /// Malformed TOML, or not the structure of its format (the parser's
     /// message, with line and column). A file with a `[gains]` table is
     /// read as a twin, any other as the six gains.
@@ -120,6 +132,9 @@ impl fmt::Display for GainsFileError {
             }
             Self::NotInVersion1(table) => {
                 write!(f, "format_version 1 has no [{table}] table; write format_version = {}", blob::VERSION)
+            }
+            Self::NotInVersion2(table) => {
+                write!(f, "format_version 2 has no [{table}] table; write format_version = {}", blob::VERSION)
             }
             Self::Toml(e) => write!(f, "malformed: {}", e.trim_end()),
             Self::Invalid(e) => write!(f, "invalid gains: {e}"),
@@ -143,19 +158,24 @@ impl GainTwin {
             params: record.params,
             robot: record.robot,
             certificate: record.certificate.clone(),
+            safety: record.safety,
+            conditions: record.conditions,
         }
     }
 
     /// The record the twin describes, checked as a blob's contents are
     /// ([`ValidBlob::from_record`]). A twin of format version 1 (without
     /// `[robot]` and `[certificate]`) is read as version 1 blobs are: the
-    /// paper's robot, unverified.
+    /// paper's robot, unverified; one of version 2 (without `[safety]` and
+    /// `[conditions]`) as version 2 blobs are.
     pub fn record(&self) -> Result<ValidBlob, GainsFileError> {
         match self.format_version {
             blob::VERSION => {}
             1 if self.robot != RobotModel::PAPER => return Err(GainsFileError::NotInVersion1("robot")),
             1 if self.certificate.is_some() => return Err(GainsFileError::NotInVersion1("certificate")),
-            1 => {}
+            1 | 2 if self.safety.is_some() => return Err(GainsFileError::NotInVersion2("safety")),
+            1 | 2 if self.conditions.is_some() => return Err(GainsFileError::NotInVersion2("conditions")),
+            1 | 2 => {}
             v => return Err(GainsFileError::Twin(BlobError::UnsupportedVersion(v))),
         }
         let scenario = heapless::String::try_from(self.scenario.as_str())
@@ -170,6 +190,8 @@ impl GainTwin {
             seed: self.seed,
             robot: self.robot,
             certificate: self.certificate.clone(),
+            safety: self.safety,
+            conditions: self.conditions,
         })
         .map_err(GainsFileError::Twin)
     }
@@ -239,6 +261,34 @@ impl GainTwin {
             s += &format!(
                 "\n[certificate.disturbance]\nposition-noise = {:?}\nvelocity-noise = {:?}\ndelay = {}\nloss = {:?}\n",
                 d.position_noise, d.velocity_noise, d.delay, d.loss
+            );
+        }
+        s += &self.filter_toml();
+        s
+    }
+
+    /// The `[safety]` and `[conditions]` tables, where the record has them.
+    fn filter_toml(&self) -> String {
+        let mut s = String::new();
+        if let Some(f) = &self.safety {
+            s += &format!("\n[safety]\nmargin = {:?}\ngamma = {:?}\n", f.margin, f.gamma);
+        }
+        if let Some(c) = &self.conditions {
+            let update = match c.update {
+                UpdateRule::Paper => "\"paper\"".to_owned(),
+                UpdateRule::Symplectic(n) => format!("{{ symplectic = {n} }}"),
+            };
+            let target = match c.target {
+                TargetPull::Linear => "linear",
+                TargetPull::Bounded => "bounded",
+            };
+            let start = match c.start {
+                StartRule::Uniform => "uniform",
+                StartRule::Apart => "apart",
+            };
+            s += &format!(
+                "\n[conditions]\ndt = {:?}\nupdate = {update}\ntarget = \"{target}\"\nstart = \"{start}\"\n",
+                c.dt
             );
         }
         s
@@ -330,6 +380,8 @@ mod tests {
             seed: 1,
             robot: RobotModel::PAPER,
             certificate: None,
+            safety: None,
+            conditions: None,
         }
     }
 
@@ -416,13 +468,40 @@ mod tests {
         let missing = cert.replace("steps = 400\n", "");
         assert!(matches!(parse_twin(&missing), Err(GainsFileError::Toml(m)) if m.contains("steps")));
         // A version-1 twin reads as a version-1 blob does, and cannot have the new tables.
-        let v1 = plain.replace("format_version = 2", "format_version = 1");
+        let v1 = plain.replace("format_version = 3", "format_version = 1");
         assert_eq!(parse_twin(&v1).map(|v| v.record().clone()), Ok(record()));
-        let v1_cert = cert.replace("format_version = 2", "format_version = 1");
+        let v1_cert = cert.replace("format_version = 3", "format_version = 1");
         assert_eq!(parse_twin(&v1_cert), Err(GainsFileError::NotInVersion1("certificate")));
         let v1_robot = format!("{v1}\n[robot]\nradius = 1.0\n");
         assert_eq!(parse_twin(&v1_robot), Err(GainsFileError::NotInVersion1("robot")));
-        let v3 = plain.replace("format_version = 2", "format_version = 3");
-        assert_eq!(parse_twin(&v3), Err(GainsFileError::Twin(BlobError::UnsupportedVersion(3))));
+        // Likewise a version-2 twin, without [safety] and [conditions].
+        let v2_cert = cert.replace("format_version = 3", "format_version = 2");
+        assert_eq!(
+            parse_twin(&v2_cert).map(|v| v.record().clone()),
+            parse_twin(&cert).map(|v| v.record().clone())
+        );
+        let filtered = GainRecord {
+            robot: RobotModel { max_accel: Some(100.0), ..RobotModel::PAPER },
+            certificate: Some(Certificate {
+                worst_clearance: None,
+                trials_with_obstacle_entries: 0,
+                ..certificate()
+            }),
+            safety: Some(SafetySettings::DEFAULT),
+            conditions: Some(TrialConditions {
+                dt: 0.01,
+                update: UpdateRule::Symplectic(10),
+                target: TargetPull::Linear,
+                start: StartRule::Apart,
+            }),
+            ..record()
+        };
+        let text = GainTwin::of(&filtered).to_toml("x.blob");
+        assert!(text.contains("[conditions]\ndt = 0.01\nupdate = { symplectic = 10 }\n"), "{text}");
+        assert_eq!(parse_twin(&text).map(|v| v.record().clone()), Ok(filtered));
+        let v2_safety = text.replace("format_version = 3", "format_version = 2");
+        assert_eq!(parse_twin(&v2_safety), Err(GainsFileError::NotInVersion2("safety")));
+        let v4 = plain.replace("format_version = 3", "format_version = 4");
+        assert_eq!(parse_twin(&v4), Err(GainsFileError::Twin(BlobError::UnsupportedVersion(4))));
     }
 }

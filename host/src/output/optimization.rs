@@ -224,6 +224,8 @@ pub fn gain_record(settings: &Settings<'_>, r: &SizeOutcome) -> GainRecord {
         seed: settings.seed,
         robot: *r.problem.template.robot.get(),
         certificate: None,
+        safety: r.problem.template.safety,
+        conditions: None,
     }
 }
 

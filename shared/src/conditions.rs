@@ -1,0 +1,109 @@
+//! How the trials of a verification were simulated, beyond the scenario,
+//! the robot and the disturbances: the controller period, the update rule,
+//! the target term and how starts were drawn. Carried, with the
+//! certificate, in a version-3 gain blob.
+
+use core::fmt;
+use postcard::experimental::max_size::MaxSize;
+use serde::{Deserialize, Serialize};
+
+use crate::scenario::MAX_DT;
+
+/// The most physics sub-steps per controller period a blob may name.
+pub const MAX_SUBSTEPS: u32 = 10_000;
+
+/// How the simulator advanced the robots over one controller period.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[serde(rename_all = "kebab-case")]
+pub enum UpdateRule {
+    /// The paper's update (rule U1 of `docs/equations.md`).
+    Paper,
+    /// u held over the period, in this many semi-implicit Euler sub-steps (rule U2).
+    Symplectic(u32),
+}
+
+/// Which target term the control law used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetPull {
+    /// The paper's linear term, equation (4).
+    Linear,
+    /// Olfati-Saber's bounded pull.
+    Bounded,
+}
+
+/// How random starts were drawn (rule U3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StartRule {
+    /// Uniform in the spawn box: bodies may start in contact (the paper's).
+    Uniform,
+    /// Uniform with no two bodies closer than twice the robot radius.
+    Apart,
+}
+
+/// The conditions of a verification's trials.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct TrialConditions {
+    /// The controller period dt.
+    pub dt: f32,
+    /// The update rule.
+    pub update: UpdateRule,
+    /// The target term.
+    pub target: TargetPull,
+    /// How starts were drawn.
+    pub start: StartRule,
+}
+
+/// A [`TrialConditions`] defect.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ConditionsError {
+    /// dt is not a positive finite number of at most [`MAX_DT`].
+    Dt,
+    /// Symplectic sub-steps outside 1 to [`MAX_SUBSTEPS`].
+    Substeps(u32),
+}
+
+impl fmt::Display for ConditionsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Dt => write!(f, "trial conditions: dt must be positive, finite and at most {MAX_DT}"),
+            Self::Substeps(s) => {
+                write!(f, "trial conditions: {s} sub-steps; between 1 and {MAX_SUBSTEPS}")
+            }
+        }
+    }
+}
+
+impl core::error::Error for ConditionsError {}
+
+impl TrialConditions {
+    /// Checks dt and the sub-steps.
+    ///
+    /// ```
+    /// use flocktune_shared::conditions::*;
+    /// let c = TrialConditions {
+    ///     dt: 0.02,
+    ///     update: UpdateRule::Paper,
+    ///     target: TargetPull::Linear,
+    ///     start: StartRule::Apart,
+    /// };
+    /// assert_eq!(c.validate(), Ok(()));
+    /// assert_eq!(TrialConditions { dt: 0.0, ..c }.validate(), Err(ConditionsError::Dt));
+    /// let c = TrialConditions { update: UpdateRule::Symplectic(0), ..c };
+    /// assert_eq!(c.validate(), Err(ConditionsError::Substeps(0)));
+    /// ```
+    pub fn validate(&self) -> Result<(), ConditionsError> {
+        if !(self.dt.is_finite() && self.dt > 0.0 && f64::from(self.dt) <= MAX_DT) {
+            return Err(ConditionsError::Dt);
+        }
+        match self.update {
+            UpdateRule::Symplectic(s) if !(1..=MAX_SUBSTEPS).contains(&s) => {
+                Err(ConditionsError::Substeps(s))
+            }
+            _ => Ok(()),
+        }
+    }
+}
