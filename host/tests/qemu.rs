@@ -115,7 +115,7 @@ fn sealed(version: u16, payload: &[u8]) -> Vec<u8> {
 fn with_record(blob: &[u8], change: impl FnOnce(&mut flocktune_shared::GainRecord)) -> Vec<u8> {
     let mut record = flocktune_firmware::blob::decode(blob).unwrap().record().clone();
     change(&mut record);
-    sealed(2, &postcard::to_allocvec(&record).unwrap())
+    sealed(flocktune_firmware::blob::VERSION, &postcard::to_allocvec(&record).unwrap())
 }
 
 /// The image with `blob` written raw into its slot (no validation, so bad blobs get in too).
