@@ -293,7 +293,7 @@ fn gains_flashed_with_allow_unverified_boot_reporting_so() {
 }
 
 #[test]
-fn image_fits_its_memory_budget_and_has_no_allocator() {
+fn image_fits_its_memory_budget_and_has_no_allocator_nor_float_formatting() {
     let Some(image) = image() else { return };
     let budget: toml::Value = toml::from_str(
         &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware/image/budget.toml"))
@@ -318,6 +318,9 @@ fn image_fits_its_memory_budget_and_has_no_allocator() {
     for sym in file.symbols() {
         let name = object::ObjectSymbol::name(&sym).unwrap_or("");
         assert!(!name.contains("__rust_alloc") && !name.contains("__rg_alloc"), "allocator symbol {name}");
+        // Printing a float pulls in about 20 KiB of formatting code: the
+        // image's messages print integers only.
+        assert!(!name.contains("float_to_decimal") && !name.contains("flt2dec"), "float formatting {name}");
     }
 }
 

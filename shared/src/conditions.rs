@@ -66,10 +66,13 @@ pub enum ConditionsError {
     Substeps(u32),
 }
 
+/// [`MAX_DT`] as an integer: the firmware prints errors without float formatting.
+const MAX_DT_WHOLE: u32 = MAX_DT as u32;
+
 impl fmt::Display for ConditionsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Dt => write!(f, "trial conditions: dt must be positive, finite and at most {MAX_DT}"),
+            Self::Dt => write!(f, "trial conditions: dt must be positive, finite and at most {MAX_DT_WHOLE}"),
             Self::Substeps(s) => {
                 write!(f, "trial conditions: {s} sub-steps; between 1 and {MAX_SUBSTEPS}")
             }
