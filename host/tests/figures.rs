@@ -169,6 +169,7 @@ fn an_optimisation_folder_has_fitness_and_com_figures_per_size() {
     let o = out.to_str().unwrap();
     ok(&[
         "optimize",
+        "--paper",
         "--agents",
         "20,45",
         "--population",

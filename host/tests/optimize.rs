@@ -188,7 +188,15 @@ fn cmaes_refuses_rejection_and_the_gas_own_flags() {
     assert!(matches!(Search::new(Algorithm::Cmaes, &config, &problem), Err(GaError::CmaesRejects)));
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
-    let o = flocktune(&["optimize", "--algorithm", "cmaes", "--out", out.to_str().unwrap()]);
+    let o = flocktune(&[
+        "optimize",
+        "--algorithm",
+        "cmaes",
+        "--constraints",
+        "reject",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("--constraints rank"),
@@ -214,7 +222,7 @@ fn cmaes_refuses_rejection_and_the_gas_own_flags() {
         ("--bound", "c1a=5:2", "0 < LO < HI"),
         ("--bound", "c1a=200:300", "paper's ordering"),
     ] {
-        let o = flocktune(&["optimize", flag, value, "--out", out.to_str().unwrap()]);
+        let o = flocktune(&["optimize", "--paper", flag, value, "--out", out.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success() && err.contains(says), "{flag} {value}: {err}");
         assert!(!out.exists());
@@ -229,8 +237,19 @@ fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
-const SMALL: [&str; 10] =
-    ["optimize", "--agents", "20", "--steps", "80", "--theta2", "30", "--generations", "40", "--seed"];
+const SMALL: [&str; 11] = [
+    "optimize",
+    "--paper",
+    "--agents",
+    "20",
+    "--steps",
+    "80",
+    "--theta2",
+    "30",
+    "--generations",
+    "40",
+    "--seed",
+];
 
 fn small_args(out: &Path) -> Vec<String> {
     SMALL
@@ -294,7 +313,7 @@ fn a_killed_run_resumes_to_the_uninterrupted_result_from_every_kill_point() {
     let older = dir.path().join("older");
     let o = small_args(&older);
     let mut args: Vec<&str> = o.iter().map(String::as_str).collect();
-    args[8] = "2";
+    args[9] = "2";
     assert!(flocktune(&args).status.success());
     let killed = dir.path().join("killed");
     let checkpoint = dir.path().join(".killed.checkpoints/checkpoint-20.ftck");
@@ -351,10 +370,10 @@ fn copy_tree(from: &Path, to: &Path) {
 }
 
 #[test]
-fn the_default_run_improves_over_the_generations() {
+fn the_papers_run_improves_over_the_generations() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let run = flocktune(&["optimize", "--out", out.to_str().unwrap()]);
+    let run = flocktune(&["optimize", "--paper", "--out", out.to_str().unwrap()]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let history = String::from_utf8(read(&out.join("history.csv"))).unwrap();
     let rows: Vec<Vec<f64>> =
@@ -403,6 +422,33 @@ fn the_default_run_improves_over_the_generations() {
 }
 
 #[test]
+fn the_main_job_ships_certified_gains_that_flash_accepts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = flocktune(&["optimize", "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(err.contains("over 100 unseen trials") && err.contains("(certified)"), "{err}");
+    let bytes = read(&out.join("gains-45.blob"));
+    let valid = flocktune_firmware::blob::decode(&bytes).unwrap();
+    assert_eq!(valid.version(), 3);
+    let c = valid.verification().certificate().cloned().expect("certified");
+    assert_eq!((c.trials, c.trials_with_contacts, c.trials_with_obstacle_entries), (100, 0, 0));
+    assert!(c.worst_separation >= 1.0, "{}", c.worst_separation);
+    let conditions = valid.record().conditions.expect("trial conditions");
+    assert_eq!(conditions.start, flocktune_shared::conditions::StartRule::Apart);
+    // flash's policy lets it through for the robot it was made for.
+    let refused = flocktune::image::FlashPolicy::STRICT.apply(&valid, valid.robot());
+    assert_eq!(refused.map_err(|e| e.to_string()), Ok(vec![]));
+    // The report says what safety cost against Table I's gains on the same trials.
+    let report = String::from_utf8(read(&out.join("report.md"))).unwrap();
+    assert!(report.contains("### Verification: 100 trials the tuning never saw"), "{report}");
+    assert!(report.contains("What safety cost: F"), "{report}");
+    let table = String::from_utf8(read(&out.join("table.md"))).unwrap();
+    assert!(table.contains("| 45 | CMA-ES |") && table.contains("safety required"), "{table}");
+}
+
+#[test]
 fn bad_settings_fail_before_touching_the_output() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
@@ -410,21 +456,30 @@ fn bad_settings_fail_before_touching_the_output() {
     std::fs::write(out.join("table.md"), "precious").unwrap();
     let o = out.to_str().unwrap();
     for (args, message) in [
-        (vec!["optimize", "--keep", "3", "--out", o], "--keep must be even"),
-        (vec!["optimize", "--keep", "16", "--out", o], "below --population"),
-        (vec!["optimize", "--layouts", "0", "--out", o], "0 is not in 1..=1000"),
-        (vec!["optimize", "--theta1", "NaN", "--out", o], "--theta1 must be a positive finite number"),
-        (vec!["optimize", "--agents", "20,0", "--out", o], "0 is not in 1..=1000000"),
-        (vec!["optimize", "--threads", "0", "--out", o], "0 is not in 1..=1024"),
-        (vec!["optimize", "--agents", "20,20", "--out", o], "flock size 20 twice"),
-        (vec!["optimize", "--agents", "1", "--out", o], "a flock of 1 robot has no pairs"),
-        (vec!["optimize", "--population", "1000000000", "--out", o], "1000000000 is not in 3..=10000"),
-        (vec!["optimize", "--layouts", "1000000000", "--out", o], "1000000000 is not in 1..=1000"),
-        (vec!["optimize", "--steps", "4294967295", "--out", o], "4294967295 is not in 1..=1000000"),
-        (vec!["optimize", "--agents", "100000000", "--out", o], "100000000 is not in 1..=1000000"),
-        (vec!["optimize", "--generations", "-5", "--out", o], "-5 is not in 0..=100000"),
-        (vec!["optimize", "--scenario", "nope", "--out", o], "unknown scenario"),
-        (vec!["optimize", "--dt", "-1", "--out", o], "dt must be a positive finite number"),
+        (vec!["optimize", "--paper", "--keep", "3", "--out", o], "--keep must be even"),
+        (vec!["optimize", "--paper", "--keep", "16", "--out", o], "below --population"),
+        (vec!["optimize", "--paper", "--layouts", "0", "--out", o], "0 is not in 1..=1000"),
+        (
+            vec!["optimize", "--paper", "--theta1", "NaN", "--out", o],
+            "--theta1 must be a positive finite number",
+        ),
+        (vec!["optimize", "--paper", "--agents", "20,0", "--out", o], "0 is not in 1..=1000000"),
+        (vec!["optimize", "--paper", "--threads", "0", "--out", o], "0 is not in 1..=1024"),
+        (vec!["optimize", "--paper", "--agents", "20,20", "--out", o], "flock size 20 twice"),
+        (vec!["optimize", "--paper", "--agents", "1", "--out", o], "a flock of 1 robot has no pairs"),
+        (
+            vec!["optimize", "--paper", "--population", "1000000000", "--out", o],
+            "1000000000 is not in 3..=10000",
+        ),
+        (vec!["optimize", "--paper", "--layouts", "1000000000", "--out", o], "1000000000 is not in 1..=1000"),
+        (
+            vec!["optimize", "--paper", "--steps", "4294967295", "--out", o],
+            "4294967295 is not in 1..=1000000",
+        ),
+        (vec!["optimize", "--paper", "--agents", "100000000", "--out", o], "100000000 is not in 1..=1000000"),
+        (vec!["optimize", "--paper", "--generations", "-5", "--out", o], "-5 is not in 0..=100000"),
+        (vec!["optimize", "--paper", "--scenario", "nope", "--out", o], "unknown scenario"),
+        (vec!["optimize", "--paper", "--dt", "-1", "--out", o], "dt must be a positive finite number"),
     ] {
         let r = flocktune(&args);
         let err = String::from_utf8_lossy(&r.stderr);
@@ -438,8 +493,18 @@ fn impossible_thresholds_give_up_with_the_rejection_counts() {
     let dir = tempfile::tempdir().unwrap();
     let o = dir.path().join("out");
     let give_up = |draws: &str| {
-        let args =
-            ["optimize", "--agents", "20", "--steps", "50", "--theta2", "0.0001", "--max-draws", draws];
+        let args = [
+            "optimize",
+            "--paper",
+            "--agents",
+            "20",
+            "--steps",
+            "50",
+            "--theta2",
+            "0.0001",
+            "--max-draws",
+            draws,
+        ];
         let r = flocktune(&[&args[..], &["--out", o.to_str().unwrap()]].concat());
         assert!(!r.status.success());
         String::from_utf8_lossy(&r.stderr).into_owned()

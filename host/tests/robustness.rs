@@ -81,7 +81,7 @@ fn counts_beyond_their_bounds_are_refused_naming_the_limit() {
 fn negative_numbers_get_the_allowed_range_not_a_parse_error() {
     let err = fails_with(&["simulate", "--steps", "-5"], &["-5 is not in 1..=1000000"]);
     assert!(!err.contains("unexpected argument"), "{err}");
-    fails_with(&["optimize", "--population", "-1"], &["-1 is not in 3..=10000"]);
+    fails_with(&["optimize", "--paper", "--population", "-1"], &["-1 is not in 3..=10000"]);
     fails_with(&["simulate", "--agents", "-20"], &["-20 is not in 1..=1000000"]);
 }
 
@@ -180,7 +180,7 @@ fn an_output_folder_with_a_users_files_is_refused_not_replaced() {
         &["simulate", "--agents", "20", "--steps", "5", "--out", d],
         &["thesis.tex", "flocktune did not write"],
     );
-    fails_with(&["optimize", "--agents", "20", "--out", d], &["thesis.tex"]);
+    fails_with(&["optimize", "--paper", "--agents", "20", "--out", d], &["thesis.tex"]);
     assert_eq!(std::fs::read_to_string(dir.path().join("thesis.tex")).unwrap(), "years of work");
 }
 
@@ -248,7 +248,7 @@ fn robots_that_start_in_contact_count_as_collisions() {
     // (The default run's 45-robot layout has a pair in contact at the start.)
     let o = dir.path().join("out");
     fails_with(
-        &["optimize", "--require-safe", "--out", o.to_str().unwrap()],
+        &["optimize", "--paper", "--require-safe", "--out", o.to_str().unwrap()],
         &["start layout 0 has 1 pair of robots already in contact"],
     );
 }
@@ -314,6 +314,7 @@ fn a_resumed_checkpoint_that_does_not_fit_is_refused() {
     let cp = dir.path().join(".out.checkpoints/checkpoint-20.ftck");
     let args = [
         "optimize",
+        "--paper",
         "--agents",
         "20",
         "--steps",
@@ -473,6 +474,7 @@ fn flags_that_would_be_ignored_are_refused_or_said() {
     let o = dir.path().join("o");
     let out = ok(&[
         "optimize",
+        "--paper",
         "--scenario",
         circle.to_str().unwrap(),
         "--generations",
@@ -510,7 +512,10 @@ fn blobs_refuse_what_inspect_could_not_show() {
     let scenario = write(dir.path(), "s.toml", &SCENARIO.replace("name = \"t\"", "name = \"a\\u001b[2J\""));
     fails_with(&["simulate", "--scenario", &scenario], &["control characters are not allowed"]);
     // A seed a twin cannot hold is refused where it is given.
-    fails_with(&["optimize", "--seed", "9223372036854775808"], &["is not in 0..=9223372036854775807"]);
+    fails_with(
+        &["optimize", "--paper", "--seed", "9223372036854775808"],
+        &["is not in 0..=9223372036854775807"],
+    );
 }
 
 #[cfg(unix)]
@@ -543,8 +548,19 @@ fn outputs_never_replace_links_devices_or_pipes() {
 fn an_optimisation_keeps_what_it_did_not_write() {
     let dir = tempfile::tempdir().unwrap();
     let o = dir.path().join("o");
-    let args =
-        ["optimize", "--agents", "20", "--generations", "0", "--steps", "60", "--theta2", "30", "--out"];
+    let args = [
+        "optimize",
+        "--paper",
+        "--agents",
+        "20",
+        "--generations",
+        "0",
+        "--steps",
+        "60",
+        "--theta2",
+        "30",
+        "--out",
+    ];
     ok(&[&args[..], &[o.to_str().unwrap()]].concat());
     std::fs::write(o.join("runs/NOTES.txt"), "mine").unwrap();
     fails_with(&[&args[..], &[o.to_str().unwrap()]].concat(), &["NOTES.txt", "flocktune did not write"]);

@@ -5,7 +5,6 @@ use anyhow::{bail, Context, Result};
 use flocktune::files::write_atomic;
 use flocktune::sim::RunSpec;
 use flocktune_firmware::blob::ValidBlob;
-use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
 use std::path::Path;
 
 /// Checks, before the trials run, that verifying `spec` can certify the
@@ -62,22 +61,6 @@ pub(crate) fn check_certifiable(path: &Path, valid: &ValidBlob, spec: &RunSpec, 
     Ok(())
 }
 
-/// How `spec`'s trials were simulated, as a blob records it.
-fn conditions(spec: &RunSpec) -> TrialConditions {
-    TrialConditions {
-        dt: spec.dt as f32,
-        update: match spec.integrator {
-            flocktune::sim::Integrator::Paper => UpdateRule::Paper,
-            flocktune::sim::Integrator::Symplectic { substeps } => UpdateRule::Symplectic(substeps),
-        },
-        target: match spec.target_term {
-            flocktune_firmware::TargetTerm::Linear => TargetPull::Linear,
-            flocktune_firmware::TargetTerm::Bounded => TargetPull::Bounded,
-        },
-        start: if spec.scenario.spawn.apart { StartRule::Apart } else { StartRule::Uniform },
-    }
-}
-
 /// Writes the blob `valid` (read from `path`) with `verified`'s
 /// certificate, and the robot it was verified for, to `output`
 /// (atomically; the blob's file is untouched unless it is `output`).
@@ -97,22 +80,11 @@ pub(crate) fn certify(
             output.display()
         );
     }
-    let mut record = valid.record().clone();
-    if record.robot != *spec.robot.get() {
+    if valid.record().robot != *spec.robot.get() {
         eprintln!("note: the certified blob is for the robot verified, not the one {} named", path.display());
-        record.robot = *spec.robot.get();
     }
-    let certificate = verified.summary.certificate(
-        &verified.trials,
-        &spec.scenario.name,
-        spec.steps,
-        spec.disturbance,
-        seed,
-    );
-    let safe = certificate.is_safe();
-    record.certificate = Some(certificate);
-    record.safety = spec.safety;
-    record.conditions = Some(conditions(spec));
+    let record = flocktune::verify::certified(valid.record().clone(), spec, &verified.trials, seed);
+    let safe = record.certificate.as_ref().is_some_and(flocktune_shared::Certificate::is_safe);
     let blob = super::gains::encode(&record)?;
     write_atomic(output, &blob).with_context(|| format!("cannot write {}", output.display()))?;
     eprintln!(

@@ -12,9 +12,10 @@ use flocktune::files::{check_replaceable, read_bounded, write_atomic, FolderKind
 use flocktune::input::ScenarioSource;
 use flocktune::limits::{
     MAX_AGENTS, MAX_CHECKPOINT_BYTES, MAX_DRAWS, MAX_FLOCK_SIZES, MAX_GENERATIONS, MAX_LAYOUTS,
-    MAX_POPULATION, MAX_STEPS, MAX_THREADS,
+    MAX_POPULATION, MAX_STEPS, MAX_THREADS, MAX_TRIALS,
 };
 use flocktune::metrics::Thresholds;
+use flocktune::optimize::certify::certify_best;
 use flocktune::optimize::checkpoint::{Checkpoint, Fingerprint};
 use flocktune::optimize::fitness::Problem;
 use flocktune::optimize::operators::{Draw, Ordering, Sampling, SearchBox, GENE_NAMES};
@@ -58,8 +59,17 @@ pub(crate) struct OptimizeArgs {
     /// Seed of every random draw (0 to 2^63 - 1).
     #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = seed())]
     seed: u64,
-    /// S: seeded random start layouts each string is scored on (mean and worst F).
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_LAYOUTS as i64))]
+    /// The paper's GA exactly, as Table I was made: `--constraints reject
+    /// --algorithm ga --sampling gaussian --ordering paper`, the paper's
+    /// box, one layout, uniform starts, no safety constraint and no
+    /// certification (each can still be set). Without it the run tunes
+    /// gains that are safe to flash (see the defaults of those flags).
+    #[arg(long)]
+    paper: bool,
+    /// S: seeded random start layouts each string is scored on [default: 5; with --paper: 1].
+    #[arg(long = "layouts", allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_LAYOUTS as i64))]
+    layouts_given: Option<usize>,
+    #[arg(skip)]
     layouts: usize,
     /// Theta1: acceptance bound on the iteration difference e(k).
     #[arg(long, default_value_t = Thresholds::default().iteration_difference, allow_hyphen_values = true)]
@@ -70,31 +80,55 @@ pub(crate) struct OptimizeArgs {
     /// Theta3: acceptance bound on the formation variance Tcf.
     #[arg(long, default_value_t = Thresholds::default().formation_variance, allow_hyphen_values = true)]
     theta3: f64,
-    /// Also count contacts and obstacle entries as broken constraints.
-    #[arg(long)]
+    /// Also count contacts and obstacle entries as broken constraints
+    /// [always so without --paper].
+    #[arg(long = "require-safe")]
+    require_safe_given: bool,
+    #[arg(skip)]
     require_safe: bool,
     /// Strings that break a constraint: `reject` redraws them (the paper's);
-    /// `rank` keeps them, below every feasible string, ranked by their violation.
-    #[arg(long, value_enum, default_value = "reject")]
+    /// `rank` keeps them, below every feasible string, ranked by their
+    /// violation [default: rank; with --paper: reject].
+    #[arg(long = "constraints", value_enum)]
+    constraints_given: Option<ConstraintsArg>,
+    #[arg(skip = ConstraintsArg::Rank)]
     constraints: ConstraintsArg,
-    /// Optimiser: the paper's GA, or CMA-ES with the same budget (M strings per generation).
-    #[arg(long, value_enum, default_value = "ga")]
+    /// Optimiser: the paper's GA, or CMA-ES with the same budget (M strings
+    /// per generation) [default: cmaes; with --paper: ga].
+    #[arg(long = "algorithm", value_enum)]
+    algorithm_given: Option<AlgorithmArg>,
+    #[arg(skip = AlgorithmArg::Cmaes)]
     algorithm: AlgorithmArg,
     /// What a string's layouts' F are combined into: mean, worst, or
     /// cvar:ALPHA (the mean of the worst ALPHA fraction).
     #[arg(long, default_value = "mean")]
     objective: Objective,
-    /// How new strings' genes are drawn in the search box.
-    #[arg(long, value_enum, default_value = "gaussian")]
+    /// How new strings' genes are drawn in the search box [default:
+    /// log-uniform; with --paper: gaussian].
+    #[arg(long = "sampling", value_enum)]
+    sampling_given: Option<SamplingArg>,
+    #[arg(skip = SamplingArg::LogUniform)]
     sampling: SamplingArg,
-    /// Whether strings must obey the paper's c_alpha < c_t < c_beta.
-    #[arg(long, value_enum, default_value = "paper")]
+    /// Whether strings must obey the paper's c_alpha < c_t < c_beta
+    /// [default: none; with --paper: paper].
+    #[arg(long = "ordering", value_enum)]
+    ordering_given: Option<OrderingArg>,
+    #[arg(skip = OrderingArg::None)]
     ordering: OrderingArg,
     /// One gene's search interval, GENE=LO:HI (repeatable; GENE one of c1a,
-    /// c2a, c1b, c2b, c1t, c2t) [default: the paper's box, c_alpha and c_t in
-    /// (1, 100), c_beta in (100, 1500)].
+    /// c2a, c1b, c2b, c1t, c2t), replacing that gene's in the box [default:
+    /// c_alpha and c_t in (0.1, 1000), c_beta in (1, 5000); with --paper
+    /// the paper's box, c_alpha and c_t in (1, 100), c_beta in (100, 1500)].
     #[arg(long = "bound", value_name = "GENE=LO:HI")]
     bounds: Vec<String>,
+    /// Verify the tuned gains over this many trials on seeds the tuning
+    /// never saw and write them certified (0: write them unverified); if the
+    /// best fails, the next feasible strings are tried, up to
+    /// five [default: 100; with --paper: 0].
+    #[arg(long = "certify-trials", allow_negative_numbers = true, value_parser = count::<u32>(0, i64::from(MAX_TRIALS)))]
+    certify_trials_given: Option<u32>,
+    #[arg(skip)]
+    certify_trials: u32,
     /// Most strings drawn for one slot before giving up.
     #[arg(long, default_value_t = 100, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_DRAWS as i64))]
     max_draws: usize,
@@ -173,8 +207,45 @@ struct Plan {
     resumed: Option<GaState>,
 }
 
+/// The box the safe job searches: c_alpha and c_t in (0.1, 1000), c_beta in (1, 5000).
+const WIDE_BOX: [&str; 6] =
+    ["c1a=0.1:1000", "c2a=0.1:1000", "c1b=1:5000", "c2b=1:5000", "c1t=0.1:1000", "c2t=0.1:1000"];
+
+impl OptimizeArgs {
+    /// The settings in force: the flags given, else the safe job's
+    /// defaults, or the paper's with `--paper`.
+    fn resolve(&mut self) {
+        let paper = self.paper;
+        self.layouts = self.layouts_given.unwrap_or(if paper { 1 } else { 5 });
+        self.require_safe = self.require_safe_given || !paper;
+        self.constraints = self.constraints_given.unwrap_or(if paper {
+            ConstraintsArg::Reject
+        } else {
+            ConstraintsArg::Rank
+        });
+        self.algorithm =
+            self.algorithm_given.unwrap_or(if paper { AlgorithmArg::Ga } else { AlgorithmArg::Cmaes });
+        self.sampling = self.sampling_given.unwrap_or(if paper {
+            SamplingArg::Gaussian
+        } else {
+            SamplingArg::LogUniform
+        });
+        self.ordering =
+            self.ordering_given.unwrap_or(if paper { OrderingArg::Paper } else { OrderingArg::None });
+        if !paper {
+            let given: Vec<String> = std::mem::take(&mut self.bounds);
+            self.bounds = WIDE_BOX.iter().map(|b| (*b).to_owned()).chain(given).collect();
+            if self.dynamics.start.is_none() {
+                self.dynamics.start = Some(super::args::StartArg::Apart);
+            }
+        }
+        self.certify_trials = self.certify_trials_given.unwrap_or(if paper { 0 } else { 100 });
+    }
+}
+
 pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     let mut args = args;
+    args.resolve();
     let scenario = args.dynamics.with_start(args.scenario.load()?);
     if args.agents.is_empty() {
         args.agents = match args.scenario {
@@ -229,7 +300,7 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     };
     let mut outcomes = Vec::with_capacity(plans.len());
     for p in plans {
-        outcomes.push(tune(p, &config, &pool, &checkpoints, args.seed)?);
+        outcomes.push(tune(p, &config, &pool, &checkpoints, args.seed, args.certify_trials)?);
     }
     let settings = Settings {
         scenario: &scenario,
@@ -402,6 +473,7 @@ fn tune(
     pool: &rayon::ThreadPool,
     dir: &Path,
     seed: u64,
+    certify_trials: u32,
 ) -> Result<SizeOutcome> {
     let Plan { agents, problem, fingerprint, resumed } = plan;
     let ga = Search::new(fingerprint.algorithm, config, &problem)?;
@@ -460,7 +532,29 @@ fn tune(
             best.eval.violation
         );
     }
-    Ok(SizeOutcome { agents, state, paper, problem })
+    let certification = if certify_trials > 0 {
+        let started = Instant::now();
+        let c = certify_best(&problem, &state, certify_trials, seed, pool)
+            .with_context(|| format!("{agents} robots: verifying the tuned gains"))?;
+        let s = &c.summary;
+        eprintln!(
+            "{agents} robots: verified {} string(s) over {certify_trials} unseen trials: the one shipped had contacts in {} \
+             and obstacle entries in {} of them ({}), {:.1} s",
+            c.tried,
+            s.trials_with_contacts,
+            s.trials_with_obstacle_entries,
+            if s.trials_with_contacts == 0 && s.trials_with_obstacle_entries == 0 {
+                "certified"
+            } else {
+                "UNSAFE: flash will refuse it"
+            },
+            started.elapsed().as_secs_f64()
+        );
+        Some(c)
+    } else {
+        None
+    };
+    Ok(SizeOutcome { agents, state, paper, problem, certification })
 }
 
 /// Builds the output folder beside `--out` and moves it into place.

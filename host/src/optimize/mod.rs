@@ -7,8 +7,10 @@
 //! - [`fitness`]: a string's F over seeded layouts, the acceptance test,
 //!   the objective and the constraint violation;
 //! - [`search`]: either algorithm behind one interface;
+//! - [`certify`]: the tuned gains verified on unseen trials, the best safe one chosen;
 //! - [`checkpoint`]: the saved state of an interrupted run, bit-exact.
 
+pub mod certify;
 pub mod checkpoint;
 pub mod cmaes;
 pub mod fitness;

@@ -51,6 +51,16 @@ pub struct SizeOutcome {
     pub paper: Option<(Gains, Evaluation)>,
     /// The problem it was tuned on.
     pub problem: Problem,
+    /// The verification of the gains shipped, when the run certifies them.
+    pub certification: Option<crate::optimize::certify::Certification>,
+}
+
+impl SizeOutcome {
+    /// The string the run ships: the verified one, else the best.
+    pub fn best(&self) -> &crate::optimize::Candidate {
+        let i = self.certification.as_ref().map_or(0, |c| c.chosen);
+        &self.state.population[i]
+    }
 }
 
 /// Why an optimisation folder could not be written.
@@ -175,7 +185,7 @@ pub fn tables(settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> (String, Str
     );
     let mut csv = String::from("agents,gains,c1a,c2a,c1t,c2t,c1b,c2b,f_mean,f_worst,verdict\n");
     for r in outcomes {
-        let best = r.state.population[0];
+        let best = *r.best();
         let tuned = match settings.algorithm {
             crate::optimize::Algorithm::Ga => "GA",
             crate::optimize::Algorithm::Cmaes => "CMA-ES",
@@ -210,11 +220,11 @@ pub fn tables(settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> (String, Str
 }
 
 /// The record the tuned gains of one flock size ship in: for the robot
-/// they were tuned for, unverified (the optimiser's acceptance test is not
-/// a verification).
+/// they were tuned for, certified where the run verified them, else
+/// unverified (the optimiser's acceptance test is not a verification).
 pub fn gain_record(settings: &Settings<'_>, r: &SizeOutcome) -> GainRecord {
-    let best = r.state.population[0];
-    GainRecord {
+    let best = *r.best();
+    let record = GainRecord {
         dimension: settings.scenario.dimension,
         agents: r.agents as u32,
         params: settings.scenario.params,
@@ -226,6 +236,12 @@ pub fn gain_record(settings: &Settings<'_>, r: &SizeOutcome) -> GainRecord {
         certificate: None,
         safety: r.problem.template.safety,
         conditions: None,
+    };
+    match (&r.certification, Gains::from_array(best.string).validate()) {
+        (Some(c), Ok(gains)) => {
+            crate::verify::certified(record, &r.problem.spec(gains, 0), &c.trials, c.seed)
+        }
+        _ => record,
     }
 }
 
@@ -242,7 +258,7 @@ fn write_gains(dir: &Path, settings: &Settings<'_>, r: &SizeOutcome) -> Result<(
 /// Replays the tuned gains and Table I's (where the paper has a row) on the
 /// first start layout into `runs/N` and `runs/N-table-i`.
 fn write_replays(dir: &Path, r: &SizeOutcome) -> Result<(), OutputError> {
-    let Ok(tuned) = Gains::from_array(r.state.population[0].string).validate() else {
+    let Ok(tuned) = Gains::from_array(r.best().string).validate() else {
         return Ok(());
     };
     let runs = std::iter::once((tuned, false))
@@ -311,11 +327,54 @@ fn fitness_section(outcomes: &[SizeOutcome]) -> String {
     md
 }
 
+/// What verifying the shipped gains found, and what safety cost in F.
+fn verification_section(c: &crate::optimize::certify::Certification) -> String {
+    let s = &c.summary;
+    let median = |p: &Option<crate::verify::Percentiles>| p.as_ref().map_or(f64::NAN, |p| p.p50);
+    let safe = s.trials_with_contacts == 0 && s.trials_with_obstacle_entries == 0;
+    let mut md = format!(
+        "### Verification: {} trials the tuning never saw
+
+         The shipped gains (string {} of the final population, the {} verified) had contacts in {} and          obstacle entries in {} of {} trials (median F {:.5}, smallest pair distance {:.4} at worst): {}.
+
+",
+        s.trials,
+        c.chosen + 1,
+        match c.tried {
+            1 => "first".to_owned(),
+            n => format!("{n}th"),
+        },
+        s.trials_with_contacts,
+        s.trials_with_obstacle_entries,
+        s.trials,
+        median(&s.cost_f),
+        s.min_separation.as_ref().map_or(f64::NAN, |p| p.min),
+        if safe {
+            "the blob is certified and `flash` accepts it"
+        } else {
+            "**no string verified was safe**; the blob's certificate says so and `flash` refuses it"
+        }
+    );
+    if let Some(t) = &c.table_i {
+        let (ours, theirs) = (median(&s.cost_f), median(&t.cost_f));
+        let _ = writeln!(
+            md,
+            "On the same trials Table I's row had contacts in {} and obstacle entries in {} of {} trials,              median F {theirs:.5}. What safety cost: F {:+.1} % against Table I's (unsafe) gains.
+",
+            t.trials_with_contacts,
+            t.trials_with_obstacle_entries,
+            t.trials,
+            100.0 * (ours - theirs) / theirs
+        );
+    }
+    md
+}
+
 /// One flock size's section: F against Table I, its run's figures and claims.
 fn size_section(r: &SizeOutcome, figures: &OptimizationFigures) -> Result<String, OutputError> {
     let mut md = format!("\n## {} robots\n\n", r.agents);
     if let Some((_, paper)) = r.paper {
-        let best = r.state.population[0].eval.mean;
+        let best = r.best().eval.mean;
         let _ = writeln!(
             md,
             "Tuned F {best:.5} against Table I's {:.5} in this simulator: {:.1} % {}.\n",
@@ -323,6 +382,9 @@ fn size_section(r: &SizeOutcome, figures: &OptimizationFigures) -> Result<String
             100.0 * (best - paper.mean).abs() / paper.mean,
             if best <= paper.mean { "lower" } else { "higher" }
         );
+    }
+    if let Some(c) = &r.certification {
+        md.push_str(&verification_section(c));
     }
     let run = &figures
         .runs

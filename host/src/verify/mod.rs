@@ -15,6 +15,8 @@ pub use trial::TrialResult;
 use crate::limits::MAX_TRIALS;
 use crate::run::{run_observed, RunError};
 use crate::sim::{NoRemote, RunSpec, SpecError};
+use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
+use flocktune_shared::GainRecord;
 use rayon::prelude::*;
 use std::fmt;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -94,4 +96,33 @@ pub fn verify(
             })
             .collect()
     })
+}
+
+/// How `spec`'s trials are simulated, as a blob records it beside its certificate.
+pub fn conditions_of(spec: &RunSpec) -> TrialConditions {
+    TrialConditions {
+        dt: spec.dt as f32,
+        update: match spec.integrator {
+            crate::sim::Integrator::Paper => UpdateRule::Paper,
+            crate::sim::Integrator::Symplectic { substeps } => UpdateRule::Symplectic(substeps),
+        },
+        target: match spec.target_term {
+            flocktune_firmware::TargetTerm::Linear => TargetPull::Linear,
+            flocktune_firmware::TargetTerm::Bounded => TargetPull::Bounded,
+        },
+        start: if spec.scenario.spawn.apart { StartRule::Apart } else { StartRule::Uniform },
+    }
+}
+
+/// `record` certified by the verification `results` of `spec` seeded
+/// `seed`: the robot, the safety filter and the trial conditions the
+/// trials ran with, and their certificate.
+pub fn certified(mut record: GainRecord, spec: &RunSpec, results: &[TrialResult], seed: u64) -> GainRecord {
+    let summary = VerifySummary::of(results, 0);
+    record.robot = *spec.robot.get();
+    record.certificate =
+        Some(summary.certificate(results, &spec.scenario.name, spec.steps, spec.disturbance, seed));
+    record.safety = spec.safety;
+    record.conditions = Some(conditions_of(spec));
+    record
 }
