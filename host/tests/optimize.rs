@@ -443,6 +443,7 @@ fn the_main_job_ships_certified_gains_that_flash_accepts() {
     // The report says what safety cost against Table I's gains on the same trials.
     let report = String::from_utf8(read(&out.join("report.md"))).unwrap();
     assert!(report.contains("### Verification: 100 trials the tuning never saw"), "{report}");
+    assert!(report.contains("had contacts in 0 and obstacle entries in 0 of 100 trials"), "{report}");
     assert!(report.contains("What safety cost: F"), "{report}");
     let table = String::from_utf8(read(&out.join("table.md"))).unwrap();
     assert!(table.contains("| 45 | CMA-ES |") && table.contains("safety required"), "{table}");

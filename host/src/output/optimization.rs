@@ -333,15 +333,15 @@ fn verification_section(c: &crate::optimize::certify::Certification) -> String {
     let median = |p: &Option<crate::verify::Percentiles>| p.as_ref().map_or(f64::NAN, |p| p.p50);
     let safe = s.trials_with_contacts == 0 && s.trials_with_obstacle_entries == 0;
     let mut md = format!(
-        "### Verification: {} trials the tuning never saw
-
-         The shipped gains (string {} of the final population, the {} verified) had contacts in {} and          obstacle entries in {} of {} trials (median F {:.5}, smallest pair distance {:.4} at worst): {}.
-
-",
+        "### Verification: {} trials the tuning never saw\n\n\
+         The shipped gains (string {} of the final population, the {} verified) had contacts in {} and \
+         obstacle entries in {} of {} trials (median F {:.5}, smallest pair distance {:.4} at worst): {}.\n\n",
         s.trials,
         c.chosen + 1,
         match c.tried {
-            1 => "first".to_owned(),
+            0 | 1 => "first".to_owned(),
+            2 => "second".to_owned(),
+            3 => "third".to_owned(),
             n => format!("{n}th"),
         },
         s.trials_with_contacts,
@@ -359,8 +359,8 @@ fn verification_section(c: &crate::optimize::certify::Certification) -> String {
         let (ours, theirs) = (median(&s.cost_f), median(&t.cost_f));
         let _ = writeln!(
             md,
-            "On the same trials Table I's row had contacts in {} and obstacle entries in {} of {} trials,              median F {theirs:.5}. What safety cost: F {:+.1} % against Table I's (unsafe) gains.
-",
+            "On the same trials Table I's row had contacts in {} and obstacle entries in {} of {} trials, \
+             median F {theirs:.5}. What safety cost: F {:+.1} % against Table I's (unsafe) gains.\n",
             t.trials_with_contacts,
             t.trials_with_obstacle_entries,
             t.trials,
