@@ -135,25 +135,7 @@ fn a_resumed_cmaes_state_continues_exactly() {
 }
 
 fn fingerprint_for(problem: &Problem, config: &GaConfig) -> flocktune::optimize::checkpoint::Fingerprint {
-    let t = &problem.template;
-    flocktune::optimize::checkpoint::Fingerprint {
-        scenario: t.scenario.clone(),
-        agents: t.agents,
-        steps: t.steps,
-        dt: t.dt,
-        integrator: t.integrator,
-        target_term: t.target_term,
-        robot: *t.robot.get(),
-        disturbance: t.disturbance,
-        safety: t.safety,
-        seed: 5,
-        layouts: problem.layout_seeds.len(),
-        thresholds: problem.thresholds,
-        require_safe: problem.require_safe,
-        config: config.clone(),
-        algorithm: Algorithm::Cmaes,
-        objective: problem.objective,
-    }
+    flocktune::optimize::checkpoint::Fingerprint::of(problem, config, Algorithm::Cmaes, 5)
 }
 
 #[test]

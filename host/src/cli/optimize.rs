@@ -387,25 +387,7 @@ fn plan(
             ordering: config.draw.ordering,
         };
         Search::new(algorithm(args), config, &problem).with_context(|| format!("{agents} robots"))?;
-        let t = &problem.template;
-        let fingerprint = Fingerprint {
-            scenario: scenario.clone(),
-            agents,
-            steps: t.steps,
-            dt: t.dt,
-            integrator: t.integrator,
-            target_term: t.target_term,
-            robot: *t.robot.get(),
-            disturbance: t.disturbance,
-            safety: t.safety,
-            seed: args.seed,
-            layouts: args.layouts,
-            thresholds,
-            require_safe: args.require_safe,
-            config: config.clone(),
-            algorithm: algorithm(args),
-            objective: args.objective,
-        };
+        let fingerprint = Fingerprint::of(&problem, config, algorithm(args), args.seed);
         plans.push(Plan { agents, problem, fingerprint, resumed: None });
     }
     Ok(plans)

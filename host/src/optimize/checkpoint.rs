@@ -70,6 +70,37 @@ pub struct Fingerprint {
     pub objective: crate::optimize::Objective,
 }
 
+impl Fingerprint {
+    /// The fingerprint of tuning `problem` with `config` and `algorithm`
+    /// from the run's `seed`.
+    pub fn of(
+        problem: &super::fitness::Problem,
+        config: &GaConfig,
+        algorithm: crate::optimize::Algorithm,
+        seed: u64,
+    ) -> Self {
+        let t = &problem.template;
+        Self {
+            scenario: t.scenario.clone(),
+            agents: t.agents,
+            steps: t.steps,
+            dt: t.dt,
+            integrator: t.integrator,
+            target_term: t.target_term,
+            robot: *t.robot.get(),
+            disturbance: t.disturbance,
+            safety: t.safety,
+            seed,
+            layouts: problem.layout_seeds.len(),
+            thresholds: problem.thresholds,
+            require_safe: problem.require_safe,
+            config: config.clone(),
+            algorithm,
+            objective: problem.objective,
+        }
+    }
+}
+
 /// A saved run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {

@@ -19,11 +19,9 @@
 use super::fitness::{Constraints, Problem};
 use super::ga::{rank, Candidate, GaConfig, GaError, GaState, GenerationRecord};
 use super::operators::{GeneticString, Sampling, SearchBox};
-use super::Rejections;
+
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
@@ -303,15 +301,7 @@ impl<'a> Cmaes<'a> {
 
     /// Generation 0: the distribution centred in the cube, M samples.
     pub fn start(&self, seed: u64) -> Result<GaState, GaError> {
-        let mut state = GaState {
-            generation: 0,
-            population: Vec::new(),
-            rng: ChaCha8Rng::seed_from_u64(seed),
-            history: Vec::new(),
-            evaluations: 0,
-            rejections: Rejections::default(),
-            distribution: None,
-        };
+        let mut state = GaState::new(seed);
         self.generation(&mut state, Distribution::new(vec![0.5; 6], INITIAL_SIGMA))?;
         state.history.push(GenerationRecord::of(&state));
         Ok(state)
@@ -343,6 +333,8 @@ impl<'a> Cmaes<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
 
     /// Runs the plain strategy on `f` until f < `target` or `budget` evaluations; returns the evaluations spent.
     fn minimise(

@@ -248,6 +248,22 @@ pub struct GaState {
     pub distribution: Option<super::cmaes::Distribution>,
 }
 
+impl GaState {
+    /// The state before the first generation: nothing simulated, the
+    /// generator seeded with `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self {
+            generation: 0,
+            population: Vec::new(),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            history: Vec::new(),
+            evaluations: 0,
+            rejections: Rejections::default(),
+            distribution: None,
+        }
+    }
+}
+
 /// Constraint-domination ranking (rule O3): feasible strings first, by
 /// objective, then worst F; infeasible ones after them, by violation, then
 /// objective; ties broken by the string itself (a total order). Under
@@ -407,15 +423,7 @@ impl<'a> Ga<'a> {
 
     /// Generation 0: M random strings, evaluated and ranked.
     pub fn start(&self, seed: u64) -> Result<GaState, GaError> {
-        let mut state = GaState {
-            generation: 0,
-            population: Vec::new(),
-            rng: ChaCha8Rng::seed_from_u64(seed),
-            history: Vec::new(),
-            evaluations: 0,
-            rejections: Rejections::default(),
-            distribution: None,
-        };
+        let mut state = GaState::new(seed);
         let strings =
             (0..self.config.population).map(|_| random_string(&mut state.rng, &self.config.draw)).collect();
         state.population = self.fill(&mut state, strings)?;
