@@ -83,7 +83,8 @@ pub(crate) fn certify(
     if valid.record().robot != *spec.robot.get() {
         eprintln!("note: the certified blob is for the robot verified, not the one {} named", path.display());
     }
-    let record = flocktune::verify::certified(valid.record().clone(), spec, &verified.trials, seed);
+    let record =
+        flocktune::verify::certified(valid.record().clone(), spec, &verified.trials, &verified.summary, seed);
     let safe = record.certificate.as_ref().is_some_and(flocktune_shared::Certificate::is_safe);
     let blob = super::gains::encode(&record)?;
     write_atomic(output, &blob).with_context(|| format!("cannot write {}", output.display()))?;

@@ -17,7 +17,7 @@
 //! result is bit-identical for any thread count.
 
 use super::fitness::{Constraints, Problem};
-use super::ga::{rank, Candidate, GaConfig, GaError, GaState, GenerationRecord};
+use super::ga::{compare, rank, Candidate, GaConfig, GaError, GaState, GenerationRecord};
 use super::operators::{GeneticString, Sampling, SearchBox};
 
 use nalgebra::{DMatrix, DVector};
@@ -272,23 +272,16 @@ impl<'a> Cmaes<'a> {
             points.iter().map(|y| string_at(&d.bounds, d.sampling, y)).collect();
         let evals = self.problem.evaluate(&strings).map_err(GaError::Spec)?;
         state.evaluations += strings.len() as u64;
-        let mut samples: Vec<(Candidate, usize)> = strings
-            .iter()
-            .zip(evals)
-            .enumerate()
-            .map(|(i, (s, eval))| (Candidate { string: *s, eval }, i))
-            .collect();
-        for (c, _) in &samples {
+        let samples: Vec<Candidate> =
+            strings.iter().zip(evals).map(|(s, eval)| Candidate { string: *s, eval }).collect();
+        for c in &samples {
             state.rejections.count(c.eval.verdict);
         }
-        let mut ranked: Vec<Candidate> = samples.iter().map(|(c, _)| *c).collect();
-        rank(&mut ranked);
-        // The points in the candidates' ranked order (equal candidates keep sample order).
-        samples.sort_by(|(a, i), (b, j)| {
-            let pos = |c: &Candidate| ranked.iter().position(|r| r == c).unwrap_or(usize::MAX);
-            pos(a).cmp(&pos(b)).then(i.cmp(j))
-        });
-        let ranked_points: Vec<Vec<f64>> = samples.iter().map(|(_, i)| points[*i].clone()).collect();
+        // The samples in rank order, equal ones in sample order.
+        let mut order: Vec<usize> = (0..samples.len()).collect();
+        order.sort_by(|&i, &j| compare(&samples[i], &samples[j]).then(i.cmp(&j)));
+        let ranked: Vec<Candidate> = order.iter().map(|&i| samples[i]).collect();
+        let ranked_points: Vec<Vec<f64>> = order.iter().map(|&i| points[i].clone()).collect();
         dist.update(&self.constants, &ranked_points);
         let mut archive: Vec<Candidate> = state.population.iter().copied().chain(ranked).collect();
         rank(&mut archive);

@@ -270,22 +270,25 @@ impl GaState {
 /// [`Constraints::Reject`] every ranked string is feasible, so this is the
 /// paper's ranking by F.
 pub fn rank(candidates: &mut [Candidate]) {
-    candidates.sort_by(|a, b| {
-        let (x, y) = (&a.eval, &b.eval);
-        (!x.feasible())
-            .cmp(&!y.feasible())
-            .then(x.violation.total_cmp(&y.violation))
-            .then(x.score.total_cmp(&y.score))
-            .then(x.worst.total_cmp(&y.worst))
-            .then_with(|| {
-                a.string
-                    .iter()
-                    .zip(&b.string)
-                    .map(|(x, y)| x.total_cmp(y))
-                    .find(|o| o.is_ne())
-                    .unwrap_or(core::cmp::Ordering::Equal)
-            })
-    });
+    candidates.sort_by(compare);
+}
+
+/// The order [`rank`] sorts by: whether `a` ranks before `b`.
+pub fn compare(a: &Candidate, b: &Candidate) -> core::cmp::Ordering {
+    let (x, y) = (&a.eval, &b.eval);
+    (!x.feasible())
+        .cmp(&!y.feasible())
+        .then(x.violation.total_cmp(&y.violation))
+        .then(x.score.total_cmp(&y.score))
+        .then(x.worst.total_cmp(&y.worst))
+        .then_with(|| {
+            a.string
+                .iter()
+                .zip(&b.string)
+                .map(|(x, y)| x.total_cmp(y))
+                .find(|o| o.is_ne())
+                .unwrap_or(core::cmp::Ordering::Equal)
+        })
 }
 
 /// Step 4: neighbouring pairs in rank order (1-2, 3-4, ...) each give two

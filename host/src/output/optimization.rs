@@ -239,7 +239,7 @@ pub fn gain_record(settings: &Settings<'_>, r: &SizeOutcome) -> GainRecord {
     };
     match (&r.certification, Gains::from_array(best.string).validate()) {
         (Some(c), Ok(gains)) => {
-            crate::verify::certified(record, &r.problem.spec(gains, 0), &c.trials, c.seed)
+            crate::verify::certified(record, &r.problem.spec(gains, 0), &c.trials, &c.summary, c.seed)
         }
         _ => record,
     }

@@ -114,11 +114,16 @@ pub fn conditions_of(spec: &RunSpec) -> TrialConditions {
     }
 }
 
-/// `record` certified by the verification `results` of `spec` seeded
-/// `seed`: the robot, the safety filter and the trial conditions the
-/// trials ran with, and their certificate.
-pub fn certified(mut record: GainRecord, spec: &RunSpec, results: &[TrialResult], seed: u64) -> GainRecord {
-    let summary = VerifySummary::of(results, 0);
+/// `record` certified by the verification `results` (summarised in
+/// `summary`) of `spec` seeded `seed`: the robot, the safety filter and the
+/// trial conditions the trials ran with, and their certificate.
+pub fn certified(
+    mut record: GainRecord,
+    spec: &RunSpec,
+    results: &[TrialResult],
+    summary: &VerifySummary,
+    seed: u64,
+) -> GainRecord {
     record.robot = *spec.robot.get();
     record.certificate =
         Some(summary.certificate(results, &spec.scenario.name, spec.steps, spec.disturbance, seed));
