@@ -4,8 +4,8 @@
 # (the table in docs/memory.md). Needs what .ci/run installs.
 set -euo pipefail
 cd "$(dirname "$0")/../firmware/image"
-echo "| capacity (neighbours/obstacles) | flash (bytes) | static RAM (bytes) | stack high-water (bytes) | instructions per u_i, full frame |"
-echo "|---|---|---|---|---|"
+echo "| capacity (neighbours/obstacles) | flash (bytes) | static RAM (bytes) | stack high-water (bytes) | instructions per u_i, full frame | safety filter on it (instructions) |"
+echo "|---|---|---|---|---|---|"
 for cap in 8,2 32,8 64,8; do
     dir="target/cap-${cap/,/-}"
     for features in "" "--features measure-stack"; do
@@ -22,5 +22,6 @@ for cap in 8,2 32,8 64,8; do
     grep "^phases" <<<"$report" | sed "s|^|${cap/,//}: |" >&2
     stack=$(sed -n 's/^stack high-water: \([0-9]*\).*/\1/p' <<<"$report")
     instructions=$(sed -n 's/.* \([0-9]*\) instructions per u_i.*/\1/p' <<<"$report")
-    echo "| ${cap/,//} | $flash | $ram | $stack | $instructions |"
+    filter=$(sed -n 's/^safety filter: \([0-9]*\) instructions.*/\1/p' <<<"$report")
+    echo "| ${cap/,//} | $flash | $ram | $stack | $instructions | $filter |"
 done

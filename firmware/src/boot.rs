@@ -4,6 +4,7 @@
 //!
 //! ```text
 //! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, certified
+//! flocktune-image: gains ok: <n> robots, <m>-D, safety filter on, scenario <name>, certified
 //! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, UNVERIFIED gains
 //! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, UNSAFE gains (certificate records contacts or obstacle entries)
 //! flocktune-image: no valid gains (<reason>); commanding zero acceleration
@@ -20,6 +21,7 @@ use crate::blob::VerificationState;
 const GAINS_OK: &str = "flocktune-image: gains ok: ";
 const NO_GAINS: &str = "flocktune-image: no valid gains (";
 const NO_GAINS_END: &str = "); commanding zero acceleration";
+const FILTER_ON: &str = "safety filter on, ";
 const CERTIFIED: &str = ", certified";
 const UNVERIFIED: &str = ", UNVERIFIED gains";
 const UNSAFE: &str = ", UNSAFE gains (certificate records contacts or obstacle entries)";
@@ -43,6 +45,9 @@ pub enum BootLine<'a> {
         agents: u32,
         /// Dimension of the blob.
         dimension: u8,
+        /// Whether the blob asks for the on-board safety filter, which then
+        /// filters every command.
+        safety_filter: bool,
         /// Scenario name of the blob.
         scenario: &'a str,
         /// Whether the blob's certificate is safe, unsafe, or missing.
@@ -65,6 +70,7 @@ impl<'a> BootLine<'a> {
     /// let ok = BootLine::GainsOk {
     ///     agents: 45,
     ///     dimension: 2,
+    ///     safety_filter: false,
     ///     scenario: "paper-free",
     ///     verification: VerificationState::Unverified,
     /// };
@@ -75,7 +81,13 @@ impl<'a> BootLine<'a> {
     pub fn parse(line: &'a str) -> Option<Self> {
         if let Some(rest) = line.strip_prefix(GAINS_OK) {
             let (agents, rest) = rest.split_once(" robots, ")?;
-            let (dimension, rest) = rest.split_once("-D, scenario ")?;
+            // The dimension is digits, so the first "-D, " ends it.
+            let (dimension, rest) = rest.split_once("-D, ")?;
+            let (safety_filter, rest) = match rest.strip_prefix(FILTER_ON) {
+                Some(rest) => (true, rest),
+                None => (false, rest),
+            };
+            let rest = rest.strip_prefix("scenario ")?;
             // The state is at the end, so a scenario name holding one of
             // the endings still reads back as itself.
             let (scenario, verification) =
@@ -85,6 +97,7 @@ impl<'a> BootLine<'a> {
             return Some(Self::GainsOk {
                 agents: agents.parse().ok()?,
                 dimension: dimension.parse().ok()?,
+                safety_filter,
                 scenario,
                 verification,
             });
@@ -97,10 +110,11 @@ impl<'a> BootLine<'a> {
 impl fmt::Display for BootLine<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::GainsOk { agents, dimension, scenario, verification } => {
+            Self::GainsOk { agents, dimension, safety_filter, scenario, verification } => {
+                let filter = if *safety_filter { FILTER_ON } else { "" };
                 write!(
                     f,
-                    "{GAINS_OK}{agents} robots, {dimension}-D, scenario {scenario}{}",
+                    "{GAINS_OK}{agents} robots, {dimension}-D, {filter}scenario {scenario}{}",
                     suffix(*verification)
                 )
             }
@@ -123,7 +137,7 @@ impl<E: fmt::Display> fmt::Display for NoGainsLine<E> {
 mod tests {
     use super::*;
 
-    fn written(line: &BootLine<'_>) -> heapless::String<160> {
+    fn written(line: &BootLine<'_>) -> heapless::String<256> {
         let mut s = heapless::String::new();
         fmt::write(&mut s, format_args!("{line}")).unwrap();
         s
@@ -162,14 +176,40 @@ mod tests {
             ),
         ];
         for (verification, text) in expected {
-            let line = BootLine::GainsOk { agents: 45, dimension: 2, scenario: "paper-free", verification };
+            let line = BootLine::GainsOk {
+                agents: 45,
+                dimension: 2,
+                safety_filter: false,
+                scenario: "paper-free",
+                verification,
+            };
             assert_eq!(written(&line), text);
             assert_eq!(BootLine::parse(text), Some(line));
         }
+        let filtered = BootLine::GainsOk {
+            agents: 20,
+            dimension: 3,
+            safety_filter: true,
+            scenario: "paper-obstacles",
+            verification: VerificationState::Certified,
+        };
+        let text = "flocktune-image: gains ok: 20 robots, 3-D, safety filter on, scenario paper-obstacles, certified";
+        assert_eq!(written(&filtered), text);
+        assert_eq!(BootLine::parse(text), Some(filtered));
+        // A scenario named like the filter's words is still its name.
+        let named = BootLine::GainsOk {
+            agents: 20,
+            dimension: 3,
+            safety_filter: false,
+            scenario: "safety filter on, x",
+            verification: VerificationState::Certified,
+        };
+        assert_eq!(BootLine::parse(&written(&named)), Some(named));
         // A scenario named like an ending is still read as the name it is.
         let tricky = BootLine::GainsOk {
             agents: 3,
             dimension: 3,
+            safety_filter: true,
             scenario: "a, UNVERIFIED gains, certified",
             verification: VerificationState::Unsafe,
         };

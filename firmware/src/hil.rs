@@ -1,18 +1,23 @@
 //! The robot's side of hardware-in-the-loop: answer a sense frame with a
-//! control frame, running the same controller as the simulator.
+//! control frame, running the same controller as the simulator, and the
+//! same safety filter when the gains ask for it.
 
+use crate::safety::{Outcome, SafetyFilter};
 use crate::wire::{agent_state, control_frame, obstacle_shape};
 use crate::{ControlLaw, Controller};
 use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame};
 
-/// Answers sense frames with a controller of capacities `N`, `K` in 2-D or 3-D.
+/// Answers sense frames with a controller of capacities `N`, `K` in 2-D or
+/// 3-D, its command passed through the safety filter when there is one.
 pub struct Responder<const N: usize, const K: usize> {
     planar: Option<Controller<2, N, K>>,
     spatial: Option<Controller<3, N, K>>,
+    filter: Option<SafetyFilter>,
 }
 
 fn step<const D: usize, const N: usize, const K: usize>(
     ctl: &mut Controller<D, N, K>,
+    filter: Option<&SafetyFilter>,
     f: &SenseFrame,
 ) -> ControlFrame {
     ctl.begin(agent_state(&f.own));
@@ -22,13 +27,24 @@ fn step<const D: usize, const N: usize, const K: usize>(
     for o in &f.obstacles {
         ctl.sense_obstacle(&obstacle_shape(o));
     }
-    control_frame(f.seq, &ctl.control(&agent_state(&f.target)))
+    let mut out = ctl.control(&agent_state(&f.target));
+    // As the simulator does: the law, then the filter on what the
+    // controller kept.
+    let outcome = filter.and_then(|filter| filter.apply(ctl, &mut out));
+    let mut reply = control_frame(f.seq, &out);
+    match outcome {
+        Some(Outcome::Modified) => reply.status = ControlStatus::Filtered,
+        Some(Outcome::Infeasible) => reply.status = ControlStatus::Braking,
+        Some(Outcome::Unchanged) | None => {}
+    }
+    reply
 }
 
 impl<const N: usize, const K: usize> Responder<N, K> {
-    /// A responder running `law`, or answering `NoGains` when there is none.
-    pub fn new(law: Option<ControlLaw>) -> Self {
-        Self { planar: law.map(Controller::new), spatial: law.map(Controller::new) }
+    /// A responder running `law`, or answering `NoGains` when there is
+    /// none, with `filter` applied to every command when given.
+    pub fn new(law: Option<ControlLaw>, filter: Option<SafetyFilter>) -> Self {
+        Self { planar: law.map(Controller::new), spatial: law.map(Controller::new), filter }
     }
 
     /// The answer to one sense frame.
@@ -40,10 +56,11 @@ impl<const N: usize, const K: usize> Responder<N, K> {
             dropped_neighbours: 0,
             dropped_obstacles: 0,
         };
+        let filter = self.filter.as_ref();
         match (frame.dimension, &mut self.planar, &mut self.spatial) {
             (2 | 3, None, _) | (2 | 3, _, None) => zero(ControlStatus::NoGains),
-            (2, Some(ctl), _) => step(ctl, frame),
-            (3, _, Some(ctl)) => step(ctl, frame),
+            (2, Some(ctl), _) => step(ctl, filter, frame),
+            (3, _, Some(ctl)) => step(ctl, filter, frame),
             _ => zero(ControlStatus::BadDimension),
         }
     }

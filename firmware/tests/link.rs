@@ -49,6 +49,30 @@ fn golden_bytes() {
 const GOLDEN_SENSE: &str = "03 07 02 01 03 80 3f 01 01 02 40 01 01 01 01 01 01 02 3f 01 01 01 01 01 01 01 01 01 03 c8 42 01 03 07 43 01 01 01 01 01 03 0c 42 01 03 0c c2 01 01 01 02 01 01 03 80 40 01 01 02 40 01 01 01 01 01 01 01 01 01 01 01 01 01 01 01 02 01 01 01 03 82 43 01 03 07 43 01 01 01 01 01 07 a0 41 48 8a d9 42 00";
 const GOLDEN_CONTROL: &str = "02 07 01 03 c0 bf 01 03 10 40 01 01 01 01 01 06 01 03 71 85 f8 00";
 
+/// Each status's varint on the wire: the numbering is part of the format,
+/// so a new status goes at the end (`docs/wire-format.md`).
+#[test]
+fn status_numbering_is_pinned() {
+    let all = [
+        ControlStatus::Ok,
+        ControlStatus::NonFiniteInput,
+        ControlStatus::Overflow,
+        ControlStatus::NoGains,
+        ControlStatus::BadDimension,
+        ControlStatus::BadFrame,
+        ControlStatus::Filtered,
+        ControlStatus::Braking,
+    ];
+    for (index, status) in all.into_iter().enumerate() {
+        let mut buf = [0u8; 4];
+        assert_eq!(postcard::to_slice(&status, &mut buf).unwrap(), [index as u8], "{status:?}");
+    }
+    // The golden control frame with the filter's status (CRC and COBS
+    // worked out independently of this code).
+    let filtered = ControlFrame { status: ControlStatus::Filtered, ..control() };
+    assert_eq!(hex(&wire(&filtered)), "02 07 01 03 c0 bf 01 03 10 40 01 01 01 02 06 06 01 b1 0d 08 fc 00");
+}
+
 #[test]
 fn round_trips_through_the_frame_reader() {
     let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();

@@ -1,21 +1,26 @@
 //! Fuzzes the serial frame reader and decoders the firmware runs on its UART:
 //! arbitrary bytes never panic, and every sense frame that decodes answers
-//! with a control frame that encodes and decodes back to itself.
+//! with a finite command, through the safety filter, in a control frame
+//! that encodes and decodes back to itself.
 #![no_main]
 
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{decode, encode, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE};
 use flocktune_shared::frame::{ControlFrame, SenseFrame};
-use flocktune_shared::{FlockParams, Gains};
+use flocktune_firmware::safety::SafetyFilter;
+use flocktune_shared::{FlockParams, Gains, RobotModel};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
+    let robot = RobotModel { max_accel: Some(100.0), ..RobotModel::PAPER }.validate().unwrap();
     let law = flocktune_firmware::ControlLaw::new(
         FlockParams::PAPER.validate().unwrap(),
         Gains::paper(45).unwrap().validate().unwrap(),
         flocktune_firmware::TargetTerm::Linear,
-    );
-    let mut responder: Responder<64, 8> = Responder::new(Some(law));
+    )
+    .for_robot(robot);
+    let filter = SafetyFilter::new(robot, 0.2, 1.0).unwrap();
+    let mut responder: Responder<64, 8> = Responder::new(Some(law), Some(filter));
     let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
     for &b in data {
         let Some(received) = reader.push(b) else { continue };
@@ -28,5 +33,6 @@ fuzz_target!(|data: &[u8]| {
         let back: ControlFrame = decode(&mut wire[..n - 1]).expect("decodes back");
         assert_eq!(back.seq, reply.seq);
         assert_eq!(back.status, reply.status);
+        assert!(reply.u.iter().all(|u| u.is_finite()), "{reply:?}");
     }
 });

@@ -177,7 +177,7 @@ fn accepts_a_flashed_blob_and_names_each_defect() {
     let x = link.exchange(&frame(9), Duration::from_secs(10), 0, None).unwrap();
     let valid = flocktune_firmware::blob::decode(&blob).unwrap();
     let mut native: Responder<64, 8> =
-        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)));
+        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)), valid.safety_filter());
     let expected = native.respond(&frame(9));
     assert_eq!(x.reply.status, ControlStatus::Ok);
     assert_eq!(x.reply.u.map(f32::to_bits), expected.u.map(f32::to_bits));
@@ -285,11 +285,46 @@ fn gains_flashed_with_allow_unverified_boot_reporting_so() {
     let x = link.exchange(&frame(4), Duration::from_secs(10), 0, None).unwrap();
     let valid = flocktune_firmware::blob::decode(&limited).unwrap();
     let mut native: Responder<64, 8> =
-        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)));
+        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)), valid.safety_filter());
     let expected = native.respond(&frame(4));
     assert_eq!(x.reply.u.map(f32::to_bits), expected.u.map(f32::to_bits));
     let norm = x.reply.u.iter().map(|u| u * u).sum::<f32>().sqrt();
     assert!(norm <= 1.0 + 1e-5 && norm > 0.5, "|u| = {norm}: clamped to max-accel 1");
+    drop(link);
+
+    // Gains that ask for the safety filter: flashed, announced at boot,
+    // and every command filtered as the native filter does.
+    let filtered = pack(
+        d,
+        "filtered",
+        &format!("[robot]\nmax-accel = 100.0\n[safety]\nmargin = 0.2\ngamma = 1.0\n{}", certificate(0)),
+    );
+    let (run, out) = flash(&image, d, "filtered", &["--max-accel", "100"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let mut link = boot(&out);
+    assert_eq!(
+        link.boot_line,
+        "flocktune-image: gains ok: 45 robots, 2-D, safety filter on, scenario qemu, certified"
+    );
+    let valid = flocktune_firmware::blob::decode(&filtered).unwrap();
+    assert!(valid.safety_filter().is_some());
+    let mut native: Responder<64, 8> =
+        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)), valid.safety_filter());
+    // A neighbour 1.5 ahead, closing at 20: the filter brakes the robot.
+    let mut closing = frame(5);
+    closing.own.p = [10.0, 0.0, 0.0];
+    closing.neighbours = [StateFrame { q: [1.5, 0.0, 0.0], p: [-10.0, 0.0, 0.0] }].into_iter().collect();
+    // Alone, at rest on the target: nothing to change.
+    let mut alone = frame(6);
+    alone.neighbours.clear();
+    alone.target = alone.own;
+    for (sense, status) in [(closing, ControlStatus::Filtered), (alone, ControlStatus::Ok)] {
+        let x = link.exchange(&sense, Duration::from_secs(10), 0, None).unwrap();
+        let expected = native.respond(&sense);
+        assert_eq!(x.reply.status, status, "seq {}", sense.seq);
+        assert_eq!(expected.status, status, "seq {}", sense.seq);
+        assert_eq!(x.reply.u.map(f32::to_bits), expected.u.map(f32::to_bits));
+    }
 }
 
 #[test]
@@ -460,6 +495,58 @@ fn hil_run_with_limits_and_disturbances_equals_the_native_run() {
 }
 
 #[test]
+fn hil_run_with_the_safety_filter_equals_the_native_run() {
+    let Some(image) = image() else { return };
+    // Table I's gains collide in every trial without the filter, so the
+    // filters of the QEMU robots have work to do; each must do it exactly
+    // as its native twin does.
+    let r = flocktune(&[
+        "hil",
+        "--image",
+        image.to_str().unwrap(),
+        "--mcu",
+        "3",
+        "--agents",
+        "45",
+        "--steps",
+        "200",
+        "--max-accel",
+        "100",
+        "--safety-filter",
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(v["safety_filter"], true);
+    assert_eq!(v["identical_to_native"], true);
+    assert_eq!(v["max_abs_difference"], 0.0);
+    assert_eq!(v["frames_failed"], 0);
+    let changed = v["filtered_by_mcu"].as_u64().unwrap() + v["braking_by_mcu"].as_u64().unwrap();
+    assert!(changed > 0, "the QEMU robots' filters never changed a command: the test shows nothing");
+    // The same run without the filter is another run.
+    let r = flocktune(&[
+        "hil",
+        "--image",
+        image.to_str().unwrap(),
+        "--mcu",
+        "3",
+        "--agents",
+        "45",
+        "--steps",
+        "200",
+        "--max-accel",
+        "100",
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let without: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(without["identical_to_native"], true);
+    assert_eq!((without["filtered_by_mcu"].as_u64(), without["braking_by_mcu"].as_u64()), (Some(0), Some(0)));
+    assert_ne!(without["cost_f_hil"], v["cost_f_hil"]);
+}
+
+#[test]
 fn hil_runs_of_the_obstacle_and_3d_scenarios_equal_the_native_runs() {
     let Some(image) = image() else { return };
     let sine_3d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/sine-3d.toml");
@@ -518,7 +605,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
     assert!(out.status.success(), "{text}");
-    assert!(text.contains("64 neighbours, 8 obstacles in the frame; status Ok"), "{text}");
+    assert!(text.contains("64 neighbours, 8 obstacles in the frame; status Filtered"), "{text}");
     let used: u64 = text
         .lines()
         .find_map(|l| l.strip_prefix("stack high-water: "))
@@ -552,5 +639,5 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a safety filter line");
-    assert_eq!(filter, 35_947, "instructions per filtered u_i (docs/robot-model.md)");
+    assert_eq!(filter, 24_067, "instructions per filtered u_i (docs/robot-model.md)");
 }

@@ -419,12 +419,6 @@ fn the_safety_filter_prevents_new_contacts_where_its_model_holds() {
     assert_eq!(new_contacts(&without), 10, "the paper's gains collide in every trial");
     assert_eq!(new_contacts(&with), 0, "{}", with["sets"][0]["summary"]);
     assert!(with["sets"][0]["trials"][0]["safety_modified_fraction"].as_f64().unwrap() > 0.0);
-    // The image does not run the filter yet: HIL with it is refused, clearly.
-    let out = flocktune(&["hil", "--image", "/nonexistent", "--max-accel", "100", "--safety-filter"]);
-    assert!(
-        !out.status.success()
-            && String::from_utf8_lossy(&out.stderr).contains("does not run the safety filter yet")
-    );
     // A filter needs an acceleration limit.
     let out = flocktune(&["simulate", "--safety-filter"]);
     assert!(

@@ -73,6 +73,14 @@ pub enum ControlStatus {
     /// The bytes received were not a valid frame (bad COBS, CRC or
     /// contents); u is zero and `seq` is 0.
     BadFrame,
+    /// u was computed and the robot's safety filter changed it (to the
+    /// nearest command that keeps every sensed neighbour and obstacle at
+    /// its distance).
+    Filtered,
+    /// u was computed, but no command kept every sensed neighbour and
+    /// obstacle at its distance: the safety filter brakes against the
+    /// robot's velocity instead.
+    Braking,
 }
 
 /// Robot to host: the commanded acceleration for one sense frame.

@@ -10,13 +10,16 @@
 //! - `flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, certified`
 //!   (or `, UNVERIFIED gains`, or `, UNSAFE gains (...)` when the blob's
 //!   certificate is missing or records contacts: such a blob gets in only
-//!   with `flocktune flash --allow-unverified`, and runs)
+//!   with `flocktune flash --allow-unverified`, and runs); `safety filter
+//!   on, ` before `scenario` when the blob asks for the on-board safety
+//!   filter
 //! - `flocktune-image: no valid gains (<reason>); commanding zero acceleration`
 //!
 //! Then it serves hardware-in-the-loop frames on the same UART forever:
 //! each sense frame (postcard + CRC-32 + COBS, `docs/wire-format.md`) is
 //! answered by a control frame from the same controller the simulator runs
-//! (`Controller<D, 64, 8>`); without valid gains every answer is zero
+//! (`Controller<D, 64, 8>`), each command through the blob's safety filter
+//! when it has one (`flocktune_firmware::safety`); without valid gains every answer is zero
 //! acceleration with status `NoGains`, and bytes that are not a valid frame
 //! get a `BadFrame` answer. The link never stops serving.
 #![no_std]
@@ -77,24 +80,26 @@ fn main() -> ! {
     }
     let mut uart = uart::Uart0::take();
     let mut buf = [0u8; MAX_BLOB_LEN];
-    let law = match blob::decode(read_slot(&mut buf)) {
+    let responder = match blob::decode(read_slot(&mut buf)) {
         Ok(valid) => {
             let r = valid.record();
+            let filter = valid.safety_filter();
             let line = BootLine::GainsOk {
                 agents: r.agents,
                 dimension: r.dimension,
+                safety_filter: filter.is_some(),
                 scenario: &r.scenario,
                 verification: valid.verification().state(),
             };
             let _ = writeln!(uart, "{line}");
-            Some(valid.law(TargetTerm::Linear))
+            Responder::new(Some(valid.law(TargetTerm::Linear)), filter)
         }
         Err(e) => {
             let _ = writeln!(uart, "{}", NoGainsLine(e));
-            None
+            Responder::new(None, None)
         }
     };
-    serve(&mut uart, Responder::new(law))
+    serve(&mut uart, responder)
 }
 
 /// Answers every frame received on the UART, forever.

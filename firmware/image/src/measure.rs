@@ -3,9 +3,10 @@
 //! Paints the free RAM between the end of the static data and the current
 //! stack pointer, runs the heaviest path the image has (a sense frame with
 //! full neighbour and obstacle buffers: frame reader, decoder, controller,
-//! encoder), finds the lowest address whose paint was overwritten, and
+//! safety filter, encoder), finds the lowest address whose paint was overwritten, and
 //! reports the stack used over semihosting. Then it times the control
-//! step alone (u_i from a full frame, 1000 times) with SysTick, which
+//! step alone (u_i from a full frame, 1000 times), without and with the
+//! safety filter, with SysTick, which
 //! under `qemu-system-arm -icount shift=0` (one instruction per virtual
 //! nanosecond) counts instructions: SysTick runs on the 25 MHz core clock
 //! of mps2-an386, so one tick is 40 instructions. Then it ends the run.
@@ -13,6 +14,7 @@
 use cortex_m_semihosting::{debug, hprintln};
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE, SENSE_SCRATCH};
+use flocktune_firmware::safety::SafetyFilter;
 use flocktune_firmware::wire::{agent_state, obstacle_shape};
 use flocktune_firmware::{ControlLaw, Controller, ObstacleShape, TargetTerm};
 use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
@@ -25,16 +27,29 @@ extern "C" {
     static _stack_start: u32;
 }
 
-/// The paper's control law (Table I gains for 115 robots, linear target
-/// term) and the heaviest frame: 3-D, 64 neighbours all within r, 8 walls
-/// all within r'.
-fn worst_frame() -> Option<(ControlLaw, SenseFrame)> {
+/// The heaviest step: the paper's control law (Table I gains for 115
+/// robots, linear target term), the same law for a robot with an
+/// acceleration limit of 100 with its safety filter (margin 0.2, gamma 1;
+/// every neighbour and wall gives a constraint, many broken), and the
+/// heaviest frame: 3-D, 64 neighbours all within r, 8 walls all within r'.
+struct Worst {
+    law: ControlLaw,
+    limited: ControlLaw,
+    filter: SafetyFilter,
+    frame: SenseFrame,
+}
+
+fn worst_frame() -> Option<Worst> {
     let (Ok(params), Some(Ok(gains))) =
         (FlockParams::PAPER.validate(), Gains::paper(115).map(Gains::validate))
     else {
         return None;
     };
     let law = ControlLaw::new(params, gains, TargetTerm::Linear);
+    let robot = flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER }
+        .validate()
+        .ok()?;
+    let filter = SafetyFilter::new(robot, 0.2, 1.0).ok()?;
     let mut frame = SenseFrame {
         seq: 1,
         dimension: 3,
@@ -51,14 +66,16 @@ fn worst_frame() -> Option<(ControlLaw, SenseFrame)> {
         let x = 1.0 + 0.4 * k as f32;
         let _ = frame.obstacles.push(ObstacleFrame::Wall { point: [x, 0.0, 0.0], normal: [-1.0, 0.1, 0.0] });
     }
-    Some((law, frame))
+    Some(Worst { law, limited: law.for_robot(robot), filter, frame })
 }
 
 /// The serving path on the worst-case frame as it arrives on the wire:
-/// byte-wise frame reader, decode, respond, encode the reply.
+/// byte-wise frame reader, decode, respond (the law, then the filter),
+/// encode the reply.
 #[inline(never)]
-fn worst_case(law: ControlLaw, wire: &[u8]) {
-    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> = Responder::new(Some(law));
+fn worst_case(law: ControlLaw, filter: SafetyFilter, wire: &[u8]) {
+    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> =
+        Responder::new(Some(law), Some(filter));
     let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
     for &b in wire {
         if let Some(Ok(received)) = reader.push(b) {
@@ -112,17 +129,18 @@ fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
     u64::from(elapsed) * 40 / u64::from(RUNS)
 }
 
-/// Times `responder.respond(frame)`, the control step alone (after the
-/// stack measurement, so its extra controller is not counted), with SysTick,
-/// then the phases of the same step on a bare 3-D controller: sensing
-/// (range checks, buffer offers and evictions, beta-agents), sorting the
-/// buffers, and the sums of the control law.
+/// Times `respond(frame)`, the control step alone (after the stack
+/// measurement, so its extra controllers are not counted), with SysTick,
+/// without and with the safety filter, then the phases of the same step on
+/// a bare 3-D controller: sensing (range checks, buffer offers and
+/// evictions, beta-agents), sorting the buffers, and the sums of the
+/// control law.
 #[inline(never)]
-fn time_control(
-    law: ControlLaw,
-    responder: &mut Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }>,
-    frame: &SenseFrame,
-) {
+fn time_control(worst: &Worst) {
+    let (law, frame) = (worst.law, &worst.frame);
+    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> = Responder::new(Some(law), None);
+    let mut filtered: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> =
+        Responder::new(Some(worst.limited), Some(worst.filter));
     // Calibration: a loop of exactly 2 instructions per turn (subs, bne).
     let calibration = ticks(|| {
         // SAFETY: a register-only countdown loop.
@@ -169,20 +187,14 @@ fn time_control(
         controlling.saturating_sub(sorting),
         controlling
     );
-    // The safety filter on the same step, for a robot with an acceleration
-    // limit of 100 (all 64 neighbours and 8 walls give constraints).
-    let robot =
-        flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER };
-    let Ok(robot) = robot.validate() else { return };
-    let Ok(filter) = flocktune_firmware::safety::SafetyFilter::new(robot, 0.2, 1.0) else { return };
-    let filtering = instructions_per_run(|| {
-        sense(&mut ctl);
-        let u = ctl.control(&target).u;
-        filter.filter(&mut ctl, core::hint::black_box(u)).u[0]
-    });
+    // The serving step with the safety filter, for the robot with an
+    // acceleration limit (every kept neighbour and wall gives a constraint).
+    let filtering =
+        instructions_per_run(|| core::hint::black_box(filtered.respond(core::hint::black_box(frame))).u[0]);
     hprintln!(
-        "safety filter: {} instructions per filtered u_i (3-D, {} neighbours, {} walls), {} with the control step",
-        filtering.saturating_sub(controlling),
+        "safety filter: {} instructions per filtered u_i (3-D, {} of {} neighbours kept, {} walls), {} with the control step",
+        filtering.saturating_sub(respond),
+        frame.neighbours.len().min(crate::NEIGHBOURS),
         frame.neighbours.len(),
         shapes.len(),
         filtering
@@ -202,13 +214,13 @@ pub fn run() -> ! {
 fn measure(above: usize) -> ! {
     // The host's side of the exchange: built before painting, in this
     // function's frame, so it is not counted.
-    let Some((law, frame)) = worst_frame() else {
+    let Some(worst) = worst_frame() else {
         debug::exit(debug::EXIT_FAILURE);
         loop {}
     };
     let mut scratch = [0u8; SENSE_SCRATCH];
     let mut wire = [0u8; MAX_SENSE_WIRE];
-    let Ok(n) = link::encode(&frame, &mut scratch, &mut wire) else {
+    let Ok(n) = link::encode(&worst.frame, &mut scratch, &mut wire) else {
         debug::exit(debug::EXIT_FAILURE);
         loop {}
     };
@@ -222,7 +234,7 @@ fn measure(above: usize) -> ! {
         unsafe { core::ptr::write_volatile(p as *mut u32, PAINT) };
         p += 4;
     }
-    worst_case(law, &wire[..n]);
+    worst_case(worst.limited, worst.filter, &wire[..n]);
     let mut p = bottom;
     // SAFETY: as above.
     while p < limit && unsafe { core::ptr::read_volatile(p as *const u32) } == PAINT {
@@ -233,7 +245,7 @@ fn measure(above: usize) -> ! {
         above + (sp - p),
         top - bottom
     );
-    time_control(law, &mut Responder::new(Some(law)), &frame);
+    time_control(&worst);
     debug::exit(debug::EXIT_SUCCESS);
     loop {
         cortex_m::asm::wfi();

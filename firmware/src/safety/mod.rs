@@ -35,7 +35,7 @@
 pub mod barrier;
 pub mod qp;
 
-use crate::{Controller, Vector};
+use crate::{Control, Controller, Status, Vector};
 use core::fmt;
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::robot::ValidRobot;
@@ -151,6 +151,23 @@ impl SafetyFilter {
                 }
             }
         }
+    }
+
+    /// Filters the control step `out` that robot `ctl` just computed, in
+    /// place: what the simulator and the image both run. A command the
+    /// controller zeroed for bad input stays zero (its state cannot be
+    /// trusted to build barriers from); then the outcome is `None`.
+    pub fn apply<const D: usize, const N: usize, const K: usize>(
+        &self,
+        ctl: &mut Controller<D, N, K>,
+        out: &mut Control<D>,
+    ) -> Option<Outcome> {
+        if out.status != Status::Ok {
+            return None;
+        }
+        let f = self.filter(ctl, out.u);
+        out.u = f.u;
+        Some(f.outcome)
     }
 
     /// Filters robot `ctl`'s command `u` against what it sensed this step

@@ -41,9 +41,6 @@ pub(crate) struct HilArgs {
 
 pub(crate) fn hil(args: HilArgs) -> Result<()> {
     let spec = build_spec(&args.run)?;
-    if spec.safety.is_some() {
-        bail!("the firmware image does not run the safety filter yet: hil with --safety-filter would not compare like with like");
-    }
     if spec.target_term != TargetTerm::Linear {
         bail!("the firmware image runs the paper's linear target term; drop --target-term");
     }
@@ -72,7 +69,7 @@ pub(crate) fn hil(args: HilArgs) -> Result<()> {
         }
         None => (compare(&spec, &mut remote, &mut ())?, None),
     };
-    let report = HilReport::new(&outcome, &remote, args.mcu);
+    let report = HilReport::new(&outcome, &remote, args.mcu, spec.safety.is_some());
     print_report(&report, &outcome, args.out.json)?;
     if let (Some(staged), Some(writer)) = (folder, writer) {
         let finish = || -> Result<()> {
@@ -107,7 +104,8 @@ fn flashed_image(image: &Path, spec: &RunSpec, dir: &Path) -> Result<PathBuf> {
         seed: spec.seed,
         robot: *spec.robot.get(),
         certificate: None,
-        safety: None,
+        // The image filters every command as the native twins do.
+        safety: spec.safety,
         conditions: None,
     };
     let elf = read_bounded(image, MAX_IMAGE_BYTES)?;
@@ -118,15 +116,29 @@ fn flashed_image(image: &Path, spec: &RunSpec, dir: &Path) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// Boots `mcu` robots and checks that each accepted the gains it was given.
+/// Boots `mcu` robots and checks that each accepted the gains it was given,
+/// with the safety filter exactly when the run has one.
 fn boot(image: &Path, mcu: usize, spec: &RunSpec) -> Result<Vec<QemuLink>> {
     let mut links = Vec::with_capacity(mcu);
     for robot in 0..mcu {
         let link =
             QemuLink::spawn(image, Duration::from_secs(30)).with_context(|| format!("robot {robot}"))?;
+        let filter = spec.safety.is_some();
         match link.boot().with_context(|| format!("robot {robot}"))? {
-            BootLine::GainsOk { agents, dimension, .. }
-                if agents as usize == spec.agents && dimension == spec.scenario.dimension => {}
+            BootLine::GainsOk { agents, dimension, safety_filter, .. }
+                if agents as usize == spec.agents
+                    && dimension == spec.scenario.dimension
+                    && safety_filter == filter => {}
+            BootLine::GainsOk { agents, dimension, safety_filter, .. }
+                if agents as usize == spec.agents && dimension == spec.scenario.dimension =>
+            {
+                let said = |on: bool| if on { "on" } else { "off" };
+                bail!(
+                    "robot {robot}'s image reports its safety filter {}, but the run has it {}",
+                    said(safety_filter),
+                    said(filter)
+                )
+            }
             BootLine::GainsOk { agents, dimension, .. } => {
                 bail!("robot {robot}'s image holds gains for {agents} robots in {dimension}-D, not the run's")
             }
@@ -161,6 +173,9 @@ fn print_report(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result
             report.max_abs_difference
         );
     }
+    if let Some(line) = filter_line(report) {
+        println!("{line}");
+    }
     for f in &report.stats.failed_robots {
         println!(
             "robot {} failed at step {}: {} (driven by its native controller from then on)",
@@ -171,6 +186,18 @@ fn print_report(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result
         println!("warning: {w}");
     }
     Ok(())
+}
+
+/// What the QEMU robots' safety filters did, when the run has the filter.
+fn filter_line(report: &HilReport<'_>) -> Option<String> {
+    report.safety_filter.then(|| {
+        format!(
+            "safety filter on the QEMU robots: {} of {} commands changed, {} with no safe command (braking)",
+            report.stats.filtered_by_mcu + report.stats.braking_by_mcu,
+            report.stats.frames_sent,
+            report.stats.braking_by_mcu
+        )
+    })
 }
 
 /// The HIL section of the run folder's report.
@@ -192,6 +219,9 @@ fn report_section(report: &HilReport<'_>, image: &Path) -> String {
         report.stats.retries,
         report.stats.mean_round_trip_us
     );
+    if let Some(line) = filter_line(report) {
+        extra.push_str(&format!("{line}\n\n"));
+    }
     for f in &report.stats.failed_robots {
         extra.push_str(&format!(
             "- robot {} failed at step {}: {} (driven by its native controller from then on)\n",

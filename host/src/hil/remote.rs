@@ -10,6 +10,7 @@
 use super::link::{Fault, HilError, QemuLink};
 use crate::sim::{Remote, SensedRobot};
 use flocktune_firmware::{wire, Vector};
+use flocktune_shared::frame::ControlStatus;
 use serde::{Serialize, Serializer};
 use std::time::Duration;
 
@@ -46,6 +47,11 @@ pub struct HilStats {
     pub dropped_neighbours: u64,
     /// Obstacles the firmware reported dropped, summed over replies.
     pub dropped_obstacles: u64,
+    /// Replies whose command the robot's safety filter changed.
+    pub filtered_by_mcu: u64,
+    /// Replies for which the robot's safety filter found no safe command
+    /// and braked.
+    pub braking_by_mcu: u64,
     /// Robots whose link failed, and when.
     pub failed_robots: Vec<Failure>,
 }
@@ -108,6 +114,8 @@ impl Remote for HilRemote {
                 self.stats.mean_round_trip_us = self.total_round_trip.as_secs_f64() * 1e6 / self.ok as f64;
                 self.stats.dropped_neighbours += u64::from(x.reply.dropped_neighbours);
                 self.stats.dropped_obstacles += u64::from(x.reply.dropped_obstacles);
+                self.stats.filtered_by_mcu += u64::from(x.reply.status == ControlStatus::Filtered);
+                self.stats.braking_by_mcu += u64::from(x.reply.status == ControlStatus::Braking);
                 Some(wire::control_u::<D>(&x.reply))
             }
             Err(error) => {

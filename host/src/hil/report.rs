@@ -98,6 +98,8 @@ pub struct HilReport<'a> {
     pub agents: usize,
     /// Iterations.
     pub steps: u32,
+    /// Whether every robot, on QEMU or native, ran the safety filter.
+    pub safety_filter: bool,
     /// The link's counters.
     #[serde(flatten)]
     pub stats: &'a HilStats,
@@ -109,13 +111,14 @@ pub struct HilReport<'a> {
 
 impl<'a> HilReport<'a> {
     /// The report of a finished comparison.
-    pub fn new(outcome: &Outcome, remote: &'a HilRemote, mcu_robots: usize) -> Self {
+    pub fn new(outcome: &Outcome, remote: &'a HilRemote, mcu_robots: usize, safety_filter: bool) -> Self {
         Self {
             identical_to_native: outcome.comparison.identical,
             max_abs_difference: outcome.comparison.max_abs_difference,
             mcu_robots,
             agents: outcome.hil.agents,
             steps: outcome.hil.steps,
+            safety_filter,
             stats: &remote.stats,
             cost_f_native: outcome.native.cost_f,
             cost_f_hil: outcome.hil.cost_f,

@@ -148,9 +148,6 @@ pub enum FlashRefusal {
         /// Trials the policy asks for ([`FlashPolicy::min_trials`]).
         required: u32,
     },
-    /// The blob asks its robots to run the safety filter, which the
-    /// firmware image does not run yet: its certificate would not hold.
-    SafetyFilterNotInImage,
     /// The blob was made for a robot model other than the one being flashed.
     RobotMismatch {
         /// The field that differs.
@@ -184,10 +181,6 @@ impl fmt::Display for FlashRefusal {
                 f,
                 "weak evidence: the certificate rests on {trials} trials, fewer than the {required} required (--min-trials)"
             ),
-            Self::SafetyFilterNotInImage => f.write_str(
-                "the gains were verified with the on-board safety filter, which this firmware image does not \
-                 run: without it the certificate does not hold",
-            ),
             Self::RobotMismatch { field, blob, robot } => {
                 let value = |v: Option<f32>| v.map_or_else(|| "none".to_owned(), |v| v.to_string());
                 write!(
@@ -205,8 +198,7 @@ impl fmt::Display for FlashRefusal {
 impl std::error::Error for FlashRefusal {}
 
 /// Every reason the policy refuses `blob` for `robot`: its verification
-/// first (unverified or unsafe), then a safety filter the image does not
-/// run, then each field of the robot model that differs from the blob's,
+/// first (unverified or unsafe), then each field of the robot model that differs from the blob's,
 /// in the model's order. Empty: the blob fits.
 pub fn refusals(blob: &ValidBlob, robot: ValidRobot) -> Vec<FlashRefusal> {
     let mut out = Vec::new();
@@ -218,9 +210,6 @@ pub fn refusals(blob: &ValidBlob, robot: ValidRobot) -> Vec<FlashRefusal> {
             trials_with_contacts: c.trials_with_contacts,
             trials_with_obstacle_entries: c.trials_with_obstacle_entries,
         }),
-    }
-    if blob.record().safety.is_some() {
-        out.push(FlashRefusal::SafetyFilterNotInImage);
     }
     let (made_for, flashed) = (blob.robot(), robot);
     let (a, b) = (made_for.get(), flashed.get());
@@ -451,11 +440,12 @@ mod tests {
 
         let unverified = blob(lagging, None);
         assert_eq!(refusals(&unverified, robot), [FlashRefusal::Unverified { version: 3 }]);
-        // Gains verified with the safety filter need an image that runs it.
+        // Gains verified with the safety filter are flashed like any other:
+        // the image runs the filter the blob asks for.
         let mut record = blob(lagging, Some(certificate(0, 0))).record().clone();
         record.safety = Some(flocktune_shared::SafetySettings::DEFAULT);
         let filtered = ValidBlob::from_record(record).unwrap();
-        assert_eq!(refusals(&filtered, robot), [FlashRefusal::SafetyFilterNotInImage]);
+        assert_eq!(refusals(&filtered, robot), []);
         assert_eq!(
             refusals(&unverified, ValidRobot::PAPER)[1..],
             [

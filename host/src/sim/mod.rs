@@ -277,11 +277,9 @@ impl<const D: usize> Simulation<D> {
                 None
             };
             let mut out = ctl.control(&target);
-            if let Some(filter) = &safety {
-                let f = filter.filter(ctl, out.u);
-                filtered.0 += u64::from(f.outcome != Outcome::Unchanged);
-                filtered.1 += u64::from(f.outcome == Outcome::Infeasible);
-                out.u = f.u;
+            if let Some(outcome) = safety.as_ref().and_then(|filter| filter.apply(ctl, &mut out)) {
+                filtered.0 += u64::from(outcome != Outcome::Unchanged);
+                filtered.1 += u64::from(outcome == Outcome::Infeasible);
             }
             zeroed += u64::from(out.status != Status::Ok);
             dropped.0 += u32::from(out.dropped_neighbours);

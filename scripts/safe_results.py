@@ -1,0 +1,104 @@
+#!/usr/bin/env python3
+"""The safe-gains table of docs/results.md.
+
+For 20, 45 and 115 robots, on paper-free and paper-obstacles, in the ideal
+world and under the realistic preset, with the safety filter off and on:
+runs the main job (`flocktune optimize`, seed 1: CMA-ES, safety required,
+five starts apart, certification on 100 unseen trials), then verifies the
+blob it wrote on 100 more trials from seed 1000, which neither the tuning
+nor the certification drew from, with Table I's row beside it on the same
+trials. Prints the markdown table; keeps every run's folder and JSON under
+the output folder (default target/safe-results).
+
+    cargo build --release && python3 scripts/safe_results.py [OUT]
+
+The ideal world has no acceleration limit, which the filter needs: its
+"filter on" rows give the robot an acceleration limit of 100 (the realistic
+preset's), and nothing else.
+"""
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BIN = os.path.join(ROOT, "target", "release", "flocktune")
+OUT = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "target", "safe-results")
+
+WORLDS = {
+    "ideal": [],
+    "realistic": ["--robot", "small-ground", "--disturbance", "realistic"],
+}
+FILTER = {
+    ("ideal", False): [],
+    ("ideal", True): ["--max-accel", "100", "--safety-filter"],
+    ("realistic", False): [],
+    ("realistic", True): ["--safety-filter"],
+}
+
+
+def run(args):
+    started = time.time()
+    p = subprocess.run([BIN] + args, capture_output=True, text=True)
+    return p, time.time() - started
+
+
+def row(agents, scenario, world, filt):
+    tag = f"{agents}-{scenario}-{world}-{'filter' if filt else 'plain'}"
+    folder = os.path.join(OUT, tag)
+    flags = ["--agents", str(agents), "--scenario", scenario] + WORLDS[world] + FILTER[(world, filt)]
+    opt, tuned_s = run(["optimize", "--seed", "1", "--out", folder] + flags)
+    with open(os.path.join(OUT, tag + ".optimize.log"), "w") as f:
+        f.write(opt.stderr)
+    if opt.returncode != 0:
+        return f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | optimize failed: {opt.stderr.strip().splitlines()[-1]} |||||||"
+    best = re.search(r"best F ([0-9.]+)", opt.stderr)
+    infeasible = "no string met every constraint" in opt.stderr
+    cert = re.search(r"contacts in (\d+) and obstacle entries in (\d+) of them \(([^)]*)\)", opt.stderr)
+    blob = os.path.join(folder, f"gains-{agents}.blob")
+    ver, verify_s = run(["verify", "--gains", blob, "--trials", "100", "--seed", "1000", "--start", "apart",
+                         "--json"] + flags)
+    if ver.returncode != 0:
+        return f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | verify failed: {ver.stderr.strip().splitlines()[-1]} |||||||"
+    with open(os.path.join(OUT, tag + ".verify.json"), "w") as f:
+        f.write(ver.stdout)
+    v = json.loads(ver.stdout)
+    sets = v["sets"]
+    ours = sets[0]["summary"]
+    table_i = sets[1]["summary"] if len(sets) > 1 else None
+    f_ours = ours["cost_f"]["p50"] if ours.get("cost_f") else float("nan")
+
+    def counts(s):
+        return f"{s['trials_with_contacts']} / {s['trials_with_obstacle_entries']}"
+
+    t_text = "-"
+    cost = "-"
+    if table_i:
+        f_t = table_i["cost_f"]["p50"]
+        t_text = f"{f_t:.3f} ({counts(table_i)})"
+        cost = f"{100 * (f_ours - f_t) / f_t:+.1f} %"
+    tuning = "none feasible" if infeasible else (best.group(1) if best else "?")
+    certified = "yes" if cert and cert.group(3) == "certified" else "**no**"
+    sep = ours.get("min_separation") or {}
+    return (f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | {tuning} | {certified} | "
+            f"{f_ours:.3f} | {counts(ours)} | {sep.get('min', float('nan')):.3f} | {t_text} | {cost} | "
+            f"{tuned_s:.0f} s |")
+
+
+def main():
+    os.makedirs(OUT, exist_ok=True)
+    print("| robots | scenario | world | filter | F tuned (5 starts) | certified | F median, 100 unseen trials | "
+          "trials with contacts / obstacle entries | smallest pair distance | Table I: F median (contacts / entries) | "
+          "F against Table I | optimize wall time |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for scenario in ["paper-free", "paper-obstacles"]:
+        for world in ["ideal", "realistic"]:
+            for agents in [20, 45, 115]:
+                for filt in [False, True]:
+                    print(row(agents, scenario, world, filt), flush=True)
+
+
+if __name__ == "__main__":
+    main()
