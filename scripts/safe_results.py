@@ -49,19 +49,19 @@ def row(agents, scenario, world, filt):
     tag = f"{agents}-{scenario}-{world}-{'filter' if filt else 'plain'}"
     folder = os.path.join(OUT, tag)
     flags = ["--agents", str(agents), "--scenario", scenario] + WORLDS[world] + FILTER[(world, filt)]
-    opt, tuned_s = run(["optimize", "--seed", "1", "--out", folder] + flags)
+    opt, _ = run(["optimize", "--seed", "1", "--out", folder] + flags)
     with open(os.path.join(OUT, tag + ".optimize.log"), "w") as f:
         f.write(opt.stderr)
     if opt.returncode != 0:
-        return f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | optimize failed: {opt.stderr.strip().splitlines()[-1]} |||||||"
+        return f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | optimize failed: {opt.stderr.strip().splitlines()[-1]} ||||||"
     best = re.search(r"best F ([0-9.]+)", opt.stderr)
     infeasible = "no string met every constraint" in opt.stderr
     cert = re.search(r"contacts in (\d+) and obstacle entries in (\d+) of them \(([^)]*)\)", opt.stderr)
     blob = os.path.join(folder, f"gains-{agents}.blob")
-    ver, verify_s = run(["verify", "--gains", blob, "--trials", "100", "--seed", "1000", "--start", "apart",
+    ver, _ = run(["verify", "--gains", blob, "--trials", "100", "--seed", "1000", "--start", "apart",
                          "--json"] + flags)
     if ver.returncode != 0:
-        return f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | verify failed: {ver.stderr.strip().splitlines()[-1]} |||||||"
+        return f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | verify failed: {ver.stderr.strip().splitlines()[-1]} ||||||"
     with open(os.path.join(OUT, tag + ".verify.json"), "w") as f:
         f.write(ver.stdout)
     v = json.loads(ver.stdout)
@@ -83,16 +83,15 @@ def row(agents, scenario, world, filt):
     certified = "yes" if cert and cert.group(3) == "certified" else "**no**"
     sep = ours.get("min_separation") or {}
     return (f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | {tuning} | {certified} | "
-            f"{f_ours:.3f} | {counts(ours)} | {sep.get('min', float('nan')):.3f} | {t_text} | {cost} | "
-            f"{tuned_s:.0f} s |")
+            f"{f_ours:.3f} | {counts(ours)} | {sep.get('min', float('nan')):.3f} | {t_text} | {cost} |")
 
 
 def main():
     os.makedirs(OUT, exist_ok=True)
     print("| robots | scenario | world | filter | F tuned (5 starts) | certified | F median, 100 unseen trials | "
           "trials with contacts / obstacle entries | smallest pair distance | Table I: F median (contacts / entries) | "
-          "F against Table I | optimize wall time |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "F against Table I |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for scenario in ["paper-free", "paper-obstacles"]:
         for world in ["ideal", "realistic"]:
             for agents in [20, 45, 115]:

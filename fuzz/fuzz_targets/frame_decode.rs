@@ -21,6 +21,13 @@ fuzz_target!(|data: &[u8]| {
     .for_robot(robot);
     let filter = SafetyFilter::new(robot, 0.2, 1.0).unwrap();
     let mut responder: Responder<64, 8> = Responder::new(Some(law), Some(filter));
+    // The input read as one sense frame's postcard bytes, without framing,
+    // so arbitrary frames reach the controller and the safety filter.
+    if let Ok(frame) = postcard::from_bytes::<SenseFrame>(data) {
+        let reply = responder.respond(&frame);
+        assert_eq!(reply.seq, frame.seq);
+        assert!(reply.u.iter().all(|u| u.is_finite()), "{frame:?} -> {reply:?}");
+    }
     let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
     for &b in data {
         let Some(received) = reader.push(b) else { continue };

@@ -64,3 +64,6 @@ pub const MAX_IMAGE_BYTES: u64 = 64 << 20;
 /// Largest run-folder file read back (summary, metrics, history), bytes;
 /// trajectories are read as a stream and need no bound.
 pub const MAX_RUN_FILE_BYTES: u64 = 1 << 30;
+
+/// Most optimisation folders `flocktune compare` draws in one figure.
+pub const MAX_COMPARED: usize = 64;

@@ -283,3 +283,44 @@ fn bad_folders_get_clear_errors_and_keep_their_figures() {
     fails(&["plot", tmp.path().join("absent").to_str().unwrap()], &["is not a folder"]);
     fails(&["simulate", "--gif"], &["--out"]);
 }
+
+#[test]
+fn compare_draws_best_feasible_f_against_strings_simulated() {
+    let tmp = tempfile::tempdir().unwrap();
+    let header = "agents,generation,best,mean,worst,best_worst_layout,evaluations,rejected_not_converged,\
+                  rejected_diverged,rejected_collision,rejected_obstacle,rejected_invalid,feasible,least_violation\n";
+    // Generation 0 of `late` has nothing feasible: its curve starts at 30 strings.
+    let histories = [
+        ("early", "45,0,0.30,0.4,0.5,0.3,15,0,0,0,0,0,3,0\n45,1,0.25,0.3,0.4,0.3,30,0,0,0,0,0,5,0\n"),
+        ("late", "45,0,0.90,0.9,0.9,0.9,15,0,0,0,0,0,0,0.2\n45,1,0.28,0.3,0.4,0.3,30,0,0,0,0,0,1,0\n"),
+    ];
+    for (name, rows) in histories {
+        std::fs::create_dir(tmp.path().join(name)).unwrap();
+        std::fs::write(tmp.path().join(name).join("history.csv"), format!("{header}{rows}")).unwrap();
+    }
+    let arg = |label: &str, name: &str| format!("{label}={}", tmp.path().join(name).display());
+    let stem = tmp.path().join("convergence");
+    let out = ok(&["compare", &arg("GA", "early"), &arg("CMA-ES", "late"), "-o", stem.to_str().unwrap()]);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("| GA | ") && table.contains("| 45 | 15 | 0.2500 | 30 |"), "{table}");
+    assert!(table.contains("| CMA-ES | ") && table.contains("| 45 | 30 | 0.2800 | 30 |"), "{table}");
+    check_png(&stem.with_extension("png"), CHART_SIZE, &PALETTE[..2], 50);
+    check_svg(&stem.with_extension("svg"), CHART_SIZE, &["GA", "CMA-ES", "strings simulated"]);
+    // Clear errors, non-zero exit, and the figure already written is kept.
+    let before = std::fs::read(stem.with_extension("png")).unwrap();
+    for (args, said) in [
+        (vec!["compare".to_owned(), arg("x", "absent")], "is not an optimisation folder"),
+        (
+            vec!["compare".to_owned(), arg("x", "early"), "--agents".into(), "20".into()],
+            "no optimisation for 20 robots",
+        ),
+    ] {
+        let mut args = args;
+        args.extend(["-o".to_owned(), stem.to_str().unwrap().to_owned()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let r = flocktune(&args);
+        assert!(!r.status.success(), "{args:?}");
+        assert!(String::from_utf8_lossy(&r.stderr).contains(said), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    assert_eq!(std::fs::read(stem.with_extension("png")).unwrap(), before);
+}

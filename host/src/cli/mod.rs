@@ -3,6 +3,7 @@
 
 mod args;
 mod certify;
+mod compare;
 mod flash;
 mod gains;
 mod hil;
@@ -83,6 +84,9 @@ enum Command {
     Verify(verify::VerifyArgs),
     /// Print the linear stability of both integrators at the given gains and dt.
     Stability(stability::StabilityArgs),
+    /// Draw the best feasible F against strings simulated for several
+    /// optimisation folders in one figure (e.g. GA against CMA-ES over seeds).
+    Compare(compare::CompareArgs),
     /// Redraw the figures of a run or optimisation folder from its CSV files, without simulating.
     Plot {
         /// A folder written by `simulate --out`, `hil --out` or `optimize --out`.
@@ -117,6 +121,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Hil(args) => hil::hil(args),
         Command::Verify(args) => verify::verify_command(args),
         Command::Stability(args) => stability::stability_table(args),
+        Command::Compare(args) => compare::compare(args),
         Command::Plot { dir, gif } => plot::plot(&dir, gif),
     }
 }

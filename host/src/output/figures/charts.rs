@@ -107,7 +107,7 @@ impl Figure for FitnessChart<'_> {
         sizes.dedup();
         let generations = self.history.iter().map(|h| h.generation).max().unwrap_or(1).max(1);
         let y = range(self.history.iter().flat_map(|h| [h.best, h.mean]), true);
-        let mut chart = line_chart(root, "Fitness F per generation (GA)", 0f64..f64::from(generations), y)?;
+        let mut chart = line_chart(root, "Fitness F per generation", 0f64..f64::from(generations), y)?;
         chart
             .configure_mesh()
             .x_desc("generation")
@@ -134,6 +134,59 @@ impl Figure for FitnessChart<'_> {
                 ))?
                 .label(format!("{n} robots: population mean"))
                 .legend(legend_dashes!(c));
+        }
+        legend(&mut chart, SeriesLabelPosition::UpperRight)
+    }
+}
+
+/// One optimisation's best feasible F so far against strings simulated.
+pub struct ConvergenceSeries {
+    /// Legend text; series with the same label share a colour and one entry.
+    pub label: String,
+    /// Index into [`PALETTE`].
+    pub colour: usize,
+    /// (strings simulated, best feasible F so far), from the first
+    /// generation with a feasible string on.
+    pub points: Vec<(u64, f64)>,
+}
+
+/// The best feasible F against strings simulated, one line per
+/// optimisation (for example the GA and CMA-ES over several seeds).
+pub struct ConvergenceChart {
+    /// Caption.
+    pub title: String,
+    /// The series, drawn in order.
+    pub series: Vec<ConvergenceSeries>,
+}
+
+impl Figure for ConvergenceChart {
+    fn size(&self) -> (u32, u32) {
+        CHART_SIZE
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let points = || self.series.iter().flat_map(|s| s.points.iter());
+        let most = points().map(|p| p.0).max().unwrap_or(1).max(1);
+        let y = range(points().map(|p| p.1), false);
+        let mut chart = line_chart(root, &self.title, 0f64..most as f64 * 1.02, y)?;
+        chart
+            .configure_mesh()
+            .x_desc("strings simulated")
+            .x_label_formatter(&integer)
+            .y_desc("best feasible F so far")
+            .label_style((FONT_FAMILY, 16))
+            .draw()?;
+        let mut labelled: Vec<&str> = Vec::new();
+        for s in &self.series {
+            let c = colour(s.colour);
+            let line: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (x as f64, on_chart(y))).collect();
+            let drawn = chart.draw_series(LineSeries::new(line.iter().copied(), c.stroke_width(2)))?;
+            if !labelled.contains(&s.label.as_str()) {
+                labelled.push(&s.label);
+                drawn.label(s.label.clone()).legend(legend_line(c));
+            }
+            chart.draw_series(line.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight)
     }

@@ -7,6 +7,7 @@
 //!
 //! - [`charts::FitnessChart`]: best and mean F per generation (the paper's Fig. 2(a));
 //! - [`charts::ComErrorChart`]: CoM tracking error against iteration (Fig. 2(b), 2(c));
+//! - [`charts::ConvergenceChart`]: best feasible F against strings simulated, several optimisations;
 //! - [`charts::SnapshotChart`]: robots, r-disk edges, obstacles, target and CoM paths (Fig. 3);
 //! - [`charts::DistanceChart`]: minimum pair distance and obstacle clearance against time;
 //! - [`histogram::HistogramChart`]: a figure's distribution over verification trials;

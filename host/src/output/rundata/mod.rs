@@ -117,6 +117,46 @@ pub struct HistoryRow {
     pub best: f64,
     /// Population mean F.
     pub mean: f64,
+    /// Strings simulated so far (absent in histories written before the
+    /// column existed).
+    pub evaluations: Option<u64>,
+    /// Strings of the population that meet every constraint (absent in
+    /// histories before the column existed, whose strings all did: they
+    /// were rejected otherwise).
+    pub feasible: Option<u64>,
+}
+
+/// The best F of a feasible string found so far against strings simulated,
+/// one point per generation from the first with a feasible string on;
+/// `None` for a history without the `evaluations` column.
+///
+/// ```
+/// use flocktune::output::rundata::{best_feasible_curve, HistoryRow};
+/// let row = |generation, best, evaluations, feasible| HistoryRow {
+///     agents: 20,
+///     generation,
+///     best,
+///     mean: best,
+///     evaluations: Some(evaluations),
+///     feasible: Some(feasible),
+/// };
+/// let rows = [row(0, 9.0, 15, 0), row(1, 0.5, 30, 2), row(2, 0.6, 45, 3), row(3, 0.4, 60, 1)];
+/// assert_eq!(best_feasible_curve(&rows), Some(vec![(30, 0.5), (45, 0.5), (60, 0.4)]));
+/// ```
+pub fn best_feasible_curve(rows: &[HistoryRow]) -> Option<Vec<(u64, f64)>> {
+    let mut best = f64::INFINITY;
+    let mut curve = Vec::with_capacity(rows.len());
+    for h in rows {
+        let evaluations = h.evaluations?;
+        // A history without the column rejected every infeasible string.
+        if h.feasible.unwrap_or(1) > 0 && h.best.is_finite() {
+            best = best.min(h.best);
+        }
+        if best.is_finite() {
+            curve.push((evaluations, best));
+        }
+    }
+    Some(curve)
 }
 
 /// Reads an optimisation's `history.csv`.
@@ -129,6 +169,7 @@ pub fn parse_history(path: &Path, text: &str) -> Result<Vec<HistoryRow>, DataErr
     let t = Table::parse(path, text)?;
     let (agents, generation, best, mean) =
         (t.column("agents")?, t.column("generation")?, t.column("best")?, t.column("mean")?);
+    let (evaluations, feasible) = (t.column("evaluations").ok(), t.column("feasible").ok());
     (0..t.rows.len())
         .map(|r| {
             let row = HistoryRow {
@@ -137,6 +178,8 @@ pub fn parse_history(path: &Path, text: &str) -> Result<Vec<HistoryRow>, DataErr
                     .map_err(|_| malformed(path, t.rows[r].0, "generation beyond 2^32"))?,
                 best: t.number(r, best)?,
                 mean: t.number(r, mean)?,
+                evaluations: evaluations.map(|c| t.count(r, c)).transpose()?,
+                feasible: feasible.map(|c| t.count(r, c)).transpose()?,
             };
             if row.agents == 0 || row.agents > MAX_AGENTS as usize {
                 return Err(malformed(
@@ -452,7 +495,15 @@ mod tests {
         std::fs::write(&path, "agents,generation,best,mean,worst\n45,0,0.5,0.7,0.9\n45,1,0.4,0.6,0.8\n")
             .unwrap();
         let h = load_history(&path).unwrap();
-        assert_eq!(h[1], HistoryRow { agents: 45, generation: 1, best: 0.4, mean: 0.6 });
+        assert_eq!(
+            h[1],
+            HistoryRow { agents: 45, generation: 1, best: 0.4, mean: 0.6, evaluations: None, feasible: None }
+        );
+        let with_counts = "agents,generation,best,mean,evaluations,feasible\n20,3,0.2,0.3,60,0\n";
+        let h = parse_history(&path, with_counts).unwrap();
+        assert_eq!((h[0].evaluations, h[0].feasible), (Some(60), Some(0)));
+        let bad = parse_history(&path, "agents,generation,best,mean,feasible\n20,3,0.2,0.3,-1\n");
+        assert!(bad.unwrap_err().to_string().contains("`-1` is not a count"));
         let err = load_history(&dir.path().join("absent.csv")).unwrap_err().to_string();
         assert!(err.starts_with("cannot read ") && err.contains("absent.csv"), "{err}");
         let huge = parse_history(&path, "agents,generation,best,mean\n9223372036854775808,0,1,1\n");
