@@ -496,14 +496,13 @@ fn tune(
         None => None,
     };
     let best = &state.population[0];
-    let verb = if config.constraints == Constraints::Rank { "infeasible" } else { "rejected" };
     eprintln!(
         "{agents} robots: best F {:.5} (worst layout {:.5}) after {} generations, {} strings simulated, {}, {:.1} s",
         best.eval.mean,
         best.eval.worst,
         state.generation,
         state.evaluations,
-        rejection_summary(&state.rejections).replacen("rejected", verb, 1),
+        rejection_summary(&state.rejections, config.constraints),
         started.elapsed().as_secs_f64()
     );
     if !best.eval.feasible() {

@@ -12,7 +12,7 @@ use crate::files::write_atomic;
 use crate::input::GainTwin;
 use crate::metrics::Thresholds;
 use crate::optimize::fitness::{Evaluation, Problem, Rejections};
-use crate::optimize::{GaConfig, GaState};
+use crate::optimize::{Constraints, GaConfig, GaState};
 use crate::run::{run_observed, RunError};
 use crate::sim::NoRemote;
 use flocktune_firmware::blob::{self, EncodeError, MAX_BLOB_LEN};
@@ -95,10 +95,15 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), OutputError> {
     write_atomic(&path, bytes).map_err(|source| OutputError::Data(DataError::Write { path, source }))
 }
 
-/// Rejections by reason, in words.
-pub fn rejection_summary(r: &Rejections) -> String {
+/// Rejections by reason, in words: "rejected" where the optimiser redrew
+/// them, "infeasible" where it ranked them.
+pub fn rejection_summary(r: &Rejections, constraints: Constraints) -> String {
+    let verb = match constraints {
+        Constraints::Reject => "rejected",
+        Constraints::Rank => "infeasible",
+    };
     format!(
-        "{} rejected ({} not converged, {} diverged, {} collided, {} touched an obstacle, {} invalid)",
+        "{} {verb} ({} not converged, {} diverged, {} collided, {} touched an obstacle, {} invalid)",
         r.total(),
         r.not_converged,
         r.diverged,
@@ -213,7 +218,7 @@ pub fn tables(settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> (String, Str
             "- {} robots: {} strings simulated, {}.",
             r.agents,
             r.state.evaluations,
-            rejection_summary(&r.state.rejections)
+            rejection_summary(&r.state.rejections, settings.config.constraints)
         );
     }
     (md, csv)
@@ -304,11 +309,20 @@ fn fitness_section(outcomes: &[SizeOutcome]) -> String {
         String::from("\n## Fitness per generation (Fig. 2(a))\n\n![Fitness per generation](fitness.png)\n\n");
     for r in outcomes {
         let h = &r.state.history;
-        let (Some(first), Some(last)) = (h.first(), h.last()) else { continue };
+        // A generation without a feasible string has no F (NaN in history.csv).
+        let (Some(first), Some(last)) = (h.iter().find(|g| g.best.is_finite()), h.last()) else {
+            let _ = writeln!(md, "- {} robots: no generation had a feasible string.", r.agents);
+            continue;
+        };
         let change = |a: f64, b: f64| 100.0 * (b - a) / a;
+        let since = if first.generation == 0 {
+            "in generation 0".to_owned()
+        } else {
+            format!("in generation {} (the first with a feasible string)", first.generation)
+        };
         let _ = writeln!(
             md,
-            "- {} robots: best F {:.6} in generation 0, {:.6} in generation {} ({:+.2} %); population mean {:.4} -> {:.4} ({:+.1} %).",
+            "- {} robots: best F {:.6} {since}, {:.6} in generation {} ({:+.2} %); population mean {:.4} -> {:.4} ({:+.1} %).",
             r.agents,
             first.best,
             last.best,
@@ -357,10 +371,19 @@ fn verification_section(c: &crate::optimize::certify::Certification) -> String {
     );
     if let Some(t) = &c.table_i {
         let (ours, theirs) = (median(&s.cost_f), median(&t.cost_f));
+        let table_safe = t.trials_with_contacts == 0 && t.trials_with_obstacle_entries == 0;
+        // A cost of safety only where the shipped gains are safe and Table I's are not.
+        let cost = match (safe, table_safe) {
+            (true, false) if ours <= theirs => "Safety cost nothing in F here: F",
+            (true, false) => "What safety cost: F",
+            (false, _) => "The shipped gains are not safe either, so this is no cost of safety: F",
+            (true, true) => "Both are safe here: F",
+        };
+        let against = if table_safe { "Table I's gains" } else { "Table I's (unsafe) gains" };
         let _ = writeln!(
             md,
             "On the same trials Table I's row had contacts in {} and obstacle entries in {} of {} trials, \
-             median F {theirs:.5}. What safety cost: F {:+.1} % against Table I's (unsafe) gains.\n",
+             median F {theirs:.5}. {cost} {:+.1} % against {against}.\n",
             t.trials_with_contacts,
             t.trials_with_obstacle_entries,
             t.trials,
