@@ -149,6 +149,57 @@ fn when_no_command_is_safe_the_robot_brakes_as_documented() {
 }
 
 #[test]
+fn extreme_finite_states_still_give_a_finite_command() {
+    use flocktune_firmware::hil::Responder;
+    use flocktune_shared::frame::{ControlStatus, ObstacleFrame, SenseFrame, StateFrame};
+    // Found by fuzzing the image's frame path (fuzz/regressions/frame_decode):
+    // a speed of 3.7e19, whose square overflows f32, made the braking
+    // command infinite.
+    let law = ControlLaw::new(
+        FlockParams::PAPER.validate().unwrap(),
+        Gains::paper(45).unwrap().validate().unwrap(),
+        TargetTerm::Linear,
+    )
+    .for_robot(robot());
+    let filter = SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap();
+    let mut responder: Responder<64, 8> = Responder::new(Some(law), Some(filter));
+    let frame = SenseFrame {
+        seq: 1,
+        dimension: 3,
+        own: StateFrame { q: [3.910_723e-22, 4.9599e-41, 4.646_876e-38], p: [8.5e-44, 3.689_349e19, 0.0] },
+        target: StateFrame {
+            q: [2.369_427_8e-38, 2.378_396e-38, 2.369_427_8e-38],
+            p: [2.369_427_8e-38, 2.351_060_7e-38, 2.372_871_7e-38],
+        },
+        neighbours: [StateFrame {
+            q: [2.351_060_7e-38, 4.429_986_8e-38, 2.369_427_8e-38],
+            p: [2.369_427_8e-38, 7.320_747_5e-19, 2.369_445_5e-38],
+        }]
+        .into_iter()
+        .collect(),
+        obstacles: [ObstacleFrame::Wall { point: [0.0; 3], normal: [4.160_012_4e-31, 0.0, 7.18e-42] }]
+            .into_iter()
+            .collect(),
+    };
+    let reply = responder.respond(&frame);
+    assert!(reply.u.iter().all(|u| u.is_finite()), "{reply:?}");
+    assert_eq!(reply.status, ControlStatus::Braking);
+    // Braking against the velocity (along y), at the cube's apothem.
+    let brake = filter.brake::<3>();
+    assert!((reply.u[1] + brake).abs() < 1e-3 * brake && reply.u[0].abs() < 1e-3, "{reply:?}");
+    // The braking command for the largest finite speeds, in every direction, is finite too.
+    let mut ctl = controller();
+    for p in [(f32::MAX, f32::MAX), (-f32::MAX, 1.0), (1e-45, -f32::MAX)] {
+        ctl.begin(state((0.0, 0.0), p));
+        for (x, y) in [(0.9, 0.0), (-0.9, 0.0), (0.0, 0.9), (0.0, -0.9)] {
+            ctl.sense_neighbour(state((x, y), (0.0, 0.0)));
+        }
+        let out = filter.filter(&mut ctl, Vector::<2>::new(1.0, 0.0));
+        assert!(out.u.iter().all(|u| u.is_finite()) && out.u.norm() <= MAX_ACCEL, "{p:?}: {}", out.u);
+    }
+}
+
+#[test]
 fn a_filter_needs_a_braking_limit_and_valid_settings() {
     use flocktune_firmware::safety::SafetyError;
     assert_eq!(SafetyFilter::new(ValidRobot::PAPER, MARGIN, GAMMA), Err(SafetyError::NoAccelLimit));

@@ -221,16 +221,28 @@ impl SafetyFilter {
             return Filtered { u, outcome: Outcome::Unchanged };
         }
         match qp::nearest_feasible(D, &target, &constraints) {
-            Some(x) => Filtered { u: Vector::<D>::from_fn(|k, _| x[k]), outcome: Outcome::Modified },
-            None => {
-                let speed2 = own.p.norm_squared();
-                let u = if speed2 > 0.0 {
-                    own.p * (-brake * crate::math::inv_sqrt(speed2))
-                } else {
-                    Vector::<D>::zeros()
-                };
-                Filtered { u, outcome: Outcome::Infeasible }
+            // Extreme (finite) states can overflow the constraints in f32;
+            // a command that is not finite is no command.
+            Some(x) if x[..D].iter().all(|c| c.is_finite()) => {
+                Filtered { u: Vector::<D>::from_fn(|k, _| x[k]), outcome: Outcome::Modified }
             }
+            _ => Filtered { u: braking(&own.p, brake), outcome: Outcome::Infeasible },
         }
     }
+}
+
+/// The command braking at `brake` against velocity `p` (rule S4), zero at
+/// rest, finite for every finite `p` (a speed whose square overflows f32
+/// is scaled down first).
+fn braking<const D: usize>(p: &Vector<D>, brake: f32) -> Vector<D> {
+    let speed2 = p.norm_squared();
+    if speed2 == 0.0 || !p.iter().all(|x| x.is_finite()) {
+        return Vector::<D>::zeros();
+    }
+    if speed2.is_finite() {
+        return p * (-brake * crate::math::inv_sqrt(speed2));
+    }
+    let largest = p.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+    let unit = p / largest;
+    unit * (-brake * crate::math::inv_sqrt(unit.norm_squared()))
 }
