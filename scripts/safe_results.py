@@ -10,11 +10,15 @@ nor the certification drew from, with Table I's row beside it on the same
 trials. Prints the markdown table; keeps every run's folder and JSON under
 the output folder (default target/safe-results).
 
-    cargo build --release && python3 scripts/safe_results.py [OUT]
+    cargo build --release && python3 scripts/safe_results.py [OUT [WORLD...]]
 
-The ideal world has no acceleration limit, which the filter needs: its
-"filter on" rows give the robot an acceleration limit of 100 (the realistic
-preset's), and nothing else.
+WORLD is `ideal`, `realistic` (the default pair), `symplectic` (the ideal
+world with the symplectic update, the double integrator the filter's
+barriers assume) or `realistic-symplectic` (the realistic preset with that
+update, the filter with margin 1 and gamma 0.1). FLOCKTUNE_SIZES=45 (comma-
+separated) restricts the flock sizes (default 20,45,115). The ideal worlds have no acceleration limit, which the
+filter needs: their "filter on" rows give the robot an acceleration limit
+of 100 (the realistic preset's), and nothing else.
 """
 import json
 import os
@@ -26,16 +30,24 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BIN = os.path.join(ROOT, "target", "release", "flocktune")
 OUT = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "target", "safe-results")
+CHOSEN = sys.argv[2:] or ["ideal", "realistic"]
+SIZES = [int(n) for n in os.environ.get("FLOCKTUNE_SIZES", "20,45,115").split(",")]
 
 WORLDS = {
     "ideal": [],
     "realistic": ["--robot", "small-ground", "--disturbance", "realistic"],
+    "symplectic": ["--integrator", "symplectic"],
+    "realistic-symplectic": ["--robot", "small-ground", "--disturbance", "realistic", "--integrator", "symplectic"],
 }
 FILTER = {
     ("ideal", False): [],
     ("ideal", True): ["--max-accel", "100", "--safety-filter"],
     ("realistic", False): [],
     ("realistic", True): ["--safety-filter"],
+    ("symplectic", False): [],
+    ("symplectic", True): ["--max-accel", "100", "--safety-filter"],
+    ("realistic-symplectic", False): [],
+    ("realistic-symplectic", True): ["--safety-filter", "--safety-margin", "1", "--safety-gamma", "0.1"],
 }
 
 
@@ -93,8 +105,8 @@ def main():
           "F against Table I |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for scenario in ["paper-free", "paper-obstacles"]:
-        for world in ["ideal", "realistic"]:
-            for agents in [20, 45, 115]:
+        for world in CHOSEN:
+            for agents in SIZES:
                 for filt in [False, True]:
                     print(row(agents, scenario, world, filt), flush=True)
 

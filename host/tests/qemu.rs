@@ -639,5 +639,5 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a safety filter line");
-    assert_eq!(filter, 24_067, "instructions per filtered u_i (docs/robot-model.md)");
+    assert_eq!(filter, 23_962, "instructions per filtered u_i (docs/robot-model.md)");
 }
