@@ -500,50 +500,43 @@ fn hil_run_with_the_safety_filter_equals_the_native_run() {
     // Table I's gains collide in every trial without the filter, so the
     // filters of the QEMU robots have work to do; each must do it exactly
     // as its native twin does.
-    let r = flocktune(&[
-        "hil",
-        "--image",
-        image.to_str().unwrap(),
-        "--mcu",
-        "3",
-        "--agents",
-        "45",
-        "--steps",
-        "200",
-        "--max-accel",
-        "100",
-        "--safety-filter",
-        "--json",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
-    println!("{v}");
-    assert_eq!(v["safety_filter"], true);
-    assert_eq!(v["identical_to_native"], true);
-    assert_eq!(v["max_abs_difference"], 0.0);
-    assert_eq!(v["frames_failed"], 0);
-    let changed = v["filtered_by_mcu"].as_u64().unwrap() + v["braking_by_mcu"].as_u64().unwrap();
-    assert!(changed > 0, "the QEMU robots' filters never changed a command: the test shows nothing");
-    // The same run without the filter is another run.
-    let r = flocktune(&[
-        "hil",
-        "--image",
-        image.to_str().unwrap(),
-        "--mcu",
-        "3",
-        "--agents",
-        "45",
-        "--steps",
-        "200",
-        "--max-accel",
-        "100",
-        "--json",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let without: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
-    assert_eq!(without["identical_to_native"], true);
-    assert_eq!((without["filtered_by_mcu"].as_u64(), without["braking_by_mcu"].as_u64()), (Some(0), Some(0)));
-    assert_ne!(without["cost_f_hil"], v["cost_f_hil"]);
+    let hil = |filter: bool| -> serde_json::Value {
+        let image = image.to_str().unwrap();
+        let mut args = vec![
+            "hil",
+            "--image",
+            image,
+            "--mcu",
+            "3",
+            "--agents",
+            "45",
+            "--steps",
+            "200",
+            "--max-accel",
+            "100",
+        ];
+        if filter {
+            args.push("--safety-filter");
+        }
+        args.push("--json");
+        let r = flocktune(&args);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+        println!("{v}");
+        assert_eq!(v["safety_filter"], filter);
+        assert_eq!(v["identical_to_native"], true);
+        assert_eq!(v["max_abs_difference"], 0.0);
+        assert_eq!(v["frames_failed"], 0);
+        v
+    };
+    let (with, without) = (hil(true), hil(false));
+    let changed = |v: &serde_json::Value| {
+        v["filtered_by_mcu"].as_u64().unwrap() + v["braking_by_mcu"].as_u64().unwrap()
+    };
+    assert!(changed(&with) > 0, "the QEMU robots' filters never changed a command: the test shows nothing");
+    // Without the filter nothing is filtered, and the run is another run.
+    assert_eq!(changed(&without), 0);
+    assert_ne!(without["cost_f_hil"], with["cost_f_hil"]);
 }
 
 #[test]
