@@ -6,8 +6,8 @@
 
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{decode, encode, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE};
-use flocktune_shared::frame::{ControlFrame, SenseFrame};
 use flocktune_firmware::safety::SafetyFilter;
+use flocktune_shared::frame::{ControlFrame, SenseFrame};
 use flocktune_shared::{FlockParams, Gains, RobotModel};
 use libfuzzer_sys::fuzz_target;
 
