@@ -98,6 +98,31 @@ def row(agents, scenario, world, filt):
             f"{f_ours:.3f} | {counts(ours)} | {sep.get('min', float('nan')):.3f} | {t_text} | {cost} |")
 
 
+def evidence():
+    """Where the optimiser found nothing feasible: why its strings failed."""
+    print()
+    print("| robots | scenario | world | filter | strings infeasible (of 240): not converged / diverged / collided / "
+          "entered an obstacle | least violation |")
+    print("|---|---|---|---|---|---|")
+    for scenario in ["paper-free", "paper-obstacles"]:
+        for world in CHOSEN:
+            for agents in SIZES:
+                for filt in [False, True]:
+                    tag = f"{agents}-{scenario}-{world}-{'filter' if filt else 'plain'}"
+                    try:
+                        log = open(os.path.join(OUT, tag + ".optimize.log")).read()
+                    except OSError:
+                        continue
+                    least = re.search(r"least violation ([0-9.]+)\)", log)
+                    if not least:
+                        continue
+                    c = re.search(r"(\d+) infeasible \((\d+) not converged, (\d+) diverged, (\d+) collided, "
+                                  r"(\d+) touched an obstacle", log)
+                    counts = " / ".join(c.groups()[1:]) if c else "?"
+                    print(f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | {c.group(1) if c else '?'}: "
+                          f"{counts} | {least.group(1)} |")
+
+
 def main():
     os.makedirs(OUT, exist_ok=True)
     print("| robots | scenario | world | filter | F tuned (5 starts) | certified | F median, 100 unseen trials | "
@@ -109,6 +134,7 @@ def main():
             for agents in SIZES:
                 for filt in [False, True]:
                     print(row(agents, scenario, world, filt), flush=True)
+    evidence()
 
 
 if __name__ == "__main__":
