@@ -46,9 +46,10 @@ fn worst_frame() -> Option<Worst> {
         return None;
     };
     let law = ControlLaw::new(params, gains, TargetTerm::Linear);
-    let robot = flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER }
-        .validate()
-        .ok()?;
+    let robot =
+        flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER }
+            .validate()
+            .ok()?;
     let filter = SafetyFilter::new(robot, 0.2, 1.0).ok()?;
     let mut frame = SenseFrame {
         seq: 1,
@@ -138,7 +139,8 @@ fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
 #[inline(never)]
 fn time_control(worst: &Worst) {
     let (law, frame) = (worst.law, &worst.frame);
-    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> = Responder::new(Some(law), None);
+    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> =
+        Responder::new(Some(law), None);
     let mut filtered: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> =
         Responder::new(Some(worst.limited), Some(worst.filter));
     // Calibration: a loop of exactly 2 instructions per turn (subs, bne).
