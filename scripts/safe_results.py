@@ -51,6 +51,16 @@ FILTER = {
 }
 
 
+def last_line(text):
+    lines = text.strip().splitlines()
+    return lines[-1] if lines else "(no message)"
+
+
+def failed(agents, scenario, world, filt, what):
+    cells = [str(agents), scenario, world, "on" if filt else "off", what] + [""] * 6
+    return "| " + " | ".join(cells) + " |"
+
+
 def run(args):
     started = time.time()
     p = subprocess.run([BIN] + args, capture_output=True, text=True)
@@ -65,7 +75,7 @@ def row(agents, scenario, world, filt):
     with open(os.path.join(OUT, tag + ".optimize.log"), "w") as f:
         f.write(opt.stderr)
     if opt.returncode != 0:
-        return f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | optimize failed: {opt.stderr.strip().splitlines()[-1]} ||||||"
+        return failed(agents, scenario, world, filt, f"optimize failed: {last_line(opt.stderr)}")
     best = re.search(r"best F ([0-9.]+)", opt.stderr)
     infeasible = "no string met every constraint" in opt.stderr
     cert = re.search(r"contacts in (\d+) and obstacle entries in (\d+) of them \(([^)]*)\)", opt.stderr)
@@ -73,7 +83,7 @@ def row(agents, scenario, world, filt):
     ver, _ = run(["verify", "--gains", blob, "--trials", "100", "--seed", "1000", "--start", "apart",
                          "--json"] + flags)
     if ver.returncode != 0:
-        return f"| {agents} | {scenario} | {world} | {'on' if filt else 'off'} | verify failed: {ver.stderr.strip().splitlines()[-1]} ||||||"
+        return failed(agents, scenario, world, filt, f"verify failed: {last_line(ver.stderr)}")
     with open(os.path.join(OUT, tag + ".verify.json"), "w") as f:
         f.write(ver.stdout)
     v = json.loads(ver.stdout)
@@ -87,7 +97,7 @@ def row(agents, scenario, world, filt):
 
     t_text = "-"
     cost = "-"
-    if table_i:
+    if table_i and table_i.get("cost_f"):
         f_t = table_i["cost_f"]["p50"]
         t_text = f"{f_t:.3f} ({counts(table_i)})"
         cost = f"{100 * (f_ours - f_t) / f_t:+.1f} %"

@@ -26,6 +26,11 @@ const CERTIFIED: &str = ", certified";
 const UNVERIFIED: &str = ", UNVERIFIED gains";
 const UNSAFE: &str = ", UNSAFE gains (certificate records contacts or obstacle entries)";
 
+/// The marker an image that runs the safety filter carries in its
+/// read-only data: `flocktune flash` looks for it before writing a blob
+/// that asks for the filter, which an image without it would ignore.
+pub const SAFETY_FILTER_MARK: [u8; 39] = *b"flocktune-image: runs the safety filter";
+
 /// The end of a "gains ok" line for each verification state.
 const fn suffix(state: VerificationState) -> &'static str {
     match state {

@@ -2,9 +2,10 @@
 //! control frame, running the same controller as the simulator, and the
 //! same safety filter when the gains ask for it.
 
+use crate::blob::ValidBlob;
 use crate::safety::{Outcome, SafetyFilter};
 use crate::wire::{agent_state, control_frame, obstacle_shape};
-use crate::{ControlLaw, Controller};
+use crate::{ControlLaw, Controller, TargetTerm};
 use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame};
 
 /// Answers sense frames with a controller of capacities `N`, `K` in 2-D or
@@ -45,6 +46,13 @@ impl<const N: usize, const K: usize> Responder<N, K> {
     /// none, with `filter` applied to every command when given.
     pub fn new(law: Option<ControlLaw>, filter: Option<SafetyFilter>) -> Self {
         Self { planar: law.map(Controller::new), spatial: law.map(Controller::new), filter }
+    }
+
+    /// The responder a valid gain blob configures, as the image runs it:
+    /// the blob's law (the paper's linear target term, limited to its
+    /// robot) and the safety filter the blob asks for, if any.
+    pub fn for_blob(blob: &ValidBlob) -> Self {
+        Self::new(Some(blob.law(TargetTerm::Linear)), blob.safety_filter())
     }
 
     /// The answer to one sense frame.

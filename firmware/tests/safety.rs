@@ -197,6 +197,17 @@ fn extreme_finite_states_still_give_a_finite_command() {
         let out = filter.filter(&mut ctl, Vector::<2>::new(1.0, 0.0));
         assert!(out.u.iter().all(|u| u.is_finite()) && out.u.norm() <= MAX_ACCEL, "{p:?}: {}", out.u);
     }
+    // Tiny speeds, down to the smallest subnormal, brake at the apothem too.
+    for p in [(1e-10, 0.0), (0.0, -1e-20), (1e-30, 1e-30), (1e-45, 0.0)] {
+        ctl.begin(state((0.0, 0.0), p));
+        for (x, y) in [(0.9, 0.0), (-0.9, 0.0), (0.0, 0.9), (0.0, -0.9)] {
+            ctl.sense_neighbour(state((x, y), (0.0, 0.0)));
+        }
+        let out = filter.filter(&mut ctl, Vector::<2>::new(1.0, 0.0));
+        assert_eq!(out.outcome, Outcome::Infeasible);
+        let brake = filter.brake::<2>();
+        assert!((out.u.norm() - brake).abs() < 1e-3 * brake, "{p:?}: {}", out.u);
+    }
 }
 
 #[test]

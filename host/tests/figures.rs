@@ -306,14 +306,23 @@ fn compare_draws_best_feasible_f_against_strings_simulated() {
     assert!(table.contains("| CMA-ES | ") && table.contains("| 45 | 30 | 0.2800 | 30 |"), "{table}");
     check_png(&stem.with_extension("png"), CHART_SIZE, &PALETTE[..2], 50);
     check_svg(&stem.with_extension("svg"), CHART_SIZE, &["GA", "CMA-ES", "strings simulated"]);
+    // An empty label takes the folder's name; so does a bare folder.
+    let (late, other) = (tmp.path().join("late"), tmp.path().join("named"));
+    let named = ok(&["compare", &arg("", "early"), late.to_str().unwrap(), "-o", other.to_str().unwrap()]);
+    let named = String::from_utf8_lossy(&named.stdout);
+    assert!(named.contains("| early | ") && named.contains("| late | "), "{named}");
     // Clear errors, non-zero exit, and the figure already written is kept.
     let before = std::fs::read(stem.with_extension("png")).unwrap();
+    std::fs::create_dir(tmp.path().join("empty")).unwrap();
+    std::fs::write(tmp.path().join("empty").join("history.csv"), header).unwrap();
     for (args, said) in [
         (vec!["compare".to_owned(), arg("x", "absent")], "is not an optimisation folder"),
         (
             vec!["compare".to_owned(), arg("x", "early"), "--agents".into(), "20".into()],
             "no optimisation for 20 robots",
         ),
+        (vec!["compare".to_owned(), "GA=".into()], "no folder after `=`"),
+        (vec!["compare".to_owned(), arg("x", "empty")], "has no generations"),
     ] {
         let mut args = args;
         args.extend(["-o".to_owned(), stem.to_str().unwrap().to_owned()]);

@@ -176,8 +176,7 @@ fn accepts_a_flashed_blob_and_names_each_defect() {
     // It answers as the native controller with the same gains does, bit for bit.
     let x = link.exchange(&frame(9), Duration::from_secs(10), 0, None).unwrap();
     let valid = flocktune_firmware::blob::decode(&blob).unwrap();
-    let mut native: Responder<64, 8> =
-        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)), valid.safety_filter());
+    let mut native: Responder<64, 8> = Responder::for_blob(&valid);
     let expected = native.respond(&frame(9));
     assert_eq!(x.reply.status, ControlStatus::Ok);
     assert_eq!(x.reply.u.map(f32::to_bits), expected.u.map(f32::to_bits));
@@ -284,8 +283,7 @@ fn gains_flashed_with_allow_unverified_boot_reporting_so() {
     assert!(link.boot_line.ends_with(", certified"), "{}", link.boot_line);
     let x = link.exchange(&frame(4), Duration::from_secs(10), 0, None).unwrap();
     let valid = flocktune_firmware::blob::decode(&limited).unwrap();
-    let mut native: Responder<64, 8> =
-        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)), valid.safety_filter());
+    let mut native: Responder<64, 8> = Responder::for_blob(&valid);
     let expected = native.respond(&frame(4));
     assert_eq!(x.reply.u.map(f32::to_bits), expected.u.map(f32::to_bits));
     let norm = x.reply.u.iter().map(|u| u * u).sum::<f32>().sqrt();
@@ -308,8 +306,7 @@ fn gains_flashed_with_allow_unverified_boot_reporting_so() {
     );
     let valid = flocktune_firmware::blob::decode(&filtered).unwrap();
     assert!(valid.safety_filter().is_some());
-    let mut native: Responder<64, 8> =
-        Responder::new(Some(valid.law(flocktune_firmware::TargetTerm::Linear)), valid.safety_filter());
+    let mut native: Responder<64, 8> = Responder::for_blob(&valid);
     // A neighbour 1.5 ahead, closing at 20: the filter brakes the robot.
     let mut closing = frame(5);
     closing.own.p = [10.0, 0.0, 0.0];
@@ -337,6 +334,8 @@ fn image_fits_its_memory_budget_and_has_no_allocator_nor_float_formatting() {
     .unwrap();
     let limit = |t: &str, k: &str| budget[t][k].as_integer().unwrap() as u64;
     let elf = std::fs::read(&image).unwrap();
+    // It says it runs the safety filter, so flash writes filter blobs into it.
+    assert!(flocktune::image::runs_safety_filter(&elf));
     let file = object::File::parse(&*elf).unwrap();
     let size = |names: &[&str]| -> u64 {
         names.iter().filter_map(|n| file.section_by_name(n)).map(|s| s.size()).sum()
@@ -632,5 +631,5 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a safety filter line");
-    assert_eq!(filter, 23_962, "instructions per filtered u_i (docs/robot-model.md)");
+    assert_eq!(filter, 24_221, "instructions per filtered u_i (docs/robot-model.md)");
 }

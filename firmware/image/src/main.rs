@@ -36,7 +36,6 @@ use flocktune_firmware::blob::{self, CRC_LEN, HEADER_LEN, MAX_BLOB_LEN, MAX_PAYL
 use flocktune_firmware::boot::{BootLine, NoGainsLine};
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE};
-use flocktune_firmware::TargetTerm;
 use flocktune_shared::frame::{ControlFrame, SenseFrame};
 
 /// The controller's buffer capacities, from `FLOCKTUNE_CAPACITY` at build
@@ -45,6 +44,9 @@ mod capacity {
     include!(concat!(env!("OUT_DIR"), "/capacity.rs"));
 }
 use capacity::{NEIGHBOURS, OBSTACLES};
+
+/// The responder this image serves with, at its capacities.
+type ImageResponder = Responder<NEIGHBOURS, OBSTACLES>;
 
 /// Size of the flash sector that holds the gain blob.
 const SLOT_LEN: usize = 4096;
@@ -58,6 +60,12 @@ const _: () = assert!(MAX_BLOB_LEN <= SLOT_LEN / 4);
 #[link_section = ".gain_slot"]
 #[used]
 static GAIN_SLOT: [u8; SLOT_LEN] = [0xFF; SLOT_LEN];
+
+/// Says to `flocktune flash` that this image runs the safety filter a blob
+/// asks for (read at boot, so the linker keeps it).
+#[used]
+static SAFETY_FILTER_MARK: [u8; flocktune_firmware::boot::SAFETY_FILTER_MARK.len()] =
+    flocktune_firmware::boot::SAFETY_FILTER_MARK;
 
 /// Copies the blob out of flash: the header's payload length says how much
 /// (volatile reads, so the compiler cannot assume the erased contents).
@@ -78,21 +86,22 @@ fn main() -> ! {
         #[cfg(feature = "measure-stack")]
         measure::run();
     }
+    // SAFETY: a read of a static; it keeps the marker in the image.
+    let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(SAFETY_FILTER_MARK)) };
     let mut uart = uart::Uart0::take();
     let mut buf = [0u8; MAX_BLOB_LEN];
     let responder = match blob::decode(read_slot(&mut buf)) {
         Ok(valid) => {
             let r = valid.record();
-            let filter = valid.safety_filter();
             let line = BootLine::GainsOk {
                 agents: r.agents,
                 dimension: r.dimension,
-                safety_filter: filter.is_some(),
+                safety_filter: valid.safety_filter().is_some(),
                 scenario: &r.scenario,
                 verification: valid.verification().state(),
             };
             let _ = writeln!(uart, "{line}");
-            Responder::new(Some(valid.law(TargetTerm::Linear)), filter)
+            Responder::for_blob(&valid)
         }
         Err(e) => {
             let _ = writeln!(uart, "{}", NoGainsLine(e));
@@ -103,7 +112,7 @@ fn main() -> ! {
 }
 
 /// Answers every frame received on the UART, forever.
-fn serve(uart: &mut uart::Uart0, mut responder: Responder<NEIGHBOURS, OBSTACLES>) -> ! {
+fn serve(uart: &mut uart::Uart0, mut responder: ImageResponder) -> ! {
     let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
     let mut scratch = [0u8; 64];
     let mut wire = [0u8; MAX_CONTROL_WIRE];
@@ -112,7 +121,7 @@ fn serve(uart: &mut uart::Uart0, mut responder: Responder<NEIGHBOURS, OBSTACLES>
         let Some(received) = reader.push(byte) else { continue };
         let reply: ControlFrame = match received.and_then(link::decode::<SenseFrame>) {
             Ok(frame) => responder.respond(&frame),
-            Err(_) => Responder::<NEIGHBOURS, OBSTACLES>::bad_frame(),
+            Err(_) => ImageResponder::bad_frame(),
         };
         if let Ok(len) = link::encode(&reply, &mut scratch, &mut wire) {
             for &b in &wire[..len] {

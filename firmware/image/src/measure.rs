@@ -12,7 +12,6 @@
 //! of mps2-an386, so one tick is 40 instructions. Then it ends the run.
 
 use cortex_m_semihosting::{debug, hprintln};
-use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE, SENSE_SCRATCH};
 use flocktune_firmware::safety::SafetyFilter;
 use flocktune_firmware::wire::{agent_state, obstacle_shape};
@@ -75,8 +74,7 @@ fn worst_frame() -> Option<Worst> {
 /// encode the reply.
 #[inline(never)]
 fn worst_case(law: ControlLaw, filter: SafetyFilter, wire: &[u8]) {
-    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> =
-        Responder::new(Some(law), Some(filter));
+    let mut responder: crate::ImageResponder = crate::ImageResponder::new(Some(law), Some(filter));
     let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
     for &b in wire {
         if let Some(Ok(received)) = reader.push(b) {
@@ -139,10 +137,9 @@ fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
 #[inline(never)]
 fn time_control(worst: &Worst) {
     let (law, frame) = (worst.law, &worst.frame);
-    let mut responder: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> =
-        Responder::new(Some(law), None);
-    let mut filtered: Responder<{ crate::NEIGHBOURS }, { crate::OBSTACLES }> =
-        Responder::new(Some(worst.limited), Some(worst.filter));
+    let mut responder: crate::ImageResponder = crate::ImageResponder::new(Some(law), None);
+    let mut filtered: crate::ImageResponder =
+        crate::ImageResponder::new(Some(worst.limited), Some(worst.filter));
     // Calibration: a loop of exactly 2 instructions per turn (subs, bne).
     let calibration = ticks(|| {
         // SAFETY: a register-only countdown loop.

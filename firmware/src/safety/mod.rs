@@ -155,19 +155,28 @@ impl SafetyFilter {
 
     /// Filters the control step `out` that robot `ctl` just computed, in
     /// place: what the simulator and the image both run. A command the
-    /// controller zeroed for bad input stays zero (its state cannot be
-    /// trusted to build barriers from); then the outcome is `None`.
+    /// controller zeroed for non-finite input stays zero (no barrier can be
+    /// built from such a state), and the outcome is `None`; one zeroed for
+    /// overflow (a finite state too large for the law's sums) becomes
+    /// braking against the robot's velocity, `Infeasible`, rather than
+    /// coasting.
     pub fn apply<const D: usize, const N: usize, const K: usize>(
         &self,
         ctl: &mut Controller<D, N, K>,
         out: &mut Control<D>,
     ) -> Option<Outcome> {
-        if out.status != Status::Ok {
-            return None;
+        match out.status {
+            Status::Ok => {
+                let f = self.filter(ctl, out.u);
+                out.u = f.u;
+                Some(f.outcome)
+            }
+            Status::Overflow => {
+                out.u = braking(&ctl.own().p, self.brake::<D>());
+                Some(Outcome::Infeasible)
+            }
+            Status::NonFiniteInput => None,
         }
-        let f = self.filter(ctl, out.u);
-        out.u = f.u;
-        Some(f.outcome)
     }
 
     /// Filters robot `ctl`'s command `u` against what it sensed this step
@@ -232,17 +241,23 @@ impl SafetyFilter {
 }
 
 /// The command braking at `brake` against velocity `p` (rule S4), zero at
-/// rest, finite for every finite `p` (a speed whose square overflows f32
-/// is scaled down first).
+/// rest, of length `brake` for every other finite `p` (a speed whose
+/// square overflows f32, or is too small for `inv_sqrt` to converge on,
+/// is scaled first).
 fn braking<const D: usize>(p: &Vector<D>, brake: f32) -> Vector<D> {
-    let speed2 = p.norm_squared();
-    if speed2 == 0.0 || !p.iter().all(|x| x.is_finite()) {
+    /// Below this squared speed `inv_sqrt`'s first guess is too far off.
+    const SMALLEST_SPEED2: f32 = 1e-30;
+    if !p.iter().all(|x| x.is_finite()) {
         return Vector::<D>::zeros();
     }
-    if speed2.is_finite() {
+    let speed2 = p.norm_squared();
+    if speed2.is_finite() && speed2 >= SMALLEST_SPEED2 {
         return p * (-brake * crate::math::inv_sqrt(speed2));
     }
     let largest = p.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+    if largest == 0.0 {
+        return Vector::<D>::zeros();
+    }
     let unit = p / largest;
     unit * (-brake * crate::math::inv_sqrt(unit.norm_squared()))
 }

@@ -126,18 +126,16 @@ fn boot(image: &Path, mcu: usize, spec: &RunSpec) -> Result<Vec<QemuLink>> {
         let filter = spec.safety.is_some();
         match link.boot().with_context(|| format!("robot {robot}"))? {
             BootLine::GainsOk { agents, dimension, safety_filter, .. }
-                if agents as usize == spec.agents
-                    && dimension == spec.scenario.dimension
-                    && safety_filter == filter => {}
-            BootLine::GainsOk { agents, dimension, safety_filter, .. }
                 if agents as usize == spec.agents && dimension == spec.scenario.dimension =>
             {
-                let said = |on: bool| if on { "on" } else { "off" };
-                bail!(
-                    "robot {robot}'s image reports its safety filter {}, but the run has it {}",
-                    said(safety_filter),
-                    said(filter)
-                )
+                if safety_filter != filter {
+                    let said = |on: bool| if on { "on" } else { "off" };
+                    bail!(
+                        "robot {robot}'s image reports its safety filter {}, but the run has it {}",
+                        said(safety_filter),
+                        said(filter)
+                    )
+                }
             }
             BootLine::GainsOk { agents, dimension, .. } => {
                 bail!("robot {robot}'s image holds gains for {agents} robots in {dimension}-D, not the run's")
@@ -192,9 +190,9 @@ fn print_report(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result
 fn filter_line(report: &HilReport<'_>) -> Option<String> {
     report.safety_filter.then(|| {
         format!(
-            "safety filter on the QEMU robots: {} of {} commands changed, {} with no safe command (braking)",
+            "safety filter on the QEMU robots: {} of {} commands answered were changed, {} of them braking for want of a safe command",
             report.stats.filtered_by_mcu + report.stats.braking_by_mcu,
-            report.stats.frames_sent,
+            report.stats.frames_sent - report.stats.frames_failed,
             report.stats.braking_by_mcu
         )
     })

@@ -47,10 +47,12 @@ pub struct HilStats {
     pub dropped_neighbours: u64,
     /// Obstacles the firmware reported dropped, summed over replies.
     pub dropped_obstacles: u64,
-    /// Replies whose command the robot's safety filter changed.
+    /// Replies whose command the robot's safety filter moved to the
+    /// nearest safe one (status `Filtered`; braking replies are counted
+    /// in `braking_by_mcu` only).
     pub filtered_by_mcu: u64,
     /// Replies for which the robot's safety filter found no safe command
-    /// and braked.
+    /// and braked (status `Braking`).
     pub braking_by_mcu: u64,
     /// Robots whose link failed, and when.
     pub failed_robots: Vec<Failure>,

@@ -148,6 +148,9 @@ pub enum FlashRefusal {
         /// Trials the policy asks for ([`FlashPolicy::min_trials`]).
         required: u32,
     },
+    /// The blob asks for the safety filter, and the image does not run it
+    /// (it lacks the marker of images that do: built before they did).
+    SafetyFilterNotInImage,
     /// The blob was made for a robot model other than the one being flashed.
     RobotMismatch {
         /// The field that differs.
@@ -180,6 +183,10 @@ impl fmt::Display for FlashRefusal {
             Self::TooFewTrials { trials, required } => write!(
                 f,
                 "weak evidence: the certificate rests on {trials} trials, fewer than the {required} required (--min-trials)"
+            ),
+            Self::SafetyFilterNotInImage => f.write_str(
+                "the gains ask for the safety filter, which this firmware image does not run \
+                 (an image built before it did): without it the certificate does not hold",
             ),
             Self::RobotMismatch { field, blob, robot } => {
                 let value = |v: Option<f32>| v.map_or_else(|| "none".to_owned(), |v| v.to_string());
@@ -281,7 +288,29 @@ impl FlashPolicy {
     /// (empty under [`FlashPolicy::STRICT`]), or [`ImageError::Refused`]
     /// with every reason.
     pub fn apply(&self, blob: &ValidBlob, robot: ValidRobot) -> Result<Vec<FlashRefusal>, ImageError> {
+        self.decide(blob, refusals(blob, robot))
+    }
+
+    /// [`FlashPolicy::apply`] for flashing into the image `elf`, which must
+    /// also run what the blob asks for (its safety filter).
+    pub fn apply_to_image(
+        &self,
+        blob: &ValidBlob,
+        robot: ValidRobot,
+        elf: &[u8],
+    ) -> Result<Vec<FlashRefusal>, ImageError> {
         let mut refusals = refusals(blob, robot);
+        if blob.record().safety.is_some() && !runs_safety_filter(elf) {
+            refusals.push(FlashRefusal::SafetyFilterNotInImage);
+        }
+        self.decide(blob, refusals)
+    }
+
+    fn decide(
+        &self,
+        blob: &ValidBlob,
+        mut refusals: Vec<FlashRefusal>,
+    ) -> Result<Vec<FlashRefusal>, ImageError> {
         if let Verification::Certified(c) = blob.verification() {
             if c.trials < self.min_trials {
                 refusals
@@ -309,6 +338,13 @@ pub struct Flashed {
     pub verification: blob::VerificationState,
     /// The certificate, if the blob carries one.
     pub certificate: Option<flocktune_shared::Certificate>,
+}
+
+/// Whether the image `elf` runs the safety filter a blob asks for: it
+/// carries [`flocktune_firmware::boot::SAFETY_FILTER_MARK`].
+pub fn runs_safety_filter(elf: &[u8]) -> bool {
+    let mark = &flocktune_firmware::boot::SAFETY_FILTER_MARK;
+    elf.windows(mark.len()).any(|w| w == mark)
 }
 
 /// Finds the gain slot in an ELF image.
@@ -353,8 +389,8 @@ pub fn write_slot(
 ) -> Result<Flashed, ImageError> {
     let blob = read_bounded(gains, MAX_GAINS_BYTES).map_err(ImageError::Read)?;
     let valid = blob::decode(&blob).map_err(ImageError::Blob)?;
-    let overridden = policy.apply(&valid, robot)?;
     let elf = read_bounded(image, MAX_IMAGE_BYTES).map_err(ImageError::Read)?;
+    let overridden = policy.apply_to_image(&valid, robot, &elf)?;
     let (elf, slot) = with_blob(elf, &blob)?;
     write_atomic(output, &elf).map_err(|source| ImageError::Write { path: output.to_owned(), source })?;
     Ok(Flashed {
@@ -440,12 +476,25 @@ mod tests {
 
         let unverified = blob(lagging, None);
         assert_eq!(refusals(&unverified, robot), [FlashRefusal::Unverified { version: 3 }]);
-        // Gains verified with the safety filter are flashed like any other:
-        // the image runs the filter the blob asks for.
+        // Gains verified with the safety filter are flashed into an image
+        // that runs it, and refused for one that does not.
         let mut record = blob(lagging, Some(certificate(0, 0))).record().clone();
         record.safety = Some(flocktune_shared::SafetySettings::DEFAULT);
+        if let Some(c) = record.certificate.as_mut() {
+            (c.trials, c.trials_with_contacts) = (100, 0);
+        }
         let filtered = ValidBlob::from_record(record).unwrap();
         assert_eq!(refusals(&filtered, robot), []);
+        let mut image = b"ELF ... ".to_vec();
+        assert!(!runs_safety_filter(&image));
+        let Err(ImageError::Refused(refused)) = FlashPolicy::STRICT.apply_to_image(&filtered, robot, &image)
+        else {
+            panic!("an image without the filter's marker")
+        };
+        assert_eq!(refused, [FlashRefusal::SafetyFilterNotInImage]);
+        image.extend_from_slice(&flocktune_firmware::boot::SAFETY_FILTER_MARK);
+        assert_eq!(FlashPolicy::STRICT.apply_to_image(&filtered, robot, &image).unwrap(), []);
+        assert!(FlashRefusal::SafetyFilterNotInImage.to_string().contains("does not run"));
         assert_eq!(
             refusals(&unverified, ValidRobot::PAPER)[1..],
             [

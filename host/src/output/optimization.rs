@@ -376,18 +376,22 @@ fn verification_section(c: &crate::optimize::certify::Certification) -> String {
         let cost = match (safe, table_safe) {
             (true, false) if ours <= theirs => "Safety cost nothing in F here: F",
             (true, false) => "What safety cost: F",
-            (false, _) => "The shipped gains are not safe either, so this is no cost of safety: F",
+            (false, false) => "The shipped gains are not safe either, so this is no cost of safety: F",
+            (false, true) => "The shipped gains are not safe, and Table I's are: F",
             (true, true) => "Both are safe here: F",
         };
         let against = if table_safe { "Table I's gains" } else { "Table I's (unsafe) gains" };
+        let change = 100.0 * (ours - theirs) / theirs;
+        let compared = if change.is_finite() {
+            format!("{cost} {change:+.1} % against {against}.")
+        } else {
+            "No finite median F on one side: F cannot be compared.".to_owned()
+        };
         let _ = writeln!(
             md,
             "On the same trials Table I's row had contacts in {} and obstacle entries in {} of {} trials, \
-             median F {theirs:.5}. {cost} {:+.1} % against {against}.\n",
-            t.trials_with_contacts,
-            t.trials_with_obstacle_entries,
-            t.trials,
-            100.0 * (ours - theirs) / theirs
+             median F {theirs:.5}. {compared}\n",
+            t.trials_with_contacts, t.trials_with_obstacle_entries, t.trials,
         );
     }
     md
