@@ -185,7 +185,7 @@ impl fmt::Display for FlashRefusal {
                 "weak evidence: the certificate rests on {trials} trials, fewer than the {required} required (--min-trials)"
             ),
             Self::SafetyFilterNotInImage => f.write_str(
-                "the gains ask for the safety filter, which this firmware image does not run \
+                "gains that ask for the safety filter, which this firmware image does not run \
                  (an image built before it did): without it the certificate does not hold",
             ),
             Self::RobotMismatch { field, blob, robot } => {
