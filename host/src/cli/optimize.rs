@@ -524,7 +524,7 @@ fn tune(
             c.tried,
             s.trials_with_contacts,
             s.trials_with_obstacle_entries,
-            if s.trials_with_contacts == 0 && s.trials_with_obstacle_entries == 0 {
+            if s.is_safe() {
                 "certified"
             } else {
                 "UNSAFE: flash will refuse it"

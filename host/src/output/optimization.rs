@@ -345,7 +345,7 @@ fn fitness_section(outcomes: &[SizeOutcome]) -> String {
 fn verification_section(c: &crate::optimize::certify::Certification) -> String {
     let s = &c.summary;
     let median = |p: &Option<crate::verify::Percentiles>| p.as_ref().map_or(f64::NAN, |p| p.p50);
-    let safe = s.trials_with_contacts == 0 && s.trials_with_obstacle_entries == 0;
+    let safe = s.is_safe();
     let mut md = format!(
         "### Verification: {} trials the tuning never saw\n\n\
          The shipped gains (string {} of the final population, the {} verified) had contacts in {} and \
@@ -371,7 +371,7 @@ fn verification_section(c: &crate::optimize::certify::Certification) -> String {
     );
     if let Some(t) = &c.table_i {
         let (ours, theirs) = (median(&s.cost_f), median(&t.cost_f));
-        let table_safe = t.trials_with_contacts == 0 && t.trials_with_obstacle_entries == 0;
+        let table_safe = t.is_safe();
         // A cost of safety only where the shipped gains are safe and Table I's are not.
         let cost = match (safe, table_safe) {
             (true, false) if ours <= theirs => "Safety cost nothing in F here: F",

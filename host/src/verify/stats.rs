@@ -81,6 +81,13 @@ pub struct VerifySummary {
 }
 
 impl VerifySummary {
+    /// Whether the trials, at least one, were all free of contacts and
+    /// obstacle entries: what a certificate made from them says
+    /// (`flocktune_shared::Certificate::is_safe`).
+    pub fn is_safe(&self) -> bool {
+        self.trials > 0 && self.trials_with_contacts == 0 && self.trials_with_obstacle_entries == 0
+    }
+
     /// The summary of `results` (in trial order), listing the `worst` worst trials.
     pub fn of(results: &[TrialResult], worst: usize) -> Self {
         let p = |f: fn(&TrialResult) -> Option<f64>| Percentiles::of(results.iter().filter_map(f));
