@@ -132,7 +132,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
             self.non_finite = true;
             return Sensed::NotFinite;
         }
-        let dist2 = (other.q - self.own.q).norm_squared();
+        let dist2 = self.distance_squared(&other.q);
         if dist2 >= self.law.r2 {
             return Sensed::OutOfRange;
         }
@@ -141,6 +141,22 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
             self.total_dropped_neighbours = self.total_dropped_neighbours.saturating_add(1);
         }
         Sensed::Kept
+    }
+
+    /// ||q - q_i||^2 from the robot's own position, as
+    /// [`Controller::sense_neighbour`] computes it.
+    #[inline]
+    pub fn distance_squared(&self, q: &Vector<D>) -> f32 {
+        (q - self.own.q).norm_squared()
+    }
+
+    /// Whether a robot at `q` with a finite state would be out of range:
+    /// [`Controller::sense_neighbour`] would return
+    /// [`Sensed::OutOfRange`] and change nothing, so a caller that knows
+    /// the state is finite may skip the call.
+    #[inline]
+    pub fn out_of_range(&self, q: &Vector<D>) -> bool {
+        self.distance_squared(q) >= self.law.r2
     }
 
     /// Senses an obstacle; its beta-agent counts while ||qhat_ik - q_i|| < r'.

@@ -1,5 +1,5 @@
 //! Agent-steps per second of the simulator (sensing, control, integration),
-//! on one thread, for n = 115, 1,000 and 10,000 robots.
+//! for n = 100 to 100,000 robots, on one thread and on two.
 //!
 //! The flock starts at the paper's density (115 robots per 100 x 100) in a
 //! square box scaled with n, with the paper's 115-robot gains; each sample
@@ -22,26 +22,41 @@ fn spec(agents: usize, integrator: Integrator) -> RunSpec {
     RunSpec { integrator, ..RunSpec::new(scenario, params, gains, agents) }
 }
 
-fn bench_steps(bencher: Bencher, agents: usize, integrator: Integrator) {
+fn bench_steps(bencher: Bencher, agents: usize, threads: usize, integrator: Integrator) {
     let spec = spec(agents, integrator);
     let sim = Simulation::<2>::new(&spec, Simulation::<2>::start_positions(&spec).unwrap());
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     bencher.counter(ItemsCount::new(agents * STEPS)).with_inputs(|| sim.clone()).bench_local_refs(|sim| {
-        for _ in 0..STEPS {
-            sim.step();
-        }
+        pool.install(|| {
+            for _ in 0..STEPS {
+                sim.step();
+            }
+        })
     });
 }
 
-/// The paper's integrator.
-#[divan::bench(args = [115, 1_000, 10_000], sample_count = 30)]
+/// The paper's integrator, one thread.
+#[divan::bench(args = [100, 1_000, 10_000], sample_count = 30)]
 fn paper(bencher: Bencher, agents: usize) {
-    bench_steps(bencher, agents, Integrator::Paper);
+    bench_steps(bencher, agents, 1, Integrator::Paper);
 }
 
-/// The symplectic integrator with 10 sub-steps.
-#[divan::bench(args = [115, 1_000, 10_000], sample_count = 30)]
+/// The paper's integrator, two threads.
+#[divan::bench(args = [100, 1_000, 10_000], sample_count = 30)]
+fn paper_2_threads(bencher: Bencher, agents: usize) {
+    bench_steps(bencher, agents, 2, Integrator::Paper);
+}
+
+/// The paper's integrator at 100,000 robots, on one and two threads.
+#[divan::bench(args = [1, 2], sample_count = 5)]
+fn paper_100_000(bencher: Bencher, threads: usize) {
+    bench_steps(bencher, 100_000, threads, Integrator::Paper);
+}
+
+/// The symplectic integrator with 10 sub-steps, one thread.
+#[divan::bench(args = [100, 1_000, 10_000], sample_count = 30)]
 fn symplectic(bencher: Bencher, agents: usize) {
-    bench_steps(bencher, agents, Integrator::Symplectic { substeps: 10 });
+    bench_steps(bencher, agents, 1, Integrator::Symplectic { substeps: 10 });
 }
 
 fn main() {

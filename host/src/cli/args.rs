@@ -6,7 +6,7 @@ use clap::builder::TypedValueParser;
 use clap::error::ErrorKind;
 use clap::{Arg, Command};
 use flocktune::input::{GainSource, ScenarioSource};
-use flocktune::limits::{MAX_AGENTS, MAX_STEPS, MAX_SUBSTEPS};
+use flocktune::limits::{MAX_AGENTS, MAX_STEPS, MAX_SUBSTEPS, MAX_THREADS};
 use flocktune::sim::Integrator;
 use flocktune_firmware::TargetTerm;
 use std::ffi::OsStr;
@@ -186,6 +186,9 @@ pub(crate) struct RunArgs {
     pub(crate) initial_positions: Option<PathBuf>,
     #[command(flatten)]
     pub(crate) dynamics: DynamicsArgs,
+    /// Worker threads [default: one per core]; results do not depend on it.
+    #[arg(long, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_THREADS as i64))]
+    pub(crate) threads: Option<usize>,
 }
 
 /// Where a run's folder goes; shared by `simulate` and `hil`.
@@ -205,6 +208,13 @@ pub(crate) struct OutArgs {
     /// Also draw the run as an animated GIF (run.gif in --out; slower).
     #[arg(long, requires = "out")]
     pub(crate) gif: bool,
+}
+
+/// A pool of `threads` workers (default: one per core) for one run.
+pub(crate) fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+    use anyhow::Context as _;
+    let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    rayon::ThreadPoolBuilder::new().num_threads(n).build().context("cannot start worker threads")
 }
 
 /// A pool of `threads` workers (default: one per core) for runs like

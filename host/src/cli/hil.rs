@@ -56,19 +56,22 @@ pub(crate) fn hil(args: HilArgs) -> Result<()> {
         let dir = args.out.out.as_deref().unwrap_or(Path::new("")).display().to_string();
         format!("cannot write the run folder {dir} (it is built beside it, then moved)")
     };
-    let (outcome, writer) = match &folder {
-        Some(staged) => {
-            let mut writer = RunWriter::create(
-                staged.path(),
-                usize::from(spec.scenario.dimension),
-                true,
-                args.out.record_every.unwrap_or(1),
-            )
-            .with_context(context)?;
-            (compare(&spec, &mut remote, &mut writer).with_context(context)?, Some(writer))
-        }
-        None => (compare(&spec, &mut remote, &mut ())?, None),
-    };
+    let pool = super::args::pool(args.run.threads)?;
+    let (outcome, writer) = pool.install(|| -> Result<_> {
+        Ok(match &folder {
+            Some(staged) => {
+                let mut writer = RunWriter::create(
+                    staged.path(),
+                    usize::from(spec.scenario.dimension),
+                    true,
+                    args.out.record_every.unwrap_or(1),
+                )
+                .with_context(context)?;
+                (compare(&spec, &mut remote, &mut writer).with_context(context)?, Some(writer))
+            }
+            None => (compare(&spec, &mut remote, &mut ())?, None),
+        })
+    })?;
     let report = HilReport::new(&outcome, &remote, args.mcu, spec.safety.is_some());
     print_report(&report, &outcome, args.out.json)?;
     if let (Some(staged), Some(writer)) = (folder, writer) {

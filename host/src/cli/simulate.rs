@@ -22,15 +22,16 @@ pub(crate) struct SimulateArgs {
 
 pub(crate) fn simulate(args: SimulateArgs) -> Result<()> {
     let spec = build_spec(&args.run)?;
-    let summary = match &args.out.out {
-        Some(dir) => run_into_folder(&spec, dir, &args.out)?,
+    let pool = super::args::pool(args.run.threads)?;
+    let summary = pool.install(|| match &args.out.out {
+        Some(dir) => run_into_folder(&spec, dir, &args.out),
         None => {
             let mut progress = Progress::new(&spec, ());
             let summary = run_observed(&spec, &mut NoRemote, &mut progress)?;
             progress.bar.finish_and_clear();
-            summary
+            Ok(summary)
         }
-    };
+    })?;
     if args.out.json {
         // The summary holds the warnings; a person watching stderr sees them too.
         for w in &summary.warnings {

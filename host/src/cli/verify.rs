@@ -5,7 +5,7 @@ use super::args::RunArgs;
 use super::spec::build_spec;
 use anyhow::{bail, Context, Result};
 use flocktune::files::{check_replaceable, FolderKind};
-use flocktune::limits::{MAX_THREADS, MAX_TRIALS, MAX_WORST};
+use flocktune::limits::{MAX_TRIALS, MAX_WORST};
 use flocktune::sim::RunSpec;
 use flocktune::verify::{verify, Percentiles, TrialResult, VerifySummary};
 use flocktune_shared::Gains;
@@ -20,9 +20,6 @@ pub(crate) struct VerifyArgs {
     /// Trials, each a fresh random start and disturbance stream drawn from --seed.
     #[arg(long, default_value_t = 100, allow_negative_numbers = true, value_parser = super::args::count::<u32>(1, i64::from(MAX_TRIALS)))]
     pub(crate) trials: u32,
-    /// Worker threads [default: one per core]; results do not depend on it.
-    #[arg(long, allow_negative_numbers = true, value_parser = super::args::count::<usize>(1, MAX_THREADS as i64))]
-    pub(crate) threads: Option<usize>,
     /// How many of the worst trials to list (smallest separation first).
     #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = super::args::count::<usize>(0, MAX_WORST as i64))]
     pub(crate) worst: usize,
@@ -71,7 +68,7 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     if let (Some(blob), Some(valid), Some(output)) = (&args.certify, &certifying, &args.output) {
         super::certify::check_certifiable(blob, valid, &spec, output)?;
     }
-    let pool = super::args::pool_for(&spec, args.threads)?;
+    let pool = super::args::pool_for(&spec, args.run.threads)?;
     let seed = args.run.seed.unwrap_or(1);
     let mut sets = vec![run_set(&args.run.gains.to_string(), &spec, &args, seed, &pool)?];
     let table_i = Gains::paper(spec.agents as u32).and_then(|g| g.validate().ok());

@@ -98,6 +98,17 @@ pub struct QemuLink {
     wire: Vec<u8>,
 }
 
+/// A sense frame on its way to a robot, its answer not read yet.
+#[derive(Clone, Copy, Debug)]
+pub struct Pending {
+    /// The frame's sequence number, which its answer carries.
+    seq: u32,
+    /// Its encoded length (the encoding stays in the link for a resend).
+    len: usize,
+    /// When it was sent.
+    sent: Instant,
+}
+
 /// A completed exchange.
 #[derive(Clone, Copy, Debug)]
 pub struct Exchange {
@@ -197,25 +208,51 @@ impl QemuLink {
         retries: u32,
         fault: Option<Fault>,
     ) -> Result<Exchange, HilError> {
+        let pending = self.send_frame(frame, fault)?;
+        self.finish(pending, deadline, retries)
+    }
+
+    /// Sends `frame` once (with `fault` applied) without waiting for its
+    /// answer, so that frames to several robots can be in flight at once;
+    /// [`QemuLink::finish`] reads the answer.
+    pub fn send_frame(&mut self, frame: &SenseFrame, fault: Option<Fault>) -> Result<Pending, HilError> {
         let len = link::encode(frame, &mut self.scratch, &mut self.wire).map_err(HilError::Encode)?;
+        let mut bytes = self.wire[..len].to_vec();
+        match fault {
+            Some(Fault::Drop) => bytes.clear(),
+            Some(Fault::Corrupt) => bytes[len / 2] ^= 0x5a,
+            None => {}
+        }
+        if !bytes.is_empty() && bytes[len / 2] == 0 {
+            // A corruption that made a delimiter; the robot sees two bad frames.
+            bytes[len / 2] = 1;
+        }
+        let sent = Instant::now();
+        self.send_raw(&bytes)?;
+        Ok(Pending { seq: frame.seq, len, sent })
+    }
+
+    /// Waits for the answer to a frame [`QemuLink::send_frame`] sent, up
+    /// to `deadline` after each send, sending the frame again (intact) up
+    /// to `retries` times after a timeout or a `BadFrame` answer.
+    pub fn finish(
+        &mut self,
+        pending: Pending,
+        deadline: Duration,
+        retries: u32,
+    ) -> Result<Exchange, HilError> {
+        let mut sent = pending.sent;
         for attempt in 1..=retries + 1 {
-            let mut bytes = self.wire[..len].to_vec();
-            match (attempt, fault) {
-                (1, Some(Fault::Drop)) => bytes.clear(),
-                (1, Some(Fault::Corrupt)) => bytes[len / 2] ^= 0x5a,
-                _ => {}
+            if attempt > 1 {
+                sent = Instant::now();
+                let frame = self.wire[..pending.len].to_vec();
+                self.send_raw(&frame)?;
             }
-            if !bytes.is_empty() && bytes[len / 2] == 0 {
-                // A corruption that made a delimiter; the robot sees two bad frames.
-                bytes[len / 2] = 1;
-            }
-            let sent = Instant::now();
-            self.send_raw(&bytes)?;
             let until = sent + deadline;
             loop {
                 let left = until.saturating_duration_since(Instant::now());
                 match self.replies.recv_timeout(left) {
-                    Ok(Ok(reply)) if reply.seq == frame.seq && reply.status != ControlStatus::BadFrame => {
+                    Ok(Ok(reply)) if reply.seq == pending.seq && reply.status != ControlStatus::BadFrame => {
                         return Ok(Exchange { reply, attempts: attempt, round_trip: sent.elapsed() });
                     }
                     // A BadFrame answer: our bytes arrived damaged; send again.

@@ -7,7 +7,7 @@
 //! native controller (the same code the image runs), and the failure is
 //! reported.
 
-use super::link::{Fault, HilError, QemuLink};
+use super::link::{Fault, HilError, Pending, QemuLink};
 use crate::sim::{Remote, SensedRobot};
 use flocktune_firmware::{wire, Vector};
 use flocktune_shared::frame::ControlStatus;
@@ -101,6 +101,22 @@ impl Remote for HilRemote {
     }
 
     fn control<const D: usize>(&mut self, sensed: SensedRobot<'_, D>) -> Option<Vector<D>> {
+        self.control_all(vec![sensed]).pop().flatten()
+    }
+
+    /// Sends every live robot its frame first, then reads the answers in
+    /// robot order: the robots compute at the same time, so a step costs
+    /// about one round trip, not one per robot.
+    fn control_all<const D: usize>(&mut self, mut robots: Vec<SensedRobot<'_, D>>) -> Vec<Option<Vector<D>>> {
+        let sent: Vec<_> = robots.iter_mut().map(|sensed| self.send(sensed)).collect();
+        robots.iter().zip(sent).map(|(sensed, sent)| self.answer(sensed.robot, sensed.step, sent?)).collect()
+    }
+}
+
+impl HilRemote {
+    /// Sends robot `sensed.robot` its sense frame (`None` if its link has
+    /// failed before); the send's outcome.
+    fn send<const D: usize>(&mut self, sensed: &mut SensedRobot<'_, D>) -> Option<Result<Pending, HilError>> {
         let (robot, step) = (sensed.robot, sensed.step);
         let link = self.links.get_mut(robot)?.as_mut()?;
         self.seq = self.seq.wrapping_add(1).max(1);
@@ -108,7 +124,19 @@ impl Remote for HilRemote {
         let fault = self.inject.filter(|(r, s, _)| *r == robot && *s == step).map(|(_, _, f)| f);
         self.stats.frames_sent += 1;
         self.stats.frames_with_obstacles += u64::from(!frame.obstacles.is_empty());
-        match link.exchange(&frame, self.deadline, self.retries, fault) {
+        Some(link.send_frame(&frame, fault))
+    }
+
+    /// Waits for robot `robot`'s answer to the frame sent at `step`, counts
+    /// it, and marks the robot failed if its exchange failed.
+    fn answer<const D: usize>(
+        &mut self,
+        robot: usize,
+        step: u32,
+        sent: Result<Pending, HilError>,
+    ) -> Option<Vector<D>> {
+        let link = self.links.get_mut(robot)?.as_mut()?;
+        match sent.and_then(|pending| link.finish(pending, self.deadline, self.retries)) {
             Ok(x) => {
                 self.stats.retries += u64::from(x.attempts - 1);
                 self.ok += 1;

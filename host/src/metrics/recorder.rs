@@ -4,6 +4,7 @@
 use super::cost::CostIntegral;
 use super::{StepMetrics, Summary, Warning};
 use crate::limits::MAX_TRACKED_CONTACTS;
+use crate::sim::grid::PairList;
 use crate::sim::target::WorldVector;
 use crate::sim::{RunSpec, Simulation};
 use std::collections::HashSet;
@@ -68,6 +69,8 @@ pub struct Recorder {
     summary: Summary,
     cost: CostIntegral,
     scratch: Measurement,
+    /// The pairs within r of the step being measured.
+    pairs: PairList,
     /// Distinct pairs in contact so far (i << 32 | j), at most MAX_TRACKED_CONTACTS.
     collided: HashSet<u64>,
     collided_at_start: HashSet<u64>,
@@ -124,6 +127,7 @@ impl Recorder {
             },
             cost: CostIntegral::new(spec.dt),
             scratch: Measurement::new(spec.agents),
+            pairs: PairList::default(),
             collided: HashSet::new(),
             collided_at_start: HashSet::new(),
             contacts_truncated: false,
@@ -178,14 +182,17 @@ impl Recorder {
             (&mut self.scratch, &mut self.collided, &mut self.collided_at_start);
         let truncated = &mut self.contacts_truncated;
         let collision_range = self.collision_range;
-        sim.grid().for_each_pair_within(q, self.range, |i, j, dist| {
+        sim.grid().pairs_within(self.range, &mut self.pairs);
+        let order = sim.grid().order();
+        for (k, l, dist) in self.pairs.iter() {
             p.edges += 1;
             p.sum += dist;
             p.sum2 += dist * dist;
             p.min = Some(p.min.map_or(dist, |m: f64| m.min(dist)));
             if dist < collision_range {
                 p.colliding += 1;
-                let pair = (i as u64) << 32 | j as u64;
+                let (i, j) = (order[k], order[l]);
+                let pair = u64::from(i.min(j)) << 32 | u64::from(i.max(j));
                 if collided.len() < MAX_TRACKED_CONTACTS || collided.contains(&pair) {
                     collided.insert(pair);
                     if step == 0 {
@@ -195,10 +202,11 @@ impl Recorder {
                     *truncated = true;
                 }
             }
-            if scratch.union(i as u32, j as u32) {
+            // Components over slots: neighbouring robots, neighbouring memory.
+            if scratch.union(k as u32, l as u32) {
                 p.components -= 1;
             }
-        });
+        }
         p
     }
 

@@ -15,6 +15,7 @@
 //! Either way each candidate is reported once and memory stays O(n).
 
 use super::target::WorldVector;
+use rayon::prelude::*;
 
 /// Cell coordinates of a robot.
 type Cell<const D: usize> = [i64; D];
@@ -39,6 +40,10 @@ pub struct Grid<const D: usize> {
     cells: Vec<Cell<D>>,
     /// Cell of the robot in each slot (hashed layout).
     sorted_cells: Vec<Cell<D>>,
+    /// Position of the robot in each slot: a cell's robots side by side.
+    sorted_q: Vec<WorldVector<D>>,
+    /// Slot of every robot, by robot index (the inverse of `order`).
+    slots: Vec<u32>,
 }
 
 fn hash<const D: usize>(c: &Cell<D>) -> usize {
@@ -61,6 +66,8 @@ impl<const D: usize> Grid<D> {
             order: Vec::new(),
             cells: Vec::new(),
             sorted_cells: Vec::new(),
+            sorted_q: Vec::new(),
+            slots: Vec::new(),
         }
     }
 
@@ -120,6 +127,8 @@ impl<const D: usize> Grid<D> {
         }
         self.order.clear();
         self.order.resize(n, 0);
+        self.slots.clear();
+        self.slots.resize(n, 0);
         self.sorted_cells.clear();
         self.sorted_cells.resize(n, [0; D]);
         self.fill.clear();
@@ -130,8 +139,16 @@ impl<const D: usize> Grid<D> {
             let slot = self.fill[b] as usize;
             self.fill[b] += 1;
             self.order[slot] = i as u32;
+            self.slots[i] = slot as u32;
             self.sorted_cells[slot] = c;
         }
+        self.sorted_q.clear();
+        self.sorted_q.extend(self.order.iter().map(|&i| q[i as usize]));
+    }
+
+    /// Slot of robot i: `order()[slots()[i]] == i`.
+    pub fn slots(&self) -> &[u32] {
+        &self.slots
     }
 
     /// Robot indices in slot order: slot k holds robot `order()[k]`.
@@ -149,9 +166,21 @@ impl<const D: usize> Grid<D> {
     /// Like [`Grid::for_each_candidate`], but reports slots k (robot
     /// `order()[k]`), so callers can scan data laid out in slot order.
     #[inline]
-    pub fn for_each_candidate_slot(&self, i: usize, mut f: impl FnMut(usize)) {
-        let home = self.cells[i];
-        let me = i as u32;
+    pub fn for_each_candidate_slot(&self, i: usize, f: impl FnMut(usize)) {
+        self.for_each_candidate_of_slot(self.slots[i] as usize, f);
+    }
+
+    /// Like [`Grid::for_each_candidate_slot`] for the robot in slot `slot`.
+    #[inline]
+    pub fn for_each_candidate_of_slot(&self, slot: usize, f: impl FnMut(usize)) {
+        self.scan_around(slot, 0, f);
+    }
+
+    /// Reports the slots k >= `from`, k != `slot`, in the 3^D cells around
+    /// the robot in slot `slot`.
+    #[inline]
+    fn scan_around(&self, slot: usize, from: usize, mut f: impl FnMut(usize)) {
+        let home = self.sorted_cells[slot];
         match &self.layout {
             Layout::Dense { dims } => {
                 // Rows along axis 0 are contiguous: one run per row.
@@ -170,8 +199,9 @@ impl<const D: usize> Grid<D> {
                     cell[0] = x_lo;
                     let first = self.bucket(&cell);
                     let last = first + (x_hi - x_lo) as usize;
-                    for k in self.starts[first] as usize..self.starts[last + 1] as usize {
-                        if self.order[k] != me {
+                    let run = (self.starts[first] as usize).max(from)..self.starts[last + 1] as usize;
+                    for k in run {
+                        if k != slot {
                             f(k);
                         }
                     }
@@ -186,8 +216,8 @@ impl<const D: usize> Grid<D> {
                         rest /= 3;
                     }
                     let b = hash(&cell) & mask;
-                    for k in self.starts[b] as usize..self.starts[b + 1] as usize {
-                        if self.sorted_cells[k] == cell && self.order[k] != me {
+                    for k in (self.starts[b] as usize).max(from)..self.starts[b + 1] as usize {
+                        if self.sorted_cells[k] == cell && k != slot {
                             f(k);
                         }
                     }
@@ -196,30 +226,78 @@ impl<const D: usize> Grid<D> {
         }
     }
 
-    /// Calls `f(i, j, distance)` once for every pair i < j closer than `range`
-    /// (`range` must not exceed the cell size).
-    pub fn for_each_pair_within(
-        &self,
-        q: &[WorldVector<D>],
-        range: f64,
-        mut f: impl FnMut(usize, usize, f64),
-    ) {
+    /// Calls `f(k, l, distance)` once for every pair of slots k < l whose
+    /// robots (`order()[k]`, `order()[l]`) are closer than `range` at the
+    /// positions of the last rebuild, by k, then by l (`range` must not
+    /// exceed the cell size).
+    pub fn for_each_pair_within(&self, range: f64, mut f: impl FnMut(usize, usize, f64)) {
+        for slot in 0..self.order.len() {
+            self.for_each_pair_of_slot(slot, range * range, &mut f);
+        }
+    }
+
+    /// Calls `f(slot, l, distance)` for every slot l > `slot` whose robot
+    /// is closer than sqrt(`range2`) to the one in `slot`: a cell's robots
+    /// are read side by side, and only the later half of the cells around.
+    #[inline]
+    fn for_each_pair_of_slot(&self, slot: usize, range2: f64, mut f: impl FnMut(usize, usize, f64)) {
+        let qi = self.sorted_q[slot];
+        self.scan_around(slot, slot + 1, |l| {
+            let d2 = (self.sorted_q[l] - qi).norm_squared();
+            if d2 < range2 {
+                f(slot, l, d2.sqrt());
+            }
+        });
+    }
+
+    /// Lists every pair of slots k < l closer than `range` into `pairs`, in the order
+    /// [`Grid::for_each_pair_within`] reports them, scanning robots in
+    /// parallel when there are at least
+    /// [`PARALLEL_MIN_ROBOTS`](super::PARALLEL_MIN_ROBOTS); `range` must
+    /// not exceed the cell size.
+    pub fn pairs_within(&self, range: f64, pairs: &mut PairList) {
         let range2 = range * range;
-        for i in 0..q.len() {
-            self.for_each_candidate(i, |j| {
-                if j > i {
-                    let d2 = (q[j] - q[i]).norm_squared();
-                    if d2 < range2 {
-                        f(i, j, d2.sqrt());
-                    }
-                }
-            });
+        let n = self.order.len();
+        let chunks = n.div_ceil(PairList::CHUNK);
+        pairs.chunks.resize_with(chunks.max(pairs.chunks.len()), Vec::new);
+        pairs.used = chunks;
+        let scan = |(c, out): (usize, &mut Vec<(u32, u32, f64)>)| {
+            out.clear();
+            for slot in c * PairList::CHUNK..((c + 1) * PairList::CHUNK).min(n) {
+                self.for_each_pair_of_slot(slot, range2, |i, j, d| out.push((i as u32, j as u32, d)));
+            }
+        };
+        let used = &mut pairs.chunks[..chunks];
+        if n >= super::PARALLEL_MIN_ROBOTS {
+            used.par_iter_mut().enumerate().for_each(scan);
+        } else {
+            used.iter_mut().enumerate().for_each(scan);
         }
     }
 
     /// Whether the last rebuild used the dense layout.
     pub fn is_dense(&self) -> bool {
         matches!(self.layout, Layout::Dense { .. })
+    }
+}
+
+/// The pairs [`Grid::pairs_within`] found, kept between steps so that
+/// listing them allocates only when a step has more than any before.
+#[derive(Clone, Debug, Default)]
+pub struct PairList {
+    /// Per block of [`PairList::CHUNK`] slots, its pairs (k, l, distance).
+    chunks: Vec<Vec<(u32, u32, f64)>>,
+    /// Blocks in use by the last listing.
+    used: usize,
+}
+
+impl PairList {
+    /// Robots per block: the unit of parallel work.
+    const CHUNK: usize = 256;
+
+    /// Every pair of slots (k, l, distance) of the last listing, k < l, in order.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        self.chunks[..self.used].iter().flatten().map(|&(i, j, d)| (i as usize, j as usize, d))
     }
 }
 
@@ -252,7 +330,20 @@ mod tests {
         grid.rebuild(&q);
         assert_eq!(grid.is_dense(), dense);
         let mut found = Vec::new();
-        grid.for_each_pair_within(&q, 7.8, |i, j, _| found.push((i, j)));
+        grid.for_each_pair_within(7.8, |k, l, _| found.push((k, l)));
+        let mut listed = PairList::default();
+        grid.pairs_within(7.8, &mut listed);
+        let listed: Vec<_> = listed.iter().map(|(k, l, _)| (k, l)).collect();
+        assert_eq!(listed, found, "listed in the order of for_each_pair_within");
+        let order = grid.order();
+        let mut found: Vec<_> = found
+            .iter()
+            .map(|&(k, l)| {
+                assert!(k < l);
+                let (i, j) = (order[k] as usize, order[l] as usize);
+                (i.min(j), i.max(j))
+            })
+            .collect();
         found.sort_unstable();
         assert_eq!(found, brute_pairs(&q, 7.8));
         for i in 0..q.len() {
@@ -268,6 +359,7 @@ mod tests {
     #[test]
     fn pairs_match_brute_force_in_both_layouts() {
         check::<2>(1, 500, 60.0, false, true);
+        check::<2>(6, 3000, 150.0, false, true);
         check::<2>(2, 500, 60.0, true, false);
         check::<2>(3, 300, 2000.0, false, false);
         check::<3>(4, 500, 30.0, false, true);
@@ -294,7 +386,7 @@ mod tests {
         };
         assert_eq!((candidates(0), candidates(1), candidates(2)), (vec![2], vec![], vec![0]));
         let mut pairs = 0;
-        grid.for_each_pair_within(&q, 7.8, |_, _, _| pairs += 1);
+        grid.for_each_pair_within(7.8, |_, _, _| pairs += 1);
         assert_eq!(pairs, 0);
     }
 }

@@ -165,7 +165,7 @@ fn count_pairs<const D: usize>(layout: &Layout, distance: f64) -> usize {
     let mut grid = super::grid::Grid::new(distance);
     grid.rebuild(&q);
     let mut pairs = 0;
-    grid.for_each_pair_within(&q, distance, |_, _, _| pairs += 1);
+    grid.for_each_pair_within(distance, |_, _, _| pairs += 1);
     pairs
 }
 

@@ -9,6 +9,11 @@
 //! ([`sensing`]). Measuring a run is [`crate::metrics`]'s job and
 //! running one from start to end [`crate::run`]'s.
 //!
+//! Robots are stepped in parallel (rayon, on the pool the caller
+//! installs), and the results do not depend on the thread count: each
+//! robot's control and integration depend only on the state before the
+//! step, and every sum over robots is taken afterwards, in robot order.
+//!
 //! - [`spec`]: what a run is, validated;
 //! - [`layout`]: random start positions;
 //! - [`target`], [`world`]: the target's path and the obstacles;
@@ -23,6 +28,7 @@ pub mod actuator;
 pub mod grid;
 pub mod integrator;
 pub mod layout;
+mod perception;
 pub mod preset;
 pub mod remote;
 pub mod sensing;
@@ -35,12 +41,14 @@ pub use remote::{NoRemote, Remote, SensedRobot};
 pub use spec::{RunSpec, SpecError};
 
 use crate::limits::MAX_WORLD;
-use actuator::Actuators;
-use flocktune_firmware::safety::{Outcome, SafetyFilter};
-use flocktune_firmware::{AgentState, ControlLaw, Controller, ObstacleShape, Status, Vector};
+use actuator::Actuator;
+use flocktune_firmware::safety::SafetyFilter;
+use flocktune_firmware::{AgentState, ControlLaw, Controller, Vector};
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::scenario::TargetPath;
 use grid::Grid;
+use perception::{control_robot, Perception, Tally};
+use rayon::prelude::*;
 use sensing::{History, Sensing};
 use target::{target_position, target_velocity, WorldVector};
 use world::{sensed_vector, WorldObstacle};
@@ -55,14 +63,59 @@ pub const OBSTACLE_CAPACITY: usize = FRAME_OBSTACLES;
 /// The controller every simulated robot runs.
 pub type RobotController<const D: usize> = Controller<D, NEIGHBOUR_CAPACITY, OBSTACLE_CAPACITY>;
 
+/// Flocks smaller than this are stepped on the calling thread: below it
+/// handing robots to other threads costs more than it saves.
+pub const PARALLEL_MIN_ROBOTS: usize = 512;
+
+/// Robots per parallel work item (at least).
+const PARALLEL_GRAIN: usize = 128;
+
+/// The fewest robots a parallel work item takes in a flock of `n`: all of
+/// them (one item, on the calling thread) below [`PARALLEL_MIN_ROBOTS`].
+pub(crate) const fn grain(n: usize) -> usize {
+    if n >= PARALLEL_MIN_ROBOTS {
+        PARALLEL_GRAIN
+    } else if n == 0 {
+        1
+    } else {
+        n
+    }
+}
+
+/// Fills `sensed` with what each robot broadcasts, in f32, in the grid's
+/// slot order (scanning a cell then reads contiguous memory); whether all
+/// of it is finite.
+fn broadcast<const D: usize>(
+    q: &[WorldVector<D>],
+    p: &[WorldVector<D>],
+    grid: &Grid<D>,
+    sensed: &mut Vec<AgentState<D>>,
+) -> bool {
+    let state = |&j: &u32| {
+        let j = j as usize;
+        AgentState { q: sensed_vector(&q[j]), p: sensed_vector(&p[j]) }
+    };
+    let n = q.len();
+    sensed.resize(n, AgentState { q: Vector::<D>::zeros(), p: Vector::<D>::zeros() });
+    sensed
+        .par_iter_mut()
+        .zip(grid.order().par_iter())
+        .with_min_len(grain(n))
+        .map(|(s, j)| {
+            *s = state(j);
+            s.q.iter().chain(s.p.iter()).all(|x| x.is_finite())
+        })
+        .reduce(|| true, |a, b| a && b)
+}
+
 /// A flock of robots in a world, advanced one controller period at a time.
 #[derive(Clone)]
 pub struct Simulation<const D: usize> {
     q: Vec<WorldVector<D>>,
     p: Vec<WorldVector<D>>,
-    u: Vec<WorldVector<D>>,
     sensed: Vec<AgentState<D>>,
-    controllers: Vec<RobotController<D>>,
+    /// The control law every robot runs (each step's controllers are scratch).
+    law: ControlLaw,
     obstacles: Vec<WorldObstacle<D>>,
     target: TargetPath,
     grid: Grid<D>,
@@ -74,7 +127,17 @@ pub struct Simulation<const D: usize> {
     zeroed_controls: u64,
     /// Neighbours and obstacles dropped for capacity in the last control step.
     last_dropped: (u32, u32),
-    actuators: Actuators<D>,
+    /// Neighbours and obstacles dropped for capacity over the run.
+    total_dropped: (u64, u64),
+    actuator: Actuator,
+    /// The acceleration each robot's actuators apply now.
+    applied: Vec<WorldVector<D>>,
+    /// Scratch controllers of the remote robots (one each, all sensed at once).
+    remote_controllers: Vec<RobotController<D>>,
+    /// The last step's commands and saturation flags, in the grid's slot order.
+    by_slot: Vec<(WorldVector<D>, bool)>,
+    /// Per robot, the last step's ||q(k+1) - q(k)|| and ||q(k+1)||.
+    motion: Vec<(f64, f64)>,
     max_speed: Option<f64>,
     sensing: Sensing,
     /// (r + the noise's reach)^2: beyond it no draw brings a neighbour in range.
@@ -109,9 +172,8 @@ impl<const D: usize> Simulation<D> {
         });
         let mut sim = Self {
             p: vec![WorldVector::<D>::zeros(); n],
-            u: vec![WorldVector::<D>::zeros(); n],
             sensed: Vec::with_capacity(n),
-            controllers: vec![Controller::new(law); n],
+            law,
             obstacles: spec.scenario.obstacles.iter().map(WorldObstacle::new).collect(),
             target: spec.scenario.target.clone(),
             grid: Grid::new(cell),
@@ -123,7 +185,12 @@ impl<const D: usize> Simulation<D> {
             step: 0,
             zeroed_controls: 0,
             last_dropped: (0, 0),
-            actuators: Actuators::new(spec.robot, spec.dt, n),
+            total_dropped: (0, 0),
+            actuator: Actuator::new(spec.robot, spec.dt),
+            applied: vec![WorldVector::<D>::zeros(); n],
+            motion: vec![(0.0, 0.0); n],
+            by_slot: Vec::with_capacity(n),
+            remote_controllers: Vec::new(),
             max_speed: spec.robot.get().max_speed.map(spec::widen),
             sensing,
             reach2: (f64::from(params.r) + sensing.reach()).powi(2),
@@ -199,7 +266,7 @@ impl<const D: usize> Simulation<D> {
 
     /// The accelerations the actuators applied in the last period.
     pub fn applied_accelerations(&self) -> &[WorldVector<D>] {
-        self.actuators.applied()
+        &self.applied
     }
 
     /// Controller outputs zeroed for non-finite input or overflow so far.
@@ -214,9 +281,7 @@ impl<const D: usize> Simulation<D> {
 
     /// Neighbours and obstacles dropped for capacity over the run, all robots.
     pub fn total_dropped(&self) -> (u64, u64) {
-        self.controllers.iter().fold((0, 0), |(a, b), c| {
-            (a + u64::from(c.total_dropped_neighbours()), b + u64::from(c.total_dropped_obstacles()))
-        })
+        self.total_dropped
     }
 
     /// Runs every robot's controller on what it senses now (fills u).
@@ -238,15 +303,10 @@ impl<const D: usize> Simulation<D> {
             }
             None => (&self.q[..], &self.p[..], &self.grid),
         };
-        // What each robot broadcasts, in f32, laid out in the grid's bucket
-        // order so that scanning a cell reads contiguous memory.
-        self.sensed.clear();
-        self.sensed.extend(grid.order().iter().map(|&j| {
-            let j = j as usize;
-            AgentState { q: sensed_vector(&q[j]), p: sensed_vector(&p[j]) }
-        }));
-        let world = World {
+        let sensed_finite = broadcast(q, p, grid, &mut self.sensed);
+        let world = Perception {
             sensed: &self.sensed,
+            sensed_finite,
             q,
             p,
             grid,
@@ -257,40 +317,70 @@ impl<const D: usize> Simulation<D> {
             observed,
             target: (qt, pt),
         };
-        let (step, safety) = (self.step, self.safety);
-        let mut filtered = (0u64, 0u64);
-        let mut dropped = (0u32, 0u32);
-        let mut zeroed = 0u64;
-        let robots = self.controllers.iter_mut().zip(self.u.iter_mut()).zip(self.saturated.iter_mut());
-        for (i, ((ctl, u), saturated)) in robots.enumerate() {
-            let target = world.sense(i, ctl);
-            let remote_u = if remote.handles(i) {
-                let obstacles = remote::nearest_shapes(ctl.own(), world.obstacle_shapes(i));
-                remote.control(SensedRobot {
-                    robot: i,
-                    step,
-                    controller: ctl,
-                    target: &target,
-                    obstacles: &obstacles,
+        let (law, safety) = (self.law, self.safety);
+        let (order, n) = (grid.order(), q.len());
+        // Robots in slot order, so that neighbouring work items read
+        // neighbouring memory; `integrate` takes each robot's command from
+        // its slot.
+        let slots = &mut self.by_slot;
+        slots.resize(n, (WorldVector::<D>::zeros(), false));
+        let tally = slots
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(grain(n))
+            .map_init(
+                || Controller::new(law),
+                |ctl, (slot, out)| {
+                    let (u, saturated, tally) =
+                        control_robot(&world, safety.as_ref(), ctl, order[slot] as usize, slot);
+                    *out = (u, saturated);
+                    tally
+                },
+            )
+            .reduce(Tally::default, |a, b| a + b);
+        // Remote robots, all at once, in robot order: sensed again, their
+        // command replaced by the remote's unless its link failed.
+        let handled: Vec<usize> = (0..n).filter(|&i| remote.handles(i)).collect();
+        if !handled.is_empty() {
+            let controllers = &mut self.remote_controllers;
+            controllers.resize_with(handled.len(), || Controller::new(law));
+            let sensed: Vec<_> = handled
+                .iter()
+                .zip(controllers.iter_mut())
+                .map(|(&i, ctl)| {
+                    let target = world.sense(i, grid.slots()[i] as usize, ctl);
+                    (target, remote::nearest_shapes(ctl.own(), world.obstacle_shapes(i)))
                 })
-            } else {
-                None
-            };
-            let mut out = ctl.control(&target);
-            if let Some(outcome) = safety.as_ref().and_then(|filter| filter.apply(ctl, &mut out)) {
-                filtered.0 += u64::from(outcome != Outcome::Unchanged);
-                filtered.1 += u64::from(outcome == Outcome::Infeasible);
+                .collect();
+            let step = self.step;
+            let robots = handled.iter().zip(controllers.iter_mut()).zip(&sensed);
+            let robots = robots
+                .map(|((&robot, controller), (target, obstacles))| SensedRobot {
+                    robot,
+                    step,
+                    controller,
+                    target,
+                    obstacles,
+                })
+                .collect();
+            for (&i, answer) in handled.iter().zip(remote.control_all(robots)) {
+                if let Some(u) = answer {
+                    slots[grid.slots()[i] as usize].0 = u.cast::<f64>();
+                }
             }
-            zeroed += u64::from(out.status != Status::Ok);
-            dropped.0 += u32::from(out.dropped_neighbours);
-            dropped.1 += u32::from(out.dropped_obstacles);
-            *saturated = out.saturated;
-            *u = remote_u.unwrap_or(out.u).cast::<f64>();
         }
-        self.last_dropped = dropped;
-        self.zeroed_controls += zeroed;
-        self.filtered.0 += filtered.0;
-        self.filtered.1 += filtered.1;
+        self.count(tally);
+    }
+
+    /// Adds one step's tally to the run's counters.
+    fn count(&mut self, tally: Tally) {
+        let narrow = |x: u64| u32::try_from(x).unwrap_or(u32::MAX);
+        self.last_dropped = (narrow(tally.dropped.0), narrow(tally.dropped.1));
+        self.total_dropped.0 += tally.dropped.0;
+        self.total_dropped.1 += tally.dropped.1;
+        self.zeroed_controls += tally.zeroed;
+        self.filtered.0 += tally.filtered.0;
+        self.filtered.1 += tally.filtered.1;
     }
 
     /// Commands the safety filter changed, and of those the ones for which
@@ -304,18 +394,39 @@ impl<const D: usize> Simulation<D> {
     /// returns the paper's iteration difference
     /// e(k) = sum ||q_i(k+1) - q_i(k)|| / sum ||q_i(k+1)|| (rule E1).
     pub fn integrate(&mut self) -> f64 {
-        let dt = self.dt;
-        let (mut moved, mut magnitude) = (0.0, 0.0);
-        let robots = self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.u).zip(self.saturated.iter_mut());
-        for (i, (((q, p), u), saturated)) in robots.enumerate() {
+        let (dt, integrator, max_speed, actuator) = (self.dt, self.integrator, self.max_speed, self.actuator);
+        // The commands are in the slot order of the grid the robots sensed with.
+        let sensed_with = self.delayed.as_ref().map_or(&self.grid, |(_, grid)| grid);
+        let (commands, slots) = (&self.by_slot, sensed_with.slots());
+        type Robot<'a, const D: usize> = (
+            (((&'a mut WorldVector<D>, &'a mut WorldVector<D>), &'a u32), &'a mut WorldVector<D>),
+            (&'a mut bool, &'a mut (f64, f64)),
+        );
+        let robot = |((((q, p), &slot), a), (saturated, motion)): Robot<'_, D>| {
+            let (u, command_saturated) =
+                commands.get(slot as usize).copied().unwrap_or((WorldVector::<D>::zeros(), false));
             let before = *q;
-            let (a, accel_limited) = self.actuators.actuate(i, u);
-            let speed_limited = self.integrator.advance(q, p, &a, dt, self.max_speed);
-            *saturated |= accel_limited | speed_limited;
-            self.saturated_steps += u64::from(*saturated);
-            moved += (*q - before).norm();
-            magnitude += q.norm();
+            let (a, accel_limited) = actuator.actuate(a, &u);
+            let speed_limited = integrator.advance(q, p, &a, dt, max_speed);
+            *saturated = command_saturated | accel_limited | speed_limited;
+            *motion = ((*q - before).norm(), q.norm());
+        };
+        let n = self.q.len();
+        self.q
+            .par_iter_mut()
+            .zip(self.p.par_iter_mut())
+            .zip(slots.par_iter())
+            .zip(self.applied.par_iter_mut())
+            .zip(self.saturated.par_iter_mut().zip(self.motion.par_iter_mut()))
+            .with_min_len(grain(n))
+            .for_each(robot);
+        // Sums in robot order, whatever the thread count.
+        let (mut moved, mut magnitude) = (0.0, 0.0);
+        for &(m, r) in &self.motion {
+            moved += m;
+            magnitude += r;
         }
+        self.saturated_steps += self.saturated.iter().filter(|s| **s).count() as u64;
         self.step += 1;
         self.grid.rebuild(&self.q);
         if let Some((history, grid)) = &mut self.delayed {
@@ -342,70 +453,4 @@ impl<const D: usize> Simulation<D> {
 /// Converts a robot's command to the world's precision (used by remotes).
 pub fn command<const D: usize>(u: &Vector<D>) -> WorldVector<D> {
     u.cast::<f64>()
-}
-
-/// What the robots sense this step, borrowed from the simulation.
-struct World<'a, const D: usize> {
-    sensed: &'a [AgentState<D>],
-    q: &'a [WorldVector<D>],
-    p: &'a [WorldVector<D>],
-    grid: &'a Grid<D>,
-    obstacles: &'a [WorldObstacle<D>],
-    obstacle_range: f64,
-    sensing: &'a Sensing,
-    /// (r + the noise's reach)^2.
-    reach2: f64,
-    /// The step whose state the robots act on.
-    observed: u32,
-    target: (WorldVector<D>, WorldVector<D>),
-}
-
-impl<const D: usize> World<'_, D> {
-    /// Feeds robot `i`'s controller its own state, its neighbours and its
-    /// obstacles; returns the target's state as it senses it.
-    #[inline]
-    fn sense(&self, i: usize, ctl: &mut RobotController<D>) -> AgentState<D> {
-        let (sensing, k) = (self.sensing, self.observed);
-        ctl.begin(AgentState { q: sensed_vector(&self.q[i]), p: sensed_vector(&self.p[i]) });
-        // The controller decides who is within r, in f32, as on the robot.
-        if sensing.perturbs() {
-            let order = self.grid.order();
-            let qi = self.q[i];
-            self.grid.for_each_candidate_slot(i, |slot| {
-                let j = order[slot] as usize;
-                // Beyond r + reach no draw can bring it in range (to 6 sigma).
-                if (self.q[j] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) {
-                    let (q, p) = sensing.neighbour(i, k, j, &self.q[j], &self.p[j]);
-                    ctl.sense_neighbour(AgentState { q: sensed_vector(&q), p: sensed_vector(&p) });
-                }
-            });
-        } else {
-            self.grid.for_each_candidate_slot(i, |slot| {
-                ctl.sense_neighbour(self.sensed[slot]);
-            });
-        }
-        for shape in self.obstacle_shapes(i) {
-            ctl.sense_obstacle(&shape);
-        }
-        let (qt, pt) = if sensing.perturbs() {
-            sensing.target(i, k, &self.target.0, &self.target.1)
-        } else {
-            self.target
-        };
-        AgentState { q: sensed_vector(&qt), p: sensed_vector(&pt) }
-    }
-
-    /// The obstacles robot `i` senses, as it senses them: those near it
-    /// (every one under position noise, whose draw may bring one in range).
-    fn obstacle_shapes(&self, i: usize) -> impl Iterator<Item = ObstacleShape<D>> + Clone + '_ {
-        let qi = self.q[i];
-        let noisy = self.sensing.model().position_noise > 0.0;
-        self.obstacles.iter().enumerate().filter_map(move |(k, ob)| {
-            if noisy {
-                Some(ob.displaced(&self.sensing.obstacle::<D>(i, self.observed, k)))
-            } else {
-                (ob.clearance(&qi).abs() < self.obstacle_range).then_some(ob.sensed)
-            }
-        })
-    }
 }

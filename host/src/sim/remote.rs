@@ -3,7 +3,8 @@
 //! For each robot a [`Remote`] handles, the simulator first runs that
 //! robot's native controller's sensing, then hands the remote the sensed
 //! controller (its own state and the neighbours it keeps, nearest first),
-//! the target and the nearest obstacles. A `None` answer (a failed link)
+//! the target and the nearest obstacles, all of one step's remote robots
+//! at once ([`Remote::control_all`]). A `None` answer (a failed link)
 //! falls back to the native controller's u. How the remote talks to its
 //! robot (sense frames, a UART) is the remote's business.
 
@@ -35,6 +36,13 @@ pub trait Remote {
     /// The remote controller's command for one robot, or `None` if its
     /// link failed (the native controller's command is used instead).
     fn control<const D: usize>(&mut self, sensed: SensedRobot<'_, D>) -> Option<Vector<D>>;
+
+    /// The commands for all of one step's remote robots, in the order
+    /// given (robot order): a remote that can talk to its robots at once
+    /// overrides this; by default it asks them one after another.
+    fn control_all<const D: usize>(&mut self, robots: Vec<SensedRobot<'_, D>>) -> Vec<Option<Vector<D>>> {
+        robots.into_iter().map(|sensed| self.control(sensed)).collect()
+    }
 }
 
 /// No remote controllers: every robot runs its native controller.

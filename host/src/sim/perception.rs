@@ -1,0 +1,134 @@
+//! What the robots sense in one step, and one robot's step from it: its
+//! controller fed its own state, its neighbours, its obstacles and the
+//! target, then the control law and the safety filter.
+
+use super::grid::Grid;
+use super::sensing::Sensing;
+use super::target::WorldVector;
+use super::world::{sensed_vector, WorldObstacle};
+use super::RobotController;
+use flocktune_firmware::safety::{Outcome, SafetyFilter};
+use flocktune_firmware::{AgentState, ObstacleShape, Status};
+
+/// What the controllers of one step counted, summed over robots.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Tally {
+    /// Commands the safety filter changed, and those it found no safe one for.
+    pub(super) filtered: (u64, u64),
+    /// Neighbours and obstacles dropped for capacity.
+    pub(super) dropped: (u64, u64),
+    /// Outputs zeroed for non-finite input or overflow.
+    pub(super) zeroed: u64,
+}
+
+impl core::ops::Add for Tally {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self {
+            filtered: (self.filtered.0 + o.filtered.0, self.filtered.1 + o.filtered.1),
+            dropped: (self.dropped.0 + o.dropped.0, self.dropped.1 + o.dropped.1),
+            zeroed: self.zeroed + o.zeroed,
+        }
+    }
+}
+
+/// What the robots sense this step, borrowed from the simulation.
+pub(super) struct Perception<'a, const D: usize> {
+    pub(super) sensed: &'a [AgentState<D>],
+    /// Whether every broadcast state is finite (in f32).
+    pub(super) sensed_finite: bool,
+    pub(super) q: &'a [WorldVector<D>],
+    pub(super) p: &'a [WorldVector<D>],
+    pub(super) grid: &'a Grid<D>,
+    pub(super) obstacles: &'a [WorldObstacle<D>],
+    pub(super) obstacle_range: f64,
+    pub(super) sensing: &'a Sensing,
+    /// (r + the noise's reach)^2.
+    pub(super) reach2: f64,
+    /// The step whose state the robots act on.
+    pub(super) observed: u32,
+    pub(super) target: (WorldVector<D>, WorldVector<D>),
+}
+
+impl<const D: usize> Perception<'_, D> {
+    /// Feeds robot `i` (in slot `slot` of the grid) its own state, its
+    /// neighbours and its obstacles; returns the target's state as it
+    /// senses it.
+    #[inline]
+    pub(super) fn sense(&self, i: usize, slot: usize, ctl: &mut RobotController<D>) -> AgentState<D> {
+        let (sensing, k) = (self.sensing, self.observed);
+        // Its own state as it broadcasts it.
+        ctl.begin(self.sensed[slot]);
+        // The controller decides who is within r, in f32, as on the robot.
+        if sensing.perturbs() {
+            let order = self.grid.order();
+            let qi = self.q[i];
+            self.grid.for_each_candidate_of_slot(slot, |slot| {
+                let j = order[slot] as usize;
+                // Beyond r + reach no draw can bring it in range (to 6 sigma).
+                if (self.q[j] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) {
+                    let (q, p) = sensing.neighbour(i, k, j, &self.q[j], &self.p[j]);
+                    ctl.sense_neighbour(AgentState { q: sensed_vector(&q), p: sensed_vector(&p) });
+                }
+            });
+        } else if self.sensed_finite {
+            // Out-of-range candidates pruned by the controller's own test.
+            self.grid.for_each_candidate_of_slot(slot, |slot| {
+                let other = self.sensed[slot];
+                if !ctl.out_of_range(&other.q) {
+                    ctl.sense_neighbour(other);
+                }
+            });
+        } else {
+            self.grid.for_each_candidate_of_slot(slot, |slot| {
+                ctl.sense_neighbour(self.sensed[slot]);
+            });
+        }
+        for shape in self.obstacle_shapes(i) {
+            ctl.sense_obstacle(&shape);
+        }
+        let (qt, pt) = if sensing.perturbs() {
+            sensing.target(i, k, &self.target.0, &self.target.1)
+        } else {
+            self.target
+        };
+        AgentState { q: sensed_vector(&qt), p: sensed_vector(&pt) }
+    }
+
+    /// The obstacles robot `i` senses, as it senses them: those near it
+    /// (every one under position noise, whose draw may bring one in range).
+    pub(super) fn obstacle_shapes(&self, i: usize) -> impl Iterator<Item = ObstacleShape<D>> + Clone + '_ {
+        let qi = self.q[i];
+        let noisy = self.sensing.model().position_noise > 0.0;
+        self.obstacles.iter().enumerate().filter_map(move |(k, ob)| {
+            if noisy {
+                Some(ob.displaced(&self.sensing.obstacle::<D>(i, self.observed, k)))
+            } else {
+                (ob.clearance(&qi).abs() < self.obstacle_range).then_some(ob.sensed)
+            }
+        })
+    }
+}
+
+/// One robot's step: senses for robot `i` in slot `slot`, runs the control
+/// law and the safety filter on `ctl` (scratch), and returns its command,
+/// whether it saturated, and what it counts towards the step's tally.
+#[inline]
+pub(super) fn control_robot<const D: usize>(
+    world: &Perception<'_, D>,
+    safety: Option<&SafetyFilter>,
+    ctl: &mut RobotController<D>,
+    i: usize,
+    slot: usize,
+) -> (WorldVector<D>, bool, Tally) {
+    let target = world.sense(i, slot, ctl);
+    let mut out = ctl.control(&target);
+    let mut tally = Tally::default();
+    if let Some(outcome) = safety.and_then(|filter| filter.apply(ctl, &mut out)) {
+        tally.filtered =
+            (u64::from(outcome != Outcome::Unchanged), u64::from(outcome == Outcome::Infeasible));
+    }
+    tally.zeroed = u64::from(out.status != Status::Ok);
+    tally.dropped = (u64::from(out.dropped_neighbours), u64::from(out.dropped_obstacles));
+    (out.u.cast::<f64>(), out.saturated, tally)
+}
