@@ -23,6 +23,7 @@
 #![deny(missing_docs)]
 #![warn(clippy::too_many_lines)]
 
+pub mod cluster;
 pub mod files;
 pub mod hil;
 pub mod image;

@@ -7,6 +7,8 @@ mod compare;
 mod flash;
 mod gains;
 mod hil;
+#[cfg(feature = "mpi")]
+mod mpi_job;
 mod optimize;
 mod plot;
 mod robot;
@@ -99,9 +101,22 @@ enum Command {
 
 /// Parses the command line, runs it, and reports an error with its causes.
 pub(crate) fn main() -> std::process::ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    #[cfg(feature = "mpi")]
+    let job = match mpi_job::join() {
+        Ok(job) => job,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    match run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
+            #[cfg(feature = "mpi")]
+            if let Some(job) = &job {
+                job.fail(&e);
+            }
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE
         }

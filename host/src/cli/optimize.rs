@@ -292,8 +292,10 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
         p.resumed = resumed_state(&checkpoints, p, &config, args.resume)?;
     }
     // Made now, so that a folder that cannot be written fails before the work.
-    std::fs::create_dir_all(&checkpoints)
-        .with_context(|| format!("cannot create {}", checkpoints.display()))?;
+    if flocktune::cluster::is_root() {
+        std::fs::create_dir_all(&checkpoints)
+            .with_context(|| format!("cannot create {}", checkpoints.display()))?;
+    }
     let pool = match plans.iter().max_by_key(|p| p.problem.template.agents) {
         Some(p) => super::args::pool_for(&p.problem.template, args.threads)?,
         None => rayon::ThreadPoolBuilder::new().build().context("cannot start worker threads")?,
@@ -301,6 +303,10 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     let mut outcomes = Vec::with_capacity(plans.len());
     for p in plans {
         outcomes.push(tune(p, &config, &pool, &checkpoints, args.seed, args.certify_trials)?);
+    }
+    // In an MPI job, the first process writes the outputs.
+    if !flocktune::cluster::is_root() {
+        return Ok(());
     }
     let settings = Settings {
         scenario: &scenario,
@@ -432,6 +438,10 @@ fn resumed_state(dir: &Path, plan: &Plan, config: &GaConfig, resume: bool) -> Re
 }
 
 fn save_checkpoint(dir: &Path, fingerprint: &Fingerprint, state: &GaState) -> Result<()> {
+    // In an MPI job, the first process keeps the checkpoint.
+    if !flocktune::cluster::is_root() {
+        return Ok(());
+    }
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let cp = Checkpoint { fingerprint: fingerprint.clone(), state: state.clone() };
     let path = checkpoint_path(dir, fingerprint.agents);
@@ -449,6 +459,23 @@ fn progress_bar(agents: usize, generations: u32) -> ProgressBar {
 }
 
 /// Runs (or continues) the GA for one flock size, checkpointing every generation.
+/// The error that stops a GA run. A run that fails (too many rejected
+/// draws) fails the same way when resumed with the same flags: its
+/// checkpoint is of no use, so it goes; one stopped by another process of
+/// an MPI job keeps it.
+fn give_up(e: GaError, dir: &Path, agents: usize) -> anyhow::Error {
+    let path = checkpoint_path(dir, agents);
+    if let GaError::Cluster(_) = e {
+        return anyhow::Error::new(e)
+            .context(format!("{agents} robots: the GA stopped (resume from {})", path.display()));
+    }
+    if flocktune::cluster::is_root() {
+        let _ = std::fs::remove_file(path);
+        let _ = std::fs::remove_dir(dir);
+    }
+    anyhow::Error::new(e).context(format!("{agents} robots: the GA stopped (its checkpoint is removed)"))
+}
+
 fn tune(
     plan: Plan,
     config: &GaConfig,
@@ -462,13 +489,7 @@ fn tune(
     let bar = progress_bar(agents, config.generations);
     let started = Instant::now();
     let evals_before = resumed.as_ref().map_or(0, |s| s.evaluations);
-    // A run that fails (too many rejected draws) fails the same way when
-    // resumed with the same flags: its checkpoint is of no use, so it goes.
-    let give_up = |e: GaError| {
-        let _ = std::fs::remove_file(checkpoint_path(dir, agents));
-        let _ = std::fs::remove_dir(dir);
-        anyhow::Error::new(e).context(format!("{agents} robots: the GA stopped (its checkpoint is removed)"))
-    };
+    let give_up = |e: GaError| give_up(e, dir, agents);
     let mut state = match resumed {
         Some(state) => state,
         None => {

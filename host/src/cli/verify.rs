@@ -76,6 +76,10 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
         let row_spec = RunSpec { gains: row, ..spec.clone() };
         sets.push(run_set(&format!("Table I ({} robots)", spec.agents), &row_spec, &args, seed, &pool)?);
     }
+    // In an MPI job, the first process writes.
+    if !flocktune::cluster::is_root() {
+        return Ok(());
+    }
     // The results first: a folder or blob that cannot be written loses nothing.
     if args.json {
         let stdout = std::io::stdout().lock();

@@ -270,7 +270,7 @@ impl<'a> Cmaes<'a> {
             points.into_iter().map(|y| y.into_iter().map(reflect).collect()).collect();
         let strings: Vec<GeneticString> =
             points.iter().map(|y| string_at(&d.bounds, d.sampling, y)).collect();
-        let evals = self.problem.evaluate(&strings).map_err(GaError::Spec)?;
+        let evals = self.problem.evaluate(&strings)?;
         state.evaluations += strings.len() as u64;
         let samples: Vec<Candidate> =
             strings.iter().zip(evals).map(|(s, eval)| Candidate { string: *s, eval }).collect();

@@ -3,12 +3,12 @@
 //! the objective that combines a string's layouts (rule O1) and its
 //! constraint violation (rule O2).
 
+use super::ga::GaError;
 use super::operators::{GeneticString, Ordering};
 use crate::metrics::{Convergence, Summary, Thresholds};
 use crate::run::{run_observed, RunError};
 use crate::sim::{NoRemote, RunSpec, SpecError};
 use flocktune_shared::{Gains, ValidGains};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -116,7 +116,7 @@ impl Evaluation {
 }
 
 /// What one string's run on one layout gave.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LayoutResult {
     /// Accepted, or why not.
     pub verdict: Verdict,
@@ -307,13 +307,15 @@ impl Problem {
     }
 
     /// Simulates every string on every layout, in parallel (on the calling
-    /// thread pool), the results in string order.
-    pub fn evaluate(&self, strings: &[GeneticString]) -> Result<Vec<Evaluation>, SpecError> {
+    /// thread pool, and over the processes of an MPI job:
+    /// [`crate::cluster::map_ordered`]), the results in string order.
+    pub fn evaluate(&self, strings: &[GeneticString]) -> Result<Vec<Evaluation>, GaError> {
         let layouts = self.layout_seeds.len().max(1);
-        let runs: Vec<LayoutResult> = (0..strings.len() * layouts)
-            .into_par_iter()
-            .map(|i| self.run_one(&strings[i / layouts], i % layouts))
-            .collect::<Result<_, _>>()?;
+        let runs: Vec<LayoutResult> = crate::cluster::map_ordered(
+            strings.len() * layouts,
+            |i| self.run_one(&strings[i / layouts], i % layouts).map_err(GaError::Spec),
+            GaError::Cluster,
+        )?;
         Ok(runs.chunks(layouts).map(|r| self.combine(r)).collect())
     }
 

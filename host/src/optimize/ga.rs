@@ -124,6 +124,8 @@ pub enum GaError {
     },
     /// A run could not start.
     Spec(SpecError),
+    /// Another process of an MPI job failed, or the exchange with it did.
+    Cluster(crate::cluster::ClusterError),
     /// A saved state (a checkpoint) does not fit this configuration.
     InconsistentState(&'static str),
     /// A slot drew `draws` strings and none was accepted.
@@ -166,6 +168,7 @@ impl fmt::Display for GaError {
                 if *pairs == 1 { "pair" } else { "pairs" }
             ),
             Self::Spec(e) => e.fmt(f),
+            Self::Cluster(e) => e.fmt(f),
             Self::InconsistentState(why) => write!(f, "the saved state does not fit these settings: {why}"),
             Self::TooManyRejections { draws, rejections } => write!(
                 f,
@@ -383,7 +386,7 @@ impl<'a> Ga<'a> {
 
     /// Simulates every string on every layout, in parallel, results in order.
     pub fn evaluate(&self, strings: &[GeneticString]) -> Result<Vec<Evaluation>, GaError> {
-        self.problem.evaluate(strings).map_err(GaError::Spec)
+        self.problem.evaluate(strings)
     }
 
     /// Evaluates `strings`; with [`Constraints::Reject`], replaces each

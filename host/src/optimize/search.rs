@@ -77,6 +77,6 @@ impl<'a> Search<'a> {
             Self::Ga(g) => g.problem(),
             Self::Cmaes(c) => c.problem(),
         };
-        problem.evaluate(strings).map_err(GaError::Spec)
+        problem.evaluate(strings)
     }
 }

@@ -17,7 +17,6 @@ use crate::run::{run_observed, RunError};
 use crate::sim::{NoRemote, RunSpec, SpecError};
 use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
 use flocktune_shared::GainRecord;
-use rayon::prelude::*;
 use std::fmt;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -33,6 +32,8 @@ pub enum VerifyError {
     Spec(SpecError),
     /// A verification needs random starts: the run has fixed start positions.
     FixedStart,
+    /// Another process of an MPI job failed, or the exchange with it did.
+    Cluster(crate::cluster::ClusterError),
 }
 
 impl fmt::Display for VerifyError {
@@ -44,6 +45,7 @@ impl fmt::Display for VerifyError {
             Self::FixedStart => {
                 f.write_str("a verification draws a random start per trial; fixed start positions were given")
             }
+            Self::Cluster(e) => e.fmt(f),
         }
     }
 }
@@ -82,9 +84,10 @@ pub fn verify(
     template.check().map_err(VerifyError::Spec)?;
     let finished = AtomicUsize::new(0);
     pool.install(|| {
-        (0..trials)
-            .into_par_iter()
-            .map(|t| {
+        crate::cluster::map_ordered(
+            trials as usize,
+            |t| {
+                let t = t as u32;
                 let spec = RunSpec { seed: trial_seed(seed, t), ..template.clone() };
                 let summary = match run_observed(&spec, &mut NoRemote, &mut ()) {
                     Ok(s) => s,
@@ -93,8 +96,9 @@ pub fn verify(
                 };
                 done(finished.fetch_add(1, Ordering::Relaxed) + 1);
                 Ok(TrialResult::of(t, &spec, &summary))
-            })
-            .collect()
+            },
+            VerifyError::Cluster,
+        )
     })
 }
 
