@@ -6,11 +6,14 @@
 //! - [`files`], [`limits`]: atomic files and folders, bounded reads; every
 //!   user-given count's upper bound;
 //! - [`sim`]: the simulated world (spec, layout, target, obstacles, cell
-//!   list, integrators, remote robots) stepping firmware controllers;
+//!   list, integrators, remote robots) stepping firmware controllers, a
+//!   step's robots in parallel;
 //! - [`metrics`]: what each step and a whole run measure (CoM, F, Tcf,
 //!   contacts, clearances, components) and the warnings a run calls for;
 //! - [`run`]: a run from start to end, each step shown to an observer;
 //! - [`input`]: the user's files (scenarios, gains, start positions);
+//! - [`cluster`]: simulations spread over the processes of an MPI job (or
+//!   one process), their results gathered in order;
 //! - [`verify`]: Monte-Carlo verification of a gain set over random trials;
 //! - [`optimize`]: the paper's genetic algorithm, its fitness and checkpoints;
 //! - [`hil`]: robots on firmware images under QEMU, compared with the native run;
