@@ -147,6 +147,9 @@ fn a_killed_process_ends_the_job_and_the_run_resumes_on_another_count() {
     assert!(Command::new("kill").args(["-KILL", &pid.to_string()]).status().unwrap().success());
     let status = wait_for(&mut child, Duration::from_secs(60));
     assert!(!status.success(), "the job must fail when a process dies");
+    let mut said = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut said).unwrap();
+    assert!(said.contains("rank 1") && said.contains("--resume"), "{said}");
     assert!(!folder.exists(), "no output folder from a failed job");
     assert!(checkpoint.exists(), "the checkpoint is left in place");
     // Resumed on three processes, then compared with the uninterrupted run.

@@ -21,7 +21,32 @@ pub(crate) fn join() -> Result<Option<JobGuard>, ClusterError> {
     let Some(job) = join_if_launched()? else { return Ok(None) };
     let rank = flocktune::cluster::rank();
     let stderr = if rank == 0 { None } else { silence() };
+    if rank == 0 && job.size() > 1 {
+        explain_when_stopped();
+    }
     Ok(Some(JobGuard { job, rank, stderr }))
+}
+
+/// What the first process says when the MPI launcher stops it because
+/// another process of the job died.
+const STOPPED: &[u8] = b"error: the MPI job was stopped: one of its processes died or was killed \
+(the launcher names it); an optimisation keeps the checkpoint of its last finished \
+generation: run the same command again with --resume, on any number of processes\n";
+
+/// Says [`STOPPED`] on standard error when the launcher ends this process
+/// with SIGTERM (as Open MPI does to the others when one dies).
+fn explain_when_stopped() {
+    extern "C" fn on_term(_: libc::c_int) {
+        // SAFETY: write and _exit are async-signal-safe; STOPPED is static.
+        unsafe {
+            libc::write(2, STOPPED.as_ptr().cast(), STOPPED.len());
+            libc::_exit(143);
+        }
+    }
+    // SAFETY: installs a handler that only calls async-signal-safe functions.
+    unsafe {
+        libc::signal(libc::SIGTERM, on_term as extern "C" fn(libc::c_int) as libc::sighandler_t);
+    }
 }
 
 impl JobGuard {
