@@ -210,10 +210,15 @@ pub(crate) struct OutArgs {
     pub(crate) gif: bool,
 }
 
+/// `threads`, or one per core.
+fn threads_or_cores(threads: Option<usize>) -> usize {
+    threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
+}
+
 /// A pool of `threads` workers (default: one per core) for one run.
 pub(crate) fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
     use anyhow::Context as _;
-    let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    let n = threads_or_cores(threads);
     rayon::ThreadPoolBuilder::new().num_threads(n).build().context("cannot start worker threads")
 }
 
@@ -224,8 +229,7 @@ pub(crate) fn pool_for(
     spec: &flocktune::sim::RunSpec,
     threads: Option<usize>,
 ) -> anyhow::Result<rayon::ThreadPool> {
-    use anyhow::Context as _;
-    let wanted = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    let wanted = threads_or_cores(threads);
     let delay = u64::from(spec.disturbance.delay);
     let per_run = if delay > 0 { (delay + 1) * spec.agents as u64 } else { 0 };
     let fits =
@@ -234,5 +238,5 @@ pub(crate) fn pool_for(
     if n < wanted {
         eprintln!("note: {n} worker threads, not {wanted}: each run keeps {per_run} delayed robot states");
     }
-    rayon::ThreadPoolBuilder::new().num_threads(n).build().context("cannot start worker threads")
+    pool(Some(n))
 }

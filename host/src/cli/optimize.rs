@@ -458,7 +458,6 @@ fn progress_bar(agents: usize, generations: u32) -> ProgressBar {
     bar
 }
 
-/// Runs (or continues) the GA for one flock size, checkpointing every generation.
 /// The error that stops a GA run. A run that fails (too many rejected
 /// draws) fails the same way when resumed with the same flags: its
 /// checkpoint is of no use, so it goes; one stopped by another process of
@@ -476,6 +475,7 @@ fn give_up(e: GaError, dir: &Path, agents: usize) -> anyhow::Error {
     anyhow::Error::new(e).context(format!("{agents} robots: the GA stopped (its checkpoint is removed)"))
 }
 
+/// Runs (or continues) the GA for one flock size, checkpointing every generation.
 fn tune(
     plan: Plan,
     config: &GaConfig,

@@ -38,7 +38,7 @@ pub struct Grid<const D: usize> {
     order: Vec<u32>,
     /// Cell of every robot, by robot index.
     cells: Vec<Cell<D>>,
-    /// Cell of the robot in each slot (hashed layout).
+    /// Cell of the robot in each slot.
     sorted_cells: Vec<Cell<D>>,
     /// Position of the robot in each slot: a cell's robots side by side.
     sorted_q: Vec<WorldVector<D>>,
@@ -267,12 +267,9 @@ impl<const D: usize> Grid<D> {
                 self.for_each_pair_of_slot(slot, range2, |i, j, d| out.push((i as u32, j as u32, d)));
             }
         };
-        let used = &mut pairs.chunks[..chunks];
-        if n >= super::PARALLEL_MIN_ROBOTS {
-            used.par_iter_mut().enumerate().for_each(scan);
-        } else {
-            used.iter_mut().enumerate().for_each(scan);
-        }
+        // As many blocks per work item as the step's robots per work item.
+        let grain = super::grain(n).div_ceil(PairList::CHUNK);
+        pairs.chunks[..chunks].par_iter_mut().enumerate().with_min_len(grain).for_each(scan);
     }
 
     /// Whether the last rebuild used the dense layout.

@@ -12,7 +12,8 @@
 //! Robots are stepped in parallel (rayon, on the pool the caller
 //! installs), and the results do not depend on the thread count: each
 //! robot's control and integration depend only on the state before the
-//! step, and every sum over robots is taken afterwards, in robot order.
+//! step, and every sum over robots or pairs is taken afterwards, in a
+//! fixed order.
 //!
 //! - [`spec`]: what a run is, validated;
 //! - [`layout`]: random start positions;
@@ -284,7 +285,8 @@ impl<const D: usize> Simulation<D> {
         self.total_dropped
     }
 
-    /// Runs every robot's controller on what it senses now (fills u).
+    /// Runs every robot's controller on what it senses now (the commands
+    /// the next [`Simulation::integrate`] applies).
     pub fn compute_controls(&mut self) {
         self.compute_controls_with(&mut NoRemote);
     }
