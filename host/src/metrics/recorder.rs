@@ -4,43 +4,91 @@
 use super::cost::CostIntegral;
 use super::{StepMetrics, Summary, Warning};
 use crate::limits::MAX_TRACKED_CONTACTS;
-use crate::sim::grid::PairList;
 use crate::sim::target::WorldVector;
 use crate::sim::{RunSpec, Simulation};
 use std::collections::HashSet;
+use std::sync::atomic::{AtomicU32, Ordering};
 
-/// Reusable scratch space for measuring a step in O(n + |E|).
-struct Measurement {
-    parent: Vec<u32>,
+/// The components of the r-disk graph: a union-find forest that many
+/// threads join at once (lock-free; a root is linked under a smaller index
+/// by compare-and-swap, so no cycle can form). Which root a component ends
+/// with depends on the threads' timing; how many components there are
+/// does not.
+struct Components {
+    parent: Vec<AtomicU32>,
 }
 
-impl Measurement {
-    /// Scratch space for `n` robots.
-    pub fn new(n: usize) -> Self {
+impl Components {
+    /// A forest for `n` robots, `reset` before use.
+    fn new(n: usize) -> Self {
         Self { parent: Vec::with_capacity(n) }
     }
 
+    /// Every robot its own component.
     fn reset(&mut self, n: usize) {
-        self.parent.clear();
-        self.parent.extend(0..n as u32);
+        self.parent.truncate(n);
+        for (i, p) in self.parent.iter_mut().enumerate() {
+            *p.get_mut() = i as u32;
+        }
+        let len = self.parent.len();
+        self.parent.extend((len..n).map(|i| AtomicU32::new(i as u32)));
     }
 
-    fn find(&mut self, mut i: u32) -> u32 {
-        while self.parent[i as usize] != i {
-            let grand = self.parent[self.parent[i as usize] as usize];
-            self.parent[i as usize] = grand;
+    /// The root of `i`'s tree, halving the path on the way.
+    fn find(&self, mut i: u32) -> u32 {
+        loop {
+            let p = self.parent[i as usize].load(Ordering::Acquire);
+            if p == i {
+                return i;
+            }
+            let grand = self.parent[p as usize].load(Ordering::Acquire);
+            // Another thread may have moved i meanwhile; then this changes nothing.
+            let _ = self.parent[i as usize].compare_exchange(p, grand, Ordering::AcqRel, Ordering::Relaxed);
             i = grand;
         }
-        i
     }
 
-    /// Joins the components of `i` and `j`; whether they were apart.
-    fn union(&mut self, i: u32, j: u32) -> bool {
-        let (a, b) = (self.find(i), self.find(j));
-        if a != b {
-            self.parent[a as usize] = b;
+    /// Joins the components of `i` and `j`; whether they were apart (over
+    /// all threads, exactly one join of two components returns true).
+    fn union(&self, i: u32, j: u32) -> bool {
+        loop {
+            let (a, b) = (self.find(i), self.find(j));
+            if a == b {
+                return false;
+            }
+            let (child, root) = (a.max(b), a.min(b));
+            let linked = self.parent[child as usize].compare_exchange(
+                child,
+                root,
+                Ordering::AcqRel,
+                Ordering::Relaxed,
+            );
+            if linked.is_ok() {
+                return true;
+            }
         }
-        a != b
+    }
+}
+
+/// One block's share of a step's pair scan (see [`crate::sim::grid::Grid::fold_pairs_within`]).
+#[derive(Debug, Default)]
+struct BlockPairs {
+    edges: usize,
+    sum: f64,
+    sum2: f64,
+    min: Option<f64>,
+    /// Pairs of slots in contact, in scan order.
+    contacts: Vec<(u32, u32)>,
+    /// Joins of two components.
+    joins: usize,
+}
+
+impl BlockPairs {
+    /// Empty, keeping the room its contacts took.
+    fn start(&mut self) {
+        let mut contacts = core::mem::take(&mut self.contacts);
+        contacts.clear();
+        *self = Self { contacts, ..Self::default() };
     }
 }
 
@@ -68,9 +116,9 @@ impl Pairs {
 pub struct Recorder {
     summary: Summary,
     cost: CostIntegral,
-    scratch: Measurement,
-    /// The pairs within r of the step being measured.
-    pairs: PairList,
+    components: Components,
+    /// The pair scan of the step being measured, by block of slots.
+    blocks: Vec<BlockPairs>,
     /// Distinct pairs in contact so far (i << 32 | j), at most MAX_TRACKED_CONTACTS.
     collided: HashSet<u64>,
     collided_at_start: HashSet<u64>,
@@ -126,8 +174,8 @@ impl Recorder {
                 warnings: Vec::new(),
             },
             cost: CostIntegral::new(spec.dt),
-            scratch: Measurement::new(spec.agents),
-            pairs: PairList::default(),
+            components: Components::new(spec.agents),
+            blocks: Vec::new(),
             collided: HashSet::new(),
             collided_at_start: HashSet::new(),
             contacts_truncated: false,
@@ -173,38 +221,50 @@ impl Recorder {
     }
 
     /// Edges, distances, contacts and components of the r-disk graph.
+    ///
+    /// Blocks of slots are scanned in parallel; their sums are then added
+    /// in block order and their contacts tracked in scan order, so the
+    /// result does not depend on the thread count.
     fn scan_pairs<const D: usize>(&mut self, sim: &Simulation<D>) -> Pairs {
         let q = sim.positions();
         let step = sim.step_index();
-        self.scratch.reset(q.len());
+        self.components.reset(q.len());
+        let (components, collision_range) = (&self.components, self.collision_range);
+        let used =
+            sim.grid().fold_pairs_within(self.range, &mut self.blocks, BlockPairs::start, |b, k, l, dist| {
+                b.edges += 1;
+                b.sum += dist;
+                b.sum2 += dist * dist;
+                b.min = Some(b.min.map_or(dist, |m: f64| m.min(dist)));
+                if dist < collision_range {
+                    b.contacts.push((k as u32, l as u32));
+                }
+                // Components over slots: neighbouring robots, neighbouring memory.
+                b.joins += usize::from(components.union(k as u32, l as u32));
+            });
         let mut p = Pairs { edges: 0, sum: 0.0, sum2: 0.0, min: None, colliding: 0, components: q.len() };
-        let (scratch, collided, at_start) =
-            (&mut self.scratch, &mut self.collided, &mut self.collided_at_start);
-        let truncated = &mut self.contacts_truncated;
-        let collision_range = self.collision_range;
-        sim.grid().pairs_within(self.range, &mut self.pairs);
         let order = sim.grid().order();
-        for (k, l, dist) in self.pairs.iter() {
-            p.edges += 1;
-            p.sum += dist;
-            p.sum2 += dist * dist;
-            p.min = Some(p.min.map_or(dist, |m: f64| m.min(dist)));
-            if dist < collision_range {
-                p.colliding += 1;
-                let (i, j) = (order[k], order[l]);
+        for b in &self.blocks[..used] {
+            p.edges += b.edges;
+            p.sum += b.sum;
+            p.sum2 += b.sum2;
+            p.min = match (p.min, b.min) {
+                (Some(m), Some(x)) => Some(m.min(x)),
+                (m, x) => m.or(x),
+            };
+            p.components -= b.joins;
+            p.colliding += b.contacts.len();
+            for &(k, l) in &b.contacts {
+                let (i, j) = (order[k as usize], order[l as usize]);
                 let pair = u64::from(i.min(j)) << 32 | u64::from(i.max(j));
-                if collided.len() < MAX_TRACKED_CONTACTS || collided.contains(&pair) {
-                    collided.insert(pair);
+                if self.collided.len() < MAX_TRACKED_CONTACTS || self.collided.contains(&pair) {
+                    self.collided.insert(pair);
                     if step == 0 {
-                        at_start.insert(pair);
+                        self.collided_at_start.insert(pair);
                     }
                 } else {
-                    *truncated = true;
+                    self.contacts_truncated = true;
                 }
-            }
-            // Components over slots: neighbouring robots, neighbouring memory.
-            if scratch.union(k as u32, l as u32) {
-                p.components -= 1;
             }
         }
         p
@@ -307,4 +367,63 @@ fn warnings(s: &Summary, controls: u64) -> Vec<Warning> {
         w.push(Warning::StartedInObstacles { robots: s.robots_started_in_obstacles });
     }
     w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rayon::prelude::*;
+
+    /// Components of a graph by depth-first search.
+    fn components_by_search(n: usize, edges: &[(u32, u32)]) -> usize {
+        let mut adjacent = vec![Vec::new(); n];
+        for &(i, j) in edges {
+            adjacent[i as usize].push(j as usize);
+            adjacent[j as usize].push(i as usize);
+        }
+        let (mut seen, mut count) = (vec![false; n], 0);
+        for start in 0..n {
+            if seen[start] {
+                continue;
+            }
+            count += 1;
+            let mut stack = vec![start];
+            seen[start] = true;
+            while let Some(i) = stack.pop() {
+                for &j in &adjacent[i] {
+                    if !seen[j] {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        count
+    }
+
+    #[test]
+    fn joins_from_many_threads_count_the_components() {
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let mut forest = Components::new(0);
+        for round in 0..20 {
+            let n = rng.gen_range(1..3000);
+            let m = rng.gen_range(0..2 * n);
+            let edges: Vec<(u32, u32)> =
+                (0..m).map(|_| (rng.gen_range(0..n) as u32, rng.gen_range(0..n) as u32)).collect();
+            let expected = components_by_search(n, &edges);
+            for threads in [1, 2, 4] {
+                forest.reset(n);
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let joins: usize = pool.install(|| {
+                    edges.par_iter().with_max_len(8).map(|&(i, j)| usize::from(forest.union(i, j))).sum()
+                });
+                assert_eq!(n - joins, expected, "round {round}, {threads} threads");
+                // Every robot ends under the root of its component.
+                let roots: HashSet<u32> = (0..n as u32).map(|i| forest.find(i)).collect();
+                assert_eq!(roots.len(), expected);
+            }
+        }
+    }
 }

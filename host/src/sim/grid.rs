@@ -1,16 +1,17 @@
 //! Neighbour search in O(n): a cell list with cells as wide as the sensing range.
 //!
 //! Every robot is binned into the cell `floor((q - origin) / cell_size)`
-//! and the robots are sorted by cell with a counting sort (O(n) per
-//! rebuild). Two layouts share that scheme:
+//! and the robots are sorted by bucket with a counting sort (O(n) per
+//! rebuild). Buckets are the cells of the flock's bounding box in
+//! row-major order, so the 3 cells of a row around a robot are one
+//! contiguous run of slots and a query scans 3 (2-D) or 9 (3-D) runs;
+//! robots near each other sit near each other in slot order.
 //!
-//! - **dense** (the usual case): the cells of the flock's bounding box in
-//!   row-major order. The 3 cells of a row around a robot are then one
-//!   contiguous run of slots, so a query scans 3 (2-D) or 9 (3-D) runs.
-//! - **hashed**, when the bounding box would need more than 4n + 1024
-//!   cells (a flock spread thin, or a robot gone far off): cells are hashed
-//!   into at least 2n buckets, a query visits the 3^D buckets of the cells
-//!   around a robot and skips entries of other cells that share a bucket.
+//! When the box would need more than 4n + 1024 buckets (a flock spread
+//! thin, or a robot gone far off), the box is **folded**: along the outer
+//! axes, cell coordinates are taken modulo a fold size, so far-apart cells
+//! share a bucket. Rows stay contiguous (a row's run wraps at most once),
+//! and a query then skips the entries of other cells in its runs.
 //!
 //! Either way each candidate is reported once and memory stays O(n).
 
@@ -20,24 +21,23 @@ use rayon::prelude::*;
 /// Cell coordinates of a robot.
 type Cell<const D: usize> = [i64; D];
 
-#[derive(Clone, Debug)]
-enum Layout<const D: usize> {
-    Dense { dims: [i64; D] },
-    Hashed { mask: usize },
-}
-
 /// The cell list, rebuilt from the positions once per step.
 #[derive(Clone, Debug)]
 pub struct Grid<const D: usize> {
     cell_size: f64,
-    layout: Layout<D>,
-    /// `starts[b]..starts[b + 1]` is cell (or bucket) b's range of slots.
+    /// Buckets per axis: the box's cells, or fewer where it is folded.
+    folds: [i64; D],
+    /// Whether no cell is folded onto another: every bucket is one cell.
+    exact: bool,
+    /// `starts[b]..starts[b + 1]` is bucket b's range of slots.
     starts: Vec<u32>,
     fill: Vec<u32>,
-    /// Robot indices, sorted by cell (or bucket).
+    /// Robot indices, sorted by bucket.
     order: Vec<u32>,
     /// Cell of every robot, by robot index.
     cells: Vec<Cell<D>>,
+    /// Bucket of every robot, by robot index.
+    buckets: Vec<u32>,
     /// Cell of the robot in each slot.
     sorted_cells: Vec<Cell<D>>,
     /// Position of the robot in each slot: a cell's robots side by side.
@@ -46,13 +46,22 @@ pub struct Grid<const D: usize> {
     slots: Vec<u32>,
 }
 
-fn hash<const D: usize>(c: &Cell<D>) -> usize {
-    const PRIMES: [u64; 3] = [73_856_093, 19_349_663, 83_492_791];
-    let mut h = 0u64;
-    for (k, &x) in c.iter().enumerate() {
-        h ^= (x as u64).wrapping_mul(PRIMES[k % 3]);
+/// Buckets per axis for a box of `dims` cells with at most `limit`
+/// buckets: the box itself if it fits, else folded along the outer axes
+/// first, keeping at least 3 buckets per axis where the box has them (so
+/// the 3 cells around a robot along an axis are distinct buckets).
+fn fold_sizes<const D: usize>(dims: [i64; D], limit: i64) -> [i64; D] {
+    let mut folds = dims;
+    let product = |f: &[i64; D], skip: usize| {
+        f.iter().enumerate().filter(|&(k, _)| k != skip).fold(1i64, |acc, (_, &d)| acc.saturating_mul(d))
+    };
+    for k in (0..D).rev() {
+        if product(&folds, D) <= limit {
+            break;
+        }
+        folds[k] = (limit / product(&folds, k)).max(dims[k].min(3)).max(1);
     }
-    (h ^ (h >> 17) ^ (h >> 31)) as usize
+    folds
 }
 
 impl<const D: usize> Grid<D> {
@@ -60,28 +69,29 @@ impl<const D: usize> Grid<D> {
     pub fn new(cell_size: f64) -> Self {
         Self {
             cell_size,
-            layout: Layout::Hashed { mask: 0 },
+            folds: [1; D],
+            exact: true,
             starts: Vec::new(),
             fill: Vec::new(),
             order: Vec::new(),
             cells: Vec::new(),
+            buckets: Vec::new(),
             sorted_cells: Vec::new(),
             sorted_q: Vec::new(),
             slots: Vec::new(),
         }
     }
 
+    /// Bucket of cell `c` (whose coordinates are within the folds if the
+    /// grid is exact).
+    #[inline]
     fn bucket(&self, c: &Cell<D>) -> usize {
-        match &self.layout {
-            Layout::Dense { dims } => {
-                let mut index = 0i64;
-                for k in (0..D).rev() {
-                    index = index * dims[k] + c[k];
-                }
-                index as usize
-            }
-            Layout::Hashed { mask } => hash(c) & mask,
+        let mut index = 0i64;
+        for k in (0..D).rev() {
+            let x = if self.exact { c[k] } else { c[k].rem_euclid(self.folds[k]) };
+            index = index * self.folds[k] + x;
         }
+        index as usize
     }
 
     /// Bins the robots at positions `q`.
@@ -100,26 +110,23 @@ impl<const D: usize> Grid<D> {
             q.iter().map(|x| core::array::from_fn(|k| ((x[k] - origin[k]) / self.cell_size).floor() as i64)),
         );
         let mut dims = [1i64; D];
+        let mut non_negative = true;
         for c in &self.cells {
             for k in 0..D {
                 dims[k] = dims[k].max(c[k].saturating_add(1));
+                non_negative &= c[k] >= 0;
             }
         }
         let limit = 4 * n as i64 + 1024;
-        let dense = self.cells.iter().all(|c| c.iter().all(|&x| x >= 0))
-            && dims.iter().try_fold(1i64, |acc, &d| acc.checked_mul(d).filter(|&t| t <= limit)).is_some();
-        let buckets = if dense {
-            self.layout = Layout::Dense { dims };
-            dims.iter().product::<i64>() as usize
-        } else {
-            let buckets = (2 * n).next_power_of_two().max(16);
-            self.layout = Layout::Hashed { mask: buckets - 1 };
-            buckets
-        };
+        self.folds = fold_sizes(dims, limit);
+        self.exact = non_negative && self.folds == dims;
+        let buckets = self.folds.iter().product::<i64>() as usize;
         self.starts.clear();
         self.starts.resize(buckets + 1, 0);
+        self.buckets.clear();
         for c in &self.cells {
             let b = self.bucket(c);
+            self.buckets.push(b as u32);
             self.starts[b + 1] += 1;
         }
         for b in 0..buckets {
@@ -129,19 +136,16 @@ impl<const D: usize> Grid<D> {
         self.order.resize(n, 0);
         self.slots.clear();
         self.slots.resize(n, 0);
-        self.sorted_cells.clear();
-        self.sorted_cells.resize(n, [0; D]);
         self.fill.clear();
         self.fill.extend_from_slice(&self.starts[..buckets]);
-        for i in 0..n {
-            let c = self.cells[i];
-            let b = self.bucket(&c);
-            let slot = self.fill[b] as usize;
-            self.fill[b] += 1;
+        for (i, &b) in self.buckets.iter().enumerate() {
+            let slot = self.fill[b as usize] as usize;
+            self.fill[b as usize] += 1;
             self.order[slot] = i as u32;
             self.slots[i] = slot as u32;
-            self.sorted_cells[slot] = c;
         }
+        self.sorted_cells.clear();
+        self.sorted_cells.extend(self.order.iter().map(|&i| self.cells[i as usize]));
         self.sorted_q.clear();
         self.sorted_q.extend(self.order.iter().map(|&i| q[i as usize]));
     }
@@ -180,46 +184,83 @@ impl<const D: usize> Grid<D> {
     /// the robot in slot `slot`.
     #[inline]
     fn scan_around(&self, slot: usize, from: usize, mut f: impl FnMut(usize)) {
-        let home = self.sorted_cells[slot];
-        match &self.layout {
-            Layout::Dense { dims } => {
-                // Rows along axis 0 are contiguous: one run per row.
-                let (x_lo, x_hi) = ((home[0] - 1).max(0), (home[0] + 1).min(dims[0] - 1));
-                let rows = 3usize.pow(D as u32 - 1);
-                'rows: for o in 0..rows {
-                    let mut cell = home;
-                    let mut rest = o;
-                    for k in 1..D {
-                        cell[k] += (rest % 3) as i64 - 1;
-                        rest /= 3;
-                        if cell[k] < 0 || cell[k] >= dims[k] {
-                            continue 'rows;
-                        }
-                    }
-                    cell[0] = x_lo;
-                    let first = self.bucket(&cell);
-                    let last = first + (x_hi - x_lo) as usize;
-                    let run = (self.starts[first] as usize).max(from)..self.starts[last + 1] as usize;
-                    for k in run {
-                        if k != slot {
-                            f(k);
-                        }
-                    }
+        if self.exact {
+            self.scan_exact(slot, from, f);
+        } else {
+            self.scan_folded(slot, from, &mut f);
+        }
+    }
+
+    /// [`Grid::scan_around`] when every bucket is one cell.
+    #[inline]
+    fn scan_exact(&self, slot: usize, from: usize, mut f: impl FnMut(usize)) {
+        let (home, dims) = (self.sorted_cells[slot], self.folds);
+        // Rows along axis 0 are contiguous: one run per row.
+        let (x_lo, x_hi) = ((home[0] - 1).max(0), (home[0] + 1).min(dims[0] - 1));
+        let rows = 3usize.pow(D as u32 - 1);
+        'rows: for o in 0..rows {
+            let mut cell = home;
+            let mut rest = o;
+            for k in 1..D {
+                cell[k] += (rest % 3) as i64 - 1;
+                rest /= 3;
+                if cell[k] < 0 || cell[k] >= dims[k] {
+                    continue 'rows;
                 }
             }
-            Layout::Hashed { mask } => {
-                for o in 0..3usize.pow(D as u32) {
-                    let mut cell = home;
-                    let mut rest = o;
-                    for c in cell.iter_mut() {
-                        *c = c.wrapping_add((rest % 3) as i64 - 1);
-                        rest /= 3;
-                    }
-                    let b = hash(&cell) & mask;
-                    for k in (self.starts[b] as usize).max(from)..self.starts[b + 1] as usize {
-                        if self.sorted_cells[k] == cell && k != slot {
-                            f(k);
-                        }
+            cell[0] = x_lo;
+            let first = self.bucket(&cell);
+            let last = first + (x_hi - x_lo) as usize;
+            let run = (self.starts[first] as usize).max(from)..self.starts[last + 1] as usize;
+            for k in run {
+                if k != slot {
+                    f(k);
+                }
+            }
+        }
+    }
+
+    /// [`Grid::scan_around`] when cells are folded: the same rows, each
+    /// one or two runs of buckets, skipping robots of other cells.
+    #[inline]
+    fn scan_folded(&self, slot: usize, from: usize, f: &mut impl FnMut(usize)) {
+        let (home, folds) = (self.sorted_cells[slot], self.folds);
+        let folded: [i64; D] = core::array::from_fn(|k| home[k].rem_euclid(folds[k]));
+        // Along axis 0, cells x - 1 ..= x + 1 as runs of the row's buckets.
+        let (x, width) = (folded[0], folds[0]);
+        let (lo, hi) = ((x + width - 1) % width, (x + 1) % width);
+        let runs = if width <= 3 {
+            [(0, width - 1), (1, 0)]
+        } else if lo <= hi {
+            [(lo, hi), (1, 0)]
+        } else {
+            [(lo, width - 1), (0, hi)]
+        };
+        let rows = 3usize.pow(D as u32 - 1);
+        for o in 0..rows {
+            let mut cell = home;
+            let mut row = 0i64;
+            let mut rest = o;
+            for k in (1..D).rev() {
+                let step = (rest % 3) as i64 - 1;
+                rest /= 3;
+                cell[k] = home[k].wrapping_add(step);
+                row = row * folds[k] + (folded[k] + step).rem_euclid(folds[k]);
+            }
+            let row = (row * width) as usize;
+            for &(first, last) in &runs {
+                if first > last {
+                    continue;
+                }
+                let run = (self.starts[row + first as usize] as usize).max(from)
+                    ..self.starts[row + last as usize + 1] as usize;
+                for k in run {
+                    let c = &self.sorted_cells[k];
+                    let same_row = (1..D).all(|a| c[a] == cell[a]);
+                    // |c[0] - x| <= 1, without overflow at the edges of i64.
+                    let beside = c[0].wrapping_sub(home[0]).wrapping_add(1) as u64 <= 2;
+                    if same_row && beside && k != slot {
+                        f(k);
                     }
                 }
             }
@@ -250,51 +291,48 @@ impl<const D: usize> Grid<D> {
         });
     }
 
-    /// Lists every pair of slots k < l closer than `range` into `pairs`, in the order
-    /// [`Grid::for_each_pair_within`] reports them, scanning robots in
-    /// parallel when there are at least
-    /// [`PARALLEL_MIN_ROBOTS`](super::PARALLEL_MIN_ROBOTS); `range` must
+    /// Folds every pair of slots k < l closer than `range` (k, l, distance)
+    /// into one accumulator per block of [`Grid::PAIR_BLOCK`] slots:
+    /// `blocks[b]` is `start`ed, then visited with the pairs whose k is in
+    /// block b, in the order of [`Grid::for_each_pair_within`]. Blocks are
+    /// folded in parallel when there are at least
+    /// [`PARALLEL_MIN_ROBOTS`](super::PARALLEL_MIN_ROBOTS) robots, so each
+    /// block's result is the same for any thread count; returns how many
+    /// blocks are in use. `blocks` keeps its accumulators between calls
+    /// (it grows only when a flock is larger than any before); `range` must
     /// not exceed the cell size.
-    pub fn pairs_within(&self, range: f64, pairs: &mut PairList) {
+    pub fn fold_pairs_within<A: Default + Send>(
+        &self,
+        range: f64,
+        blocks: &mut Vec<A>,
+        start: impl Fn(&mut A) + Sync,
+        visit: impl Fn(&mut A, usize, usize, f64) + Sync,
+    ) -> usize {
         let range2 = range * range;
         let n = self.order.len();
-        let chunks = n.div_ceil(PairList::CHUNK);
-        pairs.chunks.resize_with(chunks.max(pairs.chunks.len()), Vec::new);
-        pairs.used = chunks;
-        let scan = |(c, out): (usize, &mut Vec<(u32, u32, f64)>)| {
-            out.clear();
-            for slot in c * PairList::CHUNK..((c + 1) * PairList::CHUNK).min(n) {
-                self.for_each_pair_of_slot(slot, range2, |i, j, d| out.push((i as u32, j as u32, d)));
+        let used = n.div_ceil(Self::PAIR_BLOCK);
+        if blocks.len() < used {
+            blocks.resize_with(used, A::default);
+        }
+        let fold = |(b, acc): (usize, &mut A)| {
+            start(acc);
+            for slot in b * Self::PAIR_BLOCK..((b + 1) * Self::PAIR_BLOCK).min(n) {
+                self.for_each_pair_of_slot(slot, range2, |k, l, d| visit(acc, k, l, d));
             }
         };
         // As many blocks per work item as the step's robots per work item.
-        let grain = super::grain(n).div_ceil(PairList::CHUNK);
-        pairs.chunks[..chunks].par_iter_mut().enumerate().with_min_len(grain).for_each(scan);
+        let grain = super::grain(n).div_ceil(Self::PAIR_BLOCK);
+        blocks[..used].par_iter_mut().enumerate().with_min_len(grain).for_each(fold);
+        used
     }
 
-    /// Whether the last rebuild used the dense layout.
+    /// Slots per block of [`Grid::fold_pairs_within`]: the unit of parallel work.
+    pub const PAIR_BLOCK: usize = 256;
+
+    /// Whether the last rebuild folded no cells onto each other (every
+    /// bucket is one cell of the flock's bounding box).
     pub fn is_dense(&self) -> bool {
-        matches!(self.layout, Layout::Dense { .. })
-    }
-}
-
-/// The pairs [`Grid::pairs_within`] found, kept between steps so that
-/// listing them allocates only when a step has more than any before.
-#[derive(Clone, Debug, Default)]
-pub struct PairList {
-    /// Per block of [`PairList::CHUNK`] slots, its pairs (k, l, distance).
-    chunks: Vec<Vec<(u32, u32, f64)>>,
-    /// Blocks in use by the last listing.
-    used: usize,
-}
-
-impl PairList {
-    /// Robots per block: the unit of parallel work.
-    const CHUNK: usize = 256;
-
-    /// Every pair of slots (k, l, distance) of the last listing, k < l, in order.
-    pub fn iter(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
-        self.chunks[..self.used].iter().flatten().map(|&(i, j, d)| (i as usize, j as usize, d))
+        self.exact
     }
 }
 
@@ -323,15 +361,35 @@ mod tests {
         if outlier {
             q.push(WorldVector::<D>::from_element(1e12)); // far away, saturating
         }
+        check_positions(&q, dense);
+    }
+
+    /// Robots in `clusters` squares `extent` wide around the given centres.
+    fn clustered<const D: usize>(
+        seed: u64,
+        n: usize,
+        extent: f64,
+        centres: &[[f64; D]],
+    ) -> Vec<WorldVector<D>> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|i| {
+                let c = centres[i % centres.len()];
+                WorldVector::<D>::from_fn(|k, _| c[k] + rng.gen_range(0.0..extent))
+            })
+            .collect()
+    }
+
+    fn check_positions<const D: usize>(q: &[WorldVector<D>], dense: bool) {
         let mut grid = Grid::new(7.8);
-        grid.rebuild(&q);
+        grid.rebuild(q);
         assert_eq!(grid.is_dense(), dense);
         let mut found = Vec::new();
         grid.for_each_pair_within(7.8, |k, l, _| found.push((k, l)));
-        let mut listed = PairList::default();
-        grid.pairs_within(7.8, &mut listed);
-        let listed: Vec<_> = listed.iter().map(|(k, l, _)| (k, l)).collect();
-        assert_eq!(listed, found, "listed in the order of for_each_pair_within");
+        let mut blocks: Vec<Vec<(usize, usize)>> = Vec::new();
+        let used = grid.fold_pairs_within(7.8, &mut blocks, Vec::clear, |b, k, l, _| b.push((k, l)));
+        let listed: Vec<_> = blocks[..used].concat();
+        assert_eq!(listed, found, "folded in the order of for_each_pair_within");
         let order = grid.order();
         let mut found: Vec<_> = found
             .iter()
@@ -342,7 +400,7 @@ mod tests {
             })
             .collect();
         found.sort_unstable();
-        assert_eq!(found, brute_pairs(&q, 7.8));
+        assert_eq!(found, brute_pairs(q, 7.8));
         for i in 0..q.len() {
             let mut c = Vec::new();
             grid.for_each_candidate(i, |j| c.push(j));
@@ -350,6 +408,12 @@ mod tests {
             c.sort_unstable();
             c.dedup();
             assert_eq!(c.len(), len, "a candidate reported twice");
+            let home = grid.sorted_cells[grid.slots()[i] as usize];
+            for j in c {
+                let cell = grid.sorted_cells[grid.slots()[j] as usize];
+                let near = (0..D).all(|k| cell[k].wrapping_sub(home[k]).wrapping_add(1) as u64 <= 2);
+                assert!(near, "candidate {j} of {i} is in cell {cell:?}, not around {home:?}");
+            }
         }
     }
 
@@ -364,6 +428,54 @@ mod tests {
     }
 
     #[test]
+    fn folded_boxes_find_every_pair_once() {
+        // Far apart along one axis: the other axis (or both outer ones) folded.
+        check_positions::<2>(&clustered(7, 600, 40.0, &[[0.0, 0.0], [1e6, 0.0], [3e5, 17.0]]), false);
+        check_positions::<2>(&clustered(8, 600, 40.0, &[[0.0, 0.0], [0.0, 1e6], [23.0, 4e5]]), false);
+        // One cell wide across (axis 0 fewer than 3 buckets), folded along.
+        check_positions::<2>(&clustered(9, 400, 10.0, &[[0.0, 0.0], [0.0, 1e7], [5.0, 3.3e6]]), false);
+        // A single row, folded along it (4 * 400 + 1024 buckets), with
+        // clusters whose cells share buckets.
+        let fold = 7.8 * 2624.0;
+        check_positions::<2>(&clustered(10, 400, 5.0, &[[0.0, 0.0], [1e8, 0.0], [2e7, 0.0]]), false);
+        check_positions::<2>(
+            &clustered(10, 400, 20.0, &[[0.0, 0.0], [1e3 * fold, 0.0], [3e3 * fold + 8.0, 0.0]]),
+            false,
+        );
+        check_positions::<3>(
+            &clustered(11, 600, 30.0, &[[0.0, 0.0, 0.0], [0.0, 0.0, 1e6], [0.0, 1e6, 0.0]]),
+            false,
+        );
+        check_positions::<3>(
+            &clustered(12, 600, 30.0, &[[0.0, 0.0, 0.0], [1e6, 1e6, 1e6], [2e5, 0.0, 7e5]]),
+            false,
+        );
+        // Folding that lands clusters on each other's buckets: spacing a
+        // multiple of every fold size near the bound.
+        let q =
+            clustered(13, 2000, 60.0, &[[0.0, 0.0], [7.8 * 8192.0 * 3.0, 0.0], [0.0, 7.8 * 8192.0 * 5.0]]);
+        check_positions::<2>(&q, false);
+        // A box just within 4n + 1024 cells stays exact.
+        check_positions::<2>(&clustered(14, 100, 7.0, &[[0.0, 0.0], [7.8 * 35.0, 7.8 * 35.0]]), true);
+    }
+
+    #[test]
+    fn fold_sizes_stay_within_the_limit() {
+        assert_eq!(fold_sizes([10, 10], 1000), [10, 10]);
+        assert_eq!(fold_sizes([1000, 1000], 10_000), [1000, 10]);
+        assert_eq!(fold_sizes([i64::MAX, 2], 10_000), [5000, 2]);
+        assert_eq!(fold_sizes([i64::MAX, i64::MAX], 10_000), [3333, 3]);
+        assert_eq!(fold_sizes([2, i64::MAX], 10_000), [2, 5000]);
+        assert_eq!(fold_sizes([50, 50, 50], 10_000), [50, 50, 4]);
+        assert_eq!(fold_sizes([i64::MAX, i64::MAX, i64::MAX], 10_000), [1111, 3, 3]);
+        for dims in [[7i64, 1_000_003, 11], [1, 1, i64::MAX], [1 << 40, 3, 1 << 40]] {
+            let f = fold_sizes(dims, 1 << 14);
+            assert!(f.iter().product::<i64>() <= 1 << 14, "{dims:?} -> {f:?}");
+            assert!(f.iter().zip(&dims).all(|(f, d)| *f >= 1 && f <= d), "{dims:?} -> {f:?}");
+        }
+    }
+
+    #[test]
     fn non_finite_positions_land_in_edge_cells_and_form_no_pairs() {
         // NaN saturates to cell 0 and infinity to the last cell (`as` casts),
         // so robot 0 shares robot 2's cell, robot 1 is alone far off, the
@@ -373,17 +485,26 @@ mod tests {
             WorldVector::<2>::new(1.0, f64::INFINITY),
             WorldVector::<2>::new(2.0, 0.0),
         ];
+        let mut below = q.clone();
+        below[1].y = f64::NEG_INFINITY; // below every other cell
         let mut grid = Grid::new(7.8);
         grid.rebuild(&q);
         assert!(!grid.is_dense());
-        let candidates = |i| {
-            let mut c = Vec::new();
-            grid.for_each_candidate(i, |j| c.push(j));
-            c
+        let candidates = |grid: &Grid<2>| -> Vec<Vec<usize>> {
+            (0..3)
+                .map(|i| {
+                    let mut c = Vec::new();
+                    grid.for_each_candidate(i, |j| c.push(j));
+                    c
+                })
+                .collect()
         };
-        assert_eq!((candidates(0), candidates(1), candidates(2)), (vec![2], vec![], vec![0]));
+        assert_eq!(candidates(&grid), [vec![2], vec![], vec![0]]);
         let mut pairs = 0;
         grid.for_each_pair_within(7.8, |_, _, _| pairs += 1);
         assert_eq!(pairs, 0);
+        grid.rebuild(&below);
+        assert!(!grid.is_dense());
+        assert_eq!(candidates(&grid), [vec![2], vec![], vec![0]]);
     }
 }
