@@ -64,6 +64,18 @@ fn fold_sizes<const D: usize>(dims: [i64; D], limit: i64) -> [i64; D] {
     folds
 }
 
+/// Bucket of cell `c` in a grid of `folds` buckets per axis, row-major
+/// (axis 0 fastest); `exact`: the coordinates are within the folds already.
+#[inline]
+fn bucket_of<const D: usize>(folds: &[i64; D], exact: bool, c: &Cell<D>) -> usize {
+    let mut index = 0i64;
+    for k in (0..D).rev() {
+        let x = if exact { c[k] } else { c[k].rem_euclid(folds[k]) };
+        index = index * folds[k] + x;
+    }
+    index as usize
+}
+
 impl<const D: usize> Grid<D> {
     /// An empty grid with cells `cell_size` wide (the sensing range).
     pub fn new(cell_size: f64) -> Self {
@@ -82,52 +94,54 @@ impl<const D: usize> Grid<D> {
         }
     }
 
-    /// Bucket of cell `c` (whose coordinates are within the folds if the
-    /// grid is exact).
+    /// Bucket of cell `c` (see [`bucket_of`]).
     #[inline]
     fn bucket(&self, c: &Cell<D>) -> usize {
-        let mut index = 0i64;
-        for k in (0..D).rev() {
-            let x = if self.exact { c[k] } else { c[k].rem_euclid(self.folds[k]) };
-            index = index * self.folds[k] + x;
-        }
-        index as usize
+        bucket_of(&self.folds, self.exact, c)
     }
 
     /// Bins the robots at positions `q`.
     pub fn rebuild(&mut self, q: &[WorldVector<D>]) {
         let n = q.len();
-        let mut lo = [f64::INFINITY; D];
-        for x in q {
-            for k in 0..D {
-                lo[k] = lo[k].min(x[k]);
-            }
-        }
+        // Maps over robots run on the installed pool (each result is the
+        // same for any thread count: min and max are exact); the counting
+        // sort itself is one pass on this thread.
+        let grain = super::grain(n);
+        let lo = q
+            .par_iter()
+            .with_min_len(grain)
+            .fold(|| [f64::INFINITY; D], |lo, x| core::array::from_fn(|k| lo[k].min(x[k])))
+            .reduce(|| [f64::INFINITY; D], |a, b| core::array::from_fn(|k| a[k].min(b[k])));
         let origin: [f64; D] = core::array::from_fn(|k| if lo[k].is_finite() { lo[k] } else { 0.0 });
+        let cell_size = self.cell_size;
         // `as` saturates: a NaN or far-off robot lands in an edge cell.
-        self.cells.clear();
-        self.cells.extend(
-            q.iter().map(|x| core::array::from_fn(|k| ((x[k] - origin[k]) / self.cell_size).floor() as i64)),
-        );
-        let mut dims = [1i64; D];
-        let mut non_negative = true;
-        for c in &self.cells {
-            for k in 0..D {
-                dims[k] = dims[k].max(c[k].saturating_add(1));
-                non_negative &= c[k] >= 0;
-            }
-        }
+        q.par_iter()
+            .with_min_len(grain)
+            .map(|x| core::array::from_fn(|k| ((x[k] - origin[k]) / cell_size).floor() as i64))
+            .collect_into_vec(&mut self.cells);
+        let (dims, non_negative) = self
+            .cells
+            .par_iter()
+            .with_min_len(grain)
+            .map(|c: &Cell<D>| (core::array::from_fn(|k| c[k].saturating_add(1)), c.iter().all(|&x| x >= 0)))
+            .reduce(
+                || ([1i64; D], true),
+                |(a, p), (b, r)| (core::array::from_fn(|k| a[k].max(b[k])), p && r),
+            );
         let limit = 4 * n as i64 + 1024;
         self.folds = fold_sizes(dims, limit);
         self.exact = non_negative && self.folds == dims;
+        let (folds, exact) = (self.folds, self.exact);
+        self.cells
+            .par_iter()
+            .with_min_len(grain)
+            .map(|c| bucket_of(&folds, exact, c) as u32)
+            .collect_into_vec(&mut self.buckets);
         let buckets = self.folds.iter().product::<i64>() as usize;
         self.starts.clear();
         self.starts.resize(buckets + 1, 0);
-        self.buckets.clear();
-        for c in &self.cells {
-            let b = self.bucket(c);
-            self.buckets.push(b as u32);
-            self.starts[b + 1] += 1;
+        for &b in &self.buckets {
+            self.starts[b as usize + 1] += 1;
         }
         for b in 0..buckets {
             self.starts[b + 1] += self.starts[b];
@@ -144,15 +158,24 @@ impl<const D: usize> Grid<D> {
             self.order[slot] = i as u32;
             self.slots[i] = slot as u32;
         }
-        self.sorted_cells.clear();
-        self.sorted_cells.extend(self.order.iter().map(|&i| self.cells[i as usize]));
-        self.sorted_q.clear();
-        self.sorted_q.extend(self.order.iter().map(|&i| q[i as usize]));
+        let (order, cells) = (&self.order, &self.cells);
+        order
+            .par_iter()
+            .with_min_len(grain)
+            .map(|&i| cells[i as usize])
+            .collect_into_vec(&mut self.sorted_cells);
+        order.par_iter().with_min_len(grain).map(|&i| q[i as usize]).collect_into_vec(&mut self.sorted_q);
     }
 
     /// Slot of robot i: `order()[slots()[i]] == i`.
     pub fn slots(&self) -> &[u32] {
         &self.slots
+    }
+
+    /// Positions at the last rebuild in slot order: `sorted_positions()[k]`
+    /// is robot `order()[k]`'s.
+    pub fn sorted_positions(&self) -> &[WorldVector<D>] {
+        &self.sorted_q
     }
 
     /// Robot indices in slot order: slot k holds robot `order()[k]`.

@@ -309,7 +309,6 @@ impl<const D: usize> Simulation<D> {
         let world = Perception {
             sensed: &self.sensed,
             sensed_finite,
-            q,
             p,
             grid,
             obstacles: &self.obstacles,
@@ -350,8 +349,9 @@ impl<const D: usize> Simulation<D> {
                 .iter()
                 .zip(controllers.iter_mut())
                 .map(|(&i, ctl)| {
-                    let target = world.sense(i, grid.slots()[i] as usize, ctl);
-                    (target, remote::nearest_shapes(ctl.own(), world.obstacle_shapes(i)))
+                    let slot = grid.slots()[i] as usize;
+                    let target = world.sense(i, slot, ctl);
+                    (target, remote::nearest_shapes(ctl.own(), world.obstacle_shapes(i, slot)))
                 })
                 .collect();
             let step = self.step;

@@ -37,8 +37,9 @@ pub(super) struct Perception<'a, const D: usize> {
     pub(super) sensed: &'a [AgentState<D>],
     /// Whether every broadcast state is finite (in f32).
     pub(super) sensed_finite: bool,
-    pub(super) q: &'a [WorldVector<D>],
+    /// Velocities, by robot.
     pub(super) p: &'a [WorldVector<D>],
+    /// The cell list of the positions (which it keeps in slot order).
     pub(super) grid: &'a Grid<D>,
     pub(super) obstacles: &'a [WorldObstacle<D>],
     pub(super) obstacle_range: f64,
@@ -60,14 +61,16 @@ impl<const D: usize> Perception<'_, D> {
         // Its own state as it broadcasts it.
         ctl.begin(self.sensed[slot]);
         // The controller decides who is within r, in f32, as on the robot.
+        // Positions read in slot order: those of a cell side by side.
+        let at = self.grid.sorted_positions();
         if sensing.perturbs() {
             let order = self.grid.order();
-            let qi = self.q[i];
+            let qi = at[slot];
             self.grid.for_each_candidate_of_slot(slot, |slot| {
                 let j = order[slot] as usize;
                 // Beyond r + reach no draw can bring it in range (to 6 sigma).
-                if (self.q[j] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) {
-                    let (q, p) = sensing.neighbour(i, k, j, &self.q[j], &self.p[j]);
+                if (at[slot] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) {
+                    let (q, p) = sensing.neighbour(i, k, j, &at[slot], &self.p[j]);
                     ctl.sense_neighbour(AgentState { q: sensed_vector(&q), p: sensed_vector(&p) });
                 }
             });
@@ -84,7 +87,7 @@ impl<const D: usize> Perception<'_, D> {
                 ctl.sense_neighbour(self.sensed[slot]);
             });
         }
-        for shape in self.obstacle_shapes(i) {
+        for shape in self.obstacle_shapes(i, slot) {
             ctl.sense_obstacle(&shape);
         }
         let (qt, pt) = if sensing.perturbs() {
@@ -95,10 +98,15 @@ impl<const D: usize> Perception<'_, D> {
         AgentState { q: sensed_vector(&qt), p: sensed_vector(&pt) }
     }
 
-    /// The obstacles robot `i` senses, as it senses them: those near it
-    /// (every one under position noise, whose draw may bring one in range).
-    pub(super) fn obstacle_shapes(&self, i: usize) -> impl Iterator<Item = ObstacleShape<D>> + Clone + '_ {
-        let qi = self.q[i];
+    /// The obstacles robot `i` (in slot `slot`) senses, as it senses them:
+    /// those near it (every one under position noise, whose draw may bring
+    /// one in range).
+    pub(super) fn obstacle_shapes(
+        &self,
+        i: usize,
+        slot: usize,
+    ) -> impl Iterator<Item = ObstacleShape<D>> + Clone + '_ {
+        let qi = self.grid.sorted_positions()[slot];
         let noisy = self.sensing.model().position_noise > 0.0;
         self.obstacles.iter().enumerate().filter_map(move |(k, ob)| {
             if noisy {
