@@ -7,7 +7,9 @@
 
 use flocktune::input::scenario::parse_scenario;
 use flocktune::run::{run_observed, Recording};
-use flocktune::sim::{preset, Integrator, NoRemote, Remote, RunSpec, SensedRobot, PARALLEL_MIN_ROBOTS};
+use flocktune::sim::{
+    preset, Integrator, NoRemote, Remote, RunSpec, SensedRobot, Simulation, PARALLEL_MIN_ROBOTS,
+};
 use flocktune_firmware::Vector;
 use flocktune_shared::robot::{RobotModel, SafetySettings};
 use flocktune_shared::scenario::{Point, Scenario};
@@ -52,6 +54,31 @@ fn the_paper_s_world_is_the_same_on_any_thread_count() {
     let (recording, summary) = same_for_any_thread_count(&spec(Scenario::paper_free(), AGENTS, 30));
     assert_eq!(recording.steps.len(), 31);
     assert!(summary.contains("\"collisions\":") && !summary.contains("\"collisions\":0,"), "{summary}");
+}
+
+#[test]
+fn flocks_far_apart_in_a_folded_cell_list_are_the_same_on_any_thread_count() {
+    // Three crowded flocks thousands of metres apart: their bounding box
+    // has far more cells than the cell list keeps buckets, so it folds.
+    let side = 100.0 * ((AGENTS / 3) as f64 / 115.0).sqrt();
+    let centres = [[0.0, 0.0], [4000.0, 0.0], [1300.0, 5200.0]];
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let mut draw = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let rows: Vec<Vec<f64>> =
+        (0..AGENTS).map(|i| centres[i % 3].iter().map(|c| c + side * draw()).collect()).collect();
+    let s = RunSpec { initial_positions: Some(rows), ..spec(Scenario::paper_free(), AGENTS, 30) };
+    let start = Simulation::<2>::start_positions(&s).unwrap();
+    assert!(!Simulation::<2>::new(&s, start).grid().is_dense(), "the cell list is folded");
+    let (_, summary) = same_for_any_thread_count(&s);
+    assert!(
+        summary.contains("\"final_components\":") && !summary.contains("\"final_components\":1,"),
+        "{summary}"
+    );
 }
 
 #[test]

@@ -42,6 +42,9 @@ impl Components {
                 return i;
             }
             let grand = self.parent[p as usize].load(Ordering::Acquire);
+            if grand == p {
+                return p;
+            }
             // Another thread may have moved i meanwhile; then this changes nothing.
             let _ = self.parent[i as usize].compare_exchange(p, grand, Ordering::AcqRel, Ordering::Relaxed);
             i = grand;
