@@ -8,10 +8,11 @@
 //! robots near each other sit near each other in slot order.
 //!
 //! When the box would need more than 4n + 1024 buckets (a flock spread
-//! thin, or a robot gone far off), the box is **folded**: along the outer
-//! axes, cell coordinates are taken modulo a fold size, so far-apart cells
-//! share a bucket. Rows stay contiguous (a row's run wraps at most once),
-//! and a query then skips the entries of other cells in its runs.
+//! thin, or a robot gone far off), the box is **folded**: every axis is
+//! capped at the same number of buckets and cell coordinates are taken
+//! modulo the cap, so far-apart cells share a bucket. Rows stay
+//! contiguous (a row's run wraps at most once), and a query then skips the
+//! entries of other cells in its runs.
 //!
 //! Either way each candidate is reported once and memory stays O(n).
 
@@ -47,19 +48,36 @@ pub struct Grid<const D: usize> {
 }
 
 /// Buckets per axis for a box of `dims` cells with at most `limit`
-/// buckets: the box itself if it fits, else folded along the outer axes
-/// first, keeping at least 3 buckets per axis where the box has them (so
-/// the 3 cells around a robot along an axis are distinct buckets).
+/// buckets: the box itself if it fits, else each axis capped at the same
+/// number of buckets, as many as the limit allows (at least 3, since
+/// `limit` >= 27, so the 3 cells around a robot along an axis are distinct
+/// buckets), the rest of the limit going to the longest axes. A robot far
+/// off stretches the box along one axis or two; capping every axis alike
+/// folds those and keeps a compact flock's own cells in buckets of their
+/// own.
 fn fold_sizes<const D: usize>(dims: [i64; D], limit: i64) -> [i64; D] {
-    let mut folds = dims;
     let product = |f: &[i64; D], skip: usize| {
         f.iter().enumerate().filter(|&(k, _)| k != skip).fold(1i64, |acc, (_, &d)| acc.saturating_mul(d))
     };
-    for k in (0..D).rev() {
-        if product(&folds, D) <= limit {
-            break;
+    if product(&dims, D) <= limit {
+        return dims;
+    }
+    let capped = |cap: i64| -> [i64; D] { core::array::from_fn(|k| dims[k].min(cap)) };
+    // The largest cap within the limit (the product grows with the cap).
+    let (mut fits, mut over) = (1i64, dims.iter().copied().max().unwrap_or(1));
+    while over - fits > 1 {
+        let mid = fits + (over - fits) / 2;
+        if product(&capped(mid), D) <= limit {
+            fits = mid;
+        } else {
+            over = mid;
         }
-        folds[k] = (limit / product(&folds, k)).max(dims[k].min(3)).max(1);
+    }
+    let mut folds = capped(fits);
+    let mut axes: [usize; D] = core::array::from_fn(|k| k);
+    axes.sort_unstable_by_key(|&k| (core::cmp::Reverse(dims[k]), core::cmp::Reverse(k)));
+    for k in axes {
+        folds[k] = dims[k].min(folds[k].max(limit / product(&folds, k)));
     }
     folds
 }
@@ -292,8 +310,8 @@ impl<const D: usize> Grid<D> {
 
     /// Calls `f(k, l, distance)` once for every pair of slots k < l whose
     /// robots (`order()[k]`, `order()[l]`) are closer than `range` at the
-    /// positions of the last rebuild, by k, then by l (`range` must not
-    /// exceed the cell size).
+    /// positions of the last rebuild, by k, and for each k in the order its
+    /// cells are scanned (`range` must not exceed the cell size).
     pub fn for_each_pair_within(&self, range: f64, mut f: impl FnMut(usize, usize, f64)) {
         for slot in 0..self.order.len() {
             self.for_each_pair_of_slot(slot, range * range, &mut f);
@@ -482,19 +500,58 @@ mod tests {
         check_positions::<2>(&clustered(14, 100, 7.0, &[[0.0, 0.0], [7.8 * 35.0, 7.8 * 35.0]]), true);
     }
 
+    /// Whether no two cells of the first `n` robots share a bucket.
+    fn cells_apart<const D: usize>(grid: &Grid<D>, n: usize) -> bool {
+        let mut seen = std::collections::HashMap::new();
+        (0..n).all(|i| *seen.entry(grid.buckets[i]).or_insert(grid.cells[i]) == grid.cells[i])
+    }
+
+    #[test]
+    fn a_robot_far_off_does_not_fold_the_flock_onto_itself() {
+        for far in [[1e6, 0.0], [0.0, 1e6], [-1e6, 0.0], [7e5, -8e5]] {
+            let mut q = clustered(15, 3000, 400.0, &[[0.0, 0.0]]);
+            q.push(WorldVector::<2>::new(far[0], far[1]));
+            let mut grid = Grid::new(7.8);
+            grid.rebuild(&q);
+            assert!(
+                !grid.is_dense() && cells_apart(&grid, 3000),
+                "far off at {far:?}: folds {:?}",
+                grid.folds
+            );
+        }
+        for far in [[1e6, 0.0, 0.0], [0.0, 1e6, 0.0], [0.0, 0.0, -1e6]] {
+            let mut q = clustered(16, 3000, 80.0, &[[0.0, 0.0, 0.0]]);
+            q.push(WorldVector::<3>::new(far[0], far[1], far[2]));
+            let mut grid = Grid::new(7.8);
+            grid.rebuild(&q);
+            assert!(
+                !grid.is_dense() && cells_apart(&grid, 3000),
+                "far off at {far:?}: folds {:?}",
+                grid.folds
+            );
+        }
+    }
+
     #[test]
     fn fold_sizes_stay_within_the_limit() {
         assert_eq!(fold_sizes([10, 10], 1000), [10, 10]);
-        assert_eq!(fold_sizes([1000, 1000], 10_000), [1000, 10]);
+        assert_eq!(fold_sizes([1000, 1000], 10_000), [100, 100]);
         assert_eq!(fold_sizes([i64::MAX, 2], 10_000), [5000, 2]);
-        assert_eq!(fold_sizes([i64::MAX, i64::MAX], 10_000), [3333, 3]);
+        assert_eq!(fold_sizes([i64::MAX, i64::MAX], 10_000), [100, 100]);
         assert_eq!(fold_sizes([2, i64::MAX], 10_000), [2, 5000]);
-        assert_eq!(fold_sizes([50, 50, 50], 10_000), [50, 50, 4]);
-        assert_eq!(fold_sizes([i64::MAX, i64::MAX, i64::MAX], 10_000), [1111, 3, 3]);
+        assert_eq!(fold_sizes([50, 50, 50], 10_000), [21, 21, 22]);
+        assert_eq!(fold_sizes([i64::MAX, i64::MAX, i64::MAX], 10_000), [21, 21, 22]);
+        // A robot far off along x: x is folded, the flock's 300 rows are not.
+        assert_eq!(fold_sizes([125_000, 300], 401_024), [1336, 300]);
+        assert_eq!(fold_sizes([300, 125_000], 401_024), [300, 1336]);
+        assert_eq!(fold_sizes([125_000, 46, 46], 401_024), [189, 46, 46]);
+        assert_eq!(fold_sizes([46, 125_000, 46], 401_024), [46, 189, 46]);
+        // Far off along x and y: both capped alike.
+        assert_eq!(fold_sizes([90_000, 100_000], 13_024), [114, 114]);
         for dims in [[7i64, 1_000_003, 11], [1, 1, i64::MAX], [1 << 40, 3, 1 << 40]] {
             let f = fold_sizes(dims, 1 << 14);
             assert!(f.iter().product::<i64>() <= 1 << 14, "{dims:?} -> {f:?}");
-            assert!(f.iter().zip(&dims).all(|(f, d)| *f >= 1 && f <= d), "{dims:?} -> {f:?}");
+            assert!(f.iter().zip(&dims).all(|(f, d)| *f >= (*d).min(3) && f <= d), "{dims:?} -> {f:?}");
         }
     }
 
