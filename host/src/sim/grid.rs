@@ -123,7 +123,7 @@ impl<const D: usize> Grid<D> {
         let n = q.len();
         // Maps over robots run on the installed pool (each result is the
         // same for any thread count: min and max are exact); the counting
-        // sort itself is one pass on this thread.
+        // sort's two passes run on this thread.
         let grain = super::grain(n);
         let lo = q
             .par_iter()
@@ -506,29 +506,23 @@ mod tests {
         (0..n).all(|i| *seen.entry(grid.buckets[i]).or_insert(grid.cells[i]) == grid.cells[i])
     }
 
+    /// Whether a flock of 3000 in a cube `extent` wide, with one robot at
+    /// `far`, folds its cell list and keeps the flock's cells apart.
+    fn one_far_off_keeps_the_flock_apart<const D: usize>(seed: u64, extent: f64, far: [f64; D]) -> bool {
+        let mut q = clustered(seed, 3000, extent, &[[0.0; D]]);
+        q.push(WorldVector::<D>::from_fn(|k, _| far[k]));
+        let mut grid = Grid::new(7.8);
+        grid.rebuild(&q);
+        !grid.is_dense() && cells_apart(&grid, 3000)
+    }
+
     #[test]
     fn a_robot_far_off_does_not_fold_the_flock_onto_itself() {
         for far in [[1e6, 0.0], [0.0, 1e6], [-1e6, 0.0], [7e5, -8e5]] {
-            let mut q = clustered(15, 3000, 400.0, &[[0.0, 0.0]]);
-            q.push(WorldVector::<2>::new(far[0], far[1]));
-            let mut grid = Grid::new(7.8);
-            grid.rebuild(&q);
-            assert!(
-                !grid.is_dense() && cells_apart(&grid, 3000),
-                "far off at {far:?}: folds {:?}",
-                grid.folds
-            );
+            assert!(one_far_off_keeps_the_flock_apart::<2>(15, 400.0, far), "far off at {far:?}");
         }
         for far in [[1e6, 0.0, 0.0], [0.0, 1e6, 0.0], [0.0, 0.0, -1e6]] {
-            let mut q = clustered(16, 3000, 80.0, &[[0.0, 0.0, 0.0]]);
-            q.push(WorldVector::<3>::new(far[0], far[1], far[2]));
-            let mut grid = Grid::new(7.8);
-            grid.rebuild(&q);
-            assert!(
-                !grid.is_dense() && cells_apart(&grid, 3000),
-                "far off at {far:?}: folds {:?}",
-                grid.folds
-            );
+            assert!(one_far_off_keeps_the_flock_apart::<3>(16, 80.0, far), "far off at {far:?}");
         }
     }
 
