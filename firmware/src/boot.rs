@@ -10,6 +10,11 @@
 //! flocktune-image: no valid gains (<reason>); commanding zero acceleration
 //! ```
 //!
+//! A signed blob's line ends with who signed it: `, signed by key <id>,
+//! sequence <n>` when one of the image's trusted keys verified it, or
+//! `, signed by key <id> (not checked: the image trusts no keys), sequence
+//! <n>` on an image without keys; a plain blob's line ends as above.
+//!
 //! Valid gains are run whatever their verification: refusing unverified or
 //! unsafe gains is `flocktune flash`'s policy, which `--allow-unverified`
 //! overrides, and the boot line says so where it was overridden.
@@ -17,6 +22,7 @@
 use core::fmt;
 
 use crate::blob::VerificationState;
+use crate::trust::{KeyId, Signer};
 
 const GAINS_OK: &str = "flocktune-image: gains ok: ";
 const NO_GAINS: &str = "flocktune-image: no valid gains (";
@@ -25,6 +31,9 @@ const FILTER_ON: &str = "safety filter on, ";
 const CERTIFIED: &str = ", certified";
 const UNVERIFIED: &str = ", UNVERIFIED gains";
 const UNSAFE: &str = ", UNSAFE gains (certificate records contacts or obstacle entries)";
+const SIGNED: &str = ", signed by key ";
+const UNCHECKED: &str = " (not checked: the image trusts no keys)";
+const SEQUENCE: &str = ", sequence ";
 
 /// The marker an image that runs the safety filter carries in its
 /// read-only data: `flocktune flash` looks for it before writing a blob
@@ -57,6 +66,8 @@ pub enum BootLine<'a> {
         scenario: &'a str,
         /// Whether the blob's certificate is safe, unsafe, or missing.
         verification: VerificationState,
+        /// Who signed the blob, and whether the image checked it.
+        signer: Signer,
     },
     /// The slot holds no valid blob; the robot commands zero acceleration.
     NoGains {
@@ -71,6 +82,7 @@ impl<'a> BootLine<'a> {
     /// ```
     /// use flocktune_firmware::blob::VerificationState;
     /// use flocktune_firmware::boot::BootLine;
+    /// use flocktune_firmware::trust::Signer;
     /// let line = "flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, UNVERIFIED gains";
     /// let ok = BootLine::GainsOk {
     ///     agents: 45,
@@ -78,6 +90,7 @@ impl<'a> BootLine<'a> {
     ///     safety_filter: false,
     ///     scenario: "paper-free",
     ///     verification: VerificationState::Unverified,
+    ///     signer: Signer::Unsigned,
     /// };
     /// assert_eq!(BootLine::parse(line), Some(ok));
     /// assert_eq!(ok.to_string(), line);
@@ -85,6 +98,11 @@ impl<'a> BootLine<'a> {
     /// ```
     pub fn parse(line: &'a str) -> Option<Self> {
         if let Some(rest) = line.strip_prefix(GAINS_OK) {
+            // The signer is last, and what follows its marker is a key id,
+            // words of this firmware's and digits: if the last marker is not
+            // followed by them, it is part of an unsigned blob's scenario name.
+            let signed = rest.rsplit_once(SIGNED).and_then(|(rest, s)| Some((rest, parse_signer(s)?)));
+            let (rest, signer) = signed.unwrap_or((rest, Signer::Unsigned));
             let (agents, rest) = rest.split_once(" robots, ")?;
             // The dimension is digits, so the first "-D, " ends it.
             let (dimension, rest) = rest.split_once("-D, ")?;
@@ -105,6 +123,7 @@ impl<'a> BootLine<'a> {
                 safety_filter,
                 scenario,
                 verification,
+                signer,
             });
         }
         let reason = line.strip_prefix(NO_GAINS)?.strip_suffix(NO_GAINS_END)?;
@@ -112,16 +131,33 @@ impl<'a> BootLine<'a> {
     }
 }
 
+/// Reads what follows ", signed by key ": "<id>[ (not checked...)], sequence <n>".
+fn parse_signer(signed: &str) -> Option<Signer> {
+    let (key, sequence) = signed.split_once(SEQUENCE)?;
+    let sequence = sequence.parse().ok()?;
+    Some(match key.strip_suffix(UNCHECKED) {
+        Some(key) => Signer::Unchecked { key: KeyId::parse(key)?, sequence },
+        None => Signer::Verified { key: KeyId::parse(key)?, sequence },
+    })
+}
+
 impl fmt::Display for BootLine<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::GainsOk { agents, dimension, safety_filter, scenario, verification } => {
+            Self::GainsOk { agents, dimension, safety_filter, scenario, verification, signer } => {
                 let filter = if *safety_filter { FILTER_ON } else { "" };
                 write!(
                     f,
                     "{GAINS_OK}{agents} robots, {dimension}-D, {filter}scenario {scenario}{}",
                     suffix(*verification)
-                )
+                )?;
+                match signer {
+                    Signer::Unsigned => Ok(()),
+                    Signer::Verified { key, sequence } => write!(f, "{SIGNED}{key}{SEQUENCE}{sequence}"),
+                    Signer::Unchecked { key, sequence } => {
+                        write!(f, "{SIGNED}{key}{UNCHECKED}{SEQUENCE}{sequence}")
+                    }
+                }
             }
             Self::NoGains { reason } => write!(f, "{NO_GAINS}{reason}{NO_GAINS_END}"),
         }
@@ -187,6 +223,7 @@ mod tests {
                 safety_filter: false,
                 scenario: "paper-free",
                 verification,
+                signer: Signer::Unsigned,
             };
             assert_eq!(written(&line), text);
             assert_eq!(BootLine::parse(text), Some(line));
@@ -197,6 +234,7 @@ mod tests {
             safety_filter: true,
             scenario: "paper-obstacles",
             verification: VerificationState::Certified,
+            signer: Signer::Unsigned,
         };
         let text = "flocktune-image: gains ok: 20 robots, 3-D, safety filter on, scenario paper-obstacles, certified";
         assert_eq!(written(&filtered), text);
@@ -208,6 +246,7 @@ mod tests {
             safety_filter: false,
             scenario: "safety filter on, x",
             verification: VerificationState::Certified,
+            signer: Signer::Unsigned,
         };
         assert_eq!(BootLine::parse(&written(&named)), Some(named));
         // A scenario named like an ending is still read as the name it is.
@@ -217,9 +256,42 @@ mod tests {
             safety_filter: true,
             scenario: "a, UNVERIFIED gains, certified",
             verification: VerificationState::Unsafe,
+            signer: Signer::Unsigned,
         };
         assert_eq!(BootLine::parse(&written(&tricky)), Some(tricky));
         // A line without a verification state is not a boot line of this firmware.
         assert_eq!(BootLine::parse("flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free"), None);
+    }
+
+    #[test]
+    fn a_signed_blobs_line_names_its_key_and_sequence_and_reads_back() {
+        let key = KeyId([0xd7, 0x5a, 0x98, 0x01, 0x82, 0xb1, 0x0a, 0xb7]);
+        let line = |signer| BootLine::GainsOk {
+            agents: 45,
+            dimension: 2,
+            safety_filter: false,
+            scenario: "paper-free, signed by key 0000000000000000, sequence 1",
+            verification: VerificationState::Certified,
+            signer,
+        };
+        let verified = line(Signer::Verified { key, sequence: 7 });
+        assert_eq!(
+            written(&verified),
+            "flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, signed by key 0000000000000000, \
+             sequence 1, certified, signed by key d75a980182b10ab7, sequence 7"
+        );
+        assert_eq!(BootLine::parse(&written(&verified)), Some(verified));
+        let unchecked = line(Signer::Unchecked { key, sequence: 4_000_000_000 });
+        assert!(written(&unchecked).ends_with(
+            ", certified, signed by key d75a980182b10ab7 (not checked: the image trusts no keys), sequence 4000000000"
+        ));
+        assert_eq!(BootLine::parse(&written(&unchecked)), Some(unchecked));
+        // An unsigned blob's scenario may be named like a signer.
+        let unsigned = line(Signer::Unsigned);
+        assert_eq!(BootLine::parse(&written(&unsigned)), Some(unsigned));
+        // A signer that is not one is no boot line of this firmware.
+        let bad =
+            "flocktune-image: gains ok: 45 robots, 2-D, scenario x, certified, signed by key xyz, sequence 7";
+        assert_eq!(BootLine::parse(bad), None);
     }
 }

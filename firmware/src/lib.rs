@@ -25,6 +25,7 @@
 //! - [`controller`]: one robot's controller, capacities as const generics;
 //! - [`safety`]: the on-board safety filter (barrier certificates, an exact small QP);
 //! - [`blob`]: the gain blob flashed onto a robot: encoding, decoding, validation;
+//! - [`trust`]: signed gain blobs and the keys an image trusts;
 //! - [`boot`]: the line the firmware image reports at boot;
 //! - [`wire`]: conversions between the controller's types and the HIL frames;
 //! - [`link`], [`hil`]: the serial framing and the robot's side of hardware-in-the-loop.
@@ -49,6 +50,7 @@ pub mod math;
 pub mod neighbour;
 pub mod obstacle;
 pub mod safety;
+pub mod trust;
 pub mod wire;
 
 pub use controller::{Control, Controller, Sensed, Status};

@@ -17,7 +17,8 @@
 //! - [`verify`]: Monte-Carlo verification of a gain set over random trials;
 //! - [`optimize`]: the paper's genetic algorithm, its fitness and checkpoints;
 //! - [`hil`]: robots on firmware images under QEMU, compared with the native run;
-//! - [`image`]: the gain slot of a firmware image;
+//! - [`image`]: the gain slot and trusted keys of a firmware image;
+//! - [`signing`]: key pairs in files, gain blobs signed with them;
 //! - [`output`]: run and optimisation folders: data, figures, reports;
 //! - [`stability`]: linear stability of the integrators at given gains.
 //!
@@ -36,6 +37,7 @@ pub mod metrics;
 pub mod optimize;
 pub mod output;
 pub mod run;
+pub mod signing;
 pub mod sim;
 pub mod stability;
 pub mod verify;

@@ -232,6 +232,136 @@ fn accepts_a_flashed_blob_and_names_each_defect() {
     );
 }
 
+/// `flocktune keygen -o dir/name`: the pair's key id.
+fn keygen(dir: &Path, name: &str) -> String {
+    let out = flocktune(&["keygen", "-o", dir.join(name).to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    text.lines().next().unwrap().strip_prefix("key id ").unwrap().to_owned()
+}
+
+/// `flocktune sign` of `dir/blob.blob` with `dir/key.key` as `dir/name.blob`.
+fn sign(dir: &Path, blob: &str, key: &str, sequence: u32, name: &str) -> Vec<u8> {
+    let path = |n: &str| dir.join(n).to_str().unwrap().to_owned();
+    let out = flocktune(&[
+        "sign",
+        "--gains",
+        &path(&format!("{blob}.blob")),
+        "--key",
+        &path(&format!("{key}.key")),
+        "--sequence",
+        &sequence.to_string(),
+        "-o",
+        &path(&format!("{name}.blob")),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::read(dir.join(format!("{name}.blob"))).unwrap()
+}
+
+#[test]
+fn signed_gains_boot_and_unsigned_foreign_or_tampered_ones_are_refused_with_their_reason() {
+    let Some(image) = image() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let blob = good_blob(d);
+    let fleet = keygen(d, "fleet");
+    let other = keygen(d, "other");
+    let signed = sign(d, "g", "fleet", 3, "signed");
+    let fleet_pub = d.join("fleet.pub");
+    let trust = ["--trust", fleet_pub.to_str().unwrap()];
+
+    let (run, provisioned) = flash(&image, d, "signed", &trust);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let mut link = boot(&provisioned);
+    assert_eq!(
+        link.boot_line,
+        format!("flocktune-image: gains ok: 45 robots, 2-D, scenario qemu, certified, signed by key {fleet}, sequence 3")
+    );
+    let x = link.exchange(&frame(2), Duration::from_secs(10), 0, None).unwrap();
+    assert_eq!(x.reply.status, ControlStatus::Ok);
+    drop(link);
+
+    // What flash refuses to write, the provisioned image refuses at boot.
+    let by_other = sign(d, "g", "other", 4, "by-other");
+    let mut tampered = signed.clone();
+    tampered[20 + 30] ^= 0x01; // a gain inside, CRC fixed below so only the signature can tell
+    let inner = 20..tampered.len() - 64;
+    let n = inner.end;
+    let crc = crc32(&tampered[inner.start..n - 4]);
+    tampered[n - 4..n].copy_from_slice(&crc.to_le_bytes());
+    let mut resequenced = signed.clone();
+    resequenced[8] = 9;
+    let unsigned_reason = "unsigned gains: this image runs only gains signed by one of its 1 trusted keys";
+    let foreign_reason = format!("signed by key {other}, which this image does not trust");
+    let bad_reason = format!("bad signature (key {fleet}): the blob was changed after signing");
+    for (name, bytes, reason) in [
+        ("unsigned", blob.clone(), unsigned_reason.to_owned()),
+        ("foreign", by_other, foreign_reason.clone()),
+        ("tampered", tampered.clone(), bad_reason.clone()),
+        ("resequenced", resequenced, bad_reason.clone()),
+        // Flashing cut short: the rest of the sector is still erased.
+        ("cut-short", signed[..100].to_vec(), format!("no signature (key {fleet}): erased flash")),
+    ] {
+        let path = d.join(format!("{name}-raw.elf"));
+        with_slot(&provisioned, &bytes, &path);
+        let mut link = boot(&path);
+        let out = link.boot_line.clone();
+        assert!(out.contains(&reason) && out.contains("commanding zero acceleration"), "{name}: {out}");
+        let x = link.exchange(&frame(1), Duration::from_secs(10), 0, None).unwrap();
+        assert_eq!(x.reply.status, ControlStatus::NoGains, "{name}: must not run on these gains");
+        // The host says the same before writing anything.
+        std::fs::write(d.join(format!("{name}.blob")), &bytes).unwrap();
+        let (run, out) = flash(&provisioned, d, name, &[]);
+        let said = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success() && !out.exists(), "{name}: flash wrote it");
+        if name != "cut-short" && name != "tampered" {
+            assert!(said.contains(&reason), "{name}: {said}");
+        }
+    }
+    // A corrupt key store trusts nothing.
+    let mut elf = std::fs::read(&provisioned).unwrap();
+    let (offset, _) = {
+        let file = object::File::parse(&*elf).unwrap();
+        let (o, l) = file.section_by_name(".trusted_keys").unwrap().file_range().unwrap();
+        (o as usize, l as usize)
+    };
+    elf[offset + 10] ^= 0x01;
+    let broken = d.join("broken-keys.elf");
+    std::fs::write(&broken, elf).unwrap();
+    let line = boot(&broken).boot_line.clone();
+    assert!(line.contains("corrupt key store (CRC does not match); trusting no gains"), "{line}");
+    // An image built before images checked signatures (no key sector: the
+    // section renamed away) can neither be given keys nor read a signed blob.
+    let mut old = std::fs::read(&image).unwrap();
+    let name = b".trusted_keys";
+    let at: Vec<usize> =
+        old.windows(name.len()).enumerate().filter(|(_, w)| w == name).map(|(i, _)| i).collect();
+    assert!(!at.is_empty());
+    for i in at {
+        old[i + name.len() - 1] = b'z';
+    }
+    let old_image = d.join("old.elf");
+    std::fs::write(&old_image, old).unwrap();
+    std::fs::write(d.join("for-old.blob"), &signed).unwrap();
+    let (run, out) = flash(&old_image, d, "for-old", &trust);
+    assert!(!run.status.success() && !out.exists());
+    assert!(String::from_utf8_lossy(&run.stderr)
+        .contains("has no .trusted_keys section, so it cannot be given keys"));
+    let (run, _) = flash(&old_image, d, "for-old", &[]);
+    assert!(!run.status.success());
+    assert!(
+        String::from_utf8_lossy(&run.stderr).contains("cannot read it"),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // An image without keys runs the signed blob and says it did not check it.
+    let (run, keyless) = flash(&image, d, "signed", &[]);
+    assert!(run.status.success() && String::from_utf8_lossy(&run.stderr).contains("trusts no keys"));
+    assert!(boot(&keyless).boot_line.clone().ends_with(&format!(
+        ", certified, signed by key {fleet} (not checked: the image trusts no keys), sequence 3"
+    )));
+}
+
 #[test]
 fn gains_flashed_with_allow_unverified_boot_reporting_so() {
     let Some(image) = image() else { return };
@@ -631,5 +761,16 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a safety filter line");
-    assert_eq!(filter, 24_221, "instructions per filtered u_i (docs/robot-model.md)");
+    assert_eq!(filter, 24_198, "instructions per filtered u_i (docs/robot-model.md)");
+    // The boot-time check of a signed blob (docs/memory.md): it accepts the
+    // good blob and refuses the tampered one on the MCU too (salty's
+    // Cortex-M4 assembly, not the portable code the host tests run).
+    let line = text.lines().find_map(|l| l.strip_prefix("signature check: ")).expect("a signature line");
+    assert!(line.starts_with("accepted true, tampered refused true; "), "{line}");
+    let number = |after: &str| -> u64 {
+        line.split(after).next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap()
+    };
+    assert_eq!(number(" instructions"), 2_941_360, "instructions per signature check (docs/memory.md)");
+    let stack = number(" bytes below its caller");
+    assert!(stack > 1024 && stack <= limit, "signature check: stack {stack} bytes, budget {limit}");
 }

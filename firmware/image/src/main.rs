@@ -2,18 +2,22 @@
 //! under QEMU's mps2-an386 machine.
 //!
 //! At boot the image reads the gain blob from its flash slot (`.gain_slot`,
-//! the last 4 KiB sector of the 1 MiB flash, see `memory.x`), validates it
-//! with the same decoder the host uses, and reports the result over UART0
-//! as one text line ([`flocktune_firmware::boot::BootLine`], which the host
-//! parses):
+//! the last 4 KiB sector of the 1 MiB flash, see `memory.x`) and the public
+//! keys it trusts from the sector before (`.trusted_keys`), checks the blob
+//! as the host does (`flocktune_firmware::trust::open`: with keys, only a
+//! blob signed by one of them; without, any valid blob), and reports the
+//! result over UART0 as one text line
+//! ([`flocktune_firmware::boot::BootLine`], which the host parses):
 //!
 //! - `flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, certified`
 //!   (or `, UNVERIFIED gains`, or `, UNSAFE gains (...)` when the blob's
 //!   certificate is missing or records contacts: such a blob gets in only
 //!   with `flocktune flash --allow-unverified`, and runs); `safety filter
 //!   on, ` before `scenario` when the blob asks for the on-board safety
-//!   filter
+//!   filter; `, signed by key <id>, sequence <n>` at the end for a signed blob
 //! - `flocktune-image: no valid gains (<reason>); commanding zero acceleration`
+//!   (the reason names what was wrong: an unsigned blob for an image with
+//!   keys, a key it does not trust, a bad signature, a corrupt blob)
 //!
 //! Then it serves hardware-in-the-loop frames on the same UART forever:
 //! each sense frame (postcard + CRC-32 + COBS, `docs/wire-format.md`) is
@@ -32,10 +36,10 @@ mod uart;
 use core::fmt::Write;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE};
-use flocktune_firmware::blob::{self, CRC_LEN, HEADER_LEN, MAX_BLOB_LEN, MAX_PAYLOAD_LEN};
 use flocktune_firmware::boot::{BootLine, NoGainsLine};
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE};
+use flocktune_firmware::trust::{self, TrustError, TrustedKeys, MAX_KEY_STORE_LEN, MAX_SIGNED_LEN};
 use flocktune_shared::frame::{ControlFrame, SenseFrame};
 
 /// The controller's buffer capacities, from `FLOCKTUNE_CAPACITY` at build
@@ -50,10 +54,14 @@ type ImageResponder = Responder<NEIGHBOURS, OBSTACLES>;
 
 /// Size of the flash sector that holds the gain blob.
 const SLOT_LEN: usize = 4096;
+/// Size of the flash sector that holds the trusted keys.
+const KEYS_LEN: usize = 4096;
 
-// The largest blob of any version is read from the slot's start; it must
-// fit, with room for formats to come.
-const _: () = assert!(MAX_BLOB_LEN <= SLOT_LEN / 4);
+// The largest signed blob is read from the slot's start and the largest
+// key store from the key sector's; each must fit, with room for formats
+// to come.
+const _: () = assert!(MAX_SIGNED_LEN <= SLOT_LEN / 4);
+const _: () = assert!(MAX_KEY_STORE_LEN <= KEYS_LEN / 4);
 
 /// The gain slot: erased flash (0xFF) in a fresh image; `flocktune flash`
 /// writes a blob into it.
@@ -61,23 +69,40 @@ const _: () = assert!(MAX_BLOB_LEN <= SLOT_LEN / 4);
 #[used]
 static GAIN_SLOT: [u8; SLOT_LEN] = [0xFF; SLOT_LEN];
 
+/// The public keys the image trusts: erased flash (0xFF, no keys) in a
+/// fresh image; `flocktune flash --trust` writes a key store into it.
+#[link_section = ".trusted_keys"]
+#[used]
+static TRUSTED_KEYS: [u8; KEYS_LEN] = [0xFF; KEYS_LEN];
+
 /// Says to `flocktune flash` that this image runs the safety filter a blob
 /// asks for (read at boot, so the linker keeps it).
 #[used]
 static SAFETY_FILTER_MARK: [u8; flocktune_firmware::boot::SAFETY_FILTER_MARK.len()] =
     flocktune_firmware::boot::SAFETY_FILTER_MARK;
 
-/// Copies the blob out of flash: the header's payload length says how much
-/// (volatile reads, so the compiler cannot assume the erased contents).
-fn read_slot(buf: &mut [u8; MAX_BLOB_LEN]) -> &[u8] {
-    let base = core::ptr::addr_of!(GAIN_SLOT).cast::<u8>();
+/// Copies the first `N` bytes of a flash sector (volatile reads, so the
+/// compiler cannot assume the erased contents it was built with).
+fn read_flash<const N: usize, const LEN: usize>(sector: &'static [u8; LEN], buf: &mut [u8; N]) {
+    const { assert!(N <= LEN) };
+    let base = sector.as_ptr();
     for (i, b) in buf.iter_mut().enumerate() {
-        // In bounds: MAX_BLOB_LEN < SLOT_LEN.
+        // SAFETY: in bounds, N <= LEN; a read of a static.
         *b = unsafe { core::ptr::read_volatile(base.add(i)) };
     }
-    let stated = usize::from(u16::from_le_bytes([buf[6], buf[7]]));
-    let len = if stated <= MAX_PAYLOAD_LEN { HEADER_LEN + stated + CRC_LEN } else { MAX_BLOB_LEN };
-    &buf[..len]
+}
+
+/// The blob or signed blob in the gain slot, as long as its header says.
+fn read_slot(buf: &mut [u8; MAX_SIGNED_LEN]) -> &[u8] {
+    read_flash(&GAIN_SLOT, buf);
+    &buf[..trust::stored_len(buf)]
+}
+
+/// The keys the image trusts: none if the key sector is erased.
+fn read_keys() -> Result<Option<TrustedKeys>, TrustError> {
+    let mut buf = [0u8; MAX_KEY_STORE_LEN];
+    read_flash(&TRUSTED_KEYS, &mut buf);
+    TrustedKeys::read(&buf).map_err(TrustError::KeyStore)
 }
 
 #[entry]
@@ -89,9 +114,11 @@ fn main() -> ! {
     // SAFETY: a read of a static; it keeps the marker in the image.
     let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(SAFETY_FILTER_MARK)) };
     let mut uart = uart::Uart0::take();
-    let mut buf = [0u8; MAX_BLOB_LEN];
-    let responder = match blob::decode(read_slot(&mut buf)) {
-        Ok(valid) => {
+    let mut buf = [0u8; MAX_SIGNED_LEN];
+    let opened = read_keys().and_then(|keys| trust::open(read_slot(&mut buf), keys.as_ref()));
+    let responder = match opened {
+        Ok(opened) => {
+            let valid = &opened.blob;
             let r = valid.record();
             let line = BootLine::GainsOk {
                 agents: r.agents,
@@ -99,9 +126,10 @@ fn main() -> ! {
                 safety_filter: valid.safety_filter().is_some(),
                 scenario: &r.scenario,
                 verification: valid.verification().state(),
+                signer: opened.signer,
             };
             let _ = writeln!(uart, "{line}");
-            Responder::for_blob(&valid)
+            Responder::for_blob(valid)
         }
         Err(e) => {
             let _ = writeln!(uart, "{}", NoGainsLine(e));

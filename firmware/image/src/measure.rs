@@ -9,15 +9,19 @@
 //! safety filter, with SysTick, which
 //! under `qemu-system-arm -icount shift=0` (one instruction per virtual
 //! nanosecond) counts instructions: SysTick runs on the 25 MHz core clock
-//! of mps2-an386, so one tick is 40 instructions. Then it ends the run.
+//! of mps2-an386, so one tick is 40 instructions. Last, the check an image
+//! makes of a signed blob at boot (`trust::open` with one trusted key):
+//! its stack, painted the same way, and its instructions. Then it ends the
+//! run.
 
 use cortex_m_semihosting::{debug, hprintln};
 use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE, SENSE_SCRATCH};
 use flocktune_firmware::safety::SafetyFilter;
+use flocktune_firmware::trust::{self, PublicKey, TrustedKeys, MAX_SIGNED_LEN};
 use flocktune_firmware::wire::{agent_state, obstacle_shape};
 use flocktune_firmware::{ControlLaw, Controller, ObstacleShape, TargetTerm};
 use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
-use flocktune_shared::{FlockParams, Gains};
+use flocktune_shared::{FlockParams, GainRecord, Gains};
 
 const PAINT: u32 = 0xDEAD_BEEF;
 
@@ -200,6 +204,81 @@ fn time_control(worst: &Worst) {
     );
 }
 
+/// A signed 45-robot blob (signed here, with a key from a fixed seed: the
+/// signing code is in this measuring build only) and the key store
+/// trusting its key.
+fn signed_blob(out: &mut [u8; MAX_SIGNED_LEN]) -> Option<(usize, TrustedKeys)> {
+    let record = GainRecord {
+        dimension: 2,
+        agents: 45,
+        params: FlockParams::PAPER,
+        gains: Gains::paper(45)?,
+        scenario: heapless::String::try_from("paper-free").ok()?,
+        fitness: 0.17,
+        seed: 1,
+        robot: flocktune_shared::RobotModel::PAPER,
+        certificate: None,
+        safety: None,
+        conditions: None,
+    };
+    let mut blob = [0u8; flocktune_firmware::blob::MAX_BLOB_LEN];
+    let len = flocktune_firmware::blob::encode(&record, &mut blob).ok()?;
+    let pair = salty::Keypair::from(&[7u8; 32]);
+    let public = PublicKey(pair.public.to_bytes());
+    let len = trust::seal(&blob[..len], 1, public.id(), |m| pair.sign(m).to_bytes(), out).ok()?;
+    Some((len, TrustedKeys::new(&[public]).ok()?))
+}
+
+/// The boot-time check of a signed blob: its stack (painted below this
+/// frame) and its instructions.
+#[inline(never)]
+fn measure_signature() {
+    let mut signed = [0u8; MAX_SIGNED_LEN];
+    let Some((len, keys)) = signed_blob(&mut signed) else {
+        hprintln!("signature check: could not make a signed blob");
+        return;
+    };
+    let bytes = &signed[..len];
+    let mut ok = false;
+    let stack = stack_used(|| ok = trust::open(core::hint::black_box(bytes), Some(&keys)).is_ok());
+    let mut tampered = signed;
+    tampered[30] ^= 1;
+    let refused = trust::open(&tampered[..len], Some(&keys)).is_err();
+    let elapsed = ticks(|| {
+        core::hint::black_box(trust::open(core::hint::black_box(bytes), Some(&keys)).is_ok());
+    });
+    hprintln!(
+        "signature check: accepted {}, tampered refused {}; {} instructions, stack {} bytes below its caller ({} bytes signed)",
+        ok,
+        refused,
+        u64::from(elapsed) * 40,
+        stack,
+        len
+    );
+}
+
+/// Bytes of stack `f` uses below the caller's frame, found by painting
+/// the free RAM below the stack pointer.
+#[inline(never)]
+fn stack_used(f: impl FnOnce()) -> usize {
+    let sp = cortex_m::register::msp::read() as usize;
+    let bottom = core::ptr::addr_of_mut!(__sheap) as usize;
+    let limit = sp - 256;
+    let mut p = bottom;
+    while p < limit {
+        // SAFETY: free RAM between the statics and the live stack.
+        unsafe { core::ptr::write_volatile(p as *mut u32, PAINT) };
+        p += 4;
+    }
+    f();
+    let mut p = bottom;
+    // SAFETY: as above.
+    while p < limit && unsafe { core::ptr::read_volatile(p as *const u32) } == PAINT {
+        p += 4;
+    }
+    sp - p
+}
+
 /// Measures and reports, then ends the run.
 pub fn run() -> ! {
     let top = core::ptr::addr_of!(_stack_start) as usize;
@@ -245,6 +324,7 @@ fn measure(above: usize) -> ! {
         top - bottom
     );
     time_control(&worst);
+    measure_signature();
     debug::exit(debug::EXIT_SUCCESS);
     loop {
         cortex_m::asm::wfi();

@@ -6,8 +6,9 @@ use flocktune::input::gains::parse_twin;
 use flocktune::input::GainTwin;
 use flocktune::limits::MAX_GAINS_BYTES;
 use flocktune_firmware::blob::{self, ValidBlob, Verification, MAX_BLOB_LEN};
+use flocktune_firmware::trust::{self, Signer};
 use flocktune_shared::{GainRecord, RobotModel};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Encodes a validated record.
 pub(crate) fn encode(record: &GainRecord) -> Result<Vec<u8>> {
@@ -16,35 +17,59 @@ pub(crate) fn encode(record: &GainRecord) -> Result<Vec<u8>> {
     Ok(slot[..len].to_vec())
 }
 
-/// Reads and validates a blob file with the firmware's own decoder.
+/// Reads and validates a (plain, unsigned) blob file with the firmware's own decoder.
 pub(crate) fn read_blob(path: &Path) -> Result<(ValidBlob, usize)> {
     let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
+    if bytes.starts_with(&trust::SIGNED_MAGIC) {
+        anyhow::bail!(
+            "{} is a signed blob: give the gain blob it was signed from (and sign the result again)",
+            path.display()
+        );
+    }
     let valid =
         blob::decode(&bytes).with_context(|| format!("{} is not a valid gain blob", path.display()))?;
     Ok((valid, bytes.len()))
 }
 
-/// `flocktune inspect`: every field, as text or one JSON object.
-pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
-    let (valid, len) = read_blob(path)?;
+/// `flocktune inspect`: every field, as text or one JSON object; a signed
+/// blob's key and sequence too, its signature checked against `trust`
+/// (public key files) when any are given.
+pub(crate) fn inspect(path: &Path, json: bool, trust: &[PathBuf]) -> Result<()> {
+    let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
+    let keys = super::signing::trusted(trust)?;
+    let opened = trust::open(&bytes, keys.as_ref()).with_context(|| match &keys {
+        Some(_) => format!("{} does not pass the check against the --trust keys", path.display()),
+        None => format!("{} is not a valid gain blob", path.display()),
+    })?;
+    let (valid, len) = (&opened.blob, bytes.len());
+    let envelope: EnvelopeSummary = match opened.signer {
+        Signer::Unsigned => None,
+        Signer::Verified { key, sequence } | Signer::Unchecked { key, sequence } => {
+            Some((key, sequence, matches!(opened.signer, Signer::Verified { .. })))
+        }
+    };
+    if json {
+        return print_json(valid, len, envelope);
+    }
     let r = valid.record();
     let verification = valid.verification();
-    if json {
-        let mut v = serde_json::to_value(GainTwin::of(r))?;
-        v["format_version"] = valid.version().into();
-        v["verification"] = verification.state().name().into();
-        v["bytes"] = len.into();
-        v["crc_ok"] = true.into();
-        // A version-1 blob stores no robot: its `robot` is the paper's, by default.
-        v["robot_stored"] = (valid.version() >= 2).into();
-        println!("{v}");
-        return Ok(());
-    }
     let (g, p) = (&r.gains, &r.params);
+    if let Some((key, sequence, checked)) = envelope {
+        println!(
+            "{}: signed blob, {len} bytes, key {key}, sequence {sequence}, {}",
+            path.display(),
+            if checked {
+                "signature verified by a trusted key"
+            } else {
+                "signature not checked (give --trust KEY.pub to check it)"
+            }
+        );
+    }
     println!(
-        "{}: gain blob, format version {}, {len} bytes, CRC ok, contents valid",
-        path.display(),
-        valid.version()
+        "{}: gain blob, format version {}, {} bytes, CRC ok, contents valid",
+        if envelope.is_some() { "inside".to_owned() } else { path.display().to_string() },
+        valid.version(),
+        envelope.map_or(len, |_| len - trust::SIGNED_HEADER_LEN - trust::SIGNATURE_LEN)
     );
     println!("tuned for      {} robots in {}-D on scenario `{}`", r.agents, r.dimension, r.scenario);
     if r.fitness.is_finite() {
@@ -80,7 +105,31 @@ pub(crate) fn inspect(path: &Path, json: bool) -> Result<()> {
         println!("verification   unverified: no certificate{why}");
         return Ok(());
     };
-    print_certificate(&valid, c);
+    print_certificate(valid, c);
+    Ok(())
+}
+
+/// A signed blob's key id, sequence and whether its signature was checked.
+type EnvelopeSummary = Option<(trust::KeyId, u32, bool)>;
+
+/// `inspect --json`: one object.
+fn print_json(valid: &ValidBlob, len: usize, envelope: EnvelopeSummary) -> Result<()> {
+    let mut v = serde_json::to_value(GainTwin::of(valid.record()))?;
+    v["format_version"] = valid.version().into();
+    v["verification"] = valid.verification().state().name().into();
+    v["bytes"] = len.into();
+    v["crc_ok"] = true.into();
+    // A version-1 blob stores no robot: its `robot` is the paper's, by default.
+    v["robot_stored"] = (valid.version() >= 2).into();
+    v["signed"] = match envelope {
+        None => serde_json::Value::Null,
+        Some((key, sequence, checked)) => serde_json::json!({
+            "key": key.to_string(),
+            "sequence": sequence,
+            "signature_checked": checked,
+        }),
+    };
+    println!("{v}");
     Ok(())
 }
 

@@ -12,6 +12,7 @@ mod mpi_job;
 mod optimize;
 mod plot;
 mod robot;
+mod signing;
 mod simulate;
 mod spec;
 mod stability;
@@ -40,11 +41,45 @@ enum Command {
     Optimize(optimize::OptimizeArgs),
     /// Print every field of a gain blob (non-zero exit for a bad blob).
     Inspect {
-        /// The blob.
+        /// The blob (a gain blob or a signed one).
         blob: PathBuf,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+        /// Check a signed blob's signature against this public key file
+        /// (repeatable; up to 4): fail as an image trusting them would.
+        #[arg(long, value_name = "KEY.pub")]
+        trust: Vec<PathBuf>,
+    },
+    /// Make an Ed25519 key pair for signing gains: <STEM>.pub and <STEM>.key
+    /// (never overwrites; the secret key is readable by its owner only and never printed).
+    Keygen {
+        /// Path and name of the pair, without extension.
+        #[arg(short, long, value_name = "STEM")]
+        output: PathBuf,
+    },
+    /// Sign a gain blob with a secret key, for images that trust its public
+    /// key. Refuses unverified and unsafe gains, as flash does.
+    Sign {
+        /// The gain blob.
+        #[arg(long)]
+        gains: PathBuf,
+        /// The secret key file (from keygen).
+        #[arg(long, value_name = "KEY.key")]
+        key: PathBuf,
+        /// The blob's sequence number: a robot takes an update only with a
+        /// higher one than its current gains'.
+        #[arg(long, value_parser = args::count::<u32>(0, i64::from(u32::MAX)), allow_negative_numbers = true)]
+        sequence: u32,
+        /// The signed blob to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Sign unverified or unsafe gains anyway, with a warning.
+        #[arg(long)]
+        allow_unverified: bool,
+        /// The fewest verification trials a certificate may rest on.
+        #[arg(long, default_value_t = flocktune::image::FlashPolicy::MIN_TRIALS, allow_negative_numbers = true, value_parser = args::count::<u32>(1, i64::from(flocktune::limits::MAX_TRIALS)))]
+        min_trials: u32,
     },
     /// Turn a TOML gains file (a blob's twin) into a gain blob.
     Pack {
@@ -57,14 +92,21 @@ enum Command {
     /// Write a gain blob into the gain slot of a firmware image (ELF), for
     /// the robot given by the robot flags (default: the paper's). Refuses
     /// unverified gains, gains whose certificate records contacts or
-    /// obstacle entries, and gains made for another robot model.
+    /// obstacle entries, gains made for another robot model, and gains the
+    /// image would not run (unsigned or wrongly signed, for an image that
+    /// trusts keys).
     Flash {
         /// The firmware image.
         #[arg(long)]
         image: PathBuf,
-        /// The gain blob.
+        /// The gain blob (plain, or signed for an image that trusts keys).
         #[arg(long)]
         gains: PathBuf,
+        /// Provision this public key file into the image (repeatable; up to
+        /// 4; replaces the keys the image trusted): the image then runs only
+        /// gains signed by one of them.
+        #[arg(long, value_name = "KEY.pub")]
+        trust: Vec<PathBuf>,
         /// The image to write, with the gains in its slot.
         #[arg(short, long)]
         output: PathBuf,
@@ -127,11 +169,16 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Simulate(args) => simulate::simulate(args),
         Command::Optimize(args) => optimize::optimize(args),
-        Command::Inspect { blob, json } => gains::inspect(&blob, json),
-        Command::Pack { gains, output } => gains::pack(&gains, &output),
-        Command::Flash { image, gains, output, robot, allow_unverified, min_trials } => {
+        Command::Inspect { blob, json, trust } => gains::inspect(&blob, json, &trust),
+        Command::Keygen { output } => signing::keygen(&output),
+        Command::Sign { gains, key, sequence, output, allow_unverified, min_trials } => {
             let policy = flocktune::image::FlashPolicy { allow_unverified, min_trials };
-            flash::flash(&image, &gains, &output, &robot, policy)
+            signing::sign(&gains, &key, sequence, &output, policy)
+        }
+        Command::Pack { gains, output } => gains::pack(&gains, &output),
+        Command::Flash { image, gains, trust, output, robot, allow_unverified, min_trials } => {
+            let policy = flocktune::image::FlashPolicy { allow_unverified, min_trials };
+            flash::flash(&image, &gains, &trust, &output, &robot, policy)
         }
         Command::Hil(args) => hil::hil(args),
         Command::Verify(args) => verify::verify_command(args),

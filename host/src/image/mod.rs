@@ -1,10 +1,15 @@
-//! Firmware images: the gain slot of an ELF built from `firmware/image`.
+//! Firmware images: the gain slot and the trusted keys of an ELF built
+//! from `firmware/image`.
 //!
 //! The image (an ELF file, as a robot's programmer flashes it) has a
-//! `.gain_slot` section: one erased 4 KiB flash sector at a fixed address.
-//! [`write_slot`] validates a blob with the firmware's decoder, holds it to
-//! the [`FlashPolicy`], writes it at the start of that section and leaves
-//! the rest of the sector erased (0xFF); nothing else in the image changes.
+//! `.gain_slot` section, one erased 4 KiB flash sector at a fixed address,
+//! and a `.trusted_keys` section, the sector before it. [`write_slot`]
+//! provisions the public keys it is given into the key sector (a key store,
+//! `flocktune_firmware::trust::keys`), checks the blob exactly as the image
+//! will at boot (`flocktune_firmware::trust::open`: an image with keys runs
+//! only blobs signed by one of them), holds it to the [`FlashPolicy`],
+//! writes it at the start of the slot and leaves the rest of each sector
+//! erased (0xFF); nothing else in the image changes.
 //!
 //! The policy ([`refusals`], [`check_fit`]): a robot is flashed only with
 //! gains whose certificate is safe and that were made for that robot's
@@ -15,7 +20,8 @@
 
 use crate::files::{read_bounded, write_atomic, ReadError};
 use crate::limits::{MAX_GAINS_BYTES, MAX_IMAGE_BYTES};
-use flocktune_firmware::blob::{self, BlobError, ValidBlob, Verification};
+use flocktune_firmware::blob::{BlobError, ValidBlob, Verification};
+use flocktune_firmware::trust::{self, KeyStoreError, Signer, TrustError, TrustedKeys, SIGNED_MAGIC};
 use flocktune_shared::robot::ValidRobot;
 use object::{Object, ObjectSection};
 use std::fmt;
@@ -23,6 +29,8 @@ use std::path::{Path, PathBuf};
 
 /// Name of the image's gain-slot section.
 pub const SLOT_SECTION: &str = ".gain_slot";
+/// Name of the image's trusted-key section.
+pub const KEYS_SECTION: &str = ".trusted_keys";
 
 /// Where the slot is: its address and its bytes' offset and length in the file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -49,6 +57,16 @@ pub enum ImageError {
     SlotOutsideFile,
     /// The gains file is not a valid blob.
     Blob(BlobError),
+    /// The image, with the keys it would trust, would not run the blob
+    /// (unsigned, signed by another key, a bad signature).
+    Untrusted(TrustError),
+    /// The image's key sector holds a corrupt key store.
+    KeyStore(KeyStoreError),
+    /// Keys to provision, and the image has no key sector (built before
+    /// images checked signatures).
+    NoKeySector,
+    /// A signed blob for an image without a key sector, which cannot read one.
+    SignedBlobNotReadable,
     /// The policy refuses the blob for the robot being flashed (every
     /// reason, at least one).
     Refused(Vec<FlashRefusal>),
@@ -78,6 +96,18 @@ impl fmt::Display for ImageError {
             }
             Self::SlotOutsideFile => write!(f, "the image's {SLOT_SECTION} section has no bytes in the file"),
             Self::Blob(e) => write!(f, "not a valid gain blob: {e}"),
+            Self::Untrusted(e) => write!(f, "the image would not run these gains: {e}"),
+            Self::KeyStore(e) => write!(f, "the image's {KEYS_SECTION} section: {e}"),
+            Self::NoKeySector => write!(
+                f,
+                "the image has no {KEYS_SECTION} section, so it cannot be given keys \
+                 (an image built before images checked signatures)"
+            ),
+            Self::SignedBlobNotReadable => write!(
+                f,
+                "a signed blob, and the image has no {KEYS_SECTION} section: an image built before \
+                 images checked signatures cannot read it"
+            ),
             Self::Refused(refusals) => {
                 f.write_str("refusing to flash ")?;
                 for (i, r) in refusals.iter().enumerate() {
@@ -208,16 +238,7 @@ impl std::error::Error for FlashRefusal {}
 /// first (unverified or unsafe), then each field of the robot model that differs from the blob's,
 /// in the model's order. Empty: the blob fits.
 pub fn refusals(blob: &ValidBlob, robot: ValidRobot) -> Vec<FlashRefusal> {
-    let mut out = Vec::new();
-    match blob.verification() {
-        Verification::Certified(_) => {}
-        Verification::Unverified => out.push(FlashRefusal::Unverified { version: blob.version() }),
-        Verification::Unsafe(c) => out.push(FlashRefusal::Unsafe {
-            trials: c.trials,
-            trials_with_contacts: c.trials_with_contacts,
-            trials_with_obstacle_entries: c.trials_with_obstacle_entries,
-        }),
-    }
+    let mut out: Vec<FlashRefusal> = verification_refusal(blob).into_iter().collect();
     let (made_for, flashed) = (blob.robot(), robot);
     let (a, b) = (made_for.get(), flashed.get());
     for (field, blob, robot) in [
@@ -231,6 +252,20 @@ pub fn refusals(blob: &ValidBlob, robot: ValidRobot) -> Vec<FlashRefusal> {
         }
     }
     out
+}
+
+/// Why the policy refuses `blob` for its verification alone (unverified
+/// or unsafe), whatever robot it is for.
+pub fn verification_refusal(blob: &ValidBlob) -> Option<FlashRefusal> {
+    match blob.verification() {
+        Verification::Certified(_) => None,
+        Verification::Unverified => Some(FlashRefusal::Unverified { version: blob.version() }),
+        Verification::Unsafe(c) => Some(FlashRefusal::Unsafe {
+            trials: c.trials,
+            trials_with_contacts: c.trials_with_contacts,
+            trials_with_obstacle_entries: c.trials_with_obstacle_entries,
+        }),
+    }
 }
 
 /// Whether `blob` may be flashed onto `robot` under the strict policy:
@@ -291,6 +326,12 @@ impl FlashPolicy {
         self.decide(blob, refusals(blob, robot))
     }
 
+    /// [`FlashPolicy::apply`] without a robot: the blob's verification
+    /// only (what `flocktune sign` holds a blob to).
+    pub fn apply_verification(&self, blob: &ValidBlob) -> Result<Vec<FlashRefusal>, ImageError> {
+        self.decide(blob, verification_refusal(blob).into_iter().collect())
+    }
+
     /// [`FlashPolicy::apply`] for flashing into the image `elf`, which must
     /// also run what the blob asks for (its safety filter).
     pub fn apply_to_image(
@@ -335,7 +376,11 @@ pub struct Flashed {
     /// The refusals the policy overrode (empty under the strict policy).
     pub overridden: Vec<FlashRefusal>,
     /// The blob's verification state, as the image will report it at boot.
-    pub verification: blob::VerificationState,
+    pub verification: flocktune_firmware::blob::VerificationState,
+    /// Who signed the blob, as the image will report it at boot.
+    pub signer: Signer,
+    /// The keys the written image trusts (none: it runs unsigned gains).
+    pub keys: Option<TrustedKeys>,
     /// The certificate, if the blob carries one.
     pub certificate: Option<flocktune_shared::Certificate>,
 }
@@ -349,8 +394,18 @@ pub fn runs_safety_filter(elf: &[u8]) -> bool {
 
 /// Finds the gain slot in an ELF image.
 pub fn find_slot(elf: &[u8]) -> Result<Slot, ImageError> {
+    find_section(elf, SLOT_SECTION)?.ok_or(ImageError::NoSlot)
+}
+
+/// Finds the trusted-key sector in an ELF image: `None` if it has none.
+pub fn find_key_sector(elf: &[u8]) -> Result<Option<Slot>, ImageError> {
+    find_section(elf, KEYS_SECTION)
+}
+
+/// The section `name` of an ELF image, if it has one.
+fn find_section(elf: &[u8], name: &str) -> Result<Option<Slot>, ImageError> {
     let file = object::File::parse(elf).map_err(|_| ImageError::NotElf)?;
-    let section = file.section_by_name(SLOT_SECTION).ok_or(ImageError::NoSlot)?;
+    let Some(section) = file.section_by_name(name) else { return Ok(None) };
     let (offset, len) = section.file_range().ok_or(ImageError::SlotOutsideFile)?;
     let (Ok(offset), Ok(len)) = (usize::try_from(offset), usize::try_from(len)) else {
         return Err(ImageError::SlotOutsideFile);
@@ -358,15 +413,44 @@ pub fn find_slot(elf: &[u8]) -> Result<Slot, ImageError> {
     if offset.checked_add(len).is_none_or(|end| end > elf.len()) {
         return Err(ImageError::SlotOutsideFile);
     }
-    Ok(Slot { address: section.address(), offset, len })
+    Ok(Some(Slot { address: section.address(), offset, len }))
 }
 
-/// The image `elf` with the validated `blob` in its slot, erased after it.
+/// The keys the image `elf` trusts: `None` if its key sector is erased or
+/// it has none.
+pub fn trusted_keys(elf: &[u8]) -> Result<Option<TrustedKeys>, ImageError> {
+    let Some(sector) = find_key_sector(elf)? else { return Ok(None) };
+    TrustedKeys::read(&elf[sector.offset..sector.offset + sector.len]).map_err(ImageError::KeyStore)
+}
+
+/// The image `elf` with `keys` in its key sector, erased after them.
+pub fn with_keys(mut elf: Vec<u8>, keys: &TrustedKeys) -> Result<Vec<u8>, ImageError> {
+    let sector = find_key_sector(&elf)?.ok_or(ImageError::NoKeySector)?;
+    let bytes = &mut elf[sector.offset..sector.offset + sector.len];
+    bytes.fill(0xFF);
+    keys.write(bytes).map_err(ImageError::KeyStore)?;
+    Ok(elf)
+}
+
+/// Checks `blob` as the image `elf` will at boot: with the keys it trusts,
+/// and readable by it at all.
+pub fn open_for_image(elf: &[u8], blob: &[u8]) -> Result<trust::Opened, ImageError> {
+    if blob.starts_with(&SIGNED_MAGIC) && find_key_sector(elf)?.is_none() {
+        return Err(ImageError::SignedBlobNotReadable);
+    }
+    trust::open(blob, trusted_keys(elf)?.as_ref()).map_err(|e| match e {
+        TrustError::Blob(e) => ImageError::Blob(e),
+        e => ImageError::Untrusted(e),
+    })
+}
+
+/// The image `elf` with `blob` in its slot, erased after it, if the image
+/// would run it ([`open_for_image`]).
 ///
-/// The blob is only validated, not held to a [`FlashPolicy`]: `flocktune
-/// hil` flashes its run's own, unverified gains this way.
+/// The blob is not held to a [`FlashPolicy`]: `flocktune hil` flashes its
+/// run's own, unverified gains this way.
 pub fn with_blob(mut elf: Vec<u8>, blob: &[u8]) -> Result<(Vec<u8>, Slot), ImageError> {
-    blob::decode(blob).map_err(ImageError::Blob)?;
+    open_for_image(&elf, blob)?;
     let slot = find_slot(&elf)?;
     if blob.len() > slot.len {
         return Err(ImageError::BlobTooLarge { blob: blob.len(), slot: slot.len });
@@ -378,19 +462,27 @@ pub fn with_blob(mut elf: Vec<u8>, blob: &[u8]) -> Result<(Vec<u8>, Slot), Image
 }
 
 /// Writes `image` with the blob file `gains` in its slot as `output`
-/// (atomically), for `robot` under `policy`. A refused blob, like any
-/// other error, leaves `output` as it was.
+/// (atomically), for `robot` under `policy`, after provisioning `trust`
+/// (if given, replacing the keys the image trusted). A blob the image would
+/// not run or the policy refuses, like any other error, leaves `output`
+/// as it was.
 pub fn write_slot(
     image: &Path,
     gains: &Path,
     output: &Path,
     robot: ValidRobot,
     policy: FlashPolicy,
+    trust: Option<&TrustedKeys>,
 ) -> Result<Flashed, ImageError> {
     let blob = read_bounded(gains, MAX_GAINS_BYTES).map_err(ImageError::Read)?;
-    let valid = blob::decode(&blob).map_err(ImageError::Blob)?;
-    let elf = read_bounded(image, MAX_IMAGE_BYTES).map_err(ImageError::Read)?;
-    let overridden = policy.apply_to_image(&valid, robot, &elf)?;
+    let mut elf = read_bounded(image, MAX_IMAGE_BYTES).map_err(ImageError::Read)?;
+    if let Some(keys) = trust {
+        elf = with_keys(elf, keys)?;
+    }
+    let opened = open_for_image(&elf, &blob)?;
+    let valid = &opened.blob;
+    let overridden = policy.apply_to_image(valid, robot, &elf)?;
+    let keys = trusted_keys(&elf)?;
     let (elf, slot) = with_blob(elf, &blob)?;
     write_atomic(output, &elf).map_err(|source| ImageError::Write { path: output.to_owned(), source })?;
     Ok(Flashed {
@@ -398,6 +490,8 @@ pub fn write_slot(
         slot,
         overridden,
         verification: valid.verification().state(),
+        signer: opened.signer,
+        keys,
         certificate: valid.record().certificate.clone(),
     })
 }

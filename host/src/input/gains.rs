@@ -103,6 +103,9 @@ pub enum GainsFileError {
     NotText,
     /// A gain blob that fails the firmware's checks.
     Blob(BlobError),
+    /// A signed blob whose envelope is malformed (its signature is not
+    /// checked here: a simulation trusts the file it is given).
+    Envelope(flocktune_firmware::trust::EnvelopeError),
     /// A twin whose record fails the checks a blob's contents must pass.
     Twin(BlobError),
     /// The twin's scenario name is longer than [`MAX_NAME_LEN`] bytes.
@@ -126,6 +129,7 @@ impl fmt::Display for GainsFileError {
         match self {
             Self::NotText => f.write_str("neither a gain blob nor text"),
             Self::Blob(e) => write!(f, "not a valid gain blob: {e}"),
+            Self::Envelope(e) => e.fmt(f),
             Self::Twin(e) => write!(f, "the blob it describes would be invalid: {e}"),
             Self::NameTooLong(n) => {
                 write!(f, "the scenario name is {n} bytes long; at most {MAX_NAME_LEN} are allowed")
@@ -326,9 +330,20 @@ pub fn parse_twin(text: &str) -> Result<ValidBlob, GainsFileError> {
     twin.record()
 }
 
-/// Reads a gains file's bytes: a blob (by its magic), a twin (a TOML file
-/// with a `[gains]` table) or the six gains as TOML keys.
+/// Reads a gains file's bytes: a blob or a signed blob (by its magic; the
+/// signature is not checked), a twin (a TOML file with a `[gains]` table)
+/// or the six gains as TOML keys.
 pub fn parse_gains(bytes: &[u8]) -> Result<LoadedGains, GainsFileError> {
+    use flocktune_firmware::trust::{self, TrustError};
+    if bytes.starts_with(&trust::SIGNED_MAGIC) {
+        let opened = trust::open(bytes, None).map_err(|e| match e {
+            TrustError::Envelope(e) => GainsFileError::Envelope(e),
+            TrustError::Blob(e) => GainsFileError::Blob(e),
+            // Without keys, open refuses only for the envelope or the blob.
+            _ => GainsFileError::Blob(BlobError::Malformed),
+        })?;
+        return Ok(LoadedGains::from(&opened.blob));
+    }
     if bytes.starts_with(&blob::MAGIC) {
         let valid = blob::decode(bytes).map_err(GainsFileError::Blob)?;
         return Ok(LoadedGains::from(&valid));
@@ -419,6 +434,21 @@ mod tests {
             Err(GainsFileError::Twin(BlobError::NoAgents))
         );
         assert_eq!(parse_gains(&[0xff, 0xfe]), Err(GainsFileError::NotText));
+        // A signed blob reads as the blob inside (its signature unchecked).
+        let mut out = [0u8; flocktune_firmware::trust::MAX_SIGNED_LEN];
+        let blob = {
+            let mut b = [0u8; blob::MAX_BLOB_LEN];
+            let n = blob::encode(&record(), &mut b).unwrap();
+            b[..n].to_vec()
+        };
+        let key = crate::signing::SecretKey::from_seed(&[3; 32]);
+        let n =
+            flocktune_firmware::trust::seal(&blob, 1, key.public().id(), |m| key.sign(m), &mut out).unwrap();
+        assert_eq!(parse_gains(&out[..n]), parse_gains(&blob));
+        assert!(matches!(
+            parse_gains(&out[..n - 1]),
+            Err(GainsFileError::Envelope(flocktune_firmware::trust::EnvelopeError::Truncated { .. }))
+        ));
     }
 
     #[test]

@@ -1,0 +1,308 @@
+//! Signed gain blobs and key stores: RFC 8032's vectors, the exact bytes of
+//! a signed blob, and one test per refusal.
+
+use flocktune_firmware::blob::{decode, encode, BlobError, MAX_BLOB_LEN};
+use flocktune_firmware::trust::{
+    open, seal, stored_len, Envelope, EnvelopeError, KeyId, KeyStoreError, PublicKey, SealError, Signer,
+    TrustError, TrustedKeys, MAX_KEY_STORE_LEN, MAX_SIGNED_LEN, SIGNATURE_LEN,
+};
+use flocktune_shared::{FlockParams, GainRecord, Gains, RobotModel};
+use proptest::prelude::*;
+
+fn hex(text: &str) -> Vec<u8> {
+    (0..text.len()).step_by(2).map(|i| u8::from_str_radix(&text[i..i + 2], 16).unwrap()).collect()
+}
+
+fn array<const N: usize>(text: &str) -> [u8; N] {
+    hex(text).try_into().unwrap()
+}
+
+/// RFC 8032, section 7.1, tests 1 and 2: secret seed, public key, message, signature.
+const RFC8032: [(&str, &str, &str, &str); 2] = [
+    (
+        "9d61b19deffd5a60ba844af492ec2cc44449c5697b326919703bac031cae7f60",
+        "d75a980182b10ab7d54bfed3c964073a0ee172f3daa62325af021a68f707511a",
+        "",
+        "e5564300c360ac729086e2cc806e828a84877f1eb8e5d974d873e065224901555fb8821590a33bacc61e39701cf9b46bd25bf5f0595bbe24655141438e7a100b",
+    ),
+    (
+        "4ccd089b28ff96da9db6c346ec114e0f5b8a319f35aba624da8cf6ed4fb8a6fb",
+        "3d4017c3e843895a92b70aa74d1b7ebc9c982ccf2ec4968cc0cd55f12af4660c",
+        "72",
+        "92a009a9f0d4cab8720e820b5f642540a2b27b5416503f8fb3762223ebdb69da085ac1e43e15996e458f3613d0f11d8c387b2eaeb4302aeeb00d291612bb0c00",
+    ),
+];
+
+fn keypair(test: usize) -> salty::Keypair {
+    salty::Keypair::from(&array::<32>(RFC8032[test].0))
+}
+
+fn public(test: usize) -> PublicKey {
+    PublicKey(keypair(test).public.to_bytes())
+}
+
+fn record() -> GainRecord {
+    GainRecord {
+        dimension: 2,
+        agents: 45,
+        params: FlockParams::PAPER,
+        gains: Gains::paper(45).unwrap(),
+        scenario: heapless::String::try_from("paper-free").unwrap(),
+        fitness: 0.25,
+        seed: 1,
+        robot: RobotModel::PAPER,
+        certificate: None,
+        safety: None,
+        conditions: None,
+    }
+}
+
+fn blob() -> Vec<u8> {
+    let mut out = [0u8; MAX_BLOB_LEN];
+    let len = encode(&record(), &mut out).unwrap();
+    out[..len].to_vec()
+}
+
+/// `blob` signed by RFC 8032 test `test`'s key with `sequence`.
+fn signed_by(test: usize, blob: &[u8], sequence: u32) -> Vec<u8> {
+    let pair = keypair(test);
+    let mut out = [0u8; MAX_SIGNED_LEN];
+    let len = seal(blob, sequence, public(test).id(), |m| pair.sign(m).to_bytes(), &mut out).unwrap();
+    out[..len].to_vec()
+}
+
+fn trusting(tests: &[usize]) -> TrustedKeys {
+    TrustedKeys::new(&tests.iter().map(|&t| public(t)).collect::<Vec<_>>()).unwrap()
+}
+
+#[test]
+fn the_signing_keys_and_signatures_are_rfc_8032s() {
+    for (seed, public_key, message, signature) in RFC8032 {
+        let pair = salty::Keypair::from(&array::<32>(seed));
+        assert_eq!(pair.public.to_bytes(), array::<32>(public_key));
+        let made = pair.sign(&hex(message));
+        assert_eq!(made.to_bytes(), array::<64>(signature));
+        assert!(pair.public.verify(&hex(message), &made).is_ok());
+    }
+}
+
+/// The signed blob of `record()` by RFC 8032 test 1's key, sequence 7:
+/// header, then the blob as `encode` writes it, then a signature made by
+/// another Ed25519 implementation (OpenSSL's, through Python's
+/// `cryptography`) over the first 120 bytes.
+const GOLDEN_SIGNED_HEADER: [u8; 20] = [
+    b'F', b'T', b'S', b'B', // magic
+    0x01, 0x00, // envelope version 1
+    0x64, 0x00, // blob length 100
+    0x07, 0x00, 0x00, 0x00, // sequence 7
+    0xd7, 0x5a, 0x98, 0x01, 0x82, 0xb1, 0x0a, 0xb7, // key id: the key's first 8 bytes
+];
+const GOLDEN_SIGNATURE: &str = "47de2e16f0d7a5a919fc91d3aeeace404bb7430dcaaf7ed59a7ac5abedbbca87d39c5fc57c6171740db2432c2bf70f76639b0ad2cef8bb69216432b61c8d3e0c";
+
+#[test]
+fn golden_bytes_of_a_signed_blob() {
+    let blob = blob();
+    assert_eq!(blob.len(), 100);
+    let signed = signed_by(0, &blob, 7);
+    assert_eq!(signed.len(), 20 + 100 + 64);
+    assert_eq!(signed[..20], GOLDEN_SIGNED_HEADER);
+    assert_eq!(signed[20..120], blob[..]);
+    assert_eq!(signed[120..], hex(GOLDEN_SIGNATURE)[..]);
+    let opened = open(&signed, Some(&trusting(&[1, 0]))).unwrap();
+    assert_eq!(opened.signer, Signer::Verified { key: public(0).id(), sequence: 7 });
+    assert_eq!(opened.blob.record(), &record());
+    assert_eq!(stored_len(&[&signed[..], &[0xFF; 100]].concat()), signed.len());
+    let envelope = Envelope::parse(&signed).unwrap();
+    assert_eq!((envelope.sequence, envelope.key, envelope.blob), (7, public(0).id(), &blob[..]));
+}
+
+#[test]
+fn an_image_without_keys_runs_plain_and_signed_blobs_and_says_which() {
+    let blob = blob();
+    assert_eq!(open(&blob, None).unwrap().signer, Signer::Unsigned);
+    let signed = signed_by(1, &blob, 3);
+    let opened = open(&signed, None).unwrap();
+    assert_eq!(opened.signer, Signer::Unchecked { key: public(1).id(), sequence: 3 });
+    assert_eq!(opened.signer.sequence(), Some(3));
+    assert_eq!(opened.blob, decode(&blob).unwrap());
+    // Without keys the signature is not checked, but the blob still is.
+    let mut corrupt = signed.clone();
+    corrupt[30] ^= 1;
+    assert!(matches!(open(&corrupt, None), Err(TrustError::Blob(BlobError::BadCrc { .. }))));
+}
+
+#[test]
+fn an_image_with_keys_refuses_each_untrusted_blob_with_its_reason() {
+    let keys = trusting(&[0]);
+    let blob = blob();
+    assert_eq!(open(&blob, Some(&keys)), Err(TrustError::Unsigned { keys: 1 }));
+    assert_eq!(open(&signed_by(1, &blob, 1), Some(&keys)), Err(TrustError::UntrustedKey(public(1).id())));
+    let good = signed_by(0, &blob, 5);
+    assert!(open(&good, Some(&keys)).is_ok());
+    // Any byte changed after signing, in the header, the blob (its
+    // certificate, its CRC) or the signature, breaks the signature.
+    for at in [8, 11, 20, 60, 116, 119, 120, 150, 170] {
+        let mut tampered = good.clone();
+        tampered[at] ^= 0x10;
+        assert_eq!(
+            open(&tampered, Some(&keys)),
+            Err(TrustError::BadSignature(public(0).id())),
+            "byte {at} changed"
+        );
+    }
+    // Another key's id on this key's signature: that key does not verify it.
+    let both = trusting(&[0, 1]);
+    let mut renamed = good.clone();
+    renamed[12..20].copy_from_slice(&public(1).id().0);
+    assert_eq!(open(&renamed, Some(&both)), Err(TrustError::BadSignature(public(1).id())));
+    // A valid signature over an invalid blob: the blob's own error.
+    let mut bad_blob = blob.clone();
+    bad_blob[0] = b'X';
+    let pair = keypair(0);
+    let mut forged = good.clone();
+    forged[20..120].copy_from_slice(&bad_blob);
+    let signature = pair.sign(&forged[..120]).to_bytes();
+    forged[120..].copy_from_slice(&signature);
+    assert_eq!(open(&forged, Some(&keys)), Err(TrustError::Blob(BlobError::BadMagic)));
+}
+
+#[test]
+fn a_signature_re_encoded_with_s_plus_l_is_refused_though_the_equation_holds() {
+    let keys = trusting(&[0]);
+    let good = signed_by(0, &blob(), 5);
+    // S + L, little-endian: the same point, a second encoding.
+    const L: [u8; 32] = [
+        0xed, 0xd3, 0xf5, 0x5c, 0x1a, 0x63, 0x12, 0x58, 0xd6, 0x9c, 0xf7, 0xa2, 0xde, 0xf9, 0xde, 0x14, 0, 0,
+        0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x10,
+    ];
+    let mut malleated = good.clone();
+    let mut carry = 0u16;
+    for (i, l) in L.iter().enumerate() {
+        let sum = u16::from(malleated[152 + i]) + u16::from(*l) + carry;
+        malleated[152 + i] = sum as u8;
+        carry = sum >> 8;
+    }
+    assert_eq!(carry, 0);
+    // The verification equation alone accepts it ...
+    let signature = salty::Signature::from(&<[u8; 64]>::try_from(&malleated[120..]).unwrap());
+    assert!(keypair(0).public.verify(&malleated[..120], &signature).is_ok());
+    // ... and the envelope's check does not.
+    assert_eq!(open(&malleated, Some(&keys)), Err(TrustError::NonCanonicalSignature(public(0).id())));
+}
+
+#[test]
+fn envelopes_with_bad_framing_are_refused_before_any_signature_check() {
+    let keys = trusting(&[0]);
+    let good = signed_by(0, &blob(), 5);
+    let framing = |bytes: &[u8]| match open(bytes, Some(&keys)) {
+        Err(TrustError::Envelope(e)) => e,
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(framing(&good[..10]), EnvelopeError::Truncated { needed: 20, found: 10 });
+    assert_eq!(framing(&good[..183]), EnvelopeError::Truncated { needed: 184, found: 183 });
+    assert_eq!(framing(&[&good[..], &[0]].concat()), EnvelopeError::TrailingBytes(1));
+    let mut version = good.clone();
+    version[4] = 2;
+    assert_eq!(framing(&version), EnvelopeError::UnsupportedVersion(2));
+    let mut long = good.clone();
+    long[6..8].copy_from_slice(&258u16.to_le_bytes());
+    assert_eq!(framing(&long), EnvelopeError::BlobTooLong(258));
+    assert_eq!(Envelope::parse(&blob()), Err(EnvelopeError::BadMagic));
+    assert_eq!(Envelope::parse(b"FT"), Err(EnvelopeError::Truncated { needed: 20, found: 2 }));
+    // A write cut short leaves erased flash where the signature should be.
+    let mut cut = good.clone();
+    cut[120..].fill(0xFF);
+    assert_eq!(open(&cut, Some(&keys)), Err(TrustError::MissingSignature(public(0).id())));
+    // An erased slot is not a blob at all.
+    assert_eq!(open(&[0xFF; 64], Some(&keys)), Err(TrustError::Blob(BlobError::BadMagic)));
+    assert_eq!(stored_len(&[0xFF; 64]), 64);
+}
+
+#[test]
+fn sealing_refuses_what_it_should_not_sign() {
+    let pair = keypair(0);
+    let sign = |m: &[u8]| pair.sign(m).to_bytes();
+    let mut out = [0u8; MAX_SIGNED_LEN];
+    let signed = signed_by(0, &blob(), 1);
+    assert_eq!(seal(&signed, 2, public(0).id(), sign, &mut out), Err(SealError::AlreadySigned));
+    assert_eq!(
+        seal(&blob()[..50], 2, public(0).id(), sign, &mut out),
+        Err(SealError::Blob(BlobError::Truncated { needed: 100, found: 50 }))
+    );
+    assert_eq!(
+        seal(&blob(), 2, public(0).id(), sign, &mut out[..183]),
+        Err(SealError::BufferTooSmall { needed: 184 })
+    );
+    assert_eq!(SIGNATURE_LEN, 64);
+}
+
+#[test]
+fn key_stores_round_trip_and_each_defect_is_named() {
+    let keys = trusting(&[0, 1]);
+    let mut sector = [0xFF; 4096];
+    let len = keys.write(&mut sector).unwrap();
+    assert_eq!(len, 6 + 64 + 4);
+    assert_eq!(TrustedKeys::read(&sector), Ok(Some(keys.clone())));
+    assert_eq!(keys.find(public(1).id()), Some(&public(1)));
+    assert_eq!(keys.find(KeyId([0; 8])), None);
+    assert_eq!(TrustedKeys::read(&[0xFF; 6]), Ok(None));
+    assert_eq!(TrustedKeys::read(&[0xFF; 3]), Err(KeyStoreError::Truncated { needed: 6, found: 3 }));
+    let defect = |edit: &dyn Fn(&mut [u8])| {
+        let mut s = sector;
+        edit(&mut s);
+        TrustedKeys::read(&s).unwrap_err()
+    };
+    assert_eq!(defect(&|s| s[0] = b'X'), KeyStoreError::BadMagic);
+    assert_eq!(defect(&|s| s[4] = 2), KeyStoreError::UnsupportedVersion(2));
+    assert_eq!(defect(&|s| s[5] = 0), KeyStoreError::KeyCount(0));
+    assert_eq!(defect(&|s| s[5] = 5), KeyStoreError::KeyCount(5));
+    assert_eq!(defect(&|s| s[40] ^= 1), KeyStoreError::BadCrc);
+    assert_eq!(
+        TrustedKeys::read(&sector[..len - 1]),
+        Err(KeyStoreError::Truncated { needed: 74, found: 73 })
+    );
+    // Bytes that are no point of the curve, with a good CRC.
+    let not_a_point = (0u8..=255)
+        .map(|b| {
+            let mut k = [0u8; 32];
+            k[0] = b;
+            k[1] = 0xA5;
+            PublicKey(k)
+        })
+        .find(|k| !k.is_valid())
+        .unwrap();
+    assert_eq!(TrustedKeys::new(&[public(0), not_a_point]), Err(KeyStoreError::InvalidKey(1)));
+    let mut same_id = public(0);
+    same_id.0[31] ^= 0x01;
+    let duplicate = if same_id.is_valid() { same_id } else { public(0) };
+    assert_eq!(TrustedKeys::new(&[public(0), duplicate]), Err(KeyStoreError::DuplicateKey(1)));
+    assert_eq!(TrustedKeys::new(&[]), Err(KeyStoreError::KeyCount(0)));
+    assert_eq!(TrustedKeys::new(&[public(0); 5]), Err(KeyStoreError::KeyCount(5)));
+    let mut short = [0u8; 20];
+    assert_eq!(keys.write(&mut short), Err(KeyStoreError::Truncated { needed: 74, found: 20 }));
+    assert_eq!(MAX_KEY_STORE_LEN, 138);
+    // A corrupt store is reported through open's caller as trusting nothing.
+    assert!(TrustError::KeyStore(KeyStoreError::BadCrc).to_string().contains("trusting no gains"));
+}
+
+proptest! {
+    /// Whatever bytes of a signed blob are changed, an image that trusts
+    /// its key refuses it (and never panics).
+    #[test]
+    fn any_change_to_a_signed_blob_is_refused(
+        edits in proptest::collection::vec((0usize..184, 1u8..=255), 1..4),
+        cut in 0usize..200,
+    ) {
+        let keys = trusting(&[0]);
+        let good = signed_by(0, &blob(), 9);
+        let mut changed = good.clone();
+        for (at, flip) in edits {
+            changed[at] ^= flip;
+        }
+        if changed != good {
+            prop_assert!(open(&changed, Some(&keys)).is_err());
+        }
+        let truncated = &good[..cut.min(good.len() - 1)];
+        prop_assert!(open(truncated, Some(&keys)).is_err());
+    }
+}
