@@ -5,7 +5,7 @@
 //! offset  size  field
 //! 0       4     magic "FTGB"
 //! 4       2     format version, u16 little-endian (3 is written; 1 to 3 are read)
-//! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (245)
+//! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (244)
 //! 8       L     payload: a postcard-encoded GainRecord (version 3), GainRecordV2 or GainRecordV1
 //! 8 + L   4     CRC-32/ISO-HDLC of bytes 0 .. 8 + L, u32 little-endian
 //! ```
@@ -90,9 +90,9 @@ pub const HEADER_LEN: usize = 8;
 /// The trailing CRC-32.
 pub const CRC_LEN: usize = 4;
 /// The largest payload of any version: what a version-3 [`GainRecord`]
-/// can encode to (postcard's `MaxSize`), 245 bytes.
+/// can encode to (postcard's `MaxSize`), 244 bytes.
 pub const MAX_PAYLOAD_LEN: usize = GainRecord::POSTCARD_MAX_SIZE;
-/// The largest blob of any version (257 bytes): what a flash slot must hold.
+/// The largest blob of any version (256 bytes): what a flash slot must hold.
 pub const MAX_BLOB_LEN: usize = HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN;
 
 // The newest record is the largest, so the bounds above hold for every

@@ -10,6 +10,7 @@ use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame};
 
 /// Answers sense frames with a controller of capacities `N`, `K` in 2-D or
 /// 3-D, its command passed through the safety filter when there is one.
+#[derive(Clone, Debug)]
 pub struct Responder<const N: usize, const K: usize> {
     planar: Option<Controller<2, N, K>>,
     spatial: Option<Controller<3, N, K>>,

@@ -26,6 +26,10 @@
 //! - [`safety`]: the on-board safety filter (barrier certificates, an exact small QP);
 //! - [`blob`]: the gain blob flashed onto a robot: encoding, decoding, validation;
 //! - [`trust`]: signed gain blobs and the keys an image trusts;
+//! - [`slots`]: the two gain slots in NOR flash, booted newest-valid-first;
+//! - [`update`]: gain updates over the link: chunks, the checks, the install;
+//! - [`service`]: a robot's side of its link: boot on the newest slot, serve
+//!   sense frames and updates;
 //! - [`boot`]: the line the firmware image reports at boot;
 //! - [`wire`]: conversions between the controller's types and the HIL frames;
 //! - [`link`], [`hil`]: the serial framing and the robot's side of hardware-in-the-loop.
@@ -50,7 +54,10 @@ pub mod math;
 pub mod neighbour;
 pub mod obstacle;
 pub mod safety;
+pub mod service;
+pub mod slots;
 pub mod trust;
+pub mod update;
 pub mod wire;
 
 pub use controller::{Control, Controller, Sensed, Status};

@@ -4,7 +4,7 @@
 
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
-use flocktune_shared::frame::{ControlFrame, SenseFrame};
+use flocktune_shared::frame::{HostFrame, RobotFrame};
 use postcard::experimental::max_size::MaxSize;
 use serde::{de::DeserializeOwned, Serialize};
 
@@ -15,12 +15,14 @@ pub const fn wire_len(payload: usize) -> usize {
     cobs::max_encoding_length(payload + 4) + 1
 }
 
-/// Longest sense frame on the wire, delimiter included.
-pub const MAX_SENSE_WIRE: usize = wire_len(SenseFrame::POSTCARD_MAX_SIZE);
-/// Longest control frame on the wire, delimiter included.
-pub const MAX_CONTROL_WIRE: usize = wire_len(ControlFrame::POSTCARD_MAX_SIZE);
-/// Scratch space a sense frame needs to be encoded or decoded.
-pub const SENSE_SCRATCH: usize = SenseFrame::POSTCARD_MAX_SIZE + 4;
+/// Longest host frame (a full sense frame) on the wire, delimiter included.
+pub const MAX_HOST_WIRE: usize = wire_len(HostFrame::POSTCARD_MAX_SIZE);
+/// Longest robot frame on the wire, delimiter included.
+pub const MAX_ROBOT_WIRE: usize = wire_len(RobotFrame::POSTCARD_MAX_SIZE);
+/// Scratch space a host frame needs to be encoded or decoded.
+pub const HOST_SCRATCH: usize = HostFrame::POSTCARD_MAX_SIZE + 4;
+/// Scratch space a robot frame needs to be encoded or decoded.
+pub const ROBOT_SCRATCH: usize = RobotFrame::POSTCARD_MAX_SIZE + 4;
 
 /// Why a frame could not be encoded or decoded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

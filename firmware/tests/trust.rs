@@ -1,13 +1,15 @@
 //! Signed gain blobs and key stores: RFC 8032's vectors, the exact bytes of
 //! a signed blob, and one test per refusal.
 
-use flocktune_firmware::blob::{decode, encode, BlobError, MAX_BLOB_LEN};
+use flocktune_firmware::blob::{decode, BlobError, MAX_BLOB_LEN};
 use flocktune_firmware::trust::{
     open, seal, stored_len, Envelope, EnvelopeError, KeyId, KeyStoreError, PublicKey, SealError, Signer,
     TrustError, TrustedKeys, MAX_KEY_STORE_LEN, MAX_SIGNED_LEN, SIGNATURE_LEN,
 };
-use flocktune_shared::{FlockParams, GainRecord, Gains, RobotModel};
+use flocktune_shared::GainRecord;
 use proptest::prelude::*;
+
+mod common;
 
 fn hex(text: &str) -> Vec<u8> {
     (0..text.len()).step_by(2).map(|i| u8::from_str_radix(&text[i..i + 2], 16).unwrap()).collect()
@@ -42,25 +44,11 @@ fn public(test: usize) -> PublicKey {
 }
 
 fn record() -> GainRecord {
-    GainRecord {
-        dimension: 2,
-        agents: 45,
-        params: FlockParams::PAPER,
-        gains: Gains::paper(45).unwrap(),
-        scenario: heapless::String::try_from("paper-free").unwrap(),
-        fitness: 0.25,
-        seed: 1,
-        robot: RobotModel::PAPER,
-        certificate: None,
-        safety: None,
-        conditions: None,
-    }
+    common::record(1)
 }
 
 fn blob() -> Vec<u8> {
-    let mut out = [0u8; MAX_BLOB_LEN];
-    let len = encode(&record(), &mut out).unwrap();
-    out[..len].to_vec()
+    common::encoded(&record())
 }
 
 /// `blob` signed by RFC 8032 test `test`'s key with `sequence`.
@@ -234,6 +222,8 @@ fn sealing_refuses_what_it_should_not_sign() {
         Err(SealError::BufferTooSmall { needed: 184 })
     );
     assert_eq!(SIGNATURE_LEN, 64);
+    // The longest signed blob is the longest gain blob in an envelope.
+    assert_eq!((MAX_BLOB_LEN, MAX_SIGNED_LEN), (256, 340));
 }
 
 #[test]

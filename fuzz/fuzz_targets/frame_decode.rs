@@ -1,13 +1,14 @@
 //! Fuzzes the serial frame reader and decoders the firmware runs on its UART:
 //! arbitrary bytes never panic, and every sense frame that decodes answers
 //! with a finite command, through the safety filter, in a control frame
-//! that encodes and decodes back to itself.
+//! that encodes and decodes back to itself. (Update frames go to
+//! `update_link`, which runs the whole robot.)
 #![no_main]
 
 use flocktune_firmware::hil::Responder;
-use flocktune_firmware::link::{decode, encode, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE};
+use flocktune_firmware::link::{decode, encode, FrameReader, MAX_HOST_WIRE, MAX_ROBOT_WIRE, ROBOT_SCRATCH};
 use flocktune_firmware::safety::SafetyFilter;
-use flocktune_shared::frame::{ControlFrame, SenseFrame};
+use flocktune_shared::frame::{HostFrame, RobotFrame, SenseFrame};
 use flocktune_shared::{FlockParams, Gains, RobotModel};
 use libfuzzer_sys::fuzz_target;
 
@@ -28,16 +29,20 @@ fuzz_target!(|data: &[u8]| {
         assert_eq!(reply.seq, frame.seq);
         assert!(reply.u.iter().all(|u| u.is_finite()), "{frame:?} -> {reply:?}");
     }
-    let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
+    let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
     for &b in data {
         let Some(received) = reader.push(b) else { continue };
-        let reply = match received.and_then(decode::<SenseFrame>) {
-            Ok(frame) => responder.respond(&frame),
+        let reply = match received.and_then(decode::<HostFrame>) {
+            Ok(HostFrame::Sense(frame)) => responder.respond(&frame),
+            Ok(HostFrame::Update(_)) => continue,
             Err(_) => Responder::<64, 8>::bad_frame(),
         };
-        let (mut scratch, mut wire) = ([0u8; 64], [0u8; MAX_CONTROL_WIRE]);
-        let n = encode(&reply, &mut scratch, &mut wire).expect("a control frame always fits");
-        let back: ControlFrame = decode(&mut wire[..n - 1]).expect("decodes back");
+        let (mut scratch, mut wire) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
+        let n = encode(&RobotFrame::Control(reply), &mut scratch, &mut wire)
+            .expect("a control frame always fits");
+        let RobotFrame::Control(back) = decode(&mut wire[..n - 1]).expect("decodes back") else {
+            panic!("a control frame decodes as one")
+        };
         assert_eq!(back.seq, reply.seq);
         assert_eq!(back.status, reply.status);
         assert!(reply.u.iter().all(|u| u.is_finite()), "{reply:?}");

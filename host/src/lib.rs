@@ -16,9 +16,10 @@
 //!   one process), their results gathered in order;
 //! - [`verify`]: Monte-Carlo verification of a gain set over random trials;
 //! - [`optimize`]: the paper's genetic algorithm, its fitness and checkpoints;
-//! - [`hil`]: robots on firmware images under QEMU, compared with the native run;
-//! - [`image`]: the gain slot and trusted keys of a firmware image;
+//! - [`image`]: the gain slots and trusted keys of a firmware image;
 //! - [`signing`]: key pairs in files, gain blobs signed with them;
+//! - [`hil`]: robots on firmware images under QEMU, compared with the native
+//!   run; gain updates over their links;
 //! - [`output`]: run and optimisation folders: data, figures, reports;
 //! - [`stability`]: linear stability of the integrators at given gains.
 //!

@@ -11,7 +11,7 @@ use flocktune::run::{run_observed, Recording};
 use flocktune::sim::{NoRemote, Remote, RunSpec, SensedRobot};
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::Vector;
-use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame, StateFrame};
+use flocktune_shared::frame::{ControlFrame, ControlStatus, RobotFrame, SenseFrame, StateFrame};
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::Gains;
 use object::{Object, ObjectSection};
@@ -362,6 +362,99 @@ fn signed_gains_boot_and_unsigned_foreign_or_tampered_ones_are_refused_with_thei
     )));
 }
 
+/// The robot's flash after a power cut of the QEMU machine on `link`:
+/// `image` with the slots and key sector as they were, written as `out`.
+fn power_cut(link: QemuLink, image: &Path, out: &Path) {
+    let elf = std::fs::read(image).unwrap();
+    let (address, len) = flocktune::image::slots_range(&elf).unwrap();
+    let dump = out.with_extension("bin");
+    link.power_cut(address, len, &dump).unwrap();
+    let (elf, copied) =
+        flocktune::image::with_flash_memory(elf, address, &std::fs::read(&dump).unwrap()).unwrap();
+    assert_eq!(copied, 3 * 4096);
+    std::fs::write(out, elf).unwrap();
+}
+
+fn with_monitor(image: &Path, dir: &Path, name: &str) -> QemuLink {
+    QemuLink::spawn_with_monitor(image, Duration::from_secs(30), &dir.join(format!("{name}.sock"))).unwrap()
+}
+
+#[test]
+fn an_update_over_the_link_switches_slots_survives_a_power_cut_and_refuses_older_gains() {
+    use flocktune::hil::{push_update, UpdateError, UpdateOptions};
+    use flocktune_shared::update::UpdateRefusal;
+    let Some(image) = image() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    good_blob(d);
+    let key = keygen(d, "fleet");
+    let s1 = sign(d, "g", "fleet", 1, "s1");
+    let s2 = sign(d, "g", "fleet", 2, "s2");
+    let fleet_pub = d.join("fleet.pub");
+    let (run, r1) = flash(&image, d, "s1", &["--trust", fleet_pub.to_str().unwrap()]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let line = |n: u32| {
+        format!("flocktune-image: gains ok: 45 robots, 2-D, scenario qemu, certified, signed by key {key}, sequence {n}")
+    };
+
+    // Power cut in the middle of an update (2 of 4 chunks sent): the robot
+    // boots on its old gains.
+    let mut link = with_monitor(&r1, d, "a");
+    assert_eq!(link.boot_line, line(1));
+    let half = UpdateOptions { stop_after_chunks: Some(2), ..UpdateOptions::default() };
+    assert_eq!(push_update(&mut link, &s2, half).unwrap().slot, None);
+    let cut = d.join("cut.elf");
+    power_cut(link, &r1, &cut);
+    let mut link = with_monitor(&cut, d, "b");
+    assert_eq!(link.boot_line, line(1));
+    // Resumed: the robot lost what it held, so the update begins again and
+    // goes into slot B; the robot runs it at once, and boots on it.
+    let resume = UpdateOptions { resume: true, ..UpdateOptions::default() };
+    let pushed = push_update(&mut link, &s2, resume).unwrap();
+    assert_eq!((pushed.slot, pushed.sequence), (Some(1), Some(2)));
+    let x = link.exchange(&frame(4), Duration::from_secs(10), 0, None).unwrap();
+    assert_eq!(x.reply.status, ControlStatus::Ok);
+    let r2 = d.join("r2.elf");
+    power_cut(link, &cut, &r2);
+    let mut link = boot(&r2);
+    assert_eq!(link.boot_line, line(2));
+
+    // The robot itself refuses older gains, and forged ones (the host's
+    // checks bypassed), and keeps running its own.
+    let e = push_update(&mut link, &s1, UpdateOptions::default()).unwrap_err();
+    assert!(matches!(e, UpdateError::Refused(UpdateRefusal::Rollback { running: 2, offered: 1 })), "{e}");
+    let mut forged = sign(d, "g", "fleet", 3, "s3");
+    forged[60] ^= 0x04;
+    let e = push_update(&mut link, &forged, UpdateOptions::default()).unwrap_err();
+    assert!(matches!(e, UpdateError::Refused(UpdateRefusal::BadSignature)), "{e}");
+    let e = push_update(&mut link, &std::fs::read(d.join("g.blob")).unwrap(), UpdateOptions::default())
+        .unwrap_err();
+    assert!(matches!(e, UpdateError::Refused(UpdateRefusal::NotSigned)), "{e}");
+    let x = link.exchange(&frame(5), Duration::from_secs(10), 0, None).unwrap();
+    assert_eq!(x.reply.status, ControlStatus::Ok);
+    drop(link);
+
+    // Through the CLI: the host refuses older gains before sending, and
+    // installs newer ones into slot A, writing the image as the robot's flash is.
+    let path = |p: &Path| p.to_str().unwrap().to_owned();
+    let run = flocktune(&["update", "--image", &path(&r2), "--gains", &path(&d.join("s1.blob"))]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("sequence 1 is not above the robot's 2"));
+    let r3 = d.join("r3.elf");
+    let run =
+        flocktune(&["update", "--image", &path(&r2), "--gains", &path(&d.join("s3.blob")), "-o", &path(&r3)]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(String::from_utf8_lossy(&run.stdout).contains("installed into slot A (sequence 3)"));
+    assert_eq!(boot(&r3).boot_line.clone(), line(3));
+    // An image without keys takes no update; flashing erases slot B.
+    let run = flocktune(&["update", "--image", &path(&image), "--gains", &path(&d.join("s3.blob"))]);
+    assert!(!run.status.success() && String::from_utf8_lossy(&run.stderr).contains("trusts no keys"));
+    std::fs::write(d.join("s1-again.blob"), &s1).unwrap();
+    let (run, again) = flash(&r3, d, "s1-again", &[]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert_eq!(boot(&again).boot_line.clone(), line(1));
+}
+
 #[test]
 fn gains_flashed_with_allow_unverified_boot_reporting_so() {
     let Some(image) = image() else { return };
@@ -518,7 +611,7 @@ fn the_link_survives_each_fault() {
     // Garbage on the line: answered with BadFrame, and the robot keeps serving.
     link.send_raw(b"\x13\x37garbage\x00").unwrap();
     let r = link.next_reply(Duration::from_secs(10)).unwrap().unwrap();
-    assert_eq!(r.status, ControlStatus::BadFrame);
+    assert!(matches!(r, RobotFrame::Control(c) if c.status == ControlStatus::BadFrame), "{r:?}");
     // A dropped frame: no answer within the deadline, the retry gets through.
     let x = link.exchange(&frame(2), short, 2, Some(Fault::Drop)).unwrap();
     assert_eq!((x.reply.seq, x.attempts), (2, 2));

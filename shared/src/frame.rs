@@ -1,11 +1,36 @@
-//! Hardware-in-the-loop frames: what the host sends a robot each control
-//! step and what the robot answers (format: `docs/wire-format.md`).
+//! The frames on a robot's link (format: `docs/wire-format.md`): what the
+//! host sends a robot each control step and what the robot answers, and
+//! the gain updates that share the link ([`HostFrame`], [`RobotFrame`]).
 //!
 //! Vectors are three f32 whatever the dimension; in 2-D the third is 0.
 
 use heapless::Vec;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
+
+use crate::update::{UpdateReply, UpdateRequest};
+
+/// Host to robot: every message a robot takes on its link.
+// No allocator to box the sense frame in: a frame is decoded into one
+// value the size of the largest, whichever it is.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+pub enum HostFrame {
+    /// A control step's sensing, answered by a [`RobotFrame::Control`].
+    Sense(SenseFrame),
+    /// A step of a gain update, answered by a [`RobotFrame::Update`].
+    Update(UpdateRequest),
+}
+
+/// Robot to host: every message a robot sends on its link after its boot line.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+pub enum RobotFrame {
+    /// The answer to a sense frame, or to bytes that were no valid frame
+    /// (status `BadFrame`).
+    Control(ControlFrame),
+    /// The answer to an update step.
+    Update(UpdateReply),
+}
 
 /// Most neighbours a sense frame carries (the nearest, as the host keeps them).
 pub const FRAME_NEIGHBOURS: usize = 64;

@@ -16,7 +16,9 @@
 //!   its sensing noise, delay and loss ([`Disturbance`]);
 //! - [`certificate`]: what a Monte-Carlo verification of a gain set found;
 //! - [`conditions`]: how a verification's trials were simulated;
-//! - [`frame`]: the hardware-in-the-loop sense and control frames;
+//! - [`frame`]: the frames on a robot's link: hardware-in-the-loop sense
+//!   and control frames, and gain updates;
+//! - [`update`]: gain updates over the link, in chunks;
 //! - [`scenario`]: the description of an experiment (target path,
 //!   obstacles, spawn box, flock size).
 #![no_std]
@@ -30,6 +32,7 @@ pub mod params;
 pub mod record;
 pub mod robot;
 pub mod scenario;
+pub mod update;
 
 pub use certificate::{Certificate, CertificateError};
 pub use gains::{GainField, Gains, GainsError, ValidGains, TABLE_I};

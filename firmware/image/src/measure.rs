@@ -15,11 +15,15 @@
 //! run.
 
 use cortex_m_semihosting::{debug, hprintln};
-use flocktune_firmware::link::{self, FrameReader, MAX_CONTROL_WIRE, MAX_SENSE_WIRE, SENSE_SCRATCH};
+use flocktune_firmware::link::{
+    self, FrameReader, HOST_SCRATCH, MAX_HOST_WIRE, MAX_ROBOT_WIRE, ROBOT_SCRATCH,
+};
 use flocktune_firmware::safety::SafetyFilter;
+use flocktune_firmware::slots::{SlotId, Slots};
 use flocktune_firmware::trust::{self, PublicKey, TrustedKeys, MAX_SIGNED_LEN};
 use flocktune_firmware::wire::{agent_state, obstacle_shape};
 use flocktune_firmware::{ControlLaw, Controller, ObstacleShape, TargetTerm};
+use flocktune_shared::frame::{HostFrame, RobotFrame};
 use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::{FlockParams, GainRecord, Gains};
 
@@ -73,19 +77,30 @@ fn worst_frame() -> Option<Worst> {
     Some(Worst { law, limited: law.for_robot(robot), filter, frame })
 }
 
-/// The serving path on the worst-case frame as it arrives on the wire:
-/// byte-wise frame reader, decode, respond (the law, then the filter),
-/// encode the reply.
+/// The image's whole path on the worst-case frame: a signed blob for the
+/// worst case's robot (acceleration limit 100, the safety filter on)
+/// installed into slot A, the robot booted on it as the image boots
+/// (keys, both slots checked), then the frame as it arrives on the wire:
+/// byte-wise frame reader, decode, the robot's answer (the law, then the
+/// filter), the reply encoded.
 #[inline(never)]
-fn worst_case(law: ControlLaw, filter: SafetyFilter, wire: &[u8]) {
-    let mut responder: crate::ImageResponder = crate::ImageResponder::new(Some(law), Some(filter));
-    let mut reader: FrameReader<MAX_SENSE_WIRE> = FrameReader::new();
+fn worst_case(signed: &[u8], keys: &TrustedKeys, wire: &[u8]) {
+    // SAFETY: the measuring build's only instance.
+    let device = unsafe { crate::flash::SlotFlash::take() };
+    let Ok(mut slots) = Slots::new(device, crate::flash::SLOT_A, crate::flash::SLOT_B, 4096) else { return };
+    if slots.install(SlotId::A, signed, Some(keys)).is_err() {
+        hprintln!("worst case: could not install the signed blob");
+        return;
+    }
+    let Ok(mut robot) = crate::ImageRobot::boot(slots, Ok(Some(keys.clone()))) else { return };
+    let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
     for &b in wire {
         if let Some(Ok(received)) = reader.push(b) {
-            if let Ok(sense) = link::decode::<SenseFrame>(received) {
-                let reply = responder.respond(&sense);
-                let (mut s, mut w) = ([0u8; 64], [0u8; MAX_CONTROL_WIRE]);
-                let _ = link::encode(&reply, &mut s, &mut w);
+            if let Ok(frame) = link::decode::<HostFrame>(received) {
+                let RobotFrame::Control(reply) = robot.handle(&frame) else { return };
+                let HostFrame::Sense(sense) = frame else { return };
+                let (mut s, mut w) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
+                let _ = link::encode(&RobotFrame::Control(reply), &mut s, &mut w);
                 hprintln!(
                     "worst case: capacity {}/{}; {} neighbours, {} obstacles in the frame; status {:?}, {} neighbours and {} obstacles dropped",
                     crate::NEIGHBOURS,
@@ -204,25 +219,12 @@ fn time_control(worst: &Worst) {
     );
 }
 
-/// A signed 45-robot blob (signed here, with a key from a fixed seed: the
-/// signing code is in this measuring build only) and the key store
+/// A signed blob of `record` (signed here, with a key from a fixed seed:
+/// the signing code is in this measuring build only) and the key store
 /// trusting its key.
-fn signed_blob(out: &mut [u8; MAX_SIGNED_LEN]) -> Option<(usize, TrustedKeys)> {
-    let record = GainRecord {
-        dimension: 2,
-        agents: 45,
-        params: FlockParams::PAPER,
-        gains: Gains::paper(45)?,
-        scenario: heapless::String::try_from("paper-free").ok()?,
-        fitness: 0.17,
-        seed: 1,
-        robot: flocktune_shared::RobotModel::PAPER,
-        certificate: None,
-        safety: None,
-        conditions: None,
-    };
+fn signed_blob(record: &GainRecord, out: &mut [u8; MAX_SIGNED_LEN]) -> Option<(usize, TrustedKeys)> {
     let mut blob = [0u8; flocktune_firmware::blob::MAX_BLOB_LEN];
-    let len = flocktune_firmware::blob::encode(&record, &mut blob).ok()?;
+    let len = flocktune_firmware::blob::encode(record, &mut blob).ok()?;
     let pair = salty::Keypair::from(&[7u8; 32]);
     let public = PublicKey(pair.public.to_bytes());
     let len = trust::seal(&blob[..len], 1, public.id(), |m| pair.sign(m).to_bytes(), out).ok()?;
@@ -234,7 +236,7 @@ fn signed_blob(out: &mut [u8; MAX_SIGNED_LEN]) -> Option<(usize, TrustedKeys)> {
 #[inline(never)]
 fn measure_signature() {
     let mut signed = [0u8; MAX_SIGNED_LEN];
-    let Some((len, keys)) = signed_blob(&mut signed) else {
+    let Some((len, keys)) = paper_record().and_then(|r| signed_blob(&r, &mut signed)) else {
         hprintln!("signature check: could not make a signed blob");
         return;
     };
@@ -255,6 +257,37 @@ fn measure_signature() {
         stack,
         len
     );
+}
+
+/// The paper's 45-robot gains, unverified.
+fn paper_record() -> Option<GainRecord> {
+    Some(GainRecord {
+        dimension: 2,
+        agents: 45,
+        params: FlockParams::PAPER,
+        gains: Gains::paper(45)?,
+        scenario: heapless::String::try_from("paper-free").ok()?,
+        fitness: 0.17,
+        seed: 1,
+        robot: flocktune_shared::RobotModel::PAPER,
+        certificate: None,
+        safety: None,
+        conditions: None,
+    })
+}
+
+/// The worst case's gains as a blob: Table I's 115-robot row for a robot
+/// with an acceleration limit of 100, the safety filter on (margin 0.2,
+/// gamma 1), as in [`worst_frame`].
+fn worst_record() -> Option<GainRecord> {
+    Some(GainRecord {
+        dimension: 3,
+        agents: 115,
+        gains: Gains::paper(115)?,
+        robot: flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER },
+        safety: Some(flocktune_shared::SafetySettings { margin: 0.2, gamma: 1.0 }),
+        ..paper_record()?
+    })
 }
 
 /// Bytes of stack `f` uses below the caller's frame, found by painting
@@ -296,33 +329,20 @@ fn measure(above: usize) -> ! {
         debug::exit(debug::EXIT_FAILURE);
         loop {}
     };
-    let mut scratch = [0u8; SENSE_SCRATCH];
-    let mut wire = [0u8; MAX_SENSE_WIRE];
-    let Ok(n) = link::encode(&worst.frame, &mut scratch, &mut wire) else {
+    let mut scratch = [0u8; HOST_SCRATCH];
+    let mut wire = [0u8; MAX_HOST_WIRE];
+    let mut signed = [0u8; MAX_SIGNED_LEN];
+    let (Ok(n), Some((len, keys))) = (
+        link::encode(&HostFrame::Sense(worst.frame.clone()), &mut scratch, &mut wire),
+        worst_record().and_then(|r| signed_blob(&r, &mut signed)),
+    ) else {
         debug::exit(debug::EXIT_FAILURE);
         loop {}
     };
-    let sp = cortex_m::register::msp::read() as usize;
+    let used = stack_used(|| worst_case(&signed[..len], &keys, &wire[..n]));
     let bottom = core::ptr::addr_of_mut!(__sheap) as usize;
     let top = core::ptr::addr_of!(_stack_start) as usize;
-    let limit = sp - 256;
-    let mut p = bottom;
-    while p < limit {
-        // SAFETY: free RAM between the statics and the live stack.
-        unsafe { core::ptr::write_volatile(p as *mut u32, PAINT) };
-        p += 4;
-    }
-    worst_case(worst.limited, worst.filter, &wire[..n]);
-    let mut p = bottom;
-    // SAFETY: as above.
-    while p < limit && unsafe { core::ptr::read_volatile(p as *const u32) } == PAINT {
-        p += 4;
-    }
-    hprintln!(
-        "stack high-water: {} bytes (of {} between statics and stack top)",
-        above + (sp - p),
-        top - bottom
-    );
+    hprintln!("stack high-water: {} bytes (of {} between statics and stack top)", above + used, top - bottom);
     time_control(&worst);
     measure_signature();
     debug::exit(debug::EXIT_SUCCESS);

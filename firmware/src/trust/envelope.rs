@@ -6,7 +6,7 @@
 //! offset  size  field
 //! 0       4     magic "FTSB"
 //! 4       2     envelope format version, u16 little-endian (1)
-//! 6       2     blob length L, u16 little-endian, at most MAX_BLOB_LEN (257)
+//! 6       2     blob length L, u16 little-endian, at most MAX_BLOB_LEN (256)
 //! 8       4     sequence number, u32 little-endian
 //! 12      8     key id: the first 8 bytes of the signing public key
 //! 20      L     the gain blob, as `blob::encode` writes it (its CRC included)
@@ -30,7 +30,7 @@ pub const ENVELOPE_VERSION: u16 = 1;
 pub const SIGNED_HEADER_LEN: usize = 20;
 /// Bytes of an Ed25519 signature.
 pub const SIGNATURE_LEN: usize = 64;
-/// The largest signed blob (341 bytes): what a gain slot must hold.
+/// The largest signed blob (340 bytes): what a gain slot must hold.
 pub const MAX_SIGNED_LEN: usize = SIGNED_HEADER_LEN + MAX_BLOB_LEN + SIGNATURE_LEN;
 
 const _: () = assert!(MAX_BLOB_LEN <= u16::MAX as usize);

@@ -16,6 +16,7 @@ mod signing;
 mod simulate;
 mod spec;
 mod stability;
+mod update;
 mod verify;
 
 use anyhow::Result;
@@ -122,6 +123,23 @@ enum Command {
         #[arg(long, default_value_t = flocktune::image::FlashPolicy::MIN_TRIALS, allow_negative_numbers = true, value_parser = args::count::<u32>(1, i64::from(flocktune::limits::MAX_TRIALS)))]
         min_trials: u32,
     },
+    /// Send signed gains to a robot over its link (its firmware image under
+    /// QEMU): checked first, sent in chunks, checked again by the robot and
+    /// written into its other gain slot.
+    Update {
+        /// The robot's firmware image (with trusted keys: flash --trust).
+        #[arg(long)]
+        image: PathBuf,
+        /// The signed blob (from sign).
+        #[arg(long)]
+        gains: PathBuf,
+        /// Write the image as the robot's flash is after the update.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// The fewest verification trials a certificate may rest on.
+        #[arg(long, default_value_t = flocktune::image::FlashPolicy::MIN_TRIALS, allow_negative_numbers = true, value_parser = args::count::<u32>(1, i64::from(flocktune::limits::MAX_TRIALS)))]
+        min_trials: u32,
+    },
     /// Run a scenario with some robots controlled by firmware images under QEMU.
     Hil(hil::HilArgs),
     /// Verify a gain set over random trials (Monte Carlo); certify a blob with the result.
@@ -181,6 +199,10 @@ fn run(cli: Cli) -> Result<()> {
             flash::flash(&image, &gains, &trust, &output, &robot, policy)
         }
         Command::Hil(args) => hil::hil(args),
+        Command::Update { image, gains, output, min_trials } => {
+            let policy = flocktune::image::FlashPolicy { allow_unverified: false, min_trials };
+            update::update(&image, &gains, output.as_deref(), policy)
+        }
         Command::Verify(args) => verify::verify_command(args),
         Command::Stability(args) => stability::stability_table(args),
         Command::Compare(args) => compare::compare(args),

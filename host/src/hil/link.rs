@@ -5,13 +5,15 @@
 //! the same sequence number. A reply that does not come within the
 //! deadline, or a `BadFrame` answer (the robot received corrupted bytes), is
 //! retried up to `retries` times; after that the exchange fails. A link
-//! whose QEMU process has exited fails at once.
+//! whose QEMU process has exited fails at once. Gain-update steps share the
+//! link ([`QemuLink::update_step`]). A link spawned with a monitor socket
+//! ([`QemuLink::spawn_with_monitor`]) can stop the machine and save its
+//! memory, as a power cut leaves a robot's flash ([`QemuLink::power_cut`]).
 
 use flocktune_firmware::boot::BootLine;
-use flocktune_firmware::link::{
-    self, FrameReader, LinkError, MAX_CONTROL_WIRE, MAX_SENSE_WIRE, SENSE_SCRATCH,
-};
-use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame};
+use flocktune_firmware::link::{self, FrameReader, LinkError, HOST_SCRATCH, MAX_HOST_WIRE, MAX_ROBOT_WIRE};
+use flocktune_shared::frame::{ControlFrame, ControlStatus, HostFrame, RobotFrame, SenseFrame};
+use flocktune_shared::update::{UpdateReply, UpdateRequest};
 use std::fmt;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;
@@ -58,6 +60,8 @@ pub enum HilError {
     },
     /// The frame could not be encoded.
     Encode(LinkError),
+    /// The QEMU monitor could not be reached or did not do what was asked.
+    Monitor(String),
 }
 
 impl fmt::Display for HilError {
@@ -71,7 +75,8 @@ impl fmt::Display for HilError {
             }
             Self::Died => f.write_str("the QEMU process exited"),
             Self::Timeout { attempts } => write!(f, "no valid reply after {attempts} attempts"),
-            Self::Encode(e) => write!(f, "cannot encode the sense frame: {e}"),
+            Self::Encode(e) => write!(f, "cannot encode the frame: {e}"),
+            Self::Monitor(e) => write!(f, "QEMU monitor: {e}"),
         }
     }
 }
@@ -91,11 +96,12 @@ pub enum Fault {
 pub struct QemuLink {
     child: Child,
     stdin: ChildStdin,
-    replies: Receiver<Result<ControlFrame, LinkError>>,
+    replies: Receiver<Result<RobotFrame, LinkError>>,
     /// The image's boot line.
     pub boot_line: String,
     scratch: Vec<u8>,
     wire: Vec<u8>,
+    monitor: Option<std::path::PathBuf>,
 }
 
 /// A sense frame on its way to a robot, its answer not read yet.
@@ -123,8 +129,23 @@ pub struct Exchange {
 impl QemuLink {
     /// Boots `image` under QEMU (mps2-an386) and waits for its boot line.
     pub fn spawn(image: &Path, boot_timeout: Duration) -> Result<Self, HilError> {
+        Self::spawn_inner(image, boot_timeout, None)
+    }
+
+    /// [`QemuLink::spawn`] with QEMU's monitor on the unix socket `socket`
+    /// (created; it must not exist), for [`QemuLink::power_cut`].
+    pub fn spawn_with_monitor(image: &Path, boot_timeout: Duration, socket: &Path) -> Result<Self, HilError> {
+        Self::spawn_inner(image, boot_timeout, Some(socket))
+    }
+
+    fn spawn_inner(image: &Path, boot_timeout: Duration, monitor: Option<&Path>) -> Result<Self, HilError> {
+        let mut args: Vec<String> = QEMU_MACHINE.iter().map(|a| (*a).to_owned()).collect();
+        // QEMU_MACHINE's "-monitor none" becomes the socket.
+        if let (Some(socket), Some(i)) = (monitor, args.iter().position(|a| a == "-monitor")) {
+            args[i + 1] = format!("unix:{},server=on,wait=off", socket.display());
+        }
         let mut child = Command::new("qemu-system-arm")
-            .args(QEMU_MACHINE)
+            .args(&args)
             .args(["-serial", "stdio", "-kernel"])
             .arg(image)
             .stdin(Stdio::piped())
@@ -147,11 +168,11 @@ impl QemuLink {
                 return;
             }
             let _ = boot_tx.send(line.trim_end().to_owned());
-            let mut frames: FrameReader<{ 2 * MAX_CONTROL_WIRE }> = FrameReader::new();
+            let mut frames: FrameReader<{ 2 * MAX_ROBOT_WIRE }> = FrameReader::new();
             for byte in reader.bytes() {
                 let Ok(byte) = byte else { return };
                 if let Some(frame) = frames.push(byte) {
-                    let msg = frame.and_then(link::decode::<ControlFrame>);
+                    let msg = frame.and_then(link::decode::<RobotFrame>);
                     if tx.send(msg).is_err() {
                         return;
                     }
@@ -163,8 +184,9 @@ impl QemuLink {
             stdin,
             replies,
             boot_line: String::new(),
-            scratch: vec![0; SENSE_SCRATCH],
-            wire: vec![0; MAX_SENSE_WIRE],
+            scratch: vec![0; HOST_SCRATCH],
+            wire: vec![0; MAX_HOST_WIRE],
+            monitor: monitor.map(Path::to_owned),
         };
         match boot_rx.recv_timeout(boot_timeout) {
             Ok(line) => link.boot_line = line,
@@ -192,7 +214,7 @@ impl QemuLink {
     }
 
     /// Waits up to `deadline` for the next reply of any kind.
-    pub fn next_reply(&mut self, deadline: Duration) -> Result<Result<ControlFrame, LinkError>, HilError> {
+    pub fn next_reply(&mut self, deadline: Duration) -> Result<Result<RobotFrame, LinkError>, HilError> {
         match self.replies.recv_timeout(deadline) {
             Ok(r) => Ok(r),
             Err(RecvTimeoutError::Timeout) => Err(HilError::Timeout { attempts: 1 }),
@@ -216,7 +238,8 @@ impl QemuLink {
     /// answer, so that frames to several robots can be in flight at once;
     /// [`QemuLink::finish`] reads the answer.
     pub fn send_frame(&mut self, frame: &SenseFrame, fault: Option<Fault>) -> Result<Pending, HilError> {
-        let len = link::encode(frame, &mut self.scratch, &mut self.wire).map_err(HilError::Encode)?;
+        let len = link::encode(&HostFrame::Sense(frame.clone()), &mut self.scratch, &mut self.wire)
+            .map_err(HilError::Encode)?;
         let mut bytes = self.wire[..len].to_vec();
         match fault {
             Some(Fault::Drop) => bytes.clear(),
@@ -248,26 +271,114 @@ impl QemuLink {
                 let frame = self.wire[..pending.len].to_vec();
                 self.send_raw(&frame)?;
             }
-            let until = sent + deadline;
-            loop {
-                let left = until.saturating_duration_since(Instant::now());
-                match self.replies.recv_timeout(left) {
-                    Ok(Ok(reply)) if reply.seq == pending.seq && reply.status != ControlStatus::BadFrame => {
-                        return Ok(Exchange { reply, attempts: attempt, round_trip: sent.elapsed() });
-                    }
-                    // A BadFrame answer: our bytes arrived damaged; send again.
-                    Ok(Ok(reply)) if reply.status == ControlStatus::BadFrame => break,
-                    // A stale or damaged reply: keep waiting for ours.
-                    Ok(_) => continue,
-                    Err(RecvTimeoutError::Timeout) => break,
-                    Err(RecvTimeoutError::Disconnected) => return Err(HilError::Died),
+            let answer = self.await_answer(sent + deadline, |frame| match frame {
+                RobotFrame::Control(reply)
+                    if reply.seq == pending.seq && reply.status != ControlStatus::BadFrame =>
+                {
+                    Some(reply)
                 }
-            }
-            if self.child.try_wait().ok().flatten().is_some() {
-                return Err(HilError::Died);
+                _ => None,
+            })?;
+            if let Some(reply) = answer {
+                return Ok(Exchange { reply, attempts: attempt, round_trip: sent.elapsed() });
             }
         }
         Err(HilError::Timeout { attempts: retries + 1 })
+    }
+
+    /// Waits until `until` for the frame `pick` takes: `Some` with it,
+    /// `None` after a timeout or a `BadFrame` answer (our bytes arrived
+    /// damaged: the caller sends again). Other frames (stale, damaged) are
+    /// passed over.
+    fn await_answer<T>(
+        &mut self,
+        until: Instant,
+        mut pick: impl FnMut(RobotFrame) -> Option<T>,
+    ) -> Result<Option<T>, HilError> {
+        loop {
+            let left = until.saturating_duration_since(Instant::now());
+            match self.replies.recv_timeout(left) {
+                Ok(Ok(RobotFrame::Control(c))) if c.status == ControlStatus::BadFrame => break,
+                Ok(Ok(frame)) => {
+                    if let Some(answer) = pick(frame) {
+                        return Ok(Some(answer));
+                    }
+                }
+                Ok(Err(_)) => continue,
+                Err(RecvTimeoutError::Timeout) => break,
+                Err(RecvTimeoutError::Disconnected) => return Err(HilError::Died),
+            }
+        }
+        if self.child.try_wait().ok().flatten().is_some() {
+            return Err(HilError::Died);
+        }
+        Ok(None)
+    }
+
+    /// Sends one update step and waits up to `deadline` for its answer,
+    /// sending it again (intact) up to `retries` times after a timeout or a
+    /// `BadFrame` answer. Every step may be repeated: the robot answers a
+    /// repeated chunk with its progress again.
+    pub fn update_step(
+        &mut self,
+        request: &UpdateRequest,
+        deadline: Duration,
+        retries: u32,
+    ) -> Result<UpdateReply, HilError> {
+        let len = link::encode(&HostFrame::Update(request.clone()), &mut self.scratch, &mut self.wire)
+            .map_err(HilError::Encode)?;
+        let bytes = self.wire[..len].to_vec();
+        for _ in 0..=retries {
+            self.send_raw(&bytes)?;
+            let answer = self.await_answer(Instant::now() + deadline, |frame| match frame {
+                RobotFrame::Update(reply) => Some(reply),
+                RobotFrame::Control(_) => None,
+            })?;
+            if let Some(reply) = answer {
+                return Ok(reply);
+            }
+        }
+        Err(HilError::Timeout { attempts: retries + 1 })
+    }
+
+    /// Stops the machine where it is, saves `len` bytes of its memory from
+    /// `address` to `file` (what a power cut leaves in a robot's flash), and
+    /// ends the QEMU process. Needs a link spawned with a monitor.
+    pub fn power_cut(mut self, address: u64, len: usize, file: &Path) -> Result<(), HilError> {
+        use std::os::unix::net::UnixStream;
+        let socket = self.monitor.clone().ok_or_else(|| HilError::Monitor("no monitor socket".into()))?;
+        let failed = |e: std::io::Error| HilError::Monitor(e.to_string());
+        let mut stream = UnixStream::connect(&socket).map_err(failed)?;
+        stream.set_read_timeout(Some(Duration::from_secs(30))).map_err(failed)?;
+        let prompt = |stream: &mut UnixStream| -> Result<String, HilError> {
+            let mut got = Vec::new();
+            let mut byte = [0u8; 1];
+            while !got.ends_with(b"(qemu) ") {
+                match stream.read(&mut byte) {
+                    Ok(1) => got.push(byte[0]),
+                    Ok(_) => return Err(HilError::Monitor("closed".into())),
+                    Err(e) => return Err(failed(e)),
+                }
+            }
+            Ok(String::from_utf8_lossy(&got).into_owned())
+        };
+        prompt(&mut stream)?;
+        let path = file.to_str().ok_or_else(|| HilError::Monitor("the file's path is not UTF-8".into()))?;
+        if path.contains('"') {
+            return Err(HilError::Monitor("the file's path holds a quote".into()));
+        }
+        for command in ["stop".to_owned(), format!("pmemsave {address:#x} {len} \"{path}\"")] {
+            stream.write_all(command.as_bytes()).and_then(|()| stream.write_all(b"\n")).map_err(failed)?;
+            let said = prompt(&mut stream)?;
+            if said.to_lowercase().contains("error") || said.contains("could not") {
+                return Err(HilError::Monitor(format!("{command}: {said}")));
+            }
+        }
+        self.kill();
+        match std::fs::metadata(file) {
+            Ok(m) if m.len() == len as u64 => Ok(()),
+            _ => Err(HilError::Monitor(format!("pmemsave did not write {len} bytes to {path}"))),
+        }
     }
 
     /// Ends the QEMU process.

@@ -4,12 +4,15 @@
 //!
 //! - [`link`]: one robot's QEMU process and the frame exchange over its UART;
 //! - [`remote`]: robots 0..K of a flock on their links, with counters;
-//! - [`report`]: the lockstep comparison with the native run and the HIL report.
+//! - [`report`]: the lockstep comparison with the native run and the HIL report;
+//! - [`update`]: gain updates over a robot's link, in chunks, checked first.
 
 pub mod link;
 pub mod remote;
 pub mod report;
+pub mod update;
 
 pub use link::{Exchange, Fault, HilError, QemuLink, QEMU_MACHINE};
 pub use remote::{Failure, HilRemote, HilStats};
 pub use report::{compare_with_native, Comparison, HilReport};
+pub use update::{check_update, push_update, Pushed, UpdateError, UpdateOptions};

@@ -31,6 +31,8 @@ use std::path::{Path, PathBuf};
 pub const SLOT_SECTION: &str = ".gain_slot";
 /// Name of the image's trusted-key section.
 pub const KEYS_SECTION: &str = ".trusted_keys";
+/// Name of the image's second gain slot (B), which updates write.
+pub const SLOT_B_SECTION: &str = ".gain_slot_b";
 
 /// Where the slot is: its address and its bytes' offset and length in the file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -444,13 +446,17 @@ pub fn open_for_image(elf: &[u8], blob: &[u8]) -> Result<trust::Opened, ImageErr
     })
 }
 
-/// The image `elf` with `blob` in its slot, erased after it, if the image
-/// would run it ([`open_for_image`]).
+/// The image `elf` with `blob` in its slot (A), erased after it, and slot
+/// B erased (so that no blob an update left there outranks it), if the
+/// image would run it ([`open_for_image`]).
 ///
 /// The blob is not held to a [`FlashPolicy`]: `flocktune hil` flashes its
 /// run's own, unverified gains this way.
 pub fn with_blob(mut elf: Vec<u8>, blob: &[u8]) -> Result<(Vec<u8>, Slot), ImageError> {
     open_for_image(&elf, blob)?;
+    if let Some(b) = find_section(&elf, SLOT_B_SECTION)? {
+        elf[b.offset..b.offset + b.len].fill(0xFF);
+    }
     let slot = find_slot(&elf)?;
     if blob.len() > slot.len {
         return Err(ImageError::BlobTooLarge { blob: blob.len(), slot: slot.len });
@@ -459,6 +465,47 @@ pub fn with_blob(mut elf: Vec<u8>, blob: &[u8]) -> Result<(Vec<u8>, Slot), Image
     sector.fill(0xFF);
     sector[..blob.len()].copy_from_slice(blob);
     Ok((elf, slot))
+}
+
+/// The address and length of the memory that holds the image's gain
+/// slots and key sector (from the lowest of their sections to the end of
+/// the highest): what to save from a robot to see its flash.
+pub fn slots_range(elf: &[u8]) -> Result<(u64, usize), ImageError> {
+    let sections: Vec<Slot> = [SLOT_B_SECTION, KEYS_SECTION, SLOT_SECTION]
+        .into_iter()
+        .map(|name| find_section(elf, name))
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .flatten()
+        .collect();
+    let start = sections.iter().map(|s| s.address).min().ok_or(ImageError::NoSlot)?;
+    let end = sections.iter().map(|s| s.address + s.len as u64).max().ok_or(ImageError::NoSlot)?;
+    Ok((start, (end - start) as usize))
+}
+
+/// The image `elf` with `memory` (bytes of the robot's memory from
+/// `address`, as a power cut leaves them) copied into its gain slots and
+/// key sector where they overlap: the image as the robot's flash now is.
+/// Returns the bytes copied.
+pub fn with_flash_memory(
+    mut elf: Vec<u8>,
+    address: u64,
+    memory: &[u8],
+) -> Result<(Vec<u8>, usize), ImageError> {
+    let mut copied = 0;
+    for name in [SLOT_B_SECTION, KEYS_SECTION, SLOT_SECTION] {
+        let Some(section) = find_section(&elf, name)? else { continue };
+        let (start, end) = (section.address, section.address + section.len as u64);
+        let (from, to) = (start.max(address), end.min(address + memory.len() as u64));
+        if from >= to {
+            continue;
+        }
+        let n = (to - from) as usize;
+        let (in_file, in_memory) = (section.offset + (from - start) as usize, (from - address) as usize);
+        elf[in_file..in_file + n].copy_from_slice(&memory[in_memory..in_memory + n]);
+        copied += n;
+    }
+    Ok((elf, copied))
 }
 
 /// Writes `image` with the blob file `gains` in its slot as `output`

@@ -1,0 +1,157 @@
+//! What the trust, slot and update tests share: gain records, and a NOR
+//! flash simulator that loses power.
+#![allow(dead_code)]
+
+use embedded_storage::nor_flash::{ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash};
+use flocktune_firmware::blob::{encode, MAX_BLOB_LEN};
+use flocktune_shared::robot::Disturbance;
+use flocktune_shared::{Certificate, FlockParams, GainRecord, Gains, RobotModel};
+
+/// The paper's 45-robot gains for its robot, unverified; `seed` tells
+/// versions apart.
+pub fn record(seed: u64) -> GainRecord {
+    GainRecord {
+        dimension: 2,
+        agents: 45,
+        params: FlockParams::PAPER,
+        gains: Gains::paper(45).unwrap(),
+        scenario: heapless::String::try_from("paper-free").unwrap(),
+        fitness: 0.25,
+        seed,
+        robot: RobotModel::PAPER,
+        certificate: None,
+        safety: None,
+        conditions: None,
+    }
+}
+
+/// [`record`] with a certificate of 100 clean trials.
+pub fn certified(seed: u64) -> GainRecord {
+    GainRecord {
+        certificate: Some(Certificate {
+            scenario: heapless::String::try_from("paper-free").unwrap(),
+            steps: 400,
+            disturbance: Disturbance::NONE,
+            trials: 100,
+            seed: 1,
+            trials_with_contacts: 0,
+            trials_with_obstacle_entries: 0,
+            worst_separation: 1.5,
+            worst_clearance: None,
+        }),
+        ..record(seed)
+    }
+}
+
+/// `record` as a gain blob.
+pub fn encoded(record: &GainRecord) -> Vec<u8> {
+    let mut out = [0u8; MAX_BLOB_LEN];
+    let n = encode(record, &mut out).unwrap();
+    out[..n].to_vec()
+}
+
+pub const SECTOR: usize = 4096;
+
+/// How an operation cut short leaves the flash.
+#[derive(Clone, Copy, Debug)]
+pub enum Tear {
+    /// Nothing of the interrupted operation happened.
+    None,
+    /// Half of it happened (bytes, in order), the byte after half-programmed.
+    Half,
+    /// All but its last byte happened.
+    AllButLast,
+}
+
+/// A NOR flash of two 4 KiB sectors that programs by clearing bits and
+/// erases to 0xFF, and loses power after `budget` operations: the
+/// operation it loses power in is torn as `tear` says, and every later one
+/// fails.
+pub struct SimFlash {
+    pub mem: Vec<u8>,
+    pub budget: Option<usize>,
+    pub tear: Tear,
+    pub operations: usize,
+}
+
+#[derive(Debug)]
+pub struct PowerLost;
+
+impl NorFlashError for PowerLost {
+    fn kind(&self) -> NorFlashErrorKind {
+        NorFlashErrorKind::Other
+    }
+}
+
+impl SimFlash {
+    pub fn new() -> Self {
+        Self { mem: vec![0xFF; 2 * SECTOR], budget: None, tear: Tear::None, operations: 0 }
+    }
+
+    /// Counts an operation; `Some(n)`: power is lost after n of its `len` bytes.
+    fn step(&mut self, len: usize) -> Result<Option<usize>, PowerLost> {
+        self.operations += 1;
+        match self.budget {
+            Some(0) => Err(PowerLost),
+            Some(1) => {
+                self.budget = Some(0);
+                Ok(Some(match self.tear {
+                    Tear::None => 0,
+                    Tear::Half => len / 2,
+                    Tear::AllButLast => len.saturating_sub(1),
+                }))
+            }
+            Some(n) => {
+                self.budget = Some(n - 1);
+                Ok(None)
+            }
+            None => Ok(None),
+        }
+    }
+}
+
+impl ErrorType for SimFlash {
+    type Error = PowerLost;
+}
+
+impl ReadNorFlash for SimFlash {
+    const READ_SIZE: usize = 1;
+    fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), PowerLost> {
+        let o = offset as usize;
+        bytes.copy_from_slice(&self.mem[o..o + bytes.len()]);
+        Ok(())
+    }
+    fn capacity(&self) -> usize {
+        self.mem.len()
+    }
+}
+
+impl NorFlash for SimFlash {
+    const WRITE_SIZE: usize = 4;
+    const ERASE_SIZE: usize = SECTOR;
+    fn erase(&mut self, from: u32, to: u32) -> Result<(), PowerLost> {
+        let (from, to) = (from as usize, to as usize);
+        assert!(from % SECTOR == 0 && to % SECTOR == 0 && to <= self.mem.len());
+        let cut = self.step(to - from)?;
+        let done = cut.unwrap_or(to - from);
+        self.mem[from..from + done].fill(0xFF);
+        cut.map_or(Ok(()), |_| Err(PowerLost))
+    }
+    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), PowerLost> {
+        let o = offset as usize;
+        assert!(o % 4 == 0 && bytes.len() % 4 == 0);
+        let cut = self.step(bytes.len())?;
+        let done = cut.unwrap_or(bytes.len());
+        for (m, b) in self.mem[o..o + done].iter_mut().zip(bytes) {
+            *m &= b;
+        }
+        if let Some(n) = cut {
+            if n < bytes.len() {
+                // The byte being programmed when power went: its low half only.
+                self.mem[o + n] &= bytes[n] | 0xF0;
+            }
+            return Err(PowerLost);
+        }
+        Ok(())
+    }
+}

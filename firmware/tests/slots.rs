@@ -1,0 +1,170 @@
+//! The A/B gain slots on a simulated NOR flash that loses power at every
+//! program and erase step of an update: after each cut the robot boots on
+//! a valid gain set, the old or the new one, never none.
+
+use embedded_storage::nor_flash::{ErrorType, NorFlash, NorFlashErrorKind, ReadNorFlash};
+use flocktune_firmware::slots::{SlotId, Slots, SlotsError};
+use flocktune_firmware::trust::{seal, PublicKey, Signer, TrustError, TrustedKeys, MAX_SIGNED_LEN};
+
+mod common;
+use common::{PowerLost, SimFlash, Tear, SECTOR};
+
+fn key() -> salty::Keypair {
+    salty::Keypair::from(&[9u8; 32])
+}
+
+fn keys() -> TrustedKeys {
+    TrustedKeys::new(&[PublicKey(key().public.to_bytes())]).unwrap()
+}
+
+/// A signed blob of `record(seed)` with `sequence`.
+fn signed(seed: u64, sequence: u32) -> Vec<u8> {
+    let blob = common::encoded(&common::record(seed));
+    let pair = key();
+    let id = PublicKey(pair.public.to_bytes()).id();
+    let mut out = [0u8; MAX_SIGNED_LEN];
+    let len = seal(&blob, sequence, id, |m| pair.sign(m).to_bytes(), &mut out).unwrap();
+    out[..len].to_vec()
+}
+
+fn slots(flash: SimFlash) -> Slots<SimFlash> {
+    Slots::new(flash, 0, SECTOR as u32, SECTOR as u32).unwrap()
+}
+
+/// The seed and sequence of the blob boot picks, and its slot.
+fn booted(flash: SimFlash) -> (SlotId, u64, u32) {
+    let mut s = slots(SimFlash { budget: None, ..flash });
+    let boot = s.boot(Some(&keys())).unwrap();
+    let (slot, opened) = boot.active.expect("a valid gain set");
+    (slot, opened.blob.record().seed, opened.signer.sequence().unwrap())
+}
+
+/// A flash with `old` installed in slot A (and B erased).
+fn with_old(old: &[u8]) -> SimFlash {
+    let mut s = slots(SimFlash::new());
+    s.install(SlotId::A, old, Some(&keys())).unwrap();
+    s.into_flash()
+}
+
+#[test]
+fn an_update_goes_to_the_other_slot_and_boot_takes_the_newest() {
+    let old = signed(1, 1);
+    let mut s = slots(with_old(&old));
+    let boot = s.boot(Some(&keys())).unwrap();
+    let (active, opened) = boot.active.unwrap();
+    assert_eq!((active, opened.signer.sequence()), (SlotId::A, Some(1)));
+    assert!(matches!(boot.refused, [None, Some(TrustError::Blob(_))]));
+    let new = signed(2, 2);
+    let installed = s.install(active.other(), &new, Some(&keys())).unwrap();
+    assert!(matches!(installed.signer, Signer::Verified { sequence: 2, .. }));
+    assert_eq!(booted(s.into_flash()), (SlotId::B, 2, 2));
+    // Another update goes back to A; B, now running, is untouched.
+    let mut s = slots(with_old(&old));
+    s.install(SlotId::B, &new, Some(&keys())).unwrap();
+    s.install(SlotId::A, &signed(3, 3), Some(&keys())).unwrap();
+    let flash = s.into_flash();
+    assert_eq!(flash.mem[SECTOR..SECTOR + new.len()], new[..]);
+    assert_eq!(booted(flash), (SlotId::A, 3, 3));
+}
+
+#[test]
+fn a_power_cut_at_any_step_of_an_update_boots_the_old_or_the_new_gains() {
+    let old = signed(1, 1);
+    let new = signed(2, 2);
+    // The steps of one update: one erase, then one write per 64 bytes.
+    let probe = slots(with_old(&old));
+    let before = probe.into_flash().operations;
+    let mut probe = slots(with_old(&old));
+    probe.install(SlotId::B, &new, Some(&keys())).unwrap();
+    let steps = probe.into_flash().operations - before;
+    assert_eq!(steps, 1 + new.len().div_ceil(64));
+    let mut outcomes = [0usize; 2];
+    for cut_after in 1..=steps {
+        for tear in [Tear::None, Tear::Half, Tear::AllButLast] {
+            let mut flash = with_old(&old);
+            flash.budget = Some(cut_after);
+            flash.tear = tear;
+            let mut s = slots(flash);
+            let result = s.install(SlotId::B, &new, Some(&keys()));
+            assert!(matches!(result, Err(SlotsError::Flash(NorFlashErrorKind::Other))), "{result:?}");
+            let (slot, seed, sequence) = booted(s.into_flash());
+            // Cut before the last byte was written: the old gains, untouched.
+            assert_eq!((slot, seed, sequence), (SlotId::A, 1, 1), "cut in step {cut_after} ({tear:?})");
+            outcomes[0] += 1;
+        }
+    }
+    // With power to spare, the new gains.
+    let mut flash = with_old(&old);
+    flash.budget = Some(steps + 1);
+    let mut s = slots(flash);
+    s.install(SlotId::B, &new, Some(&keys())).unwrap();
+    assert_eq!(booted(s.into_flash()), (SlotId::B, 2, 2));
+    outcomes[1] += 1;
+    assert_eq!(outcomes, [3 * steps, 1]);
+}
+
+#[test]
+fn a_cut_while_replacing_the_older_slot_keeps_the_newer_one() {
+    // A holds sequence 1, B sequence 2 (running); the next update erases A.
+    let mut s = slots(with_old(&signed(1, 1)));
+    s.install(SlotId::B, &signed(2, 2), Some(&keys())).unwrap();
+    let two = s.into_flash();
+    let new = signed(3, 3);
+    for cut_after in 1..=(1 + new.len().div_ceil(64)) {
+        let mut flash =
+            SimFlash { mem: two.mem.clone(), budget: Some(cut_after), tear: Tear::Half, operations: 0 };
+        flash.budget = Some(cut_after);
+        let mut s = slots(flash);
+        assert!(s.install(SlotId::A, &new, Some(&keys())).is_err());
+        assert_eq!(booted(s.into_flash()), (SlotId::B, 2, 2), "cut in step {cut_after}");
+    }
+}
+
+#[test]
+fn a_slot_that_reads_back_wrong_is_not_reported_installed() {
+    // A flash that cannot set bits: programming over a non-erased byte
+    // leaves the AND of both, which the read-back catches.
+    let flash = with_old(&signed(1, 1));
+    struct NoErase(SimFlash);
+    impl ErrorType for NoErase {
+        type Error = PowerLost;
+    }
+    impl ReadNorFlash for NoErase {
+        const READ_SIZE: usize = 1;
+        fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), PowerLost> {
+            self.0.read(offset, bytes)
+        }
+        fn capacity(&self) -> usize {
+            self.0.capacity()
+        }
+    }
+    impl NorFlash for NoErase {
+        const WRITE_SIZE: usize = 4;
+        const ERASE_SIZE: usize = SECTOR;
+        fn erase(&mut self, _: u32, _: u32) -> Result<(), PowerLost> {
+            Ok(()) // claims success, erases nothing
+        }
+        fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), PowerLost> {
+            self.0.write(offset, bytes)
+        }
+    }
+    let mut broken = Slots::new(NoErase(flash), 0, SECTOR as u32, SECTOR as u32).unwrap();
+    assert_eq!(
+        broken.install(SlotId::A, &signed(2, 2), Some(&keys())).unwrap_err(),
+        SlotsError::ReadBack(SlotId::A)
+    );
+    // Nothing valid anywhere: boot runs nothing.
+    assert!(slots(SimFlash::new()).boot(Some(&keys())).unwrap().active.is_none());
+}
+
+#[test]
+fn layouts_that_are_not_two_whole_separate_sectors_are_refused() {
+    let new = |a, b, len| Slots::new(SimFlash::new(), a, b, len).err();
+    assert_eq!(new(0, 4096, 4096), None);
+    assert_eq!(new(0, 0, 4096), Some(SlotsError::Layout));
+    assert_eq!(new(0, 2048, 4096), Some(SlotsError::Layout));
+    assert_eq!(new(0, 4096, 8192), Some(SlotsError::Layout));
+    assert_eq!(new(4096, 8192, 4096), Some(SlotsError::Layout));
+    let mut s = slots(SimFlash::new());
+    assert_eq!(s.install(SlotId::A, &[0; MAX_SIGNED_LEN + 1], None).unwrap_err(), SlotsError::TooLong(341));
+}

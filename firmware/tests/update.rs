@@ -1,0 +1,287 @@
+//! Gain updates over the link, the robot's side, on a simulated NOR flash:
+//! an update goes into the other slot and runs at once; every forged,
+//! replayed, truncated, reordered, duplicated, oversized or unfitting
+//! update is refused with its reason and leaves the running gains and the
+//! flash as they were; a power cut at every step of an install boots the
+//! old gains or the new, never none.
+
+mod common;
+
+use common::{SimFlash, SECTOR};
+use flocktune_firmware::hil::Responder;
+use flocktune_firmware::service::Robot;
+use flocktune_firmware::slots::{SlotId, Slots};
+use flocktune_firmware::trust::{seal, PublicKey, TrustedKeys, MAX_SIGNED_LEN};
+use flocktune_shared::frame::{HostFrame, RobotFrame, SenseFrame, StateFrame};
+use flocktune_shared::update::{Mismatch, UpdateRefusal, UpdateReply, UpdateRequest, UPDATE_CHUNK};
+use flocktune_shared::{GainRecord, Gains};
+
+type TestRobot = Robot<SimFlash, 8, 2>;
+
+fn pair(seed: u8) -> salty::Keypair {
+    salty::Keypair::from(&[seed; 32])
+}
+
+fn public(seed: u8) -> PublicKey {
+    PublicKey(pair(seed).public.to_bytes())
+}
+
+fn keys() -> TrustedKeys {
+    TrustedKeys::new(&[public(1)]).unwrap()
+}
+
+use common::{certified, encoded as blob};
+
+/// `record` signed by key `key` with `sequence`.
+fn signed(key: u8, record: &GainRecord, sequence: u32) -> Vec<u8> {
+    let p = pair(key);
+    let mut out = [0u8; MAX_SIGNED_LEN];
+    let n = seal(&blob(record), sequence, public(key).id(), |m| p.sign(m).to_bytes(), &mut out).unwrap();
+    out[..n].to_vec()
+}
+
+fn slots(flash: SimFlash) -> Slots<SimFlash> {
+    Slots::new(flash, 0, SECTOR as u32, SECTOR as u32).unwrap()
+}
+
+/// A robot with keys, booted on `certified(1)` signed with sequence 1 in slot A.
+fn robot() -> TestRobot {
+    let mut s = slots(SimFlash::new());
+    s.install(SlotId::A, &signed(1, &certified(1), 1), Some(&keys())).unwrap();
+    TestRobot::boot(s, Ok(Some(keys()))).unwrap()
+}
+
+fn step(robot: &mut TestRobot, request: UpdateRequest) -> UpdateReply {
+    match robot.handle(&HostFrame::Update(request)) {
+        RobotFrame::Update(reply) => reply,
+        other => panic!("{other:?}"),
+    }
+}
+
+fn chunk(bytes: &[u8], offset: usize, len: usize) -> UpdateRequest {
+    let end = (offset + len).min(bytes.len());
+    UpdateRequest::Chunk {
+        offset: offset as u16,
+        data: heapless::Vec::from_slice(&bytes[offset..end]).unwrap(),
+    }
+}
+
+/// Begin, every chunk in order (each answered with the progress), commit.
+fn send(robot: &mut TestRobot, bytes: &[u8]) -> UpdateReply {
+    let len = bytes.len() as u16;
+    assert_eq!(step(robot, UpdateRequest::Begin { len }), UpdateReply::Progress { received: 0, len });
+    for offset in (0..bytes.len()).step_by(UPDATE_CHUNK) {
+        let received = (offset + UPDATE_CHUNK).min(bytes.len()) as u16;
+        assert_eq!(step(robot, chunk(bytes, offset, UPDATE_CHUNK)), UpdateReply::Progress { received, len });
+    }
+    step(robot, UpdateRequest::Commit)
+}
+
+/// The seed and sequence of the gains a robot runs, and their slot.
+fn running(robot: &TestRobot) -> (SlotId, u64, Option<u32>) {
+    let (slot, opened) = robot.running().expect("gains");
+    (*slot, opened.blob.record().seed, opened.signer.sequence())
+}
+
+fn sense() -> HostFrame {
+    let state = |x: f32| StateFrame { q: [x, 0.0, 0.0], p: [0.0; 3] };
+    HostFrame::Sense(SenseFrame {
+        seq: 3,
+        dimension: 2,
+        own: state(0.0),
+        target: state(10.0),
+        neighbours: [state(3.0)].into_iter().collect(),
+        obstacles: heapless::Vec::new(),
+    })
+}
+
+#[test]
+fn an_update_goes_into_the_other_slot_runs_at_once_and_boots_next_time() {
+    let mut robot = robot();
+    assert_eq!(running(&robot), (SlotId::A, 1, Some(1)));
+    let mut new = certified(2);
+    new.gains.c1a *= 1.5;
+    let reply = send(&mut robot, &signed(1, &new, 2));
+    assert_eq!(reply, UpdateReply::Installed { slot: 1, sequence: 2 });
+    assert_eq!(running(&robot), (SlotId::B, 2, Some(2)));
+    // The next control step runs the new gains.
+    let HostFrame::Sense(frame) = sense() else { unreachable!() };
+    let mut expected: Responder<8, 2> = Responder::for_blob(&robot.running().unwrap().1.blob);
+    let RobotFrame::Control(answer) = robot.handle(&sense()) else { panic!() };
+    assert_eq!(answer.u.map(f32::to_bits), expected.respond(&frame).u.map(f32::to_bits));
+    // Booted again from its flash: the new gains, from slot B.
+    let flash = robot.into_slots().into_flash();
+    let mut robot = TestRobot::boot(slots(flash), Ok(Some(keys()))).unwrap();
+    assert_eq!(running(&robot), (SlotId::B, 2, Some(2)));
+    // The next update goes back into A.
+    assert_eq!(
+        send(&mut robot, &signed(1, &certified(3), 3)),
+        UpdateReply::Installed { slot: 0, sequence: 3 }
+    );
+    assert_eq!(running(&robot), (SlotId::A, 3, Some(3)));
+}
+
+#[test]
+fn every_bad_update_is_refused_and_leaves_the_gains_and_the_flash_alone() {
+    let good = signed(1, &certified(2), 2);
+    let mut forged = good.clone();
+    forged[40] ^= 0x01;
+    let mut other_agents = certified(2);
+    other_agents.agents = 46;
+    other_agents.gains = Gains::paper(46).unwrap_or(other_agents.gains);
+    let mut other_robot = certified(2);
+    other_robot.robot.max_speed = Some(50.0);
+    if let Some(c) = other_robot.certificate.as_mut() {
+        c.worst_separation = 2.0;
+    }
+    let mut other_params = certified(2);
+    other_params.params.d = 6.0;
+    let mut unverified = certified(2);
+    unverified.certificate = None;
+    let mut unsafe_gains = certified(2);
+    if let Some(c) = unsafe_gains.certificate.as_mut() {
+        c.trials_with_contacts = 3;
+    }
+    let cases: [(&str, Vec<u8>, UpdateRefusal); 9] = [
+        ("forged", forged, UpdateRefusal::BadSignature),
+        ("another key", signed(2, &certified(2), 2), UpdateRefusal::UntrustedKey),
+        ("unsigned", blob(&certified(2)), UpdateRefusal::NotSigned),
+        ("replayed", signed(1, &certified(1), 1), UpdateRefusal::Rollback { running: 1, offered: 1 }),
+        ("unverified", signed(1, &unverified, 2), UpdateRefusal::NotCertified),
+        ("unsafe", signed(1, &unsafe_gains, 2), UpdateRefusal::NotCertified),
+        ("other flock", signed(1, &other_agents, 2), UpdateRefusal::Incompatible(Mismatch::Agents)),
+        ("other robot", signed(1, &other_robot, 2), UpdateRefusal::Incompatible(Mismatch::Robot)),
+        ("other params", signed(1, &other_params, 2), UpdateRefusal::Incompatible(Mismatch::Params)),
+    ];
+    for (name, bytes, refusal) in cases {
+        let before = robot().into_slots().into_flash().mem;
+        let mut robot =
+            TestRobot::boot(slots(SimFlash { mem: before.clone(), ..SimFlash::new() }), Ok(Some(keys())))
+                .unwrap();
+        assert_eq!(send(&mut robot, &bytes), UpdateReply::Refused(refusal), "{name}");
+        assert_eq!(running(&robot), (SlotId::A, 1, Some(1)), "{name}");
+        let RobotFrame::Control(answer) = robot.handle(&sense()) else { panic!() };
+        assert_eq!(answer.status, flocktune_shared::frame::ControlStatus::Ok, "{name}");
+        // A refused update is dropped: committing again is refused as not begun.
+        assert_eq!(step(&mut robot, UpdateRequest::Commit), UpdateReply::Refused(UpdateRefusal::NotBegun));
+        assert_eq!(robot.into_slots().into_flash().mem, before, "{name}: the flash changed");
+    }
+    // The same blob again after it was installed: a replay.
+    let mut robot = robot();
+    assert!(matches!(send(&mut robot, &good), UpdateReply::Installed { .. }));
+    assert_eq!(
+        send(&mut robot, &good),
+        UpdateReply::Refused(UpdateRefusal::Rollback { running: 2, offered: 2 })
+    );
+}
+
+#[test]
+fn chunks_lost_reordered_duplicated_or_past_the_end_are_handled_or_refused() {
+    let mut robot = robot();
+    let good = signed(1, &certified(2), 2);
+    let len = good.len() as u16;
+    let refused = |r| UpdateReply::Refused(r);
+    // Nothing begun.
+    assert_eq!(step(&mut robot, chunk(&good, 0, 64)), refused(UpdateRefusal::NotBegun));
+    assert_eq!(step(&mut robot, UpdateRequest::Commit), refused(UpdateRefusal::NotBegun));
+    assert_eq!(step(&mut robot, UpdateRequest::Status), UpdateReply::Progress { received: 0, len: 0 });
+    // Oversized.
+    let max = MAX_SIGNED_LEN as u16;
+    assert_eq!(
+        step(&mut robot, UpdateRequest::Begin { len: max + 1 }),
+        refused(UpdateRefusal::TooLong { max })
+    );
+    assert_eq!(step(&mut robot, UpdateRequest::Begin { len }), UpdateReply::Progress { received: 0, len });
+    // A chunk lost: the next one is out of order, and the robot says where to go on.
+    assert_eq!(step(&mut robot, chunk(&good, 64, 64)), refused(UpdateRefusal::OutOfOrder { expected: 0 }));
+    assert_eq!(step(&mut robot, chunk(&good, 0, 64)), UpdateReply::Progress { received: 64, len });
+    // Duplicated (a lost answer, the chunk sent again): the same progress.
+    assert_eq!(step(&mut robot, chunk(&good, 0, 64)), UpdateReply::Progress { received: 64, len });
+    // Overlapping chunks extend what is held.
+    assert_eq!(step(&mut robot, chunk(&good, 32, 64)), UpdateReply::Progress { received: 96, len });
+    // A duplicate with other bytes is a conflict, and the bytes held stay.
+    let mut bad = good.clone();
+    bad[70] ^= 1;
+    assert_eq!(step(&mut robot, chunk(&bad, 64, 32)), refused(UpdateRefusal::Conflict { at: 70 }));
+    // Truncated: a commit before the end.
+    assert_eq!(
+        step(&mut robot, UpdateRequest::Commit),
+        refused(UpdateRefusal::Incomplete { received: 96, len })
+    );
+    // Past the end.
+    let past = UpdateRequest::Chunk { offset: len - 10, data: heapless::Vec::from_slice(&[0; 20]).unwrap() };
+    assert_eq!(step(&mut robot, past), refused(UpdateRefusal::TooLong { max: len }));
+    // Resumed from the robot's progress, and committed.
+    let UpdateReply::Progress { received, .. } = step(&mut robot, UpdateRequest::Status) else { panic!() };
+    for offset in (usize::from(received)..good.len()).step_by(UPDATE_CHUNK) {
+        assert!(matches!(step(&mut robot, chunk(&good, offset, UPDATE_CHUNK)), UpdateReply::Progress { .. }));
+    }
+    assert_eq!(step(&mut robot, UpdateRequest::Commit), UpdateReply::Installed { slot: 1, sequence: 2 });
+    // A new begin drops what was held.
+    assert_eq!(
+        step(&mut robot, UpdateRequest::Begin { len: 10 }),
+        UpdateReply::Progress { received: 0, len: 10 }
+    );
+    assert_eq!(
+        step(&mut robot, UpdateRequest::Begin { len: 20 }),
+        UpdateReply::Progress { received: 0, len: 20 }
+    );
+}
+
+#[test]
+fn a_robot_without_keys_takes_no_updates_and_one_without_gains_takes_a_certified_one() {
+    // Without keys: it runs its unsigned gains and refuses every update.
+    let mut s = slots(SimFlash::new());
+    s.install(SlotId::A, &blob(&certified(1)), None).unwrap();
+    let mut keyless = TestRobot::boot(s, Ok(None)).unwrap();
+    assert_eq!(running(&keyless), (SlotId::A, 1, None));
+    assert_eq!(send(&mut keyless, &signed(1, &certified(2), 2)), UpdateReply::Refused(UpdateRefusal::NoKeys));
+    // With keys and nothing valid in its slots: slot A gets the update.
+    let mut empty = TestRobot::boot(slots(SimFlash::new()), Ok(Some(keys()))).unwrap();
+    assert!(empty.running().is_none() && empty.boot_line().is_err());
+    assert_eq!(
+        send(&mut empty, &signed(1, &certified(5), 5)),
+        UpdateReply::Installed { slot: 0, sequence: 5 }
+    );
+    assert_eq!(running(&empty), (SlotId::A, 5, Some(5)));
+    // A corrupt key store trusts nothing: no gains run, none are taken.
+    let mut s = slots(SimFlash::new());
+    s.install(SlotId::A, &signed(1, &certified(1), 1), Some(&keys())).unwrap();
+    let corrupt = Err(flocktune_firmware::trust::KeyStoreError::BadCrc);
+    let mut robot = TestRobot::boot(s, corrupt).unwrap();
+    assert!(robot.running().is_none());
+    assert_eq!(send(&mut robot, &signed(1, &certified(2), 2)), UpdateReply::Refused(UpdateRefusal::NoKeys));
+}
+
+#[test]
+fn a_power_cut_at_any_step_of_an_install_boots_the_old_or_the_new_gains() {
+    let new = signed(1, &certified(2), 2);
+    let steps = 1 + new.len().div_ceil(64);
+    for cut_after in 1..=steps + 1 {
+        let robot = robot();
+        // Power fails `cut_after` flash operations into the commit.
+        let mut flash = robot.into_slots().into_flash();
+        flash.budget = Some(cut_after);
+        let mut robot = TestRobot::boot(slots(flash), Ok(Some(keys()))).unwrap();
+        let reply = send(&mut robot, &new);
+        let flash = robot.into_slots().into_flash();
+        let mut rebooted =
+            TestRobot::boot(slots(SimFlash { budget: None, ..flash }), Ok(Some(keys()))).unwrap();
+        if cut_after <= steps {
+            assert_eq!(reply, UpdateReply::Refused(UpdateRefusal::Flash), "cut in step {cut_after}");
+            assert_eq!(running(&rebooted), (SlotId::A, 1, Some(1)), "cut in step {cut_after}");
+        } else {
+            assert_eq!(reply, UpdateReply::Installed { slot: 1, sequence: 2 });
+            assert_eq!(running(&rebooted), (SlotId::B, 2, Some(2)));
+        }
+        // Either way the robot runs and takes the update after power returns.
+        let reply = send(&mut rebooted, &new);
+        assert!(
+            matches!(
+                reply,
+                UpdateReply::Installed { .. } | UpdateReply::Refused(UpdateRefusal::Rollback { .. })
+            ),
+            "{reply:?}"
+        );
+    }
+}
