@@ -83,27 +83,32 @@ impl<F: NorFlash, const N: usize, const K: usize> Robot<F, N, K> {
     pub fn handle(&mut self, frame: &HostFrame) -> RobotFrame {
         match frame {
             HostFrame::Sense(sense) => RobotFrame::Control(self.responder.respond(sense)),
-            HostFrame::Update(request) => {
-                let reply = match self.receiver.take(request) {
-                    Step::Reply(reply) => reply,
+            HostFrame::Update { id, request } => {
+                let (reply, committed) = match self.receiver.take(request) {
+                    Step::Reply(reply) => (reply, false),
                     Step::Commit(bytes) => {
-                        match update::commit(bytes, self.keys.as_ref(), &mut self.running, &mut self.slots) {
+                        let reply = match update::commit(
+                            bytes,
+                            self.keys.as_ref(),
+                            &mut self.running,
+                            &mut self.slots,
+                        ) {
                             Ok((slot, sequence)) => {
                                 if let Some((_, opened)) = &self.running {
                                     self.responder = Responder::for_blob(&opened.blob);
                                 }
-                                self.receiver.reset();
                                 UpdateReply::Installed { slot: slot as u8, sequence }
                             }
-                            Err(refusal) => {
-                                // A refused update is not kept for a second commit.
-                                self.receiver.reset();
-                                UpdateReply::Refused(refusal)
-                            }
-                        }
+                            Err(refusal) => UpdateReply::Refused(refusal),
+                        };
+                        (reply, true)
                     }
                 };
-                RobotFrame::Update(reply)
+                // A commit sent again (its answer lost) gets the same answer.
+                if committed {
+                    self.receiver.committed(reply);
+                }
+                RobotFrame::Update { id: *id, reply }
             }
         }
     }

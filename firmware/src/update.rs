@@ -23,6 +23,9 @@ pub struct Receiver {
     received: u16,
     /// The length begun; `None`: no update in progress.
     len: Option<u16>,
+    /// The answer to the update's commit, once it was committed: a commit
+    /// sent again gets it again (nothing is installed twice).
+    committed: Option<UpdateReply>,
 }
 
 /// What a [`Receiver`] makes of a request.
@@ -43,7 +46,14 @@ impl Default for Receiver {
 impl Receiver {
     /// No update in progress.
     pub const fn new() -> Self {
-        Self { buf: [0; MAX_SIGNED_LEN], received: 0, len: None }
+        Self { buf: [0; MAX_SIGNED_LEN], received: 0, len: None, committed: None }
+    }
+
+    /// Records the answer to the update's commit (for a commit sent again).
+    pub fn committed(&mut self, reply: UpdateReply) {
+        if self.len.is_some() {
+            self.committed = Some(reply);
+        }
     }
 
     fn progress(&self) -> UpdateReply {
@@ -64,7 +74,7 @@ impl Receiver {
                     self.reset();
                     return refuse(UpdateRefusal::TooLong { max: MAX_LEN });
                 }
-                *self = Self { buf: [0; MAX_SIGNED_LEN], received: 0, len: Some(*len) };
+                *self = Self { len: Some(*len), ..Self::new() };
                 Step::Reply(self.progress())
             }
             UpdateRequest::Status => Step::Reply(self.progress()),
@@ -92,12 +102,13 @@ impl Receiver {
                 }
                 Step::Reply(self.progress())
             }
-            UpdateRequest::Commit => match self.len {
-                None => refuse(UpdateRefusal::NotBegun),
-                Some(len) if self.received < len => {
+            UpdateRequest::Commit => match (self.committed, self.len) {
+                (Some(answer), _) => Step::Reply(answer),
+                (None, None) => refuse(UpdateRefusal::NotBegun),
+                (None, Some(len)) if self.received < len => {
                     refuse(UpdateRefusal::Incomplete { received: self.received, len })
                 }
-                Some(len) => Step::Commit(&self.buf[..usize::from(len)]),
+                (None, Some(len)) => Step::Commit(&self.buf[..usize::from(len)]),
             },
         }
     }

@@ -56,14 +56,16 @@ fn control_frame() -> RobotFrame {
 fn golden_bytes() {
     assert_eq!(hex(&wire(&sense_frame())), GOLDEN_SENSE);
     assert_eq!(hex(&wire(&control_frame())), GOLDEN_CONTROL);
-    let chunk = HostFrame::Update(UpdateRequest::Chunk {
-        offset: 64,
-        data: heapless::Vec::from_slice(&[1, 2, 3]).unwrap(),
-    });
-    assert_eq!(hex(&wire(&chunk)), "0c 01 01 40 03 01 02 03 c7 a9 fc 10 00");
-    let rollback =
-        RobotFrame::Update(UpdateReply::Refused(UpdateRefusal::Rollback { running: 2, offered: 1 }));
-    assert_eq!(hex(&wire(&rollback)), "0a 01 02 0b 02 01 d3 ab 2f 18 00");
+    let chunk = HostFrame::Update {
+        id: 5,
+        request: UpdateRequest::Chunk { offset: 64, data: heapless::Vec::from_slice(&[1, 2, 3]).unwrap() },
+    };
+    assert_eq!(hex(&wire(&chunk)), "0d 01 05 01 40 03 01 02 03 5d 8d 57 d0 00");
+    let rollback = RobotFrame::Update {
+        id: 5,
+        reply: UpdateReply::Refused(UpdateRefusal::Rollback { running: 2, offered: 1 }),
+    };
+    assert_eq!(hex(&wire(&rollback)), "0b 01 05 02 0b 02 01 08 88 13 51 00");
 }
 
 const GOLDEN_SENSE: &str = "01 03 07 02 01 03 80 3f 01 01 02 40 01 01 01 01 01 01 02 3f 01 01 01 01 01 01 01 01 01 03 c8 42 01 03 07 43 01 01 01 01 01 03 0c 42 01 03 0c c2 01 01 01 02 01 01 03 80 40 01 01 02 40 01 01 01 01 01 01 01 01 01 01 01 01 01 01 01 02 01 01 01 03 82 43 01 03 07 43 01 01 01 01 01 07 a0 41 a4 97 9c 2c 00";

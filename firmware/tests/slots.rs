@@ -153,8 +153,23 @@ fn a_slot_that_reads_back_wrong_is_not_reported_installed() {
         broken.install(SlotId::A, &signed(2, 2), Some(&keys())).unwrap_err(),
         SlotsError::ReadBack(SlotId::A)
     );
-    // Nothing valid anywhere: boot runs nothing.
+}
+
+#[test]
+fn boot_runs_the_higher_sequence_and_a_on_a_tie_and_nothing_when_nothing_is_valid() {
     assert!(slots(SimFlash::new()).boot(Some(&keys())).unwrap().active.is_none());
+    let mut s = slots(SimFlash::new());
+    s.install(SlotId::A, &signed(1, 4), Some(&keys())).unwrap();
+    s.install(SlotId::B, &signed(2, 4), Some(&keys())).unwrap();
+    assert_eq!(booted(s.into_flash()), (SlotId::A, 1, 4), "a tie goes to A");
+    let mut s = slots(SimFlash::new());
+    s.install(SlotId::A, &signed(1, 5), Some(&keys())).unwrap();
+    s.install(SlotId::B, &signed(2, 4), Some(&keys())).unwrap();
+    assert_eq!(booted(s.into_flash()), (SlotId::A, 1, 5), "the higher sequence, in A");
+    let mut s = slots(SimFlash::new());
+    s.install(SlotId::A, &signed(1, 4), Some(&keys())).unwrap();
+    s.install(SlotId::B, &signed(2, 5), Some(&keys())).unwrap();
+    assert_eq!(booted(s.into_flash()), (SlotId::B, 2, 5), "the higher sequence, in B");
 }
 
 #[test]

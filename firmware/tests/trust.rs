@@ -197,10 +197,12 @@ fn envelopes_with_bad_framing_are_refused_before_any_signature_check() {
     assert_eq!(framing(&long), EnvelopeError::BlobTooLong(258));
     assert_eq!(Envelope::parse(&blob()), Err(EnvelopeError::BadMagic));
     assert_eq!(Envelope::parse(b"FT"), Err(EnvelopeError::Truncated { needed: 20, found: 2 }));
-    // A write cut short leaves erased flash where the signature should be.
-    let mut cut = good.clone();
-    cut[120..].fill(0xFF);
-    assert_eq!(open(&cut, Some(&keys)), Err(TrustError::MissingSignature(public(0).id())));
+    // A write cut short leaves erased flash where the signature, or its end, should be.
+    for from in [120, 152, 160, 183] {
+        let mut cut = good.clone();
+        cut[from..].fill(0xFF);
+        assert_eq!(open(&cut, Some(&keys)), Err(TrustError::MissingSignature(public(0).id())), "from {from}");
+    }
     // An erased slot is not a blob at all.
     assert_eq!(open(&[0xFF; 64], Some(&keys)), Err(TrustError::Blob(BlobError::BadMagic)));
     assert_eq!(stored_len(&[0xFF; 64]), 64);
@@ -273,6 +275,51 @@ fn key_stores_round_trip_and_each_defect_is_named() {
     assert_eq!(MAX_KEY_STORE_LEN, 138);
     // A corrupt store is reported through open's caller as trusting nothing.
     assert!(TrustError::KeyStore(KeyStoreError::BadCrc).to_string().contains("trusting no gains"));
+}
+
+#[test]
+fn small_order_and_non_canonical_keys_are_refused() {
+    // The identity verifies R = B, S = 1 for every message: a key anyone
+    // could sign for.
+    let mut identity = [0u8; 32];
+    identity[0] = 1;
+    let mut anyone = [0u8; 64];
+    anyone[..32].copy_from_slice(&salty::EdwardsPoint::basepoint().compressed().0);
+    anyone[32] = 1;
+    let key = salty::PublicKey::try_from(&identity).unwrap();
+    assert!(key.verify(b"any message at all", &salty::Signature::from(&anyone)).is_ok());
+    let mut minus_one = [0xFFu8; 32]; // y = -1: order 2
+    minus_one[0] = 0xEC;
+    minus_one[31] = 0x7F;
+    // An order-8 point ("Taming the many EdDSAs", Chalkias et al. 2020).
+    let order8: [u8; 32] = array("c7176a703d4dd84fba3c0b760d10670f2a2053fa2c39ccc64ec7fd7792ac037a");
+    // y = 1 + p: the identity, not canonically encoded.
+    let mut non_canonical = [0xFFu8; 32];
+    non_canonical[0] = 0xEE;
+    non_canonical[31] = 0x7F;
+    for (name, bytes) in
+        [("identity", identity), ("order 2", minus_one), ("order 8", order8), ("y = 1 + p", non_canonical)]
+    {
+        assert!(!PublicKey(bytes).is_valid(), "{name}");
+        assert_eq!(
+            TrustedKeys::new(&[public(0), PublicKey(bytes)]),
+            Err(KeyStoreError::InvalidKey(1)),
+            "{name}"
+        );
+    }
+    for seed in 0u8..20 {
+        assert!(PublicKey(salty::Keypair::from(&[seed; 32]).public.to_bytes()).is_valid());
+    }
+}
+
+#[test]
+fn with_keys_an_unsigned_blob_is_refused_without_being_decoded() {
+    let keys = trusting(&[0]);
+    let mut corrupt = blob();
+    corrupt[30] ^= 1; // its CRC no longer matches: decoding would say so
+    assert_eq!(open(&corrupt, Some(&keys)), Err(TrustError::Unsigned { keys: 1 }));
+    assert_eq!(open(b"hello, robot", Some(&keys)), Err(TrustError::Blob(BlobError::BadMagic)));
+    assert!(matches!(open(&corrupt, None), Err(TrustError::Blob(BlobError::BadCrc { .. }))));
 }
 
 proptest! {

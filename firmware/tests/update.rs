@@ -52,8 +52,8 @@ fn robot() -> TestRobot {
 }
 
 fn step(robot: &mut TestRobot, request: UpdateRequest) -> UpdateReply {
-    match robot.handle(&HostFrame::Update(request)) {
-        RobotFrame::Update(reply) => reply,
+    match robot.handle(&HostFrame::Update { id: 7, request }) {
+        RobotFrame::Update { id: 7, reply } => reply,
         other => panic!("{other:?}"),
     }
 }
@@ -162,13 +162,18 @@ fn every_bad_update_is_refused_and_leaves_the_gains_and_the_flash_alone() {
         assert_eq!(running(&robot), (SlotId::A, 1, Some(1)), "{name}");
         let RobotFrame::Control(answer) = robot.handle(&sense()) else { panic!() };
         assert_eq!(answer.status, flocktune_shared::frame::ControlStatus::Ok, "{name}");
-        // A refused update is dropped: committing again is refused as not begun.
-        assert_eq!(step(&mut robot, UpdateRequest::Commit), UpdateReply::Refused(UpdateRefusal::NotBegun));
+        // Committed again (its answer lost): the same answer.
+        assert_eq!(step(&mut robot, UpdateRequest::Commit), UpdateReply::Refused(refusal), "{name}");
         assert_eq!(robot.into_slots().into_flash().mem, before, "{name}: the flash changed");
     }
-    // The same blob again after it was installed: a replay.
+    // The same blob again after it was installed: a replay. Its commit sent
+    // again (the answer lost) is answered the same, and installs nothing.
     let mut robot = robot();
-    assert!(matches!(send(&mut robot, &good), UpdateReply::Installed { .. }));
+    assert_eq!(send(&mut robot, &good), UpdateReply::Installed { slot: 1, sequence: 2 });
+    let flash = robot.clone().into_slots().into_flash();
+    assert_eq!(step(&mut robot, UpdateRequest::Commit), UpdateReply::Installed { slot: 1, sequence: 2 });
+    assert_eq!(robot.clone().into_slots().into_flash().operations, flash.operations, "installed twice");
+    assert_eq!(running(&robot), (SlotId::B, 2, Some(2)));
     assert_eq!(
         send(&mut robot, &good),
         UpdateReply::Refused(UpdateRefusal::Rollback { running: 2, offered: 2 })

@@ -34,7 +34,7 @@ fuzz_target!(|data: &[u8]| {
         let Some(received) = reader.push(b) else { continue };
         let reply = match received.and_then(decode::<HostFrame>) {
             Ok(HostFrame::Sense(frame)) => responder.respond(&frame),
-            Ok(HostFrame::Update(_)) => continue,
+            Ok(HostFrame::Update { .. }) => continue,
             Err(_) => Responder::<64, 8>::bad_frame(),
         };
         let (mut scratch, mut wire) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);

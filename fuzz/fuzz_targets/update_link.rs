@@ -136,7 +136,7 @@ fn serve(robot: &mut FuzzRobot, bytes: &[u8]) -> Vec<RobotFrame> {
 
 fn frame(request: UpdateRequest) -> Vec<u8> {
     let (mut scratch, mut wire) = ([0u8; 512], [0u8; MAX_HOST_WIRE]);
-    let n = link::encode(&HostFrame::Update(request), &mut scratch, &mut wire).unwrap();
+    let n = link::encode(&HostFrame::Update { id: 1, request }, &mut scratch, &mut wire).unwrap();
     wire[..n].to_vec()
 }
 
@@ -183,7 +183,7 @@ fuzz_target!(|data: &[u8]| {
     stream.extend(frame(UpdateRequest::Commit));
     let replies = serve(&mut robot, &stream);
     match replies.last() {
-        Some(RobotFrame::Update(UpdateReply::Installed { sequence: s, .. })) => {
+        Some(RobotFrame::Update { reply: UpdateReply::Installed { sequence: s, .. }, .. }) => {
             assert_eq!(*s, u32::from(*sequence));
             assert!(*s > 5, "sequence {s} installed over 5");
             let (_, record, seq) = running(&robot).expect("runs the update");

@@ -300,7 +300,7 @@ fn signed_gains_boot_and_unsigned_foreign_or_tampered_ones_are_refused_with_thei
         ("tampered", tampered.clone(), bad_reason.clone()),
         ("resequenced", resequenced, bad_reason.clone()),
         // Flashing cut short: the rest of the sector is still erased.
-        ("cut-short", signed[..100].to_vec(), format!("no signature (key {fleet}): erased flash")),
+        ("cut-short", signed[..100].to_vec(), format!("no signature (key {fleet}): it ends in erased flash")),
     ] {
         let path = d.join(format!("{name}-raw.elf"));
         with_slot(&provisioned, &bytes, &path);
@@ -439,7 +439,11 @@ fn an_update_over_the_link_switches_slots_survives_a_power_cut_and_refuses_older
     let path = |p: &Path| p.to_str().unwrap().to_owned();
     let run = flocktune(&["update", "--image", &path(&r2), "--gains", &path(&d.join("s1.blob"))]);
     assert!(!run.status.success());
-    assert!(String::from_utf8_lossy(&run.stderr).contains("sequence 1 is not above the robot's 2"));
+    let said = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        said.contains("the robot would refuse it: sequence 1 is not above the running gains' 2"),
+        "{said}"
+    );
     let r3 = d.join("r3.elf");
     let run =
         flocktune(&["update", "--image", &path(&r2), "--gains", &path(&d.join("s3.blob")), "-o", &path(&r3)]);
@@ -863,7 +867,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let number = |after: &str| -> u64 {
         line.split(after).next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap()
     };
-    assert_eq!(number(" instructions"), 2_941_360, "instructions per signature check (docs/memory.md)");
+    assert_eq!(number(" instructions"), 2_940_640, "instructions per signature check (docs/memory.md)");
     let stack = number(" bytes below its caller");
     assert!(stack > 1024 && stack <= limit, "signature check: stack {stack} bytes, budget {limit}");
 }

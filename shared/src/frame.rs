@@ -18,8 +18,15 @@ use crate::update::{UpdateReply, UpdateRequest};
 pub enum HostFrame {
     /// A control step's sensing, answered by a [`RobotFrame::Control`].
     Sense(SenseFrame),
-    /// A step of a gain update, answered by a [`RobotFrame::Update`].
-    Update(UpdateRequest),
+    /// A step of a gain update, answered by a [`RobotFrame::Update`] with
+    /// the same `id`.
+    Update {
+        /// Chosen by the host, echoed in the answer: an answer that comes
+        /// late (to a step sent again) is not taken for another's.
+        id: u16,
+        /// The step.
+        request: UpdateRequest,
+    },
 }
 
 /// Robot to host: every message a robot sends on its link after its boot line.
@@ -29,7 +36,12 @@ pub enum RobotFrame {
     /// (status `BadFrame`).
     Control(ControlFrame),
     /// The answer to an update step.
-    Update(UpdateReply),
+    Update {
+        /// The step's `id`.
+        id: u16,
+        /// The answer.
+        reply: UpdateReply,
+    },
 }
 
 /// Most neighbours a sense frame carries (the nearest, as the host keeps them).

@@ -16,13 +16,14 @@ pub const SLOT_B: u32 = 0;
 /// Slot A's offset in the device.
 pub const SLOT_A: u32 = 2 * SECTOR as u32;
 
-extern "C" {
-    /// The start of slot B, the device's first byte (from the linker).
-    static mut __slots_start: u8;
-}
-
 /// Slot B, the key sector and slot A: 3 sectors.
 pub const LEN: usize = 3 * SECTOR;
+
+extern "C" {
+    /// Slot B, the key sector and slot A, from the linker (`memory.x`
+    /// places the three sections one after the other from this symbol).
+    static mut __slots_start: [u8; LEN];
+}
 
 /// The device; one instance owns the range.
 pub struct SlotFlash {
@@ -36,7 +37,7 @@ impl SlotFlash {
     ///
     /// At most one instance may exist, and nothing else may write the range.
     pub unsafe fn take() -> Self {
-        Self { base: core::ptr::addr_of_mut!(__slots_start) }
+        Self { base: core::ptr::addr_of_mut!(__slots_start).cast::<u8>() }
     }
 }
 

@@ -54,10 +54,22 @@ impl PublicKey {
         KeyId(id)
     }
 
-    /// Whether the bytes encode a point of the curve (a key a signature can
-    /// be checked against).
+    /// Whether the bytes are a key a signature can be trusted against: the
+    /// canonical encoding of a point of the curve that is not of small
+    /// order. A small-order point (the identity among them) would verify a
+    /// signature anyone can make without a secret (R = B, S = 1 checks
+    /// against the identity for every message), so such a key is refused.
     pub fn is_valid(&self) -> bool {
-        salty::PublicKey::try_from(&self.0).is_ok()
+        let Ok(point) = salty::CompressedY(self.0).decompressed() else { return false };
+        if point.compressed().0 != self.0 {
+            return false;
+        }
+        let twice = &point + &point;
+        let four = &twice + &twice;
+        let eight = &four + &four;
+        let mut identity = [0u8; PUBLIC_KEY_LEN];
+        identity[0] = 1;
+        eight.compressed().0 != identity
     }
 }
 
@@ -123,7 +135,8 @@ pub enum KeyStoreError {
     KeyCount(u8),
     /// The CRC does not match: the store is corrupt.
     BadCrc,
-    /// The key at this index (from 0) is not a point of the curve.
+    /// The key at this index (from 0) is not a point of the curve, not
+    /// canonically encoded, or of small order (a key anyone could sign for).
     InvalidKey(u8),
     /// The key at this index (from 0) repeats an earlier one, or shares its id.
     DuplicateKey(u8),
@@ -144,7 +157,9 @@ impl fmt::Display for KeyStoreError {
             }
             Self::KeyCount(n) => write!(f, "key store holds {n} keys, must hold 1 to {MAX_TRUSTED_KEYS}"),
             Self::BadCrc => f.write_str("corrupt key store (CRC does not match)"),
-            Self::InvalidKey(i) => write!(f, "key store: key {i} is not an Ed25519 public key"),
+            Self::InvalidKey(i) => {
+                write!(f, "key store: key {i} is not an Ed25519 public key anyone must hold a secret for")
+            }
             Self::DuplicateKey(i) => write!(f, "key store: key {i} has the id of an earlier key"),
         }
     }

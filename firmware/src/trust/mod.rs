@@ -84,14 +84,15 @@ pub enum TrustError {
     KeyStore(KeyStoreError),
     /// The signed blob's framing is wrong.
     Envelope(EnvelopeError),
-    /// A valid but unsigned blob, for an image that trusts keys.
+    /// An unsigned gain blob (not decoded), for an image that trusts keys.
     Unsigned {
         /// How many keys the image trusts.
         keys: u8,
     },
     /// Signed by a key the image does not trust.
     UntrustedKey(KeyId),
-    /// The signature is erased flash: a write cut short before it.
+    /// The signature ends in erased flash (0xFF, which no canonical
+    /// signature's last byte is): a write cut short before its end.
     MissingSignature(KeyId),
     /// The signature's scalar is not below the group order (RFC 8032's
     /// check; a re-encoded signature).
@@ -116,7 +117,7 @@ impl fmt::Display for TrustError {
             }
             Self::UntrustedKey(id) => write!(f, "signed by key {id}, which this image does not trust"),
             Self::MissingSignature(id) => {
-                write!(f, "no signature (key {id}): erased flash where it should be, a write cut short")
+                write!(f, "no signature (key {id}): it ends in erased flash, a write cut short")
             }
             Self::NonCanonicalSignature(id) => {
                 write!(f, "bad signature (key {id}): its scalar is not reduced (RFC 8032)")
@@ -144,11 +145,17 @@ impl core::error::Error for TrustError {}
 /// Never panics.
 pub fn open(bytes: &[u8], keys: Option<&TrustedKeys>) -> Result<Opened, TrustError> {
     if !bytes.starts_with(&SIGNED_MAGIC) {
-        let blob = blob::decode(bytes).map_err(TrustError::Blob)?;
         return match keys {
+            // Not decoded: with keys, nothing unsigned is read. A gain
+            // blob's magic says what it is; anything else is no blob.
             // At most MAX_TRUSTED_KEYS keys.
-            Some(k) => Err(TrustError::Unsigned { keys: k.keys().len() as u8 }),
-            None => Ok(Opened { blob, signer: Signer::Unsigned }),
+            Some(k) if bytes.starts_with(&blob::MAGIC) => {
+                Err(TrustError::Unsigned { keys: k.keys().len() as u8 })
+            }
+            Some(_) => Err(TrustError::Blob(BlobError::BadMagic)),
+            None => {
+                Ok(Opened { blob: blob::decode(bytes).map_err(TrustError::Blob)?, signer: Signer::Unsigned })
+            }
         };
     }
     let envelope = Envelope::parse(bytes).map_err(TrustError::Envelope)?;
@@ -169,7 +176,9 @@ pub fn open(bytes: &[u8], keys: Option<&TrustedKeys>) -> Result<Opened, TrustErr
 /// then the Ed25519 verification equation (RFC 8032, section 5.1.7).
 fn check_signature(public: &PublicKey, envelope: &Envelope<'_>) -> Result<(), TrustError> {
     let id = public.id();
-    if envelope.signature.iter().all(|&b| b == 0xFF) {
+    // S is below L < 2^253, so a canonical signature's last byte is at
+    // most 0x1F: an erased last byte means the write stopped before it.
+    if envelope.signature[SIGNATURE_LEN - 1] == 0xFF {
         return Err(TrustError::MissingSignature(id));
     }
     let mut s = [0u8; 32];

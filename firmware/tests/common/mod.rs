@@ -67,6 +67,7 @@ pub enum Tear {
 /// erases to 0xFF, and loses power after `budget` operations: the
 /// operation it loses power in is torn as `tear` says, and every later one
 /// fails.
+#[derive(Clone, Debug)]
 pub struct SimFlash {
     pub mem: Vec<u8>,
     pub budget: Option<usize>,

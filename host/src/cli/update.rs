@@ -18,8 +18,8 @@ pub(crate) fn update(image: &Path, gains: &Path, output: Option<&Path>, policy: 
     let mut link = QemuLink::spawn_with_monitor(image, Duration::from_secs(30), &socket)
         .with_context(|| format!("cannot boot {}", image.display()))?;
     println!("robot: {}", link.boot_line);
-    let boot = link.boot()?;
-    let opened = check_update(&elf, &boot, &signed, policy)
+    link.boot()?;
+    let opened = check_update(&elf, &signed, policy)
         .with_context(|| format!("refusing to send {}", gains.display()))?;
     let r = opened.blob.record();
     println!(

@@ -102,6 +102,8 @@ pub struct QemuLink {
     scratch: Vec<u8>,
     wire: Vec<u8>,
     monitor: Option<std::path::PathBuf>,
+    /// The id the next update step gets.
+    next_update_id: u16,
 }
 
 /// A sense frame on its way to a robot, its answer not read yet.
@@ -132,17 +134,19 @@ impl QemuLink {
         Self::spawn_inner(image, boot_timeout, None)
     }
 
-    /// [`QemuLink::spawn`] with QEMU's monitor on the unix socket `socket`
-    /// (created; it must not exist), for [`QemuLink::power_cut`].
+    /// [`QemuLink::spawn`] with QEMU's machine protocol (QMP) on the unix
+    /// socket `socket` (created; it must not exist), for [`QemuLink::power_cut`].
     pub fn spawn_with_monitor(image: &Path, boot_timeout: Duration, socket: &Path) -> Result<Self, HilError> {
         Self::spawn_inner(image, boot_timeout, Some(socket))
     }
 
     fn spawn_inner(image: &Path, boot_timeout: Duration, monitor: Option<&Path>) -> Result<Self, HilError> {
         let mut args: Vec<String> = QEMU_MACHINE.iter().map(|a| (*a).to_owned()).collect();
-        // QEMU_MACHINE's "-monitor none" becomes the socket.
-        if let (Some(socket), Some(i)) = (monitor, args.iter().position(|a| a == "-monitor")) {
-            args[i + 1] = format!("unix:{},server=on,wait=off", socket.display());
+        if let Some(socket) = monitor {
+            // A comma in an option's value is written twice.
+            let path =
+                socket.to_str().ok_or_else(|| HilError::Spawn("the socket's path is not UTF-8".into()))?;
+            args.extend(["-qmp".to_owned(), format!("unix:{},server=on,wait=off", path.replace(',', ",,"))]);
         }
         let mut child = Command::new("qemu-system-arm")
             .args(&args)
@@ -187,6 +191,7 @@ impl QemuLink {
             scratch: vec![0; HOST_SCRATCH],
             wire: vec![0; MAX_HOST_WIRE],
             monitor: monitor.map(Path::to_owned),
+            next_update_id: 0,
         };
         match boot_rx.recv_timeout(boot_timeout) {
             Ok(line) => link.boot_line = line,
@@ -325,14 +330,17 @@ impl QemuLink {
         deadline: Duration,
         retries: u32,
     ) -> Result<UpdateReply, HilError> {
-        let len = link::encode(&HostFrame::Update(request.clone()), &mut self.scratch, &mut self.wire)
-            .map_err(HilError::Encode)?;
+        let id = self.next_update_id;
+        self.next_update_id = id.wrapping_add(1);
+        let frame = HostFrame::Update { id, request: request.clone() };
+        let len = link::encode(&frame, &mut self.scratch, &mut self.wire).map_err(HilError::Encode)?;
         let bytes = self.wire[..len].to_vec();
         for _ in 0..=retries {
             self.send_raw(&bytes)?;
+            // Only this step's answer: a late one to an earlier step has another id.
             let answer = self.await_answer(Instant::now() + deadline, |frame| match frame {
-                RobotFrame::Update(reply) => Some(reply),
-                RobotFrame::Control(_) => None,
+                RobotFrame::Update { id: answered, reply } if answered == id => Some(reply),
+                _ => None,
             })?;
             if let Some(reply) = answer {
                 return Ok(reply);
@@ -343,37 +351,45 @@ impl QemuLink {
 
     /// Stops the machine where it is, saves `len` bytes of its memory from
     /// `address` to `file` (what a power cut leaves in a robot's flash), and
-    /// ends the QEMU process. Needs a link spawned with a monitor.
+    /// ends the QEMU process. Needs a link spawned with a monitor (QEMU's
+    /// machine protocol, QMP: JSON answers with explicit errors).
     pub fn power_cut(mut self, address: u64, len: usize, file: &Path) -> Result<(), HilError> {
         use std::os::unix::net::UnixStream;
         let socket = self.monitor.clone().ok_or_else(|| HilError::Monitor("no monitor socket".into()))?;
         let failed = |e: std::io::Error| HilError::Monitor(e.to_string());
-        let mut stream = UnixStream::connect(&socket).map_err(failed)?;
+        let stream = UnixStream::connect(&socket).map_err(failed)?;
         stream.set_read_timeout(Some(Duration::from_secs(30))).map_err(failed)?;
-        let prompt = |stream: &mut UnixStream| -> Result<String, HilError> {
-            let mut got = Vec::new();
-            let mut byte = [0u8; 1];
-            while !got.ends_with(b"(qemu) ") {
-                match stream.read(&mut byte) {
-                    Ok(1) => got.push(byte[0]),
-                    Ok(_) => return Err(HilError::Monitor("closed".into())),
-                    Err(e) => return Err(failed(e)),
+        let mut reader = BufReader::new(stream.try_clone().map_err(failed)?);
+        let mut writer = stream;
+        // Each line QEMU sends is one JSON object: the greeting, events, answers.
+        let mut answer = |command: Option<serde_json::Value>| -> Result<(), HilError> {
+            if let Some(c) = &command {
+                writeln!(writer, "{c}").map_err(failed)?;
+            }
+            loop {
+                let mut line = String::new();
+                if reader.read_line(&mut line).map_err(failed)? == 0 {
+                    return Err(HilError::Monitor("QEMU closed its monitor".into()));
+                }
+                let v: serde_json::Value = serde_json::from_str(&line)
+                    .map_err(|_| HilError::Monitor(format!("not QMP: {}", line.trim())))?;
+                if command.is_none() && v.get("QMP").is_some() || v.get("return").is_some() {
+                    return Ok(());
+                }
+                if let Some(e) = v.get("error") {
+                    let what = command.as_ref().map_or_else(String::new, |c| c["execute"].to_string());
+                    return Err(HilError::Monitor(format!("{what}: {}", e["desc"])));
                 }
             }
-            Ok(String::from_utf8_lossy(&got).into_owned())
         };
-        prompt(&mut stream)?;
         let path = file.to_str().ok_or_else(|| HilError::Monitor("the file's path is not UTF-8".into()))?;
-        if path.contains('"') {
-            return Err(HilError::Monitor("the file's path holds a quote".into()));
-        }
-        for command in ["stop".to_owned(), format!("pmemsave {address:#x} {len} \"{path}\"")] {
-            stream.write_all(command.as_bytes()).and_then(|()| stream.write_all(b"\n")).map_err(failed)?;
-            let said = prompt(&mut stream)?;
-            if said.to_lowercase().contains("error") || said.contains("could not") {
-                return Err(HilError::Monitor(format!("{command}: {said}")));
-            }
-        }
+        answer(None)?;
+        answer(Some(serde_json::json!({"execute": "qmp_capabilities"})))?;
+        answer(Some(serde_json::json!({"execute": "stop"})))?;
+        answer(Some(serde_json::json!({
+            "execute": "pmemsave",
+            "arguments": {"val": address, "size": len, "filename": path},
+        })))?;
         self.kill();
         match std::fs::metadata(file) {
             Ok(m) if m.len() == len as u64 => Ok(()),

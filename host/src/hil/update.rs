@@ -5,9 +5,8 @@
 //! `flocktune_firmware::update`.
 
 use super::link::{HilError, QemuLink};
-use crate::image::{open_for_image, trusted_keys, FlashPolicy, ImageError};
-use flocktune_firmware::boot::BootLine;
-use flocktune_firmware::trust::{Opened, Signer, MAX_SIGNED_LEN};
+use crate::image::{open_for_image, running_blob, trusted_keys, FlashPolicy, ImageError};
+use flocktune_firmware::trust::{Opened, MAX_SIGNED_LEN};
 use flocktune_shared::update::{UpdateRefusal, UpdateReply, UpdateRequest, UPDATE_CHUNK};
 use std::fmt;
 use std::time::Duration;
@@ -20,22 +19,12 @@ pub enum UpdateError {
     Image(ImageError),
     /// The image trusts no keys: it takes no updates over the link.
     NoKeys,
-    /// The blob is for another flock than the robot runs.
-    Mismatch {
-        /// What differs.
-        field: &'static str,
-        /// The robot's value.
-        robot: u32,
-        /// The blob's.
-        blob: u32,
-    },
-    /// The blob's sequence number is not above the robot's.
-    Rollback {
-        /// The robot's sequence number.
-        running: u32,
-        /// The blob's.
-        offered: u32,
-    },
+    /// The gains are not certified safe (or on too few trials): the robot
+    /// takes only certified gains over the link.
+    NotCertified(ImageError),
+    /// The robot, running the gains the image's slots hold, would refuse
+    /// the blob (another flock or robot, an older sequence number).
+    WouldRefuse(UpdateRefusal),
     /// The link failed.
     Link(HilError),
     /// The robot refused a step.
@@ -56,14 +45,21 @@ impl fmt::Display for UpdateError {
             Self::NoKeys => f.write_str(
                 "the image trusts no keys, so it takes no updates over the link (provision keys with flash --trust)",
             ),
-            Self::Mismatch { field, robot, blob } => {
-                write!(f, "the robot runs gains for {field} {robot}, the blob is for {field} {blob}")
+            Self::NotCertified(ImageError::Refused(refusals)) => {
+                f.write_str("the robot takes only certified gains over the link, and these are not: ")?;
+                for (i, r) in refusals.iter().enumerate() {
+                    if i > 0 {
+                        f.write_str("; ")?;
+                    }
+                    r.fmt(f)?;
+                }
+                Ok(())
             }
-            Self::Rollback { running, offered } => write!(
-                f,
-                "the blob's sequence {offered} is not above the robot's {running}: the robot would refuse it \
-                 (sign the gains with a higher --sequence)"
-            ),
+            Self::NotCertified(e) => e.fmt(f),
+            Self::WouldRefuse(r @ UpdateRefusal::Rollback { .. }) => {
+                write!(f, "the robot would refuse it: {r} (sign the gains with a higher --sequence)")
+            }
+            Self::WouldRefuse(r) => write!(f, "the robot would refuse it: {r}"),
             Self::Link(e) => write!(f, "the robot's link: {e}"),
             Self::Refused(r) => write!(f, "the robot refused the update: {r}"),
             Self::Unexpected(r) => write!(f, "the robot answered {r:?}, which no step asks for"),
@@ -74,39 +70,25 @@ impl fmt::Display for UpdateError {
 
 impl std::error::Error for UpdateError {}
 
-/// Checks, before anything is sent, that the robot running the image
-/// `elf` (its boot line `boot`) would take the signed blob `signed`: the
-/// image trusts keys and one of them signed it, the gains pass the
-/// verification `policy`, and, when the robot runs gains, they are for the
-/// same flock size and dimension, with a lower sequence number.
-pub fn check_update(
-    elf: &[u8],
-    boot: &BootLine<'_>,
-    signed: &[u8],
-    policy: FlashPolicy,
-) -> Result<Opened, UpdateError> {
+/// Checks, before anything is sent, that a robot booted from the image
+/// `elf` would take the signed blob `signed`, with the robot's own checks:
+/// the image trusts keys and one of them signed it (`trust::open`), the
+/// gains pass the verification `policy` (certified, on enough trials), and
+/// `flocktune_firmware::update::check_update` against the gains the
+/// image's slots hold (the same flock, parameters and robot, a higher
+/// sequence number).
+pub fn check_update(elf: &[u8], signed: &[u8], policy: FlashPolicy) -> Result<Opened, UpdateError> {
     if trusted_keys(elf).map_err(UpdateError::Image)?.is_none() {
         return Err(UpdateError::NoKeys);
     }
+    if !signed.starts_with(&flocktune_firmware::trust::SIGNED_MAGIC) {
+        return Err(UpdateError::WouldRefuse(UpdateRefusal::NotSigned));
+    }
     let opened = open_for_image(elf, signed).map_err(UpdateError::Image)?;
     let strict = FlashPolicy { allow_unverified: false, ..policy };
-    strict.apply_verification(&opened.blob).map_err(UpdateError::Image)?;
-    let offered = opened.signer.sequence().unwrap_or(0);
-    let r = opened.blob.record();
-    if let BootLine::GainsOk { agents, dimension, signer, .. } = *boot {
-        if agents != r.agents {
-            return Err(UpdateError::Mismatch { field: "flock size", robot: agents, blob: r.agents });
-        }
-        if dimension != r.dimension {
-            let (robot, blob) = (u32::from(dimension), u32::from(r.dimension));
-            return Err(UpdateError::Mismatch { field: "dimension", robot, blob });
-        }
-        if let Signer::Verified { sequence, .. } | Signer::Unchecked { sequence, .. } = signer {
-            if offered <= sequence {
-                return Err(UpdateError::Rollback { running: sequence, offered });
-            }
-        }
-    }
+    strict.apply_verification(&opened.blob).map_err(UpdateError::NotCertified)?;
+    let running = running_blob(elf).map_err(UpdateError::Image)?;
+    flocktune_firmware::update::check_update(running.as_ref(), &opened).map_err(UpdateError::WouldRefuse)?;
     Ok(opened)
 }
 
@@ -156,8 +138,11 @@ pub fn push_update(
     };
     let mut step = |request: &UpdateRequest| link.update_step(request, options.deadline, options.retries);
     let first = if options.resume { UpdateRequest::Status } else { UpdateRequest::Begin { len } };
+    // Resumed, every chunk goes again from the start: the robot checks the
+    // bytes it holds against them (a Conflict means it holds another blob
+    // of the same length, and the update begins again).
     let mut offset = match step(&first).map_err(UpdateError::Link)? {
-        UpdateReply::Progress { received, len: begun } if begun == len => received,
+        UpdateReply::Progress { len: begun, .. } if begun == len => 0,
         UpdateReply::Progress { .. } if options.resume => {
             // Nothing to resume (the robot restarted, or another update): begin.
             progress(step(&UpdateRequest::Begin { len }).map_err(UpdateError::Link)?)?
@@ -184,6 +169,10 @@ pub fn push_update(
             UpdateReply::Progress { received, .. } => offset = received,
             UpdateReply::Refused(UpdateRefusal::OutOfOrder { expected }) => {
                 offset = expected;
+                resumed += 1;
+            }
+            UpdateReply::Refused(UpdateRefusal::Conflict { .. }) if options.resume => {
+                offset = progress(step(&UpdateRequest::Begin { len }).map_err(UpdateError::Link)?)?;
                 resumed += 1;
             }
             other => return Err(unexpected(other)),

@@ -483,6 +483,81 @@ pub fn slots_range(elf: &[u8]) -> Result<(u64, usize), ImageError> {
     Ok((start, (end - start) as usize))
 }
 
+/// The gains a robot booted from `elf` runs, found as the image finds
+/// them (`flocktune_firmware::service::Robot::boot`: its key store, both
+/// slots, the newest valid one): `None` if it runs none.
+pub fn running_blob(elf: &[u8]) -> Result<Option<trust::Opened>, ImageError> {
+    let keys = trusted_keys(elf)?;
+    let (start, len) = slots_range(elf)?;
+    let offset = |name| -> Result<Option<u32>, ImageError> {
+        Ok(find_section(elf, name)?.map(|s| (s.address - start) as u32))
+    };
+    let (Some(a), Some(b)) = (offset(SLOT_SECTION)?, offset(SLOT_B_SECTION)?) else {
+        // An image with one slot: what it holds, checked as boot does.
+        let slot = find_slot(elf)?;
+        let bytes = &elf[slot.offset..slot.offset + slot.len];
+        return Ok(trust::open(&bytes[..trust::stored_len(bytes)], keys.as_ref()).ok());
+    };
+    let mut memory = vec![0xFF; len];
+    for name in [SLOT_B_SECTION, KEYS_SECTION, SLOT_SECTION] {
+        if let Some(s) = find_section(elf, name)? {
+            let at = (s.address - start) as usize;
+            memory[at..at + s.len].copy_from_slice(&elf[s.offset..s.offset + s.len]);
+        }
+    }
+    let sector = (b.abs_diff(a)).min(SLOT_SECTOR as u32);
+    let slots = flocktune_firmware::slots::Slots::new(MemoryFlash(memory), a, b, sector)
+        .map_err(|_| ImageError::SlotOutsideFile)?;
+    let mut slots = slots;
+    let boot = slots.boot(keys.as_ref()).map_err(|_| ImageError::SlotOutsideFile)?;
+    Ok(boot.active.map(|(_, opened)| opened))
+}
+
+/// Bytes of one gain slot (an erase sector of the image's flash).
+const SLOT_SECTOR: usize = 4096;
+
+/// An image's slot memory as a NOR flash, read only in practice (boot reads).
+struct MemoryFlash(Vec<u8>);
+
+impl embedded_storage::nor_flash::ErrorType for MemoryFlash {
+    type Error = embedded_storage::nor_flash::NorFlashErrorKind;
+}
+
+impl embedded_storage::nor_flash::ReadNorFlash for MemoryFlash {
+    const READ_SIZE: usize = 1;
+    fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), Self::Error> {
+        let o = offset as usize;
+        let from = self
+            .0
+            .get(o..o + bytes.len())
+            .ok_or(embedded_storage::nor_flash::NorFlashErrorKind::OutOfBounds)?;
+        bytes.copy_from_slice(from);
+        Ok(())
+    }
+    fn capacity(&self) -> usize {
+        self.0.len()
+    }
+}
+
+impl embedded_storage::nor_flash::NorFlash for MemoryFlash {
+    const WRITE_SIZE: usize = 4;
+    const ERASE_SIZE: usize = SLOT_SECTOR;
+    fn erase(&mut self, from: u32, to: u32) -> Result<(), Self::Error> {
+        let range = self.0.get_mut(from as usize..to as usize);
+        range.ok_or(embedded_storage::nor_flash::NorFlashErrorKind::OutOfBounds)?.fill(0xFF);
+        Ok(())
+    }
+    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), Self::Error> {
+        let o = offset as usize;
+        let to = self
+            .0
+            .get_mut(o..o + bytes.len())
+            .ok_or(embedded_storage::nor_flash::NorFlashErrorKind::OutOfBounds)?;
+        to.iter_mut().zip(bytes).for_each(|(m, b)| *m &= b);
+        Ok(())
+    }
+}
+
 /// The image `elf` with `memory` (bytes of the robot's memory from
 /// `address`, as a power cut leaves them) copied into its gain slots and
 /// key sector where they overlap: the image as the robot's flash now is.
