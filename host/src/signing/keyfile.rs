@@ -285,6 +285,10 @@ pub fn pair_paths(stem: &Path) -> (PathBuf, PathBuf) {
 /// a failed write leaves neither.
 pub fn write_pair(stem: &Path, key: &SecretKey) -> Result<(PathBuf, PathBuf), KeyFileError> {
     let (public_path, secret_path) = pair_paths(stem);
+    if let Some(folder) = public_path.parent().filter(|f| !f.as_os_str().is_empty()) {
+        std::fs::create_dir_all(folder)
+            .map_err(|source| KeyFileError::Write { path: folder.to_owned(), source })?;
+    }
     for p in [&public_path, &secret_path] {
         if std::fs::symlink_metadata(p).is_ok() {
             return Err(KeyFileError::Exists(p.clone()));
@@ -346,7 +350,8 @@ mod tests {
     #[test]
     fn a_pair_is_written_read_back_and_never_overwritten() {
         let dir = tempfile::tempdir().unwrap();
-        let stem = dir.path().join("fleet");
+        // The pair's folder is made when it is missing.
+        let stem = dir.path().join("keys/fleet");
         let key = rfc_key();
         let (public, secret) = write_pair(&stem, &key).unwrap();
         assert_eq!(
@@ -369,7 +374,11 @@ mod tests {
         let other = SecretKey::generate().unwrap();
         assert!(matches!(write_pair(&stem, &other), Err(KeyFileError::Exists(p)) if p == public));
         assert_eq!(read_secret(&secret).unwrap().public(), key.public());
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2, "no temporary file is left");
+        assert_eq!(
+            std::fs::read_dir(dir.path().join("keys")).unwrap().count(),
+            2,
+            "no temporary file is left"
+        );
     }
 
     #[test]
