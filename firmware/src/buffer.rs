@@ -29,21 +29,60 @@ fn cmp_ranked<T: Nearest>(a: &T, b: &T) -> Ordering {
     }
 }
 
-/// Restores the max-heap property below `i` (farthest at the root).
-fn sift_down<T: Nearest>(items: &mut [T], mut i: usize) {
+/// Restores the max-heap property of `words` below `i` (the word that
+/// ranks last at the root) under the order `farther(a, b)`: `a` ranks after `b`.
+fn sift_down(words: &mut [u32], mut i: usize, farther: &impl Fn(u32, u32) -> bool) {
     loop {
         let left = 2 * i + 1;
-        let Some(l) = items.get(left) else { return };
-        let child = match items.get(left + 1) {
-            Some(r) if cmp_ranked(r, l).is_gt() => left + 1,
-            _ => left,
+        let Some(&l) = words.get(left) else { return };
+        let (child, c) = match words.get(left + 1) {
+            Some(&r) if farther(r, l) => (left + 1, r),
+            _ => (left, l),
         };
-        if cmp_ranked(&items[child], &items[i]).is_gt() {
-            items.swap(i, child);
+        if farther(c, words[i]) {
+            words.swap(i, child);
             i = child;
         } else {
             return;
         }
+    }
+}
+
+/// Arranges `words` as a max-heap under `farther` (O(n)).
+fn heapify(words: &mut [u32], farther: &impl Fn(u32, u32) -> bool) {
+    for i in (0..words.len() / 2).rev() {
+        sift_down(words, i, farther);
+    }
+}
+
+/// Sorts `words` ascending as integers: Shell's sort with Ciura's gaps
+/// (in place, no extra memory, about n^1.3 comparisons for the buffer
+/// sizes here whatever the input order, heaps included).
+fn shell_sort(words: &mut [u32]) {
+    for gap in [57, 23, 10, 4, 1] {
+        for i in gap..words.len() {
+            let w = words[i];
+            let mut j = i;
+            while j >= gap && words[j - gap] > w {
+                words[j] = words[j - gap];
+                j -= gap;
+            }
+            words[j] = w;
+        }
+    }
+}
+
+/// Sorts each run of words with equal truncated keys (`key_mask` keeps the
+/// key bits) by `farther`: insertion sort, the runs being short (ties).
+fn sort_ties(words: &mut [u32], key_mask: u32, farther: &impl Fn(u32, u32) -> bool) {
+    for i in 1..words.len() {
+        let w = words[i];
+        let mut j = i;
+        while j > 0 && words[j - 1] & key_mask == w & key_mask && farther(words[j - 1], w) {
+            words[j] = words[j - 1];
+            j -= 1;
+        }
+        words[j] = w;
     }
 }
 
@@ -71,11 +110,14 @@ pub const fn total_order_key(x: f32) -> u32 {
 ///
 /// When full, offering an item drops the farthest of the `N + 1` and hands
 /// it back, like heapless's `Vec::push` hands back what did not fit. Items
-/// are kept in arrival order until the first eviction, which arranges them
-/// as a max-heap (farthest first) so that each eviction costs O(log N)
-/// comparisons; [`NearestBuffer::sorted`] puts them nearest first. Because
-/// the order is total, the sorted contents do not depend on the order of
-/// the offers.
+/// stay where they arrived; beside them the buffer keeps one 32-bit rank
+/// word per item (the item's [`Nearest::rank_key`] in the high bits, its
+/// index in the low bits). The first eviction arranges the words as a
+/// max-heap (farthest first, equal truncated keys told apart by
+/// [`Nearest::cmp_nearest`]), so each eviction moves words, not items, and
+/// costs O(log N) comparisons; [`NearestBuffer::ranked`] sorts the words
+/// and reads the items through them. Because the order is total, the
+/// ranked contents do not depend on the order of the offers.
 ///
 /// ```
 /// use core::cmp::Ordering;
@@ -90,105 +132,119 @@ pub const fn total_order_key(x: f32) -> u32 {
 /// assert_eq!(b.offer(D(1.0)), Ok(()));
 /// assert_eq!(b.offer(D(2.0)), Err(D(3.0))); // the farthest is dropped
 /// assert_eq!(b.offer(D(5.0)), Err(D(5.0)));
-/// assert_eq!(b.sorted(), &[D(1.0), D(2.0)]);
+/// assert!(b.ranked().eq(&[D(1.0), D(2.0)]));
 /// ```
 #[derive(Clone, Debug)]
 pub struct NearestBuffer<T, const N: usize> {
     items: Vec<T, N>,
-    /// `items` is a max-heap under `cmp_ranked`: set by the first eviction,
-    /// cleared by [`NearestBuffer::sorted`] and [`NearestBuffer::clear`].
-    heap: bool,
+    /// `words[..items.len()]`: one rank word per item, each index once.
+    words: [u32; N],
+    /// How `items` and `words` are arranged.
+    arrangement: Arrangement,
+}
+
+/// How a [`NearestBuffer`]'s items and rank words are arranged.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Arrangement {
+    /// Items in arrival order, words unordered.
+    Arrival,
+    /// Words a max-heap (farthest at the root): from the first eviction on.
+    Heap,
+    /// Words nearest first: after [`NearestBuffer::ranked`], until the
+    /// next offer is kept.
+    Sorted,
 }
 
 impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     /// An empty buffer; `const` so a buffer can live in a `static`.
     pub const fn new() -> Self {
-        Self { items: Vec::new(), heap: false }
+        let () = Self::INDEX_FITS;
+        Self { items: Vec::new(), words: [0; N], arrangement: Arrangement::Arrival }
     }
+
+    /// Bits of a rank word that hold the item's index: enough for `N - 1`.
+    const INDEX_BITS: u32 = usize::BITS - N.saturating_sub(1).leading_zeros();
+
+    /// A rank word holds any index below `N`.
+    const INDEX_FITS: () = assert!(Self::INDEX_BITS <= 32, "NearestBuffer capacity must fit in 32 bits");
+
+    /// The low bits of a rank word, which hold the index.
+    const INDEX_MASK: u32 = ((1u64 << Self::INDEX_BITS) - 1) as u32;
 
     /// Offers an item: `Ok(())` if it was kept without loss, otherwise
     /// `Err(dropped)` with the item that no longer fits (the offered one or a
     /// farther one it displaced).
     pub fn offer(&mut self, item: T) -> Result<(), T> {
+        let k = self.items.len();
+        let key = item.rank_key() & !Self::INDEX_MASK;
         let Err(item) = self.items.push(item) else {
+            // k < N: the push succeeded, and a full buffer is never pushed
+            // to, so the words were not a heap.
+            if let Some(w) = self.words.get_mut(k) {
+                *w = key | k as u32;
+            }
+            self.arrangement = Arrangement::Arrival;
             return Ok(());
         };
         // Full: the farthest of the N kept items and the offered one goes.
-        let items = self.items.as_mut_slice();
-        if !self.heap {
-            for i in (0..items.len() / 2).rev() {
-                sift_down(items, i);
-            }
-            self.heap = true;
+        let (items, words) = (self.items.as_mut_slice(), &mut self.words[..]);
+        if self.arrangement != Arrangement::Heap {
+            heapify(words, &Self::farther(items));
+            self.arrangement = Arrangement::Heap;
         }
-        match items.first_mut() {
-            Some(far) if cmp_ranked(&item, far).is_lt() => {
-                let dropped = core::mem::replace(far, item);
-                sift_down(items, 0);
+        let Some(&root) = words.first() else { return Err(item) };
+        let far = (root & Self::INDEX_MASK) as usize;
+        // Truncated keys decide when they differ; equal ones, the full order.
+        let root_key = root & !Self::INDEX_MASK;
+        match items.get_mut(far) {
+            Some(kept) if key < root_key || (key == root_key && cmp_ranked(&item, kept).is_lt()) => {
+                let dropped = core::mem::replace(kept, item);
+                words[0] = key | far as u32;
+                sift_down(words, 0, &Self::farther(items));
                 Err(dropped)
             }
             _ => Err(item),
         }
     }
 
+    /// The order of rank words over `items`: `farther(a, b)` when `a`'s item
+    /// ranks after `b`'s (truncated keys first, then the full order).
+    fn farther(items: &[T]) -> impl Fn(u32, u32) -> bool + '_ {
+        move |a, b| {
+            let (ka, kb) = (a & !Self::INDEX_MASK, b & !Self::INDEX_MASK);
+            if ka != kb {
+                return ka > kb;
+            }
+            let item = |w: u32| items.get((w & Self::INDEX_MASK) as usize);
+            matches!((item(a), item(b)), (Some(x), Some(y)) if x.cmp_nearest(y).is_gt())
+        }
+    }
+
     /// Empties the buffer.
     pub fn clear(&mut self) {
         self.items.clear();
-        self.heap = false;
+        self.arrangement = Arrangement::Arrival;
     }
 
-    /// Puts the kept items nearest first and returns them.
+    /// The kept items, nearest first.
     ///
-    /// Sorts 32-bit words that hold an item's [`Nearest::rank_key`] in the
-    /// high bits and its index in the low bits (enough for `N - 1`; on the
-    /// stack, 4 bytes per item), orders runs of equal truncated keys by
-    /// [`Nearest::cmp_nearest`], then moves each item once into place by
-    /// following the permutation's cycles. On a Cortex-M4F this takes
-    /// less than half the instructions of sorting the items directly
-    /// (`docs/memory.md`).
-    pub fn sorted(&mut self) -> &[T] {
-        let () = Self::INDEX_FITS;
-        self.heap = false;
-        let bits = Self::INDEX_BITS;
-        let index_mask = ((1u64 << bits) - 1) as u32;
-        let items = self.items.as_mut_slice();
-        let mut order = [0u32; N];
-        let order = &mut order[..items.len()];
-        for (k, (o, item)) in order.iter_mut().zip(items.iter()).enumerate() {
-            *o = (item.rank_key() & !index_mask) | k as u32; // k < N <= 2^INDEX_BITS
+    /// Sorts the rank words (4 bytes each, kept beside the items) as
+    /// integers and orders runs of equal truncated keys by
+    /// [`Nearest::cmp_nearest`]; the items stay where they are and the
+    /// iterator reads them through the words. A second call without an
+    /// offer kept in between sorts nothing. Sorting words instead of
+    /// 28-byte items takes less than a third of the instructions on a
+    /// Cortex-M4F, and links none of core's sort code (`docs/memory.md`).
+    pub fn ranked(&mut self) -> Ranked<'_, T> {
+        let items = self.items.as_slice();
+        let order = &mut self.words[..items.len()];
+        if self.arrangement != Arrangement::Sorted {
+            shell_sort(order);
+            sort_ties(order, !Self::INDEX_MASK, &Self::farther(items));
+            self.arrangement = Arrangement::Sorted;
         }
-        order.sort_unstable();
-        let index = |o: u32| (o & index_mask) as usize;
-        for run in order.chunk_by_mut(|a, b| a & !index_mask == b & !index_mask).filter(|run| run.len() > 1) {
-            run.sort_unstable_by(|&a, &b| items[index(a)].cmp_nearest(&items[index(b)]));
-        }
-        // order[j] names the item that belongs at j; a placed one is marked
-        // by pointing at itself.
-        for start in 0..order.len() {
-            if index(order[start]) == start {
-                continue;
-            }
-            let held = items[start];
-            let mut j = start;
-            loop {
-                let from = index(order[j]);
-                order[j] = j as u32;
-                if from == start {
-                    items[j] = held;
-                    break;
-                }
-                items[j] = items[from];
-                j = from;
-            }
-        }
-        items
+        Ranked { items, words: order.iter(), index_mask: Self::INDEX_MASK }
     }
-
-    /// Bits of a sort word that hold the item's index: enough for `N - 1`.
-    const INDEX_BITS: u32 = usize::BITS - N.saturating_sub(1).leading_zeros();
-
-    /// A sort word holds any index below `N`.
-    const INDEX_FITS: () = assert!(Self::INDEX_BITS <= 32, "NearestBuffer capacity must fit in 32 bits");
 
     /// The kept items, in no particular order.
     pub fn as_slice(&self) -> &[T] {
@@ -206,6 +262,30 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     }
 }
 
+/// The items of a [`NearestBuffer`], nearest first
+/// ([`NearestBuffer::ranked`]).
+#[derive(Clone, Debug)]
+pub struct Ranked<'a, T> {
+    items: &'a [T],
+    words: core::slice::Iter<'a, u32>,
+    index_mask: u32,
+}
+
+impl<'a, T> Iterator for Ranked<'a, T> {
+    type Item = &'a T;
+
+    fn next(&mut self) -> Option<&'a T> {
+        // Every word names a kept item; `get` keeps that from being a panic.
+        self.words.next().and_then(|&w| self.items.get((w & self.index_mask) as usize))
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        self.words.size_hint()
+    }
+}
+
+impl<T> ExactSizeIterator for Ranked<'_, T> {}
+
 impl<T: Nearest, const N: usize> Default for NearestBuffer<T, N> {
     fn default() -> Self {
         Self::new()
@@ -215,6 +295,11 @@ impl<T: Nearest, const N: usize> Default for NearestBuffer<T, N> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The buffer's ranked items, copied out.
+    fn ranked<T: Nearest, const N: usize>(b: &mut NearestBuffer<T, N>) -> Vec<T, 64> {
+        b.ranked().copied().collect()
+    }
 
     #[derive(Clone, Copy, Debug, PartialEq)]
     struct Item(f32, u8);
@@ -267,12 +352,12 @@ mod tests {
             let _ = backward.offer(*it);
         }
         assert_eq!(dropped, 3);
-        assert_eq!(forward.sorted(), &[Item(0.5, 0), Item(1.0, 0), Item(3.0, 0)]);
-        assert_eq!(forward.sorted(), backward.sorted());
+        assert_eq!(ranked(&mut forward).as_slice(), &[Item(0.5, 0), Item(1.0, 0), Item(3.0, 0)]);
+        assert_eq!(ranked(&mut forward).as_slice(), ranked(&mut backward).as_slice());
     }
 
     #[test]
-    fn sorted_equals_a_direct_sort_of_the_items() {
+    fn ranked_equals_a_direct_sort_of_the_items() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for _ in 0..2000 {
@@ -285,13 +370,13 @@ mod tests {
             let mut expected = [Item(0.0, 0); 40];
             expected[..len].copy_from_slice(b.as_slice());
             expected[..len].sort_unstable_by(Item::cmp_nearest);
-            assert_eq!(b.sorted(), &expected[..len]);
-            assert_eq!(b.sorted(), &expected[..len], "sorting twice changes nothing");
+            assert_eq!(ranked(&mut b).as_slice(), &expected[..len]);
+            assert_eq!(ranked(&mut b).as_slice(), &expected[..len], "ranking twice changes nothing");
             let mut unkeyed: NearestBuffer<Unkeyed, 40> = NearestBuffer::new();
             for &it in b.as_slice().iter().rev() {
                 assert_eq!(unkeyed.offer(Unkeyed(it)), Ok(()));
             }
-            assert!(unkeyed.sorted().iter().map(|u| u.0).eq(expected[..len].iter().copied()));
+            assert!(unkeyed.ranked().map(|u| u.0).eq(expected[..len].iter().copied()));
         }
     }
 
@@ -313,8 +398,8 @@ mod tests {
             all[..len].sort_unstable_by(Item::cmp_nearest);
             let kept = len.min(8);
             assert_eq!(dropped, len - kept);
-            assert_eq!(keyed.sorted(), &all[..kept]);
-            assert!(unkeyed.sorted().iter().map(|u| u.0).eq(all[..kept].iter().copied()));
+            assert_eq!(ranked(&mut keyed).as_slice(), &all[..kept]);
+            assert!(unkeyed.ranked().map(|u| u.0).eq(all[..kept].iter().copied()));
         }
     }
 
@@ -331,11 +416,11 @@ mod tests {
                 if rng.gen_bool(0.3) {
                     let mut seen = all;
                     seen[..=k].sort_unstable_by(Item::cmp_nearest);
-                    assert_eq!(b.sorted(), &seen[..(k + 1).min(5)], "after {} offers", k + 1);
+                    assert_eq!(ranked(&mut b).as_slice(), &seen[..(k + 1).min(5)], "after {} offers", k + 1);
                 }
             }
             all.sort_unstable_by(Item::cmp_nearest);
-            assert_eq!(b.sorted(), &all[..5]);
+            assert_eq!(ranked(&mut b).as_slice(), &all[..5]);
         }
     }
 

@@ -2,7 +2,7 @@
 //! of equation (4) (`docs/equations.md`).
 
 use crate::blocks::sigma_parts;
-use crate::buffer::NearestBuffer;
+use crate::buffer::{NearestBuffer, Ranked};
 use crate::neighbour::Neighbour;
 use crate::obstacle::{BetaAgent, ObstacleShape};
 use crate::{AgentState, ControlLaw, Vector};
@@ -203,7 +203,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         let own = &self.own;
         let mut gradient = Vector::<D>::zeros();
         let mut consensus = Vector::<D>::zeros();
-        for nb in self.neighbours.sorted() {
+        for nb in self.neighbours.ranked() {
             // ||q_j - q_i||_s, and n_ij = (q_j - q_i) * inv_s (B2).
             let (z_sigma, inv_s) = sigma_parts(nb.dist2, eps);
             // Its bump factor is the adjacency a_ij (B7).
@@ -213,7 +213,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         }
         let mut repulsion = Vector::<D>::zeros();
         let mut damping = Vector::<D>::zeros();
-        for beta in self.obstacles.sorted() {
+        for beta in self.obstacles.ranked() {
             let (z_sigma, inv_s) = sigma_parts(beta.dist2, eps);
             // Its bump factor is b_ik (B9).
             let phi_beta = law.beta.phi_beta(z_sigma);
@@ -238,13 +238,13 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     }
 
     /// Neighbours kept this step, nearest first.
-    pub fn neighbours(&mut self) -> &[Neighbour<D>] {
-        self.neighbours.sorted()
+    pub fn neighbours(&mut self) -> Ranked<'_, Neighbour<D>> {
+        self.neighbours.ranked()
     }
 
     /// Beta-agents kept this step, nearest first.
-    pub fn beta_agents(&mut self) -> &[BetaAgent<D>] {
-        self.obstacles.sorted()
+    pub fn beta_agents(&mut self) -> Ranked<'_, BetaAgent<D>> {
+        self.obstacles.ranked()
     }
 
     /// Neighbours dropped for lack of room since this controller was made.

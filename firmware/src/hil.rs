@@ -10,11 +10,28 @@ use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame};
 
 /// Answers sense frames with a controller of capacities `N`, `K` in 2-D or
 /// 3-D, its command passed through the safety filter when there is one.
+///
+/// It holds one controller, of the dimension of the last frame (a robot's
+/// flock has one): a frame of the other dimension replaces it with a new
+/// one, which answers the same (a controller keeps nothing from one step
+/// to the next but its counts of dropped neighbours and obstacles), so
+/// the responder needs the memory of the larger controller only.
 #[derive(Clone, Debug)]
 pub struct Responder<const N: usize, const K: usize> {
-    planar: Option<Controller<2, N, K>>,
-    spatial: Option<Controller<3, N, K>>,
+    law: Option<ControlLaw>,
+    controller: Dimensioned<N, K>,
     filter: Option<SafetyFilter>,
+}
+
+/// The controller of a [`Responder`], for the dimension of its last frame.
+#[derive(Clone, Debug)]
+enum Dimensioned<const N: usize, const K: usize> {
+    /// No frame answered yet.
+    Idle,
+    /// The last frame was 2-D.
+    Planar(Controller<2, N, K>),
+    /// The last frame was 3-D.
+    Spatial(Controller<3, N, K>),
 }
 
 fn step<const D: usize, const N: usize, const K: usize>(
@@ -46,7 +63,7 @@ impl<const N: usize, const K: usize> Responder<N, K> {
     /// A responder running `law`, or answering `NoGains` when there is
     /// none, with `filter` applied to every command when given.
     pub fn new(law: Option<ControlLaw>, filter: Option<SafetyFilter>) -> Self {
-        Self { planar: law.map(Controller::new), spatial: law.map(Controller::new), filter }
+        Self { law, controller: Dimensioned::Idle, filter }
     }
 
     /// The responder a valid gain blob configures, as the image runs it:
@@ -66,10 +83,31 @@ impl<const N: usize, const K: usize> Responder<N, K> {
             dropped_obstacles: 0,
         };
         let filter = self.filter.as_ref();
-        match (frame.dimension, &mut self.planar, &mut self.spatial) {
-            (2 | 3, None, _) | (2 | 3, _, None) => zero(ControlStatus::NoGains),
-            (2, Some(ctl), _) => step(ctl, filter, frame),
-            (3, _, Some(ctl)) => step(ctl, filter, frame),
+        let Some(law) = self.law else {
+            return zero(match frame.dimension {
+                2 | 3 => ControlStatus::NoGains,
+                _ => ControlStatus::BadDimension,
+            });
+        };
+        match frame.dimension {
+            2 => {
+                if !matches!(self.controller, Dimensioned::Planar(_)) {
+                    self.controller = Dimensioned::Planar(Controller::new(law));
+                }
+                match &mut self.controller {
+                    Dimensioned::Planar(ctl) => step(ctl, filter, frame),
+                    _ => zero(ControlStatus::NoGains),
+                }
+            }
+            3 => {
+                if !matches!(self.controller, Dimensioned::Spatial(_)) {
+                    self.controller = Dimensioned::Spatial(Controller::new(law));
+                }
+                match &mut self.controller {
+                    Dimensioned::Spatial(ctl) => step(ctl, filter, frame),
+                    _ => zero(ControlStatus::NoGains),
+                }
+            }
             _ => zero(ControlStatus::BadDimension),
         }
     }

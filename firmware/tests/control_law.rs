@@ -177,7 +177,7 @@ fn full_buffers_keep_the_nearest_and_count_the_rest() {
     for x in [5.0, 1.0, 7.0, 3.0, 30.0] {
         ctl.sense_neighbour(st([x, 0.0], [0.0, 0.0]));
     }
-    let kept: Vec<f32> = ctl.neighbours().iter().map(|n| n.q.x).collect();
+    let kept: Vec<f32> = ctl.neighbours().map(|n| n.q.x).collect();
     assert_eq!(kept, [1.0, 3.0]);
     let out = ctl.control(&st([0.0, 0.0], [0.0, 0.0]));
     assert_eq!(out.dropped_neighbours, 2, "5 and 7 are in range but dropped; 30 is out of range");
@@ -363,7 +363,7 @@ proptest! {
         let mut in_range: Vec<f32> =
             nbs.iter().map(|n| (n.q - own.q).norm_squared()).filter(|d2| *d2 < r2).collect();
         in_range.sort_by(f32::total_cmp);
-        let kept: Vec<f32> = a.neighbours().iter().map(|n| n.dist2).collect();
+        let kept: Vec<f32> = a.neighbours().map(|n| n.dist2).collect();
         prop_assert_eq!(&kept[..], &in_range[..in_range.len().min(6)]);
         prop_assert_eq!(usize::from(out_a.dropped_neighbours), in_range.len().saturating_sub(6));
     }
@@ -418,8 +418,8 @@ fn the_controller_computes_equation_4_with_the_named_functions() {
             let ob = ObstacleShape::Sphere { centre: own.q + v() * 1.5, radius: 1.0 };
             let target = AgentState { q: v() * 10.0, p: v() };
             let out = run(&mut ctl, own, &[nb], &[ob], &target);
-            let kept_nb: Vec<_> = ctl.neighbours().iter().map(|n| AgentState { q: n.q, p: n.p }).collect();
-            let kept_ob: Vec<_> = if ctl.beta_agents().is_empty() { vec![] } else { vec![ob] };
+            let kept_nb: Vec<_> = ctl.neighbours().map(|n| AgentState { q: n.q, p: n.p }).collect();
+            let kept_ob: Vec<_> = if ctl.beta_agents().len() == 0 { vec![] } else { vec![ob] };
             let expected = assembled_u(&own, &kept_nb, &kept_ob, &target, &law);
             assert_eq!(out.u.map(f32::to_bits), expected.map(f32::to_bits), "{own:?} {nb:?} {ob:?}");
         }

@@ -256,10 +256,9 @@ proptest! {
         let brake = filter.brake::<2>();
         let mut barriers: Vec<_> = ctl
             .neighbours()
-            .iter()
             .filter_map(|nb| neighbour_barrier(&own.q, &own.p, &nb.q, &nb.p, 1.0 + MARGIN, brake, GAMMA))
             .collect();
-        barriers.extend(ctl.beta_agents().iter().filter_map(|b| obstacle_barrier(&own.q, &own.p, &b.q, 0.5 + MARGIN, brake, GAMMA)));
+        barriers.extend(ctl.beta_agents().filter_map(|b| obstacle_barrier(&own.q, &own.p, &b.q, 0.5 + MARGIN, brake, GAMMA)));
         let meets = |v: &Vector<2>, tol: f32| {
             barriers.iter().all(|c| c.a[0] * v.x + c.a[1] * v.y <= c.b + tol * (1.0 + c.b.abs() + v.norm()))
         };

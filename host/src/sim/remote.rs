@@ -91,7 +91,7 @@ pub fn nearest_shapes<const D: usize>(
         }
     }
     let mut shapes = heapless::Vec::new();
-    for r in ranked.sorted() {
+    for r in ranked.ranked() {
         // Cannot fail: the buffer holds at most FRAME_OBSTACLES.
         let _ = shapes.push(r.shape);
     }
