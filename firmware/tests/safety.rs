@@ -284,3 +284,51 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_responder_answers_each_dimension_the_same_whatever_came_before() {
+    use flocktune_firmware::hil::Responder;
+    use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame};
+    let law = ControlLaw::new(
+        FlockParams::PAPER.validate().unwrap(),
+        Gains::paper(45).unwrap().validate().unwrap(),
+        TargetTerm::Linear,
+    )
+    .for_robot(robot());
+    let filter = SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap();
+    let frame = |dimension: u8| {
+        let mut f = SenseFrame {
+            seq: 7,
+            dimension,
+            own: StateFrame { q: [0.0, 0.0, 0.0], p: [1.0, 0.0, 0.0] },
+            target: StateFrame { q: [40.0, 5.0, 0.0], p: [1.0, 0.0, 0.0] },
+            neighbours: heapless::Vec::new(),
+            obstacles: heapless::Vec::new(),
+        };
+        for k in 0..12 {
+            let z = if dimension == 3 { 0.3 } else { 0.0 };
+            let q = [1.2 * (k % 4) as f32 - 1.5, 1.1 * (k / 4) as f32 - 1.0, z];
+            f.neighbours.push(StateFrame { q, p: [0.4, -0.2, 0.0] }).unwrap();
+        }
+        f.obstacles.push(ObstacleFrame::Wall { point: [2.0, 0.0, 0.0], normal: [-1.0, 0.0, 0.0] }).unwrap();
+        f
+    };
+    let (planar, spatial) = (frame(2), frame(3));
+    let mut fresh2: Responder<8, 2> = Responder::new(Some(law), Some(filter));
+    let mut fresh3: Responder<8, 2> = Responder::new(Some(law), Some(filter));
+    let first2 = fresh2.respond(&planar);
+    let first3 = fresh3.respond(&spatial);
+    assert_ne!(first2.u, [0.0; 3]);
+    assert_ne!(first3.u, [0.0; 3]);
+    // One responder switching between dimensions answers each frame as a
+    // fresh one does (its controller is replaced, nothing carried over).
+    let mut switching: Responder<8, 2> = Responder::new(Some(law), Some(filter));
+    for _ in 0..3 {
+        assert_eq!(switching.respond(&spatial), first3);
+        assert_eq!(switching.respond(&planar), first2);
+    }
+    let mut bad = planar.clone();
+    bad.dimension = 4;
+    assert_eq!(switching.respond(&bad).status, flocktune_shared::frame::ControlStatus::BadDimension);
+    assert_eq!(switching.respond(&planar), first2);
+}

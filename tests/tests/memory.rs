@@ -4,11 +4,14 @@ use flocktune_firmware::{BetaAgent, Controller, Neighbour};
 use std::mem::{align_of, size_of};
 
 /// What a controller with capacities N and K must weigh: the empty
-/// controller plus exactly N neighbours and K beta-agents, rounded up to
-/// the alignment. Nothing is allocated elsewhere (the crate has no `alloc`).
+/// controller plus exactly N neighbours and K beta-agents, each with its
+/// 4-byte rank word, rounded up to the alignment. Nothing is allocated
+/// elsewhere (the crate has no `alloc`).
 fn predicted<const D: usize, const N: usize, const K: usize>() -> usize {
-    let bytes =
-        size_of::<Controller<D, 0, 0>>() + N * size_of::<Neighbour<D>>() + K * size_of::<BetaAgent<D>>();
+    let word = size_of::<u32>();
+    let bytes = size_of::<Controller<D, 0, 0>>()
+        + N * (size_of::<Neighbour<D>>() + word)
+        + K * (size_of::<BetaAgent<D>>() + word);
     bytes.next_multiple_of(align_of::<Controller<D, N, K>>())
 }
 
@@ -37,9 +40,9 @@ fn controller_size_is_the_empty_controller_plus_its_buffers() {
 #[test]
 fn controller_sizes_on_a_64_bit_host() {
     assert_eq!(size_of::<Controller<2, 0, 0>>(), 192);
-    assert_eq!(size_of::<Controller<2, 8, 2>>(), 392);
-    assert_eq!(size_of::<Controller<2, 32, 8>>(), 992);
-    assert_eq!(size_of::<Controller<2, 64, 16>>(), 1792);
-    assert_eq!(size_of::<Controller<3, 32, 8>>(), 1320);
-    assert_eq!(size_of::<flocktune::sim::RobotController<2>>(), 1632);
+    assert_eq!(size_of::<Controller<2, 8, 2>>(), 432);
+    assert_eq!(size_of::<Controller<2, 32, 8>>(), 1152);
+    assert_eq!(size_of::<Controller<2, 64, 16>>(), 2112);
+    assert_eq!(size_of::<Controller<3, 32, 8>>(), 1480);
+    assert_eq!(size_of::<flocktune::sim::RobotController<2>>(), 1920);
 }
