@@ -10,6 +10,11 @@ fn main() {
     fs::copy("memory.x", out.join("memory.x")).expect("memory.x is readable");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
+    // cortex-m-rt's `device` feature includes device.x, where a device
+    // crate names its interrupt handlers; the image's vectors all point at
+    // the default handler (main.rs), so it names none.
+    fs::write(out.join("device.x"), "/* no named device interrupt handlers */\n")
+        .expect("OUT_DIR is writable");
     println!("cargo:rerun-if-env-changed=FLOCKTUNE_CAPACITY");
     let (n, k) = match env::var("FLOCKTUNE_CAPACITY") {
         Err(_) => (

@@ -83,8 +83,10 @@ use crate::{ControlLaw, TargetTerm};
 pub const MAGIC: [u8; 4] = *b"FTGB";
 /// The format version this crate writes, and the newest it reads.
 pub const VERSION: u16 = 3;
-/// The oldest format version this crate reads.
-pub const MIN_VERSION: u16 = 1;
+/// The oldest format version this crate reads: 1, or 3 in a build
+/// without the `legacy-blobs` feature (an image that leaves the older
+/// decoders out).
+pub const MIN_VERSION: u16 = if cfg!(feature = "legacy-blobs") { 1 } else { VERSION };
 /// Magic, version and payload length.
 pub const HEADER_LEN: usize = 8;
 /// The trailing CRC-32.
@@ -473,7 +475,9 @@ pub fn decode(bytes: &[u8]) -> Result<ValidBlob, BlobError> {
         return Err(BlobError::BadCrc { stored, computed });
     }
     let record = match version {
+        #[cfg(feature = "legacy-blobs")]
         1 => GainRecord::from(exactly::<GainRecordV1>(payload)?),
+        #[cfg(feature = "legacy-blobs")]
         2 => GainRecord::from(exactly::<GainRecordV2>(payload)?),
         _ => exactly::<GainRecord>(payload)?,
     };

@@ -40,6 +40,14 @@ const SEQUENCE: &str = ", sequence ";
 /// that asks for the filter, which an image without it would ignore.
 pub const SAFETY_FILTER_MARK: [u8; 39] = *b"flocktune-image: runs the safety filter";
 
+/// The marker an image built for 2-D flocks alone carries (without the
+/// firmware's `spatial` feature): `flocktune flash` refuses 3-D gains for it.
+pub const PLANAR_ONLY_MARK: [u8; 39] = *b"flocktune-image: serves 2-D flocks only";
+
+/// The marker an image built for 3-D flocks alone carries (without the
+/// firmware's `planar` feature): `flocktune flash` refuses 2-D gains for it.
+pub const SPATIAL_ONLY_MARK: [u8; 39] = *b"flocktune-image: serves 3-D flocks only";
+
 /// The end of a "gains ok" line for each verification state.
 const fn suffix(state: VerificationState) -> &'static str {
     match state {
@@ -142,24 +150,35 @@ fn parse_signer(signed: &str) -> Option<Signer> {
 }
 
 impl fmt::Display for BootLine<'_> {
+    // Strings are written with `write_str`, not `{}`: a `&str` argument
+    // would link `Formatter::pad` (1.5 KiB) into the image.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::GainsOk { agents, dimension, safety_filter, scenario, verification, signer } => {
-                let filter = if *safety_filter { FILTER_ON } else { "" };
-                write!(
-                    f,
-                    "{GAINS_OK}{agents} robots, {dimension}-D, {filter}scenario {scenario}{}",
-                    suffix(*verification)
-                )?;
-                match signer {
-                    Signer::Unsigned => Ok(()),
-                    Signer::Verified { key, sequence } => write!(f, "{SIGNED}{key}{SEQUENCE}{sequence}"),
-                    Signer::Unchecked { key, sequence } => {
-                        write!(f, "{SIGNED}{key}{UNCHECKED}{SEQUENCE}{sequence}")
-                    }
+                f.write_str(GAINS_OK)?;
+                write!(f, "{agents} robots, {dimension}-D, ")?;
+                if *safety_filter {
+                    f.write_str(FILTER_ON)?;
                 }
+                f.write_str("scenario ")?;
+                f.write_str(scenario)?;
+                f.write_str(suffix(*verification))?;
+                let (key, unchecked, sequence) = match signer {
+                    Signer::Unsigned => return Ok(()),
+                    Signer::Verified { key, sequence } => (key, "", sequence),
+                    Signer::Unchecked { key, sequence } => (key, UNCHECKED, sequence),
+                };
+                f.write_str(SIGNED)?;
+                write!(f, "{key}")?;
+                f.write_str(unchecked)?;
+                f.write_str(SEQUENCE)?;
+                write!(f, "{sequence}")
             }
-            Self::NoGains { reason } => write!(f, "{NO_GAINS}{reason}{NO_GAINS_END}"),
+            Self::NoGains { reason } => {
+                f.write_str(NO_GAINS)?;
+                f.write_str(reason)?;
+                f.write_str(NO_GAINS_END)
+            }
         }
     }
 }
@@ -170,7 +189,9 @@ pub struct NoGainsLine<E>(pub E);
 
 impl<E: fmt::Display> fmt::Display for NoGainsLine<E> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{NO_GAINS}{}{NO_GAINS_END}", self.0)
+        f.write_str(NO_GAINS)?;
+        write!(f, "{}", self.0)?;
+        f.write_str(NO_GAINS_END)
     }
 }
 

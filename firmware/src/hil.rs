@@ -10,6 +10,8 @@ use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame};
 
 /// Answers sense frames with a controller of capacities `N`, `K` in 2-D or
 /// 3-D, its command passed through the safety filter when there is one.
+/// (A build without the crate's `planar` or `spatial` feature answers that
+/// dimension's frames `BadDimension`, and leaves its controller out.)
 ///
 /// It holds one controller, of the dimension of the last frame (a robot's
 /// flock has one): a frame of the other dimension replaces it with a new
@@ -49,7 +51,11 @@ fn step<const D: usize, const N: usize, const K: usize>(
     let mut out = ctl.control(&agent_state(&f.target));
     // As the simulator does: the law, then the filter on what the
     // controller kept.
-    let outcome = filter.and_then(|filter| filter.apply(ctl, &mut out));
+    let outcome = if cfg!(feature = "safety-filter") {
+        filter.and_then(|filter| filter.apply(ctl, &mut out))
+    } else {
+        None
+    };
     let mut reply = control_frame(f.seq, &out);
     match outcome {
         Some(Outcome::Modified) => reply.status = ControlStatus::Filtered,
@@ -60,9 +66,19 @@ fn step<const D: usize, const N: usize, const K: usize>(
 }
 
 impl<const N: usize, const K: usize> Responder<N, K> {
+    /// Whether this build serves frames of `dimension` (2 with the crate's
+    /// `planar` feature, 3 with `spatial`).
+    pub const fn serves(dimension: u8) -> bool {
+        (dimension == 2 && cfg!(feature = "planar")) || (dimension == 3 && cfg!(feature = "spatial"))
+    }
+
     /// A responder running `law`, or answering `NoGains` when there is
-    /// none, with `filter` applied to every command when given.
+    /// none, with `filter` applied to every command when given. (In a
+    /// build without the crate's `safety-filter` feature a responder given
+    /// a filter answers `NoGains`: it never runs gains unfiltered that
+    /// were verified with the filter.)
     pub fn new(law: Option<ControlLaw>, filter: Option<SafetyFilter>) -> Self {
+        let law = law.filter(|_| filter.is_none() || cfg!(feature = "safety-filter"));
         Self { law, controller: Dimensioned::Idle, filter }
     }
 
@@ -84,13 +100,14 @@ impl<const N: usize, const K: usize> Responder<N, K> {
         };
         let filter = self.filter.as_ref();
         let Some(law) = self.law else {
-            return zero(match frame.dimension {
-                2 | 3 => ControlStatus::NoGains,
-                _ => ControlStatus::BadDimension,
+            return zero(if Self::serves(frame.dimension) {
+                ControlStatus::NoGains
+            } else {
+                ControlStatus::BadDimension
             });
         };
         match frame.dimension {
-            2 => {
+            2 if cfg!(feature = "planar") => {
                 if !matches!(self.controller, Dimensioned::Planar(_)) {
                     self.controller = Dimensioned::Planar(Controller::new(law));
                 }
@@ -99,7 +116,7 @@ impl<const N: usize, const K: usize> Responder<N, K> {
                     _ => zero(ControlStatus::NoGains),
                 }
             }
-            3 => {
+            3 if cfg!(feature = "spatial") => {
                 if !matches!(self.controller, Dimensioned::Spatial(_)) {
                     self.controller = Dimensioned::Spatial(Controller::new(law));
                 }
@@ -108,6 +125,7 @@ impl<const N: usize, const K: usize> Responder<N, K> {
                     _ => zero(ControlStatus::NoGains),
                 }
             }
+            // Not a dimension, or not one this build serves.
             _ => zero(ControlStatus::BadDimension),
         }
     }

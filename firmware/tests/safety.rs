@@ -313,6 +313,9 @@ fn a_responder_answers_each_dimension_the_same_whatever_came_before() {
         f.obstacles.push(ObstacleFrame::Wall { point: [2.0, 0.0, 0.0], normal: [-1.0, 0.0, 0.0] }).unwrap();
         f
     };
+    // This build (the crate's default features) serves both dimensions.
+    assert!(Responder::<8, 2>::serves(2) && Responder::<8, 2>::serves(3));
+    assert!(!Responder::<8, 2>::serves(1) && !Responder::<8, 2>::serves(4));
     let (planar, spatial) = (frame(2), frame(3));
     let mut fresh2: Responder<8, 2> = Responder::new(Some(law), Some(filter));
     let mut fresh3: Responder<8, 2> = Responder::new(Some(law), Some(filter));

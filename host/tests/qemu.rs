@@ -871,3 +871,53 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let stack = number(" bytes below its caller");
     assert!(stack > 1024 && stack <= limit, "signature check: stack {stack} bytes, budget {limit}");
 }
+
+/// The controller-only image (`FLOCKTUNE_CONTROLLER_IMAGE`, built by
+/// `bash .ci/run` at capacity 32/8 for 3-D flocks, without the safety
+/// filter, keys or updates).
+fn controller_image() -> Option<PathBuf> {
+    let _ = image()?;
+    Some(PathBuf::from(
+        std::env::var_os("FLOCKTUNE_CONTROLLER_IMAGE").expect("bash .ci/run sets FLOCKTUNE_CONTROLLER_IMAGE"),
+    ))
+}
+
+#[test]
+fn the_controller_only_image_runs_its_dimension_and_takes_no_updates() {
+    use flocktune_shared::update::{UpdateRefusal, UpdateReply, UpdateRequest};
+    let Some(image) = controller_image() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    // 2-D gains are refused for an image that serves 3-D flocks only.
+    let _ = good_blob(dir.path());
+    let (refused, _) = flash(&image, dir.path(), "g", &["--allow-unverified"]);
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("gains for a 2-D flock, and this firmware image serves 3-D flocks only"),
+        "{stderr}"
+    );
+    // 3-D gains run, answered as the native controller of the same
+    // capacity answers them, bit for bit.
+    let twin = dir.path().join("s.toml");
+    std::fs::write(&twin, format!("{}{}", TWIN.replace("dimension = 2", "dimension = 3"), certificate(0)))
+        .unwrap();
+    let blob_path = dir.path().join("s.blob");
+    assert!(flocktune(&["pack", twin.to_str().unwrap(), "-o", blob_path.to_str().unwrap()]).status.success());
+    let (flashed, elf) = flash(&image, dir.path(), "s", &[]);
+    assert!(flashed.status.success(), "{}", String::from_utf8_lossy(&flashed.stderr));
+    let mut link = boot(&elf);
+    assert_eq!(link.boot_line, "flocktune-image: gains ok: 45 robots, 3-D, scenario qemu, certified");
+    let spatial = SenseFrame { dimension: 3, ..frame(4) };
+    let x = link.exchange(&spatial, Duration::from_secs(10), 0, None).unwrap();
+    let valid = flocktune_firmware::blob::decode(&std::fs::read(&blob_path).unwrap()).unwrap();
+    let mut native: Responder<32, 8> = Responder::for_blob(&valid);
+    assert_eq!(x.reply.status, ControlStatus::Ok);
+    assert_eq!(x.reply.u.map(f32::to_bits), native.respond(&spatial).u.map(f32::to_bits));
+    let x = link.exchange(&frame(5), Duration::from_secs(10), 0, None).unwrap();
+    assert_eq!(x.reply.status, ControlStatus::BadDimension);
+    // It has no keys: every update step is refused, and it keeps serving.
+    let reply = link.update_step(&UpdateRequest::Status, Duration::from_secs(10), 0).unwrap();
+    assert_eq!(reply, UpdateReply::Refused(UpdateRefusal::NoKeys));
+    let x = link.exchange(&spatial, Duration::from_secs(10), 0, None).unwrap();
+    assert_eq!(x.reply.status, ControlStatus::Ok);
+}

@@ -186,12 +186,15 @@ pub enum GainsError {
 
 impl fmt::Display for GainsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        // Names are written with `write_str`, not `{}`: a `&str` argument
+        // would link `Formatter::pad` (1.5 KiB) into a firmware image.
+        let (Self::NotFinite(g) | Self::NotPositive(g) | Self::TooLarge(g)) = self;
+        f.write_str("gain `")?;
+        f.write_str(g.name())?;
         match self {
-            Self::NotFinite(g) => write!(f, "gain `{}` is not a finite number", g.name()),
-            Self::NotPositive(g) => write!(f, "gain `{}` must be positive", g.name()),
-            Self::TooLarge(g) => {
-                write!(f, "gain `{}` exceeds the largest allowed gain {MAX_GAIN}", g.name())
-            }
+            Self::NotFinite(_) => f.write_str("` is not a finite number"),
+            Self::NotPositive(_) => f.write_str("` must be positive"),
+            Self::TooLarge(_) => write!(f, "` exceeds the largest allowed gain {MAX_GAIN}"),
         }
     }
 }

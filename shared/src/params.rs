@@ -184,10 +184,13 @@ pub enum ParamsError {
 impl fmt::Display for ParamsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::NotFinite(p) => write!(f, "flocking parameter `{}` is not a finite number", p.name()),
-            Self::NotPositive(p) => write!(f, "flocking parameter `{}` must be positive", p.name()),
+            // Names are written with `write_str`, not `{}`: a `&str`
+            // argument would link `Formatter::pad` into a firmware image.
+            Self::NotFinite(p) => named(f, p.name(), "` is not a finite number"),
+            Self::NotPositive(p) => named(f, p.name(), "` must be positive"),
             Self::TooLarge(p) => {
-                write!(f, "flocking parameter `{}` exceeds the largest allowed value {MAX_PARAM}", p.name())
+                named(f, p.name(), "` exceeds the largest allowed value ")?;
+                write!(f, "{MAX_PARAM}")
             }
             Self::AAboveB => f.write_str("flocking parameters need a <= b"),
             Self::RangeNotAboveDistance => {
@@ -196,11 +199,16 @@ impl fmt::Display for ParamsError {
             Self::ObstacleRangeNotAboveDistance => {
                 f.write_str("flocking parameters need r_obs > d_obs (obstacle range above obstacle distance)")
             }
-            Self::BumpWidthOutOfRange(p) => {
-                write!(f, "flocking parameter `{}` must lie strictly between 0 and 1", p.name())
-            }
+            Self::BumpWidthOutOfRange(p) => named(f, p.name(), "` must lie strictly between 0 and 1"),
         }
     }
+}
+
+/// "flocking parameter `NAME" then `rest`.
+fn named(f: &mut fmt::Formatter<'_>, name: &str, rest: &str) -> fmt::Result {
+    f.write_str("flocking parameter `")?;
+    f.write_str(name)?;
+    f.write_str(rest)
 }
 
 impl core::error::Error for ParamsError {}

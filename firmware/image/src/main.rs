@@ -32,24 +32,33 @@
 //! running flock and robot and newer than the running gains is written into
 //! the other slot, read back, and run from the next frame on. The link
 //! never stops serving.
+//!
+//! Features choose the components (`Cargo.toml`; `docs/memory.md` has what
+//! each costs): `planar` and `spatial` the dimensions served (an image for
+//! one carries a marker, and `flocktune flash` refuses gains for the
+//! other; its frames are answered `BadDimension`), `signed-updates` the
+//! keys, signed blobs, both slots and updates, `safety-filter` the filter.
+//! Without `signed-updates` the image is the controller alone: it runs a
+//! plain gain blob from slot A (refusing one that asks for a filter it
+//! was built without) and refuses every update step (`NoKeys`).
 #![no_std]
 #![no_main]
 
+#[cfg(feature = "signed-updates")]
 mod flash;
 #[cfg(feature = "measure-stack")]
 mod measure;
 mod uart;
 
+#[cfg(not(any(feature = "planar", feature = "spatial")))]
+compile_error!("the image must serve 2-D or 3-D flocks: enable `planar`, `spatial` or both");
+
 use core::fmt::Write;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE};
-use flocktune_firmware::boot::NoGainsLine;
-#[cfg(feature = "measure-stack")]
+use flocktune_firmware::blob::ValidBlob;
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{self, FrameReader, MAX_HOST_WIRE, MAX_ROBOT_WIRE, ROBOT_SCRATCH};
-use flocktune_firmware::service::Robot;
-use flocktune_firmware::slots::Slots;
-use flocktune_firmware::trust::{KeyStoreError, TrustedKeys, MAX_KEY_STORE_LEN, MAX_SIGNED_LEN};
 use flocktune_shared::frame::{HostFrame, RobotFrame};
 
 /// The controller's buffer capacities, from `FLOCKTUNE_CAPACITY` at build
@@ -60,62 +69,82 @@ mod capacity {
 use capacity::{NEIGHBOURS, OBSTACLES};
 
 /// The responder this image serves with, at its capacities.
-#[cfg(feature = "measure-stack")]
 type ImageResponder = Responder<NEIGHBOURS, OBSTACLES>;
 
-/// The robot this image is: its slots, keys and responder.
-type ImageRobot = Robot<flash::SlotFlash, NEIGHBOURS, OBSTACLES>;
+/// The device interrupt vectors: QEMU's mps2-an386 has 32 device
+/// interrupts, all to the default handler. (The image takes none: the
+/// UART's receive interrupt, IRQ 0, stays masked and only wakes `wfi`.)
+/// A robot MCU's own table comes from its device crate; cortex-m-rt's
+/// generic one would hold 240 vectors, 832 bytes more.
+#[link_section = ".vector_table.interrupts"]
+#[no_mangle]
+static __INTERRUPTS: [unsafe extern "C" fn(); 32] = [{
+    extern "C" {
+        fn DefaultHandler();
+    }
+    DefaultHandler
+}; 32];
 
-/// Size of the flash sector that holds the gain blob.
+/// Size of a flash sector: a gain slot, the key sector.
 const SLOT_LEN: usize = 4096;
-/// Size of the flash sector that holds the trusted keys.
-const KEYS_LEN: usize = 4096;
-
-// The largest signed blob is read from the slot's start and the largest
-// key store from the key sector's; each must fit, with room for formats
-// to come.
-const _: () = assert!(MAX_SIGNED_LEN <= SLOT_LEN / 4);
-const _: () = assert!(MAX_KEY_STORE_LEN <= KEYS_LEN / 4);
 
 /// Gain slot A: erased flash (0xFF) in a fresh image; `flocktune flash`
 /// writes a blob into it (and erases slot B); an update may write it.
-/// Written only through [`flash::SlotFlash`].
+/// Written only through `flash::SlotFlash`.
 #[link_section = ".gain_slot"]
 #[used]
 static mut GAIN_SLOT_A: [u8; SLOT_LEN] = [0xFF; SLOT_LEN];
 
-/// Gain slot B: erased in a fresh or freshly flashed image; an update may
-/// write it. Written only through [`flash::SlotFlash`].
-#[link_section = ".gain_slot_b"]
-#[used]
-static mut GAIN_SLOT_B: [u8; SLOT_LEN] = [0xFF; SLOT_LEN];
-
-// The slots and the key sector are the three sectors SlotFlash covers.
-const _: () = assert!(SLOT_LEN == flash::SECTOR && KEYS_LEN == flash::SECTOR);
-
-/// The public keys the image trusts: erased flash (0xFF, no keys) in a
-/// fresh image; `flocktune flash --trust` writes a key store into it.
-#[link_section = ".trusted_keys"]
-#[used]
-static TRUSTED_KEYS: [u8; KEYS_LEN] = [0xFF; KEYS_LEN];
-
 /// Says to `flocktune flash` that this image runs the safety filter a blob
 /// asks for (read at boot, so the linker keeps it).
+#[cfg(feature = "safety-filter")]
 #[used]
 static SAFETY_FILTER_MARK: [u8; flocktune_firmware::boot::SAFETY_FILTER_MARK.len()] =
     flocktune_firmware::boot::SAFETY_FILTER_MARK;
 
-/// The keys the image trusts: none if the key sector is erased (volatile
-/// reads, so the compiler cannot assume the erased contents it was built
-/// with).
-fn read_keys() -> Result<Option<TrustedKeys>, KeyStoreError> {
-    let mut buf = [0u8; MAX_KEY_STORE_LEN];
-    let base = core::ptr::addr_of!(TRUSTED_KEYS).cast::<u8>();
-    for (i, b) in buf.iter_mut().enumerate() {
-        // SAFETY: in bounds, MAX_KEY_STORE_LEN < KEYS_LEN; a read of a static.
-        *b = unsafe { core::ptr::read_volatile(base.add(i)) };
+/// Says to `flocktune flash` which dimension alone this image serves, if
+/// it serves one only (read at boot, so the linker keeps it).
+#[cfg(not(all(feature = "planar", feature = "spatial")))]
+#[used]
+static DIMENSION_MARK: [u8; 39] = if cfg!(feature = "planar") {
+    flocktune_firmware::boot::PLANAR_ONLY_MARK
+} else {
+    flocktune_firmware::boot::SPATIAL_ONLY_MARK
+};
+
+/// Keeps the markers in the image.
+fn keep_marks() {
+    #[cfg(feature = "safety-filter")]
+    // SAFETY: a read of a static.
+    let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(SAFETY_FILTER_MARK)) };
+    #[cfg(not(all(feature = "planar", feature = "spatial")))]
+    // SAFETY: a read of a static.
+    let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(DIMENSION_MARK)) };
+}
+
+/// Why a valid blob cannot run on this image, if it cannot: a dimension
+/// or a safety filter the image was built without.
+fn unrunnable(blob: &ValidBlob) -> Option<&'static str> {
+    if !ImageResponder::serves(blob.record().dimension) {
+        return Some(if cfg!(feature = "planar") {
+            "the gains are for a 3-D flock; this image serves 2-D flocks only"
+        } else {
+            "the gains are for a 2-D flock; this image serves 3-D flocks only"
+        });
     }
-    TrustedKeys::read(&buf)
+    if blob.safety_filter().is_some() && !cfg!(feature = "safety-filter") {
+        return Some("the gains ask for the safety filter, which this image is built without");
+    }
+    None
+}
+
+/// Prints the "no valid gains" line for a blob this image cannot run.
+#[inline(never)]
+fn refuse(uart: &mut uart::Uart0, why: &str) {
+    // Through `write_str`: a `&str` argument would link `Formatter::pad`.
+    let _ = uart.write_str("flocktune-image: no valid gains (");
+    let _ = uart.write_str(why);
+    let _ = uart.write_str("); commanding zero acceleration\n");
 }
 
 #[entry]
@@ -124,36 +153,21 @@ fn main() -> ! {
         #[cfg(feature = "measure-stack")]
         measure::run();
     }
-    // SAFETY: a read of a static; it keeps the marker in the image.
-    let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(SAFETY_FILTER_MARK)) };
+    keep_marks();
     let mut uart = uart::Uart0::take();
-    // Keep the slot statics (SlotFlash reaches them through the linker's range).
-    let _ = (core::ptr::addr_of!(GAIN_SLOT_A), core::ptr::addr_of!(GAIN_SLOT_B), MAX_SIGNED_LEN);
-    // SAFETY: the only instance; nothing else writes the slots.
-    let device = unsafe { flash::SlotFlash::take() };
-    let robot = Slots::new(device, flash::SLOT_A, flash::SLOT_B, SLOT_LEN as u32)
-        .and_then(|slots| ImageRobot::boot(slots, read_keys()));
-    let Ok(robot) = robot else {
-        // The layout is fixed at build time; a flash error reading it is fatal.
-        let _ = writeln!(uart, "flocktune-image: gain slots unreadable; halting");
-        debug::exit(EXIT_FAILURE);
-        loop {
-            cortex_m::asm::wfi();
-        }
-    };
-    match robot.boot_line() {
-        Ok(line) => {
-            let _ = writeln!(uart, "{line}");
-        }
-        Err(reason) => {
-            let _ = writeln!(uart, "{}", NoGainsLine(reason));
-        }
+    #[cfg(feature = "signed-updates")]
+    {
+        robot::boot_and_serve(&mut uart)
     }
-    serve(&mut uart, robot)
+    #[cfg(not(feature = "signed-updates"))]
+    {
+        controller::boot_and_serve(&mut uart)
+    }
 }
 
-/// Answers every frame received on the UART, forever.
-fn serve(uart: &mut uart::Uart0, mut robot: ImageRobot) -> ! {
+/// Answers every frame received on the UART, forever: `answer` gives the
+/// reply to each decoded frame.
+fn serve(uart: &mut uart::Uart0, mut answer: impl FnMut(&HostFrame) -> RobotFrame) -> ! {
     let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
     let mut scratch = [0u8; ROBOT_SCRATCH];
     let mut wire = [0u8; MAX_ROBOT_WIRE];
@@ -161,14 +175,155 @@ fn serve(uart: &mut uart::Uart0, mut robot: ImageRobot) -> ! {
         let byte = uart.read_byte();
         let Some(received) = reader.push(byte) else { continue };
         let reply: RobotFrame = match received.and_then(link::decode::<HostFrame>) {
-            Ok(frame) => robot.handle(&frame),
-            Err(_) => ImageRobot::bad_frame(),
+            Ok(frame) => answer(&frame),
+            Err(_) => RobotFrame::Control(ImageResponder::bad_frame()),
         };
         if let Ok(len) = link::encode(&reply, &mut scratch, &mut wire) {
             for &b in &wire[..len] {
                 uart.write_byte(b);
             }
         }
+    }
+}
+
+/// The full image: keys, signed blobs in two slots, updates over the link.
+#[cfg(feature = "signed-updates")]
+mod robot {
+    use super::{flash, refuse, serve, uart, unrunnable, Write, NEIGHBOURS, OBSTACLES, SLOT_LEN};
+    use cortex_m_semihosting::debug::{self, EXIT_FAILURE};
+    use flocktune_firmware::boot::NoGainsLine;
+    use flocktune_firmware::service::Robot;
+    use flocktune_firmware::slots::Slots;
+    use flocktune_firmware::trust::{KeyStoreError, TrustedKeys, MAX_KEY_STORE_LEN, MAX_SIGNED_LEN};
+
+    /// The robot this image is: its slots, keys and responder.
+    pub(crate) type ImageRobot = Robot<flash::SlotFlash, NEIGHBOURS, OBSTACLES>;
+
+    /// Size of the flash sector that holds the trusted keys.
+    const KEYS_LEN: usize = 4096;
+
+    // The largest signed blob is read from the slot's start and the largest
+    // key store from the key sector's; each must fit, with room for formats
+    // to come.
+    const _: () = assert!(MAX_SIGNED_LEN <= SLOT_LEN / 4);
+    const _: () = assert!(MAX_KEY_STORE_LEN <= KEYS_LEN / 4);
+
+    /// Gain slot B: erased in a fresh or freshly flashed image; an update may
+    /// write it. Written only through [`flash::SlotFlash`].
+    #[link_section = ".gain_slot_b"]
+    #[used]
+    static mut GAIN_SLOT_B: [u8; SLOT_LEN] = [0xFF; SLOT_LEN];
+
+    // The slots and the key sector are the three sectors SlotFlash covers.
+    const _: () = assert!(SLOT_LEN == flash::SECTOR && KEYS_LEN == flash::SECTOR);
+
+    /// The public keys the image trusts: erased flash (0xFF, no keys) in a
+    /// fresh image; `flocktune flash --trust` writes a key store into it.
+    #[link_section = ".trusted_keys"]
+    #[used]
+    static TRUSTED_KEYS: [u8; KEYS_LEN] = [0xFF; KEYS_LEN];
+
+    /// The keys the image trusts: none if the key sector is erased (volatile
+    /// reads, so the compiler cannot assume the erased contents it was built
+    /// with).
+    fn read_keys() -> Result<Option<TrustedKeys>, KeyStoreError> {
+        let mut buf = [0u8; MAX_KEY_STORE_LEN];
+        let base = core::ptr::addr_of!(TRUSTED_KEYS).cast::<u8>();
+        for (i, b) in buf.iter_mut().enumerate() {
+            // SAFETY: in bounds, MAX_KEY_STORE_LEN < KEYS_LEN; a read of a static.
+            *b = unsafe { core::ptr::read_volatile(base.add(i)) };
+        }
+        TrustedKeys::read(&buf)
+    }
+
+    /// Boots on the newest valid slot and serves the robot's link.
+    pub(crate) fn boot_and_serve(uart: &mut uart::Uart0) -> ! {
+        // Keep the slot statics (SlotFlash reaches them through the linker's range).
+        let _ = (core::ptr::addr_of!(super::GAIN_SLOT_A), core::ptr::addr_of!(GAIN_SLOT_B), MAX_SIGNED_LEN);
+        // SAFETY: the only instance; nothing else writes the slots.
+        let device = unsafe { flash::SlotFlash::take() };
+        let robot = Slots::new(device, flash::SLOT_A, flash::SLOT_B, SLOT_LEN as u32)
+            .and_then(|slots| ImageRobot::boot(slots, read_keys()));
+        let Ok(mut robot) = robot else {
+            // The layout is fixed at build time; a flash error reading it is fatal.
+            let _ = writeln!(uart, "flocktune-image: gain slots unreadable; halting");
+            debug::exit(EXIT_FAILURE);
+            loop {
+                cortex_m::asm::wfi();
+            }
+        };
+        match (robot.boot_line(), robot.running().and_then(|(_, o)| unrunnable(&o.blob))) {
+            (Ok(_), Some(why)) => refuse(uart, why),
+            (Ok(line), None) => {
+                let _ = writeln!(uart, "{line}");
+            }
+            (Err(reason), _) => {
+                let _ = writeln!(uart, "{}", NoGainsLine(reason));
+            }
+        }
+        serve(uart, |frame| robot.handle(frame))
+    }
+}
+
+/// The controller alone: a plain gain blob from slot A, no keys, no
+/// updates.
+#[cfg(not(feature = "signed-updates"))]
+mod controller {
+    use super::{refuse, serve, uart, unrunnable, ImageResponder, Write, GAIN_SLOT_A};
+    use flocktune_firmware::blob::{self, MAX_BLOB_LEN};
+    use flocktune_firmware::boot::{BootLine, NoGainsLine};
+    use flocktune_firmware::trust::Signer;
+    use flocktune_firmware::TargetTerm;
+    use flocktune_shared::frame::{HostFrame, RobotFrame};
+    use flocktune_shared::update::{UpdateRefusal, UpdateReply};
+
+    /// Slot A's first `MAX_BLOB_LEN` bytes (volatile reads: the compiler
+    /// cannot assume the erased contents it was built with); `decode`
+    /// reads the blob's own length from its header.
+    fn read_slot(buf: &mut [u8; MAX_BLOB_LEN]) -> &[u8] {
+        let base = core::ptr::addr_of!(GAIN_SLOT_A).cast::<u8>();
+        for (i, b) in buf.iter_mut().enumerate() {
+            // SAFETY: in bounds, MAX_BLOB_LEN < SLOT_LEN; a read of a static.
+            *b = unsafe { core::ptr::read_volatile(base.add(i)) };
+        }
+        buf
+    }
+
+    /// Boots on slot A's blob and answers sense frames.
+    pub(crate) fn boot_and_serve(uart: &mut uart::Uart0) -> ! {
+        let mut buf = [0u8; MAX_BLOB_LEN];
+        let mut responder = match blob::decode(read_slot(&mut buf)) {
+            Ok(valid) => match unrunnable(&valid) {
+                Some(why) => {
+                    refuse(uart, why);
+                    ImageResponder::new(None, None)
+                }
+                None => {
+                    let r = valid.record();
+                    let line = BootLine::GainsOk {
+                        agents: r.agents,
+                        dimension: r.dimension,
+                        safety_filter: false,
+                        scenario: &r.scenario,
+                        verification: valid.verification().state(),
+                        signer: Signer::Unsigned,
+                    };
+                    let _ = writeln!(uart, "{line}");
+                    ImageResponder::new(Some(valid.law(TargetTerm::Linear)), None)
+                }
+            },
+            Err(e) => {
+                let _ = writeln!(uart, "{}", NoGainsLine(e));
+                ImageResponder::new(None, None)
+            }
+        };
+        serve(uart, |frame| match frame {
+            HostFrame::Sense(sense) => RobotFrame::Control(responder.respond(sense)),
+            // No keys, so no updates.
+            HostFrame::Update { id, .. } => {
+                RobotFrame::Update { id: *id, reply: UpdateReply::Refused(UpdateRefusal::NoKeys) }
+            }
+        })
     }
 }
 

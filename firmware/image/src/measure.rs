@@ -19,7 +19,9 @@ use flocktune_firmware::link::{
     self, FrameReader, HOST_SCRATCH, MAX_HOST_WIRE, MAX_ROBOT_WIRE, ROBOT_SCRATCH,
 };
 use flocktune_firmware::safety::SafetyFilter;
+#[cfg(feature = "signed-updates")]
 use flocktune_firmware::slots::{SlotId, Slots};
+#[cfg(feature = "signed-updates")]
 use flocktune_firmware::trust::{self, PublicKey, TrustedKeys, MAX_SIGNED_LEN};
 use flocktune_firmware::wire::{agent_state, obstacle_shape};
 use flocktune_firmware::{ControlLaw, Controller, ObstacleShape, TargetTerm};
@@ -39,6 +41,7 @@ extern "C" {
 /// acceleration limit of 100 with its safety filter (margin 0.2, gamma 1;
 /// every neighbour and wall gives a constraint, many broken), and the
 /// heaviest frame: 3-D, 64 neighbours all within r, 8 walls all within r'.
+#[cfg_attr(not(feature = "safety-filter"), allow(dead_code))]
 struct Worst {
     law: ControlLaw,
     limited: ControlLaw,
@@ -83,6 +86,7 @@ fn worst_frame() -> Option<Worst> {
 /// (keys, both slots checked), then the frame as it arrives on the wire:
 /// byte-wise frame reader, decode, the robot's answer (the law, then the
 /// filter), the reply encoded.
+#[cfg(feature = "signed-updates")]
 #[inline(never)]
 fn worst_case(signed: &[u8], keys: &TrustedKeys, wire: &[u8]) {
     // SAFETY: the measuring build's only instance.
@@ -92,12 +96,45 @@ fn worst_case(signed: &[u8], keys: &TrustedKeys, wire: &[u8]) {
         hprintln!("worst case: could not install the signed blob");
         return;
     }
-    let Ok(mut robot) = crate::ImageRobot::boot(slots, Ok(Some(keys.clone()))) else { return };
+    let Ok(mut robot) = crate::robot::ImageRobot::boot(slots, Ok(Some(keys.clone()))) else { return };
+    feed(wire, |frame| robot.handle(frame));
+}
+
+/// The controller-only image's path on the worst-case frame: the plain
+/// blob decoded as the image boots it, then the frame as it arrives on the
+/// wire, answered by the responder the blob configures (the filter too
+/// when the image runs it), the reply encoded.
+#[cfg(not(feature = "signed-updates"))]
+#[inline(never)]
+fn worst_case(plain: &[u8], wire: &[u8]) {
+    let Ok(valid) = flocktune_firmware::blob::decode(plain) else {
+        hprintln!("worst case: could not decode the blob");
+        return;
+    };
+    let mut responder = if cfg!(feature = "safety-filter") {
+        crate::ImageResponder::for_blob(&valid)
+    } else {
+        crate::ImageResponder::new(Some(valid.law(TargetTerm::Linear)), None)
+    };
+    feed(wire, |frame| match frame {
+        HostFrame::Sense(sense) => RobotFrame::Control(responder.respond(sense)),
+        HostFrame::Update { id, .. } => RobotFrame::Update {
+            id: *id,
+            reply: flocktune_shared::update::UpdateReply::Refused(
+                flocktune_shared::update::UpdateRefusal::NoKeys,
+            ),
+        },
+    });
+}
+
+/// Feeds `wire` byte by byte through the frame reader and decoder, answers
+/// each sense frame with `answer`, encodes the reply, and reports it.
+fn feed(wire: &[u8], mut answer: impl FnMut(&HostFrame) -> RobotFrame) {
     let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
     for &b in wire {
         if let Some(Ok(received)) = reader.push(b) {
             if let Ok(frame) = link::decode::<HostFrame>(received) {
-                let RobotFrame::Control(reply) = robot.handle(&frame) else { return };
+                let RobotFrame::Control(reply) = answer(&frame) else { return };
                 let HostFrame::Sense(sense) = frame else { return };
                 let (mut s, mut w) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
                 let _ = link::encode(&RobotFrame::Control(reply), &mut s, &mut w);
@@ -157,8 +194,6 @@ fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
 fn time_control(worst: &Worst) {
     let (law, frame) = (worst.law, &worst.frame);
     let mut responder: crate::ImageResponder = crate::ImageResponder::new(Some(law), None);
-    let mut filtered: crate::ImageResponder =
-        crate::ImageResponder::new(Some(worst.limited), Some(worst.filter));
     // Calibration: a loop of exactly 2 instructions per turn (subs, bne).
     let calibration = ticks(|| {
         // SAFETY: a register-only countdown loop.
@@ -207,6 +242,19 @@ fn time_control(worst: &Worst) {
     );
     // The serving step with the safety filter, for the robot with an
     // acceleration limit (every kept neighbour and wall gives a constraint).
+    #[cfg(feature = "safety-filter")]
+    time_filter(worst, respond);
+}
+
+/// Times the serving step with the safety filter; `respond`: the
+/// instructions of the step without it.
+#[cfg(feature = "safety-filter")]
+fn time_filter(worst: &Worst, respond: u64) {
+    let frame = &worst.frame;
+    let shapes: heapless::Vec<ObstacleShape<3>, FRAME_OBSTACLES> =
+        frame.obstacles.iter().map(obstacle_shape).collect();
+    let mut filtered: crate::ImageResponder =
+        crate::ImageResponder::new(Some(worst.limited), Some(worst.filter));
     let filtering =
         instructions_per_run(|| core::hint::black_box(filtered.respond(core::hint::black_box(frame))).u[0]);
     hprintln!(
@@ -222,6 +270,7 @@ fn time_control(worst: &Worst) {
 /// A signed blob of `record` (signed here, with a key from a fixed seed:
 /// the signing code is in this measuring build only) and the key store
 /// trusting its key.
+#[cfg(feature = "signed-updates")]
 fn signed_blob(record: &GainRecord, out: &mut [u8; MAX_SIGNED_LEN]) -> Option<(usize, TrustedKeys)> {
     let mut blob = [0u8; flocktune_firmware::blob::MAX_BLOB_LEN];
     let len = flocktune_firmware::blob::encode(record, &mut blob).ok()?;
@@ -233,6 +282,7 @@ fn signed_blob(record: &GainRecord, out: &mut [u8; MAX_SIGNED_LEN]) -> Option<(u
 
 /// The boot-time check of a signed blob: its stack (painted below this
 /// frame) and its instructions.
+#[cfg(feature = "signed-updates")]
 #[inline(never)]
 fn measure_signature() {
     let mut signed = [0u8; MAX_SIGNED_LEN];
@@ -260,6 +310,7 @@ fn measure_signature() {
 }
 
 /// The paper's 45-robot gains, unverified.
+#[cfg_attr(not(feature = "signed-updates"), allow(dead_code))]
 fn paper_record() -> Option<GainRecord> {
     Some(GainRecord {
         dimension: 2,
@@ -331,19 +382,36 @@ fn measure(above: usize) -> ! {
     };
     let mut scratch = [0u8; HOST_SCRATCH];
     let mut wire = [0u8; MAX_HOST_WIRE];
-    let mut signed = [0u8; MAX_SIGNED_LEN];
-    let (Ok(n), Some((len, keys))) = (
-        link::encode(&HostFrame::Sense(worst.frame.clone()), &mut scratch, &mut wire),
-        worst_record().and_then(|r| signed_blob(&r, &mut signed)),
-    ) else {
+    let Ok(n) = link::encode(&HostFrame::Sense(worst.frame.clone()), &mut scratch, &mut wire) else {
         debug::exit(debug::EXIT_FAILURE);
         loop {}
     };
-    let used = stack_used(|| worst_case(&signed[..len], &keys, &wire[..n]));
+    #[cfg(feature = "signed-updates")]
+    let used = {
+        let mut signed = [0u8; MAX_SIGNED_LEN];
+        let Some((len, keys)) = worst_record().and_then(|r| signed_blob(&r, &mut signed)) else {
+            debug::exit(debug::EXIT_FAILURE);
+            loop {}
+        };
+        stack_used(|| worst_case(&signed[..len], &keys, &wire[..n]))
+    };
+    #[cfg(not(feature = "signed-updates"))]
+    let used = {
+        // Without the filter, the same gains without its settings.
+        let record = worst_record()
+            .map(|r| GainRecord { safety: r.safety.filter(|_| cfg!(feature = "safety-filter")), ..r });
+        let mut plain = [0u8; flocktune_firmware::blob::MAX_BLOB_LEN];
+        let Some(len) = record.and_then(|r| flocktune_firmware::blob::encode(&r, &mut plain).ok()) else {
+            debug::exit(debug::EXIT_FAILURE);
+            loop {}
+        };
+        stack_used(|| worst_case(&plain[..len], &wire[..n]))
+    };
     let bottom = core::ptr::addr_of_mut!(__sheap) as usize;
     let top = core::ptr::addr_of!(_stack_start) as usize;
     hprintln!("stack high-water: {} bytes (of {} between statics and stack top)", above + used, top - bottom);
     time_control(&worst);
+    #[cfg(feature = "signed-updates")]
     measure_signature();
     debug::exit(debug::EXIT_SUCCESS);
     loop {

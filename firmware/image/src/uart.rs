@@ -69,6 +69,9 @@ impl Uart0 {
 }
 
 impl core::fmt::Write for Uart0 {
+    // Out of line: core::fmt calls it through a vtable anyway, and each
+    // inlined copy costs flash.
+    #[inline(never)]
     fn write_str(&mut self, s: &str) -> core::fmt::Result {
         for b in s.bytes() {
             self.write_byte(b);

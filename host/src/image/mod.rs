@@ -183,6 +183,12 @@ pub enum FlashRefusal {
     /// The blob asks for the safety filter, and the image does not run it
     /// (it lacks the marker of images that do: built before they did).
     SafetyFilterNotInImage,
+    /// The blob is for a flock of a dimension the image was built without
+    /// (it carries the marker of images that serve the other one only).
+    DimensionNotInImage {
+        /// The blob's dimension.
+        dimension: u8,
+    },
     /// The blob was made for a robot model other than the one being flashed.
     RobotMismatch {
         /// The field that differs.
@@ -219,6 +225,11 @@ impl fmt::Display for FlashRefusal {
             Self::SafetyFilterNotInImage => f.write_str(
                 "gains that ask for the safety filter, which this firmware image does not run \
                  (an image built before it did): without it the certificate does not hold",
+            ),
+            Self::DimensionNotInImage { dimension } => write!(
+                f,
+                "gains for a {dimension}-D flock, and this firmware image serves {}-D flocks only",
+                if dimension == 2 { 3 } else { 2 }
             ),
             Self::RobotMismatch { field, blob, robot } => {
                 let value = |v: Option<f32>| v.map_or_else(|| "none".to_owned(), |v| v.to_string());
@@ -342,6 +353,11 @@ impl FlashPolicy {
         robot: ValidRobot,
         elf: &[u8],
     ) -> Result<Vec<FlashRefusal>, ImageError> {
+        let dimension = blob.record().dimension;
+        if !serves_dimension(elf, dimension) {
+            // Never overridden: the image would answer every frame BadDimension.
+            return Err(ImageError::Refused(vec![FlashRefusal::DimensionNotInImage { dimension }]));
+        }
         let mut refusals = refusals(blob, robot);
         if blob.record().safety.is_some() && !runs_safety_filter(elf) {
             refusals.push(FlashRefusal::SafetyFilterNotInImage);
@@ -392,6 +408,19 @@ pub struct Flashed {
 pub fn runs_safety_filter(elf: &[u8]) -> bool {
     let mark = &flocktune_firmware::boot::SAFETY_FILTER_MARK;
     elf.windows(mark.len()).any(|w| w == mark)
+}
+
+/// Whether the image `elf` serves flocks of `dimension`: it does not carry
+/// the marker of images built for the other dimension alone
+/// ([`flocktune_firmware::boot::PLANAR_ONLY_MARK`],
+/// [`flocktune_firmware::boot::SPATIAL_ONLY_MARK`]).
+pub fn serves_dimension(elf: &[u8], dimension: u8) -> bool {
+    let other_only = match dimension {
+        2 => &flocktune_firmware::boot::SPATIAL_ONLY_MARK,
+        3 => &flocktune_firmware::boot::PLANAR_ONLY_MARK,
+        _ => return false,
+    };
+    !elf.windows(other_only.len()).any(|w| w == other_only)
 }
 
 /// Finds the gain slot in an ELF image.
@@ -711,6 +740,26 @@ mod tests {
         image.extend_from_slice(&flocktune_firmware::boot::SAFETY_FILTER_MARK);
         assert_eq!(FlashPolicy::STRICT.apply_to_image(&filtered, robot, &image).unwrap(), []);
         assert!(FlashRefusal::SafetyFilterNotInImage.to_string().contains("does not run"));
+        // An image built for 3-D flocks alone refuses 2-D gains, even when
+        // told to allow unverified ones; one for 2-D alone takes them.
+        let mut spatial = image.clone();
+        spatial.extend_from_slice(&flocktune_firmware::boot::SPATIAL_ONLY_MARK);
+        let refused = FlashRefusal::DimensionNotInImage { dimension: 2 };
+        let Err(ImageError::Refused(got)) = FlashPolicy::STRICT.apply_to_image(&filtered, robot, &spatial)
+        else {
+            panic!("2-D gains for a 3-D-only image")
+        };
+        assert_eq!(got, [refused]);
+        let lenient = FlashPolicy { allow_unverified: true, ..FlashPolicy::STRICT };
+        assert!(lenient.apply_to_image(&filtered, robot, &spatial).is_err());
+        assert_eq!(
+            refused.to_string(),
+            "gains for a 2-D flock, and this firmware image serves 3-D flocks only"
+        );
+        let mut planar = image.clone();
+        planar.extend_from_slice(&flocktune_firmware::boot::PLANAR_ONLY_MARK);
+        assert_eq!(FlashPolicy::STRICT.apply_to_image(&filtered, robot, &planar).unwrap(), []);
+        assert!(serves_dimension(&image, 2) && serves_dimension(&image, 3) && !serves_dimension(&image, 4));
         assert_eq!(
             refusals(&unverified, ValidRobot::PAPER)[1..],
             [
