@@ -86,8 +86,13 @@ pub struct Controller<const D: usize, const N: usize, const K: usize> {
     total_dropped_obstacles: u32,
 }
 
+#[allow(clippy::eq_op)] // c - c on purpose: it is NaN for a non-finite c.
 fn finite<const D: usize>(v: &Vector<D>) -> bool {
-    v.iter().all(|c| c.is_finite())
+    // x - x is +0 for every finite x and NaN for an infinity or a NaN, so
+    // the sum is 0 exactly when every coordinate is finite: one subtraction
+    // and one addition each, no branch (is_finite's compare and branch per
+    // coordinate cost the image about 1,000 instructions per frame).
+    v.iter().fold(0.0f32, |sum, &c| sum + (c - c)) == 0.0
 }
 
 impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
@@ -274,4 +279,36 @@ pub fn limit_norm<const D: usize>(u: Vector<D>, limit: f32) -> (Vector<D>, bool)
     // ||u||^2 overflows f32: scale by the largest component first (finite, non-zero).
     let v = u / u.amax();
     (v * (limit * crate::math::inv_sqrt(v.norm_squared())), true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finite_is_every_coordinate_finite() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let specials = [
+            0.0,
+            -0.0,
+            f32::MIN_POSITIVE / 2.0,
+            f32::MAX,
+            -f32::MAX,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        for _ in 0..100_000 {
+            let mut pick = || {
+                if rng.gen_bool(0.3) {
+                    specials[rng.gen_range(0..specials.len())]
+                } else {
+                    f32::from_bits(rng.gen())
+                }
+            };
+            let v = Vector::<3>::new(pick(), pick(), pick());
+            assert_eq!(finite(&v), v.iter().all(|c| c.is_finite()), "{v:?}");
+        }
+    }
 }

@@ -3,10 +3,12 @@
 //! same safety filter when the gains ask for it.
 
 use crate::blob::ValidBlob;
+use crate::link::SenseView;
 use crate::safety::{Outcome, SafetyFilter};
 use crate::wire::{agent_state, control_frame, obstacle_shape};
 use crate::{ControlLaw, Controller, TargetTerm};
-use flocktune_shared::frame::{ControlFrame, ControlStatus, SenseFrame};
+use core::borrow::Borrow;
+use flocktune_shared::frame::{ControlFrame, ControlStatus, ObstacleFrame, SenseFrame, StateFrame};
 
 /// Answers sense frames with a controller of capacities `N`, `K` in 2-D or
 /// 3-D, its command passed through the safety filter when there is one.
@@ -36,19 +38,30 @@ enum Dimensioned<const N: usize, const K: usize> {
     Spatial(Controller<3, N, K>),
 }
 
+/// A sense frame's parts, however it was decoded: a [`SenseFrame`], or a
+/// [`SenseView`] whose neighbours are read from the frame's bytes.
+struct Sensed<'a, I> {
+    seq: u32,
+    dimension: u8,
+    own: &'a StateFrame,
+    target: &'a StateFrame,
+    neighbours: I,
+    obstacles: &'a [ObstacleFrame],
+}
+
 fn step<const D: usize, const N: usize, const K: usize>(
     ctl: &mut Controller<D, N, K>,
     filter: Option<&SafetyFilter>,
-    f: &SenseFrame,
+    f: Sensed<'_, impl Iterator<Item = impl Borrow<StateFrame>>>,
 ) -> ControlFrame {
-    ctl.begin(agent_state(&f.own));
-    for n in &f.neighbours {
-        ctl.sense_neighbour(agent_state(n));
+    ctl.begin(agent_state(f.own));
+    for n in f.neighbours {
+        ctl.sense_neighbour(agent_state(n.borrow()));
     }
-    for o in &f.obstacles {
+    for o in f.obstacles {
         ctl.sense_obstacle(&obstacle_shape(o));
     }
-    let mut out = ctl.control(&agent_state(&f.target));
+    let mut out = ctl.control(&agent_state(f.target));
     // As the simulator does: the law, then the filter on what the
     // controller kept.
     let outcome = if cfg!(feature = "safety-filter") {
@@ -91,6 +104,34 @@ impl<const N: usize, const K: usize> Responder<N, K> {
 
     /// The answer to one sense frame.
     pub fn respond(&mut self, frame: &SenseFrame) -> ControlFrame {
+        self.respond_to(Sensed {
+            seq: frame.seq,
+            dimension: frame.dimension,
+            own: &frame.own,
+            target: &frame.target,
+            neighbours: frame.neighbours.iter(),
+            obstacles: &frame.obstacles,
+        })
+    }
+
+    /// The answer to one sense frame read in place
+    /// ([`crate::link::decode_view`]): the same as [`Responder::respond`]
+    /// gives for the frame itself, bit for bit.
+    pub fn respond_view(&mut self, view: &SenseView<'_>) -> ControlFrame {
+        self.respond_to(Sensed {
+            seq: view.seq,
+            dimension: view.dimension,
+            own: &view.own,
+            target: &view.target,
+            neighbours: view.neighbours(),
+            obstacles: &view.obstacles,
+        })
+    }
+
+    fn respond_to(
+        &mut self,
+        frame: Sensed<'_, impl Iterator<Item = impl Borrow<StateFrame>>>,
+    ) -> ControlFrame {
         let zero = |status| ControlFrame {
             seq: frame.seq,
             u: [0.0; 3],

@@ -4,7 +4,11 @@
 
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
-use flocktune_shared::frame::{HostFrame, RobotFrame};
+use flocktune_shared::frame::{
+    HostFrame, ObstacleFrame, RobotFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES,
+};
+use flocktune_shared::update::UpdateRequest;
+use heapless::Vec;
 use postcard::experimental::max_size::MaxSize;
 use serde::{de::DeserializeOwned, Serialize};
 
@@ -77,6 +81,14 @@ pub fn encode<T: Serialize>(msg: &T, scratch: &mut [u8], out: &mut [u8]) -> Resu
 
 /// Decodes one frame's bytes (without the 0x00 delimiter) in place.
 pub fn decode<T: DeserializeOwned>(frame: &mut [u8]) -> Result<T, LinkError> {
+    match postcard::take_from_bytes::<T>(unframe(frame)?) {
+        Ok((msg, [])) => Ok(msg),
+        _ => Err(LinkError::Malformed),
+    }
+}
+
+/// A frame's payload: its bytes COBS-decoded in place and its CRC checked.
+fn unframe(frame: &mut [u8]) -> Result<&[u8], LinkError> {
     let n = cobs::decode_in_place(frame).map_err(|_| LinkError::Cobs)?;
     if n < 4 {
         return Err(LinkError::Truncated);
@@ -85,10 +97,151 @@ pub fn decode<T: DeserializeOwned>(frame: &mut [u8]) -> Result<T, LinkError> {
     if CRC32.checksum(payload) != u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) {
         return Err(LinkError::BadCrc);
     }
-    match postcard::take_from_bytes::<T>(payload) {
-        Ok((msg, [])) => Ok(msg),
+    Ok(payload)
+}
+
+/// A [`HostFrame`] read in place from a frame's bytes
+/// ([`decode_view`]): a sense frame's neighbours stay in the frame.
+// No allocator to box the sense view in; 304 bytes on the stack.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug, PartialEq)]
+pub enum HostView<'a> {
+    /// [`HostFrame::Sense`].
+    Sense(SenseView<'a>),
+    /// [`HostFrame::Update`].
+    Update {
+        /// The step's id.
+        id: u16,
+        /// The step.
+        request: UpdateRequest,
+    },
+}
+
+/// A [`SenseFrame`] whose neighbours are read from the frame's bytes as
+/// they are used: decoding a whole [`HostFrame`] takes about 5 KiB of stack
+/// on the image (postcard builds the 1.8 KiB frame and moves it out), this
+/// a few hundred bytes (`docs/memory.md`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SenseView<'a> {
+    /// [`SenseFrame::seq`].
+    pub seq: u32,
+    /// [`SenseFrame::dimension`].
+    pub dimension: u8,
+    /// [`SenseFrame::own`].
+    pub own: StateFrame,
+    /// [`SenseFrame::target`].
+    pub target: StateFrame,
+    /// The neighbours' encodings, [`STATE_LEN`] bytes each.
+    neighbours: &'a [u8],
+    /// [`SenseFrame::obstacles`].
+    pub obstacles: Vec<ObstacleFrame, FRAME_OBSTACLES>,
+}
+
+/// Bytes of a [`StateFrame`]'s postcard encoding: six f32, little-endian.
+pub const STATE_LEN: usize = 24;
+
+impl<'a> SenseView<'a> {
+    /// The neighbours, in the frame's order.
+    pub fn neighbours(&self) -> impl ExactSizeIterator<Item = StateFrame> + 'a {
+        self.neighbours.chunks_exact(STATE_LEN).map(|chunk| {
+            // Always STATE_LEN bytes (chunks_exact), so never the default.
+            let b: [u8; STATE_LEN] = chunk.try_into().unwrap_or([0; STATE_LEN]);
+            let f = |k: usize| f32::from_le_bytes([b[4 * k], b[4 * k + 1], b[4 * k + 2], b[4 * k + 3]]);
+            StateFrame { q: [f(0), f(1), f(2)], p: [f(3), f(4), f(5)] }
+        })
+    }
+
+    /// The sense frame itself (what [`decode`] gives).
+    pub fn to_frame(&self) -> SenseFrame {
+        SenseFrame {
+            seq: self.seq,
+            dimension: self.dimension,
+            own: self.own,
+            target: self.target,
+            neighbours: self.neighbours().collect(),
+            obstacles: self.obstacles.clone(),
+        }
+    }
+}
+
+/// Decodes one frame's bytes (without the 0x00 delimiter) in place as a
+/// [`HostFrame`] would be, accepting and refusing exactly the same bytes,
+/// but leaving a sense frame's neighbours in the frame.
+///
+/// ```
+/// use flocktune_firmware::link::{decode, decode_view, encode, HostView, HOST_SCRATCH, MAX_HOST_WIRE};
+/// use flocktune_shared::frame::{HostFrame, SenseFrame, StateFrame};
+/// let state = |x: f32| StateFrame { q: [x, 0.0, 0.0], p: [0.0; 3] };
+/// let sense = SenseFrame {
+///     seq: 7,
+///     dimension: 2,
+///     own: state(0.0),
+///     target: state(9.0),
+///     neighbours: [state(1.0), state(2.0)].into_iter().collect(),
+///     obstacles: heapless::Vec::new(),
+/// };
+/// let (mut scratch, mut wire) = ([0u8; HOST_SCRATCH], [0u8; MAX_HOST_WIRE]);
+/// let n = encode(&HostFrame::Sense(sense.clone()), &mut scratch, &mut wire).unwrap();
+/// let Ok(HostView::Sense(view)) = decode_view(&mut wire[..n - 1]) else { panic!() };
+/// assert_eq!(view.neighbours().len(), 2);
+/// assert_eq!(view.to_frame(), sense);
+/// ```
+pub fn decode_view(frame: &mut [u8]) -> Result<HostView<'_>, LinkError> {
+    let payload = unframe(frame)?;
+    // postcard: an enum's variant index as a varint, then its fields.
+    let (variant, rest) = take::<u32>(payload)?;
+    match variant {
+        0 => sense_view(rest).map(HostView::Sense),
+        1 => match take::<(u16, UpdateRequest)>(rest)? {
+            ((id, request), []) => Ok(HostView::Update { id, request }),
+            _ => Err(LinkError::Malformed),
+        },
         _ => Err(LinkError::Malformed),
     }
+}
+
+/// A [`SenseFrame`]'s fields in their postcard order: a struct is its
+/// fields one after another, a sequence a varint length and its items.
+fn sense_view(bytes: &[u8]) -> Result<SenseView<'_>, LinkError> {
+    let (seq, rest) = take::<u32>(bytes)?;
+    let (dimension, rest) = take::<u8>(rest)?;
+    let (own, rest) = take::<StateFrame>(rest)?;
+    let (target, rest) = take::<StateFrame>(rest)?;
+    let (SeqLen(count), rest) = take::<SeqLen>(rest)?;
+    if count > FRAME_NEIGHBOURS || rest.len() < count * STATE_LEN {
+        return Err(LinkError::Malformed);
+    }
+    let (neighbours, rest) = rest.split_at(count * STATE_LEN);
+    match take::<Vec<ObstacleFrame, FRAME_OBSTACLES>>(rest)? {
+        (obstacles, []) => Ok(SenseView { seq, dimension, own, target, neighbours, obstacles }),
+        _ => Err(LinkError::Malformed),
+    }
+}
+
+/// A sequence's length prefix, read by postcard's own sequence decoder
+/// (so it accepts exactly the prefixes a `Vec` would), its items left
+/// unread.
+struct SeqLen(usize);
+
+impl<'de> serde::Deserialize<'de> for SeqLen {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Len;
+        impl<'de> serde::de::Visitor<'de> for Len {
+            type Value = SeqLen;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a sequence")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<SeqLen, A::Error> {
+                seq.size_hint().map(SeqLen).ok_or_else(|| serde::de::Error::custom("no length"))
+            }
+        }
+        d.deserialize_seq(Len)
+    }
+}
+
+/// One postcard value from the front of `bytes`, and the rest.
+fn take<T: DeserializeOwned>(bytes: &[u8]) -> Result<(T, &[u8]), LinkError> {
+    postcard::take_from_bytes(bytes).map_err(|_| LinkError::Malformed)
 }
 
 /// Collects received bytes into frames: feed bytes one at a time; a

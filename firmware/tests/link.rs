@@ -1,12 +1,14 @@
 //! Serial framing of the link's messages: exact bytes, round trips, rejections.
 
 use flocktune_firmware::link::{
-    decode, encode, FrameReader, LinkError, HOST_SCRATCH, MAX_HOST_WIRE, MAX_ROBOT_WIRE,
+    decode, decode_view, encode, FrameReader, HostView, LinkError, HOST_SCRATCH, MAX_HOST_WIRE,
+    MAX_ROBOT_WIRE,
 };
 use flocktune_shared::frame::{
     ControlFrame, ControlStatus, HostFrame, ObstacleFrame, RobotFrame, SenseFrame, StateFrame,
 };
 use flocktune_shared::update::{Mismatch, UpdateRefusal, UpdateReply, UpdateRequest};
+use proptest::prelude::*;
 
 fn sense() -> SenseFrame {
     SenseFrame {
@@ -172,4 +174,140 @@ fn each_defect_is_refused() {
     let mut small: FrameReader<8> = FrameReader::new();
     let results: Vec<_> = good.iter().filter_map(|&b| small.push(b).map(|r| r.map(|f| f.len()))).collect();
     assert_eq!(results, [Err(LinkError::FrameTooLong)]);
+}
+
+/// `decode_view` accepts and refuses what `decode::<HostFrame>` does, and
+/// reads the same frame (compared by encoding: NaN is not equal to itself).
+fn views_agree(body: &[u8]) {
+    let (mut a, mut b) = (body.to_vec(), body.to_vec());
+    match (decode::<HostFrame>(&mut a), decode_view(&mut b)) {
+        (Ok(HostFrame::Sense(whole)), Ok(HostView::Sense(view))) => {
+            assert_eq!(view.neighbours().len(), whole.neighbours.len());
+            assert_eq!(
+                postcard::to_allocvec(&view.to_frame()).unwrap(),
+                postcard::to_allocvec(&whole).unwrap()
+            );
+        }
+        (Ok(HostFrame::Update { id, request }), Ok(HostView::Update { id: i, request: r })) => {
+            assert_eq!((id, request), (i, r));
+        }
+        (Err(e), Err(f)) => assert_eq!(e, f),
+        (whole, view) => panic!("decode {whole:?}, decode_view {view:?}"),
+    }
+}
+
+/// A frame's bytes (no delimiter) around any payload.
+fn framed(payload: &[u8]) -> Vec<u8> {
+    let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(payload);
+    let mut raw = payload.to_vec();
+    raw.extend_from_slice(&crc.to_le_bytes());
+    let mut out = vec![0u8; cobs::max_encoding_length(raw.len())];
+    let n = cobs::try_encode(&raw, &mut out).unwrap();
+    out.truncate(n);
+    out
+}
+
+fn state() -> impl Strategy<Value = StateFrame> {
+    // Mostly a flock's values (so the controller gets past its input
+    // checks), sometimes any bits at all.
+    let x = || prop_oneof![200 => -20.0f32..20.0, 1 => any::<f32>()];
+    (prop::array::uniform3(x()), prop::array::uniform3(x())).prop_map(|(q, p)| StateFrame { q, p })
+}
+
+fn sense_frames() -> impl Strategy<Value = SenseFrame> {
+    let obstacle = prop_oneof![
+        (prop::array::uniform3(any::<f32>()), any::<f32>())
+            .prop_map(|(centre, radius)| ObstacleFrame::Sphere { centre, radius }),
+        (prop::array::uniform3(any::<f32>()), prop::array::uniform3(any::<f32>()))
+            .prop_map(|(point, normal)| ObstacleFrame::Wall { point, normal }),
+    ];
+    (
+        any::<u32>(),
+        any::<u8>(),
+        state(),
+        state(),
+        prop::collection::vec(state(), 0..=64),
+        prop::collection::vec(obstacle, 0..=8),
+    )
+        .prop_map(|(seq, dimension, own, target, n, o)| SenseFrame {
+            seq,
+            dimension,
+            own,
+            target,
+            neighbours: n.into_iter().collect(),
+            obstacles: o.into_iter().collect(),
+        })
+}
+
+proptest! {
+    #[test]
+    fn a_view_reads_every_sense_frame_as_decode_does(frame in sense_frames()) {
+        let body = |w: Vec<u8>| w[..w.len() - 1].to_vec();
+        views_agree(&body(wire(&HostFrame::Sense(frame))));
+    }
+
+    #[test]
+    fn a_view_refuses_what_decode_refuses(frame in sense_frames(), edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..6)) {
+        // The payload changed (bytes replaced, inserted, removed), then
+        // framed with a right CRC, so the decoders themselves are reached.
+        let mut payload = postcard::to_allocvec(&HostFrame::Sense(frame)).unwrap();
+        for (at, byte, kind) in edits {
+            let i = at.index(payload.len() + 1);
+            match kind {
+                0 if i < payload.len() => payload[i] = byte,
+                1 => payload.insert(i, byte),
+                _ if i < payload.len() => { payload.remove(i); }
+                _ => payload.push(byte),
+            }
+        }
+        views_agree(&framed(&payload));
+    }
+
+    #[test]
+    fn a_responder_answers_a_view_as_it_answers_the_frame(frame in sense_frames(), dimension in 2u8..=3) {
+        use flocktune_firmware::hil::Responder;
+        use flocktune_shared::{FlockParams, Gains};
+        let frame = SenseFrame { dimension, ..frame };
+        let law = flocktune_firmware::ControlLaw::new(
+            FlockParams::PAPER.validate().unwrap(),
+            Gains::paper(45).unwrap().validate().unwrap(),
+            flocktune_firmware::TargetTerm::Linear,
+        );
+        let mut body = body_of(&HostFrame::Sense(frame.clone()));
+        let Ok(HostView::Sense(view)) = decode_view(&mut body) else { panic!("a good frame") };
+        let mut direct: Responder<32, 4> = Responder::new(Some(law), None);
+        let mut viewed: Responder<32, 4> = Responder::new(Some(law), None);
+        let (a, b) = (direct.respond(&frame), viewed.respond_view(&view));
+        prop_assert_eq!(postcard::to_allocvec(&a).unwrap(), postcard::to_allocvec(&b).unwrap());
+    }
+
+    #[test]
+    fn a_view_agrees_on_any_payload(payload in prop::collection::vec(any::<u8>(), 0..64)) {
+        views_agree(&framed(&payload));
+    }
+}
+
+#[test]
+fn a_view_reads_update_steps_and_refuses_long_or_short_neighbour_lists() {
+    for request in [UpdateRequest::Status, UpdateRequest::Commit] {
+        views_agree(&body_of(&HostFrame::Update { id: 9, request }));
+    }
+    // 65 neighbours: one more than a frame carries (a length prefix of 65).
+    let mut payload = postcard::to_allocvec(&HostFrame::Sense(sense())).unwrap();
+    let at = 1 + 1 + 1 + 24 + 24; // variant, seq 7, dimension, own, target
+    assert_eq!(payload[at], 1, "the neighbour count");
+    payload[at] = 65;
+    payload.splice(at + 1..at + 1, std::iter::repeat_n(0u8, 64 * 24));
+    views_agree(&framed(&payload));
+    let mut short = framed(&payload);
+    assert!(matches!(decode_view(&mut short), Err(LinkError::Malformed)));
+    // A count past the bytes there are.
+    let mut payload = postcard::to_allocvec(&HostFrame::Sense(sense())).unwrap();
+    payload[at] = 3;
+    views_agree(&framed(&payload));
+}
+
+fn body_of(frame: &HostFrame) -> Vec<u8> {
+    let w = wire(frame);
+    w[..w.len() - 1].to_vec()
 }

@@ -6,7 +6,9 @@
 #![no_main]
 
 use flocktune_firmware::hil::Responder;
-use flocktune_firmware::link::{decode, encode, FrameReader, MAX_HOST_WIRE, MAX_ROBOT_WIRE, ROBOT_SCRATCH};
+use flocktune_firmware::link::{
+    decode, decode_view, encode, FrameReader, HostView, MAX_HOST_WIRE, MAX_ROBOT_WIRE, ROBOT_SCRATCH,
+};
 use flocktune_firmware::safety::SafetyFilter;
 use flocktune_shared::frame::{HostFrame, RobotFrame, SenseFrame};
 use flocktune_shared::{FlockParams, Gains, RobotModel};
@@ -22,6 +24,7 @@ fuzz_target!(|data: &[u8]| {
     .for_robot(robot);
     let filter = SafetyFilter::new(robot, 0.2, 1.0).unwrap();
     let mut responder: Responder<64, 8> = Responder::new(Some(law), Some(filter));
+    let mut viewing: Responder<64, 8> = Responder::new(Some(law), Some(filter));
     // The input read as one sense frame's postcard bytes, without framing,
     // so arbitrary frames reach the controller and the safety filter.
     if let Ok(frame) = postcard::from_bytes::<SenseFrame>(data) {
@@ -32,10 +35,28 @@ fuzz_target!(|data: &[u8]| {
     let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
     for &b in data {
         let Some(received) = reader.push(b) else { continue };
-        let reply = match received.and_then(decode::<HostFrame>) {
-            Ok(HostFrame::Sense(frame)) => responder.respond(&frame),
-            Ok(HostFrame::Update { .. }) => continue,
-            Err(_) => Responder::<64, 8>::bad_frame(),
+        let Ok(received) = received else { continue };
+        // The in-place reader (the controller-only image's) accepts and
+        // refuses the same bytes, and its view answers the same, bit for bit.
+        let mut copy = received.to_vec();
+        let viewed = decode_view(&mut copy);
+        let reply = match (decode::<HostFrame>(received), viewed) {
+            (Ok(HostFrame::Sense(frame)), Ok(HostView::Sense(view))) => {
+                let reply = responder.respond(&frame);
+                let again = viewing.respond_view(&view);
+                assert_eq!(reply.u.map(f32::to_bits), again.u.map(f32::to_bits));
+                assert_eq!((reply.seq, reply.status), (again.seq, again.status));
+                reply
+            }
+            (Ok(HostFrame::Update { id, request }), Ok(HostView::Update { id: i, request: r })) => {
+                assert_eq!((id, request), (i, r));
+                continue;
+            }
+            (Err(e), Err(f)) => {
+                assert_eq!(e, f);
+                Responder::<64, 8>::bad_frame()
+            }
+            (whole, view) => panic!("decode {whole:?}, decode_view {view:?}"),
         };
         let (mut scratch, mut wire) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
         let n = encode(&RobotFrame::Control(reply), &mut scratch, &mut wire)

@@ -59,7 +59,9 @@ use cortex_m_semihosting::debug::{self, EXIT_FAILURE};
 use flocktune_firmware::blob::ValidBlob;
 use flocktune_firmware::hil::Responder;
 use flocktune_firmware::link::{self, FrameReader, MAX_HOST_WIRE, MAX_ROBOT_WIRE, ROBOT_SCRATCH};
-use flocktune_shared::frame::{HostFrame, RobotFrame};
+#[cfg(feature = "signed-updates")]
+use flocktune_shared::frame::HostFrame;
+use flocktune_shared::frame::RobotFrame;
 
 /// The controller's buffer capacities, from `FLOCKTUNE_CAPACITY` at build
 /// time (default 64 neighbours and 8 obstacles, as in the simulator).
@@ -147,6 +149,38 @@ fn refuse(uart: &mut uart::Uart0, why: &str) {
     let _ = uart.write_str("); commanding zero acceleration\n");
 }
 
+/// The answer to bytes that are not a valid frame.
+fn bad_frame() -> RobotFrame {
+    RobotFrame::Control(ImageResponder::bad_frame())
+}
+
+/// The full image's answer to a frame's bytes: decoded whole, then the
+/// robot's answer.
+#[cfg(feature = "signed-updates")]
+fn answer_decoded(robot: &mut robot::ImageRobot, bytes: &mut [u8]) -> RobotFrame {
+    match link::decode::<HostFrame>(bytes) {
+        Ok(frame) => robot.handle(&frame),
+        Err(_) => bad_frame(),
+    }
+}
+
+/// The controller-only image's answer to a frame's bytes: read in place
+/// (`link::decode_view`, a few hundred bytes of stack instead of about
+/// 5 KiB), a sense frame answered by `responder`, an update step refused
+/// (no keys).
+#[cfg(not(feature = "signed-updates"))]
+fn answer_viewed(responder: &mut ImageResponder, bytes: &mut [u8]) -> RobotFrame {
+    use flocktune_firmware::link::HostView;
+    use flocktune_shared::update::{UpdateRefusal, UpdateReply};
+    match link::decode_view(bytes) {
+        Ok(HostView::Sense(view)) => RobotFrame::Control(responder.respond_view(&view)),
+        Ok(HostView::Update { id, .. }) => {
+            RobotFrame::Update { id, reply: UpdateReply::Refused(UpdateRefusal::NoKeys) }
+        }
+        Err(_) => bad_frame(),
+    }
+}
+
 #[entry]
 fn main() -> ! {
     if cfg!(feature = "measure-stack") {
@@ -165,18 +199,18 @@ fn main() -> ! {
     }
 }
 
-/// Answers every frame received on the UART, forever: `answer` gives the
-/// reply to each decoded frame.
-fn serve(uart: &mut uart::Uart0, mut answer: impl FnMut(&HostFrame) -> RobotFrame) -> ! {
+/// Answers every frame received on the UART, forever: `answer` decodes
+/// each frame's bytes and gives the reply.
+fn serve(uart: &mut uart::Uart0, mut answer: impl FnMut(&mut [u8]) -> RobotFrame) -> ! {
     let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
     let mut scratch = [0u8; ROBOT_SCRATCH];
     let mut wire = [0u8; MAX_ROBOT_WIRE];
     loop {
         let byte = uart.read_byte();
         let Some(received) = reader.push(byte) else { continue };
-        let reply: RobotFrame = match received.and_then(link::decode::<HostFrame>) {
-            Ok(frame) => answer(&frame),
-            Err(_) => RobotFrame::Control(ImageResponder::bad_frame()),
+        let reply = match received {
+            Ok(bytes) => answer(bytes),
+            Err(_) => bad_frame(),
         };
         if let Ok(len) = link::encode(&reply, &mut scratch, &mut wire) {
             for &b in &wire[..len] {
@@ -261,7 +295,7 @@ mod robot {
                 let _ = writeln!(uart, "{}", NoGainsLine(reason));
             }
         }
-        serve(uart, |frame| robot.handle(frame))
+        serve(uart, |bytes| super::answer_decoded(&mut robot, bytes))
     }
 }
 
@@ -274,8 +308,6 @@ mod controller {
     use flocktune_firmware::boot::{BootLine, NoGainsLine};
     use flocktune_firmware::trust::Signer;
     use flocktune_firmware::TargetTerm;
-    use flocktune_shared::frame::{HostFrame, RobotFrame};
-    use flocktune_shared::update::{UpdateRefusal, UpdateReply};
 
     /// Slot A's first `MAX_BLOB_LEN` bytes (volatile reads: the compiler
     /// cannot assume the erased contents it was built with); `decode`
@@ -317,13 +349,7 @@ mod controller {
                 ImageResponder::new(None, None)
             }
         };
-        serve(uart, |frame| match frame {
-            HostFrame::Sense(sense) => RobotFrame::Control(responder.respond(sense)),
-            // No keys, so no updates.
-            HostFrame::Update { id, .. } => {
-                RobotFrame::Update { id: *id, reply: UpdateReply::Refused(UpdateRefusal::NoKeys) }
-            }
-        })
+        serve(uart, |bytes| super::answer_viewed(&mut responder, bytes))
     }
 }
 

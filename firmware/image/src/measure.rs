@@ -97,7 +97,7 @@ fn worst_case(signed: &[u8], keys: &TrustedKeys, wire: &[u8]) {
         return;
     }
     let Ok(mut robot) = crate::robot::ImageRobot::boot(slots, Ok(Some(keys.clone()))) else { return };
-    feed(wire, |frame| robot.handle(frame));
+    feed(wire, |bytes| crate::answer_decoded(&mut robot, bytes));
 }
 
 /// The controller-only image's path on the worst-case frame: the plain
@@ -116,39 +116,29 @@ fn worst_case(plain: &[u8], wire: &[u8]) {
     } else {
         crate::ImageResponder::new(Some(valid.law(TargetTerm::Linear)), None)
     };
-    feed(wire, |frame| match frame {
-        HostFrame::Sense(sense) => RobotFrame::Control(responder.respond(sense)),
-        HostFrame::Update { id, .. } => RobotFrame::Update {
-            id: *id,
-            reply: flocktune_shared::update::UpdateReply::Refused(
-                flocktune_shared::update::UpdateRefusal::NoKeys,
-            ),
-        },
-    });
+    feed(wire, |bytes| crate::answer_viewed(&mut responder, bytes));
 }
 
-/// Feeds `wire` byte by byte through the frame reader and decoder, answers
-/// each sense frame with `answer`, encodes the reply, and reports it.
-fn feed(wire: &[u8], mut answer: impl FnMut(&HostFrame) -> RobotFrame) {
+/// Feeds `wire` (the worst-case sense frame) byte by byte through the
+/// frame reader, has `answer` decode and answer each frame as the image
+/// does, encodes the reply, and reports it.
+fn feed(wire: &[u8], mut answer: impl FnMut(&mut [u8]) -> RobotFrame) {
     let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
     for &b in wire {
         if let Some(Ok(received)) = reader.push(b) {
-            if let Ok(frame) = link::decode::<HostFrame>(received) {
-                let RobotFrame::Control(reply) = answer(&frame) else { return };
-                let HostFrame::Sense(sense) = frame else { return };
-                let (mut s, mut w) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
-                let _ = link::encode(&RobotFrame::Control(reply), &mut s, &mut w);
-                hprintln!(
-                    "worst case: capacity {}/{}; {} neighbours, {} obstacles in the frame; status {:?}, {} neighbours and {} obstacles dropped",
-                    crate::NEIGHBOURS,
-                    crate::OBSTACLES,
-                    sense.neighbours.len(),
-                    sense.obstacles.len(),
-                    reply.status,
-                    reply.dropped_neighbours,
-                    reply.dropped_obstacles
-                );
-            }
+            let RobotFrame::Control(reply) = answer(received) else { return };
+            let (mut s, mut w) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
+            let _ = link::encode(&RobotFrame::Control(reply), &mut s, &mut w);
+            hprintln!(
+                "worst case: capacity {}/{}; {} neighbours, {} obstacles in the frame; status {:?}, {} neighbours and {} obstacles dropped",
+                crate::NEIGHBOURS,
+                crate::OBSTACLES,
+                FRAME_NEIGHBOURS,
+                FRAME_OBSTACLES,
+                reply.status,
+                reply.dropped_neighbours,
+                reply.dropped_obstacles
+            );
         }
     }
 }
@@ -206,6 +196,20 @@ fn time_control(worst: &Worst) {
     let respond =
         instructions_per_run(|| core::hint::black_box(responder.respond(core::hint::black_box(frame))).u[0]);
     hprintln!("control step: {} instructions per u_i under -icount shift=0", respond);
+    // The same step as the controller-only image serves it: the frame read
+    // in place (`link::decode_view`, done once here), its neighbours
+    // decoded from the frame's bytes inside the step.
+    let mut scratch = [0u8; HOST_SCRATCH];
+    let mut wire = [0u8; MAX_HOST_WIRE];
+    if let Ok(n) = link::encode(&HostFrame::Sense(frame.clone()), &mut scratch, &mut wire) {
+        if let Ok(link::HostView::Sense(view)) = link::decode_view(&mut wire[..n - 1]) {
+            let mut viewing: crate::ImageResponder = crate::ImageResponder::new(Some(law), None);
+            let viewed = instructions_per_run(|| {
+                core::hint::black_box(viewing.respond_view(core::hint::black_box(&view))).u[0]
+            });
+            hprintln!("control step from a view: {} instructions per u_i", viewed);
+        }
+    }
 
     let mut ctl: Controller<3, { crate::NEIGHBOURS }, { crate::OBSTACLES }> = Controller::new(law);
     let shapes: heapless::Vec<ObstacleShape<3>, FRAME_OBSTACLES> =
