@@ -15,10 +15,13 @@ for cap in 32,8 64,8; do
         "controller and safety filter, 2-D and 3-D:planar,spatial,safety-filter" \
         "controller, 2-D and 3-D:planar,spatial" \
         "controller, 3-D only:spatial" \
-        "controller, 2-D only:planar"; do
+        "controller, 2-D only:planar" \
+        "controller, 3-D only, format versions 1 and 2 too:spatial,legacy-blobs"; do
         name=${spec%%:*}
         features=${spec#*:}
-        dir="target/comp-${cap/,/-}-$(tr -c 'a-z0-9\n' - <<<"$features")"
+        # One target folder per capacity: a change of features rebuilds
+        # the firmware crates only, not the core library.
+        dir="target/comp-${cap/,/-}"
         if [ -z "$features" ]; then args=(); else args=(--no-default-features --features "$features"); fi
         FLOCKTUNE_CAPACITY=$cap RUSTC=/usr/bin/rustc RUSTC_BOOTSTRAP=1 /usr/bin/cargo build -q --release --locked \
             "${args[@]}" --target-dir "$dir"
@@ -35,7 +38,9 @@ for cap in 32,8 64,8; do
                 -icount shift=0 -semihosting-config enable=on,target=native \
                 -kernel "$dir-measure/thumbv7em-none-eabihf/release/flocktune-image")
             stack=$(sed -n 's/^stack high-water: \([0-9]*\).*/\1/p' <<<"$report")
-            instructions=$(sed -n 's/.* \([0-9]*\) instructions per u_i.*/\1/p' <<<"$report")
+            instructions=$(sed -n 's/^control step: \([0-9]*\) instructions per u_i.*/\1/p' <<<"$report")
+            viewed=$(sed -n 's/^control step from a view: \([0-9]*\) instructions.*/\1/p' <<<"$report")
+            instructions="$instructions ($viewed from a view)"
         fi
         echo "| ${cap/,//} | $name | $flash | $ram | $stack | $instructions |"
     done

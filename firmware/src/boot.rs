@@ -150,34 +150,43 @@ fn parse_signer(signed: &str) -> Option<Signer> {
 }
 
 impl fmt::Display for BootLine<'_> {
-    // Strings are written with `write_str`, not `{}`: a `&str` argument
-    // would link `Formatter::pad` (1.5 KiB) into the image.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write_to(f)
+    }
+}
+
+impl BootLine<'_> {
+    /// Writes the line (without its newline) to `out`, as `Display` does.
+    /// Called directly, the compiler sees which line it is and leaves out
+    /// the code for the others (a controller-only image never prints a
+    /// signer). Strings are written with `write_str`, not `{}`: a `&str`
+    /// argument would link `Formatter::pad` (1.5 KiB) into the image.
+    pub fn write_to(&self, out: &mut impl fmt::Write) -> fmt::Result {
         match self {
             Self::GainsOk { agents, dimension, safety_filter, scenario, verification, signer } => {
-                f.write_str(GAINS_OK)?;
-                write!(f, "{agents} robots, {dimension}-D, ")?;
+                out.write_str(GAINS_OK)?;
+                write!(out, "{agents} robots, {dimension}-D, ")?;
                 if *safety_filter {
-                    f.write_str(FILTER_ON)?;
+                    out.write_str(FILTER_ON)?;
                 }
-                f.write_str("scenario ")?;
-                f.write_str(scenario)?;
-                f.write_str(suffix(*verification))?;
+                out.write_str("scenario ")?;
+                out.write_str(scenario)?;
+                out.write_str(suffix(*verification))?;
                 let (key, unchecked, sequence) = match signer {
                     Signer::Unsigned => return Ok(()),
                     Signer::Verified { key, sequence } => (key, "", sequence),
                     Signer::Unchecked { key, sequence } => (key, UNCHECKED, sequence),
                 };
-                f.write_str(SIGNED)?;
-                write!(f, "{key}")?;
-                f.write_str(unchecked)?;
-                f.write_str(SEQUENCE)?;
-                write!(f, "{sequence}")
+                out.write_str(SIGNED)?;
+                write!(out, "{key}")?;
+                out.write_str(unchecked)?;
+                out.write_str(SEQUENCE)?;
+                write!(out, "{sequence}")
             }
             Self::NoGains { reason } => {
-                f.write_str(NO_GAINS)?;
-                f.write_str(reason)?;
-                f.write_str(NO_GAINS_END)
+                out.write_str(NO_GAINS)?;
+                out.write_str(reason)?;
+                out.write_str(NO_GAINS_END)
             }
         }
     }

@@ -169,6 +169,7 @@ fn answer_decoded(robot: &mut robot::ImageRobot, bytes: &mut [u8]) -> RobotFrame
 /// 5 KiB), a sense frame answered by `responder`, an update step refused
 /// (no keys).
 #[cfg(not(feature = "signed-updates"))]
+#[inline(never)]
 fn answer_viewed(responder: &mut ImageResponder, bytes: &mut [u8]) -> RobotFrame {
     use flocktune_firmware::link::HostView;
     use flocktune_shared::update::{UpdateRefusal, UpdateReply};
@@ -309,16 +310,18 @@ mod controller {
     use flocktune_firmware::trust::Signer;
     use flocktune_firmware::TargetTerm;
 
-    /// Slot A's first `MAX_BLOB_LEN` bytes (volatile reads: the compiler
-    /// cannot assume the erased contents it was built with); `decode`
-    /// reads the blob's own length from its header.
+    /// The blob in slot A: its first `MAX_BLOB_LEN` bytes (volatile
+    /// reads: the compiler cannot assume the erased contents it was built
+    /// with), cut to the length its header states (the rest of the sector
+    /// is erased flash).
     fn read_slot(buf: &mut [u8; MAX_BLOB_LEN]) -> &[u8] {
         let base = core::ptr::addr_of!(GAIN_SLOT_A).cast::<u8>();
         for (i, b) in buf.iter_mut().enumerate() {
             // SAFETY: in bounds, MAX_BLOB_LEN < SLOT_LEN; a read of a static.
             *b = unsafe { core::ptr::read_volatile(base.add(i)) };
         }
-        buf
+        let len = flocktune_firmware::trust::stored_len(buf).min(MAX_BLOB_LEN);
+        &buf[..len]
     }
 
     /// Boots on slot A's blob and answers sense frames.
@@ -340,7 +343,7 @@ mod controller {
                         verification: valid.verification().state(),
                         signer: Signer::Unsigned,
                     };
-                    let _ = writeln!(uart, "{line}");
+                    let _ = line.write_to(uart).and_then(|()| uart.write_str("\n"));
                     ImageResponder::new(Some(valid.law(TargetTerm::Linear)), None)
                 }
             },
