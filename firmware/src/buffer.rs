@@ -151,7 +151,7 @@ enum Arrangement {
     /// Words a max-heap (farthest at the root): from the first eviction on.
     Heap,
     /// Words nearest first: after [`NearestBuffer::ranked`], until the
-    /// next offer is kept.
+    /// next offer.
     Sorted,
 }
 
@@ -232,9 +232,10 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     /// integers and orders runs of equal truncated keys by
     /// [`Nearest::cmp_nearest`]; the items stay where they are and the
     /// iterator reads them through the words. A second call without an
-    /// offer kept in between sorts nothing. Sorting words instead of
-    /// 28-byte items takes less than a third of the instructions on a
-    /// Cortex-M4F, and links none of core's sort code (`docs/memory.md`).
+    /// offer in between sorts nothing. On a Cortex-M4F this and the word
+    /// heap took the 64/8 control step from 29,498 to 24,936 instructions
+    /// and the 32/8 one from 31,012 to 19,805, and link none of core's
+    /// sort code (`docs/benchmarks.md`).
     pub fn ranked(&mut self) -> Ranked<'_, T> {
         let items = self.items.as_slice();
         let order = &mut self.words[..items.len()];
