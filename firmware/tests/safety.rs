@@ -148,6 +148,17 @@ fn when_no_command_is_safe_the_robot_brakes_as_documented() {
     assert!((brake - MAX_ACCEL * 0.923_879_5).abs() < 1e-3);
 }
 
+/// The paper's 45-robot law for the test robot, and its safety filter.
+fn law_and_filter() -> (ControlLaw, SafetyFilter) {
+    let law = ControlLaw::new(
+        FlockParams::PAPER.validate().unwrap(),
+        Gains::paper(45).unwrap().validate().unwrap(),
+        TargetTerm::Linear,
+    )
+    .for_robot(robot());
+    (law, SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap())
+}
+
 #[test]
 fn extreme_finite_states_still_give_a_finite_command() {
     use flocktune_firmware::hil::Responder;
@@ -155,13 +166,7 @@ fn extreme_finite_states_still_give_a_finite_command() {
     // Found by fuzzing the image's frame path (fuzz/regressions/frame_decode):
     // a speed of 3.7e19, whose square overflows f32, made the braking
     // command infinite.
-    let law = ControlLaw::new(
-        FlockParams::PAPER.validate().unwrap(),
-        Gains::paper(45).unwrap().validate().unwrap(),
-        TargetTerm::Linear,
-    )
-    .for_robot(robot());
-    let filter = SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap();
+    let (law, filter) = law_and_filter();
     let mut responder: Responder<64, 8> = Responder::new(Some(law), Some(filter));
     let frame = SenseFrame {
         seq: 1,
@@ -289,13 +294,7 @@ proptest! {
 fn a_responder_answers_each_dimension_the_same_whatever_came_before() {
     use flocktune_firmware::hil::Responder;
     use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame};
-    let law = ControlLaw::new(
-        FlockParams::PAPER.validate().unwrap(),
-        Gains::paper(45).unwrap().validate().unwrap(),
-        TargetTerm::Linear,
-    )
-    .for_robot(robot());
-    let filter = SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap();
+    let (law, filter) = law_and_filter();
     let frame = |dimension: u8| {
         let mut f = SenseFrame {
             seq: 7,
