@@ -118,7 +118,10 @@ impl fmt::Display for ImageError {
                     }
                     r.fmt(f)?;
                 }
-                f.write_str(" (--allow-unverified flashes it anyway)")
+                if refusals.iter().all(FlashRefusal::overridable) {
+                    f.write_str(" (--allow-unverified flashes it anyway)")?;
+                }
+                Ok(())
             }
             Self::BlobTooLarge { blob, slot } => {
                 write!(f, "the blob ({blob} bytes) does not fit the image's gain slot ({slot} bytes)")
@@ -246,6 +249,15 @@ impl fmt::Display for FlashRefusal {
 }
 
 impl std::error::Error for FlashRefusal {}
+
+impl FlashRefusal {
+    /// Whether `--allow-unverified` flashes the blob anyway: every refusal
+    /// but a dimension the image leaves out (it would answer every frame
+    /// `BadDimension`).
+    pub fn overridable(&self) -> bool {
+        !matches!(self, Self::DimensionNotInImage { .. })
+    }
+}
 
 /// Every reason the policy refuses `blob` for `robot`: its verification
 /// first (unverified or unsafe), then each field of the robot model that differs from the blob's,
@@ -751,7 +763,9 @@ mod tests {
         };
         assert_eq!(got, [refused]);
         let lenient = FlashPolicy { allow_unverified: true, ..FlashPolicy::STRICT };
-        assert!(lenient.apply_to_image(&filtered, robot, &spatial).is_err());
+        let Err(e) = lenient.apply_to_image(&filtered, robot, &spatial) else { panic!("never overridden") };
+        assert!(!e.to_string().contains("--allow-unverified"), "{e}");
+        assert!(FlashRefusal::SafetyFilterNotInImage.overridable() && !refused.overridable());
         assert_eq!(
             refused.to_string(),
             "gains for a 2-D flock, and this firmware image serves 3-D flocks only"
