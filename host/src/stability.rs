@@ -51,6 +51,7 @@ pub fn one_period(integrator: Integrator, k: f64, c: f64, dt: f64) -> [[f64; 2];
         Integrator::Paper => {
             [[1.0 - k * dt * dt / 2.0, dt - c * dt * dt / 2.0], [-k * dt / 2.0, 1.0 - c * dt / 2.0]]
         }
+        Integrator::Exact => [[1.0 - k * dt * dt / 2.0, dt - c * dt * dt / 2.0], [-k * dt, 1.0 - c * dt]],
         Integrator::Symplectic { substeps } => {
             let s = f64::from(substeps.max(1));
             let w = dt * dt * (s + 1.0) / (2.0 * s);

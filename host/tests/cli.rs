@@ -284,12 +284,22 @@ fn pack_inspect_and_simulate_with_a_blob() {
     assert!(json["certificate"].is_null());
     assert_eq!(json["verification"], "unverified");
 
+    // A blob runs in the flock it was made for unless told otherwise.
     let sim = flocktune(&["simulate", "--gains", b, "--steps", "20", "--json"]);
     assert!(sim.status.success(), "{}", stderr(&sim));
     let v: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
     assert_eq!(v["gains"]["c1t"], 45.0);
+    assert_eq!(v["agents"], 20);
+    assert!(!stderr(&sim).contains("departs"), "{}", stderr(&sim));
+    let sim = flocktune(&["simulate", "--gains", b, "--steps", "20", "--agents", "115", "--json"]);
+    assert!(sim.status.success(), "{}", stderr(&sim));
+    let v: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
     assert_eq!(v["agents"], 115);
-    assert!(stderr(&sim).contains("tuned for 20 robots"), "a mismatch is pointed out");
+    assert!(
+        stderr(&sim).contains("robots 115 (the blob's: 20)"),
+        "an override is pointed out: {}",
+        stderr(&sim)
+    );
 }
 
 #[test]

@@ -446,6 +446,40 @@ fn certified_gains_for_the_robot_are_flashed() {
 }
 
 #[test]
+fn a_certificate_states_its_risk_bound_and_max_risk_refuses_a_weaker_one() {
+    let b = Bench::new();
+    // 100 clean trials bound a run's risk at 2.96 % (95 % Clopper-Pearson).
+    let hundred = b.certified("hundred", record(PAPER), certificate(0, 0));
+    let out = b.accepted(&hundred, &[]);
+    assert!(
+        stdout(&out).contains("risk of a contact or obstacle entry per run at most 2.96 %"),
+        "{}",
+        stdout(&out)
+    );
+    b.accepted(&hundred, &["--max-risk", "3%"]);
+    b.refused(
+        &hundred,
+        &["--max-risk", "0.005"],
+        &["bounds the risk", "at 2.96 %", "above the 0.50 % allowed"],
+    );
+    // 600 clean trials: 0.50 %, which --max-risk 0.5% takes.
+    let six = b.certified("six", record(PAPER), Certificate { trials: 600, ..certificate(0, 0) });
+    let out = b.accepted(&six, &["--max-risk", "0.5%"]);
+    assert!(
+        stdout(&out).contains("at most 0.50 % (95 % confidence, 0 failing of 600 trials)"),
+        "{}",
+        stdout(&out)
+    );
+    let out = flocktune(&["inspect", six.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let bound = v["risk_bound"].as_f64().unwrap();
+    assert!((bound - 0.004981).abs() < 1e-6, "{bound}");
+    // A risk that is no probability is refused before anything is read.
+    let out = b.flash(&six, &b.path("x.elf"), &["--max-risk", "2"]);
+    assert!(!out.status.success() && stderr(&out).contains("is no risk"), "{}", stderr(&out));
+}
+
+#[test]
 fn allow_unverified_flashes_anyway_and_warns_what_it_overrode() {
     let b = Bench::new();
     let v1 = b.blob("v1", &V1_BLOB);

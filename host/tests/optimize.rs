@@ -329,7 +329,8 @@ fn a_killed_run_resumes_to_the_uninterrupted_result_from_every_kill_point() {
         other.extend(["--max-accel".into(), "50".into()]);
         let refused = flocktune(&other.iter().map(String::as_str).collect::<Vec<_>>());
         let err = String::from_utf8_lossy(&refused.stderr);
-        assert!(!refused.status.success() && err.contains("differing: robot"), "{point}: {err}");
+        // A robot with limits moves as a real robot does: the integrator differs with it.
+        assert!(!refused.status.success() && err.contains("differing: integrator, robot"), "{point}: {err}");
         assert!(checkpoint.exists(), "{point}: a refused resume keeps the checkpoint");
         let resumed = flocktune(&resume.iter().map(String::as_str).collect::<Vec<_>>());
         assert!(resumed.status.success(), "{point}: {}", String::from_utf8_lossy(&resumed.stderr));
@@ -411,12 +412,17 @@ fn the_main_job_ships_certified_gains_that_flash_accepts() {
     let run = flocktune(&["optimize", "--out", out.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{err}");
-    assert!(err.contains("over 100 unseen trials") && err.contains("(certified)"), "{err}");
+    assert!(err.contains("over 600 unseen trials") && err.contains("(certified;"), "{err}");
+    assert!(err.contains("risk per run at most 0.50 %, 95 % confidence"), "{err}");
     let bytes = read(&out.join("gains-45.blob"));
     let valid = flocktune_firmware::deploy::blob::decode(&bytes).unwrap();
     assert_eq!(valid.version(), 4);
     let c = valid.verification().certificate().cloned().expect("certified");
-    assert_eq!((c.trials, c.trials_with_contacts, c.trials_with_obstacle_entries), (100, 0, 0));
+    assert_eq!((c.trials, c.trials_with_contacts, c.trials_with_obstacle_entries), (600, 0, 0));
+    // Rule V4: 600 clean trials bound a run's risk at 0.5 % or below.
+    let bound = c.risk_bound().unwrap();
+    assert!(bound <= flocktune_shared::risk::RiskBound::at_most(0.005).unwrap(), "{bound}");
+    assert_eq!(flocktune::jobs::optimize::DEFAULT_CERTIFY_TRIALS, c.trials);
     assert!(c.worst_separation >= 1.0, "{}", c.worst_separation);
     assert_eq!(c.conditions.start, flocktune_shared::conditions::StartRule::Apart);
     // The robot's own policy accepts it, and flash's checks too for the robot it was made for.
@@ -432,8 +438,9 @@ fn the_main_job_ships_certified_gains_that_flash_accepts() {
     assert_eq!(read(&packed), bytes, "the twin packs into the blob it is the twin of");
     // The report says what safety cost against Table I's gains on the same trials.
     let report = String::from_utf8(read(&out.join("report.md"))).unwrap();
-    assert!(report.contains("### Verification: 100 trials the tuning never saw"), "{report}");
-    assert!(report.contains("had contacts in 0 and obstacle entries in 0 of 100 trials"), "{report}");
+    assert!(report.contains("### Verification: 600 trials the tuning never saw"), "{report}");
+    assert!(report.contains("had contacts in 0 and obstacle entries in 0 of 600 trials"), "{report}");
+    assert!(report.contains("in one run: at most 0.50 % (95 % confidence"), "{report}");
     assert!(report.contains("What safety cost: F"), "{report}");
     let table = String::from_utf8(read(&out.join("table.md"))).unwrap();
     assert!(table.contains("| 45 | CMA-ES |") && table.contains("safety required"), "{table}");

@@ -278,7 +278,7 @@ fn signed_gains_boot_and_each_defect_is_named() {
     let mut link = boot(&robot);
     assert_eq!(
         link.boot_line,
-        format!("flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, certified, signed by key {key}, sequence 1")
+        format!("flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, certified, risk per run at most 2.96 % (95 % confidence), signed by key {key}, sequence 1")
     );
     // It answers as the native controller with the same gains does, bit for bit.
     let x = link.exchange(&frame(9), Duration::from_secs(10), 0, None).unwrap();
@@ -409,7 +409,7 @@ fn an_update_over_the_link_switches_slots_survives_a_power_cut_and_counts_only_w
     let s1 = std::fs::read(d.join("robot.blob")).unwrap();
     let s2 = sign(d, "g", "fleet", 2, "s2");
     let line = |n: u32| {
-        format!("flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, certified, signed by key {key}, sequence {n}")
+        format!("flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, certified, risk per run at most 2.96 % (95 % confidence), signed by key {key}, sequence {n}")
     };
     let into_b = |sequence| Expected::Gains { slot: SlotId::B, sequence };
 
@@ -619,7 +619,9 @@ fn a_key_set_over_the_link_rotates_the_robots_keys_and_revokes_the_old_one() {
         updated.to_str().unwrap(),
     ]);
     assert!(run.status.success(), "{}", err(&run));
-    assert!(boot(&updated).boot_line.contains(&format!("certified, signed by key {new_key}, sequence 2")));
+    assert!(boot(&updated).boot_line.contains(&format!(
+        "certified, risk per run at most 2.96 % (95 % confidence), signed by key {new_key}, sequence 2"
+    )));
     // The old key set, replayed, is refused.
     let run = flocktune(&["update", "--image", updated.to_str().unwrap(), "--keys", &p("rotate.keyset")]);
     assert!(
@@ -687,7 +689,11 @@ fn gains_flashed_with_allow_unverified_boot_reporting_so() {
     let (run, out) = flash(&robot, d, "limited-signed", &["--max-accel", "1"]);
     assert!(run.status.success(), "{}", err(&run));
     let mut link = boot(&out);
-    assert!(link.boot_line.contains(", certified, signed by key "), "{}", link.boot_line);
+    assert!(
+        link.boot_line.contains(", certified, risk per run at most 2.96 % (95 % confidence), signed by key "),
+        "{}",
+        link.boot_line
+    );
     let x = link.exchange(&frame(4), Duration::from_secs(10), 0, None).unwrap();
     let valid = flocktune_firmware::deploy::blob::decode(&limited).unwrap();
     let mut native: Responder<64, 8> = Responder::for_blob(&valid);
@@ -708,7 +714,7 @@ fn gains_flashed_with_allow_unverified_boot_reporting_so() {
     let mut link = boot(&out);
     assert!(
         link.boot_line.starts_with(
-            "flocktune-image: gains ok: 45 robots, 2-D, safety filter on, scenario paper-free, certified"
+            "flocktune-image: gains ok: 45 robots, 2-D, safety filter on, scenario paper-free, certified, risk per run at most 2.96 % (95 % confidence)"
         ),
         "{}",
         link.boot_line
@@ -1154,7 +1160,7 @@ fn the_controller_only_image_runs_its_dimension_and_takes_no_updates() {
     let (flashed, elf) = flash(&image, dir.path(), "s", &[]);
     assert!(flashed.status.success(), "{}", String::from_utf8_lossy(&flashed.stderr));
     let mut link = boot(&elf);
-    assert_eq!(link.boot_line, "flocktune-image: gains ok: 45 robots, 3-D, scenario paper-free, certified");
+    assert_eq!(link.boot_line, "flocktune-image: gains ok: 45 robots, 3-D, scenario paper-free, certified, risk per run at most 2.96 % (95 % confidence)");
     let spatial = SenseFrame { dimension: 3, ..frame(4) };
     let x = link.exchange(&spatial, Duration::from_secs(10), 0, None).unwrap();
     let valid = flocktune_firmware::deploy::blob::decode(&std::fs::read(&blob_path).unwrap()).unwrap();

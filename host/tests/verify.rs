@@ -523,3 +523,177 @@ fn a_certificate_is_signed_only_when_its_trials_run_again_give_what_it_says() {
             && String::from_utf8_lossy(&out.stderr).contains("not checked against its trials")
     );
 }
+
+#[test]
+fn a_blob_is_verified_in_the_conditions_it_was_made_and_certified_for_unless_a_flag_says_otherwise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = |n: &str| tmp.path().join(n).to_str().unwrap().to_owned();
+    let run = |args: &[&str]| {
+        let out = flocktune(args);
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        out
+    };
+    // Gains for 20 small ground robots with the filter, certified under the
+    // realistic disturbances with starts apart.
+    let cheap = ["--generations", "0", "--population", "4", "--layouts", "1", "--theta2", "1000"];
+    let tune =
+        ["optimize", "--agents", "20", "--robot", "small-ground", "--safety-filter", "--certify-trials", "0"];
+    run(&[&tune[..], &cheap, &["--out", &p("tuned")]].concat());
+    run(&[
+        "verify",
+        "--certify",
+        &p("tuned/gains-20.blob"),
+        "--disturbance",
+        "realistic",
+        "--start",
+        "apart",
+        "--trials",
+        "3",
+        "-o",
+        &p("certified.blob"),
+    ]);
+    // Verified with no flag: its own flock, robot, motion, disturbances, filter and starts.
+    let out = run(&["verify", "--gains", &p("certified.blob"), "--trials", "2", "--json"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("departs") && !err.contains("warning"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["agents"], 20);
+    assert_eq!(v["robot"]["max-accel"], 100.0);
+    assert_eq!(v["disturbance"]["delay"], 1);
+    let replay = v["sets"][0]["replays"][0].as_str().unwrap();
+    for flag in ["--integrator exact", "--safety-filter", "--start apart", "--delay 1", "--agents 20"] {
+        assert!(replay.contains(flag), "`{flag}` not in {replay}");
+    }
+    // Each flag that overrides one is named with the blob's own value.
+    let out = run(&[
+        "simulate",
+        "--gains",
+        &p("certified.blob"),
+        "--agents",
+        "25",
+        "--no-safety-filter",
+        "--integrator",
+        "paper",
+        "--scenario",
+        "paper-obstacles",
+        "--steps",
+        "5",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    for said in [
+        "robots 25 (the blob's: 20)",
+        "scenario paper-obstacles (the blob's: paper-free)",
+        "update paper (the blob's: exact)",
+        "safety filter off (the blob's: margin",
+        "warning: the gains' certificate covers scenario `paper-free` only",
+    ] {
+        assert!(err.contains(said), "`{said}` not in {err}");
+    }
+}
+
+#[test]
+fn dying_and_unfiltered_robots_come_from_the_seed_and_their_contacts_are_attributed() {
+    let base = [
+        "verify",
+        "--agents",
+        "20",
+        "--trials",
+        "4",
+        "--steps",
+        "150",
+        "--robot",
+        "small-ground",
+        "--safety-filter",
+        "--start",
+        "apart",
+        "--dying",
+        "0.2",
+        "--unfiltered",
+        "0.1",
+        "--json",
+    ];
+    let run = |extra: &[&str]| {
+        let out = flocktune(&[&base[..], extra].concat());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        out.stdout
+    };
+    let one = run(&["--threads", "1"]);
+    assert_eq!(one, run(&["--threads", "2"]), "faults do not depend on the thread count");
+    let v: serde_json::Value = serde_json::from_slice(&one).unwrap();
+    let set = &v["sets"][0];
+    let s = &set["summary"];
+    let live = s["trials_with_live_contacts"].as_u64().expect("attributed");
+    let unfiltered = s["trials_with_unfiltered_contacts"].as_u64().expect("attributed");
+    assert!(live <= s["trials_with_contacts"].as_u64().unwrap() && unfiltered <= live);
+    for t in set["trials"].as_array().unwrap() {
+        let f = &t["faults"];
+        assert_eq!((f["robots_dead"].as_u64(), f["robots_unfiltered"].as_u64()), (Some(4), Some(2)), "{f}");
+        assert!(f["contacts_with_live_robot"].as_u64() <= t["contacts"].as_u64());
+    }
+    // A trial's replay gives its faults back.
+    let replay = set["replays"][0].as_str().unwrap().to_owned();
+    assert!(replay.contains("--dying 0.2 --unfiltered 0.1"), "{replay}");
+    let worst = set["summary"]["worst"][0].as_u64().unwrap() as usize;
+    let args: Vec<&str> = replay.split(' ').skip(1).chain(["--json"]).collect();
+    let out = flocktune(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let sim: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(sim["faults"], set["trials"][worst]["faults"], "{replay}");
+    // Silent dead robots change what the others sense.
+    let silent = run(&["--silent"]);
+    assert_ne!(silent, one);
+    // Bad shares, unfiltered robots without a filter, and certificates of faults are refused.
+    for (args, said) in [
+        (vec!["simulate", "--dying", "1.5"], "--dying"),
+        (
+            vec![
+                "simulate",
+                "--dying",
+                "0.6",
+                "--unfiltered",
+                "0.6",
+                "--safety-filter",
+                "--max-accel",
+                "100",
+            ],
+            "together exceed",
+        ),
+        (vec!["simulate", "--unfiltered", "0.1"], "--unfiltered needs"),
+    ] {
+        let out = flocktune(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(said) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let record = flocktune_shared::GainRecord {
+        dimension: 2,
+        agents: 20,
+        params: flocktune_shared::FlockParams::PAPER,
+        gains: flocktune_shared::Gains::paper(20).unwrap(),
+        scenario: heapless::String::try_from("paper-free").unwrap(),
+        fitness: 0.1,
+        seed: 1,
+        robot: flocktune_shared::RobotModel::PAPER,
+        safety: None,
+        certificate: None,
+    };
+    let mut bytes = [0u8; flocktune_firmware::deploy::blob::MAX_BLOB_LEN];
+    let n = flocktune_firmware::deploy::blob::encode(&record, &mut bytes).unwrap();
+    let blob = tmp.path().join("g.blob");
+    std::fs::write(&blob, &bytes[..n]).unwrap();
+    let out_blob = tmp.path().join("c.blob");
+    let out = flocktune(&[
+        "verify",
+        "--certify",
+        blob.to_str().unwrap(),
+        "--dying",
+        "0.1",
+        "--trials",
+        "2",
+        "-o",
+        out_blob.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("a certificate records no failed robots"), "{err}");
+    assert!(!out_blob.exists());
+}

@@ -17,6 +17,7 @@ use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
 use crate::conditions::{ConditionsError, TrialConditions};
+use crate::risk::RiskBound;
 use crate::robot::{Disturbance, DisturbanceError, RobotModel};
 use crate::scenario::{MAX_NAME_LEN, MAX_OBSTACLES, MAX_STEPS};
 
@@ -178,6 +179,27 @@ impl Certificate {
     /// Whether no trial had a contact or an obstacle entry (and there was a trial).
     pub const fn is_safe(&self) -> bool {
         self.trials > 0 && self.trials_with_contacts == 0 && self.trials_with_obstacle_entries == 0
+    }
+
+    /// The trials that failed, at most: those with a contact plus those
+    /// with an obstacle entry (a trial with both counts twice), capped at
+    /// the trials.
+    pub fn failing_trials(&self) -> u32 {
+        self.trials_with_contacts.saturating_add(self.trials_with_obstacle_entries).min(self.trials)
+    }
+
+    /// The 95 % upper bound on the per-run probability of a contact or an
+    /// obstacle entry that the certificate's trials give (rule V4,
+    /// [`RiskBound::of`]); `None` for a certificate of no trials.
+    pub fn risk_bound(&self) -> Option<RiskBound> {
+        RiskBound::of(self.trials, self.failing_trials())
+    }
+
+    /// The risk bound of a certificate of no failing trial, computed
+    /// without the general case's code (what a robot's boot line prints
+    /// for certified gains); `None` for any other.
+    pub fn clean_risk_bound(&self) -> Option<RiskBound> {
+        (self.trials > 0 && self.failing_trials() == 0).then(|| RiskBound::clean(self.trials))
     }
 
     /// Checks that the certificate's fields are each possible, and reports

@@ -20,6 +20,9 @@ pub enum UpdateRule {
     Paper,
     /// u held over the period, in this many semi-implicit Euler sub-steps (rule U2).
     Symplectic(u32),
+    /// u held over the period, integrated exactly through the actuators'
+    /// lag (rule U4): a real robot's motion.
+    Exact,
 }
 
 /// Which target term the control law used.

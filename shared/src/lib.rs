@@ -16,6 +16,7 @@
 //!   its sensing noise, delay and loss ([`Disturbance`]);
 //! - [`certificate`]: what a Monte-Carlo verification of a gain set found,
 //!   on what, and the digest of what it certifies;
+//! - [`risk`]: the bound a certificate puts on the risk of one run;
 //! - [`verdict`]: why gains are not certified under a robot's policy;
 //! - [`wide`]: the serde form of seeds in formats whose integers are narrower;
 //! - [`conditions`]: how a verification's trials were simulated;
@@ -33,6 +34,7 @@ pub mod frame;
 pub mod gains;
 pub mod params;
 pub mod record;
+pub mod risk;
 pub mod robot;
 pub mod scenario;
 pub mod update;

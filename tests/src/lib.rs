@@ -16,5 +16,6 @@ pub fn paper_spec(scenario: Scenario, agents: usize, integrator: Integrator) -> 
     RunSpec { integrator, ..RunSpec::new(scenario, params, gains, agents) }
 }
 
-/// Both integrators, as the paper's experiments are run with them.
-pub const INTEGRATORS: [Integrator; 2] = [Integrator::Paper, Integrator::Symplectic { substeps: 10 }];
+/// The three integrators, as the paper's experiments are run with them.
+pub const INTEGRATORS: [Integrator; 3] =
+    [Integrator::Paper, Integrator::Symplectic { substeps: 10 }, Integrator::Exact];

@@ -28,6 +28,10 @@ fn check(agents: usize, integrator: Integrator) -> f64 {
                 p = (next - q) / dt;
                 q = next;
             }
+            Integrator::Exact => {
+                q += p * dt + u * (0.5 * dt * dt);
+                p += u * dt;
+            }
             Integrator::Symplectic { substeps } => {
                 let h = dt / f64::from(substeps);
                 for _ in 0..substeps {

@@ -3,8 +3,8 @@
 //! image, parsed by the host.
 //!
 //! ```text
-//! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, certified
-//! flocktune-image: gains ok: <n> robots, <m>-D, safety filter on, scenario <name>, certified
+//! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, certified, risk per run at most <p> % (95 % confidence)
+//! flocktune-image: gains ok: <n> robots, <m>-D, safety filter on, scenario <name>, certified, risk per run at most <p> % (95 % confidence)
 //! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, UNVERIFIED gains (<reason>)
 //! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, UNSAFE gains (certificate records contacts or obstacle entries)
 //! flocktune-image: no valid gains (<reason>); commanding zero acceleration
@@ -14,6 +14,9 @@
 //! (`deploy::policy`): `certified` only for a certificate bound to the
 //! gains that the policy accepts; the reason an unverified blob's is not
 //! ([`Uncertified::reason`](flocktune_shared::verdict::Uncertified::reason)).
+//! Certified gains' line gives the bound their certificate puts on the
+//! probability of a contact or obstacle entry in one run (rule V4,
+//! [`RiskBound`]), rounded up to a hundredth of a percent.
 //! A signed blob's line ends with who signed it: `, signed by key <id>,
 //! sequence <n>` when one of the image's trusted keys verified it, or
 //! `, signed by key <id> (not checked), sequence <n>` where no key
@@ -29,12 +32,15 @@ use core::fmt;
 use crate::deploy::blob::{ValidBlob, VerificationState};
 use crate::deploy::policy::GainPolicy;
 use crate::deploy::trust::{KeyId, Signer};
+use flocktune_shared::risk::RiskBound;
 
 const GAINS_OK: &str = "flocktune-image: gains ok: ";
 const NO_GAINS: &str = "flocktune-image: no valid gains (";
 const NO_GAINS_END: &str = "); commanding zero acceleration";
 const FILTER_ON: &str = "safety filter on, ";
 const CERTIFIED: &str = ", certified";
+const RISK: &str = ", risk per run at most ";
+const RISK_END: &str = " (95 % confidence)";
 const UNVERIFIED: &str = ", UNVERIFIED gains (";
 const UNSAFE: &str = ", UNSAFE gains (certificate records contacts or obstacle entries)";
 const SIGNED: &str = ", signed by key ";
@@ -100,6 +106,8 @@ pub enum BootLine<'a> {
         verification: VerificationState,
         /// Why they are unverified (empty otherwise).
         reason: &'a str,
+        /// The certificate's risk bound, for certified gains (rule V4).
+        risk: Option<RiskBound>,
         /// Who signed the blob, and whether the image checked it.
         signer: Signer,
     },
@@ -120,6 +128,7 @@ impl<'a> BootLine<'a> {
             Err(why) if !why.is_unsafe() => why.reason(),
             _ => "",
         };
+        let risk = verdict.as_ref().ok().and_then(|c| c.clean_risk_bound());
         Self::GainsOk {
             agents: r.agents,
             dimension: r.dimension,
@@ -127,6 +136,7 @@ impl<'a> BootLine<'a> {
             scenario: &r.scenario,
             verification: VerificationState::of(&verdict),
             reason,
+            risk,
             signer,
         }
     }
@@ -145,6 +155,7 @@ impl<'a> BootLine<'a> {
     ///     scenario: "paper-free",
     ///     verification: VerificationState::Unverified,
     ///     reason: "no certificate",
+    ///     risk: None,
     ///     signer: Signer::Unsigned,
     /// };
     /// assert_eq!(BootLine::parse(line), Some(ok));
@@ -168,13 +179,19 @@ impl<'a> BootLine<'a> {
             let rest = rest.strip_prefix("scenario ")?;
             // The state is at the end, so a scenario name holding one of
             // the endings still reads back as itself.
-            let (scenario, verification, reason) = if let Some(s) = rest.strip_suffix(CERTIFIED) {
-                (s, VerificationState::Certified, "")
+            let certified_at_risk = rest.strip_suffix(RISK_END).and_then(|r| {
+                let (s, bound) = r.rsplit_once(RISK)?;
+                Some((s.strip_suffix(CERTIFIED)?, RiskBound::parse_percent(bound)?))
+            });
+            let (scenario, verification, reason, risk) = if let Some((s, bound)) = certified_at_risk {
+                (s, VerificationState::Certified, "", Some(bound))
+            } else if let Some(s) = rest.strip_suffix(CERTIFIED) {
+                (s, VerificationState::Certified, "", None)
             } else if let Some(s) = rest.strip_suffix(UNSAFE) {
-                (s, VerificationState::Unsafe, "")
+                (s, VerificationState::Unsafe, "", None)
             } else {
                 let (s, reason) = rest.strip_suffix(')')?.rsplit_once(UNVERIFIED)?;
-                (s, VerificationState::Unverified, reason)
+                (s, VerificationState::Unverified, reason, None)
             };
             return Some(Self::GainsOk {
                 agents: agents.parse().ok()?,
@@ -183,6 +200,7 @@ impl<'a> BootLine<'a> {
                 scenario,
                 verification,
                 reason,
+                risk,
                 signer,
             });
         }
@@ -215,7 +233,16 @@ impl BootLine<'_> {
     /// argument would link `Formatter::pad` (1.5 KiB) into the image.
     pub fn write_to(&self, out: &mut impl fmt::Write) -> fmt::Result {
         match self {
-            Self::GainsOk { agents, dimension, safety_filter, scenario, verification, reason, signer } => {
+            Self::GainsOk {
+                agents,
+                dimension,
+                safety_filter,
+                scenario,
+                verification,
+                reason,
+                risk,
+                signer,
+            } => {
                 out.write_str(GAINS_OK)?;
                 write!(out, "{agents} robots, {dimension}-D, ")?;
                 if *safety_filter {
@@ -224,7 +251,14 @@ impl BootLine<'_> {
                 out.write_str("scenario ")?;
                 out.write_str(scenario)?;
                 match verification {
-                    VerificationState::Certified => out.write_str(CERTIFIED)?,
+                    VerificationState::Certified => {
+                        out.write_str(CERTIFIED)?;
+                        if let Some(risk) = risk {
+                            out.write_str(RISK)?;
+                            write!(out, "{risk}")?;
+                            out.write_str(RISK_END)?;
+                        }
+                    }
                     VerificationState::Unsafe => out.write_str(UNSAFE)?,
                     VerificationState::Unverified => {
                         out.write_str(UNVERIFIED)?;
@@ -315,6 +349,7 @@ mod tests {
                 scenario: "paper-free",
                 verification,
                 reason,
+                risk: None,
                 signer: Signer::Unsigned,
             };
             assert_eq!(written(&line), text);
@@ -327,6 +362,7 @@ mod tests {
             scenario: "paper-obstacles",
             verification: VerificationState::Certified,
             reason: "",
+            risk: None,
             signer: Signer::Unsigned,
         };
         let text = "flocktune-image: gains ok: 20 robots, 3-D, safety filter on, scenario paper-obstacles, certified";
@@ -340,6 +376,7 @@ mod tests {
             scenario: "safety filter on, x",
             verification: VerificationState::Certified,
             reason: "",
+            risk: None,
             signer: Signer::Unsigned,
         };
         assert_eq!(BootLine::parse(&written(&named)), Some(named));
@@ -351,6 +388,7 @@ mod tests {
             scenario: "a, UNVERIFIED gains (x), certified",
             verification: VerificationState::Unsafe,
             reason: "",
+            risk: None,
             signer: Signer::Unsigned,
         };
         assert_eq!(BootLine::parse(&written(&tricky)), Some(tricky));
@@ -361,9 +399,28 @@ mod tests {
             scenario: "a, UNVERIFIED gains (x), certified",
             verification: VerificationState::Unverified,
             reason: "the certificate does not match the gains",
+            risk: None,
             signer: Signer::Unsigned,
         };
         assert_eq!(BootLine::parse(&written(&reasoned)), Some(reasoned));
+        // Certified gains say the bound their certificate gives, which reads back.
+        let bounded = BootLine::GainsOk {
+            agents: 45,
+            dimension: 2,
+            safety_filter: true,
+            scenario: "paper-free",
+            verification: VerificationState::Certified,
+            reason: "",
+            risk: RiskBound::of(600, 0),
+            signer: Signer::Unsigned,
+        };
+        let text =
+            "flocktune-image: gains ok: 45 robots, 2-D, safety filter on, scenario paper-free, certified, \
+                    risk per run at most 0.50 % (95 % confidence)";
+        assert_eq!(written(&bounded), text);
+        let read = BootLine::parse(text).unwrap();
+        let BootLine::GainsOk { risk: Some(risk), .. } = read else { panic!("{read:?}") };
+        assert!(risk >= RiskBound::of(600, 0).unwrap() && risk.ppm() == 5_000);
         // A line without a verification state is not a boot line of this firmware.
         assert_eq!(BootLine::parse("flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free"), None);
     }
@@ -378,6 +435,7 @@ mod tests {
             scenario: "paper-free, signed by key 0000000000000000, sequence 1",
             verification: VerificationState::Certified,
             reason: "",
+            risk: None,
             signer,
         };
         let verified = line(Signer::Verified { key, sequence: 7 });

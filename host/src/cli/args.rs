@@ -13,6 +13,9 @@ pub(crate) enum IntegratorArg {
     Paper,
     /// u held over dt, physics in semi-implicit Euler sub-steps.
     Symplectic,
+    /// A real robot's motion: u held over dt, integrated exactly through
+    /// the actuators' lag.
+    Exact,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -26,28 +29,32 @@ pub(crate) enum TargetTermArg {
 /// How a run is integrated and judged; shared by `simulate`, `optimize` and `hil`.
 #[derive(clap::Args)]
 pub(crate) struct DynamicsArgs {
-    /// Integrator.
-    #[arg(long, value_enum, default_value = "paper")]
-    pub(crate) integrator: IntegratorArg,
+    /// Integrator [default: the update rule the gains were certified under,
+    /// else paper for the paper's point robot and exact for any other].
+    #[arg(long, value_enum)]
+    pub(crate) integrator: Option<IntegratorArg>,
     /// Physics sub-steps per controller period, for --integrator symplectic [default: 10].
     #[arg(long, allow_negative_numbers = true, value_parser = count::<u32>(1, i64::from(MAX_SUBSTEPS)))]
     pub(crate) substeps: Option<u32>,
-    /// Target term of the control law.
-    #[arg(long, value_enum, default_value = "linear")]
-    pub(crate) target_term: TargetTermArg,
+    /// Target term of the control law [default: the one the gains were certified under, else linear].
+    #[arg(long, value_enum)]
+    pub(crate) target_term: Option<TargetTermArg>,
     #[command(flatten)]
     pub(crate) robot: super::robot::RobotArgs,
     #[command(flatten)]
     pub(crate) disturbance: super::robot::DisturbanceArgs,
     /// Run the on-board safety filter on every robot (needs --max-accel;
-    /// docs/robot-model.md, rules S1-S4).
+    /// docs/robot-model.md, rules S1-S4) [default: as the gain blob asks].
     #[arg(long)]
     pub(crate) safety_filter: bool,
-    /// Distance the safety filter keeps beyond contact [default: 0.2].
-    #[arg(long, requires = "safety_filter", allow_hyphen_values = true)]
+    /// Run no safety filter, even where the gain blob asks for one.
+    #[arg(long, conflicts_with_all = ["safety_filter", "safety_margin", "safety_gamma"])]
+    pub(crate) no_safety_filter: bool,
+    /// Distance the safety filter keeps beyond contact [default: the gain blob's, else 0.2].
+    #[arg(long, allow_hyphen_values = true)]
     pub(crate) safety_margin: Option<f32>,
-    /// The safety filter's barrier gain gamma [default: 1].
-    #[arg(long, requires = "safety_filter", allow_hyphen_values = true)]
+    /// The safety filter's barrier gain gamma [default: the gain blob's, else 1].
+    #[arg(long, allow_hyphen_values = true)]
     pub(crate) safety_gamma: Option<f32>,
     /// How random starts are drawn: `uniform` in the spawn box (the paper's;
     /// bodies may start in contact) or `apart` (no two bodies closer than
@@ -66,23 +73,48 @@ pub(crate) enum StartArg {
 }
 
 impl DynamicsArgs {
-    /// The integrator; `--substeps` only goes with the symplectic one.
-    pub(crate) fn integrator(&self) -> anyhow::Result<Integrator> {
+    /// The integrator, `default` where no flag names one; `--substeps`
+    /// only goes with the symplectic one.
+    pub(crate) fn integrator(&self, default: Integrator) -> anyhow::Result<Integrator> {
         match (self.integrator, self.substeps) {
-            (IntegratorArg::Paper, None) => Ok(Integrator::Paper),
-            (IntegratorArg::Paper, Some(_)) => {
+            (None, None) => Ok(default),
+            (None, Some(s)) => match default {
+                Integrator::Symplectic { .. } => Ok(Integrator::Symplectic { substeps: s }),
+                _ => anyhow::bail!(
+                    "--substeps applies to --integrator symplectic, which this run does not use"
+                ),
+            },
+            (Some(IntegratorArg::Paper), None) => Ok(Integrator::Paper),
+            (Some(IntegratorArg::Paper), Some(_)) => {
                 anyhow::bail!("--substeps applies to --integrator symplectic; the paper's update has none")
             }
-            (IntegratorArg::Symplectic, s) => Ok(Integrator::Symplectic { substeps: s.unwrap_or(10) }),
+            (Some(IntegratorArg::Exact), None) => Ok(Integrator::Exact),
+            (Some(IntegratorArg::Exact), Some(_)) => {
+                anyhow::bail!("--substeps applies to --integrator symplectic; the exact motion has none")
+            }
+            (Some(IntegratorArg::Symplectic), s) => Ok(Integrator::Symplectic { substeps: s.unwrap_or(10) }),
         }
     }
 
-    /// The safety filter's settings, if it runs (checked with the run).
-    pub(crate) fn safety(&self) -> Option<flocktune_shared::SafetySettings> {
-        let d = flocktune_shared::SafetySettings::DEFAULT;
-        self.safety_filter.then(|| flocktune_shared::SafetySettings {
-            margin: self.safety_margin.unwrap_or(d.margin),
-            gamma: self.safety_gamma.unwrap_or(d.gamma),
+    /// The safety filter's settings, if it runs (checked with the run):
+    /// `--safety-filter` or a margin or gamma turns it on over `default`'s
+    /// (the gain blob's; else the defaults), `--no-safety-filter` off.
+    pub(crate) fn safety(
+        &self,
+        default: Option<flocktune_shared::SafetySettings>,
+    ) -> Option<flocktune_shared::SafetySettings> {
+        if self.no_safety_filter {
+            return None;
+        }
+        let on = self.safety_filter || self.safety_margin.is_some() || self.safety_gamma.is_some();
+        let base = match default {
+            Some(d) => d,
+            None if on => flocktune_shared::SafetySettings::DEFAULT,
+            None => return None,
+        };
+        Some(flocktune_shared::SafetySettings {
+            margin: self.safety_margin.unwrap_or(base.margin),
+            gamma: self.safety_gamma.unwrap_or(base.gamma),
         })
     }
 
@@ -99,10 +131,12 @@ impl DynamicsArgs {
         scenario
     }
 
-    pub(crate) fn target_term(&self) -> TargetTerm {
+    /// The target term, `default` where no flag names one.
+    pub(crate) fn target_term(&self, default: TargetTerm) -> TargetTerm {
         match self.target_term {
-            TargetTermArg::Linear => TargetTerm::Linear,
-            TargetTermArg::Bounded => TargetTerm::Bounded,
+            None => default,
+            Some(TargetTermArg::Linear) => TargetTerm::Linear,
+            Some(TargetTermArg::Bounded) => TargetTerm::Bounded,
         }
     }
 }
@@ -110,9 +144,11 @@ impl DynamicsArgs {
 /// What one run is: shared by `simulate` and `hil`.
 #[derive(clap::Args)]
 pub(crate) struct RunArgs {
-    /// Built-in scenario (paper-free, paper-obstacles) or a TOML scenario file.
-    #[arg(long, default_value = "paper-free")]
-    pub(crate) scenario: ScenarioSource,
+    /// Built-in scenario (paper-free, paper-obstacles) or a TOML scenario
+    /// file [default: the gain blob's scenario where it is built in, else
+    /// paper-free].
+    #[arg(long)]
+    pub(crate) scenario: Option<ScenarioSource>,
     /// Flock size n [default: the scenario's, or the rows of --initial-positions].
     #[arg(long, allow_negative_numbers = true, value_parser = count::<usize>(1, i64::from(MAX_AGENTS)))]
     pub(crate) agents: Option<usize>,
@@ -137,6 +173,16 @@ pub(crate) struct RunArgs {
     /// Worker threads [default: one per core]; results do not depend on it.
     #[arg(long, allow_negative_numbers = true, value_parser = count::<usize>(1, MAX_THREADS as i64))]
     pub(crate) threads: Option<usize>,
+    /// The share of the robots (0 to 1) that die, each at a random step:
+    /// they brake to a stop within their limit and stay (rule F1).
+    #[arg(long, value_name = "SHARE", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub(crate) dying: f64,
+    /// Dead robots stop broadcasting: their neighbours no longer sense them (rule F2).
+    #[arg(long)]
+    pub(crate) silent: bool,
+    /// The share of the robots (0 to 1) that run no safety filter (rule F3).
+    #[arg(long, value_name = "SHARE", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub(crate) unfiltered: f64,
 }
 
 impl RunArgs {
@@ -144,8 +190,8 @@ impl RunArgs {
     /// (an output folder may not hold them).
     pub(crate) fn input_files(&self) -> Vec<PathBuf> {
         let scenario = match &self.scenario {
-            ScenarioSource::File(p) => Some(p.clone()),
-            ScenarioSource::Builtin(_) => None,
+            Some(ScenarioSource::File(p)) => Some(p.clone()),
+            _ => None,
         };
         let gains = match &self.gains {
             Some(GainSource::File(p)) => Some(p.clone()),

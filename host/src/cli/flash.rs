@@ -50,6 +50,11 @@ pub(crate) struct FlashArgs {
     /// Flash gains of a lower sequence number than the image runs.
     #[arg(long)]
     allow_rollback: bool,
+    /// Refuse gains whose certificate bounds the risk of a contact or
+    /// obstacle entry per run (95 % Clopper-Pearson upper bound) above P: a
+    /// probability (0.005) or a percentage (0.5%).
+    #[arg(long, value_name = "P", value_parser = super::parse::risk)]
+    max_risk: Option<flocktune_shared::risk::RiskBound>,
     /// Write over a file that is no firmware image (never over a key).
     #[arg(long)]
     force: bool,
@@ -66,7 +71,11 @@ pub(crate) fn flash(args: &FlashArgs) -> Result<()> {
         let (keys, fleet) = super::signing::public_keys(&args.trust, args.fleet.map(|f| f.0))?;
         Some(Provision { keys, fleet, threshold: args.threshold, min_trials: args.min_trials })
     };
-    let policy = FlashPolicy { allow_unverified: args.allow_unverified, allow_rollback: args.allow_rollback };
+    let policy = FlashPolicy {
+        allow_unverified: args.allow_unverified,
+        allow_rollback: args.allow_rollback,
+        max_risk: args.max_risk,
+    };
     let context = || format!("cannot flash {} into {}", args.gains.display(), args.image.display());
     let image = Image::read(&args.image).with_context(context)?;
     let blob = read_bounded(&args.gains, MAX_GAINS_BYTES)?;
@@ -98,14 +107,15 @@ pub(crate) fn flash(args: &FlashArgs) -> Result<()> {
     }
     if let Some(c) = &flashed.certificate {
         println!(
-            "certificate: {} trials of {} steps on `{}` (seed {}), {} with contacts, {} with obstacle entries, worst separation {}",
+            "certificate: {} trials of {} steps on `{}` (seed {}), {} with contacts, {} with obstacle entries, worst separation {}; {}",
             c.trials,
             c.steps,
             c.scenario,
             c.seed,
             c.trials_with_contacts,
             c.trials_with_obstacle_entries,
-            super::gains::separation(c.worst_separation)
+            super::gains::separation(c.worst_separation),
+            super::gains::risk_words(c)
         );
     }
     // Gains flashed over a refusal are named by it, never "certified".

@@ -141,10 +141,12 @@ fn print_text(
         None => println!("safety filter  off"),
     }
     match policy.judge(valid) {
-        Ok(_) => println!(
-            "verification   certified: no contact and no obstacle entry in any trial, under a policy of at least \
-             {} trials",
-            policy.min_trials()
+        Ok(c) => println!(
+            "verification   certified: no contact and no obstacle entry in any of {} trials, under a policy of at least \
+             {} trials; risk per run at most {} (95 % confidence)",
+            c.trials,
+            policy.min_trials(),
+            c.risk_bound().unwrap_or(flocktune_shared::risk::RiskBound::CERTAIN)
         ),
         Err(why) => println!("verification   {}", why.to_string().replacen("unsafe", "UNSAFE", 1).replacen("unverified", "UNVERIFIED", 1)),
     }
@@ -248,6 +250,7 @@ fn image_json(
                 "signed_by": signer_of(o).map(|(k, _)| k.to_string()),
                 "sequence": signer_of(o).map(|(_, q)| q),
                 "verification": VerificationState::of(&policy.judge(&o.blob)).name(),
+                "risk_bound": o.blob.verification().certificate().and_then(|c| c.risk_bound()).map(|b| b.probability()),
             })
         }),
     })
@@ -302,9 +305,10 @@ fn inspect_image(path: &Path, json: bool) -> Result<()> {
             let r = o.blob.record();
             let by =
                 signer(o).map_or_else(String::new, |(k, q)| format!(", signed by key {k}, sequence {q}"));
-            let verdict = policy
-                .judge(&o.blob)
-                .map_or_else(|why| format!("not certified: {why}"), |_| "certified".to_owned());
+            let verdict = policy.judge(&o.blob).map_or_else(
+                |why| format!("not certified: {why}"),
+                |c| format!("certified, {}", risk_words(c)),
+            );
             println!(
                 "runs           slot {}: gains for {} robots in {}-D on `{}`{by}; {verdict}",
                 slot(*s),
@@ -332,6 +336,12 @@ fn print_json(valid: &ValidBlob, len: usize, envelope: EnvelopeSummary, policy: 
         Err(why) => why.to_string().into(),
     };
     v["min_trials"] = policy.min_trials().into();
+    // Rule V4: the 95 % upper bound on a run's risk its certificate gives.
+    v["risk_bound"] = valid
+        .verification()
+        .certificate()
+        .and_then(|c| c.risk_bound())
+        .map_or(serde_json::Value::Null, |b| b.probability().into());
     v["bytes"] = len.into();
     v["crc_ok"] = true.into();
     // A version-1 blob stores no robot: its `robot` is the paper's, by default.
@@ -350,6 +360,18 @@ fn print_json(valid: &ValidBlob, len: usize, envelope: EnvelopeSummary, policy: 
 }
 
 /// The certificate, line by line.
+/// The certificate's risk bound in words (rule V4).
+pub(crate) fn risk_words(c: &flocktune_shared::Certificate) -> String {
+    match c.risk_bound() {
+        Some(b) => format!(
+            "risk of a contact or obstacle entry per run at most {b} (95 % confidence, {} failing of {} trials)",
+            c.failing_trials(),
+            c.trials
+        ),
+        None => "no trials: no bound on the risk".to_owned(),
+    }
+}
+
 fn print_certificate(c: &flocktune_shared::Certificate) {
     println!(
         "certificate    {} trials of {} steps on scenario `{}`, seed {}",
@@ -367,6 +389,7 @@ fn print_certificate(c: &flocktune_shared::Certificate) {
         "trials with    contacts {} of {}, obstacle entries {} of {}",
         c.trials_with_contacts, c.trials, c.trials_with_obstacle_entries, c.trials
     );
+    println!("risk bound     {}", risk_words(c));
     match c.worst_clearance {
         Some(clearance) => {
             println!(
@@ -388,6 +411,7 @@ fn conditions(t: &flocktune_shared::conditions::TrialConditions) -> String {
         match t.update {
             UpdateRule::Paper => "the paper's update".to_owned(),
             UpdateRule::Symplectic(n) => format!("symplectic update in {n} sub-steps"),
+            UpdateRule::Exact => "the exact motion (u held, lag integrated)".to_owned(),
         },
         match t.target {
             TargetPull::Linear => "linear",

@@ -99,7 +99,8 @@ pub(crate) struct OptimizeArgs {
     /// Verify the tuned gains over this many trials on seeds the tuning
     /// never saw and write them certified (0: write them unverified); if the
     /// best fails, the next feasible strings are tried, up to
-    /// five [default: 100; with --paper: 0].
+    /// five [default: 600, which clean bound the risk of a contact per run
+    /// at 0.5 % (95 % confidence); with --paper: 0].
     #[arg(long, allow_negative_numbers = true, value_parser = count::<u32>(0, i64::from(MAX_TRIALS)))]
     certify_trials: Option<u32>,
     /// Most strings drawn for one slot before giving up.
@@ -201,11 +202,17 @@ impl OptimizeArgs {
         });
         spec.bounds = self.bounds;
         spec.certify_trials = self.certify_trials;
-        spec.integrator = d.integrator()?;
-        spec.target_term = d.target_term();
-        spec.robot = Some(d.robot.model(spec.scenario.robot())?);
+        let robot = d.robot.model(spec.scenario.robot())?;
+        spec.integrator = d.integrator(flocktune::sim::Integrator::default_for(robot.get()))?;
+        spec.target_term = d.target_term(flocktune_firmware::TargetTerm::Linear);
+        spec.robot = Some(robot);
         spec.disturbance = Some(d.disturbance.model(spec.scenario.disturbance)?);
-        spec.safety = d.safety();
+        if d.no_safety_filter {
+            anyhow::bail!(
+                "--no-safety-filter: optimize runs no safety filter unless --safety-filter asks for one"
+            );
+        }
+        spec.safety = d.safety(None);
         spec.start_apart = d.start.map(|s| matches!(s, StartArg::Apart));
         if let ScenarioSource::File(path) = &self.scenario {
             spec.inputs.push(path.clone());
@@ -322,11 +329,12 @@ impl Progress for Shown {
                 let s = &c.summary;
                 eprintln!(
                     "{agents} robots: verified {} string(s) over {trials} unseen trials: the one shipped had contacts in {} \
-                     and obstacle entries in {} of them ({}), {seconds:.1} s",
+                     and obstacle entries in {} of them ({}; risk per run at most {}, 95 % confidence), {seconds:.1} s",
                     c.tried,
                     s.trials_with_contacts,
                     s.trials_with_obstacle_entries,
                     if s.is_safe() { "certified" } else { "UNSAFE: flash will refuse it" },
+                    s.risk().map_or_else(|| "-".to_owned(), |b| b.to_string()),
                 );
             }
             Event::Written { figures, seconds, .. } => {

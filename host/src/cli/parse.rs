@@ -79,3 +79,34 @@ impl<T: TryFrom<i64> + Clone + Send + Sync + 'static> TypedValueParser for Count
         Err(err)
     }
 }
+
+/// A risk bound for `--max-risk`: a probability in (0, 1] ("0.005") or a
+/// percentage in (0, 100] ("0.5%").
+pub(crate) fn risk(text: &str) -> Result<flocktune_shared::risk::RiskBound, String> {
+    let t = text.trim();
+    let (number, scale) = match t.strip_suffix('%') {
+        Some(n) => (n.trim(), 0.01),
+        None => (t, 1.0),
+    };
+    let bad = || {
+        format!("'{text}' is no risk: a probability in (0, 1] such as 0.005, or a percentage such as 0.5%")
+    };
+    let p = number.parse::<f64>().map_err(|_| bad())? * scale;
+    if !(p > 0.0 && p <= 1.0) {
+        return Err(bad());
+    }
+    flocktune_shared::risk::RiskBound::at_most(p).ok_or_else(bad)
+}
+
+#[cfg(test)]
+mod risk_tests {
+    #[test]
+    fn a_risk_is_a_probability_or_a_percentage() {
+        assert_eq!(super::risk("0.005").unwrap().ppm(), 5_000);
+        assert_eq!(super::risk("0.5%").unwrap().ppm(), 5_000);
+        assert_eq!(super::risk(" 3 %").unwrap().ppm(), 30_000);
+        for bad in ["0", "-0.1", "1.5", "150%", "NaN", "inf", "", "half"] {
+            assert!(super::risk(bad).unwrap_err().contains("is no risk"), "{bad}");
+        }
+    }
+}

@@ -132,6 +132,17 @@ pub(crate) fn summary_text(s: &Summary) -> String {
         "collisions (< 2 x {})     {} pairs ({} in contact at the start)\n",
         s.robot_radius, s.collisions, s.collisions_at_start
     );
+    if let Some(f) = &s.faults {
+        t += &format!(
+            "faults                    {} robots died ({}), {} ran no filter; contacts a live robot was in: {}, \
+             of a robot without filter: {}\n",
+            f.robots_dead,
+            if f.silent { "silent" } else { "broadcasting" },
+            f.robots_unfiltered,
+            f.contacts_with_live_robot,
+            f.contacts_with_unfiltered_robot
+        );
+    }
     if let Some(c) = s.min_obstacle_clearance {
         t += &format!(
             "min obstacle clearance    {c:.4} ({} robots touched an obstacle)\n",

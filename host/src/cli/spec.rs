@@ -1,23 +1,43 @@
-//! The run `simulate` and `hil` perform for their arguments, validated.
+//! The run `simulate`, `verify` and `hil` perform for their arguments,
+//! validated: with a gain blob, in the conditions it was made and
+//! certified for unless a flag overrides one (rule V5), each override
+//! named on stderr.
 
 use super::args::RunArgs;
 use anyhow::{Context, Result};
 use flocktune::input::positions::load_positions;
-use flocktune::sim::RunSpec;
+use flocktune::input::ScenarioSource;
+use flocktune::sim::{Integrator, RunSpec};
+use flocktune::verify::made_for::{integrator_of, target_term_of, MadeFor};
+use flocktune_firmware::TargetTerm;
+use flocktune_shared::conditions::StartRule;
+use flocktune_shared::scenario::Scenario;
 
-/// The validated run for `args`; notes on stderr where stored gains were
-/// tuned for something else.
+/// The validated run for `args`; notes on stderr where the run departs
+/// from what stored gains were made for.
 pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
-    let scenario = args.dynamics.with_start(args.scenario.load()?);
+    let loaded = args.gain_source().load_stored()?;
+    let made_for = loaded.as_ref().and_then(|l| l.blob.as_ref()).map(MadeFor::of);
+    let certified = made_for.as_ref().and_then(|m| m.certified);
+    let (source, scenario_said) = scenario_source(args, made_for.as_ref());
+    let mut scenario = source.load()?;
+    if let Some(c) = &certified {
+        scenario.spawn.apart = c.conditions.start == StartRule::Apart;
+    }
+    let scenario = args.dynamics.with_start(scenario);
     let dimension = usize::from(scenario.dimension);
     let initial_positions =
         args.initial_positions.as_deref().map(|p| load_positions(p, dimension)).transpose()?;
-    let agents = match (args.agents, &initial_positions) {
-        (Some(n), _) => n,
-        (None, Some(rows)) => rows.len(),
-        (None, None) => scenario.agents as usize,
+    let agents = match (args.agents, &initial_positions, &made_for) {
+        (Some(n), _, _) => n,
+        (None, Some(rows), _) => rows.len(),
+        (None, None, Some(m)) => m.agents as usize,
+        (None, None, None) => scenario.agents as usize,
     };
-    let loaded = args.gain_source().load(agents)?;
+    let loaded = match loaded {
+        Some(l) => l,
+        None => args.gain_source().load(agents)?,
+    };
     let params = match loaded.params {
         Some(stored) => {
             if stored.get() != &scenario.params {
@@ -27,41 +47,95 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         }
         None => scenario.params.validate().context("invalid flocking parameters")?,
     };
-    if let Some((n, m)) = loaded.tuned_for {
-        if n as usize != agents || m != scenario.dimension {
-            eprintln!(
-                "note: the gains were tuned for {n} robots in {m}-D; simulating {agents} in {}-D",
-                scenario.dimension
-            );
-        }
-    }
-    // The robot: the flags, else a scenario's own `[robot]`, else the one a
-    // version-2 blob was made for, else the paper's.
+    // The robot: the flags over the one the blob was made for, else a
+    // scenario's own `[robot]`, else the paper's.
     let robot_base = match (loaded.robot, scenario.robot) {
-        (Some(stored), None) => {
-            if stored.get() != &flocktune_shared::RobotModel::PAPER {
-                eprintln!("note: using the robot model stored with the gains (the scenario names none)");
+        (Some(stored), own) => {
+            if own.is_some_and(|own| &own != stored.get()) {
+                eprintln!("note: using the robot model stored with the gains, not the scenario's");
             }
             *stored.get()
         }
-        (Some(stored), Some(own)) if stored.get() != &own => {
-            eprintln!("note: using the scenario's robot model, not the one stored with the gains");
-            own
-        }
         _ => scenario.robot(),
     };
+    let dt = match (args.dt, &certified) {
+        (Some(dt), _) => dt,
+        // The scenario's own period where it is the certificate's (an f32
+        // widened back would not be), else the certificate's.
+        (None, Some(c)) if scenario.dt as f32 == c.conditions.dt => scenario.dt,
+        (None, Some(c)) => flocktune::sim::spec::widen(c.conditions.dt),
+        (None, None) => scenario.dt,
+    };
+    let robot = args.dynamics.robot.model(robot_base)?;
+    let integrator = args.dynamics.integrator(
+        certified
+            .map_or_else(|| Integrator::default_for(robot.get()), |c| integrator_of(c.conditions.update)),
+    )?;
+    let target_term = args
+        .dynamics
+        .target_term(certified.map_or(TargetTerm::Linear, |c| target_term_of(c.conditions.target)));
+    let disturbance_base = certified.map_or(scenario.disturbance, |c| c.disturbance);
     let spec = RunSpec {
-        steps: args.steps.unwrap_or(scenario.steps),
-        dt: args.dt.unwrap_or(scenario.dt),
-        integrator: args.dynamics.integrator()?,
-        target_term: args.dynamics.target_term(),
+        steps: args.steps.or(certified.map(|c| c.steps)).unwrap_or(scenario.steps),
+        dt,
+        integrator,
+        target_term,
         seed: args.seed.unwrap_or(1),
         initial_positions,
-        robot: args.dynamics.robot.model(robot_base)?,
-        disturbance: args.dynamics.disturbance.model(scenario.disturbance)?,
-        safety: args.dynamics.safety(),
+        robot,
+        disturbance: args.dynamics.disturbance.model(disturbance_base)?,
+        safety: args.dynamics.safety(made_for.as_ref().and_then(|m| m.safety)),
+        faults: flocktune::sim::faults::Faults {
+            dying: args.dying,
+            silent: args.silent,
+            unfiltered: args.unfiltered,
+        },
         ..RunSpec::new(scenario, params, loaded.gains, agents)
     };
     spec.check()?;
+    if let Some(m) = &made_for {
+        say_departures(m, &spec, scenario_said);
+    }
     Ok(spec)
+}
+
+/// Names on stderr each way `spec` departs from what its blob was made
+/// for; a scenario the certificate does not cover is a warning.
+fn say_departures(made_for: &MadeFor, spec: &RunSpec, scenario_said: bool) {
+    let mut departures = made_for.departures(spec);
+    if scenario_said {
+        departures.retain(|d| d.what != "scenario");
+    }
+    if spec.scenario.name != made_for.scenario.as_str() && made_for.certified.is_some() {
+        eprintln!(
+            "warning: the gains' certificate covers scenario `{}` only, and this run is on `{}`",
+            made_for.scenario, spec.scenario.name
+        );
+    }
+    if departures.is_empty() {
+        return;
+    }
+    let what = if made_for.certified.is_some() { "made and certified for" } else { "made for" };
+    let list: Vec<String> = departures.iter().map(ToString::to_string).collect();
+    eprintln!("note: the run departs from what the gains were {what}: {}", list.join("; "));
+}
+
+/// The scenario to run: the flag, else the blob's where it is built in
+/// (else paper-free, said on stderr: then `true`).
+fn scenario_source(args: &RunArgs, made_for: Option<&MadeFor>) -> (ScenarioSource, bool) {
+    match (&args.scenario, made_for) {
+        (Some(s), _) => (s.clone(), false),
+        (None, Some(m)) if Scenario::builtin(&m.scenario).is_some() => {
+            (ScenarioSource::parse(&m.scenario), false)
+        }
+        (None, Some(m)) => {
+            eprintln!(
+                "note: the gains were made for scenario `{}`, which is no built-in: running paper-free \
+                 (--scenario FILE runs theirs)",
+                m.scenario
+            );
+            (ScenarioSource::parse("paper-free"), true)
+        }
+        (None, None) => (ScenarioSource::parse("paper-free"), false),
+    }
 }

@@ -57,9 +57,8 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     // The blob to certify, read once.
     let certifying =
         args.certify.as_deref().map(super::gains::read_blob).transpose()?.map(|(valid, _)| valid);
-    if let (Some(blob), Some(valid)) = (&args.certify, &certifying) {
+    if let Some(blob) = &args.certify {
         args.run.gains = Some(flocktune::input::GainSource::File(blob.clone()));
-        args.run.agents.get_or_insert(valid.record().agents as usize);
     }
     if let Some(dir) = &args.out {
         check_replaceable(dir, FolderKind::Verification)?;
@@ -138,19 +137,19 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
         flocktune::input::GainSource::Paper => "paper".to_owned(),
     };
     let scenario = match &run.scenario {
-        flocktune::input::ScenarioSource::File(p) => shell_path(p),
-        builtin => builtin.to_string(),
+        Some(flocktune::input::ScenarioSource::File(p)) => shell_path(p),
+        _ => spec.scenario.name.to_string(),
     };
     let mut c = format!(
         "flocktune simulate --scenario {scenario} --gains {gains} --agents {} --steps {} --dt {} --seed {seed}",
         spec.agents, spec.steps, spec.dt
     );
-    if spec.integrator != flocktune::sim::Integrator::Paper {
-        c += &format!(" --integrator {} --substeps {}", spec.integrator.name(), spec.integrator.substeps());
+    // Every setting named, so the gains' own conditions change none.
+    c += &format!(" --integrator {}", spec.integrator.name());
+    if let flocktune::sim::Integrator::Symplectic { substeps } = spec.integrator {
+        c += &format!(" --substeps {substeps}");
     }
-    if spec.target_term != flocktune_firmware::TargetTerm::Linear {
-        c += &format!(" --target-term {}", spec.target_term.name());
-    }
+    c += &format!(" --target-term {}", spec.target_term.name());
     let r = spec.robot.get();
     c += &format!(" --robot paper --robot-radius {}", r.radius);
     for (flag, v) in
@@ -165,10 +164,18 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
         " --disturbance none --noise-position {} --noise-velocity {} --delay {} --loss {}",
         d.position_noise, d.velocity_noise, d.delay, d.loss
     );
-    if let Some(s) = spec.safety {
-        c += &format!(" --safety-filter --safety-margin {} --safety-gamma {}", s.margin, s.gamma);
+    match spec.safety {
+        Some(s) => c += &format!(" --safety-filter --safety-margin {} --safety-gamma {}", s.margin, s.gamma),
+        None => c += " --no-safety-filter",
     }
     c += if spec.scenario.spawn.apart { " --start apart" } else { " --start uniform" };
+    let f = &spec.faults;
+    if f.any() {
+        c += &format!(" --dying {} --unfiltered {}", f.dying, f.unfiltered);
+        if f.silent {
+            c += " --silent";
+        }
+    }
     c
 }
 

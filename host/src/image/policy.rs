@@ -8,6 +8,7 @@ use super::elf::Image;
 use super::ImageError;
 use flocktune_firmware::deploy::blob::ValidBlob;
 use flocktune_firmware::deploy::policy::GainPolicy;
+use flocktune_shared::risk::RiskBound;
 use flocktune_shared::robot::ValidRobot;
 use flocktune_shared::verdict::Uncertified;
 use std::fmt;
@@ -147,11 +148,14 @@ pub struct FlashPolicy {
     pub allow_unverified: bool,
     /// Write gains of a lower sequence number than the image runs (`--allow-rollback`).
     pub allow_rollback: bool,
+    /// Refuse gains whose certificate bounds the risk of a run above this
+    /// (rule V4, `--max-risk`), beyond the image's own policy.
+    pub max_risk: Option<RiskBound>,
 }
 
 impl FlashPolicy {
     /// Refuses everything the checks refuse.
-    pub const STRICT: Self = Self { allow_unverified: false, allow_rollback: false };
+    pub const STRICT: Self = Self { allow_unverified: false, allow_rollback: false, max_risk: None };
 
     /// The refusals it overrides, or [`ImageError::Refused`] with every
     /// reason when it does not override them all.
@@ -186,6 +190,17 @@ impl FlashPolicy {
             return Err(ImageError::Refused(vec![FlashRefusal::DimensionNotInImage { dimension }]));
         }
         let mut all = refusals(blob, robot, &image.policy()?);
+        // Rule V4, the host's own limit beyond the image's policy (which
+        // a robot does not apply: its images carry no bound's general case).
+        if let (Some(max), Ok(c)) = (self.max_risk, image.policy()?.judge(blob)) {
+            let bound = c.risk_bound().unwrap_or(RiskBound::CERTAIN);
+            if bound > max {
+                all.push(FlashRefusal::Uncertified(Uncertified::RiskAbove {
+                    bound_ppm: bound.ppm(),
+                    max_ppm: max.ppm(),
+                }));
+            }
+        }
         if blob.record().safety.is_some() && !image.runs_safety_filter() {
             all.push(FlashRefusal::SafetyFilterNotInImage);
         }

@@ -344,6 +344,7 @@ fn certificate_toml(c: &Certificate) -> String {
     let update = match t.update {
         UpdateRule::Paper => "\"paper\"".to_owned(),
         UpdateRule::Symplectic(n) => format!("{{ symplectic = {n} }}"),
+        UpdateRule::Exact => "\"exact\"".to_owned(),
     };
     let target = match t.target {
         TargetPull::Linear => "linear",
@@ -417,6 +418,8 @@ pub struct LoadedGains {
     pub tuned_for: Option<(u32, u8)>,
     /// The robot a version-2 blob or twin was made for (a version-1 one says nothing).
     pub robot: Option<ValidRobot>,
+    /// The blob or twin itself (what it was made and certified for).
+    pub blob: Option<ValidBlob>,
 }
 
 impl From<&ValidBlob> for LoadedGains {
@@ -427,6 +430,7 @@ impl From<&ValidBlob> for LoadedGains {
             params: Some(valid.params()),
             tuned_for: Some((r.agents, r.dimension)),
             robot: (valid.version() >= 2).then(|| valid.robot()),
+            blob: Some(valid.clone()),
         }
     }
 }
@@ -475,10 +479,19 @@ pub fn parse_gains(bytes: &[u8]) -> Result<LoadedGains, GainsFileError> {
     }
     let gains: Gains = toml::from_str(text).map_err(|e| GainsFileError::Toml(e.to_string()))?;
     let gains = gains.validate().map_err(GainsFileError::Invalid)?;
-    Ok(LoadedGains { gains, params: None, tuned_for: None, robot: None })
+    Ok(LoadedGains { gains, params: None, tuned_for: None, robot: None, blob: None })
 }
 
 impl GainSource {
+    /// The gains of a file, whatever the flock size (`None` for `paper`,
+    /// whose row depends on it).
+    pub fn load_stored(&self) -> Result<Option<LoadedGains>, InputError> {
+        match self {
+            Self::Paper => Ok(None),
+            Self::File(_) => self.load(0).map(Some),
+        }
+    }
+
     /// The gains for a flock of `agents` robots.
     pub fn load(&self, agents: usize) -> Result<LoadedGains, InputError> {
         match self {
@@ -488,7 +501,7 @@ impl GainSource {
                     .and_then(Gains::paper)
                     .and_then(|g| g.validate().ok())
                     .ok_or(InputError::NoTableRow { agents })?;
-                Ok(LoadedGains { gains, params: None, tuned_for: None, robot: None })
+                Ok(LoadedGains { gains, params: None, tuned_for: None, robot: None, blob: None })
             }
             Self::File(path) => {
                 let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
@@ -600,6 +613,14 @@ mod tests {
             record(),
             certified(GainRecord { robot: limited, ..record() }, certificate()),
             certified(filtered.clone(), Certificate { worst_clearance: Some(0.3), ..certificate() }),
+            // The exact motion's update rule.
+            certified(
+                filtered.clone(),
+                Certificate {
+                    conditions: TrialConditions { update: UpdateRule::Exact, ..certificate().conditions },
+                    ..certificate()
+                },
+            ),
             // Seeds beyond TOML's largest integer, written as strings.
             certified(
                 GainRecord { seed: u64::MAX, ..record() },

@@ -105,7 +105,7 @@ pub struct JobSpec {
     pub ordering: Option<Ordering>,
     /// Gene intervals replacing the preset box's, in order.
     pub bounds: Vec<GeneBound>,
-    /// Trials the tuned gains are certified over (0: not certified) [Safe: 100; Paper: 0].
+    /// Trials the tuned gains are certified over (0: not certified) [Safe: [`DEFAULT_CERTIFY_TRIALS`]; Paper: 0].
     pub certify_trials: Option<u32>,
     /// Integrator.
     pub integrator: Integrator,
@@ -283,7 +283,7 @@ pub fn plan(spec: &JobSpec) -> Result<Job, JobError> {
     }
     let layouts = spec.layouts.unwrap_or(pick(paper, 5, 1));
     let require_safe = spec.require_safe || !paper;
-    let certify_trials = spec.certify_trials.unwrap_or(pick(paper, 100, 0));
+    let certify_trials = spec.certify_trials.unwrap_or(pick(paper, DEFAULT_CERTIFY_TRIALS, 0));
     let ordering = spec.ordering.unwrap_or(pick(paper, Ordering::None, Ordering::Paper));
     let params = scenario.params.validate().map_err(JobError::Params)?;
     let robot = match spec.robot {
@@ -382,6 +382,11 @@ impl Common<'_> {
 }
 
 /// The safe job's `safe` or, with `paper`, the paper's `paper_value`.
+/// Trials the safe job certifies its gains over: clean, they bound the
+/// risk of a contact or obstacle entry per run at 0.50 % (95 %
+/// Clopper-Pearson, rule V4; 598 is the fewest that do).
+pub const DEFAULT_CERTIFY_TRIALS: u32 = 600;
+
 fn pick<T>(paper: bool, safe: T, paper_value: T) -> T {
     if paper {
         paper_value

@@ -160,6 +160,25 @@ pub struct Summary {
     /// Everything that makes the run's results untrustworthy or unsafe.
     #[serde(default)]
     pub warnings: Vec<Warning>,
+    /// What failed, and the contacts attributed (runs with faults only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faults: Option<FaultSummary>,
+}
+
+/// The robots that failed in a run and the contacts they were in (rules F1 to F4).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FaultSummary {
+    /// Robots that died during the run.
+    pub robots_dead: usize,
+    /// Whether dead robots stopped broadcasting.
+    pub silent: bool,
+    /// Robots that ran no safety filter.
+    pub robots_unfiltered: usize,
+    /// Pairs that came into contact while at least one of them was alive
+    /// (rule F4: a contact a live robot is involved in).
+    pub contacts_with_live_robot: usize,
+    /// Pairs in contact of which one ran no safety filter.
+    pub contacts_with_unfiltered_robot: usize,
 }
 
 impl Summary {

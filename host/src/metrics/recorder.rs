@@ -2,8 +2,9 @@
 //! run-wide figures of its [`Summary`].
 
 use super::cost::CostIntegral;
-use super::{StepMetrics, Summary, Warning};
+use super::{FaultSummary, StepMetrics, Summary, Warning};
 use crate::limits::MAX_TRACKED_CONTACTS;
+use crate::sim::faults::Fate;
 use crate::sim::target::WorldVector;
 use crate::sim::{RunSpec, Simulation};
 use std::collections::HashSet;
@@ -127,6 +128,10 @@ pub struct Recorder {
     collided_at_start: HashSet<u64>,
     /// Whether a pair in contact was not tracked for lack of room.
     contacts_truncated: bool,
+    /// Of the pairs in contact, those with a live robot at a step of
+    /// contact, and those with a robot running no filter (rule F4).
+    collided_live: HashSet<u64>,
+    collided_unfiltered: HashSet<u64>,
     hit_obstacle: Vec<bool>,
     collision_range: f64,
     range: f64,
@@ -175,6 +180,7 @@ impl Recorder {
                 safety_modified: 0,
                 safety_infeasible: 0,
                 warnings: Vec::new(),
+                faults: None,
             },
             cost: CostIntegral::new(spec.dt),
             components: Components::new(spec.agents),
@@ -182,6 +188,8 @@ impl Recorder {
             collided: HashSet::new(),
             collided_at_start: HashSet::new(),
             contacts_truncated: false,
+            collided_live: HashSet::new(),
+            collided_unfiltered: HashSet::new(),
             hit_obstacle: vec![false; spec.agents],
             collision_range: 2.0 * spec.robot_radius(),
             range: f64::from(spec.params.get().r),
@@ -247,6 +255,7 @@ impl Recorder {
             });
         let mut p = Pairs { edges: 0, sum: 0.0, sum2: 0.0, min: None, colliding: 0, components: q.len() };
         let order = sim.grid().order();
+        let fates = sim.fates();
         for b in &self.blocks[..used] {
             p.edges += b.edges;
             p.sum += b.sum;
@@ -264,6 +273,14 @@ impl Recorder {
                     self.collided.insert(pair);
                     if step == 0 {
                         self.collided_at_start.insert(pair);
+                    }
+                    if let (Some(a), Some(b)) = (fates.get(i as usize), fates.get(j as usize)) {
+                        if !(a.dead_at(step) && b.dead_at(step)) {
+                            self.collided_live.insert(pair);
+                        }
+                        if *a == Fate::Unfiltered || *b == Fate::Unfiltered {
+                            self.collided_unfiltered.insert(pair);
+                        }
                     }
                 } else {
                     self.contacts_truncated = true;
@@ -346,6 +363,16 @@ impl Recorder {
         }
         if self.contacts_truncated {
             s.warnings.push(Warning::ContactsTruncated { tracked: MAX_TRACKED_CONTACTS });
+        }
+        let fates = sim.fates();
+        if !fates.is_empty() {
+            s.faults = Some(FaultSummary {
+                robots_dead: fates.iter().filter(|f| f.dead_at(sim.step_index())).count(),
+                silent: sim.dead_are_silent(),
+                robots_unfiltered: fates.iter().filter(|f| **f == Fate::Unfiltered).count(),
+                contacts_with_live_robot: self.collided_live.len(),
+                contacts_with_unfiltered_robot: self.collided_unfiltered.len(),
+            });
         }
         self.summary
     }

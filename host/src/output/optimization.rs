@@ -380,7 +380,9 @@ fn verification_section(c: &crate::optimize::certify::Certification) -> String {
     let mut md = format!(
         "### Verification: {} trials the tuning never saw\n\n\
          The shipped gains (string {} of the final population, the {} verified) had contacts in {} and \
-         obstacle entries in {} of {} trials (median F {:.5}, smallest pair distance {:.4} at worst): {}.\n\n",
+         obstacle entries in {} of {} trials (median F {:.5}, smallest pair distance {:.4} at worst): {}. \
+         Those trials bound the risk of a contact, obstacle entry or divergence in one run: {} \
+         (95 % confidence, Clopper-Pearson).\n\n",
         s.trials,
         c.chosen + 1,
         match c.tried {
@@ -398,7 +400,8 @@ fn verification_section(c: &crate::optimize::certify::Certification) -> String {
             "the blob is certified and `flash` accepts it"
         } else {
             "**no string verified was safe**; the blob's certificate says so and `flash` refuses it"
-        }
+        },
+        s.risk().map_or_else(|| "nothing (no trials)".to_owned(), |b| format!("at most {b}"))
     );
     if let Some(t) = &c.table_i {
         let (ours, theirs) = (median(&s.cost_f), median(&t.cost_f));

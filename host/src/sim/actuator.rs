@@ -11,6 +11,8 @@ use flocktune_shared::robot::ValidRobot;
 #[derive(Clone, Copy, Debug)]
 pub struct Actuator {
     max_accel: Option<f64>,
+    /// The lag's time constant, if any.
+    lag: Option<f64>,
     /// The lag's blend over one period, 1 - exp(-dt / tau) (1: no lag).
     blend: f64,
 }
@@ -20,7 +22,32 @@ impl Actuator {
     pub fn new(robot: ValidRobot, dt: f64) -> Self {
         let r = robot.get();
         let blend = r.actuator_lag.map_or(1.0, |tau| -(-dt / widen(tau)).exp_m1());
-        Self { max_accel: r.max_accel.map(widen), blend }
+        Self { max_accel: r.max_accel.map(widen), lag: r.actuator_lag.map(widen), blend }
+    }
+
+    /// The acceleration limit, if any.
+    pub const fn max_accel(&self) -> Option<f64> {
+        self.max_accel
+    }
+
+    /// The lag's time constant tau, if the actuators have one.
+    pub const fn lag(&self) -> Option<f64> {
+        self.lag
+    }
+
+    /// `command` scaled back to the acceleration limit (rule R1), with
+    /// whether it was longer.
+    #[inline]
+    pub fn saturate<const D: usize>(&self, command: &WorldVector<D>) -> (WorldVector<D>, bool) {
+        let mut u = *command;
+        if let Some(max) = self.max_accel {
+            let n = u.norm();
+            if n > max {
+                u *= max / n;
+                return (u, true);
+            }
+        }
+        (u, false)
     }
 
     /// Updates a robot's applied acceleration `a` over a period under
@@ -34,15 +61,7 @@ impl Actuator {
         a: &mut WorldVector<D>,
         command: &WorldVector<D>,
     ) -> (WorldVector<D>, bool) {
-        let mut u = *command;
-        let mut saturated = false;
-        if let Some(max) = self.max_accel {
-            let n = u.norm();
-            if n > max {
-                u *= max / n;
-                saturated = true;
-            }
-        }
+        let (u, saturated) = self.saturate(command);
         if self.blend == 1.0 {
             *a = u;
         } else {

@@ -1,5 +1,5 @@
 //! How positions and velocities advance over one controller period
-//! (`docs/equations.md`, rules U1 and U2).
+//! (`docs/equations.md`, rules U1, U2 and U4).
 
 use super::target::WorldVector;
 use serde::{Deserialize, Serialize};
@@ -20,6 +20,11 @@ pub enum Integrator {
         /// Physics sub-steps per controller period, 1 to [`MAX_SUBSTEPS`].
         substeps: u32,
     },
+    /// Rule U4, a real robot's motion: the command held over the period
+    /// (zero-order hold) and integrated exactly, through the actuators'
+    /// first-order lag where the robot has one; the speed limit bounds the
+    /// velocity at the period's end and the distance covered in it.
+    Exact,
 }
 
 /// Which integrator, without its settings: how summaries name it.
@@ -30,6 +35,8 @@ pub enum IntegratorKind {
     Paper,
     /// [`Integrator::Symplectic`].
     Symplectic,
+    /// [`Integrator::Exact`].
+    Exact,
 }
 
 impl IntegratorKind {
@@ -38,6 +45,7 @@ impl IntegratorKind {
         match self {
             Self::Paper => "paper",
             Self::Symplectic => "symplectic",
+            Self::Exact => "exact",
         }
     }
 }
@@ -48,6 +56,7 @@ impl Integrator {
         match self {
             Self::Paper => IntegratorKind::Paper,
             Self::Symplectic { .. } => IntegratorKind::Symplectic,
+            Self::Exact => IntegratorKind::Exact,
         }
     }
 
@@ -56,11 +65,23 @@ impl Integrator {
         self.kind().name()
     }
 
-    /// Physics sub-steps per controller period (1 for the paper's update).
+    /// Physics sub-steps per controller period (1 for the paper's update
+    /// and the exact one).
     pub const fn substeps(&self) -> u32 {
         match self {
-            Self::Paper => 1,
+            Self::Paper | Self::Exact => 1,
             Self::Symplectic { substeps } => *substeps,
+        }
+    }
+
+    /// The default for a robot: the paper's update for the paper's point
+    /// robot (no limits: the paper's world), the exact motion (rule U4)
+    /// for every other.
+    pub fn default_for(robot: &flocktune_shared::RobotModel) -> Self {
+        if *robot == flocktune_shared::RobotModel::PAPER {
+            Self::Paper
+        } else {
+            Self::Exact
         }
     }
 
@@ -71,7 +92,8 @@ impl Integrator {
     /// With a speed limit, the paper's update scales the new velocity back
     /// to the limit and moves the robot by dt times it; the symplectic one
     /// scales the velocity after each sub-step's kick. Without one, both are
-    /// rules U1 and U2 exactly.
+    /// rules U1 and U2 exactly. The exact motion (rule U4) advances under
+    /// `u` held, without lag ([`advance_exact`] integrates the lag).
     #[inline]
     pub fn advance<const D: usize>(
         &self,
@@ -104,9 +126,71 @@ impl Integrator {
                     *q += *p * h;
                 }
             }
+            Self::Exact => {
+                let mut a = *u;
+                limited = advance_exact(q, p, &mut a, u, dt, None, max_speed);
+            }
         }
         limited
     }
+}
+
+/// Rule U4: advances a robot's position `q`, velocity `p` and applied
+/// acceleration `a` over `dt` with the (saturated) command `u` held,
+/// exactly: without lag a = u and q += p dt + u dt^2 / 2, p += u dt; with a
+/// first-order lag of time constant tau (a' = (u - a) / tau),
+///
+/// a(dt) = u + (a - u) e, p(dt) = p + u dt + (a - u) tau (1 - e),
+/// q(dt) = q + p dt + u dt^2 / 2 + (a - u) tau^2 (x - 1 + e),
+///
+/// with x = dt / tau and e = exp(-x). With a speed limit v, a velocity
+/// longer than v at the period's end is scaled back to it and a
+/// displacement longer than v dt is too (rule R3): the robot never ends a
+/// period faster than its limit, nor covers more than its limit allows in
+/// one. Returns whether the limit bound.
+#[inline]
+pub fn advance_exact<const D: usize>(
+    q: &mut WorldVector<D>,
+    p: &mut WorldVector<D>,
+    a: &mut WorldVector<D>,
+    u: &WorldVector<D>,
+    dt: f64,
+    lag: Option<f64>,
+    max_speed: Option<f64>,
+) -> bool {
+    let start = *q;
+    match lag {
+        None => {
+            *q += *p * dt + *u * (0.5 * dt * dt);
+            *p += *u * dt;
+            *a = *u;
+        }
+        Some(tau) => {
+            let (velocity, position, e) = lag_coefficients(dt, tau);
+            let gap = *a - *u;
+            *q += *p * dt + *u * (0.5 * dt * dt) + gap * position;
+            *p += *u * dt + gap * velocity;
+            *a = *u + gap * e;
+        }
+    }
+    let Some(v) = max_speed else { return false };
+    let mut limited = limit_speed(p, v);
+    let mut moved = *q - start;
+    if limit_speed(&mut moved, v * dt) {
+        *q = start + moved;
+        limited = true;
+    }
+    limited
+}
+
+/// The lag's terms over one period: tau (1 - e), tau^2 (x - 1 + e) and
+/// e = exp(-x), x = dt / tau (a series where x is too small for the
+/// difference to keep its digits).
+pub fn lag_coefficients(dt: f64, tau: f64) -> (f64, f64, f64) {
+    let x = dt / tau;
+    let one_minus_e = -(-x).exp_m1();
+    let rest = if x < 1e-3 { x * x * (0.5 - x / 6.0 + x * x / 24.0) } else { x - one_minus_e };
+    (tau * one_minus_e, tau * tau * rest, 1.0 - one_minus_e)
 }
 
 /// Scales `p` back to norm `max` if it is longer (rule R3); whether it was.
@@ -124,6 +208,56 @@ pub fn limit_speed<const D: usize>(p: &mut WorldVector<D>, max: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_exact_motion_is_the_solution_of_its_equations() {
+        // Without lag: the double integrator's own solution.
+        let (mut q, mut p, mut a) =
+            (WorldVector::<2>::new(1.0, 0.0), WorldVector::<2>::new(2.0, 1.0), WorldVector::<2>::zeros());
+        let u = WorldVector::<2>::new(4.0, -2.0);
+        assert!(!advance_exact(&mut q, &mut p, &mut a, &u, 0.5, None, None));
+        assert_eq!((q, p, a), (WorldVector::<2>::new(2.5, 0.25), WorldVector::<2>::new(4.0, 0.0), u));
+        // With lag, against a fine integration of q' = p, p' = a, a' = (u - a) / tau.
+        for (tau, dt) in [(0.05, 0.02), (0.5, 0.02), (0.01, 0.1), (100.0, 0.02)] {
+            let (q0, p0, a0) = (
+                WorldVector::<2>::new(0.3, -1.0),
+                WorldVector::<2>::new(5.0, 2.0),
+                WorldVector::<2>::new(-30.0, 10.0),
+            );
+            let u = WorldVector::<2>::new(60.0, -80.0);
+            let (mut q, mut p, mut a) = (q0, p0, a0);
+            advance_exact(&mut q, &mut p, &mut a, &u, dt, Some(tau), None);
+            let (mut fq, mut fp, mut fa) = (q0, p0, a0);
+            let n = 200_000;
+            let h = dt / f64::from(n);
+            for _ in 0..n {
+                // Midpoint (second order) steps.
+                let am = fa + (u - fa) * (h / (2.0 * tau));
+                let pm = fp + fa * (h / 2.0);
+                fq += pm * h;
+                fp += am * h;
+                fa += (u - am) * (h / tau);
+            }
+            let scale = 1.0 + fq.norm() + fp.norm();
+            assert!((q - fq).norm() < 1e-7 * scale, "tau {tau}: q {q} vs {fq}");
+            assert!((p - fp).norm() < 1e-7 * scale, "tau {tau}: p {p} vs {fp}");
+            assert!((a - fa).norm() < 1e-6 * (1.0 + fa.norm()), "tau {tau}: a {a} vs {fa}");
+        }
+    }
+
+    #[test]
+    fn the_exact_motion_keeps_the_speed_limit_at_each_end_and_over_each_period() {
+        let (mut q, mut p, mut a) =
+            (WorldVector::<2>::zeros(), WorldVector::<2>::new(59.9, 0.0), WorldVector::<2>::zeros());
+        let u = WorldVector::<2>::new(100.0, 0.0);
+        assert!(advance_exact(&mut q, &mut p, &mut a, &u, 0.02, Some(0.05), Some(60.0)));
+        assert!((p.norm() - 60.0).abs() < 1e-9 && q.norm() <= 60.0 * 0.02 + 1e-12, "{q} {p}");
+        // Braking is never limited.
+        let (mut q, mut p, mut a) =
+            (WorldVector::<2>::zeros(), WorldVector::<2>::new(60.0, 0.0), WorldVector::<2>::zeros());
+        assert!(!advance_exact(&mut q, &mut p, &mut a, &(-u), 0.02, Some(0.05), Some(60.0)));
+        assert!(p.x < 60.0);
+    }
 
     #[test]
     fn the_paper_update_gains_half_the_velocity_change() {

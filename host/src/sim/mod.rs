@@ -22,10 +22,12 @@
 //! - [`remote`]: robots controlled outside the simulator (hardware in the loop);
 //! - [`sensing`]: noise, loss and delay of what robots sense;
 //! - [`actuator`]: acceleration limit and lag;
+//! - [`faults`]: robots that die or run without the filter;
 //! - [`preset`]: named robots and disturbances;
-//! - [`integrator`]: the paper's update and the symplectic one (speed limit).
+//! - [`integrator`]: the paper's update, the symplectic one and a real robot's exact motion (speed limit).
 
 pub mod actuator;
+pub mod faults;
 pub mod grid;
 pub mod integrator;
 pub mod layout;
@@ -152,6 +154,12 @@ pub struct Simulation<const D: usize> {
     safety: Option<SafetyFilter>,
     /// Commands the safety filter changed, and those it found no safe one for.
     filtered: (u64, u64),
+    /// Each robot's fate (empty: no faults).
+    fates: Vec<faults::Fate>,
+    /// Whether dead robots stop broadcasting.
+    silent: bool,
+    /// By robot: whether its neighbours no longer sense it (a silent dead robot).
+    hidden: Vec<bool>,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -200,6 +208,9 @@ impl<const D: usize> Simulation<D> {
             saturated_steps: 0,
             safety: spec.safety(),
             filtered: (0, 0),
+            fates: if spec.faults.any() { spec.faults.fates(n, spec.steps, spec.seed) } else { Vec::new() },
+            silent: spec.faults.silent,
+            hidden: Vec::new(),
             q: start,
         };
         sim.grid.rebuild(&sim.q);
@@ -305,7 +316,13 @@ impl<const D: usize> Simulation<D> {
             None => (&self.q[..], &self.p[..], &self.grid),
         };
         let sensed_finite = broadcast(q, p, grid, &mut self.sensed);
+        // Rule F2: a silent robot dead at the step sensed is sensed by none.
+        if self.silent {
+            self.hidden.clear();
+            self.hidden.extend(self.fates.iter().map(|f| f.dead_at(observed)));
+        }
         let world = Perception {
+            hidden: &self.hidden,
             sensed: &self.sensed,
             sensed_finite,
             p,
@@ -319,6 +336,7 @@ impl<const D: usize> Simulation<D> {
         };
         let (law, safety) = (self.law, self.safety);
         let (order, n) = (grid.order(), q.len());
+        let fates = &self.fates;
         // Robots in slot order, so that neighbouring work items read
         // neighbouring memory; `integrate` takes each robot's command from
         // its slot.
@@ -331,46 +349,46 @@ impl<const D: usize> Simulation<D> {
             .map_init(
                 || Controller::new(law),
                 |ctl, (slot, out)| {
-                    let (u, saturated, tally) =
-                        control_robot(&world, safety.as_ref(), ctl, order[slot] as usize, slot);
+                    let i = order[slot] as usize;
+                    // Rule F3: some robots run no filter.
+                    let unfiltered = fates.get(i) == Some(&faults::Fate::Unfiltered);
+                    let filter = if unfiltered { None } else { safety.as_ref() };
+                    let (u, saturated, tally) = control_robot(&world, filter, ctl, i, slot);
                     *out = (u, saturated);
                     tally
                 },
             )
             .reduce(Tally::default, |a, b| a + b);
-        // Remote robots, all at once, in robot order: sensed again, their
-        // command replaced by the remote's unless its link failed.
-        let handled: Vec<usize> = (0..n).filter(|&i| remote.handles(i)).collect();
-        if !handled.is_empty() {
-            let controllers = &mut self.remote_controllers;
-            controllers.resize_with(handled.len(), || Controller::new(law));
-            let sensed: Vec<_> = handled
-                .iter()
-                .zip(controllers.iter_mut())
-                .map(|(&i, ctl)| {
-                    let slot = grid.slots()[i] as usize;
-                    let target = world.sense(i, slot, ctl);
-                    (target, remote::nearest_shapes(ctl.own(), world.obstacle_shapes(i, slot)))
-                })
-                .collect();
-            let step = self.step;
-            let robots = handled.iter().zip(controllers.iter_mut()).zip(&sensed);
-            let robots = robots
-                .map(|((&robot, controller), (target, obstacles))| SensedRobot {
-                    robot,
-                    step,
-                    controller,
-                    target,
-                    obstacles,
-                })
-                .collect();
-            for (&i, answer) in handled.iter().zip(remote.control_all(robots)) {
-                if let Some(u) = answer {
-                    slots[grid.slots()[i] as usize].0 = u.cast::<f64>();
-                }
+        control_remote(remote, &world, grid, law, &mut self.remote_controllers, slots, self.step);
+        self.brake_the_dead();
+        self.count(tally);
+    }
+
+    /// Rule F1: a robot dead at this step brakes to a stop within its
+    /// limit, whatever its controller would have done.
+    fn brake_the_dead(&mut self) {
+        if self.fates.is_empty() {
+            return;
+        }
+        let gain = if self.integrator == Integrator::Paper { 2.0 } else { 1.0 };
+        let grid = self.delayed.as_ref().map_or(&self.grid, |(_, grid)| grid);
+        for (i, fate) in self.fates.iter().enumerate() {
+            if fate.dead_at(self.step) {
+                let slot = grid.slots()[i] as usize;
+                let u = faults::braking_to_rest(&self.p[i], self.dt, gain, self.actuator.max_accel());
+                self.by_slot[slot] = (u, false);
             }
         }
-        self.count(tally);
+    }
+
+    /// Each robot's fate in the run (empty: no faults).
+    pub fn fates(&self) -> &[faults::Fate] {
+        &self.fates
+    }
+
+    /// Whether dead robots stop broadcasting (rule F2).
+    pub fn dead_are_silent(&self) -> bool {
+        self.silent
     }
 
     /// Adds one step's tally to the run's counters.
@@ -407,8 +425,14 @@ impl<const D: usize> Simulation<D> {
             let (u, command_saturated) =
                 commands.get(slot as usize).copied().unwrap_or((WorldVector::<D>::zeros(), false));
             let before = *q;
-            let (a, accel_limited) = actuator.actuate(a, &u);
-            let speed_limited = integrator.advance(q, p, &a, dt, max_speed);
+            let (accel_limited, speed_limited) = if integrator == Integrator::Exact {
+                // Rule U4: the lag integrated within the period.
+                let (u, limited) = actuator.saturate(&u);
+                (limited, integrator::advance_exact(q, p, a, &u, dt, actuator.lag(), max_speed))
+            } else {
+                let (a, limited) = actuator.actuate(a, &u);
+                (limited, integrator.advance(q, p, &a, dt, max_speed))
+            };
             *saturated = command_saturated | accel_limited | speed_limited;
             *motion = ((*q - before).norm(), q.norm());
         };
@@ -454,4 +478,46 @@ impl<const D: usize> Simulation<D> {
 /// Converts a robot's command to the world's precision (used by remotes).
 pub fn command<const D: usize>(u: &Vector<D>) -> WorldVector<D> {
     u.cast::<f64>()
+}
+
+/// Remote robots, all at once, in robot order: sensed again, their
+/// command (in `slots`) replaced by the remote's unless its link failed.
+fn control_remote<R: Remote, const D: usize>(
+    remote: &mut R,
+    world: &Perception<'_, D>,
+    grid: &Grid<D>,
+    law: ControlLaw,
+    controllers: &mut Vec<RobotController<D>>,
+    slots: &mut [(WorldVector<D>, bool)],
+    step: u32,
+) {
+    let n = slots.len();
+    let handled: Vec<usize> = (0..n).filter(|&i| remote.handles(i)).collect();
+    if !handled.is_empty() {
+        controllers.resize_with(handled.len(), || Controller::new(law));
+        let sensed: Vec<_> = handled
+            .iter()
+            .zip(controllers.iter_mut())
+            .map(|(&i, ctl)| {
+                let slot = grid.slots()[i] as usize;
+                let target = world.sense(i, slot, ctl);
+                (target, remote::nearest_shapes(ctl.own(), world.obstacle_shapes(i, slot)))
+            })
+            .collect();
+        let robots = handled.iter().zip(controllers.iter_mut()).zip(&sensed);
+        let robots = robots
+            .map(|((&robot, controller), (target, obstacles))| SensedRobot {
+                robot,
+                step,
+                controller,
+                target,
+                obstacles,
+            })
+            .collect();
+        for (&i, answer) in handled.iter().zip(remote.control_all(robots)) {
+            if let Some(u) = answer {
+                slots[grid.slots()[i] as usize].0 = u.cast::<f64>();
+            }
+        }
+    }
 }

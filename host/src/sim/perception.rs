@@ -35,6 +35,8 @@ impl core::ops::Add for Tally {
 /// What the robots sense this step, borrowed from the simulation.
 pub(super) struct Perception<'a, const D: usize> {
     pub(super) sensed: &'a [AgentState<D>],
+    /// By robot: sensed by none (a silent dead robot); empty: none is hidden.
+    pub(super) hidden: &'a [bool],
     /// Whether every broadcast state is finite (in f32).
     pub(super) sensed_finite: bool,
     /// Velocities, by robot.
@@ -63,13 +65,15 @@ impl<const D: usize> Perception<'_, D> {
         // The controller decides who is within r, in f32, as on the robot.
         // Positions read in slot order: those of a cell side by side.
         let at = self.grid.sorted_positions();
+        let order = self.grid.order();
+        // Rule F2: silent dead robots are sensed by none.
+        let hidden = |slot: usize| !self.hidden.is_empty() && self.hidden[order[slot] as usize];
         if sensing.perturbs() {
-            let order = self.grid.order();
             let qi = at[slot];
             self.grid.for_each_candidate_of_slot(slot, |slot| {
                 let j = order[slot] as usize;
                 // Beyond r + reach no draw can bring it in range (to 6 sigma).
-                if (at[slot] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) {
+                if (at[slot] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) && !hidden(slot) {
                     let (q, p) = sensing.neighbour(i, k, j, &at[slot], &self.p[j]);
                     ctl.sense_neighbour(AgentState { q: sensed_vector(&q), p: sensed_vector(&p) });
                 }
@@ -78,13 +82,15 @@ impl<const D: usize> Perception<'_, D> {
             // Out-of-range candidates pruned by the controller's own test.
             self.grid.for_each_candidate_of_slot(slot, |slot| {
                 let other = self.sensed[slot];
-                if !ctl.out_of_range(&other.q) {
+                if !ctl.out_of_range(&other.q) && !hidden(slot) {
                     ctl.sense_neighbour(other);
                 }
             });
         } else {
             self.grid.for_each_candidate_of_slot(slot, |slot| {
-                ctl.sense_neighbour(self.sensed[slot]);
+                if !hidden(slot) {
+                    ctl.sense_neighbour(self.sensed[slot]);
+                }
             });
         }
         for shape in self.obstacle_shapes(i, slot) {

@@ -1,6 +1,7 @@
 //! What a run is: a validated scenario, parameters, gains, flock size,
 //! steps, dt, integrator, target term, start and robot radius.
 
+use super::faults::{Faults, FaultsError};
 use super::integrator::{Integrator, MAX_SUBSTEPS};
 use super::layout::Layout;
 use super::target::{target_position, target_velocity};
@@ -42,6 +43,8 @@ pub struct RunSpec {
     pub disturbance: Disturbance,
     /// The on-board safety filter every robot runs, if any.
     pub safety: Option<SafetySettings>,
+    /// Robots that die or run without the filter during the run.
+    pub faults: Faults,
 }
 
 /// Why a run cannot start.
@@ -76,6 +79,12 @@ pub enum SpecError {
     /// The safety filter cannot run for this robot (no acceleration limit)
     /// or its settings are invalid.
     Safety(SafetyError),
+    /// The faults' shares are invalid.
+    Faults(FaultsError),
+    /// Robots run without the filter in a run whose robots run none.
+    UnfilteredWithoutFilter,
+    /// Faults in a run of robots controlled elsewhere (hardware in the loop).
+    FaultsOfRemoteRobots,
     /// The position noise exceeds the sensing range r.
     NoiseTooLarge {
         /// The noise's standard deviation.
@@ -158,6 +167,13 @@ impl fmt::Display for SpecError {
                 "robot radius {radius}: contacts are detected among robots within the sensing range r = {range}, so the radius may be at most r / 2"
             ),
             Self::Safety(e) => e.fmt(f),
+            Self::Faults(e) => e.fmt(f),
+            Self::UnfilteredWithoutFilter => {
+                f.write_str("--unfiltered needs a run whose robots run the safety filter (--safety-filter)")
+            }
+            Self::FaultsOfRemoteRobots => {
+                f.write_str("robots controlled over a link cannot be made to die or run without their filter")
+            }
             Self::CrowdedStart { coverage, limit } => write!(
                 f,
                 "robots cannot start apart: their bodies would cover {:.0} % of the spawn box (at most {:.0} %); \
@@ -250,6 +266,7 @@ impl RunSpec {
             robot: scenario.robot().validate().unwrap_or(ValidRobot::PAPER),
             disturbance: scenario.disturbance,
             safety: None,
+            faults: Faults::NONE,
             scenario,
         }
     }
@@ -316,6 +333,10 @@ impl RunSpec {
             return Err(SpecError::RobotTooLarge { radius, range });
         }
         self.safety_filter()?;
+        self.faults.validate().map_err(SpecError::Faults)?;
+        if self.faults.unfiltered > 0.0 && self.safety.is_none() {
+            return Err(SpecError::UnfilteredWithoutFilter);
+        }
         let sigma = self.disturbance.position_noise;
         if sigma > range {
             return Err(SpecError::NoiseTooLarge { sigma, range });

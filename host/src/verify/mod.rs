@@ -6,8 +6,10 @@
 //! - [`trial`]: what one trial measures;
 //! - [`stats`]: percentiles, the worst trials, and the certificate;
 //! - [`table`]: the summary as one table, rendered as text and Markdown;
+//! - [`made_for`]: what a blob was made and certified for, and how a run departs from it;
 //! - [`replay`]: a certificate's trials run again and compared with what it says.
 
+pub mod made_for;
 pub mod replay;
 pub mod stats;
 pub mod table;
@@ -115,6 +117,7 @@ pub fn conditions_of(spec: &RunSpec) -> TrialConditions {
         update: match spec.integrator {
             crate::sim::Integrator::Paper => UpdateRule::Paper,
             crate::sim::Integrator::Symplectic { substeps } => UpdateRule::Symplectic(substeps),
+            crate::sim::Integrator::Exact => UpdateRule::Exact,
         },
         target: match spec.target_term {
             flocktune_firmware::TargetTerm::Linear => TargetPull::Linear,
@@ -154,6 +157,9 @@ pub enum CertifyError {
         /// Trials run.
         trials: usize,
     },
+    /// The run makes robots die or run without their filter, which no
+    /// certificate records.
+    Faults,
 }
 
 impl fmt::Display for CertifyError {
@@ -176,6 +182,9 @@ impl fmt::Display for CertifyError {
                 f,
                 "{diverged} of {trials} trials diverged (the state became non-finite or left the world): such gains are not certified"
             ),
+            Self::Faults => f.write_str(
+                "cannot certify a run with --dying or --unfiltered: a certificate records no failed robots",
+            ),
         }
     }
 }
@@ -188,6 +197,9 @@ impl std::error::Error for CertifyError {}
 /// and a scenario file named like a built-in one is that one (but for how
 /// starts are drawn, which the certificate records).
 pub fn check_certifiable(record: &GainRecord, spec: &RunSpec) -> Result<(), CertifyError> {
+    if spec.faults.any() {
+        return Err(CertifyError::Faults);
+    }
     let scenario = &spec.scenario;
     if record.agents as usize != spec.agents || record.dimension != scenario.dimension {
         return Err(CertifyError::OtherFlock {

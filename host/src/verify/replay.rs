@@ -7,9 +7,8 @@
 //! trials themselves tell an honest certificate from a made-up one.
 
 use super::{conditions_of, verify, VerifyError, VerifySummary};
-use crate::sim::{Integrator, RunSpec};
-use flocktune_firmware::TargetTerm;
-use flocktune_shared::conditions::{StartRule, TargetPull, UpdateRule};
+use crate::sim::RunSpec;
+use flocktune_shared::conditions::StartRule;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::{Certificate, GainRecord};
 use std::fmt;
@@ -89,14 +88,8 @@ pub fn replay_spec<'a>(
     let spec = RunSpec {
         steps: c.steps,
         dt,
-        integrator: match c.conditions.update {
-            UpdateRule::Paper => Integrator::Paper,
-            UpdateRule::Symplectic(substeps) => Integrator::Symplectic { substeps },
-        },
-        target_term: match c.conditions.target {
-            TargetPull::Linear => TargetTerm::Linear,
-            TargetPull::Bounded => TargetTerm::Bounded,
-        },
+        integrator: super::made_for::integrator_of(c.conditions.update),
+        target_term: super::made_for::target_term_of(c.conditions.target),
         robot,
         disturbance: c.disturbance,
         safety: record.safety,

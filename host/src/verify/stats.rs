@@ -2,6 +2,7 @@
 //! percentiles of each figure, the worst trials, and the certificate.
 
 use super::trial::TrialResult;
+use flocktune_shared::risk::RiskBound;
 use serde::{Deserialize, Serialize};
 
 /// Percentiles of one figure over the trials where it is defined.
@@ -41,6 +42,11 @@ impl Percentiles {
     }
 }
 
+/// [`RiskBound::of`] for counts of any size (beyond u32's, no bound).
+fn bound_of(trials: usize, failed: usize) -> Option<RiskBound> {
+    RiskBound::of(u32::try_from(trials).ok()?, u32::try_from(failed).ok()?)
+}
+
 /// The verification's summary.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct VerifySummary {
@@ -54,6 +60,20 @@ pub struct VerifySummary {
     pub trials_with_obstacle_entries: usize,
     /// Trials that diverged.
     pub trials_diverged: usize,
+    /// Trials with a contact, an obstacle entry or a divergence.
+    #[serde(default)]
+    pub trials_failed: usize,
+    /// The 95 % upper bound on the per-run probability of a failed trial
+    /// (rule V4), or none for no trials.
+    #[serde(default)]
+    pub risk_bound: Option<f64>,
+    /// With faults: trials with a contact a live robot was in, and trials
+    /// with a contact a robot running no filter was in (rule F4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trials_with_live_contacts: Option<usize>,
+    /// See `trials_with_live_contacts`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trials_with_unfiltered_contacts: Option<usize>,
     /// Trials that ended as one connected flock.
     pub trials_connected_at_end: usize,
     /// F.
@@ -89,6 +109,12 @@ impl VerifySummary {
             && self.trials_diverged == 0
     }
 
+    /// The 95 % upper bound on a run's risk of a contact, obstacle entry or
+    /// divergence (rule V4).
+    pub fn risk(&self) -> Option<RiskBound> {
+        bound_of(self.trials, self.trials_failed)
+    }
+
     /// The summary of `results` (in trial order), listing the `worst` worst trials.
     pub fn of(results: &[TrialResult], worst: usize) -> Self {
         let p = |f: fn(&TrialResult) -> Option<f64>| Percentiles::of(results.iter().filter_map(f));
@@ -101,7 +127,18 @@ impl VerifySummary {
                 .then(b.deepest_penetration.total_cmp(&a.deepest_penetration))
                 .then(a.trial.cmp(&b.trial))
         });
+        let failed =
+            results.iter().filter(|t| t.contacts > 0 || t.obstacle_contacts > 0 || t.diverged).count();
+        let with_faults = results.iter().any(|t| t.faults.is_some());
+        let count_faults = |f: fn(&crate::metrics::FaultSummary) -> usize| {
+            with_faults
+                .then(|| results.iter().filter(|t| t.faults.as_ref().is_some_and(|s| f(s) > 0)).count())
+        };
         Self {
+            trials_with_live_contacts: count_faults(|s| s.contacts_with_live_robot),
+            trials_with_unfiltered_contacts: count_faults(|s| s.contacts_with_unfiltered_robot),
+            trials_failed: failed,
+            risk_bound: bound_of(results.len(), failed).map(RiskBound::probability),
             trials: results.len(),
             trials_with_contacts: results.iter().filter(|t| t.contacts > 0).count(),
             trials_with_contacts_after_start: results

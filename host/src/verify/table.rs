@@ -93,6 +93,15 @@ pub fn text(s: &VerifySummary, obstacles: bool) -> String {
             let _ = writeln!(t, "{:<41} {}", row.name, share(n, of));
         }
     }
+    for (name, n) in [
+        ("trials with contacts a live robot was in", s.trials_with_live_contacts),
+        ("trials with contacts of a robot without filter", s.trials_with_unfiltered_contacts),
+    ] {
+        if let Some(n) = n {
+            let _ = writeln!(t, "{name:<41} {}", share(n, s.trials));
+        }
+    }
+    let _ = writeln!(t, "{:<41} {}", RISK_ROW, risk_cell(s));
     let _ = writeln!(t, "{:<41} {:<8} {:<8} {:<8} {:<8} max", "", "min", "p5", "p50", "p95");
     for row in spread_rows(s, obstacles) {
         if let Value::Spread { percentiles, undefined } = row.value {
@@ -132,7 +141,17 @@ pub fn markdown_shares(sets: &[(&str, &VerifySummary)]) -> String {
             .collect();
         let _ = writeln!(t, "| {} | {} |", rows[0][k].name, cells.join(" | "));
     }
+    let risks: Vec<String> = sets.iter().map(|s| risk_cell(s.1)).collect();
+    let _ = writeln!(t, "| {RISK_ROW} | {} |", risks.join(" | "));
     t
+}
+
+/// The name of the risk bound's row.
+const RISK_ROW: &str = "risk per run, 95 % upper bound";
+
+/// The summary's risk bound (rule V4): "at most 2.96 %".
+fn risk_cell(s: &VerifySummary) -> String {
+    s.risk().map_or_else(|| "-".to_owned(), |b| format!("at most {b}"))
 }
 
 /// One gain set's spread rows as a Markdown table.
@@ -179,6 +198,7 @@ mod tests {
             safety_modified_fraction: 0.0,
             safety_infeasible: 0,
             diverged: false,
+            faults: None,
         }
     }
 

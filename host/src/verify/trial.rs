@@ -49,6 +49,9 @@ pub struct TrialResult {
     pub safety_infeasible: u64,
     /// Whether the run diverged.
     pub diverged: bool,
+    /// With faults: what failed and the contacts attributed (rule F4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faults: Option<crate::metrics::FaultSummary>,
 }
 
 impl TrialResult {
@@ -75,6 +78,7 @@ impl TrialResult {
                 / (s.agents as f64 * f64::from(s.steps.max(1))),
             safety_infeasible: s.safety_infeasible,
             diverged: s.diverged_at_step.is_some(),
+            faults: s.faults,
         }
     }
 

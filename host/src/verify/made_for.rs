@@ -1,0 +1,171 @@
+//! What a gain blob was made and certified for, the conditions `verify`,
+//! `simulate` and `hil` run it in unless a flag says otherwise, and how a
+//! run departs from them (rule V5 of `docs/equations.md`): the flock size,
+//! scenario, robot and safety filter its record names, and, where a
+//! certificate binds the gains, the steps, controller period, update rule,
+//! target term, start rule and disturbances of its trials.
+
+use crate::sim::{Integrator, RunSpec};
+use flocktune_firmware::deploy::blob::ValidBlob;
+use flocktune_firmware::TargetTerm;
+use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
+use flocktune_shared::robot::Disturbance;
+use flocktune_shared::{RobotModel, SafetySettings};
+use std::fmt;
+
+/// The integrator an update rule names.
+pub const fn integrator_of(rule: UpdateRule) -> Integrator {
+    match rule {
+        UpdateRule::Paper => Integrator::Paper,
+        UpdateRule::Symplectic(substeps) => Integrator::Symplectic { substeps },
+        UpdateRule::Exact => Integrator::Exact,
+    }
+}
+
+/// The target term a certificate's target pull names.
+pub const fn target_term_of(pull: TargetPull) -> TargetTerm {
+    match pull {
+        TargetPull::Linear => TargetTerm::Linear,
+        TargetPull::Bounded => TargetTerm::Bounded,
+    }
+}
+
+/// What a certificate's trials ran under.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CertifiedUnder {
+    /// Steps per trial.
+    pub steps: u32,
+    /// Controller period, update rule, target term and start rule.
+    pub conditions: TrialConditions,
+    /// The sensing disturbances.
+    pub disturbance: Disturbance,
+}
+
+/// What a blob was made, and where a certificate binds its gains
+/// certified, for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MadeFor {
+    /// Flock size.
+    pub agents: u32,
+    /// Dimension.
+    pub dimension: u8,
+    /// The scenario's name.
+    pub scenario: String,
+    /// The robot (none for a version-1 blob, which names none).
+    pub robot: Option<RobotModel>,
+    /// The safety filter's settings, if the robots run it.
+    pub safety: Option<SafetySettings>,
+    /// The trials of the certificate that binds the gains, if one does.
+    pub certified: Option<CertifiedUnder>,
+}
+
+impl MadeFor {
+    /// What `blob` was made for.
+    pub fn of(blob: &ValidBlob) -> Self {
+        let r = blob.record();
+        Self {
+            agents: r.agents,
+            dimension: r.dimension,
+            scenario: r.scenario.as_str().to_owned(),
+            robot: (blob.version() >= 2).then_some(r.robot),
+            safety: r.safety,
+            certified: blob.verification().certificate().map(|c| CertifiedUnder {
+                steps: c.steps,
+                conditions: c.conditions,
+                disturbance: c.disturbance,
+            }),
+        }
+    }
+
+    /// Every way `spec` departs from what the blob was made for, in a fixed
+    /// order: flock size, scenario, steps, dt, update rule, target term,
+    /// start rule, robot, disturbances, safety filter. Empty: the run is
+    /// the blob's own.
+    pub fn departures(&self, spec: &RunSpec) -> Vec<Departure> {
+        let mut out = Vec::new();
+        let mut differ = |what, made_for: String, runs: String| {
+            if made_for != runs {
+                out.push(Departure { what, made_for, runs });
+            }
+        };
+        differ("robots", self.agents.to_string(), spec.agents.to_string());
+        differ("scenario", self.scenario.clone(), spec.scenario.name.to_string());
+        if let Some(c) = &self.certified {
+            let run = super::conditions_of(spec);
+            differ("steps", c.steps.to_string(), spec.steps.to_string());
+            differ("dt", c.conditions.dt.to_string(), run.dt.to_string());
+            differ("update", update_name(c.conditions.update), update_name(run.update));
+            differ("target term", pull_name(c.conditions.target), pull_name(run.target));
+            differ("start", start_name(c.conditions.start), start_name(run.start));
+            differ("disturbance", disturbance_words(&c.disturbance), disturbance_words(&spec.disturbance));
+        }
+        if let Some(robot) = &self.robot {
+            differ("robot", robot_words(robot), robot_words(spec.robot.get()));
+        }
+        differ("safety filter", safety_words(self.safety), safety_words(spec.safety));
+        out
+    }
+}
+
+/// One way a run departs from what a blob was made for.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Departure {
+    /// What differs.
+    pub what: &'static str,
+    /// The blob's.
+    pub made_for: String,
+    /// The run's.
+    pub runs: String,
+}
+
+impl fmt::Display for Departure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} {} (the blob's: {})", self.what, self.runs, self.made_for)
+    }
+}
+
+fn update_name(u: UpdateRule) -> String {
+    match u {
+        UpdateRule::Paper => "paper".to_owned(),
+        UpdateRule::Symplectic(n) => format!("symplectic/{n}"),
+        UpdateRule::Exact => "exact".to_owned(),
+    }
+}
+
+fn pull_name(t: TargetPull) -> String {
+    match t {
+        TargetPull::Linear => "linear",
+        TargetPull::Bounded => "bounded",
+    }
+    .to_owned()
+}
+
+fn start_name(s: StartRule) -> String {
+    match s {
+        StartRule::Uniform => "uniform",
+        StartRule::Apart => "apart",
+    }
+    .to_owned()
+}
+
+fn limit(v: Option<f32>) -> String {
+    v.map_or_else(|| "none".to_owned(), |v| v.to_string())
+}
+
+fn robot_words(r: &RobotModel) -> String {
+    format!(
+        "radius {} max-speed {} max-accel {} actuator-lag {}",
+        r.radius,
+        limit(r.max_speed),
+        limit(r.max_accel),
+        limit(r.actuator_lag)
+    )
+}
+
+fn disturbance_words(d: &Disturbance) -> String {
+    format!("noise {}/{} delay {} loss {}", d.position_noise, d.velocity_noise, d.delay, d.loss)
+}
+
+fn safety_words(s: Option<SafetySettings>) -> String {
+    s.map_or_else(|| "off".to_owned(), |s| format!("margin {} gamma {}", s.margin, s.gamma))
+}
