@@ -4,7 +4,7 @@
 For 20, 45 and 115 robots, on paper-free and paper-obstacles, in the ideal
 world and under the realistic preset, with the safety filter off and on:
 runs the main job (`flocktune optimize`, seed 1: CMA-ES, safety required,
-five starts apart, certification on 100 unseen trials), then verifies the
+five starts apart, certification on 600 unseen trials), then verifies the
 blob it wrote on 100 more trials from seed 1000, which neither the tuning
 nor the certification drew from, with Table I's row beside it on the same
 trials. Prints the markdown table; keeps every run's folder and JSON under
@@ -12,11 +12,15 @@ the output folder (default target/safe-results).
 
     cargo build --release && python3 scripts/safe_results.py [OUT [WORLD...]]
 
-WORLD is `ideal`, `realistic` (the default pair), `symplectic` (the ideal
+WORLD is `ideal`, `realistic` (the default pair; the realistic robot moves
+by its exact motion, rule U4, the default for robots with limits),
+`realistic-paper-update` (the same robot under the paper's update, as the
+realistic rows were measured before the exact motion), `symplectic` (the ideal
 world with the symplectic update, the double integrator the filter's
 barriers assume) or `realistic-symplectic` (the realistic preset with that
 update, the filter with margin 1 and gamma 0.1). FLOCKTUNE_SIZES=45 (comma-
-separated) restricts the flock sizes (default 20,45,115). The ideal worlds have no acceleration limit, which the
+separated) restricts the flock sizes (default 20,45,115),
+FLOCKTUNE_SCENARIOS=paper-free the scenarios. The ideal worlds have no acceleration limit, which the
 filter needs: their "filter on" rows give the robot an acceleration limit
 of 100 (the realistic preset's), and nothing else.
 """
@@ -32,10 +36,12 @@ BIN = os.path.join(ROOT, "target", "release", "flocktune")
 OUT = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "target", "safe-results")
 CHOSEN = sys.argv[2:] or ["ideal", "realistic"]
 SIZES = [int(n) for n in os.environ.get("FLOCKTUNE_SIZES", "20,45,115").split(",")]
+SCENARIOS = os.environ.get("FLOCKTUNE_SCENARIOS", "paper-free,paper-obstacles").split(",")
 
 WORLDS = {
     "ideal": [],
     "realistic": ["--robot", "small-ground", "--disturbance", "realistic"],
+    "realistic-paper-update": ["--robot", "small-ground", "--disturbance", "realistic", "--integrator", "paper"],
     "symplectic": ["--integrator", "symplectic"],
     "realistic-symplectic": ["--robot", "small-ground", "--disturbance", "realistic", "--integrator", "symplectic"],
 }
@@ -44,6 +50,8 @@ FILTER = {
     ("ideal", True): ["--max-accel", "100", "--safety-filter"],
     ("realistic", False): [],
     ("realistic", True): ["--safety-filter"],
+    ("realistic-paper-update", False): [],
+    ("realistic-paper-update", True): ["--safety-filter"],
     ("symplectic", False): [],
     ("symplectic", True): ["--max-accel", "100", "--safety-filter"],
     ("realistic-symplectic", False): [],
@@ -114,7 +122,7 @@ def evidence():
     print("| robots | scenario | world | filter | strings infeasible (of 240): not converged / diverged / collided / "
           "entered an obstacle | least violation |")
     print("|---|---|---|---|---|---|")
-    for scenario in ["paper-free", "paper-obstacles"]:
+    for scenario in SCENARIOS:
         for world in CHOSEN:
             for agents in SIZES:
                 for filt in [False, True]:
@@ -139,7 +147,7 @@ def main():
           "trials with contacts / obstacle entries | smallest pair distance | Table I: F median (contacts / entries) | "
           "F against Table I |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for scenario in ["paper-free", "paper-obstacles"]:
+    for scenario in SCENARIOS:
         for world in CHOSEN:
             for agents in SIZES:
                 for filt in [False, True]:
