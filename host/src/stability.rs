@@ -154,6 +154,7 @@ mod tests {
             Integrator::Paper,
             Integrator::Symplectic { substeps: 1 },
             Integrator::Symplectic { substeps: 10 },
+            Integrator::Exact,
         ] {
             for (k, c, dt) in [(33.0, 24.6, 0.02), (940.0, 56.3, 0.02), (0.0, 300.0, 0.01), (5.0, 0.1, 0.05)]
             {

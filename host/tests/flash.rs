@@ -460,7 +460,13 @@ fn a_certificate_states_its_risk_bound_and_max_risk_refuses_a_weaker_one() {
     b.refused(
         &hundred,
         &["--max-risk", "0.005"],
-        &["bounds the risk", "at 2.96 %", "above the 0.50 % allowed"],
+        &["bounds the risk", "at 2.9514 %", "above the 0.5000 % --max-risk allows"],
+    );
+    // No flag overrides it.
+    b.refused(
+        &hundred,
+        &["--max-risk", "0.005", "--allow-unverified"],
+        &["above the 0.5000 % --max-risk allows"],
     );
     // 600 clean trials: 0.50 %, which --max-risk 0.5% takes.
     let six = b.certified("six", record(PAPER), Certificate { trials: 600, ..certificate(0, 0) });
@@ -474,9 +480,17 @@ fn a_certificate_states_its_risk_bound_and_max_risk_refuses_a_weaker_one() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let bound = v["risk_bound"].as_f64().unwrap();
     assert!((bound - 0.004981).abs() < 1e-6, "{bound}");
+    // A limit is rounded down: just below 600 clean trials' 0.4981 % refuses them.
+    b.refused(&six, &["--max-risk", "0.0049805"], &["at 0.4981 %", "above the 0.4980 %"]);
     // A risk that is no probability is refused before anything is read.
-    let out = b.flash(&six, &b.path("x.elf"), &["--max-risk", "2"]);
-    assert!(!out.status.success() && stderr(&out).contains("is no risk"), "{}", stderr(&out));
+    for bad in ["2", "-0.1", "1e-9"] {
+        let out = b.flash(&six, &b.path("x.elf"), &["--max-risk", bad]);
+        let err = stderr(&out);
+        assert!(
+            !out.status.success() && (err.contains("is no risk") || err.contains("part per million")),
+            "{bad}: {err}"
+        );
+    }
 }
 
 #[test]

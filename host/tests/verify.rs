@@ -589,6 +589,38 @@ fn a_blob_is_verified_in_the_conditions_it_was_made_and_certified_for_unless_a_f
     ] {
         assert!(err.contains(said), "`{said}` not in {err}");
     }
+    // A scenario file named: each of its values the blob's conditions replace is named.
+    let circle = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/circle.toml");
+    let out = run(&["simulate", "--gains", &p("certified.blob"), "--scenario", circle, "--dt", "0.02"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    for said in [
+        "robots 20 (the scenario's: 60)",
+        "steps 400 (the scenario's: 1000)",
+        "start apart (the scenario's: uniform)",
+    ] {
+        assert!(err.contains(said), "`{said}` not in {err}");
+    }
+    // Another dimension is a departure; a scenario named like the certificate's but not it is warned of.
+    let sine = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/sine-3d.toml");
+    let out = run(&["simulate", "--gains", &p("certified.blob"), "--scenario", sine, "--steps", "5"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("dimension 3-D (the blob's: 2-D)"));
+    let fake = tmp.path().join("fake.toml");
+    let text = std::fs::read_to_string(circle).unwrap().replace("name = \"circle\"", "name = \"paper-free\"");
+    std::fs::write(&fake, text).unwrap();
+    let out = run(&[
+        "simulate",
+        "--gains",
+        &p("certified.blob"),
+        "--scenario",
+        fake.to_str().unwrap(),
+        "--steps",
+        "5",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("named `paper-free` like the one the gains' certificate covers"), "{err}");
+    // --silent needs dying robots.
+    let out = flocktune(&["simulate", "--steps", "5", "--silent"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("it needs --dying"));
 }
 
 #[test]
@@ -696,4 +728,54 @@ fn dying_and_unfiltered_robots_come_from_the_seed_and_their_contacts_are_attribu
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("a certificate records no failed robots"), "{err}");
     assert!(!out_blob.exists());
+}
+
+#[test]
+fn a_dead_robot_comes_to_rest_and_stays_whatever_its_update_and_lag() {
+    use flocktune::sim::faults::Faults;
+    use flocktune::sim::target::WorldVector;
+    use flocktune::sim::{Integrator, Simulation};
+    for integrator in [Integrator::Exact, Integrator::Paper, Integrator::Symplectic { substeps: 10 }] {
+        for lag in [None, Some(0.05), Some(1.0)] {
+            let robot = flocktune_shared::RobotModel {
+                radius: 0.5,
+                max_speed: Some(60.0),
+                max_accel: Some(100.0),
+                actuator_lag: lag,
+            };
+            let mut s = spec(1, Scenario::paper_free());
+            s.steps = 3000;
+            s.integrator = integrator;
+            s.robot = robot.validate().unwrap();
+            // Every robot dies; the run's seed puts its death at some step.
+            s.faults = Faults { dying: 1.0, silent: false, unfiltered: 0.0 };
+            let checked = s.checked(2).unwrap();
+            let mut sim = Simulation::<2>::new(&checked, vec![WorldVector::<2>::new(50.0, 50.0)]);
+            let died = match sim.fates()[0] {
+                flocktune::sim::faults::Fate::Dies { step } => step,
+                other => panic!("{other:?}"),
+            };
+            let mut at_death = None;
+            let mut fastest_after = 0.0f64;
+            for k in 0..s.steps {
+                if k == died {
+                    at_death = Some(sim.positions()[0]);
+                }
+                sim.compute_controls();
+                sim.integrate();
+                if k > died + 1500 {
+                    fastest_after = fastest_after.max(sim.velocities()[0].norm());
+                }
+            }
+            let what = format!("{integrator:?}, lag {lag:?}, died at {died}");
+            assert!(died + 1500 < s.steps, "{what}");
+            assert!(fastest_after < 1e-3, "{what}: still moving at {fastest_after}");
+            let strayed = (sim.positions()[0] - at_death.unwrap()).norm();
+            // From at most 60 it stops within the braking distance, plus
+            // what the lag lets it cover before the brake takes hold.
+            let tau = f64::from(lag.unwrap_or(0.0));
+            let bound = 60.0 * 60.0 / (2.0 * 100.0) + 60.0 * tau + 100.0 * tau * tau + 5.0;
+            assert!(strayed < bound, "{what}: strayed {strayed} > {bound}");
+        }
+    }
 }

@@ -52,19 +52,27 @@ impl RiskBound {
         }
     }
 
-    /// The bound as a probability in [0, 1], rounded up to a part per
-    /// million; `None` for anything else (NaN included).
+    /// The largest bound, in whole parts per million, that is at most the
+    /// probability `p` in [0, 1] (a limit is rounded down, never up);
+    /// `None` for anything else (NaN included).
     ///
     /// ```
     /// use flocktune_shared::risk::RiskBound;
     /// assert_eq!(RiskBound::at_most(0.005).unwrap().ppm(), 5_000);
+    /// assert_eq!(RiskBound::at_most(0.0049801).unwrap().ppm(), 4_980);
     /// assert_eq!(RiskBound::at_most(1.5), None);
     /// ```
     pub fn at_most(p: f64) -> Option<Self> {
         if !(0.0..=1.0).contains(&p) {
             return None;
         }
-        Self::from_ppm(libm::ceil(p * PER_MILLION - 1e-6).max(0.0) as u32)
+        // The epsilon keeps 0.005 at 5,000 where p x 10^6 rounds below it.
+        Self::from_ppm(libm::floor(p * PER_MILLION * (1.0 + 1e-12)).min(PER_MILLION) as u32)
+    }
+
+    /// The bound to a part per million, as a percentage: "0.4981 %".
+    pub fn precise(self) -> Precise {
+        Precise(self)
     }
 
     /// Parts per million.
@@ -132,7 +140,9 @@ fn upper_root(n: u32, k: u32) -> f64 {
     let (mut lo, mut hi) = (f64::from(k) / f64::from(n), 1.0);
     for _ in 0..50 {
         let mid = 0.5 * (lo + hi);
-        if binomial_cdf(n, k, mid) > ALPHA {
+        // A NaN is no evidence the bound is lower: it moves the bound up.
+        let cdf = binomial_cdf(n, k, mid);
+        if cdf > ALPHA || cdf.is_nan() {
             lo = mid;
         } else {
             hi = mid;
@@ -142,8 +152,11 @@ fn upper_root(n: u32, k: u32) -> f64 {
 }
 
 /// P(X <= k) for X binomial(n, p), 0 <= k < n, 0 < p < 1: the regularized
-/// incomplete beta function I_(1-p)(n - k, k + 1).
-pub fn binomial_cdf(n: u32, k: u32, p: f64) -> f64 {
+/// incomplete beta function I_(1-p)(n - k, k + 1) (1 for k >= n).
+fn binomial_cdf(n: u32, k: u32, p: f64) -> f64 {
+    if k >= n {
+        return 1.0;
+    }
     incomplete_beta(f64::from(n - k), f64::from(k) + 1.0, 1.0 - p)
 }
 
@@ -193,6 +206,24 @@ fn beta_fraction(a: f64, b: f64, x: f64) -> f64 {
         }
     }
     h
+}
+
+/// A bound shown to the part per million ([`RiskBound::precise`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Precise(RiskBound);
+
+impl fmt::Display for Precise {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let ppm = self.0.ppm;
+        write!(f, "{}.", ppm / 10_000)?;
+        let frac = ppm % 10_000;
+        for digit in [1_000, 100, 10] {
+            if frac < digit {
+                f.write_str("0")?;
+            }
+        }
+        write!(f, "{frac} %")
+    }
 }
 
 /// Percent with two decimals, rounded up: "2.96 %".
@@ -310,5 +341,8 @@ mod tests {
             assert!(shown >= b && shown.ppm() - b.ppm() < 100, "{ppm}: {b}");
         }
         assert_eq!(RiskBound::CERTAIN.to_string(), "100.00 %");
+        assert_eq!(RiskBound::clean(600).precise().to_string(), "0.4981 %");
+        assert_eq!(RiskBound::from_ppm(7).unwrap().precise().to_string(), "0.0007 %");
+        assert_eq!(RiskBound::CERTAIN.precise().to_string(), "100.0000 %");
     }
 }

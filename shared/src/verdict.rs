@@ -40,14 +40,6 @@ pub enum Uncertified {
     },
     /// The certificate claims what no honest verification could have found.
     Claim(ClaimDefect),
-    /// The certificate's risk bound (rule V4) is above the largest
-    /// `flocktune flash --max-risk` takes (a host's limit: robots apply none).
-    RiskAbove {
-        /// The certificate's bound, in parts per million.
-        bound_ppm: u32,
-        /// The largest the policy takes, in parts per million.
-        max_ppm: u32,
-    },
 }
 
 /// What is wrong with what a certificate claims.
@@ -102,7 +94,6 @@ impl Uncertified {
             Self::Unsafe { .. } => "certificate records contacts or obstacle entries",
             Self::TooFewTrials { .. } => "the certificate rests on fewer trials than this image requires",
             Self::Claim(_) => "the certificate claims what no verification could find",
-            Self::RiskAbove { .. } => "the certificate's risk bound is above the largest allowed",
         }
     }
 
@@ -146,17 +137,6 @@ impl fmt::Display for Uncertified {
                 "weak evidence: the certificate rests on {trials} trials, fewer than the {required} required"
             ),
             Self::Claim(d) => write!(f, "a certificate no honest verification could give: {d}"),
-            Self::RiskAbove { bound_ppm, max_ppm } => {
-                let shown =
-                    |ppm| crate::risk::RiskBound::from_ppm(ppm).unwrap_or(crate::risk::RiskBound::CERTAIN);
-                write!(
-                    f,
-                    "weak evidence: the certificate bounds the risk of a contact or obstacle entry per run \
-                     at {} (95 % confidence), above the {} allowed",
-                    shown(bound_ppm),
-                    shown(max_ppm)
-                )
-            }
         }
     }
 }

@@ -92,7 +92,13 @@ impl DynamicsArgs {
             (Some(IntegratorArg::Exact), Some(_)) => {
                 anyhow::bail!("--substeps applies to --integrator symplectic; the exact motion has none")
             }
-            (Some(IntegratorArg::Symplectic), s) => Ok(Integrator::Symplectic { substeps: s.unwrap_or(10) }),
+            // The default's own sub-steps where it is symplectic (a blob's certificate).
+            (Some(IntegratorArg::Symplectic), s) => Ok(Integrator::Symplectic {
+                substeps: s.unwrap_or(match default {
+                    Integrator::Symplectic { substeps } => substeps,
+                    _ => 10,
+                }),
+            }),
         }
     }
 

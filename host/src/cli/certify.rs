@@ -60,5 +60,9 @@ pub(crate) fn certify(
         (Err(why), _) => format!("not certified under the default policy: {why}"),
     };
     eprintln!("wrote {}: verified over {} trials, {said}", out.path().display(), summary.trials);
+    // The certificate counts a trial with both a contact and an entry twice (rule V4).
+    if let Some(c) = certified.verification().certificate() {
+        eprintln!("its certificate: {}", super::gains::risk_words(c));
+    }
     Ok(())
 }

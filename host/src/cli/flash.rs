@@ -53,7 +53,7 @@ pub(crate) struct FlashArgs {
     /// Refuse gains whose certificate bounds the risk of a contact or
     /// obstacle entry per run (95 % Clopper-Pearson upper bound) above P: a
     /// probability (0.005) or a percentage (0.5%).
-    #[arg(long, value_name = "P", value_parser = super::parse::risk)]
+    #[arg(long, value_name = "P", value_parser = super::parse::risk, allow_hyphen_values = true)]
     max_risk: Option<flocktune_shared::risk::RiskBound>,
     /// Write over a file that is no firmware image (never over a key).
     #[arg(long)]

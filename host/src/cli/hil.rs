@@ -51,11 +51,8 @@ pub(crate) fn hil(mut args: HilArgs) -> Result<()> {
     let work = tempfile::tempdir().context("cannot create a temporary folder")?;
     let own = image_gains_for_run(&mut args, &image, work.path())?;
     let spec = build_spec(&args.run)?;
-    if spec.faults.any() {
-        return Err(flocktune::sim::SpecError::FaultsOfRemoteRobots.into());
-    }
     if spec.target_term != TargetTerm::Linear {
-        bail!("the firmware image runs the paper's linear target term; drop --target-term");
+        bail!("the firmware image runs the paper's linear target term (the run has the bounded one: --target-term linear)");
     }
     if args.mcu > spec.agents {
         bail!("--mcu {} exceeds the flock size ({})", args.mcu, spec.agents);

@@ -203,7 +203,12 @@ impl OptimizeArgs {
         spec.bounds = self.bounds;
         spec.certify_trials = self.certify_trials;
         let robot = d.robot.model(spec.scenario.robot())?;
-        spec.integrator = d.integrator(flocktune::sim::Integrator::default_for(robot.get()))?;
+        // No flag: the job's default for the robot (rule R4).
+        spec.integrator = if d.integrator.is_none() && d.substeps.is_none() {
+            None
+        } else {
+            Some(d.integrator(flocktune::sim::Integrator::default_for(robot.get()))?)
+        };
         spec.target_term = d.target_term(flocktune_firmware::TargetTerm::Linear);
         spec.robot = Some(robot);
         spec.disturbance = Some(d.disturbance.model(spec.scenario.disturbance)?);
@@ -333,7 +338,7 @@ impl Progress for Shown {
                     c.tried,
                     s.trials_with_contacts,
                     s.trials_with_obstacle_entries,
-                    if s.is_safe() { "certified" } else { "UNSAFE: flash will refuse it" },
+                    certified_words(s.is_safe(), trials),
                     s.risk().map_or_else(|| "-".to_owned(), |b| b.to_string()),
                 );
             }
@@ -342,5 +347,15 @@ impl Progress for Shown {
             }
             _ => {}
         }
+    }
+}
+
+/// What a certification's outcome is called: certified only on at least the
+/// default policy's trials (what a robot and `inspect` would call it).
+fn certified_words(safe: bool, trials: u32) -> &'static str {
+    match (safe, trials >= flocktune_firmware::deploy::policy::GainPolicy::DEFAULT_MIN_TRIALS) {
+        (true, true) => "certified",
+        (true, false) => "clean, on fewer trials than the default policy's 100: weak evidence",
+        (false, _) => "UNSAFE: flash will refuse it",
     }
 }

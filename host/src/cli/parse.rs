@@ -95,7 +95,13 @@ pub(crate) fn risk(text: &str) -> Result<flocktune_shared::risk::RiskBound, Stri
     if !(p > 0.0 && p <= 1.0) {
         return Err(bad());
     }
-    flocktune_shared::risk::RiskBound::at_most(p).ok_or_else(bad)
+    match flocktune_shared::risk::RiskBound::at_most(p) {
+        Some(b) if b.ppm() > 0 => Ok(b),
+        Some(_) => Err(format!(
+            "'{text}' is below one part per million (0.0001 %), the finest a risk bound is given to"
+        )),
+        None => Err(bad()),
+    }
 }
 
 #[cfg(test)]
@@ -108,5 +114,8 @@ mod risk_tests {
         for bad in ["0", "-0.1", "1.5", "150%", "NaN", "inf", "", "half"] {
             assert!(super::risk(bad).unwrap_err().contains("is no risk"), "{bad}");
         }
+        // A limit is rounded down, and one finer than the resolution refused.
+        assert_eq!(super::risk("0.0049801").unwrap().ppm(), 4_980);
+        assert!(super::risk("1e-7").unwrap_err().contains("below one part per million"));
     }
 }

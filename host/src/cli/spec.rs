@@ -21,6 +21,8 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
     let certified = made_for.as_ref().and_then(|m| m.certified);
     let (source, scenario_said) = scenario_source(args, made_for.as_ref());
     let mut scenario = source.load()?;
+    // The scenario as its source states it, before the gains' own conditions.
+    let own = scenario.clone();
     if let Some(c) = &certified {
         scenario.spawn.apart = c.conditions.start == StartRule::Apart;
     }
@@ -50,12 +52,8 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
     // The robot: the flags over the one the blob was made for, else a
     // scenario's own `[robot]`, else the paper's.
     let robot_base = match (loaded.robot, scenario.robot) {
-        (Some(stored), own) => {
-            if own.is_some_and(|own| &own != stored.get()) {
-                eprintln!("note: using the robot model stored with the gains, not the scenario's");
-            }
-            *stored.get()
-        }
+        // A scenario's own robot replaced is named with the rest (say_replaced).
+        (Some(stored), _) => *stored.get(),
         _ => scenario.robot(),
     };
     let dt = match (args.dt, &certified) {
@@ -92,11 +90,34 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         },
         ..RunSpec::new(scenario, params, loaded.gains, agents)
     };
-    spec.check()?;
-    if let Some(m) = &made_for {
-        say_departures(m, &spec, scenario_said);
+    check_and_say(args, spec, made_for.as_ref(), &own, scenario_said)
+}
+
+/// Names on stderr each value of a scenario the user named that the
+/// gains' own conditions (or a flag) replaced in `spec` (rule V5).
+fn say_replaced(own: &Scenario, spec: &RunSpec) {
+    let mut replaced = Vec::new();
+    let mut differ = |what: &str, scenario: String, runs: String| {
+        if scenario != runs {
+            replaced.push(format!("{what} {runs} (the scenario's: {scenario})"));
+        }
+    };
+    differ("robots", own.agents.to_string(), spec.agents.to_string());
+    differ("steps", own.steps.to_string(), spec.steps.to_string());
+    differ("dt", own.dt.to_string(), spec.dt.to_string());
+    let start = |apart: bool| if apart { "apart" } else { "uniform" }.to_owned();
+    differ("start", start(own.spawn.apart), start(spec.scenario.spawn.apart));
+    differ("disturbance", format!("{:?}", own.disturbance), format!("{:?}", spec.disturbance));
+    if let Some(robot) = own.robot {
+        differ("robot", format!("{robot:?}"), format!("{:?}", spec.robot.get()));
     }
-    Ok(spec)
+    if !replaced.is_empty() {
+        eprintln!(
+            "note: the run takes the gains' own conditions (or the flags') over the scenario's: {} \
+             (--agents, --steps, --dt, --start, the robot and disturbance flags set them)",
+            replaced.join("; ")
+        );
+    }
 }
 
 /// Names on stderr each way `spec` departs from what its blob was made
@@ -106,11 +127,19 @@ fn say_departures(made_for: &MadeFor, spec: &RunSpec, scenario_said: bool) {
     if scenario_said {
         departures.retain(|d| d.what != "scenario");
     }
-    if spec.scenario.name != made_for.scenario.as_str() && made_for.certified.is_some() {
-        eprintln!(
-            "warning: the gains' certificate covers scenario `{}` only, and this run is on `{}`",
-            made_for.scenario, spec.scenario.name
-        );
+    if let Some(c) = &made_for.certified {
+        if spec.scenario.name != made_for.scenario.as_str() {
+            eprintln!(
+                "warning: the gains' certificate covers scenario `{}` only, and this run is on `{}`",
+                made_for.scenario, spec.scenario.name
+            );
+        } else if spec.scenario.facts() != c.facts {
+            eprintln!(
+                "warning: this scenario is named `{}` like the one the gains' certificate covers, but its \
+                 steps, dt or obstacles differ: the certificate does not cover it",
+                spec.scenario.name
+            );
+        }
     }
     if departures.is_empty() {
         return;
@@ -138,4 +167,37 @@ fn scenario_source(args: &RunArgs, made_for: Option<&MadeFor>) -> (ScenarioSourc
         }
         (None, None) => (ScenarioSource::parse("paper-free"), false),
     }
+}
+
+/// `spec` checked, with what it departs from said on stderr: its blob's
+/// own conditions (`made_for`), a named scenario's values replaced
+/// (`own`), and fault shares that fail no robot.
+fn check_and_say(
+    args: &RunArgs,
+    spec: RunSpec,
+    made_for: Option<&MadeFor>,
+    own: &Scenario,
+    scenario_said: bool,
+) -> Result<RunSpec> {
+    let from_blob = spec.safety.is_some() && !args.dynamics.safety_filter;
+    if let Err(e) = spec.check() {
+        let e = anyhow::Error::from(e);
+        return Err(if from_blob {
+            e.context("the gains ask for the safety filter (--no-safety-filter runs without it)")
+        } else {
+            e
+        });
+    }
+    for (flag, share) in [("--dying", args.dying), ("--unfiltered", args.unfiltered)] {
+        if share > 0.0 && (share * spec.agents as f64).round() == 0.0 {
+            eprintln!("warning: {flag} {share} of {} robots rounds to none: no robot fails", spec.agents);
+        }
+    }
+    if let Some(m) = made_for {
+        say_departures(m, &spec, scenario_said);
+        if args.scenario.is_some() {
+            say_replaced(own, &spec);
+        }
+    }
+    Ok(spec)
 }

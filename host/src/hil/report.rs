@@ -50,6 +50,10 @@ pub fn compare_with_native<O: Observer>(
     remote: &mut HilRemote,
     observer: &mut O,
 ) -> Result<Outcome, RunError<O::Error>> {
+    // Robots on their own firmware cannot be made to die or drop their filter.
+    if spec.faults.any() {
+        return Err(RunError::Spec(crate::sim::SpecError::FaultsOfRemoteRobots));
+    }
     match spec.scenario.dimension {
         2 => compare_in::<2, O>(spec, remote, observer),
         _ => compare_in::<3, O>(spec, remote, observer),

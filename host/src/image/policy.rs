@@ -60,6 +60,14 @@ pub enum FlashRefusal {
         /// Its value for the robot being flashed.
         robot: Option<f32>,
     },
+    /// The certificate bounds the risk of a run above the largest
+    /// `--max-risk` takes (rule V4); no flag overrides it.
+    RiskAbove {
+        /// The certificate's bound.
+        bound: RiskBound,
+        /// The largest allowed.
+        max: RiskBound,
+    },
     /// The blob's sequence number is below that of the gains the image runs.
     Rollback {
         /// The running gains' sequence number.
@@ -92,6 +100,13 @@ impl fmt::Display for FlashRefusal {
                     name = field.name()
                 )
             }
+            Self::RiskAbove { bound, max } => write!(
+                f,
+                "the certificate bounds the risk of a contact or obstacle entry per run at {} (95 % confidence), \
+                 above the {} --max-risk allows",
+                bound.precise(),
+                max.precise()
+            ),
             Self::Rollback { running, offered } => write!(
                 f,
                 "a rollback: the image runs gains of sequence {running}, and these are sequence {offered}"
@@ -110,7 +125,7 @@ impl FlashRefusal {
     /// `BadDimension`).
     pub fn override_flag(&self) -> Option<&'static str> {
         match self {
-            Self::DimensionNotInImage { .. } => None,
+            Self::DimensionNotInImage { .. } | Self::RiskAbove { .. } => None,
             Self::Rollback { .. } => Some("--allow-rollback"),
             _ => Some("--allow-unverified"),
         }
@@ -191,14 +206,13 @@ impl FlashPolicy {
         }
         let mut all = refusals(blob, robot, &image.policy()?);
         // Rule V4, the host's own limit beyond the image's policy (which
-        // a robot does not apply: its images carry no bound's general case).
-        if let (Some(max), Ok(c)) = (self.max_risk, image.policy()?.judge(blob)) {
-            let bound = c.risk_bound().unwrap_or(RiskBound::CERTAIN);
+        // a robot does not apply: its images carry no bound's general
+        // case), on any certificate; gains without one are refused anyway.
+        if let Some(max) = self.max_risk {
+            let bound =
+                blob.verification().certificate().and_then(|c| c.risk_bound()).unwrap_or(RiskBound::CERTAIN);
             if bound > max {
-                all.push(FlashRefusal::Uncertified(Uncertified::RiskAbove {
-                    bound_ppm: bound.ppm(),
-                    max_ppm: max.ppm(),
-                }));
+                all.push(FlashRefusal::RiskAbove { bound, max });
             }
         }
         if blob.record().safety.is_some() && !image.runs_safety_filter() {

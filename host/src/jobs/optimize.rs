@@ -107,8 +107,10 @@ pub struct JobSpec {
     pub bounds: Vec<GeneBound>,
     /// Trials the tuned gains are certified over (0: not certified) [Safe: [`DEFAULT_CERTIFY_TRIALS`]; Paper: 0].
     pub certify_trials: Option<u32>,
-    /// Integrator.
-    pub integrator: Integrator,
+    /// Integrator [default: [`Integrator::default_for`] the robot: the
+    /// paper's update for a robot without limits, the exact motion for one
+    /// with them].
+    pub integrator: Option<Integrator>,
     /// Target term.
     pub target_term: TargetTerm,
     /// The robot [default: the scenario's].
@@ -148,7 +150,7 @@ impl JobSpec {
             ordering: None,
             bounds: Vec::new(),
             certify_trials: None,
-            integrator: Integrator::Paper,
+            integrator: None,
             target_term: TargetTerm::Linear,
             robot: None,
             disturbance: None,
@@ -341,7 +343,7 @@ impl Common<'_> {
         let template = RunSpec {
             steps: spec.steps.unwrap_or(scenario.steps),
             dt: spec.dt.unwrap_or(scenario.dt),
-            integrator: spec.integrator,
+            integrator: spec.integrator.unwrap_or_else(|| Integrator::default_for(self.robot.get())),
             target_term: spec.target_term,
             robot: self.robot,
             disturbance: spec.disturbance.unwrap_or(scenario.disturbance),
@@ -381,12 +383,12 @@ impl Common<'_> {
     }
 }
 
-/// The safe job's `safe` or, with `paper`, the paper's `paper_value`.
 /// Trials the safe job certifies its gains over: clean, they bound the
 /// risk of a contact or obstacle entry per run at 0.50 % (95 %
 /// Clopper-Pearson, rule V4; 598 is the fewest that do).
 pub const DEFAULT_CERTIFY_TRIALS: u32 = 600;
 
+/// The safe job's `safe` or, with `paper`, the paper's `paper_value`.
 fn pick<T>(paper: bool, safe: T, paper_value: T) -> T {
     if paper {
         paper_value

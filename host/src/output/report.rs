@@ -236,6 +236,18 @@ fn parameters_section(run: &RunData, h: &str) -> String {
         }
         t += ".\n\n";
     }
+    if let Some(f) = &s.faults {
+        let _ = write!(
+            t,
+            "Robots failed (docs/robot-model.md, rules F1 to F4): {} died ({}), {} ran no safety filter; \
+             of the pairs in contact, {} had a live robot in the contact and {} a robot without filter.\n\n",
+            f.robots_dead,
+            if f.silent { "silent" } else { "still broadcasting" },
+            f.robots_unfiltered,
+            f.contacts_with_live_robot,
+            f.contacts_with_unfiltered_robot
+        );
+    }
     t
 }
 

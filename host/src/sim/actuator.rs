@@ -25,6 +25,11 @@ impl Actuator {
         Self { max_accel: r.max_accel.map(widen), lag: r.actuator_lag.map(widen), blend }
     }
 
+    /// The lag's blend over one period, 1 - exp(-dt / tau) (1: no lag).
+    pub const fn blend(&self) -> f64 {
+        self.blend
+    }
+
     /// The acceleration limit, if any.
     pub const fn max_accel(&self) -> Option<f64> {
         self.max_accel

@@ -48,6 +48,9 @@ impl Faults {
         if self.dying + self.unfiltered > 1.0 {
             return Err(FaultsError::MoreThanTheFlock);
         }
+        if self.silent && self.dying == 0.0 {
+            return Err(FaultsError::SilentWithoutDying);
+        }
         Ok(())
     }
 
@@ -102,18 +105,33 @@ impl Fate {
     }
 }
 
-/// Rule F1: the command of a dead robot with velocity `p`: the
-/// acceleration that stops it within the period, `velocity_gain` x p / dt
-/// against its velocity (the gain the update applies a command to the
-/// velocity with: 1 for a command held over the period, 2 for the
-/// paper's update, which gains dt u / 2), no longer than `max_accel`.
+/// How a robot's velocity p and applied acceleration a answer a command
+/// u held over one period: z = p + lambda a changes by exactly g u
+/// (rule F1). With the exact motion's lag (a' = (u - a) / tau, p' = a),
+/// z = p + tau a has z' = u, so lambda = tau and g = dt; under the
+/// paper's update (p gains dt a' / 2, a' = (1 - b) a + b u, b the lag's
+/// blend) lambda = dt (1 - b) / (2 b), g = dt / 2; under the symplectic
+/// one lambda = dt (1 - b) / b, g = dt. Without lag lambda = 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Momentum {
+    /// lambda.
+    pub lambda: f64,
+    /// g.
+    pub gain: f64,
+}
+
+/// Rule F1: the command of a dead robot with velocity `p` and applied
+/// acceleration `a`: -z / g (z = p + lambda a, [`Momentum`]), no longer
+/// than `max_accel`. z then falls to 0 in finitely many periods, at the
+/// limit, and stays there; with z = 0 and no command the velocity decays
+/// to 0 with the lag, without overshoot: the robot comes to rest and stays.
 pub fn braking_to_rest<const D: usize>(
     p: &nalgebra::SVector<f64, D>,
-    dt: f64,
-    velocity_gain: f64,
+    a: &nalgebra::SVector<f64, D>,
+    momentum: Momentum,
     max_accel: Option<f64>,
 ) -> nalgebra::SVector<f64, D> {
-    let mut u = -p * (velocity_gain / dt);
+    let mut u = -(p + a * momentum.lambda) / momentum.gain;
     if let Some(max) = max_accel {
         let n = u.norm();
         if n > max {
@@ -133,6 +151,8 @@ pub enum FaultsError {
     Unfiltered,
     /// Together the shares exceed the flock.
     MoreThanTheFlock,
+    /// Dead robots are to be silent, and none dies.
+    SilentWithoutDying,
 }
 
 impl fmt::Display for FaultsError {
@@ -143,6 +163,7 @@ impl fmt::Display for FaultsError {
                 "the share of robots without the filter (--unfiltered) must be a number from 0 to 1"
             }
             Self::MoreThanTheFlock => "--dying and --unfiltered together exceed the flock",
+            Self::SilentWithoutDying => "--silent makes dead robots silent: it needs --dying",
         })
     }
 }
@@ -182,8 +203,10 @@ mod tests {
     #[test]
     fn a_dead_robot_stops_within_its_limit() {
         let p = nalgebra::SVector::<f64, 2>::new(3.0, 4.0);
-        assert_eq!(braking_to_rest(&p, 0.5, 1.0, None), -p * 2.0);
-        let u = braking_to_rest(&p, 0.02, 1.0, Some(100.0));
+        let a = nalgebra::SVector::<f64, 2>::zeros();
+        let held = Momentum { lambda: 0.0, gain: 0.5 };
+        assert_eq!(braking_to_rest(&p, &a, held, None), -p * 2.0);
+        let u = braking_to_rest(&p, &a, Momentum { lambda: 0.0, gain: 0.02 }, Some(100.0));
         assert!((u.norm() - 100.0).abs() < 1e-9 && u.dot(&p) < 0.0);
     }
 }

@@ -74,14 +74,15 @@ impl Integrator {
         }
     }
 
-    /// The default for a robot: the paper's update for the paper's point
-    /// robot (no limits: the paper's world), the exact motion (rule U4)
-    /// for every other.
+    /// The default for a robot (rule R4): the exact motion (rule U4) for a
+    /// robot with a speed limit, an acceleration limit or an actuator lag,
+    /// the paper's update for one without (the paper's world, whatever its
+    /// radius).
     pub fn default_for(robot: &flocktune_shared::RobotModel) -> Self {
-        if *robot == flocktune_shared::RobotModel::PAPER {
-            Self::Paper
-        } else {
+        if robot.max_speed.is_some() || robot.max_accel.is_some() || robot.actuator_lag.is_some() {
             Self::Exact
+        } else {
+            Self::Paper
         }
     }
 

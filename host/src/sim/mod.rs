@@ -336,7 +336,7 @@ impl<const D: usize> Simulation<D> {
         };
         let (law, safety) = (self.law, self.safety);
         let (order, n) = (grid.order(), q.len());
-        let fates = &self.fates;
+        let (fates, step) = (&self.fates, self.step);
         // Robots in slot order, so that neighbouring work items read
         // neighbouring memory; `integrate` takes each robot's command from
         // its slot.
@@ -350,6 +350,11 @@ impl<const D: usize> Simulation<D> {
                 || Controller::new(law),
                 |ctl, (slot, out)| {
                     let i = order[slot] as usize;
+                    // Rule F1: a dead robot runs no controller (it brakes, below).
+                    if fates.get(i).is_some_and(|f| f.dead_at(step)) {
+                        *out = (WorldVector::<D>::zeros(), false);
+                        return Tally::default();
+                    }
                     // Rule F3: some robots run no filter.
                     let unfiltered = fates.get(i) == Some(&faults::Fate::Unfiltered);
                     let filter = if unfiltered { None } else { safety.as_ref() };
@@ -370,14 +375,33 @@ impl<const D: usize> Simulation<D> {
         if self.fates.is_empty() {
             return;
         }
-        let gain = if self.integrator == Integrator::Paper { 2.0 } else { 1.0 };
+        let momentum = self.momentum();
         let grid = self.delayed.as_ref().map_or(&self.grid, |(_, grid)| grid);
         for (i, fate) in self.fates.iter().enumerate() {
             if fate.dead_at(self.step) {
                 let slot = grid.slots()[i] as usize;
-                let u = faults::braking_to_rest(&self.p[i], self.dt, gain, self.actuator.max_accel());
+                // The robot's own state, as it knows it: its true velocity
+                // and the acceleration its actuators apply.
+                let u = faults::braking_to_rest(
+                    &self.p[i],
+                    &self.applied[i],
+                    momentum,
+                    self.actuator.max_accel(),
+                );
                 self.by_slot[slot] = (u, false);
             }
+        }
+    }
+
+    /// How velocity and applied acceleration answer a command under this
+    /// run's update and lag (rule F1).
+    fn momentum(&self) -> faults::Momentum {
+        let dt = self.dt;
+        let b = self.actuator.blend();
+        match self.integrator {
+            Integrator::Exact => faults::Momentum { lambda: self.actuator.lag().unwrap_or(0.0), gain: dt },
+            Integrator::Paper => faults::Momentum { lambda: dt * (1.0 - b) / (2.0 * b), gain: dt / 2.0 },
+            Integrator::Symplectic { .. } => faults::Momentum { lambda: dt * (1.0 - b) / b, gain: dt },
         }
     }
 

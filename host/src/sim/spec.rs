@@ -258,7 +258,8 @@ impl RunSpec {
             agents,
             steps: scenario.steps,
             dt: scenario.dt,
-            integrator: Integrator::Paper,
+            // Rule R4: a robot with limits moves by its exact motion.
+            integrator: Integrator::default_for(&scenario.robot()),
             target_term: TargetTerm::Linear,
             seed: 1,
             initial_positions: None,

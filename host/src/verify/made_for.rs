@@ -8,6 +8,7 @@
 use crate::sim::{Integrator, RunSpec};
 use flocktune_firmware::deploy::blob::ValidBlob;
 use flocktune_firmware::TargetTerm;
+use flocktune_shared::certificate::ScenarioFacts;
 use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
 use flocktune_shared::robot::Disturbance;
 use flocktune_shared::{RobotModel, SafetySettings};
@@ -39,6 +40,8 @@ pub struct CertifiedUnder {
     pub conditions: TrialConditions,
     /// The sensing disturbances.
     pub disturbance: Disturbance,
+    /// What the certificate's scenario was: its steps, dt and obstacles.
+    pub facts: ScenarioFacts,
 }
 
 /// What a blob was made, and where a certificate binds its gains
@@ -73,6 +76,7 @@ impl MadeFor {
                 steps: c.steps,
                 conditions: c.conditions,
                 disturbance: c.disturbance,
+                facts: c.scenario_facts,
             }),
         }
     }
@@ -89,6 +93,7 @@ impl MadeFor {
             }
         };
         differ("robots", self.agents.to_string(), spec.agents.to_string());
+        differ("dimension", format!("{}-D", self.dimension), format!("{}-D", spec.scenario.dimension));
         differ("scenario", self.scenario.clone(), spec.scenario.name.to_string());
         if let Some(c) = &self.certified {
             let run = super::conditions_of(spec);

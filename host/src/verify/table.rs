@@ -95,7 +95,7 @@ pub fn text(s: &VerifySummary, obstacles: bool) -> String {
     }
     for (name, n) in [
         ("trials with contacts a live robot was in", s.trials_with_live_contacts),
-        ("trials with contacts of a robot without filter", s.trials_with_unfiltered_contacts),
+        ("trials with contacts of unfiltered robots", s.trials_with_unfiltered_contacts),
     ] {
         if let Some(n) = n {
             let _ = writeln!(t, "{name:<41} {}", share(n, s.trials));
@@ -140,6 +140,20 @@ pub fn markdown_shares(sets: &[(&str, &VerifySummary)]) -> String {
             })
             .collect();
         let _ = writeln!(t, "| {} | {} |", rows[0][k].name, cells.join(" | "));
+    }
+    type Count = fn(&VerifySummary) -> Option<usize>;
+    let rows: [(&str, Count); 2] = [
+        ("trials with contacts a live robot was in", |s| s.trials_with_live_contacts),
+        ("trials with contacts of unfiltered robots", |s| s.trials_with_unfiltered_contacts),
+    ];
+    for (name, of) in rows {
+        if sets.iter().any(|s| of(s.1).is_some()) {
+            let cells: Vec<String> = sets
+                .iter()
+                .map(|s| of(s.1).map_or_else(|| "-".to_owned(), |n| share(n, s.1.trials)))
+                .collect();
+            let _ = writeln!(t, "| {name} | {} |", cells.join(" | "));
+        }
     }
     let risks: Vec<String> = sets.iter().map(|s| risk_cell(s.1)).collect();
     let _ = writeln!(t, "| {RISK_ROW} | {} |", risks.join(" | "));
