@@ -333,16 +333,20 @@ mod tests {
 
     #[test]
     fn the_shown_percent_reads_back_and_never_understates() {
-        extern crate std;
-        use std::string::ToString;
+        /// What `Display` writes, without an allocator.
+        fn text(shown: impl fmt::Display) -> heapless::String<32> {
+            let mut out = heapless::String::new();
+            fmt::write(&mut out, format_args!("{shown}")).unwrap();
+            out
+        }
         for ppm in [0u32, 1, 99, 100, 101, 4_981, 29_514, 999_999, 1_000_000] {
             let b = RiskBound::from_ppm(ppm).unwrap();
-            let shown = RiskBound::parse_percent(&b.to_string()).unwrap();
+            let shown = RiskBound::parse_percent(&text(b)).unwrap();
             assert!(shown >= b && shown.ppm() - b.ppm() < 100, "{ppm}: {b}");
         }
-        assert_eq!(RiskBound::CERTAIN.to_string(), "100.00 %");
-        assert_eq!(RiskBound::clean(600).precise().to_string(), "0.4981 %");
-        assert_eq!(RiskBound::from_ppm(7).unwrap().precise().to_string(), "0.0007 %");
-        assert_eq!(RiskBound::CERTAIN.precise().to_string(), "100.0000 %");
+        assert_eq!(text(RiskBound::CERTAIN), "100.00 %");
+        assert_eq!(text(RiskBound::clean(600).precise()), "0.4981 %");
+        assert_eq!(text(RiskBound::from_ppm(7).unwrap().precise()), "0.0007 %");
+        assert_eq!(text(RiskBound::CERTAIN.precise()), "100.0000 %");
     }
 }
