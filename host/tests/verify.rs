@@ -779,3 +779,48 @@ fn a_dead_robot_comes_to_rest_and_stays_whatever_its_update_and_lag() {
         }
     }
 }
+
+/// Rules S5 to S9 in a flock: Table I's 45-robot gains with the filter,
+/// robots sensing one period late (starts apart, exact motion,
+/// acceleration at most 100): the continuous barriers leave contacts in
+/// most trials, the barriers derived for the delay in none
+/// (`docs/results.md`, the one-departure table: 45 and 0 of 50).
+#[test]
+fn barriers_derived_for_a_delay_keep_a_flock_sensing_late_apart() {
+    let mut scenario = Scenario::paper_free();
+    scenario.spawn.apart = true;
+    let mut s = RunSpec { steps: 400, ..spec(45, scenario) };
+    s.robot = RobotModel { max_accel: Some(100.0), ..RobotModel::PAPER }.validate().unwrap();
+    s.integrator = flocktune::sim::Integrator::Exact;
+    s.disturbance = Disturbance { delay: 1, ..Disturbance::NONE };
+    s.safety = Some(flocktune_shared::SafetySettings::DEFAULT);
+    let continuous = verify(&s, 8, 1000, &pool(2), &|_| {}).unwrap();
+    let sampled = RunSpec { barriers: flocktune::sim::Barriers::Sampled, ..s };
+    let derived = verify(&sampled, 8, 1000, &pool(2), &|_| {}).unwrap();
+    let with_contacts = |t: &[flocktune::verify::TrialResult]| t.iter().filter(|t| t.contacts > 0).count();
+    assert!(with_contacts(&continuous) >= 4, "continuous: {} of 8", with_contacts(&continuous));
+    assert_eq!(with_contacts(&derived), 0, "sampled barriers: contacts in {} of 8", with_contacts(&derived));
+}
+
+#[test]
+fn sampled_barriers_are_refused_where_no_image_runs_them_or_no_filter_runs() {
+    let out = flocktune(&["simulate", "--barriers", "sampled", "--steps", "5"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no safety filter runs"));
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("run");
+    let out = flocktune(&[
+        "optimize",
+        "--barriers",
+        "sampled",
+        "--safety-filter",
+        "--max-accel",
+        "100",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--barriers sampled: optimize"), "{err}");
+    assert!(!out_dir.exists());
+}

@@ -56,12 +56,36 @@ pub(crate) struct DynamicsArgs {
     /// The safety filter's barrier gain gamma [default: the gain blob's, else 1].
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) safety_gamma: Option<f32>,
+    /// Which barriers the safety filter imposes: `continuous` (rules S1-S4,
+    /// what gain blobs ask for and images run) or `sampled` (rules S5-S9,
+    /// derived for the run's period, update rule, robot lag and sensing
+    /// disturbances; simulate and verify only: no gain blob carries them yet).
+    #[arg(long, value_enum, default_value = "continuous")]
+    pub(crate) barriers: BarriersArg,
     /// How random starts are drawn: `uniform` in the spawn box (the paper's;
     /// bodies may start in contact) or `apart` (no two bodies closer than
     /// twice the robot radius) [default: the scenario's `[spawn] apart`,
     /// else uniform; optimize: apart, unless --paper].
     #[arg(long, value_enum)]
     pub(crate) start: Option<StartArg>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum BarriersArg {
+    /// Continuous-time barriers on exact states (rules S1-S4).
+    Continuous,
+    /// Barriers held at the next sample in the run's world (rules S5-S9).
+    Sampled,
+}
+
+impl BarriersArg {
+    /// The run's barriers.
+    pub(crate) const fn get(self) -> flocktune::sim::Barriers {
+        match self {
+            Self::Continuous => flocktune::sim::Barriers::Continuous,
+            Self::Sampled => flocktune::sim::Barriers::Sampled,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -100,6 +124,17 @@ impl DynamicsArgs {
                 }),
             }),
         }
+    }
+
+    /// Refuses `--barriers sampled` where gains go to images, which run the
+    /// continuous barriers: `what` names the command.
+    pub(crate) fn images_run_barriers(&self, what: &str) -> anyhow::Result<()> {
+        if self.barriers == BarriersArg::Sampled {
+            anyhow::bail!(
+                "--barriers sampled: {what} works with gains as images run them, and images run the continuous barriers (no gain blob carries sampled ones yet)"
+            );
+        }
+        Ok(())
     }
 
     /// The safety filter's settings, if it runs (checked with the run):

@@ -50,6 +50,7 @@ pub(crate) fn hil(mut args: HilArgs) -> Result<()> {
         Image::read(&args.image).with_context(|| format!("firmware image {}", args.image.display()))?;
     let work = tempfile::tempdir().context("cannot create a temporary folder")?;
     let own = image_gains_for_run(&mut args, &image, work.path())?;
+    args.run.dynamics.images_run_barriers("hil")?;
     let spec = build_spec(&args.run)?;
     if spec.target_term != TargetTerm::Linear {
         bail!("the firmware image runs the paper's linear target term (the run has the bounded one: --target-term linear)");

@@ -217,6 +217,7 @@ impl OptimizeArgs {
                 "--no-safety-filter: optimize runs no safety filter unless --safety-filter asks for one"
             );
         }
+        d.images_run_barriers("optimize")?;
         spec.safety = d.safety(None);
         spec.start_apart = d.start.map(|s| matches!(s, StartArg::Apart));
         if let ScenarioSource::File(path) = &self.scenario {

@@ -83,6 +83,7 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         robot,
         disturbance: args.dynamics.disturbance.model(disturbance_base)?,
         safety: args.dynamics.safety(made_for.as_ref().and_then(|m| m.safety)),
+        barriers: args.dynamics.barriers.get(),
         faults: flocktune::sim::faults::Faults {
             dying: args.dying,
             silent: args.silent,
@@ -90,6 +91,9 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         },
         ..RunSpec::new(scenario, params, loaded.gains, agents)
     };
+    if spec.barriers == flocktune::sim::Barriers::Sampled && spec.safety.is_none() {
+        anyhow::bail!("--barriers sampled: no safety filter runs (--safety-filter turns it on)");
+    }
     check_and_say(args, spec, made_for.as_ref(), &own, scenario_said)
 }
 

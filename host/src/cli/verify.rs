@@ -58,6 +58,7 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     let certifying =
         args.certify.as_deref().map(super::gains::read_blob).transpose()?.map(|(valid, _)| valid);
     if let Some(blob) = &args.certify {
+        args.run.dynamics.images_run_barriers("verify --certify")?;
         args.run.gains = Some(flocktune::input::GainSource::File(blob.clone()));
     }
     if let Some(dir) = &args.out {
@@ -165,7 +166,14 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
         d.position_noise, d.velocity_noise, d.delay, d.loss
     );
     match spec.safety {
-        Some(s) => c += &format!(" --safety-filter --safety-margin {} --safety-gamma {}", s.margin, s.gamma),
+        Some(s) => {
+            c += &format!(
+                " --safety-filter --safety-margin {} --safety-gamma {} --barriers {}",
+                s.margin,
+                s.gamma,
+                spec.barriers.name()
+            )
+        }
         None => c += " --no-safety-filter",
     }
     c += if spec.scenario.spawn.apart { " --start apart" } else { " --start uniform" };

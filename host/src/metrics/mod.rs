@@ -151,6 +151,10 @@ pub struct Summary {
     /// The on-board safety filter the robots ran, if any.
     #[serde(default)]
     pub safety: Option<flocktune_shared::SafetySettings>,
+    /// Which barriers it imposed, if it ran (absent in summaries written
+    /// before the choice existed: the continuous ones).
+    #[serde(default)]
+    pub safety_barriers: Option<crate::sim::Barriers>,
     /// Commands the safety filter changed.
     #[serde(default)]
     pub safety_modified: u64,

@@ -177,6 +177,7 @@ impl Recorder {
                 saturated_steps: 0,
                 saturated_fraction: 0.0,
                 safety: spec.safety,
+                safety_barriers: spec.safety.map(|_| spec.barriers),
                 safety_modified: 0,
                 safety_infeasible: 0,
                 warnings: Vec::new(),

@@ -51,6 +51,16 @@ impl IntegratorKind {
 }
 
 impl Integrator {
+    /// The update rule a blob's conditions name for this integrator.
+    pub const fn update_rule(self) -> flocktune_shared::conditions::UpdateRule {
+        use flocktune_shared::conditions::UpdateRule;
+        match self {
+            Self::Paper => UpdateRule::Paper,
+            Self::Symplectic { substeps } => UpdateRule::Symplectic(substeps),
+            Self::Exact => UpdateRule::Exact,
+        }
+    }
+
     /// The integrator's kind.
     pub const fn kind(&self) -> IntegratorKind {
         match self {

@@ -41,7 +41,7 @@ pub mod world;
 
 pub use integrator::{Integrator, IntegratorKind};
 pub use remote::{NoRemote, Remote, SensedRobot};
-pub use spec::{CheckedSpec, RunSpec, SpecError};
+pub use spec::{Barriers, CheckedSpec, RunSpec, SpecError};
 
 use crate::limits::MAX_WORLD;
 use actuator::Actuator;

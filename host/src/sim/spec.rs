@@ -6,6 +6,7 @@ use super::integrator::{Integrator, MAX_SUBSTEPS};
 use super::layout::Layout;
 use super::target::{target_position, target_velocity};
 use crate::limits::MAX_DELAYED_STATES;
+use flocktune_firmware::control::safety::sampled::World;
 use flocktune_firmware::control::safety::{SafetyError, SafetyFilter};
 use flocktune_firmware::TargetTerm;
 use flocktune_shared::robot::{Disturbance, DisturbanceError, SafetySettings, ValidRobot};
@@ -43,6 +44,8 @@ pub struct RunSpec {
     pub disturbance: Disturbance,
     /// The on-board safety filter every robot runs, if any.
     pub safety: Option<SafetySettings>,
+    /// Which barriers the filter imposes.
+    pub barriers: Barriers,
     /// Robots that die or run without the filter during the run.
     pub faults: Faults,
 }
@@ -238,6 +241,29 @@ impl<'a> CheckedSpec<'a> {
     }
 }
 
+/// Which barriers a run's safety filter imposes (`docs/robot-model.md`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Barriers {
+    /// Rules S1 and S2: continuous-time barriers on exact states, what gain
+    /// blobs ask for.
+    #[default]
+    Continuous,
+    /// Rules S5 to S9: barriers held at the next sample, derived for the
+    /// run's period, update rule, robot lag and sensing disturbances.
+    Sampled,
+}
+
+impl Barriers {
+    /// The name used on the command line and in reports.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Continuous => "continuous",
+            Self::Sampled => "sampled",
+        }
+    }
+}
+
 impl std::ops::Deref for CheckedSpec<'_> {
     type Target = RunSpec;
 
@@ -267,6 +293,7 @@ impl RunSpec {
             robot: scenario.robot().validate().unwrap_or(ValidRobot::PAPER),
             disturbance: scenario.disturbance,
             safety: None,
+            barriers: Barriers::Continuous,
             faults: Faults::NONE,
             scenario,
         }
@@ -287,12 +314,22 @@ impl RunSpec {
         }
     }
 
-    /// The safety filter the robots run, if any.
+    /// The safety filter the robots run, if any: with sampled barriers,
+    /// derived for this run's period, update rule and disturbances.
     pub fn safety_filter(&self) -> Result<Option<SafetyFilter>, SpecError> {
-        self.safety
-            .map(|s| SafetyFilter::new(self.robot, s.margin, s.gamma))
-            .transpose()
-            .map_err(SpecError::Safety)
+        let Some(s) = self.safety else { return Ok(None) };
+        let filter = SafetyFilter::new(self.robot, s.margin, s.gamma).map_err(SpecError::Safety)?;
+        match self.barriers {
+            Barriers::Continuous => Ok(Some(filter)),
+            Barriers::Sampled => filter
+                .in_world(World {
+                    dt: self.dt as f32,
+                    update: self.integrator.update_rule(),
+                    disturbance: self.disturbance,
+                })
+                .map(Some)
+                .map_err(SpecError::Safety),
+        }
     }
 
     /// The robot radius in the world's precision: the nearest `f64` to the
@@ -428,6 +465,7 @@ pub fn widen(x: f32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use flocktune_shared::conditions::UpdateRule;
     use flocktune_shared::robot::RobotModel;
     use flocktune_shared::Gains;
 
@@ -435,6 +473,28 @@ mod tests {
         let scenario = Scenario::paper_free();
         let params = scenario.params.validate().unwrap();
         RunSpec::new(scenario, params, Gains::paper(20).unwrap().validate().unwrap(), 20)
+    }
+
+    #[test]
+    fn sampled_barriers_are_derived_for_the_run_s_own_world() {
+        let robot = RobotModel { max_accel: Some(100.0), actuator_lag: Some(0.05), ..RobotModel::PAPER };
+        let disturbance = Disturbance { delay: 2, position_noise: 0.05, ..Disturbance::NONE };
+        let base = RunSpec {
+            safety: Some(SafetySettings::DEFAULT),
+            robot: robot.validate().unwrap(),
+            integrator: Integrator::Exact,
+            dt: 0.02,
+            disturbance,
+            ..spec()
+        };
+        let continuous = base.safety_filter().unwrap().unwrap();
+        assert_eq!(continuous.world(), None);
+        let sampled =
+            RunSpec { barriers: Barriers::Sampled, ..base.clone() }.safety_filter().unwrap().unwrap();
+        let world = sampled.world().unwrap();
+        assert_eq!((world.dt, world.update, world.disturbance), (0.02, UpdateRule::Exact, disturbance));
+        let paper = RunSpec { barriers: Barriers::Sampled, integrator: Integrator::Paper, ..base };
+        assert_eq!(paper.safety_filter().unwrap().unwrap().world().unwrap().update, UpdateRule::Paper);
     }
 
     #[test]

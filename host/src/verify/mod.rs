@@ -22,7 +22,7 @@ use crate::limits::MAX_TRIALS;
 use crate::run::{run_observed, RunError};
 use crate::sim::{NoRemote, RunSpec, SpecError};
 use flocktune_shared::certificate::SubjectDigest;
-use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
+use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions};
 use flocktune_shared::verdict::ClaimDefect;
 use flocktune_shared::{Certificate, GainRecord};
 use std::fmt;
@@ -114,11 +114,7 @@ pub fn verify(
 pub fn conditions_of(spec: &RunSpec) -> TrialConditions {
     TrialConditions {
         dt: spec.dt as f32,
-        update: match spec.integrator {
-            crate::sim::Integrator::Paper => UpdateRule::Paper,
-            crate::sim::Integrator::Symplectic { substeps } => UpdateRule::Symplectic(substeps),
-            crate::sim::Integrator::Exact => UpdateRule::Exact,
-        },
+        update: spec.integrator.update_rule(),
         target: match spec.target_term {
             flocktune_firmware::TargetTerm::Linear => TargetPull::Linear,
             flocktune_firmware::TargetTerm::Bounded => TargetPull::Bounded,

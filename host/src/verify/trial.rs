@@ -50,7 +50,9 @@ pub struct TrialResult {
     /// Whether the run diverged.
     pub diverged: bool,
     /// With faults: what failed and the contacts attributed (rule F4).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Always written (null without faults): an MPI job shares trials in
+    /// postcard, which has no field names to skip by.
+    #[serde(default)]
     pub faults: Option<crate::metrics::FaultSummary>,
 }
 
@@ -86,5 +88,51 @@ impl TrialResult {
     /// or the trial diverged (no evidence of safety).
     pub fn unsafe_trial(&self) -> bool {
         self.contacts > 0 || self.obstacle_contacts > 0 || self.diverged
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An MPI job gathers trials in postcard: every field is written, so
+    /// a trial reads back as it was, with faults and without.
+    #[test]
+    fn a_trial_reads_back_from_postcard_with_and_without_faults() {
+        let trial = TrialResult {
+            trial: 3,
+            seed: 99,
+            cost_f: 0.25,
+            com_error_180: Some(1.5),
+            com_error_end: 0.5,
+            min_separation: Some(1.1),
+            contacts: 2,
+            contacts_at_start: 0,
+            obstacle_contacts: 1,
+            min_clearance: None,
+            deepest_penetration: 0.0,
+            final_components: 1,
+            max_components: 4,
+            saturated_fraction: 0.1,
+            safety_modified_fraction: 0.2,
+            safety_infeasible: 7,
+            diverged: false,
+            faults: None,
+        };
+        let faulty = TrialResult {
+            faults: Some(crate::metrics::FaultSummary {
+                robots_dead: 4,
+                silent: true,
+                robots_unfiltered: 0,
+                contacts_with_live_robot: 1,
+                contacts_with_unfiltered_robot: 0,
+            }),
+            ..trial.clone()
+        };
+        for t in [trial, faulty] {
+            let bytes = postcard::to_allocvec(&[t.clone(), t.clone()]).unwrap();
+            let back: [TrialResult; 2] = postcard::from_bytes(&bytes).unwrap();
+            assert_eq!(back, [t.clone(), t]);
+        }
     }
 }

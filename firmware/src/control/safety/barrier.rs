@@ -16,7 +16,7 @@ use crate::Vector;
 /// reached (the square root's argument is kept above it).
 const AT_BOUND: f32 = 1e-6;
 
-fn padded<const D: usize>(v: &Vector<D>) -> [f32; 3] {
+pub(super) fn padded<const D: usize>(v: &Vector<D>) -> [f32; 3] {
     let mut out = [0.0; 3];
     for (o, x) in out.iter_mut().zip(v.iter()) {
         *o = *x;
@@ -27,7 +27,7 @@ fn padded<const D: usize>(v: &Vector<D>) -> [f32; 3] {
 /// The distance d = ||dq|| > 0, 1 / d and the unit normal n = dq / d; `None`
 /// for a zero or non-finite offset (no direction to keep apart along).
 #[inline]
-fn unit_offset<const D: usize>(dq: &Vector<D>) -> Option<(f32, f32, Vector<D>)> {
+pub(super) fn unit_offset<const D: usize>(dq: &Vector<D>) -> Option<(f32, f32, Vector<D>)> {
     let d2 = dq.norm_squared();
     if d2.is_nan() || d2 <= 0.0 {
         return None;

@@ -7,7 +7,10 @@
 //! (its safety barrier certificate, [`barrier`]); the acceleration limit
 //! gives the faces of a polygon inscribed in the limit's disc (an octagon
 //! in 2-D, a cube in 3-D). The filtered command is the feasible point
-//! nearest the controller's, found exactly ([`qp`]). Bounded time and
+//! nearest the controller's, found exactly ([`qp`]). Derived for a
+//! sampled world ([`SafetyFilter::in_world`]), the barriers are those of
+//! [`sampled`] instead: held at the next sample under the world's update
+//! rule, lag, delay and noise (rules S5 to S9). Bounded time and
 //! memory, no allocation: at most [`MAX_CONSTRAINTS`] constraints on the
 //! stack.
 //!
@@ -34,6 +37,7 @@
 
 pub mod barrier;
 pub mod qp;
+pub mod sampled;
 
 use crate::{Control, Controller, Status, Vector};
 use core::fmt;
@@ -79,6 +83,8 @@ pub enum SafetyError {
     Margin,
     /// The barrier gain gamma is not a finite number in (0, 10^6].
     Gamma,
+    /// The sampled world's period or disturbances are out of range.
+    World,
 }
 
 impl fmt::Display for SafetyError {
@@ -89,20 +95,25 @@ impl fmt::Display for SafetyError {
             }
             Self::Margin => f.write_str("safety margin must be a finite number between 0 and 1000000"),
             Self::Gamma => f.write_str("safety barrier gain must be a finite number in (0, 1000000]"),
+            Self::World => {
+                f.write_str("a sampled safety filter needs a period in its range and valid disturbances")
+            }
         }
     }
 }
 
 impl core::error::Error for SafetyError {}
 
-/// The filter of one robot: its body, its braking, the margin and the
-/// barrier gain gamma.
+/// The filter of one robot: its body, its braking, the margin, the
+/// barrier gain gamma and, where it is known, the sampled world it runs in.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SafetyFilter {
     radius: f32,
     margin: f32,
     max_accel: f32,
     gamma: f32,
+    lag: Option<f32>,
+    sampled: Option<sampled::Sampled>,
 }
 
 /// cos(pi / 8): the octagon's faces' distance from the centre, per unit radius.
@@ -122,7 +133,30 @@ impl SafetyFilter {
         if !(gamma.is_finite() && gamma > 0.0 && gamma <= 1e6) {
             return Err(SafetyError::Gamma);
         }
-        Ok(Self { radius: r.radius, margin, max_accel, gamma })
+        Ok(Self { radius: r.radius, margin, max_accel, gamma, sampled: None, lag: r.actuator_lag })
+    }
+
+    /// The same filter derived for the sampled world `world` (rules S5 to
+    /// S9): its barriers hold at the next sample under the world's update
+    /// rule, the robot's lag and the world's sensing delay and noise,
+    /// instead of in continuous time on exact states (S1, S2; gamma then
+    /// plays no part).
+    pub fn in_world(self, world: sampled::World) -> Result<Self, SafetyError> {
+        let conditions = flocktune_shared::conditions::TrialConditions {
+            dt: world.dt,
+            update: world.update,
+            target: flocktune_shared::conditions::TargetPull::Linear,
+            start: flocktune_shared::conditions::StartRule::Uniform,
+        };
+        if conditions.validate().is_err() || world.disturbance.validate().is_err() {
+            return Err(SafetyError::World);
+        }
+        Ok(Self { sampled: Some(sampled::Sampled::new(world, self.max_accel, self.lag)), ..self })
+    }
+
+    /// The sampled world the filter was derived for, if any.
+    pub fn world(&self) -> Option<&sampled::World> {
+        self.sampled.as_ref().map(sampled::Sampled::world)
     }
 
     /// The braking the robot can count on in every direction (rule S3): the
@@ -198,6 +232,23 @@ impl SafetyFilter {
         let mut constraints = heapless::Vec::<HalfSpace, MAX_CONSTRAINTS>::new();
         self.polygon::<D>(&mut constraints);
         let obstacle_distance = self.radius + self.margin;
+        let neighbour_distance = 2.0 * self.radius + self.margin;
+        if let Some(world) = &self.sampled {
+            let margins = world.margins(brake);
+            for beta in ctl.beta_agents() {
+                if let Some(c) = world.obstacle(&margins, (&own.q, &own.p), &beta.q, obstacle_distance) {
+                    let _ = constraints.push(c);
+                }
+            }
+            for nb in ctl.neighbours() {
+                if let Some(c) =
+                    world.neighbour(&margins, (&own.q, &own.p), (&nb.q, &nb.p), neighbour_distance)
+                {
+                    let _ = constraints.push(c);
+                }
+            }
+            return nearest_or_most(u, &mut constraints);
+        }
         for beta in ctl.beta_agents() {
             if let Some(c) =
                 barrier::obstacle_barrier(&own.q, &own.p, &beta.q, obstacle_distance, brake, self.gamma)
@@ -205,7 +256,6 @@ impl SafetyFilter {
                 let _ = constraints.push(c);
             }
         }
-        let neighbour_distance = 2.0 * self.radius + self.margin;
         for nb in ctl.neighbours() {
             let c = barrier::neighbour_barrier(
                 &own.q,
@@ -220,23 +270,51 @@ impl SafetyFilter {
                 let _ = constraints.push(c);
             }
         }
-        let mut target = [0.0; 3];
-        for (t, x) in target.iter_mut().zip(u.iter()) {
-            *t = *x;
+        nearest(u, &constraints, &own.p, brake)
+    }
+}
+
+/// The command nearest `u` that meets `constraints` (rule S4); where none
+/// meets them all, the one nearest `u` that meets the most a greedy pass
+/// in their order keeps (the acceleration polygon first, then obstacles,
+/// then neighbours nearest first: rule S10), `Infeasible`.
+fn nearest_or_most<const D: usize>(u: Vector<D>, constraints: &mut [HalfSpace]) -> Filtered<D> {
+    let mut target = [0.0; 3];
+    for (t, x) in target.iter_mut().zip(u.iter()) {
+        *t = *x;
+    }
+    let met = constraints.iter().all(|c| c.a[0] * target[0] + c.a[1] * target[1] + c.a[2] * target[2] <= c.b);
+    if met {
+        return Filtered { u, outcome: Outcome::Unchanged };
+    }
+    let (x, kept) = qp::nearest_keeping_most(D, &target, constraints);
+    let outcome = if kept == constraints.len() { Outcome::Modified } else { Outcome::Infeasible };
+    Filtered { u: Vector::<D>::from_fn(|k, _| x[k]), outcome }
+}
+
+/// The command nearest `u` that meets `constraints` (rule S4): `u` itself
+/// when it meets them, braking at `brake` against `p` when none does.
+fn nearest<const D: usize>(
+    u: Vector<D>,
+    constraints: &[HalfSpace],
+    p: &Vector<D>,
+    brake: f32,
+) -> Filtered<D> {
+    let mut target = [0.0; 3];
+    for (t, x) in target.iter_mut().zip(u.iter()) {
+        *t = *x;
+    }
+    let met = constraints.iter().all(|c| c.a[0] * target[0] + c.a[1] * target[1] + c.a[2] * target[2] <= c.b);
+    if met {
+        return Filtered { u, outcome: Outcome::Unchanged };
+    }
+    match qp::nearest_feasible(D, &target, constraints) {
+        // Extreme (finite) states can overflow the constraints in f32;
+        // a command that is not finite is no command.
+        Some(x) if x[..D].iter().all(|c| c.is_finite()) => {
+            Filtered { u: Vector::<D>::from_fn(|k, _| x[k]), outcome: Outcome::Modified }
         }
-        let met =
-            constraints.iter().all(|c| c.a[0] * target[0] + c.a[1] * target[1] + c.a[2] * target[2] <= c.b);
-        if met {
-            return Filtered { u, outcome: Outcome::Unchanged };
-        }
-        match qp::nearest_feasible(D, &target, &constraints) {
-            // Extreme (finite) states can overflow the constraints in f32;
-            // a command that is not finite is no command.
-            Some(x) if x[..D].iter().all(|c| c.is_finite()) => {
-                Filtered { u: Vector::<D>::from_fn(|k, _| x[k]), outcome: Outcome::Modified }
-            }
-            _ => Filtered { u: braking(&own.p, brake), outcome: Outcome::Infeasible },
-        }
+        _ => Filtered { u: braking(p, brake), outcome: Outcome::Infeasible },
     }
 }
 

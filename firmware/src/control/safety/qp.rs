@@ -129,6 +129,36 @@ pub fn nearest_feasible(dim: usize, target: &[f32; 3], constraints: &[HalfSpace]
     nearest_within(&Flat::space(dim.min(3)), target, constraints)
 }
 
+/// The point nearest `target` that meets as many of `constraints` as a
+/// greedy pass in their order can keep: each is kept when it can be met
+/// together with those kept before it, and skipped otherwise (Seidel's
+/// step, with a failed step skipping the constraint instead of failing).
+/// Reorders `constraints` so the kept ones come first, and returns the
+/// point and how many were kept; with every constraint kept the point is
+/// [`nearest_feasible`]'s.
+pub fn nearest_keeping_most(
+    dim: usize,
+    target: &[f32; 3],
+    constraints: &mut [HalfSpace],
+) -> ([f32; 3], usize) {
+    let flat = Flat::space(dim.min(3));
+    let mut x = flat.nearest(target);
+    let mut kept = 0;
+    for k in 0..constraints.len() {
+        let c = constraints[k];
+        let met = dot(&c.a, &x) <= c.b + slack(&c, &x);
+        if !met {
+            match flat.cut(&c).and_then(|edge| nearest_within(&edge, target, &constraints[..kept])) {
+                Some(y) if y.iter().all(|v| v.is_finite()) => x = y,
+                _ => continue,
+            }
+        }
+        constraints.swap(kept, k);
+        kept += 1;
+    }
+    (x, kept)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -159,6 +189,17 @@ mod tests {
         let c3 = [h([1.0, 0.0, 0.0], 1.0), h([0.0, 1.0, 0.0], 1.0), h([0.0, 0.0, 1.0], 1.0)];
         let corner = nearest_feasible(3, &[5.0, 5.0, 5.0], &c3).unwrap();
         assert!(corner.iter().all(|x| (x - 1.0).abs() < 1e-6), "{corner:?}");
+        // Keeping most: every constraint when they can all be met, the
+        // same point; x <= -1 then x >= 1: the first kept, the second not.
+        let mut all = c;
+        let (x, kept) = nearest_keeping_most(2, &[3.0, 3.0, 0.0], &mut all);
+        assert_eq!(kept, 3);
+        assert!((x[0] - 1.0).abs() < 1e-5 && (x[1] - 1.5).abs() < 1e-5, "{x:?}");
+        let mut clash = [h([1.0, 0.0, 0.0], -1.0), h([-1.0, 0.0, 0.0], -1.0), h([0.0, 1.0, 0.0], 0.5)];
+        let (x, kept) = nearest_keeping_most(2, &[0.0, 2.0, 0.0], &mut clash);
+        assert_eq!(kept, 2);
+        assert_eq!(clash[1], h([0.0, 1.0, 0.0], 0.5));
+        assert!((x[0] + 1.0).abs() < 1e-6 && (x[1] - 0.5).abs() < 1e-6, "{x:?}");
         // x <= -1 and -x <= -1 (x >= 1): infeasible.
         assert_eq!(
             nearest_feasible(2, &[0.0, 0.0, 0.0], &[h([1.0, 0.0, 0.0], -1.0), h([-1.0, 0.0, 0.0], -1.0)]),

@@ -1,0 +1,365 @@
+//! Braking barriers for the sampled world a robot runs in
+//! (`docs/robot-model.md`, rules S5 to S9): the command held over the
+//! controller period and moved by the update rule the blob's conditions
+//! name, through the actuators' lag, on states sensed late and noisily.
+//!
+//! The barriers of [`super::barrier`] (Wang, Ames and Egerstedt 2017) hold
+//! in continuous time for a double integrator sensed exactly. Here the
+//! same braking-distance barrier is imposed at the next sample instead
+//! (a discrete-time barrier, Agrawal and Sreenath 2017), along a fixed
+//! normal so that the constraint on the command is an exact half-space
+//! (rule S5); the margins come from the robot model and the disturbance
+//! bounds: the largest dip of the gap between two samples (S6), the error
+//! of predicting a state `delay` periods ahead at constant velocity under
+//! bounded accelerations (S7; the predictor of Molnar, Ames and others for
+//! delayed barriers, with a bounded error instead of a known input), the
+//! sensing noise at [`NOISE_SIGMAS`] standard deviations (S8; bounded
+//! measurement errors as in Dean and others, "Guaranteeing safety of
+//! learned perception modules via measurement-robust control barrier
+//! functions", CoRL 2020), and the velocity the actuators' lag loses before
+//! braking takes hold (S9).
+
+use super::barrier::{padded, unit_offset};
+use super::qp::HalfSpace;
+use crate::control::math::sqrt;
+use crate::Vector;
+use flocktune_shared::conditions::UpdateRule;
+use flocktune_shared::robot::Disturbance;
+
+/// How many standard deviations of the sensing noise the margins cover
+/// (rule S8): the norm of a 2-D draw exceeds it with probability
+/// exp(-k^2 / 2) = 3.7e-6, of a 3-D draw with 1.5e-5.
+pub const NOISE_SIGMAS: f32 = 5.0;
+
+/// The world a filter is derived for: the controller period, the update
+/// rule that moves the robots and the sensing disturbances (a blob's
+/// certificate conditions, or a simulation's own).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct World {
+    /// The controller period dt.
+    pub dt: f32,
+    /// The update rule.
+    pub update: UpdateRule,
+    /// The sensing delay, noise and loss.
+    pub disturbance: Disturbance,
+}
+
+/// One period's motion of a gap along a fixed normal, for a relative
+/// command a held over it (rule S5): x' = x + dt v + cq a + kq a0 and
+/// v' = v + cv a + kv a0, with a0 the applied acceleration at the period's
+/// start (the actuators' lag, rule R2 of `docs/robot-model.md`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion {
+    /// The controller period.
+    pub dt: f32,
+    /// The gap's gain per unit of command over one period.
+    pub cq: f32,
+    /// The gap rate's gain per unit of command.
+    pub cv: f32,
+    /// The gap's gain per unit of the period's starting applied acceleration.
+    pub kq: f32,
+    /// The gap rate's gain per unit of it.
+    pub kv: f32,
+    /// The share of an acceleration the gap rate gains per unit time (1, the
+    /// paper's update 1/2): braking at A slows the gap at beta A.
+    pub beta: f32,
+    /// The gap rate lost to the lag when braking starts from an applied
+    /// acceleration one unit short of it (tau for the exact motion; 0 without lag).
+    pub lag_tail: f32,
+    /// The most one period's position moves per unit of an unknown
+    /// acceleration, and its velocity (for the delay's prediction, S7).
+    pub reach: (f32, f32),
+    /// Whether robots move between samples (the in-period dip, S6): not under
+    /// the paper's update, which defines positions at samples only.
+    pub continuous: bool,
+}
+
+impl Motion {
+    /// The motion of `update` with period `dt` and actuator lag `lag` (a time
+    /// constant, or none).
+    pub fn of(dt: f32, update: UpdateRule, lag: Option<f32>) -> Self {
+        // e = exp(-dt / tau): the share of the applied acceleration left after a period.
+        let e = lag.map_or(0.0, |tau| exp_neg(dt / tau));
+        let (pos, vel, continuous) = match update {
+            UpdateRule::Paper => (0.5 * dt * dt, 0.5 * dt, false),
+            UpdateRule::Symplectic(s) => {
+                let s = s.max(1) as f32;
+                (0.5 * dt * dt * (s + 1.0) / s, dt, true)
+            }
+            UpdateRule::Exact => (0.5 * dt * dt, dt, true),
+        };
+        let beta = vel / dt;
+        match (update, lag) {
+            (UpdateRule::Exact, Some(tau)) => {
+                // a(t) = u + (a0 - u) exp(-t / tau), integrated twice over dt.
+                let one_minus_e = 1.0 - e;
+                let c1 = tau * one_minus_e;
+                let x = dt / tau;
+                let rest = if x < 1e-2 { x * x * (0.5 - x / 6.0 + x * x / 24.0) } else { x - one_minus_e };
+                let c2 = tau * tau * rest;
+                Self {
+                    dt,
+                    cq: pos - c2,
+                    cv: vel - c1,
+                    kq: c2,
+                    kv: c1,
+                    beta,
+                    lag_tail: tau,
+                    reach: (pos, vel),
+                    continuous,
+                }
+            }
+            _ => {
+                // The applied acceleration e a0 + (1 - e) u moves the robot
+                // by the update's own gains; braking loses e / (1 - e)
+                // periods of it to the lag.
+                let tail = if e > 0.0 { vel * e / (1.0 - e) } else { 0.0 };
+                Self {
+                    dt,
+                    cq: (1.0 - e) * pos,
+                    cv: (1.0 - e) * vel,
+                    kq: e * pos,
+                    kv: e * vel,
+                    beta,
+                    lag_tail: tail,
+                    reach: (pos, vel),
+                    continuous,
+                }
+            }
+        }
+    }
+
+    /// Rule S7: how far a gap and its rate may drift from their
+    /// constant-velocity prediction `periods` ahead when each unit of
+    /// relative acceleration is unknown: P = dt vel L (L - 1) / 2 + L pos
+    /// and V = L vel.
+    pub fn drift(&self, periods: u32) -> (f32, f32) {
+        let l = periods as f32;
+        let (pos, vel) = self.reach;
+        (self.dt * vel * l * (l - 1.0) * 0.5 + l * pos, l * vel)
+    }
+}
+
+/// exp(-x) for x >= 0 without std, within a relative 1e-5 for x up to 80:
+/// 2^-(n + f) for x log2(e) = n + f, the power of two exact and
+/// exp(-f ln 2) by its Taylor series (f ln 2 < 0.7, 12 terms).
+fn exp_neg(x: f32) -> f32 {
+    if x.is_nan() || x <= 0.0 {
+        return 1.0;
+    }
+    if x > 80.0 {
+        return 0.0;
+    }
+    let t = x * core::f32::consts::LOG2_E;
+    // t < 116: its whole part fits, and 2^-116 is a normal f32.
+    let whole = t as u32;
+    let y = (t - whole as f32) * core::f32::consts::LN_2;
+    let mut term = 1.0f32;
+    let mut sum = 1.0f32;
+    for k in 1..=12 {
+        term *= -y / k as f32;
+        sum += term;
+    }
+    for _ in 0..whole {
+        sum *= 0.5;
+    }
+    sum
+}
+
+/// The margins of one kind of pair (robot and neighbour, or robot and
+/// obstacle), derived once from the motion, the robot and the disturbances.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairMargins {
+    /// The braking the pair shares, A (2 brake for two robots, brake for an obstacle).
+    pub braking: f32,
+    /// The largest unknown relative acceleration, M (2 max-accel, or max-accel).
+    pub unknown: f32,
+    /// What the gap may be over-estimated by: the in-period dip (S6), the
+    /// delay's drift (S7) and the noise (S8).
+    pub gap: f32,
+    /// What the gap's rate may be over-estimated by: the delay's drift, the
+    /// noise, the lag's loss (S9) and the period's unknown start.
+    pub rate: f32,
+    /// The margin the period's unknown starting acceleration takes off the gap.
+    pub period_gap: f32,
+}
+
+/// The braking-distance barrier of rule S5 for a gap x (beyond every
+/// margin) closing at rate v: the least relative command a, held over the
+/// next period, after which the pair can still stop, braking at A from the
+/// next sample, without the gap falling below 0: the least a with
+/// X + cq a >= 0 and (V + cv a >= 0 or (V + cv a)^2 <= K (X + cq a)),
+/// X = x + dt v, V = v, K = 2 beta A. The set of such a is [a, infinity)
+/// (the condition grows with a); `None` when the motion gives the command
+/// no grip (cq or cv not positive) or the result is not finite.
+pub fn least_command(x: f32, v: f32, motion: &Motion, braking: f32) -> Option<f32> {
+    let (cq, cv) = (motion.cq, motion.cv);
+    if !(cq > 0.0 && cv > 0.0 && braking > 0.0) {
+        return None;
+    }
+    let big_x = x + motion.dt * v;
+    let k = 2.0 * motion.beta * braking;
+    // Where the gap reaches 0, and where its rate does.
+    let at_gap = -big_x / cq;
+    let at_rate = -v / cv;
+    let a = if at_gap >= at_rate {
+        at_gap
+    } else {
+        // The smaller root of cv^2 a^2 + (2 v cv - K cq) a + v^2 - K X = 0,
+        // which lies in (at_gap, at_rate); its discriminant is
+        // K (K cq^2 + 4 cv (cv X - v cq)).
+        let b = 2.0 * v * cv - k * cq;
+        let c = v * v - k * big_x;
+        let disc = k * (k * cq * cq + 4.0 * cv * (cv * big_x - v * cq));
+        let root = sqrt(disc.max(0.0));
+        let r = if b >= 0.0 { (-b - root) / (2.0 * cv * cv) } else { 2.0 * c / (root - b) };
+        r.clamp(at_gap, at_rate)
+    };
+    a.is_finite().then_some(a)
+}
+
+impl PairMargins {
+    /// The margins for a pair sharing braking `braking` against unknown
+    /// relative accelerations up to `unknown`, sensed through `world`'s
+    /// disturbances with relative sensing errors of `noise_scale` noise
+    /// draws (1: the neighbour's or obstacle's sensed position alone).
+    pub fn new(motion: &Motion, world: &World, braking: f32, unknown: f32, noise_scale: f32) -> Self {
+        let d = &world.disturbance;
+        let delay = d.delay;
+        let horizon = delay as f32 * world.dt;
+        let (drift_q, drift_v) = motion.drift(delay);
+        let noise_q = noise_scale * NOISE_SIGMAS * d.position_noise;
+        let noise_v = noise_scale * NOISE_SIGMAS * d.velocity_noise;
+        // S6: a gap whose second derivative stays within M dips at most
+        // M dt^2 / 8 below the lower of its two samples.
+        let dip = if motion.continuous { unknown * world.dt * world.dt * 0.125 } else { 0.0 };
+        // S8: a velocity error shifts the prediction by horizon times it.
+        let gap = dip + unknown * drift_q + noise_q + horizon * noise_v;
+        // S9: braking at A from an applied acceleration as low as -M loses
+        // (A + M) lag_tail of gap rate.
+        let lag = (braking + unknown) * motion.lag_tail;
+        let rate = unknown * drift_v + noise_v + lag + unknown * motion.kv;
+        Self { braking, unknown, gap, rate, period_gap: unknown * motion.kq }
+    }
+
+    /// The least relative command along the normal for a gap `gap` (beyond
+    /// the safe distance) closing at rate `rate`, as predicted from the
+    /// sensed states: [`least_command`] on the margins' worst case.
+    pub fn least_command(&self, gap: f32, rate: f32, motion: &Motion) -> Option<f32> {
+        least_command(gap - self.gap - self.period_gap, rate - self.rate, motion, self.braking)
+    }
+}
+
+/// A filter's sampled world, derived once: the motion and the margins of
+/// each kind of pair for a robot of acceleration limit `max_accel`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sampled {
+    motion: Motion,
+    world: World,
+    max_accel: f32,
+}
+
+/// The margins a filter applies in one dimension: both kinds of pair and
+/// the prediction horizon.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Margins {
+    /// Robot and neighbour: braking 2 brake each side's half, unknown
+    /// relative accelerations up to 2 max-accel, both sensed states late
+    /// and the neighbour's noisy.
+    pub neighbour: PairMargins,
+    /// Robot and a static obstacle: braking brake, unknown accelerations up
+    /// to max-accel, the obstacle's sensed position noisy.
+    pub obstacle: PairMargins,
+    /// How far ahead the sensed states are predicted: delay x dt.
+    pub horizon: f32,
+    /// The braking the robot can count on in every direction (rule S3).
+    pub brake: f32,
+}
+
+impl Sampled {
+    /// The sampled world of a robot with acceleration limit `max_accel` and
+    /// actuator lag `lag` in `world`.
+    pub fn new(world: World, max_accel: f32, lag: Option<f32>) -> Self {
+        Self { motion: Motion::of(world.dt, world.update, lag), world, max_accel }
+    }
+
+    /// The world it was derived for.
+    pub const fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The motion over one period.
+    pub const fn motion(&self) -> &Motion {
+        &self.motion
+    }
+
+    /// The margins for a robot that can brake at `brake` in every direction.
+    pub fn margins(&self, brake: f32) -> Margins {
+        let (m, w) = (&self.motion, &self.world);
+        Margins {
+            neighbour: PairMargins::new(m, w, 2.0 * brake, 2.0 * self.max_accel, 1.0),
+            obstacle: PairMargins::new(m, w, brake, self.max_accel, 1.0),
+            horizon: w.disturbance.delay as f32 * w.dt,
+            brake,
+        }
+    }
+
+    /// Rule S5 between robot i and neighbour j, on their states as sensed:
+    /// the offset predicted `horizon` ahead at constant velocity,
+    /// dq = q_i - q_j + horizon (p_i - p_j), gives the normal n = dq / ||dq||,
+    /// the gap ||dq|| - Ds and its rate n . (p_i - p_j); robot i takes half
+    /// of the least relative command along n, n . u_i >= a / 2, at most its
+    /// braking (a pair beyond the design's reach pushes apart as hard as the
+    /// polygon allows). `None` for a zero predicted offset.
+    pub fn neighbour<const D: usize>(
+        &self,
+        margins: &Margins,
+        own: (&Vector<D>, &Vector<D>),
+        other: (&Vector<D>, &Vector<D>),
+        safe_distance: f32,
+    ) -> Option<HalfSpace> {
+        let dv = own.1 - other.1;
+        let dq = own.0 - other.0 + dv * margins.horizon;
+        let (d, _, n) = unit_offset(&dq)?;
+        let a = margins.neighbour.least_command(d - safe_distance, n.dot(&dv), &self.motion);
+        let need = a.map_or(margins.brake, |a| (0.5 * a).min(margins.brake));
+        Some(HalfSpace { a: padded(&-n), b: -need })
+    }
+
+    /// Rule S5 between the robot and a convex static obstacle it senses as
+    /// the beta-agent at `surface`: along n = (q_i - qhat) / ||q_i - qhat||
+    /// (the obstacle lies beyond the tangent plane there, so the gap along n
+    /// bounds the distance from below), the robot's own position predicted
+    /// `horizon` ahead gives the gap ||q_i - qhat|| + horizon n . p_i - Ds
+    /// and its rate n . p_i; the robot takes the whole least command,
+    /// n . u_i >= a, at most its braking.
+    pub fn obstacle<const D: usize>(
+        &self,
+        margins: &Margins,
+        own: (&Vector<D>, &Vector<D>),
+        surface: &Vector<D>,
+        safe_distance: f32,
+    ) -> Option<HalfSpace> {
+        let (d, _, n) = unit_offset(&(own.0 - surface))?;
+        let rate = n.dot(own.1);
+        let gap = d + margins.horizon * rate - safe_distance;
+        let a = margins.obstacle.least_command(gap, rate, &self.motion);
+        let need = a.map_or(margins.brake, |a| a.min(margins.brake));
+        Some(HalfSpace { a: padded(&-n), b: -need })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp_neg_is_exp() {
+        for x in [0.0f32, 1e-6, 0.01, 0.125, 0.4, 1.0, 2.5, 10.0, 50.0] {
+            let want = (-f64::from(x)).exp() as f32;
+            let got = exp_neg(x);
+            assert!((got - want).abs() <= 1e-5 * want, "{x}: {got} vs {want}");
+        }
+        assert_eq!(exp_neg(100.0), 0.0);
+    }
+}

@@ -1,0 +1,287 @@
+//! The sampled barriers (rules S5 to S9 of `docs/robot-model.md`), checked
+//! against the motion they are derived for: the least command is the least
+//! that keeps the next sample brakeable; braking from a brakeable state
+//! keeps the gap open under every update rule and any lag; and two robots
+//! that both run the filter, sensing each other late and with bounded
+//! noise, never touch whatever their controllers ask.
+
+use flocktune_firmware::control::safety::sampled::{least_command, Motion, World};
+use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
+use flocktune_firmware::{AgentState, ControlLaw, Controller, TargetTerm, Vector};
+use flocktune_shared::conditions::UpdateRule;
+use flocktune_shared::robot::Disturbance;
+use flocktune_shared::{FlockParams, Gains, RobotModel};
+use proptest::prelude::*;
+
+fn update_rule() -> impl Strategy<Value = UpdateRule> {
+    prop_oneof![Just(UpdateRule::Paper), Just(UpdateRule::Exact), (1u32..20).prop_map(UpdateRule::Symplectic)]
+}
+
+fn lag() -> impl Strategy<Value = Option<f32>> {
+    prop_oneof![Just(None), (0.005f32..0.5).prop_map(Some)]
+}
+
+/// Whether the gap x closing at rate v can still stop at braking K / 2 (the
+/// braking set of rule S5), with a relative tolerance for rounding.
+fn brakeable(x: f64, v: f64, k: f64, tol: f64) -> bool {
+    x >= -tol && (v >= 0.0 || v * v <= k * x.max(0.0) + tol)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(4000))]
+
+    /// Rule S5: the least command keeps the next sample brakeable, and no
+    /// command noticeably less does.
+    #[test]
+    fn the_least_command_is_the_least_that_keeps_the_next_sample_brakeable(
+        x in -5.0f32..20.0, v in -60.0f32..60.0, dt in 0.001f32..0.1,
+        update in update_rule(), lag in lag(), braking in 10.0f32..400.0,
+    ) {
+        let m = Motion::of(dt, update, lag);
+        let Some(a) = least_command(x, v, &m, braking) else {
+            // Only a motion that gives the command no grip has none.
+            prop_assert!(!(m.cq > 0.0 && m.cv > 0.0));
+            return Ok(());
+        };
+        let k = 2.0 * f64::from(m.beta) * f64::from(braking);
+        let next = |a: f64| {
+            let xn = f64::from(x) + f64::from(dt) * f64::from(v) + f64::from(m.cq) * a;
+            let vn = f64::from(v) + f64::from(m.cv) * a;
+            (xn, vn)
+        };
+        let scale = 1e-4 * (1.0 + f64::from(x).abs() + f64::from(v).abs() * f64::from(dt) + f64::from(a).abs() * f64::from(m.cq));
+        let (xn, vn) = next(f64::from(a));
+        prop_assert!(brakeable(xn, vn, k, scale * (1.0 + k)), "a = {a}: next ({xn}, {vn}) not brakeable");
+        // A command 1 % (and a little) less leaves it unbrakeable.
+        let less = f64::from(a) - 0.01 * f64::from(a).abs() - 1e-2 * (1.0 + f64::from(braking));
+        let (xl, vl) = next(less);
+        prop_assert!(!brakeable(xl, vl, k, 0.0), "a = {a} is not the least: {less} also keeps ({xl}, {vl})");
+    }
+
+    /// Rule S5's design, with S9: from a brakeable gap (beyond the lag's
+    /// loss), holding the braking command keeps the gap open at every
+    /// sample, and between samples within the dip of rule S6, under every
+    /// update rule, for any lag and any applied acceleration to start from.
+    #[test]
+    fn braking_from_a_brakeable_gap_keeps_it_open(
+        gap in 0.0f64..10.0, share in 0.0f64..1.0, dt in 0.002f64..0.05,
+        update in update_rule(), lag in lag(), braking in 20.0f64..400.0, a0_share in -1.0f64..1.0,
+    ) {
+        let m = Motion::of(dt as f32, update, lag);
+        let unknown = braking; // the fastest closing acceleration to start from
+        let k = 2.0 * f64::from(m.beta) * braking;
+        let loss = (braking + unknown) * f64::from(m.lag_tail);
+        // The fastest closing rate the braking set allows at this gap, times share.
+        let v = loss - share * (k * gap).sqrt();
+        // Simulate the pair's relative motion along the normal: applied a
+        // follows the command through the lag, the update rule moves the gap.
+        let (mut x, mut rate, mut a) = (gap, v, a0_share * unknown);
+        let tau = lag.map(f64::from);
+        let mut lowest = x;
+        let periods = 20_000;
+        for _ in 0..periods {
+            match update {
+                UpdateRule::Exact => {
+                    // Fine integration of x'' = a, a' = (A - a) / tau.
+                    let n = 50;
+                    let h = dt / f64::from(n);
+                    for _ in 0..n {
+                        let da = tau.map_or(braking - a, |t| (braking - a) * (1.0 - (-h / t).exp()));
+                        let a_mid = a + 0.5 * da;
+                        x += h * rate + 0.5 * h * h * a_mid;
+                        rate += h * a_mid;
+                        a += da;
+                        lowest = lowest.min(x);
+                    }
+                }
+                _ => {
+                    a = tau.map_or(braking, |t| a + (1.0 - (-dt / t).exp()) * (braking - a));
+                    match update {
+                        UpdateRule::Paper => {
+                            x += dt * rate + 0.5 * dt * dt * a;
+                            rate += 0.5 * dt * a;
+                        }
+                        UpdateRule::Symplectic(s) => {
+                            let h = dt / f64::from(s);
+                            for _ in 0..s {
+                                rate += h * a;
+                                x += h * rate;
+                                lowest = lowest.min(x);
+                            }
+                        }
+                        UpdateRule::Exact => unreachable!(),
+                    }
+                }
+            }
+            lowest = lowest.min(x);
+            if rate > 0.0 && a >= 0.0 {
+                break;
+            }
+        }
+        // S6's dip for a continuous motion: within M dt^2 / 8 of the samples.
+        let dip = if m.continuous { 2.0 * unknown * dt * dt / 8.0 } else { 0.0 };
+        prop_assert!(lowest >= -dip - 1e-6 * (1.0 + gap), "gap fell to {lowest} (dip allowed {dip})");
+    }
+}
+
+const MAX_ACCEL: f32 = 100.0;
+const RADIUS: f32 = 0.5;
+const MARGIN: f32 = 0.2;
+
+/// The simulated world of the two-robot check: what each robot truly does.
+#[derive(Clone, Copy, Debug)]
+struct Truth {
+    q: [f64; 2],
+    p: [f64; 2],
+    a: [f64; 2],
+}
+
+fn filter_for(world: World, lag: Option<f32>) -> SafetyFilter {
+    let robot =
+        RobotModel { radius: RADIUS, max_accel: Some(MAX_ACCEL), actuator_lag: lag, ..RobotModel::PAPER }
+            .validate()
+            .unwrap();
+    SafetyFilter::new(robot, MARGIN, 1.0).unwrap().in_world(world).unwrap()
+}
+
+fn controller(lag: Option<f32>) -> Controller<2, 8, 2> {
+    let robot =
+        RobotModel { radius: RADIUS, max_accel: Some(MAX_ACCEL), actuator_lag: lag, ..RobotModel::PAPER }
+            .validate()
+            .unwrap();
+    // Sensing far enough that the pair never loses sight of each other (a
+    // pair first sensed closing faster than it can stop is beyond any
+    // filter's reach).
+    let law = ControlLaw::new(
+        FlockParams { r: 1000.0, ..FlockParams::PAPER }.validate().unwrap(),
+        Gains::paper(20).unwrap().validate().unwrap(),
+        TargetTerm::Linear,
+    )
+    .for_robot(robot);
+    Controller::new(law)
+}
+
+/// Advances one robot by a period under command u (rule U4, U1 or U2 of
+/// `docs/equations.md`, through the lag of rule R2), in f64.
+#[allow(clippy::needless_range_loop)] // the coordinates of q, p, a and u side by side
+fn advance(t: &mut Truth, u: [f64; 2], dt: f64, update: UpdateRule, lag: Option<f64>) {
+    match update {
+        UpdateRule::Exact => {
+            let n = 20;
+            let h = dt / f64::from(n);
+            for _ in 0..n {
+                for k in 0..2 {
+                    let da = lag.map_or(u[k] - t.a[k], |tau| (u[k] - t.a[k]) * (1.0 - (-h / tau).exp()));
+                    let a_mid = t.a[k] + 0.5 * da;
+                    t.q[k] += h * t.p[k] + 0.5 * h * h * a_mid;
+                    t.p[k] += h * a_mid;
+                    t.a[k] += da;
+                }
+            }
+        }
+        _ => {
+            for k in 0..2 {
+                t.a[k] = lag.map_or(u[k], |tau| t.a[k] + (1.0 - (-dt / tau).exp()) * (u[k] - t.a[k]));
+            }
+            match update {
+                UpdateRule::Paper => {
+                    for k in 0..2 {
+                        t.q[k] += dt * t.p[k] + 0.5 * dt * dt * t.a[k];
+                        t.p[k] += 0.5 * dt * t.a[k];
+                    }
+                }
+                UpdateRule::Symplectic(s) => {
+                    let h = dt / f64::from(s);
+                    for _ in 0..s {
+                        for k in 0..2 {
+                            t.p[k] += h * t.a[k];
+                            t.q[k] += h * t.p[k];
+                        }
+                    }
+                }
+                UpdateRule::Exact => unreachable!(),
+            }
+        }
+    }
+}
+
+fn distance(a: &Truth, b: &Truth) -> f64 {
+    ((a.q[0] - b.q[0]).powi(2) + (a.q[1] - b.q[1]).powi(2)).sqrt()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Rules S5 to S9 together: two robots that each run the filter derived
+    /// for their world (update rule, lag, a delay of up to 3 periods, noise
+    /// bounded by the filter's k sigma), and whose controllers ask for
+    /// anything within the acceleration limit (here: full speed at each
+    /// other), never come closer than 2 x radius from a start the filter
+    /// can hold (at rest, apart by the braking the margins need).
+    #[test]
+    fn two_filtered_robots_sensing_late_and_noisily_never_touch(
+        update in update_rule(), lag in lag(), delay in 0u32..4, noise in 0.0f32..0.05,
+        dt in 0.005f32..0.03, heading in 0.0f64..std::f64::consts::TAU, aim in -0.5f64..0.5, seed in any::<u64>(),
+    ) {
+        let disturbance = Disturbance { position_noise: noise, velocity_noise: noise, delay, loss: 0.0 };
+        let world = World { dt, update, disturbance };
+        let filter = filter_for(world, lag);
+        let mut ctl = controller(lag);
+        let (dtf, lagf) = (f64::from(dt), lag.map(f64::from));
+        // Far enough apart for the margins at rest: the design's reach.
+        let start = 6.5;
+        let mut robots = [
+            Truth { q: [0.0, 0.0], p: [0.0, 0.0], a: [0.0, 0.0] },
+            Truth { q: [start * heading.cos(), start * heading.sin()], p: [0.0, 0.0], a: [0.0, 0.0] },
+        ];
+        let mut history = vec![robots; delay as usize + 1];
+        let mut rng = seed | 1;
+        let mut draw = move || {
+            // xorshift64*, uniform in [-1, 1].
+            rng ^= rng >> 12;
+            rng ^= rng << 25;
+            rng ^= rng >> 27;
+            let x = rng.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11;
+            2.0 * (x as f64 / (1u64 << 53) as f64) - 1.0
+        };
+        let mut closest = f64::INFINITY;
+        let mut infeasible = 0;
+        let steps = (3.0 / dtf) as usize;
+        for _ in 0..steps {
+            let seen = history[0];
+            let mut commands = [[0.0f64; 2]; 2];
+            for i in 0..2 {
+                let j = 1 - i;
+                let own = AgentState {
+                    q: Vector::<2>::new(seen[i].q[0] as f32, seen[i].q[1] as f32),
+                    p: Vector::<2>::new(seen[i].p[0] as f32, seen[i].p[1] as f32),
+                };
+                // Noise within the bound the filter covers (k sigma in norm).
+                let bound = f64::from(noise) * 5.0 / 2f64.sqrt();
+                let other = AgentState {
+                    q: Vector::<2>::new((seen[j].q[0] + bound * draw()) as f32, (seen[j].q[1] + bound * draw()) as f32),
+                    p: Vector::<2>::new((seen[j].p[0] + bound * draw()) as f32, (seen[j].p[1] + bound * draw()) as f32),
+                };
+                ctl.begin(own);
+                ctl.sense_neighbour(other);
+                // Full acceleration at the other robot, turned by aim.
+                let (dx, dy) = (other.q.x - own.q.x, other.q.y - own.q.y);
+                let (c, s) = (aim.cos() as f32, aim.sin() as f32);
+                let dir = Vector::<2>::new(c * dx - s * dy, s * dx + c * dy);
+                let want = dir * (MAX_ACCEL * 0.99 / dir.norm().max(1e-6));
+                let out = filter.filter(&mut ctl, want);
+                if out.outcome == Outcome::Infeasible {
+                    infeasible += 1;
+                }
+                commands[i] = [f64::from(out.u.x), f64::from(out.u.y)];
+            }
+            for i in 0..2 {
+                advance(&mut robots[i], commands[i], dtf, update, lagf);
+            }
+            closest = closest.min(distance(&robots[0], &robots[1]));
+            history.remove(0);
+            history.push(robots);
+        }
+        prop_assert!(closest >= f64::from(2.0 * RADIUS), "closest {closest} (infeasible steps {infeasible})");
+    }
+}
