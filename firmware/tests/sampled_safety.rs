@@ -5,7 +5,7 @@
 //! that both run the filter, sensing each other late and with bounded
 //! noise, never touch whatever their controllers ask.
 
-use flocktune_firmware::control::safety::sampled::{least_command, Motion, World};
+use flocktune_firmware::control::safety::sampled::{least_command, least_command_lagged, Motion, World};
 use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
 use flocktune_firmware::{AgentState, ControlLaw, Controller, TargetTerm, Vector};
 use flocktune_shared::conditions::UpdateRule;
@@ -58,6 +58,37 @@ proptest! {
         prop_assert!(!brakeable(xl, vl, k, 0.0), "a = {a} is not the least: {less} also keeps ({xl}, {vl})");
     }
 
+    /// Rules S5 and S9: the least command under lag keeps the next sample
+    /// brakeable beyond the lag's loss from the applied acceleration it
+    /// leaves, and no command noticeably less does.
+    #[test]
+    fn the_least_lagged_command_is_the_least_that_keeps_the_next_sample_brakeable(
+        x in -5.0f32..20.0, v in -60.0f32..60.0, dt in 0.001f32..0.1, a0_share in -1.0f32..1.0,
+        update in update_rule(), tau in 0.005f32..0.5, braking in 10.0f32..400.0,
+    ) {
+        let m = Motion::of(dt, update, Some(tau));
+        let a0 = a0_share * braking;
+        let Some(a) = least_command_lagged(x, v, a0, &m, braking) else {
+            prop_assert!(!(m.cq > 0.0 && m.cv > 0.0));
+            return Ok(());
+        };
+        let k = 2.0 * f64::from(m.beta) * f64::from(braking);
+        let e = f64::from(m.keep);
+        let next = |a: f64| {
+            let xn = f64::from(x) + f64::from(dt) * f64::from(v) + f64::from(m.cq) * a + f64::from(m.kq) * f64::from(a0);
+            let a1 = e * f64::from(a0) + (1.0 - e) * a;
+            let loss = (f64::from(braking) - a1).max(0.0) * f64::from(m.lag_tail);
+            let vn = f64::from(v) + f64::from(m.cv) * a + f64::from(m.kv) * f64::from(a0) - loss;
+            (xn, vn)
+        };
+        let scale = 1e-4 * (1.0 + f64::from(x).abs() + f64::from(v).abs() + f64::from(a).abs() * f64::from(dt));
+        let (xn, vn) = next(f64::from(a));
+        prop_assert!(brakeable(xn, vn, k, scale * (1.0 + k)), "a = {a}: next ({xn}, {vn}) not brakeable");
+        let less = f64::from(a) - 0.01 * f64::from(a).abs() - 1e-2 * (1.0 + f64::from(braking));
+        let (xl, vl) = next(less);
+        prop_assert!(!brakeable(xl, vl, k, 0.0), "a = {a} is not the least: {less} also keeps ({xl}, {vl})");
+    }
+
     /// Rule S5's design, with S9: from a brakeable gap (beyond the lag's
     /// loss), holding the braking command keeps the gap open at every
     /// sample, and between samples within the dip of rule S6, under every
@@ -70,12 +101,13 @@ proptest! {
         let m = Motion::of(dt as f32, update, lag);
         let unknown = braking; // the fastest closing acceleration to start from
         let k = 2.0 * f64::from(m.beta) * braking;
-        let loss = (braking + unknown) * f64::from(m.lag_tail);
+        let a0 = a0_share * unknown;
+        let loss = (braking - a0).max(0.0) * f64::from(m.lag_tail);
         // The fastest closing rate the braking set allows at this gap, times share.
         let v = loss - share * (k * gap).sqrt();
         // Simulate the pair's relative motion along the normal: applied a
         // follows the command through the lag, the update rule moves the gap.
-        let (mut x, mut rate, mut a) = (gap, v, a0_share * unknown);
+        let (mut x, mut rate, mut a) = (gap, v, a0);
         let tau = lag.map(f64::from);
         let mut lowest = x;
         let periods = 20_000;

@@ -66,6 +66,9 @@ pub struct Motion {
     /// The gap rate lost to the lag when braking starts from an applied
     /// acceleration one unit short of it (tau for the exact motion; 0 without lag).
     pub lag_tail: f32,
+    /// e = exp(-dt / tau): the share of the applied acceleration a period
+    /// leaves; the rest moves to the command (0 without lag).
+    pub keep: f32,
     /// The most one period's position moves per unit of an unknown
     /// acceleration, and its velocity (for the delay's prediction, S7).
     pub reach: (f32, f32),
@@ -105,6 +108,7 @@ impl Motion {
                     kv: c1,
                     beta,
                     lag_tail: tau,
+                    keep: e,
                     reach: (pos, vel),
                     continuous,
                 }
@@ -122,6 +126,7 @@ impl Motion {
                     kv: e * vel,
                     beta,
                     lag_tail: tail,
+                    keep: e,
                     reach: (pos, vel),
                     continuous,
                 }
@@ -177,45 +182,73 @@ pub struct PairMargins {
     /// What the gap may be over-estimated by: the in-period dip (S6), the
     /// delay's drift (S7) and the noise (S8).
     pub gap: f32,
-    /// What the gap's rate may be over-estimated by: the delay's drift, the
-    /// noise, the lag's loss (S9) and the period's unknown start.
+    /// What the gap's rate may be over-estimated by: the delay's drift and
+    /// the noise.
     pub rate: f32,
-    /// The margin the period's unknown starting acceleration takes off the gap.
-    pub period_gap: f32,
 }
 
-/// The braking-distance barrier of rule S5 for a gap x (beyond every
-/// margin) closing at rate v: the least relative command a, held over the
-/// next period, after which the pair can still stop, braking at A from the
-/// next sample, without the gap falling below 0: the least a with
-/// X + cq a >= 0 and (V + cv a >= 0 or (V + cv a)^2 <= K (X + cq a)),
-/// X = x + dt v, V = v, K = 2 beta A. The set of such a is [a, infinity)
-/// (the condition grows with a); `None` when the motion gives the command
-/// no grip (cq or cv not positive) or the result is not finite.
-pub fn least_command(x: f32, v: f32, motion: &Motion, braking: f32) -> Option<f32> {
-    let (cq, cv) = (motion.cq, motion.cv);
-    if !(cq > 0.0 && cv > 0.0 && braking > 0.0) {
+/// The least a with X + cq a >= 0 and (V + cv a >= 0 or
+/// (V + cv a)^2 <= K (X + cq a)): where the gap, X + cq a after the
+/// period, can still stop at its rate V + cv a braking at K / 2. The set of
+/// such a is [a, infinity) (the condition grows with a); `None` when the
+/// command has no grip (cq or cv not positive) or the result is not finite.
+fn solve(big_x: f32, big_v: f32, cq: f32, cv: f32, k: f32) -> Option<f32> {
+    if !(cq > 0.0 && cv > 0.0 && k > 0.0) {
         return None;
     }
-    let big_x = x + motion.dt * v;
-    let k = 2.0 * motion.beta * braking;
     // Where the gap reaches 0, and where its rate does.
     let at_gap = -big_x / cq;
-    let at_rate = -v / cv;
+    let at_rate = -big_v / cv;
     let a = if at_gap >= at_rate {
         at_gap
     } else {
-        // The smaller root of cv^2 a^2 + (2 v cv - K cq) a + v^2 - K X = 0,
+        // The smaller root of cv^2 a^2 + (2 V cv - K cq) a + V^2 - K X = 0,
         // which lies in (at_gap, at_rate); its discriminant is
-        // K (K cq^2 + 4 cv (cv X - v cq)).
-        let b = 2.0 * v * cv - k * cq;
-        let c = v * v - k * big_x;
-        let disc = k * (k * cq * cq + 4.0 * cv * (cv * big_x - v * cq));
+        // K (K cq^2 + 4 cv (cv X - V cq)).
+        let b = 2.0 * big_v * cv - k * cq;
+        let c = big_v * big_v - k * big_x;
+        let disc = k * (k * cq * cq + 4.0 * cv * (cv * big_x - big_v * cq));
         let root = sqrt(disc.max(0.0));
         let r = if b >= 0.0 { (-b - root) / (2.0 * cv * cv) } else { 2.0 * c / (root - b) };
         r.clamp(at_gap, at_rate)
     };
     a.is_finite().then_some(a)
+}
+
+/// The braking-distance barrier of rule S5 for a gap x (beyond every
+/// margin) closing at rate v, without lag: the least relative command a,
+/// held over the next period, after which the pair can still stop,
+/// braking at A from the next sample, without the gap falling below 0:
+/// the least a with X + cq a >= 0 and (V + cv a >= 0 or
+/// (V + cv a)^2 <= K (X + cq a)), X = x + dt v, V = v, K = 2 beta A.
+pub fn least_command(x: f32, v: f32, motion: &Motion, braking: f32) -> Option<f32> {
+    solve(x + motion.dt * v, v, motion.cq, motion.cv, 2.0 * motion.beta * braking)
+}
+
+/// Rule S5 with the lag of S9, for a gap x closing at rate v whose applied
+/// relative acceleration at the period's start is a0: after the period the
+/// gap is x + dt v + cq a + kq a0, its rate v + cv a + kv a0 and its applied
+/// acceleration a1 = e a0 + (1 - e) a; braking from there loses
+/// max(0, A - a1) lag_tail of rate before it takes hold, so the braking set
+/// is taken at the rate less that. Below a1 = A the loss is affine in a
+/// (the command's grip grows to cv + (1 - e) lag_tail); above it there is
+/// none. The least a of the two pieces, which join at a1 = A.
+pub fn least_command_lagged(x: f32, v: f32, a0: f32, motion: &Motion, braking: f32) -> Option<f32> {
+    let k = 2.0 * motion.beta * braking;
+    let big_x = x + motion.dt * v + motion.kq * a0;
+    let v1 = v + motion.kv * a0;
+    let (e, tail) = (motion.keep, motion.lag_tail);
+    if tail <= 0.0 || e >= 1.0 {
+        return solve(big_x, v1, motion.cq, motion.cv, k);
+    }
+    let lagged = solve(big_x, v1 - (braking - e * a0) * tail, motion.cq, motion.cv + (1.0 - e) * tail, k)?;
+    // The command at which a1 = A.
+    let switch = (braking - e * a0) / (1.0 - e);
+    if lagged <= switch {
+        return Some(lagged);
+    }
+    let plain = solve(big_x, v1, motion.cq, motion.cv, k)?;
+    Some(plain.max(switch))
 }
 
 impl PairMargins {
@@ -235,18 +268,17 @@ impl PairMargins {
         let dip = if motion.continuous { unknown * world.dt * world.dt * 0.125 } else { 0.0 };
         // S8: a velocity error shifts the prediction by horizon times it.
         let gap = dip + unknown * drift_q + noise_q + horizon * noise_v;
-        // S9: braking at A from an applied acceleration as low as -M loses
-        // (A + M) lag_tail of gap rate.
-        let lag = (braking + unknown) * motion.lag_tail;
-        let rate = unknown * drift_v + noise_v + lag + unknown * motion.kv;
-        Self { braking, unknown, gap, rate, period_gap: unknown * motion.kq }
+        let rate = unknown * drift_v + noise_v;
+        Self { braking, unknown, gap, rate }
     }
 
     /// The least relative command along the normal for a gap `gap` (beyond
     /// the safe distance) closing at rate `rate`, as predicted from the
-    /// sensed states: [`least_command`] on the margins' worst case.
+    /// sensed states: [`least_command_lagged`] on the margins' worst case,
+    /// the applied relative acceleration at the period's start as low as
+    /// -M (S9).
     pub fn least_command(&self, gap: f32, rate: f32, motion: &Motion) -> Option<f32> {
-        least_command(gap - self.gap - self.period_gap, rate - self.rate, motion, self.braking)
+        least_command_lagged(gap - self.gap, rate - self.rate, -self.unknown, motion, self.braking)
     }
 }
 
