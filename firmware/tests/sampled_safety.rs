@@ -5,13 +5,34 @@
 //! that both run the filter, sensing each other late and with bounded
 //! noise, never touch whatever their controllers ask.
 
-use flocktune_firmware::control::safety::sampled::{least_command, least_command_lagged, Motion, World};
+use flocktune_firmware::control::safety::sampled::{
+    least_command, least_command_lagged, Motion, Recall, World,
+};
 use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
 use flocktune_firmware::{AgentState, ControlLaw, Controller, TargetTerm, Vector};
 use flocktune_shared::conditions::UpdateRule;
 use flocktune_shared::robot::Disturbance;
 use flocktune_shared::{FlockParams, Gains, RobotModel};
 use proptest::prelude::*;
+
+/// One interval h of the exact motion x'' = a, a' = (u - a) / tau (a = u
+/// at once without lag), in closed form.
+fn exact_substep(x: &mut f64, v: &mut f64, a: &mut f64, u: f64, h: f64, tau: Option<f64>) {
+    match tau {
+        None => {
+            *x += *v * h + 0.5 * u * h * h;
+            *v += u * h;
+            *a = u;
+        }
+        Some(tau) => {
+            let one_minus_e = -(-h / tau).exp_m1();
+            let d = *a - u;
+            *x += *v * h + 0.5 * u * h * h + d * tau * (h - tau * one_minus_e);
+            *v += u * h + d * tau * one_minus_e;
+            *a = u + d * (1.0 - one_minus_e);
+        }
+    }
+}
 
 fn update_rule() -> impl Strategy<Value = UpdateRule> {
     prop_oneof![Just(UpdateRule::Paper), Just(UpdateRule::Exact), (1u32..20).prop_map(UpdateRule::Symplectic)]
@@ -114,15 +135,10 @@ proptest! {
         for _ in 0..periods {
             match update {
                 UpdateRule::Exact => {
-                    // Fine integration of x'' = a, a' = (A - a) / tau.
                     let n = 50;
                     let h = dt / f64::from(n);
                     for _ in 0..n {
-                        let da = tau.map_or(braking - a, |t| (braking - a) * (1.0 - (-h / t).exp()));
-                        let a_mid = a + 0.5 * da;
-                        x += h * rate + 0.5 * h * h * a_mid;
-                        rate += h * a_mid;
-                        a += da;
+                        exact_substep(&mut x, &mut rate, &mut a, braking, h, tau);
                         lowest = lowest.min(x);
                     }
                 }
@@ -199,15 +215,13 @@ fn controller(lag: Option<f32>) -> Controller<2, 8, 2> {
 fn advance(t: &mut Truth, u: [f64; 2], dt: f64, update: UpdateRule, lag: Option<f64>) {
     match update {
         UpdateRule::Exact => {
+            // The exact solution of q'' = a, a' = (u - a) / tau over each
+            // of 20 sub-intervals (the positions between samples seen too).
             let n = 20;
             let h = dt / f64::from(n);
             for _ in 0..n {
                 for k in 0..2 {
-                    let da = lag.map_or(u[k] - t.a[k], |tau| (u[k] - t.a[k]) * (1.0 - (-h / tau).exp()));
-                    let a_mid = t.a[k] + 0.5 * da;
-                    t.q[k] += h * t.p[k] + 0.5 * h * h * a_mid;
-                    t.p[k] += h * a_mid;
-                    t.a[k] += da;
+                    exact_substep(&mut t.q[k], &mut t.p[k], &mut t.a[k], u[k], h, lag);
                 }
             }
         }
@@ -246,7 +260,8 @@ proptest! {
 
     /// Rules S5 to S9 together: two robots that each run the filter derived
     /// for their world (update rule, lag, a delay of up to 3 periods, noise
-    /// bounded by the filter's k sigma), and whose controllers ask for
+    /// bounded by the filter's k sigma), remembering their own commands or
+    /// not, and whose controllers ask for
     /// anything within the acceleration limit (here: full speed at each
     /// other), never come closer than 2 x radius from a start the filter
     /// can hold (at rest, apart by the braking the margins need).
@@ -254,11 +269,14 @@ proptest! {
     fn two_filtered_robots_sensing_late_and_noisily_never_touch(
         update in update_rule(), lag in lag(), delay in 0u32..4, noise in 0.0f32..0.05,
         dt in 0.005f32..0.03, heading in 0.0f64..std::f64::consts::TAU, aim in -0.5f64..0.5, seed in any::<u64>(),
+        remembering in any::<bool>(),
     ) {
         let disturbance = Disturbance { position_noise: noise, velocity_noise: noise, delay, loss: 0.0 };
         let world = World { dt, update, disturbance };
         let filter = filter_for(world, lag);
         let mut ctl = controller(lag);
+        // With `remembering`, each robot keeps its own commands (rules S7, S9).
+        let mut recalls = [Recall::<2>::new(); 2];
         let (dtf, lagf) = (f64::from(dt), lag.map(f64::from));
         // Far enough apart for the margins at rest: the design's reach.
         let start = 6.5;
@@ -301,7 +319,9 @@ proptest! {
                 let (c, s) = (aim.cos() as f32, aim.sin() as f32);
                 let dir = Vector::<2>::new(c * dx - s * dy, s * dx + c * dy);
                 let want = dir * (MAX_ACCEL * 0.99 / dir.norm().max(1e-6));
-                let out = filter.filter(&mut ctl, want);
+                let recall = remembering.then_some(&recalls[i]);
+                let out = filter.filter_recalling(&mut ctl, want, recall);
+                recalls[i].remember(&out.u, filter.sampled().unwrap());
                 if out.outcome == Outcome::Infeasible {
                     infeasible += 1;
                 }

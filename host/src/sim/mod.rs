@@ -45,6 +45,7 @@ pub use spec::{Barriers, CheckedSpec, RunSpec, SpecError};
 
 use crate::limits::MAX_WORLD;
 use actuator::Actuator;
+use flocktune_firmware::control::safety::sampled::Recall;
 use flocktune_firmware::control::safety::SafetyFilter;
 use flocktune_firmware::{AgentState, ControlLaw, Controller, Vector};
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
@@ -156,6 +157,9 @@ pub struct Simulation<const D: usize> {
     filtered: (u64, u64),
     /// Each robot's fate (empty: no faults).
     fates: Vec<faults::Fate>,
+    /// What each robot remembers of its own commands, by robot, under
+    /// sampled barriers (rules S7 and S9); empty otherwise.
+    recalls: Vec<Recall<D>>,
     /// Whether dead robots stop broadcasting.
     silent: bool,
     /// By robot: whether its neighbours no longer sense it (a silent dead robot).
@@ -206,6 +210,11 @@ impl<const D: usize> Simulation<D> {
             delayed,
             saturated: vec![false; n],
             saturated_steps: 0,
+            recalls: if spec.safety().is_some_and(|f| f.sampled().is_some()) {
+                vec![Recall::new(); n]
+            } else {
+                Vec::new()
+            },
             safety: spec.safety(),
             filtered: (0, 0),
             fates: if spec.faults.any() { spec.faults.fates(n, spec.steps, spec.seed) } else { Vec::new() },
@@ -336,7 +345,7 @@ impl<const D: usize> Simulation<D> {
         };
         let (law, safety) = (self.law, self.safety);
         let (order, n) = (grid.order(), q.len());
-        let (fates, step) = (&self.fates, self.step);
+        let (fates, step, recalls) = (&self.fates, self.step, &self.recalls);
         // Robots in slot order, so that neighbouring work items read
         // neighbouring memory; `integrate` takes each robot's command from
         // its slot.
@@ -358,7 +367,7 @@ impl<const D: usize> Simulation<D> {
                     // Rule F3: some robots run no filter.
                     let unfiltered = fates.get(i) == Some(&faults::Fate::Unfiltered);
                     let filter = if unfiltered { None } else { safety.as_ref() };
-                    let (u, saturated, tally) = control_robot(&world, filter, ctl, i, slot);
+                    let (u, saturated, tally) = control_robot(&world, filter, recalls.get(i), ctl, i, slot);
                     *out = (u, saturated);
                     tally
                 },
@@ -366,7 +375,20 @@ impl<const D: usize> Simulation<D> {
             .reduce(Tally::default, |a, b| a + b);
         control_remote(remote, &world, grid, law, &mut self.remote_controllers, slots, self.step);
         self.brake_the_dead();
+        self.remember_commands();
         self.count(tally);
+    }
+
+    /// Each robot remembers the command it applies this period (rules S7
+    /// and S9), as it keeps it: in f32.
+    fn remember_commands(&mut self) {
+        let Some(world) = self.safety.as_ref().and_then(|f| f.sampled()) else { return };
+        let grid = self.delayed.as_ref().map_or(&self.grid, |(_, grid)| grid);
+        for (i, recall) in self.recalls.iter_mut().enumerate() {
+            let slot = grid.slots()[i] as usize;
+            let u = self.by_slot[slot].0.cast::<f32>();
+            recall.remember(&u, world);
+        }
     }
 
     /// Rule F1: a robot dead at this step brakes to a stop within its

@@ -7,6 +7,7 @@ use super::sensing::Sensing;
 use super::target::WorldVector;
 use super::world::{sensed_vector, WorldObstacle};
 use super::RobotController;
+use flocktune_firmware::control::safety::sampled::Recall;
 use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
 use flocktune_firmware::{AgentState, ObstacleShape, Status};
 
@@ -131,6 +132,7 @@ impl<const D: usize> Perception<'_, D> {
 pub(super) fn control_robot<const D: usize>(
     world: &Perception<'_, D>,
     safety: Option<&SafetyFilter>,
+    recall: Option<&Recall<D>>,
     ctl: &mut RobotController<D>,
     i: usize,
     slot: usize,
@@ -138,7 +140,7 @@ pub(super) fn control_robot<const D: usize>(
     let target = world.sense(i, slot, ctl);
     let mut out = ctl.control(&target);
     let mut tally = Tally::default();
-    if let Some(outcome) = safety.and_then(|filter| filter.apply(ctl, &mut out)) {
+    if let Some(outcome) = safety.and_then(|filter| filter.apply_recalling(ctl, &mut out, recall)) {
         tally.filtered =
             (u64::from(outcome != Outcome::Unchanged), u64::from(outcome == Outcome::Infeasible));
     }

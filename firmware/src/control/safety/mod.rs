@@ -113,6 +113,7 @@ pub struct SafetyFilter {
     max_accel: f32,
     gamma: f32,
     lag: Option<f32>,
+    speed_limited: bool,
     sampled: Option<sampled::Sampled>,
 }
 
@@ -133,7 +134,15 @@ impl SafetyFilter {
         if !(gamma.is_finite() && gamma > 0.0 && gamma <= 1e6) {
             return Err(SafetyError::Gamma);
         }
-        Ok(Self { radius: r.radius, margin, max_accel, gamma, sampled: None, lag: r.actuator_lag })
+        Ok(Self {
+            radius: r.radius,
+            margin,
+            max_accel,
+            gamma,
+            sampled: None,
+            lag: r.actuator_lag,
+            speed_limited: r.max_speed.is_some(),
+        })
     }
 
     /// The same filter derived for the sampled world `world` (rules S5 to
@@ -151,12 +160,19 @@ impl SafetyFilter {
         if conditions.validate().is_err() || world.disturbance.validate().is_err() {
             return Err(SafetyError::World);
         }
-        Ok(Self { sampled: Some(sampled::Sampled::new(world, self.max_accel, self.lag)), ..self })
+        let sampled = sampled::Sampled::new(world, self.max_accel, self.lag, self.speed_limited);
+        Ok(Self { sampled: Some(sampled), ..self })
     }
 
     /// The sampled world the filter was derived for, if any.
     pub fn world(&self) -> Option<&sampled::World> {
         self.sampled.as_ref().map(sampled::Sampled::world)
+    }
+
+    /// The sampled world with its derived motion, if any: what a robot's
+    /// [`sampled::Recall`] is updated with.
+    pub fn sampled(&self) -> Option<&sampled::Sampled> {
+        self.sampled.as_ref()
     }
 
     /// The braking the robot can count on in every direction (rule S3): the
@@ -199,9 +215,20 @@ impl SafetyFilter {
         ctl: &mut Controller<D, N, K>,
         out: &mut Control<D>,
     ) -> Option<Outcome> {
+        self.apply_recalling(ctl, out, None)
+    }
+
+    /// [`Self::apply`] with what the robot remembers of its commands
+    /// ([`Self::filter_recalling`]).
+    pub fn apply_recalling<const D: usize, const N: usize, const K: usize>(
+        &self,
+        ctl: &mut Controller<D, N, K>,
+        out: &mut Control<D>,
+        recall: Option<&sampled::Recall<D>>,
+    ) -> Option<Outcome> {
         match out.status {
             Status::Ok => {
-                let f = self.filter(ctl, out.u);
+                let f = self.filter_recalling(ctl, out.u, recall);
                 out.u = f.u;
                 Some(f.outcome)
             }
@@ -221,6 +248,19 @@ impl SafetyFilter {
         ctl: &mut Controller<D, N, K>,
         u: Vector<D>,
     ) -> Filtered<D> {
+        self.filter_recalling(ctl, u, None)
+    }
+
+    /// [`Self::filter`] for a robot that keeps what it commanded (`recall`,
+    /// which the caller updates with the command it applies): under sampled
+    /// barriers it predicts its own state from its commands and knows its
+    /// actuators' acceleration (rules S7 and S9).
+    pub fn filter_recalling<const D: usize, const N: usize, const K: usize>(
+        &self,
+        ctl: &mut Controller<D, N, K>,
+        u: Vector<D>,
+        recall: Option<&sampled::Recall<D>>,
+    ) -> Filtered<D> {
         const {
             assert!(
                 N + K + POLYGON_FACES <= MAX_CONSTRAINTS,
@@ -234,16 +274,18 @@ impl SafetyFilter {
         let obstacle_distance = self.radius + self.margin;
         let neighbour_distance = 2.0 * self.radius + self.margin;
         if let Some(world) = &self.sampled {
-            let margins = world.margins(brake);
+            let (margins, q, p, applied) = world.own_state(brake, &own.q, &own.p, recall);
             for beta in ctl.beta_agents() {
-                if let Some(c) = world.obstacle(&margins, (&own.q, &own.p), &beta.q, obstacle_distance) {
+                let c =
+                    world.obstacle(&margins, &own.q, (&q, &p), &beta.q, applied.as_ref(), obstacle_distance);
+                if let Some(c) = c {
                     let _ = constraints.push(c);
                 }
             }
             for nb in ctl.neighbours() {
-                if let Some(c) =
-                    world.neighbour(&margins, (&own.q, &own.p), (&nb.q, &nb.p), neighbour_distance)
-                {
+                let c =
+                    world.neighbour(&margins, (&q, &p), (&nb.q, &nb.p), applied.as_ref(), neighbour_distance);
+                if let Some(c) = c {
                     let _ = constraints.push(c);
                 }
             }

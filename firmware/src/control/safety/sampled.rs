@@ -253,10 +253,19 @@ pub fn least_command_lagged(x: f32, v: f32, a0: f32, motion: &Motion, braking: f
 
 impl PairMargins {
     /// The margins for a pair sharing braking `braking` against unknown
-    /// relative accelerations up to `unknown`, sensed through `world`'s
+    /// relative accelerations up to `unknown` (of which `drift` over the
+    /// delay's prediction: less where the robot predicts its own state from
+    /// its own commands, [`Recall`]), sensed through `world`'s
     /// disturbances with relative sensing errors of `noise_scale` noise
     /// draws (1: the neighbour's or obstacle's sensed position alone).
-    pub fn new(motion: &Motion, world: &World, braking: f32, unknown: f32, noise_scale: f32) -> Self {
+    pub fn new(
+        motion: &Motion,
+        world: &World,
+        braking: f32,
+        unknown: f32,
+        drift: f32,
+        noise_scale: f32,
+    ) -> Self {
         let d = &world.disturbance;
         let delay = d.delay;
         let horizon = delay as f32 * world.dt;
@@ -267,18 +276,18 @@ impl PairMargins {
         // M dt^2 / 8 below the lower of its two samples.
         let dip = if motion.continuous { unknown * world.dt * world.dt * 0.125 } else { 0.0 };
         // S8: a velocity error shifts the prediction by horizon times it.
-        let gap = dip + unknown * drift_q + noise_q + horizon * noise_v;
-        let rate = unknown * drift_v + noise_v;
+        let gap = dip + drift * drift_q + noise_q + horizon * noise_v;
+        let rate = drift * drift_v + noise_v;
         Self { braking, unknown, gap, rate }
     }
 
     /// The least relative command along the normal for a gap `gap` (beyond
     /// the safe distance) closing at rate `rate`, as predicted from the
     /// sensed states: [`least_command_lagged`] on the margins' worst case,
-    /// the applied relative acceleration at the period's start as low as
-    /// -M (S9).
-    pub fn least_command(&self, gap: f32, rate: f32, motion: &Motion) -> Option<f32> {
-        least_command_lagged(gap - self.gap, rate - self.rate, -self.unknown, motion, self.braking)
+    /// the applied relative acceleration at the period's start at least
+    /// `a0` (S9).
+    pub fn least_command(&self, gap: f32, rate: f32, a0: f32, motion: &Motion) -> Option<f32> {
+        least_command_lagged(gap - self.gap, rate - self.rate, a0, motion, self.braking)
     }
 }
 
@@ -289,6 +298,92 @@ pub struct Sampled {
     motion: Motion,
     world: World,
     max_accel: f32,
+    speed_limited: bool,
+}
+
+/// The most periods of its own commands a robot keeps ([`Recall`]); under
+/// a longer delay it predicts its own state as it predicts a neighbour's.
+pub const RECALL: usize = 8;
+
+/// What a robot remembers of its own commands (rules S7 and S9): the last
+/// `delay` of them, the acceleration its actuators applied when the oldest
+/// began and the one they apply now, each followed through the lag as the
+/// robot's own model has it (rule R2). Memory of a fixed size, kept by the
+/// robot from period to period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Recall<const D: usize> {
+    commands: [Vector<D>; RECALL],
+    /// Commands kept (at most the delay, and [`RECALL`]).
+    len: usize,
+    /// Where the oldest is.
+    head: usize,
+    applied_then: Vector<D>,
+    applied_now: Vector<D>,
+}
+
+impl<const D: usize> Default for Recall<D> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const D: usize> Recall<D> {
+    /// A robot at rest that has issued no command (its actuators apply none).
+    pub fn new() -> Self {
+        Self {
+            commands: [Vector::<D>::zeros(); RECALL],
+            len: 0,
+            head: 0,
+            applied_then: Vector::<D>::zeros(),
+            applied_now: Vector::<D>::zeros(),
+        }
+    }
+
+    /// Records the command `u` the robot applies over the coming period.
+    pub fn remember(&mut self, u: &Vector<D>, world: &Sampled) {
+        let e = world.motion.keep;
+        let lag = |a: &Vector<D>, u: &Vector<D>| a * e + u * (1.0 - e);
+        self.applied_now = lag(&self.applied_now, u);
+        let delay = world.world.disturbance.delay as usize;
+        if delay == 0 || delay > RECALL {
+            self.applied_then = self.applied_now;
+            return;
+        }
+        if self.len == delay {
+            // The oldest leaves: the applied acceleration then moves past it.
+            let oldest = self.commands[self.head];
+            self.applied_then = lag(&self.applied_then, &oldest);
+            self.head = (self.head + 1) % RECALL;
+            self.len -= 1;
+        }
+        self.commands[(self.head + self.len) % RECALL] = *u;
+        self.len += 1;
+    }
+
+    /// The acceleration the robot's actuators apply now.
+    pub const fn applied(&self) -> &Vector<D> {
+        &self.applied_now
+    }
+
+    /// The robot's own state now, predicted from the state it sensed of
+    /// itself `delay` periods ago through the commands it issued since (the
+    /// world's update rule, rule S7); `None` until it has issued `delay`
+    /// commands, or where it keeps too few.
+    fn predict(&self, q: &Vector<D>, p: &Vector<D>, world: &Sampled) -> Option<(Vector<D>, Vector<D>)> {
+        let delay = world.world.disturbance.delay as usize;
+        if delay > RECALL || self.len != delay {
+            return None;
+        }
+        let m = &world.motion;
+        let (mut q, mut p, mut a) = (*q, *p, self.applied_then);
+        for k in 0..self.len {
+            let u = &self.commands[(self.head + k) % RECALL];
+            q += p * m.dt + u * m.cq + a * m.kq;
+            p += u * m.cv + a * m.kv;
+            a = a * m.keep + u * (1.0 - m.keep);
+        }
+        Some((q, p))
+    }
 }
 
 /// The margins a filter applies in one dimension: both kinds of pair and
@@ -306,13 +401,18 @@ pub struct Margins {
     pub horizon: f32,
     /// The braking the robot can count on in every direction (rule S3).
     pub brake: f32,
+    /// The robot's acceleration limit.
+    pub max_accel: f32,
+    /// Whether the robot's own state is predicted to now (its neighbours'
+    /// states are then predicted the delay ahead alone).
+    pub predicted: bool,
 }
 
 impl Sampled {
     /// The sampled world of a robot with acceleration limit `max_accel` and
     /// actuator lag `lag` in `world`.
-    pub fn new(world: World, max_accel: f32, lag: Option<f32>) -> Self {
-        Self { motion: Motion::of(world.dt, world.update, lag), world, max_accel }
+    pub fn new(world: World, max_accel: f32, lag: Option<f32>, speed_limited: bool) -> Self {
+        Self { motion: Motion::of(world.dt, world.update, lag), world, max_accel, speed_limited }
     }
 
     /// The world it was derived for.
@@ -325,21 +425,48 @@ impl Sampled {
         &self.motion
     }
 
-    /// The margins for a robot that can brake at `brake` in every direction.
-    pub fn margins(&self, brake: f32) -> Margins {
-        let (m, w) = (&self.motion, &self.world);
+    /// The margins for a robot that can brake at `brake` in every
+    /// direction; `own_known`: it predicts its own state exactly from its
+    /// commands (no speed limit to cut them short), so only the
+    /// neighbour's accelerations drift from the prediction.
+    pub fn margins(&self, brake: f32, own_known: bool) -> Margins {
+        let (m, w, a) = (&self.motion, &self.world, self.max_accel);
+        let own_drift = if own_known { 0.0 } else { a };
         Margins {
-            neighbour: PairMargins::new(m, w, 2.0 * brake, 2.0 * self.max_accel, 1.0),
-            obstacle: PairMargins::new(m, w, brake, self.max_accel, 1.0),
+            neighbour: PairMargins::new(m, w, 2.0 * brake, 2.0 * a, a + own_drift, 1.0),
+            obstacle: PairMargins::new(m, w, brake, a, own_drift, 1.0),
             horizon: w.disturbance.delay as f32 * w.dt,
             brake,
+            max_accel: a,
+            predicted: false,
         }
+    }
+
+    /// The margins and the robot's own state for this period: predicted
+    /// from `recall` where it can (rule S7), with the applied acceleration
+    /// it knows (rule S9).
+    pub fn own_state<const D: usize>(
+        &self,
+        brake: f32,
+        q: &Vector<D>,
+        p: &Vector<D>,
+        recall: Option<&Recall<D>>,
+    ) -> (Margins, Vector<D>, Vector<D>, Option<Vector<D>>) {
+        let predicted = recall.and_then(|r| r.predict(q, p, self));
+        let mut margins = self.margins(brake, predicted.is_some() && !self.speed_limited);
+        margins.predicted = predicted.is_some();
+        let (q, p) = predicted.unwrap_or((*q, *p));
+        (margins, q, p, recall.map(|r| *r.applied()))
     }
 
     /// Rule S5 between robot i and neighbour j, on their states as sensed:
     /// the offset predicted `horizon` ahead at constant velocity,
-    /// dq = q_i - q_j + horizon (p_i - p_j), gives the normal n = dq / ||dq||,
-    /// the gap ||dq|| - Ds and its rate n . (p_i - p_j); robot i takes half
+    /// dq = q_i - q_j + horizon (p_i - p_j) (or, where `own` is already
+    /// predicted to now from the robot's commands, q_i - q_j - horizon p_j),
+    /// gives the normal n = dq / ||dq||, the gap ||dq|| - Ds and its rate
+    /// n . (p_i - p_j); the applied relative acceleration is at least
+    /// n . a_i - max-accel where the robot knows its own a_i (`applied`),
+    /// else -2 max-accel; robot i takes half
     /// of the least relative command along n, n . u_i >= a / 2, at most its
     /// braking (a pair beyond the design's reach pushes apart as hard as the
     /// polygon allows). `None` for a zero predicted offset.
@@ -348,34 +475,47 @@ impl Sampled {
         margins: &Margins,
         own: (&Vector<D>, &Vector<D>),
         other: (&Vector<D>, &Vector<D>),
+        applied: Option<&Vector<D>>,
         safe_distance: f32,
     ) -> Option<HalfSpace> {
         let dv = own.1 - other.1;
-        let dq = own.0 - other.0 + dv * margins.horizon;
+        let dq = if margins.predicted {
+            own.0 - other.0 - other.1 * margins.horizon
+        } else {
+            own.0 - other.0 + dv * margins.horizon
+        };
         let (d, _, n) = unit_offset(&dq)?;
-        let a = margins.neighbour.least_command(d - safe_distance, n.dot(&dv), &self.motion);
+        // S9: the applied relative acceleration, the robot's own known.
+        let a0 = applied.map_or(-margins.neighbour.unknown, |a| n.dot(a) - margins.max_accel);
+        let a = margins.neighbour.least_command(d - safe_distance, n.dot(&dv), a0, &self.motion);
         let need = a.map_or(margins.brake, |a| (0.5 * a).min(margins.brake));
         Some(HalfSpace { a: padded(&-n), b: -need })
     }
 
     /// Rule S5 between the robot and a convex static obstacle it senses as
-    /// the beta-agent at `surface`: along n = (q_i - qhat) / ||q_i - qhat||
-    /// (the obstacle lies beyond the tangent plane there, so the gap along n
-    /// bounds the distance from below), the robot's own position predicted
-    /// `horizon` ahead gives the gap ||q_i - qhat|| + horizon n . p_i - Ds
-    /// and its rate n . p_i; the robot takes the whole least command,
-    /// n . u_i >= a, at most its braking.
+    /// the beta-agent at `surface` from its `sensed` position: along
+    /// n = (q_sensed - qhat) / ||q_sensed - qhat|| (the obstacle lies beyond
+    /// the tangent plane there, so the gap along n bounds the distance from
+    /// below), the robot's own position now (`own`, predicted from its
+    /// commands, or `horizon` ahead at constant velocity) gives the gap
+    /// n . (q - qhat) - Ds and its rate n . p; the applied acceleration is
+    /// n . a_i where the robot knows it, else -max-accel; the robot takes
+    /// the whole least command, n . u_i >= a, at most its braking.
     pub fn obstacle<const D: usize>(
         &self,
         margins: &Margins,
+        sensed: &Vector<D>,
         own: (&Vector<D>, &Vector<D>),
         surface: &Vector<D>,
+        applied: Option<&Vector<D>>,
         safe_distance: f32,
     ) -> Option<HalfSpace> {
-        let (d, _, n) = unit_offset(&(own.0 - surface))?;
+        let (_, _, n) = unit_offset(&(sensed - surface))?;
         let rate = n.dot(own.1);
-        let gap = d + margins.horizon * rate - safe_distance;
-        let a = margins.obstacle.least_command(gap, rate, &self.motion);
+        let ahead = if margins.predicted { 0.0 } else { margins.horizon * rate };
+        let gap = n.dot(&(own.0 - surface)) + ahead - safe_distance;
+        let a0 = applied.map_or(-margins.obstacle.unknown, |a| n.dot(a));
+        let a = margins.obstacle.least_command(gap, rate, a0, &self.motion);
         let need = a.map_or(margins.brake, |a| a.min(margins.brake));
         Some(HalfSpace { a: padded(&-n), b: -need })
     }
@@ -384,6 +524,45 @@ impl Sampled {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_robot_predicts_its_own_state_from_its_commands() {
+        use flocktune_shared::conditions::UpdateRule;
+        for (update, lag) in [
+            (UpdateRule::Exact, None),
+            (UpdateRule::Exact, Some(0.05)),
+            (UpdateRule::Paper, Some(0.1)),
+            (UpdateRule::Symplectic(4), None),
+        ] {
+            let delay = 3;
+            let world = World { dt: 0.02, update, disturbance: Disturbance { delay, ..Disturbance::NONE } };
+            let sampled = Sampled::new(world, 100.0, lag, false);
+            let m = sampled.motion;
+            let mut recall = Recall::<2>::new();
+            // The truth, by the same per-period gains.
+            let mut states = [(Vector::<2>::new(1.0, 2.0), Vector::<2>::new(3.0, -1.0))].to_vec();
+            let mut a = Vector::<2>::zeros();
+            for k in 0..12 {
+                let u = Vector::<2>::new(50.0 * (k as f32).cos(), -40.0 + 7.0 * k as f32);
+                if k >= delay as usize {
+                    let (q0, p0) = states[k - delay as usize];
+                    let (q, p) = recall.predict(&q0, &p0, &sampled).unwrap();
+                    let (tq, tp) = states[k];
+                    assert!(
+                        (q - tq).norm() < 1e-4 && (p - tp).norm() < 1e-3,
+                        "{update:?} {lag:?} step {k}: {q} {p} vs {tq} {tp}"
+                    );
+                }
+                let (q, p) = *states.last().unwrap();
+                let q1 = q + p * m.dt + u * m.cq + a * m.kq;
+                let p1 = p + u * m.cv + a * m.kv;
+                a = a * m.keep + u * (1.0 - m.keep);
+                states.push((q1, p1));
+                recall.remember(&u, &sampled);
+                assert!((recall.applied() - a).norm() < 1e-3);
+            }
+        }
+    }
 
     #[test]
     fn exp_neg_is_exp() {
