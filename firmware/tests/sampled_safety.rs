@@ -166,9 +166,8 @@ proptest! {
                 break;
             }
         }
-        // S6's dip for a continuous motion: within M dt^2 / 8 of the samples.
-        let dip = if m.continuous { 2.0 * unknown * dt * dt / 8.0 } else { 0.0 };
-        prop_assert!(lowest >= -dip - 1e-6 * (1.0 + gap), "gap fell to {lowest} (dip allowed {dip})");
+        // Braking throughout, the gap stays open between samples too.
+        prop_assert!(lowest >= -1e-6 * (1.0 + gap), "gap fell to {lowest}");
     }
 }
 

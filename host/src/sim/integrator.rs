@@ -220,6 +220,56 @@ pub fn limit_speed<const D: usize>(p: &mut WorldVector<D>, max: f64) -> bool {
 mod tests {
     use super::*;
 
+    /// The sampled barriers' per-period gains (`firmware::control::safety::
+    /// sampled::Motion`, rules S5 and S9) are the simulator's own motion:
+    /// one period from any state, applied acceleration and command moves a
+    /// robot as the integrators here move it.
+    #[test]
+    fn the_sampled_barriers_motion_is_the_simulator_s() {
+        use flocktune_firmware::control::safety::sampled::Motion;
+        for integrator in [Integrator::Paper, Integrator::Symplectic { substeps: 7 }, Integrator::Exact] {
+            for lag in [None, Some(0.05), Some(0.5), Some(0.001), Some(1e3)] {
+                for dt in [0.02, 0.005, 0.1] {
+                    let m = Motion::of(dt as f32, integrator.update_rule(), lag.map(|t: f64| t as f32));
+                    let (q0, p0, a0, u) = (0.3, -2.0, 40.0, -70.0);
+                    let (mut q, mut p, mut a) =
+                        (WorldVector::<1>::new(q0), WorldVector::<1>::new(p0), WorldVector::<1>::new(a0));
+                    let cmd = WorldVector::<1>::new(u);
+                    match integrator {
+                        Integrator::Exact => {
+                            advance_exact(&mut q, &mut p, &mut a, &cmd, dt, lag, None);
+                        }
+                        _ => {
+                            // Rule R2, then the update with the applied acceleration.
+                            let blend = lag.map_or(1.0, |tau| -(-dt / tau).exp_m1());
+                            a += (cmd - a) * blend;
+                            integrator.advance(&mut q, &mut p, &a, dt, None);
+                        }
+                    }
+                    let want_q = q0 + dt * p0 + f64::from(m.cq) * u + f64::from(m.kq) * a0;
+                    let want_p = p0 + f64::from(m.cv) * u + f64::from(m.kv) * a0;
+                    let scale = 1e-5 * (1.0 + q0.abs() + dt * p0.abs() + dt * dt * (u.abs() + a0.abs()));
+                    assert!(
+                        (q[0] - want_q).abs() <= scale,
+                        "{integrator:?} {lag:?} {dt}: q {} vs {want_q}",
+                        q[0]
+                    );
+                    let scale = 1e-5 * (1.0 + p0.abs() + dt * (u.abs() + a0.abs()));
+                    assert!(
+                        (p[0] - want_p).abs() <= scale,
+                        "{integrator:?} {lag:?} {dt}: p {} vs {want_p}",
+                        p[0]
+                    );
+                    let want_a = f64::from(m.keep) * a0 + f64::from(m.blend) * u;
+                    assert!(
+                        (a[0] - want_a).abs() <= 1e-5 * (a0.abs() + u.abs()),
+                        "{integrator:?} {lag:?}: a"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn the_exact_motion_is_the_solution_of_its_equations() {
         // Without lag: the double integrator's own solution.

@@ -69,6 +69,8 @@ pub struct Motion {
     /// e = exp(-dt / tau): the share of the applied acceleration a period
     /// leaves; the rest moves to the command (0 without lag).
     pub keep: f32,
+    /// 1 - e, computed without cancellation (1 without lag).
+    pub blend: f32,
     /// The most one period's position moves per unit of an unknown
     /// acceleration, and its velocity (for the delay's prediction, S7).
     pub reach: (f32, f32),
@@ -81,8 +83,11 @@ impl Motion {
     /// The motion of `update` with period `dt` and actuator lag `lag` (a time
     /// constant, or none).
     pub fn of(dt: f32, update: UpdateRule, lag: Option<f32>) -> Self {
-        // e = exp(-dt / tau): the share of the applied acceleration left after a period.
-        let e = lag.map_or(0.0, |tau| exp_neg(dt / tau));
+        // e = exp(-dt / tau): the share of the applied acceleration left
+        // after a period; blend = 1 - e, without cancellation for short periods.
+        let x = lag.map_or(f32::INFINITY, |tau| dt / tau);
+        let blend = one_minus_exp_neg(x);
+        let e = 1.0 - blend;
         let (pos, vel, continuous) = match update {
             UpdateRule::Paper => (0.5 * dt * dt, 0.5 * dt, false),
             UpdateRule::Symplectic(s) => {
@@ -94,21 +99,30 @@ impl Motion {
         let beta = vel / dt;
         match (update, lag) {
             (UpdateRule::Exact, Some(tau)) => {
-                // a(t) = u + (a0 - u) exp(-t / tau), integrated twice over dt.
-                let one_minus_e = 1.0 - e;
-                let c1 = tau * one_minus_e;
-                let x = dt / tau;
-                let rest = if x < 1e-2 { x * x * (0.5 - x / 6.0 + x * x / 24.0) } else { x - one_minus_e };
-                let c2 = tau * tau * rest;
+                // a(t) = u + (a0 - u) exp(-t / tau), integrated twice over dt:
+                // the command's gains tau^2 (x^2 / 2 - x + 1 - e) and
+                // tau (x - 1 + e), the start's tau^2 (x - 1 + e) and tau (1 - e),
+                // each by its series where the terms would cancel.
+                let (rest, third) = if x < 0.1 {
+                    let x2 = x * x;
+                    (
+                        x2 * (0.5 - x / 6.0 + x2 / 24.0 - x2 * x / 120.0 + x2 * x2 / 720.0),
+                        x2 * x * (1.0 / 6.0 - x / 24.0 + x2 / 120.0 - x2 * x / 720.0),
+                    )
+                } else {
+                    let rest = x - blend;
+                    (rest, 0.5 * x * x - rest)
+                };
                 Self {
                     dt,
-                    cq: pos - c2,
-                    cv: vel - c1,
-                    kq: c2,
-                    kv: c1,
+                    cq: tau * tau * third,
+                    cv: tau * rest,
+                    kq: tau * tau * rest,
+                    kv: tau * blend,
                     beta,
                     lag_tail: tau,
                     keep: e,
+                    blend,
                     reach: (pos, vel),
                     continuous,
                 }
@@ -117,16 +131,17 @@ impl Motion {
                 // The applied acceleration e a0 + (1 - e) u moves the robot
                 // by the update's own gains; braking loses e / (1 - e)
                 // periods of it to the lag.
-                let tail = if e > 0.0 { vel * e / (1.0 - e) } else { 0.0 };
+                let tail = if e > 0.0 && blend > 0.0 { vel * e / blend } else { 0.0 };
                 Self {
                     dt,
-                    cq: (1.0 - e) * pos,
-                    cv: (1.0 - e) * vel,
+                    cq: blend * pos,
+                    cv: blend * vel,
                     kq: e * pos,
                     kv: e * vel,
                     beta,
                     lag_tail: tail,
                     keep: e,
+                    blend,
                     reach: (pos, vel),
                     continuous,
                 }
@@ -171,8 +186,22 @@ fn exp_neg(x: f32) -> f32 {
     sum
 }
 
+/// 1 - exp(-x) for x >= 0 (1 for an infinite x: no lag), by its series
+/// below 0.1, where the subtraction would cancel.
+fn one_minus_exp_neg(x: f32) -> f32 {
+    if x.is_nan() || x <= 0.0 {
+        return 0.0;
+    }
+    if x < 0.1 {
+        let x2 = x * x;
+        return x * (1.0 - x / 2.0 + x2 / 6.0 - x2 * x / 24.0 + x2 * x2 / 120.0);
+    }
+    1.0 - exp_neg(x)
+}
+
 /// The margins of one kind of pair (robot and neighbour, or robot and
-/// obstacle), derived once from the motion, the robot and the disturbances.
+/// obstacle), from the motion, the robot and the disturbances (a few
+/// operations, made for each filtering).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PairMargins {
     /// The braking the pair shares, A (2 brake for two robots, brake for an obstacle).
@@ -193,7 +222,7 @@ pub struct PairMargins {
 /// such a is [a, infinity) (the condition grows with a); `None` when the
 /// command has no grip (cq or cv not positive) or the result is not finite.
 fn solve(big_x: f32, big_v: f32, cq: f32, cv: f32, k: f32) -> Option<f32> {
-    if !(cq > 0.0 && cv > 0.0 && k > 0.0) {
+    if !(cq > 0.0 && cv > 0.0 && k > 0.0 && big_x.is_finite() && big_v.is_finite()) {
         return None;
     }
     // Where the gap reaches 0, and where its rate does.
@@ -210,7 +239,9 @@ fn solve(big_x: f32, big_v: f32, cq: f32, cv: f32, k: f32) -> Option<f32> {
         let disc = k * (k * cq * cq + 4.0 * cv * (cv * big_x - big_v * cq));
         let root = sqrt(disc.max(0.0));
         let r = if b >= 0.0 { (-b - root) / (2.0 * cv * cv) } else { 2.0 * c / (root - b) };
-        r.clamp(at_gap, at_rate)
+        // Within its bracket (rounding aside); max and min, not clamp,
+        // whose bounds may not cross.
+        r.max(at_gap).min(at_rate)
     };
     a.is_finite().then_some(a)
 }
@@ -237,13 +268,13 @@ pub fn least_command_lagged(x: f32, v: f32, a0: f32, motion: &Motion, braking: f
     let k = 2.0 * motion.beta * braking;
     let big_x = x + motion.dt * v + motion.kq * a0;
     let v1 = v + motion.kv * a0;
-    let (e, tail) = (motion.keep, motion.lag_tail);
-    if tail <= 0.0 || e >= 1.0 {
+    let (e, blend, tail) = (motion.keep, motion.blend, motion.lag_tail);
+    if tail <= 0.0 || blend <= 0.0 {
         return solve(big_x, v1, motion.cq, motion.cv, k);
     }
-    let lagged = solve(big_x, v1 - (braking - e * a0) * tail, motion.cq, motion.cv + (1.0 - e) * tail, k)?;
+    let lagged = solve(big_x, v1 - (braking - e * a0) * tail, motion.cq, motion.cv + blend * tail, k)?;
     // The command at which a1 = A.
-    let switch = (braking - e * a0) / (1.0 - e);
+    let switch = (braking - e * a0) / blend;
     if lagged <= switch {
         return Some(lagged);
     }
@@ -341,8 +372,8 @@ impl<const D: usize> Recall<D> {
 
     /// Records the command `u` the robot applies over the coming period.
     pub fn remember(&mut self, u: &Vector<D>, world: &Sampled) {
-        let e = world.motion.keep;
-        let lag = |a: &Vector<D>, u: &Vector<D>| a * e + u * (1.0 - e);
+        let (e, blend) = (world.motion.keep, world.motion.blend);
+        let lag = |a: &Vector<D>, u: &Vector<D>| a * e + u * blend;
         self.applied_now = lag(&self.applied_now, u);
         let delay = world.world.disturbance.delay as usize;
         if delay == 0 || delay > RECALL {
@@ -380,7 +411,7 @@ impl<const D: usize> Recall<D> {
             let u = &self.commands[(self.head + k) % RECALL];
             q += p * m.dt + u * m.cq + a * m.kq;
             p += u * m.cv + a * m.kv;
-            a = a * m.keep + u * (1.0 - m.keep);
+            a = a * m.keep + u * m.blend;
         }
         Some((q, p))
     }
@@ -556,7 +587,7 @@ mod tests {
                 let (q, p) = *states.last().unwrap();
                 let q1 = q + p * m.dt + u * m.cq + a * m.kq;
                 let p1 = p + u * m.cv + a * m.kv;
-                a = a * m.keep + u * (1.0 - m.keep);
+                a = a * m.keep + u * m.blend;
                 states.push((q1, p1));
                 recall.remember(&u, &sampled);
                 assert!((recall.applied() - a).norm() < 1e-3);
