@@ -171,6 +171,44 @@ proptest! {
     }
 }
 
+/// Extreme finite states (offsets and speeds near f32's range, whose
+/// squares overflow) and non-finite inputs give no command that is not
+/// finite and no panic: the filter brakes or pushes apart instead.
+#[test]
+fn extreme_states_give_finite_commands() {
+    for update in [UpdateRule::Paper, UpdateRule::Exact, UpdateRule::Symplectic(3)] {
+        let m = Motion::of(0.02, update, Some(0.05));
+        for (x, v) in [
+            (f32::MAX, 0.0),
+            (0.0, f32::MAX),
+            (-f32::MAX, -f32::MAX),
+            (f32::INFINITY, 1.0),
+            (f32::NAN, 0.0),
+            (1.0, f32::NAN),
+        ] {
+            for a in [least_command(x, v, &m, 185.0), least_command_lagged(x, v, -200.0, &m, 185.0)] {
+                assert!(a.is_none_or(f32::is_finite), "{x} {v}: {a:?}");
+            }
+        }
+        let world = World { dt: 0.02, update, disturbance: Disturbance { delay: 2, ..Disturbance::NONE } };
+        let filter = filter_for(world, Some(0.05));
+        let mut ctl = controller(Some(0.05));
+        for (far, speed) in [(1e19f32, 0.0f32), (3e38, 1e30), (1.0, 3e38), (2e19, -2e19)] {
+            ctl.begin(AgentState { q: Vector::<2>::new(0.0, 0.0), p: Vector::<2>::new(speed, 0.0) });
+            ctl.sense_neighbour(AgentState {
+                q: Vector::<2>::new(far, 0.0),
+                p: Vector::<2>::new(-speed, 0.0),
+            });
+            let mut recall = Recall::<2>::new();
+            for _ in 0..3 {
+                let out = filter.filter_recalling(&mut ctl, Vector::<2>::new(50.0, 0.0), Some(&recall));
+                assert!(out.u.iter().all(|c| c.is_finite()), "{far} {speed}: {:?}", out);
+                recall.remember(&out.u, filter.sampled().unwrap());
+            }
+        }
+    }
+}
+
 const MAX_ACCEL: f32 = 100.0;
 const RADIUS: f32 = 0.5;
 const MARGIN: f32 = 0.2;
