@@ -4,7 +4,7 @@
 Table I's 45-robot row with the safety filter (margin 0.2, gamma 1), 50
 trials from seed 1000, starts apart, one departure from the ideal double
 integrator at a time; each world with the continuous barriers (rules S1 to
-S4 of docs/robot-model.md) and with the sampled ones (S5 to S9, derived for
+S4 of docs/robot-model.md) and with the sampled ones (S5 to S10 and S13, derived for
 the world's update rule, lag and sensing). Prints the markdown table and
 keeps each verification's JSON under the output folder (default
 target/departures).

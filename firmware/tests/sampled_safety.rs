@@ -3,10 +3,12 @@
 //! that keeps the next sample brakeable; braking from a brakeable state
 //! keeps the gap open under every update rule and any lag; and two robots
 //! that both run the filter, sensing each other late and with bounded
-//! noise, never touch whatever their controllers ask.
+//! noise, never touch whatever their controllers ask; nor does a robot
+//! that counts on no neighbour (rule S11) touch one that runs no filter.
 
+use flocktune_firmware::control::safety::memory::{NeighbourMemory, MEMORY_PERIODS};
 use flocktune_firmware::control::safety::sampled::{
-    least_command, least_command_lagged, Motion, Recall, World,
+    least_command, least_command_lagged, Cooperation, Motion, Recall, World,
 };
 use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
 use flocktune_firmware::{AgentState, ControlLaw, Controller, TargetTerm, Vector};
@@ -89,7 +91,7 @@ proptest! {
     ) {
         let m = Motion::of(dt, update, Some(tau));
         let a0 = a0_share * braking;
-        let Some(a) = least_command_lagged(x, v, a0, &m, braking) else {
+        let Some(a) = least_command_lagged(x, v, a0, 0.0, &m, braking) else {
             prop_assert!(!(m.cq > 0.0 && m.cv > 0.0));
             return Ok(());
         };
@@ -186,11 +188,17 @@ fn extreme_states_give_finite_commands() {
             (f32::NAN, 0.0),
             (1.0, f32::NAN),
         ] {
-            for a in [least_command(x, v, &m, 185.0), least_command_lagged(x, v, -200.0, &m, 185.0)] {
+            for a in [least_command(x, v, &m, 185.0), least_command_lagged(x, v, -200.0, 0.0, &m, 185.0)] {
                 assert!(a.is_none_or(f32::is_finite), "{x} {v}: {a:?}");
             }
         }
-        let world = World { dt: 0.02, update, disturbance: Disturbance { delay: 2, ..Disturbance::NONE } };
+        let world = World {
+            dt: 0.02,
+            update,
+            disturbance: Disturbance { delay: 2, ..Disturbance::NONE },
+            cooperation: Cooperation::Shared,
+            sight: None,
+        };
         let filter = filter_for(world, Some(0.05));
         let mut ctl = controller(Some(0.05));
         for (far, speed) in [(1e19f32, 0.0f32), (3e38, 1e30), (1.0, 3e38), (2e19, -2e19)] {
@@ -295,10 +303,11 @@ fn distance(a: &Truth, b: &Truth) -> f64 {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(300))]
 
-    /// Rules S5 to S9 together: two robots that each run the filter derived
-    /// for their world (update rule, lag, a delay of up to 3 periods, noise
-    /// bounded by the filter's k sigma), remembering their own commands or
-    /// not, and whose controllers ask for
+    /// Rules S5 to S9 and S13 together: two robots that each run the filter
+    /// derived for their world (update rule, lag, a delay of up to 3
+    /// periods, noise bounded by the filter's k sigma, messages lost up to
+    /// 8 periods in a row), remembering their own commands or not, and
+    /// whose controllers ask for
     /// anything within the acceleration limit (here: full speed at each
     /// other), never come closer than 2 x radius from a start the filter
     /// can hold (at rest, apart by the braking the margins need).
@@ -306,14 +315,19 @@ proptest! {
     fn two_filtered_robots_sensing_late_and_noisily_never_touch(
         update in update_rule(), lag in lag(), delay in 0u32..4, noise in 0.0f32..0.05,
         dt in 0.005f32..0.03, heading in 0.0f64..std::f64::consts::TAU, aim in -0.5f64..0.5, seed in any::<u64>(),
-        remembering in any::<bool>(),
+        remembering in any::<bool>(), loss in prop_oneof![Just(0.0f64), 0.0f64..0.8],
     ) {
-        let disturbance = Disturbance { position_noise: noise, velocity_noise: noise, delay, loss: 0.0 };
-        let world = World { dt, update, disturbance };
+        let disturbance = Disturbance { position_noise: noise, velocity_noise: noise, delay, loss: loss as f32 };
+        let world = World { dt, update, disturbance, cooperation: Cooperation::Shared, sight: None };
         let filter = filter_for(world, lag);
         let mut ctl = controller(lag);
         // With `remembering`, each robot keeps its own commands (rules S7, S9).
         let mut recalls = [Recall::<2>::new(); 2];
+        // Each remembers the other's last message (rule S13); a message is
+        // lost with probability `loss`, at most MEMORY_PERIODS in a row.
+        let mut memories = [NeighbourMemory::<2, 2>::new(), NeighbourMemory::<2, 2>::new()];
+        let mut lost_in_a_row = [0u32; 2];
+        let mut losing = uniform_draws(seed ^ 0x5DEE_CE66);
         let (dtf, lagf) = (f64::from(dt), lag.map(f64::from));
         // Far enough apart for the margins at rest: the design's reach.
         let start = 6.5;
@@ -322,42 +336,36 @@ proptest! {
             Truth { q: [start * heading.cos(), start * heading.sin()], p: [0.0, 0.0], a: [0.0, 0.0] },
         ];
         let mut history = vec![robots; delay as usize + 1];
-        let mut rng = seed | 1;
-        let mut draw = move || {
-            // xorshift64*, uniform in [-1, 1].
-            rng ^= rng >> 12;
-            rng ^= rng << 25;
-            rng ^= rng >> 27;
-            let x = rng.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11;
-            2.0 * (x as f64 / (1u64 << 53) as f64) - 1.0
-        };
+        let mut draw = uniform_draws(seed);
         let mut closest = f64::INFINITY;
         let mut infeasible = 0;
         let steps = (3.0 / dtf) as usize;
-        for _ in 0..steps {
+        for period in 0..steps as u32 {
             let seen = history[0];
             let mut commands = [[0.0f64; 2]; 2];
             for i in 0..2 {
                 let j = 1 - i;
-                let own = AgentState {
-                    q: Vector::<2>::new(seen[i].q[0] as f32, seen[i].q[1] as f32),
-                    p: Vector::<2>::new(seen[i].p[0] as f32, seen[i].p[1] as f32),
-                };
                 // Noise within the bound the filter covers (k sigma in norm).
                 let bound = f64::from(noise) * 5.0 / 2f64.sqrt();
-                let other = AgentState {
-                    q: Vector::<2>::new((seen[j].q[0] + bound * draw()) as f32, (seen[j].q[1] + bound * draw()) as f32),
-                    p: Vector::<2>::new((seen[j].p[0] + bound * draw()) as f32, (seen[j].p[1] + bound * draw()) as f32),
-                };
+                let own = state_of(&seen[i], 0.0, &mut draw);
+                let other = state_of(&seen[j], bound, &mut draw);
                 ctl.begin(own);
-                ctl.sense_neighbour(other);
+                let lost = 0.5 * (losing() + 1.0) < loss && lost_in_a_row[i] < MEMORY_PERIODS;
+                if lost {
+                    lost_in_a_row[i] += 1;
+                } else {
+                    lost_in_a_row[i] = 0;
+                    ctl.sense_neighbour(other);
+                    let _ = memories[i].hear(j as u32, other, period);
+                }
+                memories[i].forget(period);
                 // Full acceleration at the other robot, turned by aim.
                 let (dx, dy) = (other.q.x - own.q.x, other.q.y - own.q.y);
                 let (c, s) = (aim.cos() as f32, aim.sin() as f32);
                 let dir = Vector::<2>::new(c * dx - s * dy, s * dx + c * dy);
                 let want = dir * (MAX_ACCEL * 0.99 / dir.norm().max(1e-6));
                 let recall = remembering.then_some(&recalls[i]);
-                let out = filter.filter_recalling(&mut ctl, want, recall);
+                let out = filter.filter_remembering(&mut ctl, want, recall, memories[i].unheard(period));
                 recalls[i].remember(&out.u, filter.sampled().unwrap());
                 if out.outcome == Outcome::Infeasible {
                     infeasible += 1;
@@ -373,4 +381,222 @@ proptest! {
         }
         prop_assert!(closest >= f64::from(2.0 * RADIUS), "closest {closest} (infeasible steps {infeasible})");
     }
+}
+
+/// What the uncooperative neighbour of rule S11's check does.
+#[derive(Clone, Copy, Debug)]
+enum Neighbour {
+    /// Runs away from the robot at full acceleration (turned by `aim`) for
+    /// `flee` periods, then dies: brakes to rest as hard as it can (rule F1),
+    /// then creeps back towards the robot at the bound.
+    FleesThenDies { flee: usize, aim: f64 },
+    /// Accelerates straight at the robot at the bound from the start.
+    Pulls,
+}
+
+/// The command that brings velocity `p` to rest as fast as `max_accel`
+/// allows without reversing it, under an update whose velocity gains `gain`
+/// times the command over a period.
+fn braking_to_rest(p: [f64; 2], gain: f64, max_accel: f64) -> [f64; 2] {
+    let speed = p[0].hypot(p[1]);
+    if speed == 0.0 {
+        return [0.0, 0.0];
+    }
+    let a = (speed / gain).min(max_accel);
+    [-a * p[0] / speed, -a * p[1] / speed]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Rule S11: a robot that counts on no neighbour (it takes each pair's
+    /// constraint whole, braking alone) and whose controller drives it at
+    /// its neighbour with full acceleration never touches a neighbour that
+    /// runs no filter and stays within the rule's model: one that flees,
+    /// then brakes to rest as hard as it can (a dead robot) and creeps back
+    /// at the bound, or pulls at the robot at the bound throughout; sensed
+    /// up to 3 periods late and with bounded noise, under every update rule
+    /// and the robot's lag (the neighbour's actuators without lag, so that
+    /// its braking stops at rest).
+    #[test]
+    fn a_robot_alone_never_touches_a_neighbour_that_flees_dies_or_pulls(
+        update in update_rule(), lag in lag(), delay in 0u32..4, noise in 0.0f32..0.05,
+        dt in 0.005f32..0.03, heading in 0.0f64..std::f64::consts::TAU,
+        toward in 0.0f32..50.0, pulls in any::<bool>(), flee in 1usize..60, aim in -1.0f64..1.0,
+        seed in any::<u64>(),
+    ) {
+        let disturbance = Disturbance { position_noise: noise, velocity_noise: noise, delay, loss: 0.0 };
+        let cooperation = Cooperation::Alone { neighbour_accel: toward };
+        let world = World { dt, update, disturbance, cooperation, sight: None };
+        let filter = filter_for(world, lag);
+        let mut ctl = controller(lag);
+        let mut recall = Recall::<2>::new();
+        let (dtf, lagf) = (f64::from(dt), lag.map(f64::from));
+        let behaviour = if pulls { Neighbour::Pulls } else { Neighbour::FleesThenDies { flee, aim } };
+        // The velocity gain of a period's command without lag (the paper's dt / 2).
+        let gain = if update == UpdateRule::Paper { 0.5 * dtf } else { dtf };
+        let start = 6.5;
+        let mut robots = [
+            Truth { q: [0.0, 0.0], p: [0.0, 0.0], a: [0.0, 0.0] },
+            Truth { q: [start * heading.cos(), start * heading.sin()], p: [0.0, 0.0], a: [0.0, 0.0] },
+        ];
+        let mut history = vec![robots; delay as usize + 1];
+        let mut noise_draw = uniform_draws(seed);
+        let bound = f64::from(noise) * 5.0 / 2f64.sqrt();
+        let mut closest = f64::INFINITY;
+        let mut infeasible = 0;
+        for step in 0..(3.0 / dtf) as usize {
+            let seen = history[0];
+            let own = state_of(&seen[0], 0.0, &mut noise_draw);
+            let other = state_of(&seen[1], bound, &mut noise_draw);
+            ctl.begin(own);
+            ctl.sense_neighbour(other);
+            let at = Vector::<2>::new(other.q.x - own.q.x, other.q.y - own.q.y);
+            let want = at * (MAX_ACCEL * 0.99 / at.norm().max(1e-6));
+            let out = filter.filter_recalling(&mut ctl, want, Some(&recall));
+            recall.remember(&out.u, filter.sampled().unwrap());
+            if out.outcome == Outcome::Infeasible {
+                infeasible += 1;
+            }
+            // The neighbour acts on the truth.
+            let (r, n) = (&robots[0], &robots[1]);
+            let (dx, dy) = (r.q[0] - n.q[0], r.q[1] - n.q[1]);
+            let d = dx.hypot(dy);
+            let pull = f64::from(toward) * 0.99;
+            let at_robot = [pull * dx / d, pull * dy / d];
+            let theirs = match behaviour {
+                Neighbour::Pulls => at_robot,
+                Neighbour::FleesThenDies { flee, aim } if step < flee => {
+                    let (c, s) = (aim.cos(), aim.sin());
+                    let a = f64::from(MAX_ACCEL) * 0.99 / d;
+                    [-a * (c * dx - s * dy), -a * (s * dx + c * dy)]
+                }
+                Neighbour::FleesThenDies { .. } if n.p[0].hypot(n.p[1]) > 1e-9 => {
+                    braking_to_rest(n.p, gain, f64::from(MAX_ACCEL))
+                }
+                Neighbour::FleesThenDies { .. } => at_robot,
+            };
+            advance(&mut robots[0], [f64::from(out.u.x), f64::from(out.u.y)], dtf, update, lagf);
+            advance(&mut robots[1], theirs, dtf, update, None);
+            closest = closest.min(distance(&robots[0], &robots[1]));
+            history.remove(0);
+            history.push(robots);
+        }
+        prop_assert!(closest >= f64::from(2.0 * RADIUS), "closest {closest} (infeasible steps {infeasible})");
+    }
+}
+
+/// Uniform draws in [-1, 1] from `seed` (xorshift64*).
+fn uniform_draws(seed: u64) -> impl FnMut() -> f64 {
+    let mut rng = seed | 1;
+    move || {
+        rng ^= rng >> 12;
+        rng ^= rng << 25;
+        rng ^= rng >> 27;
+        let x = rng.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11;
+        2.0 * (x as f64 / (1u64 << 53) as f64) - 1.0
+    }
+}
+
+/// A robot's state as sensed, each coordinate off by up to `bound`.
+fn state_of(t: &Truth, bound: f64, draw: &mut impl FnMut() -> f64) -> AgentState<2> {
+    let mut off = || (bound * draw()) as f32;
+    AgentState {
+        q: Vector::<2>::new(t.q[0] as f32 + off(), t.q[1] as f32 + off()),
+        p: Vector::<2>::new(t.p[0] as f32 + off(), t.p[1] as f32 + off()),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Rule S12 (with S11: a robot at rest does not share the braking): a
+    /// robot that keeps its speed within sight, driven by its controller at
+    /// full acceleration along a line, never touches a robot at rest on
+    /// that line that it senses only within `sight` (first seen
+    /// at the edge of its range, however far it started), under every
+    /// update rule, its lag and up to 3 periods of delay; without the rule
+    /// the same drive runs into it.
+    #[test]
+    fn a_robot_that_keeps_within_sight_stops_for_what_it_first_sees_at_its_edge(
+        update in update_rule(), lag in lag(), delay in 0u32..4, dt in 0.005f32..0.03,
+        sight in 5.0f32..12.0, far in 20.0f64..200.0, off_axis in -0.5f64..0.5,
+    ) {
+        let kept = closest_on_a_line(update, lag, delay, dt, Some(sight), far, off_axis);
+        prop_assert!(kept >= f64::from(2.0 * RADIUS), "closest {kept} keeping within sight");
+    }
+}
+
+/// The closest a robot driven at full acceleration along +x comes to a
+/// robot at rest at (`far`, `off_axis`) that it senses only within `sight`
+/// of where it senses itself (always, with no sight), over 6 s.
+fn closest_on_a_line(
+    update: UpdateRule,
+    lag: Option<f32>,
+    delay: u32,
+    dt: f32,
+    sight: Option<f32>,
+    far: f64,
+    off_axis: f64,
+) -> f64 {
+    let disturbance = Disturbance { delay, ..Disturbance::NONE };
+    let world =
+        World { dt, update, disturbance, cooperation: Cooperation::Alone { neighbour_accel: 0.0 }, sight };
+    let filter = filter_for(world, lag);
+    let mut ctl = controller(lag);
+    let mut recall = Recall::<2>::new();
+    let (dtf, lagf) = (f64::from(dt), lag.map(f64::from));
+    let still = Truth { q: [far, off_axis], p: [0.0, 0.0], a: [0.0, 0.0] };
+    let mut robot = Truth { q: [0.0, 0.0], p: [0.0, 0.0], a: [0.0, 0.0] };
+    let mut history = vec![robot; delay as usize + 1];
+    let mut closest = f64::INFINITY;
+    let mut never = || 0.0;
+    for _ in 0..(6.0 / dtf) as usize {
+        let seen = history[0];
+        ctl.begin(state_of(&seen, 0.0, &mut never));
+        if sight.is_none_or(|s| distance(&seen, &still) <= f64::from(s)) {
+            ctl.sense_neighbour(state_of(&still, 0.0, &mut never));
+        }
+        let want = Vector::<2>::new(MAX_ACCEL * 0.99, 0.0);
+        let out = filter.filter_recalling(&mut ctl, want, Some(&recall));
+        recall.remember(&out.u, filter.sampled().unwrap());
+        advance(&mut robot, [f64::from(out.u.x), f64::from(out.u.y)], dtf, update, lagf);
+        closest = closest.min(distance(&robot, &still));
+        history.remove(0);
+        history.push(robot);
+    }
+    closest
+}
+
+/// The contrast of rule S12's check: without the rule the same drive, with
+/// the robot at rest sensed from the start, reaches a speed it cannot stop
+/// from and runs into it.
+#[test]
+fn without_sight_the_drive_runs_into_what_it_sees_too_late() {
+    let kept = closest_on_a_line(UpdateRule::Exact, None, 1, 0.02, Some(8.0), 150.0, 0.0);
+    assert!(kept >= f64::from(2.0 * RADIUS), "{kept}");
+    // Sensed only within 8 and no speed kept: first seen too late.
+    let world = World {
+        dt: 0.02,
+        update: UpdateRule::Exact,
+        disturbance: Disturbance { delay: 1, ..Disturbance::NONE },
+        cooperation: Cooperation::Alone { neighbour_accel: 0.0 },
+        sight: None,
+    };
+    let filter = filter_for(world, None);
+    let mut ctl = controller(None);
+    let mut robot = Truth { q: [0.0, 0.0], p: [0.0, 0.0], a: [0.0, 0.0] };
+    let still = Truth { q: [150.0, 0.0], p: [0.0, 0.0], a: [0.0, 0.0] };
+    let mut never = || 0.0;
+    let mut closest = f64::INFINITY;
+    for _ in 0..300 {
+        ctl.begin(state_of(&robot, 0.0, &mut never));
+        if distance(&robot, &still) <= 8.0 {
+            ctl.sense_neighbour(state_of(&still, 0.0, &mut never));
+        }
+        let out = filter.filter(&mut ctl, Vector::<2>::new(MAX_ACCEL * 0.99, 0.0));
+        advance(&mut robot, [f64::from(out.u.x), f64::from(out.u.y)], 0.02, UpdateRule::Exact, None);
+        closest = closest.min(distance(&robot, &still));
+    }
+    assert!(closest < f64::from(2.0 * RADIUS), "{closest}");
 }

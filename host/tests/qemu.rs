@@ -1089,7 +1089,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // Deterministic for a given build (QEMU counts instructions, not time):
     // the figure docs/memory.md records. A change to the firmware or its
     // compiler moves it; update both together.
-    assert_eq!(per_step, 24_944, "instructions per control step (docs/memory.md)");
+    assert_eq!(per_step, 24_926, "instructions per control step (docs/memory.md)");
     assert!(text.contains("phases of a bare 3-D controller: sense "), "{text}");
     // The safety filter on the same full frame (docs/robot-model.md).
     let filter: u64 = text
@@ -1098,7 +1098,24 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a safety filter line");
-    assert_eq!(filter, 18_054, "instructions per filtered u_i (docs/robot-model.md)");
+    assert_eq!(filter, 17_989, "instructions per filtered u_i (docs/robot-model.md)");
+    // Both barriers on the same sensed frame in 2-D and 3-D: the continuous
+    // ones and the sampled ones derived for the realistic robot's world
+    // (docs/robot-model.md, "Sampled barriers on the MCU").
+    for (dimension, pinned) in [(2, (13_347, 73_655)), (3, (17_894, 94_303))] {
+        let line = text
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("barriers, {dimension}-D: continuous ")))
+            .unwrap_or_else(|| panic!("a {dimension}-D barriers line: {text}"));
+        let continuous: u64 = line.split(',').next().and_then(|n| n.parse().ok()).expect("continuous");
+        let sampled: u64 = line
+            .split("sampled ")
+            .nth(1)
+            .and_then(|l| l.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .expect("sampled");
+        assert_eq!((continuous, sampled), pinned, "{dimension}-D barriers (docs/robot-model.md)");
+    }
     // The boot-time check of a signed blob (docs/memory.md): it accepts the
     // good blob and refuses the tampered one on the MCU too (salty's
     // Cortex-M4 assembly, not the portable code the host tests run).

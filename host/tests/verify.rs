@@ -802,6 +802,83 @@ fn barriers_derived_for_a_delay_keep_a_flock_sensing_late_apart() {
     assert_eq!(with_contacts(&derived), 0, "sampled barriers: contacts in {} of 8", with_contacts(&derived));
 }
 
+/// Rule S12 in a flock: Table I's 45-robot gains with the sampled barriers
+/// on `paper-obstacles` (starts apart, exact motion, acceleration at most
+/// 100): robots first sense an obstacle inside their braking distance and
+/// enter it; kept within sight, none does (`docs/results.md`).
+#[test]
+fn barriers_kept_within_sight_keep_a_flock_out_of_obstacles() {
+    let mut scenario = Scenario::paper_obstacles();
+    scenario.spawn.apart = true;
+    let mut s = RunSpec { steps: 400, ..spec(45, scenario) };
+    s.robot = RobotModel { max_accel: Some(100.0), ..RobotModel::PAPER }.validate().unwrap();
+    s.integrator = flocktune::sim::Integrator::Exact;
+    s.safety = Some(flocktune_shared::SafetySettings::DEFAULT);
+    s.barriers = flocktune::sim::Barriers::Sampled;
+    let unseen = verify(&s, 4, 1000, &pool(2), &|_| {}).unwrap();
+    let kept = RunSpec { keep_within_sight: true, ..s };
+    let within = verify(&kept, 4, 1000, &pool(2), &|_| {}).unwrap();
+    let entered = |t: &[flocktune::verify::TrialResult]| t.iter().filter(|t| t.obstacle_contacts > 0).count();
+    let touched = |t: &[flocktune::verify::TrialResult]| t.iter().filter(|t| t.contacts > 0).count();
+    assert!(entered(&unseen) >= 2, "without sight: entries in {} of 4", entered(&unseen));
+    assert_eq!((entered(&within), touched(&within)), (0, 0), "kept within sight");
+}
+
+#[test]
+fn the_sampled_barriers_settings_are_refused_without_them_or_out_of_range() {
+    let out = flocktune(&[
+        "simulate",
+        "--uncooperative-neighbours",
+        "0",
+        "--safety-filter",
+        "--max-accel",
+        "100",
+        "--steps",
+        "5",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .contains("--uncooperative-neighbours applies to --barriers sampled"));
+    let out = flocktune(&[
+        "simulate",
+        "--keep-within-sight",
+        "--safety-filter",
+        "--max-accel",
+        "100",
+        "--steps",
+        "5",
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--keep-within-sight applies to --barriers sampled")
+    );
+    for bad in ["60", "-1", "NaN"] {
+        let out = flocktune(&[
+            "verify",
+            "--barriers",
+            "sampled",
+            "--safety-filter",
+            "--max-accel",
+            "100",
+            "--uncooperative-neighbours",
+            bad,
+            "--trials",
+            "1",
+            "--steps",
+            "5",
+        ]);
+        assert!(!out.status.success(), "{bad}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(
+                "uncooperative neighbour's acceleration must be at least 0 and below max-accel / sqrt(3)"
+            ),
+            "{bad}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
 #[test]
 fn sampled_barriers_are_refused_where_no_image_runs_them_or_no_filter_runs() {
     let out = flocktune(&["simulate", "--barriers", "sampled", "--steps", "5"]);

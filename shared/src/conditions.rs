@@ -107,10 +107,21 @@ impl TrialConditions {
         if !period_in_range(self.dt) {
             return Err(ConditionsError::Dt);
         }
-        match self.update {
-            UpdateRule::Symplectic(s) if !(1..=MAX_SUBSTEPS).contains(&s) => {
-                Err(ConditionsError::Substeps(s))
-            }
+        self.update.validate()
+    }
+}
+
+impl UpdateRule {
+    /// Checks the symplectic rule's sub-steps (1 to [`MAX_SUBSTEPS`]).
+    ///
+    /// ```
+    /// use flocktune_shared::conditions::{ConditionsError, UpdateRule};
+    /// assert_eq!(UpdateRule::Symplectic(10).validate(), Ok(()));
+    /// assert_eq!(UpdateRule::Symplectic(0).validate(), Err(ConditionsError::Substeps(0)));
+    /// ```
+    pub fn validate(&self) -> Result<(), ConditionsError> {
+        match *self {
+            Self::Symplectic(s) if !(1..=MAX_SUBSTEPS).contains(&s) => Err(ConditionsError::Substeps(s)),
             _ => Ok(()),
         }
     }

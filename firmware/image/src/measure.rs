@@ -261,7 +261,84 @@ fn time_control(worst: &Worst) {
     // The serving step with the safety filter, for the robot with an
     // acceleration limit (every kept neighbour and wall gives a constraint).
     #[cfg(feature = "safety-filter")]
-    time_filter(worst, respond);
+    {
+        time_filter(worst, respond);
+        time_barriers::<2>(worst);
+        time_barriers::<3>(worst);
+    }
+}
+
+/// Times both barriers on the worst-case frame sensed by a `D`-dimensional
+/// controller of the robot with limits: the continuous ones (rules S1 to
+/// S4) and the sampled ones (S5 to S12) derived for the realistic robot's
+/// world (exact motion, lag 0.05, noise 0.05, one period of delay, sight
+/// r), the robot remembering its commands; each less the sensing.
+#[cfg(feature = "safety-filter")]
+#[inline(never)]
+fn time_barriers<const D: usize>(worst: &Worst) {
+    use flocktune_firmware::control::safety::sampled::{Cooperation, Recall, World};
+    use flocktune_shared::conditions::UpdateRule;
+    use flocktune_shared::robot::Disturbance;
+    let frame = &worst.frame;
+    let robot = flocktune_shared::RobotModel {
+        max_accel: Some(100.0),
+        max_speed: Some(60.0),
+        actuator_lag: Some(0.05),
+        ..flocktune_shared::RobotModel::PAPER
+    };
+    let world = World {
+        dt: 0.02,
+        update: UpdateRule::Exact,
+        disturbance: Disturbance { position_noise: 0.05, velocity_noise: 0.05, delay: 1, loss: 0.05 },
+        cooperation: Cooperation::Shared,
+        sight: Some(FlockParams::PAPER.r),
+    };
+    let Some(sampled) = robot
+        .validate()
+        .ok()
+        .and_then(|r| SafetyFilter::new(r, 0.2, 1.0).ok())
+        .and_then(|f| f.in_world(world).ok())
+    else {
+        return;
+    };
+    let Some(motion) = sampled.sampled() else { return };
+    let mut recall = Recall::<D>::new();
+    let shapes: heapless::Vec<ObstacleShape<D>, FRAME_OBSTACLES> =
+        frame.obstacles.iter().map(obstacle_shape).collect();
+    let mut ctl: Controller<D, { crate::NEIGHBOURS }, { crate::OBSTACLES }> = Controller::new(worst.limited);
+    let own = agent_state(&frame.own);
+    let sense = |ctl: &mut Controller<D, { crate::NEIGHBOURS }, { crate::OBSTACLES }>| {
+        ctl.begin(own);
+        for n in &frame.neighbours {
+            ctl.sense_neighbour(agent_state(core::hint::black_box(n)));
+        }
+        for o in &shapes {
+            ctl.sense_obstacle(core::hint::black_box(o));
+        }
+    };
+    sense(&mut ctl);
+    let u = ctl.control(&agent_state(&frame.target)).u;
+    recall.remember(&u, motion);
+    let sensing = instructions_per_run(|| {
+        sense(&mut ctl);
+        ctl.neighbours().len() as f32 + ctl.beta_agents().len() as f32
+    });
+    let continuous = instructions_per_run(|| {
+        sense(&mut ctl);
+        worst.filter.filter(&mut ctl, core::hint::black_box(u)).u[0]
+    });
+    let derived = instructions_per_run(|| {
+        sense(&mut ctl);
+        sampled.filter_recalling(&mut ctl, core::hint::black_box(u), Some(&recall)).u[0]
+    });
+    hprintln!(
+        "barriers, {}-D: continuous {}, sampled {} instructions per filtered u_i ({} neighbours kept, {} walls)",
+        D,
+        continuous.saturating_sub(sensing),
+        derived.saturating_sub(sensing),
+        ctl.neighbours().len(),
+        ctl.beta_agents().len()
+    );
 }
 
 /// Times the serving step with the safety filter; `respond`: the

@@ -62,6 +62,19 @@ pub(crate) struct DynamicsArgs {
     /// disturbances; simulate and verify only: no gain blob carries them yet).
     #[arg(long, value_enum, default_value = "continuous")]
     pub(crate) barriers: BarriersArg,
+    /// With --barriers sampled: count on no neighbour to run the filter
+    /// (rule S11): each robot takes the whole of each pair's constraint
+    /// against neighbours that may stop at once or pull towards it at up to
+    /// this acceleration (0: neighbours that brake or coast; below
+    /// max-accel / sqrt(3)) [default: neighbours share it].
+    #[arg(long, allow_hyphen_values = true, value_name = "ACCEL")]
+    pub(crate) uncooperative_neighbours: Option<f32>,
+    /// With --barriers sampled: keep each robot's speed one it can stop
+    /// from within its sensing range (rule S12: r, or r' with obstacles),
+    /// so that what it cannot yet sense (a robot at rest, an obstacle) is
+    /// never first seen inside its braking distance.
+    #[arg(long)]
+    pub(crate) keep_within_sight: bool,
     /// How random starts are drawn: `uniform` in the spawn box (the paper's;
     /// bodies may start in contact) or `apart` (no two bodies closer than
     /// twice the robot radius) [default: the scenario's `[spawn] apart`,
@@ -123,6 +136,28 @@ impl DynamicsArgs {
                     _ => 10,
                 }),
             }),
+        }
+    }
+
+    /// Whether the sampled barriers keep speeds within sight; refuses
+    /// `--keep-within-sight` without them.
+    pub(crate) fn keep_within_sight(&self) -> anyhow::Result<bool> {
+        if self.keep_within_sight && self.barriers != BarriersArg::Sampled {
+            anyhow::bail!("--keep-within-sight applies to --barriers sampled (rule S12)");
+        }
+        Ok(self.keep_within_sight)
+    }
+
+    /// What the sampled barriers count on neighbours to do; refuses
+    /// `--uncooperative-neighbours` without them.
+    pub(crate) fn cooperation(&self) -> anyhow::Result<flocktune::sim::Cooperation> {
+        match self.uncooperative_neighbours {
+            None => Ok(flocktune::sim::Cooperation::Shared),
+            Some(_) if self.barriers != BarriersArg::Sampled => anyhow::bail!(
+                "--uncooperative-neighbours applies to --barriers sampled (rule S11); the continuous barriers always share"
+            ),
+            // The bound is checked with the run (SafetyError::NeighbourAccel).
+            Some(neighbour_accel) => Ok(flocktune::sim::Cooperation::Alone { neighbour_accel }),
         }
     }
 

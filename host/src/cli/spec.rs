@@ -84,6 +84,8 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         disturbance: args.dynamics.disturbance.model(disturbance_base)?,
         safety: args.dynamics.safety(made_for.as_ref().and_then(|m| m.safety)),
         barriers: args.dynamics.barriers.get(),
+        cooperation: args.dynamics.cooperation()?,
+        keep_within_sight: args.dynamics.keep_within_sight()?,
         faults: flocktune::sim::faults::Faults {
             dying: args.dying,
             silent: args.silent,

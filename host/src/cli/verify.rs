@@ -172,7 +172,13 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
                 s.margin,
                 s.gamma,
                 spec.barriers.name()
-            )
+            );
+            if let flocktune::sim::Cooperation::Alone { neighbour_accel } = spec.cooperation {
+                c += &format!(" --uncooperative-neighbours {neighbour_accel}");
+            }
+            if spec.keep_within_sight {
+                c += " --keep-within-sight";
+            }
         }
         None => c += " --no-safety-filter",
     }

@@ -155,6 +155,13 @@ pub struct Summary {
     /// before the choice existed: the continuous ones).
     #[serde(default)]
     pub safety_barriers: Option<crate::sim::Barriers>,
+    /// What sampled barriers counted on neighbours to do (rule S11), if
+    /// they ran (absent before the choice existed: shared).
+    #[serde(default)]
+    pub safety_cooperation: Option<crate::sim::Cooperation>,
+    /// The sight sampled barriers kept speeds within (rule S12), if any.
+    #[serde(default)]
+    pub safety_sight: Option<f32>,
     /// Commands the safety filter changed.
     #[serde(default)]
     pub safety_modified: u64,

@@ -41,17 +41,18 @@ pub mod world;
 
 pub use integrator::{Integrator, IntegratorKind};
 pub use remote::{NoRemote, Remote, SensedRobot};
-pub use spec::{Barriers, CheckedSpec, RunSpec, SpecError};
+pub use spec::{Barriers, CheckedSpec, Cooperation, RunSpec, SpecError};
 
 use crate::limits::MAX_WORLD;
 use actuator::Actuator;
+use flocktune_firmware::control::safety::memory::NeighbourMemory;
 use flocktune_firmware::control::safety::sampled::Recall;
 use flocktune_firmware::control::safety::SafetyFilter;
 use flocktune_firmware::{AgentState, ControlLaw, Controller, Vector};
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::scenario::TargetPath;
 use grid::Grid;
-use perception::{control_robot, Perception, Tally};
+use perception::{control_robot, Own, Perception, Tally};
 use rayon::prelude::*;
 use sensing::{History, Sensing};
 use target::{target_position, target_velocity, WorldVector};
@@ -63,6 +64,22 @@ use world::{sensed_vector, WorldObstacle};
 pub const NEIGHBOUR_CAPACITY: usize = FRAME_NEIGHBOURS;
 /// Obstacles each simulated robot's controller can hold (as many as a frame carries).
 pub const OBSTACLE_CAPACITY: usize = FRAME_OBSTACLES;
+
+/// What each simulated robot remembers of its neighbours (rule S13).
+type Memory<const D: usize> = NeighbourMemory<D, NEIGHBOUR_CAPACITY>;
+
+/// Each robot's memory, `memories` by robot, in the slot order of `order`
+/// (slot to robot); all `None` where robots keep none.
+fn memories_in_slot_order<'a, const D: usize>(
+    memories: &'a mut [Memory<D>],
+    order: &[u32],
+) -> Vec<Option<&'a mut Memory<D>>> {
+    if memories.is_empty() {
+        return order.iter().map(|_| None).collect();
+    }
+    let mut by_robot: Vec<Option<&mut Memory<D>>> = memories.iter_mut().map(Some).collect();
+    order.iter().map(|&i| by_robot.get_mut(i as usize).and_then(Option::take)).collect()
+}
 
 /// The controller every simulated robot runs.
 pub type RobotController<const D: usize> = Controller<D, NEIGHBOUR_CAPACITY, OBSTACLE_CAPACITY>;
@@ -160,6 +177,9 @@ pub struct Simulation<const D: usize> {
     /// What each robot remembers of its own commands, by robot, under
     /// sampled barriers (rules S7 and S9); empty otherwise.
     recalls: Vec<Recall<D>>,
+    /// What each robot remembers of its neighbours' last messages, by
+    /// robot, under sampled barriers (rule S13); empty otherwise.
+    memories: Vec<Memory<D>>,
     /// Whether dead robots stop broadcasting.
     silent: bool,
     /// By robot: whether its neighbours no longer sense it (a silent dead robot).
@@ -212,6 +232,11 @@ impl<const D: usize> Simulation<D> {
             saturated_steps: 0,
             recalls: if spec.safety().is_some_and(|f| f.sampled().is_some()) {
                 vec![Recall::new(); n]
+            } else {
+                Vec::new()
+            },
+            memories: if spec.safety().is_some_and(|f| f.sampled().is_some()) {
+                vec![Memory::new(); n]
             } else {
                 Vec::new()
             },
@@ -346,6 +371,9 @@ impl<const D: usize> Simulation<D> {
         let (law, safety) = (self.law, self.safety);
         let (order, n) = (grid.order(), q.len());
         let (fates, step, recalls) = (&self.fates, self.step, &self.recalls);
+        // Each robot's memory of its neighbours, in slot order (none: no
+        // sampled barriers).
+        let mut memories = memories_in_slot_order(&mut self.memories, order);
         // Robots in slot order, so that neighbouring work items read
         // neighbouring memory; `integrate` takes each robot's command from
         // its slot.
@@ -353,11 +381,12 @@ impl<const D: usize> Simulation<D> {
         slots.resize(n, (WorldVector::<D>::zeros(), false));
         let tally = slots
             .par_iter_mut()
+            .zip(memories.par_iter_mut())
             .enumerate()
             .with_min_len(grain(n))
             .map_init(
                 || Controller::new(law),
-                |ctl, (slot, out)| {
+                |ctl, (slot, (out, memory))| {
                     let i = order[slot] as usize;
                     // Rule F1: a dead robot runs no controller (it brakes, below).
                     if fates.get(i).is_some_and(|f| f.dead_at(step)) {
@@ -367,7 +396,8 @@ impl<const D: usize> Simulation<D> {
                     // Rule F3: some robots run no filter.
                     let unfiltered = fates.get(i) == Some(&faults::Fate::Unfiltered);
                     let filter = if unfiltered { None } else { safety.as_ref() };
-                    let (u, saturated, tally) = control_robot(&world, filter, recalls.get(i), ctl, i, slot);
+                    let own = Own { recall: recalls.get(i), memory: memory.as_deref_mut() };
+                    let (u, saturated, tally) = control_robot(&world, filter, own, ctl, i, slot);
                     *out = (u, saturated);
                     tally
                 },
@@ -546,7 +576,7 @@ fn control_remote<R: Remote, const D: usize>(
             .zip(controllers.iter_mut())
             .map(|(&i, ctl)| {
                 let slot = grid.slots()[i] as usize;
-                let target = world.sense(i, slot, ctl);
+                let target = world.sense(i, slot, ctl, None);
                 (target, remote::nearest_shapes(ctl.own(), world.obstacle_shapes(i, slot)))
             })
             .collect();

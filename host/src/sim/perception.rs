@@ -6,7 +6,7 @@ use super::grid::Grid;
 use super::sensing::Sensing;
 use super::target::WorldVector;
 use super::world::{sensed_vector, WorldObstacle};
-use super::RobotController;
+use super::{Memory, RobotController};
 use flocktune_firmware::control::safety::sampled::Recall;
 use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
 use flocktune_firmware::{AgentState, ObstacleShape, Status};
@@ -59,8 +59,21 @@ impl<const D: usize> Perception<'_, D> {
     /// neighbours and its obstacles; returns the target's state as it
     /// senses it.
     #[inline]
-    pub(super) fn sense(&self, i: usize, slot: usize, ctl: &mut RobotController<D>) -> AgentState<D> {
+    pub(super) fn sense(
+        &self,
+        i: usize,
+        slot: usize,
+        ctl: &mut RobotController<D>,
+        mut memory: Option<&mut Memory<D>>,
+    ) -> AgentState<D> {
         let (sensing, k) = (self.sensing, self.observed);
+        // Rule S13: the robot remembers each message it hears (a full memory
+        // drops it: it remembers as many neighbours as a frame carries).
+        let mut hear = |j: usize, state: AgentState<D>| {
+            if let Some(m) = memory.as_deref_mut() {
+                let _ = m.hear(j as u32, state, k);
+            }
+        };
         // Its own state as it broadcasts it.
         ctl.begin(self.sensed[slot]);
         // The controller decides who is within r, in f32, as on the robot.
@@ -76,7 +89,9 @@ impl<const D: usize> Perception<'_, D> {
                 // Beyond r + reach no draw can bring it in range (to 6 sigma).
                 if (at[slot] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) && !hidden(slot) {
                     let (q, p) = sensing.neighbour(i, k, j, &at[slot], &self.p[j]);
-                    ctl.sense_neighbour(AgentState { q: sensed_vector(&q), p: sensed_vector(&p) });
+                    let state = AgentState { q: sensed_vector(&q), p: sensed_vector(&p) };
+                    ctl.sense_neighbour(state);
+                    hear(j, state);
                 }
             });
         } else if self.sensed_finite {
@@ -85,12 +100,14 @@ impl<const D: usize> Perception<'_, D> {
                 let other = self.sensed[slot];
                 if !ctl.out_of_range(&other.q) && !hidden(slot) {
                     ctl.sense_neighbour(other);
+                    hear(order[slot] as usize, other);
                 }
             });
         } else {
             self.grid.for_each_candidate_of_slot(slot, |slot| {
                 if !hidden(slot) {
                     ctl.sense_neighbour(self.sensed[slot]);
+                    hear(order[slot] as usize, self.sensed[slot]);
                 }
             });
         }
@@ -125,6 +142,13 @@ impl<const D: usize> Perception<'_, D> {
     }
 }
 
+/// What a robot keeps from period to period under sampled barriers: its
+/// own commands (rules S7, S9) and its neighbours' last messages (S13).
+pub(super) struct Own<'a, const D: usize> {
+    pub(super) recall: Option<&'a Recall<D>>,
+    pub(super) memory: Option<&'a mut Memory<D>>,
+}
+
 /// One robot's step: senses for robot `i` in slot `slot`, runs the control
 /// law and the safety filter on `ctl` (scratch), and returns its command,
 /// whether it saturated, and what it counts towards the step's tally.
@@ -132,15 +156,22 @@ impl<const D: usize> Perception<'_, D> {
 pub(super) fn control_robot<const D: usize>(
     world: &Perception<'_, D>,
     safety: Option<&SafetyFilter>,
-    recall: Option<&Recall<D>>,
+    own: Own<'_, D>,
     ctl: &mut RobotController<D>,
     i: usize,
     slot: usize,
 ) -> (WorldVector<D>, bool, Tally) {
-    let target = world.sense(i, slot, ctl);
+    let Own { recall, mut memory } = own;
+    let target = world.sense(i, slot, ctl, memory.as_deref_mut());
     let mut out = ctl.control(&target);
     let mut tally = Tally::default();
-    if let Some(outcome) = safety.and_then(|filter| filter.apply_recalling(ctl, &mut out, recall)) {
+    let period = world.observed;
+    if let Some(m) = memory.as_deref_mut() {
+        m.forget(period);
+    }
+    let unheard = memory.as_deref().into_iter().flat_map(|m| m.unheard(period));
+    if let Some(outcome) = safety.and_then(|filter| filter.apply_remembering(ctl, &mut out, recall, unheard))
+    {
         tally.filtered =
             (u64::from(outcome != Outcome::Unchanged), u64::from(outcome == Outcome::Infeasible));
     }

@@ -6,6 +6,7 @@ use super::integrator::{Integrator, MAX_SUBSTEPS};
 use super::layout::Layout;
 use super::target::{target_position, target_velocity};
 use crate::limits::MAX_DELAYED_STATES;
+pub use flocktune_firmware::control::safety::sampled::Cooperation;
 use flocktune_firmware::control::safety::sampled::World;
 use flocktune_firmware::control::safety::{SafetyError, SafetyFilter};
 use flocktune_firmware::TargetTerm;
@@ -46,6 +47,12 @@ pub struct RunSpec {
     pub safety: Option<SafetySettings>,
     /// Which barriers the filter imposes.
     pub barriers: Barriers,
+    /// What sampled barriers count on neighbours to do (rule S11).
+    pub cooperation: Cooperation,
+    /// Whether sampled barriers keep each robot's speed one it can stop
+    /// from within its sensing range (rule S12: r, or r' where the scenario
+    /// has obstacles and it is nearer).
+    pub keep_within_sight: bool,
     /// Robots that die or run without the filter during the run.
     pub faults: Faults,
 }
@@ -294,6 +301,8 @@ impl RunSpec {
             disturbance: scenario.disturbance,
             safety: None,
             barriers: Barriers::Continuous,
+            cooperation: Cooperation::Shared,
+            keep_within_sight: false,
             faults: Faults::NONE,
             scenario,
         }
@@ -326,9 +335,23 @@ impl RunSpec {
                     dt: self.dt as f32,
                     update: self.integrator.update_rule(),
                     disturbance: self.disturbance,
+                    cooperation: self.cooperation,
+                    sight: self.keep_within_sight.then(|| self.sight()),
                 })
                 .map(Some)
                 .map_err(SpecError::Safety),
+        }
+    }
+
+    /// How far a robot senses whatever it may run into (rule S12): the
+    /// neighbours' range r, or the obstacles' r' where the scenario has
+    /// obstacles and it is nearer.
+    pub fn sight(&self) -> f32 {
+        let p = self.params.get();
+        if self.scenario.obstacles.is_empty() {
+            p.r
+        } else {
+            p.r.min(p.r_obs)
         }
     }
 

@@ -36,10 +36,11 @@
 //! ```
 
 pub mod barrier;
+pub mod memory;
 pub mod qp;
 pub mod sampled;
 
-use crate::{Control, Controller, Status, Vector};
+use crate::{AgentState, Control, Controller, Status, Vector};
 use core::fmt;
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::robot::ValidRobot;
@@ -47,9 +48,13 @@ use qp::HalfSpace;
 
 /// Faces of the acceleration polygon, at most (the 2-D octagon).
 const POLYGON_FACES: usize = 8;
+/// The most neighbours remembered but not heard that one filtering takes
+/// (rule S13), in the room the heard ones leave.
+pub const REMEMBERED: usize = 16;
 /// The most constraints one filtering takes: a full frame's neighbours and
-/// obstacles, and the acceleration polygon.
-pub const MAX_CONSTRAINTS: usize = FRAME_NEIGHBOURS + FRAME_OBSTACLES + POLYGON_FACES;
+/// obstacles (remembered neighbours share the neighbours' room), the
+/// acceleration polygon and the sight (rule S12).
+pub const MAX_CONSTRAINTS: usize = FRAME_NEIGHBOURS + FRAME_OBSTACLES + POLYGON_FACES + 1;
 
 /// What the filter did to a command.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -83,8 +88,15 @@ pub enum SafetyError {
     Margin,
     /// The barrier gain gamma is not a finite number in (0, 10^6].
     Gamma,
-    /// The sampled world's period or disturbances are out of range.
+    /// The sampled world's period, sub-steps or disturbances are out of range.
     World,
+    /// The bound on an uncooperative neighbour's acceleration
+    /// ([`sampled::Cooperation::Alone`]) is not a finite number at least 0
+    /// and below the braking a 3-D robot counts on in every direction,
+    /// max-accel / sqrt(3).
+    NeighbourAccel,
+    /// The sight (rule S12) is not a finite number in (0, 10^6].
+    Sight,
 }
 
 impl fmt::Display for SafetyError {
@@ -95,9 +107,13 @@ impl fmt::Display for SafetyError {
             }
             Self::Margin => f.write_str("safety margin must be a finite number between 0 and 1000000"),
             Self::Gamma => f.write_str("safety barrier gain must be a finite number in (0, 1000000]"),
-            Self::World => {
-                f.write_str("a sampled safety filter needs a period in its range and valid disturbances")
-            }
+            Self::World => f.write_str(
+                "a sampled safety filter needs a period and sub-steps in their ranges and valid disturbances",
+            ),
+            Self::Sight => f.write_str("a safety filter's sight must be a finite distance in (0, 1000000]"),
+            Self::NeighbourAccel => f.write_str(
+                "an uncooperative neighbour's acceleration must be at least 0 and below max-accel / sqrt(3), the braking a robot counts on in every direction (a neighbour that pulls as hard as the robot brakes can close any closing gap)",
+            ),
         }
     }
 }
@@ -149,16 +165,26 @@ impl SafetyFilter {
     /// S9): its barriers hold at the next sample under the world's update
     /// rule, the robot's lag and the world's sensing delay and noise,
     /// instead of in continuous time on exact states (S1, S2; gamma then
-    /// plays no part).
+    /// plays no part), sharing each pair's constraint with cooperating
+    /// neighbours or taking it whole (S11).
     pub fn in_world(self, world: sampled::World) -> Result<Self, SafetyError> {
-        let conditions = flocktune_shared::conditions::TrialConditions {
-            dt: world.dt,
-            update: world.update,
-            target: flocktune_shared::conditions::TargetPull::Linear,
-            start: flocktune_shared::conditions::StartRule::Uniform,
-        };
-        if conditions.validate().is_err() || world.disturbance.validate().is_err() {
+        if !flocktune_shared::scenario::period_in_range(world.dt)
+            || world.update.validate().is_err()
+            || world.disturbance.validate().is_err()
+        {
             return Err(SafetyError::World);
+        }
+        if let sampled::Cooperation::Alone { neighbour_accel } = world.cooperation {
+            // S11 needs braking left over the neighbour's pull in every dimension.
+            if !(neighbour_accel.is_finite()
+                && neighbour_accel >= 0.0
+                && neighbour_accel < self.max_accel * CUBE_APOTHEM)
+            {
+                return Err(SafetyError::NeighbourAccel);
+            }
+        }
+        if world.sight.is_some_and(|s| !(s.is_finite() && s > 0.0 && s <= 1e6)) {
+            return Err(SafetyError::Sight);
         }
         let sampled = sampled::Sampled::new(world, self.max_accel, self.lag, self.speed_limited);
         Ok(Self { sampled: Some(sampled), ..self })
@@ -226,9 +252,22 @@ impl SafetyFilter {
         out: &mut Control<D>,
         recall: Option<&sampled::Recall<D>>,
     ) -> Option<Outcome> {
+        self.apply_remembering(ctl, out, recall, core::iter::empty())
+    }
+
+    /// [`Self::apply`] with what the robot remembers of its commands and of
+    /// the neighbours it did not hear this period
+    /// ([`Self::filter_remembering`]).
+    pub fn apply_remembering<'a, const D: usize, const N: usize, const K: usize>(
+        &self,
+        ctl: &mut Controller<D, N, K>,
+        out: &mut Control<D>,
+        recall: Option<&sampled::Recall<D>>,
+        unheard: impl IntoIterator<Item = (&'a AgentState<D>, u32)>,
+    ) -> Option<Outcome> {
         match out.status {
             Status::Ok => {
-                let f = self.filter_recalling(ctl, out.u, recall);
+                let f = self.filter_remembering(ctl, out.u, recall, unheard);
                 out.u = f.u;
                 Some(f.outcome)
             }
@@ -261,9 +300,26 @@ impl SafetyFilter {
         u: Vector<D>,
         recall: Option<&sampled::Recall<D>>,
     ) -> Filtered<D> {
+        self.filter_remembering(ctl, u, recall, core::iter::empty())
+    }
+
+    /// [`Self::filter_recalling`] for a robot that also remembers its
+    /// neighbours' last messages (rule S13; [`memory::NeighbourMemory`]):
+    /// under sampled barriers each neighbour it did not hear this period,
+    /// given with its last state and its age in periods, gives the
+    /// constraint of its state aged by that many more periods of delay (at
+    /// most [`REMEMBERED`] of them, in the room the heard neighbours leave;
+    /// the continuous barriers take none).
+    pub fn filter_remembering<'a, const D: usize, const N: usize, const K: usize>(
+        &self,
+        ctl: &mut Controller<D, N, K>,
+        u: Vector<D>,
+        recall: Option<&sampled::Recall<D>>,
+        unheard: impl IntoIterator<Item = (&'a AgentState<D>, u32)>,
+    ) -> Filtered<D> {
         const {
             assert!(
-                N + K + POLYGON_FACES <= MAX_CONSTRAINTS,
+                N + K + POLYGON_FACES < MAX_CONSTRAINTS,
                 "more sensing slots than the filter's constraints"
             )
         };
@@ -274,22 +330,7 @@ impl SafetyFilter {
         let obstacle_distance = self.radius + self.margin;
         let neighbour_distance = 2.0 * self.radius + self.margin;
         if let Some(world) = &self.sampled {
-            let (margins, q, p, applied) = world.own_state(brake, &own.q, &own.p, recall);
-            for beta in ctl.beta_agents() {
-                let c =
-                    world.obstacle(&margins, &own.q, (&q, &p), &beta.q, applied.as_ref(), obstacle_distance);
-                if let Some(c) = c {
-                    let _ = constraints.push(c);
-                }
-            }
-            for nb in ctl.neighbours() {
-                let c =
-                    world.neighbour(&margins, (&q, &p), (&nb.q, &nb.p), applied.as_ref(), neighbour_distance);
-                if let Some(c) = c {
-                    let _ = constraints.push(c);
-                }
-            }
-            return nearest_or_most(u, &mut constraints);
+            return self.filter_sampled(world, ctl, u, recall, unheard, &mut constraints);
         }
         for beta in ctl.beta_agents() {
             if let Some(c) =
@@ -313,6 +354,53 @@ impl SafetyFilter {
             }
         }
         nearest(u, &constraints, &own.p, brake)
+    }
+
+    /// The sampled barriers' constraints (rules S5 to S13) added to the
+    /// polygon's in `constraints`, and the command nearest `u` within them
+    /// (S10); apart, so that the continuous barriers' path does not carry
+    /// its frame.
+    #[inline(never)]
+    fn filter_sampled<'a, const D: usize, const N: usize, const K: usize>(
+        &self,
+        world: &sampled::Sampled,
+        ctl: &mut Controller<D, N, K>,
+        u: Vector<D>,
+        recall: Option<&sampled::Recall<D>>,
+        unheard: impl IntoIterator<Item = (&'a AgentState<D>, u32)>,
+        constraints: &mut heapless::Vec<HalfSpace, MAX_CONSTRAINTS>,
+    ) -> Filtered<D> {
+        let own = *ctl.own();
+        let obstacle_distance = self.radius + self.margin;
+        let neighbour_distance = 2.0 * self.radius + self.margin;
+        let (margins, q, p, applied) = world.own_state(self.brake::<D>(), &own.q, &own.p, recall);
+        for beta in ctl.beta_agents() {
+            let c = world.obstacle(&margins, &own.q, (&q, &p), &beta.q, applied.as_ref(), obstacle_distance);
+            if let Some(c) = c {
+                let _ = constraints.push(c);
+            }
+        }
+        for nb in ctl.neighbours() {
+            let c = world.neighbour(&margins, (&q, &p), (&nb.q, &nb.p), applied.as_ref(), neighbour_distance);
+            if let Some(c) = c {
+                let _ = constraints.push(c);
+            }
+        }
+        // S13: the neighbours remembered but not heard, aged, in the room
+        // the heard ones leave (one place kept for the sight).
+        let room = (MAX_CONSTRAINTS - 1).saturating_sub(constraints.len()).min(REMEMBERED);
+        for (nb, age) in unheard.into_iter().take(room) {
+            let aged = world.aged(&margins, age);
+            let c = world.neighbour(&aged, (&q, &p), (&nb.q, &nb.p), applied.as_ref(), neighbour_distance);
+            if let Some(c) = c {
+                let _ = constraints.push(c);
+            }
+        }
+        // S12, kept last: the first dropped where the rest leave no room.
+        if let Some(c) = world.sight(&margins, &own.q, (&q, &p), applied.as_ref(), neighbour_distance) {
+            let _ = constraints.push(c);
+        }
+        nearest_or_most(u, constraints)
     }
 }
 

@@ -17,7 +17,15 @@
 //! measurement errors as in Dean and others, "Guaranteeing safety of
 //! learned perception modules via measurement-robust control barrier
 //! functions", CoRL 2020), and the velocity the actuators' lag loses before
-//! braking takes hold (S9).
+//! braking takes hold (S9). Where neighbours may not cooperate (dead, or
+//! running no filter) the robot takes the whole of each pair's constraint
+//! against a neighbour that may brake to rest within its limit and pull
+//! towards it within a bound (S11; the non-cooperative agents of Wang,
+//! Ames and Egerstedt 2017, with the safe distance of Shalev-Shwartz,
+//! Shammah and Shashua's Responsibility-Sensitive Safety, 2017); it keeps
+//! its speed one it can stop from within its sensing range (S12), and
+//! a neighbour whose message is lost gives a constraint on its last state,
+//! aged (S13, [`super::memory`]).
 
 use super::barrier::{padded, unit_offset};
 use super::qp::HalfSpace;
@@ -25,6 +33,7 @@ use crate::control::math::sqrt;
 use crate::Vector;
 use flocktune_shared::conditions::UpdateRule;
 use flocktune_shared::robot::Disturbance;
+use serde::{Deserialize, Serialize};
 
 /// How many standard deviations of the sensing noise the margins cover
 /// (rule S8): the norm of a 2-D draw exceeds it with probability
@@ -32,8 +41,9 @@ use flocktune_shared::robot::Disturbance;
 pub const NOISE_SIGMAS: f32 = 5.0;
 
 /// The world a filter is derived for: the controller period, the update
-/// rule that moves the robots and the sensing disturbances (a blob's
-/// certificate conditions, or a simulation's own).
+/// rule that moves the robots, the sensing disturbances (a blob's
+/// certificate conditions, or a simulation's own), what the robot counts
+/// on its neighbours to do and how far it senses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct World {
     /// The controller period dt.
@@ -42,6 +52,44 @@ pub struct World {
     pub update: UpdateRule,
     /// The sensing delay, noise and loss.
     pub disturbance: Disturbance,
+    /// Whether neighbours share each pair's constraint.
+    pub cooperation: Cooperation,
+    /// The distance within which the robot senses whatever it may run into
+    /// (its neighbours' range r, or the obstacles' r' where nearer): with
+    /// it, the robot keeps its speed one it can stop from within that
+    /// distance (rule S12); none: not kept.
+    pub sight: Option<f32>,
+}
+
+/// What a robot counts on its neighbours to do (rules S5 and S11).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Cooperation {
+    /// Every neighbour runs this filter: each robot of a pair takes half of
+    /// the pair's least relative command, the pair brakes at twice the
+    /// braking of one (rule S5).
+    Shared,
+    /// No neighbour is counted on (rule S11): the robot takes the whole of
+    /// each pair's constraint, braking alone, against a neighbour that may
+    /// brake to rest within its acceleration limit (a dead robot) and
+    /// accelerate towards the robot at up to `neighbour_accel`, which must
+    /// be below the robot's braking.
+    Alone {
+        /// The most a neighbour is taken to accelerate towards the robot.
+        neighbour_accel: f32,
+    },
+}
+
+impl Cooperation {
+    /// The most a neighbour accelerates towards the robot, for robots of
+    /// acceleration limit `max_accel`: `max_accel` where it shares the
+    /// constraint (its own half included), else the bound.
+    pub const fn neighbour_accel(&self, max_accel: f32) -> f32 {
+        match *self {
+            Self::Shared => max_accel,
+            Self::Alone { neighbour_accel } => neighbour_accel,
+        }
+    }
 }
 
 /// One period's motion of a gap along a fixed normal, for a relative
@@ -217,12 +265,14 @@ pub struct PairMargins {
 }
 
 /// The least a with X + cq a >= 0 and (V + cv a >= 0 or
-/// (V + cv a)^2 <= K (X + cq a)): where the gap, X + cq a after the
-/// period, can still stop at its rate V + cv a braking at K / 2. The set of
-/// such a is [a, infinity) (the condition grows with a); `None` when the
-/// command has no grip (cq or cv not positive) or the result is not finite.
-fn solve(big_x: f32, big_v: f32, cq: f32, cv: f32, k: f32) -> Option<f32> {
-    if !(cq > 0.0 && cv > 0.0 && k > 0.0 && big_x.is_finite() && big_v.is_finite()) {
+/// (V + cv a)^2 <= K (X + bonus + cq a)): where the gap, X + cq a after the
+/// period, can still stop at its rate V + cv a braking at K / 2, with
+/// `bonus` (at least 0) more room to stop in (rule S11: the distance a
+/// retreating neighbour needs to stop). The set of such a is
+/// [a, infinity) (the condition grows with a); `None` when the command has
+/// no grip (cq or cv not positive) or the result is not finite.
+fn solve(big_x: f32, bonus: f32, big_v: f32, cq: f32, cv: f32, k: f32) -> Option<f32> {
+    if !(cq > 0.0 && cv > 0.0 && k > 0.0 && big_x.is_finite() && big_v.is_finite() && bonus >= 0.0) {
         return None;
     }
     // Where the gap reaches 0, and where its rate does.
@@ -231,12 +281,13 @@ fn solve(big_x: f32, big_v: f32, cq: f32, cv: f32, k: f32) -> Option<f32> {
     let a = if at_gap >= at_rate {
         at_gap
     } else {
-        // The smaller root of cv^2 a^2 + (2 V cv - K cq) a + V^2 - K X = 0,
-        // which lies in (at_gap, at_rate); its discriminant is
-        // K (K cq^2 + 4 cv (cv X - V cq)).
+        // The smaller root of cv^2 a^2 + (2 V cv - K cq) a + V^2 - K Xb = 0
+        // (Xb = X + bonus), which lies in (-Xb / cq, at_rate); its
+        // discriminant is K (K cq^2 + 4 cv (cv Xb - V cq)).
+        let xb = big_x + bonus;
         let b = 2.0 * big_v * cv - k * cq;
-        let c = big_v * big_v - k * big_x;
-        let disc = k * (k * cq * cq + 4.0 * cv * (cv * big_x - big_v * cq));
+        let c = big_v * big_v - k * xb;
+        let disc = k * (k * cq * cq + 4.0 * cv * (cv * xb - big_v * cq));
         let root = sqrt(disc.max(0.0));
         let r = if b >= 0.0 { (-b - root) / (2.0 * cv * cv) } else { 2.0 * c / (root - b) };
         // Within its bracket (rounding aside); max and min, not clamp,
@@ -253,7 +304,7 @@ fn solve(big_x: f32, big_v: f32, cq: f32, cv: f32, k: f32) -> Option<f32> {
 /// the least a with X + cq a >= 0 and (V + cv a >= 0 or
 /// (V + cv a)^2 <= K (X + cq a)), X = x + dt v, V = v, K = 2 beta A.
 pub fn least_command(x: f32, v: f32, motion: &Motion, braking: f32) -> Option<f32> {
-    solve(x + motion.dt * v, v, motion.cq, motion.cv, 2.0 * motion.beta * braking)
+    solve(x + motion.dt * v, 0.0, v, motion.cq, motion.cv, 2.0 * motion.beta * braking)
 }
 
 /// Rule S5 with the lag of S9, for a gap x closing at rate v whose applied
@@ -263,22 +314,30 @@ pub fn least_command(x: f32, v: f32, motion: &Motion, braking: f32) -> Option<f3
 /// max(0, A - a1) lag_tail of rate before it takes hold, so the braking set
 /// is taken at the rate less that. Below a1 = A the loss is affine in a
 /// (the command's grip grows to cv + (1 - e) lag_tail); above it there is
-/// none. The least a of the two pieces, which join at a1 = A.
-pub fn least_command_lagged(x: f32, v: f32, a0: f32, motion: &Motion, braking: f32) -> Option<f32> {
+/// none. The least a of the two pieces, which join at a1 = A. `bonus`: more
+/// room to stop in than the gap (rule S11; 0 elsewhere).
+pub fn least_command_lagged(
+    x: f32,
+    v: f32,
+    a0: f32,
+    bonus: f32,
+    motion: &Motion,
+    braking: f32,
+) -> Option<f32> {
     let k = 2.0 * motion.beta * braking;
     let big_x = x + motion.dt * v + motion.kq * a0;
     let v1 = v + motion.kv * a0;
     let (e, blend, tail) = (motion.keep, motion.blend, motion.lag_tail);
     if tail <= 0.0 || blend <= 0.0 {
-        return solve(big_x, v1, motion.cq, motion.cv, k);
+        return solve(big_x, bonus, v1, motion.cq, motion.cv, k);
     }
-    let lagged = solve(big_x, v1 - (braking - e * a0) * tail, motion.cq, motion.cv + blend * tail, k)?;
+    let lagged = solve(big_x, bonus, v1 - (braking - e * a0) * tail, motion.cq, motion.cv + blend * tail, k)?;
     // The command at which a1 = A.
     let switch = (braking - e * a0) / blend;
     if lagged <= switch {
         return Some(lagged);
     }
-    let plain = solve(big_x, v1, motion.cq, motion.cv, k)?;
+    let plain = solve(big_x, bonus, v1, motion.cq, motion.cv, k)?;
     Some(plain.max(switch))
 }
 
@@ -316,9 +375,9 @@ impl PairMargins {
     /// the safe distance) closing at rate `rate`, as predicted from the
     /// sensed states: [`least_command_lagged`] on the margins' worst case,
     /// the applied relative acceleration at the period's start at least
-    /// `a0` (S9).
-    pub fn least_command(&self, gap: f32, rate: f32, a0: f32, motion: &Motion) -> Option<f32> {
-        least_command_lagged(gap - self.gap, rate - self.rate, a0, motion, self.braking)
+    /// `a0` (S9), with `bonus` more room to stop in (S11).
+    pub fn least_command(&self, gap: f32, rate: f32, a0: f32, bonus: f32, motion: &Motion) -> Option<f32> {
+        least_command_lagged(gap - self.gap, rate - self.rate, a0, bonus, motion, self.braking)
     }
 }
 
@@ -423,8 +482,14 @@ impl<const D: usize> Recall<D> {
 pub struct Margins {
     /// Robot and neighbour: braking 2 brake each side's half, unknown
     /// relative accelerations up to 2 max-accel, both sensed states late
-    /// and the neighbour's noisy.
+    /// and the neighbour's noisy (sharing; alone, S11: braking brake less
+    /// the neighbour's bound, unknown accelerations up to max-accel and it).
     pub neighbour: PairMargins,
+    /// The most a neighbour accelerates towards the robot: max-accel where
+    /// it shares the constraint, else [`Cooperation::Alone`]'s bound.
+    pub neighbour_accel: f32,
+    /// Whether the robot takes the whole of each neighbour's constraint (S11).
+    pub alone: bool,
     /// Robot and a static obstacle: braking brake, unknown accelerations up
     /// to max-accel, the obstacle's sensed position noisy.
     pub obstacle: PairMargins,
@@ -437,6 +502,12 @@ pub struct Margins {
     /// Whether the robot's own state is predicted to now (its neighbours'
     /// states are then predicted the delay ahead alone).
     pub predicted: bool,
+    /// Whether the robot predicts its own state exactly (predicted, and no
+    /// speed limit to cut its commands short).
+    pub own_known: bool,
+    /// How far ahead the robot's own sensed state is predicted at constant
+    /// velocity: the delay's horizon, or 0 where it is predicted to now.
+    pub own_ahead: f32,
 }
 
 impl Sampled {
@@ -461,15 +532,43 @@ impl Sampled {
     /// commands (no speed limit to cut them short), so only the
     /// neighbour's accelerations drift from the prediction.
     pub fn margins(&self, brake: f32, own_known: bool) -> Margins {
-        let (m, w, a) = (&self.motion, &self.world, self.max_accel);
-        let own_drift = if own_known { 0.0 } else { a };
+        self.margins_aged(brake, own_known, 0)
+    }
+
+    /// `margins` for a neighbour last heard `age` periods ago (rule S13):
+    /// its state predicted over the delay and the age together, the robot's
+    /// own as before.
+    pub fn aged(&self, margins: &Margins, age: u32) -> Margins {
         Margins {
-            neighbour: PairMargins::new(m, w, 2.0 * brake, 2.0 * a, a + own_drift, 1.0),
-            obstacle: PairMargins::new(m, w, brake, a, own_drift, 1.0),
+            predicted: margins.predicted,
+            own_ahead: margins.own_ahead,
+            ..self.margins_aged(margins.brake, margins.own_known, age)
+        }
+    }
+
+    fn margins_aged(&self, brake: f32, own_known: bool, age: u32) -> Margins {
+        let (m, own_world, a) = (&self.motion, &self.world, self.max_accel);
+        let d = own_world.disturbance;
+        let w = &World { disturbance: Disturbance { delay: d.delay.saturating_add(age), ..d }, ..*own_world };
+        let own_drift = if own_known { 0.0 } else { a };
+        let toward = w.cooperation.neighbour_accel(a);
+        let (alone, braking) = match w.cooperation {
+            Cooperation::Shared => (false, 2.0 * brake),
+            // S11: braking alone against the neighbour's pull (at least 0:
+            // past it no gap is brakeable, and the pair pushes apart).
+            Cooperation::Alone { .. } => (true, (brake - toward).max(0.0)),
+        };
+        Margins {
+            neighbour: PairMargins::new(m, w, braking, a + toward, toward + own_drift, 1.0),
+            neighbour_accel: toward,
+            alone,
+            obstacle: PairMargins::new(m, own_world, brake, a, own_drift, 1.0),
             horizon: w.disturbance.delay as f32 * w.dt,
             brake,
             max_accel: a,
             predicted: false,
+            own_known,
+            own_ahead: d.delay as f32 * w.dt,
         }
     }
 
@@ -486,21 +585,30 @@ impl Sampled {
         let predicted = recall.and_then(|r| r.predict(q, p, self));
         let mut margins = self.margins(brake, predicted.is_some() && !self.speed_limited);
         margins.predicted = predicted.is_some();
+        if margins.predicted {
+            margins.own_ahead = 0.0;
+        }
         let (q, p) = predicted.unwrap_or((*q, *p));
         (margins, q, p, recall.map(|r| *r.applied()))
     }
 
     /// Rule S5 between robot i and neighbour j, on their states as sensed:
-    /// the offset predicted `horizon` ahead at constant velocity,
-    /// dq = q_i - q_j + horizon (p_i - p_j) (or, where `own` is already
-    /// predicted to now from the robot's commands, q_i - q_j - horizon p_j),
-    /// gives the normal n = dq / ||dq||, the gap ||dq|| - Ds and its rate
-    /// n . (p_i - p_j); the applied relative acceleration is at least
-    /// n . a_i - max-accel where the robot knows its own a_i (`applied`),
-    /// else -2 max-accel; robot i takes half
-    /// of the least relative command along n, n . u_i >= a / 2, at most its
-    /// braking (a pair beyond the design's reach pushes apart as hard as the
-    /// polygon allows). `None` for a zero predicted offset.
+    /// the offset predicted at constant velocity, `own_ahead` for the robot
+    /// and `horizon` for the neighbour, dq = q_i + own_ahead p_i - q_j -
+    /// horizon p_j (`own_ahead` is `horizon`, or 0 where `own` is already
+    /// predicted to now from the robot's commands; `horizon` is longer for
+    /// a neighbour last heard periods ago, S13), gives the normal
+    /// n = dq / ||dq||, the gap ||dq|| - Ds and its rate n . (p_i - p_j); the
+    /// applied relative acceleration is at least n . a_i less the
+    /// neighbour's acceleration where the robot knows its own a_i
+    /// (`applied`), else less max-accel too. Sharing, robot i takes half of
+    /// the least relative command along n, n . u_i >= a / 2; alone (S11), a
+    /// retreating neighbour is taken where it was sensed, the robot's own
+    /// velocity is the gap's rate and the neighbour's least stopping
+    /// distance is room to stop in, and n . u_i >= a + neighbour-accel;
+    /// either at most the robot's braking (a pair beyond the design's reach
+    /// pushes apart as hard as the polygon allows). `None` for a zero
+    /// predicted offset.
     pub fn neighbour<const D: usize>(
         &self,
         margins: &Margins,
@@ -510,17 +618,48 @@ impl Sampled {
         safe_distance: f32,
     ) -> Option<HalfSpace> {
         let dv = own.1 - other.1;
-        let dq = if margins.predicted {
-            own.0 - other.0 - other.1 * margins.horizon
-        } else {
-            own.0 - other.0 + dv * margins.horizon
-        };
+        let dq = own.0 + own.1 * margins.own_ahead - other.0 - other.1 * margins.horizon;
         let (d, _, n) = unit_offset(&dq)?;
+        // S11: a retreating neighbour is taken where it was sensed (it moves
+        // no nearer), the robot's own velocity as the gap's rate, and the
+        // distance the neighbour needs to stop, braking within its limit
+        // less its pull, as room to stop in beyond the gap.
+        let toward = margins.neighbour_accel;
+        let (retreat, bonus) = if margins.alone {
+            let w = (-n.dot(other.1)).max(0.0);
+            let sure = (w - margins.neighbour.rate).max(0.0);
+            (w, sure * sure / (2.0 * (margins.max_accel - toward)))
+        } else {
+            (0.0, 0.0)
+        };
+        let gap = d - safe_distance - margins.horizon * retreat;
+        let rate = n.dot(&dv) - retreat;
         // S9: the applied relative acceleration, the robot's own known.
-        let a0 = applied.map_or(-margins.neighbour.unknown, |a| n.dot(a) - margins.max_accel);
-        let a = margins.neighbour.least_command(d - safe_distance, n.dot(&dv), a0, &self.motion);
-        let need = a.map_or(margins.brake, |a| (0.5 * a).min(margins.brake));
+        let a0 = applied.map_or(-margins.neighbour.unknown, |a| n.dot(a) - toward);
+        let a = margins.neighbour.least_command(gap, rate, a0, bonus, &self.motion);
+        let share = |a: f32| if margins.alone { a + toward } else { 0.5 * a };
+        let need = a.map_or(margins.brake, |a| share(a).min(margins.brake));
         Some(HalfSpace { a: padded(&-n), b: -need })
+    }
+
+    /// Rule S12: the robot's speed kept one it can stop from within `sight`
+    /// of what it senses, as the obstacle rule for a wall `sight` ahead,
+    /// along its velocity, of the position it `sensed` itself at (what it
+    /// could not sense then, a robot at rest or an obstacle, is no nearer;
+    /// its own position now, `own`, is predicted as for any obstacle);
+    /// `None` at rest, or where the world keeps no sight.
+    pub fn sight<const D: usize>(
+        &self,
+        margins: &Margins,
+        sensed: &Vector<D>,
+        own: (&Vector<D>, &Vector<D>),
+        applied: Option<&Vector<D>>,
+        safe_distance: f32,
+    ) -> Option<HalfSpace> {
+        let sight = self.world.sight?;
+        let (_, _, ahead) = unit_offset(own.1)?;
+        let wall = sensed + ahead * sight;
+        self.obstacle(margins, sensed, own, &wall, applied, safe_distance)
     }
 
     /// Rule S5 between the robot and a convex static obstacle it senses as
@@ -543,10 +682,10 @@ impl Sampled {
     ) -> Option<HalfSpace> {
         let (_, _, n) = unit_offset(&(sensed - surface))?;
         let rate = n.dot(own.1);
-        let ahead = if margins.predicted { 0.0 } else { margins.horizon * rate };
+        let ahead = margins.own_ahead * rate;
         let gap = n.dot(&(own.0 - surface)) + ahead - safe_distance;
         let a0 = applied.map_or(-margins.obstacle.unknown, |a| n.dot(a));
-        let a = margins.obstacle.least_command(gap, rate, a0, &self.motion);
+        let a = margins.obstacle.least_command(gap, rate, a0, 0.0, &self.motion);
         let need = a.map_or(margins.brake, |a| a.min(margins.brake));
         Some(HalfSpace { a: padded(&-n), b: -need })
     }
@@ -566,7 +705,13 @@ mod tests {
             (UpdateRule::Symplectic(4), None),
         ] {
             let delay = 3;
-            let world = World { dt: 0.02, update, disturbance: Disturbance { delay, ..Disturbance::NONE } };
+            let world = World {
+                dt: 0.02,
+                update,
+                disturbance: Disturbance { delay, ..Disturbance::NONE },
+                cooperation: Cooperation::Shared,
+                sight: None,
+            };
             let sampled = Sampled::new(world, 100.0, lag, false);
             let m = sampled.motion;
             let mut recall = Recall::<2>::new();
