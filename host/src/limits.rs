@@ -28,6 +28,10 @@ pub const MAX_CHECKPOINT_BYTES: usize = 256 << 20;
 pub const MAX_LAYOUTS: usize = 1_000;
 /// Most robot states a sensing delay keeps, (delay + 1) x robots: 480 MB in 3-D.
 pub const MAX_DELAYED_STATES: u64 = 10_000_000;
+/// Most robots of a run under sampled barriers, each remembering its
+/// neighbours' last messages (rule S13: about 2 KiB each in 3-D, 100 MiB
+/// for the flock).
+pub const MAX_REMEMBERING_ROBOTS: usize = 50_000;
 /// Most trials of one verification.
 pub const MAX_TRIALS: u32 = 1_000_000;
 /// Most worst trials a verification lists.

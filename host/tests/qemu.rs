@@ -1102,7 +1102,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // Both barriers on the same sensed frame in 2-D and 3-D: the continuous
     // ones and the sampled ones derived for the realistic robot's world
     // (docs/robot-model.md, "Sampled barriers on the MCU").
-    for (dimension, pinned) in [(2, (13_347, 73_655)), (3, (17_894, 94_303))] {
+    for (dimension, pinned) in [(2, (13_347, 73_119)), (3, (17_894, 94_685))] {
         let line = text
             .lines()
             .find_map(|l| l.strip_prefix(&format!("barriers, {dimension}-D: continuous ")))

@@ -852,6 +852,17 @@ fn the_sampled_barriers_settings_are_refused_without_them_or_out_of_range() {
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("--keep-within-sight applies to --barriers sampled")
     );
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("run");
+    for flag in [&["--keep-within-sight"][..], &["--uncooperative-neighbours", "0"]] {
+        let mut args =
+            vec!["optimize", "--safety-filter", "--max-accel", "100", "--out", out_dir.to_str().unwrap()];
+        args.extend_from_slice(flag);
+        let out = flocktune(&args);
+        assert!(!out.status.success(), "{flag:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("applies to --barriers sampled"), "{flag:?}");
+        assert!(!out_dir.exists());
+    }
     for bad in ["60", "-1", "NaN"] {
         let out = flocktune(&[
             "verify",

@@ -64,9 +64,9 @@ pub(crate) struct DynamicsArgs {
     pub(crate) barriers: BarriersArg,
     /// With --barriers sampled: count on no neighbour to run the filter
     /// (rule S11): each robot takes the whole of each pair's constraint
-    /// against neighbours that may stop at once or pull towards it at up to
-    /// this acceleration (0: neighbours that brake or coast; below
-    /// max-accel / sqrt(3)) [default: neighbours share it].
+    /// against neighbours that may brake to rest within max-accel or pull
+    /// towards it at up to this acceleration (0: neighbours that brake or
+    /// coast; below max-accel / sqrt(3)) [default: neighbours share it].
     #[arg(long, allow_hyphen_values = true, value_name = "ACCEL")]
     pub(crate) uncooperative_neighbours: Option<f32>,
     /// With --barriers sampled: keep each robot's speed one it can stop

@@ -218,6 +218,9 @@ impl OptimizeArgs {
             );
         }
         d.images_run_barriers("optimize")?;
+        // Refused without sampled barriers, which optimize does not run.
+        d.cooperation()?;
+        d.keep_within_sight()?;
         spec.safety = d.safety(None);
         spec.start_apart = d.start.map(|s| matches!(s, StartArg::Apart));
         if let ScenarioSource::File(path) = &self.scenario {

@@ -5,7 +5,7 @@ use super::faults::{Faults, FaultsError};
 use super::integrator::{Integrator, MAX_SUBSTEPS};
 use super::layout::Layout;
 use super::target::{target_position, target_velocity};
-use crate::limits::MAX_DELAYED_STATES;
+use crate::limits::{MAX_DELAYED_STATES, MAX_REMEMBERING_ROBOTS};
 pub use flocktune_firmware::control::safety::sampled::Cooperation;
 use flocktune_firmware::control::safety::sampled::World;
 use flocktune_firmware::control::safety::{SafetyError, SafetyFilter};
@@ -111,6 +111,9 @@ pub enum SpecError {
         /// The largest fraction allowed in this dimension.
         limit: f64,
     },
+    /// Sampled barriers for more than [`MAX_REMEMBERING_ROBOTS`] robots,
+    /// each remembering its neighbours (rule S13).
+    TooManyRemembering(usize),
     /// The sensing delay would keep more than [`MAX_DELAYED_STATES`] robot states.
     DelayTooLong {
         /// Periods of delay.
@@ -194,6 +197,10 @@ impl fmt::Display for SpecError {
             Self::NoiseTooLarge { sigma, range } => write!(
                 f,
                 "position noise {sigma}: at most the sensing range r = {range} (noise wider than what a robot can sense)"
+            ),
+            Self::TooManyRemembering(n) => write!(
+                f,
+                "sampled barriers for {n} robots, each remembering its neighbours' last messages: at most {MAX_REMEMBERING_ROBOTS} robots"
             ),
             Self::DelayTooLong { delay, agents } => write!(
                 f,
@@ -393,7 +400,11 @@ impl RunSpec {
         if 2.0 * radius > range {
             return Err(SpecError::RobotTooLarge { radius, range });
         }
-        self.safety_filter()?;
+        if self.safety_filter()?.is_some_and(|f| f.sampled().is_some())
+            && self.agents > MAX_REMEMBERING_ROBOTS
+        {
+            return Err(SpecError::TooManyRemembering(self.agents));
+        }
         self.faults.validate().map_err(SpecError::Faults)?;
         if self.faults.unfiltered > 0.0 && self.safety.is_none() {
             return Err(SpecError::UnfilteredWithoutFilter);
@@ -516,8 +527,13 @@ mod tests {
             RunSpec { barriers: Barriers::Sampled, ..base.clone() }.safety_filter().unwrap().unwrap();
         let world = sampled.world().unwrap();
         assert_eq!((world.dt, world.update, world.disturbance), (0.02, UpdateRule::Exact, disturbance));
-        let paper = RunSpec { barriers: Barriers::Sampled, integrator: Integrator::Paper, ..base };
+        let paper = RunSpec { barriers: Barriers::Sampled, integrator: Integrator::Paper, ..base.clone() };
         assert_eq!(paper.safety_filter().unwrap().unwrap().world().unwrap().update, UpdateRule::Paper);
+        // Rule S13's memories bound the flock under sampled barriers only.
+        let many = MAX_REMEMBERING_ROBOTS + 1;
+        let crowd = RunSpec { barriers: Barriers::Sampled, agents: many, ..base.clone() };
+        assert_eq!(crowd.check(), Err(SpecError::TooManyRemembering(many)));
+        assert!(!matches!(RunSpec { agents: many, ..base }.check(), Err(SpecError::TooManyRemembering(_))));
     }
 
     #[test]

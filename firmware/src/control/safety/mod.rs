@@ -112,7 +112,7 @@ impl fmt::Display for SafetyError {
             ),
             Self::Sight => f.write_str("a safety filter's sight must be a finite distance in (0, 1000000]"),
             Self::NeighbourAccel => f.write_str(
-                "an uncooperative neighbour's acceleration must be at least 0 and below max-accel / sqrt(3), the braking a robot counts on in every direction (a neighbour that pulls as hard as the robot brakes can close any closing gap)",
+                "an uncooperative neighbour's acceleration must be at least 0 and below max-accel / sqrt(3), the braking a 3-D robot counts on in every direction (0.577 x max-accel; a neighbour that pulls as hard as the robot brakes can close any closing gap)",
             ),
         }
     }
@@ -381,7 +381,14 @@ impl SafetyFilter {
             }
         }
         for nb in ctl.neighbours() {
-            let c = world.neighbour(&margins, (&q, &p), (&nb.q, &nb.p), applied.as_ref(), neighbour_distance);
+            let c = world.neighbour(
+                &margins,
+                Some(&own.q),
+                (&q, &p),
+                (&nb.q, &nb.p),
+                applied.as_ref(),
+                neighbour_distance,
+            );
             if let Some(c) = c {
                 let _ = constraints.push(c);
             }
@@ -391,7 +398,9 @@ impl SafetyFilter {
         let room = (MAX_CONSTRAINTS - 1).saturating_sub(constraints.len()).min(REMEMBERED);
         for (nb, age) in unheard.into_iter().take(room) {
             let aged = world.aged(&margins, age);
-            let c = world.neighbour(&aged, (&q, &p), (&nb.q, &nb.p), applied.as_ref(), neighbour_distance);
+            // Its state is older than the robot's own: the predicted offset's normal.
+            let c =
+                world.neighbour(&aged, None, (&q, &p), (&nb.q, &nb.p), applied.as_ref(), neighbour_distance);
             if let Some(c) = c {
                 let _ = constraints.push(c);
             }

@@ -558,8 +558,14 @@ impl Sampled {
             // past it no gap is brakeable, and the pair pushes apart).
             Cooperation::Alone { .. } => (true, (brake - toward).max(0.0)),
         };
+        // The neighbour's drift over the delay and the age, the robot's own
+        // over the delay alone (its state is as old as the delay).
+        let mut neighbour = PairMargins::new(m, w, braking, a + toward, toward, 1.0);
+        let (own_q, own_v) = m.drift(d.delay);
+        neighbour.gap += own_drift * own_q;
+        neighbour.rate += own_drift * own_v;
         Margins {
-            neighbour: PairMargins::new(m, w, braking, a + toward, toward + own_drift, 1.0),
+            neighbour,
             neighbour_accel: toward,
             alone,
             obstacle: PairMargins::new(m, own_world, brake, a, own_drift, 1.0),
@@ -597,8 +603,13 @@ impl Sampled {
     /// and `horizon` for the neighbour, dq = q_i + own_ahead p_i - q_j -
     /// horizon p_j (`own_ahead` is `horizon`, or 0 where `own` is already
     /// predicted to now from the robot's commands; `horizon` is longer for
-    /// a neighbour last heard periods ago, S13), gives the normal
-    /// n = dq / ||dq||, the gap ||dq|| - Ds and its rate n . (p_i - p_j); the
+    /// a neighbour last heard periods ago, S13), gives the gap n . dq - Ds
+    /// and its rate n . (p_i - p_j) along the normal n of the offset as
+    /// sensed, from `sensed` (the robot's own position as it sensed it) to
+    /// q_j: the normal both robots of a pair sense alike, so that their
+    /// halves lie along one line (along any unit normal the gap bounds the
+    /// distance from below); without `sensed` (a neighbour's state older
+    /// than the robot's own, S13), the normal of dq; the
     /// applied relative acceleration is at least n . a_i less the
     /// neighbour's acceleration where the robot knows its own a_i
     /// (`applied`), else less max-accel too. Sharing, robot i takes half of
@@ -612,6 +623,7 @@ impl Sampled {
     pub fn neighbour<const D: usize>(
         &self,
         margins: &Margins,
+        sensed: Option<&Vector<D>>,
         own: (&Vector<D>, &Vector<D>),
         other: (&Vector<D>, &Vector<D>),
         applied: Option<&Vector<D>>,
@@ -619,7 +631,11 @@ impl Sampled {
     ) -> Option<HalfSpace> {
         let dv = own.1 - other.1;
         let dq = own.0 + own.1 * margins.own_ahead - other.0 - other.1 * margins.horizon;
-        let (d, _, n) = unit_offset(&dq)?;
+        let (_, _, n) = match sensed {
+            Some(sensed) => unit_offset(&(sensed - other.0))?,
+            None => unit_offset(&dq)?,
+        };
+        let d = n.dot(&dq);
         // S11: a retreating neighbour is taken where it was sensed (it moves
         // no nearer), the robot's own velocity as the gap's rate, and the
         // distance the neighbour needs to stop, braking within its limit
