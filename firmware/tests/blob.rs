@@ -8,6 +8,7 @@ use flocktune_firmware::deploy::blob::{
     VerificationState, MAX_BLOB_LEN, MAX_PAYLOAD_LEN, SUBJECT_PREFIX,
 };
 use flocktune_firmware::TargetTerm;
+use flocktune_shared::barriers::{Cooperation, World};
 use flocktune_shared::certificate::{CertificateError, CertificateV3, ScenarioFacts, SubjectDigest};
 use flocktune_shared::conditions::{ConditionsError, StartRule, TargetPull, TrialConditions, UpdateRule};
 use flocktune_shared::record::{GainRecordV1, GainRecordV2, GainRecordV3};
@@ -31,6 +32,7 @@ fn record() -> GainRecord {
         seed: 1,
         robot: RobotModel::PAPER,
         safety: None,
+        world: None,
         certificate: None,
     }
 }
@@ -330,25 +332,174 @@ fn golden_v4_filtered_head() -> Vec<u8> {
     payload
 }
 
+/// The exact bytes of `record()` as version 5 writes it: `GOLDEN_V2`'s
+/// payload with no safety filter and no sampled world (one byte each)
+/// before no certificate.
+#[rustfmt::skip]
+const GOLDEN_V5_TAIL: [u8; 7] = [
+    0x00,                               // safety none
+    0x00,                               // world none: continuous barriers
+    0x00,                               // certificate none: unverified
+    0xad, 0x39, 0x30, 0x0c,             // CRC-32/ISO-HDLC of the 96 bytes before (Python's zlib.crc32)
+];
+
+/// The version-5 blob of `record()`: `GOLDEN_V2`'s bytes up to its
+/// certificate, with version 5 and payload length 88, then `GOLDEN_V5_TAIL`.
+fn golden_v5() -> Vec<u8> {
+    let mut b = GOLDEN_V2[..GOLDEN_V2.len() - 5].to_vec();
+    b[4] = 0x05;
+    b[6] = 0x58;
+    b.extend_from_slice(&GOLDEN_V5_TAIL);
+    b
+}
+
+/// The sampled world of `sampled()`: the certificate's period, update
+/// rule and disturbances, neighbours not counted on, kept within r.
+const WORLD: World = World {
+    dt: 0.02,
+    update: UpdateRule::Symplectic(10),
+    disturbance: Disturbance { position_noise: 0.05, velocity_noise: 0.05, delay: 1, loss: 0.05 },
+    cooperation: Cooperation::Alone { neighbour_accel: 10.0 },
+    sight: Some(7.8),
+};
+
+/// `filtered()` with its barriers sampled in `WORLD`, certified.
+fn sampled() -> GainRecord {
+    certify(GainRecord { world: Some(WORLD), certificate: None, ..filtered() }, certificate())
+}
+
+/// The end of `sampled()`'s version-5 blob, after the robot: the filter,
+/// the world, the certificate, its subject computed independently
+/// (Python's hashlib.sha512 of the prefix and the payload before it), then
+/// the CRC (Python's zlib.crc32).
+#[rustfmt::skip]
+const GOLDEN_V5_SAMPLED_TAIL: [u8; 119] = [
+    0x01,                               // safety Some
+    0xcd, 0xcc, 0x4c, 0x3e,             //   margin 0.2
+    0x00, 0x00, 0x80, 0x3f,             //   gamma 1
+    0x01,                               // world Some
+    0x0a, 0xd7, 0xa3, 0x3c,             //   dt 0.02
+    0x01, 0x0a,                         //   update: symplectic, 10 sub-steps
+    0xcd, 0xcc, 0x4c, 0x3d,             //   position_noise 0.05
+    0xcd, 0xcc, 0x4c, 0x3d,             //   velocity_noise 0.05
+    0x01,                               //   delay 1 (varint)
+    0xcd, 0xcc, 0x4c, 0x3d,             //   loss 0.05
+    0x01, 0x00, 0x00, 0x20, 0x41,       //   cooperation: alone, neighbour_accel 10
+    0x01, 0x9a, 0x99, 0xf9, 0x40,       //   sight Some(7.8)
+    0x01,                               // certificate Some
+    0x0f,                               //   scenario name length 15
+    0x70, 0x61, 0x70, 0x65, 0x72, 0x2d, 0x6f, 0x62,
+    0x73, 0x74, 0x61, 0x63, 0x6c, 0x65, 0x73, //   "paper-obstacles"
+    0x90, 0x03,                         //   scenario facts: steps 400 (varint)
+    0x0a, 0xd7, 0xa3, 0x3c,             //     dt 0.02
+    0x02,                               //     obstacles 2 (varint)
+    0x90, 0x03,                         //   steps 400 (varint)
+    0x0a, 0xd7, 0xa3, 0x3c,             //   conditions: dt 0.02
+    0x01, 0x0a,                         //     update: symplectic, 10 sub-steps
+    0x00,                               //     target: linear
+    0x01,                               //     start: apart
+    0xcd, 0xcc, 0x4c, 0x3d,             //   position_noise 0.05
+    0xcd, 0xcc, 0x4c, 0x3d,             //   velocity_noise 0.05
+    0x01,                               //   delay 1 (varint)
+    0xcd, 0xcc, 0x4c, 0x3d,             //   loss 0.05
+    0x64,                               //   trials 100 (varint)
+    0x07,                               //   seed 7 (varint)
+    0x00,                               //   trials_with_contacts 0
+    0x00,                               //   trials_with_obstacle_entries 0
+    0x00, 0x00, 0xa0, 0x3f,             //   worst_separation 1.25
+    0x01, 0x00, 0x00, 0x20, 0x40,       //   worst_clearance Some(2.5)
+    0xa9, 0xa3, 0x77, 0xe3, 0x6b, 0x4e, 0xbf, 0x9c,
+    0xfe, 0x7a, 0x01, 0x28, 0x58, 0xdc, 0x52, 0x9c, //   subject
+    0x50, 0x6b, 0x3d, 0x28,             // CRC-32/ISO-HDLC of the 225 bytes before
+];
+
+/// `filtered()`'s version-4 blob, as version 4 wrote it: the header, the
+/// head, `GOLDEN_V4_FILTERED_TAIL`.
+fn golden_v4_filtered() -> Vec<u8> {
+    let head = golden_v4_filtered_head();
+    let mut b = b"FTGB".to_vec();
+    b.extend_from_slice(&4u16.to_le_bytes());
+    b.extend_from_slice(&((head.len() + GOLDEN_V4_FILTERED_TAIL.len() - 4) as u16).to_le_bytes());
+    b.extend_from_slice(&head);
+    b.extend_from_slice(&GOLDEN_V4_FILTERED_TAIL);
+    b
+}
+
 #[test]
-fn golden_bytes_of_version_4() {
-    let plain = blob(&record());
-    assert_eq!(plain, golden_v4());
-    let valid = decode(&plain).unwrap();
+fn golden_bytes_of_version_4_read_with_their_certificates_bound() {
+    let valid = decode(&golden_v4()).unwrap();
     assert_eq!((valid.record(), valid.version()), (&record(), 4));
     assert_eq!(valid.safety_filter(), None);
     assert_eq!(valid.verification(), Verification::Unverified(Uncertified::NoCertificate));
-    let bytes = blob(&filtered());
+    let valid = decode(&golden_v4_filtered()).unwrap();
+    assert_eq!(valid.version(), 4);
+    // Its certificate binds the version-4 bytes: the subject they carry.
+    let subject = &GOLDEN_V4_FILTERED_TAIL[GOLDEN_V4_FILTERED_TAIL.len() - 20..][..16];
+    let mut expected = filtered();
+    expected.certificate.as_mut().unwrap().subject = SubjectDigest(subject.try_into().unwrap());
+    assert_eq!(valid.record(), &expected);
+    assert_eq!(valid.record().world, None, "a version-4 filter runs the continuous barriers");
+    assert_eq!(valid.safety_filter().map(|f| f.world().copied()), Some(None));
+    assert_eq!(valid.verification().state(), VerificationState::Certified);
+}
+
+#[test]
+fn golden_bytes_of_version_5() {
+    let plain = blob(&record());
+    assert_eq!(plain, golden_v5());
+    let valid = decode(&plain).unwrap();
+    assert_eq!((valid.record(), valid.version()), (&record(), 5));
+    assert_eq!(valid.safety_filter(), None);
+    let bytes = blob(&sampled());
     let head = golden_v4_filtered_head();
     assert_eq!(&bytes[..4], b"FTGB");
-    assert_eq!(bytes[4..6], [0x04, 0x00], "version 4");
+    assert_eq!(bytes[4..6], [0x05, 0x00], "version 5");
     assert_eq!(usize::from(u16::from_le_bytes([bytes[6], bytes[7]])), bytes.len() - 12);
     assert_eq!(&bytes[8..8 + head.len()], &head[..]);
-    assert_eq!(bytes[8 + head.len()..], GOLDEN_V4_FILTERED_TAIL);
+    assert_eq!(bytes[8 + head.len()..], GOLDEN_V5_SAMPLED_TAIL);
     let valid = decode(&bytes).unwrap();
-    assert_eq!(valid.record(), &filtered());
-    assert!(valid.safety_filter().is_some());
+    assert_eq!(valid.record(), &sampled());
+    assert_eq!(valid.safety_filter().and_then(|f| f.world().copied()), Some(WORLD));
     assert_eq!(valid.verification().state(), VerificationState::Certified);
+    // The continuous filter's blob: no world, the same certificate's fields.
+    let continuous = decode(&blob(&filtered())).unwrap();
+    assert_eq!(continuous.safety_filter().map(|f| f.world().copied()), Some(None));
+    assert_eq!(continuous.verification().state(), VerificationState::Certified);
+}
+
+#[test]
+fn a_sampled_world_needs_a_filter_and_the_certificate_s_own_world() {
+    let mut slot = [0u8; MAX_BLOB_LEN];
+    let no_filter = GainRecord { safety: None, ..sampled() };
+    assert_eq!(encode(&no_filter, &mut slot), Err(EncodeError::Invalid(BlobError::WorldWithoutFilter)));
+    for other in [
+        World { dt: 0.01, ..WORLD },
+        World { update: UpdateRule::Exact, ..WORLD },
+        World { disturbance: Disturbance { delay: 2, ..WORLD.disturbance }, ..WORLD },
+    ] {
+        let r = GainRecord { world: Some(other), ..sampled() };
+        assert_eq!(encode(&r, &mut slot), Err(EncodeError::Invalid(BlobError::WorldNotCertified)));
+        // Uncertified, any valid world goes.
+        let plain = GainRecord { certificate: None, ..r };
+        assert!(encode(&plain, &mut slot).is_ok());
+    }
+    // A world the filter cannot run in is the filter's error.
+    let pull = World { cooperation: Cooperation::Alone { neighbour_accel: 90.0 }, ..WORLD };
+    let r = GainRecord { world: Some(pull), ..sampled() };
+    assert_eq!(
+        encode(&r, &mut slot),
+        Err(EncodeError::Invalid(BlobError::Safety(SafetyError::NeighbourAccel)))
+    );
+    let blind = World { sight: Some(-1.0), ..WORLD };
+    let r = GainRecord { world: Some(blind), ..sampled() };
+    assert_eq!(encode(&r, &mut slot), Err(EncodeError::Invalid(BlobError::Safety(SafetyError::Sight))));
+    // The same bytes decoded: the same errors.
+    let mut b = blob(&sampled());
+    let world_at = 8 + golden_v4_filtered_head().len() + 9;
+    assert_eq!(b[world_at], 0x01);
+    b[world_at + 1..world_at + 5].copy_from_slice(&0.01f32.to_le_bytes());
+    reseal(&mut b);
+    assert_eq!(decode(&b), Err(BlobError::WorldNotCertified));
 }
 
 #[test]
@@ -502,6 +653,11 @@ fn round_trips_in_both_dimensions_and_at_the_largest_size() {
             agents: MAX_AGENTS,
             seed: u64::MAX,
             scenario: name.clone(),
+            world: Some(World {
+                update: UpdateRule::Symplectic(10_000),
+                disturbance: Disturbance { delay: Disturbance::MAX_DELAY, ..WORLD.disturbance },
+                ..WORLD
+            }),
             certificate: None,
             ..filtered()
         },
@@ -520,8 +676,9 @@ fn round_trips_in_both_dimensions_and_at_the_largest_size() {
     );
     let bytes = blob(&big);
     // 2 bytes short of the agents' varint, 2 of each step count's, 3 of
-    // the sub-steps', 4 of the delay's, 2 of the obstacles'.
-    assert_eq!(bytes.len(), MAX_BLOB_LEN - 2 - 2 - 2 - 3 - 4 - 2);
+    // the sub-steps', 4 of the delay's, 2 of the obstacles', and the
+    // world's sub-steps and delay again.
+    assert_eq!(bytes.len(), MAX_BLOB_LEN - 2 - 2 - 2 - 3 - 4 - 2 - 3 - 4);
     assert_eq!(decode(&bytes).unwrap().record(), &big);
     let mut slot = [0u8; MAX_BLOB_LEN];
     let too_many = GainRecord { agents: MAX_AGENTS + 1, ..big };
@@ -533,15 +690,15 @@ fn round_trips_in_both_dimensions_and_at_the_largest_size() {
 
 #[test]
 fn slot_size_is_postcards_max_size_plus_header_and_crc() {
-    // Version 1's largest payload, the robot model, an optional filter
-    // and an optional certificate.
-    assert_eq!(MAX_PAYLOAD_LEN, 113 + 19 + 1 + 8 + 1 + 129);
-    assert_eq!(MAX_BLOB_LEN, 8 + 271 + 4);
+    // Version 1's largest payload, the robot model, an optional filter,
+    // an optional world and an optional certificate.
+    assert_eq!(MAX_PAYLOAD_LEN, 113 + 19 + 1 + 8 + 1 + 37 + 1 + 129);
+    assert_eq!(MAX_BLOB_LEN, 8 + 309 + 4);
 }
 
 #[test]
 fn every_rejection_has_its_own_error() {
-    for good in [GOLDEN_V1.to_vec(), GOLDEN_V2.to_vec(), golden_v4(), blob(&filtered())] {
+    for good in [GOLDEN_V1.to_vec(), GOLDEN_V2.to_vec(), golden_v4(), golden_v5(), blob(&sampled())] {
         let n = good.len();
         assert_eq!(decode(&good[..5]), Err(BlobError::Truncated { needed: 8, found: 5 }));
         assert_eq!(decode(&good[..n - 1]), Err(BlobError::Truncated { needed: n, found: n - 1 }));
@@ -551,15 +708,15 @@ fn every_rejection_has_its_own_error() {
         b[0] = b'X';
         assert_eq!(decode(&b), Err(BlobError::BadMagic));
 
-        for version in [0, 5, 0x0100] {
+        for version in [0, 6, 0x0100] {
             let mut b = good.clone();
             b[4..6].copy_from_slice(&u16::to_le_bytes(version));
             assert_eq!(decode(&b), Err(BlobError::UnsupportedVersion(version)));
         }
 
         let mut b = good.clone();
-        b[6..8].copy_from_slice(&272u16.to_le_bytes());
-        assert_eq!(decode(&b), Err(BlobError::PayloadTooLong(272)));
+        b[6..8].copy_from_slice(&310u16.to_le_bytes());
+        assert_eq!(decode(&b), Err(BlobError::PayloadTooLong(310)));
 
         let mut b = good.clone();
         b.push(0);
@@ -576,7 +733,7 @@ fn every_rejection_has_its_own_error() {
         assert_eq!(decode(&b), Err(BlobError::Malformed));
     }
     // Each version's payload under the other's number: too long for
-    // version 1, cut short for version 2 and 4.
+    // version 1, cut short for version 2 and 4, one byte long for 4.
     let mut b = GOLDEN_V2.to_vec();
     b[4] = 1;
     reseal(&mut b);
@@ -589,6 +746,14 @@ fn every_rejection_has_its_own_error() {
     b[4] = 4;
     reseal(&mut b);
     assert_eq!(decode(&b), Err(BlobError::Malformed));
+    let mut b = golden_v5();
+    b[4] = 4;
+    reseal(&mut b);
+    assert_eq!(decode(&b), Err(BlobError::Malformed));
+    let mut b = golden_v4();
+    b[4] = 5;
+    reseal(&mut b);
+    assert_eq!(decode(&b), Err(BlobError::Malformed));
     // An option tag other than 0 or 1 (max_speed's).
     let mut b = GOLDEN_V2.to_vec();
     b[8 + 78 + 4] = 2;
@@ -596,7 +761,7 @@ fn every_rejection_has_its_own_error() {
     assert_eq!(decode(&b), Err(BlobError::Malformed));
 
     // Encoding refuses invalid records, so build the blob by hand.
-    let with = |r: GainRecord| decode(&sealed(4, &postcard::to_allocvec(&r).unwrap()));
+    let with = |r: GainRecord| decode(&sealed(5, &postcard::to_allocvec(&r).unwrap()));
     assert_eq!(with(GainRecord { dimension: 4, ..record() }), Err(BlobError::Dimension(4)));
     assert_eq!(with(GainRecord { agents: 0, ..record() }), Err(BlobError::NoAgents));
     assert_eq!(with(GainRecord { agents: u32::MAX, ..record() }), Err(BlobError::TooManyAgents(u32::MAX)));
@@ -720,7 +885,8 @@ fn every_rejection_has_its_own_error() {
     );
     // An enum variant index past the last (the start rule's).
     let mut b = blob(&filtered());
-    let start = 8 + golden_v4_filtered_head().len() + 42;
+    // After the filter (9 bytes) and no world (1).
+    let start = 8 + golden_v4_filtered_head().len() + 43;
     assert_eq!(b[start], 0x01, "the start rule");
     b[start] = 2;
     reseal(&mut b);
@@ -731,7 +897,7 @@ fn every_rejection_has_its_own_error() {
 fn errors_name_the_versions_read() {
     assert_eq!(
         BlobError::UnsupportedVersion(7).to_string(),
-        "gain blob format version 7 is not supported (this firmware reads versions 1 to 4)"
+        "gain blob format version 7 is not supported (this firmware reads versions 1 to 5)"
     );
     assert_eq!(
         BlobError::Certificate(CertificateError::NoTrials).to_string(),
@@ -754,10 +920,10 @@ fn encoding_refuses_invalid_records_and_small_buffers() {
     );
     let mut small = [0u8; 40];
     assert_eq!(encode(&record(), &mut small), Err(EncodeError::BufferTooSmall { needed: MAX_BLOB_LEN }));
-    // Room for the version-4 blob of `record()` and not a byte more: it fits.
-    let mut exact = [0u8; 99];
-    assert_eq!(encode(&record(), &mut exact), Ok(99));
-    assert_eq!(exact[..], golden_v4()[..]);
-    let mut short = [0u8; 98];
+    // Room for the version-5 blob of `record()` and not a byte more: it fits.
+    let mut exact = [0u8; 100];
+    assert_eq!(encode(&record(), &mut exact), Ok(100));
+    assert_eq!(exact[..], golden_v5()[..]);
+    let mut short = [0u8; 99];
     assert_eq!(encode(&record(), &mut short), Err(EncodeError::BufferTooSmall { needed: MAX_BLOB_LEN }));
 }

@@ -21,6 +21,7 @@ fn record(scenario: &str) -> GainRecord {
         seed: 1,
         robot: RobotModel::PAPER,
         safety: None,
+        world: None,
         certificate: None,
     }
 }

@@ -268,7 +268,14 @@ proptest! {
             barriers.iter().all(|c| c.a[0] * v.x + c.a[1] * v.y <= c.b + tol * (1.0 + c.b.abs() + v.norm()))
         };
         let out = filter.filter(&mut ctl, u);
-        let within_polygon = |v: &Vector<2>| v.norm() <= MAX_ACCEL * (1.0 + 1e-5);
+        // Within each face of the octagon (rule S3), to the rounding the
+        // filter's programme allows (a relative 1e-5, `qp::nearest_feasible`).
+        let within_polygon = |v: &Vector<2>| {
+            (0..8).all(|k| {
+                let angle = k as f32 * std::f32::consts::FRAC_PI_4;
+                angle.cos() * v.x + angle.sin() * v.y <= brake + 1e-5 * (1.0 + brake + v.norm())
+            })
+        };
         match out.outcome {
             Outcome::Unchanged => {
                 prop_assert_eq!(out.u, u);
@@ -276,7 +283,7 @@ proptest! {
             }
             Outcome::Modified => {
                 prop_assert!(meets(&out.u, 1e-4), "{} violates a barrier", out.u);
-                prop_assert!(out.u.norm() <= MAX_ACCEL * (1.0 + 1e-5));
+                prop_assert!(within_polygon(&out.u), "{} leaves the polygon", out.u);
             }
             Outcome::Infeasible => {
                 let expected = if own.p.norm() > 0.0 { brake } else { 0.0 };
@@ -333,4 +340,101 @@ fn a_responder_answers_each_dimension_the_same_whatever_came_before() {
     bad.dimension = 4;
     assert_eq!(switching.respond(&bad).status, flocktune_shared::frame::ControlStatus::BadDimension);
     assert_eq!(switching.respond(&planar), first2);
+}
+
+#[test]
+fn under_sampled_barriers_a_responder_remembers_each_period_s_command_once() {
+    use flocktune_firmware::control::safety::sampled::{Cooperation, Recall, World};
+    use flocktune_firmware::link::hil::Responder;
+    use flocktune_shared::conditions::UpdateRule;
+    use flocktune_shared::frame::{SenseFrame, StateFrame};
+    use flocktune_shared::robot::Disturbance;
+    let (law, filter) = law_and_filter();
+    // A delay of two periods: the robot predicts itself from its last two commands.
+    let world = World {
+        dt: 0.02,
+        update: UpdateRule::Exact,
+        disturbance: Disturbance { delay: 2, ..Disturbance::NONE },
+        cooperation: Cooperation::Shared,
+        sight: None,
+    };
+    let sampled = filter.in_world(world).unwrap();
+    let frame = |seq: u32| {
+        let x = 0.3 * seq as f32;
+        let mut f = SenseFrame {
+            seq,
+            dimension: 2,
+            own: StateFrame { q: [x, 0.0, 0.0], p: [8.0, 0.0, 0.0] },
+            target: StateFrame { q: [60.0, 0.0, 0.0], p: [8.0, 0.0, 0.0] },
+            neighbours: heapless::Vec::new(),
+            obstacles: heapless::Vec::new(),
+        };
+        f.neighbours.push(StateFrame { q: [x + 3.0, 0.1, 0.0], p: [0.0, 0.0, 0.0] }).unwrap();
+        f
+    };
+    // What the simulator does for one robot: filter with what it recalls,
+    // then remember the command applied.
+    let mut ctl: Controller<2, 64, 8> = Controller::new(law);
+    let mut recall = Recall::<2>::new();
+    let mut expected = Vec::new();
+    for seq in 1..=6 {
+        let f = frame(seq);
+        ctl.begin(state((f.own.q[0], f.own.q[1]), (f.own.p[0], f.own.p[1])));
+        ctl.sense_neighbour(state((f.neighbours[0].q[0], f.neighbours[0].q[1]), (0.0, 0.0)));
+        let mut out = ctl.control(&state((f.target.q[0], f.target.q[1]), (8.0, 0.0)));
+        sampled.apply_recalling(&mut ctl, &mut out, Some(&recall));
+        recall.remember(&out.u, sampled.sampled().unwrap());
+        expected.push([out.u[0], out.u[1], 0.0]);
+    }
+    let mut plain: Responder<64, 8> = Responder::new(Some(law), Some(sampled));
+    let answers: Vec<[f32; 3]> = (1..=6).map(|seq| plain.respond(&frame(seq)).u).collect();
+    assert_eq!(answers, expected);
+    // The same periods with frames sent again (their answers lost): each
+    // answered as the first time, and the later ones as without the repeats.
+    let mut resent: Responder<64, 8> = Responder::new(Some(law), Some(sampled));
+    for seq in 1..=6 {
+        let first = resent.respond(&frame(seq)).u;
+        for _ in 0..(seq % 3) {
+            assert_eq!(resent.respond(&frame(seq)).u, first, "frame {seq} sent again");
+        }
+        assert_eq!(first, expected[seq as usize - 1], "frame {seq}");
+    }
+    // The commands differ from what a robot that forgot them would answer.
+    let mut forgetful: Responder<64, 8> = Responder::new(Some(law), Some(sampled));
+    let forgot: Vec<[f32; 3]> = (1..=6)
+        .map(|seq| {
+            forgetful = Responder::new(Some(law), Some(sampled));
+            forgetful.respond(&frame(seq)).u
+        })
+        .collect();
+    assert_ne!(forgot, expected, "the test shows nothing: recalling changed no command");
+    let modified = (1..=6)
+        .filter(|&seq| {
+            plain.respond(&frame(seq + 10)).status == flocktune_shared::frame::ControlStatus::Filtered
+        })
+        .count();
+    assert!(modified > 0, "the filter never changed a command: the test shows little");
+}
+
+#[test]
+fn a_barrier_nearly_along_an_axis_is_met_where_it_meets_the_polygon() {
+    // Found by the property above: a neighbour almost straight behind a
+    // robot backing into it, a command straight up. The corner of the
+    // barrier and the polygon's top face was found along a direction set
+    // by rounding (a basis vector nearly along the barrier's normal), 0.018
+    // inside the barrier.
+    let own = state((0.0, 0.0), (-12.470152, 0.0));
+    let nb = state((-1.8062736, 0.002680635), (0.0, 15.4382105));
+    let u = Vector::<2>::new(0.0, 105.826256);
+    let filter = SafetyFilter::new(robot(), MARGIN, GAMMA).unwrap();
+    let mut ctl = controller();
+    ctl.begin(own);
+    ctl.sense_neighbour(nb);
+    let brake = filter.brake::<2>();
+    let c = neighbour_barrier(&own.q, &own.p, &nb.q, &nb.p, 1.0 + MARGIN, brake, GAMMA).unwrap();
+    let out = filter.filter(&mut ctl, u);
+    assert_eq!(out.outcome, Outcome::Modified);
+    let excess = c.a[0] * out.u.x + c.a[1] * out.u.y - c.b;
+    assert!(excess <= 1e-5 * (1.0 + c.b.abs() + out.u.norm()), "{} is {excess} inside the barrier", out.u);
+    assert!((out.u.y - brake).abs() < 1e-3, "{}", out.u);
 }

@@ -350,7 +350,10 @@ proptest! {
                 let own = state_of(&seen[i], 0.0, &mut draw);
                 let other = state_of(&seen[j], bound, &mut draw);
                 ctl.begin(own);
-                let lost = 0.5 * (losing() + 1.0) < loss && lost_in_a_row[i] < MEMORY_PERIODS;
+                // The first message is heard: a neighbour never heard is
+                // no neighbour remembered (rule S13 covers the ones it
+                // lost; S12 what it has not sensed yet).
+                let lost = period > 0 && 0.5 * (losing() + 1.0) < loss && lost_in_a_row[i] < MEMORY_PERIODS;
                 if lost {
                     lost_in_a_row[i] += 1;
                 } else {

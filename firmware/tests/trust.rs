@@ -85,26 +85,26 @@ fn the_signing_keys_and_signatures_are_rfc_8032s() {
 /// The signed blob of `record()` by RFC 8032 test 1's key, sequence 7,
 /// for fleet `test-fleet`: header, then the blob as `encode` writes it,
 /// then a signature made by another Ed25519 implementation (OpenSSL's,
-/// through Python's `cryptography`) over the first 135 bytes.
+/// through Python's `cryptography`) over the first 136 bytes.
 const GOLDEN_SIGNED_HEADER: [u8; 36] = [
     b'F', b'T', b'S', b'B', // magic
     0x02, 0x00, // envelope version 2
-    0x63, 0x00, // blob length 99
+    0x64, 0x00, // blob length 100
     0x07, 0x00, 0x00, 0x00, // sequence 7
     0xd7, 0x5a, 0x98, 0x01, 0x82, 0xb1, 0x0a, 0xb7, // key id: the key's first 8 bytes
     b't', b'e', b's', b't', b'-', b'f', b'l', b'e', b'e', b't', 0, 0, 0, 0, 0, 0, // fleet "test-fleet"
 ];
-const GOLDEN_SIGNATURE: &str = "c0aa11151b597421a80ea343c98ece747eeab1acd4e0b03e28040aba5f2cbf8442592cfe67376cacf49b81bcf41d84fb1d727a0532273ad015ab8fa78ee46c09";
+const GOLDEN_SIGNATURE: &str = "bb1e71c595915f00e43f1716be52a13df02bc9d31f79b82bf4196880802832b49dc0518a1b68337f97bceaeeb1eb7a439a31dbb4d1a5293492e19d5751228809";
 
 #[test]
 fn golden_bytes_of_a_signed_blob() {
     let blob = blob();
-    assert_eq!(blob.len(), 99);
+    assert_eq!(blob.len(), 100);
     let signed = signed_by(0, &blob, 7);
-    assert_eq!(signed.len(), 36 + 99 + 64);
+    assert_eq!(signed.len(), 36 + 100 + 64);
     assert_eq!(signed[..36], GOLDEN_SIGNED_HEADER);
-    assert_eq!(signed[36..135], blob[..]);
-    assert_eq!(signed[135..], hex(GOLDEN_SIGNATURE)[..]);
+    assert_eq!(signed[36..136], blob[..]);
+    assert_eq!(signed[136..], hex(GOLDEN_SIGNATURE)[..]);
     let opened = open(&signed, Some(&trusting(&[1, 0]))).unwrap();
     assert_eq!(opened.signer, Signer::Verified { key: public(0).id(), sequence: 7 });
     assert_eq!(opened.blob.record(), &record());
@@ -139,7 +139,7 @@ fn an_image_with_keys_refuses_each_untrusted_blob_with_its_reason() {
     assert!(open(&good, Some(&keys)).is_ok());
     // Any byte changed after signing, in the header, the blob (its
     // certificate, its CRC) or the signature, breaks the signature.
-    for at in [8, 11, 36, 60, 131, 134, 135, 150, 170, 197] {
+    for at in [8, 11, 36, 60, 132, 135, 136, 151, 171, 198] {
         let mut tampered = good.clone();
         tampered[at] ^= 0x10;
         assert_eq!(
@@ -172,9 +172,9 @@ fn an_image_with_keys_refuses_each_untrusted_blob_with_its_reason() {
     bad_blob[0] = b'X';
     let pair = keypair(0);
     let mut forged = good.clone();
-    forged[36..135].copy_from_slice(&bad_blob);
-    let signature = pair.sign(&forged[..135]).to_bytes();
-    forged[135..].copy_from_slice(&signature);
+    forged[36..136].copy_from_slice(&bad_blob);
+    let signature = pair.sign(&forged[..136]).to_bytes();
+    forged[136..].copy_from_slice(&signature);
     assert_eq!(open(&forged, Some(&keys)), Err(TrustError::Blob(BlobError::BadMagic)));
 }
 
@@ -190,14 +190,14 @@ fn a_signature_re_encoded_with_s_plus_l_is_refused_though_the_equation_holds() {
     let mut malleated = good.clone();
     let mut carry = 0u16;
     for (i, l) in L.iter().enumerate() {
-        let sum = u16::from(malleated[167 + i]) + u16::from(*l) + carry;
-        malleated[167 + i] = sum as u8;
+        let sum = u16::from(malleated[168 + i]) + u16::from(*l) + carry;
+        malleated[168 + i] = sum as u8;
         carry = sum >> 8;
     }
     assert_eq!(carry, 0);
     // The verification equation alone accepts it ...
-    let signature = salty::Signature::from(&<[u8; 64]>::try_from(&malleated[135..]).unwrap());
-    assert!(keypair(0).public.verify(&malleated[..135], &signature).is_ok());
+    let signature = salty::Signature::from(&<[u8; 64]>::try_from(&malleated[136..]).unwrap());
+    assert!(keypair(0).public.verify(&malleated[..136], &signature).is_ok());
     // ... and the envelope's check does not.
     assert_eq!(open(&malleated, Some(&keys)), Err(TrustError::NonCanonicalSignature(public(0).id())));
 }
@@ -211,7 +211,7 @@ fn envelopes_with_bad_framing_are_refused_before_any_signature_check() {
         other => panic!("{other:?}"),
     };
     assert_eq!(framing(&good[..10]), EnvelopeError::Truncated { needed: 36, found: 10 });
-    assert_eq!(framing(&good[..198]), EnvelopeError::Truncated { needed: 199, found: 198 });
+    assert_eq!(framing(&good[..199]), EnvelopeError::Truncated { needed: 200, found: 199 });
     assert_eq!(framing(&[&good[..], &[0]].concat()), EnvelopeError::TrailingBytes(1));
     for v in [1, 3] {
         let mut version = good.clone();
@@ -220,12 +220,12 @@ fn envelopes_with_bad_framing_are_refused_before_any_signature_check() {
     }
     assert!(EnvelopeError::UnsupportedVersion(1).to_string().contains("names no fleet"));
     let mut long = good.clone();
-    long[6..8].copy_from_slice(&284u16.to_le_bytes());
-    assert_eq!(framing(&long), EnvelopeError::BlobTooLong(284));
+    long[6..8].copy_from_slice(&322u16.to_le_bytes());
+    assert_eq!(framing(&long), EnvelopeError::BlobTooLong(322));
     assert_eq!(Envelope::parse(&blob()), Err(EnvelopeError::BadMagic));
     assert_eq!(Envelope::parse(b"FT"), Err(EnvelopeError::Truncated { needed: 36, found: 2 }));
     // A write cut short leaves erased flash where the signature, or its end, should be.
-    for from in [135, 167, 175, 198] {
+    for from in [136, 168, 176, 199] {
         let mut cut = good.clone();
         cut[from..].fill(0xFF);
         assert_eq!(open(&cut, Some(&keys)), Err(TrustError::MissingSignature(public(0).id())), "from {from}");
@@ -245,15 +245,15 @@ fn sealing_refuses_what_it_should_not_sign() {
     assert_eq!(seal(&signed, 2, public(0).id(), fleet, sign, &mut out), Err(SealError::AlreadySigned));
     assert_eq!(
         seal(&blob()[..50], 2, public(0).id(), fleet, sign, &mut out),
-        Err(SealError::Blob(BlobError::Truncated { needed: 99, found: 50 }))
+        Err(SealError::Blob(BlobError::Truncated { needed: 100, found: 50 }))
     );
     assert_eq!(
-        seal(&blob(), 2, public(0).id(), fleet, sign, &mut out[..198]),
-        Err(SealError::BufferTooSmall { needed: 199 })
+        seal(&blob(), 2, public(0).id(), fleet, sign, &mut out[..199]),
+        Err(SealError::BufferTooSmall { needed: 200 })
     );
     assert_eq!(SIGNATURE_LEN, 64);
     // The longest signed blob is the longest gain blob in an envelope.
-    assert_eq!((MAX_BLOB_LEN, MAX_SIGNED_LEN), (283, 383));
+    assert_eq!((MAX_BLOB_LEN, MAX_SIGNED_LEN), (321, 421));
 }
 
 /// Rewrites a key store's CRC after a deliberate change.
@@ -482,7 +482,7 @@ proptest! {
     /// its key refuses it (and never panics).
     #[test]
     fn any_change_to_a_signed_blob_is_refused(
-        edits in proptest::collection::vec((0usize..199, 1u8..=255), 1..4),
+        edits in proptest::collection::vec((0usize..200, 1u8..=255), 1..4),
         cut in 0usize..210,
     ) {
         let keys = trusting(&[0]);

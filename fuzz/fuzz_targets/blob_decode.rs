@@ -1,15 +1,17 @@
 //! Fuzzes the firmware's gain-blob decoder: any input is either refused with
 //! an error or decodes to a record whose re-encoding (always the newest
-//! version) decodes to the same record, verification and robot, and
-//! encodes to the same bytes again. A version-1 input reads as the paper's
-//! robot without a certificate; version-1 and version-2 inputs as running
-//! no safety filter; inputs older than version 4 as carrying no
-//! certificate; a version-4 certificate counts (certified or unsafe) only
-//! where its digest is the record's.
+//! version) decodes to the same record and robot (and, from a version-5
+//! input, the same verification), and encodes to the same bytes again. A
+//! version-1 input reads as the paper's robot without a certificate;
+//! version-1 and version-2 inputs as running no safety filter; inputs
+//! older than version 4 as carrying no certificate, older than version 5
+//! as carrying no sampled world; a version-4 or -5 certificate counts
+//! (certified or unsafe) only where its digest is that of the payload's
+//! bytes before it.
 #![no_main]
 
 use flocktune_firmware::deploy::blob::{
-    decode, encode, subject_digest, Verification, MAX_BLOB_LEN, MIN_VERSION, VERSION,
+    decode, encode, payload_digest, subject_digest, Verification, MAX_BLOB_LEN, MIN_VERSION, VERSION,
 };
 use flocktune_shared::{GainRecord, RobotModel};
 use libfuzzer_sys::fuzz_target;
@@ -30,12 +32,18 @@ fuzz_target!(|data: &[u8]| {
         if valid.version() < 3 {
             assert!(valid.record().safety.is_none());
         }
-        if valid.version() < VERSION {
+        if valid.version() < 4 {
             assert!(valid.record().certificate.is_none());
         }
-        // A certificate counts only where it binds the record.
+        if valid.version() < VERSION {
+            assert!(valid.record().world.is_none());
+        }
+        // A certificate counts only where it binds the payload it came in.
         if let Verification::Certified(c) | Verification::Unsafe(c) = valid.verification() {
-            assert_eq!(subject_digest(valid.record()), Some(c.subject));
+            assert_eq!(payload_digest(&data[8..data.len() - 4]), Some(c.subject));
+            if valid.version() == VERSION {
+                assert_eq!(subject_digest(valid.record()), Some(c.subject));
+            }
         }
         // A filter only for a robot with an acceleration limit.
         assert_eq!(valid.safety_filter().is_some(), valid.record().safety.is_some());
@@ -46,7 +54,9 @@ fuzz_target!(|data: &[u8]| {
         let again = decode(&slot[..len]).expect("a re-encoded record decodes");
         assert_eq!(again.version(), VERSION);
         assert!(same(again.record(), valid.record()), "{:?} re-read as {:?}", valid.record(), again.record());
-        assert_eq!(again.verification().state(), valid.verification().state());
+        if valid.version() == VERSION {
+            assert_eq!(again.verification().state(), valid.verification().state());
+        }
         let mut slot2 = [0u8; MAX_BLOB_LEN];
         let len2 = encode(again.record(), &mut slot2).expect("encodes again");
         assert_eq!(&slot[..len], &slot2[..len2]);

@@ -110,6 +110,7 @@ fn certified() -> GainRecord {
         seed: 1,
         robot: RobotModel::PAPER,
         safety: None,
+        world: None,
         certificate: None,
     };
     let certificate = Certificate {

@@ -260,7 +260,7 @@ fn pack_inspect_and_simulate_with_a_blob() {
     let shown = String::from_utf8_lossy(&text.stdout);
     assert!(text.status.success());
     for needle in [
-        "format version 4",
+        "format version 5",
         "CRC ok",
         "20 robots in 2-D",
         "`hand-tuned`",
@@ -277,7 +277,7 @@ fn pack_inspect_and_simulate_with_a_blob() {
     assert_eq!(json["gains"]["c2b"], 50.0);
     assert_eq!(json["agents"], 20);
     assert!(json["fitness"].is_null());
-    assert_eq!(json["format_version"], 4);
+    assert_eq!(json["format_version"], 5);
     assert_eq!(json["robot_stored"], true);
     assert_eq!(json["robot"]["radius"], 0.5);
     assert!(json["robot"]["max-accel"].is_null());

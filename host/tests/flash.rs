@@ -123,6 +123,7 @@ fn record(robot: RobotModel) -> GainRecord {
         seed: 1,
         robot,
         safety: None,
+        world: None,
         certificate: None,
     }
 }

@@ -416,7 +416,7 @@ fn the_main_job_ships_certified_gains_that_flash_accepts() {
     assert!(err.contains("risk per run at most 0.50 %, 95 % confidence"), "{err}");
     let bytes = read(&out.join("gains-45.blob"));
     let valid = flocktune_firmware::deploy::blob::decode(&bytes).unwrap();
-    assert_eq!(valid.version(), 4);
+    assert_eq!(valid.version(), 5);
     let c = valid.verification().certificate().cloned().expect("certified");
     assert_eq!((c.trials, c.trials_with_contacts, c.trials_with_obstacle_entries), (600, 0, 0));
     // Rule V4: 600 clean trials bound a run's risk at 0.5 % or below.

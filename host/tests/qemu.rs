@@ -81,6 +81,7 @@ fn record(robot: RobotModel) -> GainRecord {
         seed: 1,
         robot,
         safety: None,
+        world: None,
         certificate: None,
     }
 }
@@ -960,6 +961,118 @@ fn hil_run_with_the_safety_filter_equals_the_native_run() {
 }
 
 #[test]
+fn hil_run_with_sampled_barriers_equals_the_native_run() {
+    let Some(image) = image() else { return };
+    // The realistic robot and sensing without loss (rule S13's memory
+    // needs neighbour identities, which sense frames do not carry): delay,
+    // noise, lag and the exact motion, neighbours not counted on, speeds
+    // kept within sight. Each QEMU robot predicts its own state from the
+    // commands it answered, as its native twin does.
+    let image = image.to_str().unwrap();
+    let args = [
+        "hil",
+        "--image",
+        image,
+        "--gains",
+        "paper",
+        "--mcu",
+        "3",
+        "--agents",
+        "45",
+        "--steps",
+        "200",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--loss",
+        "0",
+        "--safety-filter",
+        "--barriers",
+        "sampled",
+        "--uncooperative-neighbours",
+        "1",
+        "--keep-within-sight",
+    ];
+    let r = flocktune(&[&args[..], &["--json"]].concat());
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(v["safety_filter"], true);
+    assert_eq!(v["identical_to_native"], true);
+    assert_eq!(v["max_abs_difference"], 0.0);
+    assert_eq!(v["frames_failed"], 0);
+    let changed = v["filtered_by_mcu"].as_u64().unwrap() + v["braking_by_mcu"].as_u64().unwrap();
+    assert!(changed > 0, "the QEMU robots' filters never changed a command: the test shows nothing");
+    // With loss, refused before any robot boots, and said why.
+    let lossy: Vec<&str> = args.iter().map(|a| if *a == "0" { "0.05" } else { a }).collect();
+    let r = flocktune(&lossy);
+    assert!(!r.status.success());
+    assert!(err(&r).contains("sense frames carry no neighbour identities"), "{}", err(&r));
+    // A blob tuned under them, flashed: the image runs its own gains under
+    // their barriers, as its native twin does; a flag that changes them is
+    // refused rather than compared with another world.
+    let dir = tempfile::tempdir().unwrap();
+    let tuned = dir.path().join("tuned");
+    let o = tuned.to_str().unwrap();
+    let r = flocktune(&[
+        "optimize",
+        "--agents",
+        "20",
+        "--generations",
+        "0",
+        "--population",
+        "4",
+        "--layouts",
+        "1",
+        "--certify-trials",
+        "0",
+        "--theta2",
+        "1000",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--loss",
+        "0",
+        "--safety-filter",
+        "--barriers",
+        "sampled",
+        "--keep-within-sight",
+        "--out",
+        o,
+    ]);
+    assert!(r.status.success(), "{}", err(&r));
+    // Signed by a fleet key the image is provisioned to trust, as a robot's gains are.
+    std::fs::copy(tuned.join("gains-20.blob"), dir.path().join("sampled.blob")).unwrap();
+    keygen(dir.path(), "fleet");
+    sign_with(dir.path(), "sampled", "fleet", 1, "robot", &["--allow-unverified"]);
+    let trust = dir.path().join("fleet.pub");
+    let (r, elf) = flash(
+        Path::new(image),
+        dir.path(),
+        "robot",
+        &["--trust", trust.to_str().unwrap(), "--allow-unverified"],
+    );
+    assert!(r.status.success(), "{}", err(&r));
+    let own = ["hil", "--image", elf.to_str().unwrap(), "--mcu", "2", "--steps", "100", "--json"];
+    let r = flocktune(&own);
+    assert!(r.status.success(), "{}", err(&r));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(
+        (v["identical_to_native"].clone(), v["frames_failed"].clone()),
+        (true.into(), 0.into()),
+        "{v}"
+    );
+    let r = flocktune(&[&own[..], &["--barriers", "continuous"]].concat());
+    assert!(!r.status.success());
+    assert!(err(&r).contains("the image's gains run the safety filter, its barriers sampled"), "{}", err(&r));
+    let r = flocktune(&[&own[..], &["--delay", "3"]].concat());
+    assert!(!r.status.success());
+    assert!(err(&r).contains("hil compares each robot with its native twin in one world"), "{}", err(&r));
+}
+
+#[test]
 fn hil_runs_of_the_obstacle_and_3d_scenarios_equal_the_native_runs() {
     let Some(image) = image() else { return };
     let sine_3d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/sine-3d.toml");
@@ -1064,7 +1177,17 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
     assert!(out.status.success(), "{text}");
-    assert!(text.contains("64 neighbours, 8 obstacles in the frame; status Filtered"), "{text}");
+    // The worst case with each barrier: the continuous ones filter the
+    // command, the sampled ones (the realistic world's) find no command
+    // that keeps the crowded frame safe and brake.
+    assert!(
+        text.contains("worst case with the continuous barriers:\nworst case: capacity 64/8; 64 neighbours, 8 obstacles in the frame; status Filtered"),
+        "{text}"
+    );
+    assert!(
+        text.contains("worst case with the sampled barriers:\nworst case: capacity 64/8; 64 neighbours, 8 obstacles in the frame; status Braking"),
+        "{text}"
+    );
     let used: u64 = text
         .lines()
         .find_map(|l| l.strip_prefix("stack high-water: "))
@@ -1089,7 +1212,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // Deterministic for a given build (QEMU counts instructions, not time):
     // the figure docs/memory.md records. A change to the firmware or its
     // compiler moves it; update both together.
-    assert_eq!(per_step, 24_926, "instructions per control step (docs/memory.md)");
+    assert_eq!(per_step, 25_104, "instructions per control step (docs/memory.md)");
     assert!(text.contains("phases of a bare 3-D controller: sense "), "{text}");
     // The safety filter on the same full frame (docs/robot-model.md).
     let filter: u64 = text
@@ -1098,11 +1221,11 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a safety filter line");
-    assert_eq!(filter, 17_989, "instructions per filtered u_i (docs/robot-model.md)");
+    assert_eq!(filter, 18_834, "instructions per filtered u_i (docs/robot-model.md)");
     // Both barriers on the same sensed frame in 2-D and 3-D: the continuous
     // ones and the sampled ones derived for the realistic robot's world
     // (docs/robot-model.md, "Sampled barriers on the MCU").
-    for (dimension, pinned) in [(2, (13_347, 73_119)), (3, (17_894, 94_685))] {
+    for (dimension, pinned) in [(2, (13_725, 77_678)), (3, (18_724, 105_063))] {
         let line = text
             .lines()
             .find_map(|l| l.strip_prefix(&format!("barriers, {dimension}-D: continuous ")))
@@ -1124,7 +1247,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let number = |after: &str| -> u64 {
         line.split(after).next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap()
     };
-    assert_eq!(number(" instructions"), 2_956_760, "instructions per signature check (docs/memory.md)");
+    assert_eq!(number(" instructions"), 2_957_240, "instructions per signature check (docs/memory.md)");
     let stack = number(" bytes below its caller");
     assert!(stack > 1024 && stack <= limit, "signature check: stack {stack} bytes, budget {limit}");
 }

@@ -277,7 +277,7 @@ fn certification_refuses_what_would_certify_nothing_and_writes_nothing() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let json: serde_json::Value =
         serde_json::from_slice(&flocktune(&["inspect", &o, "--json"]).stdout).unwrap();
-    assert_eq!(json["format_version"], 4);
+    assert_eq!(json["format_version"], 5);
     assert_eq!(
         json["certificate"]["conditions"],
         serde_json::json!({"dt": f64::from(0.02f32), "update": {"symplectic": 4}, "target": "linear", "start": "apart"})
@@ -707,6 +707,7 @@ fn dying_and_unfiltered_robots_come_from_the_seed_and_their_contacts_are_attribu
         seed: 1,
         robot: flocktune_shared::RobotModel::PAPER,
         safety: None,
+        world: None,
         certificate: None,
     };
     let mut bytes = [0u8; flocktune_firmware::deploy::blob::MAX_BLOB_LEN];
@@ -816,7 +817,7 @@ fn barriers_kept_within_sight_keep_a_flock_out_of_obstacles() {
     s.safety = Some(flocktune_shared::SafetySettings::DEFAULT);
     s.barriers = flocktune::sim::Barriers::Sampled;
     let unseen = verify(&s, 4, 1000, &pool(2), &|_| {}).unwrap();
-    let kept = RunSpec { keep_within_sight: true, ..s };
+    let kept = RunSpec { sight: Some(s.sensing_range()), ..s };
     let within = verify(&kept, 4, 1000, &pool(2), &|_| {}).unwrap();
     let entered = |t: &[flocktune::verify::TrialResult]| t.iter().filter(|t| t.obstacle_contacts > 0).count();
     let touched = |t: &[flocktune::verify::TrialResult]| t.iter().filter(|t| t.contacts > 0).count();
@@ -838,7 +839,7 @@ fn the_sampled_barriers_settings_are_refused_without_them_or_out_of_range() {
     ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr)
-        .contains("--uncooperative-neighbours applies to --barriers sampled"));
+        .contains("--uncooperative-neighbours applies to sampled barriers"));
     let out = flocktune(&[
         "simulate",
         "--keep-within-sight",
@@ -849,9 +850,7 @@ fn the_sampled_barriers_settings_are_refused_without_them_or_out_of_range() {
         "5",
     ]);
     assert!(!out.status.success());
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("--keep-within-sight applies to --barriers sampled")
-    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--keep-within-sight applies to sampled barriers"));
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("run");
     for flag in [&["--keep-within-sight"][..], &["--uncooperative-neighbours", "0"]] {
@@ -860,7 +859,7 @@ fn the_sampled_barriers_settings_are_refused_without_them_or_out_of_range() {
         args.extend_from_slice(flag);
         let out = flocktune(&args);
         assert!(!out.status.success(), "{flag:?}");
-        assert!(String::from_utf8_lossy(&out.stderr).contains("applies to --barriers sampled"), "{flag:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("applies to sampled barriers"), "{flag:?}");
         assert!(!out_dir.exists());
     }
     for bad in ["60", "-1", "NaN"] {
@@ -891,7 +890,7 @@ fn the_sampled_barriers_settings_are_refused_without_them_or_out_of_range() {
 }
 
 #[test]
-fn sampled_barriers_are_refused_where_no_image_runs_them_or_no_filter_runs() {
+fn sampled_barriers_are_refused_where_no_filter_runs() {
     let out = flocktune(&["simulate", "--barriers", "sampled", "--steps", "5"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no safety filter runs"));
@@ -901,7 +900,6 @@ fn sampled_barriers_are_refused_where_no_image_runs_them_or_no_filter_runs() {
         "optimize",
         "--barriers",
         "sampled",
-        "--safety-filter",
         "--max-accel",
         "100",
         "--out",
@@ -909,6 +907,177 @@ fn sampled_barriers_are_refused_where_no_image_runs_them_or_no_filter_runs() {
     ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--barriers sampled: optimize"), "{err}");
+    assert!(err.contains("--barriers sampled: no safety filter runs"), "{err}");
     assert!(!out_dir.exists());
+}
+
+#[test]
+fn a_blob_tuned_under_sampled_barriers_carries_them_and_runs_under_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let tuned = dir.path().join("tuned");
+    let out = flocktune(&[
+        "optimize",
+        "--agents",
+        "20",
+        "--generations",
+        "0",
+        "--population",
+        "4",
+        "--layouts",
+        "1",
+        "--certify-trials",
+        "2",
+        "--theta2",
+        "1000",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--safety-filter",
+        "--barriers",
+        "sampled",
+        "--uncooperative-neighbours",
+        "1",
+        "--keep-within-sight",
+        "--out",
+        tuned.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let blob = tuned.join("gains-20.blob");
+    let shown = flocktune(&["inspect", blob.to_str().unwrap()]);
+    let shown = String::from_utf8_lossy(&shown.stdout);
+    assert!(
+        shown.contains("barriers       sampled (rules S5 to S13) for dt 0.02 and Exact motion, neighbours not counted on (pull up to 1), kept within sight 7.8; sensing noise 0.05 and 0.05, delay 1, loss 0.05 (images do not run them: the gains' sampled barriers remember lost messages (rule S13)"),
+        "{shown}"
+    );
+    let inspected = flocktune(&["inspect", blob.to_str().unwrap(), "--json"]);
+    assert!(inspected.status.success(), "{}", String::from_utf8_lossy(&inspected.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&inspected.stdout).unwrap();
+    let world = &v["world"];
+    assert_eq!(world["cooperation"]["alone"]["neighbour_accel"], 1.0, "{v}");
+    // Kept within r = 7.8 on paper-free, as f32.
+    assert_eq!(world["sight"].as_f64().map(|s| s as f32), Some(7.8), "{v}");
+    assert_eq!(world["update"], "exact", "{v}");
+    assert_eq!(world["disturbance"], v["certificate"]["disturbance"], "{v}");
+    // The twin packs back to the same bytes.
+    let packed = dir.path().join("packed.blob");
+    let p =
+        flocktune(&["pack", tuned.join("gains-20.toml").to_str().unwrap(), "-o", packed.to_str().unwrap()]);
+    assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
+    assert_eq!(std::fs::read(&packed).unwrap(), std::fs::read(&blob).unwrap());
+    // Verified with no other flag: under its own sampled barriers, departing from nothing.
+    let run = |extra: &[&str]| {
+        let args = [
+            &["verify", "--gains", blob.to_str().unwrap(), "--trials", "1", "--steps", "20", "--json"][..],
+            extra,
+        ]
+        .concat();
+        let out = flocktune(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        (v, String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let (own, err) = run(&[]);
+    let f = |x: &serde_json::Value| x.as_f64().map(|x| x as f32);
+    assert_eq!(own["world"]["cooperation"], v["world"]["cooperation"], "{own}");
+    assert_eq!(own["world"]["update"], "exact", "{own}");
+    assert_eq!(f(&own["world"]["sight"]), Some(7.8), "{own}");
+    assert_eq!(f(&own["world"]["dt"]), f(&v["world"]["dt"]), "{own}");
+    assert!(!err.contains("barriers"), "{err}");
+    // Overridden, the departure is named.
+    let (other, err) = run(&["--barriers", "continuous"]);
+    assert_eq!(other["world"], serde_json::Value::Null, "{other}");
+    assert_eq!(other["safety"], own["safety"], "{other}");
+    assert!(err.contains("barriers continuous (the blob's: sampled, neighbours not counted on"), "{err}");
+}
+
+#[test]
+fn an_uncertified_sampled_blob_names_departures_from_its_world_and_images_refuse_lossy_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let tuned = dir.path().join("tuned");
+    let out = flocktune(&[
+        "optimize",
+        "--agents",
+        "20",
+        "--generations",
+        "0",
+        "--population",
+        "4",
+        "--layouts",
+        "1",
+        "--certify-trials",
+        "0",
+        "--theta2",
+        "1000",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--safety-filter",
+        "--barriers",
+        "sampled",
+        "--out",
+        tuned.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let blob = tuned.join("gains-20.blob");
+    let b = blob.to_str().unwrap();
+    // No certificate: the world's own period, update rule and disturbances
+    // are what the run departs from.
+    let out = flocktune(&["simulate", "--gains", b, "--steps", "5", "--dt", "0.01", "--delay", "3"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("dt 0.01 (the blob's: 0.02)"), "{err}");
+    assert!(err.contains("delay 3") && err.contains("(the blob's:"), "{err}");
+    // Its own world: no departure named.
+    let out = flocktune(&["simulate", "--gains", b, "--steps", "5"]);
+    assert!(
+        !String::from_utf8_lossy(&out.stderr).contains("departs"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // S11 and S12 flags without a filter are refused, not ignored.
+    let out =
+        flocktune(&["simulate", "--gains", b, "--steps", "5", "--no-safety-filter", "--keep-within-sight"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no safety filter runs"));
+    // The realistic world loses messages: no image runs its barriers, and flash says why.
+    if let Some(image) = std::env::var_os("FLOCKTUNE_IMAGE") {
+        let p = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
+        let ok = |args: &[&str]| {
+            let out = flocktune(args);
+            assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        };
+        ok(&["keygen", "-o", &p("lab"), "--fleet", "lab"]);
+        ok(&[
+            "sign",
+            "--no-replay",
+            "--allow-unverified",
+            "--gains",
+            b,
+            "--key",
+            &p("lab.key"),
+            "--sequence",
+            "1",
+            "-o",
+            &p("signed.blob"),
+        ]);
+        let elf = dir.path().join("robot.elf");
+        let out = flocktune(&[
+            "flash",
+            "--image",
+            image.to_str().unwrap(),
+            "--trust",
+            &p("lab.pub"),
+            "--gains",
+            &p("signed.blob"),
+            "--allow-unverified",
+            "-o",
+            elf.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("remember lost messages (rule S13)"), "{err}");
+        assert!(!elf.exists());
+    }
 }

@@ -119,6 +119,8 @@ impl UpdateRule {
     /// assert_eq!(UpdateRule::Symplectic(10).validate(), Ok(()));
     /// assert_eq!(UpdateRule::Symplectic(0).validate(), Err(ConditionsError::Substeps(0)));
     /// ```
+    // Out of line: the blob, certificate and filter checks share one copy.
+    #[inline(never)]
     pub fn validate(&self) -> Result<(), ConditionsError> {
         match *self {
             Self::Symplectic(s) if !(1..=MAX_SUBSTEPS).contains(&s) => Err(ConditionsError::Substeps(s)),

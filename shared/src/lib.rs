@@ -10,10 +10,12 @@
 //!   validated once into [`ValidGains`]; the paper's Table I is [`TABLE_I`];
 //! - [`GainRecord`]: tuned gains with what they were tuned for (the
 //!   robot among it) and how they were verified, the payload of a gain
-//!   blob ([`record::GainRecordV3`], [`record::GainRecordV2`] and
+//!   blob ([`record::GainRecordV4`], [`record::GainRecordV3`], [`record::GainRecordV2`] and
 //!   [`record::GainRecordV1`] for the older blobs);
 //! - [`robot`]: the robot's body and actuator limits ([`RobotModel`]) and
 //!   its sensing noise, delay and loss ([`Disturbance`]);
+//! - [`barriers`]: the sampled world a safety filter's barriers are
+//!   derived for, which a gain blob may name;
 //! - [`certificate`]: what a Monte-Carlo verification of a gain set found,
 //!   on what, and the digest of what it certifies;
 //! - [`risk`]: the bound a certificate puts on the risk of one run;
@@ -28,6 +30,7 @@
 #![no_std]
 #![deny(missing_docs)]
 
+pub mod barriers;
 pub mod certificate;
 pub mod conditions;
 pub mod frame;

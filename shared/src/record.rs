@@ -1,8 +1,11 @@
 //! The tuned-gains record that a gain blob carries (see `docs/wire-format.md`).
 //!
-//! A version-4 blob carries a [`GainRecord`], whose certificate holds the
-//! trial conditions and a digest of what it certifies. Version-3, -2 and -1
-//! blobs carry the older [`GainRecordV3`], [`GainRecordV2`] and
+//! A version-5 blob carries a [`GainRecord`], whose certificate holds the
+//! trial conditions and a digest of what it certifies, and which names the
+//! sampled world its safety filter's barriers are derived for. A version-4
+//! blob carries a [`GainRecordV4`]: the same record without the world
+//! (the continuous barriers), its certificate still binding. Version-3, -2
+//! and -1 blobs carry the older [`GainRecordV3`], [`GainRecordV2`] and
 //! [`GainRecordV1`]; each of those payloads starts with exactly the bytes
 //! of the version before it, and each reads as a [`GainRecord`] without a
 //! certificate (a version-2 or -3 certificate binds no gains, so it
@@ -12,6 +15,7 @@ use heapless::String;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
+use crate::barriers::World;
 use crate::certificate::{Certificate, CertificateV3};
 use crate::conditions::TrialConditions;
 use crate::robot::{RobotModel, SafetySettings};
@@ -19,7 +23,7 @@ use crate::scenario::MAX_NAME_LEN;
 use crate::{FlockParams, Gains};
 
 /// What the optimiser found for one flock, as flashed onto its robots
-/// (the payload of a version-4 gain blob).
+/// (the payload of a version-5 gain blob).
 ///
 /// Serialised with postcard inside a gain blob, whose header adds a magic,
 /// a format version, the payload length and a CRC-32.
@@ -45,9 +49,62 @@ pub struct GainRecord {
     pub robot: RobotModel,
     /// The safety filter the robots run with these gains, or none.
     pub safety: Option<SafetySettings>,
+    /// The sampled world the filter's barriers are derived for (rules S5
+    /// to S13), or none: the continuous barriers (S1, S2). Only with a
+    /// filter, and the world of the certificate's trials when there is one.
+    /// (Without the crate's `sampled-barriers` feature a record that names
+    /// one is refused as it is read.)
+    #[cfg_attr(not(feature = "sampled-barriers"), serde(deserialize_with = "crate::barriers::unread_world"))]
+    pub world: Option<World>,
     /// What a Monte-Carlo verification of the gains on `robot` found, and
     /// how its trials ran, or none: the gains are unverified.
     pub certificate: Option<Certificate>,
+}
+
+/// The payload of a version-4 gain blob: a version-5 record without the
+/// sampled world (its filter, if any, runs the continuous barriers).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct GainRecordV4 {
+    /// Dimension m the gains were tuned in (2 or 3).
+    pub dimension: u8,
+    /// Flock size n the gains were tuned for.
+    pub agents: u32,
+    /// The flocking parameters the gains go with.
+    pub params: FlockParams,
+    /// The six gains.
+    pub gains: Gains,
+    /// Name of the scenario they were tuned on.
+    pub scenario: String<MAX_NAME_LEN>,
+    /// The fitness F (equation 7) they reached.
+    pub fitness: f32,
+    /// The optimiser's seed.
+    pub seed: u64,
+    /// The robot the gains were tuned for.
+    pub robot: RobotModel,
+    /// The safety filter the robots run with these gains, or none.
+    pub safety: Option<SafetySettings>,
+    /// What a verification found, or none.
+    pub certificate: Option<Certificate>,
+}
+
+impl From<GainRecordV4> for GainRecord {
+    /// The version-4 record as a version-5 one: continuous barriers, its
+    /// certificate kept (it binds the version-4 payload's bytes).
+    fn from(v4: GainRecordV4) -> Self {
+        Self {
+            dimension: v4.dimension,
+            agents: v4.agents,
+            params: v4.params,
+            gains: v4.gains,
+            scenario: v4.scenario,
+            fitness: v4.fitness,
+            seed: v4.seed,
+            robot: v4.robot,
+            safety: v4.safety,
+            world: None,
+            certificate: v4.certificate,
+        }
+    }
 }
 
 /// Whether an older record carried a certificate, which a version-4
@@ -103,6 +160,7 @@ impl GainRecordV3 {
             seed: self.seed,
             robot: self.robot,
             safety: self.safety,
+            world: None,
             certificate: None,
         };
         (record, legacy)
@@ -249,9 +307,33 @@ mod tests {
         assert_eq!(legacy, Legacy::Uncertified);
         let a = postcard::to_allocvec(&v1()).unwrap();
         let b = postcard::to_allocvec(&v4).unwrap();
-        // The version-1 fields and the robot, then no filter and no certificate.
+        // The version-1 fields and the robot, then no filter, no world and
+        // no certificate.
         assert_eq!(b[..a.len()], a[..]);
-        assert_eq!(b[a.len()..], [0, 0, 0, 0x3f, 0, 0, 0, 0, 0]);
+        assert_eq!(b[a.len()..], [0, 0, 0, 0x3f, 0, 0, 0, 0, 0, 0]);
+    }
+
+    #[test]
+    fn a_version_5_payload_is_a_version_4_one_with_the_world_before_the_certificate() {
+        let (v5, _) = GainRecordV3::from(v1()).upgrade();
+        let v4 = GainRecordV4 {
+            dimension: v5.dimension,
+            agents: v5.agents,
+            params: v5.params,
+            gains: v5.gains,
+            scenario: v5.scenario.clone(),
+            fitness: v5.fitness,
+            seed: v5.seed,
+            robot: v5.robot,
+            safety: v5.safety,
+            certificate: None,
+        };
+        assert_eq!(GainRecord::from(v4.clone()), v5);
+        let a = postcard::to_allocvec(&v4).unwrap();
+        let b = postcard::to_allocvec(&v5).unwrap();
+        // Up to the filter alike; then the absent world's byte.
+        assert_eq!(b[..a.len() - 1], a[..a.len() - 1]);
+        assert_eq!(b[a.len() - 1..], [0, 0]);
     }
 
     #[test]
@@ -266,12 +348,16 @@ mod tests {
             GainRecordV2::POSTCARD_MAX_SIZE + 1 + SafetySettings::POSTCARD_MAX_SIZE + 1 + 12
         );
         assert_eq!(
-            GainRecord::POSTCARD_MAX_SIZE,
+            GainRecordV4::POSTCARD_MAX_SIZE,
             113 + RobotModel::POSTCARD_MAX_SIZE
                 + 1
                 + SafetySettings::POSTCARD_MAX_SIZE
                 + 1
                 + Certificate::POSTCARD_MAX_SIZE
+        );
+        assert_eq!(
+            GainRecord::POSTCARD_MAX_SIZE,
+            GainRecordV4::POSTCARD_MAX_SIZE + 1 + World::POSTCARD_MAX_SIZE
         );
     }
 }

@@ -177,6 +177,8 @@ impl Disturbance {
     /// let bad = Disturbance { loss: 1.5, ..Disturbance::NONE };
     /// assert_eq!(bad.validate(), Err(DisturbanceError::Loss));
     /// ```
+    // Out of line: the blob, certificate and filter checks share one copy.
+    #[inline(never)]
     pub fn validate(&self) -> Result<(), DisturbanceError> {
         let noise = |v: f32| v.is_finite() && (0.0..=Self::MAX_NOISE).contains(&v);
         if !noise(self.position_noise) {

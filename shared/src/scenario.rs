@@ -53,6 +53,8 @@ pub fn dt_in_range(dt: f64) -> bool {
 /// assert!(period_in_range(0.02) && period_in_range(1e-6 as f32) && period_in_range(1e3));
 /// assert!(!period_in_range(1e-30) && !period_in_range(f32::NAN) && !period_in_range(1e4));
 /// ```
+// Out of line: the blob, certificate and filter checks share one copy.
+#[inline(never)]
 pub fn period_in_range(dt: f32) -> bool {
     dt.is_finite() && (MIN_DT as f32..=MAX_DT as f32).contains(&dt)
 }

@@ -156,8 +156,11 @@ fn unrunnable(blob: &ValidBlob) -> Option<&'static str> {
             "the gains are for a 2-D flock; this image serves 3-D flocks only"
         });
     }
-    if blob.safety_filter().is_some() && !cfg!(feature = "safety-filter") {
+    if blob.record().safety.is_some() && !cfg!(feature = "safety-filter") {
         return Some("the gains ask for the safety filter, which this image is built without");
+    }
+    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(blob.record().world.as_ref()) {
+        return Some(why);
     }
     None
 }

@@ -417,6 +417,7 @@ fn paper_record() -> Option<GainRecord> {
         fitness: 0.17,
         seed: 1,
         robot: flocktune_shared::RobotModel::PAPER,
+        world: None,
         certificate: None,
         safety: None,
     })
@@ -424,14 +425,27 @@ fn paper_record() -> Option<GainRecord> {
 
 /// The worst case's gains as a blob: Table I's 115-robot row for a robot
 /// with an acceleration limit of 100, the safety filter on (margin 0.2,
-/// gamma 1), as in [`worst_frame`].
-fn worst_record() -> Option<GainRecord> {
+/// gamma 1), as in [`worst_frame`]; with `sampled`, its barriers the
+/// sampled ones: the exact motion, a delay of one period, noise,
+/// neighbours not counted on, speeds kept within sight.
+fn worst_record(sampled: bool) -> Option<GainRecord> {
+    use flocktune_firmware::control::safety::sampled::{Cooperation, World};
+    use flocktune_shared::conditions::UpdateRule;
+    use flocktune_shared::robot::Disturbance;
+    let world = World {
+        dt: 0.02,
+        update: UpdateRule::Exact,
+        disturbance: Disturbance { position_noise: 0.05, velocity_noise: 0.05, delay: 1, loss: 0.0 },
+        cooperation: Cooperation::Alone { neighbour_accel: 10.0 },
+        sight: Some(FlockParams::PAPER.r),
+    };
     Some(GainRecord {
         dimension: 3,
         agents: 115,
         gains: Gains::paper(115)?,
         robot: flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER },
         safety: Some(flocktune_shared::SafetySettings { margin: 0.2, gamma: 1.0 }),
+        world: Some(world).filter(|_| sampled && cfg!(feature = "safety-filter")),
         ..paper_record()?
     })
 }
@@ -458,6 +472,34 @@ fn stack_used(f: impl FnOnce()) -> usize {
     sp - p
 }
 
+/// The stack the image's whole path on the worst-case frame uses, with
+/// the continuous or the `sampled` barriers (0 where the blob cannot be made).
+#[cfg(feature = "signed-updates")]
+fn worst_stack(sampled: bool, wire: &[u8]) -> usize {
+    hprintln!("worst case with the {} barriers:", if sampled { "sampled" } else { "continuous" });
+    let mut signed = [0u8; MAX_SIGNED_LEN];
+    let Some((len, keys)) = worst_record(sampled).and_then(|r| signed_blob(&r, &mut signed)) else {
+        return 0;
+    };
+    stack_used(|| worst_case(&signed[..len], &keys, wire))
+}
+
+/// The stack the controller-only image's path on the worst-case frame
+/// uses, with the continuous or the `sampled` barriers where it runs the
+/// filter (0 where the blob cannot be made).
+#[cfg(not(feature = "signed-updates"))]
+fn worst_stack(sampled: bool, wire: &[u8]) -> usize {
+    hprintln!("worst case with the {} barriers:", if sampled { "sampled" } else { "continuous" });
+    // Without the filter, the same gains without its settings.
+    let record = worst_record(sampled)
+        .map(|r| GainRecord { safety: r.safety.filter(|_| cfg!(feature = "safety-filter")), ..r });
+    let mut plain = [0u8; flocktune_firmware::deploy::blob::MAX_BLOB_LEN];
+    let Some(len) = record.and_then(|r| flocktune_firmware::deploy::blob::encode(&r, &mut plain).ok()) else {
+        return 0;
+    };
+    stack_used(|| worst_case(&plain[..len], wire))
+}
+
 /// Measures and reports, then ends the run.
 pub fn run() -> ! {
     let top = core::ptr::addr_of!(_stack_start) as usize;
@@ -481,28 +523,14 @@ fn measure(above: usize) -> ! {
         debug::exit(debug::EXIT_FAILURE);
         loop {}
     };
-    #[cfg(feature = "signed-updates")]
-    let used = {
-        let mut signed = [0u8; MAX_SIGNED_LEN];
-        let Some((len, keys)) = worst_record().and_then(|r| signed_blob(&r, &mut signed)) else {
-            debug::exit(debug::EXIT_FAILURE);
-            loop {}
-        };
-        stack_used(|| worst_case(&signed[..len], &keys, &wire[..n]))
-    };
-    #[cfg(not(feature = "signed-updates"))]
-    let used = {
-        // Without the filter, the same gains without its settings.
-        let record = worst_record()
-            .map(|r| GainRecord { safety: r.safety.filter(|_| cfg!(feature = "safety-filter")), ..r });
-        let mut plain = [0u8; flocktune_firmware::deploy::blob::MAX_BLOB_LEN];
-        let Some(len) = record.and_then(|r| flocktune_firmware::deploy::blob::encode(&r, &mut plain).ok())
-        else {
-            debug::exit(debug::EXIT_FAILURE);
-            loop {}
-        };
-        stack_used(|| worst_case(&plain[..len], &wire[..n]))
-    };
+    // The worst case with each barrier (the continuous ones, then the
+    // sampled ones): the larger is the high-water mark.
+    let used = [false, true].into_iter().map(|sampled| worst_stack(sampled, &wire[..n])).max().unwrap_or(0);
+    if used == 0 {
+        hprintln!("worst case: could not make its blob");
+        debug::exit(debug::EXIT_FAILURE);
+        loop {}
+    }
     let bottom = core::ptr::addr_of_mut!(__sheap) as usize;
     let top = core::ptr::addr_of!(_stack_start) as usize;
     hprintln!("stack high-water: {} bytes (of {} between statics and stack top)", above + used, top - bottom);

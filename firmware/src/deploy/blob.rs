@@ -4,9 +4,9 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic "FTGB"
-//! 4       2     format version, u16 little-endian (4 is written; 1 to 4 are read)
-//! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (271)
-//! 8       L     payload: a postcard-encoded GainRecord (version 4), GainRecordV3, V2 or V1
+//! 4       2     format version, u16 little-endian (5 is written; 1 to 5 are read)
+//! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (309)
+//! 8       L     payload: a postcard-encoded GainRecord (version 5), GainRecordV4, V3, V2 or V1
 //! 8 + L   4     CRC-32/ISO-HDLC of bytes 0 .. 8 + L, u32 little-endian
 //! ```
 //!
@@ -14,7 +14,7 @@
 //! unsigned integers as LEB128 varints (a u16 in 1 to 3 bytes, a u32 in 1
 //! to 5, a u64 in 1 to 10), a string as a varint byte length then its
 //! UTF-8 bytes, an option as one byte 0 (none) or 1 followed by the value,
-//! an enum as a varint variant index then its fields. A version-4 payload:
+//! an enum as a varint variant index then its fields. A version-5 payload:
 //!
 //! ```text
 //! field                                    encoding (bytes)
@@ -29,12 +29,19 @@
 //! robot: radius                            f32 (4)
 //!        max_speed, max_accel, actuator_lag 3 x option f32 (1 or 5 each)
 //! safety: margin, gamma                    option (1, then 2 x f32)
+//! world: the sampled barriers' world       option (1, then the fields below); none: continuous barriers
+//!   dt                                     f32 (4)
+//!   update                                 as the conditions' below (1-6)
+//!   disturbance                            as the certificate's below (10-17)
+//!   cooperation: 0 shared, 1 alone + accel varint (1), f32 (4)
+//!   sight                                  option f32 (1 or 5)
 //! certificate                              option (1, then the fields below)
 //!   scenario                               string, at most 32 bytes (1-33)
 //!   scenario_facts: steps, dt, obstacles   varint u32 (1-5), f32 (4), varint u16 (1-3)
 //!   steps                                  varint u32 (1-5)
 //!   conditions: dt                         f32 (4)
-//!     update: 0 paper, 1 symplectic + n    varint (1), varint u32 (1-5)
+//!     update: 0 paper, 1 symplectic + n,   varint (1), varint u32 (1-5)
+//!             2 exact
 //!     target: 0 linear, 1 bounded          varint (1)
 //!     start: 0 uniform, 1 apart            varint (1)
 //!   disturbance: position_noise velocity_noise  2 x f32 (8)
@@ -56,6 +63,8 @@
 //! the certificate among it. A blob whose certificate's subject is not
 //! that digest decodes, as unverified ([`Uncertified::Mismatch`]).
 //!
+//! Version 4 is version 5 without the world (its filter, if any, runs the
+//! continuous barriers); its certificate binds as version 5's does.
 //! Versions 1 to 3 (read with the `legacy-blobs` feature): a version-1
 //! payload is the fields above up to the seed; version 2 adds the robot
 //! and a version-2 certificate (scenario, steps, disturbance, trials,
@@ -69,14 +78,14 @@
 //! of the header, magic, version, payload length, total length (truncated
 //! or trailing bytes), CRC, payload decoding, and the record's contents
 //! (dimension, flock size, fitness, scenario name, parameters, gains,
-//! robot model, safety filter, certificate). It never allocates or
-//! panics. [`encode`] writes version 4 only.
+//! robot model, safety filter, the sampled world, certificate). It never
+//! allocates or panics. [`encode`] writes version 5 only.
 
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
 use flocktune_shared::certificate::{CertificateError, SubjectDigest, SUBJECT_DIGEST_LEN};
 use flocktune_shared::conditions::ConditionsError;
-use flocktune_shared::record::{GainRecordV1, GainRecordV2, GainRecordV3, Legacy};
+use flocktune_shared::record::{GainRecordV1, GainRecordV2, GainRecordV3, GainRecordV4, Legacy};
 use flocktune_shared::robot::RobotError;
 use flocktune_shared::scenario::MAX_AGENTS;
 use flocktune_shared::verdict::Uncertified;
@@ -92,8 +101,8 @@ use crate::{ControlLaw, TargetTerm};
 /// The first four bytes of every gain blob.
 pub const MAGIC: [u8; 4] = *b"FTGB";
 /// The format version this crate writes, and the newest it reads.
-pub const VERSION: u16 = 4;
-/// The oldest format version this crate reads: 1, or 4 in a build
+pub const VERSION: u16 = 5;
+/// The oldest format version this crate reads: 1, or 5 in a build
 /// without the `legacy-blobs` feature (an image that leaves the older
 /// decoders out).
 pub const MIN_VERSION: u16 = if cfg!(feature = "legacy-blobs") { 1 } else { VERSION };
@@ -101,10 +110,10 @@ pub const MIN_VERSION: u16 = if cfg!(feature = "legacy-blobs") { 1 } else { VERS
 pub const HEADER_LEN: usize = 8;
 /// The trailing CRC-32.
 pub const CRC_LEN: usize = 4;
-/// The largest payload of any version: what a version-4 [`GainRecord`]
-/// can encode to (postcard's `MaxSize`), 271 bytes.
+/// The largest payload of any version: what a version-5 [`GainRecord`]
+/// can encode to (postcard's `MaxSize`), 309 bytes.
 pub const MAX_PAYLOAD_LEN: usize = GainRecord::POSTCARD_MAX_SIZE;
-/// The largest blob of any version (283 bytes): what a flash slot must hold.
+/// The largest blob of any version (321 bytes): what a flash slot must hold.
 pub const MAX_BLOB_LEN: usize = HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN;
 /// What the subject digest hashes before the subject's encoding: the
 /// digest's purpose and version, so that it is never that of other bytes.
@@ -115,6 +124,7 @@ pub const SUBJECT_PREFIX: &[u8] = b"flocktune certificate subject v1\0";
 const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV1::POSTCARD_MAX_SIZE);
 const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV2::POSTCARD_MAX_SIZE);
 const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV3::POSTCARD_MAX_SIZE);
+const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV4::POSTCARD_MAX_SIZE);
 const _: () = assert!(MAX_PAYLOAD_LEN <= u16::MAX as usize);
 
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
@@ -172,6 +182,15 @@ pub enum BlobError {
     Conditions(ConditionsError),
     /// A version-3 blob's trial conditions without a certificate: conditions of no trials.
     ConditionsWithoutCertificate,
+    /// A sampled world without a safety filter: barriers of no filter.
+    WorldWithoutFilter,
+    /// A sampled world, in a build without the safety filter (the
+    /// crate's `safety-filter` feature), which cannot run one.
+    WorldNotRead,
+    /// The sampled world's period, update rule or disturbances are not
+    /// those of the certificate's trials: the filter the robots would run
+    /// is not the one verified.
+    WorldNotCertified,
 }
 
 impl fmt::Display for BlobError {
@@ -190,7 +209,7 @@ impl fmt::Display for BlobError {
             Self::BadCrc { stored, computed } => {
                 write!(f, "corrupt gain blob: CRC {stored:#010x} stored, {computed:#010x} computed")
             }
-            Self::Malformed => f.write_str("gain blob payload is malformed"),
+            Self::Malformed => f.write_str(self.reason()),
             Self::Dimension(m) => write!(f, "gain blob: dimension {m}, must be 2 or 3"),
             Self::NoAgents => f.write_str("gain blob: flock size is zero"),
             Self::TooManyAgents(n) => write!(f, "gain blob: flock size {n} exceeds {MAX_AGENTS}"),
@@ -206,6 +225,9 @@ impl fmt::Display for BlobError {
             Self::Conditions(e) => write!(f, "gain blob: {e}"),
             Self::ConditionsWithoutCertificate => {
                 f.write_str("gain blob: trial conditions without a certificate")
+            }
+            Self::WorldWithoutFilter | Self::WorldNotRead | Self::WorldNotCertified => {
+                f.write_str(self.reason())
             }
         }
     }
@@ -224,6 +246,10 @@ impl BlobError {
             Self::PayloadTooLong(_) => "gain blob payload too long",
             Self::TrailingBytes(_) => "gain blob has bytes after its CRC",
             Self::BadCrc { .. } => "corrupt gain blob (CRC does not match)",
+            // Without the filter, a blob naming sampled barriers fails to read.
+            Self::Malformed if !cfg!(feature = "safety-filter") => {
+                "gain blob payload is malformed, or names sampled barriers, which this build (no safety filter) does not read"
+            }
             Self::Malformed => "gain blob payload is malformed",
             Self::Dimension(_) => "gain blob: dimension must be 2 or 3",
             Self::NoAgents => "gain blob: flock size is zero",
@@ -237,6 +263,11 @@ impl BlobError {
             Self::Safety(_) => "gain blob: the safety filter cannot run on its robot",
             Self::Conditions(_) => "gain blob: invalid trial conditions",
             Self::ConditionsWithoutCertificate => "gain blob: trial conditions without a certificate",
+            Self::WorldWithoutFilter => "gain blob: a sampled barriers' world without a safety filter",
+            Self::WorldNotRead => "gain blob: sampled barriers, which this build (no safety filter) does not run",
+            Self::WorldNotCertified => {
+                "gain blob: the sampled barriers' period, update rule or disturbances are not those of its certificate's trials"
+            }
         }
     }
 }
@@ -415,7 +446,11 @@ impl ValidBlob {
     /// against the robot when the blob was).
     pub fn safety_filter(&self) -> Option<SafetyFilter> {
         let s = self.record.safety?;
-        SafetyFilter::new(self.robot, s.margin, s.gamma).ok()
+        let filter = SafetyFilter::new(self.robot, s.margin, s.gamma).ok()?;
+        match self.record.world {
+            Some(world) => filter.in_world(world).ok(),
+            None => Some(filter),
+        }
     }
 
     /// The control law the blob configures, its command limited to the
@@ -444,8 +479,22 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains, ValidRo
     let params = record.params.validate().map_err(BlobError::Params)?;
     let gains = record.gains.validate().map_err(BlobError::Gains)?;
     let robot = record.robot.validate().map_err(BlobError::Robot)?;
-    if let Some(s) = record.safety {
-        SafetyFilter::new(robot, s.margin, s.gamma).map_err(BlobError::Safety)?;
+    match (record.safety, record.world) {
+        // A build without the filter reads no world (its decoder refuses one).
+        (_, Some(_)) if !cfg!(feature = "safety-filter") => return Err(BlobError::WorldNotRead),
+        (Some(s), world) => {
+            let filter = SafetyFilter::new(robot, s.margin, s.gamma).map_err(BlobError::Safety)?;
+            if let Some(w) = &world {
+                filter.check_world(w).map_err(BlobError::Safety)?;
+            }
+        }
+        (None, Some(_)) => return Err(BlobError::WorldWithoutFilter),
+        (None, None) => {}
+    }
+    if let (Some(w), Some(c)) = (record.world, &record.certificate) {
+        if w.dt != c.conditions.dt || w.update != c.conditions.update || w.disturbance != c.disturbance {
+            return Err(BlobError::WorldNotCertified);
+        }
     }
     if let Some(certificate) = &record.certificate {
         certificate.validate().map_err(BlobError::Certificate)?;
@@ -454,7 +503,7 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains, ValidRo
     Ok((params, gains, robot))
 }
 
-/// The digest a blob's certificate must carry, from the blob's version-4
+/// The digest a blob's certificate must carry, from the blob's version-4 or -5
 /// `payload` (its record with the certificate, which ends in the 16-byte
 /// subject): the first 16 bytes of the SHA-512 of [`SUBJECT_PREFIX`] and
 /// every payload byte before the subject. `None` for a payload too short
@@ -490,7 +539,7 @@ pub fn certify(mut record: GainRecord, certificate: Certificate) -> GainRecord {
     record
 }
 
-/// Writes `record` as a version-4 blob into `out`; returns the blob's length.
+/// Writes `record` as a version-5 blob into `out`; returns the blob's length.
 ///
 /// ```
 /// use flocktune_firmware::deploy::blob::{decode, encode, VerificationState, MAX_BLOB_LEN, VERSION};
@@ -505,6 +554,7 @@ pub fn certify(mut record: GainRecord, certificate: Certificate) -> GainRecord {
 ///     seed: 1,
 ///     robot: RobotModel::PAPER,
 ///     safety: None,
+///     world: None,
 ///     certificate: None,
 /// };
 /// let mut slot = [0u8; MAX_BLOB_LEN];
@@ -576,10 +626,12 @@ pub fn decode(bytes: &[u8]) -> Result<ValidBlob, BlobError> {
         2 => legacy_record(GainRecordV3::from(exactly::<GainRecordV2>(payload)?))?,
         #[cfg(feature = "legacy-blobs")]
         3 => legacy_record(exactly::<GainRecordV3>(payload)?)?,
+        #[cfg(feature = "legacy-blobs")]
+        4 => (version_4_record(payload)?, Legacy::Uncertified),
         _ => (exactly::<GainRecord>(payload)?, Legacy::Uncertified),
     };
-    // A version-4 record with a certificate ends in its subject.
-    let digest = if version == VERSION { payload_digest(payload) } else { None };
+    // A version-4 or -5 record with a certificate ends in its subject.
+    let digest = if version >= 4 { payload_digest(payload) } else { None };
     ValidBlob::checked(record, version, legacy, digest)
 }
 
@@ -598,6 +650,14 @@ fn legacy_record(old: GainRecordV3) -> Result<(GainRecord, Legacy), BlobError> {
         c.validate().map_err(BlobError::Conditions)?;
     }
     Ok(old.upgrade())
+}
+
+/// A version-4 payload's record as a version-5 one (out of line: its
+/// decoding's frame is not the caller's).
+#[cfg(feature = "legacy-blobs")]
+#[inline(never)]
+fn version_4_record(payload: &[u8]) -> Result<GainRecord, BlobError> {
+    exactly::<GainRecordV4>(payload).map(GainRecord::from)
 }
 
 /// A `T` that takes up all of `payload`.

@@ -132,7 +132,7 @@ impl<'a> BootLine<'a> {
         Self::GainsOk {
             agents: r.agents,
             dimension: r.dimension,
-            safety_filter: blob.safety_filter().is_some(),
+            safety_filter: blob.record().safety.is_some(),
             scenario: &r.scenario,
             verification: VerificationState::of(&verdict),
             reason,

@@ -272,17 +272,23 @@ impl<F: NorFlash> Slots<F> {
 
     /// Checks both slots and picks the one to run: the newest valid.
     pub fn boot(&mut self, keys: Option<&TrustedKeys>) -> Result<Boot, SlotsError> {
+        // Written into the answer as each slot is opened: a robot's stack
+        // holds one opened blob besides it, not four (each is hundreds of bytes).
         let mut buf = [0u8; MAX_SIGNED_LEN];
-        let a = trust::open(self.read(SlotId::A, &mut buf)?, keys);
-        let b = trust::open(self.read(SlotId::B, &mut buf)?, keys);
-        let refused = [a.as_ref().err().copied(), b.as_ref().err().copied()];
-        let active = match (a, b) {
-            (Ok(a), Ok(b)) if newer(&b, &a) => Some((SlotId::B, b)),
-            (Ok(a), _) => Some((SlotId::A, a)),
-            (Err(_), Ok(b)) => Some((SlotId::B, b)),
-            (Err(_), Err(_)) => None,
-        };
-        Ok(Boot { active, refused })
+        let mut boot = Boot { active: None, refused: [None, None] };
+        match trust::open(self.read(SlotId::A, &mut buf)?, keys) {
+            Ok(a) => boot.active = Some((SlotId::A, a)),
+            Err(e) => boot.refused[0] = Some(e),
+        }
+        match trust::open(self.read(SlotId::B, &mut buf)?, keys) {
+            Ok(b) => {
+                if boot.active.as_ref().is_none_or(|(_, a)| newer(&b, a)) {
+                    boot.active = Some((SlotId::B, b));
+                }
+            }
+            Err(e) => boot.refused[1] = Some(e),
+        }
+        Ok(boot)
     }
 
     /// Writes `blob` into `slot` (erase, write, read back, check with

@@ -2,6 +2,7 @@
 //! control frame, running the same controller as the simulator, and the
 //! same safety filter when the gains ask for it.
 
+use crate::control::safety::sampled::{Recall, World};
 use crate::control::safety::{Outcome, SafetyFilter};
 use crate::deploy::blob::ValidBlob;
 use crate::link::wire::{agent_state, control_frame, obstacle_shape};
@@ -18,13 +19,34 @@ use flocktune_shared::frame::{ControlFrame, ControlStatus, ObstacleFrame, SenseF
 /// It holds one controller, of the dimension of the last frame (a robot's
 /// flock has one): a frame of the other dimension replaces it with a new
 /// one, which answers the same (a controller keeps nothing from one step
-/// to the next but its counts of dropped neighbours and obstacles), so
-/// the responder needs the memory of the larger controller only.
+/// to the next but its counts of dropped neighbours and obstacles; under
+/// sampled barriers the robot's recall of its commands starts afresh), so
+/// the responder needs the memory of the larger controller only. Under
+/// sampled barriers each answer is a command the robot is taken to apply
+/// for the period, and it remembers it (rules S7 and S9) when the next
+/// frame comes: a frame sent again (its answer lost) is answered as
+/// before, the command remembered once.
 #[derive(Clone, Debug)]
 pub struct Responder<const N: usize, const K: usize> {
     law: Option<ControlLaw>,
     controller: Dimensioned<N, K>,
     filter: Option<SafetyFilter>,
+    /// What the robot recalls of its commands, for the dimension of its
+    /// controller (used by sampled barriers only; kept beside the
+    /// controller, whose replacement it must not make larger).
+    recall: (Recall<2>, Recall<3>),
+    /// The last answer's frame and command, not yet remembered.
+    pending: Option<(u32, [f32; 3])>,
+}
+
+/// Why a robot on an image cannot run the barriers of a blob's sampled
+/// `world`, if it cannot: in a world that loses messages rule S13 keeps
+/// each neighbour's last message by its identity, which sense frames do
+/// not carry. What the image, `flocktune flash` and `flocktune hil` refuse.
+pub fn unrunnable_barriers(world: Option<&World>) -> Option<&'static str> {
+    world.filter(|w| w.loses_messages()).map(|_| {
+        "the gains' sampled barriers remember lost messages (rule S13), which robots on images cannot: sense frames carry no neighbour identities"
+    })
 }
 
 /// The controller of a [`Responder`], for the dimension of its last frame.
@@ -36,6 +58,25 @@ enum Dimensioned<const N: usize, const K: usize> {
     Planar(Controller<2, N, K>),
     /// The last frame was 3-D.
     Spatial(Controller<3, N, K>),
+}
+
+impl<const N: usize, const K: usize> Dimensioned<N, K> {
+    /// Replaces `slot` with a new 2-D controller running `law`. Out of
+    /// line: the new controller (kilobytes) is built in this frame, which
+    /// is gone before the step's law and filter run, not in theirs.
+    #[inline(never)]
+    #[cold]
+    fn planar(slot: &mut Self, law: ControlLaw) {
+        *slot = Self::Planar(Controller::new(law));
+    }
+
+    /// Replaces `slot` with a new 3-D controller running `law` (out of
+    /// line, as [`Self::planar`]).
+    #[inline(never)]
+    #[cold]
+    fn spatial(slot: &mut Self, law: ControlLaw) {
+        *slot = Self::Spatial(Controller::new(law));
+    }
 }
 
 /// A sense frame's parts, however it was decoded: a [`SenseFrame`], or a
@@ -51,6 +92,8 @@ struct Sensed<'a, I> {
 
 fn step<const D: usize, const N: usize, const K: usize>(
     ctl: &mut Controller<D, N, K>,
+    recall: &mut Recall<D>,
+    pending: &mut Option<(u32, [f32; 3])>,
     filter: Option<&SafetyFilter>,
     f: Sensed<'_, impl Iterator<Item = impl Borrow<StateFrame>>>,
 ) -> ControlFrame {
@@ -65,7 +108,26 @@ fn step<const D: usize, const N: usize, const K: usize>(
     // As the simulator does: the law, then the filter on what the
     // controller kept.
     let outcome = if cfg!(feature = "safety-filter") {
-        filter.and_then(|filter| filter.apply(ctl, &mut out))
+        filter.and_then(|filter| {
+            // Under sampled barriers the robot predicts its own state from
+            // the commands it answered and remembers this one, as a
+            // simulated robot does (one call either way: the filter's
+            // frame is taken once on the stack).
+            let sampled = filter.sampled();
+            if let (Some(sampled), Some((seq, u))) = (sampled, *pending) {
+                // The last answer's command, unless this frame is that one again.
+                if seq != f.seq {
+                    recall.remember(&crate::Vector::<D>::from_fn(|i, _| u[i]), sampled);
+                }
+            }
+            let outcome = filter.apply_recalling(ctl, &mut out, sampled.map(|_| &*recall));
+            if sampled.is_some() {
+                let mut u = [0.0; 3];
+                u[..D].copy_from_slice(out.u.as_slice());
+                *pending = Some((f.seq, u));
+            }
+            outcome
+        })
     } else {
         None
     };
@@ -92,14 +154,49 @@ impl<const N: usize, const K: usize> Responder<N, K> {
     /// were verified with the filter.)
     pub fn new(law: Option<ControlLaw>, filter: Option<SafetyFilter>) -> Self {
         let law = law.filter(|_| filter.is_none() || cfg!(feature = "safety-filter"));
-        Self { law, controller: Dimensioned::Idle, filter }
+        Self {
+            law,
+            controller: Dimensioned::Idle,
+            filter,
+            recall: (Recall::new(), Recall::new()),
+            pending: None,
+        }
     }
 
     /// The responder a valid gain blob configures, as the image runs it:
     /// the blob's law (the paper's linear target term, limited to its
     /// robot) and the safety filter the blob asks for, if any.
     pub fn for_blob(blob: &ValidBlob) -> Self {
-        Self::new(Some(blob.law(TargetTerm::Linear)), blob.safety_filter())
+        let mut responder = Self::new(None, None);
+        responder.configure(Some(blob));
+        responder
+    }
+
+    /// Configures the responder in place for `blob` ([`Self::for_blob`]),
+    /// or for no gains: a responder is kilobytes (its controller's
+    /// buffers), which a robot keeps once rather than building anew on its
+    /// stack.
+    // Out of line: deriving a filter's barriers is not on a frame's path.
+    #[inline(never)]
+    pub fn configure(&mut self, blob: Option<&ValidBlob>) {
+        let Some(blob) = blob else {
+            (self.law, self.filter, self.pending) = (None, None, None);
+            self.controller = Dimensioned::Idle;
+            return;
+        };
+        // A build without the filter only needs to know there is one
+        // (and answers `NoGains`): it leaves the sampled barriers' derivation out.
+        let filter = if cfg!(feature = "safety-filter") {
+            blob.safety_filter()
+        } else {
+            blob.record().safety.and_then(|s| SafetyFilter::new(blob.robot(), s.margin, s.gamma).ok())
+        };
+        let law = Some(blob.law(TargetTerm::Linear))
+            .filter(|_| unrunnable_barriers(blob.record().world.as_ref()).is_none());
+        self.law = law.filter(|_| filter.is_none() || cfg!(feature = "safety-filter"));
+        self.filter = filter;
+        self.controller = Dimensioned::Idle;
+        self.pending = None;
     }
 
     /// The answer to one sense frame.
@@ -150,19 +247,25 @@ impl<const N: usize, const K: usize> Responder<N, K> {
         match frame.dimension {
             2 if cfg!(feature = "planar") => {
                 if !matches!(self.controller, Dimensioned::Planar(_)) {
-                    self.controller = Dimensioned::Planar(Controller::new(law));
+                    Dimensioned::planar(&mut self.controller, law);
+                    (self.recall.0, self.pending) = (Recall::new(), None);
                 }
                 match &mut self.controller {
-                    Dimensioned::Planar(ctl) => step(ctl, filter, frame),
+                    Dimensioned::Planar(ctl) => {
+                        step(ctl, &mut self.recall.0, &mut self.pending, filter, frame)
+                    }
                     _ => zero(ControlStatus::NoGains),
                 }
             }
             3 if cfg!(feature = "spatial") => {
                 if !matches!(self.controller, Dimensioned::Spatial(_)) {
-                    self.controller = Dimensioned::Spatial(Controller::new(law));
+                    Dimensioned::spatial(&mut self.controller, law);
+                    (self.recall.1, self.pending) = (Recall::new(), None);
                 }
                 match &mut self.controller {
-                    Dimensioned::Spatial(ctl) => step(ctl, filter, frame),
+                    Dimensioned::Spatial(ctl) => {
+                        step(ctl, &mut self.recall.1, &mut self.pending, filter, frame)
+                    }
                     _ => zero(ControlStatus::NoGains),
                 }
             }

@@ -70,14 +70,8 @@ impl<F: NorFlash, const N: usize, const K: usize> Robot<F, N, K> {
                 self.running = boot.active;
             }
         }
-        if let Some((_, o)) = &self.running {
-            self.responder = Responder::for_blob(&o.blob);
-        }
+        self.responder.configure(self.running.as_ref().map(|(_, o)| &o.blob));
         Ok(())
-    }
-
-    fn responder_for(running: Option<&(SlotId, Opened)>) -> Responder<N, K> {
-        running.map_or_else(|| Responder::new(None, None), |(_, o)| Responder::for_blob(&o.blob))
     }
 
     /// The boot line for the gains the robot runs, or why it runs none
@@ -143,7 +137,7 @@ impl<F: NorFlash, const N: usize, const K: usize> Robot<F, N, K> {
                     }
                     Err(refusal) => UpdateReply::Refused(refusal),
                 };
-                self.responder = Self::responder_for(self.running.as_ref());
+                self.responder.configure(self.running.as_ref().map(|(_, o)| &o.blob));
                 (reply, true)
             }
         };

@@ -25,6 +25,7 @@ pub fn record(seed: u64) -> GainRecord {
         seed,
         robot: RobotModel::PAPER,
         safety: None,
+        world: None,
         certificate: None,
     }
 }

@@ -56,23 +56,25 @@ pub(crate) struct DynamicsArgs {
     /// The safety filter's barrier gain gamma [default: the gain blob's, else 1].
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) safety_gamma: Option<f32>,
-    /// Which barriers the safety filter imposes: `continuous` (rules S1-S4,
-    /// what gain blobs ask for and images run) or `sampled` (rules S5-S9,
-    /// derived for the run's period, update rule, robot lag and sensing
-    /// disturbances; simulate and verify only: no gain blob carries them yet).
-    #[arg(long, value_enum, default_value = "continuous")]
-    pub(crate) barriers: BarriersArg,
-    /// With --barriers sampled: count on no neighbour to run the filter
+    /// Which barriers the safety filter imposes: `continuous` (rules S1-S4)
+    /// or `sampled` (rules S5-S13, derived for the run's period, update
+    /// rule, robot lag and sensing disturbances) [default: the gain blob's,
+    /// else continuous].
+    #[arg(long, value_enum)]
+    pub(crate) barriers: Option<BarriersArg>,
+    /// With sampled barriers: count on no neighbour to run the filter
     /// (rule S11): each robot takes the whole of each pair's constraint
     /// against neighbours that may brake to rest within max-accel or pull
     /// towards it at up to this acceleration (0: neighbours that brake or
-    /// coast; below max-accel / sqrt(3)) [default: neighbours share it].
+    /// coast; below max-accel / sqrt(3)) [default: the gain blob's, else
+    /// neighbours share it].
     #[arg(long, allow_hyphen_values = true, value_name = "ACCEL")]
     pub(crate) uncooperative_neighbours: Option<f32>,
-    /// With --barriers sampled: keep each robot's speed one it can stop
+    /// With sampled barriers: keep each robot's speed one it can stop
     /// from within its sensing range (rule S12: r, or r' with obstacles),
     /// so that what it cannot yet sense (a robot at rest, an obstacle) is
-    /// never first seen inside its braking distance.
+    /// never first seen inside its braking distance [default: as the gain
+    /// blob keeps it].
     #[arg(long)]
     pub(crate) keep_within_sight: bool,
     /// How random starts are drawn: `uniform` in the spawn box (the paper's;
@@ -81,6 +83,43 @@ pub(crate) struct DynamicsArgs {
     /// else uniform; optimize: apart, unless --paper].
     #[arg(long, value_enum)]
     pub(crate) start: Option<StartArg>,
+}
+
+/// The barriers a run's filter imposes ([`DynamicsArgs::barrier_choice`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct BarrierChoice {
+    pub(crate) barriers: flocktune::sim::Barriers,
+    pub(crate) cooperation: flocktune::sim::Cooperation,
+    sight: Sight,
+}
+
+/// What distance sampled barriers keep each robot's speed within (rule S12).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Sight {
+    /// Not kept.
+    None,
+    /// The run's own sensing range (`--keep-within-sight`).
+    SensingRange,
+    /// The gain blob's.
+    Distance(f32),
+}
+
+impl BarrierChoice {
+    /// Sets `spec`'s barriers, cooperation and sight.
+    pub(crate) fn apply(&self, spec: &mut flocktune::sim::RunSpec) {
+        spec.barriers = self.barriers;
+        spec.cooperation = self.cooperation;
+        spec.sight = match self.sight {
+            Sight::None => None,
+            Sight::SensingRange => Some(spec.sensing_range()),
+            Sight::Distance(d) => Some(d),
+        };
+    }
+
+    /// Whether the run keeps speeds within its own sensing range.
+    pub(crate) fn keeps_within_sight(&self) -> bool {
+        self.sight == Sight::SensingRange
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -139,37 +178,45 @@ impl DynamicsArgs {
         }
     }
 
-    /// Whether the sampled barriers keep speeds within sight; refuses
-    /// `--keep-within-sight` without them.
-    pub(crate) fn keep_within_sight(&self) -> anyhow::Result<bool> {
-        if self.keep_within_sight && self.barriers != BarriersArg::Sampled {
-            anyhow::bail!("--keep-within-sight applies to --barriers sampled (rule S12)");
+    /// The barriers a run's filter imposes, the flags over the gain blob's
+    /// sampled world `made_for` (none: the blob's filter, if any, runs the
+    /// continuous barriers); refuses `--uncooperative-neighbours` and
+    /// `--keep-within-sight` without sampled barriers.
+    pub(crate) fn barrier_choice(
+        &self,
+        made_for: Option<&flocktune_shared::barriers::World>,
+    ) -> anyhow::Result<BarrierChoice> {
+        use flocktune::sim::{Barriers, Cooperation};
+        let barriers = match (self.barriers, made_for) {
+            (Some(b), _) => b.get(),
+            (None, Some(_)) => Barriers::Sampled,
+            (None, None) => Barriers::Continuous,
+        };
+        if barriers != Barriers::Sampled {
+            if self.uncooperative_neighbours.is_some() {
+                anyhow::bail!(
+                    "--uncooperative-neighbours applies to sampled barriers (rule S11; --barriers sampled); the continuous barriers always share"
+                );
+            }
+            if self.keep_within_sight {
+                anyhow::bail!(
+                    "--keep-within-sight applies to sampled barriers (rule S12; --barriers sampled)"
+                );
+            }
+            return Ok(BarrierChoice { barriers, cooperation: Cooperation::Shared, sight: Sight::None });
         }
-        Ok(self.keep_within_sight)
-    }
-
-    /// What the sampled barriers count on neighbours to do; refuses
-    /// `--uncooperative-neighbours` without them.
-    pub(crate) fn cooperation(&self) -> anyhow::Result<flocktune::sim::Cooperation> {
-        match self.uncooperative_neighbours {
-            None => Ok(flocktune::sim::Cooperation::Shared),
-            Some(_) if self.barriers != BarriersArg::Sampled => anyhow::bail!(
-                "--uncooperative-neighbours applies to --barriers sampled (rule S11); the continuous barriers always share"
-            ),
+        let cooperation = match (self.uncooperative_neighbours, made_for) {
             // The bound is checked with the run (SafetyError::NeighbourAccel).
-            Some(neighbour_accel) => Ok(flocktune::sim::Cooperation::Alone { neighbour_accel }),
-        }
-    }
-
-    /// Refuses `--barriers sampled` where gains go to images, which run the
-    /// continuous barriers: `what` names the command.
-    pub(crate) fn images_run_barriers(&self, what: &str) -> anyhow::Result<()> {
-        if self.barriers == BarriersArg::Sampled {
-            anyhow::bail!(
-                "--barriers sampled: {what} works with gains as images run them, and images run the continuous barriers (no gain blob carries sampled ones yet)"
-            );
-        }
-        Ok(())
+            (Some(neighbour_accel), _) => Cooperation::Alone { neighbour_accel },
+            (None, Some(w)) => w.cooperation,
+            (None, None) => Cooperation::Shared,
+        };
+        let sight = match (self.keep_within_sight, made_for.and_then(|w| w.sight)) {
+            (true, _) => Sight::SensingRange,
+            (false, Some(d)) => Sight::Distance(d),
+            (false, None) => Sight::None,
+        };
+        Ok(BarrierChoice { barriers, cooperation, sight })
     }
 
     /// The safety filter's settings, if it runs (checked with the run):

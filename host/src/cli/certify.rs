@@ -48,6 +48,19 @@ pub(crate) fn certify(
     if valid.record().robot != *spec.robot.get() {
         eprintln!("note: the certified blob is for the robot verified, not the one {} named", path.display());
     }
+    if (valid.record().safety, valid.record().world) != (spec.safety, spec.world()) {
+        let said = |safety: bool, world: Option<&flocktune_shared::barriers::World>| match safety {
+            true => format!("barriers {}", flocktune::verify::made_for::barrier_words(world)),
+            false => "none".to_owned(),
+        };
+        let run_world = spec.world();
+        eprintln!(
+            "note: the certified blob's safety filter is the one verified ({}), not the one {} named ({})",
+            said(spec.safety.is_some(), run_world.as_ref()),
+            path.display(),
+            said(valid.record().safety.is_some(), valid.record().world.as_ref()),
+        );
+    }
     let record = flocktune::verify::certified(valid.record().clone(), spec, trials, summary, seed)
         .with_context(|| format!("{} was not written", out.path().display()))?;
     let blob = super::gains::encode(&record)?;

@@ -140,6 +140,9 @@ fn print_text(
         Some(f) => println!("safety filter  on: margin {}  gamma {}", f.margin, f.gamma),
         None => println!("safety filter  off"),
     }
+    if r.safety.is_some() {
+        println!("barriers       {}", barrier_line(r.world.as_ref()));
+    }
     match policy.judge(valid) {
         Ok(c) => println!(
             "verification   certified: no contact and no obstacle entry in any of {} trials, under a policy of at least \
@@ -455,4 +458,29 @@ pub(crate) fn separation(d: f32) -> String {
     } else {
         d.to_string()
     }
+}
+
+/// The barriers a blob's filter imposes, as `inspect` prints them.
+fn barrier_line(world: Option<&flocktune_shared::barriers::World>) -> String {
+    use flocktune_shared::barriers::Cooperation;
+    let Some(w) = world else { return "continuous (rules S1, S2)".to_owned() };
+    let mut s = format!("sampled (rules S5 to S13) for dt {} and {:?} motion", w.dt, w.update);
+    match w.cooperation {
+        Cooperation::Shared => s += ", shared with neighbours",
+        Cooperation::Alone { neighbour_accel } => {
+            s += &format!(", neighbours not counted on (pull up to {neighbour_accel})")
+        }
+    }
+    if let Some(sight) = w.sight {
+        s += &format!(", kept within sight {sight}");
+    }
+    let d = &w.disturbance;
+    s += &format!(
+        "; sensing noise {} and {}, delay {}, loss {}",
+        d.position_noise, d.velocity_noise, d.delay, d.loss
+    );
+    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(world) {
+        s += &format!(" (images do not run them: {why})");
+    }
+    s
 }

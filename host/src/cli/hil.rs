@@ -5,7 +5,6 @@
 //! which a copy of the image is flashed with.
 
 use super::args::{count, OutArgs, RunArgs};
-use super::gains::encode;
 use super::spec::build_spec;
 use anyhow::{bail, Context, Result};
 use flocktune::files::{write_atomic, FolderKind, StagedDir};
@@ -50,8 +49,29 @@ pub(crate) fn hil(mut args: HilArgs) -> Result<()> {
         Image::read(&args.image).with_context(|| format!("firmware image {}", args.image.display()))?;
     let work = tempfile::tempdir().context("cannot create a temporary folder")?;
     let own = image_gains_for_run(&mut args, &image, work.path())?;
-    args.run.dynamics.images_run_barriers("hil")?;
     let spec = build_spec(&args.run)?;
+    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(spec.world().as_ref()) {
+        bail!("{why}, so a HIL run would not be the native one (--loss 0, or --barriers continuous)");
+    }
+    // The image's own gains run in their own world: a flag that changes it
+    // would compare the robots with twins in another.
+    if let Some(opened) = &own {
+        let r = opened.blob.record();
+        if spec.world() != r.world || spec.safety != r.safety {
+            let said = |safety: bool, world| match safety {
+                false => "no safety filter".to_owned(),
+                true => format!(
+                    "the safety filter, its barriers {}",
+                    flocktune::verify::made_for::barrier_words(world)
+                ),
+            };
+            bail!(
+                "the image's gains run {}, and the flags give the run {}: hil compares each robot with its native twin in one world (drop the flags that change the filter, its barriers, the period, update rule or disturbances, or --gains FILE to flash the run's own gains)",
+                said(r.safety.is_some(), r.world.as_ref()),
+                said(spec.safety.is_some(), spec.world().as_ref()),
+            );
+        }
+    }
     if spec.target_term != TargetTerm::Linear {
         bail!("the firmware image runs the paper's linear target term (the run has the bounded one: --target-term linear)");
     }
@@ -159,7 +179,12 @@ fn image_gains_for_run(
     }
     let opened = image_gains(image).with_context(|| format!("firmware image {}", args.image.display()))?;
     let path = work.join("image-gains.blob");
-    std::fs::write(&path, encode(opened.blob.record())?)?;
+    // The blob's own bytes: re-encoded, a format-4 certificate would not bind.
+    let stored = image
+        .running_blob()
+        .with_context(|| format!("firmware image {}", args.image.display()))?
+        .context("the image runs no gains")?;
+    std::fs::write(&path, stored)?;
     args.run.gains = Some(flocktune::input::GainSource::File(path));
     args.run.agents.get_or_insert(opened.blob.record().agents as usize);
     if let Some(s) = opened.blob.record().safety {
@@ -192,6 +217,7 @@ fn run_record(spec: &RunSpec) -> GainRecord {
         robot: *spec.robot.get(),
         // The image filters every command as the native twins do.
         safety: spec.safety,
+        world: spec.world(),
         certificate: None,
     }
 }

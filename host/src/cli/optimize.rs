@@ -217,11 +217,14 @@ impl OptimizeArgs {
                 "--no-safety-filter: optimize runs no safety filter unless --safety-filter asks for one"
             );
         }
-        d.images_run_barriers("optimize")?;
-        // Refused without sampled barriers, which optimize does not run.
-        d.cooperation()?;
-        d.keep_within_sight()?;
+        let barriers = d.barrier_choice(None)?;
         spec.safety = d.safety(None);
+        if barriers.barriers == flocktune::sim::Barriers::Sampled && spec.safety.is_none() {
+            anyhow::bail!("--barriers sampled: no safety filter runs (--safety-filter turns it on)");
+        }
+        spec.barriers = barriers.barriers;
+        spec.cooperation = barriers.cooperation;
+        spec.keep_within_sight = barriers.keeps_within_sight();
         spec.start_apart = d.start.map(|s| matches!(s, StartArg::Apart));
         if let ScenarioSource::File(path) = &self.scenario {
             spec.inputs.push(path.clone());

@@ -19,6 +19,9 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
     let loaded = args.gain_source().load_stored()?;
     let made_for = loaded.as_ref().and_then(|l| l.blob.as_ref()).map(MadeFor::of);
     let certified = made_for.as_ref().and_then(|m| m.certified);
+    // The sampled world of a blob's filter, where its barriers are sampled:
+    // its period, update rule and disturbances are the certificate's.
+    let world = made_for.as_ref().and_then(|m| m.world);
     let (source, scenario_said) = scenario_source(args, made_for.as_ref());
     let mut scenario = source.load()?;
     // The scenario as its source states it, before the gains' own conditions.
@@ -62,18 +65,23 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         // widened back would not be), else the certificate's.
         (None, Some(c)) if scenario.dt as f32 == c.conditions.dt => scenario.dt,
         (None, Some(c)) => flocktune::sim::spec::widen(c.conditions.dt),
-        (None, None) => scenario.dt,
+        (None, None) => match &world {
+            Some(w) if scenario.dt as f32 != w.dt => flocktune::sim::spec::widen(w.dt),
+            _ => scenario.dt,
+        },
     };
     let robot = args.dynamics.robot.model(robot_base)?;
-    let integrator = args.dynamics.integrator(
-        certified
-            .map_or_else(|| Integrator::default_for(robot.get()), |c| integrator_of(c.conditions.update)),
-    )?;
+    let update = certified.map(|c| c.conditions.update).or(world.map(|w| w.update));
+    let integrator = args
+        .dynamics
+        .integrator(update.map_or_else(|| Integrator::default_for(robot.get()), integrator_of))?;
     let target_term = args
         .dynamics
         .target_term(certified.map_or(TargetTerm::Linear, |c| target_term_of(c.conditions.target)));
-    let disturbance_base = certified.map_or(scenario.disturbance, |c| c.disturbance);
-    let spec = RunSpec {
+    let disturbance_base =
+        certified.map(|c| c.disturbance).or(world.map(|w| w.disturbance)).unwrap_or(scenario.disturbance);
+    let barriers = args.dynamics.barrier_choice(world.as_ref())?;
+    let mut spec = RunSpec {
         steps: args.steps.or(certified.map(|c| c.steps)).unwrap_or(scenario.steps),
         dt,
         integrator,
@@ -83,9 +91,6 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         robot,
         disturbance: args.dynamics.disturbance.model(disturbance_base)?,
         safety: args.dynamics.safety(made_for.as_ref().and_then(|m| m.safety)),
-        barriers: args.dynamics.barriers.get(),
-        cooperation: args.dynamics.cooperation()?,
-        keep_within_sight: args.dynamics.keep_within_sight()?,
         faults: flocktune::sim::faults::Faults {
             dying: args.dying,
             silent: args.silent,
@@ -93,10 +98,22 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         },
         ..RunSpec::new(scenario, params, loaded.gains, agents)
     };
-    if spec.barriers == flocktune::sim::Barriers::Sampled && spec.safety.is_none() {
+    barriers.apply(&mut spec);
+    check_barrier_flags(&args.dynamics, &spec)?;
+    check_and_say(args, spec, made_for.as_ref(), &own, scenario_said)
+}
+
+/// Refuses the sampled barriers' flags where no safety filter runs.
+fn check_barrier_flags(d: &super::args::DynamicsArgs, spec: &RunSpec) -> Result<()> {
+    if spec.safety.is_none() && (d.uncooperative_neighbours.is_some() || d.keep_within_sight) {
+        anyhow::bail!(
+            "--uncooperative-neighbours and --keep-within-sight apply to the safety filter's sampled barriers, and no safety filter runs"
+        );
+    }
+    if d.barriers == Some(super::args::BarriersArg::Sampled) && spec.safety.is_none() {
         anyhow::bail!("--barriers sampled: no safety filter runs (--safety-filter turns it on)");
     }
-    check_and_say(args, spec, made_for.as_ref(), &own, scenario_said)
+    Ok(())
 }
 
 /// Names on stderr each value of a scenario the user named that the

@@ -58,7 +58,6 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     let certifying =
         args.certify.as_deref().map(super::gains::read_blob).transpose()?.map(|(valid, _)| valid);
     if let Some(blob) = &args.certify {
-        args.run.dynamics.images_run_barriers("verify --certify")?;
         args.run.gains = Some(flocktune::input::GainSource::File(blob.clone()));
     }
     if let Some(dir) = &args.out {
@@ -176,7 +175,9 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
             if let flocktune::sim::Cooperation::Alone { neighbour_accel } = spec.cooperation {
                 c += &format!(" --uncooperative-neighbours {neighbour_accel}");
             }
-            if spec.keep_within_sight {
+            // A sight other than the run's sensing range is the gain blob's.
+            if spec.barriers == flocktune::sim::Barriers::Sampled && spec.sight == Some(spec.sensing_range())
+            {
                 c += " --keep-within-sight";
             }
         }
@@ -258,6 +259,10 @@ struct VerifyJson<'a> {
     seed: u64,
     robot: &'a flocktune_shared::RobotModel,
     disturbance: &'a flocktune_shared::Disturbance,
+    /// The safety filter's settings, if the robots ran it.
+    safety: Option<flocktune_shared::SafetySettings>,
+    /// The sampled world its barriers were derived for; none: continuous.
+    world: Option<flocktune_shared::barriers::World>,
     sets: Vec<SetJson<'a>>,
 }
 
@@ -270,6 +275,8 @@ fn json(sets: &[Verified], seed: u64) -> VerifyJson<'_> {
         seed,
         robot: first.robot.get(),
         disturbance: &first.disturbance,
+        safety: first.safety,
+        world: first.world(),
         sets: sets
             .iter()
             .map(|s| SetJson {

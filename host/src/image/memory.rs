@@ -100,6 +100,23 @@ impl Image {
         Ok(boot.active)
     }
 
+    /// The bytes of the gain blob the image runs, as stored (inside its
+    /// envelope where it is signed): what a copy of its gains must carry,
+    /// so that a certificate of an older format still binds them.
+    pub fn running_blob(&self) -> Result<Option<Vec<u8>>, ImageError> {
+        let Some((slot, _)) = self.running()? else { return Ok(None) };
+        let section = match (slot, self.sections().signed) {
+            (SlotId::B, Some(signed)) => signed.slot_b,
+            _ => self.sections().slot_a,
+        };
+        let bytes = self.section(section);
+        let stored = &bytes[..trust::stored_len(bytes)];
+        Ok(Some(match trust::Envelope::parse(stored) {
+            Ok(envelope) => envelope.blob.to_vec(),
+            Err(_) => stored.to_vec(),
+        }))
+    }
+
     /// The image with `memory` (bytes of the robot's memory from
     /// `address`, as a run or a power cut leaves them) copied into its
     /// deployment sections where they overlap: the image as the robot's

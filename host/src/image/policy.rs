@@ -46,6 +46,9 @@ pub enum FlashRefusal {
     Uncertified(Uncertified),
     /// The blob asks for the safety filter, and the image does not run it.
     SafetyFilterNotInImage,
+    /// The blob's filter runs sampled barriers that images cannot run
+    /// (`flocktune_firmware::link::hil::unrunnable_barriers`: why).
+    BarriersNotOnImages(&'static str),
     /// The blob is for a flock of a dimension the image was built without.
     DimensionNotInImage {
         /// The blob's dimension.
@@ -85,6 +88,7 @@ impl fmt::Display for FlashRefusal {
                 "gains that ask for the safety filter, which this firmware image does not run: \
                  without it the certificate does not hold",
             ),
+            Self::BarriersNotOnImages(why) => write!(f, "{why}; the robot would answer no gains"),
             Self::DimensionNotInImage { dimension } => write!(
                 f,
                 "gains for a {dimension}-D flock, and this firmware image serves {}-D flocks only",
@@ -125,7 +129,7 @@ impl FlashRefusal {
     /// `BadDimension`).
     pub fn override_flag(&self) -> Option<&'static str> {
         match self {
-            Self::DimensionNotInImage { .. } | Self::RiskAbove { .. } => None,
+            Self::DimensionNotInImage { .. } | Self::RiskAbove { .. } | Self::BarriersNotOnImages(_) => None,
             Self::Rollback { .. } => Some("--allow-rollback"),
             _ => Some("--allow-unverified"),
         }
@@ -217,6 +221,9 @@ impl FlashPolicy {
         }
         if blob.record().safety.is_some() && !image.runs_safety_filter() {
             all.push(FlashRefusal::SafetyFilterNotInImage);
+        }
+        if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(blob.record().world.as_ref()) {
+            all.push(FlashRefusal::BarriersNotOnImages(why));
         }
         if let (Some(running), Some(offered)) = (running, sequence) {
             if offered < running {

@@ -7,9 +7,10 @@ use super::InputError;
 use crate::files::read_bounded;
 use crate::limits::{MAX_GAINS_BYTES, MAX_NAME_LEN};
 use flocktune_firmware::deploy::blob::{self, BlobError, ValidBlob};
+use flocktune_shared::barriers::{Cooperation, World};
 use flocktune_shared::certificate::CertificateV3;
 use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
-use flocktune_shared::robot::ValidRobot;
+use flocktune_shared::robot::{Disturbance, ValidRobot};
 use flocktune_shared::verdict::Uncertified;
 use flocktune_shared::{
     Certificate, FlockParams, GainRecord, Gains, GainsError, RobotModel, SafetySettings, ValidGains,
@@ -54,7 +55,9 @@ impl std::str::FromStr for GainSource {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GainTwin {
-    /// Blob format version the twin describes (`pack` writes 4).
+    /// Blob format version the twin describes (`pack` writes 5; a
+    /// version-4 twin, without `[world]`, reads with its certificate
+    /// dropped: it bound the version-4 bytes).
     #[serde(default = "current_version")]
     pub format_version: u16,
     /// Dimension the gains are for (2 or 3).
@@ -81,6 +84,10 @@ pub struct GainTwin {
     /// The safety filter the robots run (omitted: none).
     #[serde(default)]
     pub safety: Option<SafetySettings>,
+    /// The sampled world the filter's barriers are derived for (omitted:
+    /// the continuous barriers).
+    #[serde(default)]
+    pub world: Option<World>,
     /// What verifying the gains found, how the trials ran, and the digest
     /// that binds it to the rest (omitted: unverified).
     #[serde(default)]
@@ -155,6 +162,9 @@ pub enum GainsFileError {
     /// A twin of format version 2 with a `[safety]` or `[conditions]`
     /// table (named), which a version-2 blob cannot carry.
     NotInVersion2(&'static str),
+    /// A twin of format version 4 with a `[world]` table (named), which a
+    /// version-4 blob cannot carry.
+    NotInVersion4(&'static str),
     /// A twin of a format version this flocktune does not know.
     UnsupportedVersion(i64),
     /// Malformed TOML, or not the structure of its format (the parser's
@@ -180,6 +190,9 @@ impl fmt::Display for GainsFileError {
             }
             Self::NotInVersion2(table) => {
                 write!(f, "format_version 2 has no [{table}] table; write format_version = {}", blob::VERSION)
+            }
+            Self::NotInVersion4(table) => {
+                write!(f, "format_version 4 has no [{table}] table; write format_version = {}", blob::VERSION)
             }
             Self::UnsupportedVersion(v) => {
                 write!(f, "format_version {v} is not one this flocktune reads (1 to {})", blob::VERSION)
@@ -217,6 +230,7 @@ impl GainTwin {
             params: record.params,
             robot: record.robot,
             safety: record.safety,
+            world: record.world,
             certificate: record.certificate.clone(),
         }
     }
@@ -225,8 +239,19 @@ impl GainTwin {
     /// ([`ValidBlob::from_record`]); a certificate that does not bind it
     /// is left out, and said so.
     pub fn record(&self) -> Result<ParsedTwin, GainsFileError> {
-        if self.format_version != blob::VERSION {
-            return Err(GainsFileError::UnsupportedVersion(i64::from(self.format_version)));
+        match self.format_version {
+            blob::VERSION => {}
+            4 if self.world.is_some() => return Err(GainsFileError::NotInVersion4("world")),
+            4 => {
+                let current = GainTwin { format_version: blob::VERSION, certificate: None, ..self.clone() };
+                let parsed = current.record()?;
+                if let Some(c) = &self.certificate {
+                    c.validate().map_err(|e| GainsFileError::Twin(BlobError::Certificate(e)))?;
+                }
+                let dropped = self.certificate.as_ref().map(|_| Uncertified::OlderFormat { version: 4 });
+                return Ok(ParsedTwin { dropped, ..parsed });
+            }
+            v => return Err(GainsFileError::UnsupportedVersion(i64::from(v))),
         }
         let scenario = heapless::String::try_from(self.scenario.as_str())
             .map_err(|_| GainsFileError::NameTooLong(self.scenario.len()))?;
@@ -240,6 +265,7 @@ impl GainTwin {
             seed: self.seed,
             robot: self.robot,
             safety: self.safety,
+            world: self.world,
             certificate: self.certificate.clone(),
         };
         let valid = ValidBlob::from_record(record.clone()).map_err(GainsFileError::Twin)?;
@@ -302,6 +328,9 @@ impl GainTwin {
         if let Some(f) = &self.safety {
             s += &format!("\n[safety]\nmargin = {:?}\ngamma = {:?}\n", f.margin, f.gamma);
         }
+        if let Some(w) = &self.world {
+            s += &world_toml(w);
+        }
         if let Some(c) = &self.certificate {
             s += &certificate_toml(c);
         }
@@ -316,6 +345,40 @@ fn wide_toml(value: u64) -> String {
     } else {
         value.to_string()
     }
+}
+
+/// An update rule as TOML.
+fn update_toml(u: UpdateRule) -> String {
+    match u {
+        UpdateRule::Paper => "\"paper\"".to_owned(),
+        UpdateRule::Symplectic(n) => format!("{{ symplectic = {n} }}"),
+        UpdateRule::Exact => "\"exact\"".to_owned(),
+    }
+}
+
+/// A disturbance model's keys as TOML.
+fn disturbance_toml(d: &Disturbance) -> String {
+    format!(
+        "position-noise = {:?}\nvelocity-noise = {:?}\ndelay = {}\nloss = {:?}\n",
+        d.position_noise, d.velocity_noise, d.delay, d.loss
+    )
+}
+
+/// The `[world]` table and its disturbance.
+fn world_toml(w: &World) -> String {
+    let mut s = format!("\n[world]\ndt = {:?}\nupdate = {}\n", w.dt, update_toml(w.update));
+    s += &match w.cooperation {
+        Cooperation::Shared => "cooperation = \"shared\"\n".to_owned(),
+        Cooperation::Alone { neighbour_accel } => {
+            format!("cooperation = {{ alone = {{ neighbour_accel = {neighbour_accel:?} }} }}\n")
+        }
+    };
+    if let Some(sight) = w.sight {
+        s += &format!("sight = {sight:?}\n");
+    }
+    s += "\n[world.disturbance]\n";
+    s += &disturbance_toml(&w.disturbance);
+    s
 }
 
 /// The `[certificate]` table and its sub-tables.
@@ -341,11 +404,7 @@ fn certificate_toml(c: &Certificate) -> String {
         f.steps, f.dt, f.obstacles
     );
     let t = &c.conditions;
-    let update = match t.update {
-        UpdateRule::Paper => "\"paper\"".to_owned(),
-        UpdateRule::Symplectic(n) => format!("{{ symplectic = {n} }}"),
-        UpdateRule::Exact => "\"exact\"".to_owned(),
-    };
+    let update = update_toml(t.update);
     let target = match t.target {
         TargetPull::Linear => "linear",
         TargetPull::Bounded => "bounded",
@@ -358,11 +417,8 @@ fn certificate_toml(c: &Certificate) -> String {
         "\n[certificate.conditions]\ndt = {:?}\nupdate = {update}\ntarget = \"{target}\"\nstart = \"{start}\"\n",
         t.dt
     );
-    let d = &c.disturbance;
-    s += &format!(
-        "\n[certificate.disturbance]\nposition-noise = {:?}\nvelocity-noise = {:?}\ndelay = {}\nloss = {:?}\n",
-        d.position_noise, d.velocity_noise, d.delay, d.loss
-    );
+    s += "\n[certificate.disturbance]\n";
+    s += &disturbance_toml(&c.disturbance);
     s
 }
 
@@ -398,6 +454,7 @@ impl LegacyTwin {
             params: self.params,
             robot: self.robot,
             safety: self.safety,
+            world: None,
             certificate: None,
         };
         let parsed = twin.record()?;
@@ -445,7 +502,7 @@ pub fn parse_twin(text: &str) -> Result<ParsedTwin, GainsFileError> {
             let twin: LegacyTwin = toml::from_str(text).map_err(toml_error)?;
             return twin.record();
         }
-        Some(toml::Value::Integer(v)) if *v != i64::from(blob::VERSION) => {
+        Some(toml::Value::Integer(v)) if *v != i64::from(blob::VERSION) && *v != 4 => {
             return Err(GainsFileError::UnsupportedVersion(*v));
         }
         Some(_) => {}
@@ -528,6 +585,7 @@ mod tests {
             seed: 1,
             robot: RobotModel::PAPER,
             safety: None,
+            world: None,
             certificate: None,
         }
     }
@@ -621,6 +679,33 @@ mod tests {
                     ..certificate()
                 },
             ),
+            // Sampled barriers, neighbours not counted on, kept within sight.
+            certified(
+                GainRecord {
+                    world: Some(World {
+                        dt: certificate().conditions.dt,
+                        update: certificate().conditions.update,
+                        disturbance: certificate().disturbance,
+                        cooperation: Cooperation::Alone { neighbour_accel: 2.5 },
+                        sight: Some(7.8),
+                    }),
+                    ..filtered.clone()
+                },
+                certificate(),
+            ),
+            certified(
+                GainRecord {
+                    world: Some(World {
+                        dt: certificate().conditions.dt,
+                        update: certificate().conditions.update,
+                        disturbance: certificate().disturbance,
+                        cooperation: Cooperation::Shared,
+                        sight: None,
+                    }),
+                    ..filtered.clone()
+                },
+                certificate(),
+            ),
             // Seeds beyond TOML's largest integer, written as strings.
             certified(
                 GainRecord { seed: u64::MAX, ..record() },
@@ -710,10 +795,25 @@ mod tests {
         assert!(matches!(parse_twin(&bad_digest), Err(GainsFileError::Toml(m)) if m.contains("hexadecimal")));
         let negative = plain.replace("seed = 1\n", "seed = -1\n");
         assert!(matches!(parse_twin(&negative), Err(GainsFileError::Toml(_))));
-        // Versions: 1 to 3 read as their blobs did, 5 is refused.
-        let v5 = plain.replace("format_version = 4", "format_version = 5");
-        assert_eq!(parse_twin(&v5), Err(GainsFileError::UnsupportedVersion(5)));
-        let v1 = plain.replace("format_version = 4", "format_version = 1");
+        // Versions: 1 to 4 read as their blobs did, 6 is refused.
+        let v6 = plain.replace("format_version = 5", "format_version = 6");
+        assert_eq!(parse_twin(&v6), Err(GainsFileError::UnsupportedVersion(6)));
+        // A version-4 twin: its certificate bound the version-4 bytes, and is dropped.
+        let v4 = cert.replace("format_version = 5", "format_version = 4");
+        let back = parse_twin(&v4).unwrap();
+        assert_eq!(back.dropped, Some(Uncertified::OlderFormat { version: 4 }));
+        assert_eq!(back.blob.record(), &record());
+        let v4_world = format!(
+            "{}\n[world]\ndt = 0.02\nupdate = \"exact\"\ncooperation = \"shared\"\n\n[world.disturbance]\n",
+            plain.replace("format_version = 5", "format_version = 4")
+        );
+        assert_eq!(parse_twin(&v4_world), Err(GainsFileError::NotInVersion4("world")));
+        // In version 5, a world without a filter is the blob's error.
+        assert_eq!(
+            parse_twin(&v4_world.replace("format_version = 4", "format_version = 5")),
+            Err(GainsFileError::Twin(BlobError::WorldWithoutFilter))
+        );
+        let v1 = plain.replace("format_version = 5", "format_version = 1");
         assert_eq!(parse_twin(&v1).map(|v| v.blob.record().clone()), Ok(record()));
         let v1_robot = format!("{v1}\n[robot]\nradius = 1.0\n");
         assert_eq!(parse_twin(&v1_robot), Err(GainsFileError::NotInVersion1("robot")));

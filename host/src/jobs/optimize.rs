@@ -28,7 +28,7 @@ use crate::optimize::{
     derive_seed, Algorithm, Constraints, Objective, Search, SearchConfig, SearchError, SearchState,
 };
 use crate::output::optimization::{write_optimization, OutputError, Settings, SizeOutcome};
-use crate::sim::{Integrator, RunSpec, SpecError};
+use crate::sim::{Barriers, Cooperation, Integrator, RunSpec, SpecError};
 use crate::verify::{CertifyError, VerifyError};
 use flocktune_firmware::TargetTerm;
 use flocktune_shared::robot::{Disturbance, ValidRobot};
@@ -119,6 +119,13 @@ pub struct JobSpec {
     pub disturbance: Option<Disturbance>,
     /// The on-board safety filter, if the robots run it.
     pub safety: Option<SafetySettings>,
+    /// Which barriers the filter imposes.
+    pub barriers: Barriers,
+    /// What sampled barriers count on neighbours to do (rule S11).
+    pub cooperation: Cooperation,
+    /// Whether sampled barriers keep each robot's speed one it can stop
+    /// from within its sensing range (rule S12; [`RunSpec::sensing_range`]).
+    pub keep_within_sight: bool,
     /// Whether starts are drawn apart [Safe: apart; Paper: the scenario's rule].
     pub start_apart: Option<bool>,
     /// Files the job reads (a scenario file): the output folder may not hold them.
@@ -155,6 +162,9 @@ impl JobSpec {
             robot: None,
             disturbance: None,
             safety: None,
+            barriers: Barriers::Continuous,
+            cooperation: Cooperation::Shared,
+            keep_within_sight: false,
             start_apart: None,
             inputs: Vec::new(),
         }
@@ -348,8 +358,12 @@ impl Common<'_> {
             robot: self.robot,
             disturbance: spec.disturbance.unwrap_or(scenario.disturbance),
             safety: spec.safety,
+            barriers: spec.barriers,
+            cooperation: spec.cooperation,
             ..RunSpec::new(scenario.clone(), self.params, placeholder, agents)
         };
+        let template =
+            RunSpec { sight: spec.keep_within_sight.then(|| template.sensing_range()), ..template };
         template.check().map_err(|error| JobError::Spec { agents, error })?;
         if self.certify_trials > 0 {
             let tuned = GainRecord {
@@ -362,6 +376,7 @@ impl Common<'_> {
                 seed: spec.seed,
                 robot: *template.robot.get(),
                 safety: template.safety,
+                world: template.world(),
                 certificate: None,
             };
             crate::verify::check_certifiable(&tuned, &template)

@@ -178,14 +178,8 @@ impl Recorder {
                 saturated_fraction: 0.0,
                 safety: spec.safety,
                 safety_barriers: spec.safety.map(|_| spec.barriers),
-                safety_cooperation: spec
-                    .safety
-                    .filter(|_| spec.barriers == crate::sim::Barriers::Sampled)
-                    .map(|_| spec.cooperation),
-                safety_sight: spec
-                    .safety
-                    .filter(|_| spec.barriers == crate::sim::Barriers::Sampled && spec.keep_within_sight)
-                    .map(|_| spec.sight()),
+                safety_cooperation: spec.world().map(|w| w.cooperation),
+                safety_sight: spec.world().and_then(|w| w.sight),
                 safety_modified: 0,
                 safety_infeasible: 0,
                 warnings: Vec::new(),

@@ -30,7 +30,7 @@ use std::fmt;
 
 const MAGIC: [u8; 4] = *b"FTCK";
 /// The checkpoint format version this build writes and reads.
-pub const VERSION: u16 = 4;
+pub const VERSION: u16 = 5;
 const HEADER_LEN: usize = 10;
 const CRC_LEN: usize = 4;
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
@@ -57,6 +57,8 @@ pub struct Fingerprint {
     pub disturbance: Disturbance,
     /// The safety filter the robots run.
     pub safety: Option<flocktune_shared::SafetySettings>,
+    /// The sampled world its barriers are derived for, if they are sampled.
+    pub world: Option<flocktune_shared::barriers::World>,
     /// The run's seed.
     pub seed: u64,
     /// Layouts per string.
@@ -95,6 +97,7 @@ impl Fingerprint {
             robot: *t.robot.get(),
             disturbance: t.disturbance,
             safety: t.safety,
+            world: t.world(),
             seed,
             layouts: problem.layout_seeds.len(),
             thresholds: problem.thresholds,

@@ -59,6 +59,7 @@ pub fn settings_record(settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> Opt
             robot: *t.robot.get(),
             disturbance: t.disturbance,
             safety: t.safety,
+            world: t.world(),
             start_apart: t.scenario.spawn.apart,
             layouts: settings.layouts,
             objective: settings.objective,
@@ -264,6 +265,7 @@ pub fn gain_record(settings: &Settings<'_>, r: &SizeOutcome) -> GainRecord {
         seed: settings.seed,
         robot: *r.problem.template.robot.get(),
         safety: r.problem.template.safety,
+        world: r.problem.template.world(),
         certificate: None,
     };
     match (&r.certification, Gains::from_array(best.string).validate()) {

@@ -235,7 +235,8 @@ impl<const D: usize> Simulation<D> {
             } else {
                 Vec::new()
             },
-            memories: if spec.safety().is_some_and(|f| f.sampled().is_some()) {
+            // Rule S13: a robot that may lose messages remembers the last ones.
+            memories: if spec.safety().and_then(|f| f.world().copied()).is_some_and(|w| w.loses_messages()) {
                 vec![Memory::new(); n]
             } else {
                 Vec::new()

@@ -49,10 +49,10 @@ pub struct RunSpec {
     pub barriers: Barriers,
     /// What sampled barriers count on neighbours to do (rule S11).
     pub cooperation: Cooperation,
-    /// Whether sampled barriers keep each robot's speed one it can stop
-    /// from within its sensing range (rule S12: r, or r' where the scenario
-    /// has obstacles and it is nearer).
-    pub keep_within_sight: bool,
+    /// The distance within which sampled barriers keep each robot's speed
+    /// one it can stop from (rule S12; [`RunSpec::sensing_range`] is what
+    /// `--keep-within-sight` takes), or none: not kept.
+    pub sight: Option<f32>,
     /// Robots that die or run without the filter during the run.
     pub faults: Faults,
 }
@@ -111,8 +111,9 @@ pub enum SpecError {
         /// The largest fraction allowed in this dimension.
         limit: f64,
     },
-    /// Sampled barriers for more than [`MAX_REMEMBERING_ROBOTS`] robots,
-    /// each remembering its neighbours (rule S13).
+    /// Sampled barriers in a world that loses messages for more than
+    /// [`MAX_REMEMBERING_ROBOTS`] robots, each remembering its neighbours
+    /// (rule S13).
     TooManyRemembering(usize),
     /// The sensing delay would keep more than [`MAX_DELAYED_STATES`] robot states.
     DelayTooLong {
@@ -200,7 +201,7 @@ impl fmt::Display for SpecError {
             ),
             Self::TooManyRemembering(n) => write!(
                 f,
-                "sampled barriers for {n} robots, each remembering its neighbours' last messages: at most {MAX_REMEMBERING_ROBOTS} robots"
+                "sampled barriers for {n} robots that lose messages, each remembering its neighbours' last ones: at most {MAX_REMEMBERING_ROBOTS} robots"
             ),
             Self::DelayTooLong { delay, agents } => write!(
                 f,
@@ -309,7 +310,7 @@ impl RunSpec {
             safety: None,
             barriers: Barriers::Continuous,
             cooperation: Cooperation::Shared,
-            keep_within_sight: false,
+            sight: None,
             faults: Faults::NONE,
             scenario,
         }
@@ -335,25 +336,30 @@ impl RunSpec {
     pub fn safety_filter(&self) -> Result<Option<SafetyFilter>, SpecError> {
         let Some(s) = self.safety else { return Ok(None) };
         let filter = SafetyFilter::new(self.robot, s.margin, s.gamma).map_err(SpecError::Safety)?;
-        match self.barriers {
-            Barriers::Continuous => Ok(Some(filter)),
-            Barriers::Sampled => filter
-                .in_world(World {
-                    dt: self.dt as f32,
-                    update: self.integrator.update_rule(),
-                    disturbance: self.disturbance,
-                    cooperation: self.cooperation,
-                    sight: self.keep_within_sight.then(|| self.sight()),
-                })
-                .map(Some)
-                .map_err(SpecError::Safety),
+        match self.world() {
+            None => Ok(Some(filter)),
+            Some(world) => filter.in_world(world).map(Some).map_err(SpecError::Safety),
         }
+    }
+
+    /// The sampled world the filter's barriers are derived for, where the
+    /// robots run a filter with sampled barriers (what a gain blob of
+    /// this run records): the run's period, update rule, disturbances,
+    /// cooperation and sight.
+    pub fn world(&self) -> Option<World> {
+        (self.safety.is_some() && self.barriers == Barriers::Sampled).then(|| World {
+            dt: self.dt as f32,
+            update: self.integrator.update_rule(),
+            disturbance: self.disturbance,
+            cooperation: self.cooperation,
+            sight: self.sight,
+        })
     }
 
     /// How far a robot senses whatever it may run into (rule S12): the
     /// neighbours' range r, or the obstacles' r' where the scenario has
     /// obstacles and it is nearer.
-    pub fn sight(&self) -> f32 {
+    pub fn sensing_range(&self) -> f32 {
         let p = self.params.get();
         if self.scenario.obstacles.is_empty() {
             p.r
@@ -400,7 +406,7 @@ impl RunSpec {
         if 2.0 * radius > range {
             return Err(SpecError::RobotTooLarge { radius, range });
         }
-        if self.safety_filter()?.is_some_and(|f| f.sampled().is_some())
+        if self.safety_filter()?.and_then(|f| f.world().copied()).is_some_and(|w| w.loses_messages())
             && self.agents > MAX_REMEMBERING_ROBOTS
         {
             return Err(SpecError::TooManyRemembering(self.agents));
@@ -529,10 +535,14 @@ mod tests {
         assert_eq!((world.dt, world.update, world.disturbance), (0.02, UpdateRule::Exact, disturbance));
         let paper = RunSpec { barriers: Barriers::Sampled, integrator: Integrator::Paper, ..base.clone() };
         assert_eq!(paper.safety_filter().unwrap().unwrap().world().unwrap().update, UpdateRule::Paper);
-        // Rule S13's memories bound the flock under sampled barriers only.
+        // Rule S13's memories bound the flock under sampled barriers that
+        // lose messages only.
         let many = MAX_REMEMBERING_ROBOTS + 1;
-        let crowd = RunSpec { barriers: Barriers::Sampled, agents: many, ..base.clone() };
+        let lossy = Disturbance { loss: 0.05, ..disturbance };
+        let crowd = RunSpec { barriers: Barriers::Sampled, agents: many, disturbance: lossy, ..base.clone() };
         assert_eq!(crowd.check(), Err(SpecError::TooManyRemembering(many)));
+        let lossless = RunSpec { barriers: Barriers::Sampled, agents: many, ..base.clone() };
+        assert!(!matches!(lossless.check(), Err(SpecError::TooManyRemembering(_))));
         assert!(!matches!(RunSpec { agents: many, ..base }.check(), Err(SpecError::TooManyRemembering(_))));
     }
 

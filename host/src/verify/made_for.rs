@@ -8,6 +8,7 @@
 use crate::sim::{Integrator, RunSpec};
 use flocktune_firmware::deploy::blob::ValidBlob;
 use flocktune_firmware::TargetTerm;
+use flocktune_shared::barriers::{Cooperation, World};
 use flocktune_shared::certificate::ScenarioFacts;
 use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
 use flocktune_shared::robot::Disturbance;
@@ -58,6 +59,8 @@ pub struct MadeFor {
     pub robot: Option<RobotModel>,
     /// The safety filter's settings, if the robots run it.
     pub safety: Option<SafetySettings>,
+    /// The sampled world its barriers are derived for, if they are sampled.
+    pub world: Option<World>,
     /// The trials of the certificate that binds the gains, if one does.
     pub certified: Option<CertifiedUnder>,
 }
@@ -72,6 +75,7 @@ impl MadeFor {
             scenario: r.scenario.as_str().to_owned(),
             robot: (blob.version() >= 2).then_some(r.robot),
             safety: r.safety,
+            world: r.world,
             certified: blob.verification().certificate().map(|c| CertifiedUnder {
                 steps: c.steps,
                 conditions: c.conditions,
@@ -83,7 +87,7 @@ impl MadeFor {
 
     /// Every way `spec` departs from what the blob was made for, in a fixed
     /// order: flock size, scenario, steps, dt, update rule, target term,
-    /// start rule, robot, disturbances, safety filter. Empty: the run is
+    /// start rule, robot, disturbances, safety filter, barriers. Empty: the run is
     /// the blob's own.
     pub fn departures(&self, spec: &RunSpec) -> Vec<Departure> {
         let mut out = Vec::new();
@@ -107,7 +111,18 @@ impl MadeFor {
         if let Some(robot) = &self.robot {
             differ("robot", robot_words(robot), robot_words(spec.robot.get()));
         }
+        if let (None, Some(w)) = (&self.certified, &self.world) {
+            // An uncertified blob's world names the period, update rule
+            // and disturbances its barriers are derived for.
+            let run = super::conditions_of(spec);
+            differ("dt", w.dt.to_string(), run.dt.to_string());
+            differ("update", update_name(w.update), update_name(run.update));
+            differ("disturbance", disturbance_words(&w.disturbance), disturbance_words(&spec.disturbance));
+        }
         differ("safety filter", safety_words(self.safety), safety_words(spec.safety));
+        if self.safety.is_some() && spec.safety.is_some() {
+            differ("barriers", barrier_words(self.world.as_ref()), barrier_words(spec.world().as_ref()));
+        }
         out
     }
 }
@@ -127,6 +142,19 @@ impl fmt::Display for Departure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{} {} (the blob's: {})", self.what, self.runs, self.made_for)
     }
+}
+
+/// The barriers a filter imposes, as `departures` names them.
+pub fn barrier_words(world: Option<&World>) -> String {
+    let Some(w) = world else { return "continuous".to_owned() };
+    let mut s = "sampled".to_owned();
+    if let Cooperation::Alone { neighbour_accel } = w.cooperation {
+        s += &format!(", neighbours not counted on (pull up to {neighbour_accel})");
+    }
+    if let Some(sight) = w.sight {
+        s += &format!(", kept within sight {sight}");
+    }
+    s
 }
 
 fn update_name(u: UpdateRule) -> String {

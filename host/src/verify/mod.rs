@@ -257,8 +257,8 @@ pub fn certificate_of(
 }
 
 /// `record` certified by the verification `results` (summarised in
-/// `summary`) of `spec` seeded `seed`: the robot and the safety filter the
-/// trials ran with, and their certificate, bound to the record
+/// `summary`) of `spec` seeded `seed`: the robot, the safety filter and
+/// its barriers' sampled world the trials ran with, and their certificate, bound to the record
 /// (`flocktune_firmware::deploy::blob::certify`).
 pub fn certified(
     mut record: GainRecord,
@@ -273,5 +273,6 @@ pub fn certified(
     check_certifiable(&record, spec)?;
     record.robot = *spec.robot.get();
     record.safety = spec.safety;
+    record.world = spec.world();
     Ok(flocktune_firmware::deploy::blob::certify(record, certificate_of(spec, results, summary, seed)))
 }

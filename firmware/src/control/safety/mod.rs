@@ -168,6 +168,14 @@ impl SafetyFilter {
     /// plays no part), sharing each pair's constraint with cooperating
     /// neighbours or taking it whole (S11).
     pub fn in_world(self, world: sampled::World) -> Result<Self, SafetyError> {
+        self.check_world(&world)?;
+        let sampled = sampled::Sampled::new(world, self.max_accel, self.lag, self.speed_limited);
+        Ok(Self { sampled: Some(sampled), ..self })
+    }
+
+    /// Whether this filter can run in `world` ([`Self::in_world`]'s checks,
+    /// without deriving its barriers).
+    pub fn check_world(&self, world: &sampled::World) -> Result<(), SafetyError> {
         if !flocktune_shared::scenario::period_in_range(world.dt)
             || world.update.validate().is_err()
             || world.disturbance.validate().is_err()
@@ -186,8 +194,7 @@ impl SafetyFilter {
         if world.sight.is_some_and(|s| !(s.is_finite() && s > 0.0 && s <= 1e6)) {
             return Err(SafetyError::Sight);
         }
-        let sampled = sampled::Sampled::new(world, self.max_accel, self.lag, self.speed_limited);
-        Ok(Self { sampled: Some(sampled), ..self })
+        Ok(())
     }
 
     /// The sampled world the filter was derived for, if any.

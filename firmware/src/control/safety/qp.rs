@@ -78,11 +78,29 @@ impl Flat {
         let inv = 1.0 / crate::control::math::sqrt(g2);
         let normal = [g[0] * inv, g[1] * inv, g[2] * inv];
         // An orthonormal basis of the flat's directions orthogonal to the
-        // normal (Gram-Schmidt), one fewer.
+        // normal (Gram-Schmidt), one fewer: from the flat's directions
+        // least parallel to the normal first, so that a direction nearly
+        // along the normal (whose remainder is mostly rounding) never sets
+        // the edge's direction.
+        let mut rest = [[0.0; 3]; 3];
+        let mut left = [0.0f32; 3];
+        for (k, e) in self.basis[..self.dim].iter().enumerate() {
+            rest[k] = axpy(e, -dot(e, &normal), &normal);
+            left[k] = dot(&rest[k], &rest[k]);
+        }
+        // At most three: sorted by swaps, largest remainder first.
+        let mut order = [0, 1, 2];
+        for i in 0..self.dim {
+            for j in i + 1..self.dim {
+                if left[order[j]] > left[order[i]] {
+                    order.swap(i, j);
+                }
+            }
+        }
         let mut basis = [[0.0; 3]; 3];
         let mut dim = 0;
-        for e in &self.basis[..self.dim] {
-            let mut v = axpy(e, -dot(e, &normal), &normal);
+        for &k in &order[..self.dim] {
+            let mut v = rest[k];
             for b in &basis[..dim] {
                 v = axpy(&v, -dot(&v, b), b);
             }

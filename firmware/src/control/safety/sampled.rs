@@ -33,64 +33,13 @@ use crate::control::math::sqrt;
 use crate::Vector;
 use flocktune_shared::conditions::UpdateRule;
 use flocktune_shared::robot::Disturbance;
-use serde::{Deserialize, Serialize};
+
+pub use flocktune_shared::barriers::{Cooperation, World};
 
 /// How many standard deviations of the sensing noise the margins cover
 /// (rule S8): the norm of a 2-D draw exceeds it with probability
 /// exp(-k^2 / 2) = 3.7e-6, of a 3-D draw with 1.5e-5.
 pub const NOISE_SIGMAS: f32 = 5.0;
-
-/// The world a filter is derived for: the controller period, the update
-/// rule that moves the robots, the sensing disturbances (a blob's
-/// certificate conditions, or a simulation's own), what the robot counts
-/// on its neighbours to do and how far it senses.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct World {
-    /// The controller period dt.
-    pub dt: f32,
-    /// The update rule.
-    pub update: UpdateRule,
-    /// The sensing delay, noise and loss.
-    pub disturbance: Disturbance,
-    /// Whether neighbours share each pair's constraint.
-    pub cooperation: Cooperation,
-    /// The distance within which the robot senses whatever it may run into
-    /// (its neighbours' range r, or the obstacles' r' where nearer): with
-    /// it, the robot keeps its speed one it can stop from within that
-    /// distance (rule S12); none: not kept.
-    pub sight: Option<f32>,
-}
-
-/// What a robot counts on its neighbours to do (rules S5 and S11).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Cooperation {
-    /// Every neighbour runs this filter: each robot of a pair takes half of
-    /// the pair's least relative command, the pair brakes at twice the
-    /// braking of one (rule S5).
-    Shared,
-    /// No neighbour is counted on (rule S11): the robot takes the whole of
-    /// each pair's constraint, braking alone, against a neighbour that may
-    /// brake to rest within its acceleration limit (a dead robot) and
-    /// accelerate towards the robot at up to `neighbour_accel`, which must
-    /// be below the robot's braking.
-    Alone {
-        /// The most a neighbour is taken to accelerate towards the robot.
-        neighbour_accel: f32,
-    },
-}
-
-impl Cooperation {
-    /// The most a neighbour accelerates towards the robot, for robots of
-    /// acceleration limit `max_accel`: `max_accel` where it shares the
-    /// constraint (its own half included), else the bound.
-    pub const fn neighbour_accel(&self, max_accel: f32) -> f32 {
-        match *self {
-            Self::Shared => max_accel,
-            Self::Alone { neighbour_accel } => neighbour_accel,
-        }
-    }
-}
 
 /// One period's motion of a gap along a fixed normal, for a relative
 /// command a held over it (rule S5): x' = x + dt v + cq a + kq a0 and

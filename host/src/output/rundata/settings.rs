@@ -31,6 +31,10 @@ pub struct Measure {
     pub disturbance: flocktune_shared::Disturbance,
     /// The safety filter the robots ran, if any.
     pub safety: Option<flocktune_shared::SafetySettings>,
+    /// The sampled world its barriers were derived for, if they were
+    /// sampled (absent in older folders: continuous).
+    #[serde(default)]
+    pub world: Option<flocktune_shared::barriers::World>,
     /// Whether starts were drawn apart.
     pub start_apart: bool,
     /// Layouts each string was scored on.
