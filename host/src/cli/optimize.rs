@@ -9,7 +9,7 @@ use flocktune::jobs::optimize::{self as job, Event, JobSpec, Optimiser, Preset, 
 use flocktune::limits::{
     MAX_AGENTS, MAX_DRAWS, MAX_GENERATIONS, MAX_LAYOUTS, MAX_POPULATION, MAX_STEPS, MAX_THREADS, MAX_TRIALS,
 };
-use flocktune::metrics::Thresholds;
+use flocktune::metrics::{Reach, Thresholds};
 use flocktune::optimize::operators::{GeneBound, Ordering, Sampling};
 use flocktune::optimize::{Constraints, Objective};
 use flocktune::output::optimization::rejection_summary;
@@ -59,7 +59,8 @@ pub(crate) struct OptimizeArgs {
     /// Theta1: acceptance bound on the iteration difference e(k).
     #[arg(long, default_value_t = Thresholds::default().iteration_difference, allow_hyphen_values = true)]
     theta1: f64,
-    /// Theta2: acceptance bound on the CoM distance to the target.
+    /// Theta2: acceptance bound on the CoM distance to the target (for
+    /// robots with limits, widened by the lead they cannot close: rule O6).
     #[arg(long, default_value_t = Thresholds::default().com_distance, allow_hyphen_values = true)]
     theta2: f64,
     /// Theta3: acceptance bound on the formation variance Tcf.
@@ -248,6 +249,9 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
         Some(run) => super::args::pool_for(run, flags.threads)?,
         None => super::args::pool(flags.threads)?,
     };
+    if let Some((target, robot)) = planned.largest_run().and_then(|run| Reach::of(run).outrun_by(run)) {
+        eprintln!("warning: {}", flocktune::metrics::Warning::TargetOutruns { target, robot });
+    }
     let options = RunOptions { out: &flags.out, resume: flags.resume, gif: flags.gif };
     let mut shown = Shown { terminal: std::io::stderr().is_terminal(), bar: None };
     job::run(&planned, &options, &pool, &mut shown)?;

@@ -150,5 +150,6 @@ pub(crate) fn summary_text(s: &Summary) -> String {
         );
     }
     t += &format!("components final / max    {} / {}\n", s.final_components, s.max_components);
+    t += &format!("robots at rest at the end {}\n", s.robots_at_rest);
     t
 }

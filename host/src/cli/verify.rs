@@ -218,6 +218,9 @@ fn run_set(
         bar.set_style(style.progress_chars("=> "));
     }
     bar.set_prefix(label.to_owned());
+    if let Some((target, robot)) = flocktune::metrics::Reach::of(spec).outrun_by(spec) {
+        eprintln!("warning: {label}: {}", flocktune::metrics::Warning::TargetOutruns { target, robot });
+    }
     let started = std::time::Instant::now();
     let trials = verify(spec, args.trials, seed, pool, &|n| bar.set_position(n as u64))?;
     bar.finish_and_clear();

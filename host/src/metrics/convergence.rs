@@ -1,8 +1,11 @@
 //! The paper's acceptance test (section III, step 2; `docs/equations.md`,
 //! rule G2): a run converges when at some iteration k < Kd the iteration
 //! difference, the CoM distance to the target and the formation variance
-//! are all within their thresholds.
+//! are all within their thresholds; for robots with limits, the CoM
+//! distance's threshold widened by the lead no robot could close (rule O6,
+//! [`super::reach`]).
 
+use super::reach::{Allowance, Reach};
 use super::StepMetrics;
 use serde::{Deserialize, Serialize};
 
@@ -30,8 +33,14 @@ impl Thresholds {
     /// Whether step `m` meets all three: e(k-1) <= Theta1,
     /// ||qbar(k) - q_t(k)|| <= Theta2 and Tcf(k) <= Theta3.
     pub fn met_by(&self, m: &StepMetrics) -> bool {
+        self.met_within(m, 0.0)
+    }
+
+    /// [`Thresholds::met_by`] with Theta2 widened by `allowance` (rule O6):
+    /// ||qbar(k) - q_t(k)|| <= Theta2 + allowance.
+    pub fn met_within(&self, m: &StepMetrics, allowance: f64) -> bool {
         m.iteration_difference.is_some_and(|e| e <= self.iteration_difference)
-            && m.com_error <= self.com_distance
+            && m.com_error <= self.com_distance + allowance
             && m.formation_variance.is_some_and(|v| v <= self.formation_variance)
     }
 
@@ -40,33 +49,42 @@ impl Thresholds {
     /// (at most 1 exactly when [`Thresholds::met_by`] holds; infinite where a
     /// measure is missing).
     pub fn excess(&self, m: &StepMetrics) -> f64 {
+        self.excess_within(m, 0.0)
+    }
+
+    /// [`Thresholds::excess`] with Theta2 widened by `allowance` (rule O6).
+    pub fn excess_within(&self, m: &StepMetrics, allowance: f64) -> f64 {
         let ratio = |x: Option<f64>, bound: f64| x.map_or(f64::INFINITY, |x| x / bound);
         ratio(m.iteration_difference, self.iteration_difference)
-            .max(ratio(Some(m.com_error), self.com_distance))
+            .max(ratio(Some(m.com_error), self.com_distance + allowance))
             .max(ratio(m.formation_variance, self.formation_variance))
     }
 }
 
 /// Watches a run's steps for the acceptance test.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Convergence {
     thresholds: Thresholds,
     steps: u32,
+    allowance: Allowance,
     met: bool,
     least_excess: f64,
 }
 
 impl Convergence {
-    /// For a run of `steps` iterations (Kd): steps k < Kd count.
-    pub fn new(thresholds: Thresholds, steps: u32) -> Self {
-        Self { thresholds, steps, met: false, least_excess: f64::INFINITY }
+    /// For a run of `steps` iterations (Kd) of robots of `reach`: steps
+    /// k < Kd count, once a robot could be at its top speed or the target
+    /// is within its reach (rule O6).
+    pub fn new(thresholds: Thresholds, steps: u32, reach: Reach) -> Self {
+        Self { thresholds, steps, allowance: Allowance::new(reach), met: false, least_excess: f64::INFINITY }
     }
 
     /// Looks at one step's measurements.
     pub fn observe(&mut self, m: &StepMetrics) {
-        if m.step < self.steps {
-            self.met |= self.thresholds.met_by(m);
-            let excess = self.thresholds.excess(m);
+        let (allowance, counts) = self.allowance.observe(m.t, &m.com, &m.target);
+        if m.step < self.steps && counts {
+            self.met |= self.thresholds.met_within(m, allowance);
+            let excess = self.thresholds.excess_within(m, allowance);
             if excess < self.least_excess {
                 self.least_excess = excess;
             }

@@ -6,13 +6,16 @@
 //! - [`recorder`]: measures each step of a [`crate::sim::Simulation`];
 //! - [`cost`]: the cost F, accumulated step by step;
 //! - [`convergence`]: the paper's acceptance thresholds Theta1..Theta3;
+//! - [`reach`]: what robots with limits can do toward the target (rule O6);
 //! - [`Summary`] and [`Warning`]: a whole run, and what makes it untrustworthy.
 
 pub mod convergence;
 pub mod cost;
+pub mod reach;
 pub mod recorder;
 
 pub use convergence::{Convergence, Thresholds};
+pub use reach::Reach;
 pub use recorder::Recorder;
 
 use crate::sim::IntegratorKind;
@@ -168,6 +171,12 @@ pub struct Summary {
     /// Of those, commands for which no safe one existed (the robot braked).
     #[serde(default)]
     pub safety_infeasible: u64,
+    /// Live robots at rest at the end while the target moves (rule M5:
+    /// speed below [`recorder::AT_REST_SHARE`] of the target's): a robot
+    /// that stopped short of the target, held by the filter, a deadlock
+    /// with its neighbours or an obstacle. 0 when the target is at rest.
+    #[serde(default)]
+    pub robots_at_rest: usize,
     /// Everything that makes the run's results untrustworthy or unsafe.
     #[serde(default)]
     pub warnings: Vec<Warning>,
@@ -208,7 +217,7 @@ impl Summary {
 }
 
 /// Something a user must know before trusting a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Warning {
     /// The state became non-finite or left the world at `step`; the run stopped there.
@@ -249,6 +258,16 @@ pub enum Warning {
     StartedInObstacles {
         /// The robots.
         robots: usize,
+    },
+    /// The target moves faster than the robots can (rule O6): no gains keep
+    /// the flock up with it, and tracking is judged against the lead it
+    /// cannot help.
+    TargetOutruns {
+        /// The target's top speed.
+        target: f64,
+        /// The robots' top speed: the world's limit, or what rule S12 keeps
+        /// them to within sight, with a period's acceleration.
+        robot: f64,
     },
     /// The cost F of equation (7) has no value for this run (it is
     /// recorded as NaN, `null` in JSON, and no output shows it as a number).
@@ -340,6 +359,12 @@ impl fmt::Display for Warning {
             Self::StartedInObstacles { robots } => write!(
                 f,
                 "{robots} robots start overlapping an obstacle; they count as obstacle contacts"
+            ),
+            Self::TargetOutruns { target, robot } => write!(
+                f,
+                "the target moves at up to {target:.1} per second, the robots at {robot:.1} at most \
+                 (their speed limit, or the speed --keep-within-sight keeps them to): no gains keep the \
+                 flock up with it (rule O6 judges tracking against the lead they cannot close)"
             ),
             Self::CostUndefined { why } => write!(f, "the cost F is undefined: {why}"),
         }

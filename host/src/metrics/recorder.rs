@@ -182,7 +182,13 @@ impl Recorder {
                 safety_sight: spec.world().and_then(|w| w.sight),
                 safety_modified: 0,
                 safety_infeasible: 0,
-                warnings: Vec::new(),
+                robots_at_rest: 0,
+                // Known before the run: the target outruns these robots (rule O6).
+                warnings: super::Reach::of(spec)
+                    .outrun_by(spec)
+                    .map(|(target, robot)| Warning::TargetOutruns { target, robot })
+                    .into_iter()
+                    .collect(),
                 faults: None,
             },
             cost: CostIntegral::new(spec.dt),
@@ -360,7 +366,10 @@ impl Recorder {
         s.saturated_steps = sim.saturated_steps();
         (s.safety_modified, s.safety_infeasible) = sim.filtered_commands();
         s.saturated_fraction = s.saturated_steps as f64 / controls as f64;
+        s.robots_at_rest = robots_at_rest(sim);
+        let known = std::mem::take(&mut s.warnings);
         s.warnings = warnings(s, controls);
+        s.warnings.extend(known);
         if let Some(why) = self.cost.gap() {
             s.warnings.push(Warning::CostUndefined { why });
         }
@@ -379,6 +388,26 @@ impl Recorder {
         }
         self.summary
     }
+}
+
+/// A robot is at rest when its speed is below this share of the moving
+/// target's (rule M5): a flock tracking the target keeps up with it.
+pub const AT_REST_SHARE: f64 = 0.05;
+
+/// The live robots of `sim` at rest now while its target moves (rule M5).
+fn robots_at_rest<const D: usize>(sim: &Simulation<D>) -> usize {
+    let target_speed = sim.target_state().1.norm();
+    if target_speed.is_nan() || target_speed <= 0.0 {
+        return 0;
+    }
+    let (fates, k) = (sim.fates(), sim.step_index());
+    sim.velocities()
+        .iter()
+        .enumerate()
+        .filter(|(i, p)| {
+            !fates.get(*i).is_some_and(|f| f.dead_at(k)) && p.norm() < AT_REST_SHARE * target_speed
+        })
+        .count()
 }
 
 /// The warnings a finished summary calls for.

@@ -4,7 +4,7 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic "FTCK"
-//! 4       2     format version, u16 little-endian (4)
+//! 4       2     format version, u16 little-endian (6)
 //! 6       4     payload length L, u32 little-endian
 //! 10      L     payload: the postcard-encoded Checkpoint
 //! 10 + L  4     CRC-32/ISO-HDLC of bytes 0 .. 10 + L, u32 little-endian
@@ -29,8 +29,11 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 const MAGIC: [u8; 4] = *b"FTCK";
-/// The checkpoint format version this build writes and reads.
-pub const VERSION: u16 = 5;
+/// The checkpoint format version this build writes and reads: 6 since
+/// tracking by robots with limits is judged by rule O6 (a version-5
+/// checkpoint's verdicts on them were judged without it, so it is refused
+/// rather than resumed into a mix of the two).
+pub const VERSION: u16 = 6;
 const HEADER_LEN: usize = 10;
 const CRC_LEN: usize = 4;
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);

@@ -4,7 +4,7 @@
 //! constraint violation (rule O2).
 
 use super::operators::{GeneticString, Ordering};
-use crate::metrics::{Convergence, Summary, Thresholds};
+use crate::metrics::{Convergence, Reach, Summary, Thresholds};
 use crate::run::{run_observed, RunError};
 use crate::sim::{NoRemote, RunSpec, SpecError};
 use flocktune_shared::{Gains, ValidGains};
@@ -312,7 +312,7 @@ impl Problem {
             return Ok(LayoutResult { verdict: Verdict::InvalidGains, cost: f64::INFINITY, violation });
         }
         let spec = self.spec(gains, layout);
-        let mut convergence = Convergence::new(self.thresholds, spec.steps);
+        let mut convergence = Convergence::new(self.thresholds, spec.steps, Reach::of(&spec));
         let s = match run_observed(&spec, &mut NoRemote, &mut convergence) {
             Ok(s) => s,
             Err(RunError::Spec(e)) => return Err(e),

@@ -76,6 +76,9 @@ pub struct VerifySummary {
     pub trials_with_unfiltered_contacts: Option<usize>,
     /// Trials that ended as one connected flock.
     pub trials_connected_at_end: usize,
+    /// Trials that ended with a live robot at rest while the target moved (rule M5).
+    #[serde(default)]
+    pub trials_with_robots_at_rest: usize,
     /// F.
     pub cost_f: Option<Percentiles>,
     /// CoM error at k = 180.
@@ -148,6 +151,7 @@ impl VerifySummary {
             trials_with_obstacle_entries: results.iter().filter(|t| t.obstacle_contacts > 0).count(),
             trials_diverged: results.iter().filter(|t| t.diverged).count(),
             trials_connected_at_end: results.iter().filter(|t| t.final_components == 1).count(),
+            trials_with_robots_at_rest: results.iter().filter(|t| t.robots_at_rest > 0).count(),
             cost_f: p(|t| Some(t.cost_f)),
             com_error_180: p(|t| t.com_error_180),
             com_error_end: p(|t| Some(t.com_error_end)),

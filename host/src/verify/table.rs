@@ -40,15 +40,19 @@ pub fn share(n: usize, of: usize) -> String {
     format!("{n} of {of} ({:.0} %)", 100.0 * n as f64 / of.max(1) as f64)
 }
 
+/// How many rows [`share_rows`] gives.
+pub const SHARE_ROWS: usize = 6;
+
 /// The rows counting trials: contacts, new contacts, obstacle entries,
-/// flocks connected at the end, divergences.
-pub fn share_rows(s: &VerifySummary) -> [Row; 5] {
+/// flocks connected at the end, robots at rest at the end, divergences.
+pub fn share_rows(s: &VerifySummary) -> [Row; SHARE_ROWS] {
     let row = |name, n| Row { name, value: Value::Share { n, of: s.trials } };
     [
         row("trials with contacts", s.trials_with_contacts),
         row("trials with new contacts after the start", s.trials_with_contacts_after_start),
         row("trials with obstacle entries", s.trials_with_obstacle_entries),
         row("trials connected at the end", s.trials_connected_at_end),
+        row("trials with robots at rest at the end", s.trials_with_robots_at_rest),
         row("trials diverged", s.trials_diverged),
     ]
 }
@@ -130,8 +134,8 @@ pub fn markdown_shares(sets: &[(&str, &VerifySummary)]) -> String {
     let mut t = format!("| | {} |\n|---|", sets.iter().map(|s| s.0).collect::<Vec<_>>().join(" | "));
     t += &"---|".repeat(sets.len());
     t += "\n";
-    let rows: Vec<[Row; 5]> = sets.iter().map(|s| share_rows(s.1)).collect();
-    for k in 0..5 {
+    let rows: Vec<[Row; SHARE_ROWS]> = sets.iter().map(|s| share_rows(s.1)).collect();
+    for k in 0..SHARE_ROWS {
         let cells: Vec<String> = rows
             .iter()
             .map(|r| match r[k].value {
@@ -211,6 +215,7 @@ mod tests {
             saturated_fraction: 0.0,
             safety_modified_fraction: 0.0,
             safety_infeasible: 0,
+            robots_at_rest: 0,
             diverged: false,
             faults: None,
         }

@@ -47,6 +47,9 @@ pub struct TrialResult {
     /// Commands for which the safety filter found no safe one (the robot braked).
     #[serde(default)]
     pub safety_infeasible: u64,
+    /// Live robots at rest at the end while the target moved (rule M5).
+    #[serde(default)]
+    pub robots_at_rest: usize,
     /// Whether the run diverged.
     pub diverged: bool,
     /// With faults: what failed and the contacts attributed (rule F4).
@@ -79,6 +82,7 @@ impl TrialResult {
             safety_modified_fraction: s.safety_modified as f64
                 / (s.agents as f64 * f64::from(s.steps.max(1))),
             safety_infeasible: s.safety_infeasible,
+            robots_at_rest: s.robots_at_rest,
             diverged: s.diverged_at_step.is_some(),
             faults: s.faults,
         }
@@ -116,6 +120,7 @@ mod tests {
             saturated_fraction: 0.1,
             safety_modified_fraction: 0.2,
             safety_infeasible: 7,
+            robots_at_rest: 2,
             diverged: false,
             faults: None,
         };

@@ -214,6 +214,16 @@ impl SafetyFilter {
         self.max_accel * if D == 2 { OCTAGON_APOTHEM } else { CUBE_APOTHEM }
     }
 
+    /// The largest speed rule S12 keeps a robot to, where its world keeps
+    /// it within sight s: sqrt(2 brake (s - 2 radius - margin)), the speed
+    /// it stops from at its braking (rule S3) before a robot at rest at s
+    /// (the margins of S5 to S9 keep it lower still); `None` without sight.
+    pub fn sight_speed<const D: usize>(&self) -> Option<f32> {
+        let sight = self.world()?.sight?;
+        let room = (sight - 2.0 * self.radius - self.margin).max(0.0);
+        Some(crate::control::math::sqrt(2.0 * self.brake::<D>() * room))
+    }
+
     /// The faces of the acceleration polygon (rule S3).
     fn polygon<const D: usize>(&self, out: &mut heapless::Vec<HalfSpace, MAX_CONSTRAINTS>) {
         let b = self.brake::<D>();

@@ -1,0 +1,90 @@
+//! Rule O6 of `docs/equations.md` against simulated runs: no flock of
+//! robots with limits is ever nearer the target than the allowance says
+//! any flock can be.
+
+use flocktune::metrics::reach::{Allowance, Reach};
+use flocktune::sim::RunSpec;
+
+/// Checks at every step that the CoM is no nearer the target than the
+/// allowance says any flock can be.
+struct Beaten(Allowance, u32);
+
+impl flocktune::run::Observer for Beaten {
+    type Error = String;
+    fn observe<const D: usize>(
+        &mut self,
+        m: &flocktune::metrics::StepMetrics,
+        _: &flocktune::sim::Simulation<D>,
+    ) -> Result<(), String> {
+        let (bound, counts) = self.0.observe(m.t, &m.com, &m.target);
+        self.1 += u32::from(counts && bound > 0.0);
+        if m.com_error < bound {
+            return Err(format!("step {}: CoM {} from the target, allowance {bound}", m.step, m.com_error));
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn no_flock_is_nearer_the_target_than_the_allowance() {
+    use flocktune::sim::preset::{REALISTIC_SENSING, SMALL_GROUND_ROBOT};
+    use flocktune::sim::{Barriers, Integrator};
+    use flocktune_shared::{scenario::Scenario, Gains, SafetySettings};
+    let mut bounded = 0;
+    for (scenario, sight) in [
+        (Scenario::paper_free(), None),
+        (Scenario::paper_free(), Some(7.8)),
+        (Scenario::paper_obstacles(), Some(4.68)),
+    ] {
+        let params = scenario.params.validate().unwrap();
+        let gains = Gains::paper(20).unwrap().validate().unwrap();
+        for seed in 0..3 {
+            let spec = RunSpec {
+                seed,
+                integrator: Integrator::Exact,
+                robot: SMALL_GROUND_ROBOT.validate().unwrap(),
+                disturbance: REALISTIC_SENSING,
+                safety: sight.map(|_| SafetySettings::DEFAULT),
+                barriers: if sight.is_some() { Barriers::Sampled } else { Barriers::default() },
+                sight,
+                ..RunSpec::new(scenario.clone(), params, gains, 20)
+            };
+            let reach = Reach::of(&spec);
+            assert!(reach.speed() < 60.0 || sight.is_none(), "{reach:?}");
+            let mut check = Beaten(Allowance::new(reach), 0);
+            match flocktune::run::run_observed(&spec, &mut flocktune::sim::NoRemote, &mut check) {
+                Ok(summary) => assert_eq!(summary.diverged_at_step, None),
+                Err(flocktune::run::RunError::Observer(e)) => {
+                    panic!("{} seed {seed}, sight {sight:?}: {e}", scenario.name)
+                }
+                Err(e) => panic!("{} seed {seed}: {e}", scenario.name),
+            }
+            bounded += check.1;
+        }
+    }
+    // The bound binds on counted steps: the test is not vacuous.
+    assert!(bounded > 100, "{bounded}");
+}
+
+/// Rule M5: robots that cannot keep up with the moving target are at rest
+/// at the end; a flock that tracks it has none, and dead robots are not
+/// counted.
+#[test]
+fn robots_at_rest_are_the_live_ones_left_behind() {
+    use flocktune::sim::faults::Faults;
+    use flocktune::sim::preset::SMALL_GROUND_ROBOT;
+    use flocktune_shared::{scenario::Scenario, Gains, RobotModel};
+    let scenario = Scenario::paper_free();
+    let params = scenario.params.validate().unwrap();
+    let gains = Gains::paper(20).unwrap().validate().unwrap();
+    let base = RunSpec::new(scenario, params, gains, 20);
+    let rest = |spec: &RunSpec| flocktune::run::run(spec).unwrap().summary.robots_at_rest;
+    assert_eq!(rest(&base), 0, "the paper's flock tracks the target");
+    // Robots of top speed 1 against a target at 35 and more: all at rest.
+    let slow = RobotModel { max_speed: Some(1.0), ..SMALL_GROUND_ROBOT }.validate().unwrap();
+    let crawling = RunSpec { robot: slow, ..base.clone() };
+    assert_eq!(rest(&crawling), 20);
+    // Every robot dead by the end: none counted.
+    let dead = RunSpec { faults: Faults { dying: 1.0, ..Faults::NONE }, ..crawling };
+    assert_eq!(rest(&dead), 0);
+}
