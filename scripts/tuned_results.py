@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The sampled-barrier tuning table of docs/results.md (rules S5 to S13, O6).
+"""The sampled-barrier tuning table of docs/results.md ("Tuned under the
+sampled barriers", rules S5 to S13, O6, M5).
 
 For each flock size and scenario, under the realistic preset (small
 ground robot, exact motion, noise 0.05, delay 1, loss 5 %) with starts
@@ -36,7 +37,8 @@ FILTERS = [("shared", []), ("shared, sight", ["--keep-within-sight"])]
 def run(args):
     p = subprocess.run([BIN] + args, capture_output=True, text=True)
     if p.returncode != 0:
-        raise RuntimeError(" ".join(args) + ": " + p.stderr.strip().splitlines()[-1])
+        last = (p.stderr.strip().splitlines() or ["exit " + str(p.returncode)])[-1]
+        raise RuntimeError(" ".join(args) + ": " + last)
     return p
 
 
@@ -46,7 +48,8 @@ def stats(trials):
         "contacts": sum(1 for t in trials if t["contacts"] > 0),
         "entries": sum(1 for t in trials if t["obstacle_contacts"] > 0),
         "f": f[len(f) // 2] if f else float("nan"),
-        "closest": min(t["min_separation"] for t in trials if t["min_separation"] is not None),
+        "closest": min((t["min_separation"] for t in trials if t["min_separation"] is not None),
+                       default=float("nan")),
         "rest": sum(1 for t in trials if t["robots_at_rest"] > 0),
     }
 

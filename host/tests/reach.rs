@@ -29,20 +29,25 @@ impl flocktune::run::Observer for Beaten {
 fn no_flock_is_nearer_the_target_than_the_allowance() {
     use flocktune::sim::preset::{REALISTIC_SENSING, SMALL_GROUND_ROBOT};
     use flocktune::sim::{Barriers, Integrator};
+    use flocktune_shared::RobotModel;
     use flocktune_shared::{scenario::Scenario, Gains, SafetySettings};
+    let realistic = SMALL_GROUND_ROBOT;
+    // Slower than the target without any filter: the world's limit binds.
+    let slow = RobotModel { max_speed: Some(30.0), ..SMALL_GROUND_ROBOT };
     let mut bounded = 0;
-    for (scenario, sight) in [
-        (Scenario::paper_free(), None),
-        (Scenario::paper_free(), Some(7.8)),
-        (Scenario::paper_obstacles(), Some(4.68)),
+    for (scenario, sight, robot) in [
+        (Scenario::paper_free(), None, slow),
+        (Scenario::paper_free(), Some(7.8), realistic),
+        (Scenario::paper_obstacles(), Some(4.68), realistic),
     ] {
         let params = scenario.params.validate().unwrap();
         let gains = Gains::paper(20).unwrap().validate().unwrap();
-        for seed in 0..3 {
+        let updates = [Integrator::Exact, Integrator::Symplectic { substeps: 10 }, Integrator::Paper];
+        for (seed, integrator) in (0..6).zip(updates.iter().cycle()) {
             let spec = RunSpec {
                 seed,
-                integrator: Integrator::Exact,
-                robot: SMALL_GROUND_ROBOT.validate().unwrap(),
+                integrator: *integrator,
+                robot: robot.validate().unwrap(),
                 disturbance: REALISTIC_SENSING,
                 safety: sight.map(|_| SafetySettings::DEFAULT),
                 barriers: if sight.is_some() { Barriers::Sampled } else { Barriers::default() },
@@ -50,14 +55,14 @@ fn no_flock_is_nearer_the_target_than_the_allowance() {
                 ..RunSpec::new(scenario.clone(), params, gains, 20)
             };
             let reach = Reach::of(&spec);
-            assert!(reach.speed() < 60.0 || sight.is_none(), "{reach:?}");
+            assert!(reach.speed() < 49.5, "{reach:?}");
             let mut check = Beaten(Allowance::new(reach), 0);
             match flocktune::run::run_observed(&spec, &mut flocktune::sim::NoRemote, &mut check) {
                 Ok(summary) => assert_eq!(summary.diverged_at_step, None),
                 Err(flocktune::run::RunError::Observer(e)) => {
-                    panic!("{} seed {seed}, sight {sight:?}: {e}", scenario.name)
+                    panic!("{} seed {seed}, {integrator:?}, sight {sight:?}: {e}", scenario.name)
                 }
-                Err(e) => panic!("{} seed {seed}: {e}", scenario.name),
+                Err(e) => panic!("{} seed {seed}, {integrator:?}: {e}", scenario.name),
             }
             bounded += check.1;
         }

@@ -228,15 +228,6 @@ enum Command {
 
 /// Parses the command line, runs it, and reports an error with its causes.
 pub(crate) fn main() -> std::process::ExitCode {
-    // A reader that closes the pipe (`flocktune inspect blob | head`) ends
-    // the process quietly, as for any Unix filter, not in a panic on the
-    // next write (Rust's runtime ignores SIGPIPE).
-    #[cfg(unix)]
-    // SAFETY: restoring a signal's default disposition before any thread
-    // starts has no preconditions.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
     let cli = Cli::parse();
     #[cfg(feature = "mpi")]
     let job = match mpi_job::join() {

@@ -81,6 +81,9 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
     };
     let pool = super::args::pool_for(&spec, args.run.threads)?;
     let seed = args.run.seed.unwrap_or(1);
+    if let Some((target, robot)) = flocktune::metrics::Reach::of(&spec).outrun_by(&spec) {
+        eprintln!("warning: {}", flocktune::metrics::Warning::TargetOutruns { target, robot });
+    }
     let mut sets = vec![run_set(&args.run.gain_source().to_string(), &spec, &args, seed, &pool)?];
     let table_i = Gains::paper(spec.agents as u32).and_then(|g| g.validate().ok());
     if let Some(row) = table_i.filter(|row| row != &spec.gains) {
@@ -218,9 +221,6 @@ fn run_set(
         bar.set_style(style.progress_chars("=> "));
     }
     bar.set_prefix(label.to_owned());
-    if let Some((target, robot)) = flocktune::metrics::Reach::of(spec).outrun_by(spec) {
-        eprintln!("warning: {label}: {}", flocktune::metrics::Warning::TargetOutruns { target, robot });
-    }
     let started = std::time::Instant::now();
     let trials = verify(spec, args.trials, seed, pool, &|n| bar.set_position(n as u64))?;
     bar.finish_and_clear();

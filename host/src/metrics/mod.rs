@@ -259,9 +259,8 @@ pub enum Warning {
         /// The robots.
         robots: usize,
     },
-    /// The target moves faster than the robots can (rule O6): no gains keep
-    /// the flock up with it, and tracking is judged against the lead it
-    /// cannot help.
+    /// The target at its fastest moves faster than the robots can (rule
+    /// O6): where it is faster the flock falls behind whatever the gains.
     TargetOutruns {
         /// The target's top speed.
         target: f64,
@@ -363,8 +362,8 @@ impl fmt::Display for Warning {
             Self::TargetOutruns { target, robot } => write!(
                 f,
                 "the target moves at up to {target:.1} per second, the robots at {robot:.1} at most \
-                 (their speed limit, or the speed --keep-within-sight keeps them to): no gains keep the \
-                 flock up with it (rule O6 judges tracking against the lead they cannot close)"
+                 (their speed limit, or the speed --keep-within-sight keeps them to): where the target \
+                 is faster the flock falls behind it whatever the gains (rule O6)"
             ),
             Self::CostUndefined { why } => write!(f, "the cost F is undefined: {why}"),
         }
