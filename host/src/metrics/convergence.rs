@@ -30,30 +30,20 @@ impl Default for Thresholds {
 }
 
 impl Thresholds {
-    /// Whether step `m` meets all three: e(k-1) <= Theta1,
-    /// ||qbar(k) - q_t(k)|| <= Theta2 and Tcf(k) <= Theta3.
-    pub fn met_by(&self, m: &StepMetrics) -> bool {
-        self.met_within(m, 0.0)
-    }
-
-    /// [`Thresholds::met_by`] with Theta2 widened by `allowance` (rule O6):
-    /// ||qbar(k) - q_t(k)|| <= Theta2 + allowance.
-    pub fn met_within(&self, m: &StepMetrics, allowance: f64) -> bool {
+    /// Whether step `m` meets all three, Theta2 widened by `allowance`
+    /// (rule O6; 0 for the paper's test): e(k-1) <= Theta1,
+    /// ||qbar(k) - q_t(k)|| <= Theta2 + allowance and Tcf(k) <= Theta3.
+    pub fn met_by(&self, m: &StepMetrics, allowance: f64) -> bool {
         m.iteration_difference.is_some_and(|e| e <= self.iteration_difference)
             && m.com_error <= self.com_distance + allowance
             && m.formation_variance.is_some_and(|v| v <= self.formation_variance)
     }
 
     /// How far step `m` is from meeting all three, as the largest of
-    /// e(k-1) / Theta1, ||qbar(k) - q_t(k)|| / Theta2 and Tcf(k) / Theta3
-    /// (at most 1 exactly when [`Thresholds::met_by`] holds; infinite where a
-    /// measure is missing).
-    pub fn excess(&self, m: &StepMetrics) -> f64 {
-        self.excess_within(m, 0.0)
-    }
-
-    /// [`Thresholds::excess`] with Theta2 widened by `allowance` (rule O6).
-    pub fn excess_within(&self, m: &StepMetrics, allowance: f64) -> f64 {
+    /// e(k-1) / Theta1, ||qbar(k) - q_t(k)|| / (Theta2 + allowance) and
+    /// Tcf(k) / Theta3 (at most 1 exactly when [`Thresholds::met_by`]
+    /// holds; infinite where a measure is missing).
+    pub fn excess(&self, m: &StepMetrics, allowance: f64) -> f64 {
         let ratio = |x: Option<f64>, bound: f64| x.map_or(f64::INFINITY, |x| x / bound);
         ratio(m.iteration_difference, self.iteration_difference)
             .max(ratio(Some(m.com_error), self.com_distance + allowance))
@@ -83,8 +73,8 @@ impl Convergence {
     pub fn observe(&mut self, m: &StepMetrics) {
         let (allowance, counts) = self.allowance.observe(m.t, &m.com, &m.target);
         if m.step < self.steps && counts {
-            self.met |= self.thresholds.met_within(m, allowance);
-            let excess = self.thresholds.excess_within(m, allowance);
+            self.met |= self.thresholds.met_by(m, allowance);
+            let excess = self.thresholds.excess(m, allowance);
             if excess < self.least_excess {
                 self.least_excess = excess;
             }
