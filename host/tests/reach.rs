@@ -93,3 +93,41 @@ fn robots_at_rest_are_the_live_ones_left_behind() {
     let dead = RunSpec { faults: Faults { dying: 1.0, ..Faults::NONE }, ..crawling };
     assert_eq!(rest(&dead), 0);
 }
+
+/// Rule M5 counts robots held still, not robots of a moving lattice that
+/// slow for a moment: with these gains (a main-job blob's) the slowest
+/// robot's speed at the last step is below 5 % of the target's, yet every
+/// robot travelled with the flock.
+#[test]
+fn a_robot_slowing_for_a_moment_is_not_at_rest() {
+    use flocktune_shared::{scenario::Scenario, Gains};
+    let mut scenario = Scenario::paper_free();
+    scenario.spawn.apart = true;
+    let params = scenario.params.validate().unwrap();
+    let gains = Gains::from_array([646.90155, 10.563431, 9.848522, 219.05444, 45.81292, 16.727293])
+        .validate()
+        .unwrap();
+    let spec = RunSpec { seed: 3071021892681612073, ..RunSpec::new(scenario, params, gains, 45) };
+    let mut last = Slowest(f64::NAN, f64::NAN);
+    let summary = flocktune::run::run_observed(&spec, &mut flocktune::sim::NoRemote, &mut last).unwrap();
+    // At the last step one robot is slower than 5 % of the target ...
+    assert!(last.0 < flocktune::metrics::recorder::AT_REST_SHARE * last.1, "{} of {}", last.0, last.1);
+    // ... but it is not at rest.
+    assert_eq!((summary.collisions, summary.robots_at_rest), (0, 0));
+}
+
+/// The slowest robot's speed and the target's at the last step seen.
+struct Slowest(f64, f64);
+
+impl flocktune::run::Observer for Slowest {
+    type Error = std::convert::Infallible;
+    fn observe<const D: usize>(
+        &mut self,
+        _: &flocktune::metrics::StepMetrics,
+        sim: &flocktune::sim::Simulation<D>,
+    ) -> Result<(), Self::Error> {
+        self.0 = sim.velocities().iter().map(|p| p.norm()).fold(f64::INFINITY, f64::min);
+        self.1 = sim.target_state().1.norm();
+        Ok(())
+    }
+}

@@ -172,9 +172,10 @@ pub struct Summary {
     #[serde(default)]
     pub safety_infeasible: u64,
     /// Live robots at rest at the end while the target moves (rule M5:
-    /// speed below [`recorder::AT_REST_SHARE`] of the target's): a robot
+    /// over the run's last tenth, moved less than
+    /// [`recorder::AT_REST_SHARE`] of the target's displacement): a robot
     /// that stopped short of the target, held by the filter, a deadlock
-    /// with its neighbours or an obstacle. 0 when the target is at rest.
+    /// with its neighbours or an obstacle. 0 when the target did not move.
     #[serde(default)]
     pub robots_at_rest: usize,
     /// Everything that makes the run's results untrustworthy or unsafe.

@@ -135,6 +135,10 @@ pub struct Recorder {
     hit_obstacle: Vec<bool>,
     collision_range: f64,
     range: f64,
+    /// The step the window of rule M5 opens at, and the robots' and the
+    /// target's positions then (flat, `dimension` per robot).
+    rest_from: u32,
+    rest_start: Option<(Vec<f64>, Vec<f64>)>,
     last: Option<StepMetrics>,
 }
 
@@ -202,6 +206,8 @@ impl Recorder {
             hit_obstacle: vec![false; spec.agents],
             collision_range: 2.0 * spec.robot_radius(),
             range: f64::from(spec.params.get().r),
+            rest_from: spec.steps - (spec.steps / AT_REST_WINDOW).max(1).min(spec.steps),
+            rest_start: None,
             last: None,
         }
     }
@@ -220,6 +226,10 @@ impl Recorder {
         let com_error = (com - qt).norm();
         self.cost.add(target_distance_sum);
         self.update_summary(step, com_error, &pairs, min_clearance);
+        if step == self.rest_from {
+            self.rest_start =
+                Some((q.iter().flat_map(|x| x.iter().copied()).collect(), qt.iter().copied().collect()));
+        }
         let dropped = if e.is_some() { sim.last_dropped() } else { (0, 0) };
         self.last.insert(StepMetrics {
             step,
@@ -366,7 +376,7 @@ impl Recorder {
         s.saturated_steps = sim.saturated_steps();
         (s.safety_modified, s.safety_infeasible) = sim.filtered_commands();
         s.saturated_fraction = s.saturated_steps as f64 / controls as f64;
-        s.robots_at_rest = robots_at_rest(sim);
+        s.robots_at_rest = self.rest_start.as_ref().map_or(0, |(q, qt)| robots_at_rest(sim, q, qt));
         let known = std::mem::take(&mut s.warnings);
         s.warnings = warnings(s, controls);
         s.warnings.extend(known);
@@ -390,22 +400,33 @@ impl Recorder {
     }
 }
 
-/// A robot is at rest when its speed is below this share of the moving
-/// target's (rule M5): a flock tracking the target keeps up with it.
+/// A robot is at rest when it moved less than this share of the target's
+/// displacement over the run's last steps (rule M5): a flock tracking the
+/// target keeps up with it.
 pub const AT_REST_SHARE: f64 = 0.05;
 
-/// The live robots of `sim` at rest now while its target moves (rule M5).
-fn robots_at_rest<const D: usize>(sim: &Simulation<D>) -> usize {
-    let target_speed = sim.target_state().1.norm();
-    if target_speed.is_nan() || target_speed <= 0.0 {
+/// The window of rule M5: the last 1 / `AT_REST_WINDOW` of the run's
+/// steps (at least one), long enough that a robot slowing for a moment
+/// within the lattice is not counted.
+pub const AT_REST_WINDOW: u32 = 10;
+
+/// The live robots of `sim` that moved less than [`AT_REST_SHARE`] of the
+/// target's displacement since the window opened with the robots at `q`
+/// and the target at `qt` (rule M5); none where the target did not move.
+fn robots_at_rest<const D: usize>(sim: &Simulation<D>, q: &[f64], qt: &[f64]) -> usize {
+    let gap = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+    let target_moved = gap(sim.target_state().0.as_slice(), qt);
+    if target_moved.is_nan() || target_moved <= 0.0 {
         return 0;
     }
     let (fates, k) = (sim.fates(), sim.step_index());
-    sim.velocities()
+    sim.positions()
         .iter()
+        .zip(q.chunks_exact(D))
         .enumerate()
-        .filter(|(i, p)| {
-            !fates.get(*i).is_some_and(|f| f.dead_at(k)) && p.norm() < AT_REST_SHARE * target_speed
+        .filter(|(i, (now, then))| {
+            !fates.get(*i).is_some_and(|f| f.dead_at(k))
+                && gap(now.as_slice(), then) < AT_REST_SHARE * target_moved
         })
         .count()
 }
