@@ -9,9 +9,11 @@ use flocktune_firmware::deploy::blob::{
 };
 use flocktune_firmware::TargetTerm;
 use flocktune_shared::barriers::{Cooperation, World};
-use flocktune_shared::certificate::{CertificateError, CertificateV3, ScenarioFacts, SubjectDigest};
+use flocktune_shared::certificate::{
+    CertificateError, CertificateV3, CertificateV5, ScenarioFacts, ScenarioTrials, SubjectDigest,
+};
 use flocktune_shared::conditions::{ConditionsError, StartRule, TargetPull, TrialConditions, UpdateRule};
-use flocktune_shared::record::{GainRecordV1, GainRecordV2, GainRecordV3};
+use flocktune_shared::record::{GainRecordV1, GainRecordV2, GainRecordV3, GainRecordV5};
 use flocktune_shared::robot::{Disturbance, DisturbanceError, RobotError};
 use flocktune_shared::scenario::{MAX_AGENTS, MAX_STEPS};
 use flocktune_shared::verdict::Uncertified;
@@ -20,7 +22,8 @@ use flocktune_shared::{
     SafetySettings,
 };
 
-/// The record of `GOLDEN_V1`, `GOLDEN_V2` and `golden_v4()`: the paper's robot, unverified.
+/// The record of `GOLDEN_V1`, `GOLDEN_V2`, `golden_v4()`, `golden_v5()` and
+/// `golden_v6()`: the paper's robot, unverified.
 fn record() -> GainRecord {
     GainRecord {
         dimension: 2,
@@ -80,23 +83,52 @@ const CONDITIONS: TrialConditions = TrialConditions {
     start: StartRule::Apart,
 };
 
-/// A certificate of 100 clean trials on the obstacle scenario, its subject
-/// not yet set (`certify` sets it).
-fn certificate() -> Certificate {
-    Certificate {
+/// 100 clean trials on the obstacle scenario.
+fn obstacle_trials() -> ScenarioTrials {
+    ScenarioTrials {
         scenario: heapless::String::try_from("paper-obstacles").unwrap(),
         scenario_facts: ScenarioFacts { steps: 400, dt: 0.02, obstacles: 2 },
         steps: 400,
-        conditions: CONDITIONS,
-        disturbance: Disturbance { position_noise: 0.05, velocity_noise: 0.05, delay: 1, loss: 0.05 },
         trials: 100,
         seed: 7,
         trials_with_contacts: 0,
         trials_with_obstacle_entries: 0,
         worst_separation: 1.25,
         worst_clearance: Some(2.5),
+    }
+}
+
+/// 200 clean trials on the free scenario: the second that `covered()`'s
+/// certificate covers.
+fn free_trials() -> ScenarioTrials {
+    ScenarioTrials {
+        scenario: heapless::String::try_from("paper-free").unwrap(),
+        scenario_facts: ScenarioFacts { steps: 400, dt: 0.02, obstacles: 0 },
+        steps: 400,
+        trials: 200,
+        seed: 8,
+        trials_with_contacts: 0,
+        trials_with_obstacle_entries: 0,
+        worst_separation: 1.5,
+        worst_clearance: None,
+    }
+}
+
+/// A certificate covering `scenarios` under `CONDITIONS` and `WORLD`'s
+/// disturbances, its subject not yet set (`certify` sets it).
+fn covering(scenarios: &[ScenarioTrials]) -> Certificate {
+    Certificate {
+        scenarios: heapless::Vec::from_slice(scenarios).unwrap(),
+        conditions: CONDITIONS,
+        disturbance: Disturbance { position_noise: 0.05, velocity_noise: 0.05, delay: 1, loss: 0.05 },
         subject: SubjectDigest([0; 16]),
     }
+}
+
+/// A certificate of 100 clean trials on the obstacle scenario, its subject
+/// not yet set.
+fn certificate() -> Certificate {
+    covering(&[obstacle_trials()])
 }
 
 /// The record of `golden_v4_filtered()`: the ground robot with the safety
@@ -353,6 +385,61 @@ fn golden_v5() -> Vec<u8> {
     b
 }
 
+/// The CRC of `golden_v6()`, computed independently (Python's zlib.crc32).
+const CRC_V6: [u8; 4] = [0xfe, 0x5c, 0x1e, 0x3c];
+
+/// The exact bytes of `record()` as version 6 writes it: without a
+/// certificate its payload is version 5's, so `golden_v5()` with version 6
+/// and `CRC_V6`.
+fn golden_v6() -> Vec<u8> {
+    let mut b = golden_v5();
+    b[4] = 0x06;
+    let n = b.len();
+    b[n - 4..].copy_from_slice(&CRC_V6);
+    b
+}
+
+/// `r` as a version-5 record: its certificate's one scenario (the first)
+/// in the version-5 layout, bound to the version-5 payload (its subject
+/// the `payload_digest` of that payload).
+fn v5(r: &GainRecord) -> GainRecordV5 {
+    let certificate = r.certificate.as_ref().map(|c| {
+        let s = &c.scenarios[0];
+        CertificateV5 {
+            scenario: s.scenario.clone(),
+            scenario_facts: s.scenario_facts,
+            steps: s.steps,
+            conditions: c.conditions,
+            disturbance: c.disturbance,
+            trials: s.trials,
+            seed: s.seed,
+            trials_with_contacts: s.trials_with_contacts,
+            trials_with_obstacle_entries: s.trials_with_obstacle_entries,
+            worst_separation: s.worst_separation,
+            worst_clearance: s.worst_clearance,
+            subject: SubjectDigest([0; 16]),
+        }
+    });
+    let mut old = GainRecordV5 {
+        dimension: r.dimension,
+        agents: r.agents,
+        params: r.params,
+        gains: r.gains,
+        scenario: r.scenario.clone(),
+        fitness: r.fitness,
+        seed: r.seed,
+        robot: r.robot,
+        safety: r.safety,
+        world: r.world,
+        certificate,
+    };
+    let payload = postcard::to_allocvec(&old).unwrap();
+    if let Some(c) = old.certificate.as_mut() {
+        c.subject = payload_digest(&payload).unwrap();
+    }
+    old
+}
+
 /// The sampled world of `sampled()`: the certificate's period, update
 /// rule and disturbances, neighbours not counted on, kept within r.
 const WORLD: World = World {
@@ -366,6 +453,12 @@ const WORLD: World = World {
 /// `filtered()` with its barriers sampled in `WORLD`, certified.
 fn sampled() -> GainRecord {
     certify(GainRecord { world: Some(WORLD), certificate: None, ..filtered() }, certificate())
+}
+
+/// `sampled()` certified on the obstacle scenario it was tuned on and on
+/// the free one.
+fn covered() -> GainRecord {
+    certify(GainRecord { certificate: None, ..sampled() }, covering(&[obstacle_trials(), free_trials()]))
 }
 
 /// The end of `sampled()`'s version-5 blob, after the robot: the filter,
@@ -413,16 +506,92 @@ const GOLDEN_V5_SAMPLED_TAIL: [u8; 119] = [
     0x50, 0x6b, 0x3d, 0x28,             // CRC-32/ISO-HDLC of the 225 bytes before
 ];
 
+/// The end of `covered()`'s version-6 blob, after the robot: the filter,
+/// the world, the certificate of two scenarios, its subject computed
+/// independently (Python's hashlib.sha512 of the prefix and the payload
+/// before it), then the CRC (Python's zlib.crc32).
+#[rustfmt::skip]
+const GOLDEN_V6_COVERED_TAIL: [u8; 150] = [
+    0x01,                               // safety Some
+    0xcd, 0xcc, 0x4c, 0x3e,             //   margin 0.2
+    0x00, 0x00, 0x80, 0x3f,             //   gamma 1
+    0x01,                               // world Some
+    0x0a, 0xd7, 0xa3, 0x3c,             //   dt 0.02
+    0x01, 0x0a,                         //   update: symplectic, 10 sub-steps
+    0xcd, 0xcc, 0x4c, 0x3d,             //   position_noise 0.05
+    0xcd, 0xcc, 0x4c, 0x3d,             //   velocity_noise 0.05
+    0x01,                               //   delay 1 (varint)
+    0xcd, 0xcc, 0x4c, 0x3d,             //   loss 0.05
+    0x01, 0x00, 0x00, 0x20, 0x41,       //   cooperation: alone, neighbour_accel 10
+    0x01, 0x9a, 0x99, 0xf9, 0x40,       //   sight Some(7.8)
+    0x01,                               // certificate Some
+    0x02,                               //   scenarios: 2 (varint length)
+    0x0f,                               //   1: scenario name length 15
+    0x70, 0x61, 0x70, 0x65, 0x72, 0x2d, 0x6f, 0x62,
+    0x73, 0x74, 0x61, 0x63, 0x6c, 0x65, 0x73, //     "paper-obstacles"
+    0x90, 0x03,                         //     scenario facts: steps 400 (varint)
+    0x0a, 0xd7, 0xa3, 0x3c,             //       dt 0.02
+    0x02,                               //       obstacles 2 (varint)
+    0x90, 0x03,                         //     steps 400 (varint)
+    0x64,                               //     trials 100 (varint)
+    0x07,                               //     seed 7 (varint)
+    0x00,                               //     trials_with_contacts 0
+    0x00,                               //     trials_with_obstacle_entries 0
+    0x00, 0x00, 0xa0, 0x3f,             //     worst_separation 1.25
+    0x01, 0x00, 0x00, 0x20, 0x40,       //     worst_clearance Some(2.5)
+    0x0a,                               //   2: scenario name length 10
+    0x70, 0x61, 0x70, 0x65, 0x72, 0x2d, 0x66, 0x72,
+    0x65, 0x65,                         //     "paper-free"
+    0x90, 0x03,                         //     scenario facts: steps 400 (varint)
+    0x0a, 0xd7, 0xa3, 0x3c,             //       dt 0.02
+    0x00,                               //       obstacles 0 (varint)
+    0x90, 0x03,                         //     steps 400 (varint)
+    0xc8, 0x01,                         //     trials 200 (varint)
+    0x08,                               //     seed 8 (varint)
+    0x00,                               //     trials_with_contacts 0
+    0x00,                               //     trials_with_obstacle_entries 0
+    0x00, 0x00, 0xc0, 0x3f,             //     worst_separation 1.5
+    0x00,                               //     worst_clearance none
+    0x0a, 0xd7, 0xa3, 0x3c,             //   conditions: dt 0.02
+    0x01, 0x0a,                         //     update: symplectic, 10 sub-steps
+    0x00,                               //     target: linear
+    0x01,                               //     start: apart
+    0xcd, 0xcc, 0x4c, 0x3d,             //   position_noise 0.05
+    0xcd, 0xcc, 0x4c, 0x3d,             //   velocity_noise 0.05
+    0x01,                               //   delay 1 (varint)
+    0xcd, 0xcc, 0x4c, 0x3d,             //   loss 0.05
+    0x3a, 0x3f, 0xab, 0x3d, 0xac, 0xaf, 0xb4, 0x3f,
+    0x82, 0xb6, 0x49, 0x25, 0x98, 0x31, 0x90, 0x1a, //   subject
+    0x58, 0x46, 0x93, 0xa6,             // CRC-32/ISO-HDLC of the 256 bytes before
+];
+
+/// A blob of `version` as that version wrote it: the header, the head
+/// (`golden_v4_filtered_head()`), then `tail` (which ends in the CRC).
+fn golden_with_head(version: u16, tail: &[u8]) -> Vec<u8> {
+    let head = golden_v4_filtered_head();
+    let mut b = b"FTGB".to_vec();
+    b.extend_from_slice(&version.to_le_bytes());
+    b.extend_from_slice(&((head.len() + tail.len() - 4) as u16).to_le_bytes());
+    b.extend_from_slice(&head);
+    b.extend_from_slice(tail);
+    b
+}
+
 /// `filtered()`'s version-4 blob, as version 4 wrote it: the header, the
 /// head, `GOLDEN_V4_FILTERED_TAIL`.
 fn golden_v4_filtered() -> Vec<u8> {
-    let head = golden_v4_filtered_head();
-    let mut b = b"FTGB".to_vec();
-    b.extend_from_slice(&4u16.to_le_bytes());
-    b.extend_from_slice(&((head.len() + GOLDEN_V4_FILTERED_TAIL.len() - 4) as u16).to_le_bytes());
-    b.extend_from_slice(&head);
-    b.extend_from_slice(&GOLDEN_V4_FILTERED_TAIL);
-    b
+    golden_with_head(4, &GOLDEN_V4_FILTERED_TAIL)
+}
+
+/// `sampled()`'s version-5 blob, as version 5 wrote it: the header, the
+/// head, `GOLDEN_V5_SAMPLED_TAIL`.
+fn golden_v5_sampled() -> Vec<u8> {
+    golden_with_head(5, &GOLDEN_V5_SAMPLED_TAIL)
+}
+
+/// `covered()`'s version-6 blob: the header, the head, `GOLDEN_V6_COVERED_TAIL`.
+fn golden_v6_covered() -> Vec<u8> {
+    golden_with_head(6, &GOLDEN_V6_COVERED_TAIL)
 }
 
 #[test]
@@ -444,20 +613,63 @@ fn golden_bytes_of_version_4_read_with_their_certificates_bound() {
 }
 
 #[test]
-fn golden_bytes_of_version_5() {
-    let plain = blob(&record());
-    assert_eq!(plain, golden_v5());
-    let valid = decode(&plain).unwrap();
+fn golden_bytes_of_version_5_read_covering_their_one_scenario() {
+    let valid = decode(&golden_v5()).unwrap();
     assert_eq!((valid.record(), valid.version()), (&record(), 5));
     assert_eq!(valid.safety_filter(), None);
-    let bytes = blob(&sampled());
+    assert_eq!(valid.verification(), Verification::Unverified(Uncertified::NoCertificate));
+    assert_eq!(sealed(5, &postcard::to_allocvec(&v5(&record())).unwrap()), golden_v5());
+    // The version-5 record of `sampled()`, bound to its own payload, is those bytes.
+    let bytes = golden_v5_sampled();
+    assert_eq!(sealed(5, &postcard::to_allocvec(&v5(&sampled())).unwrap()), bytes);
+    let valid = decode(&bytes).unwrap();
+    assert_eq!(valid.version(), 5);
+    // It reads as a version-6 record whose certificate covers its one
+    // scenario, still bound: the subject the version-5 bytes carry.
+    let subject = &GOLDEN_V5_SAMPLED_TAIL[GOLDEN_V5_SAMPLED_TAIL.len() - 20..][..16];
+    let mut expected = sampled();
+    expected.certificate.as_mut().unwrap().subject = SubjectDigest(subject.try_into().unwrap());
+    assert_ne!(expected, sampled(), "the version-5 payload's digest is not the version-6 one's");
+    assert_eq!(valid.record(), &expected);
+    let c = valid.record().certificate.as_ref().unwrap();
+    assert_eq!(c.scenarios.len(), 1);
+    assert_eq!(c.primary(), Some(&obstacle_trials()));
+    assert_eq!(valid.safety_filter().and_then(|f| f.world().copied()), Some(WORLD));
+    assert_eq!(valid.verification(), Verification::Certified(c));
+    assert_eq!(valid.verification().state(), VerificationState::Certified);
+    // Written again it is a version-6 blob, which that subject does not bind.
+    let again = decode(&blob(valid.record())).unwrap();
+    assert_eq!(again.version(), 6);
+    assert_eq!(again.verification(), Verification::Unverified(Uncertified::Mismatch));
+}
+
+#[test]
+fn golden_bytes_of_version_6_with_two_scenarios_covered() {
+    let plain = blob(&record());
+    assert_eq!(plain, golden_v6());
+    let valid = decode(&plain).unwrap();
+    assert_eq!((valid.record(), valid.version()), (&record(), 6));
+    assert_eq!(valid.safety_filter(), None);
+    let bytes = blob(&covered());
     let head = golden_v4_filtered_head();
     assert_eq!(&bytes[..4], b"FTGB");
-    assert_eq!(bytes[4..6], [0x05, 0x00], "version 5");
+    assert_eq!(bytes[4..6], [0x06, 0x00], "version 6");
     assert_eq!(usize::from(u16::from_le_bytes([bytes[6], bytes[7]])), bytes.len() - 12);
     assert_eq!(&bytes[8..8 + head.len()], &head[..]);
-    assert_eq!(bytes[8 + head.len()..], GOLDEN_V5_SAMPLED_TAIL);
+    assert_eq!(bytes[8 + head.len()..], GOLDEN_V6_COVERED_TAIL);
+    assert_eq!(bytes, golden_v6_covered());
     let valid = decode(&bytes).unwrap();
+    assert_eq!((valid.record(), valid.version()), (&covered(), 6));
+    let c = valid.record().certificate.as_ref().unwrap();
+    assert_eq!(c.scenarios[..], [obstacle_trials(), free_trials()]);
+    assert_eq!(c.primary().map(|s| s.scenario.as_str()), Some("paper-obstacles"));
+    assert_eq!(c.covering("paper-free"), Some(&free_trials()));
+    assert_eq!(valid.safety_filter().and_then(|f| f.world().copied()), Some(WORLD));
+    assert_eq!(valid.verification(), Verification::Certified(c));
+    // One scenario covered: `sampled()`, 30 bytes shorter (the free scenario's part).
+    let one = blob(&sampled());
+    assert_eq!(one.len(), bytes.len() - 30);
+    let valid = decode(&one).unwrap();
     assert_eq!(valid.record(), &sampled());
     assert_eq!(valid.safety_filter().and_then(|f| f.world().copied()), Some(WORLD));
     assert_eq!(valid.verification().state(), VerificationState::Certified);
@@ -524,6 +736,19 @@ fn a_certificate_is_bound_to_every_field_of_its_record() {
     assert!(matches!(decode(&blob(&good)).unwrap().verification(), Verification::Certified(_)));
     let gains = good.gains;
     let cert = good.certificate.clone().unwrap();
+    // The certificate with its first scenario's trials edited.
+    let part = |edit: fn(&mut ScenarioTrials)| {
+        let mut c = cert.clone();
+        edit(&mut c.scenarios[0]);
+        Some(c)
+    };
+    // `covered()`'s, edited.
+    let two = covered();
+    let covered_edited = |edit: fn(&mut Certificate)| {
+        let mut c = two.certificate.clone().unwrap();
+        edit(&mut c);
+        GainRecord { certificate: Some(c), ..two.clone() }
+    };
     let edited = [
         GainRecord { gains: Gains { c1a: 5000.0, ..gains }, ..good.clone() },
         GainRecord { gains: Gains { c2t: gains.c2t * 1.0001, ..gains }, ..good.clone() },
@@ -538,11 +763,8 @@ fn a_certificate_is_bound_to_every_field_of_its_record() {
         GainRecord { dimension: 3, ..good.clone() },
         GainRecord { fitness: 0.5, ..good.clone() },
         GainRecord { seed: 2, ..good.clone() },
-        GainRecord { certificate: Some(Certificate { trials: 1000, ..cert.clone() }), ..good.clone() },
-        GainRecord {
-            certificate: Some(Certificate { trials_with_contacts: 0, seed: 8, ..cert.clone() }),
-            ..good.clone()
-        },
+        GainRecord { certificate: part(|s| s.trials = 1000), ..good.clone() },
+        GainRecord { certificate: part(|s| s.seed = 8), ..good.clone() },
         GainRecord {
             certificate: Some(Certificate {
                 conditions: TrialConditions { dt: 0.01, ..CONDITIONS },
@@ -550,7 +772,21 @@ fn a_certificate_is_bound_to_every_field_of_its_record() {
             }),
             ..good.clone()
         },
+        // A scenario claimed that the trials did not cover, one dropped,
+        // the two in the other order, the second's trials edited.
+        GainRecord {
+            certificate: Some(Certificate {
+                scenarios: heapless::Vec::from_slice(&[obstacle_trials(), free_trials()]).unwrap(),
+                ..cert.clone()
+            }),
+            ..good.clone()
+        },
+        covered_edited(|c| c.scenarios.truncate(1)),
+        covered_edited(|c| c.scenarios.reverse()),
+        covered_edited(|c| c.scenarios[1].trials = 2000),
+        covered_edited(|c| c.scenarios[1].worst_separation = 1.75),
     ];
+    assert!(matches!(decode(&blob(&two)).unwrap().verification(), Verification::Certified(_)));
     for (i, r) in edited.iter().enumerate() {
         let valid = decode(&blob(r)).unwrap();
         assert_eq!(valid.verification(), Verification::Unverified(Uncertified::Mismatch), "edit {i}");
@@ -625,9 +861,11 @@ fn older_blobs_read_unverified_their_certificates_bind_no_gains() {
 
 #[test]
 fn a_certificate_with_contacts_or_obstacle_entries_is_unsafe() {
-    let contacts = Certificate { trials_with_contacts: 3, ..certificate() };
-    let entries = Certificate { trials_with_obstacle_entries: 100, ..certificate() };
-    for c in [contacts, entries] {
+    let contacts = covering(&[ScenarioTrials { trials_with_contacts: 3, ..obstacle_trials() }]);
+    let entries = covering(&[ScenarioTrials { trials_with_obstacle_entries: 100, ..obstacle_trials() }]);
+    // On the second scenario covered too.
+    let second = covering(&[obstacle_trials(), ScenarioTrials { trials_with_contacts: 1, ..free_trials() }]);
+    for c in [contacts, entries, second] {
         let r = certify(GainRecord { certificate: None, ..filtered() }, c);
         let valid = decode(&blob(&r)).unwrap();
         let c = r.certificate.as_ref().unwrap();
@@ -643,16 +881,27 @@ fn round_trips_in_both_dimensions_and_at_the_largest_size() {
         let r = certify(GainRecord { dimension, certificate: None, ..filtered() }, certificate());
         assert_eq!(decode(&blob(&r)).unwrap().record(), &r);
     }
-    // The longest names and largest valid varints: the blob must still fit
-    // the slot, which postcard's MaxSize sizes for any u32 (5 varint
-    // bytes) and u16 (3); the largest valid flock size and steps, 10^6,
-    // take 3, the largest delay, 100, takes 1, 64 obstacles 1.
-    let name = heapless::String::try_from("x".repeat(32).as_str()).unwrap();
+    // The longest names, the most scenarios and largest valid varints:
+    // the blob must still fit the slot, which postcard's MaxSize sizes for
+    // any u32 (5 varint bytes) and u16 (3); the largest valid flock size
+    // and steps, 10^6, take 3, the largest delay, 100, takes 1, 64
+    // obstacles 1.
+    let name = |c: &str| heapless::String::<32>::try_from(c.repeat(32).as_str()).unwrap();
+    let largest = |scenario| ScenarioTrials {
+        scenario,
+        scenario_facts: ScenarioFacts { steps: MAX_STEPS, dt: 0.02, obstacles: 64 },
+        steps: MAX_STEPS,
+        trials: u32::MAX,
+        seed: u64::MAX,
+        trials_with_contacts: u32::MAX,
+        trials_with_obstacle_entries: u32::MAX,
+        ..obstacle_trials()
+    };
     let big = certify(
         GainRecord {
             agents: MAX_AGENTS,
             seed: u64::MAX,
-            scenario: name.clone(),
+            scenario: name("x"),
             world: Some(World {
                 update: UpdateRule::Symplectic(10_000),
                 disturbance: Disturbance { delay: Disturbance::MAX_DELAY, ..WORLD.disturbance },
@@ -662,23 +911,16 @@ fn round_trips_in_both_dimensions_and_at_the_largest_size() {
             ..filtered()
         },
         Certificate {
-            scenario: name,
-            scenario_facts: ScenarioFacts { steps: MAX_STEPS, dt: 0.02, obstacles: 64 },
-            steps: MAX_STEPS,
             conditions: TrialConditions { update: UpdateRule::Symplectic(10_000), ..CONDITIONS },
             disturbance: Disturbance { delay: Disturbance::MAX_DELAY, ..certificate().disturbance },
-            trials: u32::MAX,
-            seed: u64::MAX,
-            trials_with_contacts: u32::MAX,
-            trials_with_obstacle_entries: u32::MAX,
-            ..certificate()
+            ..covering(&[largest(name("x")), largest(name("y"))])
         },
     );
     let bytes = blob(&big);
-    // 2 bytes short of the agents' varint, 2 of each step count's, 3 of
-    // the sub-steps', 4 of the delay's, 2 of the obstacles', and the
-    // world's sub-steps and delay again.
-    assert_eq!(bytes.len(), MAX_BLOB_LEN - 2 - 2 - 2 - 3 - 4 - 2 - 3 - 4);
+    // 2 bytes short of the agents' varint; on each scenario 2 of each
+    // step count's and 2 of the obstacles'; 3 of the sub-steps', 4 of the
+    // delay's, and the world's sub-steps and delay again.
+    assert_eq!(bytes.len(), MAX_BLOB_LEN - 2 - 2 * (2 + 2 + 2) - 3 - 4 - 3 - 4);
     assert_eq!(decode(&bytes).unwrap().record(), &big);
     let mut slot = [0u8; MAX_BLOB_LEN];
     let too_many = GainRecord { agents: MAX_AGENTS + 1, ..big };
@@ -691,14 +933,28 @@ fn round_trips_in_both_dimensions_and_at_the_largest_size() {
 #[test]
 fn slot_size_is_postcards_max_size_plus_header_and_crc() {
     // Version 1's largest payload, the robot model, an optional filter,
-    // an optional world and an optional certificate.
-    assert_eq!(MAX_PAYLOAD_LEN, 113 + 19 + 1 + 8 + 1 + 37 + 1 + 129);
-    assert_eq!(MAX_BLOB_LEN, 8 + 309 + 4);
+    // an optional world and an optional certificate: a length byte, two
+    // scenarios' trials (name 33, facts 5 + 4 + 3, steps 5, trials 5, seed
+    // 10, counts 10, separation 4, clearance 5), conditions 12,
+    // disturbance 17 and digest 16.
+    let scenario = 33 + 12 + 5 + 5 + 10 + 10 + 4 + 5;
+    assert_eq!(scenario, 84);
+    assert_eq!(MAX_PAYLOAD_LEN, 113 + 19 + 1 + 8 + 1 + 37 + 1 + (1 + 2 * scenario + 12 + 17 + 16));
+    assert_eq!(MAX_BLOB_LEN, 8 + 394 + 4);
 }
 
 #[test]
 fn every_rejection_has_its_own_error() {
-    for good in [GOLDEN_V1.to_vec(), GOLDEN_V2.to_vec(), golden_v4(), golden_v5(), blob(&sampled())] {
+    for good in [
+        GOLDEN_V1.to_vec(),
+        GOLDEN_V2.to_vec(),
+        golden_v4(),
+        golden_v5(),
+        golden_v5_sampled(),
+        golden_v6(),
+        blob(&sampled()),
+        golden_v6_covered(),
+    ] {
         let n = good.len();
         assert_eq!(decode(&good[..5]), Err(BlobError::Truncated { needed: 8, found: 5 }));
         assert_eq!(decode(&good[..n - 1]), Err(BlobError::Truncated { needed: n, found: n - 1 }));
@@ -708,15 +964,15 @@ fn every_rejection_has_its_own_error() {
         b[0] = b'X';
         assert_eq!(decode(&b), Err(BlobError::BadMagic));
 
-        for version in [0, 6, 0x0100] {
+        for version in [0, 7, 0x0100] {
             let mut b = good.clone();
             b[4..6].copy_from_slice(&u16::to_le_bytes(version));
             assert_eq!(decode(&b), Err(BlobError::UnsupportedVersion(version)));
         }
 
         let mut b = good.clone();
-        b[6..8].copy_from_slice(&310u16.to_le_bytes());
-        assert_eq!(decode(&b), Err(BlobError::PayloadTooLong(310)));
+        b[6..8].copy_from_slice(&395u16.to_le_bytes());
+        assert_eq!(decode(&b), Err(BlobError::PayloadTooLong(395)));
 
         let mut b = good.clone();
         b.push(0);
@@ -733,7 +989,8 @@ fn every_rejection_has_its_own_error() {
         assert_eq!(decode(&b), Err(BlobError::Malformed));
     }
     // Each version's payload under the other's number: too long for
-    // version 1, cut short for version 2 and 4, one byte long for 4.
+    // version 1, cut short for version 2 and 4, one byte long for 4; a
+    // certificate of one layout read as the other's.
     let mut b = GOLDEN_V2.to_vec();
     b[4] = 1;
     reseal(&mut b);
@@ -754,6 +1011,21 @@ fn every_rejection_has_its_own_error() {
     b[4] = 5;
     reseal(&mut b);
     assert_eq!(decode(&b), Err(BlobError::Malformed));
+    let mut b = golden_v5_sampled();
+    b[4] = 6;
+    reseal(&mut b);
+    assert_eq!(decode(&b), Err(BlobError::Malformed));
+    let mut b = golden_v6_covered();
+    b[4] = 5;
+    reseal(&mut b);
+    assert_eq!(decode(&b), Err(BlobError::Malformed));
+    // More scenarios than a certificate covers.
+    let mut b = golden_v6_covered();
+    let count_at = 8 + golden_v4_filtered_head().len() + 9 + 30 + 1;
+    assert_eq!(b[count_at], 0x02, "the scenarios' count");
+    b[count_at] = 3;
+    reseal(&mut b);
+    assert_eq!(decode(&b), Err(BlobError::Malformed));
     // An option tag other than 0 or 1 (max_speed's).
     let mut b = GOLDEN_V2.to_vec();
     b[8 + 78 + 4] = 2;
@@ -761,7 +1033,7 @@ fn every_rejection_has_its_own_error() {
     assert_eq!(decode(&b), Err(BlobError::Malformed));
 
     // Encoding refuses invalid records, so build the blob by hand.
-    let with = |r: GainRecord| decode(&sealed(5, &postcard::to_allocvec(&r).unwrap()));
+    let with = |r: GainRecord| decode(&sealed(6, &postcard::to_allocvec(&r).unwrap()));
     assert_eq!(with(GainRecord { dimension: 4, ..record() }), Err(BlobError::Dimension(4)));
     assert_eq!(with(GainRecord { agents: 0, ..record() }), Err(BlobError::NoAgents));
     assert_eq!(with(GainRecord { agents: u32::MAX, ..record() }), Err(BlobError::TooManyAgents(u32::MAX)));
@@ -810,26 +1082,28 @@ fn every_rejection_has_its_own_error() {
 
     // The certificate: each of its defects, through the blob.
     let cert = |c: Certificate| with(GainRecord { certificate: Some(c), ..filtered() });
+    let part = |s: ScenarioTrials| cert(covering(&[s]));
     let bad = |e| Err(BlobError::Certificate(e));
     let c = certificate();
+    let s = obstacle_trials();
     let control = heapless::String::try_from("a\tb").unwrap();
-    assert_eq!(cert(Certificate { scenario: control, ..c.clone() }), bad(CertificateError::ScenarioName));
+    assert_eq!(part(ScenarioTrials { scenario: control, ..s.clone() }), bad(CertificateError::ScenarioName));
     let facts = ScenarioFacts { steps: 400, dt: 0.02, obstacles: 2 };
     assert_eq!(
-        cert(Certificate { scenario_facts: ScenarioFacts { steps: 0, ..facts }, ..c.clone() }),
+        part(ScenarioTrials { scenario_facts: ScenarioFacts { steps: 0, ..facts }, ..s.clone() }),
         bad(CertificateError::ScenarioSteps(0))
     );
     assert_eq!(
-        cert(Certificate { scenario_facts: ScenarioFacts { dt: 1e-30, ..facts }, ..c.clone() }),
+        part(ScenarioTrials { scenario_facts: ScenarioFacts { dt: 1e-30, ..facts }, ..s.clone() }),
         bad(CertificateError::ScenarioDt)
     );
     assert_eq!(
-        cert(Certificate { scenario_facts: ScenarioFacts { obstacles: 65, ..facts }, ..c.clone() }),
+        part(ScenarioTrials { scenario_facts: ScenarioFacts { obstacles: 65, ..facts }, ..s.clone() }),
         bad(CertificateError::ScenarioObstacles(65))
     );
-    assert_eq!(cert(Certificate { steps: 0, ..c.clone() }), bad(CertificateError::NoSteps));
+    assert_eq!(part(ScenarioTrials { steps: 0, ..s.clone() }), bad(CertificateError::NoSteps));
     assert_eq!(
-        cert(Certificate { steps: MAX_STEPS + 1, ..c.clone() }),
+        part(ScenarioTrials { steps: MAX_STEPS + 1, ..s.clone() }),
         bad(CertificateError::TooManySteps(MAX_STEPS + 1))
     );
     for dt in [f32::NAN, 0.0, 1e-30] {
@@ -850,25 +1124,42 @@ fn every_rejection_has_its_own_error() {
         cert(Certificate { disturbance: Disturbance { delay: 101, ..c.disturbance }, ..c.clone() }),
         bad(CertificateError::Disturbance(DisturbanceError::Delay(101)))
     );
-    assert_eq!(cert(Certificate { trials: 0, ..c.clone() }), bad(CertificateError::NoTrials));
+    assert_eq!(part(ScenarioTrials { trials: 0, ..s.clone() }), bad(CertificateError::NoTrials));
     assert_eq!(
-        cert(Certificate { trials_with_contacts: 101, ..c.clone() }),
+        part(ScenarioTrials { trials_with_contacts: 101, ..s.clone() }),
         bad(CertificateError::ContactsAboveTrials(101))
     );
     assert_eq!(
-        cert(Certificate { trials_with_obstacle_entries: 101, ..c.clone() }),
+        part(ScenarioTrials { trials_with_obstacle_entries: 101, ..s.clone() }),
         bad(CertificateError::ObstacleEntriesAboveTrials(101))
     );
     assert_eq!(
-        cert(Certificate { worst_separation: -1.0, ..c.clone() }),
+        part(ScenarioTrials { worst_separation: -1.0, ..s.clone() }),
         bad(CertificateError::WorstSeparation)
     );
     assert_eq!(
-        cert(Certificate { worst_clearance: Some(f32::NAN), ..c.clone() }),
+        part(ScenarioTrials { worst_clearance: Some(f32::NAN), ..s.clone() }),
         bad(CertificateError::WorstClearance)
     );
     // A negative clearance (a robot inside an obstacle) is a finding, not a defect.
-    assert!(cert(Certificate { worst_clearance: Some(-2.0), trials_with_obstacle_entries: 1, ..c }).is_ok());
+    assert!(part(ScenarioTrials {
+        worst_clearance: Some(-2.0),
+        trials_with_obstacle_entries: 1,
+        ..s.clone()
+    })
+    .is_ok());
+    // No scenario, one covered twice, and a defect of the second scenario's.
+    assert_eq!(cert(covering(&[])), bad(CertificateError::NoScenarios));
+    assert_eq!(cert(covering(&[s.clone(), s.clone()])), bad(CertificateError::RepeatedScenario));
+    assert_eq!(
+        cert(covering(&[s.clone(), ScenarioTrials { trials: 0, ..free_trials() }])),
+        bad(CertificateError::NoTrials)
+    );
+    assert_eq!(
+        cert(covering(&[s.clone(), ScenarioTrials { worst_separation: 0.5, ..free_trials() }])),
+        bad(CertificateError::SeparationBelowContact)
+    );
+    assert!(cert(covering(&[s, free_trials()])).is_ok());
 
     // The safety filter.
     let safety =
@@ -885,8 +1176,10 @@ fn every_rejection_has_its_own_error() {
     );
     // An enum variant index past the last (the start rule's).
     let mut b = blob(&filtered());
-    // After the filter (9 bytes) and no world (1).
-    let start = 8 + golden_v4_filtered_head().len() + 43;
+    // After the filter (9 bytes), no world (1), the certificate's tag and
+    // count (2), its one scenario's trials (38) and the conditions' dt,
+    // update and target (7).
+    let start = 8 + golden_v4_filtered_head().len() + 9 + 1 + 2 + 38 + 7;
     assert_eq!(b[start], 0x01, "the start rule");
     b[start] = 2;
     reseal(&mut b);
@@ -897,7 +1190,7 @@ fn every_rejection_has_its_own_error() {
 fn errors_name_the_versions_read() {
     assert_eq!(
         BlobError::UnsupportedVersion(7).to_string(),
-        "gain blob format version 7 is not supported (this firmware reads versions 1 to 5)"
+        "gain blob format version 7 is not supported (this firmware reads versions 1 to 6)"
     );
     assert_eq!(
         BlobError::Certificate(CertificateError::NoTrials).to_string(),
@@ -913,17 +1206,18 @@ fn encoding_refuses_invalid_records_and_small_buffers() {
         encode(&bad, &mut slot),
         Err(EncodeError::Invalid(BlobError::Gains(GainsError::NotPositive(GainField::C1t))))
     );
-    let bad = GainRecord { certificate: Some(Certificate { trials: 0, ..certificate() }), ..filtered() };
+    let none = covering(&[ScenarioTrials { trials: 0, ..obstacle_trials() }]);
+    let bad = GainRecord { certificate: Some(none), ..filtered() };
     assert_eq!(
         encode(&bad, &mut slot),
         Err(EncodeError::Invalid(BlobError::Certificate(CertificateError::NoTrials)))
     );
     let mut small = [0u8; 40];
     assert_eq!(encode(&record(), &mut small), Err(EncodeError::BufferTooSmall { needed: MAX_BLOB_LEN }));
-    // Room for the version-5 blob of `record()` and not a byte more: it fits.
+    // Room for the version-6 blob of `record()` and not a byte more: it fits.
     let mut exact = [0u8; 100];
     assert_eq!(encode(&record(), &mut exact), Ok(100));
-    assert_eq!(exact[..], golden_v5()[..]);
+    assert_eq!(exact[..], golden_v6()[..]);
     let mut short = [0u8; 99];
     assert_eq!(encode(&record(), &mut short), Err(EncodeError::BufferTooSmall { needed: MAX_BLOB_LEN }));
 }

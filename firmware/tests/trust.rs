@@ -83,9 +83,9 @@ fn the_signing_keys_and_signatures_are_rfc_8032s() {
 }
 
 /// The signed blob of `record()` by RFC 8032 test 1's key, sequence 7,
-/// for fleet `test-fleet`: header, then the blob as `encode` writes it,
-/// then a signature made by another Ed25519 implementation (OpenSSL's,
-/// through Python's `cryptography`) over the first 136 bytes.
+/// for fleet `test-fleet`: header, then the blob as `encode` writes it
+/// (version 6), then a signature made by another Ed25519 implementation
+/// (OpenSSL's, through Python's `cryptography`) over the first 136 bytes.
 const GOLDEN_SIGNED_HEADER: [u8; 36] = [
     b'F', b'T', b'S', b'B', // magic
     0x02, 0x00, // envelope version 2
@@ -94,7 +94,7 @@ const GOLDEN_SIGNED_HEADER: [u8; 36] = [
     0xd7, 0x5a, 0x98, 0x01, 0x82, 0xb1, 0x0a, 0xb7, // key id: the key's first 8 bytes
     b't', b'e', b's', b't', b'-', b'f', b'l', b'e', b'e', b't', 0, 0, 0, 0, 0, 0, // fleet "test-fleet"
 ];
-const GOLDEN_SIGNATURE: &str = "bb1e71c595915f00e43f1716be52a13df02bc9d31f79b82bf4196880802832b49dc0518a1b68337f97bceaeeb1eb7a439a31dbb4d1a5293492e19d5751228809";
+const GOLDEN_SIGNATURE: &str = "b0c146ba1198ab71c0d80c352d6bda0b710cb0edc19118f28aba988d93c4085584ed911b07afb3edb825c3bd43c38b49a7ad5fc80c34be20ea401a7f90bc6004";
 
 #[test]
 fn golden_bytes_of_a_signed_blob() {
@@ -220,8 +220,8 @@ fn envelopes_with_bad_framing_are_refused_before_any_signature_check() {
     }
     assert!(EnvelopeError::UnsupportedVersion(1).to_string().contains("names no fleet"));
     let mut long = good.clone();
-    long[6..8].copy_from_slice(&322u16.to_le_bytes());
-    assert_eq!(framing(&long), EnvelopeError::BlobTooLong(322));
+    long[6..8].copy_from_slice(&407u16.to_le_bytes());
+    assert_eq!(framing(&long), EnvelopeError::BlobTooLong(407));
     assert_eq!(Envelope::parse(&blob()), Err(EnvelopeError::BadMagic));
     assert_eq!(Envelope::parse(b"FT"), Err(EnvelopeError::Truncated { needed: 36, found: 2 }));
     // A write cut short leaves erased flash where the signature, or its end, should be.
@@ -253,7 +253,7 @@ fn sealing_refuses_what_it_should_not_sign() {
     );
     assert_eq!(SIGNATURE_LEN, 64);
     // The longest signed blob is the longest gain blob in an envelope.
-    assert_eq!((MAX_BLOB_LEN, MAX_SIGNED_LEN), (321, 421));
+    assert_eq!((MAX_BLOB_LEN, MAX_SIGNED_LEN), (406, 506));
 }
 
 /// Rewrites a key store's CRC after a deliberate change.

@@ -18,11 +18,11 @@ use flocktune_firmware::deploy::trust::{
 use flocktune_firmware::deploy::update::MAX_UPDATE_LEN;
 use flocktune_firmware::link::hil::Responder;
 use flocktune_firmware::link::service::Robot;
+use flocktune_shared::certificate::ScenarioTrials;
 use flocktune_shared::frame::{HostFrame, RobotFrame, SenseFrame, StateFrame};
 use flocktune_shared::update::KeySetRefusal;
 use flocktune_shared::update::{Mismatch, UpdateRefusal, UpdateReply, UpdateRequest, UPDATE_CHUNK};
 use flocktune_shared::verdict::{ClaimDefect, Uncertified};
-use flocktune_shared::Certificate;
 use flocktune_shared::{GainRecord, Gains};
 
 type TestRobot = Robot<SimFlash, 8, 2>;
@@ -165,14 +165,19 @@ fn every_bad_update_is_refused_and_leaves_the_gains_and_the_flash_alone() {
     let other_params = again(other_params);
     let mut unverified = certified(2);
     unverified.certificate = None;
-    let unsafe_gains =
-        recertified(certified(2), Certificate { trials_with_contacts: 3, ..common::certificate(100) });
+    let unsafe_gains = recertified(
+        certified(2),
+        common::covering(&[ScenarioTrials { trials_with_contacts: 3, ..common::free_trials(100) }]),
+    );
     // Edited after certification: the certificate no longer binds them.
     let mut edited = certified(2);
     edited.gains.c1a = 5000.0;
     // Crafted: one trial, one-step trials.
     let one_trial = recertified(certified(2), common::certificate(1));
-    let one_step = recertified(certified(2), Certificate { steps: 1, ..common::certificate(100) });
+    let one_step = recertified(
+        certified(2),
+        common::covering(&[ScenarioTrials { steps: 1, ..common::free_trials(100) }]),
+    );
     let other = FleetId::new("other-fleet").unwrap();
     let cases: [(&str, Vec<u8>, UpdateRefusal); 14] = [
         ("forged", forged, UpdateRefusal::BadSignature),

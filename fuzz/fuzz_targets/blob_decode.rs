@@ -1,11 +1,12 @@
 //! Fuzzes the firmware's gain-blob decoder: any input is either refused with
 //! an error or decodes to a record whose re-encoding (always the newest
-//! version) decodes to the same record and robot (and, from a version-5
+//! version) decodes to the same record and robot (and, from a version-6
 //! input, the same verification), and encodes to the same bytes again. A
 //! version-1 input reads as the paper's robot without a certificate;
 //! version-1 and version-2 inputs as running no safety filter; inputs
 //! older than version 4 as carrying no certificate, older than version 5
-//! as carrying no sampled world; a version-4 or -5 certificate counts
+//! as carrying no sampled world, older than version 6 as a certificate of
+//! at most one scenario; a version-4, -5 or -6 certificate counts
 //! (certified or unsafe) only where its digest is that of the payload's
 //! bytes before it.
 #![no_main]
@@ -35,8 +36,11 @@ fuzz_target!(|data: &[u8]| {
         if valid.version() < 4 {
             assert!(valid.record().certificate.is_none());
         }
-        if valid.version() < VERSION {
+        if valid.version() < 5 {
             assert!(valid.record().world.is_none());
+        }
+        if valid.version() < 6 {
+            assert!(valid.record().certificate.as_ref().is_none_or(|c| c.scenarios.len() == 1));
         }
         // A certificate counts only where it binds the payload it came in.
         if let Verification::Certified(c) | Verification::Unsafe(c) = valid.verification() {

@@ -33,7 +33,7 @@ use flocktune_firmware::deploy::trust::{
 };
 use flocktune_firmware::link::service::Robot;
 use flocktune_firmware::link::{self, FrameReader, MAX_HOST_WIRE, MAX_ROBOT_WIRE, ROBOT_SCRATCH};
-use flocktune_shared::certificate::{ScenarioFacts, SubjectDigest};
+use flocktune_shared::certificate::{ScenarioFacts, ScenarioTrials, SubjectDigest};
 use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
 use flocktune_shared::frame::{HostFrame, RobotFrame};
 use flocktune_shared::robot::Disturbance;
@@ -113,10 +113,19 @@ fn certified() -> GainRecord {
         world: None,
         certificate: None,
     };
-    let certificate = Certificate {
+    let trials = ScenarioTrials {
         scenario: heapless::String::try_from("paper-free").unwrap(),
         scenario_facts: ScenarioFacts { steps: 400, dt: 0.02, obstacles: 0 },
         steps: 400,
+        trials: 100,
+        seed: 1,
+        trials_with_contacts: 0,
+        trials_with_obstacle_entries: 0,
+        worst_separation: 1.5,
+        worst_clearance: None,
+    };
+    let certificate = Certificate {
+        scenarios: heapless::Vec::from_slice(&[trials]).unwrap(),
         conditions: TrialConditions {
             dt: 0.02,
             update: UpdateRule::Paper,
@@ -124,12 +133,6 @@ fn certified() -> GainRecord {
             start: StartRule::Apart,
         },
         disturbance: Disturbance::NONE,
-        trials: 100,
-        seed: 1,
-        trials_with_contacts: 0,
-        trials_with_obstacle_entries: 0,
-        worst_separation: 1.5,
-        worst_clearance: None,
         subject: SubjectDigest([0; 16]),
     };
     certify(record, certificate)

@@ -18,6 +18,7 @@ fn problem() -> Problem {
     let params = scenario.params.validate().unwrap();
     let gains = Gains::paper(45).unwrap().validate().unwrap();
     Problem {
+        others: Vec::new(),
         layout_seeds: vec![derive_seed(1, 45, 1)],
         template: RunSpec::new(scenario, params, gains, 45),
         thresholds: Thresholds::default(),

@@ -260,7 +260,7 @@ fn pack_inspect_and_simulate_with_a_blob() {
     let shown = String::from_utf8_lossy(&text.stdout);
     assert!(text.status.success());
     for needle in [
-        "format version 5",
+        "format version 6",
         "CRC ok",
         "20 robots in 2-D",
         "`hand-tuned`",
@@ -277,7 +277,7 @@ fn pack_inspect_and_simulate_with_a_blob() {
     assert_eq!(json["gains"]["c2b"], 50.0);
     assert_eq!(json["agents"], 20);
     assert!(json["fitness"].is_null());
-    assert_eq!(json["format_version"], 5);
+    assert_eq!(json["format_version"], 6);
     assert_eq!(json["robot_stored"], true);
     assert_eq!(json["robot"]["radius"], 0.5);
     assert!(json["robot"]["max-accel"].is_null());
@@ -344,10 +344,10 @@ fn bad_blobs_are_refused_with_the_defect_named() {
         dir.path(),
         "cert.toml",
         &format!(
-            "{TWIN}[certificate]\nscenario = \"paper-free\"\nsteps = 400\ntrials = 5\nseed = 1\n\
+            "{TWIN}[certificate]\nsubject = \"00000000000000000000000000000000\"\n\
+             [[certificate.scenarios]]\nscenario = \"paper-free\"\nsteps = 400\ntrials = 5\nseed = 1\n\
              trials-with-contacts = 6\ntrials-with-obstacle-entries = 0\nworst-separation = 1.0\n\
-             subject = \"00000000000000000000000000000000\"\n\
-             [certificate.scenario-facts]\nsteps = 400\ndt = 0.02\nobstacles = 0\n\
+             [certificate.scenarios.scenario-facts]\nsteps = 400\ndt = 0.02\nobstacles = 0\n\
              [certificate.conditions]\ndt = 0.02\nupdate = \"paper\"\ntarget = \"linear\"\nstart = \"apart\"\n\
              [certificate.disturbance]\n"
         ),

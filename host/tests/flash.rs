@@ -131,10 +131,19 @@ fn record(robot: RobotModel) -> GainRecord {
 /// A certificate of 100 trials on `paper-obstacles` as it runs, with
 /// `contacts` and `entries` trials of contacts and obstacle entries.
 fn certificate(contacts: u32, entries: u32) -> Certificate {
-    Certificate {
+    let part = flocktune_shared::certificate::ScenarioTrials {
         scenario: heapless::String::try_from("paper-obstacles").unwrap(),
         scenario_facts: ScenarioFacts { steps: 400, dt: 0.02, obstacles: 2 },
         steps: 400,
+        trials: 100,
+        seed: 3,
+        trials_with_contacts: contacts,
+        trials_with_obstacle_entries: entries,
+        worst_separation: if contacts > 0 { 0.5 } else { 1.1 },
+        worst_clearance: Some(if entries > 0 { -0.2 } else { 0.7 }),
+    };
+    Certificate {
+        scenarios: heapless::Vec::from_slice(&[part]).unwrap(),
         conditions: TrialConditions {
             dt: 0.02,
             update: UpdateRule::Paper,
@@ -142,14 +151,15 @@ fn certificate(contacts: u32, entries: u32) -> Certificate {
             start: StartRule::Apart,
         },
         disturbance: Disturbance::NONE,
-        trials: 100,
-        seed: 3,
-        trials_with_contacts: contacts,
-        trials_with_obstacle_entries: entries,
-        worst_separation: if contacts > 0 { 0.5 } else { 1.1 },
-        worst_clearance: Some(if entries > 0 { -0.2 } else { 0.7 }),
         subject: SubjectDigest([0; 16]),
     }
+}
+
+/// `certificate(0, 0)` with its one scenario's trials changed by `edit`.
+fn clean_with(edit: impl FnOnce(&mut flocktune_shared::certificate::ScenarioTrials)) -> Certificate {
+    let mut c = certificate(0, 0);
+    edit(&mut c.scenarios[0]);
+    c
 }
 
 fn encoded(r: &GainRecord) -> Vec<u8> {
@@ -339,7 +349,7 @@ fn certificates_no_honest_verification_could_give_are_refused() {
     let b = Bench::new();
     let claim = "a certificate no honest verification could give";
     // One-step trials.
-    let one_step = b.certified("one-step", record(PAPER), Certificate { steps: 1, ..certificate(0, 0) });
+    let one_step = b.certified("one-step", record(PAPER), clean_with(|p| p.steps = 1));
     b.refused(&one_step, &[], &[claim, "its trials are shorter than the scenario's run"]);
     // Another scenario than the gains are for.
     let mut free = record(PAPER);
@@ -352,12 +362,11 @@ fn certificates_no_honest_verification_could_give_are_refused() {
     let frozen = b.certified(
         "frozen",
         record(PAPER),
-        Certificate { scenario_facts: facts, conditions, ..certificate(0, 0) },
+        Certificate { conditions, ..clean_with(|p| p.scenario_facts = facts) },
     );
     b.refused(&frozen, &[], &[claim, "records other steps, dt or obstacles"]);
     // An obstacle scenario with no clearance recorded.
-    let blind =
-        b.certified("blind", record(PAPER), Certificate { worst_clearance: None, ..certificate(0, 0) });
+    let blind = b.certified("blind", record(PAPER), clean_with(|p| p.worst_clearance = None));
     b.refused(&blind, &[], &[claim, "records no clearance"]);
     // A flock of one.
     let alone = b.certified("alone", GainRecord { agents: 1, ..record(PAPER) }, certificate(0, 0));
@@ -470,7 +479,7 @@ fn a_certificate_states_its_risk_bound_and_max_risk_refuses_a_weaker_one() {
         &["above the 0.5000 % --max-risk allows"],
     );
     // 600 clean trials: 0.50 %, which --max-risk 0.5% takes.
-    let six = b.certified("six", record(PAPER), Certificate { trials: 600, ..certificate(0, 0) });
+    let six = b.certified("six", record(PAPER), clean_with(|p| p.trials = 600));
     let out = b.accepted(&six, &["--max-risk", "0.5%"]);
     assert!(
         stdout(&out).contains("at most 0.50 % (95 % confidence, 0 failing of 600 trials)"),
@@ -529,14 +538,14 @@ fn allow_unverified_flashes_anyway_and_warns_what_it_overrode() {
 #[test]
 fn a_certificate_on_fewer_trials_than_the_images_policy_is_refused() {
     let b = Bench::new();
-    let few = b.certified("few", record(PAPER), Certificate { trials: 5, ..certificate(0, 0) });
+    let few = b.certified("few", record(PAPER), clean_with(|p| p.trials = 5));
     b.refused(&few, &[], &["weak evidence", "rests on 5 trials, fewer than the 100 required"]);
     // The policy travels with the image: built in, or provisioned with keys.
     let out = b.flash(&few, &b.path("x.elf"), &["--min-trials", "5"]);
     assert!(!out.status.success() && stderr(&out).contains("--trust"), "{}", stderr(&out));
     let signed = Bench::with(signed_elf());
     let (public, secret) = signed.keygen("lab");
-    let few = signed.certified("few", record(PAPER), Certificate { trials: 5, ..certificate(0, 0) });
+    let few = signed.certified("few", record(PAPER), clean_with(|p| p.trials = 5));
     let sealed = signed.sign(&few, &secret, 1, &["--min-trials", "5"]);
     let out = signed.flash(&sealed, &signed.path("x.elf"), &["--trust", &public, "--min-trials", "5"]);
     assert!(out.status.success(), "{}", stderr(&out));
@@ -545,7 +554,7 @@ fn a_certificate_on_fewer_trials_than_the_images_policy_is_refused() {
     let err = stderr(&signed.flash(&sealed, &signed.path("y.elf"), &["--trust", &public]));
     assert!(err.contains("rests on 5 trials, fewer than the 100 required"), "{err}");
     // A certificate that contradicts itself is no blob at all.
-    let odd = certify(record(PAPER), Certificate { worst_separation: 0.1, ..certificate(0, 0) });
+    let odd = certify(record(PAPER), clean_with(|p| p.worst_separation = 0.1));
     let mut out = [0u8; MAX_BLOB_LEN];
     assert!(encode(&odd, &mut out).is_err());
 }

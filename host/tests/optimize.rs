@@ -23,6 +23,7 @@ fn small_problem(layouts: u64) -> Problem {
     Problem {
         layout_seeds: (0..layouts).map(|s| 100 + s).collect(),
         template,
+        others: Vec::new(),
         thresholds: Thresholds { com_distance: 20.0, ..Thresholds::default() },
         require_safe: false,
         objective: Objective::Mean,
@@ -416,14 +417,14 @@ fn the_main_job_ships_certified_gains_that_flash_accepts() {
     assert!(err.contains("risk per run at most 0.50 %, 95 % confidence"), "{err}");
     let bytes = read(&out.join("gains-45.blob"));
     let valid = flocktune_firmware::deploy::blob::decode(&bytes).unwrap();
-    assert_eq!(valid.version(), 5);
+    assert_eq!(valid.version(), 6);
     let c = valid.verification().certificate().cloned().expect("certified");
-    assert_eq!((c.trials, c.trials_with_contacts, c.trials_with_obstacle_entries), (600, 0, 0));
+    assert_eq!((c.trials(), c.trials_with_contacts(), c.trials_with_obstacle_entries()), (600, 0, 0));
     // Rule V4: 600 clean trials bound a run's risk at 0.5 % or below.
     let bound = c.risk_bound().unwrap();
     assert!(bound <= flocktune_shared::risk::RiskBound::at_most(0.005).unwrap(), "{bound}");
-    assert_eq!(flocktune::jobs::optimize::DEFAULT_CERTIFY_TRIALS, c.trials);
-    assert!(c.worst_separation >= 1.0, "{}", c.worst_separation);
+    assert_eq!(flocktune::jobs::optimize::DEFAULT_CERTIFY_TRIALS, c.trials());
+    assert!(c.worst_separation() >= 1.0, "{}", c.worst_separation());
     assert_eq!(c.conditions.start, flocktune_shared::conditions::StartRule::Apart);
     // The robot's own policy accepts it, and flash's checks too for the robot it was made for.
     let policy = flocktune_firmware::deploy::policy::GainPolicy::DEFAULT;
@@ -444,6 +445,118 @@ fn the_main_job_ships_certified_gains_that_flash_accepts() {
     assert!(report.contains("What safety cost: F"), "{report}");
     let table = String::from_utf8(read(&out.join("table.md"))).unwrap();
     assert!(table.contains("| 45 | CMA-ES |") && table.contains("safety required"), "{table}");
+}
+
+#[test]
+fn gains_tuned_for_two_scenarios_carry_a_certificate_of_each() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("two");
+    let quick = [
+        "optimize",
+        "--agents",
+        "20",
+        "--population",
+        "6",
+        "--generations",
+        "1",
+        "--layouts",
+        "1",
+        "--certify-trials",
+        "12",
+        "--also-on",
+        "paper-obstacles",
+        "--out",
+    ];
+    let args: Vec<&str> = quick.iter().copied().chain([out.to_str().unwrap()]).collect();
+    let run = flocktune(&args);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(err.contains("(6 strings on 2 layouts)"), "one layout on each of two scenarios: {err}");
+    assert!(err.contains("unseen trials on each of 2 scenarios"), "{err}");
+    let valid = flocktune_firmware::deploy::blob::decode(&read(&out.join("gains-20.blob"))).unwrap();
+    assert_eq!(valid.version(), flocktune_firmware::deploy::blob::VERSION);
+    // Certified or not, the certificate binds the gains and records each scenario's own trials.
+    let c = valid.verification().certificate().cloned().expect("a certificate binds the gains");
+    let names: Vec<&str> = c.scenarios.iter().map(|s| s.scenario.as_str()).collect();
+    assert_eq!(names, ["paper-free", "paper-obstacles"]);
+    assert!(c.scenarios.iter().all(|s| s.trials == 12), "{c:?}");
+    assert_ne!(c.scenarios[0].seed, c.scenarios[1].seed, "each scenario draws its own trials");
+    assert_eq!(c.scenarios[0].worst_clearance, None);
+    assert!(c.scenarios[1].worst_clearance.is_some());
+    let worst = c.scenarios.iter().map(|s| s.risk_bound().unwrap()).max().unwrap();
+    assert_eq!(c.risk_bound(), Some(worst), "the bound is the larger scenario's own, not the pooled one");
+    // Its trials run again give what it records on each scenario; a count
+    // changed on the second is found there.
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let scenarios = [Scenario::paper_free(), Scenario::paper_obstacles()];
+    assert_eq!(flocktune::verify::replay::replay(valid.record(), &scenarios, &pool), Ok(()));
+    let mut forged = valid.record().clone();
+    let second = &mut forged.certificate.as_mut().unwrap().scenarios[1];
+    second.trials_with_contacts = if second.trials_with_contacts == 0 { 1 } else { 0 };
+    match flocktune::verify::replay::replay(&forged, &scenarios, &pool) {
+        Err(flocktune::verify::replay::ReplayError::Differs(d)) => {
+            assert_eq!(
+                (d[0].scenario.as_str(), d[0].field),
+                ("paper-obstacles", "trials with contacts"),
+                "{d:?}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(
+        flocktune::verify::replay::replay(valid.record(), &scenarios[..1], &pool),
+        Err(flocktune::verify::replay::ReplayError::OtherScenario)
+    );
+    // inspect names both.
+    let inspect = flocktune(&["inspect", out.join("gains-20.blob").to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&inspect.stdout);
+    assert!(text.contains("covers         2 scenarios: `paper-free` and `paper-obstacles`"), "{text}");
+    assert!(text.contains("certificate    12 trials of 400 steps on scenario `paper-obstacles`"), "{text}");
+    // Its twin packs back into the same bytes.
+    let packed = dir.path().join("packed.blob");
+    let run =
+        flocktune(&["pack", out.join("gains-20.toml").to_str().unwrap(), "-o", packed.to_str().unwrap()]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert_eq!(read(&packed), read(&out.join("gains-20.blob")));
+    // Run on a covered scenario, no warning; on one it does not cover, a warning naming both.
+    let blob = out.join("gains-20.blob");
+    let on = |scenario: &str| {
+        let run = flocktune(&[
+            "simulate",
+            "--gains",
+            blob.to_str().unwrap(),
+            "--scenario",
+            scenario,
+            "--steps",
+            "5",
+            "--out",
+            dir.path().join(format!("sim-{}", scenario.len())).to_str().unwrap(),
+        ]);
+        String::from_utf8_lossy(&run.stderr).into_owned()
+    };
+    assert!(!on("paper-obstacles").contains("certificate covers"), "covered");
+    let file = dir.path().join("corridor.toml");
+    let corridor = "name = \"corridor\"\ndimension = 2\nagents = 20\nsteps = 400\ndt = 0.02\n[spawn]\nmin = [0, 0]\nmax = [50, 50]\n[target.line]\nstart = [0, 0]\nvelocity = [1, 0]\n";
+    std::fs::write(&file, corridor).unwrap();
+    let warned = on(file.to_str().unwrap());
+    assert!(
+        warned.contains("warning: the gains' certificate covers scenarios `paper-free` and `paper-obstacles` only, and this run is on `corridor`"),
+        "{warned}"
+    );
+    // One scenario twice is refused before anything runs.
+    let again = dir.path().join("again");
+    let run = flocktune(&[
+        "optimize",
+        "--agents",
+        "20",
+        "--also-on",
+        "paper-free",
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("scenario `paper-free` is given twice"));
+    assert!(!again.exists());
 }
 
 #[test]

@@ -88,10 +88,24 @@ fn record(robot: RobotModel) -> GainRecord {
 
 /// A certificate of 100 trials on `paper-free`, `contacts` of them with contacts.
 fn certificate(contacts: u32) -> Certificate {
-    Certificate {
+    of_trials(100, contacts)
+}
+
+/// A certificate of `trials` trials on `paper-free`, `contacts` of them with contacts.
+fn of_trials(trials: u32, contacts: u32) -> Certificate {
+    let part = flocktune_shared::certificate::ScenarioTrials {
         scenario: heapless::String::try_from("paper-free").unwrap(),
         scenario_facts: ScenarioFacts { steps: 400, dt: 0.02, obstacles: 0 },
         steps: 400,
+        trials,
+        seed: 1,
+        trials_with_contacts: contacts,
+        trials_with_obstacle_entries: 0,
+        worst_separation: 1.5,
+        worst_clearance: None,
+    };
+    Certificate {
+        scenarios: heapless::Vec::from_slice(&[part]).unwrap(),
         conditions: TrialConditions {
             dt: 0.02,
             update: UpdateRule::Paper,
@@ -99,12 +113,6 @@ fn certificate(contacts: u32) -> Certificate {
             start: StartRule::Apart,
         },
         disturbance: Disturbance::NONE,
-        trials: 100,
-        seed: 1,
-        trials_with_contacts: contacts,
-        trials_with_obstacle_entries: 0,
-        worst_separation: 1.5,
-        worst_clearance: None,
         subject: SubjectDigest([0; 16]),
     }
 }
@@ -271,6 +279,44 @@ fn without_keys_the_image_runs_no_gains_and_says_why() {
 }
 
 #[test]
+fn a_certificate_of_two_scenarios_is_named_at_boot_and_by_flash() {
+    let Some(image) = image() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut c = certificate(0);
+    let obstacles = flocktune_shared::certificate::ScenarioTrials {
+        scenario: heapless::String::try_from("paper-obstacles").unwrap(),
+        scenario_facts: ScenarioFacts { steps: 400, dt: 0.02, obstacles: 2 },
+        seed: 2,
+        trials: 200,
+        worst_clearance: Some(3.5),
+        ..c.scenarios[0].clone()
+    };
+    c.scenarios.push(obstacles).unwrap();
+    certified(d, "g", record(RobotModel::PAPER), c);
+    let key = keygen(d, "fleet");
+    sign(d, "g", "fleet", 1, "robot");
+    let (run, out) = flash(&image, d, "robot", &["--trust", d.join("fleet.pub").to_str().unwrap()]);
+    assert!(run.status.success(), "{}", err(&run));
+    let said = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        said.contains("on `paper-free` (seed 1)")
+            && said.contains("200 trials of 400 steps on `paper-obstacles`"),
+        "{said}"
+    );
+    assert!(said.contains("on any of its 2 scenarios"), "{said}");
+    // The bound is the scenario with fewer trials' own: 100 clean trials, 2.96 %.
+    let link = boot(&out);
+    assert_eq!(
+        link.boot_line,
+        format!(
+            "flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, certified, also on paper-obstacles, \
+             risk per run at most 2.96 % (95 % confidence), signed by key {key}, sequence 1"
+        )
+    );
+}
+
+#[test]
 fn signed_gains_boot_and_each_defect_is_named() {
     let Some(image) = image() else { return };
     let dir = tempfile::tempdir().unwrap();
@@ -296,7 +342,7 @@ fn signed_gains_boot_and_each_defect_is_named() {
     let mut corrupt = blob.clone();
     corrupt[30] ^= 0x10;
     let negative = with_record(&blob, |r| r.gains.c1t = -46.0);
-    let no_trials = with_record(&blob, |r| r.certificate.as_mut().unwrap().trials = 0);
+    let no_trials = with_record(&blob, |r| r.certificate.as_mut().unwrap().scenarios[0].trials = 0);
     let robot_lag = with_record(&blob, |r| r.robot.actuator_lag = Some(0.0));
     let mut version = blob.clone();
     version[4] = 7;
@@ -454,7 +500,7 @@ fn an_update_over_the_link_switches_slots_survives_a_power_cut_and_counts_only_w
     assert!(matches!(e, UpdateError::Refused(UpdateRefusal::NotSigned)), "{e}");
     // A signed blob whose certificate rests on one trial: the robot's own
     // policy refuses it, as the host's does.
-    certified(d, "weak", record(RobotModel::PAPER), Certificate { trials: 1, ..certificate(0) });
+    certified(d, "weak", record(RobotModel::PAPER), of_trials(1, 0));
     let weak = sign_with(d, "weak", "fleet", 4, "weak-signed", &["--allow-unverified"]);
     let e = push_update(
         &mut link,
@@ -641,7 +687,7 @@ fn gains_flashed_with_allow_unverified_boot_reporting_so() {
     let (robot, _) = provisioned(&image, d);
     std::fs::write(d.join("plain.blob"), encoded(&record(RobotModel::PAPER))).unwrap();
     certified(d, "unsafe", record(RobotModel::PAPER), certificate(2));
-    certified(d, "weak", record(RobotModel::PAPER), Certificate { trials: 5, ..certificate(0) });
+    certified(d, "weak", record(RobotModel::PAPER), of_trials(5, 0));
     // A version-1 blob, as the version-1 encoder wrote it: the image still reads it.
     let r = record(RobotModel::PAPER);
     let v1 = sealed(
@@ -1247,7 +1293,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let number = |after: &str| -> u64 {
         line.split(after).next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap()
     };
-    assert_eq!(number(" instructions"), 2_957_240, "instructions per signature check (docs/memory.md)");
+    assert_eq!(number(" instructions"), 2_958_200, "instructions per signature check (docs/memory.md)");
     let stack = number(" bytes below its caller");
     assert!(stack > 1024 && stack <= limit, "signature check: stack {stack} bytes, budget {limit}");
 }

@@ -169,8 +169,8 @@ fn verify_prints_json_writes_its_folder_and_certifies_a_blob() {
     let inspected = flocktune(&["inspect", certified.to_str().unwrap(), "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&inspected.stdout).unwrap();
     println!("{v}");
-    assert_eq!(v["certificate"]["trials"], 100);
-    assert_eq!(v["certificate"]["trials-with-contacts"], 0);
+    assert_eq!(v["certificate"]["scenarios"][0]["trials"], 100);
+    assert_eq!(v["certificate"]["scenarios"][0]["trials-with-contacts"], 0);
     let r = flocktune(&[
         "verify",
         "--certify",
@@ -277,13 +277,13 @@ fn certification_refuses_what_would_certify_nothing_and_writes_nothing() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let json: serde_json::Value =
         serde_json::from_slice(&flocktune(&["inspect", &o, "--json"]).stdout).unwrap();
-    assert_eq!(json["format_version"], 5);
+    assert_eq!(json["format_version"], 6);
     assert_eq!(
         json["certificate"]["conditions"],
         serde_json::json!({"dt": f64::from(0.02f32), "update": {"symplectic": 4}, "target": "linear", "start": "apart"})
     );
     assert_eq!(
-        json["certificate"]["scenario-facts"],
+        json["certificate"]["scenarios"][0]["scenario-facts"],
         serde_json::json!({"steps": 400, "dt": f64::from(0.02f32), "obstacles": 0})
     );
     assert_eq!(json["verification"], "unsafe", "Table I's 20-robot gains collide");
@@ -486,12 +486,12 @@ fn a_certificate_is_signed_only_when_its_trials_run_again_give_what_it_says() {
     let c = honest.record().certificate.clone().unwrap();
     // Its counts made up, the digest computed again as anyone can: a
     // certificate the policy takes for a clean one.
-    let forged_cert = flocktune_shared::Certificate {
-        trials_with_contacts: 0,
-        trials_with_obstacle_entries: 0,
-        worst_separation: c.worst_separation.max(1.0) + 0.25,
-        ..c.clone()
-    };
+    let mut forged_cert = c.clone();
+    for part in &mut forged_cert.scenarios {
+        part.trials_with_contacts = 0;
+        part.trials_with_obstacle_entries = 0;
+        part.worst_separation = part.worst_separation.max(1.0) + 0.25;
+    }
     let forged = blob::certify(honest.record().clone(), forged_cert);
     let mut bytes = [0u8; blob::MAX_BLOB_LEN];
     let n = blob::encode(&forged, &mut bytes).unwrap();
@@ -503,7 +503,7 @@ fn a_certificate_is_signed_only_when_its_trials_run_again_give_what_it_says() {
         let args = ["sign", "--gains", blob, "--key", &p("lab.key"), "--sequence", "1", "-o", out];
         flocktune(&[&args[..], extra].concat())
     };
-    if c.trials_with_contacts == 0 && c.trials_with_obstacle_entries == 0 {
+    if c.trials_with_contacts() == 0 && c.trials_with_obstacle_entries() == 0 {
         let out = sign(&p("honest.blob"), &p("honest.signed"), &[]);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         assert!(String::from_utf8_lossy(&out.stderr).contains("run again, give what it says"));

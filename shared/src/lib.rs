@@ -19,6 +19,7 @@
 //! - [`certificate`]: what a Monte-Carlo verification of a gain set found,
 //!   on what, and the digest of what it certifies;
 //! - [`risk`]: the bound a certificate puts on the risk of one run;
+//! - [`digits`]: integers written as digits without `core::fmt`'s integer formatting;
 //! - [`verdict`]: why gains are not certified under a robot's policy;
 //! - [`wide`]: the serde form of seeds in formats whose integers are narrower;
 //! - [`conditions`]: how a verification's trials were simulated;
@@ -33,6 +34,7 @@
 pub mod barriers;
 pub mod certificate;
 pub mod conditions;
+pub mod digits;
 pub mod frame;
 pub mod gains;
 pub mod params;

@@ -1,10 +1,12 @@
 //! The tuned-gains record that a gain blob carries (see `docs/wire-format.md`).
 //!
-//! A version-5 blob carries a [`GainRecord`], whose certificate holds the
-//! trial conditions and a digest of what it certifies, and which names the
-//! sampled world its safety filter's barriers are derived for. A version-4
-//! blob carries a [`GainRecordV4`]: the same record without the world
-//! (the continuous barriers), its certificate still binding. Version-3, -2
+//! A version-6 blob carries a [`GainRecord`], whose certificate covers
+//! each scenario its trials ran on and holds the trial conditions and a
+//! digest of what it certifies, and which names the sampled world its
+//! safety filter's barriers are derived for. A version-5 blob carries a
+//! [`GainRecordV5`]: the same record with a certificate of one scenario
+//! ([`CertificateV5`]); a version-4 blob a [`GainRecordV4`]: that record
+//! without the world (the continuous barriers), its certificate still binding. Version-3, -2
 //! and -1 blobs carry the older [`GainRecordV3`], [`GainRecordV2`] and
 //! [`GainRecordV1`]; each of those payloads starts with exactly the bytes
 //! of the version before it, and each reads as a [`GainRecord`] without a
@@ -16,14 +18,14 @@ use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
 use crate::barriers::World;
-use crate::certificate::{Certificate, CertificateV3};
+use crate::certificate::{Certificate, CertificateV3, CertificateV5};
 use crate::conditions::TrialConditions;
 use crate::robot::{RobotModel, SafetySettings};
 use crate::scenario::MAX_NAME_LEN;
 use crate::{FlockParams, Gains};
 
 /// What the optimiser found for one flock, as flashed onto its robots
-/// (the payload of a version-5 gain blob).
+/// (the payload of a version-6 gain blob).
 ///
 /// Serialised with postcard inside a gain blob, whose header adds a magic,
 /// a format version, the payload length and a CRC-32.
@@ -61,6 +63,55 @@ pub struct GainRecord {
     pub certificate: Option<Certificate>,
 }
 
+/// The payload of a version-5 gain blob: a version-6 record whose
+/// certificate covers one scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct GainRecordV5 {
+    /// Dimension m the gains were tuned in (2 or 3).
+    pub dimension: u8,
+    /// Flock size n the gains were tuned for.
+    pub agents: u32,
+    /// The flocking parameters the gains go with.
+    pub params: FlockParams,
+    /// The six gains.
+    pub gains: Gains,
+    /// Name of the scenario they were tuned on.
+    pub scenario: String<MAX_NAME_LEN>,
+    /// The fitness F (equation 7) they reached.
+    pub fitness: f32,
+    /// The optimiser's seed.
+    pub seed: u64,
+    /// The robot the gains were tuned for.
+    pub robot: RobotModel,
+    /// The safety filter the robots run with these gains, or none.
+    pub safety: Option<SafetySettings>,
+    /// The sampled world the filter's barriers are derived for, or none.
+    #[cfg_attr(not(feature = "sampled-barriers"), serde(deserialize_with = "crate::barriers::unread_world"))]
+    pub world: Option<World>,
+    /// What a verification on one scenario found, or none.
+    pub certificate: Option<CertificateV5>,
+}
+
+impl From<GainRecordV5> for GainRecord {
+    /// The version-5 record as a version-6 one: its certificate covering
+    /// its one scenario (it binds the version-5 payload's bytes).
+    fn from(v5: GainRecordV5) -> Self {
+        Self {
+            dimension: v5.dimension,
+            agents: v5.agents,
+            params: v5.params,
+            gains: v5.gains,
+            scenario: v5.scenario,
+            fitness: v5.fitness,
+            seed: v5.seed,
+            robot: v5.robot,
+            safety: v5.safety,
+            world: v5.world,
+            certificate: v5.certificate.map(Certificate::from),
+        }
+    }
+}
+
 /// The payload of a version-4 gain blob: a version-5 record without the
 /// sampled world (its filter, if any, runs the continuous barriers).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
@@ -84,11 +135,11 @@ pub struct GainRecordV4 {
     /// The safety filter the robots run with these gains, or none.
     pub safety: Option<SafetySettings>,
     /// What a verification found, or none.
-    pub certificate: Option<Certificate>,
+    pub certificate: Option<CertificateV5>,
 }
 
 impl From<GainRecordV4> for GainRecord {
-    /// The version-4 record as a version-5 one: continuous barriers, its
+    /// The version-4 record as a version-6 one: continuous barriers, its
     /// certificate kept (it binds the version-4 payload's bytes).
     fn from(v4: GainRecordV4) -> Self {
         Self {
@@ -102,7 +153,7 @@ impl From<GainRecordV4> for GainRecord {
             robot: v4.robot,
             safety: v4.safety,
             world: None,
-            certificate: v4.certificate,
+            certificate: v4.certificate.map(Certificate::from),
         }
     }
 }
@@ -353,11 +404,16 @@ mod tests {
                 + 1
                 + SafetySettings::POSTCARD_MAX_SIZE
                 + 1
-                + Certificate::POSTCARD_MAX_SIZE
+                + CertificateV5::POSTCARD_MAX_SIZE
+        );
+        assert_eq!(
+            GainRecordV5::POSTCARD_MAX_SIZE,
+            GainRecordV4::POSTCARD_MAX_SIZE + 1 + World::POSTCARD_MAX_SIZE
         );
         assert_eq!(
             GainRecord::POSTCARD_MAX_SIZE,
-            GainRecordV4::POSTCARD_MAX_SIZE + 1 + World::POSTCARD_MAX_SIZE
+            GainRecordV5::POSTCARD_MAX_SIZE - CertificateV5::POSTCARD_MAX_SIZE
+                + Certificate::POSTCARD_MAX_SIZE
         );
     }
 }

@@ -229,17 +229,26 @@ impl fmt::Display for Precise {
 /// Percent with two decimals, rounded up: "2.96 %".
 impl fmt::Display for RiskBound {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let hundredths = self.ppm.div_ceil(100);
-        write!(f, "{}.", hundredths / 100)?;
-        let frac = hundredths % 100;
-        if frac < 10 {
-            f.write_str("0")?;
-        }
-        write!(f, "{frac} %")
+        self.write_percent(f)
     }
 }
 
 impl RiskBound {
+    /// Writes what [`Display`](fmt::Display) writes: the percentage, rounded
+    /// up to hundredths ("2.96 %"), in digits written directly
+    /// ([`crate::digits`]: a robot's boot line writes it).
+    pub fn write_percent(&self, out: &mut impl fmt::Write) -> fmt::Result {
+        let hundredths = self.ppm.div_ceil(100);
+        crate::digits::write_decimal(out, hundredths / 100)?;
+        out.write_str(".")?;
+        let frac = hundredths % 100;
+        if frac < 10 {
+            out.write_str("0")?;
+        }
+        crate::digits::write_decimal(out, frac)?;
+        out.write_str(" %")
+    }
+
     /// Reads what [`Display`](fmt::Display) writes ("2.96 %"), as the
     /// hundredths of a percent it shows; `None` for anything else.
     ///

@@ -4,9 +4,9 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic "FTGB"
-//! 4       2     format version, u16 little-endian (5 is written; 1 to 5 are read)
-//! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (309)
-//! 8       L     payload: a postcard-encoded GainRecord (version 5), GainRecordV4, V3, V2 or V1
+//! 4       2     format version, u16 little-endian (6 is written; 1 to 6 are read)
+//! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (394)
+//! 8       L     payload: a postcard-encoded GainRecord (version 6), GainRecordV5, V4, V3, V2 or V1
 //! 8 + L   4     CRC-32/ISO-HDLC of bytes 0 .. 8 + L, u32 little-endian
 //! ```
 //!
@@ -14,7 +14,8 @@
 //! unsigned integers as LEB128 varints (a u16 in 1 to 3 bytes, a u32 in 1
 //! to 5, a u64 in 1 to 10), a string as a varint byte length then its
 //! UTF-8 bytes, an option as one byte 0 (none) or 1 followed by the value,
-//! an enum as a varint variant index then its fields. A version-5 payload:
+//! an enum as a varint variant index then its fields, a vector as a varint
+//! length then its elements. A version-6 payload:
 //!
 //! ```text
 //! field                                    encoding (bytes)
@@ -36,9 +37,16 @@
 //!   cooperation: 0 shared, 1 alone + accel varint (1), f32 (4)
 //!   sight                                  option f32 (1 or 5)
 //! certificate                              option (1, then the fields below)
-//!   scenario                               string, at most 32 bytes (1-33)
-//!   scenario_facts: steps, dt, obstacles   varint u32 (1-5), f32 (4), varint u16 (1-3)
-//!   steps                                  varint u32 (1-5)
+//!   scenarios: one to two, the gains' own first  varint length (1), then each:
+//!     scenario                             string, at most 32 bytes (1-33)
+//!     scenario_facts: steps, dt, obstacles varint u32 (1-5), f32 (4), varint u16 (1-3)
+//!     steps                                varint u32 (1-5)
+//!     trials                               varint u32 (1-5)
+//!     seed                                 varint u64 (1-10)
+//!     trials_with_contacts                 varint u32 (1-5)
+//!     trials_with_obstacle_entries         varint u32 (1-5)
+//!     worst_separation                     f32 (4)
+//!     worst_clearance                      option f32 (1 or 5)
 //!   conditions: dt                         f32 (4)
 //!     update: 0 paper, 1 symplectic + n,   varint (1), varint u32 (1-5)
 //!             2 exact
@@ -47,12 +55,6 @@
 //!   disturbance: position_noise velocity_noise  2 x f32 (8)
 //!                delay                     varint u32 (1-5)
 //!                loss                      f32 (4)
-//!   trials                                 varint u32 (1-5)
-//!   seed                                   varint u64 (1-10)
-//!   trials_with_contacts                   varint u32 (1-5)
-//!   trials_with_obstacle_entries           varint u32 (1-5)
-//!   worst_separation                       f32 (4)
-//!   worst_clearance                        option f32 (1 or 5)
 //!   subject                                16 bytes: the digest of what it certifies
 //! ```
 //!
@@ -63,9 +65,13 @@
 //! the certificate among it. A blob whose certificate's subject is not
 //! that digest decodes, as unverified ([`Uncertified::Mismatch`]).
 //!
-//! Version 4 is version 5 without the world (its filter, if any, runs the
-//! continuous barriers); its certificate binds as version 5's does.
-//! Versions 1 to 3 (read with the `legacy-blobs` feature): a version-1
+//! Version 5 is version 6 with a certificate of one scenario: its
+//! scenario, facts and steps, then the conditions and disturbance, then its
+//! trials, seed, counts and worst distances, then the subject. Version 4
+//! is version 5 without the world (its filter, if any, runs the continuous
+//! barriers). Their certificates bind as version 6's do, and read as
+//! version-6 certificates covering their one scenario. Versions 1 to 5 are
+//! read with the `legacy-blobs` feature. A version-1
 //! payload is the fields above up to the seed; version 2 adds the robot
 //! and a version-2 certificate (scenario, steps, disturbance, trials,
 //! seed, the two counts, worst separation and clearance); version 3 adds
@@ -79,13 +85,15 @@
 //! or trailing bytes), CRC, payload decoding, and the record's contents
 //! (dimension, flock size, fitness, scenario name, parameters, gains,
 //! robot model, safety filter, the sampled world, certificate). It never
-//! allocates or panics. [`encode`] writes version 5 only.
+//! allocates or panics. [`encode`] writes version 6 only.
 
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
 use flocktune_shared::certificate::{CertificateError, SubjectDigest, SUBJECT_DIGEST_LEN};
 use flocktune_shared::conditions::ConditionsError;
-use flocktune_shared::record::{GainRecordV1, GainRecordV2, GainRecordV3, GainRecordV4, Legacy};
+use flocktune_shared::record::{
+    GainRecordV1, GainRecordV2, GainRecordV3, GainRecordV4, GainRecordV5, Legacy,
+};
 use flocktune_shared::robot::RobotError;
 use flocktune_shared::scenario::MAX_AGENTS;
 use flocktune_shared::verdict::Uncertified;
@@ -101,8 +109,8 @@ use crate::{ControlLaw, TargetTerm};
 /// The first four bytes of every gain blob.
 pub const MAGIC: [u8; 4] = *b"FTGB";
 /// The format version this crate writes, and the newest it reads.
-pub const VERSION: u16 = 5;
-/// The oldest format version this crate reads: 1, or 5 in a build
+pub const VERSION: u16 = 6;
+/// The oldest format version this crate reads: 1, or 6 in a build
 /// without the `legacy-blobs` feature (an image that leaves the older
 /// decoders out).
 pub const MIN_VERSION: u16 = if cfg!(feature = "legacy-blobs") { 1 } else { VERSION };
@@ -110,10 +118,10 @@ pub const MIN_VERSION: u16 = if cfg!(feature = "legacy-blobs") { 1 } else { VERS
 pub const HEADER_LEN: usize = 8;
 /// The trailing CRC-32.
 pub const CRC_LEN: usize = 4;
-/// The largest payload of any version: what a version-5 [`GainRecord`]
-/// can encode to (postcard's `MaxSize`), 309 bytes.
+/// The largest payload of any version: what a version-6 [`GainRecord`]
+/// can encode to (postcard's `MaxSize`), 394 bytes.
 pub const MAX_PAYLOAD_LEN: usize = GainRecord::POSTCARD_MAX_SIZE;
-/// The largest blob of any version (321 bytes): what a flash slot must hold.
+/// The largest blob of any version (406 bytes): what a flash slot must hold.
 pub const MAX_BLOB_LEN: usize = HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN;
 /// What the subject digest hashes before the subject's encoding: the
 /// digest's purpose and version, so that it is never that of other bytes.
@@ -125,6 +133,7 @@ const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV1::POSTCARD_MAX_SIZE);
 const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV2::POSTCARD_MAX_SIZE);
 const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV3::POSTCARD_MAX_SIZE);
 const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV4::POSTCARD_MAX_SIZE);
+const _: () = assert!(MAX_PAYLOAD_LEN >= GainRecordV5::POSTCARD_MAX_SIZE);
 const _: () = assert!(MAX_PAYLOAD_LEN <= u16::MAX as usize);
 
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
@@ -503,7 +512,7 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains, ValidRo
     Ok((params, gains, robot))
 }
 
-/// The digest a blob's certificate must carry, from the blob's version-4 or -5
+/// The digest a blob's certificate must carry, from the blob's version-4, -5 or -6
 /// `payload` (its record with the certificate, which ends in the 16-byte
 /// subject): the first 16 bytes of the SHA-512 of [`SUBJECT_PREFIX`] and
 /// every payload byte before the subject. `None` for a payload too short
@@ -539,7 +548,7 @@ pub fn certify(mut record: GainRecord, certificate: Certificate) -> GainRecord {
     record
 }
 
-/// Writes `record` as a version-5 blob into `out`; returns the blob's length.
+/// Writes `record` as a version-6 blob into `out`; returns the blob's length.
 ///
 /// ```
 /// use flocktune_firmware::deploy::blob::{decode, encode, VerificationState, MAX_BLOB_LEN, VERSION};
@@ -619,20 +628,37 @@ pub fn decode(bytes: &[u8]) -> Result<ValidBlob, BlobError> {
     if stored != computed {
         return Err(BlobError::BadCrc { stored, computed });
     }
-    let (record, legacy) = match version {
+    // Each version's reader checks the record it reads: the record is on
+    // the stack in its frame alone, not also in this one beneath it.
+    match version {
         #[cfg(feature = "legacy-blobs")]
-        1 => GainRecordV3::from(exactly::<GainRecordV1>(payload)?).upgrade(),
+        1..=3 => older_record(version, payload),
         #[cfg(feature = "legacy-blobs")]
-        2 => legacy_record(GainRecordV3::from(exactly::<GainRecordV2>(payload)?))?,
+        4 => version_4_record(payload),
         #[cfg(feature = "legacy-blobs")]
-        3 => legacy_record(exactly::<GainRecordV3>(payload)?)?,
-        #[cfg(feature = "legacy-blobs")]
-        4 => (version_4_record(payload)?, Legacy::Uncertified),
-        _ => (exactly::<GainRecord>(payload)?, Legacy::Uncertified),
-    };
-    // A version-4 or -5 record with a certificate ends in its subject.
+        5 => version_5_record(payload),
+        _ => current_record(payload),
+    }
+}
+
+/// `record`, read from a blob of `version` whose payload is `payload`,
+/// checked: a version-4, -5 or -6 record with a certificate ends in its
+/// subject, which must be the digest of the rest.
+fn finish(record: GainRecord, legacy: Legacy, version: u16, payload: &[u8]) -> Result<ValidBlob, BlobError> {
     let digest = if version >= 4 { payload_digest(payload) } else { None };
     ValidBlob::checked(record, version, legacy, digest)
+}
+
+/// A version-1, -2 or -3 payload's record as a current one (out of line, as below).
+#[cfg(feature = "legacy-blobs")]
+#[inline(never)]
+fn older_record(version: u16, payload: &[u8]) -> Result<ValidBlob, BlobError> {
+    let (record, legacy) = match version {
+        1 => GainRecordV3::from(exactly::<GainRecordV1>(payload)?).upgrade(),
+        2 => legacy_record(GainRecordV3::from(exactly::<GainRecordV2>(payload)?))?,
+        _ => legacy_record(exactly::<GainRecordV3>(payload)?)?,
+    };
+    finish(record, legacy, version, payload)
 }
 
 /// An older record as a current one, its certificate and conditions
@@ -652,12 +678,25 @@ fn legacy_record(old: GainRecordV3) -> Result<(GainRecord, Legacy), BlobError> {
     Ok(old.upgrade())
 }
 
-/// A version-4 payload's record as a version-5 one (out of line: its
-/// decoding's frame is not the caller's).
+/// A version-4 payload's record as a version-6 one, checked (out of line:
+/// its decoding's frame is not the caller's).
 #[cfg(feature = "legacy-blobs")]
 #[inline(never)]
-fn version_4_record(payload: &[u8]) -> Result<GainRecord, BlobError> {
-    exactly::<GainRecordV4>(payload).map(GainRecord::from)
+fn version_4_record(payload: &[u8]) -> Result<ValidBlob, BlobError> {
+    finish(exactly::<GainRecordV4>(payload)?.into(), Legacy::Uncertified, 4, payload)
+}
+
+/// A version-6 payload's record, checked (out of line, as the others).
+#[inline(never)]
+fn current_record(payload: &[u8]) -> Result<ValidBlob, BlobError> {
+    finish(exactly::<GainRecord>(payload)?, Legacy::Uncertified, VERSION, payload)
+}
+
+/// A version-5 payload's record as a version-6 one, checked (out of line, as above).
+#[cfg(feature = "legacy-blobs")]
+#[inline(never)]
+fn version_5_record(payload: &[u8]) -> Result<ValidBlob, BlobError> {
+    finish(exactly::<GainRecordV5>(payload)?.into(), Legacy::Uncertified, 5, payload)
 }
 
 /// A `T` that takes up all of `payload`.

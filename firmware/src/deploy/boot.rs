@@ -5,6 +5,7 @@
 //! ```text
 //! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, certified, risk per run at most <p> % (95 % confidence)
 //! flocktune-image: gains ok: <n> robots, <m>-D, safety filter on, scenario <name>, certified, risk per run at most <p> % (95 % confidence)
+//! flocktune-image: gains ok: <n> robots, <m>-D, safety filter on, scenario <name>, certified, also on <name>, risk per run at most <p> % (95 % confidence)
 //! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, UNVERIFIED gains (<reason>)
 //! flocktune-image: gains ok: <n> robots, <m>-D, scenario <name>, UNSAFE gains (certificate records contacts or obstacle entries)
 //! flocktune-image: no valid gains (<reason>); commanding zero acceleration
@@ -14,9 +15,11 @@
 //! (`deploy::policy`): `certified` only for a certificate bound to the
 //! gains that the policy accepts; the reason an unverified blob's is not
 //! ([`Uncertified::reason`](flocktune_shared::verdict::Uncertified::reason)).
-//! Certified gains' line gives the bound their certificate puts on the
-//! probability of a contact or obstacle entry in one run (rule V4,
-//! [`RiskBound`]), rounded up to a hundredth of a percent.
+//! Certified gains' line names the other scenario their certificate
+//! covers, if any (`also on`), and gives the bound it puts on the
+//! probability of a contact or obstacle entry in one run on any scenario
+//! it covers (rule V4, [`RiskBound`]), rounded up to a hundredth of a
+//! percent.
 //! A signed blob's line ends with who signed it: `, signed by key <id>,
 //! sequence <n>` when one of the image's trusted keys verified it, or
 //! `, signed by key <id> (not checked), sequence <n>` where no key
@@ -32,6 +35,7 @@ use core::fmt;
 use crate::deploy::blob::{ValidBlob, VerificationState};
 use crate::deploy::policy::GainPolicy;
 use crate::deploy::trust::{KeyId, Signer};
+use flocktune_shared::digits::{write_decimal, write_hex};
 use flocktune_shared::risk::RiskBound;
 
 const GAINS_OK: &str = "flocktune-image: gains ok: ";
@@ -39,6 +43,7 @@ const NO_GAINS: &str = "flocktune-image: no valid gains (";
 const NO_GAINS_END: &str = "); commanding zero acceleration";
 const FILTER_ON: &str = "safety filter on, ";
 const CERTIFIED: &str = ", certified";
+const ALSO_ON: &str = ", also on ";
 const RISK: &str = ", risk per run at most ";
 const RISK_END: &str = " (95 % confidence)";
 const UNVERIFIED: &str = ", UNVERIFIED gains (";
@@ -104,6 +109,9 @@ pub enum BootLine<'a> {
         scenario: &'a str,
         /// Whether the image's policy finds the gains certified, unsafe or unverified.
         verification: VerificationState,
+        /// The other scenario the certificate covers, for certified gains
+        /// whose certificate covers one beyond `scenario`.
+        also_on: Option<&'a str>,
         /// Why they are unverified (empty otherwise).
         reason: &'a str,
         /// The certificate's risk bound, for certified gains (rule V4).
@@ -129,12 +137,14 @@ impl<'a> BootLine<'a> {
             _ => "",
         };
         let risk = verdict.as_ref().ok().and_then(|c| c.clean_risk_bound());
+        let also_on = verdict.as_ref().ok().and_then(|c| c.scenarios.get(1)).map(|s| s.scenario.as_str());
         Self::GainsOk {
             agents: r.agents,
             dimension: r.dimension,
             safety_filter: blob.record().safety.is_some(),
             scenario: &r.scenario,
             verification: VerificationState::of(&verdict),
+            also_on,
             reason,
             risk,
             signer,
@@ -154,6 +164,7 @@ impl<'a> BootLine<'a> {
     ///     safety_filter: false,
     ///     scenario: "paper-free",
     ///     verification: VerificationState::Unverified,
+    ///     also_on: None,
     ///     reason: "no certificate",
     ///     risk: None,
     ///     signer: Signer::Unsigned,
@@ -179,26 +190,38 @@ impl<'a> BootLine<'a> {
             let rest = rest.strip_prefix("scenario ")?;
             // The state is at the end, so a scenario name holding one of
             // the endings still reads back as itself.
+            // A second scenario follows the last ", certified, also on "
+            // (a name holding those words reads back only as the first).
+            let certified = |s: &'a str| -> Option<(&'a str, Option<&'a str>)> {
+                let also =
+                    s.rsplit_once(ALSO_ON).and_then(|(s, also)| Some((s.strip_suffix(CERTIFIED)?, also)));
+                match also {
+                    Some((s, also)) => Some((s, Some(also))),
+                    None => Some((s.strip_suffix(CERTIFIED)?, None)),
+                }
+            };
             let certified_at_risk = rest.strip_suffix(RISK_END).and_then(|r| {
                 let (s, bound) = r.rsplit_once(RISK)?;
-                Some((s.strip_suffix(CERTIFIED)?, RiskBound::parse_percent(bound)?))
+                Some((certified(s)?, RiskBound::parse_percent(bound)?))
             });
-            let (scenario, verification, reason, risk) = if let Some((s, bound)) = certified_at_risk {
-                (s, VerificationState::Certified, "", Some(bound))
-            } else if let Some(s) = rest.strip_suffix(CERTIFIED) {
-                (s, VerificationState::Certified, "", None)
-            } else if let Some(s) = rest.strip_suffix(UNSAFE) {
-                (s, VerificationState::Unsafe, "", None)
-            } else {
-                let (s, reason) = rest.strip_suffix(')')?.rsplit_once(UNVERIFIED)?;
-                (s, VerificationState::Unverified, reason, None)
-            };
+            let (scenario, verification, also_on, reason, risk) =
+                if let Some(((s, also), bound)) = certified_at_risk {
+                    (s, VerificationState::Certified, also, "", Some(bound))
+                } else if let Some((s, also)) = certified(rest) {
+                    (s, VerificationState::Certified, also, "", None)
+                } else if let Some(s) = rest.strip_suffix(UNSAFE) {
+                    (s, VerificationState::Unsafe, None, "", None)
+                } else {
+                    let (s, reason) = rest.strip_suffix(')')?.rsplit_once(UNVERIFIED)?;
+                    (s, VerificationState::Unverified, None, reason, None)
+                };
             return Some(Self::GainsOk {
                 agents: agents.parse().ok()?,
                 dimension: dimension.parse().ok()?,
                 safety_filter,
                 scenario,
                 verification,
+                also_on,
                 reason,
                 risk,
                 signer,
@@ -230,7 +253,9 @@ impl BootLine<'_> {
     /// Called directly, the compiler sees which line it is and leaves out
     /// the code for the others (a controller-only image never prints a
     /// signer). Strings are written with `write_str`, not `{}`: a `&str`
-    /// argument would link `Formatter::pad` (1.5 KiB) into the image.
+    /// argument would link `Formatter::pad` (1.5 KiB) into the image; and
+    /// numbers as digits ([`flocktune_shared::digits`]), not with
+    /// `core::fmt`'s integer formatting.
     pub fn write_to(&self, out: &mut impl fmt::Write) -> fmt::Result {
         match self {
             Self::GainsOk {
@@ -239,12 +264,16 @@ impl BootLine<'_> {
                 safety_filter,
                 scenario,
                 verification,
+                also_on,
                 reason,
                 risk,
                 signer,
             } => {
                 out.write_str(GAINS_OK)?;
-                write!(out, "{agents} robots, {dimension}-D, ")?;
+                write_decimal(out, *agents)?;
+                out.write_str(" robots, ")?;
+                write_decimal(out, u32::from(*dimension))?;
+                out.write_str("-D, ")?;
                 if *safety_filter {
                     out.write_str(FILTER_ON)?;
                 }
@@ -253,9 +282,13 @@ impl BootLine<'_> {
                 match verification {
                     VerificationState::Certified => {
                         out.write_str(CERTIFIED)?;
+                        if let Some(also) = also_on {
+                            out.write_str(ALSO_ON)?;
+                            out.write_str(also)?;
+                        }
                         if let Some(risk) = risk {
                             out.write_str(RISK)?;
-                            write!(out, "{risk}")?;
+                            risk.write_percent(out)?;
                             out.write_str(RISK_END)?;
                         }
                     }
@@ -272,10 +305,10 @@ impl BootLine<'_> {
                     Signer::Unchecked { key, sequence } => (key, UNCHECKED, sequence),
                 };
                 out.write_str(SIGNED)?;
-                write!(out, "{key}")?;
+                write_hex(out, &key.0)?;
                 out.write_str(unchecked)?;
                 out.write_str(SEQUENCE)?;
-                write!(out, "{sequence}")
+                write_decimal(out, *sequence)
             }
             Self::NoGains { reason } => {
                 out.write_str(NO_GAINS)?;
@@ -348,6 +381,7 @@ mod tests {
                 safety_filter: false,
                 scenario: "paper-free",
                 verification,
+                also_on: None,
                 reason,
                 risk: None,
                 signer: Signer::Unsigned,
@@ -361,6 +395,7 @@ mod tests {
             safety_filter: true,
             scenario: "paper-obstacles",
             verification: VerificationState::Certified,
+            also_on: None,
             reason: "",
             risk: None,
             signer: Signer::Unsigned,
@@ -375,6 +410,7 @@ mod tests {
             safety_filter: false,
             scenario: "safety filter on, x",
             verification: VerificationState::Certified,
+            also_on: None,
             reason: "",
             risk: None,
             signer: Signer::Unsigned,
@@ -387,6 +423,7 @@ mod tests {
             safety_filter: true,
             scenario: "a, UNVERIFIED gains (x), certified",
             verification: VerificationState::Unsafe,
+            also_on: None,
             reason: "",
             risk: None,
             signer: Signer::Unsigned,
@@ -398,6 +435,7 @@ mod tests {
             safety_filter: true,
             scenario: "a, UNVERIFIED gains (x), certified",
             verification: VerificationState::Unverified,
+            also_on: None,
             reason: "the certificate does not match the gains",
             risk: None,
             signer: Signer::Unsigned,
@@ -410,6 +448,7 @@ mod tests {
             safety_filter: true,
             scenario: "paper-free",
             verification: VerificationState::Certified,
+            also_on: None,
             reason: "",
             risk: RiskBound::of(600, 0),
             signer: Signer::Unsigned,
@@ -421,6 +460,26 @@ mod tests {
         let read = BootLine::parse(text).unwrap();
         let BootLine::GainsOk { risk: Some(risk), .. } = read else { panic!("{read:?}") };
         assert!(risk >= RiskBound::of(600, 0).unwrap() && risk.ppm() == 5_000);
+        // A certificate covering a second scenario names it, and it reads back.
+        let covering = |scenario, also| BootLine::GainsOk {
+            agents: 45,
+            dimension: 2,
+            safety_filter: true,
+            scenario,
+            verification: VerificationState::Certified,
+            also_on: Some(also),
+            reason: "",
+            risk: RiskBound::at_most(0.005),
+            signer: Signer::Unsigned,
+        };
+        let text =
+            "flocktune-image: gains ok: 45 robots, 2-D, safety filter on, scenario paper-free, certified, \
+                    also on paper-obstacles, risk per run at most 0.50 % (95 % confidence)";
+        let two = covering("paper-free", "paper-obstacles");
+        assert_eq!(written(&two), text);
+        assert_eq!(BootLine::parse(text), Some(two));
+        let tricky = covering("a, certified, also on b", "c");
+        assert_eq!(BootLine::parse(&written(&tricky)), Some(tricky));
         // A line without a verification state is not a boot line of this firmware.
         assert_eq!(BootLine::parse("flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free"), None);
     }
@@ -434,6 +493,7 @@ mod tests {
             safety_filter: false,
             scenario: "paper-free, signed by key 0000000000000000, sequence 1",
             verification: VerificationState::Certified,
+            also_on: None,
             reason: "",
             risk: None,
             signer,

@@ -10,6 +10,7 @@
 //! the image is built, 100 by default) and provisioned into its key store
 //! by `flocktune flash --trust`.
 
+use flocktune_shared::certificate::ScenarioTrials;
 use flocktune_shared::conditions::TargetPull;
 use flocktune_shared::scenario::Scenario;
 use flocktune_shared::verdict::{ClaimDefect, Uncertified};
@@ -62,7 +63,8 @@ impl GainPolicy {
     /// certificate that binds them ([`ValidBlob::verification`]), whose
     /// claim is possible ([`check_claim`]), records no contact and no
     /// obstacle entry, and rests on at least [`GainPolicy::min_trials`]
-    /// trials (rule P8). The certificate, or the first reason it does not count.
+    /// trials on each covered scenario (rule P8). The certificate, or the
+    /// first reason it does not count.
     pub fn judge<'a>(&self, blob: &'a ValidBlob) -> Result<&'a Certificate, Uncertified> {
         let c = match blob.verification() {
             Verification::Unverified(why) => return Err(why),
@@ -71,24 +73,25 @@ impl GainPolicy {
         check_claim(blob.record(), c).map_err(Uncertified::Claim)?;
         if !c.is_safe() {
             return Err(Uncertified::Unsafe {
-                trials: c.trials,
-                trials_with_contacts: c.trials_with_contacts,
-                trials_with_obstacle_entries: c.trials_with_obstacle_entries,
+                trials: c.trials(),
+                trials_with_contacts: c.trials_with_contacts(),
+                trials_with_obstacle_entries: c.trials_with_obstacle_entries(),
             });
         }
-        if c.trials < self.min_trials {
-            return Err(Uncertified::TooFewTrials { trials: c.trials, required: self.min_trials });
+        if c.fewest_trials() < self.min_trials {
+            return Err(Uncertified::TooFewTrials { trials: c.fewest_trials(), required: self.min_trials });
         }
         Ok(c)
     }
 }
 
 /// What a certificate of `record` may claim, the first defect if any:
-/// a flock of two or more robots (P1) with a body (P2); the scenario the
-/// gains are for (P3); a built-in scenario's own steps, dt and obstacles
-/// where it names one (P4); trials at the scenario's controller period
-/// (P5) covering its whole run (P6); a clearance recorded exactly where
-/// the scenario has obstacles (P7); the linear target term robots run (P9).
+/// a flock of two or more robots (P1) with a body (P2); first the scenario
+/// the gains are for (P3); for each covered scenario, a built-in
+/// scenario's own steps, dt and obstacles where it names one (P4), trials
+/// at its controller period (P5) covering its whole run (P6), a clearance
+/// recorded exactly where it has obstacles (P7); the linear target term
+/// robots run (P9).
 pub fn check_claim(record: &GainRecord, c: &Certificate) -> Result<(), ClaimDefect> {
     if record.agents < 2 {
         return Err(ClaimDefect::SingleRobot);
@@ -96,23 +99,28 @@ pub fn check_claim(record: &GainRecord, c: &Certificate) -> Result<(), ClaimDefe
     if record.robot.radius <= 0.0 {
         return Err(ClaimDefect::NoBody);
     }
-    if c.scenario != record.scenario {
+    if c.primary().is_none_or(|s| s.scenario != record.scenario) {
         return Err(ClaimDefect::OtherScenario);
     }
-    let facts = c.scenario_facts;
-    if Scenario::builtin_facts(&c.scenario).is_some_and(|builtin| builtin != facts) {
+    if c.conditions.target != TargetPull::Linear {
+        return Err(ClaimDefect::OtherTargetTerm);
+    }
+    c.scenarios.iter().try_for_each(|s| check_scenario(c, s))
+}
+
+/// Rules P4 to P7 on one covered scenario's trials.
+fn check_scenario(c: &Certificate, s: &ScenarioTrials) -> Result<(), ClaimDefect> {
+    let facts = s.scenario_facts;
+    if Scenario::builtin_facts(&s.scenario).is_some_and(|builtin| builtin != facts) {
         return Err(ClaimDefect::NotTheBuiltin);
     }
     if c.conditions.dt.to_bits() != facts.dt.to_bits() {
         return Err(ClaimDefect::OtherDt);
     }
-    if c.steps < facts.steps {
+    if s.steps < facts.steps {
         return Err(ClaimDefect::ShortTrials);
     }
-    if c.conditions.target != TargetPull::Linear {
-        return Err(ClaimDefect::OtherTargetTerm);
-    }
-    match (facts.obstacles, c.worst_clearance) {
+    match (facts.obstacles, s.worst_clearance) {
         (0, Some(_)) => Err(ClaimDefect::ClearanceWithoutObstacles),
         (n, None) if n > 0 => Err(ClaimDefect::NoClearance),
         _ => Ok(()),

@@ -7,7 +7,7 @@ use flocktune_firmware::deploy::blob::{certify, encode, MAX_BLOB_LEN};
 use flocktune_firmware::deploy::policy::GainPolicy;
 use flocktune_firmware::deploy::slots::Layout;
 use flocktune_firmware::deploy::trust::{FleetId, PublicKey, TrustedKeys};
-use flocktune_shared::certificate::{ScenarioFacts, SubjectDigest};
+use flocktune_shared::certificate::{ScenarioFacts, ScenarioTrials, SubjectDigest};
 use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
 use flocktune_shared::robot::Disturbance;
 use flocktune_shared::{Certificate, FlockParams, GainRecord, Gains, RobotModel};
@@ -30,12 +30,26 @@ pub fn record(seed: u64) -> GainRecord {
     }
 }
 
-/// A certificate of `trials` clean trials on `paper-free`, as the scenario runs.
-pub fn certificate(trials: u32) -> Certificate {
-    Certificate {
+/// `trials` clean trials on `paper-free`, as the scenario runs.
+pub fn free_trials(trials: u32) -> ScenarioTrials {
+    ScenarioTrials {
         scenario: heapless::String::try_from("paper-free").unwrap(),
         scenario_facts: ScenarioFacts { steps: 400, dt: 0.02, obstacles: 0 },
         steps: 400,
+        trials,
+        seed: 1,
+        trials_with_contacts: 0,
+        trials_with_obstacle_entries: 0,
+        worst_separation: 1.5,
+        worst_clearance: None,
+    }
+}
+
+/// A certificate covering `scenarios` (the gains' own first), its trials
+/// run as the paper's scenarios run, its subject not yet set.
+pub fn covering(scenarios: &[ScenarioTrials]) -> Certificate {
+    Certificate {
+        scenarios: heapless::Vec::from_slice(scenarios).unwrap(),
         conditions: TrialConditions {
             dt: 0.02,
             update: UpdateRule::Paper,
@@ -43,14 +57,13 @@ pub fn certificate(trials: u32) -> Certificate {
             start: StartRule::Apart,
         },
         disturbance: Disturbance::NONE,
-        trials,
-        seed: 1,
-        trials_with_contacts: 0,
-        trials_with_obstacle_entries: 0,
-        worst_separation: 1.5,
-        worst_clearance: None,
         subject: SubjectDigest([0; 16]),
     }
+}
+
+/// A certificate of `trials` clean trials on `paper-free`, as the scenario runs.
+pub fn certificate(trials: u32) -> Certificate {
+    covering(&[free_trials(trials)])
 }
 
 /// [`record`] with a certificate of 100 clean trials bound to it.

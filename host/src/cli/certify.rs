@@ -23,7 +23,7 @@ pub(crate) fn check_certifiable(
     inputs: &[&Path],
     force: bool,
 ) -> Result<OutputFile> {
-    flocktune::verify::check_certifiable(valid.record(), spec)
+    flocktune::verify::check_certifiable(valid.record(), &[spec])
         .with_context(|| format!("{} cannot be certified by these trials", path.display()))?;
     let out = OutputFile::check(output, inputs, OutputKind::Blob, force)?;
     let parent = output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -61,7 +61,8 @@ pub(crate) fn certify(
             said(valid.record().safety.is_some(), valid.record().world.as_ref()),
         );
     }
-    let record = flocktune::verify::certified(valid.record().clone(), spec, trials, summary, seed)
+    let run = flocktune::verify::Verified { spec, results: trials, summary, seed };
+    let record = flocktune::verify::certified(valid.record().clone(), &[run])
         .with_context(|| format!("{} was not written", out.path().display()))?;
     let blob = super::gains::encode(&record)?;
     let certified = flocktune_firmware::deploy::blob::decode(&blob)?;

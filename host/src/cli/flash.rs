@@ -107,14 +107,8 @@ pub(crate) fn flash(args: &FlashArgs) -> Result<()> {
     }
     if let Some(c) = &flashed.certificate {
         println!(
-            "certificate: {} trials of {} steps on `{}` (seed {}), {} with contacts, {} with obstacle entries, worst separation {}; {}",
-            c.trials,
-            c.steps,
-            c.scenario,
-            c.seed,
-            c.trials_with_contacts,
-            c.trials_with_obstacle_entries,
-            super::gains::separation(c.worst_separation),
+            "certificate: {}; {}",
+            super::gains::covered_lines(c).join("; "),
             super::gains::risk_words(c)
         );
     }

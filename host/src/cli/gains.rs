@@ -145,9 +145,10 @@ fn print_text(
     }
     match policy.judge(valid) {
         Ok(c) => println!(
-            "verification   certified: no contact and no obstacle entry in any of {} trials, under a policy of at least \
-             {} trials; risk per run at most {} (95 % confidence)",
-            c.trials,
+            "verification   certified: no contact and no obstacle entry in any of {} trials{}, under a policy of at \
+             least {} trials; risk per run at most {} (95 % confidence)",
+            c.trials(),
+            if c.scenarios.len() > 1 { format!(" on {}", covered_names(c)) } else { String::new() },
             policy.min_trials(),
             c.risk_bound().unwrap_or(flocktune_shared::risk::RiskBound::CERTAIN)
         ),
@@ -362,46 +363,90 @@ fn print_json(valid: &ValidBlob, len: usize, envelope: EnvelopeSummary, policy: 
     Ok(())
 }
 
-/// The certificate, line by line.
-/// The certificate's risk bound in words (rule V4).
+/// The scenarios a certificate covers, for a sentence (`a` and `b`).
+pub(crate) fn covered_names(c: &flocktune_shared::Certificate) -> String {
+    let names: Vec<String> = c.scenarios.iter().map(|s| format!("`{}`", s.scenario)).collect();
+    names.join(" and ")
+}
+
+/// The certificate's risk bound in words (rule V4): on one scenario from
+/// its trials, on several the largest of their own bounds.
 pub(crate) fn risk_words(c: &flocktune_shared::Certificate) -> String {
-    match c.risk_bound() {
-        Some(b) => format!(
+    let Some(b) = c.risk_bound() else { return "no trials: no bound on the risk".to_owned() };
+    match c.scenarios.as_slice() {
+        [one] => format!(
             "risk of a contact or obstacle entry per run at most {b} (95 % confidence, {} failing of {} trials)",
-            c.failing_trials(),
-            c.trials
+            one.failing_trials(),
+            one.trials
         ),
-        None => "no trials: no bound on the risk".to_owned(),
+        parts => {
+            let each: Vec<String> = parts
+                .iter()
+                .map(|s| format!("{} failing of {} on `{}`", s.failing_trials(), s.trials, s.scenario))
+                .collect();
+            format!(
+                "risk of a contact or obstacle entry per run at most {b} on any of its {} scenarios (95 % \
+                 confidence, each from its own trials: {})",
+                parts.len(),
+                each.join(", ")
+            )
+        }
     }
 }
 
+/// One line per covered scenario: its trials, steps, seed and findings.
+pub(crate) fn covered_lines(c: &flocktune_shared::Certificate) -> Vec<String> {
+    c.scenarios
+        .iter()
+        .map(|s| {
+            format!(
+                "{} trials of {} steps on `{}` (seed {}), {} with contacts, {} with obstacle entries, worst separation {}",
+                s.trials,
+                s.steps,
+                s.scenario,
+                s.seed,
+                s.trials_with_contacts,
+                s.trials_with_obstacle_entries,
+                separation(s.worst_separation)
+            )
+        })
+        .collect()
+}
+
+/// The certificate, line by line: each covered scenario's trials, then
+/// the conditions, disturbances, bound and subject they share.
 fn print_certificate(c: &flocktune_shared::Certificate) {
-    println!(
-        "certificate    {} trials of {} steps on scenario `{}`, seed {}",
-        c.trials, c.steps, c.scenario, c.seed
-    );
-    let f = &c.scenario_facts;
-    println!("scenario       {} steps of dt {}, {} obstacles", f.steps, f.dt, f.obstacles);
+    if c.scenarios.len() > 1 {
+        println!("covers         {} scenarios: {}", c.scenarios.len(), covered_names(c));
+    }
+    for s in &c.scenarios {
+        println!(
+            "certificate    {} trials of {} steps on scenario `{}`, seed {}",
+            s.trials, s.steps, s.scenario, s.seed
+        );
+        let f = &s.scenario_facts;
+        println!("scenario       {} steps of dt {}, {} obstacles", f.steps, f.dt, f.obstacles);
+        println!(
+            "trials with    contacts {} of {}, obstacle entries {} of {}",
+            s.trials_with_contacts, s.trials, s.trials_with_obstacle_entries, s.trials
+        );
+        match s.worst_clearance {
+            Some(clearance) => {
+                println!(
+                    "worst          separation {}, obstacle clearance {clearance}",
+                    separation(s.worst_separation)
+                )
+            }
+            None => println!("worst          separation {} (no obstacles)", separation(s.worst_separation)),
+        }
+    }
     println!("conditions     {}", conditions(&c.conditions));
     let d = &c.disturbance;
     println!(
         "disturbance    position-noise {}  velocity-noise {}  delay {}  loss {}",
         d.position_noise, d.velocity_noise, d.delay, d.loss
     );
-    println!(
-        "trials with    contacts {} of {}, obstacle entries {} of {}",
-        c.trials_with_contacts, c.trials, c.trials_with_obstacle_entries, c.trials
-    );
     println!("risk bound     {}", risk_words(c));
-    match c.worst_clearance {
-        Some(clearance) => {
-            println!(
-                "worst          separation {}, obstacle clearance {clearance}",
-                separation(c.worst_separation)
-            )
-        }
-        None => println!("worst          separation {} (no obstacles)", separation(c.worst_separation)),
-    }
     println!("subject        {} (the digest of the record it certifies: it matches)", c.subject);
 }
 

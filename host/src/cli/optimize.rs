@@ -22,6 +22,12 @@ pub(crate) struct OptimizeArgs {
     /// Built-in scenario or TOML scenario file to tune on.
     #[arg(long, default_value = "paper-free")]
     scenario: ScenarioSource,
+    /// Another built-in scenario or scenario file to tune and certify the
+    /// gains for beside --scenario (rule O7): every string is scored on the
+    /// layouts of both, the certificate covers both, each with its own
+    /// trials (for example `--scenario paper-free --also-on paper-obstacles`).
+    #[arg(long, value_name = "SCENARIO")]
+    also_on: Option<ScenarioSource>,
     /// Flock sizes, comma-separated; each is tuned in turn [default: 45, the
     /// paper's GA experiment, on a built-in scenario; a scenario file's `agents`].
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true,
@@ -164,6 +170,12 @@ impl OptimizeArgs {
         let from_file = matches!(self.scenario, ScenarioSource::File(_));
         let d = &self.dynamics;
         let mut spec = JobSpec::new(if self.paper { Preset::Paper } else { Preset::Safe }, scenario);
+        if let Some(other) = &self.also_on {
+            spec.also_on.push(other.load()?);
+            if let ScenarioSource::File(path) = other {
+                spec.inputs.push(path.clone());
+            }
+        }
         spec.agents = if self.agents.is_empty() {
             job::default_flock_sizes(&spec.scenario, from_file)
         } else {
@@ -342,16 +354,7 @@ impl Progress for Shown {
                 }
             }
             Event::Certified { agents, trials, certification: c, seconds } => {
-                let s = &c.summary;
-                eprintln!(
-                    "{agents} robots: verified {} string(s) over {trials} unseen trials: the one shipped had contacts in {} \
-                     and obstacle entries in {} of them ({}; risk per run at most {}, 95 % confidence), {seconds:.1} s",
-                    c.tried,
-                    s.trials_with_contacts,
-                    s.trials_with_obstacle_entries,
-                    certified_words(s.is_safe(), trials),
-                    s.risk().map_or_else(|| "-".to_owned(), |b| b.to_string()),
-                );
+                eprintln!("{agents} robots: {}, {seconds:.1} s", certified_line(c, trials));
             }
             Event::Written { figures, seconds, .. } => {
                 eprintln!("{figures} figures and the reports: {seconds:.2} s");
@@ -359,6 +362,33 @@ impl Progress for Shown {
             _ => {}
         }
     }
+}
+
+/// What the shipped string's verification found, on each scenario tuned on.
+fn certified_line(c: &flocktune::optimize::certify::Certification, trials: u32) -> String {
+    let s = &c.summary;
+    let mut found = format!(
+        "contacts in {} and obstacle entries in {} of them",
+        s.trials_with_contacts, s.trials_with_obstacle_entries
+    );
+    for o in &c.others {
+        found += &format!(
+            "; on {}, contacts in {} and obstacle entries in {}",
+            o.name, o.summary.trials_with_contacts, o.summary.trials_with_obstacle_entries
+        );
+    }
+    let scenarios = if c.others.is_empty() {
+        String::new()
+    } else {
+        format!(" on each of {} scenarios", 1 + c.others.len())
+    };
+    format!(
+        "verified {} string(s) over {trials} unseen trials{scenarios}: the one shipped had {found} ({}; risk per run at \
+         most {}, 95 % confidence)",
+        c.tried,
+        certified_words(c.is_safe(), trials),
+        c.risk().map_or_else(|| "-".to_owned(), |b| b.to_string()),
+    )
 }
 
 /// What a certification's outcome is called: certified only on at least the

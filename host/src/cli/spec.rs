@@ -18,7 +18,7 @@ use flocktune_shared::scenario::Scenario;
 pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
     let loaded = args.gain_source().load_stored()?;
     let made_for = loaded.as_ref().and_then(|l| l.blob.as_ref()).map(MadeFor::of);
-    let certified = made_for.as_ref().and_then(|m| m.certified);
+    let certified = made_for.as_ref().and_then(|m| m.certified.as_ref());
     // The sampled world of a blob's filter, where its barriers are sampled:
     // its period, update rule and disturbances are the certificate's.
     let world = made_for.as_ref().and_then(|m| m.world);
@@ -82,7 +82,7 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
         certified.map(|c| c.disturbance).or(world.map(|w| w.disturbance)).unwrap_or(scenario.disturbance);
     let barriers = args.dynamics.barrier_choice(world.as_ref())?;
     let mut spec = RunSpec {
-        steps: args.steps.or(certified.map(|c| c.steps)).unwrap_or(scenario.steps),
+        steps: args.steps.or(certified.and_then(|c| c.steps_on(&scenario.name))).unwrap_or(scenario.steps),
         dt,
         integrator,
         target_term,
@@ -151,12 +151,14 @@ fn say_departures(made_for: &MadeFor, spec: &RunSpec, scenario_said: bool) {
         departures.retain(|d| d.what != "scenario");
     }
     if let Some(c) = &made_for.certified {
-        if spec.scenario.name != made_for.scenario.as_str() {
+        let covered = c.on(&spec.scenario.name);
+        if covered.is_none() {
             eprintln!(
-                "warning: the gains' certificate covers scenario `{}` only, and this run is on `{}`",
-                made_for.scenario, spec.scenario.name
+                "warning: the gains' certificate covers {} only, and this run is on `{}`",
+                c.names(),
+                spec.scenario.name
             );
-        } else if spec.scenario.facts() != c.facts {
+        } else if covered.is_some_and(|c| spec.scenario.facts() != c.facts) {
             eprintln!(
                 "warning: this scenario is named `{}` like the one the gains' certificate covers, but its \
                  steps, dt or obstacles differ: the certificate does not cover it",

@@ -8,7 +8,7 @@ use crate::files::read_bounded;
 use crate::limits::{MAX_GAINS_BYTES, MAX_NAME_LEN};
 use flocktune_firmware::deploy::blob::{self, BlobError, ValidBlob};
 use flocktune_shared::barriers::{Cooperation, World};
-use flocktune_shared::certificate::CertificateV3;
+use flocktune_shared::certificate::{CertificateV3, CertificateV5, ScenarioTrials};
 use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
 use flocktune_shared::robot::{Disturbance, ValidRobot};
 use flocktune_shared::verdict::Uncertified;
@@ -52,12 +52,16 @@ impl std::str::FromStr for GainSource {
 /// file's `[robot]` and `[disturbance]` tables (`max-speed`,
 /// `trials-with-contacts`, ...). A twin of format version 1 to 3 is read
 /// as [`LegacyTwin`].
+///
+/// `C` is its certificate's form: a [`Certificate`] of the scenarios it
+/// covers (format 6), or the [`CertificateV5`] of one scenario that a
+/// version-4 or -5 twin carries.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct GainTwin {
-    /// Blob format version the twin describes (`pack` writes 5; a
-    /// version-4 twin, without `[world]`, reads with its certificate
-    /// dropped: it bound the version-4 bytes).
+pub struct GainTwin<C = Certificate> {
+    /// Blob format version the twin describes (`pack` writes 6; a
+    /// version-4 or -5 twin reads with its certificate dropped: it bound
+    /// that version's bytes; a version-4 one has no `[world]`).
     #[serde(default = "current_version")]
     pub format_version: u16,
     /// Dimension the gains are for (2 or 3).
@@ -90,8 +94,8 @@ pub struct GainTwin {
     pub world: Option<World>,
     /// What verifying the gains found, how the trials ran, and the digest
     /// that binds it to the rest (omitted: unverified).
-    #[serde(default)]
-    pub certificate: Option<Certificate>,
+    #[serde(default = "Option::default")]
+    pub certificate: Option<C>,
 }
 
 /// A twin of format version 1 to 3: its certificate, if any, binds no
@@ -239,19 +243,8 @@ impl GainTwin {
     /// ([`ValidBlob::from_record`]); a certificate that does not bind it
     /// is left out, and said so.
     pub fn record(&self) -> Result<ParsedTwin, GainsFileError> {
-        match self.format_version {
-            blob::VERSION => {}
-            4 if self.world.is_some() => return Err(GainsFileError::NotInVersion4("world")),
-            4 => {
-                let current = GainTwin { format_version: blob::VERSION, certificate: None, ..self.clone() };
-                let parsed = current.record()?;
-                if let Some(c) = &self.certificate {
-                    c.validate().map_err(|e| GainsFileError::Twin(BlobError::Certificate(e)))?;
-                }
-                let dropped = self.certificate.as_ref().map(|_| Uncertified::OlderFormat { version: 4 });
-                return Ok(ParsedTwin { dropped, ..parsed });
-            }
-            v => return Err(GainsFileError::UnsupportedVersion(i64::from(v))),
+        if self.format_version != blob::VERSION {
+            return Err(GainsFileError::UnsupportedVersion(i64::from(self.format_version)));
         }
         let scenario = heapless::String::try_from(self.scenario.as_str())
             .map_err(|_| GainsFileError::NameTooLong(self.scenario.len()))?;
@@ -338,6 +331,42 @@ impl GainTwin {
     }
 }
 
+impl GainTwin<CertificateV5> {
+    /// The record a version-4 or -5 twin describes, as a current one:
+    /// its certificate checked as it was and then dropped (it bound that
+    /// version's bytes, not the ones `pack` writes).
+    pub fn record(&self) -> Result<ParsedTwin, GainsFileError> {
+        match self.format_version {
+            4 if self.world.is_some() => return Err(GainsFileError::NotInVersion4("world")),
+            4 | 5 => {}
+            v => return Err(GainsFileError::UnsupportedVersion(i64::from(v))),
+        }
+        let current: GainTwin = GainTwin {
+            format_version: blob::VERSION,
+            dimension: self.dimension,
+            agents: self.agents,
+            scenario: self.scenario.clone(),
+            fitness: self.fitness,
+            seed: self.seed,
+            gains: self.gains,
+            params: self.params,
+            robot: self.robot,
+            safety: self.safety,
+            world: self.world,
+            certificate: None,
+        };
+        let parsed = current.record()?;
+        if let Some(c) = &self.certificate {
+            Certificate::from(c.clone())
+                .validate()
+                .map_err(|e| GainsFileError::Twin(BlobError::Certificate(e)))?;
+        }
+        let dropped =
+            self.certificate.as_ref().map(|_| Uncertified::OlderFormat { version: self.format_version });
+        Ok(ParsedTwin { dropped, ..parsed })
+    }
+}
+
 /// A `u64` as TOML: an integer, or a string of its digits above `i64::MAX`.
 fn wide_toml(value: u64) -> String {
     if value > i64::MAX as u64 {
@@ -381,28 +410,13 @@ fn world_toml(w: &World) -> String {
     s
 }
 
-/// The `[certificate]` table and its sub-tables.
+/// The `[certificate]` table, a `[[certificate.scenarios]]` table per
+/// covered scenario, and the other sub-tables.
 fn certificate_toml(c: &Certificate) -> String {
-    let mut s = format!(
-        "\n[certificate]\nscenario = {}\nsteps = {}\ntrials = {}\nseed = {}\n\
-         trials-with-contacts = {}\ntrials-with-obstacle-entries = {}\nworst-separation = {:?}\n",
-        toml::Value::String(c.scenario.as_str().to_owned()),
-        c.steps,
-        c.trials,
-        wide_toml(c.seed),
-        c.trials_with_contacts,
-        c.trials_with_obstacle_entries,
-        c.worst_separation,
-    );
-    if let Some(clearance) = c.worst_clearance {
-        s += &format!("worst-clearance = {clearance:?}\n");
+    let mut s = format!("\n[certificate]\nsubject = \"{}\"\n", c.subject);
+    for part in &c.scenarios {
+        s += &scenario_trials_toml(part);
     }
-    s += &format!("subject = \"{}\"\n", c.subject);
-    let f = &c.scenario_facts;
-    s += &format!(
-        "\n[certificate.scenario-facts]\nsteps = {}\ndt = {:?}\nobstacles = {}\n",
-        f.steps, f.dt, f.obstacles
-    );
     let t = &c.conditions;
     let update = update_toml(t.update);
     let target = match t.target {
@@ -419,6 +433,30 @@ fn certificate_toml(c: &Certificate) -> String {
     );
     s += "\n[certificate.disturbance]\n";
     s += &disturbance_toml(&c.disturbance);
+    s
+}
+
+/// One covered scenario's `[[certificate.scenarios]]` table and its facts.
+fn scenario_trials_toml(c: &ScenarioTrials) -> String {
+    let mut s = format!(
+        "\n[[certificate.scenarios]]\nscenario = {}\nsteps = {}\ntrials = {}\nseed = {}\n\
+         trials-with-contacts = {}\ntrials-with-obstacle-entries = {}\nworst-separation = {:?}\n",
+        toml::Value::String(c.scenario.as_str().to_owned()),
+        c.steps,
+        c.trials,
+        wide_toml(c.seed),
+        c.trials_with_contacts,
+        c.trials_with_obstacle_entries,
+        c.worst_separation,
+    );
+    if let Some(clearance) = c.worst_clearance {
+        s += &format!("worst-clearance = {clearance:?}\n");
+    }
+    let f = &c.scenario_facts;
+    s += &format!(
+        "\n[certificate.scenarios.scenario-facts]\nsteps = {}\ndt = {:?}\nobstacles = {}\n",
+        f.steps, f.dt, f.obstacles
+    );
     s
 }
 
@@ -443,7 +481,7 @@ impl LegacyTwin {
             }
             c.validate().map_err(|e| GainsFileError::Twin(BlobError::Conditions(e)))?;
         }
-        let twin = GainTwin {
+        let twin: GainTwin = GainTwin {
             format_version: blob::VERSION,
             dimension: self.dimension,
             agents: self.agents,
@@ -502,7 +540,11 @@ pub fn parse_twin(text: &str) -> Result<ParsedTwin, GainsFileError> {
             let twin: LegacyTwin = toml::from_str(text).map_err(toml_error)?;
             return twin.record();
         }
-        Some(toml::Value::Integer(v)) if *v != i64::from(blob::VERSION) && *v != 4 => {
+        Some(toml::Value::Integer(4 | 5)) => {
+            let twin: GainTwin<CertificateV5> = toml::from_str(text).map_err(toml_error)?;
+            return twin.record();
+        }
+        Some(toml::Value::Integer(v)) if *v != i64::from(blob::VERSION) => {
             return Err(GainsFileError::UnsupportedVersion(*v));
         }
         Some(_) => {}
@@ -590,11 +632,23 @@ mod tests {
         }
     }
 
-    fn certificate() -> Certificate {
-        Certificate {
+    fn part() -> ScenarioTrials {
+        ScenarioTrials {
             scenario: heapless::String::try_from("paper-obstacles").unwrap(),
             scenario_facts: ScenarioFacts { steps: 400, dt: 0.02, obstacles: 2 },
             steps: 400,
+            trials: 50,
+            seed: 9,
+            trials_with_contacts: 1,
+            trials_with_obstacle_entries: 2,
+            worst_separation: 0.75,
+            worst_clearance: Some(-0.25),
+        }
+    }
+
+    fn covering(parts: &[ScenarioTrials]) -> Certificate {
+        Certificate {
+            scenarios: heapless::Vec::from_slice(parts).unwrap(),
             conditions: TrialConditions {
                 dt: 0.02,
                 update: UpdateRule::Symplectic(10),
@@ -602,14 +656,12 @@ mod tests {
                 start: StartRule::Apart,
             },
             disturbance: Disturbance { position_noise: 0.05, velocity_noise: 0.0, delay: 2, loss: 0.1 },
-            trials: 50,
-            seed: 9,
-            trials_with_contacts: 1,
-            trials_with_obstacle_entries: 2,
-            worst_separation: 0.75,
-            worst_clearance: Some(-0.25),
             subject: SubjectDigest([0; 16]),
         }
+    }
+
+    fn certificate() -> Certificate {
+        covering(&[part()])
     }
 
     /// `r` with `c` bound to it.
@@ -670,7 +722,7 @@ mod tests {
         for r in [
             record(),
             certified(GainRecord { robot: limited, ..record() }, certificate()),
-            certified(filtered.clone(), Certificate { worst_clearance: Some(0.3), ..certificate() }),
+            certified(filtered.clone(), covering(&[ScenarioTrials { worst_clearance: Some(0.3), ..part() }])),
             // The exact motion's update rule.
             certified(
                 filtered.clone(),
@@ -709,7 +761,7 @@ mod tests {
             // Seeds beyond TOML's largest integer, written as strings.
             certified(
                 GainRecord { seed: u64::MAX, ..record() },
-                Certificate { seed: u64::MAX - 1, ..certificate() },
+                covering(&[ScenarioTrials { seed: u64::MAX - 1, ..part() }]),
             ),
         ] {
             let text = GainTwin::of(&r).to_toml("x.blob");
@@ -739,16 +791,42 @@ mod tests {
     }
 
     #[test]
+    fn a_certificate_of_two_scenarios_reads_back_as_written() {
+        let free = ScenarioTrials {
+            scenario: heapless::String::try_from("paper-free").unwrap(),
+            scenario_facts: ScenarioFacts { obstacles: 0, ..part().scenario_facts },
+            worst_clearance: None,
+            seed: 10,
+            ..part()
+        };
+        let r = certified(
+            GainRecord { scenario: heapless::String::try_from("paper-free").unwrap(), ..record() },
+            covering(&[free, part()]),
+        );
+        let text = GainTwin::of(&r).to_toml("x.blob");
+        assert_eq!(text.matches("[[certificate.scenarios]]").count(), 2, "{text}");
+        let back = parse_twin(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert_eq!((back.blob.record(), back.dropped), (&r, None), "{text}");
+        // The same scenario twice is refused as the blob's defect.
+        let twice = certified(record(), covering(&[part(), part()]));
+        let text = GainTwin::of(&twice).to_toml("x.blob");
+        assert_eq!(
+            parse_twin(&text),
+            Err(GainsFileError::Twin(BlobError::Certificate(CertificateError::RepeatedScenario)))
+        );
+    }
+
+    #[test]
     fn an_edited_twin_packs_unverified_and_says_why() {
         let r = certified(
             record(),
-            Certificate {
+            covering(&[ScenarioTrials {
                 trials_with_contacts: 0,
                 trials_with_obstacle_entries: 0,
                 worst_clearance: Some(0.6),
                 worst_separation: 1.0,
-                ..certificate()
-            },
+                ..part()
+            }]),
         );
         let text = GainTwin::of(&r).to_toml("x.blob");
         let back = parse_twin(&text).unwrap();
@@ -785,6 +863,7 @@ mod tests {
             Err(GainsFileError::Twin(BlobError::Certificate(CertificateError::NoTrials)))
         );
         let unknown = cert.replace("steps = 400\ntrials", "steps = 400\nsafe = true\ntrials");
+        assert_ne!(unknown, cert);
         assert!(
             matches!(parse_twin(&unknown), Err(GainsFileError::Toml(m)) if m.contains("safe")),
             "{unknown}"
@@ -795,17 +874,35 @@ mod tests {
         assert!(matches!(parse_twin(&bad_digest), Err(GainsFileError::Toml(m)) if m.contains("hexadecimal")));
         let negative = plain.replace("seed = 1\n", "seed = -1\n");
         assert!(matches!(parse_twin(&negative), Err(GainsFileError::Toml(_))));
-        // Versions: 1 to 4 read as their blobs did, 6 is refused.
-        let v6 = plain.replace("format_version = 5", "format_version = 6");
-        assert_eq!(parse_twin(&v6), Err(GainsFileError::UnsupportedVersion(6)));
-        // A version-4 twin: its certificate bound the version-4 bytes, and is dropped.
-        let v4 = cert.replace("format_version = 5", "format_version = 4");
-        let back = parse_twin(&v4).unwrap();
-        assert_eq!(back.dropped, Some(Uncertified::OlderFormat { version: 4 }));
-        assert_eq!(back.blob.record(), &record());
+        // Versions: 1 to 5 read as their blobs did, 7 is refused.
+        let v7 = plain.replace("format_version = 6", "format_version = 7");
+        assert_eq!(parse_twin(&v7), Err(GainsFileError::UnsupportedVersion(7)));
+        // A version-4 or -5 twin: its one-scenario certificate bound that
+        // version's bytes, and is dropped (a defect in it is still refused).
+        let v5_certificate = "\n[certificate]\nscenario = \"paper-obstacles\"\nsteps = 400\ntrials = 50\nseed = 9\n\
+                              trials-with-contacts = 1\ntrials-with-obstacle-entries = 2\nworst-separation = 0.75\n\
+                              worst-clearance = -0.25\nsubject = \"00000000000000000000000000000000\"\n\n\
+                              [certificate.scenario-facts]\nsteps = 400\ndt = 0.02\nobstacles = 2\n\n\
+                              [certificate.conditions]\ndt = 0.02\nupdate = \"paper\"\ntarget = \"linear\"\n\
+                              start = \"apart\"\n\n[certificate.disturbance]\nposition-noise = 0.0\n\
+                              velocity-noise = 0.0\ndelay = 0\nloss = 0.0\n";
+        for version in [4, 5] {
+            let old = format!(
+                "{}{v5_certificate}",
+                plain.replace("format_version = 6", &format!("format_version = {version}"))
+            );
+            let back = parse_twin(&old).unwrap_or_else(|e| panic!("{e}\n{old}"));
+            assert_eq!(back.dropped, Some(Uncertified::OlderFormat { version }));
+            assert_eq!(back.blob.record(), &record());
+            let zero = old.replace("trials = 50\n", "trials = 0\n");
+            assert_eq!(
+                parse_twin(&zero),
+                Err(GainsFileError::Twin(BlobError::Certificate(CertificateError::NoTrials)))
+            );
+        }
         let v4_world = format!(
             "{}\n[world]\ndt = 0.02\nupdate = \"exact\"\ncooperation = \"shared\"\n\n[world.disturbance]\n",
-            plain.replace("format_version = 5", "format_version = 4")
+            plain.replace("format_version = 6", "format_version = 4")
         );
         assert_eq!(parse_twin(&v4_world), Err(GainsFileError::NotInVersion4("world")));
         // In version 5, a world without a filter is the blob's error.
@@ -813,7 +910,7 @@ mod tests {
             parse_twin(&v4_world.replace("format_version = 4", "format_version = 5")),
             Err(GainsFileError::Twin(BlobError::WorldWithoutFilter))
         );
-        let v1 = plain.replace("format_version = 5", "format_version = 1");
+        let v1 = plain.replace("format_version = 6", "format_version = 1");
         assert_eq!(parse_twin(&v1).map(|v| v.blob.record().clone()), Ok(record()));
         let v1_robot = format!("{v1}\n[robot]\nradius = 1.0\n");
         assert_eq!(parse_twin(&v1_robot), Err(GainsFileError::NotInVersion1("robot")));

@@ -71,6 +71,9 @@ pub struct JobSpec {
     pub preset: Preset,
     /// The scenario tuned on.
     pub scenario: Scenario,
+    /// Other scenarios the gains are tuned and certified for beside it
+    /// (rule O7; at most one: a certificate covers two).
+    pub also_on: Vec<Scenario>,
     /// The flock sizes, tuned in turn ([`default_flock_sizes`] when none are given).
     pub agents: Vec<usize>,
     /// M: strings per generation.
@@ -139,6 +142,7 @@ impl JobSpec {
         Self {
             preset,
             scenario,
+            also_on: Vec::new(),
             agents: Vec::new(),
             population: 15,
             keep: None,
@@ -345,26 +349,60 @@ struct Common<'a> {
 }
 
 impl Common<'_> {
-    /// Flock size `agents`'s problem, checked.
-    fn size(&self, agents: usize) -> Result<SizePlan, JobError> {
-        let (spec, scenario) = (self.spec, self.scenario);
-        // Placeholder gains: every evaluation replaces them.
-        let placeholder = Gains::paper(20).and_then(|g| g.validate().ok()).ok_or(JobError::NoTableI)?;
+    /// The run of `agents` robots on `scenario` the job scores (its gains
+    /// replaced by each evaluation): the job's steps, dt, update rule,
+    /// robot, disturbances and filter, else the scenario's.
+    fn template_on(
+        &self,
+        scenario: Scenario,
+        placeholder: flocktune_shared::ValidGains,
+        agents: usize,
+    ) -> RunSpec {
+        let spec = self.spec;
         let template = RunSpec {
             steps: spec.steps.unwrap_or(scenario.steps),
             dt: spec.dt.unwrap_or(scenario.dt),
             integrator: spec.integrator.unwrap_or_else(|| Integrator::default_for(self.robot.get())),
             target_term: spec.target_term,
             robot: self.robot,
-            disturbance: spec.disturbance.unwrap_or(scenario.disturbance),
+            disturbance: spec.disturbance.unwrap_or(self.scenario.disturbance),
             safety: spec.safety,
             barriers: spec.barriers,
             cooperation: spec.cooperation,
-            ..RunSpec::new(scenario.clone(), self.params, placeholder, agents)
+            ..RunSpec::new(scenario, self.params, placeholder, agents)
         };
-        let template =
-            RunSpec { sight: spec.keep_within_sight.then(|| template.sensing_range()), ..template };
-        template.check().map_err(|error| JobError::Spec { agents, error })?;
+        RunSpec { sight: spec.keep_within_sight.then(|| template.sensing_range()), ..template }
+    }
+
+    /// Flock size `agents`'s problem, checked.
+    fn size(&self, agents: usize) -> Result<SizePlan, JobError> {
+        let (spec, scenario) = (self.spec, self.scenario);
+        // Placeholder gains: every evaluation replaces them.
+        let placeholder = Gains::paper(20).and_then(|g| g.validate().ok()).ok_or(JobError::NoTableI)?;
+        let mut template = self.template_on(scenario.clone(), placeholder, agents);
+        let mut others: Vec<RunSpec> = spec
+            .also_on
+            .iter()
+            .map(|other| {
+                let mut other = other.clone();
+                other.spawn.apart = scenario.spawn.apart;
+                self.template_on(other, placeholder, agents)
+            })
+            .collect();
+        // One blob keeps one sight on every scenario it is for: the
+        // shortest sensing range among them (rule S12), so that what the
+        // robots cannot yet sense on any of them is never inside their
+        // braking distance.
+        if spec.keep_within_sight {
+            let sight = others.iter().map(RunSpec::sensing_range).fold(template.sensing_range(), f32::min);
+            template.sight = Some(sight);
+            for o in &mut others {
+                o.sight = Some(sight);
+            }
+        }
+        for t in std::iter::once(&template).chain(&others) {
+            t.check().map_err(|error| JobError::Spec { agents, error })?;
+        }
         if self.certify_trials > 0 {
             let tuned = GainRecord {
                 dimension: scenario.dimension,
@@ -379,12 +417,14 @@ impl Common<'_> {
                 world: template.world(),
                 certificate: None,
             };
-            crate::verify::check_certifiable(&tuned, &template)
+            let specs: Vec<&RunSpec> = std::iter::once(&template).chain(&others).collect();
+            crate::verify::check_certifiable(&tuned, &specs)
                 .map_err(|error| JobError::NotCertifiable { agents, error })?;
         }
         let layout_seeds = (0..self.layouts as u64).map(|s| derive_seed(spec.seed, agents, 1 + s)).collect();
         let problem = Problem {
             template,
+            others,
             layout_seeds,
             thresholds: spec.thresholds,
             require_safe: self.require_safe,
@@ -682,7 +722,7 @@ fn tune(
     progress.event(Event::Started {
         agents,
         generations,
-        strings: (job.config.population, problem.layout_seeds.len()),
+        strings: (job.config.population, problem.layouts()),
         resumed_from: resumed.as_ref().map(|s| s.generation),
         checkpoint: &path,
     });

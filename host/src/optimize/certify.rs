@@ -2,9 +2,10 @@
 //! the best of them that passes certified (rule O5 of `docs/equations.md`).
 //!
 //! Feasible on the tuning layouts is not safe: the strings of the final
-//! population are verified in rank order, feasible ones only, and the
-//! first whose every trial is free of contacts and obstacle entries is
-//! the one the run ships; at most [`MAX_CANDIDATES`] are tried. When none
+//! population are verified in rank order, feasible ones only, on each
+//! scenario tuned on (rule O7), and the first whose every trial on every
+//! one is free of contacts and obstacle entries is the one the run ships;
+//! at most [`MAX_CANDIDATES`] are tried. When none
 //! passes, the best feasible string (or the best string, if none is
 //! feasible) ships with its certificate, which says it is unsafe.
 
@@ -20,7 +21,7 @@ pub const MAX_CANDIDATES: usize = 5;
 /// (the layouts use streams 1 to S, the GA stream 0).
 pub const VERIFICATION_STREAM: u64 = 1 << 40;
 
-/// The string a run ships and what verifying it found.
+/// The string a run ships and what verifying it found on its own scenario.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Certification {
     /// Its index in the final population.
@@ -35,10 +36,44 @@ pub struct Certification {
     pub summary: VerifySummary,
     /// Table I's row for the flock size on the same trials, where the paper has one.
     pub table_i: Option<VerifySummary>,
+    /// The same on each other scenario tuned on, in the problem's order.
+    pub others: Vec<OtherScenario>,
+}
+
+/// What verifying the shipped string found on another scenario tuned on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OtherScenario {
+    /// The scenario's name.
+    pub name: String,
+    /// The seed the trials were drawn from.
+    pub seed: u64,
+    /// The chosen string's trials.
+    pub trials: Vec<TrialResult>,
+    /// Their summary.
+    pub summary: VerifySummary,
+    /// Table I's row on the same trials, where the paper has one.
+    pub table_i: Option<VerifySummary>,
+}
+
+impl Certification {
+    /// Whether the shipped string had no contact and no obstacle entry on any scenario.
+    pub fn is_safe(&self) -> bool {
+        self.summary.is_safe() && self.others.iter().all(|o| o.summary.is_safe())
+    }
+
+    /// The largest of the scenarios' risk bounds (rule V4, as the certificate states it).
+    pub fn risk(&self) -> Option<flocktune_shared::risk::RiskBound> {
+        let mut worst = self.summary.risk()?;
+        for o in &self.others {
+            worst = worst.max(o.summary.risk()?);
+        }
+        Some(worst)
+    }
 }
 
 /// Verifies the final population of `state` (tuned on `problem`) over
-/// `trials` trials drawn from the run's `seed`, on `pool`.
+/// `trials` trials on each of its scenarios, drawn from the run's `seed`,
+/// on `pool`.
 pub fn certify_best(
     problem: &Problem,
     state: &SearchState,
@@ -47,21 +82,45 @@ pub fn certify_best(
     pool: &rayon::ThreadPool,
 ) -> Result<Certification, VerifyError> {
     let agents = problem.template.agents;
-    let trial_seed = derive_seed(seed, agents, VERIFICATION_STREAM);
-    let run = |gains: Gains| -> Result<Option<Vec<TrialResult>>, VerifyError> {
+    let per = problem.layout_seeds.len().max(1);
+    // Scenario k's trials: stream VERIFICATION_STREAM + k (the gains' own, k = 0, as before).
+    let trial_seed = |k: usize| derive_seed(seed, agents, VERIFICATION_STREAM + k as u64);
+    let scenarios = 1 + problem.others.len();
+    let run = |gains: Gains, k: usize| -> Result<Option<Vec<TrialResult>>, VerifyError> {
         let Ok(valid) = gains.validate() else { return Ok(None) };
-        let spec = problem.spec(valid, 0);
-        verify(&spec, trials, trial_seed, pool, &|_| {}).map(Some)
+        let spec = problem.spec(valid, k * per);
+        verify(&spec, trials, trial_seed(k), pool, &|_| {}).map(Some)
     };
-    let mut first: Option<(usize, Vec<TrialResult>)> = None;
+    let run_all = |gains: Gains| -> Result<Option<Vec<Vec<TrialResult>>>, VerifyError> {
+        let mut all = Vec::with_capacity(scenarios);
+        for k in 0..scenarios {
+            let Some(results) = run(gains, k)? else { return Ok(None) };
+            let clean = results.iter().all(|t| !t.unsafe_trial());
+            all.push(results);
+            // A string unsafe on one scenario is not verified on the rest
+            // unless it is the first tried (whose certificate then ships).
+            if !clean {
+                break;
+            }
+        }
+        Ok(Some(all))
+    };
+    let mut first: Option<(usize, Vec<Vec<TrialResult>>)> = None;
     let mut tried = 0;
     let feasible: Vec<usize> =
         (0..state.population.len()).filter(|&i| state.population[i].eval.feasible()).collect();
     let order: Vec<usize> = if feasible.is_empty() { vec![0] } else { feasible };
     for &i in order.iter().take(MAX_CANDIDATES) {
-        let Some(results) = run(Gains::from_array(state.population[i].string))? else { continue };
+        let gains = Gains::from_array(state.population[i].string);
+        let Some(mut results) = run_all(gains)? else { continue };
         tried += 1;
-        let clean = results.iter().all(|t| !t.unsafe_trial());
+        let clean = results.len() == scenarios && results.iter().flatten().all(|t| !t.unsafe_trial());
+        if first.is_none() && !clean {
+            // The first string tried ships if none passes: verify it on every scenario.
+            for k in results.len()..scenarios {
+                results.push(run(gains, k)?.unwrap_or_default());
+            }
+        }
         if clean || first.is_none() {
             first = Some((i, results));
         }
@@ -69,17 +128,33 @@ pub fn certify_best(
             break;
         }
     }
-    let (chosen, results) = first.unwrap_or((0, Vec::new()));
-    let table_i = match Gains::paper(agents as u32) {
-        Some(g) => run(g)?.map(|r| VerifySummary::of(&r, 0)),
-        None => None,
+    let (chosen, mut results) = first.unwrap_or((0, Vec::new()));
+    results.resize_with(scenarios, Vec::new);
+    let table_i = |k: usize| -> Result<Option<VerifySummary>, VerifyError> {
+        match Gains::paper(agents as u32) {
+            Some(g) => Ok(run(g, k)?.map(|r| VerifySummary::of(&r, 0))),
+            None => Ok(None),
+        }
     };
+    let mut others = Vec::with_capacity(scenarios - 1);
+    let mut rest = results.split_off(1);
+    for (k, (trials, template)) in rest.drain(..).zip(&problem.others).enumerate() {
+        others.push(OtherScenario {
+            name: template.scenario.name.to_string(),
+            seed: trial_seed(k + 1),
+            summary: VerifySummary::of(&trials, 3),
+            trials,
+            table_i: table_i(k + 1)?,
+        });
+    }
+    let own = results.pop().unwrap_or_default();
     Ok(Certification {
         chosen,
         tried,
-        seed: trial_seed,
-        summary: VerifySummary::of(&results, 3),
-        trials: results,
-        table_i,
+        seed: trial_seed(0),
+        summary: VerifySummary::of(&own, 3),
+        trials: own,
+        table_i: table_i(0)?,
+        others,
     })
 }

@@ -29,11 +29,11 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 const MAGIC: [u8; 4] = *b"FTCK";
-/// The checkpoint format version this build writes and reads: 6 since
-/// tracking by robots with limits is judged by rule O6 (a version-5
-/// checkpoint's verdicts on them were judged without it, so it is refused
-/// rather than resumed into a mix of the two).
-pub const VERSION: u16 = 6;
+/// The checkpoint format version this build writes and reads: 7 since a
+/// run names the other scenarios it tunes on (rule O7; 6 since tracking by
+/// robots with limits is judged by rule O6): an older checkpoint is
+/// refused rather than resumed into a mix.
+pub const VERSION: u16 = 7;
 const HEADER_LEN: usize = 10;
 const CRC_LEN: usize = 4;
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
@@ -64,8 +64,10 @@ pub struct Fingerprint {
     pub world: Option<flocktune_shared::barriers::World>,
     /// The run's seed.
     pub seed: u64,
-    /// Layouts per string.
+    /// Layouts per string and scenario.
     pub layouts: usize,
+    /// The other scenarios every string is scored on (rule O7).
+    pub others: Vec<Scenario>,
     /// Acceptance thresholds.
     pub thresholds: Thresholds,
     /// Whether safety is required.
@@ -103,6 +105,7 @@ impl Fingerprint {
             world: t.world(),
             seed,
             layouts: problem.layout_seeds.len(),
+            others: problem.others.iter().map(|o| o.scenario.clone()).collect(),
             thresholds: problem.thresholds,
             require_safe: problem.require_safe,
             config: config.clone(),

@@ -231,6 +231,10 @@ impl std::error::Error for EvaluationError {}
 pub struct Problem {
     /// Scenario, flock size, steps, dt, integrator, ...; gains and start are replaced.
     pub template: RunSpec,
+    /// The same run on each other scenario the gains are tuned and
+    /// certified for (rule O7): every string is scored on the layouts of
+    /// each, as on the template's.
+    pub others: Vec<RunSpec>,
     /// The seeds of the random start layouts, one per layout: each run
     /// draws its start from its seed (`sim::layout::random_layout`), so no
     /// layout is kept in memory between runs.
@@ -333,7 +337,7 @@ impl Problem {
     /// thread pool, and over the processes of an MPI job:
     /// [`crate::cluster::map_ordered`]), the results in string order.
     pub fn evaluate(&self, strings: &[GeneticString]) -> Result<Vec<Evaluation>, EvaluationError> {
-        let layouts = self.layout_seeds.len().max(1);
+        let layouts = self.layouts().max(1);
         let runs: Vec<LayoutResult> = crate::cluster::map_ordered(
             strings.len() * layouts,
             |i| self.run_one(&strings[i / layouts], i % layouts).map_err(EvaluationError::Spec),
@@ -342,11 +346,27 @@ impl Problem {
         Ok(runs.chunks(layouts).map(|r| self.combine(r)).collect())
     }
 
-    /// The template run with `gains` from start layout `layout`: the run
-    /// [`Problem::run_one`] scores for that layout.
+    /// The template, then the other scenarios' runs.
+    pub fn templates(&self) -> impl Iterator<Item = &RunSpec> {
+        std::iter::once(&self.template).chain(&self.others)
+    }
+
+    /// The layouts each string is scored on: each start layout on each scenario.
+    pub fn layouts(&self) -> usize {
+        self.layout_seeds.len() * (1 + self.others.len())
+    }
+
+    /// The run with `gains` from start layout `layout`: the run
+    /// [`Problem::run_one`] scores for that layout (layouts 0 to S - 1 on
+    /// the template's scenario, the next S on the first other one, ...).
     pub fn spec(&self, gains: ValidGains, layout: usize) -> RunSpec {
-        let seed = self.layout_seeds.get(layout).copied().unwrap_or(self.template.seed);
-        RunSpec { gains, seed, initial_positions: None, ..self.template.clone() }
+        let per = self.layout_seeds.len().max(1);
+        let template = match layout / per {
+            0 => &self.template,
+            k => self.others.get(k - 1).unwrap_or(&self.template),
+        };
+        let seed = self.layout_seeds.get(layout % per).copied().unwrap_or(template.seed);
+        RunSpec { gains, seed, initial_positions: None, ..template.clone() }
     }
 
     /// Combines the per-layout results of one string (in layout order).
@@ -378,6 +398,7 @@ mod tests {
         let template = RunSpec { steps: 0, ..RunSpec::new(scenario, params, gains.validate().unwrap(), 20) };
         let problem = Problem {
             template,
+            others: Vec::new(),
             layout_seeds: vec![],
             thresholds: Thresholds::default(),
             require_safe: false,
@@ -391,6 +412,39 @@ mod tests {
         assert_eq!((r.verdict, r.cost), (Verdict::InvalidGains, f64::INFINITY));
         // 1 + (1 - 1)/1 ... : on the ordering's boundary, the violation is its floor.
         assert_eq!(r.violation, 1.0);
+    }
+
+    #[test]
+    fn each_scenario_has_its_own_run_of_every_start_layout() {
+        let free = Scenario::paper_free();
+        let params = free.params.validate().unwrap();
+        let gains = Gains::paper(20).unwrap().validate().unwrap();
+        let template = RunSpec::new(free, params, gains, 20);
+        let other = RunSpec::new(Scenario::paper_obstacles(), params, gains, 20);
+        let problem = Problem {
+            template,
+            others: vec![other],
+            layout_seeds: vec![11, 12, 13],
+            thresholds: Thresholds::default(),
+            require_safe: false,
+            objective: Objective::Mean,
+            ordering: Ordering::None,
+        };
+        assert_eq!(problem.layouts(), 6);
+        let runs: Vec<(String, u64)> =
+            (0..6).map(|l| problem.spec(gains, l)).map(|s| (s.scenario.name.to_string(), s.seed)).collect();
+        let named = |n: &str, seed| (n.to_owned(), seed);
+        assert_eq!(
+            runs,
+            [
+                named("paper-free", 11),
+                named("paper-free", 12),
+                named("paper-free", 13),
+                named("paper-obstacles", 11),
+                named("paper-obstacles", 12),
+                named("paper-obstacles", 13)
+            ]
+        );
     }
 
     #[test]

@@ -67,20 +67,29 @@ impl SearchConfig {
         if problem.template.agents < 2 {
             return Err(SearchError::FlockTooSmall);
         }
-        problem.template.check().map_err(SearchError::Spec)?;
+        for t in problem.templates() {
+            t.check().map_err(SearchError::Spec)?;
+        }
         if problem.require_safe || self.constraints == Constraints::Rank {
-            let contact = 2.0 * problem.template.robot_radius();
-            let t = &problem.template;
-            for (layout, &seed) in problem.layout_seeds.iter().enumerate() {
-                let Some(rows) = crate::sim::layout::start_layout(&t.scenario, t.agents, seed, contact / 2.0)
-                else {
-                    // The run's own check names the crowding.
-                    continue;
-                };
-                let pairs = crate::sim::layout::pairs_closer_than(&rows, contact);
-                if pairs > 0 {
-                    return Err(SearchError::LayoutInContact { layout, pairs });
-                }
+            for t in problem.templates() {
+                self.check_starts(problem, t)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// No start layout of `problem` on `t`'s scenario in contact.
+    fn check_starts(&self, problem: &Problem, t: &crate::sim::RunSpec) -> Result<(), SearchError> {
+        let contact = 2.0 * t.robot_radius();
+        for (layout, &seed) in problem.layout_seeds.iter().enumerate() {
+            let Some(rows) = crate::sim::layout::start_layout(&t.scenario, t.agents, seed, contact / 2.0)
+            else {
+                // The run's own check names the crowding.
+                continue;
+            };
+            let pairs = crate::sim::layout::pairs_closer_than(&rows, contact);
+            if pairs > 0 {
+                return Err(SearchError::LayoutInContact { layout, pairs });
             }
         }
         Ok(())

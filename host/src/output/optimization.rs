@@ -47,10 +47,12 @@ pub struct Settings<'a> {
 
 /// The `settings.json` of `settings` and the flock sizes of `outcomes` (`None`: no outcome).
 pub fn settings_record(settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> Option<SettingsRecord> {
-    let t = &outcomes.first()?.problem.template;
+    let first = outcomes.first()?;
+    let t = &first.problem.template;
     Some(SettingsRecord {
         measure: Measure {
             scenario: settings.scenario.name.to_string(),
+            also_on: first.problem.others.iter().map(|o| o.scenario.name.to_string()).collect(),
             obstacles: settings.scenario.obstacles.len(),
             steps: t.steps,
             dt: t.dt,
@@ -272,8 +274,23 @@ pub fn gain_record(settings: &Settings<'_>, r: &SizeOutcome) -> GainRecord {
         // The job checked before tuning that its trials can certify (a
         // diverged trial would have made the certification fail first).
         (Some(c), Ok(gains)) => {
-            crate::verify::certified(record.clone(), &r.problem.spec(gains, 0), &c.trials, &c.summary, c.seed)
-                .unwrap_or(record)
+            let per = r.problem.layout_seeds.len().max(1);
+            let specs: Vec<_> = (0..=c.others.len()).map(|k| r.problem.spec(gains, k * per)).collect();
+            let mut runs = vec![crate::verify::Verified {
+                spec: &specs[0],
+                results: &c.trials,
+                summary: &c.summary,
+                seed: c.seed,
+            }];
+            for (o, spec) in c.others.iter().zip(&specs[1..]) {
+                runs.push(crate::verify::Verified {
+                    spec,
+                    results: &o.trials,
+                    summary: &o.summary,
+                    seed: o.seed,
+                });
+            }
+            crate::verify::certified(record.clone(), &runs).unwrap_or(record)
         }
         _ => record,
     }
@@ -378,7 +395,7 @@ fn fitness_section(outcomes: &[SizeOutcome]) -> String {
 fn verification_section(c: &crate::optimize::certify::Certification) -> String {
     let s = &c.summary;
     let median = |p: &Option<crate::verify::Percentiles>| p.as_ref().map_or(f64::NAN, |p| p.p50);
-    let safe = s.is_safe();
+    let safe = c.is_safe();
     let mut md = format!(
         "### Verification: {} trials the tuning never saw\n\n\
          The shipped gains (string {} of the final population, the {} verified) had contacts in {} and \
@@ -403,8 +420,23 @@ fn verification_section(c: &crate::optimize::certify::Certification) -> String {
         } else {
             "**no string verified was safe**; the blob's certificate says so and `flash` refuses it"
         },
-        s.risk().map_or_else(|| "nothing (no trials)".to_owned(), |b| format!("at most {b}"))
+        c.risk().map_or_else(|| "nothing (no trials)".to_owned(), |b| format!("at most {b}"))
     );
+    for o in &c.others {
+        let _ = writeln!(
+            md,
+            "On `{}`, the other scenario they were tuned for, {} trials of their own (seed {}): contacts in {} \
+             and obstacle entries in {} (median F {:.5}, smallest pair distance {:.4}); the bound above is the \
+             larger of the two scenarios' own.\n",
+            o.name,
+            o.summary.trials,
+            o.seed,
+            o.summary.trials_with_contacts,
+            o.summary.trials_with_obstacle_entries,
+            median(&o.summary.cost_f),
+            o.summary.min_separation.as_ref().map_or(f64::NAN, |p| p.min),
+        );
+    }
     if let Some(t) = &c.table_i {
         let (ours, theirs) = (median(&s.cost_f), median(&t.cost_f));
         let table_safe = t.is_safe();

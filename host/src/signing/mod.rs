@@ -61,7 +61,7 @@ pub enum SignError {
     KeySet(KeySetSealError),
     /// The output cannot be written where it was asked for.
     Output(OutputError),
-    /// The certificate names a scenario that is no built-in one, and none was given to replay it on.
+    /// The certificate covers a scenario that is no built-in one, and none was given to replay it on.
     ReplayNeedsScenario(String),
     /// Replaying the certificate's trials failed, or they do not give what it says.
     Replay(crate::verify::replay::ReplayError),
@@ -136,9 +136,10 @@ pub struct SignOptions {
 /// (`verify::replay`) before it vouches for the gains.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Replay {
-    /// On the certificate's scenario, which must be a built-in one.
+    /// On the scenarios the certificate covers, which must be built-in ones.
     Builtin,
-    /// On this scenario (the certificate's, from its file).
+    /// On this scenario (one the certificate covers, from its file) and
+    /// the built-in ones it covers.
     On(Box<flocktune_shared::scenario::Scenario>),
     /// Not at all (`--no-replay`): the signer vouches for the certificate unchecked.
     Skip,
@@ -198,17 +199,21 @@ pub fn sign_file(gains: &Path, key: &Path, output: &Path, options: SignOptions) 
     let replayed = match (&options.replay, &valid.record().certificate) {
         (Replay::Skip, _) | (_, None) => false,
         (replay, Some(c)) if overridden.is_empty() => {
-            let scenario = match replay {
-                Replay::On(s) => (**s).clone(),
-                _ => flocktune_shared::scenario::Scenario::builtin(&c.scenario)
-                    .ok_or_else(|| SignError::ReplayNeedsScenario(c.scenario.to_string()))?,
-            };
+            let scenarios = c
+                .scenarios
+                .iter()
+                .map(|part| match replay {
+                    Replay::On(s) if s.name == part.scenario => Ok((**s).clone()),
+                    _ => flocktune_shared::scenario::Scenario::builtin(&part.scenario)
+                        .ok_or_else(|| SignError::ReplayNeedsScenario(part.scenario.to_string())),
+                })
+                .collect::<Result<Vec<_>, _>>()?;
             let pool = rayon::ThreadPoolBuilder::new().build().map_err(|e| {
                 SignError::Replay(crate::verify::replay::ReplayError::Invalid(format!(
                     "no worker threads: {e}"
                 )))
             })?;
-            crate::verify::replay::replay(valid.record(), &scenario, &pool).map_err(SignError::Replay)?;
+            crate::verify::replay::replay(valid.record(), &scenarios, &pool).map_err(SignError::Replay)?;
             true
         }
         _ => false,

@@ -32,17 +32,47 @@ pub const fn target_term_of(pull: TargetPull) -> TargetTerm {
     }
 }
 
-/// What a certificate's trials ran under.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CertifiedUnder {
+/// One scenario a certificate covers, as its trials ran on it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Covered {
+    /// The scenario's name.
+    pub name: String,
+    /// What the scenario was: its steps, dt and obstacles.
+    pub facts: ScenarioFacts,
     /// Steps per trial.
     pub steps: u32,
+}
+
+/// What a certificate's trials ran under.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CertifiedUnder {
     /// Controller period, update rule, target term and start rule.
     pub conditions: TrialConditions,
     /// The sensing disturbances.
     pub disturbance: Disturbance,
-    /// What the certificate's scenario was: its steps, dt and obstacles.
-    pub facts: ScenarioFacts,
+    /// The scenarios it covers, the gains' own first.
+    pub covered: Vec<Covered>,
+}
+
+impl CertifiedUnder {
+    /// The covered scenario named `name`, if there is one.
+    pub fn on(&self, name: &str) -> Option<&Covered> {
+        self.covered.iter().find(|c| c.name == name)
+    }
+
+    /// The steps per trial on the scenario named `name`, or on the gains'
+    /// own where it covers none of that name.
+    pub fn steps_on(&self, name: &str) -> Option<u32> {
+        self.on(name).or(self.covered.first()).map(|c| c.steps)
+    }
+
+    /// The covered scenarios' names, for a sentence (scenario `a`,
+    /// scenarios `a` and `b`).
+    pub fn names(&self) -> String {
+        let names: Vec<String> = self.covered.iter().map(|c| format!("`{}`", c.name)).collect();
+        let noun = if names.len() == 1 { "scenario" } else { "scenarios" };
+        format!("{noun} {}", names.join(" and "))
+    }
 }
 
 /// What a blob was made, and where a certificate binds its gains
@@ -77,18 +107,26 @@ impl MadeFor {
             safety: r.safety,
             world: r.world,
             certified: blob.verification().certificate().map(|c| CertifiedUnder {
-                steps: c.steps,
                 conditions: c.conditions,
                 disturbance: c.disturbance,
-                facts: c.scenario_facts,
+                covered: c
+                    .scenarios
+                    .iter()
+                    .map(|s| Covered {
+                        name: s.scenario.as_str().to_owned(),
+                        facts: s.scenario_facts,
+                        steps: s.steps,
+                    })
+                    .collect(),
             }),
         }
     }
 
     /// Every way `spec` departs from what the blob was made for, in a fixed
-    /// order: flock size, scenario, steps, dt, update rule, target term,
-    /// start rule, robot, disturbances, safety filter, barriers. Empty: the run is
-    /// the blob's own.
+    /// order: flock size, scenario (one its certificate does not cover, or
+    /// another than the record's where none binds it), steps, dt, update
+    /// rule, target term, start rule, robot, disturbances, safety filter,
+    /// barriers. Empty: the run is the blob's own.
     pub fn departures(&self, spec: &RunSpec) -> Vec<Departure> {
         let mut out = Vec::new();
         let mut differ = |what, made_for: String, runs: String| {
@@ -98,10 +136,20 @@ impl MadeFor {
         };
         differ("robots", self.agents.to_string(), spec.agents.to_string());
         differ("dimension", format!("{}-D", self.dimension), format!("{}-D", spec.scenario.dimension));
-        differ("scenario", self.scenario.clone(), spec.scenario.name.to_string());
+        let name = spec.scenario.name.as_str();
+        match &self.certified {
+            Some(c) if c.on(name).is_none() => {
+                let names: Vec<&str> = c.covered.iter().map(|c| c.name.as_str()).collect();
+                differ("scenario", names.join(" and "), name.to_owned());
+            }
+            Some(_) => {}
+            None => differ("scenario", self.scenario.clone(), name.to_owned()),
+        }
         if let Some(c) = &self.certified {
             let run = super::conditions_of(spec);
-            differ("steps", c.steps.to_string(), spec.steps.to_string());
+            if let Some(steps) = c.steps_on(name) {
+                differ("steps", steps.to_string(), spec.steps.to_string());
+            }
             differ("dt", c.conditions.dt.to_string(), run.dt.to_string());
             differ("update", update_name(c.conditions.update), update_name(run.update));
             differ("target term", pull_name(c.conditions.target), pull_name(run.target));

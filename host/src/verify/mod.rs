@@ -21,7 +21,7 @@ pub use trial::TrialResult;
 use crate::limits::MAX_TRIALS;
 use crate::run::{run_observed, RunError};
 use crate::sim::{NoRemote, RunSpec, SpecError};
-use flocktune_shared::certificate::SubjectDigest;
+use flocktune_shared::certificate::{ScenarioTrials, SubjectDigest, MAX_COVERED_SCENARIOS};
 use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions};
 use flocktune_shared::verdict::ClaimDefect;
 use flocktune_shared::{Certificate, GainRecord};
@@ -156,6 +156,15 @@ pub enum CertifyError {
     /// The run makes robots die or run without their filter, which no
     /// certificate records.
     Faults,
+    /// No scenario to certify on.
+    NoScenario,
+    /// More scenarios than a certificate covers ([`MAX_COVERED_SCENARIOS`]).
+    TooManyScenarios(usize),
+    /// One scenario given twice.
+    RepeatedScenario(String),
+    /// The trials on this scenario run in other conditions or disturbances
+    /// than on the gains' own, which one certificate cannot record.
+    OtherConditions(String),
 }
 
 impl fmt::Display for CertifyError {
@@ -181,18 +190,67 @@ impl fmt::Display for CertifyError {
             Self::Faults => f.write_str(
                 "cannot certify a run with --dying or --unfiltered: a certificate records no failed robots",
             ),
+            Self::NoScenario => f.write_str("cannot certify: no scenario to run the trials on"),
+            Self::TooManyScenarios(n) => write!(
+                f,
+                "cannot certify on {n} scenarios: a certificate covers at most {MAX_COVERED_SCENARIOS}"
+            ),
+            Self::RepeatedScenario(name) => write!(f, "cannot certify: scenario `{name}` is given twice"),
+            Self::OtherConditions(name) => write!(
+                f,
+                "cannot certify: the trials on `{name}` would run at another dt, update rule, target term, start \
+                 rule or disturbance than on the gains' own scenario, and one certificate records one of each"
+            ),
         }
     }
 }
 
 impl std::error::Error for CertifyError {}
 
-/// Checks, before any trial runs, that verifying `spec` could certify
-/// `record`: the same flock, what the certificate would claim allowed by
-/// the policy (`check_claim` on the certificate the trials would give),
-/// and a scenario file named like a built-in one is that one (but for how
-/// starts are drawn, which the certificate records).
-pub fn check_certifiable(record: &GainRecord, spec: &RunSpec) -> Result<(), CertifyError> {
+/// Checks, before any trial runs, that verifying `specs` (one run per
+/// scenario to cover, the gains' own first) could certify `record`: the
+/// same flock, at most [`MAX_COVERED_SCENARIOS`] scenarios, none twice,
+/// the same trial conditions and disturbances on each, what the
+/// certificate would claim allowed by the policy (`check_claim` on the
+/// certificate the trials would give), and a scenario file named like a
+/// built-in one is that one (but for how starts are drawn, which the
+/// certificate records).
+pub fn check_certifiable(record: &GainRecord, specs: &[&RunSpec]) -> Result<(), CertifyError> {
+    let Some(first) = specs.first() else { return Err(CertifyError::NoScenario) };
+    if specs.len() > MAX_COVERED_SCENARIOS {
+        return Err(CertifyError::TooManyScenarios(specs.len()));
+    }
+    let mut parts = Vec::with_capacity(specs.len());
+    for (i, spec) in specs.iter().enumerate() {
+        check_run(record, spec)?;
+        let name = &spec.scenario.name;
+        if specs[..i].iter().any(|s| &s.scenario.name == name) {
+            return Err(CertifyError::RepeatedScenario(name.to_string()));
+        }
+        if conditions_of(spec) != conditions_of(first) || spec.disturbance != first.disturbance {
+            return Err(CertifyError::OtherConditions(name.to_string()));
+        }
+        let summary = VerifySummary::of(&[], 0);
+        parts.push(ScenarioTrials {
+            trials: 1,
+            worst_clearance: (!spec.scenario.obstacles.is_empty()).then_some(f32::MAX),
+            ..scenario_trials(spec, &[], &summary, 0)
+        });
+    }
+    let mut claimed = record.clone();
+    claimed.robot = *first.robot.get();
+    let certificate = certificate_over(first, parts);
+    match flocktune_firmware::deploy::policy::check_claim(&claimed, &certificate) {
+        Err(ClaimDefect::OtherScenario) => Err(CertifyError::OtherScenario {
+            gains: record.scenario.to_string(),
+            run: first.scenario.name.to_string(),
+        }),
+        other => other.map_err(CertifyError::Claim),
+    }
+}
+
+/// The checks of [`check_certifiable`] on one run.
+fn check_run(record: &GainRecord, spec: &RunSpec) -> Result<(), CertifyError> {
     if spec.faults.any() {
         return Err(CertifyError::Faults);
     }
@@ -212,67 +270,90 @@ pub fn check_certifiable(record: &GainRecord, spec: &RunSpec) -> Result<(), Cert
             return Err(CertifyError::NotTheBuiltin(scenario.name.to_string()));
         }
     }
-    let summary = VerifySummary::of(&[], 0);
-    let mut claimed = record.clone();
-    claimed.robot = *spec.robot.get();
-    let certificate = Certificate {
-        trials: 1,
-        worst_clearance: (!scenario.obstacles.is_empty()).then_some(f32::MAX),
-        ..certificate_of(spec, &[], &summary, 0)
-    };
-    match flocktune_firmware::deploy::policy::check_claim(&claimed, &certificate) {
-        Err(ClaimDefect::OtherScenario) => Err(CertifyError::OtherScenario {
-            gains: record.scenario.to_string(),
-            run: scenario.name.to_string(),
-        }),
-        other => other.map_err(CertifyError::Claim),
-    }
+    Ok(())
 }
 
-/// The certificate the verification `results` (summarised in `summary`)
-/// of `spec` seeded `seed` give: the scenario and its facts, the trials'
-/// conditions and disturbances, what they found; its subject not yet set
-/// ([`certified`] binds it to a record).
-pub fn certificate_of(
+/// What the verification `results` (summarised in `summary`) of `spec`
+/// seeded `seed` found on its scenario: the scenario and its facts, the
+/// steps, trials, seed, counts and worst distances.
+pub fn scenario_trials(
     spec: &RunSpec,
     results: &[TrialResult],
     summary: &VerifySummary,
     seed: u64,
-) -> Certificate {
+) -> ScenarioTrials {
     let count = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
-    Certificate {
+    ScenarioTrials {
         scenario: spec.scenario.name.clone(),
         scenario_facts: spec.scenario.facts(),
         steps: spec.steps,
-        conditions: conditions_of(spec),
-        disturbance: spec.disturbance,
         trials: count(summary.trials),
         seed,
         trials_with_contacts: count(summary.trials_with_contacts),
         trials_with_obstacle_entries: count(summary.trials_with_obstacle_entries),
         worst_separation: VerifySummary::worst_separation(results),
         worst_clearance: VerifySummary::worst_clearance(results),
+    }
+}
+
+/// The certificate of `parts` (at most [`MAX_COVERED_SCENARIOS`]; any
+/// beyond are left out, which [`check_certifiable`] refuses first), their
+/// trials run in `spec`'s conditions and disturbances; its subject not
+/// yet set ([`certified`] binds it to a record).
+fn certificate_over(spec: &RunSpec, parts: Vec<ScenarioTrials>) -> Certificate {
+    Certificate {
+        scenarios: parts.into_iter().take(MAX_COVERED_SCENARIOS).collect(),
+        conditions: conditions_of(spec),
+        disturbance: spec.disturbance,
         subject: SubjectDigest([0; flocktune_shared::certificate::SUBJECT_DIGEST_LEN]),
     }
 }
 
-/// `record` certified by the verification `results` (summarised in
-/// `summary`) of `spec` seeded `seed`: the robot, the safety filter and
-/// its barriers' sampled world the trials ran with, and their certificate, bound to the record
-/// (`flocktune_firmware::deploy::blob::certify`).
-pub fn certified(
-    mut record: GainRecord,
+/// The certificate the verification `results` (summarised in `summary`)
+/// of `spec` seeded `seed` give on its one scenario; its subject not yet
+/// set ([`certified`] binds it to a record).
+pub fn certificate_of(
     spec: &RunSpec,
     results: &[TrialResult],
     summary: &VerifySummary,
     seed: u64,
-) -> Result<GainRecord, CertifyError> {
-    if summary.trials_diverged > 0 {
-        return Err(CertifyError::Diverged { diverged: summary.trials_diverged, trials: summary.trials });
+) -> Certificate {
+    certificate_over(spec, vec![scenario_trials(spec, results, summary, seed)])
+}
+
+/// One scenario's verification, as [`certified`] takes it.
+#[derive(Clone, Copy, Debug)]
+pub struct Verified<'a> {
+    /// The run every trial made (but for its seed).
+    pub spec: &'a RunSpec,
+    /// The trials.
+    pub results: &'a [TrialResult],
+    /// Their summary.
+    pub summary: &'a VerifySummary,
+    /// The seed they were drawn from.
+    pub seed: u64,
+}
+
+/// `record` certified by the verifications `runs`, one per scenario it
+/// is to cover, the gains' own first: the robot, the safety filter and
+/// its barriers' sampled world the trials ran with, and their
+/// certificate, bound to the record
+/// (`flocktune_firmware::deploy::blob::certify`).
+pub fn certified(mut record: GainRecord, runs: &[Verified<'_>]) -> Result<GainRecord, CertifyError> {
+    let Some(first) = runs.first() else { return Err(CertifyError::NoScenario) };
+    for run in runs {
+        if run.summary.trials_diverged > 0 {
+            return Err(CertifyError::Diverged {
+                diverged: run.summary.trials_diverged,
+                trials: run.summary.trials,
+            });
+        }
     }
-    check_certifiable(&record, spec)?;
-    record.robot = *spec.robot.get();
-    record.safety = spec.safety;
-    record.world = spec.world();
-    Ok(flocktune_firmware::deploy::blob::certify(record, certificate_of(spec, results, summary, seed)))
+    let specs: Vec<&RunSpec> = runs.iter().map(|r| r.spec).collect();
+    check_certifiable(&record, &specs)?;
+    record.robot = *first.spec.robot.get();
+    record.safety = first.spec.safety;
+    record.world = first.spec.world();
+    let parts = runs.iter().map(|r| scenario_trials(r.spec, r.results, r.summary, r.seed)).collect();
+    Ok(flocktune_firmware::deploy::blob::certify(record, certificate_over(first.spec, parts)))
 }

@@ -15,6 +15,10 @@ use std::path::Path;
 pub struct Measure {
     /// The scenario's name.
     pub scenario: String,
+    /// The other scenarios every string was scored on (rule O7; none
+    /// before `optimize --also-on`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub also_on: Vec<String>,
     /// Its obstacles.
     pub obstacles: usize,
     /// Iterations per simulation.
