@@ -606,3 +606,25 @@ fn a_run_that_diverged_is_not_said_to_agree_with_the_paper() {
     assert!(report.contains("Cannot judge against the paper: no two robots collide"), "{report}");
     assert!(report.contains("**Disagrees** with the paper: the closed loop stays bounded"), "{report}");
 }
+
+#[cfg(unix)]
+#[test]
+fn output_piped_into_a_reader_that_stops_ends_quietly() {
+    // `flocktune inspect BLOB | head -1`: the reader closes the pipe after
+    // a line; inspect must end there (by SIGPIPE, as Unix tools do), not panic.
+    let dir = tempfile::tempdir().unwrap();
+    let twin = write(dir.path(), "t.toml", TWIN);
+    let blob = dir.path().join("t.blob");
+    let packed = flocktune(&["pack", &twin, "-o", blob.to_str().unwrap()]);
+    assert!(packed.status.success(), "{}", String::from_utf8_lossy(&packed.stderr));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flocktune"))
+        .args(["inspect", blob.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked") && out.status.code() != Some(101), "{err}");
+}

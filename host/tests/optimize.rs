@@ -560,6 +560,45 @@ fn gains_tuned_for_two_scenarios_carry_a_certificate_of_each() {
 }
 
 #[test]
+fn a_certificate_of_sampled_barriers_is_given_back_by_its_trials() {
+    // The trials run again with the blob's own barriers (sampled, kept
+    // within sight, under the realistic disturbances), not continuous ones.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sampled");
+    let run = flocktune(&[
+        "optimize",
+        "--agents",
+        "10",
+        "--population",
+        "6",
+        "--generations",
+        "1",
+        "--layouts",
+        "1",
+        "--certify-trials",
+        "8",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--safety-filter",
+        "--barriers",
+        "sampled",
+        "--keep-within-sight",
+        "--also-on",
+        "paper-obstacles",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let valid = flocktune_firmware::deploy::blob::decode(&read(&out.join("gains-10.blob"))).unwrap();
+    assert!(valid.record().world.is_some_and(|w| w.sight.is_some()));
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let scenarios = [Scenario::paper_free(), Scenario::paper_obstacles()];
+    assert_eq!(flocktune::verify::replay::replay(valid.record(), &scenarios, &pool), Ok(()));
+}
+
+#[test]
 fn bad_settings_fail_before_touching_the_output() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");

@@ -1234,6 +1234,17 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         text.contains("worst case with the sampled barriers:\nworst case: capacity 64/8; 64 neighbours, 8 obstacles in the frame; status Braking"),
         "{text}"
     );
+    // Each worst case then takes a certified gain update over the link,
+    // which the robot writes into its other slot and runs: that path is
+    // within the high-water mark too.
+    for sequence in [2, 4] {
+        assert!(
+            text.contains(&format!(
+                "worst case: the update's commit answered Installed {{ slot: 1, sequence: {sequence} }}"
+            )),
+            "{text}"
+        );
+    }
     let used: u64 = text
         .lines()
         .find_map(|l| l.strip_prefix("stack high-water: "))

@@ -249,7 +249,7 @@ fn robots_that_start_in_contact_count_as_collisions() {
     let o = dir.path().join("out");
     fails_with(
         &["optimize", "--paper", "--require-safe", "--out", o.to_str().unwrap()],
-        &["start layout 0 has 1 pair of robots already in contact"],
+        &["start layout 0 on `paper-free` has 1 pair of robots already in contact"],
     );
 }
 

@@ -1,6 +1,6 @@
 //! The sampled world a safety filter's barriers are derived for (rules S5
 //! to S13 of `docs/robot-model.md`): what the firmware's filter is built
-//! from and what a version-5 gain blob carries when its robots run the
+//! from and what a version-5 or -6 gain blob carries when its robots run the
 //! sampled barriers instead of the continuous ones.
 
 use postcard::experimental::max_size::MaxSize;

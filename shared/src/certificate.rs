@@ -110,9 +110,16 @@ pub struct ScenarioFacts {
     pub obstacles: u16,
 }
 
+/// The trials of `trials` that failed as a certificate counts them (rule
+/// V4): those with a contact plus those with an obstacle entry (a trial
+/// with both counts twice), capped at the trials.
+pub fn failing_trials(trials: u32, contacts: u32, entries: u32) -> u32 {
+    contacts.saturating_add(entries).min(trials)
+}
+
 /// The most scenarios one certificate covers: free space and obstacles.
 /// Every byte of a certificate is held on the robot's stack as its image
-/// boots (`docs/memory.md`), so the bound is kept to what the main job
+/// boots (`docs/memory.md`), so the bound is kept to what `optimize --also-on`
 /// certifies.
 pub const MAX_COVERED_SCENARIOS: usize = 2;
 
@@ -160,7 +167,7 @@ impl ScenarioTrials {
     /// with an obstacle entry (a trial with both counts twice), capped at
     /// the trials.
     pub fn failing_trials(&self) -> u32 {
-        self.trials_with_contacts.saturating_add(self.trials_with_obstacle_entries).min(self.trials)
+        failing_trials(self.trials, self.trials_with_contacts, self.trials_with_obstacle_entries)
     }
 
     /// The 95 % upper bound on the per-run probability of a contact or an
@@ -172,6 +179,9 @@ impl ScenarioTrials {
 
     /// The checks of [`Certificate::validate`] on one scenario's part.
     fn validate(&self) -> Result<(), CertificateError> {
+        if self.scenario.is_empty() {
+            return Err(CertificateError::NoScenarioName);
+        }
         if self.scenario.chars().any(char::is_control) {
             return Err(CertificateError::ScenarioName);
         }
@@ -374,7 +384,7 @@ impl Certificate {
 
     /// Checks that the certificate's fields are each possible, and reports
     /// the first defect: at least one scenario, none twice; per scenario
-    /// its name (no control characters), its facts (steps 1 to
+    /// its name (not empty, no control characters), its facts (steps 1 to
     /// [`MAX_STEPS`], a valid dt, at most [`MAX_OBSTACLES`] obstacles), the
     /// steps (1 to [`MAX_STEPS`]), the trials (at least one), the two
     /// counts (at most the trials), the worst separation (finite,
@@ -519,6 +529,8 @@ pub enum CertificateError {
     WorstClearance,
     /// The certificate covers no scenario.
     NoScenarios,
+    /// A covered scenario has no name.
+    NoScenarioName,
     /// The certificate covers one scenario twice.
     RepeatedScenario,
     /// No trial had contacts, yet the worst separation is below 2 x radius.
@@ -551,6 +563,7 @@ impl fmt::Display for CertificateError {
             }
             Self::WorstClearance => f.write_str("the worst clearance must be a finite number"),
             Self::NoScenarios => f.write_str("it covers no scenario"),
+            Self::NoScenarioName => f.write_str("a scenario it covers has no name"),
             Self::RepeatedScenario => f.write_str("it covers one scenario twice"),
             Self::SeparationBelowContact => f.write_str(
                 "no trial had contacts, yet the worst separation is below twice the robot's radius",
@@ -664,6 +677,10 @@ mod tests {
         }
         assert_eq!(one(ScenarioTrials { worst_clearance: None, ..part() }), Ok(()));
         assert_eq!(with(&[]).validate(), Err(CertificateError::NoScenarios));
+        assert_eq!(
+            one(ScenarioTrials { scenario: String::new(), ..part() }),
+            Err(CertificateError::NoScenarioName)
+        );
         assert_eq!(with(&[part(), part()]).validate(), Err(CertificateError::RepeatedScenario));
         let safe = with(&[ScenarioTrials { trials_with_obstacle_entries: 0, ..part() }]);
         assert!(safe.is_safe());

@@ -306,15 +306,14 @@ mod robot {
         );
         // SAFETY: the only instance; nothing else writes the sectors.
         let device = unsafe { flash::SlotFlash::take() };
-        let robot = Slots::new(device, flash::LAYOUT).and_then(ImageRobot::boot);
-        let Ok(mut robot) = robot else {
-            // The layout is fixed at build time; a flash error reading it is fatal.
-            let _ = writeln!(uart, "flocktune-image: gain slots unreadable; halting");
-            debug::exit(EXIT_FAILURE);
-            loop {
-                cortex_m::asm::wfi();
-            }
+        // Built once here, where it then serves the link, and booted in place.
+        let mut robot = match Slots::new(device, flash::LAYOUT) {
+            Ok(slots) => ImageRobot::unbooted(slots),
+            Err(_) => halt(uart),
         };
+        if robot.boot_in_place().is_err() {
+            halt(uart);
+        }
         match (robot.boot_line(), robot.running().and_then(|(_, o)| unrunnable(&o.blob))) {
             (Ok(_), Some(why)) => refuse(uart, why),
             (Ok(line), None) => {
@@ -325,6 +324,16 @@ mod robot {
             }
         }
         serve(uart, |bytes| super::answer_decoded(&mut robot, bytes), super::bad_frame, link::encode)
+    }
+
+    /// Says the slots cannot be read and stops: the layout is fixed at
+    /// build time, so a flash error reading it is fatal.
+    fn halt(uart: &mut uart::Uart0) -> ! {
+        let _ = writeln!(uart, "flocktune-image: gain slots unreadable; halting");
+        debug::exit(EXIT_FAILURE);
+        loop {
+            cortex_m::asm::wfi();
+        }
     }
 }
 

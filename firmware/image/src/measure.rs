@@ -1,10 +1,13 @@
 //! Stack high-water mark of the worst case, measured by painting.
 //!
 //! Paints the free RAM between the end of the static data and the current
-//! stack pointer, runs the heaviest path the image has (a sense frame with
-//! full neighbour and obstacle buffers: frame reader, decoder, controller,
-//! safety filter, encoder), finds the lowest address whose paint was overwritten, and
-//! reports the stack used over semihosting. Then it times the control
+//! stack pointer, runs the heaviest paths the image has (boot; a sense
+//! frame with full neighbour and obstacle buffers: frame reader, decoder,
+//! controller, safety filter, encoder; and, in the full image, a gain
+//! update sent over the link and committed: the new blob checked, written
+//! into the other slot, read back and run), finds the lowest address
+//! whose paint was overwritten, and reports the stack used over
+//! semihosting. Then it times the control
 //! step alone (u_i from a full frame, 1000 times), without and with the
 //! safety filter, with SysTick, which
 //! under `qemu-system-arm -icount shift=0` (one instruction per virtual
@@ -28,6 +31,8 @@ use flocktune_firmware::link::{
 };
 use flocktune_firmware::{ControlLaw, Controller, ObstacleShape, TargetTerm};
 use flocktune_shared::frame::{ControlFrame, HostFrame, RobotFrame};
+#[cfg(feature = "signed-updates")]
+use flocktune_shared::update::UpdateReply;
 use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::{FlockParams, GainRecord, Gains};
 
@@ -98,11 +103,55 @@ fn worst_case(signed: &[u8], keys: &TrustedKeys, wire: &[u8]) {
         hprintln!("worst case: could not install the keys and the signed blob");
         return;
     }
-    let Ok(mut robot) = crate::robot::ImageRobot::boot(slots) else { return };
-    feed(wire, |bytes| match crate::answer_decoded(&mut robot, bytes) {
-        RobotFrame::Control(c) => Some(c),
-        RobotFrame::Update { .. } => None,
-    });
+    // Built once and booted in place, as the image does.
+    let mut robot = crate::robot::ImageRobot::unbooted(slots);
+    if robot.boot_in_place().is_err() {
+        return;
+    }
+    // The frames as the image serves them (one reader, one reply buffer):
+    // the sense frame, then the update's.
+    let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
+    let (mut s, mut w) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
+    for &b in wire {
+        if let Some(Ok(received)) = reader.push(b) {
+            let reply = crate::answer_decoded(&mut robot, received);
+            let _ = link::encode(&reply, &mut s, &mut w);
+            match reply {
+                RobotFrame::Control(c) => report(&c),
+                RobotFrame::Update { reply: r @ (UpdateReply::Installed { .. } | UpdateReply::Refused(_)), .. } => {
+                    hprintln!("worst case: the update's commit answered {:?}", r)
+                }
+                RobotFrame::Update { .. } => {}
+            }
+        }
+    }
+}
+
+/// Bytes of the worst case's frames: the sense frame, then a gain
+/// update's (begin, its chunks in order, commit).
+#[cfg(feature = "signed-updates")]
+const UPDATE_WIRE: usize = (3 + MAX_SIGNED_LEN.div_ceil(flocktune_shared::update::UPDATE_CHUNK)) * MAX_HOST_WIRE;
+
+/// The frames of a gain update of `signed`, encoded into `out` from `at`
+/// on, as `flocktune update` sends them; where they end.
+#[cfg(feature = "signed-updates")]
+fn update_frames(signed: &[u8], out: &mut [u8; UPDATE_WIRE], mut at: usize) -> Option<usize> {
+    use flocktune_shared::update::{UpdateRequest, UPDATE_CHUNK};
+    let len = u16::try_from(signed.len()).ok()?;
+    let mut requests = heapless::Vec::<UpdateRequest, { 2 + MAX_SIGNED_LEN.div_ceil(UPDATE_CHUNK) }>::new();
+    requests.push(UpdateRequest::Begin { len }).ok()?;
+    for (i, chunk) in signed.chunks(UPDATE_CHUNK).enumerate() {
+        let offset = u16::try_from(i * UPDATE_CHUNK).ok()?;
+        requests.push(UpdateRequest::Chunk { offset, data: heapless::Vec::from_slice(chunk).ok()? }).ok()?;
+    }
+    requests.push(UpdateRequest::Commit).ok()?;
+    let mut scratch = [0u8; HOST_SCRATCH];
+    for (id, request) in requests.into_iter().enumerate() {
+        let frame = HostFrame::Update { id: u16::try_from(id).ok()?, request };
+        let n = link::encode(&frame, &mut scratch, &mut out[at..]).ok()?;
+        at += n;
+    }
+    Some(at)
 }
 
 /// The controller-only image's path on the worst-case frame: the plain
@@ -131,30 +180,31 @@ fn worst_case(plain: &[u8], wire: &[u8]) {
 /// frame reader, has `answer` decode and answer each frame as the image
 /// does (its control frame), encodes the reply as the image does, and
 /// reports it.
+#[cfg(not(feature = "signed-updates"))]
 fn feed(wire: &[u8], mut answer: impl FnMut(&mut [u8]) -> Option<ControlFrame>) {
     let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
     for &b in wire {
         if let Some(Ok(received)) = reader.push(b) {
             let Some(reply) = answer(received) else { return };
             let (mut s, mut w) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
-            if cfg!(feature = "signed-updates") {
-                let _ = link::encode(&RobotFrame::Control(reply), &mut s, &mut w);
-            } else {
-                let _ =
-                    link::encode_controller_answer(&link::ControllerAnswer::Control(reply), &mut s, &mut w);
-            }
-            hprintln!(
-                "worst case: capacity {}/{}; {} neighbours, {} obstacles in the frame; status {:?}, {} neighbours and {} obstacles dropped",
-                crate::NEIGHBOURS,
-                crate::OBSTACLES,
-                FRAME_NEIGHBOURS,
-                FRAME_OBSTACLES,
-                reply.status,
-                reply.dropped_neighbours,
-                reply.dropped_obstacles
-            );
+            let _ = link::encode_controller_answer(&link::ControllerAnswer::Control(reply), &mut s, &mut w);
+            report(&reply);
         }
     }
+}
+
+/// Says what the image answered to the worst-case sense frame.
+fn report(reply: &ControlFrame) {
+    hprintln!(
+        "worst case: capacity {}/{}; {} neighbours, {} obstacles in the frame; status {:?}, {} neighbours and {} obstacles dropped",
+        crate::NEIGHBOURS,
+        crate::OBSTACLES,
+        FRAME_NEIGHBOURS,
+        FRAME_OBSTACLES,
+        reply.status,
+        reply.dropped_neighbours,
+        reply.dropped_obstacles
+    );
 }
 
 /// SysTick ticks (core clock) that `f` takes; 24 bits, so at most about
@@ -367,12 +417,22 @@ fn time_filter(worst: &Worst, respond: u64) {
 /// trusting its key.
 #[cfg(feature = "signed-updates")]
 fn signed_blob(record: &GainRecord, out: &mut [u8; MAX_SIGNED_LEN]) -> Option<(usize, TrustedKeys)> {
+    signed_blob_numbered(record, 1, out)
+}
+
+/// [`signed_blob`] with sequence number `sequence`.
+#[cfg(feature = "signed-updates")]
+fn signed_blob_numbered(
+    record: &GainRecord,
+    sequence: u32,
+    out: &mut [u8; MAX_SIGNED_LEN],
+) -> Option<(usize, TrustedKeys)> {
     let mut blob = [0u8; flocktune_firmware::deploy::blob::MAX_BLOB_LEN];
     let len = flocktune_firmware::deploy::blob::encode(record, &mut blob).ok()?;
     let pair = salty::Keypair::from(&[7u8; 32]);
     let public = PublicKey(pair.public.to_bytes());
     let fleet = FleetId::new("measure")?;
-    let len = trust::seal(&blob[..len], 1, public.id(), fleet, |m| pair.sign(m).to_bytes(), out).ok()?;
+    let len = trust::seal(&blob[..len], sequence, public.id(), fleet, |m| pair.sign(m).to_bytes(), out).ok()?;
     Some((len, TrustedKeys::new(&[public], fleet, 1, 1, GainPolicy::DEFAULT).ok()?))
 }
 
@@ -450,6 +510,41 @@ fn worst_record(sampled: bool) -> Option<GainRecord> {
     })
 }
 
+/// `record` with a certificate the default policy accepts: 100 clean
+/// trials on each of `paper-free` and `paper-obstacles`, in the trial
+/// conditions of its sampled world (or the paper's update), bound to it.
+#[cfg(feature = "signed-updates")]
+fn certified(record: GainRecord) -> Option<GainRecord> {
+    use flocktune_shared::certificate::{Certificate, ScenarioTrials, SubjectDigest};
+    use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions, UpdateRule};
+    use flocktune_shared::scenario::Scenario;
+    let part = |name: &str, clearance: Option<f32>| -> Option<ScenarioTrials> {
+        Some(ScenarioTrials {
+            scenario: heapless::String::try_from(name).ok()?,
+            scenario_facts: Scenario::builtin_facts(name)?,
+            steps: 400,
+            trials: 100,
+            seed: 1,
+            trials_with_contacts: 0,
+            trials_with_obstacle_entries: 0,
+            worst_separation: 1.5,
+            worst_clearance: clearance,
+        })
+    };
+    let mut scenarios = heapless::Vec::new();
+    scenarios.push(part("paper-free", None)?).ok()?;
+    scenarios.push(part("paper-obstacles", Some(2.0))?).ok()?;
+    let (update, disturbance) =
+        record.world.map_or((UpdateRule::Paper, flocktune_shared::robot::Disturbance::NONE), |w| (w.update, w.disturbance));
+    let certificate = Certificate {
+        scenarios,
+        conditions: TrialConditions { dt: 0.02, update, target: TargetPull::Linear, start: StartRule::Apart },
+        disturbance,
+        subject: SubjectDigest([0; 16]),
+    };
+    Some(flocktune_firmware::deploy::blob::certify(record, certificate))
+}
+
 /// Bytes of stack `f` uses below the caller's frame, found by painting
 /// the free RAM below the stack pointer.
 #[inline(never)]
@@ -478,10 +573,24 @@ fn stack_used(f: impl FnOnce()) -> usize {
 fn worst_stack(sampled: bool, wire: &[u8]) -> usize {
     hprintln!("worst case with the {} barriers:", if sampled { "sampled" } else { "continuous" });
     let mut signed = [0u8; MAX_SIGNED_LEN];
-    let Some((len, keys)) = worst_record(sampled).and_then(|r| signed_blob(&r, &mut signed)) else {
+    // Each run's own sequence numbers: the slots keep the first run's update.
+    let first = if sampled { 3 } else { 1 };
+    let Some((len, keys)) = worst_record(sampled).and_then(|r| signed_blob_numbered(&r, first, &mut signed)) else {
         return 0;
     };
-    stack_used(|| worst_case(&signed[..len], &keys, wire))
+    // The update: the same gains certified (a certificate of two
+    // scenarios, the largest a blob carries), the next sequence number.
+    let mut next = [0u8; MAX_SIGNED_LEN];
+    let mut frames = [0u8; UPDATE_WIRE];
+    frames[..wire.len()].copy_from_slice(wire);
+    let Some(n) = worst_record(sampled)
+        .and_then(certified)
+        .and_then(|r| signed_blob_numbered(&r, first + 1, &mut next))
+        .and_then(|(l, _)| update_frames(&next[..l], &mut frames, wire.len()))
+    else {
+        return 0;
+    };
+    stack_used(|| worst_case(&signed[..len], &keys, &frames[..n]))
 }
 
 /// The stack the controller-only image's path on the worst-case frame

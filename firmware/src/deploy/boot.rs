@@ -190,15 +190,16 @@ impl<'a> BootLine<'a> {
             let rest = rest.strip_prefix("scenario ")?;
             // The state is at the end, so a scenario name holding one of
             // the endings still reads back as itself.
-            // A second scenario follows the last ", certified, also on "
-            // (a name holding those words reads back only as the first).
+            // Certified on one scenario when the state ends it; else a
+            // second scenario follows the last ", certified, also on " (a
+            // second name ending in ", certified" reads back as part of
+            // the first).
             let certified = |s: &'a str| -> Option<(&'a str, Option<&'a str>)> {
-                let also =
-                    s.rsplit_once(ALSO_ON).and_then(|(s, also)| Some((s.strip_suffix(CERTIFIED)?, also)));
-                match also {
-                    Some((s, also)) => Some((s, Some(also))),
-                    None => Some((s.strip_suffix(CERTIFIED)?, None)),
+                if let Some(one) = s.strip_suffix(CERTIFIED) {
+                    return Some((one, None));
                 }
+                let (s, also) = s.rsplit_once(ALSO_ON)?;
+                Some((s.strip_suffix(CERTIFIED)?, Some(also)))
             };
             let certified_at_risk = rest.strip_suffix(RISK_END).and_then(|r| {
                 let (s, bound) = r.rsplit_once(RISK)?;
@@ -480,6 +481,19 @@ mod tests {
         assert_eq!(BootLine::parse(text), Some(two));
         let tricky = covering("a, certified, also on b", "c");
         assert_eq!(BootLine::parse(&written(&tricky)), Some(tricky));
+        // A first name holding the words, with no second, reads back as itself.
+        let one = BootLine::GainsOk {
+            agents: 45,
+            dimension: 2,
+            safety_filter: true,
+            scenario: "a, certified, also on b",
+            verification: VerificationState::Certified,
+            also_on: None,
+            reason: "",
+            risk: RiskBound::at_most(0.005),
+            signer: Signer::Unsigned,
+        };
+        assert_eq!(BootLine::parse(&written(&one)), Some(one));
         // A line without a verification state is not a boot line of this firmware.
         assert_eq!(BootLine::parse("flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free"), None);
     }

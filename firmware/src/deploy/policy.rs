@@ -102,10 +102,11 @@ pub fn check_claim(record: &GainRecord, c: &Certificate) -> Result<(), ClaimDefe
     if c.primary().is_none_or(|s| s.scenario != record.scenario) {
         return Err(ClaimDefect::OtherScenario);
     }
+    c.scenarios.iter().try_for_each(|s| check_scenario(c, s))?;
     if c.conditions.target != TargetPull::Linear {
         return Err(ClaimDefect::OtherTargetTerm);
     }
-    c.scenarios.iter().try_for_each(|s| check_scenario(c, s))
+    Ok(())
 }
 
 /// Rules P4 to P7 on one covered scenario's trials.

@@ -243,35 +243,74 @@ pub struct Trusted<'a> {
 /// longer run).
 ///
 /// Not inlined: its buffers would otherwise sit in the frame of every
-/// sense frame the robot answers, below which the control law runs.
+/// sense frame the robot answers, below which the control law runs. Each
+/// kind of update is checked and installed out of line too, so that the
+/// robot's stack holds one kind's blobs at a time.
 #[inline(never)]
 pub fn commit<F: NorFlash>(
     bytes: &[u8],
     trusted: Trusted<'_>,
     slots: &mut Slots<F>,
 ) -> Result<Committed, UpdateRefusal> {
-    let Some((sector, keys)) = trusted.keys.as_ref() else { return Err(UpdateRefusal::NoKeys) };
+    if trusted.keys.is_none() {
+        return Err(UpdateRefusal::NoKeys);
+    }
     if bytes.starts_with(&KEY_SET_MAGIC) {
-        let new = check_key_set(keys, bytes).map_err(UpdateRefusal::KeySet)?;
-        let other = sector.other();
-        slots.install_keys(other, &new).map_err(|_| UpdateRefusal::Flash)?;
-        // From now on the robot runs what a reboot under the new keys
-        // would: the newest slot they verify, none if they verify neither.
-        *trusted.running = slots.boot(Some(&new)).map_err(|_| UpdateRefusal::Flash)?.active;
-        let kept = trusted.running.is_some();
-        *trusted.keys = Some((other, new));
-        return Ok(Committed::Keys(other, kept));
+        return commit_keys(bytes, trusted, slots);
     }
     if !bytes.starts_with(&trust::SIGNED_MAGIC) {
         return Err(UpdateRefusal::NotSigned);
     }
-    let offered = trust::open(bytes, Some(keys)).map_err(refusal)?;
-    let held =
-        held_to(slots, trusted.running.as_ref().map(|(s, o)| (*s, o))).map_err(|_| UpdateRefusal::Flash)?;
-    check_update(&held, &offered, &keys.policy())?;
-    let slot = held.slot;
+    commit_gains(bytes, trusted, slots)
+}
+
+/// [`commit`] of a signed key set.
+#[inline(never)]
+fn commit_keys<F: NorFlash>(
+    bytes: &[u8],
+    trusted: Trusted<'_>,
+    slots: &mut Slots<F>,
+) -> Result<Committed, UpdateRefusal> {
+    let Some((sector, keys)) = trusted.keys.as_ref() else { return Err(UpdateRefusal::NoKeys) };
+    let new = check_key_set(keys, bytes).map_err(UpdateRefusal::KeySet)?;
+    let other = sector.other();
+    slots.install_keys(other, &new).map_err(|_| UpdateRefusal::Flash)?;
+    // From now on the robot runs what a reboot under the new keys
+    // would: the newest slot they verify, none if they verify neither.
+    *trusted.running = slots.boot(Some(&new)).map_err(|_| UpdateRefusal::Flash)?.active;
+    let kept = trusted.running.is_some();
+    *trusted.keys = Some((other, new));
+    Ok(Committed::Keys(other, kept))
+}
+
+/// [`commit`] of a signed gain blob.
+#[inline(never)]
+fn commit_gains<F: NorFlash>(
+    bytes: &[u8],
+    trusted: Trusted<'_>,
+    slots: &mut Slots<F>,
+) -> Result<Committed, UpdateRefusal> {
+    let Some((_, keys)) = trusted.keys.as_ref() else { return Err(UpdateRefusal::NoKeys) };
+    let slot = checked_offer(bytes, keys, trusted.running.as_ref(), slots)?;
     let installed = slots.install(slot, bytes, Some(keys)).map_err(|_| UpdateRefusal::Flash)?;
     let sequence = installed.signer.sequence().unwrap_or(0);
     *trusted.running = Some((slot, installed));
     Ok(Committed::Gains(slot, sequence))
+}
+
+/// The slot a signed gain blob `bytes` goes to, once its signature is
+/// checked with `keys` and [`check_update`] finds it may replace what the
+/// robot's gains hold it to (out of line: the offered and the held blobs
+/// are on the stack only while it runs, not while it is installed).
+#[inline(never)]
+fn checked_offer<F: NorFlash>(
+    bytes: &[u8],
+    keys: &TrustedKeys,
+    running: Option<&(SlotId, Opened)>,
+    slots: &mut Slots<F>,
+) -> Result<SlotId, UpdateRefusal> {
+    let offered = trust::open(bytes, Some(keys)).map_err(refusal)?;
+    let held = held_to(slots, running.map(|(s, o)| (*s, o))).map_err(|_| UpdateRefusal::Flash)?;
+    check_update(&held, &offered, &keys.policy())?;
+    Ok(held.slot)
 }

@@ -35,23 +35,33 @@ pub struct Robot<F, const N: usize, const K: usize> {
 impl<F: NorFlash, const N: usize, const K: usize> Robot<F, N, K> {
     /// Boots on the newest valid key set in the key sectors (none, or a
     /// corrupt one: no gains run) and the newest valid slot checked
-    /// against it.
+    /// against it ([`Robot::unbooted`], then [`Robot::boot_in_place`]).
     pub fn boot(slots: Slots<F>) -> Result<Self, SlotsError> {
-        let mut robot = Self {
+        let mut robot = Self::unbooted(slots);
+        robot.boot_in_place()?;
+        Ok(robot)
+    }
+
+    /// A robot on `slots` that runs no gains and trusts no keys until it
+    /// is booted ([`Robot::boot_in_place`]): what an image builds once, in
+    /// the frame that then serves its link, and boots in place (a robot is
+    /// kilobytes: [`Robot::boot`] moves it once more).
+    pub fn unbooted(slots: Slots<F>) -> Self {
+        Self {
             slots,
             keys: None,
             running: None,
             refusal: Some(TrustError::NoKeys),
             responder: Responder::new(None, None),
             receiver: Receiver::new(),
-        };
-        robot.boot_in_place()?;
-        Ok(robot)
+        }
     }
 
     /// Reads the key sectors and the slots into `self`, and configures the
-    /// responder for the gains found (in place: a robot is kilobytes).
-    fn boot_in_place(&mut self) -> Result<(), SlotsError> {
+    /// responder for the gains found. Out of line: the key set and blobs
+    /// it opens are on the stack only while it runs.
+    #[inline(never)]
+    pub fn boot_in_place(&mut self) -> Result<(), SlotsError> {
         match self.slots.boot_keys()? {
             KeyBoot::Corrupt(e) => self.refusal = Some(TrustError::KeyStore(e)),
             KeyBoot::Erased => self.refusal = Some(TrustError::NoKeys),

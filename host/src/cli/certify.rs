@@ -61,6 +61,15 @@ pub(crate) fn certify(
             said(valid.record().safety.is_some(), valid.record().world.as_ref()),
         );
     }
+    if let Some(old) = valid.verification().certificate().filter(|c| c.scenarios.len() > 1) {
+        eprintln!(
+            "note: {}'s certificate covered {}; the new one covers `{}` alone (these trials' scenario; \
+             optimize --also-on certifies two)",
+            path.display(),
+            super::gains::covered_names(old),
+            spec.scenario.name
+        );
+    }
     let run = flocktune::verify::Verified { spec, results: trials, summary, seed };
     let record = flocktune::verify::certified(valid.record().clone(), &[run])
         .with_context(|| format!("{} was not written", out.path().display()))?;

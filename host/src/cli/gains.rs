@@ -146,10 +146,11 @@ fn print_text(
     match policy.judge(valid) {
         Ok(c) => println!(
             "verification   certified: no contact and no obstacle entry in any of {} trials{}, under a policy of at \
-             least {} trials; risk per run at most {} (95 % confidence)",
+             least {} trials{}; risk per run at most {} (95 % confidence)",
             c.trials(),
             if c.scenarios.len() > 1 { format!(" on {}", covered_names(c)) } else { String::new() },
             policy.min_trials(),
+            if c.scenarios.len() > 1 { " on each" } else { "" },
             c.risk_bound().unwrap_or(flocktune_shared::risk::RiskBound::CERTAIN)
         ),
         Err(why) => println!("verification   {}", why.to_string().replacen("unsafe", "UNSAFE", 1).replacen("unverified", "UNVERIFIED", 1)),

@@ -124,8 +124,9 @@ enum Command {
         /// is no signed blob (never over a key).
         #[arg(long)]
         force: bool,
-        /// The certificate's scenario file, to run its trials again on
-        /// before signing [default: the built-in scenario it names].
+        /// The scenario file of one the certificate covers (or a built-in
+        /// name), to run its trials again on before signing [default: the
+        /// built-in scenarios it names].
         #[arg(long, conflicts_with = "no_replay")]
         scenario: Option<PathBuf>,
         /// Sign without running the certificate's trials again (the
@@ -250,7 +251,42 @@ pub(crate) fn main() -> std::process::ExitCode {
     }
 }
 
+/// Whether `command` writes only to its own output and files, never to a
+/// child process's pipe (`hil` and `update` talk to QEMU robots, `flash`
+/// may boot one, and an MPI job's ranks talk to each other).
+const fn writes_only_its_output(command: &Command) -> bool {
+    matches!(
+        command,
+        Command::Inspect { .. }
+            | Command::Verify(_)
+            | Command::Simulate(_)
+            | Command::Stability(_)
+            | Command::Compare(_)
+            | Command::Pack { .. }
+            | Command::Keygen { .. }
+    )
+}
+
+/// A command whose output is piped into one that stops reading (`inspect
+/// BLOB | head`) ends there, quietly, as Unix tools do, instead of
+/// panicking on the closed pipe: the default action of `SIGPIPE`, which
+/// Rust's runtime ignores. Only for commands that write to no child
+/// process, which must not end when one of those exits.
+fn end_quietly_on_a_closed_pipe(command: &Command) {
+    #[cfg(unix)]
+    if writes_only_its_output(command) {
+        // SAFETY: restoring a signal's default disposition, before any
+        // thread is started; no handler is installed.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = command;
+}
+
 fn run(cli: Cli) -> Result<()> {
+    end_quietly_on_a_closed_pipe(&cli.command);
     match cli.command {
         Command::Simulate(args) => simulate::simulate(args),
         Command::Optimize(args) => optimize::optimize(args),
@@ -274,7 +310,8 @@ fn run(cli: Cli) -> Result<()> {
             let replay = match (no_replay, scenario) {
                 (true, _) => Replay::Skip,
                 (false, Some(path)) => {
-                    Replay::On(Box::new(flocktune::input::ScenarioSource::File(path).load()?))
+                    let source = flocktune::input::ScenarioSource::parse(&path.to_string_lossy());
+                    Replay::On(Box::new(source.load()?))
                 }
                 (false, None) => Replay::Builtin,
             };

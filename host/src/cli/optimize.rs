@@ -170,9 +170,9 @@ impl OptimizeArgs {
         let from_file = matches!(self.scenario, ScenarioSource::File(_));
         let d = &self.dynamics;
         let mut spec = JobSpec::new(if self.paper { Preset::Paper } else { Preset::Safe }, scenario);
-        if let Some(other) = &self.also_on {
-            spec.also_on.push(other.load()?);
-            if let ScenarioSource::File(path) = other {
+        if let Some(source) = &self.also_on {
+            spec.also_on.push(other_scenario(source, &spec.scenario)?);
+            if let ScenarioSource::File(path) = source {
                 spec.inputs.push(path.clone());
             }
         }
@@ -364,11 +364,32 @@ impl Progress for Shown {
     }
 }
 
+/// The scenario of `--also-on`, with a note where its own robot,
+/// disturbances or start rule differ from those the job runs it with
+/// (those of `tuned_on` and the flags: one blob records one of each).
+fn other_scenario(
+    source: &ScenarioSource,
+    tuned_on: &flocktune_shared::scenario::Scenario,
+) -> Result<flocktune_shared::scenario::Scenario> {
+    let other = source.load()?;
+    if other.robot != tuned_on.robot
+        || other.disturbance != tuned_on.disturbance
+        || other.spawn.apart != tuned_on.spawn.apart
+    {
+        eprintln!(
+            "note: --also-on {}: its runs take the robot, disturbances and start rule of the job (--scenario's and the flags'), not its own: one blob records one of each",
+            other.name
+        );
+    }
+    Ok(other)
+}
+
 /// What the shipped string's verification found, on each scenario tuned on.
 fn certified_line(c: &flocktune::optimize::certify::Certification, trials: u32) -> String {
     let s = &c.summary;
+    let on_first = if c.others.is_empty() { String::new() } else { format!("on {}, ", c.name) };
     let mut found = format!(
-        "contacts in {} and obstacle entries in {} of them",
+        "{on_first}contacts in {} and obstacle entries in {} of them",
         s.trials_with_contacts, s.trials_with_obstacle_entries
     );
     for o in &c.others {

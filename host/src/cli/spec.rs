@@ -151,19 +151,18 @@ fn say_departures(made_for: &MadeFor, spec: &RunSpec, scenario_said: bool) {
         departures.retain(|d| d.what != "scenario");
     }
     if let Some(c) = &made_for.certified {
-        let covered = c.on(&spec.scenario.name);
-        if covered.is_none() {
-            eprintln!(
+        match c.on(&spec.scenario.name) {
+            None => eprintln!(
                 "warning: the gains' certificate covers {} only, and this run is on `{}`",
                 c.names(),
                 spec.scenario.name
-            );
-        } else if covered.is_some_and(|c| spec.scenario.facts() != c.facts) {
-            eprintln!(
+            ),
+            Some(covered) if spec.scenario.facts() != covered.facts => eprintln!(
                 "warning: this scenario is named `{}` like the one the gains' certificate covers, but its \
                  steps, dt or obstacles differ: the certificate does not cover it",
                 spec.scenario.name
-            );
+            ),
+            Some(_) => {}
         }
     }
     if departures.is_empty() {

@@ -274,6 +274,7 @@ pub fn plan(spec: &JobSpec) -> Result<Job, JobError> {
         }
     }
     check_flock_sizes(&spec.agents)?;
+    check_other_scenarios(&spec.scenario, &spec.also_on)?;
     let algorithm = match (spec.optimiser.unwrap_or(pick(paper, Optimiser::Cmaes, Optimiser::Ga)), spec.keep)
     {
         (Optimiser::Cmaes, Some(_)) => return Err(JobError::KeepWithCmaes),
@@ -350,8 +351,10 @@ struct Common<'a> {
 
 impl Common<'_> {
     /// The run of `agents` robots on `scenario` the job scores (its gains
-    /// replaced by each evaluation): the job's steps, dt, update rule,
-    /// robot, disturbances and filter, else the scenario's.
+    /// replaced by each evaluation): the job's steps and dt, else
+    /// `scenario`'s own; the job's update rule, robot, filter, and
+    /// disturbances and start rule (else those of the scenario tuned on),
+    /// whichever scenario it is, since one blob records one of each.
     fn template_on(
         &self,
         scenario: Scenario,
@@ -400,8 +403,13 @@ impl Common<'_> {
                 o.sight = Some(sight);
             }
         }
-        for t in std::iter::once(&template).chain(&others) {
-            t.check().map_err(|error| JobError::Spec { agents, error })?;
+        template.check().map_err(|error| JobError::Spec { agents, error })?;
+        for t in &others {
+            t.check().map_err(|error| JobError::OtherSpec {
+                name: t.scenario.name.to_string(),
+                agents,
+                error,
+            })?;
         }
         if self.certify_trials > 0 {
             let tuned = GainRecord {
@@ -450,6 +458,32 @@ fn pick<T>(paper: bool, safe: T, paper_value: T) -> T {
     } else {
         safe
     }
+}
+
+/// The other scenarios a job tunes on (rule O7): at most as many as a
+/// certificate covers beside the gains' own, none the tuned-on one or
+/// given twice, each of its dimension and flocking parameters.
+fn check_other_scenarios(scenario: &Scenario, others: &[Scenario]) -> Result<(), JobError> {
+    if others.len() >= flocktune_shared::certificate::MAX_COVERED_SCENARIOS {
+        return Err(JobError::TooManyScenarios(others.len()));
+    }
+    for (i, other) in others.iter().enumerate() {
+        let name = other.name.as_str();
+        if name == scenario.name.as_str() || others[..i].iter().any(|o| o.name == other.name) {
+            return Err(JobError::RepeatedScenario(name.to_owned()));
+        }
+        if other.params != scenario.params {
+            return Err(JobError::OtherParams(name.to_owned()));
+        }
+        if other.dimension != scenario.dimension {
+            return Err(JobError::OtherDimension {
+                name: name.to_owned(),
+                dimension: other.dimension,
+                expected: scenario.dimension,
+            });
+        }
+    }
+    Ok(())
 }
 
 fn check_flock_sizes(agents: &[usize]) -> Result<(), JobError> {
@@ -812,6 +846,19 @@ pub enum JobError {
     Robot(flocktune_shared::robot::RobotError),
     /// Table I's row used as placeholder gains is missing.
     NoTableI,
+    /// More other scenarios than a certificate covers beside the gains' own.
+    TooManyScenarios(usize),
+    /// An other scenario is the one tuned on, or given twice (by name).
+    RepeatedScenario(String),
+    /// An other scenario is of another dimension than the one tuned on.
+    OtherDimension {
+        /// Its name.
+        name: String,
+        /// Its dimension.
+        dimension: u8,
+        /// The tuned-on scenario's.
+        expected: u8,
+    },
     /// A flock size's runs cannot start.
     Spec {
         /// Flock size.
@@ -819,6 +866,18 @@ pub enum JobError {
         /// Why.
         error: SpecError,
     },
+    /// A flock size's runs on another scenario tuned on cannot start.
+    OtherSpec {
+        /// The scenario (`--also-on`).
+        name: String,
+        /// Flock size.
+        agents: usize,
+        /// Why.
+        error: SpecError,
+    },
+    /// Another scenario tuned on has other flocking parameters than the
+    /// one tuned on (a blob records one set).
+    OtherParams(String),
     /// A flock size's tuned gains could not be certified.
     NotCertifiable {
         /// Flock size.
@@ -911,6 +970,23 @@ impl fmt::Display for JobError {
         match self {
             Self::Threshold(name) => write!(f, "{name} must be a positive finite number"),
             Self::NoFlockSizes => f.write_str("no flock size to tune"),
+            Self::TooManyScenarios(n) => write!(
+                f,
+                "{n} other scenarios: gains are tuned and certified for at most {} beside --scenario",
+                flocktune_shared::certificate::MAX_COVERED_SCENARIOS - 1
+            ),
+            Self::RepeatedScenario(name) => {
+                write!(f, "--also-on {name}: scenario `{name}` is given twice (--scenario or --also-on)")
+            }
+            Self::OtherParams(name) => write!(
+                f,
+                "--also-on {name}: its flocking parameters ([params]) differ from those of --scenario: gains are tuned \
+                 and certified for one set"
+            ),
+            Self::OtherDimension { name, dimension, expected } => write!(
+                f,
+                "--also-on {name}: its flock is {dimension}-D and the one tuned on {expected}-D: gains are for one dimension"
+            ),
             Self::TooManyFlockSizes(n) => {
                 write!(f, "--agents lists {n} flock sizes; at most {MAX_FLOCK_SIZES} are tuned in one run")
             }
@@ -924,6 +1000,7 @@ impl fmt::Display for JobError {
             Self::Robot(_) => f.write_str("invalid robot model"),
             Self::NoTableI => f.write_str("Table I has no row for 20 robots"),
             Self::Spec { agents, .. } => write!(f, "{agents} robots"),
+            Self::OtherSpec { name, agents, .. } => write!(f, "{agents} robots on --also-on {name}"),
             Self::NotCertifiable { agents, .. } => write!(
                 f,
                 "{agents} robots: the tuned gains could not be certified (--certify-trials 0 tunes without certifying)"
@@ -972,7 +1049,7 @@ impl std::error::Error for JobError {
             Self::Bound(e) => Some(e),
             Self::Params(e) => Some(e),
             Self::Robot(e) => Some(e),
-            Self::Spec { error, .. } => Some(error),
+            Self::Spec { error, .. } | Self::OtherSpec { error, .. } => Some(error),
             Self::NotCertifiable { error, .. } => Some(error),
             Self::Refused { error, .. } | Self::Search { error, .. } | Self::BadCheckpoint { error, .. } => {
                 Some(error)

@@ -24,6 +24,8 @@ pub const VERIFICATION_STREAM: u64 = 1 << 40;
 /// The string a run ships and what verifying it found on its own scenario.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Certification {
+    /// The name of the scenario tuned on.
+    pub name: String,
     /// Its index in the final population.
     pub chosen: usize,
     /// Strings verified (the chosen one last).
@@ -61,11 +63,22 @@ impl Certification {
         self.summary.is_safe() && self.others.iter().all(|o| o.summary.is_safe())
     }
 
-    /// The largest of the scenarios' risk bounds (rule V4, as the certificate states it).
+    /// The bound the shipped blob's certificate states (rule V4): the
+    /// largest of the scenarios' own, each counting a trial with both a
+    /// contact and an obstacle entry twice, as a certificate does.
     pub fn risk(&self) -> Option<flocktune_shared::risk::RiskBound> {
-        let mut worst = self.summary.risk()?;
+        let bound = |s: &VerifySummary| {
+            let count = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+            let failing = flocktune_shared::certificate::failing_trials(
+                count(s.trials),
+                count(s.trials_with_contacts),
+                count(s.trials_with_obstacle_entries),
+            );
+            flocktune_shared::risk::RiskBound::of(count(s.trials), failing)
+        };
+        let mut worst = bound(&self.summary)?;
         for o in &self.others {
-            worst = worst.max(o.summary.risk()?);
+            worst = worst.max(bound(&o.summary)?);
         }
         Some(worst)
     }
@@ -149,6 +162,7 @@ pub fn certify_best(
     }
     let own = results.pop().unwrap_or_default();
     Ok(Certification {
+        name: problem.template.scenario.name.to_string(),
         chosen,
         tried,
         seed: trial_seed(0),

@@ -89,7 +89,11 @@ impl SearchConfig {
             };
             let pairs = crate::sim::layout::pairs_closer_than(&rows, contact);
             if pairs > 0 {
-                return Err(SearchError::LayoutInContact { layout, pairs });
+                return Err(SearchError::LayoutInContact {
+                    scenario: t.scenario.name.to_string(),
+                    layout,
+                    pairs,
+                });
             }
         }
         Ok(())
@@ -142,6 +146,8 @@ pub enum SearchError {
     /// With safety required, robots of a start layout are already in
     /// contact, so no string can be accepted on it.
     LayoutInContact {
+        /// The scenario whose start it is.
+        scenario: String,
         /// The layout (0-based).
         layout: usize,
         /// Pairs closer than twice the robot radius.
@@ -195,9 +201,9 @@ impl fmt::Display for SearchError {
                 "a flock of 1 robot has no pairs, so the formation condition Tcf <= Theta3 can never hold \
                  and no string can be accepted; tune flocks of at least 2 robots",
             ),
-            Self::LayoutInContact { layout, pairs } => write!(
+            Self::LayoutInContact { scenario, layout, pairs } => write!(
                 f,
-                "start layout {layout} has {pairs} {} of robots already in contact (closer than twice the \
+                "start layout {layout} on `{scenario}` has {pairs} {} of robots already in contact (closer than twice the \
                  robot radius), so no string can be safe on it; use another --seed, a smaller --robot-radius, \
                  or drop --require-safe",
                 if *pairs == 1 { "pair" } else { "pairs" }

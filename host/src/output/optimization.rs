@@ -180,17 +180,32 @@ pub fn history_csv(outcomes: &[SizeOutcome]) -> String {
     history
 }
 
+/// ` and `B` (each string scored on its layouts on both)` where the job
+/// tuned on another scenario `B` too (rule O7), else nothing.
+fn also_on_words(outcomes: &[SizeOutcome]) -> String {
+    let names: Vec<String> = outcomes
+        .first()
+        .map(|r| r.problem.others.iter().map(|o| format!("`{}`", o.scenario.name)).collect())
+        .unwrap_or_default();
+    if names.is_empty() {
+        String::new()
+    } else {
+        format!(" and {} (each string scored on its layouts on each)", names.join(" and "))
+    }
+}
+
 /// `table.md` and `table.csv`: the tuned gains beside Table I's, same layouts.
 pub fn tables(settings: &Settings<'_>, outcomes: &[SizeOutcome]) -> (String, String) {
     let c = settings.config;
     let header =
         "| robots | gains | c1a | c2a | c1t | c2t | c1b | c2b | F (mean) | F (worst layout) | accepted |";
     let mut md = format!(
-        "# Tuned gains\n\nScenario `{}`, {} layout(s), seed {}, {}, M = {}{}, G = {}, Theta = ({}, {}, {}){}; \
+        "# Tuned gains\n\nScenario `{}`{}, {} layout(s), seed {}, {}, M = {}{}, G = {}, Theta = ({}, {}, {}){}; \
          objective {} over the layouts, constraints {}, sampling {}, ordering {}.\n\
          Each row is simulated by the same simulator on the same layouts; Table I columns in the paper's order.\n\n\
          {header}\n|---|---|---|---|---|---|---|---|---|---|---|\n",
         settings.scenario.name,
+        also_on_words(outcomes),
         settings.layouts,
         settings.seed,
         settings.algorithm,

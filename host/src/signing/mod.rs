@@ -199,6 +199,11 @@ pub fn sign_file(gains: &Path, key: &Path, output: &Path, options: SignOptions) 
     let replayed = match (&options.replay, &valid.record().certificate) {
         (Replay::Skip, _) | (_, None) => false,
         (replay, Some(c)) if overridden.is_empty() => {
+            if let Replay::On(s) = replay {
+                if c.covering(&s.name).is_none() {
+                    return Err(SignError::Replay(crate::verify::replay::ReplayError::OtherScenario));
+                }
+            }
             let scenarios = c
                 .scenarios
                 .iter()

@@ -158,12 +158,16 @@ pub enum CertifyError {
     Faults,
     /// No scenario to certify on.
     NoScenario,
+    /// The certificate the trials would give is not one a blob can carry
+    /// (a scenario without a name, ...).
+    Certificate(flocktune_shared::CertificateError),
     /// More scenarios than a certificate covers ([`MAX_COVERED_SCENARIOS`]).
     TooManyScenarios(usize),
     /// One scenario given twice.
     RepeatedScenario(String),
-    /// The trials on this scenario run in other conditions or disturbances
-    /// than on the gains' own, which one certificate cannot record.
+    /// The trials on this scenario run in other conditions, disturbances,
+    /// robot, filter or parameters than on the gains' own, which one
+    /// certificate cannot record.
     OtherConditions(String),
 }
 
@@ -191,6 +195,7 @@ impl fmt::Display for CertifyError {
                 "cannot certify a run with --dying or --unfiltered: a certificate records no failed robots",
             ),
             Self::NoScenario => f.write_str("cannot certify: no scenario to run the trials on"),
+            Self::Certificate(e) => write!(f, "cannot certify: {e}"),
             Self::TooManyScenarios(n) => write!(
                 f,
                 "cannot certify on {n} scenarios: a certificate covers at most {MAX_COVERED_SCENARIOS}"
@@ -199,7 +204,8 @@ impl fmt::Display for CertifyError {
             Self::OtherConditions(name) => write!(
                 f,
                 "cannot certify: the trials on `{name}` would run at another dt, update rule, target term, start \
-                 rule or disturbance than on the gains' own scenario, and one certificate records one of each"
+                 rule, disturbance, robot, safety filter or flocking parameters than on the gains' own scenario, and \
+                 one certificate records one of each"
             ),
         }
     }
@@ -210,7 +216,8 @@ impl std::error::Error for CertifyError {}
 /// Checks, before any trial runs, that verifying `specs` (one run per
 /// scenario to cover, the gains' own first) could certify `record`: the
 /// same flock, at most [`MAX_COVERED_SCENARIOS`] scenarios, none twice,
-/// the same trial conditions and disturbances on each, what the
+/// the same trial conditions, disturbances, robot, safety filter and its
+/// world, and flocking parameters on each (the blob records one of each), what the
 /// certificate would claim allowed by the policy (`check_claim` on the
 /// certificate the trials would give), and a scenario file named like a
 /// built-in one is that one (but for how starts are drawn, which the
@@ -227,7 +234,13 @@ pub fn check_certifiable(record: &GainRecord, specs: &[&RunSpec]) -> Result<(), 
         if specs[..i].iter().any(|s| &s.scenario.name == name) {
             return Err(CertifyError::RepeatedScenario(name.to_string()));
         }
-        if conditions_of(spec) != conditions_of(first) || spec.disturbance != first.disturbance {
+        let same = conditions_of(spec) == conditions_of(first)
+            && spec.disturbance == first.disturbance
+            && spec.robot == first.robot
+            && spec.safety == first.safety
+            && spec.world() == first.world()
+            && spec.params == first.params;
+        if !same {
             return Err(CertifyError::OtherConditions(name.to_string()));
         }
         let summary = VerifySummary::of(&[], 0);
@@ -240,6 +253,7 @@ pub fn check_certifiable(record: &GainRecord, specs: &[&RunSpec]) -> Result<(), 
     let mut claimed = record.clone();
     claimed.robot = *first.robot.get();
     let certificate = certificate_over(first, parts);
+    certificate.validate().map_err(CertifyError::Certificate)?;
     match flocktune_firmware::deploy::policy::check_claim(&claimed, &certificate) {
         Err(ClaimDefect::OtherScenario) => Err(CertifyError::OtherScenario {
             gains: record.scenario.to_string(),

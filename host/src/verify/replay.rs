@@ -102,8 +102,25 @@ pub fn replay_spec(
         safety: record.safety,
         ..RunSpec::new(scenario, params, gains, record.agents as usize)
     };
+    // The barriers the blob names: sampled ones for its world, with its
+    // cooperation and sight (the world's dt, update and disturbances are
+    // the certificate's, checked below).
+    let spec = match record.world {
+        Some(w) => RunSpec {
+            barriers: crate::sim::Barriers::Sampled,
+            cooperation: w.cooperation,
+            sight: w.sight,
+            ..spec
+        },
+        None => spec,
+    };
     if conditions_of(&spec) != c.conditions {
         return Err(ReplayError::InexactPeriod(c.conditions.dt));
+    }
+    if spec.world() != record.world {
+        return Err(ReplayError::Invalid(
+            "the blob's sampled world is not the certificate's trials' own".into(),
+        ));
     }
     Ok(spec)
 }
