@@ -387,7 +387,7 @@ fn other_scenario(
 /// What the shipped string's verification found, on each scenario tuned on.
 fn certified_line(c: &flocktune::optimize::certify::Certification, trials: u32) -> String {
     let s = &c.summary;
-    let on_first = if c.others.is_empty() { String::new() } else { format!("on {}, ", c.name) };
+    let on_first = if c.others.is_empty() { " ".to_owned() } else { format!(", on {}, ", c.name) };
     let mut found = format!(
         "{on_first}contacts in {} and obstacle entries in {} of them",
         s.trials_with_contacts, s.trials_with_obstacle_entries
@@ -404,7 +404,7 @@ fn certified_line(c: &flocktune::optimize::certify::Certification, trials: u32) 
         format!(" on each of {} scenarios", 1 + c.others.len())
     };
     format!(
-        "verified {} string(s) over {trials} unseen trials{scenarios}: the one shipped had {found} ({}; risk per run at \
+        "verified {} string(s) over {trials} unseen trials{scenarios}: the one shipped had{found} ({}; risk per run at \
          most {}, 95 % confidence)",
         c.tried,
         certified_words(c.is_safe(), trials),
