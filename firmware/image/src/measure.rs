@@ -30,10 +30,12 @@ use flocktune_firmware::link::{
     self, FrameReader, HOST_SCRATCH, MAX_HOST_WIRE, MAX_ROBOT_WIRE, ROBOT_SCRATCH,
 };
 use flocktune_firmware::{ControlLaw, Controller, ObstacleShape, TargetTerm};
-use flocktune_shared::frame::{ControlFrame, HostFrame, RobotFrame};
+#[cfg(feature = "signed-updates")]
+use flocktune_shared::frame::RobotFrame;
+use flocktune_shared::frame::{ControlFrame, HostFrame};
+use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 #[cfg(feature = "signed-updates")]
 use flocktune_shared::update::UpdateReply;
-use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::{FlockParams, GainRecord, Gains};
 
 const PAINT: u32 = 0xDEAD_BEEF;
@@ -118,7 +120,10 @@ fn worst_case(signed: &[u8], keys: &TrustedKeys, wire: &[u8]) {
             let _ = link::encode(&reply, &mut s, &mut w);
             match reply {
                 RobotFrame::Control(c) => report(&c),
-                RobotFrame::Update { reply: r @ (UpdateReply::Installed { .. } | UpdateReply::Refused(_)), .. } => {
+                RobotFrame::Update {
+                    reply: r @ (UpdateReply::Installed { .. } | UpdateReply::Refused(_)),
+                    ..
+                } => {
                     hprintln!("worst case: the update's commit answered {:?}", r)
                 }
                 RobotFrame::Update { .. } => {}
@@ -130,7 +135,8 @@ fn worst_case(signed: &[u8], keys: &TrustedKeys, wire: &[u8]) {
 /// Bytes of the worst case's frames: the sense frame, then a gain
 /// update's (begin, its chunks in order, commit).
 #[cfg(feature = "signed-updates")]
-const UPDATE_WIRE: usize = (3 + MAX_SIGNED_LEN.div_ceil(flocktune_shared::update::UPDATE_CHUNK)) * MAX_HOST_WIRE;
+const UPDATE_WIRE: usize =
+    (3 + MAX_SIGNED_LEN.div_ceil(flocktune_shared::update::UPDATE_CHUNK)) * MAX_HOST_WIRE;
 
 /// The frames of a gain update of `signed`, encoded into `out` from `at`
 /// on, as `flocktune update` sends them; where they end.
@@ -432,7 +438,8 @@ fn signed_blob_numbered(
     let pair = salty::Keypair::from(&[7u8; 32]);
     let public = PublicKey(pair.public.to_bytes());
     let fleet = FleetId::new("measure")?;
-    let len = trust::seal(&blob[..len], sequence, public.id(), fleet, |m| pair.sign(m).to_bytes(), out).ok()?;
+    let len =
+        trust::seal(&blob[..len], sequence, public.id(), fleet, |m| pair.sign(m).to_bytes(), out).ok()?;
     Some((len, TrustedKeys::new(&[public], fleet, 1, 1, GainPolicy::DEFAULT).ok()?))
 }
 
@@ -535,7 +542,9 @@ fn certified(record: GainRecord) -> Option<GainRecord> {
     scenarios.push(part("paper-free", None)?).ok()?;
     scenarios.push(part("paper-obstacles", Some(2.0))?).ok()?;
     let (update, disturbance) =
-        record.world.map_or((UpdateRule::Paper, flocktune_shared::robot::Disturbance::NONE), |w| (w.update, w.disturbance));
+        record.world.map_or((UpdateRule::Paper, flocktune_shared::robot::Disturbance::NONE), |w| {
+            (w.update, w.disturbance)
+        });
     let certificate = Certificate {
         scenarios,
         conditions: TrialConditions { dt: 0.02, update, target: TargetPull::Linear, start: StartRule::Apart },
@@ -575,7 +584,8 @@ fn worst_stack(sampled: bool, wire: &[u8]) -> usize {
     let mut signed = [0u8; MAX_SIGNED_LEN];
     // Each run's own sequence numbers: the slots keep the first run's update.
     let first = if sampled { 3 } else { 1 };
-    let Some((len, keys)) = worst_record(sampled).and_then(|r| signed_blob_numbered(&r, first, &mut signed)) else {
+    let Some((len, keys)) = worst_record(sampled).and_then(|r| signed_blob_numbered(&r, first, &mut signed))
+    else {
         return 0;
     };
     // The update: the same gains certified (a certificate of two
