@@ -171,6 +171,9 @@ pub enum GainsFileError {
     NotInVersion4(&'static str),
     /// A twin of a format version this flocktune does not know.
     UnsupportedVersion(i64),
+    /// The `[certificate]` table has more `[[certificate.scenarios]]` than
+    /// a certificate covers.
+    TooManyScenarios(usize),
     /// Malformed TOML, or not the structure of its format (the parser's
     /// message, with line and column). A file with a `[gains]` table is
     /// read as a twin, any other as the six gains.
@@ -189,6 +192,11 @@ impl fmt::Display for GainsFileError {
             Self::NameTooLong(n) => {
                 write!(f, "the scenario name is {n} bytes long; at most {MAX_NAME_LEN} are allowed")
             }
+            Self::TooManyScenarios(n) => write!(
+                f,
+                "[certificate] has {n} [[certificate.scenarios]]; a certificate covers at most {}",
+                flocktune_shared::certificate::MAX_COVERED_SCENARIOS
+            ),
             Self::NotInVersion1(table) => {
                 write!(f, "format_version 1 has no [{table}] table; write format_version = {}", blob::VERSION)
             }
@@ -549,6 +557,12 @@ pub fn parse_twin(text: &str) -> Result<ParsedTwin, GainsFileError> {
         }
         Some(_) => {}
     }
+    let covered = table.get("certificate").and_then(|c| c.get("scenarios")).and_then(toml::Value::as_array);
+    if let Some(n) =
+        covered.map(Vec::len).filter(|&n| n > flocktune_shared::certificate::MAX_COVERED_SCENARIOS)
+    {
+        return Err(GainsFileError::TooManyScenarios(n));
+    }
     let twin: GainTwin = toml::from_str(text).map_err(toml_error)?;
     twin.record()
 }
@@ -807,6 +821,13 @@ mod tests {
         assert_eq!(text.matches("[[certificate.scenarios]]").count(), 2, "{text}");
         let back = parse_twin(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
         assert_eq!((back.blob.record(), back.dropped), (&r, None), "{text}");
+        // Three scenarios are more than a certificate covers, said so.
+        let three = text.replacen(
+            "[[certificate.scenarios]]",
+            "[[certificate.scenarios]]\nscenario = \"x\"\n\n[[certificate.scenarios]]",
+            1,
+        );
+        assert_eq!(parse_twin(&three), Err(GainsFileError::TooManyScenarios(3)));
         // The same scenario twice is refused as the blob's defect.
         let twice = certified(record(), covering(&[part(), part()]));
         let text = GainTwin::of(&twice).to_toml("x.blob");
