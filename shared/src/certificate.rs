@@ -117,6 +117,20 @@ pub fn failing_trials(trials: u32, contacts: u32, entries: u32) -> u32 {
     contacts.saturating_add(entries).min(trials)
 }
 
+/// The bound a certificate of scenarios whose trials found `counts`
+/// (trials, trials with contacts, trials with obstacle entries, per
+/// scenario) states (rule V4): the largest of the scenarios' own, each
+/// from its own [`failing_trials`]; `None` for no scenario, or one of no
+/// trials.
+pub fn largest_bound(counts: impl IntoIterator<Item = (u32, u32, u32)>) -> Option<RiskBound> {
+    let mut worst: Option<RiskBound> = None;
+    for (trials, contacts, entries) in counts {
+        let bound = RiskBound::of(trials, failing_trials(trials, contacts, entries))?;
+        worst = Some(worst.map_or(bound, |w| w.max(bound)));
+    }
+    worst
+}
+
 /// The most scenarios one certificate covers: free space and obstacles.
 /// Every byte of a certificate is held on the robot's stack as its image
 /// boots (`docs/memory.md`), so the bound is kept to what `optimize --also-on`
@@ -366,12 +380,9 @@ impl Certificate {
     /// trials ([`ScenarioTrials::risk_bound`]), so that it holds for a
     /// robot that only ever meets one of them; `None` for no trials.
     pub fn risk_bound(&self) -> Option<RiskBound> {
-        let mut worst: Option<RiskBound> = None;
-        for s in &self.scenarios {
-            let bound = s.risk_bound()?;
-            worst = Some(worst.map_or(bound, |w| w.max(bound)));
-        }
-        worst
+        largest_bound(
+            self.scenarios.iter().map(|s| (s.trials, s.trials_with_contacts, s.trials_with_obstacle_entries)),
+        )
     }
 
     /// The risk bound of a certificate of no failing trial, computed

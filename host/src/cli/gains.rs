@@ -366,8 +366,7 @@ fn print_json(valid: &ValidBlob, len: usize, envelope: EnvelopeSummary, policy: 
 
 /// The scenarios a certificate covers, for a sentence (`a` and `b`).
 pub(crate) fn covered_names(c: &flocktune_shared::Certificate) -> String {
-    let names: Vec<String> = c.scenarios.iter().map(|s| format!("`{}`", s.scenario)).collect();
-    names.join(" and ")
+    flocktune::verify::made_for::quoted_names(c.scenarios.iter().map(|s| s.scenario.as_str()))
 }
 
 /// The certificate's risk bound in words (rule V4): on one scenario from

@@ -67,20 +67,13 @@ impl Certification {
     /// largest of the scenarios' own, each counting a trial with both a
     /// contact and an obstacle entry twice, as a certificate does.
     pub fn risk(&self) -> Option<flocktune_shared::risk::RiskBound> {
-        let bound = |s: &VerifySummary| {
-            let count = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
-            let failing = flocktune_shared::certificate::failing_trials(
-                count(s.trials),
-                count(s.trials_with_contacts),
-                count(s.trials_with_obstacle_entries),
-            );
-            flocktune_shared::risk::RiskBound::of(count(s.trials), failing)
-        };
-        let mut worst = bound(&self.summary)?;
-        for o in &self.others {
-            worst = worst.max(bound(&o.summary)?);
-        }
-        Some(worst)
+        let count = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+        let summaries = std::iter::once(&self.summary).chain(self.others.iter().map(|o| &o.summary));
+        flocktune_shared::certificate::largest_bound(
+            summaries.map(|s| {
+                (count(s.trials), count(s.trials_with_contacts), count(s.trials_with_obstacle_entries))
+            }),
+        )
     }
 }
 
@@ -104,15 +97,14 @@ pub fn certify_best(
         let spec = problem.spec(valid, k * per);
         verify(&spec, trials, trial_seed(k), pool, &|_| {}).map(Some)
     };
-    let run_all = |gains: Gains| -> Result<Option<Vec<Vec<TrialResult>>>, VerifyError> {
+    // Every scenario, or (`stop_unsafe`) up to the first with an unsafe trial.
+    let run_all = |gains: Gains, stop_unsafe: bool| -> Result<Option<Vec<Vec<TrialResult>>>, VerifyError> {
         let mut all = Vec::with_capacity(scenarios);
         for k in 0..scenarios {
             let Some(results) = run(gains, k)? else { return Ok(None) };
             let clean = results.iter().all(|t| !t.unsafe_trial());
             all.push(results);
-            // A string unsafe on one scenario is not verified on the rest
-            // unless it is the first tried (whose certificate then ships).
-            if !clean {
+            if stop_unsafe && !clean {
                 break;
             }
         }
@@ -124,16 +116,12 @@ pub fn certify_best(
         (0..state.population.len()).filter(|&i| state.population[i].eval.feasible()).collect();
     let order: Vec<usize> = if feasible.is_empty() { vec![0] } else { feasible };
     for &i in order.iter().take(MAX_CANDIDATES) {
+        // The first string verified ships if none passes, with its trials
+        // on every scenario; a later one unsafe on one is not verified on the rest.
         let gains = Gains::from_array(state.population[i].string);
-        let Some(mut results) = run_all(gains)? else { continue };
+        let Some(results) = run_all(gains, first.is_some())? else { continue };
         tried += 1;
         let clean = results.len() == scenarios && results.iter().flatten().all(|t| !t.unsafe_trial());
-        if first.is_none() && !clean {
-            // The first string tried ships if none passes: verify it on every scenario.
-            for k in results.len()..scenarios {
-                results.push(run(gains, k)?.unwrap_or_default());
-            }
-        }
         if clean || first.is_none() {
             first = Some((i, results));
         }
@@ -150,8 +138,7 @@ pub fn certify_best(
         }
     };
     let mut others = Vec::with_capacity(scenarios - 1);
-    let mut rest = results.split_off(1);
-    for (k, (trials, template)) in rest.drain(..).zip(&problem.others).enumerate() {
+    for (k, (trials, template)) in results.split_off(1).into_iter().zip(&problem.others).enumerate() {
         others.push(OtherScenario {
             name: template.scenario.name.to_string(),
             seed: trial_seed(k + 1),

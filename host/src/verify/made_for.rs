@@ -69,10 +69,15 @@ impl CertifiedUnder {
     /// The covered scenarios' names, for a sentence (scenario `a`,
     /// scenarios `a` and `b`).
     pub fn names(&self) -> String {
-        let names: Vec<String> = self.covered.iter().map(|c| format!("`{}`", c.name)).collect();
-        let noun = if names.len() == 1 { "scenario" } else { "scenarios" };
-        format!("{noun} {}", names.join(" and "))
+        let noun = if self.covered.len() == 1 { "scenario" } else { "scenarios" };
+        format!("{noun} {}", quoted_names(self.covered.iter().map(|c| c.name.as_str())))
     }
+}
+
+/// Scenario names for a sentence: `a` and `b`.
+pub fn quoted_names<'a>(names: impl IntoIterator<Item = &'a str>) -> String {
+    let quoted: Vec<String> = names.into_iter().map(|n| format!("`{n}`")).collect();
+    quoted.join(" and ")
 }
 
 /// What a blob was made, and where a certificate binds its gains

@@ -163,8 +163,6 @@ pub enum CertifyError {
     Certificate(flocktune_shared::CertificateError),
     /// More scenarios than a certificate covers ([`MAX_COVERED_SCENARIOS`]).
     TooManyScenarios(usize),
-    /// One scenario given twice.
-    RepeatedScenario(String),
     /// The trials on this scenario run in other conditions, disturbances,
     /// robot, filter or parameters than on the gains' own, which one
     /// certificate cannot record.
@@ -200,7 +198,6 @@ impl fmt::Display for CertifyError {
                 f,
                 "cannot certify on {n} scenarios: a certificate covers at most {MAX_COVERED_SCENARIOS}"
             ),
-            Self::RepeatedScenario(name) => write!(f, "cannot certify: scenario `{name}` is given twice"),
             Self::OtherConditions(name) => write!(
                 f,
                 "cannot certify: the trials on `{name}` would run at another dt, update rule, target term, start \
@@ -215,12 +212,13 @@ impl std::error::Error for CertifyError {}
 
 /// Checks, before any trial runs, that verifying `specs` (one run per
 /// scenario to cover, the gains' own first) could certify `record`: the
-/// same flock, at most [`MAX_COVERED_SCENARIOS`] scenarios, none twice,
-/// the same trial conditions, disturbances, robot, safety filter and its
+/// same flock, at most [`MAX_COVERED_SCENARIOS`] scenarios, the same
+/// trial conditions, disturbances, robot, safety filter and its
 /// world, and flocking parameters on each (the blob records one of each), what the
 /// certificate would claim allowed by the policy (`check_claim` on the
-/// certificate the trials would give), and a scenario file named like a
-/// built-in one is that one (but for how starts are drawn, which the
+/// certificate the trials would give, which is also checked as a blob's
+/// certificate is: no scenario twice, ...), and a scenario file named like
+/// a built-in one is that one (but for how starts are drawn, which the
 /// certificate records).
 pub fn check_certifiable(record: &GainRecord, specs: &[&RunSpec]) -> Result<(), CertifyError> {
     let Some(first) = specs.first() else { return Err(CertifyError::NoScenario) };
@@ -228,12 +226,8 @@ pub fn check_certifiable(record: &GainRecord, specs: &[&RunSpec]) -> Result<(), 
         return Err(CertifyError::TooManyScenarios(specs.len()));
     }
     let mut parts = Vec::with_capacity(specs.len());
-    for (i, spec) in specs.iter().enumerate() {
+    for spec in specs {
         check_run(record, spec)?;
-        let name = &spec.scenario.name;
-        if specs[..i].iter().any(|s| &s.scenario.name == name) {
-            return Err(CertifyError::RepeatedScenario(name.to_string()));
-        }
         let same = conditions_of(spec) == conditions_of(first)
             && spec.disturbance == first.disturbance
             && spec.robot == first.robot
@@ -241,7 +235,7 @@ pub fn check_certifiable(record: &GainRecord, specs: &[&RunSpec]) -> Result<(), 
             && spec.world() == first.world()
             && spec.params == first.params;
         if !same {
-            return Err(CertifyError::OtherConditions(name.to_string()));
+            return Err(CertifyError::OtherConditions(spec.scenario.name.to_string()));
         }
         let summary = VerifySummary::of(&[], 0);
         parts.push(ScenarioTrials {
@@ -321,18 +315,6 @@ fn certificate_over(spec: &RunSpec, parts: Vec<ScenarioTrials>) -> Certificate {
         disturbance: spec.disturbance,
         subject: SubjectDigest([0; flocktune_shared::certificate::SUBJECT_DIGEST_LEN]),
     }
-}
-
-/// The certificate the verification `results` (summarised in `summary`)
-/// of `spec` seeded `seed` give on its one scenario; its subject not yet
-/// set ([`certified`] binds it to a record).
-pub fn certificate_of(
-    spec: &RunSpec,
-    results: &[TrialResult],
-    summary: &VerifySummary,
-    seed: u64,
-) -> Certificate {
-    certificate_over(spec, vec![scenario_trials(spec, results, summary, seed)])
 }
 
 /// One scenario's verification, as [`certified`] takes it.
