@@ -10,7 +10,7 @@ use flocktune_firmware::control::safety::memory::{NeighbourMemory, MEMORY_PERIOD
 use flocktune_firmware::control::safety::sampled::{
     least_command, least_command_lagged, Cooperation, Motion, Recall, World,
 };
-use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
+use flocktune_firmware::control::safety::{shield, Outcome, SafetyFilter};
 use flocktune_firmware::{AgentState, ControlLaw, Controller, TargetTerm, Vector};
 use flocktune_shared::conditions::UpdateRule;
 use flocktune_shared::robot::Disturbance;
@@ -602,4 +602,211 @@ fn without_sight_the_drive_runs_into_what_it_sees_too_late() {
         closest = closest.min(distance(&robot, &still));
     }
     assert!(closest < f64::from(2.0 * RADIUS), "{closest}");
+}
+
+/// The command a dead robot brakes with (rule F1 under the exact motion):
+/// z = p + tau a to rest, -z / dt at most max-accel.
+fn dead_braking(t: &Truth, dt: f64, lag: Option<f64>) -> [f64; 2] {
+    let tau = lag.unwrap_or(0.0);
+    let z = [t.p[0] + tau * t.a[0], t.p[1] + tau * t.a[1]];
+    braking_to_rest(z, dt, f64::from(MAX_ACCEL))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// Rule S14 with any number of neighbours: up to 8 robots under the
+    /// braking check, each driven at full acceleration at another robot (or
+    /// the flock's middle), sensing each other up to 3 periods late with
+    /// noise within the k-sigma bound, messages lost (each robot
+    /// remembering the others' last, S13), actuators lagging, up to two
+    /// dying mid-run and braking to rest (rule F1, still broadcasting),
+    /// never come closer than 2 x radius + margin, from starts at rest at
+    /// least 2 apart; where the candidates fail, the robot brakes to rest,
+    /// and that is safe by the check's design (under the shared barriers
+    /// alone the same drive finds contacts at once).
+    #[test]
+    fn robots_under_the_braking_check_never_touch(
+        n in 3usize..=8, lag in prop_oneof![Just(None), (0.005f32..0.2).prop_map(Some)], delay in 0u32..4,
+        noise in 0.0f32..0.05, dt in 0.005f32..0.03, spacing in 2.0f64..8.0, seed in any::<u64>(),
+        loss in prop_oneof![Just(0.0f64), 0.0f64..0.5], dying in 0usize..3, middle in any::<bool>(),
+    ) {
+        let disturbance = Disturbance { position_noise: noise, velocity_noise: noise, delay, loss: loss as f32 };
+        let world = World { dt, update: UpdateRule::Exact, disturbance, cooperation: Cooperation::Braking, sight: None };
+        let filter = filter_for(world, lag);
+        let mut ctl = controller(lag);
+        let mut recalls = [Recall::<2>::new(); 8];
+        let mut memories: Vec<NeighbourMemory<2, 8>> = (0..8).map(|_| NeighbourMemory::new()).collect();
+        let mut lost_in_a_row = [[0u32; 8]; 8];
+        let mut draw = uniform_draws(seed);
+        let (dtf, lagf) = (f64::from(dt), lag.map(f64::from));
+        // Starts at rest, each pair at least `spacing` apart.
+        let mut robots = Vec::new();
+        let side = spacing * (n as f64).sqrt() * 2.0;
+        while robots.len() < n {
+            let q = [side * draw(), side * draw()];
+            if robots.iter().all(|r: &Truth| ((r.q[0] - q[0]).powi(2) + (r.q[1] - q[1]).powi(2)).sqrt() >= spacing) {
+                robots.push(Truth { q, p: [0.0, 0.0], a: [0.0, 0.0] });
+            }
+        }
+        let steps = (3.0 / dtf) as usize;
+        let deaths: Vec<(usize, usize)> = (0..dying.min(n - 1))
+            .map(|k| (k, ((0.5 * (draw() + 1.0)) * steps as f64) as usize))
+            .collect();
+        let aims: Vec<usize> = (0..n).map(|i| (i + 1 + ((0.5 * (draw() + 1.0)) * (n - 1) as f64) as usize % (n - 1)) % n).collect();
+        let mut history = vec![robots.clone(); delay as usize + 1];
+        let mut closest = f64::INFINITY;
+        let mut infeasible = 0;
+        let bound = f64::from(noise) * 5.0 / 2f64.sqrt();
+        for period in 0..steps {
+            let seen = history[0].clone();
+            let mut commands = vec![[0.0f64; 2]; n];
+            for i in 0..n {
+                if deaths.iter().any(|&(k, at)| k == i && period >= at) {
+                    commands[i] = dead_braking(&robots[i], dtf, lagf);
+                    continue;
+                }
+                let own = state_of(&seen[i], 0.0, &mut draw);
+                ctl.begin(own);
+                for j in (0..n).filter(|&j| j != i) {
+                    let other = state_of(&seen[j], bound, &mut draw);
+                    let lost = period > 0 && 0.5 * (draw() + 1.0) < loss && lost_in_a_row[i][j] < MEMORY_PERIODS;
+                    if lost {
+                        lost_in_a_row[i][j] += 1;
+                    } else {
+                        lost_in_a_row[i][j] = 0;
+                        ctl.sense_neighbour(other);
+                        let _ = memories[i].hear(j as u32, other, period as u32);
+                    }
+                }
+                memories[i].forget(period as u32);
+                let goal = if middle {
+                    let (sx, sy) = seen.iter().fold((0.0, 0.0), |(x, y), r| (x + r.q[0], y + r.q[1]));
+                    [sx / n as f64, sy / n as f64]
+                } else {
+                    seen[aims[i]].q
+                };
+                let dir = Vector::<2>::new((goal[0] - seen[i].q[0]) as f32, (goal[1] - seen[i].q[1]) as f32);
+                let want = dir * (MAX_ACCEL * 0.99 / dir.norm().max(1e-6));
+                let out = filter.filter_remembering(&mut ctl, want, Some(&recalls[i]), memories[i].unheard(period as u32));
+                recalls[i].remember(&out.u, filter.sampled().unwrap());
+                if out.outcome == Outcome::Infeasible {
+                    infeasible += 1;
+                }
+                commands[i] = [f64::from(out.u.x), f64::from(out.u.y)];
+            }
+            for i in 0..n {
+                advance(&mut robots[i], commands[i], dtf, UpdateRule::Exact, lagf);
+            }
+            for i in 0..n {
+                for j in i + 1..n {
+                    closest = closest.min(distance(&robots[i], &robots[j]));
+                }
+            }
+            history.remove(0);
+            history.push(robots.clone());
+        }
+        prop_assert!(closest >= f64::from(2.0 * RADIUS + MARGIN) - 1e-3, "closest {closest} (infeasible steps {infeasible})");
+    }
+}
+
+/// A point in the disc of radius `r` from two uniform draws in [-1, 1].
+fn in_disc(r: f64, x: f64, y: f64) -> [f64; 2] {
+    let (rho, theta) = (r * (0.5 * (x + 1.0)).sqrt(), std::f64::consts::PI * y);
+    [rho * theta.cos(), rho * theta.sin()]
+}
+
+/// The command braking z = p + tau a to rest at `b` (rule S14): -b z / |z|,
+/// at most |z| / dt.
+fn braking_z(t: &Truth, dt: f64, lag: Option<f64>, b: f64) -> [f64; 2] {
+    let tau = lag.unwrap_or(0.0);
+    braking_to_rest([t.p[0] + tau * t.a[0], t.p[1] + tau * t.a[1]], dt, b)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(3000))]
+
+    /// Rule S14's bound: for a robot that knows its own state and a
+    /// neighbour sensed exactly whose applied acceleration is unknown, the
+    /// least gap the check computes is at most the gap along the pair's
+    /// normal at every time from the next sample on, whatever the
+    /// neighbour commands over the period within max-accel and whatever it
+    /// brakes at from its braking to max-accel, both braking z to rest
+    /// after (integrated in f64 through the lag).
+    #[test]
+    fn the_braking_checks_least_gap_bounds_the_gap(
+        dt in 0.005f32..0.03, lag in prop_oneof![Just(None), (0.005f32..0.2).prop_map(Some)],
+        draws in proptest::collection::vec(-1.0f64..1.0, 16), distance in 1.2f64..12.0,
+        speed_i in 0.0f64..40.0, speed_j in 0.0f64..40.0, decel in 0.0f64..1.0,
+    ) {
+        let world = World { dt, update: UpdateRule::Exact, disturbance: Disturbance::NONE, cooperation: Cooperation::Braking, sight: None };
+        let filter = filter_for(world, lag);
+        let sampled = filter.sampled().unwrap();
+        let brake = f64::from(filter.brake::<2>());
+        let (dtf, lagf) = (f64::from(dt), lag.map(f64::from));
+        let a_max = f64::from(MAX_ACCEL);
+        // The robot: at the origin, its actuators brought to an applied
+        // acceleration by three commands it recalls.
+        let mut own = Truth { q: [0.0, 0.0], p: in_disc(speed_i, draws[0], draws[1]), a: [0.0, 0.0] };
+        let mut recall = Recall::<2>::new();
+        for k in 0..3 {
+            let u = in_disc(brake, draws[2 + 2 * k], draws[3 + 2 * k]);
+            let uf = Vector::<2>::new(u[0] as f32, u[1] as f32);
+            let (mut x, mut v, mut a) = (own.q, own.p, own.a);
+            for c in 0..2 {
+                exact_substep(&mut x[c], &mut v[c], &mut a[c], f64::from(uf[c]), dtf, lagf);
+            }
+            own = Truth { q: [0.0, 0.0], p: v, a };
+            recall.remember(&uf, sampled);
+        }
+        let heading = std::f64::consts::PI * draws[8];
+        let mut other = Truth {
+            q: [distance * heading.cos(), distance * heading.sin()],
+            p: in_disc(speed_j, draws[9], draws[10]),
+            a: in_disc(a_max, draws[11], draws[12]),
+        };
+        let u_i = in_disc(brake, draws[13], draws[14]);
+        let u_j = in_disc(a_max, draws[15], draws[0] * draws[9]);
+        let b_j = brake + decel * (a_max - brake);
+        let f = |t: &Truth| AgentState {
+            q: Vector::<2>::new(t.q[0] as f32, t.q[1] as f32),
+            p: Vector::<2>::new(t.p[0] as f32, t.p[1] as f32),
+        };
+        let (seen_i, seen_j) = (f(&own), f(&other));
+        let (margins, q, p, applied) = sampled.own_state(filter.brake::<2>(), &seen_i.q, &seen_i.p, Some(&recall));
+        prop_assert!((applied.unwrap() - Vector::<2>::new(own.a[0] as f32, own.a[1] as f32)).norm() < 1e-2);
+        let uf = Vector::<2>::new(u_i[0] as f32, u_i[1] as f32);
+        let mine = shield::Own::at(sampled, &margins, &q, &p, applied.as_ref(), Some(&uf), true);
+        let safe = 2.0 * RADIUS + MARGIN;
+        let Some(least) = shield::neighbour_gap(sampled, &margins, &mine, &q, Some(&seen_i.q), (&seen_j.q, &seen_j.p), (true, true), safe) else {
+            return Ok(());
+        };
+        // The gap along the normal from the next sample on, in f64.
+        let n = [-heading.cos(), -heading.sin()];
+        let gap = |a: &Truth, b: &Truth| n[0] * (a.q[0] - b.q[0]) + n[1] * (a.q[1] - b.q[1]) - f64::from(safe);
+        let sub = 20;
+        let h = dtf / f64::from(sub);
+        let mut commands = (u_i, u_j);
+        let mut truest = f64::INFINITY;
+        let periods = ((80.0 / brake + 10.0 * lagf.unwrap_or(0.0)) / dtf) as usize + 2;
+        for period in 0..periods {
+            for _ in 0..sub {
+                for c in 0..2 {
+                    exact_substep(&mut own.q[c], &mut own.p[c], &mut own.a[c], commands.0[c], h, lagf);
+                    exact_substep(&mut other.q[c], &mut other.p[c], &mut other.a[c], commands.1[c], h, lagf);
+                }
+                if period > 0 {
+                    truest = truest.min(gap(&own, &other));
+                }
+            }
+            if period == 0 {
+                truest = truest.min(gap(&own, &other));
+            }
+            commands = (braking_z(&own, dtf, lagf, brake), braking_z(&other, dtf, lagf, b_j));
+        }
+        prop_assert!(
+            truest >= f64::from(least) - 1e-4 * (1.0 + truest.abs()),
+            "the check's least gap {least} above the true {truest}"
+        );
+    }
 }

@@ -1282,7 +1282,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // Both barriers on the same sensed frame in 2-D and 3-D: the continuous
     // ones and the sampled ones derived for the realistic robot's world
     // (docs/robot-model.md, "Sampled barriers on the MCU").
-    for (dimension, pinned) in [(2, (13_725, 77_678)), (3, (18_724, 105_063))] {
+    for (dimension, pinned) in [(2, (13_725, 77_958)), (3, (18_724, 105_179))] {
         let line = text
             .lines()
             .find_map(|l| l.strip_prefix(&format!("barriers, {dimension}-D: continuous ")))
@@ -1304,7 +1304,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let number = |after: &str| -> u64 {
         line.split(after).next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap()
     };
-    assert_eq!(number(" instructions"), 2_958_200, "instructions per signature check (docs/memory.md)");
+    assert_eq!(number(" instructions"), 2_958_160, "instructions per signature check (docs/memory.md)");
     let stack = number(" bytes below its caller");
     assert!(stack > 1024 && stack <= limit, "signature check: stack {stack} bytes, budget {limit}");
 }

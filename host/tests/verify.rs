@@ -1081,3 +1081,70 @@ fn an_uncertified_sampled_blob_names_departures_from_its_world_and_images_refuse
         assert!(!elf.exists());
     }
 }
+
+/// Rule S14 in a flock: Table I's 115-robot gains under the realistic
+/// preset (exact motion, lag, noise, a period of delay, 5 % loss), the
+/// sampled barriers kept within sight and the braking check: no contact
+/// after the start in any trial, and the check brakes robots (the
+/// fallback is exercised, not idle).
+#[test]
+fn the_braking_check_keeps_a_realistic_flock_apart() {
+    let mut scenario = Scenario::paper_free();
+    scenario.spawn.apart = true;
+    let mut s = RunSpec { steps: 200, ..spec(115, scenario) };
+    s.robot = preset::SMALL_GROUND_ROBOT.validate().unwrap();
+    s.disturbance = preset::REALISTIC_SENSING;
+    s.integrator = flocktune::sim::Integrator::Exact;
+    s.safety = Some(flocktune_shared::SafetySettings::DEFAULT);
+    s.barriers = flocktune::sim::Barriers::Sampled;
+    s.cooperation = flocktune::sim::Cooperation::Braking;
+    s.sight = Some(s.sensing_range());
+    let trials = verify(&s, 3, 1000, &pool(2), &|_| {}).unwrap();
+    for t in &trials {
+        assert_eq!(t.contacts, t.contacts_at_start, "trial {}: contacts after the start", t.trial);
+        assert!(t.safety_infeasible > 0, "trial {}: the check never braked", t.trial);
+    }
+}
+
+#[test]
+fn the_braking_check_is_refused_where_it_does_not_apply() {
+    // Without the sampled barriers.
+    let out =
+        flocktune(&["simulate", "--braking-check", "--safety-filter", "--max-accel", "100", "--steps", "5"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--braking-check applies to sampled barriers"));
+    // Under another update rule than the exact motion.
+    let out = flocktune(&[
+        "simulate",
+        "--braking-check",
+        "--barriers",
+        "sampled",
+        "--safety-filter",
+        "--max-accel",
+        "100",
+        "--integrator",
+        "symplectic",
+        "--steps",
+        "5",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("the braking check (rule S14) is derived for the exact motion"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    // With neighbours not counted on: the two are exclusive.
+    let out = flocktune(&[
+        "simulate",
+        "--braking-check",
+        "--uncooperative-neighbours",
+        "0",
+        "--barriers",
+        "sampled",
+        "--safety-filter",
+        "--max-accel",
+        "100",
+        "--steps",
+        "5",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot be used with"));
+}

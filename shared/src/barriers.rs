@@ -48,6 +48,12 @@ pub enum Cooperation {
         /// The most a neighbour is taken to accelerate towards the robot.
         neighbour_accel: f32,
     },
+    /// Every neighbour runs this filter and shares each pair's constraint
+    /// as under `Shared`, and a command is taken only if, whatever a
+    /// neighbour commands over the coming period, both robots braking to
+    /// rest from the next sample on stay apart; else the robot brakes to
+    /// rest (rule S14, for the exact motion).
+    Braking,
 }
 
 impl Cooperation {
@@ -56,7 +62,7 @@ impl Cooperation {
     /// constraint (its own half included), else the bound.
     pub const fn neighbour_accel(&self, max_accel: f32) -> f32 {
         match *self {
-            Self::Shared => max_accel,
+            Self::Shared | Self::Braking => max_accel,
             Self::Alone { neighbour_accel } => neighbour_accel,
         }
     }

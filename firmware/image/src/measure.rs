@@ -395,6 +395,36 @@ fn time_barriers<const D: usize>(worst: &Worst) {
         ctl.neighbours().len(),
         ctl.beta_agents().len()
     );
+    // The braking check (rule S14) on the same frame, past its warm-up:
+    // every candidate fails there, so each is checked against every pair.
+    let Some(checked) = robot
+        .validate()
+        .ok()
+        .and_then(|r| SafetyFilter::new(r, 0.2, 1.0).ok())
+        .and_then(|f| f.in_world(World { cooperation: Cooperation::Braking, ..world }).ok())
+    else {
+        return;
+    };
+    let Some(braking) = checked.sampled() else { return };
+    let mut warm = Recall::<D>::new();
+    for _ in 0..flocktune_firmware::control::safety::shield::WARM_UP {
+        warm.remember(&u, braking);
+    }
+    let mut outcome = flocktune_firmware::control::safety::Outcome::Unchanged;
+    let check = instructions_per_run(|| {
+        sense(&mut ctl);
+        let f = checked.filter_recalling(&mut ctl, core::hint::black_box(u), Some(&warm));
+        outcome = f.outcome;
+        f.u[0]
+    });
+    hprintln!(
+        "braking check, {}-D: {} instructions per filtered u_i ({:?}, {} neighbours kept, {} walls)",
+        D,
+        check.saturating_sub(sensing),
+        outcome,
+        ctl.neighbours().len(),
+        ctl.beta_agents().len()
+    );
 }
 
 /// Times the serving step with the safety filter; `respond`: the

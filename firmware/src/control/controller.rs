@@ -252,6 +252,16 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         self.obstacles.ranked()
     }
 
+    /// Neighbours dropped for lack of room this step.
+    pub const fn dropped_neighbours(&self) -> u16 {
+        self.dropped_neighbours
+    }
+
+    /// Obstacles dropped for lack of room this step.
+    pub const fn dropped_obstacles(&self) -> u16 {
+        self.dropped_obstacles
+    }
+
     /// Neighbours dropped for lack of room since this controller was made.
     pub const fn total_dropped_neighbours(&self) -> u32 {
         self.total_dropped_neighbours

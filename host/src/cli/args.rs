@@ -68,8 +68,15 @@ pub(crate) struct DynamicsArgs {
     /// towards it at up to this acceleration (0: neighbours that brake or
     /// coast; below max-accel / sqrt(3)) [default: the gain blob's, else
     /// neighbours share it].
-    #[arg(long, allow_hyphen_values = true, value_name = "ACCEL")]
+    #[arg(long, allow_hyphen_values = true, value_name = "ACCEL", conflicts_with = "braking_check")]
     pub(crate) uncooperative_neighbours: Option<f32>,
+    /// With sampled barriers under the exact motion: take a command only if,
+    /// whatever a neighbour commands over the coming period, both robots
+    /// braking to rest from the next sample on stay apart, else brake to
+    /// rest (rule S14: a fallback safe by design with any number of
+    /// neighbours, all running it) [default: as the gain blob's].
+    #[arg(long)]
+    pub(crate) braking_check: bool,
     /// With sampled barriers: keep each robot's speed one it can stop
     /// from within its sensing range (rule S12: r, or r' with obstacles),
     /// so that what it cannot yet sense (a robot at rest, an obstacle) is
@@ -203,9 +210,14 @@ impl DynamicsArgs {
                     "--keep-within-sight applies to sampled barriers (rule S12; --barriers sampled)"
                 );
             }
+            if self.braking_check {
+                anyhow::bail!("--braking-check applies to sampled barriers (rule S14; --barriers sampled)");
+            }
             return Ok(BarrierChoice { barriers, cooperation: Cooperation::Shared, sight: Sight::None });
         }
         let cooperation = match (self.uncooperative_neighbours, made_for) {
+            // The motion is checked with the run (SafetyError::BrakingMotion).
+            _ if self.braking_check => Cooperation::Braking,
             // The bound is checked with the run (SafetyError::NeighbourAccel).
             (Some(neighbour_accel), _) => Cooperation::Alone { neighbour_accel },
             (None, Some(w)) => w.cooperation,

@@ -512,6 +512,9 @@ fn barrier_line(world: Option<&flocktune_shared::barriers::World>) -> String {
     let mut s = format!("sampled (rules S5 to S13) for dt {} and {:?} motion", w.dt, w.update);
     match w.cooperation {
         Cooperation::Shared => s += ", shared with neighbours",
+        Cooperation::Braking => {
+            s += ", shared with neighbours, braking to rest where the braking check fails (rule S14)"
+        }
         Cooperation::Alone { neighbour_accel } => {
             s += &format!(", neighbours not counted on (pull up to {neighbour_accel})")
         }

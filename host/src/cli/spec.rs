@@ -105,9 +105,11 @@ pub(crate) fn build_spec(args: &RunArgs) -> Result<RunSpec> {
 
 /// Refuses the sampled barriers' flags where no safety filter runs.
 fn check_barrier_flags(d: &super::args::DynamicsArgs, spec: &RunSpec) -> Result<()> {
-    if spec.safety.is_none() && (d.uncooperative_neighbours.is_some() || d.keep_within_sight) {
+    if spec.safety.is_none()
+        && (d.uncooperative_neighbours.is_some() || d.keep_within_sight || d.braking_check)
+    {
         anyhow::bail!(
-            "--uncooperative-neighbours and --keep-within-sight apply to the safety filter's sampled barriers, and no safety filter runs"
+            "--uncooperative-neighbours, --keep-within-sight and --braking-check apply to the safety filter's sampled barriers, and no safety filter runs"
         );
     }
     if d.barriers == Some(super::args::BarriersArg::Sampled) && spec.safety.is_none() {

@@ -175,8 +175,12 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
                 s.gamma,
                 spec.barriers.name()
             );
-            if let flocktune::sim::Cooperation::Alone { neighbour_accel } = spec.cooperation {
-                c += &format!(" --uncooperative-neighbours {neighbour_accel}");
+            match spec.cooperation {
+                flocktune::sim::Cooperation::Alone { neighbour_accel } => {
+                    c += &format!(" --uncooperative-neighbours {neighbour_accel}")
+                }
+                flocktune::sim::Cooperation::Braking => c += " --braking-check",
+                _ => {}
             }
             // A sight other than the run's sensing range is the gain blob's.
             if spec.barriers == flocktune::sim::Barriers::Sampled && spec.sight == Some(spec.sensing_range())

@@ -406,6 +406,7 @@ fn world_toml(w: &World) -> String {
     let mut s = format!("\n[world]\ndt = {:?}\nupdate = {}\n", w.dt, update_toml(w.update));
     s += &match w.cooperation {
         Cooperation::Shared => "cooperation = \"shared\"\n".to_owned(),
+        Cooperation::Braking => "cooperation = \"braking\"\n".to_owned(),
         Cooperation::Alone { neighbour_accel } => {
             format!("cooperation = {{ alone = {{ neighbour_accel = {neighbour_accel:?} }} }}\n")
         }
@@ -802,6 +803,35 @@ mod tests {
             "{text}"
         );
         assert!(text.contains("[safety]\nmargin = 0.2\ngamma = 1.0\n"), "{text}");
+    }
+
+    #[test]
+    fn a_braking_check_world_reads_back_as_written() {
+        let limited = RobotModel { max_accel: Some(100.0), actuator_lag: Some(0.05), ..RobotModel::PAPER };
+        let exact = Certificate {
+            conditions: TrialConditions { update: UpdateRule::Exact, ..certificate().conditions },
+            ..certificate()
+        };
+        let world = World {
+            dt: exact.conditions.dt,
+            update: UpdateRule::Exact,
+            disturbance: exact.disturbance,
+            cooperation: Cooperation::Braking,
+            sight: Some(7.8),
+        };
+        let r = certified(
+            GainRecord {
+                robot: limited,
+                safety: Some(SafetySettings::DEFAULT),
+                world: Some(world),
+                ..record()
+            },
+            exact,
+        );
+        let text = GainTwin::of(&r).to_toml("x.blob");
+        assert!(text.contains("cooperation = \"braking\"\n"), "{text}");
+        let back = parse_twin(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert_eq!((back.blob.record(), back.dropped), (&r, None), "{text}");
     }
 
     #[test]

@@ -201,8 +201,12 @@ impl fmt::Display for Departure {
 pub fn barrier_words(world: Option<&World>) -> String {
     let Some(w) = world else { return "continuous".to_owned() };
     let mut s = "sampled".to_owned();
-    if let Cooperation::Alone { neighbour_accel } = w.cooperation {
-        s += &format!(", neighbours not counted on (pull up to {neighbour_accel})");
+    match w.cooperation {
+        Cooperation::Alone { neighbour_accel } => {
+            s += &format!(", neighbours not counted on (pull up to {neighbour_accel})")
+        }
+        Cooperation::Braking => s += ", braking check",
+        _ => {}
     }
     if let Some(sight) = w.sight {
         s += &format!(", kept within sight {sight}");

@@ -10,9 +10,11 @@
 //! nearest the controller's, found exactly ([`qp`]). Derived for a
 //! sampled world ([`SafetyFilter::in_world`]), the barriers are those of
 //! [`sampled`] instead: held at the next sample under the world's update
-//! rule, lag, delay and noise (rules S5 to S9). Bounded time and
-//! memory, no allocation: at most [`MAX_CONSTRAINTS`] constraints on the
-//! stack.
+//! rule, lag, delay and noise (rules S5 to S9); under the braking check
+//! ([`shield`], rule S14) a command is taken only if braking to rest stays
+//! safe after it, so that braking is a fallback safe by design. Bounded
+//! time and memory, no allocation: at most [`MAX_CONSTRAINTS`] constraints
+//! on the stack.
 //!
 //! ```
 //! use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
@@ -39,6 +41,7 @@ pub mod barrier;
 pub mod memory;
 pub mod qp;
 pub mod sampled;
+pub mod shield;
 
 use crate::{AgentState, Control, Controller, Status, Vector};
 use core::fmt;
@@ -97,6 +100,9 @@ pub enum SafetyError {
     NeighbourAccel,
     /// The sight (rule S12) is not a finite number in (0, 10^6].
     Sight,
+    /// The braking check ([`sampled::Cooperation::Braking`], rule S14) is
+    /// derived for the exact motion alone.
+    BrakingMotion,
 }
 
 impl fmt::Display for SafetyError {
@@ -111,6 +117,9 @@ impl fmt::Display for SafetyError {
                 "a sampled safety filter needs a period and sub-steps in their ranges and valid disturbances",
             ),
             Self::Sight => f.write_str("a safety filter's sight must be a finite distance in (0, 1000000]"),
+            Self::BrakingMotion => f.write_str(
+                "the braking check (rule S14) is derived for the exact motion (update rule exact)",
+            ),
             Self::NeighbourAccel => f.write_str(
                 "an uncooperative neighbour's acceleration must be at least 0 and below max-accel / sqrt(3), the braking a 3-D robot counts on in every direction (0.577 x max-accel; a neighbour that pulls as hard as the robot brakes can close any closing gap)",
             ),
@@ -130,6 +139,7 @@ pub struct SafetyFilter {
     gamma: f32,
     lag: Option<f32>,
     speed_limited: bool,
+    max_speed: Option<f32>,
     sampled: Option<sampled::Sampled>,
 }
 
@@ -158,6 +168,7 @@ impl SafetyFilter {
             sampled: None,
             lag: r.actuator_lag,
             speed_limited: r.max_speed.is_some(),
+            max_speed: r.max_speed,
         })
     }
 
@@ -193,6 +204,11 @@ impl SafetyFilter {
         }
         if world.sight.is_some_and(|s| !(s.is_finite() && s > 0.0 && s <= 1e6)) {
             return Err(SafetyError::Sight);
+        }
+        if world.cooperation == sampled::Cooperation::Braking
+            && world.update != flocktune_shared::conditions::UpdateRule::Exact
+        {
+            return Err(SafetyError::BrakingMotion);
         }
         Ok(())
     }
@@ -289,10 +305,40 @@ impl SafetyFilter {
                 Some(f.outcome)
             }
             Status::Overflow => {
-                out.u = braking(&ctl.own().p, self.brake::<D>());
+                out.u = self.braking_fallback(ctl, recall);
+                Some(Outcome::Infeasible)
+            }
+            // Under the braking check a robot that cannot trust its frame
+            // still brakes to rest, as its neighbours' checks take it to.
+            Status::NonFiniteInput if self.braking_checked() => {
+                out.u = self.braking_fallback(ctl, recall);
                 Some(Outcome::Infeasible)
             }
             Status::NonFiniteInput => None,
+        }
+    }
+
+    /// Whether the filter runs the braking check (rule S14).
+    fn braking_checked(&self) -> bool {
+        self.sampled.as_ref().is_some_and(|w| w.world().cooperation == sampled::Cooperation::Braking)
+    }
+
+    /// The command braking when no filtered one is taken: under the braking
+    /// check z = p + tau a to rest (rule S14, from the robot's predicted
+    /// state where it recalls its commands), else against its velocity
+    /// (rule S4); zero where that state is not finite.
+    fn braking_fallback<const D: usize, const N: usize, const K: usize>(
+        &self,
+        ctl: &Controller<D, N, K>,
+        recall: Option<&sampled::Recall<D>>,
+    ) -> Vector<D> {
+        let own = ctl.own();
+        match self.sampled.as_ref().filter(|_| self.braking_checked()) {
+            Some(world) => {
+                let (_, _, p, applied) = world.own_state(self.brake::<D>(), &own.q, &own.p, recall);
+                shield::braking_to_rest(world, &p, applied.as_ref(), self.brake::<D>())
+            }
+            None => braking(&own.p, self.brake::<D>()),
         }
     }
 
@@ -413,7 +459,13 @@ impl SafetyFilter {
         // S13: the neighbours remembered but not heard, aged, in the room
         // the heard ones leave (one place kept for the sight).
         let room = (MAX_CONSTRAINTS - 1).saturating_sub(constraints.len()).min(REMEMBERED);
-        for (nb, age) in unheard.into_iter().take(room) {
+        let mut remembered = unheard.into_iter();
+        let unheard: heapless::Vec<(&AgentState<D>, u32), REMEMBERED> =
+            remembered.by_ref().take(room).collect();
+        // Whether some remembered neighbour found no room (the braking
+        // check then cannot check every pair).
+        let cut = remembered.next().is_some();
+        for &(nb, age) in &unheard {
             let aged = world.aged(&margins, age);
             // Its state is older than the robot's own: the predicted offset's normal.
             let c =
@@ -426,7 +478,70 @@ impl SafetyFilter {
         if let Some(c) = world.sight(&margins, &own.q, (&q, &p), applied.as_ref(), neighbour_distance) {
             let _ = constraints.push(c);
         }
-        nearest_or_most(u, constraints)
+        let candidate = nearest_or_most(u, constraints);
+        if world.world().cooperation != sampled::Cooperation::Braking {
+            return candidate;
+        }
+        // S14: the candidate, or the nearest blend of it with braking to
+        // rest that the braking check passes, else braking to rest.
+        let stop = shield::braking_to_rest(world, &p, applied.as_ref(), self.brake::<D>());
+        let q_now = q + p * margins.own_ahead;
+        // Its own state is exact where it predicted it from its commands and
+        // the prediction stayed within its speed limit.
+        let exact = margins.predicted && self.max_speed.is_none_or(|v| margins.fastest <= v);
+        let own_at =
+            |u: Option<&Vector<D>>| shield::Own::at(world, &margins, &q_now, &p, applied.as_ref(), u, exact);
+        let check = shield::Check {
+            world,
+            margins: &margins,
+            now: own_at(None),
+            stopped: own_at(Some(&stop)),
+            q_now,
+            sensed: own.q,
+            neighbour_distance,
+            obstacle_distance,
+            // Without its commands recalled a robot counts no periods: no
+            // warm-up, and one lead direction.
+            period: recall.map_or(u32::MAX, sampled::Recall::periods),
+        };
+        // The first periods brake, so that every neighbour in range is
+        // heard (and remembered) before the robot moves; so does a robot
+        // that could not keep every neighbour it sensed or remembers.
+        if check.period < shield::WARM_UP
+            || cut
+            || ctl.dropped_neighbours() > 0
+            || ctl.dropped_obstacles() > 0
+        {
+            return Filtered { u: stop, outcome: Outcome::Infeasible };
+        }
+        let mut blocking = heapless::Vec::<Vector<D>, { shield::BLOCKING }>::new();
+        if check.passes(ctl, &unheard, &own_at(Some(&candidate.u)), Some(&mut blocking)) {
+            return candidate;
+        }
+        // Then the candidate slid past the pairs it failed: along each of
+        // their normals it closes no faster than braking (twice round,
+        // within the braking), then its blends with braking.
+        let mut slid = candidate.u;
+        for _ in 0..2 {
+            for n in &blocking {
+                let short = n.dot(&stop) - n.dot(&slid);
+                if short > 0.0 {
+                    slid += n * short;
+                }
+            }
+        }
+        let length = crate::control::math::sqrt(slid.norm_squared());
+        let brake = self.brake::<D>();
+        if length > brake {
+            slid *= brake / length;
+        }
+        for share in [1.0f32, 0.5, 0.25] {
+            let blend = stop + (slid - stop) * share;
+            if check.passes(ctl, &unheard, &own_at(Some(&blend)), None) {
+                return Filtered { u: blend, outcome: Outcome::Modified };
+            }
+        }
+        Filtered { u: stop, outcome: Outcome::Infeasible }
     }
 }
 

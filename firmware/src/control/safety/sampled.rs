@@ -358,6 +358,8 @@ pub struct Recall<const D: usize> {
     head: usize,
     applied_then: Vector<D>,
     applied_now: Vector<D>,
+    /// Periods commanded since the robot started (wrapping).
+    periods: u32,
 }
 
 impl<const D: usize> Default for Recall<D> {
@@ -375,6 +377,7 @@ impl<const D: usize> Recall<D> {
             head: 0,
             applied_then: Vector::<D>::zeros(),
             applied_now: Vector::<D>::zeros(),
+            periods: 0,
         }
     }
 
@@ -383,6 +386,7 @@ impl<const D: usize> Recall<D> {
         let (e, blend) = (world.motion.keep, world.motion.blend);
         let lag = |a: &Vector<D>, u: &Vector<D>| a * e + u * blend;
         self.applied_now = lag(&self.applied_now, u);
+        self.periods = self.periods.wrapping_add(1);
         let delay = world.world.disturbance.delay as usize;
         if delay == 0 || delay > RECALL {
             self.applied_then = self.applied_now;
@@ -404,24 +408,36 @@ impl<const D: usize> Recall<D> {
         &self.applied_now
     }
 
+    /// How many periods the robot has commanded since it started (wrapping):
+    /// robots that start together count alike (rule S14's lead).
+    pub const fn periods(&self) -> u32 {
+        self.periods
+    }
+
     /// The robot's own state now, predicted from the state it sensed of
     /// itself `delay` periods ago through the commands it issued since (the
     /// world's update rule, rule S7); `None` until it has issued `delay`
-    /// commands, or where it keeps too few.
-    fn predict(&self, q: &Vector<D>, p: &Vector<D>, world: &Sampled) -> Option<(Vector<D>, Vector<D>)> {
+    /// commands, or where it keeps too few. With it, the largest speed the
+    /// prediction passes through (at the periods' ends, and over each
+    /// period's displacement): where it is within the robot's speed limit,
+    /// the limit cut no command short and the prediction is exact.
+    fn predict(&self, q: &Vector<D>, p: &Vector<D>, world: &Sampled) -> Option<(Vector<D>, Vector<D>, f32)> {
         let delay = world.world.disturbance.delay as usize;
         if delay > RECALL || self.len != delay {
             return None;
         }
         let m = &world.motion;
         let (mut q, mut p, mut a) = (*q, *p, self.applied_then);
+        let mut fastest = p.norm_squared();
         for k in 0..self.len {
             let u = &self.commands[(self.head + k) % RECALL];
-            q += p * m.dt + u * m.cq + a * m.kq;
+            let step = p * m.dt + u * m.cq + a * m.kq;
+            q += step;
             p += u * m.cv + a * m.kv;
             a = a * m.keep + u * m.blend;
+            fastest = fastest.max(p.norm_squared()).max(step.norm_squared() / (m.dt * m.dt));
         }
-        Some((q, p))
+        Some((q, p, sqrt(fastest)))
     }
 }
 
@@ -457,6 +473,10 @@ pub struct Margins {
     /// How far ahead the robot's own sensed state is predicted at constant
     /// velocity: the delay's horizon, or 0 where it is predicted to now.
     pub own_ahead: f32,
+    /// The largest speed the robot's prediction of its own state passed
+    /// through (infinite where it is not predicted): within its speed
+    /// limit, the prediction is exact (rule S14).
+    pub fastest: f32,
 }
 
 impl Sampled {
@@ -491,6 +511,7 @@ impl Sampled {
         Margins {
             predicted: margins.predicted,
             own_ahead: margins.own_ahead,
+            fastest: margins.fastest,
             ..self.margins_aged(margins.brake, margins.own_known, age)
         }
     }
@@ -502,7 +523,7 @@ impl Sampled {
         let own_drift = if own_known { 0.0 } else { a };
         let toward = w.cooperation.neighbour_accel(a);
         let (alone, braking) = match w.cooperation {
-            Cooperation::Shared => (false, 2.0 * brake),
+            Cooperation::Shared | Cooperation::Braking => (false, 2.0 * brake),
             // S11: braking alone against the neighbour's pull (at least 0:
             // past it no gap is brakeable, and the pair pushes apart).
             Cooperation::Alone { .. } => (true, (brake - toward).max(0.0)),
@@ -524,6 +545,7 @@ impl Sampled {
             predicted: false,
             own_known,
             own_ahead: d.delay as f32 * w.dt,
+            fastest: f32::INFINITY,
         }
     }
 
@@ -540,10 +562,11 @@ impl Sampled {
         let predicted = recall.and_then(|r| r.predict(q, p, self));
         let mut margins = self.margins(brake, predicted.is_some() && !self.speed_limited);
         margins.predicted = predicted.is_some();
-        if margins.predicted {
+        if let Some((_, _, fastest)) = predicted {
             margins.own_ahead = 0.0;
+            margins.fastest = fastest;
         }
-        let (q, p) = predicted.unwrap_or((*q, *p));
+        let (q, p) = predicted.map_or((*q, *p), |(q, p, _)| (q, p));
         (margins, q, p, recall.map(|r| *r.applied()))
     }
 
@@ -687,7 +710,7 @@ mod tests {
                 let u = Vector::<2>::new(50.0 * (k as f32).cos(), -40.0 + 7.0 * k as f32);
                 if k >= delay as usize {
                     let (q0, p0) = states[k - delay as usize];
-                    let (q, p) = recall.predict(&q0, &p0, &sampled).unwrap();
+                    let (q, p, _) = recall.predict(&q0, &p0, &sampled).unwrap();
                     let (tq, tp) = states[k];
                     assert!(
                         (q - tq).norm() < 1e-4 && (p - tp).norm() < 1e-3,
