@@ -1383,3 +1383,27 @@ fn the_controller_only_image_runs_its_dimension_and_takes_no_updates() {
         "flocktune-image: gains ok: 45 robots, 3-D, scenario paper-free, UNVERIFIED gains (the certificate does not match the gains)"
     );
 }
+
+/// `flocktune hil ... | head -1`: once its QEMU robots are gone, `hil`
+/// writes only its report, and a reader that stops reading ends it there
+/// quietly (by SIGPIPE, as Unix tools do), not by a panic; its run folder
+/// is written first, whole.
+#[cfg(unix)]
+#[test]
+fn hil_piped_into_a_reader_that_stops_ends_quietly_with_its_folder_written() {
+    let Some(image) = image() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flocktune"))
+        .args(["hil", "--image", image.to_str().unwrap(), "--gains", "paper", "--mcu", "1", "--agents", "20"])
+        .args(["--steps", "10", "--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let done = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert!(!err.contains("panicked") && done.status.code() != Some(101), "{err}");
+    assert!(out.join("hil.json").is_file(), "{err}");
+}

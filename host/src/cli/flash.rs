@@ -81,6 +81,7 @@ pub(crate) fn flash(args: &FlashArgs) -> Result<()> {
     let blob = read_bounded(&args.gains, MAX_GAINS_BYTES)?;
     let flashed = image::flash(image, &blob, robot, policy, provision.as_ref()).with_context(context)?;
     out.write(flashed.image.bytes())?;
+    super::output_only_from_here();
     match &flashed.keys {
         Some(keys) => {
             let ids: Vec<String> = keys.keys().iter().map(|k| k.id().to_string()).collect();

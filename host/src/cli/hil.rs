@@ -109,7 +109,7 @@ pub(crate) fn hil(mut args: HilArgs) -> Result<()> {
         })
     })?;
     let report = HilReport::new(&outcome, &remote, args.mcu, &spec, own.is_some());
-    print_report(&report, &outcome, args.out.json)?;
+    let text = report_text(&report, &outcome, args.out.json)?;
     if let (Some(staged), Some(writer)) = (folder, writer) {
         let finish = || -> Result<()> {
             writer.finish(&outcome.hil, &spec.as_simulated())?;
@@ -121,7 +121,13 @@ pub(crate) fn hil(mut args: HilArgs) -> Result<()> {
         finish().with_context(context)?;
         staged.commit()?;
     }
-    failed_robots(&report, args.mcu)
+    let failed = failed_robots(&report, args.mcu);
+    // The robots are gone (and the run folder written) before the report
+    // goes out: a reader that stops reading ends the command there.
+    drop(remote);
+    super::output_only_from_here();
+    print!("{text}");
+    failed
 }
 
 /// An error naming every QEMU robot that failed, if any did.
@@ -253,12 +259,15 @@ fn boot(image: &Path, mcu: usize, spec: &RunSpec) -> Result<Vec<QemuLink>> {
     Ok(links)
 }
 
-fn print_report(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result<()> {
+/// The run's report as `hil` prints it: one JSON object, or lines.
+fn report_text(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result<String> {
+    use std::fmt::Write as _;
+    let mut text = String::new();
     if json {
-        println!("{}", serde_json::to_string(report)?);
-        return Ok(());
+        return Ok(serde_json::to_string(report)? + "\n");
     }
-    println!(
+    writeln!(
+        text,
         "{} of {} robots on QEMU, {} steps: {} frames ({} with obstacles), {} failed, {} retries, mean round trip {:.0} us",
         report.mcu_robots,
         report.agents,
@@ -268,9 +277,10 @@ fn print_report(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result
         report.stats.frames_failed,
         report.stats.retries,
         report.stats.mean_round_trip_us
-    );
+    )?;
     let g = &report.gains;
-    println!(
+    writeln!(
+        text,
         "gains ({}): c1a {} c2a {} c1b {} c2b {} c1t {} c2t {}",
         if report.gains_from_image { "the image's" } else { "the run's, flashed into a copy of the image" },
         g.c1a,
@@ -279,28 +289,30 @@ fn print_report(report: &HilReport<'_>, outcome: &Outcome, json: bool) -> Result
         g.c2b,
         g.c1t,
         g.c2t
-    );
+    )?;
     if outcome.comparison.identical {
-        println!("identical to the all-native run, bit for bit");
+        writeln!(text, "identical to the all-native run, bit for bit")?;
     } else {
-        println!(
+        writeln!(
+            text,
             "differs from the all-native run: largest position difference {:e}",
             report.max_abs_difference
-        );
+        )?;
     }
     if let Some(line) = filter_line(report) {
-        println!("{line}");
+        writeln!(text, "{line}")?;
     }
     for f in &report.stats.failed_robots {
-        println!(
+        writeln!(
+            text,
             "robot {} failed at step {}: {} (driven by its native controller from then on)",
             f.robot, f.step, f.error
-        );
+        )?;
     }
     for w in &outcome.hil.warnings {
-        println!("warning: {w}");
+        writeln!(text, "warning: {w}")?;
     }
-    Ok(())
+    Ok(text)
 }
 
 /// What the QEMU robots' safety filters did, when the run has the filter.

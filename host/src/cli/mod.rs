@@ -285,6 +285,19 @@ fn end_quietly_on_a_closed_pipe(command: &Command) {
     let _ = command;
 }
 
+/// From here on the command writes only its own output (`hil`, `update`
+/// and `flash`, once their QEMU robots are gone and their files written):
+/// a reader that stops reading ends it quietly, as
+/// [`end_quietly_on_a_closed_pipe`] does for the others from the start.
+pub(crate) fn output_only_from_here() {
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default disposition; no handler is
+    // installed, and no child process is written to from here on.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn run(cli: Cli) -> Result<()> {
     end_quietly_on_a_closed_pipe(&cli.command);
     match cli.command {

@@ -23,6 +23,17 @@ pub(crate) fn update(
         update_robot(image, &bytes, force, work.path(), UpdateOptions::default()).with_context(|| {
             format!("updating the robot of {} with {what} {}", image.display(), file.display())
         })?;
+    // The image written first: a reader that stops reading the lines below
+    // ends the command, with nothing lost.
+    let wrote = match out {
+        Some(out) => {
+            out.write(updated.image.bytes())?;
+            Some(out.path().display().to_string())
+        }
+        None => None,
+    };
+    drop(work);
+    super::output_only_from_here();
     match (&updated.checked.blob, updated.checked.expected) {
         (Some(opened), Expected::Gains { slot, sequence }) => {
             let r = opened.blob.record();
@@ -64,9 +75,8 @@ pub(crate) fn update(
         }
         _ => {}
     }
-    if let Some(out) = out {
-        out.write(updated.image.bytes())?;
-        println!("wrote {}: the image as the robot's flash is now", out.path().display());
+    if let Some(path) = wrote {
+        println!("wrote {path}: the image as the robot's flash is now");
     }
     Ok(())
 }
