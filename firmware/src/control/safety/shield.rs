@@ -253,6 +253,8 @@ pub struct Own<const D: usize> {
     pub z_spread: f32,
     /// The most the applied acceleration may be off.
     pub a_spread: f32,
+    /// |z|.
+    pub speed: f32,
 }
 
 /// The command braking z = p + tau a to rest at `brake` (rule S14): -brake
@@ -305,9 +307,11 @@ impl<const D: usize> Own<D> {
             ),
             None => (*q, *p, a0, own_q, own_v, unknown_a),
         };
+        let z = p1 + a1 * tau;
         Self {
             w: q1 + p1 * tau,
-            z: p1 + a1 * tau,
+            z,
+            speed: sqrt(z.norm_squared()),
             a: a1,
             w_spread: q_err + tau * p_err,
             z_spread: p_err + tau * a_err,
@@ -322,7 +326,7 @@ impl<const D: usize> Own<D> {
     pub fn side(&self, margins: &Margins, n: &Vector<D>, dt: f32, tau: f32) -> Side {
         let brake = margins.brake;
         let along = n.dot(&self.z);
-        let speed = sqrt(self.z.norm_squared());
+        let speed = self.speed;
         let tt = tau * tau;
         let alpha = n.dot(&self.a);
         let mut corners = [Corner::default(); 4];
@@ -471,40 +475,55 @@ pub enum Lead {
     Unsure,
 }
 
+/// The direction a robot's pairs are led along in one period (rule S14),
+/// with the bound on each view's sensing noise along it. It turns from
+/// period to period (by the golden angle, and in 3-D along the golden
+/// spiral over the sphere), so that a pair no direction decides for long
+/// waits a few periods at most; robots that start together count periods
+/// alike.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeadDirection {
+    direction: [f32; 3],
+    noise: f32,
+}
+
+impl LeadDirection {
+    /// The direction of `period` for a `D`-dimensional robot in `world`.
+    pub fn of<const D: usize>(world: &Sampled, period: u32) -> Self {
+        /// The golden angle's share of a turn, 2 - (1 + sqrt 5) / 2.
+        const GOLDEN_TURN: f32 = 0.381_966;
+        /// (sqrt 5 - 1) / 2.
+        const GOLDEN_SHARE: f32 = 0.618_034;
+        let frac = |x: f32| x - (x as u32) as f32;
+        let k = (period % 4096) as f32;
+        let turn = core::f32::consts::TAU * frac(GOLDEN_TURN * k);
+        let cos = crate::control::math::cos(turn);
+        let sin = crate::control::math::cos(turn - core::f32::consts::FRAC_PI_2);
+        let direction = if D == 2 {
+            [cos, sin, 0.0]
+        } else {
+            // z evenly over [-1, 1] along the spiral.
+            let z = 1.0 - 2.0 * frac(GOLDEN_SHARE * k);
+            let r = sqrt((1.0 - z * z).max(0.0));
+            [r * cos, r * sin, z]
+        };
+        // The bound on each view's noise along the direction (its length
+        // is 1 within the cosine's error).
+        let length = sqrt(direction.iter().take(D).map(|e| e * e).sum());
+        Self { direction, noise: NOISE_SIGMAS * world.world().disturbance.position_noise * length }
+    }
+}
+
 /// Who leads the pair the robot makes with a neighbour sensed at `other`
-/// from its own sensed position `sensed`, at the same instant, in the
-/// robot's `period` (rule S14): the robot leads where its offset along the
-/// period's direction exceeds the sensing noise's bound, so that the two
-/// robots of a pair never both lead. The direction turns from period to
-/// period (by the golden angle, and in 3-D along the golden spiral over the
-/// sphere), so that a pair no direction decides for long waits a few
-/// periods at most; robots that start together count periods alike.
-pub fn lead<const D: usize>(world: &Sampled, sensed: &Vector<D>, other: &Vector<D>, period: u32) -> Lead {
-    /// The golden angle's share of a turn, 2 - (1 + sqrt 5) / 2.
-    const GOLDEN_TURN: f32 = 0.381_966;
-    /// (sqrt 5 - 1) / 2.
-    const GOLDEN_SHARE: f32 = 0.618_034;
-    let frac = |x: f32| x - (x as u32) as f32;
-    let k = (period % 4096) as f32;
-    let turn = core::f32::consts::TAU * frac(GOLDEN_TURN * k);
-    let cos = crate::control::math::cos(turn);
-    let sin = crate::control::math::cos(turn - core::f32::consts::FRAC_PI_2);
-    let direction = if D == 2 {
-        [cos, sin, 0.0]
-    } else {
-        // z evenly over [-1, 1] along the spiral.
-        let z = 1.0 - 2.0 * frac(GOLDEN_SHARE * k);
-        let r = sqrt((1.0 - z * z).max(0.0));
-        [r * cos, r * sin, z]
-    };
-    // The bound on each view's noise along the direction (its length is
-    // 1 within the cosine's error).
-    let length = sqrt(direction.iter().take(D).map(|e| e * e).sum());
-    let noise = NOISE_SIGMAS * world.world().disturbance.position_noise * length;
-    let along: f32 = (sensed - other).iter().zip(direction).map(|(x, e)| x * e).sum();
-    if along > noise {
+/// from its own sensed position `sensed`, at the same instant, along the
+/// period's [`LeadDirection`] (rule S14): the robot leads where its offset
+/// along it exceeds the sensing noise's bound, so that the two robots of a
+/// pair never both lead.
+pub fn lead<const D: usize>(direction: &LeadDirection, sensed: &Vector<D>, other: &Vector<D>) -> Lead {
+    let along: f32 = (sensed - other).iter().zip(direction.direction).map(|(x, e)| x * e).sum();
+    if along > direction.noise {
         Lead::Leads
-    } else if along < -noise {
+    } else if along < -direction.noise {
         Lead::Follows
     } else {
         Lead::Unsure
@@ -607,10 +626,10 @@ impl<const D: usize> Check<'_, D> {
                 return false;
             }
         }
-        let pair = |margins: &Margins,
-                    sensed: Option<&Vector<D>>,
-                    other: (&Vector<D>, &Vector<D>),
-                    lead: Lead| {
+        let direction = LeadDirection::of::<D>(w, self.period);
+        // `sensed`: the robot's own sensed position, from which it may lead
+        // the pair (none: the neighbour's state is older, and followed).
+        let pair = |margins: &Margins, sensed: Option<&Vector<D>>, other: (&Vector<D>, &Vector<D>)| {
             let gap = |own: &Own<D>, periods| {
                 neighbour_gap(w, margins, own, &self.q_now, sensed, other, periods, self.neighbour_distance)
             };
@@ -618,7 +637,7 @@ impl<const D: usize> Check<'_, D> {
             if gap(after, (true, true)).is_some_and(|g| g >= 0.0) {
                 return true;
             }
-            if lead != Lead::Leads {
+            if !sensed.is_some_and(|sensed| lead(&direction, sensed, other.0) == Lead::Leads) {
                 return false;
             }
             let Some(led) = gap(after, (true, false)) else { return false };
@@ -649,19 +668,16 @@ impl<const D: usize> Check<'_, D> {
             noise < d && along * sqrt(d * d - noise * noise) >= across * noise
         };
         for nb in ctl.neighbours() {
-            if !pair(m, Some(&self.sensed), (&nb.q, &nb.p), lead(w, &self.sensed, &nb.q, self.period))
-                && !fail(normal(&self.sensed, &nb.q))
-            {
+            if !pair(m, Some(&self.sensed), (&nb.q, &nb.p)) && !fail(normal(&self.sensed, &nb.q)) {
                 return false;
             }
         }
         // A remembered neighbour's state is older than the robot's own: no
         // lead is taken over it.
         for &(nb, age) in unheard {
-            let there = nb.q + nb.p * w.aged(m, age).horizon;
-            if !pair(&w.aged(m, age), None, (&nb.q, &nb.p), Lead::Follows)
-                && !fail(normal(&self.q_now, &there))
-            {
+            let aged = w.aged(m, age);
+            let there = nb.q + nb.p * aged.horizon;
+            if !pair(&aged, None, (&nb.q, &nb.p)) && !fail(normal(&self.q_now, &there)) {
                 return false;
             }
         }
