@@ -1225,7 +1225,9 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     assert!(out.status.success(), "{text}");
     // The worst case with each barrier: the continuous ones filter the
     // command, the sampled ones (the realistic world's) find no command
-    // that keeps the crowded frame safe and brake.
+    // that keeps the crowded frame safe and brake, and so does the braking
+    // check on the frame after its warm-up (every candidate checked
+    // against every pair).
     assert!(
         text.contains("worst case with the continuous barriers:\nworst case: capacity 64/8; 64 neighbours, 8 obstacles in the frame; status Filtered"),
         "{text}"
@@ -1234,10 +1236,14 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         text.contains("worst case with the sampled barriers:\nworst case: capacity 64/8; 64 neighbours, 8 obstacles in the frame; status Braking"),
         "{text}"
     );
+    assert!(
+        text.contains("worst case with the braking check:\nworst case: capacity 64/8; 64 neighbours, 8 obstacles in the frame; status Braking"),
+        "{text}"
+    );
     // Each worst case then takes a certified gain update over the link,
     // which the robot writes into its other slot and runs: that path is
     // within the high-water mark too.
-    for sequence in [2, 4] {
+    for sequence in [2, 4, 6] {
         assert!(
             text.contains(&format!(
                 "worst case: the update's commit answered Installed {{ slot: 1, sequence: {sequence} }}"
@@ -1269,7 +1275,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // Deterministic for a given build (QEMU counts instructions, not time):
     // the figure docs/memory.md records. A change to the firmware or its
     // compiler moves it; update both together.
-    assert_eq!(per_step, 25_104, "instructions per control step (docs/memory.md)");
+    assert_eq!(per_step, 25_105, "instructions per control step (docs/memory.md)");
     assert!(text.contains("phases of a bare 3-D controller: sense "), "{text}");
     // The safety filter on the same full frame (docs/robot-model.md).
     let filter: u64 = text
@@ -1278,11 +1284,11 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a safety filter line");
-    assert_eq!(filter, 18_834, "instructions per filtered u_i (docs/robot-model.md)");
+    assert_eq!(filter, 18_833, "instructions per filtered u_i (docs/robot-model.md)");
     // Both barriers on the same sensed frame in 2-D and 3-D: the continuous
     // ones and the sampled ones derived for the realistic robot's world
     // (docs/robot-model.md, "Sampled barriers on the MCU").
-    for (dimension, pinned) in [(2, (13_725, 77_958)), (3, (18_724, 105_179))] {
+    for (dimension, pinned) in [(2, (13_725, 77_959)), (3, (18_934, 105_386))] {
         let line = text
             .lines()
             .find_map(|l| l.strip_prefix(&format!("barriers, {dimension}-D: continuous ")))
@@ -1296,6 +1302,25 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
             .expect("sampled");
         assert_eq!((continuous, sampled), pinned, "{dimension}-D barriers (docs/robot-model.md)");
     }
+    // The braking check (rule S14) on the same frame past its warm-up,
+    // every candidate failing (docs/results.md): its instructions, and its
+    // stack, which the whole path's high-water mark above covers.
+    for (dimension, pinned) in [(2, 638_708), (3, 714_880)] {
+        let line = text
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("braking check, {dimension}-D: ")))
+            .unwrap_or_else(|| panic!("a {dimension}-D braking check line: {text}"));
+        let check: u64 = line.split(' ').next().and_then(|n| n.parse().ok()).expect("instructions");
+        assert_eq!(check, pinned, "{dimension}-D braking check (docs/results.md)");
+        assert!(line.contains("(Infeasible, 64 neighbours kept, 0 dropped, 8 walls)"), "{line}");
+        let stack: u64 = line
+            .split("stack ")
+            .nth(1)
+            .and_then(|l| l.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .expect("the check's stack");
+        assert!(stack > 1024 && stack < used, "{dimension}-D braking check: stack {stack}, path {used}");
+    }
     // The boot-time check of a signed blob (docs/memory.md): it accepts the
     // good blob and refuses the tampered one on the MCU too (salty's
     // Cortex-M4 assembly, not the portable code the host tests run).
@@ -1304,7 +1329,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let number = |after: &str| -> u64 {
         line.split(after).next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap()
     };
-    assert_eq!(number(" instructions"), 2_958_160, "instructions per signature check (docs/memory.md)");
+    assert_eq!(number(" instructions"), 2_958_280, "instructions per signature check (docs/memory.md)");
     let stack = number(" bytes below its caller");
     assert!(stack > 1024 && stack <= limit, "signature check: stack {stack} bytes, budget {limit}");
 }

@@ -111,24 +111,30 @@ fn worst_case(signed: &[u8], keys: &TrustedKeys, wire: &[u8]) {
         return;
     }
     // The frames as the image serves them (one reader, one reply buffer):
-    // the sense frame, then the update's.
+    // the sense frames, then the update's; the last sense frame's answer
+    // is reported.
     let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
     let (mut s, mut w) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
+    let mut answered = None;
     for &b in wire {
         if let Some(Ok(received)) = reader.push(b) {
             let reply = crate::answer_decoded(&mut robot, received);
             let _ = link::encode(&reply, &mut s, &mut w);
             match reply {
-                RobotFrame::Control(c) => report(&c),
-                RobotFrame::Update {
-                    reply: r @ (UpdateReply::Installed { .. } | UpdateReply::Refused(_)),
-                    ..
-                } => {
-                    hprintln!("worst case: the update's commit answered {:?}", r)
+                RobotFrame::Control(c) => answered = Some(c),
+                RobotFrame::Update { reply, .. } => {
+                    if let Some(c) = answered.take() {
+                        report(&c);
+                    }
+                    if let r @ (UpdateReply::Installed { .. } | UpdateReply::Refused(_)) = reply {
+                        hprintln!("worst case: the update's commit answered {:?}", r)
+                    }
                 }
-                RobotFrame::Update { .. } => {}
             }
         }
+    }
+    if let Some(c) = answered {
+        report(&c);
     }
 }
 
@@ -141,7 +147,7 @@ const UPDATE_WIRE: usize =
 /// The frames of a gain update of `signed`, encoded into `out` from `at`
 /// on, as `flocktune update` sends them; where they end.
 #[cfg(feature = "signed-updates")]
-fn update_frames(signed: &[u8], out: &mut [u8; UPDATE_WIRE], mut at: usize) -> Option<usize> {
+fn update_frames(signed: &[u8], out: &mut [u8], mut at: usize) -> Option<usize> {
     use flocktune_shared::update::{UpdateRequest, UPDATE_CHUNK};
     let len = u16::try_from(signed.len()).ok()?;
     let mut requests = heapless::Vec::<UpdateRequest, { 2 + MAX_SIGNED_LEN.div_ceil(UPDATE_CHUNK) }>::new();
@@ -154,7 +160,7 @@ fn update_frames(signed: &[u8], out: &mut [u8; UPDATE_WIRE], mut at: usize) -> O
     let mut scratch = [0u8; HOST_SCRATCH];
     for (id, request) in requests.into_iter().enumerate() {
         let frame = HostFrame::Update { id: u16::try_from(id).ok()?, request };
-        let n = link::encode(&frame, &mut scratch, &mut out[at..]).ok()?;
+        let n = link::encode(&frame, &mut scratch, out.get_mut(at..)?).ok()?;
         at += n;
     }
     Some(at)
@@ -182,20 +188,24 @@ fn worst_case(plain: &[u8], wire: &[u8]) {
     });
 }
 
-/// Feeds `wire` (the worst-case sense frame) byte by byte through the
+/// Feeds `wire` (the worst-case sense frames) byte by byte through the
 /// frame reader, has `answer` decode and answer each frame as the image
-/// does (its control frame), encodes the reply as the image does, and
-/// reports it.
+/// does (its control frame), encodes each reply as the image does, and
+/// reports the last.
 #[cfg(not(feature = "signed-updates"))]
 fn feed(wire: &[u8], mut answer: impl FnMut(&mut [u8]) -> Option<ControlFrame>) {
     let mut reader: FrameReader<MAX_HOST_WIRE> = FrameReader::new();
+    let mut answered = None;
     for &b in wire {
         if let Some(Ok(received)) = reader.push(b) {
             let Some(reply) = answer(received) else { return };
             let (mut s, mut w) = ([0u8; ROBOT_SCRATCH], [0u8; MAX_ROBOT_WIRE]);
             let _ = link::encode_controller_answer(&link::ControllerAnswer::Control(reply), &mut s, &mut w);
-            report(&reply);
+            answered = Some(reply);
         }
+    }
+    if let Some(reply) = answered {
+        report(&reply);
     }
 }
 
@@ -214,34 +224,48 @@ fn report(reply: &ControlFrame) {
 }
 
 /// SysTick ticks (core clock) that `f` takes; 24 bits, so at most about
-/// 16.7 million ticks.
-fn ticks(f: impl FnOnce()) -> u32 {
+/// 16.7 million ticks (671 million instructions): `None` where the counter
+/// wrapped, so that no count is a wrapped one.
+fn ticks(f: impl FnOnce()) -> Option<u32> {
     // SAFETY: the measurement owns the core; nothing else uses SysTick.
     let mut syst = unsafe { cortex_m::Peripherals::steal() }.SYST;
     syst.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
     syst.set_reload(0x00FF_FFFF);
+    // Also clears the wrap flag.
     syst.clear_current();
     syst.enable_counter();
     let start = cortex_m::peripheral::SYST::get_current();
     f();
     let end = cortex_m::peripheral::SYST::get_current();
+    let wrapped = syst.has_wrapped();
     syst.disable_counter();
-    start.wrapping_sub(end) & 0x00FF_FFFF
+    (!wrapped).then_some(start.wrapping_sub(end) & 0x00FF_FFFF)
 }
 
-/// Runs `f` `RUNS` times under SysTick and returns instructions per run
-/// (one tick is 40 instructions under `-icount shift=0`; checked by the
-/// calibration line).
+/// Runs `f` `RUNS` times under SysTick, in batches of `BATCH` each timed
+/// apart (a batch of steps of up to 6.7 million instructions stays within
+/// the counter), and returns instructions per run (one tick is 40
+/// instructions under `-icount shift=0`; checked by the calibration line);
+/// `u64::MAX`, said, where a batch overran the counter.
 fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
     const RUNS: u32 = 1000;
-    let elapsed = ticks(|| {
-        let mut sink = 0.0f32;
-        for _ in 0..RUNS {
-            sink += f();
-        }
-        core::hint::black_box(sink);
-    });
-    u64::from(elapsed) * 40 / u64::from(RUNS)
+    const BATCH: u32 = 100;
+    let mut elapsed = 0u64;
+    for _ in 0..RUNS / BATCH {
+        let batch = ticks(|| {
+            let mut sink = 0.0f32;
+            for _ in 0..BATCH {
+                sink += f();
+            }
+            core::hint::black_box(sink);
+        });
+        let Some(batch) = batch else {
+            hprintln!("a batch of {} runs overran SysTick's 24 bits", BATCH);
+            return u64::MAX;
+        };
+        elapsed += u64::from(batch);
+    }
+    elapsed * 40 / u64::from(RUNS)
 }
 
 /// Times `respond(frame)`, the control step alone (after the stack
@@ -261,7 +285,7 @@ fn time_control(worst: &Worst) {
             core::arch::asm!("1:", "subs {n}, #1", "bne 1b", n = inout(reg) 1_000_000u32 => _, options(nomem, nostack));
         }
     });
-    hprintln!("calibration: 2000000 instructions in {} ticks", calibration);
+    hprintln!("calibration: 2000000 instructions in {} ticks", calibration.unwrap_or(u32::MAX));
 
     let respond =
         instructions_per_run(|| core::hint::black_box(responder.respond(core::hint::black_box(frame))).u[0]);
@@ -387,16 +411,23 @@ fn time_barriers<const D: usize>(worst: &Worst) {
         sense(&mut ctl);
         sampled.filter_recalling(&mut ctl, core::hint::black_box(u), Some(&recall)).u[0]
     });
+    sense(&mut ctl);
+    let derived_stack = stack_used(|| {
+        core::hint::black_box(sampled.filter_recalling(&mut ctl, core::hint::black_box(u), Some(&recall)));
+    });
     hprintln!(
-        "barriers, {}-D: continuous {}, sampled {} instructions per filtered u_i ({} neighbours kept, {} walls)",
+        "barriers, {}-D: continuous {}, sampled {} instructions per filtered u_i ({} neighbours kept, {} walls); sampled stack {} bytes below its caller",
         D,
         continuous.saturating_sub(sensing),
         derived.saturating_sub(sensing),
         ctl.neighbours().len(),
-        ctl.beta_agents().len()
+        ctl.beta_agents().len(),
+        derived_stack
     );
-    // The braking check (rule S14) on the same frame, past its warm-up:
-    // every candidate fails there, so each is checked against every pair.
+    // The braking check (rule S14) on the same frame, past its warm-up,
+    // with no more neighbours than the controller keeps (a robot that drops
+    // one brakes unchecked): every candidate fails there, so each is
+    // checked against the pairs.
     let Some(checked) = robot
         .validate()
         .ok()
@@ -410,20 +441,39 @@ fn time_barriers<const D: usize>(worst: &Worst) {
     for _ in 0..flocktune_firmware::control::safety::shield::WARM_UP {
         warm.remember(&u, braking);
     }
+    let kept = |ctl: &mut Controller<D, { crate::NEIGHBOURS }, { crate::OBSTACLES }>| {
+        ctl.begin(own);
+        for n in frame.neighbours.iter().take(crate::NEIGHBOURS) {
+            ctl.sense_neighbour(agent_state(core::hint::black_box(n)));
+        }
+        for o in &shapes {
+            ctl.sense_obstacle(core::hint::black_box(o));
+        }
+    };
+    let sensing = instructions_per_run(|| {
+        kept(&mut ctl);
+        ctl.neighbours().len() as f32 + ctl.beta_agents().len() as f32
+    });
     let mut outcome = flocktune_firmware::control::safety::Outcome::Unchanged;
     let check = instructions_per_run(|| {
-        sense(&mut ctl);
+        kept(&mut ctl);
         let f = checked.filter_recalling(&mut ctl, core::hint::black_box(u), Some(&warm));
         outcome = f.outcome;
         f.u[0]
     });
+    kept(&mut ctl);
+    let check_stack = stack_used(|| {
+        core::hint::black_box(checked.filter_recalling(&mut ctl, core::hint::black_box(u), Some(&warm)));
+    });
     hprintln!(
-        "braking check, {}-D: {} instructions per filtered u_i ({:?}, {} neighbours kept, {} walls)",
+        "braking check, {}-D: {} instructions per filtered u_i ({:?}, {} neighbours kept, {} dropped, {} walls), stack {} bytes below its caller",
         D,
         check.saturating_sub(sensing),
         outcome,
         ctl.neighbours().len(),
-        ctl.beta_agents().len()
+        ctl.dropped_neighbours(),
+        ctl.beta_agents().len(),
+        check_stack
     );
 }
 
@@ -491,12 +541,13 @@ fn measure_signature() {
     let refused = trust::open(&tampered[..len], Some(&keys)).is_err();
     let elapsed = ticks(|| {
         core::hint::black_box(trust::open(core::hint::black_box(bytes), Some(&keys)).is_ok());
-    });
+    })
+    .map_or(u64::MAX, |t| u64::from(t) * 40);
     hprintln!(
         "signature check: accepted {}, tampered refused {}; {} instructions, stack {} bytes below its caller ({} bytes signed)",
         ok,
         refused,
-        u64::from(elapsed) * 40,
+        elapsed,
         stack,
         len
     );
@@ -520,12 +571,66 @@ fn paper_record() -> Option<GainRecord> {
     })
 }
 
+/// Which barriers the worst case's gains run.
+#[derive(Clone, Copy, PartialEq)]
+enum Barriers {
+    /// The continuous ones (rules S1 to S4).
+    Continuous,
+    /// The sampled ones (S5 to S12), neighbours not counted on.
+    Sampled,
+    /// The sampled ones under the braking check (S14), past its warm-up.
+    Braking,
+}
+
+impl Barriers {
+    /// What the measurement's lines call them.
+    fn name(self) -> &'static str {
+        match self {
+            Self::Continuous => "continuous barriers",
+            Self::Sampled => "sampled barriers",
+            Self::Braking => "braking check",
+        }
+    }
+
+    /// Sense frames the worst case sends: past the braking check's warm-up
+    /// (rule S14), so that its last frame is checked pair by pair.
+    const fn frames(self) -> usize {
+        match self {
+            Self::Braking => flocktune_firmware::control::safety::shield::WARM_UP as usize + 1,
+            Self::Continuous | Self::Sampled => 1,
+        }
+    }
+}
+
+/// Most sense frames a worst case sends ([`Barriers::frames`]).
+const WORST_FRAMES: usize = Barriers::Braking.frames();
+
+/// Bytes of a worst case's wire: its sense frames, then (where the image
+/// takes updates) a gain update's.
+#[cfg(feature = "signed-updates")]
+const WORST_WIRE: usize = WORST_FRAMES * MAX_HOST_WIRE + UPDATE_WIRE;
+/// Bytes of a worst case's wire: its sense frames.
+#[cfg(not(feature = "signed-updates"))]
+const WORST_WIRE: usize = WORST_FRAMES * MAX_HOST_WIRE;
+
+/// `barriers`' sense frames of `frame` (numbered from 1, as the host
+/// numbers its periods) encoded into `out`; where they end.
+fn sense_frames(frame: &SenseFrame, barriers: Barriers, out: &mut [u8; WORST_WIRE]) -> Option<usize> {
+    let mut scratch = [0u8; HOST_SCRATCH];
+    let mut at = 0;
+    for seq in 1..=barriers.frames() {
+        let sense = SenseFrame { seq: u32::try_from(seq).ok()?, ..frame.clone() };
+        at += link::encode(&HostFrame::Sense(sense), &mut scratch, out.get_mut(at..)?).ok()?;
+    }
+    Some(at)
+}
+
 /// The worst case's gains as a blob: Table I's 115-robot row for a robot
 /// with an acceleration limit of 100, the safety filter on (margin 0.2,
-/// gamma 1), as in [`worst_frame`]; with `sampled`, its barriers the
-/// sampled ones: the exact motion, a delay of one period, noise,
-/// neighbours not counted on, speeds kept within sight.
-fn worst_record(sampled: bool) -> Option<GainRecord> {
+/// gamma 1), as in [`worst_frame`]; with sampled `barriers`, the sampled
+/// ones: the exact motion, a delay of one period, noise, neighbours not
+/// counted on (or the braking check), speeds kept within sight.
+fn worst_record(barriers: Barriers) -> Option<GainRecord> {
     use flocktune_firmware::control::safety::sampled::{Cooperation, World};
     use flocktune_shared::conditions::UpdateRule;
     use flocktune_shared::robot::Disturbance;
@@ -533,7 +638,11 @@ fn worst_record(sampled: bool) -> Option<GainRecord> {
         dt: 0.02,
         update: UpdateRule::Exact,
         disturbance: Disturbance { position_noise: 0.05, velocity_noise: 0.05, delay: 1, loss: 0.0 },
-        cooperation: Cooperation::Alone { neighbour_accel: 10.0 },
+        cooperation: if barriers == Barriers::Braking {
+            Cooperation::Braking
+        } else {
+            Cooperation::Alone { neighbour_accel: 10.0 }
+        },
         sight: Some(FlockParams::PAPER.r),
     };
     Some(GainRecord {
@@ -542,7 +651,7 @@ fn worst_record(sampled: bool) -> Option<GainRecord> {
         gains: Gains::paper(115)?,
         robot: flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER },
         safety: Some(flocktune_shared::SafetySettings { margin: 0.2, gamma: 1.0 }),
-        world: Some(world).filter(|_| sampled && cfg!(feature = "safety-filter")),
+        world: Some(world).filter(|_| barriers != Barriers::Continuous && cfg!(feature = "safety-filter")),
         ..paper_record()?
     })
 }
@@ -607,46 +716,52 @@ fn stack_used(f: impl FnOnce()) -> usize {
 }
 
 /// The stack the image's whole path on the worst-case frame uses, with
-/// the continuous or the `sampled` barriers (0 where the blob cannot be made).
+/// `barriers` (0 where the blob cannot be made).
 #[cfg(feature = "signed-updates")]
-fn worst_stack(sampled: bool, wire: &[u8]) -> usize {
-    hprintln!("worst case with the {} barriers:", if sampled { "sampled" } else { "continuous" });
+fn worst_stack(barriers: Barriers, frame: &SenseFrame) -> usize {
+    hprintln!("worst case with the {}:", barriers.name());
     let mut signed = [0u8; MAX_SIGNED_LEN];
-    // Each run's own sequence numbers: the slots keep the first run's update.
-    let first = if sampled { 3 } else { 1 };
-    let Some((len, keys)) = worst_record(sampled).and_then(|r| signed_blob_numbered(&r, first, &mut signed))
+    // Each run's own sequence numbers: the slots keep the last run's update.
+    let first = match barriers {
+        Barriers::Continuous => 1,
+        Barriers::Sampled => 3,
+        Barriers::Braking => 5,
+    };
+    let Some((len, keys)) = worst_record(barriers).and_then(|r| signed_blob_numbered(&r, first, &mut signed))
     else {
         return 0;
     };
     // The update: the same gains certified (a certificate of two
     // scenarios, the largest a blob carries), the next sequence number.
     let mut next = [0u8; MAX_SIGNED_LEN];
-    let mut frames = [0u8; UPDATE_WIRE];
-    frames[..wire.len()].copy_from_slice(wire);
-    let Some(n) = worst_record(sampled)
-        .and_then(certified)
-        .and_then(|r| signed_blob_numbered(&r, first + 1, &mut next))
-        .and_then(|(l, _)| update_frames(&next[..l], &mut frames, wire.len()))
-    else {
+    let mut wire = [0u8; WORST_WIRE];
+    let Some(n) = sense_frames(frame, barriers, &mut wire).and_then(|at| {
+        let (l, _) = worst_record(barriers)
+            .and_then(certified)
+            .and_then(|r| signed_blob_numbered(&r, first + 1, &mut next))?;
+        update_frames(&next[..l], &mut wire, at)
+    }) else {
         return 0;
     };
-    stack_used(|| worst_case(&signed[..len], &keys, &frames[..n]))
+    stack_used(|| worst_case(&signed[..len], &keys, &wire[..n]))
 }
 
 /// The stack the controller-only image's path on the worst-case frame
-/// uses, with the continuous or the `sampled` barriers where it runs the
-/// filter (0 where the blob cannot be made).
+/// uses, with `barriers` where it runs the filter (0 where the blob cannot
+/// be made).
 #[cfg(not(feature = "signed-updates"))]
-fn worst_stack(sampled: bool, wire: &[u8]) -> usize {
-    hprintln!("worst case with the {} barriers:", if sampled { "sampled" } else { "continuous" });
+fn worst_stack(barriers: Barriers, frame: &SenseFrame) -> usize {
+    hprintln!("worst case with the {}:", barriers.name());
     // Without the filter, the same gains without its settings.
-    let record = worst_record(sampled)
+    let record = worst_record(barriers)
         .map(|r| GainRecord { safety: r.safety.filter(|_| cfg!(feature = "safety-filter")), ..r });
     let mut plain = [0u8; flocktune_firmware::deploy::blob::MAX_BLOB_LEN];
     let Some(len) = record.and_then(|r| flocktune_firmware::deploy::blob::encode(&r, &mut plain).ok()) else {
         return 0;
     };
-    stack_used(|| worst_case(&plain[..len], wire))
+    let mut wire = [0u8; WORST_WIRE];
+    let Some(n) = sense_frames(frame, barriers, &mut wire) else { return 0 };
+    stack_used(|| worst_case(&plain[..len], &wire[..n]))
 }
 
 /// Measures and reports, then ends the run.
@@ -666,15 +781,17 @@ fn measure(above: usize) -> ! {
         debug::exit(debug::EXIT_FAILURE);
         loop {}
     };
-    let mut scratch = [0u8; HOST_SCRATCH];
-    let mut wire = [0u8; MAX_HOST_WIRE];
-    let Ok(n) = link::encode(&HostFrame::Sense(worst.frame.clone()), &mut scratch, &mut wire) else {
-        debug::exit(debug::EXIT_FAILURE);
-        loop {}
-    };
-    // The worst case with each barrier (the continuous ones, then the
-    // sampled ones): the larger is the high-water mark.
-    let used = [false, true].into_iter().map(|sampled| worst_stack(sampled, &wire[..n])).max().unwrap_or(0);
+    // The worst case with each barrier (the continuous ones, the sampled
+    // ones, the braking check): the largest is the high-water mark.
+    let used = [Barriers::Continuous, Barriers::Sampled, Barriers::Braking]
+        .into_iter()
+        .map(|barriers| {
+            let used = worst_stack(barriers, &worst.frame);
+            hprintln!("worst case: {} bytes of stack below the measurement's frame", used);
+            used
+        })
+        .max()
+        .unwrap_or(0);
     if used == 0 {
         hprintln!("worst case: could not make its blob");
         debug::exit(debug::EXIT_FAILURE);
