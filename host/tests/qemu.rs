@@ -1007,6 +1007,107 @@ fn hil_run_with_the_safety_filter_equals_the_native_run() {
 }
 
 #[test]
+fn hil_run_under_the_braking_check_equals_the_native_run() {
+    let Some(image) = image() else { return };
+    // The realistic robot and sensing without loss under the braking check
+    // (rule S14), in a crowd where it refuses commands past its warm-up:
+    // each QEMU robot counts its periods from its first frame, as its
+    // native twin does from the start.
+    let image = image.to_str().unwrap();
+    let (mcu, warm_up) = (3, 8);
+    let args = [
+        "hil",
+        "--image",
+        image,
+        "--gains",
+        "paper",
+        "--mcu",
+        "3",
+        "--agents",
+        "115",
+        "--steps",
+        "300",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--loss",
+        "0",
+        "--safety-filter",
+        "--barriers",
+        "sampled",
+        "--braking-check",
+        "--keep-within-sight",
+        "--json",
+    ];
+    let r = flocktune(&args);
+    assert!(r.status.success(), "{}", err(&r));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(
+        (v["identical_to_native"].clone(), v["max_abs_difference"].clone(), v["frames_failed"].clone()),
+        (true.into(), 0.0.into(), 0.into()),
+        "{v}"
+    );
+    // Braking past the warm-up: the check refused commands, on the MCU as natively.
+    let braking = v["braking_by_mcu"].as_u64().unwrap();
+    assert!(braking > mcu * warm_up, "only the warm-up braked ({braking}): the test shows nothing");
+    // A blob made under the check, signed and flashed: the image runs its
+    // own gains under it (a format-6 world of cooperation 2).
+    let dir = tempfile::tempdir().unwrap();
+    let tuned = dir.path().join("tuned");
+    let r = flocktune(&[
+        "optimize",
+        "--agents",
+        "20",
+        "--generations",
+        "0",
+        "--population",
+        "4",
+        "--layouts",
+        "1",
+        "--certify-trials",
+        "0",
+        "--theta2",
+        "1000",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--loss",
+        "0",
+        "--safety-filter",
+        "--barriers",
+        "sampled",
+        "--braking-check",
+        "--keep-within-sight",
+        "--out",
+        tuned.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", err(&r));
+    std::fs::copy(tuned.join("gains-20.blob"), dir.path().join("braking.blob")).unwrap();
+    keygen(dir.path(), "fleet");
+    sign_with(dir.path(), "braking", "fleet", 1, "robot", &["--allow-unverified"]);
+    let trust = dir.path().join("fleet.pub");
+    let (r, elf) = flash(
+        Path::new(image),
+        dir.path(),
+        "robot",
+        &["--trust", trust.to_str().unwrap(), "--allow-unverified"],
+    );
+    assert!(r.status.success(), "{}", err(&r));
+    let r = flocktune(&["hil", "--image", elf.to_str().unwrap(), "--mcu", "2", "--steps", "100", "--json"]);
+    assert!(r.status.success(), "{}", err(&r));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(
+        (v["identical_to_native"].clone(), v["frames_failed"].clone(), v["gains_from_image"].clone()),
+        (true.into(), 0.into(), true.into()),
+        "{v}"
+    );
+    assert!(v["braking_by_mcu"].as_u64().unwrap() >= 2 * warm_up, "{v}");
+}
+
+#[test]
 fn hil_run_with_sampled_barriers_equals_the_native_run() {
     let Some(image) = image() else { return };
     // The realistic robot and sensing without loss (rule S13's memory
