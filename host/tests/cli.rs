@@ -627,4 +627,68 @@ fn output_piped_into_a_reader_that_stops_ends_quietly() {
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked") && out.status.code() != Some(101), "{err}");
+    // The commands that write files end so too, with their files written
+    // first: sign, keyset, optimize and plot.
+    let closed = |args: &[&str]| {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_flocktune"))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(!err.contains("panicked") && out.status.code() != Some(101), "{args:?}: {err}");
+    };
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
+    let key = flocktune(&["keygen", "-o", &path("k")]);
+    assert!(key.status.success(), "{}", String::from_utf8_lossy(&key.stderr));
+    let signed = path("t.signed");
+    closed(&[
+        "sign",
+        "--gains",
+        blob.to_str().unwrap(),
+        "--key",
+        &path("k.key"),
+        "--sequence",
+        "1",
+        "-o",
+        &signed,
+        "--allow-unverified",
+    ]);
+    assert!(Path::new(&signed).is_file());
+    let set = path("set.keys");
+    closed(&[
+        "keyset",
+        "--trust",
+        &path("k.pub"),
+        "--sign",
+        &path("k.key"),
+        "--epoch",
+        "2",
+        "--threshold",
+        "1",
+        "-o",
+        &set,
+    ]);
+    assert!(Path::new(&set).is_file());
+    let tuned = path("tuned");
+    closed(&[
+        "optimize",
+        "--agents",
+        "20",
+        "--generations",
+        "0",
+        "--population",
+        "4",
+        "--layouts",
+        "1",
+        "--certify-trials",
+        "0",
+        "--out",
+        &tuned,
+    ]);
+    assert!(Path::new(&tuned).join("gains-20.blob").is_file());
+    closed(&["plot", &tuned]);
 }

@@ -286,7 +286,8 @@ fn end_quietly_on_a_closed_pipe(command: &Command) {
 }
 
 /// From here on the command writes only its own output (`hil`, `update`
-/// and `flash`, once their QEMU robots are gone and their files written):
+/// and `flash`, once their QEMU robots are gone and their files written;
+/// `sign`, `keyset`, `plot` and `optimize`, once their files are written):
 /// a reader that stops reading ends it quietly, as
 /// [`end_quietly_on_a_closed_pipe`] does for the others from the start.
 pub(crate) fn output_only_from_here() {

@@ -3,7 +3,7 @@
 //! terminal, one plain line per generation elsewhere.
 
 use super::args::{count, seed, DynamicsArgs, StartArg};
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use flocktune::input::ScenarioSource;
 use flocktune::jobs::optimize::{self as job, Event, JobSpec, Optimiser, Preset, Progress, RunOptions};
 use flocktune::limits::{
@@ -14,7 +14,7 @@ use flocktune::optimize::operators::{GeneBound, Ordering, Sampling};
 use flocktune::optimize::{Constraints, Objective};
 use flocktune::output::optimization::rejection_summary;
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::IsTerminal as _;
+use std::io::{IsTerminal as _, Write as _};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -267,9 +267,19 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     let options = RunOptions { out: &flags.out, resume: flags.resume, gif: flags.gif };
     let mut shown = Shown { terminal: std::io::stderr().is_terminal(), bar: None };
     job::run(&planned, &options, &pool, &mut shown)?;
-    // In an MPI job, the first process writes the outputs.
+    // In an MPI job, the first process writes the outputs. They are
+    // written: a reader that stops reading ends a job of one process
+    // quietly; in a job of several the line is left unsaid, so that no
+    // signal ends the process while its peers still talk to it.
     if flocktune::cluster::is_root() {
-        println!("wrote {}", flags.out.display());
+        if flocktune::cluster::size() <= 1 {
+            super::output_only_from_here();
+        }
+        let mut stdout = std::io::stdout().lock();
+        match writeln!(stdout, "wrote {}", flags.out.display()) {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+            r => r.context("cannot write to stdout")?,
+        }
     }
     Ok(())
 }

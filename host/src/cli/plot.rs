@@ -37,6 +37,8 @@ pub(crate) fn plot(dir: &Path, gif: bool) -> Result<()> {
     let files: Vec<PathBuf> =
         files.iter().map(|f| f.strip_prefix(staged.path()).map_or(f.clone(), |rel| dir.join(rel))).collect();
     staged.commit()?;
+    // The figures are in place: a reader that stops reading ends it quietly.
+    super::output_only_from_here();
     for f in &files {
         println!("{}", f.display());
     }

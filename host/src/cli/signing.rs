@@ -45,6 +45,8 @@ pub(crate) fn sign(gains: &Path, key: &Path, output: &Path, options: SignOptions
     }
     let r = signed.blob.record();
     let state = flocktune_firmware::deploy::blob::VerificationState::of(&policy.judge(&signed.blob));
+    // The signed blob is written: a reader that stops reading ends it quietly.
+    super::output_only_from_here();
     println!(
         "wrote {}: {} bytes, {} gains for {} robots in {}-D (scenario `{}`), signed by key {} for fleet {}, sequence {}",
         output.display(),
@@ -121,6 +123,7 @@ pub(crate) fn keyset(args: &KeysetArgs) -> Result<()> {
     }
     let bytes = signing::sign_key_set(&set, &signers).context("cannot sign the key set")?;
     out.write(&bytes)?;
+    super::output_only_from_here();
     let ids: Vec<String> = keys.iter().map(|k| k.id().to_string()).collect();
     let by: Vec<String> = signers.iter().map(|k| k.public().id().to_string()).collect();
     println!(
