@@ -4,8 +4,8 @@
 
 use flocktune_firmware::control::safety::SafetyError;
 use flocktune_firmware::deploy::blob::{
-    certify, decode, encode, payload_digest, subject_digest, BlobError, EncodeError, Verification,
-    VerificationState, MAX_BLOB_LEN, MAX_PAYLOAD_LEN, SUBJECT_PREFIX,
+    certify, decode, encode, payload_digest, subject_digest, written_version, BlobError, EncodeError,
+    ValidBlob, Verification, VerificationState, MAX_BLOB_LEN, MAX_PAYLOAD_LEN, SUBJECT_PREFIX,
 };
 use flocktune_firmware::TargetTerm;
 use flocktune_shared::barriers::{Cooperation, World};
@@ -964,7 +964,7 @@ fn every_rejection_has_its_own_error() {
         b[0] = b'X';
         assert_eq!(decode(&b), Err(BlobError::BadMagic));
 
-        for version in [0, 7, 0x0100] {
+        for version in [0, 8, 0x0100] {
             let mut b = good.clone();
             b[4..6].copy_from_slice(&u16::to_le_bytes(version));
             assert_eq!(decode(&b), Err(BlobError::UnsupportedVersion(version)));
@@ -1187,10 +1187,37 @@ fn every_rejection_has_its_own_error() {
 }
 
 #[test]
+fn the_braking_check_is_written_as_version_7_every_other_record_as_version_6() {
+    // A world naming the braking check (rule S14): version 7, which a
+    // reader of versions up to 6 refuses as a version it does not read.
+    let world = World { cooperation: Cooperation::Braking, update: UpdateRule::Exact, ..WORLD };
+    let braking = GainRecord { world: Some(world), certificate: None, ..filtered() };
+    assert_eq!(written_version(&braking), 7);
+    let b = blob(&braking);
+    assert_eq!(b[4..6], 7u16.to_le_bytes());
+    let valid = decode(&b).unwrap();
+    assert_eq!((valid.version(), valid.record()), (7, &braking));
+    assert_eq!(ValidBlob::from_record(braking.clone()).unwrap().version(), 7);
+    // Every other record, with or without a world: version 6, as before.
+    for other in [filtered(), sampled(), covered()] {
+        let b = blob(&other);
+        assert_eq!(b[4..6], 6u16.to_le_bytes());
+        assert_eq!(decode(&b).unwrap().version(), 6);
+    }
+    // The same payload labelled version 6, as flocktune wrote it before
+    // version 7: read, as version 6.
+    let mut six = b.clone();
+    six[4..6].copy_from_slice(&6u16.to_le_bytes());
+    reseal(&mut six);
+    let valid = decode(&six).unwrap();
+    assert_eq!((valid.version(), valid.record()), (6, &braking));
+}
+
+#[test]
 fn errors_name_the_versions_read() {
     assert_eq!(
-        BlobError::UnsupportedVersion(7).to_string(),
-        "gain blob format version 7 is not supported (this firmware reads versions 1 to 6)"
+        BlobError::UnsupportedVersion(8).to_string(),
+        "gain blob format version 8 is not supported (this firmware reads versions 1 to 7)"
     );
     assert_eq!(
         BlobError::Certificate(CertificateError::NoTrials).to_string(),

@@ -12,7 +12,8 @@
 #![no_main]
 
 use flocktune_firmware::deploy::blob::{
-    decode, encode, payload_digest, subject_digest, Verification, MAX_BLOB_LEN, MIN_VERSION, VERSION,
+    decode, encode, payload_digest, subject_digest, written_version, Verification, MAX_BLOB_LEN, MIN_VERSION,
+    RECORD_VERSION, VERSION,
 };
 use flocktune_shared::{GainRecord, RobotModel};
 use libfuzzer_sys::fuzz_target;
@@ -45,7 +46,7 @@ fuzz_target!(|data: &[u8]| {
         // A certificate counts only where it binds the payload it came in.
         if let Verification::Certified(c) | Verification::Unsafe(c) = valid.verification() {
             assert_eq!(payload_digest(&data[8..data.len() - 4]), Some(c.subject));
-            if valid.version() == VERSION {
+            if valid.version() >= RECORD_VERSION {
                 assert_eq!(subject_digest(valid.record()), Some(c.subject));
             }
         }
@@ -56,9 +57,10 @@ fuzz_target!(|data: &[u8]| {
         let len = encode(valid.record(), &mut slot).expect("a decoded record encodes");
         assert!(len <= MAX_BLOB_LEN);
         let again = decode(&slot[..len]).expect("a re-encoded record decodes");
-        assert_eq!(again.version(), VERSION);
+        // In the version its record needs: 7 only for the braking check.
+        assert_eq!(again.version(), written_version(valid.record()));
         assert!(same(again.record(), valid.record()), "{:?} re-read as {:?}", valid.record(), again.record());
-        if valid.version() == VERSION {
+        if valid.version() >= RECORD_VERSION {
             assert_eq!(again.verification().state(), valid.verification().state());
         }
         let mut slot2 = [0u8; MAX_BLOB_LEN];

@@ -474,7 +474,7 @@ fn gains_tuned_for_two_scenarios_carry_a_certificate_of_each() {
     assert!(err.contains("(6 strings on 2 layouts)"), "one layout on each of two scenarios: {err}");
     assert!(err.contains("unseen trials on each of 2 scenarios"), "{err}");
     let valid = flocktune_firmware::deploy::blob::decode(&read(&out.join("gains-20.blob"))).unwrap();
-    assert_eq!(valid.version(), flocktune_firmware::deploy::blob::VERSION);
+    assert_eq!(valid.version(), flocktune_firmware::deploy::blob::RECORD_VERSION);
     // Certified or not, the certificate binds the gains and records each scenario's own trials.
     let c = valid.verification().certificate().cloned().expect("a certificate binds the gains");
     let names: Vec<&str> = c.scenarios.iter().map(|s| s.scenario.as_str()).collect();

@@ -212,7 +212,10 @@ fn sealed(version: u16, payload: &[u8]) -> Vec<u8> {
 fn with_record(blob: &[u8], change: impl FnOnce(&mut GainRecord)) -> Vec<u8> {
     let mut record = flocktune_firmware::deploy::blob::decode(blob).unwrap().record().clone();
     change(&mut record);
-    sealed(flocktune_firmware::deploy::blob::VERSION, &postcard::to_allocvec(&record).unwrap())
+    sealed(
+        flocktune_firmware::deploy::blob::written_version(&record),
+        &postcard::to_allocvec(&record).unwrap(),
+    )
 }
 
 /// The offset and length of section `name` in the file `elf`.
@@ -345,13 +348,13 @@ fn signed_gains_boot_and_each_defect_is_named() {
     let no_trials = with_record(&blob, |r| r.certificate.as_mut().unwrap().scenarios[0].trials = 0);
     let robot_lag = with_record(&blob, |r| r.robot.actuator_lag = Some(0.0));
     let mut version = blob.clone();
-    version[4] = 7;
+    version[4] = 8;
     for (name, bytes, reason) in [
         ("corrupt", corrupt, "corrupt gain blob: CRC"),
         ("negative", negative, "gain `c1t` must be positive"),
         ("no-trials", no_trials, "certificate: no trials were run"),
         ("robot", robot_lag, "robot actuator-lag must be a finite time constant"),
-        ("version", version, "format version 7 is not supported"),
+        ("version", version, "format version 8 is not supported"),
     ] {
         let path = d.join(format!("{name}.elf"));
         with_slot(&robot, &sealed_raw(d, "fleet", "fleet", 2, &bytes), &path);
@@ -1006,6 +1009,50 @@ fn hil_run_with_the_safety_filter_equals_the_native_run() {
     assert_ne!(without["cost_f_hil"], with["cost_f_hil"]);
 }
 
+/// 20 robots' gains made in `dir` under the realistic preset without loss
+/// and sampled barriers kept within sight (and `flags`), unverified, signed
+/// by a fleet key the image is provisioned to trust, as a robot's gains
+/// are, and flashed into `image`: the ELF.
+fn tuned_and_flashed(image: &Path, dir: &Path, flags: &[&str]) -> PathBuf {
+    let tuned = dir.join("tuned");
+    let quick = [
+        "optimize",
+        "--agents",
+        "20",
+        "--generations",
+        "0",
+        "--population",
+        "4",
+        "--layouts",
+        "1",
+        "--certify-trials",
+        "0",
+        "--theta2",
+        "1000",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--loss",
+        "0",
+        "--safety-filter",
+        "--barriers",
+        "sampled",
+        "--keep-within-sight",
+        "--out",
+        tuned.to_str().unwrap(),
+    ];
+    let r = flocktune(&[&quick[..], flags].concat());
+    assert!(r.status.success(), "{}", err(&r));
+    std::fs::copy(tuned.join("gains-20.blob"), dir.join("tuned.blob")).unwrap();
+    keygen(dir, "fleet");
+    sign_with(dir, "tuned", "fleet", 1, "robot", &["--allow-unverified"]);
+    let trust = dir.join("fleet.pub");
+    let (r, elf) = flash(image, dir, "robot", &["--trust", trust.to_str().unwrap(), "--allow-unverified"]);
+    assert!(r.status.success(), "{}", err(&r));
+    elf
+}
+
 #[test]
 fn hil_run_under_the_braking_check_equals_the_native_run() {
     let Some(image) = image() else { return };
@@ -1053,49 +1100,10 @@ fn hil_run_under_the_braking_check_equals_the_native_run() {
     let braking = v["braking_by_mcu"].as_u64().unwrap();
     assert!(braking > mcu * warm_up, "only the warm-up braked ({braking}): the test shows nothing");
     // A blob made under the check, signed and flashed: the image runs its
-    // own gains under it (a format-6 world of cooperation 2).
+    // own gains under it (a version-7 blob, its world of cooperation 2).
     let dir = tempfile::tempdir().unwrap();
-    let tuned = dir.path().join("tuned");
-    let r = flocktune(&[
-        "optimize",
-        "--agents",
-        "20",
-        "--generations",
-        "0",
-        "--population",
-        "4",
-        "--layouts",
-        "1",
-        "--certify-trials",
-        "0",
-        "--theta2",
-        "1000",
-        "--robot",
-        "small-ground",
-        "--disturbance",
-        "realistic",
-        "--loss",
-        "0",
-        "--safety-filter",
-        "--barriers",
-        "sampled",
-        "--braking-check",
-        "--keep-within-sight",
-        "--out",
-        tuned.to_str().unwrap(),
-    ]);
-    assert!(r.status.success(), "{}", err(&r));
-    std::fs::copy(tuned.join("gains-20.blob"), dir.path().join("braking.blob")).unwrap();
-    keygen(dir.path(), "fleet");
-    sign_with(dir.path(), "braking", "fleet", 1, "robot", &["--allow-unverified"]);
-    let trust = dir.path().join("fleet.pub");
-    let (r, elf) = flash(
-        Path::new(image),
-        dir.path(),
-        "robot",
-        &["--trust", trust.to_str().unwrap(), "--allow-unverified"],
-    );
-    assert!(r.status.success(), "{}", err(&r));
+    let elf = tuned_and_flashed(Path::new(image), dir.path(), &["--braking-check"]);
+    assert_eq!(std::fs::read(dir.path().join("tuned.blob")).unwrap()[4..6], 7u16.to_le_bytes());
     let r = flocktune(&["hil", "--image", elf.to_str().unwrap(), "--mcu", "2", "--steps", "100", "--json"]);
     assert!(r.status.success(), "{}", err(&r));
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
@@ -1160,48 +1168,8 @@ fn hil_run_with_sampled_barriers_equals_the_native_run() {
     // their barriers, as its native twin does; a flag that changes them is
     // refused rather than compared with another world.
     let dir = tempfile::tempdir().unwrap();
-    let tuned = dir.path().join("tuned");
-    let o = tuned.to_str().unwrap();
-    let r = flocktune(&[
-        "optimize",
-        "--agents",
-        "20",
-        "--generations",
-        "0",
-        "--population",
-        "4",
-        "--layouts",
-        "1",
-        "--certify-trials",
-        "0",
-        "--theta2",
-        "1000",
-        "--robot",
-        "small-ground",
-        "--disturbance",
-        "realistic",
-        "--loss",
-        "0",
-        "--safety-filter",
-        "--barriers",
-        "sampled",
-        "--keep-within-sight",
-        "--out",
-        o,
-    ]);
-    assert!(r.status.success(), "{}", err(&r));
-    // Signed by a fleet key the image is provisioned to trust, as a robot's gains are.
-    std::fs::copy(tuned.join("gains-20.blob"), dir.path().join("sampled.blob")).unwrap();
-    keygen(dir.path(), "fleet");
-    sign_with(dir.path(), "sampled", "fleet", 1, "robot", &["--allow-unverified"]);
-    let trust = dir.path().join("fleet.pub");
-    let (r, elf) = flash(
-        Path::new(image),
-        dir.path(),
-        "robot",
-        &["--trust", trust.to_str().unwrap(), "--allow-unverified"],
-    );
-    assert!(r.status.success(), "{}", err(&r));
+    let elf = tuned_and_flashed(Path::new(image), dir.path(), &[]);
+    assert_eq!(std::fs::read(dir.path().join("tuned.blob")).unwrap()[4..6], 6u16.to_le_bytes());
     let own = ["hil", "--image", elf.to_str().unwrap(), "--mcu", "2", "--steps", "100", "--json"];
     let r = flocktune(&own);
     assert!(r.status.success(), "{}", err(&r));
@@ -1430,7 +1398,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let number = |after: &str| -> u64 {
         line.split(after).next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap()
     };
-    assert_eq!(number(" instructions"), 2_958_280, "instructions per signature check (docs/memory.md)");
+    assert_eq!(number(" instructions"), 2_958_320, "instructions per signature check (docs/memory.md)");
     let stack = number(" bytes below its caller");
     assert!(stack > 1024 && stack <= limit, "signature check: stack {stack} bytes, budget {limit}");
 }

@@ -4,9 +4,9 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic "FTGB"
-//! 4       2     format version, u16 little-endian (6 is written; 1 to 6 are read)
+//! 4       2     format version, u16 little-endian (6 or 7 is written; 1 to 7 are read)
 //! 6       2     payload length L, u16 little-endian, at most MAX_PAYLOAD_LEN (394)
-//! 8       L     payload: a postcard-encoded GainRecord (version 6), GainRecordV5, V4, V3, V2 or V1
+//! 8       L     payload: a postcard-encoded GainRecord (versions 6 and 7), GainRecordV5, V4, V3, V2 or V1
 //! 8 + L   4     CRC-32/ISO-HDLC of bytes 0 .. 8 + L, u32 little-endian
 //! ```
 //!
@@ -15,7 +15,7 @@
 //! to 5, a u64 in 1 to 10), a string as a varint byte length then its
 //! UTF-8 bytes, an option as one byte 0 (none) or 1 followed by the value,
 //! an enum as a varint variant index then its fields, a vector as a varint
-//! length then its elements. A version-6 payload:
+//! length then its elements. A version-6 or -7 payload:
 //!
 //! ```text
 //! field                                    encoding (bytes)
@@ -34,7 +34,8 @@
 //!   dt                                     f32 (4)
 //!   update                                 as the conditions' below (1-6)
 //!   disturbance                            as the certificate's below (10-17)
-//!   cooperation: 0 shared, 1 alone + accel varint (1), f32 (4)
+//!   cooperation: 0 shared, 1 alone + accel, varint (1), f32 (4);
+//!                2 braking (version 7)
 //!   sight                                  option f32 (1 or 5)
 //! certificate                              option (1, then the fields below)
 //!   scenarios: one to two, the gains' own first  varint length (1), then each:
@@ -65,6 +66,13 @@
 //! the certificate among it. A blob whose certificate's subject is not
 //! that digest decodes, as unverified ([`Uncertified::Mismatch`]).
 //!
+//! Version 7 is version 6 whose world may name the braking check
+//! (cooperation 2, rule S14 of `docs/robot-model.md`): [`encode`] writes 7
+//! for such a record and 6 for every other ([`written_version`]), so that a
+//! reader of versions up to 6 refuses a blob it cannot run as a newer
+//! version, not as a malformed one, and runs every other. Version-6 blobs
+//! that name the check, as they were written before version 7, read too.
+//!
 //! Version 5 is version 6 with a certificate of one scenario: its
 //! scenario, facts and steps, then the conditions and disturbance, then its
 //! trials, seed, counts and worst distances, then the subject. Version 4
@@ -85,7 +93,7 @@
 //! or trailing bytes), CRC, payload decoding, and the record's contents
 //! (dimension, flock size, fitness, scenario name, parameters, gains,
 //! robot model, safety filter, the sampled world, certificate). It never
-//! allocates or panics. [`encode`] writes version 6 only.
+//! allocates or panics. [`encode`] writes version 6 or 7 only.
 
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
@@ -105,15 +113,31 @@ use serde::de::DeserializeOwned;
 
 use crate::control::safety::{SafetyError, SafetyFilter};
 use crate::{ControlLaw, TargetTerm};
+use flocktune_shared::barriers::Cooperation;
 
 /// The first four bytes of every gain blob.
 pub const MAGIC: [u8; 4] = *b"FTGB";
-/// The format version this crate writes, and the newest it reads.
-pub const VERSION: u16 = 6;
+/// The newest format version this crate writes and reads.
+pub const VERSION: u16 = 7;
+/// The oldest format version whose payload is this crate's [`GainRecord`]
+/// (version 7 is version 6 that may name the braking check).
+pub const RECORD_VERSION: u16 = 6;
 /// The oldest format version this crate reads: 1, or 6 in a build
 /// without the `legacy-blobs` feature (an image that leaves the older
 /// decoders out).
-pub const MIN_VERSION: u16 = if cfg!(feature = "legacy-blobs") { 1 } else { VERSION };
+pub const MIN_VERSION: u16 = if cfg!(feature = "legacy-blobs") { 1 } else { RECORD_VERSION };
+
+/// The format version [`encode`] writes `record` in: 7 where its world
+/// names the braking check (rule S14), which readers of version 6 before
+/// it do not know, else 6, which every reader since version 6 runs.
+pub fn written_version(record: &GainRecord) -> u16 {
+    let braking = record.world.is_some_and(|w| w.cooperation == Cooperation::Braking);
+    if braking {
+        VERSION
+    } else {
+        RECORD_VERSION
+    }
+}
 /// Magic, version and payload length.
 pub const HEADER_LEN: usize = 8;
 /// The trailing CRC-32.
@@ -389,11 +413,12 @@ pub struct ValidBlob {
 
 impl ValidBlob {
     /// Checks a record from elsewhere (a TOML twin) exactly as [`decode`]
-    /// checks a blob's contents; its [`version`](Self::version) is
-    /// [`VERSION`], the one [`encode`] writes it in.
+    /// checks a blob's contents; its [`version`](Self::version) is the one
+    /// [`encode`] writes it in ([`written_version`]).
     pub fn from_record(record: GainRecord) -> Result<Self, BlobError> {
         let digest = subject_digest(&record);
-        Self::checked(record, VERSION, Legacy::Uncertified, digest)
+        let version = written_version(&record);
+        Self::checked(record, version, Legacy::Uncertified, digest)
     }
 
     /// `record` checked; `digest` is the digest its certificate must carry.
@@ -548,10 +573,11 @@ pub fn certify(mut record: GainRecord, certificate: Certificate) -> GainRecord {
     record
 }
 
-/// Writes `record` as a version-6 blob into `out`; returns the blob's length.
+/// Writes `record` as a blob of [`written_version`] (6, or 7 where it
+/// names the braking check) into `out`; returns the blob's length.
 ///
 /// ```
-/// use flocktune_firmware::deploy::blob::{decode, encode, VerificationState, MAX_BLOB_LEN, VERSION};
+/// use flocktune_firmware::deploy::blob::{decode, encode, VerificationState, MAX_BLOB_LEN, RECORD_VERSION};
 /// use flocktune_shared::{FlockParams, GainRecord, Gains, RobotModel};
 /// let record = GainRecord {
 ///     dimension: 2,
@@ -570,7 +596,7 @@ pub fn certify(mut record: GainRecord, certificate: Certificate) -> GainRecord {
 /// let len = encode(&record, &mut slot).unwrap();
 /// let valid = decode(&slot[..len]).unwrap();
 /// assert_eq!(valid.record(), &record);
-/// assert_eq!(valid.version(), VERSION);
+/// assert_eq!(valid.version(), RECORD_VERSION);
 /// assert_eq!(valid.verification().state(), VerificationState::Unverified);
 /// ```
 pub fn encode(record: &GainRecord, out: &mut [u8]) -> Result<usize, EncodeError> {
@@ -584,7 +610,7 @@ pub fn encode(record: &GainRecord, out: &mut [u8]) -> Result<usize, EncodeError>
         .map_err(|_| too_small)?
         .len();
     out[..4].copy_from_slice(&MAGIC);
-    out[4..6].copy_from_slice(&VERSION.to_le_bytes());
+    out[4..6].copy_from_slice(&written_version(record).to_le_bytes());
     // payload_len <= MAX_PAYLOAD_LEN, far below u16::MAX.
     out[6..8].copy_from_slice(&(payload_len as u16).to_le_bytes());
     let end = HEADER_LEN + payload_len;
@@ -637,7 +663,7 @@ pub fn decode(bytes: &[u8]) -> Result<ValidBlob, BlobError> {
         4 => version_4_record(payload),
         #[cfg(feature = "legacy-blobs")]
         5 => version_5_record(payload),
-        _ => current_record(payload),
+        _ => current_record(version, payload),
     }
 }
 
@@ -686,10 +712,10 @@ fn version_4_record(payload: &[u8]) -> Result<ValidBlob, BlobError> {
     finish(exactly::<GainRecordV4>(payload)?.into(), Legacy::Uncertified, 4, payload)
 }
 
-/// A version-6 payload's record, checked (out of line, as the others).
+/// A version-6 or -7 payload's record, checked (out of line, as the others).
 #[inline(never)]
-fn current_record(payload: &[u8]) -> Result<ValidBlob, BlobError> {
-    finish(exactly::<GainRecord>(payload)?, Legacy::Uncertified, VERSION, payload)
+fn current_record(version: u16, payload: &[u8]) -> Result<ValidBlob, BlobError> {
+    finish(exactly::<GainRecord>(payload)?, Legacy::Uncertified, version, payload)
 }
 
 /// A version-5 payload's record as a version-6 one, checked (out of line, as above).

@@ -198,13 +198,25 @@ impl fmt::Display for GainsFileError {
                 flocktune_shared::certificate::MAX_COVERED_SCENARIOS
             ),
             Self::NotInVersion1(table) => {
-                write!(f, "format_version 1 has no [{table}] table; write format_version = {}", blob::VERSION)
+                write!(
+                    f,
+                    "format_version 1 has no [{table}] table; write format_version = {}",
+                    blob::RECORD_VERSION
+                )
             }
             Self::NotInVersion2(table) => {
-                write!(f, "format_version 2 has no [{table}] table; write format_version = {}", blob::VERSION)
+                write!(
+                    f,
+                    "format_version 2 has no [{table}] table; write format_version = {}",
+                    blob::RECORD_VERSION
+                )
             }
             Self::NotInVersion4(table) => {
-                write!(f, "format_version 4 has no [{table}] table; write format_version = {}", blob::VERSION)
+                write!(
+                    f,
+                    "format_version 4 has no [{table}] table; write format_version = {}",
+                    blob::RECORD_VERSION
+                )
             }
             Self::UnsupportedVersion(v) => {
                 write!(f, "format_version {v} is not one this flocktune reads (1 to {})", blob::VERSION)
@@ -229,10 +241,10 @@ pub struct ParsedTwin {
 }
 
 impl GainTwin {
-    /// The twin of a record.
+    /// The twin of a record, of the format version its blob is written in.
     pub fn of(record: &GainRecord) -> Self {
         Self {
-            format_version: blob::VERSION,
+            format_version: blob::written_version(record),
             dimension: record.dimension,
             agents: record.agents,
             scenario: record.scenario.as_str().to_owned(),
@@ -251,7 +263,7 @@ impl GainTwin {
     /// ([`ValidBlob::from_record`]); a certificate that does not bind it
     /// is left out, and said so.
     pub fn record(&self) -> Result<ParsedTwin, GainsFileError> {
-        if self.format_version != blob::VERSION {
+        if !(blob::RECORD_VERSION..=blob::VERSION).contains(&self.format_version) {
             return Err(GainsFileError::UnsupportedVersion(i64::from(self.format_version)));
         }
         let scenario = heapless::String::try_from(self.scenario.as_str())
@@ -553,7 +565,9 @@ pub fn parse_twin(text: &str) -> Result<ParsedTwin, GainsFileError> {
             let twin: GainTwin<CertificateV5> = toml::from_str(text).map_err(toml_error)?;
             return twin.record();
         }
-        Some(toml::Value::Integer(v)) if *v != i64::from(blob::VERSION) => {
+        Some(toml::Value::Integer(v))
+            if !(i64::from(blob::RECORD_VERSION)..=i64::from(blob::VERSION)).contains(v) =>
+        {
             return Err(GainsFileError::UnsupportedVersion(*v));
         }
         Some(_) => {}
@@ -784,7 +798,7 @@ mod tests {
             assert_eq!(text.contains("[certificate]"), r.certificate.is_some(), "{text}");
             let back = parse_twin(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
             assert_eq!((back.blob.record(), back.dropped), (&r, None), "{text}");
-            assert_eq!(back.blob.version(), blob::VERSION);
+            assert_eq!(back.blob.version(), blob::written_version(&r));
             if r.certificate.is_some() {
                 assert!(matches!(back.blob.verification(), blob::Verification::Unsafe(_)), "{text}");
             }
@@ -830,6 +844,11 @@ mod tests {
         );
         let text = GainTwin::of(&r).to_toml("x.blob");
         assert!(text.contains("cooperation = \"braking\"\n"), "{text}");
+        // Of the version its blob is written in.
+        assert!(
+            text.starts_with("format_version = 7\n") || text.contains("\nformat_version = 7\n"),
+            "{text}"
+        );
         let back = parse_twin(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
         assert_eq!((back.blob.record(), back.dropped), (&r, None), "{text}");
     }
@@ -925,9 +944,12 @@ mod tests {
         assert!(matches!(parse_twin(&bad_digest), Err(GainsFileError::Toml(m)) if m.contains("hexadecimal")));
         let negative = plain.replace("seed = 1\n", "seed = -1\n");
         assert!(matches!(parse_twin(&negative), Err(GainsFileError::Toml(_))));
-        // Versions: 1 to 5 read as their blobs did, 7 is refused.
+        // Versions: 1 to 5 read as their blobs did, 6 and 7 alike (7 is
+        // what a record naming the braking check is written in), 8 is refused.
         let v7 = plain.replace("format_version = 6", "format_version = 7");
-        assert_eq!(parse_twin(&v7), Err(GainsFileError::UnsupportedVersion(7)));
+        assert_eq!(parse_twin(&v7).map(|v| v.blob.record().clone()), Ok(record()));
+        let v8 = plain.replace("format_version = 6", "format_version = 8");
+        assert_eq!(parse_twin(&v8), Err(GainsFileError::UnsupportedVersion(8)));
         // A version-4 or -5 twin: its one-scenario certificate bound that
         // version's bytes, and is dropped (a defect in it is still refused).
         let v5_certificate = "\n[certificate]\nscenario = \"paper-obstacles\"\nsteps = 400\ntrials = 50\nseed = 9\n\
