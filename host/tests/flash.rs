@@ -89,8 +89,16 @@ fn elf_with(text: &[u8], sections: &[(&str, u32)]) -> (Vec<u8>, Vec<usize>) {
 }
 
 /// The `.text` of an image built with the default policy (and, if
-/// `filter`, the safety filter).
+/// `filter`, the safety filter), reading the blob versions this build reads.
 fn marks(filter: bool) -> Vec<u8> {
+    let mut text = unmarked_versions(filter);
+    text.extend_from_slice(&flocktune_firmware::deploy::boot::blob_versions_mark());
+    text
+}
+
+/// [`marks`] of an image built before images said which blob versions
+/// they read.
+fn unmarked_versions(filter: bool) -> Vec<u8> {
     let mut text = [0x70, 0x47, 0x00, 0xbf].repeat(4); // bx lr; nop
     text.extend_from_slice(&policy_mark(GainPolicy::DEFAULT));
     if filter {
@@ -314,6 +322,80 @@ fn an_image_is_read_with_every_section_bounded() {
     cut[slot_header + 16..slot_header + 20].copy_from_slice(&0x0FFF_FFF0u32.to_le_bytes());
     assert!(matches!(Image::parse(cut), Err(ImageError::BadSection(".gain_slot"))));
     assert!(matches!(Image::parse(b"not an elf".to_vec()), Err(ImageError::NotElf)));
+}
+
+#[test]
+fn a_blob_of_a_version_the_image_does_not_read_is_refused() {
+    use flocktune::image::Image;
+    use flocktune_firmware::deploy::boot::BLOB_VERSIONS_MARK;
+    use flocktune_shared::barriers::{Cooperation, World};
+    // An image says which versions it reads; one of this build reads them all.
+    let current = Image::parse(controller_elf()).unwrap();
+    let all = (flocktune_firmware::deploy::blob::MIN_VERSION, flocktune_firmware::deploy::blob::VERSION);
+    assert_eq!(current.reads_blob_versions(), all);
+    // Flashing fails naming both, and writes nothing.
+    let refused = |b: &Bench, blob: &Path, flags: &[&str], needles: &[&str]| {
+        let output = b.path("refused.elf");
+        let out = b.flash(blob, &output, flags);
+        let err = stderr(&out);
+        assert!(!out.status.success() && !err.contains("panicked"), "{blob:?} was flashed: {err}");
+        for n in needles {
+            assert!(err.contains(n), "`{n}` not in: {err}");
+        }
+        assert!(!output.exists(), "a refused flash wrote {output:?}");
+    };
+    // An image built without the older versions' readers (6 and 7 only): a version-1 blob.
+    let mut text = unmarked_versions(true);
+    text.extend_from_slice(&BLOB_VERSIONS_MARK);
+    text.extend_from_slice(&[6, 0, 7, 0]);
+    let b = Bench::with(elf_with(&text, &[(".gain_slot", SLOT_A)]).0);
+    let v1 = b.blob("v1", &V1_BLOB);
+    refused(
+        &b,
+        &v1,
+        &["--allow-unverified"],
+        &["the image reads gain blob format versions 6 to 7, and the blob is version 1", "legacy-blobs"],
+    );
+    // Gains under the braking check are version 7, which an image built
+    // before it does not read; every other blob stays version 6 for it.
+    let world = World {
+        dt: 0.02,
+        update: UpdateRule::Exact,
+        disturbance: Disturbance::NONE,
+        cooperation: Cooperation::Braking,
+        sight: None,
+    };
+    let braking = GainRecord {
+        safety: Some(flocktune_shared::SafetySettings { margin: 0.2, gamma: 1.0 }),
+        world: Some(world),
+        ..record(SMALL_GROUND)
+    };
+    let old = Bench::with(elf_with(&unmarked_versions(true), &[(".gain_slot", SLOT_A)]).0);
+    assert_eq!(Image::parse(std::fs::read(&old.image).unwrap()).unwrap().reads_blob_versions(), (1, 6));
+    let flags = ["--allow-unverified", "--robot", "small-ground"];
+    let seven = old.blob("braking", &encoded(&braking));
+    assert_eq!(std::fs::read(&seven).unwrap()[4..6], 7u16.to_le_bytes());
+    refused(
+        &old,
+        &seven,
+        &flags,
+        &[
+            "the image reads gain blob format versions 1 to 6, and the blob is version 7",
+            "build the image again",
+        ],
+    );
+    let six = old.blob(
+        "shared",
+        &encoded(&GainRecord {
+            world: Some(World { cooperation: Cooperation::Shared, ..world }),
+            ..braking.clone()
+        }),
+    );
+    old.accepted(&six, &flags);
+    // An image of this build takes the version-7 blob.
+    let b = Bench::new();
+    let seven = b.blob("braking", &encoded(&braking));
+    b.accepted(&seven, &flags);
 }
 
 #[test]

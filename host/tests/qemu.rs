@@ -1417,6 +1417,10 @@ fn controller_image() -> Option<PathBuf> {
 fn the_controller_only_image_runs_its_dimension_and_takes_no_updates() {
     use flocktune_shared::update::{UpdateRefusal, UpdateReply, UpdateRequest};
     let Some(image) = controller_image() else { return };
+    // Built without the older versions' readers, it says it reads blobs of
+    // versions 6 and 7 only (the full image, 1 to 7), which flash holds it to.
+    let reads = |path: &Path| flocktune::image::Image::read(path).unwrap().reads_blob_versions();
+    assert_eq!((reads(&image), reads(&self::image().unwrap())), ((6, 7), (1, 7)));
     // Within the flash of the part it is built for (firmware/image/budget.toml).
     let budget: toml::Value = toml::from_str(
         &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware/image/budget.toml"))

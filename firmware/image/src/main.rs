@@ -134,10 +134,18 @@ static DIMENSION_MARK: [u8; 39] = if cfg!(feature = "planar") {
     flocktune_firmware::deploy::boot::SPATIAL_ONLY_MARK
 };
 
+/// Says to `flocktune flash` which gain blob versions this image reads
+/// (read at boot, so the linker keeps it).
+#[used]
+static BLOB_VERSIONS_MARK: [u8; flocktune_firmware::deploy::boot::BLOB_VERSIONS_MARK_LEN] =
+    flocktune_firmware::deploy::boot::blob_versions_mark();
+
 /// Keeps the markers in the image.
 fn keep_marks() {
     // SAFETY: a read of a static.
     let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(POLICY_MARK)) };
+    // SAFETY: a read of a static.
+    let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(BLOB_VERSIONS_MARK)) };
     #[cfg(feature = "safety-filter")]
     // SAFETY: a read of a static.
     let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(SAFETY_FILTER_MARK)) };

@@ -92,6 +92,35 @@ pub const fn policy_mark(policy: GainPolicy) -> [u8; POLICY_MARK_LEN] {
     out
 }
 
+/// The prefix of the marker every image carries of the gain blob format
+/// versions it reads, followed by the oldest and the newest (each u16
+/// little-endian; [`blob_versions_mark`]): `flocktune flash` refuses a blob
+/// of a version the image does not read (one older than 6 for an image
+/// built without `legacy-blobs`, 7 for one built before it).
+pub const BLOB_VERSIONS_MARK: [u8; 42] = *b"flocktune-image: reads gain blob versions:";
+
+/// Bytes of the marker [`blob_versions_mark`] writes.
+pub const BLOB_VERSIONS_MARK_LEN: usize = BLOB_VERSIONS_MARK.len() + 4;
+
+/// The marker of the blob versions this build reads
+/// ([`blob::MIN_VERSION`](super::blob::MIN_VERSION) to
+/// [`blob::VERSION`](super::blob::VERSION)).
+pub const fn blob_versions_mark() -> [u8; BLOB_VERSIONS_MARK_LEN] {
+    let mut out = [0u8; BLOB_VERSIONS_MARK_LEN];
+    let mut i = 0;
+    while i < BLOB_VERSIONS_MARK.len() {
+        out[i] = BLOB_VERSIONS_MARK[i];
+        i += 1;
+    }
+    let (oldest, newest) = (super::blob::MIN_VERSION.to_le_bytes(), super::blob::VERSION.to_le_bytes());
+    let at = BLOB_VERSIONS_MARK.len();
+    out[at] = oldest[0];
+    out[at + 1] = oldest[1];
+    out[at + 2] = newest[0];
+    out[at + 3] = newest[1];
+    out
+}
+
 /// What a boot line says.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BootLine<'a> {

@@ -13,7 +13,8 @@ use super::ImageError;
 use crate::files::read_bounded;
 use crate::limits::MAX_IMAGE_BYTES;
 use flocktune_firmware::deploy::boot::{
-    PLANAR_ONLY_MARK, POLICY_MARK, POLICY_MARK_LEN, SAFETY_FILTER_MARK, SPATIAL_ONLY_MARK,
+    BLOB_VERSIONS_MARK, BLOB_VERSIONS_MARK_LEN, PLANAR_ONLY_MARK, POLICY_MARK, POLICY_MARK_LEN,
+    SAFETY_FILTER_MARK, SPATIAL_ONLY_MARK,
 };
 use flocktune_firmware::deploy::policy::GainPolicy;
 use object::{Object, ObjectSection};
@@ -95,7 +96,12 @@ pub struct Image {
     policy: GainPolicy,
     runs_filter: bool,
     only_dimension: Option<u8>,
+    reads: (u16, u16),
 }
+
+/// The gain blob versions an image without the marker of those it reads
+/// reads at most: it was built before version 7 (and the marker).
+pub const UNMARKED_READS: (u16, u16) = (1, 6);
 
 impl Image {
     /// Reads the image file at `path` (at most [`MAX_IMAGE_BYTES`]).
@@ -164,7 +170,10 @@ impl Image {
             (None, Some(_)) => Some(3),
             _ => None,
         };
-        Ok(Self { elf, sections, policy, runs_filter, only_dimension })
+        let reads = find_mark(&elf, &BLOB_VERSIONS_MARK)
+            .and_then(|at| elf.get(at + BLOB_VERSIONS_MARK.len()..at + BLOB_VERSIONS_MARK_LEN))
+            .map_or(UNMARKED_READS, |b| (u16::from_le_bytes([b[0], b[1]]), u16::from_le_bytes([b[2], b[3]])));
+        Ok(Self { elf, sections, policy, runs_filter, only_dimension, reads })
     }
 
     /// The file's bytes.
@@ -195,6 +204,12 @@ impl Image {
     /// Whether the image runs the safety filter a blob asks for.
     pub fn runs_safety_filter(&self) -> bool {
         self.runs_filter
+    }
+
+    /// The oldest and newest gain blob format versions the image reads
+    /// (its marker's, or [`UNMARKED_READS`]).
+    pub fn reads_blob_versions(&self) -> (u16, u16) {
+        self.reads
     }
 
     /// Whether the image serves flocks of `dimension`.

@@ -81,6 +81,14 @@ pub enum ImageError {
     PolicyBuiltIn,
     /// The policy refuses the blob (every reason, at least one).
     Refused(Vec<FlashRefusal>),
+    /// The image does not read the blob's format version (built without
+    /// older versions' readers, or before the version).
+    VersionNotRead {
+        /// The blob's format version.
+        version: u16,
+        /// The oldest and newest versions the image reads.
+        reads: (u16, u16),
+    },
 }
 
 impl fmt::Display for ImageError {
@@ -140,6 +148,17 @@ impl fmt::Display for ImageError {
                 }
                 Ok(())
             }
+            Self::VersionNotRead { version, reads: (oldest, newest) } => {
+                write!(
+                    f,
+                    "the image reads gain blob format versions {oldest} to {newest}, and the blob is version {version}: "
+                )?;
+                if version < oldest {
+                    f.write_str("build the image with the `legacy-blobs` feature, or write the gains again (`pack` a TOML twin)")
+                } else {
+                    f.write_str("build the image again from firmware/image")
+                }
+            }
         }
     }
 }
@@ -181,7 +200,8 @@ impl Image {
 
     /// Checks `blob` as the image will at boot: an image with signed
     /// updates runs only a blob signed by one of its keys for its fleet
-    /// (none without keys); one without runs a plain blob.
+    /// (none without keys); one without runs a plain blob; and only of a
+    /// format version it reads.
     pub fn open(&self, blob: &[u8]) -> Result<Opened, ImageError> {
         let keys = if self.has_signed_updates() {
             Some(self.keys()?.ok_or(ImageError::Untrusted(TrustError::NoKeys))?.1)
@@ -190,10 +210,15 @@ impl Image {
         } else {
             None
         };
-        trust::open(blob, keys.as_ref()).map_err(|e| match e {
+        let opened = trust::open(blob, keys.as_ref()).map_err(|e| match e {
             TrustError::Blob(e) => ImageError::Blob(e),
             e => ImageError::Untrusted(e),
-        })
+        })?;
+        let (version, reads) = (opened.blob.version(), self.reads_blob_versions());
+        if !(reads.0..=reads.1).contains(&version) {
+            return Err(ImageError::VersionNotRead { version, reads });
+        }
+        Ok(opened)
     }
 
     /// The image with `blob` in slot A, erased after it, and slot B erased
