@@ -810,3 +810,117 @@ proptest! {
         );
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(3000))]
+
+    /// Rule S14's bound under sensing delay and noise: the robot senses
+    /// its own state `delay` periods late and predicts it from the commands
+    /// it recalls (S7, S9); it senses the neighbour's state as late, off by
+    /// noise within the check's bound (5 standard deviations along any
+    /// direction), while the neighbour commands anything within max-accel
+    /// over the delay and the coming period. The least gap the check
+    /// computes is at most the true gap along the normal it uses (the
+    /// sensed offset's) at every time from the next sample on, both
+    /// braking z to rest after (integrated in f64 through the lag).
+    #[test]
+    fn the_braking_checks_least_gap_bounds_the_gap_under_delay_and_noise(
+        dt in 0.005f32..0.03, lag in prop_oneof![Just(None), (0.005f32..0.2).prop_map(Some)],
+        delay in 0u32..4, noise in (0.0f32..0.05, 0.0f32..0.05),
+        draws in proptest::collection::vec(-1.0f64..1.0, 32), distance in 1.2f64..12.0,
+        speed_i in 0.0f64..40.0, speed_j in 0.0f64..40.0, decel in 0.0f64..1.0,
+    ) {
+        let disturbance = Disturbance { position_noise: noise.0, velocity_noise: noise.1, delay, loss: 0.0 };
+        let world = World { dt, update: UpdateRule::Exact, disturbance, cooperation: Cooperation::Braking, sight: None };
+        let filter = filter_for(world, lag);
+        let sampled = filter.sampled().unwrap();
+        let brake = f64::from(filter.brake::<2>());
+        let (dtf, lagf) = (f64::from(dt), lag.map(f64::from));
+        let a_max = f64::from(MAX_ACCEL);
+        let period = |t: &mut Truth, u: [f64; 2]| {
+            for (c, uc) in u.iter().enumerate() {
+                exact_substep(&mut t.q[c], &mut t.p[c], &mut t.a[c], *uc, dtf, lagf);
+            }
+        };
+        let f = |t: &Truth| AgentState {
+            q: Vector::<2>::new(t.q[0] as f32, t.q[1] as f32),
+            p: Vector::<2>::new(t.p[0] as f32, t.p[1] as f32),
+        };
+        // The robot: three commands, then the `delay` it recalls since the
+        // state it senses now (f32 commands, as it issued them).
+        let mut own = Truth { q: [0.0, 0.0], p: in_disc(speed_i, draws[0], draws[1]), a: [0.0, 0.0] };
+        let mut recall = Recall::<2>::new();
+        let mut seen_i = f(&own);
+        for k in 0..3 + delay as usize {
+            if k == 3 {
+                seen_i = f(&own);
+            }
+            let u = in_disc(brake, draws[2 + k % 6], draws[8 + k % 6]);
+            let uf = Vector::<2>::new(u[0] as f32, u[1] as f32);
+            period(&mut own, [f64::from(uf[0]), f64::from(uf[1])]);
+            recall.remember(&uf, sampled);
+        }
+        if delay == 0 {
+            seen_i = f(&own);
+        }
+        // The neighbour as sensed (`delay` periods ago, off by noise within
+        // the bound), then its commands over the delay.
+        let heading = std::f64::consts::PI * draws[14];
+        let mut other = Truth {
+            q: [own.q[0] + distance * heading.cos(), own.q[1] + distance * heading.sin()],
+            p: in_disc(speed_j, draws[15], draws[16]),
+            a: in_disc(a_max, draws[17], draws[18]),
+        };
+        let bound = |sigma: f32| f64::from(5.0 * sigma) * 0.999;
+        let (eq, ev) = (in_disc(bound(noise.0), draws[19], draws[20]), in_disc(bound(noise.1), draws[21], draws[22]));
+        let seen_j = AgentState {
+            q: Vector::<2>::new((other.q[0] + eq[0]) as f32, (other.q[1] + eq[1]) as f32),
+            p: Vector::<2>::new((other.p[0] + ev[0]) as f32, (other.p[1] + ev[1]) as f32),
+        };
+        for k in 0..delay as usize {
+            period(&mut other, in_disc(a_max, draws[23 + k], draws[27 + k]));
+        }
+        let (margins, q, p, applied) = sampled.own_state(filter.brake::<2>(), &seen_i.q, &seen_i.p, Some(&recall));
+        // Predicted from the recalled commands: the robot's true state now.
+        prop_assert!((q - Vector::<2>::new(own.q[0] as f32, own.q[1] as f32)).norm() < 1e-2 * (1.0 + distance as f32));
+        let u_i = in_disc(brake, draws[31], draws[0] * draws[14]);
+        let u_j = in_disc(a_max, draws[1] * draws[15], draws[2] * draws[16]);
+        let b_j = brake + decel * (a_max - brake);
+        let uf = Vector::<2>::new(u_i[0] as f32, u_i[1] as f32);
+        let mine = shield::Own::at(sampled, &margins, &q, &p, applied.as_ref(), Some(&uf), true);
+        let safe = 2.0 * RADIUS + MARGIN;
+        let Some(least) = shield::neighbour_gap(sampled, &margins, &mine, &q, Some(&seen_i.q), (&seen_j.q, &seen_j.p), (true, true), safe) else {
+            return Ok(());
+        };
+        // The normal the check uses: the sensed offset's.
+        let sensed = seen_i.q - seen_j.q;
+        let norm = f64::from(sensed.norm());
+        prop_assume!(norm > 1e-3);
+        let n = [f64::from(sensed[0]) / norm, f64::from(sensed[1]) / norm];
+        let gap = |a: &Truth, b: &Truth| n[0] * (a.q[0] - b.q[0]) + n[1] * (a.q[1] - b.q[1]) - f64::from(safe);
+        let sub = 20;
+        let h = dtf / f64::from(sub);
+        let mut commands = (u_i, u_j);
+        let mut truest = f64::INFINITY;
+        let periods = ((80.0 / brake + 10.0 * lagf.unwrap_or(0.0)) / dtf) as usize + 2;
+        for period in 0..periods {
+            for _ in 0..sub {
+                for c in 0..2 {
+                    exact_substep(&mut own.q[c], &mut own.p[c], &mut own.a[c], commands.0[c], h, lagf);
+                    exact_substep(&mut other.q[c], &mut other.p[c], &mut other.a[c], commands.1[c], h, lagf);
+                }
+                if period > 0 {
+                    truest = truest.min(gap(&own, &other));
+                }
+            }
+            if period == 0 {
+                truest = truest.min(gap(&own, &other));
+            }
+            commands = (braking_z(&own, dtf, lagf, brake), braking_z(&other, dtf, lagf, b_j));
+        }
+        prop_assert!(
+            truest >= f64::from(least) - 1e-4 * (1.0 + truest.abs()),
+            "the check's least gap {least} above the true {truest}"
+        );
+    }
+}
