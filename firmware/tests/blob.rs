@@ -1211,6 +1211,11 @@ fn the_braking_check_is_written_as_version_7_every_other_record_as_version_6() {
     reseal(&mut six);
     let valid = decode(&six).unwrap();
     assert_eq!((valid.version(), valid.record()), (6, &braking));
+    // No version-5 blob names the check, which came with version 6.
+    let five = sealed(5, &postcard::to_allocvec(&v5(&braking)).unwrap());
+    assert_eq!(decode(&five), Err(BlobError::Malformed));
+    let shared = GainRecord { world: Some(World { cooperation: Cooperation::Shared, ..world }), ..braking };
+    assert!(decode(&sealed(5, &postcard::to_allocvec(&v5(&shared)).unwrap())).is_ok());
 }
 
 #[test]

@@ -1,12 +1,12 @@
 //! Fuzzes the firmware's gain-blob decoder: any input is either refused with
-//! an error or decodes to a record whose re-encoding (always the newest
-//! version) decodes to the same record and robot (and, from a version-6
-//! input, the same verification), and encodes to the same bytes again. A
+//! an error or decodes to a record whose re-encoding (version 6, or 7 for
+//! a record under the braking check) decodes to the same record and robot
+//! (and, from a version-6 or -7 input, the same verification), and encodes to the same bytes again. A
 //! version-1 input reads as the paper's robot without a certificate;
 //! version-1 and version-2 inputs as running no safety filter; inputs
 //! older than version 4 as carrying no certificate, older than version 5
 //! as carrying no sampled world, older than version 6 as a certificate of
-//! at most one scenario; a version-4, -5 or -6 certificate counts
+//! at most one scenario; a version-4 to -7 certificate counts
 //! (certified or unsafe) only where its digest is that of the payload's
 //! bytes before it.
 #![no_main]

@@ -384,6 +384,15 @@ fn a_blob_of_a_version_the_image_does_not_read_is_refused() {
             "build the image again",
         ],
     );
+    // The same payload labelled version 6, as written before version 7:
+    // it needs what version 7 needs.
+    let mut labelled = std::fs::read(&seven).unwrap();
+    labelled[4..6].copy_from_slice(&6u16.to_le_bytes());
+    let end = labelled.len() - 4;
+    let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&labelled[..end]);
+    labelled[end..].copy_from_slice(&crc.to_le_bytes());
+    let labelled = old.blob("labelled", &labelled);
+    refused(&old, &labelled, &flags, &["versions 1 to 6, and the blob is version 7"]);
     let six = old.blob(
         "shared",
         &encoded(&GainRecord {

@@ -553,6 +553,31 @@ fn an_update_over_the_link_switches_slots_survives_a_power_cut_and_counts_only_w
     assert!(!far.is_empty());
     let run = flocktune(&["update", "--image", &path(&r3), "--gains", &path(&d.join("far.blob"))]);
     assert!(!run.status.success() && err(&run).contains("jumps more than 65536"), "{}", err(&run));
+    // Gains the image cannot run (sampled barriers that remember lost
+    // messages, rule S13): refused before sending, as flash refuses them,
+    // rather than installed and then run by none.
+    let lossy = with_record(&std::fs::read(d.join("g.blob")).unwrap(), |r| {
+        r.robot = RobotModel { max_accel: Some(100.0), actuator_lag: Some(0.05), ..r.robot };
+        r.safety = Some(flocktune_shared::SafetySettings { margin: 0.2, gamma: 1.0 });
+        r.world = Some(flocktune_shared::barriers::World {
+            dt: 0.02,
+            update: UpdateRule::Exact,
+            disturbance: Disturbance { loss: 0.05, ..Disturbance::NONE },
+            cooperation: flocktune_shared::barriers::Cooperation::Shared,
+            sight: None,
+        });
+        r.certificate = None;
+    });
+    std::fs::write(d.join("lossy.blob"), lossy).unwrap();
+    sign_with(d, "lossy", "fleet", 4, "lossy-signed", &["--allow-unverified"]);
+    let run = flocktune(&["update", "--image", &path(&r3), "--gains", &path(&d.join("lossy-signed.blob"))]);
+    assert!(
+        !run.status.success()
+            && err(&run).contains("the robot's image cannot run these gains")
+            && err(&run).contains("remember lost messages"),
+        "{}",
+        err(&run)
+    );
     // -o onto its own input is refused, and the input stays.
     let before = std::fs::read(&r3).unwrap();
     let run = flocktune(&[
@@ -1374,7 +1399,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // The braking check (rule S14) on the same frame past its warm-up,
     // every candidate failing (docs/results.md): its instructions, and its
     // stack, which the whole path's high-water mark above covers.
-    for (dimension, pinned) in [(2, 638_708), (3, 714_880)] {
+    for (dimension, pinned) in [(2, 638_708), (3, 714_972)] {
         let line = text
             .lines()
             .find_map(|l| l.strip_prefix(&format!("braking check, {dimension}-D: ")))

@@ -66,6 +66,11 @@ impl Cooperation {
             Self::Alone { neighbour_accel } => neighbour_accel,
         }
     }
+
+    /// Whether commands are checked against braking to rest (rule S14).
+    pub const fn braking_checked(&self) -> bool {
+        matches!(self, Self::Braking)
+    }
 }
 
 /// Reads a record's world in a build without the `sampled-barriers`

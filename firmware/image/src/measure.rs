@@ -242,12 +242,32 @@ fn ticks(f: impl FnOnce()) -> Option<u32> {
     (!wrapped).then_some(start.wrapping_sub(end) & 0x00FF_FFFF)
 }
 
+/// Instructions a run takes, or none where SysTick could not count them.
+#[derive(Clone, Copy)]
+struct Instructions(Option<u64>);
+
+impl Instructions {
+    /// These less `other`'s (0 at least; none where either is none).
+    fn less(self, other: Self) -> Self {
+        Self(self.0.zip(other.0).map(|(a, b)| a.saturating_sub(b)))
+    }
+}
+
+impl core::fmt::Display for Instructions {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self.0 {
+            Some(n) => write!(f, "{n}"),
+            None => f.write_str("unmeasured"),
+        }
+    }
+}
+
 /// Runs `f` `RUNS` times under SysTick, in batches of `BATCH` each timed
 /// apart (a batch of steps of up to 6.7 million instructions stays within
 /// the counter), and returns instructions per run (one tick is 40
 /// instructions under `-icount shift=0`; checked by the calibration line);
-/// `u64::MAX`, said, where a batch overran the counter.
-fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
+/// none, said, where a batch overran the counter.
+fn instructions_per_run(mut f: impl FnMut() -> f32) -> Instructions {
     const RUNS: u32 = 1000;
     const BATCH: u32 = 100;
     let mut elapsed = 0u64;
@@ -261,11 +281,11 @@ fn instructions_per_run(mut f: impl FnMut() -> f32) -> u64 {
         });
         let Some(batch) = batch else {
             hprintln!("a batch of {} runs overran SysTick's 24 bits", BATCH);
-            return u64::MAX;
+            return Instructions(None);
         };
         elapsed += u64::from(batch);
     }
-    elapsed * 40 / u64::from(RUNS)
+    Instructions(Some(elapsed * 40 / u64::from(RUNS)))
 }
 
 /// Times `respond(frame)`, the control step alone (after the stack
@@ -334,8 +354,8 @@ fn time_control(worst: &Worst) {
     hprintln!(
         "phases of a bare 3-D controller: sense {} (range checks, offers, evictions, beta-agents), sort {}, sums {}; all {} instructions",
         sensing,
-        sorting.saturating_sub(sensing),
-        controlling.saturating_sub(sorting),
+        sorting.less(sensing),
+        controlling.less(sorting),
         controlling
     );
     // The serving step with the safety filter, for the robot with an
@@ -418,8 +438,8 @@ fn time_barriers<const D: usize>(worst: &Worst) {
     hprintln!(
         "barriers, {}-D: continuous {}, sampled {} instructions per filtered u_i ({} neighbours kept, {} walls); sampled stack {} bytes below its caller",
         D,
-        continuous.saturating_sub(sensing),
-        derived.saturating_sub(sensing),
+        continuous.less(sensing),
+        derived.less(sensing),
         ctl.neighbours().len(),
         ctl.beta_agents().len(),
         derived_stack
@@ -468,7 +488,7 @@ fn time_barriers<const D: usize>(worst: &Worst) {
     hprintln!(
         "braking check, {}-D: {} instructions per filtered u_i ({:?}, {} neighbours kept, {} dropped, {} walls), stack {} bytes below its caller",
         D,
-        check.saturating_sub(sensing),
+        check.less(sensing),
         outcome,
         ctl.neighbours().len(),
         ctl.dropped_neighbours(),
@@ -480,7 +500,7 @@ fn time_barriers<const D: usize>(worst: &Worst) {
 /// Times the serving step with the safety filter; `respond`: the
 /// instructions of the step without it.
 #[cfg(feature = "safety-filter")]
-fn time_filter(worst: &Worst, respond: u64) {
+fn time_filter(worst: &Worst, respond: Instructions) {
     let frame = &worst.frame;
     let shapes: heapless::Vec<ObstacleShape<3>, FRAME_OBSTACLES> =
         frame.obstacles.iter().map(obstacle_shape).collect();
@@ -490,7 +510,7 @@ fn time_filter(worst: &Worst, respond: u64) {
         instructions_per_run(|| core::hint::black_box(filtered.respond(core::hint::black_box(frame))).u[0]);
     hprintln!(
         "safety filter: {} instructions per filtered u_i (3-D, {} of {} neighbours kept, {} walls), {} with the control step",
-        filtering.saturating_sub(respond),
+        filtering.less(respond),
         frame.neighbours.len().min(crate::NEIGHBOURS),
         frame.neighbours.len(),
         shapes.len(),

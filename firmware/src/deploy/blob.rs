@@ -113,7 +113,6 @@ use serde::de::DeserializeOwned;
 
 use crate::control::safety::{SafetyError, SafetyFilter};
 use crate::{ControlLaw, TargetTerm};
-use flocktune_shared::barriers::Cooperation;
 
 /// The first four bytes of every gain blob.
 pub const MAGIC: [u8; 4] = *b"FTGB";
@@ -131,7 +130,7 @@ pub const MIN_VERSION: u16 = if cfg!(feature = "legacy-blobs") { 1 } else { RECO
 /// names the braking check (rule S14), which readers of version 6 before
 /// it do not know, else 6, which every reader since version 6 runs.
 pub fn written_version(record: &GainRecord) -> u16 {
-    let braking = record.world.is_some_and(|w| w.cooperation == Cooperation::Braking);
+    let braking = record.world.is_some_and(|w| w.cooperation.braking_checked());
     if braking {
         VERSION
     } else {
@@ -537,7 +536,7 @@ fn check_record(record: &GainRecord) -> Result<(ValidParams, ValidGains, ValidRo
     Ok((params, gains, robot))
 }
 
-/// The digest a blob's certificate must carry, from the blob's version-4, -5 or -6
+/// The digest a blob's certificate must carry, from the blob's version-4 to -7
 /// `payload` (its record with the certificate, which ends in the 16-byte
 /// subject): the first 16 bytes of the SHA-512 of [`SUBJECT_PREFIX`] and
 /// every payload byte before the subject. `None` for a payload too short
@@ -668,7 +667,7 @@ pub fn decode(bytes: &[u8]) -> Result<ValidBlob, BlobError> {
 }
 
 /// `record`, read from a blob of `version` whose payload is `payload`,
-/// checked: a version-4, -5 or -6 record with a certificate ends in its
+/// checked: a version-4 to -7 record with a certificate ends in its
 /// subject, which must be the digest of the rest.
 fn finish(record: GainRecord, legacy: Legacy, version: u16, payload: &[u8]) -> Result<ValidBlob, BlobError> {
     let digest = if version >= 4 { payload_digest(payload) } else { None };
@@ -722,7 +721,12 @@ fn current_record(version: u16, payload: &[u8]) -> Result<ValidBlob, BlobError> 
 #[cfg(feature = "legacy-blobs")]
 #[inline(never)]
 fn version_5_record(payload: &[u8]) -> Result<ValidBlob, BlobError> {
-    finish(exactly::<GainRecordV5>(payload)?.into(), Legacy::Uncertified, 5, payload)
+    let record: GainRecord = exactly::<GainRecordV5>(payload)?.into();
+    // The braking check came with version 6: no version-5 blob names it.
+    if record.world.is_some_and(|w| w.cooperation.braking_checked()) {
+        return Err(BlobError::Malformed);
+    }
+    finish(record, Legacy::Uncertified, 5, payload)
 }
 
 /// A `T` that takes up all of `payload`.

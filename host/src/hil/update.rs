@@ -23,6 +23,9 @@ pub enum UpdateError {
     Image(ImageError),
     /// The image trusts no keys: it takes no updates over the link.
     NoKeys,
+    /// The image cannot run the gains (their dimension, filter or
+    /// barriers): the robot would install them and then run none.
+    Unrunnable(Vec<crate::image::FlashRefusal>),
     /// The robot, running the gains and keys the image's slots hold, would
     /// refuse the update (its policy, another flock or robot, an older
     /// sequence number, a key set it may not take).
@@ -66,6 +69,16 @@ impl fmt::Display for UpdateError {
                 write!(f, "the robot would refuse it: {r} (sign the gains with a higher --sequence)")
             }
             Self::WouldRefuse(r) => write!(f, "the robot would refuse it: {r}"),
+            Self::Unrunnable(why) => {
+                f.write_str("the robot's image cannot run these gains, which it would install and then run none of: ")?;
+                for (i, r) in why.iter().enumerate() {
+                    if i > 0 {
+                        f.write_str("; and ")?;
+                    }
+                    r.fmt(f)?;
+                }
+                Ok(())
+            }
             Self::SequenceJump { running, offered } => write!(
                 f,
                 "sequence {offered} jumps more than {MAX_SEQUENCE_STEP} above the robot's {running}: a robot \
@@ -149,7 +162,9 @@ pub struct Checked {
 /// `flocktune_firmware::deploy::update::check_update` under the image's
 /// policy against the gains its slots hold (certified, the same flock,
 /// parameters and robot, a higher sequence number, here no further than
-/// [`MAX_SEQUENCE_STEP`] above it unless `force`); for a key set,
+/// [`MAX_SEQUENCE_STEP`] above it unless `force`), and gains it can run
+/// (its dimension, filter and barriers, as `flash` refuses them:
+/// [`crate::image::policy::unrunnable`]); for a key set,
 /// `check_key_set` against its keys.
 pub fn check_update(image: &Image, bytes: &[u8], force: bool) -> Result<Checked, UpdateError> {
     let Some((sector, keys)) = image.keys().map_err(UpdateError::Image)? else {
@@ -165,6 +180,11 @@ pub fn check_update(image: &Image, bytes: &[u8], force: bool) -> Result<Checked,
         return Err(UpdateError::WouldRefuse(UpdateRefusal::NotSigned));
     }
     let opened = image.open(bytes).map_err(UpdateError::Image)?;
+    // Gains the image cannot run, which it would install and then refuse at boot.
+    let unrunnable = crate::image::policy::unrunnable(image, &opened.blob);
+    if !unrunnable.is_empty() {
+        return Err(UpdateError::Unrunnable(unrunnable));
+    }
     let running = image.running().map_err(UpdateError::Image)?;
     let policy = keys.policy();
     // What the robot holds the update to, found in its flash as it finds it.

@@ -81,8 +81,9 @@ pub enum ImageError {
     PolicyBuiltIn,
     /// The policy refuses the blob (every reason, at least one).
     Refused(Vec<FlashRefusal>),
-    /// The image does not read the blob's format version (built without
-    /// older versions' readers, or before the version).
+    /// The image does not read the blob's format version, or the one its
+    /// contents need (built without older versions' readers, or before
+    /// the version).
     VersionNotRead {
         /// The blob's format version.
         version: u16,
@@ -154,7 +155,10 @@ impl fmt::Display for ImageError {
                     "the image reads gain blob format versions {oldest} to {newest}, and the blob is version {version}: "
                 )?;
                 if version < oldest {
-                    f.write_str("build the image with the `legacy-blobs` feature, or write the gains again (`pack` a TOML twin)")
+                    f.write_str(
+                        "build the image with the `legacy-blobs` feature, or certify the gains again into a current blob \
+                         (`flocktune verify --certify BLOB -o NEW`, then sign that)",
+                    )
                 } else {
                     f.write_str("build the image again from firmware/image")
                 }
@@ -214,7 +218,14 @@ impl Image {
             TrustError::Blob(e) => ImageError::Blob(e),
             e => ImageError::Untrusted(e),
         })?;
-        let (version, reads) = (opened.blob.version(), self.reads_blob_versions());
+        // A version-6 blob naming the braking check, as written before
+        // version 7, needs what version 7 needs.
+        use flocktune_firmware::deploy::blob::{written_version, RECORD_VERSION};
+        let version = match written_version(opened.blob.record()) {
+            RECORD_VERSION => opened.blob.version(),
+            needed => opened.blob.version().max(needed),
+        };
+        let reads = self.reads_blob_versions();
         if !(reads.0..=reads.1).contains(&version) {
             return Err(ImageError::VersionNotRead { version, reads });
         }

@@ -136,6 +136,25 @@ impl FlashRefusal {
     }
 }
 
+/// What of `blob` `image` cannot run, as its boot refuses it (`flash`
+/// and `update` refuse it first): gains of a dimension it does not serve
+/// (first, where so), a safety filter it is built without, sampled
+/// barriers robots on images cannot keep.
+pub fn unrunnable(image: &Image, blob: &ValidBlob) -> Vec<FlashRefusal> {
+    let record = blob.record();
+    let mut out = Vec::new();
+    if !image.serves_dimension(record.dimension) {
+        out.push(FlashRefusal::DimensionNotInImage { dimension: record.dimension });
+    }
+    if record.safety.is_some() && !image.runs_safety_filter() {
+        out.push(FlashRefusal::SafetyFilterNotInImage);
+    }
+    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(record.world.as_ref()) {
+        out.push(FlashRefusal::BarriersNotOnImages(why));
+    }
+    out
+}
+
 /// Every reason to refuse `blob` for `robot` under `policy`: its verdict
 /// first (unverified, unsafe, weak or impossible), then each field of the
 /// robot model that differs from the blob's, in the model's order. Empty:
@@ -204,9 +223,10 @@ impl FlashPolicy {
         robot: ValidRobot,
         running: Option<u32>,
     ) -> Result<Vec<FlashRefusal>, ImageError> {
-        let dimension = blob.record().dimension;
-        if !image.serves_dimension(dimension) {
-            return Err(ImageError::Refused(vec![FlashRefusal::DimensionNotInImage { dimension }]));
+        let unrunnable = unrunnable(image, blob);
+        // Gains of a dimension the image does not serve: that alone.
+        if let Some(r @ FlashRefusal::DimensionNotInImage { .. }) = unrunnable.first() {
+            return Err(ImageError::Refused(vec![*r]));
         }
         let mut all = refusals(blob, robot, &image.policy()?);
         // Rule V4, the host's own limit beyond the image's policy (which
@@ -219,12 +239,7 @@ impl FlashPolicy {
                 all.push(FlashRefusal::RiskAbove { bound, max });
             }
         }
-        if blob.record().safety.is_some() && !image.runs_safety_filter() {
-            all.push(FlashRefusal::SafetyFilterNotInImage);
-        }
-        if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(blob.record().world.as_ref()) {
-            all.push(FlashRefusal::BarriersNotOnImages(why));
-        }
+        all.extend(unrunnable);
         if let (Some(running), Some(offered)) = (running, sequence) {
             if offered < running {
                 all.push(FlashRefusal::Rollback { running, offered });

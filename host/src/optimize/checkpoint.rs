@@ -4,7 +4,7 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic "FTCK"
-//! 4       2     format version, u16 little-endian (6)
+//! 4       2     format version, u16 little-endian (7)
 //! 6       4     payload length L, u32 little-endian
 //! 10      L     payload: the postcard-encoded Checkpoint
 //! 10 + L  4     CRC-32/ISO-HDLC of bytes 0 .. 10 + L, u32 little-endian
