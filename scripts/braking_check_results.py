@@ -7,7 +7,9 @@ realistic preset with the sampled barriers shared and kept within sight)
 and verifies each in its own conditions on trials from seed 99 (which
 neither their tuning nor their certification drew from): as certified,
 then with `--braking-check`, then with the braking check and one robot in
-ten dying at a random step (`--dying 0.1`, rule F1). Prints the markdown
+ten dying at a random step (`--dying 0.1`, rule F1), and both again with
+each robot sending the acceleration it applies (`--send-accelerations`,
+rule S15). Prints the markdown
 rows: trials with contacts (with a live robot), obstacle entries, robots
 at rest at the end (rule M5), the median F and the share of robot-steps
 the filter braked in.
@@ -30,7 +32,9 @@ SIZES = os.environ.get("FLOCKTUNE_SIZES", "20,45,115").split(",")
 SCENARIOS = os.environ.get("FLOCKTUNE_SCENARIOS", "paper-free,paper-obstacles").split(",")
 TRIALS = os.environ.get("FLOCKTUNE_TRIALS", "1000")
 RUNS = [("as certified", []), ("braking check", ["--braking-check"]),
-        ("braking check, 10 % dying", ["--braking-check", "--dying", "0.1"])]
+        ("braking check, 10 % dying", ["--braking-check", "--dying", "0.1"]),
+        ("accelerations sent", ["--braking-check", "--send-accelerations"]),
+        ("accelerations sent, 10 % dying", ["--braking-check", "--send-accelerations", "--dying", "0.1"])]
 
 
 def verify(blob, flags):

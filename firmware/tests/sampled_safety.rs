@@ -624,15 +624,18 @@ proptest! {
     /// never come closer than 2 x radius + margin, from starts at rest at
     /// least 2 apart; where the candidates fail, the robot brakes to rest,
     /// and that is safe by the check's design (under the shared barriers
-    /// alone the same drive finds contacts at once).
+    /// alone the same drive finds contacts at once); so too where robots
+    /// send the accelerations they apply (rule S15).
     #[test]
     fn robots_under_the_braking_check_never_touch(
         n in 3usize..=8, lag in prop_oneof![Just(None), (0.005f32..0.2).prop_map(Some)], delay in 0u32..4,
         noise in 0.0f32..0.05, dt in 0.005f32..0.03, spacing in 2.0f64..8.0, seed in any::<u64>(),
         loss in prop_oneof![Just(0.0f64), 0.0f64..0.5], dying in 0usize..3, middle in any::<bool>(),
+        sends in any::<bool>(),
     ) {
         let disturbance = Disturbance { position_noise: noise, velocity_noise: noise, delay, loss: loss as f32 };
-        let world = World { dt, update: UpdateRule::Exact, disturbance, cooperation: Cooperation::Braking, sight: None };
+        let cooperation = if sends { Cooperation::BrakingWithAccelerations } else { Cooperation::Braking };
+        let world = World { dt, update: UpdateRule::Exact, disturbance, cooperation, sight: None };
         let filter = filter_for(world, lag);
         let mut ctl = controller(lag);
         let mut recalls = [Recall::<2>::new(); 8];
@@ -675,7 +678,15 @@ proptest! {
                         lost_in_a_row[i][j] += 1;
                     } else {
                         lost_in_a_row[i][j] = 0;
-                        ctl.sense_neighbour(other);
+                        // Rule S15: the acceleration j applied when sensed, where
+                        // robots send it (a dead one sends none).
+                        // Dead by the step sensed, as the simulator has it.
+                        let dead = deaths.iter().any(|&(k, at)| k == j && period >= at + delay as usize);
+                        if sends && !dead {
+                            ctl.sense_neighbour_sending(other, Vector::<2>::new(seen[j].a[0] as f32, seen[j].a[1] as f32));
+                        } else {
+                            ctl.sense_neighbour(other);
+                        }
                         let _ = memories[i].hear(j as u32, other, period as u32);
                     }
                 }
@@ -778,7 +789,7 @@ proptest! {
         let uf = Vector::<2>::new(u_i[0] as f32, u_i[1] as f32);
         let mine = shield::Own::at(sampled, &margins, &q, &p, applied.as_ref(), Some(&uf), true);
         let safe = 2.0 * RADIUS + MARGIN;
-        let Some(least) = shield::neighbour_gap(sampled, &margins, &mine, &q, Some(&seen_i.q), (&seen_j.q, &seen_j.p), (true, true), safe) else {
+        let Some(least) = shield::neighbour_gap(sampled, &margins, &mine, &q, Some(&seen_i.q), (&seen_j.q, &seen_j.p, None), (true, true), safe) else {
             return Ok(());
         };
         // The gap along the normal from the next sample on, in f64.
@@ -822,16 +833,21 @@ proptest! {
     /// over the delay and the coming period. The least gap the check
     /// computes is at most the true gap along the normal it uses (the
     /// sensed offset's) at every time from the next sample on, both
-    /// braking z to rest after (integrated in f64 through the lag).
+    /// braking z to rest after (integrated in f64 through the lag). Where
+    /// robots send their accelerations (rule S15), with the one the
+    /// neighbour applied when sensed.
     #[test]
     fn the_braking_checks_least_gap_bounds_the_gap_under_delay_and_noise(
         dt in 0.005f32..0.03, lag in prop_oneof![Just(None), (0.005f32..0.2).prop_map(Some)],
-        delay in 0u32..4, noise in (0.0f32..0.05, 0.0f32..0.05),
+        delay in 0u32..4, noise in (0.0f32..0.05, 0.0f32..0.05), sends in any::<bool>(), bang in any::<bool>(),
         draws in proptest::collection::vec(-1.0f64..1.0, 32), distance in 1.2f64..12.0,
         speed_i in 0.0f64..40.0, speed_j in 0.0f64..40.0, decel in 0.0f64..1.0,
     ) {
         let disturbance = Disturbance { position_noise: noise.0, velocity_noise: noise.1, delay, loss: 0.0 };
-        let world = World { dt, update: UpdateRule::Exact, disturbance, cooperation: Cooperation::Braking, sight: None };
+        let cooperation = if sends { Cooperation::BrakingWithAccelerations } else { Cooperation::Braking };
+        // Rule S15 needs a lag (without one z is p and nothing is sent).
+        let lag = if sends { lag.or(Some(0.05)) } else { lag };
+        let world = World { dt, update: UpdateRule::Exact, disturbance, cooperation, sight: None };
         let filter = filter_for(world, lag);
         let sampled = filter.sampled().unwrap();
         let brake = f64::from(filter.brake::<2>());
@@ -871,25 +887,34 @@ proptest! {
             p: in_disc(speed_j, draws[15], draws[16]),
             a: in_disc(a_max, draws[17], draws[18]),
         };
+        // `bang`: the extremes the bound must hold at, the neighbour's
+        // acceleration at the limit and every command of the delay and the
+        // coming period full at the robot.
+        let at_robot = [-heading.cos() * a_max, -heading.sin() * a_max];
+        if bang {
+            let theta = std::f64::consts::PI * draws[17];
+            other.a = [a_max * theta.cos() * 0.9999, a_max * theta.sin() * 0.9999];
+        }
         let bound = |sigma: f32| f64::from(5.0 * sigma) * 0.999;
         let (eq, ev) = (in_disc(bound(noise.0), draws[19], draws[20]), in_disc(bound(noise.1), draws[21], draws[22]));
         let seen_j = AgentState {
             q: Vector::<2>::new((other.q[0] + eq[0]) as f32, (other.q[1] + eq[1]) as f32),
             p: Vector::<2>::new((other.p[0] + ev[0]) as f32, (other.p[1] + ev[1]) as f32),
         };
+        let sent = sends.then(|| Vector::<2>::new(other.a[0] as f32, other.a[1] as f32));
         for k in 0..delay as usize {
-            period(&mut other, in_disc(a_max, draws[23 + k], draws[27 + k]));
+            period(&mut other, if bang { at_robot } else { in_disc(a_max, draws[23 + k], draws[27 + k]) });
         }
         let (margins, q, p, applied) = sampled.own_state(filter.brake::<2>(), &seen_i.q, &seen_i.p, Some(&recall));
         // Predicted from the recalled commands: the robot's true state now.
         prop_assert!((q - Vector::<2>::new(own.q[0] as f32, own.q[1] as f32)).norm() < 1e-2 * (1.0 + distance as f32));
         let u_i = in_disc(brake, draws[31], draws[0] * draws[14]);
-        let u_j = in_disc(a_max, draws[1] * draws[15], draws[2] * draws[16]);
+        let u_j = if bang { at_robot } else { in_disc(a_max, draws[1] * draws[15], draws[2] * draws[16]) };
         let b_j = brake + decel * (a_max - brake);
         let uf = Vector::<2>::new(u_i[0] as f32, u_i[1] as f32);
         let mine = shield::Own::at(sampled, &margins, &q, &p, applied.as_ref(), Some(&uf), true);
         let safe = 2.0 * RADIUS + MARGIN;
-        let Some(least) = shield::neighbour_gap(sampled, &margins, &mine, &q, Some(&seen_i.q), (&seen_j.q, &seen_j.p), (true, true), safe) else {
+        let Some(least) = shield::neighbour_gap(sampled, &margins, &mine, &q, Some(&seen_i.q), (&seen_j.q, &seen_j.p, sent.as_ref()), (true, true), safe) else {
             return Ok(());
         };
         // The normal the check uses: the sensed offset's.

@@ -405,6 +405,11 @@ fn a_blob_of_a_version_the_image_does_not_read_is_refused() {
     let b = Bench::new();
     let seven = b.blob("braking", &encoded(&braking));
     b.accepted(&seven, &flags);
+    // But not gains whose check takes the accelerations neighbours send
+    // (rule S15): sense frames carry none.
+    let sent = World { cooperation: Cooperation::BrakingWithAccelerations, ..world };
+    let sent = b.blob("sent", &encoded(&GainRecord { world: Some(sent), ..braking.clone() }));
+    refused(&b, &sent, &flags, &["sense frames carry no accelerations"]);
 }
 
 #[test]

@@ -1106,6 +1106,41 @@ fn the_braking_check_keeps_a_realistic_flock_apart() {
     }
 }
 
+/// Rule S15: the same realistic flock (45 robots) with each robot sending
+/// the acceleration it applies: no contact after the start, and the check
+/// brakes robots in fewer steps than when a neighbour's acceleration is
+/// bounded instead of sent, on the same trials.
+#[test]
+fn sent_accelerations_keep_a_realistic_flock_apart_and_braking_less() {
+    let mut scenario = Scenario::paper_free();
+    scenario.spawn.apart = true;
+    let mut s = RunSpec { steps: 200, ..spec(45, scenario) };
+    s.robot = preset::SMALL_GROUND_ROBOT.validate().unwrap();
+    s.disturbance = preset::REALISTIC_SENSING;
+    s.integrator = flocktune::sim::Integrator::Exact;
+    s.safety = Some(flocktune_shared::SafetySettings::DEFAULT);
+    s.barriers = flocktune::sim::Barriers::Sampled;
+    s.sight = Some(s.sensing_range());
+    let braked = |cooperation| {
+        let s = RunSpec { cooperation, ..s.clone() };
+        let trials = verify(&s, 3, 1000, &pool(2), &|_| {}).unwrap();
+        for t in &trials {
+            assert_eq!(t.contacts, t.contacts_at_start, "trial {}: contacts after the start", t.trial);
+        }
+        trials.iter().map(|t| t.safety_infeasible).sum::<u64>()
+    };
+    let (bounded, sent) = (
+        braked(flocktune::sim::Cooperation::Braking),
+        braked(flocktune::sim::Cooperation::BrakingWithAccelerations),
+    );
+    println!("robot-steps braking: {sent} with accelerations sent, {bounded} without");
+    assert!(sent < bounded, "robot-steps braking: {sent} with accelerations sent, {bounded} without");
+    // Only with the braking check.
+    let out = flocktune(&["simulate", "--send-accelerations", "--steps", "5"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--braking-check"));
+}
+
 #[test]
 fn the_braking_check_is_refused_where_it_does_not_apply() {
     // Without the sampled barriers.

@@ -54,6 +54,11 @@ pub enum Cooperation {
     /// rest from the next sample on stay apart; else the robot brakes to
     /// rest (rule S14, for the exact motion).
     Braking,
+    /// `Braking`, every robot sending the acceleration its actuators apply
+    /// with its state (rule S15): the check bounds what a neighbour does
+    /// from the velocity it settles at as sent, not from any acceleration
+    /// within the limit.
+    BrakingWithAccelerations,
 }
 
 impl Cooperation {
@@ -62,14 +67,19 @@ impl Cooperation {
     /// constraint (its own half included), else the bound.
     pub const fn neighbour_accel(&self, max_accel: f32) -> f32 {
         match *self {
-            Self::Shared | Self::Braking => max_accel,
+            Self::Shared | Self::Braking | Self::BrakingWithAccelerations => max_accel,
             Self::Alone { neighbour_accel } => neighbour_accel,
         }
     }
 
     /// Whether commands are checked against braking to rest (rule S14).
     pub const fn braking_checked(&self) -> bool {
-        matches!(self, Self::Braking)
+        matches!(self, Self::Braking | Self::BrakingWithAccelerations)
+    }
+
+    /// Whether every robot sends its applied acceleration with its state (rule S15).
+    pub const fn sends_accelerations(&self) -> bool {
+        matches!(self, Self::BrakingWithAccelerations)
     }
 }
 

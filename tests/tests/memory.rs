@@ -1,5 +1,6 @@
 //! The controller's memory is fixed by its type: check it for a few capacities.
 
+use flocktune_firmware::control::neighbour::KEEPS_SENT_ACCELERATIONS;
 use flocktune_firmware::{BetaAgent, Controller, Neighbour};
 use std::mem::{align_of, size_of};
 
@@ -17,21 +18,32 @@ fn predicted<const D: usize, const N: usize, const K: usize>() -> usize {
 
 #[test]
 fn items_are_their_state_and_a_distance() {
-    // q and p (D f32 each) and the squared distance used for ranking.
-    assert_eq!(size_of::<Neighbour<2>>(), 20);
-    assert_eq!(size_of::<Neighbour<3>>(), 28);
+    // q and p (D f32 each) and the squared distance used for ranking; a
+    // neighbour, where the build keeps it (the host's, not an image's),
+    // the acceleration it sent (rule S15): a tag word and D f32.
+    let sent = |d: usize| if KEEPS_SENT_ACCELERATIONS { 4 + 4 * d } else { 0 };
+    assert_eq!(size_of::<Neighbour<2>>(), 20 + sent(2));
+    assert_eq!(size_of::<Neighbour<3>>(), 28 + sent(3));
     assert_eq!(size_of::<BetaAgent<2>>(), 20);
     assert_eq!(size_of::<BetaAgent<3>>(), 28);
 }
 
+/// The controller weighs its buffers and no more: [`predicted`], less at
+/// most the padding the compiler finds a use for (one alignment).
+fn weighs_its_buffers<const D: usize, const N: usize, const K: usize>() {
+    let (got, most) = (size_of::<Controller<D, N, K>>(), predicted::<D, N, K>());
+    let align = align_of::<Controller<D, N, K>>();
+    assert!(got <= most && most - got <= align, "Controller<{D}, {N}, {K}>: {got} bytes, {most} predicted");
+}
+
 #[test]
 fn controller_size_is_the_empty_controller_plus_its_buffers() {
-    assert_eq!(size_of::<Controller<2, 8, 2>>(), predicted::<2, 8, 2>());
-    assert_eq!(size_of::<Controller<2, 9, 2>>(), predicted::<2, 9, 2>());
-    assert_eq!(size_of::<Controller<2, 32, 8>>(), predicted::<2, 32, 8>());
-    assert_eq!(size_of::<Controller<2, 64, 16>>(), predicted::<2, 64, 16>());
-    assert_eq!(size_of::<Controller<3, 32, 8>>(), predicted::<3, 32, 8>());
-    assert_eq!(size_of::<Controller<3, 64, 16>>(), predicted::<3, 64, 16>());
+    weighs_its_buffers::<2, 8, 2>();
+    weighs_its_buffers::<2, 9, 2>();
+    weighs_its_buffers::<2, 32, 8>();
+    weighs_its_buffers::<2, 64, 16>();
+    weighs_its_buffers::<3, 32, 8>();
+    weighs_its_buffers::<3, 64, 16>();
 }
 
 /// Literal sizes on a 64-bit host (the length words are 8 bytes there; on
@@ -40,9 +52,9 @@ fn controller_size_is_the_empty_controller_plus_its_buffers() {
 #[test]
 fn controller_sizes_on_a_64_bit_host() {
     assert_eq!(size_of::<Controller<2, 0, 0>>(), 192);
-    assert_eq!(size_of::<Controller<2, 8, 2>>(), 432);
-    assert_eq!(size_of::<Controller<2, 32, 8>>(), 1152);
-    assert_eq!(size_of::<Controller<2, 64, 16>>(), 2112);
-    assert_eq!(size_of::<Controller<3, 32, 8>>(), 1480);
-    assert_eq!(size_of::<flocktune::sim::RobotController<2>>(), 1920);
+    assert_eq!(size_of::<Controller<2, 8, 2>>(), 528);
+    assert_eq!(size_of::<Controller<2, 32, 8>>(), 1536);
+    assert_eq!(size_of::<Controller<2, 64, 16>>(), 2880);
+    assert_eq!(size_of::<Controller<3, 32, 8>>(), 1992);
+    assert_eq!(size_of::<flocktune::sim::RobotController<2>>(), 2688);
 }

@@ -141,7 +141,34 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         if dist2 >= self.law.r2 {
             return Sensed::OutOfRange;
         }
-        if self.neighbours.offer(Neighbour { q: other.q, p: other.p, dist2 }).is_err() {
+        #[cfg(feature = "sent-accelerations")]
+        let kept = Neighbour { q: other.q, p: other.p, dist2, applied: None };
+        #[cfg(not(feature = "sent-accelerations"))]
+        let kept = Neighbour { q: other.q, p: other.p, dist2 };
+        self.keep(kept)
+    }
+
+    /// [`Controller::sense_neighbour`] for a robot that sent the acceleration
+    /// its actuators applied with its state (rule S15), which the braking
+    /// check takes as known.
+    #[cfg(feature = "sent-accelerations")]
+    pub fn sense_neighbour_sending(&mut self, other: AgentState<D>, applied: Vector<D>) -> Sensed {
+        if !(finite(&other.q) && finite(&other.p) && finite(&applied)) {
+            self.non_finite = true;
+            return Sensed::NotFinite;
+        }
+        let dist2 = self.distance_squared(&other.q);
+        if dist2 >= self.law.r2 {
+            return Sensed::OutOfRange;
+        }
+        self.keep(Neighbour { q: other.q, p: other.p, dist2, applied: Some(applied) })
+    }
+
+    /// Offers an in-range neighbour to the buffer, counting it dropped where
+    /// nearer ones fill it.
+    #[inline]
+    fn keep(&mut self, kept: Neighbour<D>) -> Sensed {
+        if self.neighbours.offer(kept).is_err() {
             self.dropped_neighbours = self.dropped_neighbours.saturating_add(1);
             self.total_dropped_neighbours = self.total_dropped_neighbours.saturating_add(1);
         }

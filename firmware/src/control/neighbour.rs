@@ -13,6 +13,26 @@ pub struct Neighbour<const D: usize> {
     pub p: Vector<D>,
     /// ||q_j - q_i||^2, the ranking key.
     pub dist2: f32,
+    /// The acceleration j's actuators applied, where j sent it with its
+    /// state (rule S15); the control law does not use it.
+    #[cfg(feature = "sent-accelerations")]
+    pub applied: Option<Vector<D>>,
+}
+
+/// Whether a [`Neighbour`] keeps the acceleration it sent (rule S15): the
+/// `sent-accelerations` feature, which images leave out.
+pub const KEEPS_SENT_ACCELERATIONS: bool = cfg!(feature = "sent-accelerations");
+
+impl<const D: usize> Neighbour<D> {
+    /// The acceleration j sent with its state (rule S15), if it sent one
+    /// (none in a build without the `sent-accelerations` feature).
+    #[inline]
+    pub fn sent_acceleration(&self) -> Option<&Vector<D>> {
+        #[cfg(feature = "sent-accelerations")]
+        return self.applied.as_ref();
+        #[cfg(not(feature = "sent-accelerations"))]
+        None
+    }
 }
 
 impl<const D: usize> Nearest for Neighbour<D> {

@@ -35,7 +35,7 @@
 //!   update                                 as the conditions' below (1-6)
 //!   disturbance                            as the certificate's below (10-17)
 //!   cooperation: 0 shared, 1 alone + accel, varint (1), f32 (4);
-//!                2 braking (version 7)
+//!                2 braking, 3 braking with accelerations sent (version 7)
 //!   sight                                  option f32 (1 or 5)
 //! certificate                              option (1, then the fields below)
 //!   scenarios: one to two, the gains' own first  varint length (1), then each:
@@ -714,7 +714,12 @@ fn version_4_record(payload: &[u8]) -> Result<ValidBlob, BlobError> {
 /// A version-6 or -7 payload's record, checked (out of line, as the others).
 #[inline(never)]
 fn current_record(version: u16, payload: &[u8]) -> Result<ValidBlob, BlobError> {
-    finish(exactly::<GainRecord>(payload)?, Legacy::Uncertified, version, payload)
+    let record = exactly::<GainRecord>(payload)?;
+    // Accelerations sent (rule S15) came with version 7: no version-6 blob names them.
+    if version < VERSION && record.world.is_some_and(|w| w.cooperation.sends_accelerations()) {
+        return Err(BlobError::Malformed);
+    }
+    finish(record, Legacy::Uncertified, version, payload)
 }
 
 /// A version-5 payload's record as a version-6 one, checked (out of line, as above).

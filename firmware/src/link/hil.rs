@@ -44,9 +44,15 @@ pub struct Responder<const N: usize, const K: usize> {
 /// each neighbour's last message by its identity, which sense frames do
 /// not carry. What the image, `flocktune flash` and `flocktune hil` refuse.
 pub fn unrunnable_barriers(world: Option<&World>) -> Option<&'static str> {
-    world.filter(|w| w.loses_messages()).map(|_| {
-        "the gains' sampled barriers remember lost messages (rule S13), which robots on images cannot: sense frames carry no neighbour identities"
-    })
+    let w = world?;
+    if w.loses_messages() {
+        return Some(
+            "the gains' sampled barriers remember lost messages (rule S13), which robots on images cannot: sense frames carry no neighbour identities",
+        );
+    }
+    w.cooperation.sends_accelerations().then_some(
+        "the gains' braking check takes the accelerations neighbours send (rule S15), which robots on images cannot: sense frames carry no accelerations",
+    )
 }
 
 /// The controller of a [`Responder`], for the dimension of its last frame.

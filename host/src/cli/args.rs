@@ -77,6 +77,12 @@ pub(crate) struct DynamicsArgs {
     /// neighbours, all running it) [default: as the gain blob's].
     #[arg(long)]
     pub(crate) braking_check: bool,
+    /// With --braking-check: every robot sends the acceleration its
+    /// actuators apply with its state, and the check bounds a neighbour
+    /// from the velocity it settles at as sent (rule S15) [default: as the
+    /// gain blob's].
+    #[arg(long, requires = "braking_check")]
+    pub(crate) send_accelerations: bool,
     /// With sampled barriers: keep each robot's speed one it can stop
     /// from within its sensing range (rule S12: r, or r' with obstacles),
     /// so that what it cannot yet sense (a robot at rest, an obstacle) is
@@ -217,6 +223,9 @@ impl DynamicsArgs {
         }
         let cooperation = match (self.uncooperative_neighbours, made_for) {
             // The motion is checked with the run (SafetyError::BrakingMotion).
+            _ if self.send_accelerations => Cooperation::BrakingWithAccelerations,
+            // --braking-check keeps a blob's own check with accelerations sent.
+            (_, Some(w)) if self.braking_check && w.cooperation.sends_accelerations() => w.cooperation,
             _ if self.braking_check => Cooperation::Braking,
             // The bound is checked with the run (SafetyError::NeighbourAccel).
             (Some(neighbour_accel), _) => Cooperation::Alone { neighbour_accel },

@@ -515,6 +515,9 @@ fn barrier_line(world: Option<&flocktune_shared::barriers::World>) -> String {
         Cooperation::Braking => {
             s += ", shared with neighbours, braking to rest where the braking check fails (rule S14)"
         }
+        Cooperation::BrakingWithAccelerations => {
+            s += ", shared with neighbours, braking to rest where the braking check fails (rule S14), accelerations sent (rule S15)"
+        }
         Cooperation::Alone { neighbour_accel } => {
             s += &format!(", neighbours not counted on (pull up to {neighbour_accel})")
         }

@@ -180,6 +180,9 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
                     c += &format!(" --uncooperative-neighbours {neighbour_accel}")
                 }
                 flocktune::sim::Cooperation::Braking => c += " --braking-check",
+                flocktune::sim::Cooperation::BrakingWithAccelerations => {
+                    c += " --braking-check --send-accelerations"
+                }
                 _ => {}
             }
             // A sight other than the run's sensing range is the gain blob's.

@@ -419,6 +419,7 @@ fn world_toml(w: &World) -> String {
     s += &match w.cooperation {
         Cooperation::Shared => "cooperation = \"shared\"\n".to_owned(),
         Cooperation::Braking => "cooperation = \"braking\"\n".to_owned(),
+        Cooperation::BrakingWithAccelerations => "cooperation = \"braking-with-accelerations\"\n".to_owned(),
         Cooperation::Alone { neighbour_accel } => {
             format!("cooperation = {{ alone = {{ neighbour_accel = {neighbour_accel:?} }} }}\n")
         }
@@ -840,7 +841,7 @@ mod tests {
                 world: Some(world),
                 ..record()
             },
-            exact,
+            exact.clone(),
         );
         let text = GainTwin::of(&r).to_toml("x.blob");
         assert!(text.contains("cooperation = \"braking\"\n"), "{text}");
@@ -851,6 +852,13 @@ mod tests {
         );
         let back = parse_twin(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
         assert_eq!((back.blob.record(), back.dropped), (&r, None), "{text}");
+        // With the accelerations sent (rule S15).
+        let sent = World { cooperation: Cooperation::BrakingWithAccelerations, ..world };
+        let r = certified(GainRecord { world: Some(sent), certificate: None, ..r }, exact);
+        let text = GainTwin::of(&r).to_toml("x.blob");
+        assert!(text.contains("cooperation = \"braking-with-accelerations\"\n"), "{text}");
+        let back = parse_twin(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert_eq!((back.blob.record(), back.blob.version()), (&r, 7), "{text}");
     }
 
     #[test]

@@ -201,7 +201,8 @@ impl<const D: usize> Simulation<D> {
         let delayed = (delay > 0).then(|| {
             let mut grid = Grid::new(cell);
             grid.rebuild(&start);
-            (History::new(delay, &start, &vec![WorldVector::<D>::zeros(); n]), grid)
+            let zeros = vec![WorldVector::<D>::zeros(); n];
+            (History::new(delay, &start, &zeros, &zeros), grid)
         });
         let mut sim = Self {
             p: vec![WorldVector::<D>::zeros(); n],
@@ -343,12 +344,12 @@ impl<const D: usize> Simulation<D> {
         let t = f64::from(observed) * self.dt;
         let (qt, pt) =
             (target_position::<D>(&self.target, t), target_velocity::<D>(&self.target, t, self.dt));
-        let (q, p, grid) = match &self.delayed {
+        let (q, p, applied, grid) = match &self.delayed {
             Some((history, grid)) => {
-                let (q, p) = history.delayed();
-                (q, p, grid)
+                let (q, p, a) = history.delayed();
+                (q, p, a, grid)
             }
-            None => (&self.q[..], &self.p[..], &self.grid),
+            None => (&self.q[..], &self.p[..], &self.applied[..], &self.grid),
         };
         let sensed_finite = broadcast(q, p, grid, &mut self.sensed);
         // Rule F2: a silent robot dead at the step sensed is sensed by none.
@@ -356,11 +357,17 @@ impl<const D: usize> Simulation<D> {
             self.hidden.clear();
             self.hidden.extend(self.fates.iter().map(|f| f.dead_at(observed)));
         }
+        // Rule S15: robots send the accelerations their actuators applied
+        // (a dead robot sends nothing of its own: it runs no controller).
+        let sends =
+            self.safety.as_ref().and_then(|f| f.world()).is_some_and(|w| w.cooperation.sends_accelerations());
         let world = Perception {
             hidden: &self.hidden,
             sensed: &self.sensed,
             sensed_finite,
             p,
+            applied: sends.then_some(applied),
+            fates: &self.fates,
             grid,
             obstacles: &self.obstacles,
             obstacle_range: self.obstacle_range,
@@ -532,7 +539,7 @@ impl<const D: usize> Simulation<D> {
         self.step += 1;
         self.grid.rebuild(&self.q);
         if let Some((history, grid)) = &mut self.delayed {
-            history.push(&self.q, &self.p);
+            history.push(&self.q, &self.p, &self.applied);
             grid.rebuild(history.delayed().0);
         }
         moved / magnitude

@@ -42,6 +42,11 @@ pub(super) struct Perception<'a, const D: usize> {
     pub(super) sensed_finite: bool,
     /// Velocities, by robot.
     pub(super) p: &'a [WorldVector<D>],
+    /// The accelerations the actuators applied, by robot, where robots
+    /// send them with their states (rule S15).
+    pub(super) applied: Option<&'a [WorldVector<D>]>,
+    /// Each robot's fate (rules F1 and F3; empty: none fails).
+    pub(super) fates: &'a [super::faults::Fate],
     /// The cell list of the positions (which it keeps in slot order).
     pub(super) grid: &'a Grid<D>,
     pub(super) obstacles: &'a [WorldObstacle<D>],
@@ -76,6 +81,17 @@ impl<const D: usize> Perception<'_, D> {
         };
         // Its own state as it broadcasts it.
         ctl.begin(self.sensed[slot]);
+        // Rule S15: j's applied acceleration as it sent it (none from a
+        // robot dead by the step sensed: it runs no controller).
+        let sent = |j: usize| {
+            let applied = self.applied?;
+            let dead = self.fates.get(j).is_some_and(|f| f.dead_at(k));
+            (!dead).then(|| sensed_vector(&applied[j]))
+        };
+        let offer = |ctl: &mut RobotController<D>, j: usize, state: AgentState<D>| match sent(j) {
+            Some(a) => ctl.sense_neighbour_sending(state, a),
+            None => ctl.sense_neighbour(state),
+        };
         // The controller decides who is within r, in f32, as on the robot.
         // Positions read in slot order: those of a cell side by side.
         let at = self.grid.sorted_positions();
@@ -90,7 +106,7 @@ impl<const D: usize> Perception<'_, D> {
                 if (at[slot] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) && !hidden(slot) {
                     let (q, p) = sensing.neighbour(i, k, j, &at[slot], &self.p[j]);
                     let state = AgentState { q: sensed_vector(&q), p: sensed_vector(&p) };
-                    ctl.sense_neighbour(state);
+                    offer(ctl, j, state);
                     hear(j, state);
                 }
             });
@@ -99,14 +115,14 @@ impl<const D: usize> Perception<'_, D> {
             self.grid.for_each_candidate_of_slot(slot, |slot| {
                 let other = self.sensed[slot];
                 if !ctl.out_of_range(&other.q) && !hidden(slot) {
-                    ctl.sense_neighbour(other);
+                    offer(ctl, order[slot] as usize, other);
                     hear(order[slot] as usize, other);
                 }
             });
         } else {
             self.grid.for_each_candidate_of_slot(slot, |slot| {
                 if !hidden(slot) {
-                    ctl.sense_neighbour(self.sensed[slot]);
+                    offer(ctl, order[slot] as usize, self.sensed[slot]);
                     hear(order[slot] as usize, self.sensed[slot]);
                 }
             });

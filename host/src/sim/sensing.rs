@@ -167,40 +167,45 @@ impl Sensing {
     }
 }
 
+/// One flock state in a [`History`]: positions, velocities and the
+/// accelerations the actuators applied.
+type State<const D: usize> = (Vec<WorldVector<D>>, Vec<WorldVector<D>>, Vec<WorldVector<D>>);
+
 /// The last `delay + 1` states of the flock, so the controllers can act on
 /// what was sensed `delay` periods ago (rule D3).
 #[derive(Clone, Debug)]
 pub struct History<const D: usize> {
     delay: usize,
-    states: VecDeque<(Vec<WorldVector<D>>, Vec<WorldVector<D>>)>,
+    states: VecDeque<State<D>>,
 }
 
 impl<const D: usize> History<D> {
-    /// A history for `delay` periods, starting at the state (q, p).
-    pub fn new(delay: u32, q: &[WorldVector<D>], p: &[WorldVector<D>]) -> Self {
+    /// A history for `delay` periods, starting at the state (q, p, a).
+    pub fn new(delay: u32, q: &[WorldVector<D>], p: &[WorldVector<D>], a: &[WorldVector<D>]) -> Self {
         let mut states = VecDeque::with_capacity(delay as usize + 1);
-        states.push_back((q.to_vec(), p.to_vec()));
+        states.push_back((q.to_vec(), p.to_vec(), a.to_vec()));
         Self { delay: delay as usize, states }
     }
 
     /// Records the state after a step, forgetting what is older than the delay.
-    pub fn push(&mut self, q: &[WorldVector<D>], p: &[WorldVector<D>]) {
+    pub fn push(&mut self, q: &[WorldVector<D>], p: &[WorldVector<D>], a: &[WorldVector<D>]) {
         if self.states.len() > self.delay {
-            if let Some((mut oq, mut op)) = self.states.pop_front() {
+            if let Some((mut oq, mut op, mut oa)) = self.states.pop_front() {
                 oq.copy_from_slice(q);
                 op.copy_from_slice(p);
-                self.states.push_back((oq, op));
+                oa.copy_from_slice(a);
+                self.states.push_back((oq, op, oa));
                 return;
             }
         }
-        self.states.push_back((q.to_vec(), p.to_vec()));
+        self.states.push_back((q.to_vec(), p.to_vec(), a.to_vec()));
     }
 
     /// The state `delay` periods ago (the start, before `delay` periods have passed).
-    pub fn delayed(&self) -> (&[WorldVector<D>], &[WorldVector<D>]) {
+    pub fn delayed(&self) -> (&[WorldVector<D>], &[WorldVector<D>], &[WorldVector<D>]) {
         // Never empty: `new` records the start.
-        let (q, p) = &self.states[0];
-        (q, p)
+        let (q, p, a) = &self.states[0];
+        (q, p, a)
     }
 }
 
@@ -246,11 +251,12 @@ mod tests {
     #[test]
     fn history_hands_back_the_state_delay_steps_ago() {
         let state = |x: f64| vec![WorldVector::<1>::new(x)];
-        let mut h = History::new(2, &state(0.0), &state(0.0));
+        let mut h = History::new(2, &state(0.0), &state(0.0), &state(0.0));
         assert_eq!(h.delayed().0[0].x, 0.0);
         for k in 1..=5 {
-            h.push(&state(f64::from(k)), &state(f64::from(k)));
-            assert_eq!(h.delayed().0[0].x, f64::from((k - 2).max(0)));
+            h.push(&state(f64::from(k)), &state(f64::from(k)), &state(-f64::from(k)));
+            let (q, _, a) = h.delayed();
+            assert_eq!((q[0].x, a[0].x), (f64::from((k - 2).max(0)), -f64::from((k - 2).max(0))));
         }
     }
 }

@@ -206,6 +206,7 @@ pub fn barrier_words(world: Option<&World>) -> String {
             s += &format!(", neighbours not counted on (pull up to {neighbour_accel})")
         }
         Cooperation::Braking => s += ", braking check",
+        Cooperation::BrakingWithAccelerations => s += ", braking check, accelerations sent",
         _ => {}
     }
     if let Some(sight) = w.sight {

@@ -180,7 +180,7 @@ impl SafetyFilter {
     /// neighbours or taking it whole (S11).
     pub fn in_world(self, world: sampled::World) -> Result<Self, SafetyError> {
         self.check_world(&world)?;
-        let sampled = sampled::Sampled::new(world, self.max_accel, self.lag, self.speed_limited);
+        let sampled = sampled::Sampled::new(world, self.max_accel, self.lag, self.max_speed);
         Ok(Self { sampled: Some(sampled), ..self })
     }
 
@@ -205,7 +205,7 @@ impl SafetyFilter {
         if world.sight.is_some_and(|s| !(s.is_finite() && s > 0.0 && s <= 1e6)) {
             return Err(SafetyError::Sight);
         }
-        if world.cooperation == sampled::Cooperation::Braking
+        if world.cooperation.braking_checked()
             && world.update != flocktune_shared::conditions::UpdateRule::Exact
         {
             return Err(SafetyError::BrakingMotion);
@@ -320,7 +320,7 @@ impl SafetyFilter {
 
     /// Whether the filter runs the braking check (rule S14).
     fn braking_checked(&self) -> bool {
-        self.sampled.as_ref().is_some_and(|w| w.world().cooperation == sampled::Cooperation::Braking)
+        self.sampled.as_ref().is_some_and(|w| w.world().cooperation.braking_checked())
     }
 
     /// The command braking when no filtered one is taken: under the braking
@@ -479,7 +479,7 @@ impl SafetyFilter {
             let _ = constraints.push(c);
         }
         let candidate = nearest_or_most(u, constraints);
-        if world.world().cooperation != sampled::Cooperation::Braking {
+        if !world.world().cooperation.braking_checked() {
             return candidate;
         }
         // S14: the candidate, or the nearest blend of it with braking to

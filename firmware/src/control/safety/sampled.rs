@@ -338,6 +338,8 @@ pub struct Sampled {
     world: World,
     max_accel: f32,
     speed_limited: bool,
+    /// The robots' speed limit, if any.
+    max_speed: Option<f32>,
 }
 
 /// The most periods of its own commands a robot keeps ([`Recall`]); under
@@ -482,8 +484,9 @@ pub struct Margins {
 impl Sampled {
     /// The sampled world of a robot with acceleration limit `max_accel` and
     /// actuator lag `lag` in `world`.
-    pub fn new(world: World, max_accel: f32, lag: Option<f32>, speed_limited: bool) -> Self {
-        Self { motion: Motion::of(world.dt, world.update, lag), world, max_accel, speed_limited }
+    pub fn new(world: World, max_accel: f32, lag: Option<f32>, max_speed: Option<f32>) -> Self {
+        let speed_limited = max_speed.is_some();
+        Self { motion: Motion::of(world.dt, world.update, lag), world, max_accel, speed_limited, max_speed }
     }
 
     /// The world it was derived for.
@@ -494,6 +497,11 @@ impl Sampled {
     /// The motion over one period.
     pub const fn motion(&self) -> &Motion {
         &self.motion
+    }
+
+    /// The robots' speed limit, if any.
+    pub const fn max_speed(&self) -> Option<f32> {
+        self.max_speed
     }
 
     /// The margins for a robot that can brake at `brake` in every
@@ -523,7 +531,9 @@ impl Sampled {
         let own_drift = if own_known { 0.0 } else { a };
         let toward = w.cooperation.neighbour_accel(a);
         let (alone, braking) = match w.cooperation {
-            Cooperation::Shared | Cooperation::Braking => (false, 2.0 * brake),
+            Cooperation::Shared | Cooperation::Braking | Cooperation::BrakingWithAccelerations => {
+                (false, 2.0 * brake)
+            }
             // S11: braking alone against the neighbour's pull (at least 0:
             // past it no gap is brakeable, and the pair pushes apart).
             Cooperation::Alone { .. } => (true, (brake - toward).max(0.0)),
@@ -700,7 +710,7 @@ mod tests {
                 cooperation: Cooperation::Shared,
                 sight: None,
             };
-            let sampled = Sampled::new(world, 100.0, lag, false);
+            let sampled = Sampled::new(world, 100.0, lag, None);
             let m = sampled.motion;
             let mut recall = Recall::<2>::new();
             // The truth, by the same per-period gains.

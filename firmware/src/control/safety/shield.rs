@@ -367,16 +367,19 @@ impl<const D: usize> Own<D> {
 /// A neighbour's side along `n` (+n towards the robot), `ahead` (the delay's
 /// horizon, and the coming period where the robot checks a candidate) past
 /// its sensed velocity `p`: it may command anything within max-accel until
-/// then, its applied acceleration a1 is unknown within max-accel, and it
-/// brakes z to rest at anything from its braking to max-accel (a dead
-/// robot, rule F1, at max-accel). The four corners of its velocity's and
-/// a1's ranges along n, the lag term an upper bound (1 - exp(-x) <= x;
-/// the braking command along n at most 0 where z is not away from the
-/// robot, else max-accel).
+/// then, its applied acceleration a1 is unknown within max-accel (or, where
+/// it `sent` the one it applied when sensed, rule S15, that decayed towards
+/// any command: a_s e^-x + (1 - e^-x) u, x = ahead / tau), and it brakes z
+/// to rest at anything from its braking to max-accel (a dead robot, rule
+/// F1, at max-accel). The four corners of its velocity's (of z's, where
+/// sent: z = p + tau a_s moves at its command, z' = u) and a1's ranges
+/// along n, the lag term an upper bound (1 - exp(-x) <= x; the braking
+/// command along n at most 0 where z is not away from the robot, else
+/// max-accel).
 fn neighbour_side<const D: usize>(
     margins: &Margins,
     n: &Vector<D>,
-    p: &Vector<D>,
+    (p, sent): (&Vector<D>, Option<&Vector<D>>),
     ahead: f32,
     world: &Sampled,
 ) -> Side {
@@ -384,16 +387,38 @@ fn neighbour_side<const D: usize>(
     let dt = world.motion().dt;
     let a = margins.max_accel;
     let noise_v = NOISE_SIGMAS * world.world().disturbance.velocity_noise;
-    let along = n.dot(p);
     let velocity = noise_v + ahead * a;
     let tt = tau * tau;
     let mut corners = [Corner::default(); 4];
-    let speed = sqrt(p.norm_squared());
-    let spread = velocity + tau * a;
-    for (corner, (dp, alpha)) in
-        corners.iter_mut().zip([(-velocity, -a), (-velocity, a), (velocity, -a), (velocity, a)])
-    {
-        let c = along + dp + tau * alpha;
+    // Each corner: the offset of n . z from n . p (or from n . z_s), and n . a1.
+    let (along, speed, spread, ranges) = match sent.filter(|_| tau > 0.0) {
+        Some(a_s) => {
+            let z = p + a_s * tau;
+            // e^-x within [max(0, 1 - x), 1 / (1 + x)]; a1 along n lies
+            // between the ends of a_s e^-x +- (1 - e^-x) a at either bound.
+            let x = ahead / tau;
+            let along_a = n.dot(a_s);
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for e in [(1.0 - x).max(0.0), 1.0 / (1.0 + x)] {
+                lo = lo.min(along_a * e - (1.0 - e) * a);
+                hi = hi.max(along_a * e + (1.0 - e) * a);
+            }
+            let (lo, hi) = (lo.max(-a), hi.min(a));
+            let ranges = [(-velocity, lo), (-velocity, hi), (velocity, lo), (velocity, hi)];
+            (n.dot(&z), sqrt(z.norm_squared()), velocity, ranges.map(|(dz, alpha)| (dz, alpha, 0.0)))
+        }
+        None => {
+            let ranges = [(-velocity, -a), (-velocity, a), (velocity, -a), (velocity, a)];
+            (
+                n.dot(p),
+                sqrt(p.norm_squared()),
+                velocity + tau * a,
+                ranges.map(|(dp, alpha)| (dp, alpha, tau * alpha)),
+            )
+        }
+    };
+    for (corner, (dz, alpha, lagged)) in corners.iter_mut().zip(ranges) {
+        let c = along + dz + lagged;
         // The braking command along n is at most 0 where z is not away from
         // the robot, else at most max-accel. Above a(t) until the stop: where
         // alpha <= beta, ub(t) = alpha + (beta - alpha) min(1, t / tau)
@@ -423,9 +448,30 @@ fn neighbour_side<const D: usize>(
     }
 }
 
+/// Whether rule S15's bound holds for a neighbour at sensed velocity `p`
+/// that sent `a_s`: with a lag (without one z is p), a sent acceleration
+/// within max-accel (else it is no robot's), and no speed limit its
+/// velocity can reach over the horizon `ahead` or while braking (|p| stays
+/// below |p| + noise + ahead max-accel + 2 tau max-accel), since the
+/// limit clips p but not a, and z = p + tau a then overstates where it
+/// settles; elsewhere the neighbour is bounded as under S14.
+fn sent_holds<const D: usize>(
+    world: &Sampled,
+    margins: &Margins,
+    p: &Vector<D>,
+    a_s: &Vector<D>,
+    ahead: f32,
+) -> bool {
+    let (tau, a) = (tau(world), margins.max_accel);
+    let noise_v = NOISE_SIGMAS * world.world().disturbance.velocity_noise;
+    let reach = sqrt(p.norm_squared()) + noise_v + ahead * a + 2.0 * tau * a;
+    tau > 0.0 && a_s.norm_squared() <= a * a && world.max_speed().is_none_or(|v| reach < v)
+}
+
 /// The least gap (rule S14) between the robot (`own`, now or after its
 /// candidate: `own_period`) and neighbour j sensed at `other` (as sensed,
-/// `margins.horizon` old): along rule S5's normal (from `sensed`, the
+/// `margins.horizon` old, with the acceleration it applied then where it
+/// sent it, rule S15): along rule S5's normal (from `sensed`, the
 /// robot's own position as it sensed it, or of the predicted offset from
 /// `q_now`), less the noise on j's sensed state and the in-period dip. j
 /// may command anything within max-accel over the delay's horizon, and
@@ -438,7 +484,7 @@ pub fn neighbour_gap<const D: usize>(
     own: &Own<D>,
     q_now: &Vector<D>,
     sensed: Option<&Vector<D>>,
-    other: (&Vector<D>, &Vector<D>),
+    other: (&Vector<D>, &Vector<D>, Option<&Vector<D>>),
     (own_period, their_period): (bool, bool),
     safe_distance: f32,
 ) -> Option<f32> {
@@ -452,13 +498,18 @@ pub fn neighbour_gap<const D: usize>(
     let (noise_q, noise_v) = (NOISE_SIGMAS * d.position_noise, NOISE_SIGMAS * d.velocity_noise);
     let a = margins.max_accel;
     // j's settled position `ahead` on: w = q + tau p moves at z, which its
-    // commands move within max-accel, from p + tau a with a unknown.
-    let w = other.0 + other.1 * (tau + ahead);
-    let w_spread = noise_q + tau * noise_v + ahead * (noise_v + tau * a) + 0.5 * a * ahead * ahead;
+    // commands move within max-accel, from p + tau a with a unknown (or
+    // the one it sent, S15).
+    let sent = other.2.filter(|a_s| sent_holds(world, margins, other.1, a_s, ahead));
+    let (w, unknown_a) = match sent {
+        Some(a_s) => (other.0 + other.1 * (tau + ahead) + a_s * (tau * ahead), 0.0),
+        None => (other.0 + other.1 * (tau + ahead), a),
+    };
+    let w_spread = noise_q + tau * noise_v + ahead * (noise_v + tau * unknown_a) + 0.5 * a * ahead * ahead;
     let dip = if own_period || their_period { 0.25 * a * dt * dt } else { 0.0 };
     let x = n.dot(&(own.w - w)) - safe_distance - w_spread - own.w_spread - dip;
     let mine = own.side(margins, &n, dt, tau);
-    let theirs = neighbour_side(margins, &n, other.1, ahead, world);
+    let theirs = neighbour_side(margins, &n, (other.1, sent), ahead, world);
     Some(least_gap(x, &mine, Some(&theirs), tau))
 }
 
@@ -629,7 +680,9 @@ impl<const D: usize> Check<'_, D> {
         let direction = LeadDirection::of::<D>(w, self.period);
         // `sensed`: the robot's own sensed position, from which it may lead
         // the pair (none: the neighbour's state is older, and followed).
-        let pair = |margins: &Margins, sensed: Option<&Vector<D>>, other: (&Vector<D>, &Vector<D>)| {
+        let pair = |margins: &Margins,
+                    sensed: Option<&Vector<D>>,
+                    other: (&Vector<D>, &Vector<D>, Option<&Vector<D>>)| {
             let gap = |own: &Own<D>, periods| {
                 neighbour_gap(w, margins, own, &self.q_now, sensed, other, periods, self.neighbour_distance)
             };
@@ -667,8 +720,11 @@ impl<const D: usize> Check<'_, D> {
             let noise = 2.0 * NOISE_SIGMAS * w.world().disturbance.position_noise;
             noise < d && along * sqrt(d * d - noise * noise) >= across * noise
         };
+        // Rule S15: a neighbour's acceleration as it sent it, where robots send them.
+        let sends = w.world().cooperation.sends_accelerations();
         for nb in ctl.neighbours() {
-            if !pair(m, Some(&self.sensed), (&nb.q, &nb.p)) && !fail(normal(&self.sensed, &nb.q)) {
+            let sent = nb.sent_acceleration().filter(|_| sends);
+            if !pair(m, Some(&self.sensed), (&nb.q, &nb.p, sent)) && !fail(normal(&self.sensed, &nb.q)) {
                 return false;
             }
         }
@@ -677,7 +733,7 @@ impl<const D: usize> Check<'_, D> {
         for &(nb, age) in unheard {
             let aged = w.aged(m, age);
             let there = nb.q + nb.p * aged.horizon;
-            if !pair(&aged, None, (&nb.q, &nb.p)) && !fail(normal(&self.q_now, &there)) {
+            if !pair(&aged, None, (&nb.q, &nb.p, None)) && !fail(normal(&self.q_now, &there)) {
                 return false;
             }
         }
@@ -688,6 +744,33 @@ impl<const D: usize> Check<'_, D> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sent_acceleration_counts_only_where_the_speed_limit_cannot_clip() {
+        use super::super::sampled::{Cooperation, World};
+        use flocktune_shared::conditions::UpdateRule;
+        use flocktune_shared::robot::Disturbance;
+        let world = World {
+            dt: 0.02,
+            update: UpdateRule::Exact,
+            disturbance: Disturbance { delay: 1, ..Disturbance::NONE },
+            cooperation: Cooperation::BrakingWithAccelerations,
+            sight: None,
+        };
+        let limited = Sampled::new(world, 100.0, Some(0.05), Some(60.0));
+        let m = limited.margins(50.0, false);
+        let a = Vector::<2>::new(0.0, 99.0);
+        // |p| + h A + 2 tau A = 20 + 4 + 10 < 60, but 50 + 4 + 10 is not.
+        assert!(sent_holds(&limited, &m, &Vector::<2>::new(20.0, 0.0), &a, 0.04));
+        assert!(!sent_holds(&limited, &m, &Vector::<2>::new(50.0, 0.0), &a, 0.04));
+        // No limit: any speed; a sent acceleration beyond max-accel is no robot's.
+        let free = Sampled::new(world, 100.0, Some(0.05), None);
+        assert!(sent_holds(&free, &m, &Vector::<2>::new(50.0, 0.0), &a, 0.04));
+        assert!(!sent_holds(&free, &m, &Vector::<2>::new(0.0, 0.0), &Vector::<2>::new(0.0, 101.0), 0.04));
+        // Without a lag nothing is sent.
+        let unlagged = Sampled::new(world, 100.0, None, None);
+        assert!(!sent_holds(&unlagged, &m, &Vector::<2>::new(0.0, 0.0), &a, 0.04));
+    }
 
     fn side(along: f32, speed: f32, b: f32) -> Side {
         Side {
