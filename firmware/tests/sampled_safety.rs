@@ -727,6 +727,42 @@ fn in_disc(r: f64, x: f64, y: f64) -> [f64; 2] {
     [rho * theta.cos(), rho * theta.sin()]
 }
 
+/// The least gap along `n`, less `safe`, of two robots from the next
+/// sample on: each holding its command of `commands` over the coming
+/// period, then braking z to rest at its own of `brakes` (rule S14),
+/// integrated in f64 through the lag.
+fn truest_gap(
+    (mut own, mut other): (Truth, Truth),
+    mut commands: ([f64; 2], [f64; 2]),
+    brakes: (f64, f64),
+    n: [f64; 2],
+    safe: f64,
+    dt: f64,
+    lag: Option<f64>,
+) -> f64 {
+    let gap = |a: &Truth, b: &Truth| n[0] * (a.q[0] - b.q[0]) + n[1] * (a.q[1] - b.q[1]) - safe;
+    let sub = 20;
+    let h = dt / f64::from(sub);
+    let mut truest = f64::INFINITY;
+    let periods = ((80.0 / brakes.0 + 10.0 * lag.unwrap_or(0.0)) / dt) as usize + 2;
+    for period in 0..periods {
+        for _ in 0..sub {
+            for c in 0..2 {
+                exact_substep(&mut own.q[c], &mut own.p[c], &mut own.a[c], commands.0[c], h, lag);
+                exact_substep(&mut other.q[c], &mut other.p[c], &mut other.a[c], commands.1[c], h, lag);
+            }
+            if period > 0 {
+                truest = truest.min(gap(&own, &other));
+            }
+        }
+        if period == 0 {
+            truest = truest.min(gap(&own, &other));
+        }
+        commands = (braking_z(&own, dt, lag, brakes.0), braking_z(&other, dt, lag, brakes.1));
+    }
+    truest
+}
+
 /// The command braking z = p + tau a to rest at `b` (rule S14): -b z / |z|,
 /// at most |z| / dt.
 fn braking_z(t: &Truth, dt: f64, lag: Option<f64>, b: f64) -> [f64; 2] {
@@ -771,7 +807,7 @@ proptest! {
             recall.remember(&uf, sampled);
         }
         let heading = std::f64::consts::PI * draws[8];
-        let mut other = Truth {
+        let other = Truth {
             q: [distance * heading.cos(), distance * heading.sin()],
             p: in_disc(speed_j, draws[9], draws[10]),
             a: in_disc(a_max, draws[11], draws[12]),
@@ -794,27 +830,7 @@ proptest! {
         };
         // The gap along the normal from the next sample on, in f64.
         let n = [-heading.cos(), -heading.sin()];
-        let gap = |a: &Truth, b: &Truth| n[0] * (a.q[0] - b.q[0]) + n[1] * (a.q[1] - b.q[1]) - f64::from(safe);
-        let sub = 20;
-        let h = dtf / f64::from(sub);
-        let mut commands = (u_i, u_j);
-        let mut truest = f64::INFINITY;
-        let periods = ((80.0 / brake + 10.0 * lagf.unwrap_or(0.0)) / dtf) as usize + 2;
-        for period in 0..periods {
-            for _ in 0..sub {
-                for c in 0..2 {
-                    exact_substep(&mut own.q[c], &mut own.p[c], &mut own.a[c], commands.0[c], h, lagf);
-                    exact_substep(&mut other.q[c], &mut other.p[c], &mut other.a[c], commands.1[c], h, lagf);
-                }
-                if period > 0 {
-                    truest = truest.min(gap(&own, &other));
-                }
-            }
-            if period == 0 {
-                truest = truest.min(gap(&own, &other));
-            }
-            commands = (braking_z(&own, dtf, lagf, brake), braking_z(&other, dtf, lagf, b_j));
-        }
+        let truest = truest_gap((own, other), (u_i, u_j), (brake, b_j), n, f64::from(safe), dtf, lagf);
         prop_assert!(
             truest >= f64::from(least) - 1e-4 * (1.0 + truest.abs()),
             "the check's least gap {least} above the true {truest}"
@@ -922,27 +938,7 @@ proptest! {
         let norm = f64::from(sensed.norm());
         prop_assume!(norm > 1e-3);
         let n = [f64::from(sensed[0]) / norm, f64::from(sensed[1]) / norm];
-        let gap = |a: &Truth, b: &Truth| n[0] * (a.q[0] - b.q[0]) + n[1] * (a.q[1] - b.q[1]) - f64::from(safe);
-        let sub = 20;
-        let h = dtf / f64::from(sub);
-        let mut commands = (u_i, u_j);
-        let mut truest = f64::INFINITY;
-        let periods = ((80.0 / brake + 10.0 * lagf.unwrap_or(0.0)) / dtf) as usize + 2;
-        for period in 0..periods {
-            for _ in 0..sub {
-                for c in 0..2 {
-                    exact_substep(&mut own.q[c], &mut own.p[c], &mut own.a[c], commands.0[c], h, lagf);
-                    exact_substep(&mut other.q[c], &mut other.p[c], &mut other.a[c], commands.1[c], h, lagf);
-                }
-                if period > 0 {
-                    truest = truest.min(gap(&own, &other));
-                }
-            }
-            if period == 0 {
-                truest = truest.min(gap(&own, &other));
-            }
-            commands = (braking_z(&own, dtf, lagf, brake), braking_z(&other, dtf, lagf, b_j));
-        }
+        let truest = truest_gap((own, other), (u_i, u_j), (brake, b_j), n, f64::from(safe), dtf, lagf);
         prop_assert!(
             truest >= f64::from(least) - 1e-4 * (1.0 + truest.abs()),
             "the check's least gap {least} above the true {truest}"

@@ -71,13 +71,7 @@ impl fmt::Display for UpdateError {
             Self::WouldRefuse(r) => write!(f, "the robot would refuse it: {r}"),
             Self::Unrunnable(why) => {
                 f.write_str("the robot's image cannot run these gains, which it would install and then run none of: ")?;
-                for (i, r) in why.iter().enumerate() {
-                    if i > 0 {
-                        f.write_str("; and ")?;
-                    }
-                    r.fmt(f)?;
-                }
-                Ok(())
+                crate::image::policy::write_refusals(f, why)
             }
             Self::SequenceJump { running, offered } => write!(
                 f,

@@ -136,12 +136,7 @@ impl fmt::Display for ImageError {
             ),
             Self::Refused(refusals) => {
                 f.write_str("refusing to flash ")?;
-                for (i, r) in refusals.iter().enumerate() {
-                    if i > 0 {
-                        f.write_str("; and ")?;
-                    }
-                    r.fmt(f)?;
-                }
+                policy::write_refusals(f, refusals)?;
                 let mut flags: Vec<&str> = refusals.iter().filter_map(FlashRefusal::override_flag).collect();
                 flags.dedup();
                 if refusals.iter().all(|r| r.override_flag().is_some()) {

@@ -136,6 +136,17 @@ impl FlashRefusal {
     }
 }
 
+/// Writes `refusals`, each after the first after "; and ".
+pub(crate) fn write_refusals(f: &mut fmt::Formatter<'_>, refusals: &[FlashRefusal]) -> fmt::Result {
+    for (i, r) in refusals.iter().enumerate() {
+        if i > 0 {
+            f.write_str("; and ")?;
+        }
+        fmt::Display::fmt(r, f)?;
+    }
+    Ok(())
+}
+
 /// What of `blob` `image` cannot run, as its boot refuses it (`flash`
 /// and `update` refuse it first): gains of a dimension it does not serve
 /// (first, where so), a safety filter it is built without, sampled
