@@ -106,6 +106,17 @@ pub const fn total_order_key(x: f32) -> u32 {
     }
 }
 
+/// Where [`NearestBuffer::offer_placed`] put an item.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Placed<T> {
+    /// Kept at this index without loss.
+    Kept(usize),
+    /// Kept at this index, where it displaced the item handed back.
+    Displaced(usize, T),
+    /// Not kept: the buffer is full of nearer items.
+    Refused(T),
+}
+
 /// Holds at most `N` items: the nearest of those offered.
 ///
 /// When full, offering an item drops the farthest of the `N + 1` and hands
@@ -174,7 +185,19 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     /// Offers an item: `Ok(())` if it was kept without loss, otherwise
     /// `Err(dropped)` with the item that no longer fits (the offered one or a
     /// farther one it displaced).
+    #[inline]
     pub fn offer(&mut self, item: T) -> Result<(), T> {
+        match self.offer_placed(item) {
+            Placed::Kept(_) => Ok(()),
+            Placed::Displaced(_, dropped) | Placed::Refused(dropped) => Err(dropped),
+        }
+    }
+
+    /// [`NearestBuffer::offer`], saying where the item went: the index it
+    /// holds in [`NearestBuffer::as_slice`] until the buffer is cleared or
+    /// it is displaced (items never move), so a caller can keep data of its
+    /// own beside each item, by index.
+    pub fn offer_placed(&mut self, item: T) -> Placed<T> {
         let k = self.items.len();
         let key = item.rank_key() & !Self::INDEX_MASK;
         let Err(item) = self.items.push(item) else {
@@ -184,7 +207,7 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
                 *w = key | k as u32;
             }
             self.arrangement = Arrangement::Arrival;
-            return Ok(());
+            return Placed::Kept(k);
         };
         // Full: the farthest of the N kept items and the offered one goes.
         let (items, words) = (self.items.as_mut_slice(), &mut self.words[..]);
@@ -192,7 +215,7 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
             heapify(words, &Self::farther(items));
             self.arrangement = Arrangement::Heap;
         }
-        let Some(&root) = words.first() else { return Err(item) };
+        let Some(&root) = words.first() else { return Placed::Refused(item) };
         let far = (root & Self::INDEX_MASK) as usize;
         // Truncated keys decide when they differ; equal ones, the full order.
         let root_key = root & !Self::INDEX_MASK;
@@ -201,9 +224,9 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
                 let dropped = core::mem::replace(kept, item);
                 words[0] = key | far as u32;
                 sift_down(words, 0, &Self::farther(items));
-                Err(dropped)
+                Placed::Displaced(far, dropped)
             }
-            _ => Err(item),
+            _ => Placed::Refused(item),
         }
     }
 
@@ -286,6 +309,38 @@ impl<'a, T> Iterator for Ranked<'a, T> {
 }
 
 impl<T> ExactSizeIterator for Ranked<'_, T> {}
+
+impl<'a, T> Ranked<'a, T> {
+    /// The same items, each with its index in the buffer's
+    /// [`NearestBuffer::as_slice`] (the index [`NearestBuffer::offer_placed`]
+    /// reported).
+    pub fn indexed(self) -> Indexed<'a, T> {
+        Indexed(self)
+    }
+}
+
+/// The items of a [`NearestBuffer`], nearest first, with their indices
+/// ([`Ranked::indexed`]).
+#[derive(Clone, Debug)]
+pub struct Indexed<'a, T>(Ranked<'a, T>);
+
+impl<'a, T> Iterator for Indexed<'a, T> {
+    type Item = (usize, &'a T);
+
+    fn next(&mut self) -> Option<(usize, &'a T)> {
+        let r = &mut self.0;
+        r.words.next().and_then(|&w| {
+            let i = (w & r.index_mask) as usize;
+            Some((i, r.items.get(i)?))
+        })
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        self.0.size_hint()
+    }
+}
+
+impl<T> ExactSizeIterator for Indexed<'_, T> {}
 
 impl<T: Nearest, const N: usize> Default for NearestBuffer<T, N> {
     fn default() -> Self {

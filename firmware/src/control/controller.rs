@@ -2,8 +2,12 @@
 //! of equation (4) (`docs/equations.md`).
 
 use crate::control::blocks::sigma_parts;
+#[cfg(feature = "sent-accelerations")]
+use crate::control::buffer::Placed;
 use crate::control::buffer::{NearestBuffer, Ranked};
 use crate::control::neighbour::Neighbour;
+#[cfg(feature = "sent-accelerations")]
+use crate::control::neighbour::SentAccelerations;
 use crate::control::obstacle::{BetaAgent, ObstacleShape};
 use crate::{AgentState, ControlLaw, Vector};
 
@@ -78,6 +82,9 @@ pub struct Controller<const D: usize, const N: usize, const K: usize> {
     law: ControlLaw,
     own: AgentState<D>,
     neighbours: NearestBuffer<Neighbour<D>, N>,
+    /// What the kept neighbours sent (rule S15), by buffer index.
+    #[cfg(feature = "sent-accelerations")]
+    sent: SentAccelerations<D, N>,
     obstacles: NearestBuffer<BetaAgent<D>, K>,
     dropped_neighbours: u16,
     dropped_obstacles: u16,
@@ -107,6 +114,8 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
             law,
             own: AgentState { q: crate::zero_vector(), p: crate::zero_vector() },
             neighbours: NearestBuffer::new(),
+            #[cfg(feature = "sent-accelerations")]
+            sent: SentAccelerations::new(),
             obstacles: NearestBuffer::new(),
             dropped_neighbours: 0,
             dropped_obstacles: 0,
@@ -125,6 +134,8 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     pub fn begin(&mut self, own: AgentState<D>) {
         self.own = own;
         self.neighbours.clear();
+        #[cfg(feature = "sent-accelerations")]
+        self.sent.clear();
         self.obstacles.clear();
         self.dropped_neighbours = 0;
         self.dropped_obstacles = 0;
@@ -132,6 +143,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     }
 
     /// Senses another robot; it counts as a neighbour while ||q_j - q_i|| < r.
+    #[inline]
     pub fn sense_neighbour(&mut self, other: AgentState<D>) -> Sensed {
         if !(finite(&other.q) && finite(&other.p)) {
             self.non_finite = true;
@@ -141,10 +153,12 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         if dist2 >= self.law.r2 {
             return Sensed::OutOfRange;
         }
-        #[cfg(feature = "sent-accelerations")]
-        let kept = Neighbour { q: other.q, p: other.p, dist2, applied: None };
-        #[cfg(not(feature = "sent-accelerations"))]
         let kept = Neighbour { q: other.q, p: other.p, dist2 };
+        // Until some neighbour sends an acceleration, none is recorded.
+        #[cfg(feature = "sent-accelerations")]
+        if self.sent.any() {
+            return self.keep_sent(kept, None);
+        }
         self.keep(kept)
     }
 
@@ -161,7 +175,29 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         if dist2 >= self.law.r2 {
             return Sensed::OutOfRange;
         }
-        self.keep(Neighbour { q: other.q, p: other.p, dist2, applied: Some(applied) })
+        self.keep_sent(Neighbour { q: other.q, p: other.p, dist2 }, Some(applied))
+    }
+
+    /// [`Controller::keep`], recording what the neighbour sent beside it.
+    #[cfg(feature = "sent-accelerations")]
+    #[inline]
+    fn keep_sent(&mut self, kept: Neighbour<D>, sent: Option<Vector<D>>) -> Sensed {
+        match self.neighbours.offer_placed(kept) {
+            Placed::Kept(at) => self.sent.record(at, sent),
+            Placed::Displaced(at, _) => {
+                self.sent.record(at, sent);
+                self.count_dropped_neighbour();
+            }
+            Placed::Refused(_) => self.count_dropped_neighbour(),
+        }
+        Sensed::Kept
+    }
+
+    /// Counts a neighbour in range dropped for lack of room.
+    #[inline]
+    fn count_dropped_neighbour(&mut self) {
+        self.dropped_neighbours = self.dropped_neighbours.saturating_add(1);
+        self.total_dropped_neighbours = self.total_dropped_neighbours.saturating_add(1);
     }
 
     /// Offers an in-range neighbour to the buffer, counting it dropped where
@@ -169,8 +205,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     #[inline]
     fn keep(&mut self, kept: Neighbour<D>) -> Sensed {
         if self.neighbours.offer(kept).is_err() {
-            self.dropped_neighbours = self.dropped_neighbours.saturating_add(1);
-            self.total_dropped_neighbours = self.total_dropped_neighbours.saturating_add(1);
+            self.count_dropped_neighbour();
         }
         Sensed::Kept
     }
@@ -274,6 +309,19 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         self.neighbours.ranked()
     }
 
+    /// Neighbours kept this step, nearest first, each with the acceleration
+    /// it sent (rule S15), where it sent one (none in a build without the
+    /// `sent-accelerations` feature).
+    pub fn neighbours_sent(&mut self) -> impl Iterator<Item = (&Neighbour<D>, Option<&Vector<D>>)> {
+        #[cfg(feature = "sent-accelerations")]
+        {
+            let sent = &self.sent;
+            self.neighbours.ranked().indexed().map(move |(at, nb)| (nb, sent.get(at)))
+        }
+        #[cfg(not(feature = "sent-accelerations"))]
+        self.neighbours.ranked().map(|nb| (nb, None))
+    }
+
     /// Beta-agents kept this step, nearest first.
     pub fn beta_agents(&mut self) -> Ranked<'_, BetaAgent<D>> {
         self.obstacles.ranked()
@@ -347,5 +395,69 @@ mod tests {
             let v = Vector::<3>::new(pick(), pick(), pick());
             assert_eq!(finite(&v), v.iter().all(|c| c.is_finite()), "{v:?}");
         }
+    }
+
+    /// Rule S15's bookkeeping: each kept neighbour reads back what it sent
+    /// (its acceleration, or none), whatever the order of the offers and
+    /// however many displaced others, in full buffers too; a new step
+    /// forgets every acceleration.
+    #[cfg(feature = "sent-accelerations")]
+    #[test]
+    fn each_kept_neighbour_reads_back_what_it_sent() {
+        use crate::ControlLaw;
+        use flocktune_shared::{FlockParams, Gains};
+        use rand::{Rng, SeedableRng};
+        let law = ControlLaw::new(
+            FlockParams::PAPER.validate().unwrap(),
+            Gains::paper(20).unwrap().validate().unwrap(),
+            crate::TargetTerm::Linear,
+        );
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(15);
+        let mut ctl: Controller<2, 8, 2> = Controller::new(law);
+        for case in 0..2_000 {
+            let own = AgentState { q: Vector::<2>::zeros(), p: Vector::<2>::zeros() };
+            ctl.begin(own);
+            let n = rng.gen_range(0..20);
+            let mut offered = heapless::Vec::<(AgentState<2>, Option<Vector<2>>), 20>::new();
+            // Sometimes a step whose robots send nothing at all.
+            let sending = rng.gen_bool(0.8);
+            for j in 0..n {
+                // Distinct distances within r (8.4): the ranking is strict.
+                let d = 0.3 * (j as f32 + 1.0);
+                let angle: f32 = rng.gen_range(0.0..core::f32::consts::TAU);
+                let other = AgentState {
+                    q: Vector::<2>::new(d * micromath::F32Ext::cos(angle), d * micromath::F32Ext::sin(angle)),
+                    p: Vector::<2>::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)),
+                };
+                let sent = (sending && rng.gen_bool(0.5))
+                    .then(|| Vector::<2>::new(rng.gen_range(-9.0..9.0), rng.gen_range(-9.0..9.0)));
+                let _ = offered.push((other, sent));
+            }
+            // Offered in a random order.
+            for i in (1..offered.len()).rev() {
+                offered.swap(i, rng.gen_range(0..=i));
+            }
+            for &(other, sent) in &offered {
+                let got = match sent {
+                    Some(a) => ctl.sense_neighbour_sending(other, a),
+                    None => ctl.sense_neighbour(other),
+                };
+                assert_eq!(got, Sensed::Kept, "case {case}");
+            }
+            let kept: heapless::Vec<(Neighbour<2>, Option<Vector<2>>), 8> =
+                ctl.neighbours_sent().map(|(nb, a)| (*nb, a.copied())).collect();
+            assert_eq!(kept.len(), offered.len().min(8), "case {case}");
+            assert_eq!(usize::from(ctl.dropped_neighbours()), offered.len().saturating_sub(8), "case {case}");
+            for (nb, a) in &kept {
+                let Some(&(_, sent)) = offered.iter().find(|(o, _)| o.q == nb.q && o.p == nb.p) else {
+                    panic!("case {case}: a neighbour that was not offered");
+                };
+                assert_eq!(*a, sent, "case {case}: {nb:?}");
+            }
+        }
+        // A new step forgets them.
+        ctl.begin(AgentState { q: Vector::<2>::zeros(), p: Vector::<2>::zeros() });
+        ctl.sense_neighbour(AgentState { q: Vector::<2>::new(1.0, 0.0), p: Vector::<2>::zeros() });
+        assert!(ctl.neighbours_sent().all(|(_, a)| a.is_none()));
     }
 }

@@ -13,25 +13,78 @@ pub struct Neighbour<const D: usize> {
     pub p: Vector<D>,
     /// ||q_j - q_i||^2, the ranking key.
     pub dist2: f32,
-    /// The acceleration j's actuators applied, where j sent it with its
-    /// state (rule S15); the control law does not use it.
-    #[cfg(feature = "sent-accelerations")]
-    pub applied: Option<Vector<D>>,
 }
 
-/// Whether a [`Neighbour`] keeps the acceleration it sent (rule S15): the
-/// `sent-accelerations` feature, which images leave out.
+/// Whether a controller keeps the accelerations neighbours sent (rule
+/// S15): the `sent-accelerations` feature, which images leave out.
 pub const KEEPS_SENT_ACCELERATIONS: bool = cfg!(feature = "sent-accelerations");
 
-impl<const D: usize> Neighbour<D> {
-    /// The acceleration j sent with its state (rule S15), if it sent one
-    /// (none in a build without the `sent-accelerations` feature).
+/// The accelerations neighbours sent with their states (rule S15), kept
+/// beside a neighbour buffer by the index each neighbour holds in it, so
+/// that the buffer's items stay their state and a distance, and a world
+/// whose robots send nothing writes nothing here.
+#[cfg(feature = "sent-accelerations")]
+#[derive(Clone, Debug)]
+pub(crate) struct SentAccelerations<const D: usize, const N: usize> {
+    /// By buffer index; read only where `from` holds.
+    values: [Vector<D>; N],
+    /// Whether the neighbour at an index sent its acceleration; read only
+    /// while `any`.
+    from: [bool; N],
+    /// Whether some neighbour sent one since [`SentAccelerations::clear`].
+    any: bool,
+}
+
+#[cfg(feature = "sent-accelerations")]
+impl<const D: usize, const N: usize> SentAccelerations<D, N> {
+    /// None sent.
+    pub(crate) const fn new() -> Self {
+        Self { values: [crate::zero_vector(); N], from: [false; N], any: false }
+    }
+
+    /// Forgets every acceleration (a new step: the buffer is emptied).
     #[inline]
-    pub fn sent_acceleration(&self) -> Option<&Vector<D>> {
-        #[cfg(feature = "sent-accelerations")]
-        return self.applied.as_ref();
-        #[cfg(not(feature = "sent-accelerations"))]
-        None
+    pub(crate) fn clear(&mut self) {
+        self.any = false;
+    }
+
+    /// Whether some neighbour sent one since [`SentAccelerations::clear`]
+    /// (until then, a neighbour kept without one need not be recorded).
+    #[inline]
+    pub(crate) const fn any(&self) -> bool {
+        self.any
+    }
+
+    /// Records what the neighbour now at index `at` sent.
+    #[inline]
+    pub(crate) fn record(&mut self, at: usize, sent: Option<Vector<D>>) {
+        match sent {
+            Some(a) => {
+                if !self.any {
+                    self.from = [false; N];
+                    self.any = true;
+                }
+                if let (Some(v), Some(f)) = (self.values.get_mut(at), self.from.get_mut(at)) {
+                    (*v, *f) = (a, true);
+                }
+            }
+            None if self.any => {
+                if let Some(f) = self.from.get_mut(at) {
+                    *f = false;
+                }
+            }
+            None => {}
+        }
+    }
+
+    /// What the neighbour at index `at` sent, if it sent one.
+    #[inline]
+    pub(crate) fn get(&self, at: usize) -> Option<&Vector<D>> {
+        if self.any && self.from.get(at).copied().unwrap_or(false) {
+            self.values.get(at)
+        } else {
+            None
+        }
     }
 }
 

@@ -9,7 +9,7 @@ use super::world::{sensed_vector, WorldObstacle};
 use super::{Memory, RobotController};
 use flocktune_firmware::control::safety::sampled::Recall;
 use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
-use flocktune_firmware::{AgentState, ObstacleShape, Status};
+use flocktune_firmware::{AgentState, ObstacleShape, Sensed, Status};
 
 /// What the controllers of one step counted, summed over robots.
 #[derive(Clone, Copy, Debug, Default)]
@@ -69,7 +69,37 @@ impl<const D: usize> Perception<'_, D> {
         i: usize,
         slot: usize,
         ctl: &mut RobotController<D>,
+        memory: Option<&mut Memory<D>>,
+    ) -> AgentState<D> {
+        // Rule S15: j's applied acceleration as it sent it (none from a
+        // robot dead by the step sensed: it runs no controller). A world
+        // whose robots send none takes the plain path, its loop over the
+        // candidates as it was before S15.
+        match self.applied {
+            None => self.sense_offering(i, slot, ctl, memory, |ctl, _, state| ctl.sense_neighbour(state)),
+            Some(applied) => {
+                let k = self.observed;
+                self.sense_offering(i, slot, ctl, memory, |ctl, j, state| {
+                    if self.fates.get(j).is_some_and(|f| f.dead_at(k)) {
+                        ctl.sense_neighbour(state)
+                    } else {
+                        ctl.sense_neighbour_sending(state, sensed_vector(&applied[j]))
+                    }
+                })
+            }
+        }
+    }
+
+    /// [`Perception::sense`], with `offer` giving the controller robot j's
+    /// sensed state.
+    #[inline]
+    fn sense_offering(
+        &self,
+        i: usize,
+        slot: usize,
+        ctl: &mut RobotController<D>,
         mut memory: Option<&mut Memory<D>>,
+        offer: impl Fn(&mut RobotController<D>, usize, AgentState<D>) -> Sensed,
     ) -> AgentState<D> {
         let (sensing, k) = (self.sensing, self.observed);
         // Rule S13: the robot remembers each message it hears (a full memory
@@ -81,17 +111,6 @@ impl<const D: usize> Perception<'_, D> {
         };
         // Its own state as it broadcasts it.
         ctl.begin(self.sensed[slot]);
-        // Rule S15: j's applied acceleration as it sent it (none from a
-        // robot dead by the step sensed: it runs no controller).
-        let sent = |j: usize| {
-            let applied = self.applied?;
-            let dead = self.fates.get(j).is_some_and(|f| f.dead_at(k));
-            (!dead).then(|| sensed_vector(&applied[j]))
-        };
-        let offer = |ctl: &mut RobotController<D>, j: usize, state: AgentState<D>| match sent(j) {
-            Some(a) => ctl.sense_neighbour_sending(state, a),
-            None => ctl.sense_neighbour(state),
-        };
         // The controller decides who is within r, in f32, as on the robot.
         // Positions read in slot order: those of a cell side by side.
         let at = self.grid.sorted_positions();

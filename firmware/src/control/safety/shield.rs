@@ -722,8 +722,8 @@ impl<const D: usize> Check<'_, D> {
         };
         // Rule S15: a neighbour's acceleration as it sent it, where robots send them.
         let sends = w.world().cooperation.sends_accelerations();
-        for nb in ctl.neighbours() {
-            let sent = nb.sent_acceleration().filter(|_| sends);
+        for (nb, sent) in ctl.neighbours_sent() {
+            let sent = sent.filter(|_| sends);
             if !pair(m, Some(&self.sensed), (&nb.q, &nb.p, sent)) && !fail(normal(&self.sensed, &nb.q)) {
                 return false;
             }
