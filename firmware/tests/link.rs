@@ -5,7 +5,7 @@ use flocktune_firmware::link::{
     MAX_ROBOT_WIRE,
 };
 use flocktune_shared::frame::{
-    ControlFrame, ControlStatus, HostFrame, ObstacleFrame, RobotFrame, SenseFrame, StateFrame,
+    ControlFrame, ControlStatus, HostFrame, ObstacleFrame, RobotFrame, SenseFrame, SentStateFrame, StateFrame,
 };
 use flocktune_shared::update::{KeySetRefusal, Mismatch, UpdateRefusal, UpdateReply, UpdateRequest};
 use flocktune_shared::verdict::Uncertified;
@@ -58,6 +58,23 @@ fn control_frame() -> RobotFrame {
 #[test]
 fn golden_bytes() {
     assert_eq!(hex(&wire(&sense_frame())), GOLDEN_SENSE);
+    // Rule S15: the same frame's neighbour with the acceleration it sent,
+    // and a second that sent none.
+    let mut sending = SenseFrame {
+        seq: 7,
+        dimension: 2,
+        own: sense().own,
+        target: sense().target,
+        neighbours: heapless::Vec::new(),
+        obstacles: sense().obstacles,
+    };
+    let states = [
+        StateFrame { q: [4.0, 2.0, 0.0], p: [0.0; 3] },
+        StateFrame { q: [-3.0, 0.0, 0.0], p: [1.0, 0.0, 0.0] },
+    ];
+    sending.neighbours.push(SentStateFrame { state: states[0], sent: Some([-2.5, 1.0, 0.0]) }).unwrap();
+    sending.neighbours.push(SentStateFrame { state: states[1], sent: None }).unwrap();
+    assert_eq!(hex(&wire(&HostFrame::SenseSending(sending))), GOLDEN_SENSE_SENDING);
     assert_eq!(hex(&wire(&control_frame())), GOLDEN_CONTROL);
     let chunk = HostFrame::Update {
         id: 5,
@@ -90,6 +107,7 @@ const GOLDEN_WEAK: &str = "0c 01 05 02 0a 04 01 64 a1 ca 66 2a 00";
 const GOLDEN_KEYS: &str = "06 01 05 03 01 03 05 6c 6b 24 8a 00";
 
 const GOLDEN_SENSE: &str = "01 03 07 02 01 03 80 3f 01 01 02 40 01 01 01 01 01 01 02 3f 01 01 01 01 01 01 01 01 01 03 c8 42 01 03 07 43 01 01 01 01 01 03 0c 42 01 03 0c c2 01 01 01 02 01 01 03 80 40 01 01 02 40 01 01 01 01 01 01 01 01 01 01 01 01 01 01 01 02 01 01 01 03 82 43 01 03 07 43 01 01 01 01 01 07 a0 41 a4 97 9c 2c 00";
+const GOLDEN_SENSE_SENDING: &str = "04 02 07 02 01 03 80 3f 01 01 02 40 01 01 01 01 01 01 02 3f 01 01 01 01 01 01 01 01 01 03 c8 42 01 03 07 43 01 01 01 01 01 03 0c 42 01 03 0c c2 01 01 01 02 02 01 03 80 40 01 01 02 40 01 01 01 01 01 01 01 01 01 01 01 01 01 01 01 02 01 01 03 20 c0 01 03 80 3f 01 01 01 01 01 03 40 c0 01 01 01 01 01 01 01 01 01 03 80 3f 01 01 01 01 01 01 01 01 02 01 01 01 03 82 43 01 03 07 43 01 01 01 01 01 07 a0 41 61 94 1b 2b 00";
 const GOLDEN_CONTROL: &str = "01 02 07 01 03 c0 bf 01 03 10 40 01 01 01 01 01 06 01 eb cb d1 dd 00";
 
 /// Each update message's variant on the wire: the numbering is part of the
@@ -204,9 +222,19 @@ fn views_agree(body: &[u8]) {
     let (mut a, mut b) = (body.to_vec(), body.to_vec());
     match (decode::<HostFrame>(&mut a), decode_view(&mut b)) {
         (Ok(HostFrame::Sense(whole)), Ok(HostView::Sense(view))) => {
+            assert!(!view.sends());
             assert_eq!(view.neighbours().len(), whole.neighbours.len());
+            assert!(view.neighbours().all(|n| n.sent.is_none()));
             assert_eq!(
                 postcard::to_allocvec(&view.to_frame()).unwrap(),
+                postcard::to_allocvec(&whole).unwrap()
+            );
+        }
+        (Ok(HostFrame::SenseSending(whole)), Ok(HostView::Sense(view))) => {
+            assert!(view.sends());
+            assert_eq!(view.neighbours().len(), whole.neighbours.len());
+            assert_eq!(
+                postcard::to_allocvec(&view.to_sending_frame()).unwrap(),
                 postcard::to_allocvec(&whole).unwrap()
             );
         }
@@ -261,11 +289,72 @@ fn sense_frames() -> impl Strategy<Value = SenseFrame> {
         })
 }
 
+/// A sense frame whose neighbours sent their accelerations (rule S15), some
+/// of them none.
+fn sending_frames() -> impl Strategy<Value = SenseFrame<SentStateFrame>> {
+    let sent = prop_oneof![
+        1 => Just(None),
+        2 => prop::array::uniform3(prop_oneof![200 => -100.0f32..100.0, 1 => any::<f32>()]).prop_map(Some),
+    ];
+    (sense_frames(), prop::collection::vec(sent, 64)).prop_map(|(f, sent)| SenseFrame {
+        seq: f.seq,
+        dimension: f.dimension,
+        own: f.own,
+        target: f.target,
+        neighbours: f
+            .neighbours
+            .iter()
+            .zip(sent)
+            .map(|(&state, sent)| SentStateFrame { state, sent })
+            .collect(),
+        obstacles: f.obstacles,
+    })
+}
+
 proptest! {
     #[test]
     fn a_view_reads_every_sense_frame_as_decode_does(frame in sense_frames()) {
         let body = |w: Vec<u8>| w[..w.len() - 1].to_vec();
         views_agree(&body(wire(&HostFrame::Sense(frame))));
+    }
+
+    #[test]
+    fn a_view_reads_every_sending_frame_as_decode_does(frame in sending_frames()) {
+        let body = |w: Vec<u8>| w[..w.len() - 1].to_vec();
+        views_agree(&body(wire(&HostFrame::SenseSending(frame))));
+    }
+
+    #[test]
+    fn a_view_refuses_what_decode_refuses_of_sending_frames(frame in sending_frames(), edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..6)) {
+        let mut payload = postcard::to_allocvec(&HostFrame::SenseSending(frame)).unwrap();
+        for (at, byte, kind) in edits {
+            let i = at.index(payload.len() + 1);
+            match kind {
+                0 if i < payload.len() => payload[i] = byte,
+                1 => payload.insert(i, byte),
+                _ if i < payload.len() => { payload.remove(i); }
+                _ => payload.push(byte),
+            }
+        }
+        views_agree(&framed(&payload));
+    }
+
+    #[test]
+    fn a_responder_answers_a_sending_view_as_it_answers_the_frame(frame in sending_frames(), dimension in 2u8..=3) {
+        use flocktune_firmware::link::hil::Responder;
+        use flocktune_shared::{FlockParams, Gains};
+        let frame = SenseFrame { dimension, ..frame };
+        let law = flocktune_firmware::ControlLaw::new(
+            FlockParams::PAPER.validate().unwrap(),
+            Gains::paper(45).unwrap().validate().unwrap(),
+            flocktune_firmware::TargetTerm::Linear,
+        );
+        let mut body = body_of(&HostFrame::SenseSending(frame.clone()));
+        let Ok(HostView::Sense(view)) = decode_view(&mut body) else { panic!("a good frame") };
+        let mut direct: Responder<32, 4> = Responder::new(Some(law), None);
+        let mut viewed: Responder<32, 4> = Responder::new(Some(law), None);
+        let (a, b) = (direct.respond(&frame), viewed.respond_view(&view));
+        prop_assert_eq!(postcard::to_allocvec(&a).unwrap(), postcard::to_allocvec(&b).unwrap());
     }
 
     #[test]

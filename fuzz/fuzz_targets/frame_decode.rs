@@ -42,6 +42,15 @@ fuzz_target!(|data: &[u8]| {
         let viewed = decode_view(&mut copy);
         let reply = match (decode::<HostFrame>(received), viewed) {
             (Ok(HostFrame::Sense(frame)), Ok(HostView::Sense(view))) => {
+                assert!(!view.sends());
+                let reply = responder.respond(&frame);
+                let again = viewing.respond_view(&view);
+                assert_eq!(reply.u.map(f32::to_bits), again.u.map(f32::to_bits));
+                assert_eq!((reply.seq, reply.status), (again.seq, again.status));
+                reply
+            }
+            (Ok(HostFrame::SenseSending(frame)), Ok(HostView::Sense(view))) => {
+                assert!(view.sends());
                 let reply = responder.respond(&frame);
                 let again = viewing.respond_view(&view);
                 assert_eq!(reply.u.map(f32::to_bits), again.u.map(f32::to_bits));

@@ -406,10 +406,17 @@ fn a_blob_of_a_version_the_image_does_not_read_is_refused() {
     let seven = b.blob("braking", &encoded(&braking));
     b.accepted(&seven, &flags);
     // But not gains whose check takes the accelerations neighbours send
-    // (rule S15): sense frames carry none.
+    // (rule S15): an image without the sent-accelerations feature (no
+    // marker) takes none.
     let sent = World { cooperation: Cooperation::BrakingWithAccelerations, ..world };
     let sent = b.blob("sent", &encoded(&GainRecord { world: Some(sent), ..braking.clone() }));
-    refused(&b, &sent, &flags, &["sense frames carry no accelerations"]);
+    refused(&b, &sent, &flags, &["this image is built without (its sent-accelerations feature)"]);
+    // An image that carries the marker takes them.
+    let mut text = marks(true);
+    text.extend_from_slice(&flocktune_firmware::deploy::boot::SENT_ACCELERATIONS_MARK);
+    let taking = Bench::with(elf_with(&text, &[(".gain_slot", SLOT_A)]).0);
+    let sent = taking.blob("sent", &std::fs::read(&sent).unwrap());
+    taking.accepted(&sent, &flags);
 }
 
 #[test]

@@ -1140,6 +1140,83 @@ fn hil_run_under_the_braking_check_equals_the_native_run() {
     assert!(v["braking_by_mcu"].as_u64().unwrap() >= 2 * warm_up, "{v}");
 }
 
+/// The full image built with the `sent-accelerations` feature
+/// (`FLOCKTUNE_SENDING_IMAGE`, built by `bash .ci/run`).
+fn sending_image() -> Option<PathBuf> {
+    let _ = image()?;
+    Some(PathBuf::from(
+        std::env::var_os("FLOCKTUNE_SENDING_IMAGE").expect("bash .ci/run sets FLOCKTUNE_SENDING_IMAGE"),
+    ))
+}
+
+#[test]
+fn hil_run_with_accelerations_sent_equals_the_native_run() {
+    let Some(image) = sending_image() else { return };
+    // Rule S15 on the MCU: each robot's sense frame carries the
+    // accelerations its neighbours sent (variant 2), and the braking check
+    // bounds them from those, as the native twin does.
+    let image = image.to_str().unwrap();
+    let (mcu, warm_up) = (3, 8);
+    let mut args = vec![
+        "hil",
+        "--image",
+        image,
+        "--gains",
+        "paper",
+        "--mcu",
+        "3",
+        "--agents",
+        "115",
+        "--steps",
+        "300",
+        "--robot",
+        "small-ground",
+        "--disturbance",
+        "realistic",
+        "--loss",
+        "0",
+        "--safety-filter",
+        "--barriers",
+        "sampled",
+        "--braking-check",
+        "--send-accelerations",
+        "--keep-within-sight",
+        "--json",
+    ];
+    let r = flocktune(&args);
+    assert!(r.status.success(), "{}", err(&r));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(
+        (v["identical_to_native"].clone(), v["max_abs_difference"].clone(), v["frames_failed"].clone()),
+        (true.into(), 0.0.into(), 0.into()),
+        "{v}"
+    );
+    let braking = v["braking_by_mcu"].as_u64().unwrap();
+    assert!(braking > mcu * warm_up, "only the warm-up braked ({braking}): the test shows nothing");
+    // Most frames carried them (one whose robot keeps no neighbour, as
+    // while the flock gathers, carries none).
+    let carried = v["frames_with_accelerations"].as_u64().unwrap();
+    assert!(carried > v["frames_sent"].as_u64().unwrap() / 2, "{v}");
+    // The image built without the feature is refused for such a run, and
+    // so is the flash of gains made under S15.
+    let plain = self::image().unwrap();
+    args[2] = plain.to_str().unwrap();
+    let r = flocktune(&args);
+    assert!(!r.status.success());
+    assert!(err(&r).contains("its sent-accelerations feature"), "{}", err(&r));
+    let dir = tempfile::tempdir().unwrap();
+    let elf = tuned_and_flashed(Path::new(image), dir.path(), &["--braking-check", "--send-accelerations"]);
+    let r = flocktune(&["hil", "--image", elf.to_str().unwrap(), "--mcu", "2", "--steps", "100", "--json"]);
+    assert!(r.status.success(), "{}", err(&r));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(
+        (v["identical_to_native"].clone(), v["frames_failed"].clone(), v["gains_from_image"].clone()),
+        (true.into(), 0.into(), true.into()),
+        "{v}"
+    );
+}
+
 #[test]
 fn hil_run_with_sampled_barriers_equals_the_native_run() {
     let Some(image) = image() else { return };

@@ -27,6 +27,10 @@ pub enum HostFrame {
         /// The step.
         request: UpdateRequest,
     },
+    /// A control step's sensing in a flock whose robots send with their
+    /// states the accelerations their actuators applied (rule S15),
+    /// answered as [`HostFrame::Sense`] is.
+    SenseSending(SenseFrame<SentStateFrame>),
 }
 
 /// Robot to host: every message a robot sends on its link after its boot line.
@@ -58,6 +62,16 @@ pub struct StateFrame {
     pub p: [f32; 3],
 }
 
+/// A neighbour's state and the acceleration its actuators applied, as it
+/// sent them (rule S15; none from a robot that sent none, a dead one).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct SentStateFrame {
+    /// Position and velocity.
+    pub state: StateFrame,
+    /// The applied acceleration it sent, if it sent one.
+    pub sent: Option<[f32; 3]>,
+}
+
 /// An obstacle as the robot senses it.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
 pub enum ObstacleFrame {
@@ -77,9 +91,11 @@ pub enum ObstacleFrame {
     },
 }
 
-/// Host to robot: everything the robot senses in one control step.
+/// Host to robot: everything the robot senses in one control step, each
+/// neighbour a `N`: its [`StateFrame`], or in a [`HostFrame::SenseSending`]
+/// a [`SentStateFrame`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, MaxSize)]
-pub struct SenseFrame {
+pub struct SenseFrame<N = StateFrame> {
     /// Sequence number, echoed in the answer.
     pub seq: u32,
     /// Dimension of the vectors, 2 or 3.
@@ -89,7 +105,7 @@ pub struct SenseFrame {
     /// The target's state.
     pub target: StateFrame,
     /// Other robots within range.
-    pub neighbours: Vec<StateFrame, FRAME_NEIGHBOURS>,
+    pub neighbours: Vec<N, FRAME_NEIGHBOURS>,
     /// Obstacles within range.
     pub obstacles: Vec<ObstacleFrame, FRAME_OBSTACLES>,
 }

@@ -124,6 +124,13 @@ static mut GAIN_SLOT_A: [u8; SLOT_LEN] = [0xFF; SLOT_LEN];
 static SAFETY_FILTER_MARK: [u8; flocktune_firmware::deploy::boot::SAFETY_FILTER_MARK.len()] =
     flocktune_firmware::deploy::boot::SAFETY_FILTER_MARK;
 
+/// Says to `flocktune flash` that this image takes the accelerations
+/// neighbours send (rule S15; read at boot, so the linker keeps it).
+#[cfg(feature = "sent-accelerations")]
+#[used]
+static SENT_ACCELERATIONS_MARK: [u8; flocktune_firmware::deploy::boot::SENT_ACCELERATIONS_MARK.len()] =
+    flocktune_firmware::deploy::boot::SENT_ACCELERATIONS_MARK;
+
 /// Says to `flocktune flash` which dimension alone this image serves, if
 /// it serves one only (read at boot, so the linker keeps it).
 #[cfg(not(all(feature = "planar", feature = "spatial")))]
@@ -149,6 +156,9 @@ fn keep_marks() {
     #[cfg(feature = "safety-filter")]
     // SAFETY: a read of a static.
     let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(SAFETY_FILTER_MARK)) };
+    #[cfg(feature = "sent-accelerations")]
+    // SAFETY: a read of a static.
+    let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(SENT_ACCELERATIONS_MARK)) };
     #[cfg(not(all(feature = "planar", feature = "spatial")))]
     // SAFETY: a read of a static.
     let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(DIMENSION_MARK)) };
@@ -167,7 +177,10 @@ fn unrunnable(blob: &ValidBlob) -> Option<&'static str> {
     if blob.record().safety.is_some() && !cfg!(feature = "safety-filter") {
         return Some("the gains ask for the safety filter, which this image is built without");
     }
-    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(blob.record().world.as_ref()) {
+    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(
+        blob.record().world.as_ref(),
+        flocktune_firmware::control::neighbour::KEEPS_SENT_ACCELERATIONS,
+    ) {
         return Some(why);
     }
     None

@@ -57,6 +57,12 @@ const SEQUENCE: &str = ", sequence ";
 /// that asks for the filter, which an image without it would ignore.
 pub const SAFETY_FILTER_MARK: [u8; 39] = *b"flocktune-image: runs the safety filter";
 
+/// The marker an image that takes the accelerations neighbours send
+/// (rule S15; the firmware's `sent-accelerations` feature) carries:
+/// `flocktune flash`, `update` and `hil` refuse gains that count on them
+/// for an image without it, which would brake as if none were sent.
+pub const SENT_ACCELERATIONS_MARK: [u8; 41] = *b"flocktune-image: takes sent accelerations";
+
 /// The marker an image built for 2-D flocks alone carries (without the
 /// firmware's `spatial` feature): `flocktune flash` refuses 3-D gains for it.
 pub const PLANAR_ONLY_MARK: [u8; 39] = *b"flocktune-image: serves 2-D flocks only";

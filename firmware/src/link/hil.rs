@@ -2,13 +2,13 @@
 //! control frame, running the same controller as the simulator, and the
 //! same safety filter when the gains ask for it.
 
+use crate::control::neighbour::KEEPS_SENT_ACCELERATIONS;
 use crate::control::safety::sampled::{Recall, World};
 use crate::control::safety::{Outcome, SafetyFilter};
 use crate::deploy::blob::ValidBlob;
 use crate::link::wire::{agent_state, control_frame, obstacle_shape};
-use crate::link::SenseView;
+use crate::link::{NeighbourFrame, SenseView};
 use crate::{ControlLaw, Controller, TargetTerm};
-use core::borrow::Borrow;
 use flocktune_shared::frame::{ControlFrame, ControlStatus, ObstacleFrame, SenseFrame, StateFrame};
 
 /// Answers sense frames with a controller of capacities `N`, `K` in 2-D or
@@ -42,16 +42,19 @@ pub struct Responder<const N: usize, const K: usize> {
 /// Why a robot on an image cannot run the barriers of a blob's sampled
 /// `world`, if it cannot: in a world that loses messages rule S13 keeps
 /// each neighbour's last message by its identity, which sense frames do
-/// not carry. What the image, `flocktune flash` and `flocktune hil` refuse.
-pub fn unrunnable_barriers(world: Option<&World>) -> Option<&'static str> {
+/// not carry; a braking check that takes the accelerations neighbours
+/// send (rule S15) needs an image that `takes_accelerations` (built with
+/// the `sent-accelerations` feature). What the image, `flocktune flash`
+/// and `flocktune hil` refuse.
+pub fn unrunnable_barriers(world: Option<&World>, takes_accelerations: bool) -> Option<&'static str> {
     let w = world?;
     if w.loses_messages() {
         return Some(
             "the gains' sampled barriers remember lost messages (rule S13), which robots on images cannot: sense frames carry no neighbour identities",
         );
     }
-    w.cooperation.sends_accelerations().then_some(
-        "the gains' braking check takes the accelerations neighbours send (rule S15), which robots on images cannot: sense frames carry no accelerations",
+    (w.cooperation.sends_accelerations() && !takes_accelerations).then_some(
+        "the gains' braking check takes the accelerations neighbours send (rule S15), which this image is built without (its sent-accelerations feature)",
     )
 }
 
@@ -86,7 +89,8 @@ impl<const N: usize, const K: usize> Dimensioned<N, K> {
 }
 
 /// A sense frame's parts, however it was decoded: a [`SenseFrame`], or a
-/// [`SenseView`] whose neighbours are read from the frame's bytes.
+/// [`SenseView`] whose neighbours are read from the frame's bytes; each
+/// neighbour with the acceleration it sent where the frame carries them.
 struct Sensed<'a, I> {
     seq: u32,
     dimension: u8,
@@ -96,16 +100,34 @@ struct Sensed<'a, I> {
     obstacles: &'a [ObstacleFrame],
 }
 
+/// Offers the controller one neighbour as the simulator does: one that
+/// sent its acceleration with it (rule S15), where the build keeps them (a
+/// build without the `sent-accelerations` feature keeps none, and runs no
+/// gains that count on them).
+#[inline(always)]
+fn offer<const D: usize, const N: usize, const K: usize>(
+    ctl: &mut Controller<D, N, K>,
+    n: &impl NeighbourFrame,
+) {
+    let state = agent_state(&n.state());
+    #[cfg(feature = "sent-accelerations")]
+    if let Some(a) = n.sent() {
+        ctl.sense_neighbour_sending(state, crate::Vector::<D>::from_fn(|k, _| a[k]));
+        return;
+    }
+    ctl.sense_neighbour(state);
+}
+
 fn step<const D: usize, const N: usize, const K: usize>(
     ctl: &mut Controller<D, N, K>,
     recall: &mut Recall<D>,
     pending: &mut Option<(u32, [f32; 3])>,
     filter: Option<&SafetyFilter>,
-    f: Sensed<'_, impl Iterator<Item = impl Borrow<StateFrame>>>,
+    f: Sensed<'_, impl Iterator<Item = impl NeighbourFrame>>,
 ) -> ControlFrame {
     ctl.begin(agent_state(f.own));
     for n in f.neighbours {
-        ctl.sense_neighbour(agent_state(n.borrow()));
+        offer(ctl, &n);
     }
     for o in f.obstacles {
         ctl.sense_obstacle(&obstacle_shape(o));
@@ -197,22 +219,24 @@ impl<const N: usize, const K: usize> Responder<N, K> {
         } else {
             blob.record().safety.and_then(|s| SafetyFilter::new(blob.robot(), s.margin, s.gamma).ok())
         };
-        let law = Some(blob.law(TargetTerm::Linear))
-            .filter(|_| unrunnable_barriers(blob.record().world.as_ref()).is_none());
+        let law = Some(blob.law(TargetTerm::Linear)).filter(|_| {
+            unrunnable_barriers(blob.record().world.as_ref(), KEEPS_SENT_ACCELERATIONS).is_none()
+        });
         self.law = law.filter(|_| filter.is_none() || cfg!(feature = "safety-filter"));
         self.filter = filter;
         self.controller = Dimensioned::Idle;
         self.pending = None;
     }
 
-    /// The answer to one sense frame.
-    pub fn respond(&mut self, frame: &SenseFrame) -> ControlFrame {
+    /// The answer to one sense frame (a [`SenseFrame`], or one whose
+    /// neighbours sent their accelerations, rule S15).
+    pub fn respond<F: NeighbourFrame>(&mut self, frame: &SenseFrame<F>) -> ControlFrame {
         self.respond_to(Sensed {
             seq: frame.seq,
             dimension: frame.dimension,
             own: &frame.own,
             target: &frame.target,
-            neighbours: frame.neighbours.iter(),
+            neighbours: frame.neighbours.iter().copied(),
             obstacles: &frame.obstacles,
         })
     }
@@ -231,10 +255,7 @@ impl<const N: usize, const K: usize> Responder<N, K> {
         })
     }
 
-    fn respond_to(
-        &mut self,
-        frame: Sensed<'_, impl Iterator<Item = impl Borrow<StateFrame>>>,
-    ) -> ControlFrame {
+    fn respond_to(&mut self, frame: Sensed<'_, impl Iterator<Item = impl NeighbourFrame>>) -> ControlFrame {
         let zero = |status| ControlFrame {
             seq: frame.seq,
             u: [0.0; 3],

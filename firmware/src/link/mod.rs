@@ -17,7 +17,8 @@ pub mod wire;
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
 use flocktune_shared::frame::{
-    HostFrame, ObstacleFrame, RobotFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES,
+    HostFrame, ObstacleFrame, RobotFrame, SenseFrame, SentStateFrame, StateFrame, FRAME_NEIGHBOURS,
+    FRAME_OBSTACLES,
 };
 use flocktune_shared::update::UpdateRequest;
 use heapless::Vec;
@@ -165,7 +166,8 @@ fn unframe(frame: &mut [u8]) -> Result<&[u8], LinkError> {
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum HostView<'a> {
-    /// [`HostFrame::Sense`].
+    /// [`HostFrame::Sense`], or [`HostFrame::SenseSending`]
+    /// ([`SenseView::sends`] tells which).
     Sense(SenseView<'a>),
     /// [`HostFrame::Update`].
     Update {
@@ -174,6 +176,68 @@ pub enum HostView<'a> {
         /// The step.
         request: UpdateRequest,
     },
+}
+
+/// A neighbour as a sense frame carries it: its state, and in a
+/// [`HostFrame::SenseSending`] the acceleration it sent (rule S15).
+pub trait NeighbourFrame: Copy + Sized {
+    /// Its position and velocity.
+    fn state(&self) -> StateFrame;
+    /// The acceleration it sent, if it sent one.
+    fn sent(&self) -> Option<[f32; 3]>;
+    /// One from the front of `bytes` (its postcard encoding), and the rest.
+    fn read(bytes: &[u8]) -> Option<(Self, &[u8])>;
+}
+
+impl NeighbourFrame for StateFrame {
+    #[inline]
+    fn state(&self) -> StateFrame {
+        *self
+    }
+
+    #[inline]
+    fn sent(&self) -> Option<[f32; 3]> {
+        None
+    }
+
+    /// Six f32, little-endian ([`STATE_LEN`] bytes).
+    #[inline]
+    fn read(bytes: &[u8]) -> Option<(Self, &[u8])> {
+        let (head, rest) = bytes.split_first_chunk::<STATE_LEN>()?;
+        let f =
+            |k: usize| f32::from_le_bytes([head[4 * k], head[4 * k + 1], head[4 * k + 2], head[4 * k + 3]]);
+        Some((StateFrame { q: [f(0), f(1), f(2)], p: [f(3), f(4), f(5)] }, rest))
+    }
+}
+
+impl NeighbourFrame for SentStateFrame {
+    #[inline]
+    fn state(&self) -> StateFrame {
+        self.state
+    }
+
+    #[inline]
+    fn sent(&self) -> Option<[f32; 3]> {
+        self.sent
+    }
+
+    /// Its state, then postcard's `Option`: a 0 byte (none), or a 1 byte
+    /// and three f32 little-endian (read by hand, as a [`StateFrame`] is,
+    /// so an image links none of serde's machinery for it).
+    #[inline]
+    fn read(bytes: &[u8]) -> Option<(Self, &[u8])> {
+        let (state, rest) = StateFrame::read(bytes)?;
+        let (&tag, rest) = rest.split_first()?;
+        match tag {
+            0 => Some((SentStateFrame { state, sent: None }, rest)),
+            1 => {
+                let (a, rest) = rest.split_first_chunk::<12>()?;
+                let f = |k: usize| f32::from_le_bytes([a[4 * k], a[4 * k + 1], a[4 * k + 2], a[4 * k + 3]]);
+                Some((SentStateFrame { state, sent: Some([f(0), f(1), f(2)]) }, rest))
+            }
+            _ => None,
+        }
+    }
 }
 
 /// A [`SenseFrame`] whose neighbours are read from the frame's bytes as
@@ -190,8 +254,13 @@ pub struct SenseView<'a> {
     pub own: StateFrame,
     /// [`SenseFrame::target`].
     pub target: StateFrame,
-    /// The neighbours' encodings, [`STATE_LEN`] bytes each.
+    /// The neighbours' encodings, each read once when the view was made.
     neighbours: &'a [u8],
+    /// How many.
+    count: usize,
+    /// Whether each carries the acceleration it sent (a
+    /// [`HostFrame::SenseSending`]).
+    sends: bool,
     /// [`SenseFrame::obstacles`].
     pub obstacles: Vec<ObstacleFrame, FRAME_OBSTACLES>,
 }
@@ -200,28 +269,79 @@ pub struct SenseView<'a> {
 pub const STATE_LEN: usize = 24;
 
 impl<'a> SenseView<'a> {
-    /// The neighbours, in the frame's order.
-    pub fn neighbours(&self) -> impl ExactSizeIterator<Item = StateFrame> + 'a {
-        self.neighbours.chunks_exact(STATE_LEN).map(|chunk| {
-            // Always STATE_LEN bytes (chunks_exact), so never the default.
-            let b: [u8; STATE_LEN] = chunk.try_into().unwrap_or([0; STATE_LEN]);
-            let f = |k: usize| f32::from_le_bytes([b[4 * k], b[4 * k + 1], b[4 * k + 2], b[4 * k + 3]]);
-            StateFrame { q: [f(0), f(1), f(2)], p: [f(3), f(4), f(5)] }
-        })
+    /// The neighbours, in the frame's order, each with the acceleration
+    /// it sent where the frame carries them (none in a
+    /// [`HostFrame::Sense`]).
+    pub fn neighbours(&self) -> Neighbours<'a> {
+        Neighbours { bytes: self.neighbours, left: self.count, sends: self.sends }
     }
 
-    /// The sense frame itself (what [`decode`] gives).
+    /// Whether the frame is a [`HostFrame::SenseSending`].
+    pub const fn sends(&self) -> bool {
+        self.sends
+    }
+
+    /// The frame's [`SenseFrame`], the neighbours' states without what
+    /// they sent (what [`decode`] gives for a [`HostFrame::Sense`]).
     pub fn to_frame(&self) -> SenseFrame {
+        self.frame_of(self.neighbours().map(|n| n.state).collect())
+    }
+
+    /// The frame's [`SenseFrame`] with what each neighbour sent (what
+    /// [`decode`] gives for a [`HostFrame::SenseSending`]).
+    pub fn to_sending_frame(&self) -> SenseFrame<SentStateFrame> {
+        self.frame_of(self.neighbours().collect())
+    }
+
+    fn frame_of<N>(&self, neighbours: Vec<N, FRAME_NEIGHBOURS>) -> SenseFrame<N> {
         SenseFrame {
             seq: self.seq,
             dimension: self.dimension,
             own: self.own,
             target: self.target,
-            neighbours: self.neighbours().collect(),
+            neighbours,
             obstacles: self.obstacles.clone(),
         }
     }
 }
+
+/// The neighbours of a [`SenseView`], read from the frame's bytes.
+#[derive(Clone, Debug)]
+pub struct Neighbours<'a> {
+    bytes: &'a [u8],
+    left: usize,
+    sends: bool,
+}
+
+/// One neighbour from the front of `bytes` as a frame that `sends` or does
+/// not carries it, and the rest.
+#[inline]
+fn read_neighbour(bytes: &[u8], sends: bool) -> Option<(SentStateFrame, &[u8])> {
+    if sends {
+        SentStateFrame::read(bytes)
+    } else {
+        StateFrame::read(bytes).map(|(state, rest)| (SentStateFrame { state, sent: None }, rest))
+    }
+}
+
+impl Iterator for Neighbours<'_> {
+    type Item = SentStateFrame;
+
+    #[inline]
+    fn next(&mut self) -> Option<SentStateFrame> {
+        self.left = self.left.checked_sub(1)?;
+        // Every one was read when the view was made, so this never stops short.
+        let (n, rest) = read_neighbour(self.bytes, self.sends)?;
+        self.bytes = rest;
+        Some(n)
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        (self.left, Some(self.left))
+    }
+}
+
+impl ExactSizeIterator for Neighbours<'_> {}
 
 /// Decodes one frame's bytes (without the 0x00 delimiter) in place as a
 /// [`HostFrame`] would be, accepting and refusing exactly the same bytes,
@@ -250,29 +370,35 @@ pub fn decode_view(frame: &mut [u8]) -> Result<HostView<'_>, LinkError> {
     // postcard: an enum's variant index as a varint, then its fields.
     let (variant, rest) = take::<u32>(payload)?;
     match variant {
-        0 => sense_view(rest).map(HostView::Sense),
+        0 => sense_view(rest, false).map(HostView::Sense),
         1 => match take::<(u16, UpdateRequest)>(rest)? {
             ((id, request), []) => Ok(HostView::Update { id, request }),
             _ => Err(LinkError::Malformed),
         },
+        2 => sense_view(rest, true).map(HostView::Sense),
         _ => Err(LinkError::Malformed),
     }
 }
 
 /// A [`SenseFrame`]'s fields in their postcard order: a struct is its
-/// fields one after another, a sequence a varint length and its items.
-fn sense_view(bytes: &[u8]) -> Result<SenseView<'_>, LinkError> {
+/// fields one after another, a sequence a varint length and its items
+/// (each read once here, so that [`SenseView::neighbours`] reads them all).
+fn sense_view(bytes: &[u8], sends: bool) -> Result<SenseView<'_>, LinkError> {
     let (seq, rest) = take::<u32>(bytes)?;
     let (dimension, rest) = take::<u8>(rest)?;
     let (own, rest) = take::<StateFrame>(rest)?;
     let (target, rest) = take::<StateFrame>(rest)?;
-    let (SeqLen(count), rest) = take::<SeqLen>(rest)?;
-    if count > FRAME_NEIGHBOURS || rest.len() < count * STATE_LEN {
+    let (SeqLen(count), start) = take::<SeqLen>(rest)?;
+    if count > FRAME_NEIGHBOURS {
         return Err(LinkError::Malformed);
     }
-    let (neighbours, rest) = rest.split_at(count * STATE_LEN);
+    let mut rest = start;
+    for _ in 0..count {
+        (_, rest) = read_neighbour(rest, sends).ok_or(LinkError::Malformed)?;
+    }
+    let neighbours = &start[..start.len() - rest.len()];
     match take::<Vec<ObstacleFrame, FRAME_OBSTACLES>>(rest)? {
-        (obstacles, []) => Ok(SenseView { seq, dimension, own, target, neighbours, obstacles }),
+        (obstacles, []) => Ok(SenseView { seq, dimension, own, target, neighbours, count, sends, obstacles }),
         _ => Err(LinkError::Malformed),
     }
 }

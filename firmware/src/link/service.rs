@@ -109,6 +109,7 @@ impl<F: NorFlash, const N: usize, const K: usize> Robot<F, N, K> {
     pub fn handle(&mut self, frame: &HostFrame) -> RobotFrame {
         match frame {
             HostFrame::Sense(sense) => RobotFrame::Control(self.responder.respond(sense)),
+            HostFrame::SenseSending(sense) => RobotFrame::Control(self.responder.respond(sense)),
             HostFrame::Update { id, request } => self.update_step(*id, request),
         }
     }

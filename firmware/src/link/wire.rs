@@ -6,9 +6,10 @@
 //! Frames carry three coordinates whatever the dimension; in 2-D the third
 //! is 0 and is ignored on reading.
 
-use crate::{AgentState, Control, Controller, ObstacleShape, Status, Vector};
+use crate::{AgentState, Control, Controller, Neighbour, ObstacleShape, Status, Vector};
 use flocktune_shared::frame::{
-    ControlFrame, ControlStatus, ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES,
+    ControlFrame, ControlStatus, HostFrame, ObstacleFrame, SenseFrame, SentStateFrame, StateFrame,
+    FRAME_NEIGHBOURS, FRAME_OBSTACLES,
 };
 use heapless::Vec;
 
@@ -78,11 +79,54 @@ pub fn sense_frame<const D: usize, const N: usize, const K: usize>(
     target: &AgentState<D>,
     obstacles: &Vec<ObstacleShape<D>, FRAME_OBSTACLES>,
 ) -> SenseFrame {
+    frame_of(seq, controller, target, obstacles, |n, _| StateFrame { q: coords(&n.q), p: coords(&n.p) })
+}
+
+/// [`sense_frame`] with each neighbour's acceleration as it sent it (rule
+/// S15), where it sent one.
+pub fn sending_sense_frame<const D: usize, const N: usize, const K: usize>(
+    seq: u32,
+    controller: &mut Controller<D, N, K>,
+    target: &AgentState<D>,
+    obstacles: &Vec<ObstacleShape<D>, FRAME_OBSTACLES>,
+) -> SenseFrame<SentStateFrame> {
+    frame_of(seq, controller, target, obstacles, |n, sent| SentStateFrame {
+        state: StateFrame { q: coords(&n.q), p: coords(&n.p) },
+        sent: sent.map(coords),
+    })
+}
+
+/// The frame a host sends a robot: a [`HostFrame::SenseSending`] where
+/// some kept neighbour sent its acceleration (rule S15), a
+/// [`HostFrame::Sense`] otherwise (a robot answers the two alike when none
+/// did).
+pub fn host_sense_frame<const D: usize, const N: usize, const K: usize>(
+    seq: u32,
+    controller: &mut Controller<D, N, K>,
+    target: &AgentState<D>,
+    obstacles: &Vec<ObstacleShape<D>, FRAME_OBSTACLES>,
+) -> HostFrame {
+    if controller.neighbours_sent().any(|(_, sent)| sent.is_some()) {
+        HostFrame::SenseSending(sending_sense_frame(seq, controller, target, obstacles))
+    } else {
+        HostFrame::Sense(sense_frame(seq, controller, target, obstacles))
+    }
+}
+
+/// A sense frame of the controller's state, its kept neighbours (nearest
+/// first) each as `neighbour` writes it.
+fn frame_of<F, const D: usize, const N: usize, const K: usize>(
+    seq: u32,
+    controller: &mut Controller<D, N, K>,
+    target: &AgentState<D>,
+    obstacles: &Vec<ObstacleShape<D>, FRAME_OBSTACLES>,
+    neighbour: impl Fn(&Neighbour<D>, Option<&Vector<D>>) -> F,
+) -> SenseFrame<F> {
     const { assert!(N <= FRAME_NEIGHBOURS, "a sense frame must carry every neighbour a controller keeps") };
     let mut neighbours = Vec::new();
-    for n in controller.neighbours() {
+    for (n, sent) in controller.neighbours_sent() {
         // Cannot fail: at most N <= FRAME_NEIGHBOURS neighbours are kept.
-        let _ = neighbours.push(StateFrame { q: coords(&n.q), p: coords(&n.p) });
+        let _ = neighbours.push(neighbour(n, sent));
     }
     SenseFrame {
         seq,

@@ -530,8 +530,11 @@ fn barrier_line(world: Option<&flocktune_shared::barriers::World>) -> String {
         "; sensing noise {} and {}, delay {}, loss {}",
         d.position_noise, d.velocity_noise, d.delay, d.loss
     );
-    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(world) {
+    use flocktune_firmware::link::hil::unrunnable_barriers;
+    if let Some(why) = unrunnable_barriers(world, true) {
         s += &format!(" (images do not run them: {why})");
+    } else if unrunnable_barriers(world, false).is_some() {
+        s += " (images run them where built with the sent-accelerations feature, as the default image is)";
     }
     s
 }

@@ -50,7 +50,8 @@ pub(crate) fn hil(mut args: HilArgs) -> Result<()> {
     let work = tempfile::tempdir().context("cannot create a temporary folder")?;
     let own = image_gains_for_run(&mut args, &image, work.path())?;
     let spec = build_spec(&args.run)?;
-    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(spec.world().as_ref()) {
+    let takes = image.takes_sent_accelerations();
+    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(spec.world().as_ref(), takes) {
         bail!("{why}, so a HIL run would not be the native one (--loss 0, or --barriers continuous)");
     }
     // The image's own gains run in their own world: a flag that changes it

@@ -62,6 +62,8 @@ pub enum HilError {
     Encode(LinkError),
     /// The QEMU monitor could not be reached or did not do what was asked.
     Monitor(String),
+    /// A frame given to send as a control step's is not a sense frame.
+    NotASenseFrame,
 }
 
 impl fmt::Display for HilError {
@@ -77,6 +79,7 @@ impl fmt::Display for HilError {
             Self::Timeout { attempts } => write!(f, "no valid reply after {attempts} attempts"),
             Self::Encode(e) => write!(f, "cannot encode the frame: {e}"),
             Self::Monitor(e) => write!(f, "QEMU monitor: {e}"),
+            Self::NotASenseFrame => f.write_str("the frame to send for a control step is not a sense frame"),
         }
     }
 }
@@ -235,16 +238,20 @@ impl QemuLink {
         retries: u32,
         fault: Option<Fault>,
     ) -> Result<Exchange, HilError> {
-        let pending = self.send_frame(frame, fault)?;
+        let pending = self.send_frame(&HostFrame::Sense(frame.clone()), fault)?;
         self.finish(pending, deadline, retries)
     }
 
-    /// Sends `frame` once (with `fault` applied) without waiting for its
+    /// Sends sense frame `frame` once (with `fault` applied) without waiting for its
     /// answer, so that frames to several robots can be in flight at once;
     /// [`QemuLink::finish`] reads the answer.
-    pub fn send_frame(&mut self, frame: &SenseFrame, fault: Option<Fault>) -> Result<Pending, HilError> {
-        let len = link::encode(&HostFrame::Sense(frame.clone()), &mut self.scratch, &mut self.wire)
-            .map_err(HilError::Encode)?;
+    pub fn send_frame(&mut self, frame: &HostFrame, fault: Option<Fault>) -> Result<Pending, HilError> {
+        let seq = match frame {
+            HostFrame::Sense(f) => f.seq,
+            HostFrame::SenseSending(f) => f.seq,
+            HostFrame::Update { .. } => return Err(HilError::NotASenseFrame),
+        };
+        let len = link::encode(frame, &mut self.scratch, &mut self.wire).map_err(HilError::Encode)?;
         let mut bytes = self.wire[..len].to_vec();
         match fault {
             Some(Fault::Drop) => bytes.clear(),
@@ -257,7 +264,7 @@ impl QemuLink {
         }
         let sent = Instant::now();
         self.send_raw(&bytes)?;
-        Ok(Pending { seq: frame.seq, len, sent })
+        Ok(Pending { seq, len, sent })
     }
 
     /// Waits for the answer to a frame [`QemuLink::send_frame`] sent, up

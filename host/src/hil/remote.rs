@@ -11,7 +11,7 @@ use super::link::{Fault, HilError, Pending, QemuLink};
 use crate::sim::{Remote, SensedRobot};
 use flocktune_firmware::link::wire;
 use flocktune_firmware::Vector;
-use flocktune_shared::frame::ControlStatus;
+use flocktune_shared::frame::{ControlStatus, HostFrame};
 use serde::{Serialize, Serializer};
 use std::time::Duration;
 
@@ -44,6 +44,9 @@ pub struct HilStats {
     pub mean_round_trip_us: f64,
     /// Sense frames that carried at least one obstacle.
     pub frames_with_obstacles: u64,
+    /// Sense frames that carried the accelerations neighbours sent (rule
+    /// S15: some kept neighbour sent one).
+    pub frames_with_accelerations: u64,
     /// Neighbours the firmware reported dropped (buffer full), summed over replies.
     pub dropped_neighbours: u64,
     /// Obstacles the firmware reported dropped, summed over replies.
@@ -121,10 +124,11 @@ impl HilRemote {
         let (robot, step) = (sensed.robot, sensed.step);
         let link = self.links.get_mut(robot)?.as_mut()?;
         self.seq = self.seq.wrapping_add(1).max(1);
-        let frame = wire::sense_frame(self.seq, sensed.controller, sensed.target, sensed.obstacles);
+        let frame = wire::host_sense_frame(self.seq, sensed.controller, sensed.target, sensed.obstacles);
         let fault = self.inject.filter(|(r, s, _)| *r == robot && *s == step).map(|(_, _, f)| f);
         self.stats.frames_sent += 1;
-        self.stats.frames_with_obstacles += u64::from(!frame.obstacles.is_empty());
+        self.stats.frames_with_obstacles += u64::from(!sensed.obstacles.is_empty());
+        self.stats.frames_with_accelerations += u64::from(matches!(frame, HostFrame::SenseSending(_)));
         Some(link.send_frame(&frame, fault))
     }
 

@@ -14,7 +14,7 @@ use crate::files::read_bounded;
 use crate::limits::MAX_IMAGE_BYTES;
 use flocktune_firmware::deploy::boot::{
     BLOB_VERSIONS_MARK, BLOB_VERSIONS_MARK_LEN, PLANAR_ONLY_MARK, POLICY_MARK, POLICY_MARK_LEN,
-    SAFETY_FILTER_MARK, SPATIAL_ONLY_MARK,
+    SAFETY_FILTER_MARK, SENT_ACCELERATIONS_MARK, SPATIAL_ONLY_MARK,
 };
 use flocktune_firmware::deploy::policy::GainPolicy;
 use object::{Object, ObjectSection};
@@ -95,6 +95,7 @@ pub struct Image {
     sections: Sections,
     policy: GainPolicy,
     runs_filter: bool,
+    takes_accelerations: bool,
     only_dimension: Option<u8>,
     reads: (u16, u16),
 }
@@ -165,6 +166,7 @@ impl Image {
             .and_then(|b| GainPolicy::new(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
             .ok_or(ImageError::NoPolicyMark)?;
         let runs_filter = find_mark(&elf, &SAFETY_FILTER_MARK).is_some();
+        let takes_accelerations = find_mark(&elf, &SENT_ACCELERATIONS_MARK).is_some();
         let only_dimension = match (find_mark(&elf, &PLANAR_ONLY_MARK), find_mark(&elf, &SPATIAL_ONLY_MARK)) {
             (Some(_), None) => Some(2),
             (None, Some(_)) => Some(3),
@@ -173,7 +175,7 @@ impl Image {
         let reads = find_mark(&elf, &BLOB_VERSIONS_MARK)
             .and_then(|at| elf.get(at + BLOB_VERSIONS_MARK.len()..at + BLOB_VERSIONS_MARK_LEN))
             .map_or(UNMARKED_READS, |b| (u16::from_le_bytes([b[0], b[1]]), u16::from_le_bytes([b[2], b[3]])));
-        Ok(Self { elf, sections, policy, runs_filter, only_dimension, reads })
+        Ok(Self { elf, sections, policy, runs_filter, takes_accelerations, only_dimension, reads })
     }
 
     /// The file's bytes.
@@ -204,6 +206,12 @@ impl Image {
     /// Whether the image runs the safety filter a blob asks for.
     pub fn runs_safety_filter(&self) -> bool {
         self.runs_filter
+    }
+
+    /// Whether the image takes the accelerations neighbours send in sense
+    /// frames (rule S15: its marker).
+    pub fn takes_sent_accelerations(&self) -> bool {
+        self.takes_accelerations
     }
 
     /// The oldest and newest gain blob format versions the image reads

@@ -160,7 +160,10 @@ pub fn unrunnable(image: &Image, blob: &ValidBlob) -> Vec<FlashRefusal> {
     if record.safety.is_some() && !image.runs_safety_filter() {
         out.push(FlashRefusal::SafetyFilterNotInImage);
     }
-    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(record.world.as_ref()) {
+    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(
+        record.world.as_ref(),
+        image.takes_sent_accelerations(),
+    ) {
         out.push(FlashRefusal::BarriersNotOnImages(why));
     }
     out
