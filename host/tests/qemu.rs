@@ -1205,6 +1205,7 @@ fn hil_run_with_accelerations_sent_equals_the_native_run() {
     let r = flocktune(&args);
     assert!(!r.status.success());
     assert!(err(&r).contains("its sent-accelerations feature"), "{}", err(&r));
+    assert!(err(&r).contains("an image built with --features sent-accelerations"), "{}", err(&r));
     let dir = tempfile::tempdir().unwrap();
     let elf = tuned_and_flashed(Path::new(image), dir.path(), &["--braking-check", "--send-accelerations"]);
     let r = flocktune(&["hil", "--image", elf.to_str().unwrap(), "--mcu", "2", "--steps", "100", "--json"]);

@@ -534,7 +534,7 @@ fn barrier_line(world: Option<&flocktune_shared::barriers::World>) -> String {
     if let Some(why) = unrunnable_barriers(world, true) {
         s += &format!(" (images do not run them: {why})");
     } else if unrunnable_barriers(world, false).is_some() {
-        s += " (images run them where built with the sent-accelerations feature, as the default image is)";
+        s += " (images run them only where built with the sent-accelerations feature, which the default image is not)";
     }
     s
 }

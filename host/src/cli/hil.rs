@@ -44,16 +44,29 @@ pub(crate) struct HilArgs {
     out: OutArgs,
 }
 
+/// Refuses a run whose barriers `image` cannot run as the native robots do
+/// (`unrunnable_barriers`), saying what would.
+fn runnable_on(spec: &flocktune::sim::RunSpec, image: &Image) -> Result<()> {
+    let world = spec.world();
+    let takes = image.takes_sent_accelerations();
+    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(world.as_ref(), takes) {
+        let fix = if world.is_some_and(|w| w.loses_messages()) {
+            "--loss 0, or --barriers continuous"
+        } else {
+            "an image built with --features sent-accelerations, or no --send-accelerations"
+        };
+        bail!("{why}, so a HIL run would not be the native one ({fix})");
+    }
+    Ok(())
+}
+
 pub(crate) fn hil(mut args: HilArgs) -> Result<()> {
     let image =
         Image::read(&args.image).with_context(|| format!("firmware image {}", args.image.display()))?;
     let work = tempfile::tempdir().context("cannot create a temporary folder")?;
     let own = image_gains_for_run(&mut args, &image, work.path())?;
     let spec = build_spec(&args.run)?;
-    let takes = image.takes_sent_accelerations();
-    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(spec.world().as_ref(), takes) {
-        bail!("{why}, so a HIL run would not be the native one (--loss 0, or --barriers continuous)");
-    }
+    runnable_on(&spec, &image)?;
     // The image's own gains run in their own world: a flag that changes it
     // would compare the robots with twins in another.
     if let Some(opened) = &own {
