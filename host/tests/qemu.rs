@@ -1381,6 +1381,52 @@ fn hil_runs_the_gains_in_the_image_it_is_given_and_fails_when_its_robots_fail() 
 }
 
 #[test]
+fn stack_high_water_mark_and_cost_of_the_worst_case_with_accelerations_sent() {
+    let Some(_) = image() else { return };
+    let measure = PathBuf::from(
+        std::env::var_os("FLOCKTUNE_MEASURE_SENDING_IMAGE")
+            .expect("bash .ci/run sets FLOCKTUNE_MEASURE_SENDING_IMAGE"),
+    );
+    let out = Command::new("qemu-system-arm")
+        .args(QEMU_MACHINE)
+        .args(["-serial", "null", "-icount", "shift=0", "-kernel"])
+        .arg(&measure)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert!(out.status.success(), "{text}");
+    // Rule S15's worst case: nine sense frames of variant 2 through the
+    // link, every neighbour sending, the check past its warm-up, then an
+    // update taken.
+    assert!(
+        text.contains("worst case with the braking check with accelerations sent:\nworst case: capacity 64/8; 64 neighbours, 8 obstacles in the frame; status Braking"),
+        "{text}"
+    );
+    assert!(
+        text.contains("worst case: the update's commit answered Installed { slot: 1, sequence: 8 }"),
+        "{text}"
+    );
+    let used: u64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("stack high-water: "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("a high-water line");
+    // Over the 16 KiB budget (docs/memory.md), hence not the default image.
+    assert_eq!(used, 16_924, "stack high-water of the image with sent accelerations (docs/memory.md)");
+    for (dimension, pinned) in [(2, 611_628), (3, 663_856)] {
+        let line = text
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("braking check with accelerations sent, {dimension}-D: ")))
+            .unwrap_or_else(|| panic!("a {dimension}-D line: {text}"));
+        let check: u64 = line.split(' ').next().and_then(|n| n.parse().ok()).expect("instructions");
+        assert_eq!(check, pinned, "{dimension}-D braking check with accelerations sent (docs/results.md)");
+        assert!(line.contains("(Infeasible, 64 neighbours kept, 8 walls)"), "{line}");
+    }
+}
+
+#[test]
 fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let Some(_) = image() else { return };
     let measure = PathBuf::from(

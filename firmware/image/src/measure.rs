@@ -32,6 +32,8 @@ use flocktune_firmware::link::{
 use flocktune_firmware::{ControlLaw, Controller, ObstacleShape, TargetTerm};
 #[cfg(feature = "signed-updates")]
 use flocktune_shared::frame::RobotFrame;
+#[cfg(feature = "sent-accelerations")]
+use flocktune_shared::frame::SentStateFrame as SentState;
 use flocktune_shared::frame::{ControlFrame, HostFrame};
 use flocktune_shared::frame::{ObstacleFrame, SenseFrame, StateFrame, FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 #[cfg(feature = "signed-updates")]
@@ -495,6 +497,50 @@ fn time_barriers<const D: usize>(worst: &Worst) {
         ctl.beta_agents().len(),
         check_stack
     );
+    // The same with every neighbour sending its acceleration (rule S15).
+    #[cfg(feature = "sent-accelerations")]
+    {
+        let Some(sending) =
+            robot.validate().ok().and_then(|r| SafetyFilter::new(r, 0.2, 1.0).ok()).and_then(|f| {
+                f.in_world(World { cooperation: Cooperation::BrakingWithAccelerations, ..world }).ok()
+            })
+        else {
+            return;
+        };
+        let sent = flocktune_firmware::Vector::<D>::from_fn(|k, _| SENT[k]);
+        let kept_sending = |ctl: &mut Controller<D, { crate::NEIGHBOURS }, { crate::OBSTACLES }>| {
+            ctl.begin(own);
+            for n in frame.neighbours.iter().take(crate::NEIGHBOURS) {
+                ctl.sense_neighbour_sending(agent_state(core::hint::black_box(n)), sent);
+            }
+            for o in &shapes {
+                ctl.sense_obstacle(core::hint::black_box(o));
+            }
+        };
+        let sensing = instructions_per_run(|| {
+            kept_sending(&mut ctl);
+            ctl.neighbours().len() as f32 + ctl.beta_agents().len() as f32
+        });
+        let check = instructions_per_run(|| {
+            kept_sending(&mut ctl);
+            let f = sending.filter_recalling(&mut ctl, core::hint::black_box(u), Some(&warm));
+            outcome = f.outcome;
+            f.u[0]
+        });
+        kept_sending(&mut ctl);
+        let check_stack = stack_used(|| {
+            core::hint::black_box(sending.filter_recalling(&mut ctl, core::hint::black_box(u), Some(&warm)));
+        });
+        hprintln!(
+            "braking check with accelerations sent, {}-D: {} instructions per filtered u_i ({:?}, {} neighbours kept, {} walls), stack {} bytes below its caller",
+            D,
+            check.less(sensing),
+            outcome,
+            ctl.neighbours().len(),
+            ctl.beta_agents().len(),
+            check_stack
+        );
+    }
 }
 
 /// Times the serving step with the safety filter; `respond`: the
@@ -600,7 +646,19 @@ enum Barriers {
     Sampled,
     /// The sampled ones under the braking check (S14), past its warm-up.
     Braking,
+    /// The braking check with the accelerations neighbours send (S15),
+    /// from sense frames of variant 2, past its warm-up.
+    #[cfg(feature = "sent-accelerations")]
+    Sending,
 }
+
+/// The barriers each worst case runs, in order.
+#[cfg(not(feature = "sent-accelerations"))]
+const ALL_BARRIERS: [Barriers; 3] = [Barriers::Continuous, Barriers::Sampled, Barriers::Braking];
+/// The barriers each worst case runs, in order.
+#[cfg(feature = "sent-accelerations")]
+const ALL_BARRIERS: [Barriers; 4] =
+    [Barriers::Continuous, Barriers::Sampled, Barriers::Braking, Barriers::Sending];
 
 impl Barriers {
     /// What the measurement's lines call them.
@@ -609,6 +667,8 @@ impl Barriers {
             Self::Continuous => "continuous barriers",
             Self::Sampled => "sampled barriers",
             Self::Braking => "braking check",
+            #[cfg(feature = "sent-accelerations")]
+            Self::Sending => "braking check with accelerations sent",
         }
     }
 
@@ -617,6 +677,8 @@ impl Barriers {
     const fn frames(self) -> usize {
         match self {
             Self::Braking => flocktune_firmware::control::safety::shield::WARM_UP as usize + 1,
+            #[cfg(feature = "sent-accelerations")]
+            Self::Sending => flocktune_firmware::control::safety::shield::WARM_UP as usize + 1,
             Self::Continuous | Self::Sampled => 1,
         }
     }
@@ -640,10 +702,31 @@ fn sense_frames(frame: &SenseFrame, barriers: Barriers, out: &mut [u8; WORST_WIR
     let mut at = 0;
     for seq in 1..=barriers.frames() {
         let sense = SenseFrame { seq: u32::try_from(seq).ok()?, ..frame.clone() };
-        at += link::encode(&HostFrame::Sense(sense), &mut scratch, out.get_mut(at..)?).ok()?;
+        let host = match barriers {
+            // Every neighbour sent an acceleration, within max-accel.
+            #[cfg(feature = "sent-accelerations")]
+            Barriers::Sending => HostFrame::SenseSending(SenseFrame {
+                seq: sense.seq,
+                dimension: sense.dimension,
+                own: sense.own,
+                target: sense.target,
+                neighbours: sense
+                    .neighbours
+                    .iter()
+                    .map(|&state| SentState { state, sent: Some(SENT) })
+                    .collect(),
+                obstacles: sense.obstacles.clone(),
+            }),
+            _ => HostFrame::Sense(sense),
+        };
+        at += link::encode(&host, &mut scratch, out.get_mut(at..)?).ok()?;
     }
     Some(at)
 }
+
+/// The acceleration every neighbour of a worst case of variant 2 sent.
+#[cfg(feature = "sent-accelerations")]
+const SENT: [f32; 3] = [2.0, -1.0, 0.5];
 
 /// The worst case's gains as a blob: Table I's 115-robot row for a robot
 /// with an acceleration limit of 100, the safety filter on (margin 0.2,
@@ -658,18 +741,30 @@ fn worst_record(barriers: Barriers) -> Option<GainRecord> {
         dt: 0.02,
         update: UpdateRule::Exact,
         disturbance: Disturbance { position_noise: 0.05, velocity_noise: 0.05, delay: 1, loss: 0.0 },
-        cooperation: if barriers == Barriers::Braking {
-            Cooperation::Braking
-        } else {
-            Cooperation::Alone { neighbour_accel: 10.0 }
+        cooperation: match barriers {
+            Barriers::Braking => Cooperation::Braking,
+            #[cfg(feature = "sent-accelerations")]
+            Barriers::Sending => Cooperation::BrakingWithAccelerations,
+            _ => Cooperation::Alone { neighbour_accel: 10.0 },
         },
         sight: Some(FlockParams::PAPER.r),
     };
+    // Under S15 the robot lags (a sent acceleration counts only with a
+    // lag) and is speed-limited far above the frame's speeds.
+    #[cfg(feature = "sent-accelerations")]
+    let (lag, speed) = if barriers == Barriers::Sending { (Some(0.05), Some(60.0)) } else { (None, None) };
+    #[cfg(not(feature = "sent-accelerations"))]
+    let (lag, speed) = (None, None);
     Some(GainRecord {
         dimension: 3,
         agents: 115,
         gains: Gains::paper(115)?,
-        robot: flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER },
+        robot: flocktune_shared::RobotModel {
+            max_accel: Some(100.0),
+            actuator_lag: lag,
+            max_speed: speed,
+            ..flocktune_shared::RobotModel::PAPER
+        },
         safety: Some(flocktune_shared::SafetySettings { margin: 0.2, gamma: 1.0 }),
         world: Some(world).filter(|_| barriers != Barriers::Continuous && cfg!(feature = "safety-filter")),
         ..paper_record()?
@@ -746,6 +841,8 @@ fn worst_stack(barriers: Barriers, frame: &SenseFrame) -> usize {
         Barriers::Continuous => 1,
         Barriers::Sampled => 3,
         Barriers::Braking => 5,
+        #[cfg(feature = "sent-accelerations")]
+        Barriers::Sending => 7,
     };
     let Some((len, keys)) = worst_record(barriers).and_then(|r| signed_blob_numbered(&r, first, &mut signed))
     else {
@@ -803,7 +900,7 @@ fn measure(above: usize) -> ! {
     };
     // The worst case with each barrier (the continuous ones, the sampled
     // ones, the braking check): the largest is the high-water mark.
-    let used = [Barriers::Continuous, Barriers::Sampled, Barriers::Braking]
+    let used = ALL_BARRIERS
         .into_iter()
         .map(|barriers| {
             let used = worst_stack(barriers, &worst.frame);
