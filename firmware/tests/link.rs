@@ -142,6 +142,7 @@ fn update_numbering_is_pinned() {
         UpdateRefusal::Flash,
         UpdateRefusal::OtherFleet,
         UpdateRefusal::KeySet(KeySetRefusal::Malformed),
+        UpdateRefusal::Unrunnable,
     ];
     for (i, r) in refusals.iter().enumerate() {
         assert_eq!(index(postcard::to_slice(r, &mut buf).unwrap()), i as u8, "{r:?}");

@@ -554,3 +554,45 @@ mod in_place {
         }
     }
 }
+
+/// Gains the robot's image could not run (`deploy::build::unrunnable`:
+/// here sampled barriers in a world that loses messages, which no image
+/// keeps) are refused as an update, and the running gains and the flash
+/// are left alone; the same gains without the loss are installed.
+#[test]
+fn gains_the_image_cannot_run_are_refused_and_the_running_ones_kept() {
+    use flocktune_firmware::control::safety::sampled::{Cooperation, World};
+    use flocktune_shared::conditions::UpdateRule;
+    use flocktune_shared::robot::Disturbance;
+    let limited = |world: Option<World>, seed: u64| {
+        let r = GainRecord {
+            robot: flocktune_shared::RobotModel {
+                max_accel: Some(100.0),
+                ..flocktune_shared::RobotModel::PAPER
+            },
+            safety: Some(flocktune_shared::SafetySettings::DEFAULT),
+            world,
+            ..common::record(seed)
+        };
+        // Certified in the world's own disturbances.
+        let disturbance = world.map_or(Disturbance::NONE, |w| w.disturbance);
+        recertified(r, flocktune_shared::Certificate { disturbance, ..common::certificate(100) })
+    };
+    let world = |loss| World {
+        dt: 0.02,
+        update: UpdateRule::Paper,
+        disturbance: Disturbance { loss, ..Disturbance::NONE },
+        cooperation: Cooperation::Alone { neighbour_accel: 10.0 },
+        sight: None,
+    };
+    let mut s = slots(provisioned());
+    s.install(SlotId::A, &signed(1, &limited(None, 1), 1), Some(&keys())).unwrap();
+    let before = s.into_flash().mem;
+    let mut robot = TestRobot::boot(slots(SimFlash { mem: before.clone(), ..SimFlash::new() })).unwrap();
+    let lossy = signed(1, &limited(Some(world(0.05)), 2), 2);
+    assert_eq!(send(&mut robot, &lossy), UpdateReply::Refused(UpdateRefusal::Unrunnable));
+    assert_eq!(running(&robot), (SlotId::A, 1, Some(1)));
+    assert_eq!(robot.clone().into_slots().into_flash().mem, before, "the flash changed");
+    let lossless = signed(1, &limited(Some(world(0.0)), 3), 3);
+    assert_eq!(send(&mut robot, &lossless), UpdateReply::Installed { slot: 1, sequence: 3 });
+}

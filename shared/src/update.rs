@@ -145,6 +145,9 @@ pub enum UpdateRefusal {
     OtherFleet,
     /// A key set the robot refuses (why).
     KeySet(KeySetRefusal),
+    /// Gains the robot's image cannot run (a dimension, safety filter or
+    /// barriers it is built without): the running gains are kept.
+    Unrunnable,
 }
 
 /// Why a robot refused a new key set.
@@ -255,6 +258,9 @@ impl core::fmt::Display for UpdateRefusal {
             Self::Flash => f.write_str("writing the slot failed; the robot keeps its gains"),
             Self::OtherFleet => f.write_str("signed for another fleet than the robot's"),
             Self::KeySet(r) => write!(f, "the key set: {r}"),
+            Self::Unrunnable => f.write_str(
+                "the robot's image cannot run these gains (a dimension, safety filter or barriers it is built without); it keeps its gains",
+            ),
         }
     }
 }

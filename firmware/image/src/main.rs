@@ -164,26 +164,10 @@ fn keep_marks() {
     let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(DIMENSION_MARK)) };
 }
 
-/// Why a valid blob cannot run on this image, if it cannot: a dimension
-/// or a safety filter the image was built without.
+/// Why a valid blob cannot run on this image, if it cannot
+/// (`deploy::build::unrunnable`, the rule its updates apply too).
 fn unrunnable(blob: &ValidBlob) -> Option<&'static str> {
-    if !ImageResponder::serves(blob.record().dimension) {
-        return Some(if cfg!(feature = "planar") {
-            "the gains are for a 3-D flock; this image serves 2-D flocks only"
-        } else {
-            "the gains are for a 2-D flock; this image serves 3-D flocks only"
-        });
-    }
-    if blob.record().safety.is_some() && !cfg!(feature = "safety-filter") {
-        return Some("the gains ask for the safety filter, which this image is built without");
-    }
-    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(
-        blob.record().world.as_ref(),
-        flocktune_firmware::control::neighbour::KEEPS_SENT_ACCELERATIONS,
-    ) {
-        return Some(why);
-    }
-    None
+    flocktune_firmware::deploy::build::unrunnable(blob)
 }
 
 /// Prints the "no valid gains" line for a blob this image cannot run.

@@ -312,5 +312,9 @@ fn checked_offer<F: NorFlash>(
     let offered = trust::open(bytes, Some(keys)).map_err(refusal)?;
     let held = held_to(slots, running.map(|(s, o)| (*s, o))).map_err(|_| UpdateRefusal::Flash)?;
     check_update(&held, &offered, &keys.policy())?;
+    // Gains this build cannot run would only stop the robot.
+    if crate::deploy::build::unrunnable(&offered.blob).is_some() {
+        return Err(UpdateRefusal::Unrunnable);
+    }
     Ok(held.slot)
 }

@@ -3,9 +3,10 @@
 //! same safety filter when the gains ask for it.
 
 use crate::control::neighbour::KEEPS_SENT_ACCELERATIONS;
-use crate::control::safety::sampled::{Recall, World};
+use crate::control::safety::sampled::Recall;
 use crate::control::safety::{Outcome, SafetyFilter};
 use crate::deploy::blob::ValidBlob;
+use crate::deploy::build::unrunnable_barriers;
 use crate::link::wire::{agent_state, control_frame, obstacle_shape};
 use crate::link::{NeighbourFrame, SenseView};
 use crate::{ControlLaw, Controller, TargetTerm};
@@ -37,25 +38,6 @@ pub struct Responder<const N: usize, const K: usize> {
     recall: (Recall<2>, Recall<3>),
     /// The last answer's frame and command, not yet remembered.
     pending: Option<(u32, [f32; 3])>,
-}
-
-/// Why a robot on an image cannot run the barriers of a blob's sampled
-/// `world`, if it cannot: in a world that loses messages rule S13 keeps
-/// each neighbour's last message by its identity, which sense frames do
-/// not carry; a braking check that takes the accelerations neighbours
-/// send (rule S15) needs an image that `takes_accelerations` (built with
-/// the `sent-accelerations` feature). What the image, `flocktune flash`
-/// and `flocktune hil` refuse.
-pub fn unrunnable_barriers(world: Option<&World>, takes_accelerations: bool) -> Option<&'static str> {
-    let w = world?;
-    if w.loses_messages() {
-        return Some(
-            "the gains' sampled barriers remember lost messages (rule S13), which robots on images cannot: sense frames carry no neighbour identities",
-        );
-    }
-    (w.cooperation.sends_accelerations() && !takes_accelerations).then_some(
-        "the gains' braking check takes the accelerations neighbours send (rule S15), which this image is built without (its sent-accelerations feature)",
-    )
 }
 
 /// The controller of a [`Responder`], for the dimension of its last frame.
@@ -172,7 +154,7 @@ impl<const N: usize, const K: usize> Responder<N, K> {
     /// Whether this build serves frames of `dimension` (2 with the crate's
     /// `planar` feature, 3 with `spatial`).
     pub const fn serves(dimension: u8) -> bool {
-        (dimension == 2 && cfg!(feature = "planar")) || (dimension == 3 && cfg!(feature = "spatial"))
+        crate::deploy::build::serves(dimension)
     }
 
     /// A responder running `law`, or answering `NoGains` when there is

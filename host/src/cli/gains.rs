@@ -530,7 +530,7 @@ fn barrier_line(world: Option<&flocktune_shared::barriers::World>) -> String {
         "; sensing noise {} and {}, delay {}, loss {}",
         d.position_noise, d.velocity_noise, d.delay, d.loss
     );
-    use flocktune_firmware::link::hil::unrunnable_barriers;
+    use flocktune_firmware::deploy::build::unrunnable_barriers;
     if let Some(why) = unrunnable_barriers(world, true) {
         s += &format!(" (images do not run them: {why})");
     } else if unrunnable_barriers(world, false).is_some() {

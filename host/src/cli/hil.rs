@@ -49,7 +49,7 @@ pub(crate) struct HilArgs {
 fn runnable_on(spec: &flocktune::sim::RunSpec, image: &Image) -> Result<()> {
     let world = spec.world();
     let takes = image.takes_sent_accelerations();
-    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(world.as_ref(), takes) {
+    if let Some(why) = flocktune_firmware::deploy::build::unrunnable_barriers(world.as_ref(), takes) {
         let fix = if world.is_some_and(|w| w.loses_messages()) {
             "--loss 0, or --barriers continuous"
         } else {

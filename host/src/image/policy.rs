@@ -47,7 +47,7 @@ pub enum FlashRefusal {
     /// The blob asks for the safety filter, and the image does not run it.
     SafetyFilterNotInImage,
     /// The blob's filter runs sampled barriers that images cannot run
-    /// (`flocktune_firmware::link::hil::unrunnable_barriers`: why).
+    /// (`flocktune_firmware::deploy::build::unrunnable_barriers`: why).
     BarriersNotOnImages(&'static str),
     /// The blob is for a flock of a dimension the image was built without.
     DimensionNotInImage {
@@ -160,7 +160,7 @@ pub fn unrunnable(image: &Image, blob: &ValidBlob) -> Vec<FlashRefusal> {
     if record.safety.is_some() && !image.runs_safety_filter() {
         out.push(FlashRefusal::SafetyFilterNotInImage);
     }
-    if let Some(why) = flocktune_firmware::link::hil::unrunnable_barriers(
+    if let Some(why) = flocktune_firmware::deploy::build::unrunnable_barriers(
         record.world.as_ref(),
         image.takes_sent_accelerations(),
     ) {
