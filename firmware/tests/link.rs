@@ -290,6 +290,21 @@ fn sense_frames() -> impl Strategy<Value = SenseFrame> {
         })
 }
 
+/// `payload` with `edits` made: bytes replaced, inserted, removed.
+fn edit(payload: &mut Vec<u8>, edits: Vec<(prop::sample::Index, u8, u8)>) {
+    for (at, byte, kind) in edits {
+        let i = at.index(payload.len() + 1);
+        match kind {
+            0 if i < payload.len() => payload[i] = byte,
+            1 => payload.insert(i, byte),
+            _ if i < payload.len() => {
+                payload.remove(i);
+            }
+            _ => payload.push(byte),
+        }
+    }
+}
+
 /// A sense frame whose neighbours sent their accelerations (rule S15), some
 /// of them none.
 fn sending_frames() -> impl Strategy<Value = SenseFrame<SentStateFrame>> {
@@ -328,15 +343,7 @@ proptest! {
     #[test]
     fn a_view_refuses_what_decode_refuses_of_sending_frames(frame in sending_frames(), edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..6)) {
         let mut payload = postcard::to_allocvec(&HostFrame::SenseSending(frame)).unwrap();
-        for (at, byte, kind) in edits {
-            let i = at.index(payload.len() + 1);
-            match kind {
-                0 if i < payload.len() => payload[i] = byte,
-                1 => payload.insert(i, byte),
-                _ if i < payload.len() => { payload.remove(i); }
-                _ => payload.push(byte),
-            }
-        }
+        edit(&mut payload, edits);
         views_agree(&framed(&payload));
     }
 
@@ -363,15 +370,7 @@ proptest! {
         // The payload changed (bytes replaced, inserted, removed), then
         // framed with a right CRC, so the decoders themselves are reached.
         let mut payload = postcard::to_allocvec(&HostFrame::Sense(frame)).unwrap();
-        for (at, byte, kind) in edits {
-            let i = at.index(payload.len() + 1);
-            match kind {
-                0 if i < payload.len() => payload[i] = byte,
-                1 => payload.insert(i, byte),
-                _ if i < payload.len() => { payload.remove(i); }
-                _ => payload.push(byte),
-            }
-        }
+        edit(&mut payload, edits);
         views_agree(&framed(&payload));
     }
 

@@ -1078,85 +1078,10 @@ fn tuned_and_flashed(image: &Path, dir: &Path, flags: &[&str]) -> PathBuf {
     elf
 }
 
-#[test]
-fn hil_run_under_the_braking_check_equals_the_native_run() {
-    let Some(image) = image() else { return };
-    // The realistic robot and sensing without loss under the braking check
-    // (rule S14), in a crowd where it refuses commands past its warm-up:
-    // each QEMU robot counts its periods from its first frame, as its
-    // native twin does from the start.
-    let image = image.to_str().unwrap();
-    let (mcu, warm_up) = (3, 8);
-    let args = [
-        "hil",
-        "--image",
-        image,
-        "--gains",
-        "paper",
-        "--mcu",
-        "3",
-        "--agents",
-        "115",
-        "--steps",
-        "300",
-        "--robot",
-        "small-ground",
-        "--disturbance",
-        "realistic",
-        "--loss",
-        "0",
-        "--safety-filter",
-        "--barriers",
-        "sampled",
-        "--braking-check",
-        "--keep-within-sight",
-        "--json",
-    ];
-    let r = flocktune(&args);
-    assert!(r.status.success(), "{}", err(&r));
-    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
-    println!("{v}");
-    assert_eq!(
-        (v["identical_to_native"].clone(), v["max_abs_difference"].clone(), v["frames_failed"].clone()),
-        (true.into(), 0.0.into(), 0.into()),
-        "{v}"
-    );
-    // Braking past the warm-up: the check refused commands, on the MCU as natively.
-    let braking = v["braking_by_mcu"].as_u64().unwrap();
-    assert!(braking > mcu * warm_up, "only the warm-up braked ({braking}): the test shows nothing");
-    // A blob made under the check, signed and flashed: the image runs its
-    // own gains under it (a version-7 blob, its world of cooperation 2).
-    let dir = tempfile::tempdir().unwrap();
-    let elf = tuned_and_flashed(Path::new(image), dir.path(), &["--braking-check"]);
-    assert_eq!(std::fs::read(dir.path().join("tuned.blob")).unwrap()[4..6], 7u16.to_le_bytes());
-    let r = flocktune(&["hil", "--image", elf.to_str().unwrap(), "--mcu", "2", "--steps", "100", "--json"]);
-    assert!(r.status.success(), "{}", err(&r));
-    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
-    assert_eq!(
-        (v["identical_to_native"].clone(), v["frames_failed"].clone(), v["gains_from_image"].clone()),
-        (true.into(), 0.into(), true.into()),
-        "{v}"
-    );
-    assert!(v["braking_by_mcu"].as_u64().unwrap() >= 2 * warm_up, "{v}");
-}
-
-/// The full image built with the `sent-accelerations` feature
-/// (`FLOCKTUNE_SENDING_IMAGE`, built by `bash .ci/run`).
-fn sending_image() -> Option<PathBuf> {
-    let _ = image()?;
-    Some(PathBuf::from(
-        std::env::var_os("FLOCKTUNE_SENDING_IMAGE").expect("bash .ci/run sets FLOCKTUNE_SENDING_IMAGE"),
-    ))
-}
-
-#[test]
-fn hil_run_with_accelerations_sent_equals_the_native_run() {
-    let Some(image) = sending_image() else { return };
-    // Rule S15 on the MCU: each robot's sense frame carries the
-    // accelerations its neighbours sent (variant 2), and the braking check
-    // bounds them from those, as the native twin does.
-    let image = image.to_str().unwrap();
-    let (mcu, warm_up) = (3, 8);
+/// `hil` on `image` of 115 robots, 3 on QEMU, 300 steps, the realistic
+/// robot and sensing without loss under the braking check (rule S14), in
+/// a crowd where it refuses commands past its warm-up, with `extra` flags.
+fn braking_crowd_args<'a>(image: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut args = vec![
         "hil",
         "--image",
@@ -1179,11 +1104,19 @@ fn hil_run_with_accelerations_sent_equals_the_native_run() {
         "--barriers",
         "sampled",
         "--braking-check",
-        "--send-accelerations",
         "--keep-within-sight",
         "--json",
     ];
-    let r = flocktune(&args);
+    args.extend_from_slice(extra);
+    args
+}
+
+/// Runs [`braking_crowd_args`]' `hil`: identical to native, bit for bit,
+/// and braking past the warm-up (each of the 3 QEMU robots counts its
+/// periods from its first frame, as its native twin does from the start).
+fn braking_crowd_hil(args: &[&str]) -> serde_json::Value {
+    let (mcu, warm_up) = (3, 8);
+    let r = flocktune(args);
     assert!(r.status.success(), "{}", err(&r));
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     println!("{v}");
@@ -1194,20 +1127,13 @@ fn hil_run_with_accelerations_sent_equals_the_native_run() {
     );
     let braking = v["braking_by_mcu"].as_u64().unwrap();
     assert!(braking > mcu * warm_up, "only the warm-up braked ({braking}): the test shows nothing");
-    // Most frames carried them (one whose robot keeps no neighbour, as
-    // while the flock gathers, carries none).
-    let carried = v["frames_with_accelerations"].as_u64().unwrap();
-    assert!(carried > v["frames_sent"].as_u64().unwrap() / 2, "{v}");
-    // The image built without the feature is refused for such a run, and
-    // so is the flash of gains made under S15.
-    let plain = self::image().unwrap();
-    args[2] = plain.to_str().unwrap();
-    let r = flocktune(&args);
-    assert!(!r.status.success());
-    assert!(err(&r).contains("its sent-accelerations feature"), "{}", err(&r));
-    assert!(err(&r).contains("an image built with --features sent-accelerations"), "{}", err(&r));
-    let dir = tempfile::tempdir().unwrap();
-    let elf = tuned_and_flashed(Path::new(image), dir.path(), &["--braking-check", "--send-accelerations"]);
+    v
+}
+
+/// Gains tuned with `flags` ([`tuned_and_flashed`] into `image`), run by
+/// `hil` of 2 robots on QEMU from the image's own gains: identical to native.
+fn own_gains_hil(image: &Path, dir: &Path, flags: &[&str]) -> serde_json::Value {
+    let elf = tuned_and_flashed(image, dir, flags);
     let r = flocktune(&["hil", "--image", elf.to_str().unwrap(), "--mcu", "2", "--steps", "100", "--json"]);
     assert!(r.status.success(), "{}", err(&r));
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
@@ -1216,6 +1142,60 @@ fn hil_run_with_accelerations_sent_equals_the_native_run() {
         (true.into(), 0.into(), true.into()),
         "{v}"
     );
+    v
+}
+
+#[test]
+fn hil_run_under_the_braking_check_equals_the_native_run() {
+    let Some(image) = image() else { return };
+    // The realistic robot and sensing without loss under the braking check
+    // (rule S14), in a crowd where it refuses commands past its warm-up:
+    // each QEMU robot counts its periods from its first frame, as its
+    // native twin does from the start.
+    let image = image.to_str().unwrap();
+    // Braking past the warm-up: the check refused commands, on the MCU as natively.
+    let _ = braking_crowd_hil(&braking_crowd_args(image, &[]));
+    // A blob made under the check, signed and flashed: the image runs its
+    // own gains under it (a version-7 blob, its world of cooperation 2).
+    let dir = tempfile::tempdir().unwrap();
+    let v = own_gains_hil(Path::new(image), dir.path(), &["--braking-check"]);
+    assert_eq!(std::fs::read(dir.path().join("tuned.blob")).unwrap()[4..6], 7u16.to_le_bytes());
+    let warm_up = 8;
+    assert!(v["braking_by_mcu"].as_u64().unwrap() >= 2 * warm_up, "{v}");
+}
+
+/// The full image built with the `sent-accelerations` feature
+/// (`FLOCKTUNE_SENDING_IMAGE`, built by `bash .ci/run`).
+fn sending_image() -> Option<PathBuf> {
+    let _ = image()?;
+    Some(PathBuf::from(
+        std::env::var_os("FLOCKTUNE_SENDING_IMAGE").expect("bash .ci/run sets FLOCKTUNE_SENDING_IMAGE"),
+    ))
+}
+
+#[test]
+fn hil_run_with_accelerations_sent_equals_the_native_run() {
+    let Some(image) = sending_image() else { return };
+    // Rule S15 on the MCU: each robot's sense frame carries the
+    // accelerations its neighbours sent (variant 2), and the braking check
+    // bounds them from those, as the native twin does.
+    let image = image.to_str().unwrap();
+    let mut args = braking_crowd_args(image, &["--send-accelerations"]);
+    let v = braking_crowd_hil(&args);
+    // Most frames carried them (one whose robot keeps no neighbour, as
+    // while the flock gathers, carries none).
+    let carried = v["frames_with_accelerations"].as_u64().unwrap();
+    assert!(carried > v["frames_sent"].as_u64().unwrap() / 2, "{v}");
+    // The image built without the feature is refused for such a run.
+    let plain = self::image().unwrap();
+    args[2] = plain.to_str().unwrap();
+    let r = flocktune(&args);
+    assert!(!r.status.success());
+    assert!(err(&r).contains("its sent-accelerations feature"), "{}", err(&r));
+    assert!(err(&r).contains("an image built with --features sent-accelerations"), "{}", err(&r));
+    // Gains made under S15, signed and flashed into this image, run as natively.
+    let dir = tempfile::tempdir().unwrap();
+    let _ = own_gains_hil(Path::new(image), dir.path(), &["--braking-check", "--send-accelerations"]);
 }
 
 #[test]
