@@ -1360,6 +1360,16 @@ fn hil_runs_the_gains_in_the_image_it_is_given_and_fails_when_its_robots_fail() 
     );
 }
 
+/// The image's stack budget, bytes (`firmware/image/budget.toml`).
+fn stack_budget() -> u64 {
+    let budget: toml::Value = toml::from_str(
+        &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware/image/budget.toml"))
+            .unwrap(),
+    )
+    .unwrap();
+    budget["ram"]["stack"].as_integer().unwrap() as u64
+}
+
 #[test]
 fn stack_high_water_mark_and_cost_of_the_worst_case_with_accelerations_sent() {
     let Some(_) = image() else { return };
@@ -1393,9 +1403,10 @@ fn stack_high_water_mark_and_cost_of_the_worst_case_with_accelerations_sent() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a high-water line");
-    // Over the 16 KiB budget (docs/memory.md), hence not the default image.
-    assert_eq!(used, 16_924, "stack high-water of the image with sent accelerations (docs/memory.md)");
-    for (dimension, pinned) in [(2, 611_628), (3, 663_856)] {
+    // Within the 16 KiB budget, as the default image (docs/memory.md).
+    assert!(used <= stack_budget(), "stack {used} bytes, budget {}", stack_budget());
+    assert_eq!(used, 16_036, "stack high-water of the image with sent accelerations (docs/memory.md)");
+    for (dimension, pinned) in [(2, 611_430), (3, 664_014)] {
         let line = text
             .lines()
             .find_map(|l| l.strip_prefix(&format!("braking check with accelerations sent, {dimension}-D: ")))
@@ -1455,12 +1466,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a high-water line");
-    let budget: toml::Value = toml::from_str(
-        &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware/image/budget.toml"))
-            .unwrap(),
-    )
-    .unwrap();
-    let limit = budget["ram"]["stack"].as_integer().unwrap() as u64;
+    let limit = stack_budget();
     assert!(used > 1024 && used <= limit, "stack {used} bytes, budget {limit}");
     // SysTick counts one tick per 40 instructions under -icount shift=0: checked on a known loop.
     assert!(text.contains("calibration: 2000000 instructions in 50000 ticks"), "{text}");

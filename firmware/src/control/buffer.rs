@@ -197,6 +197,7 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     /// holds in [`NearestBuffer::as_slice`] until the buffer is cleared or
     /// it is displaced (items never move), so a caller can keep data of its
     /// own beside each item, by index.
+    #[inline]
     pub fn offer_placed(&mut self, item: T) -> Placed<T> {
         let k = self.items.len();
         let key = item.rank_key() & !Self::INDEX_MASK;

@@ -154,11 +154,11 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
             return Sensed::OutOfRange;
         }
         let kept = Neighbour { q: other.q, p: other.p, dist2 };
-        // Until some neighbour sends an acceleration, none is recorded.
+        // One offer either way (until some neighbour sends an acceleration,
+        // none is recorded): two would have the buffer's offer out of line.
         #[cfg(feature = "sent-accelerations")]
-        if self.sent.any() {
-            return self.keep_sent(kept, None);
-        }
+        return self.keep_sent(kept, None);
+        #[cfg(not(feature = "sent-accelerations"))]
         self.keep(kept)
     }
 
@@ -202,6 +202,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
 
     /// Offers an in-range neighbour to the buffer, counting it dropped where
     /// nearer ones fill it.
+    #[cfg(not(feature = "sent-accelerations"))]
     #[inline]
     fn keep(&mut self, kept: Neighbour<D>) -> Sensed {
         if self.neighbours.offer(kept).is_err() {

@@ -48,13 +48,6 @@ impl<const D: usize, const N: usize> SentAccelerations<D, N> {
         self.any = false;
     }
 
-    /// Whether some neighbour sent one since [`SentAccelerations::clear`]
-    /// (until then, a neighbour kept without one need not be recorded).
-    #[inline]
-    pub(crate) const fn any(&self) -> bool {
-        self.any
-    }
-
     /// Records what the neighbour now at index `at` sent.
     #[inline]
     pub(crate) fn record(&mut self, at: usize, sent: Option<Vector<D>>) {

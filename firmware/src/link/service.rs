@@ -45,7 +45,11 @@ impl<F: NorFlash, const N: usize, const K: usize> Robot<F, N, K> {
     /// A robot on `slots` that runs no gains and trusts no keys until it
     /// is booted ([`Robot::boot_in_place`]): what an image builds once, in
     /// the frame that then serves its link, and boots in place (a robot is
-    /// kilobytes: [`Robot::boot`] moves it once more).
+    /// kilobytes: [`Robot::boot`] moves it once more). Out of line, so
+    /// that it is written straight into the caller's place: inlined, the
+    /// image built it in a temporary and copied it (3.4 KiB more stack
+    /// with the `sent-accelerations` feature).
+    #[inline(never)]
     pub fn unbooted(slots: Slots<F>) -> Self {
         Self {
             slots,
