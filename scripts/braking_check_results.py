@@ -18,7 +18,9 @@ the filter braked in.
     python3 scripts/braking_check_results.py TUNED
 
 FLOCKTUNE_SIZES (default 20,45,115), FLOCKTUNE_SCENARIOS (default
-paper-free,paper-obstacles) and FLOCKTUNE_TRIALS (default 1000) narrow it.
+paper-free,paper-obstacles), FLOCKTUNE_TRIALS (default 1000) and
+FLOCKTUNE_RUNS (the runs' numbers from 0, in the order above; default
+all) narrow it.
 """
 import json
 import os
@@ -35,6 +37,9 @@ RUNS = [("as certified", []), ("braking check", ["--braking-check"]),
         ("braking check, 10 % dying", ["--braking-check", "--dying", "0.1"]),
         ("accelerations sent", ["--braking-check", "--send-accelerations"]),
         ("accelerations sent, 10 % dying", ["--braking-check", "--send-accelerations", "--dying", "0.1"])]
+PICKED = os.environ.get("FLOCKTUNE_RUNS")
+if PICKED:
+    RUNS = [RUNS[int(k)] for k in PICKED.split(",")]
 
 
 def verify(blob, flags):

@@ -359,7 +359,7 @@ proptest! {
                 } else {
                     lost_in_a_row[i] = 0;
                     ctl.sense_neighbour(other);
-                    let _ = memories[i].hear(j as u32, other, period);
+                    let _ = memories[i].hear(j as u32, other, None, period);
                 }
                 memories[i].forget(period);
                 // Full acceleration at the other robot, turned by aim.
@@ -682,12 +682,13 @@ proptest! {
                         // robots send it (a dead one sends none).
                         // Dead by the step sensed, as the simulator has it.
                         let dead = deaths.iter().any(|&(k, at)| k == j && period >= at + delay as usize);
-                        if sends && !dead {
-                            ctl.sense_neighbour_sending(other, Vector::<2>::new(seen[j].a[0] as f32, seen[j].a[1] as f32));
-                        } else {
-                            ctl.sense_neighbour(other);
-                        }
-                        let _ = memories[i].hear(j as u32, other, period as u32);
+                        // Remembered with its state, as the simulator does.
+                        let sent = (sends && !dead).then(|| Vector::<2>::new(seen[j].a[0] as f32, seen[j].a[1] as f32));
+                        match sent {
+                            Some(a) => ctl.sense_neighbour_sending(other, a),
+                            None => ctl.sense_neighbour(other),
+                        };
+                        let _ = memories[i].hear(j as u32, other, sent, period as u32);
                     }
                 }
                 memories[i].forget(period as u32);

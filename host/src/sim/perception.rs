@@ -9,7 +9,7 @@ use super::world::{sensed_vector, WorldObstacle};
 use super::{Memory, RobotController};
 use flocktune_firmware::control::safety::sampled::Recall;
 use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
-use flocktune_firmware::{AgentState, ObstacleShape, Sensed, Status};
+use flocktune_firmware::{AgentState, ObstacleShape, Status, Vector};
 
 /// What the controllers of one step counted, summed over robots.
 #[derive(Clone, Copy, Debug, Default)]
@@ -76,14 +76,20 @@ impl<const D: usize> Perception<'_, D> {
         // whose robots send none takes the plain path, its loop over the
         // candidates as it was before S15.
         match self.applied {
-            None => self.sense_offering(i, slot, ctl, memory, |ctl, _, state| ctl.sense_neighbour(state)),
+            None => self.sense_offering(i, slot, ctl, memory, |ctl, _, state| {
+                ctl.sense_neighbour(state);
+                None
+            }),
             Some(applied) => {
                 let k = self.observed;
                 self.sense_offering(i, slot, ctl, memory, |ctl, j, state| {
                     if self.fates.get(j).is_some_and(|f| f.dead_at(k)) {
-                        ctl.sense_neighbour(state)
+                        ctl.sense_neighbour(state);
+                        None
                     } else {
-                        ctl.sense_neighbour_sending(state, sensed_vector(&applied[j]))
+                        let sent = sensed_vector(&applied[j]);
+                        ctl.sense_neighbour_sending(state, sent);
+                        Some(sent)
                     }
                 })
             }
@@ -91,7 +97,8 @@ impl<const D: usize> Perception<'_, D> {
     }
 
     /// [`Perception::sense`], with `offer` giving the controller robot j's
-    /// sensed state.
+    /// sensed state and saying what j sent with it (rule S15), which the
+    /// robot remembers with the state (S13).
     #[inline]
     fn sense_offering(
         &self,
@@ -99,14 +106,14 @@ impl<const D: usize> Perception<'_, D> {
         slot: usize,
         ctl: &mut RobotController<D>,
         mut memory: Option<&mut Memory<D>>,
-        offer: impl Fn(&mut RobotController<D>, usize, AgentState<D>) -> Sensed,
+        offer: impl Fn(&mut RobotController<D>, usize, AgentState<D>) -> Option<Vector<D>>,
     ) -> AgentState<D> {
         let (sensing, k) = (self.sensing, self.observed);
         // Rule S13: the robot remembers each message it hears (a full memory
         // drops it: it remembers as many neighbours as a frame carries).
-        let mut hear = |j: usize, state: AgentState<D>| {
+        let mut hear = |j: usize, state: AgentState<D>, sent: Option<Vector<D>>| {
             if let Some(m) = memory.as_deref_mut() {
-                let _ = m.hear(j as u32, state, k);
+                let _ = m.hear(j as u32, state, sent, k);
             }
         };
         // Its own state as it broadcasts it.
@@ -125,8 +132,8 @@ impl<const D: usize> Perception<'_, D> {
                 if (at[slot] - qi).norm_squared() < self.reach2 && !sensing.lost(i, k, j) && !hidden(slot) {
                     let (q, p) = sensing.neighbour(i, k, j, &at[slot], &self.p[j]);
                     let state = AgentState { q: sensed_vector(&q), p: sensed_vector(&p) };
-                    offer(ctl, j, state);
-                    hear(j, state);
+                    let sent = offer(ctl, j, state);
+                    hear(j, state, sent);
                 }
             });
         } else if self.sensed_finite {
@@ -134,15 +141,15 @@ impl<const D: usize> Perception<'_, D> {
             self.grid.for_each_candidate_of_slot(slot, |slot| {
                 let other = self.sensed[slot];
                 if !ctl.out_of_range(&other.q) && !hidden(slot) {
-                    offer(ctl, order[slot] as usize, other);
-                    hear(order[slot] as usize, other);
+                    let sent = offer(ctl, order[slot] as usize, other);
+                    hear(order[slot] as usize, other, sent);
                 }
             });
         } else {
             self.grid.for_each_candidate_of_slot(slot, |slot| {
                 if !hidden(slot) {
-                    offer(ctl, order[slot] as usize, self.sensed[slot]);
-                    hear(order[slot] as usize, self.sensed[slot]);
+                    let sent = offer(ctl, order[slot] as usize, self.sensed[slot]);
+                    hear(order[slot] as usize, self.sensed[slot], sent);
                 }
             });
         }

@@ -43,7 +43,7 @@ pub mod qp;
 pub mod sampled;
 pub mod shield;
 
-use crate::{AgentState, Control, Controller, Status, Vector};
+use crate::{Control, Controller, Status, Vector};
 use core::fmt;
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::robot::ValidRobot;
@@ -296,7 +296,7 @@ impl SafetyFilter {
         ctl: &mut Controller<D, N, K>,
         out: &mut Control<D>,
         recall: Option<&sampled::Recall<D>>,
-        unheard: impl IntoIterator<Item = (&'a AgentState<D>, u32)>,
+        unheard: impl IntoIterator<Item = memory::Unheard<'a, D>>,
     ) -> Option<Outcome> {
         match out.status {
             Status::Ok => {
@@ -369,8 +369,9 @@ impl SafetyFilter {
     /// [`Self::filter_recalling`] for a robot that also remembers its
     /// neighbours' last messages (rule S13; [`memory::NeighbourMemory`]):
     /// under sampled barriers each neighbour it did not hear this period,
-    /// given with its last state and its age in periods, gives the
-    /// constraint of its state aged by that many more periods of delay (at
+    /// given with its last state, what it sent with it (rule S15) and its
+    /// age in periods, gives the constraint of its state aged by that many
+    /// more periods of delay (at
     /// most [`REMEMBERED`] of them, in the room the heard neighbours leave;
     /// the continuous barriers take none).
     pub fn filter_remembering<'a, const D: usize, const N: usize, const K: usize>(
@@ -378,7 +379,7 @@ impl SafetyFilter {
         ctl: &mut Controller<D, N, K>,
         u: Vector<D>,
         recall: Option<&sampled::Recall<D>>,
-        unheard: impl IntoIterator<Item = (&'a AgentState<D>, u32)>,
+        unheard: impl IntoIterator<Item = memory::Unheard<'a, D>>,
     ) -> Filtered<D> {
         const {
             assert!(
@@ -430,7 +431,7 @@ impl SafetyFilter {
         ctl: &mut Controller<D, N, K>,
         u: Vector<D>,
         recall: Option<&sampled::Recall<D>>,
-        unheard: impl IntoIterator<Item = (&'a AgentState<D>, u32)>,
+        unheard: impl IntoIterator<Item = memory::Unheard<'a, D>>,
         constraints: &mut heapless::Vec<HalfSpace, MAX_CONSTRAINTS>,
     ) -> Filtered<D> {
         let own = *ctl.own();
@@ -460,12 +461,12 @@ impl SafetyFilter {
         // the heard ones leave (one place kept for the sight).
         let room = (MAX_CONSTRAINTS - 1).saturating_sub(constraints.len()).min(REMEMBERED);
         let mut remembered = unheard.into_iter();
-        let unheard: heapless::Vec<(&AgentState<D>, u32), REMEMBERED> =
+        let unheard: heapless::Vec<memory::Unheard<'_, D>, REMEMBERED> =
             remembered.by_ref().take(room).collect();
         // Whether some remembered neighbour found no room (the braking
         // check then cannot check every pair).
         let cut = remembered.next().is_some();
-        for &(nb, age) in &unheard {
+        for &memory::Unheard { state: nb, age, .. } in &unheard {
             let aged = world.aged(&margins, age);
             // Its state is older than the robot's own: the predicted offset's normal.
             let c =

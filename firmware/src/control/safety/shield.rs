@@ -394,12 +394,13 @@ fn neighbour_side<const D: usize>(
     let (along, speed, spread, ranges) = match sent.filter(|_| tau > 0.0) {
         Some(a_s) => {
             let z = p + a_s * tau;
-            // e^-x within [max(0, 1 - x), 1 / (1 + x)]; a1 along n lies
-            // between the ends of a_s e^-x +- (1 - e^-x) a at either bound.
+            // e^-x within `exp_neg_bounds`; a1 along n lies between the
+            // ends of a_s e^-x +- (1 - e^-x) a at either bound (linear in e^-x).
             let x = ahead / tau;
             let along_a = n.dot(a_s);
             let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-            for e in [(1.0 - x).max(0.0), 1.0 / (1.0 + x)] {
+            let (e_lo, e_hi) = exp_neg_bounds(x);
+            for e in [e_lo, e_hi] {
                 lo = lo.min(along_a * e - (1.0 - e) * a);
                 hi = hi.max(along_a * e + (1.0 - e) * a);
             }
@@ -446,6 +447,25 @@ fn neighbour_side<const D: usize>(
         decel: (margins.brake, a),
         tail: a * dt * dt * 0.125 + tau * a * dt * 0.25,
     }
+}
+
+/// How far [`exp_neg_bounds`] widens its bounds for the rounding of f32
+/// (a few units in the last place of terms at most 1).
+const EXP_ROUNDING: f32 = 1e-5;
+
+/// Rigorous bounds on e^-x for x >= 0 (rule S15), from Taylor's series:
+/// 1 - x + x^2/2 - x^3/6 <= e^-x (the remainder after an odd power is
+/// positive) and e^x >= 1 + x + x^2/2 + x^3/6 (every term positive), each
+/// widened by 1e-5 for f32 rounding and kept within [0, 1] (the lower one is
+/// below 0 from x = 1.6 on); no `exp` approximation enters the bound.
+/// Within 0.004 of each other up to x = 0.5, where the bounds
+/// max(0, 1 - x) and 1 / (1 + x) were 0.17 apart.
+pub fn exp_neg_bounds(x: f32) -> (f32, f32) {
+    let x = x.max(0.0);
+    let (x2, x3) = (x * x, x * x * x);
+    let lo = if x < 2.0 { (1.0 - x + 0.5 * x2 - x3 / 6.0 - EXP_ROUNDING).clamp(0.0, 1.0) } else { 0.0 };
+    let hi = (1.0 / (1.0 + x + 0.5 * x2 + x3 / 6.0) + EXP_ROUNDING).min(1.0);
+    (lo, hi)
 }
 
 /// Whether rule S15's bound holds for a neighbour at sensed velocity `p`
@@ -649,7 +669,7 @@ impl<const D: usize> Check<'_, D> {
     pub fn passes<const N: usize, const K: usize>(
         &self,
         ctl: &mut crate::Controller<D, N, K>,
-        unheard: &[(&crate::AgentState<D>, u32)],
+        unheard: &[super::memory::Unheard<'_, D>],
         after: &Own<D>,
         mut blocking: Option<&mut heapless::Vec<Vector<D>, BLOCKING>>,
     ) -> bool {
@@ -729,11 +749,13 @@ impl<const D: usize> Check<'_, D> {
             }
         }
         // A remembered neighbour's state is older than the robot's own: no
-        // lead is taken over it.
-        for &(nb, age) in unheard {
-            let aged = w.aged(m, age);
+        // lead is taken over it. What it sent with that state is as old, so
+        // S15's bound holds over the aged horizon alike.
+        for remembered in unheard {
+            let (nb, aged) = (remembered.state, w.aged(m, remembered.age));
+            let sent = remembered.sent.filter(|_| sends);
             let there = nb.q + nb.p * aged.horizon;
-            if !pair(&aged, None, (&nb.q, &nb.p, None)) && !fail(normal(&self.q_now, &there)) {
+            if !pair(&aged, None, (&nb.q, &nb.p, sent)) && !fail(normal(&self.q_now, &there)) {
                 return false;
             }
         }
@@ -744,6 +766,24 @@ impl<const D: usize> Check<'_, D> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_exponential_lies_within_its_bounds() {
+        let mut widest: f32 = 0.0;
+        for k in 0..=200_000 {
+            let x = k as f32 * 5e-4;
+            let (lo, hi) = exp_neg_bounds(x);
+            let e = (-f64::from(x)).exp();
+            assert!(f64::from(lo) <= e && e <= f64::from(hi), "x {x}: {lo} <= {e} <= {hi}");
+            if x <= 0.5 {
+                widest = widest.max(hi - lo);
+            }
+        }
+        // Far tighter than max(0, 1 - x) and 1 / (1 + x), 0.17 apart at x = 0.5.
+        // (0.0034 at x = 0.5.)
+        assert!(widest < 0.004, "{widest}");
+        assert_eq!(exp_neg_bounds(f32::INFINITY), (0.0, 0.0 + EXP_ROUNDING));
+    }
 
     #[test]
     fn a_sent_acceleration_counts_only_where_the_speed_limit_cannot_clip() {
