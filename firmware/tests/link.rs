@@ -143,6 +143,7 @@ fn update_numbering_is_pinned() {
         UpdateRefusal::OtherFleet,
         UpdateRefusal::KeySet(KeySetRefusal::Malformed),
         UpdateRefusal::Unrunnable,
+        UpdateRefusal::UnsupportedVersion { version: 1 },
     ];
     for (i, r) in refusals.iter().enumerate() {
         assert_eq!(index(postcard::to_slice(r, &mut buf).unwrap()), i as u8, "{r:?}");

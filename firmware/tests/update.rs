@@ -555,6 +555,28 @@ mod in_place {
     }
 }
 
+/// A signed blob of a format version the firmware does not read is
+/// refused as that, naming the version (not as an invalid blob), and the
+/// running gains and the flash are left alone.
+#[test]
+fn a_blob_of_a_version_the_firmware_does_not_read_is_refused_naming_it() {
+    let mut robot = robot();
+    let before = robot.clone().into_slots().into_flash().mem;
+    // A valid blob sealed, then its version made 99 and signed again.
+    let mut bytes = signed(1, &certified(2), 2);
+    let signed_len = bytes.len() - 64;
+    let header = signed_len - blob(&certified(2)).len();
+    bytes[header + 4..header + 6].copy_from_slice(&99u16.to_le_bytes());
+    let signature = pair(1).sign(&bytes[..signed_len]).to_bytes();
+    bytes[signed_len..].copy_from_slice(&signature);
+    assert_eq!(
+        send(&mut robot, &bytes),
+        UpdateReply::Refused(UpdateRefusal::UnsupportedVersion { version: 99 })
+    );
+    assert_eq!(running(&robot), (SlotId::A, 1, Some(1)));
+    assert_eq!(robot.into_slots().into_flash().mem, before, "the flash changed");
+}
+
 /// Gains the robot's image could not run (`deploy::build::unrunnable`:
 /// here sampled barriers in a world that loses messages, which no image
 /// keeps) are refused as an update, and the running gains and the flash

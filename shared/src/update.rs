@@ -148,6 +148,13 @@ pub enum UpdateRefusal {
     /// Gains the robot's image cannot run (a dimension, safety filter or
     /// barriers it is built without): the running gains are kept.
     Unrunnable,
+    /// The signature verifies, but the gain blob inside is of a format
+    /// version the robot's firmware does not read (a newer one, or one
+    /// its build leaves out): the running gains are kept.
+    UnsupportedVersion {
+        /// The blob's format version.
+        version: u16,
+    },
 }
 
 /// Why a robot refused a new key set.
@@ -260,6 +267,10 @@ impl core::fmt::Display for UpdateRefusal {
             Self::KeySet(r) => write!(f, "the key set: {r}"),
             Self::Unrunnable => f.write_str(
                 "the robot's image cannot run these gains (a dimension, safety filter or barriers it is built without); it keeps its gains",
+            ),
+            Self::UnsupportedVersion { version } => write!(
+                f,
+                "the gain blob inside is of format version {version}, which the robot's firmware does not read; it keeps its gains"
             ),
         }
     }

@@ -7,6 +7,7 @@
 use embedded_storage::nor_flash::NorFlash;
 use flocktune_shared::update::{Mismatch, UpdateRefusal, UpdateReply, UpdateRequest};
 
+use crate::deploy::blob::BlobError;
 use crate::deploy::policy::GainPolicy;
 use crate::deploy::slots::{SlotId, Slots};
 use crate::deploy::trust::{
@@ -130,6 +131,9 @@ pub const fn refusal(e: TrustError) -> UpdateRefusal {
         TrustError::MissingSignature(_)
         | TrustError::NonCanonicalSignature(_)
         | TrustError::BadSignature(_) => UpdateRefusal::BadSignature,
+        TrustError::Blob(BlobError::UnsupportedVersion(version)) => {
+            UpdateRefusal::UnsupportedVersion { version }
+        }
         TrustError::Blob(_) => UpdateRefusal::InvalidBlob,
         TrustError::OtherFleet { .. } => UpdateRefusal::OtherFleet,
         TrustError::NoKeys => UpdateRefusal::NoKeys,
