@@ -852,11 +852,15 @@ proptest! {
     /// sensed offset's) at every time from the next sample on, both
     /// braking z to rest after (integrated in f64 through the lag). Where
     /// robots send their accelerations (rule S15), with the one the
-    /// neighbour applied when sensed.
+    /// neighbour applied when sensed. Half the cases take the neighbour as
+    /// remembered (rule S13): its last message `age` periods older still,
+    /// the check's margins aged and its normal the predicted offset's, as
+    /// the check takes a neighbour whose messages were lost.
     #[test]
     fn the_braking_checks_least_gap_bounds_the_gap_under_delay_and_noise(
         dt in 0.005f32..0.03, lag in prop_oneof![Just(None), (0.005f32..0.2).prop_map(Some)],
         delay in 0u32..4, noise in (0.0f32..0.05, 0.0f32..0.05), sends in any::<bool>(), bang in any::<bool>(),
+        age in prop_oneof![Just(0u32), 1u32..=MEMORY_PERIODS],
         draws in proptest::collection::vec(-1.0f64..1.0, 32), distance in 1.2f64..12.0,
         speed_i in 0.0f64..40.0, speed_j in 0.0f64..40.0, decel in 0.0f64..1.0,
     ) {
@@ -919,8 +923,8 @@ proptest! {
             p: Vector::<2>::new((other.p[0] + ev[0]) as f32, (other.p[1] + ev[1]) as f32),
         };
         let sent = sends.then(|| Vector::<2>::new(other.a[0] as f32, other.a[1] as f32));
-        for k in 0..delay as usize {
-            period(&mut other, if bang { at_robot } else { in_disc(a_max, draws[23 + k], draws[27 + k]) });
+        for k in 0..(delay + age) as usize {
+            period(&mut other, if bang { at_robot } else { in_disc(a_max, draws[23 + k % 4], draws[27 + k % 4]) });
         }
         let (margins, q, p, applied) = sampled.own_state(filter.brake::<2>(), &seen_i.q, &seen_i.p, Some(&recall));
         // Predicted from the recalled commands: the robot's true state now.
@@ -931,11 +935,15 @@ proptest! {
         let uf = Vector::<2>::new(u_i[0] as f32, u_i[1] as f32);
         let mine = shield::Own::at(sampled, &margins, &q, &p, applied.as_ref(), Some(&uf), true);
         let safe = 2.0 * RADIUS + MARGIN;
-        let Some(least) = shield::neighbour_gap(sampled, &margins, &mine, &q, Some(&seen_i.q), (&seen_j.q, &seen_j.p, sent.as_ref()), (true, true), safe) else {
+        // A remembered neighbour: the margins aged, no sensed position to
+        // lead from (`shield::Check::passes`).
+        let (theirs, from) = if age > 0 { (sampled.aged(&margins, age), None) } else { (margins, Some(&seen_i.q)) };
+        let Some(least) = shield::neighbour_gap(sampled, &theirs, &mine, &q, from, (&seen_j.q, &seen_j.p, sent.as_ref()), (true, true), safe) else {
             return Ok(());
         };
-        // The normal the check uses: the sensed offset's.
-        let sensed = seen_i.q - seen_j.q;
+        // The normal the check uses: the sensed offset's, or for a
+        // remembered neighbour the predicted one's.
+        let sensed = if age > 0 { q - (seen_j.q + seen_j.p * theirs.horizon) } else { seen_i.q - seen_j.q };
         let norm = f64::from(sensed.norm());
         prop_assume!(norm > 1e-3);
         let n = [f64::from(sensed[0]) / norm, f64::from(sensed[1]) / norm];

@@ -1406,7 +1406,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case_with_accelerations_sent() {
     // Within the 16 KiB budget, as the default image (docs/memory.md).
     assert!(used <= stack_budget(), "stack {used} bytes, budget {}", stack_budget());
     assert_eq!(used, 16_036, "stack high-water of the image with sent accelerations (docs/memory.md)");
-    for (dimension, pinned) in [(2, 614_090), (3, 666_838)] {
+    for (dimension, pinned) in [(2, 613_798), (3, 666_534)] {
         let line = text
             .lines()
             .find_map(|l| l.strip_prefix(&format!("braking check with accelerations sent, {dimension}-D: ")))
@@ -1509,7 +1509,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // The braking check (rule S14) on the same frame past its warm-up,
     // every candidate failing (docs/results.md): its instructions, and its
     // stack, which the whole path's high-water mark above covers.
-    for (dimension, pinned) in [(2, 640_112), (3, 714_168)] {
+    for (dimension, pinned) in [(2, 640_034), (3, 714_084)] {
         let line = text
             .lines()
             .find_map(|l| l.strip_prefix(&format!("braking check, {dimension}-D: ")))
