@@ -181,6 +181,51 @@ fn boot_runs_the_higher_sequence_and_a_on_a_tie_and_nothing_when_nothing_is_vali
     assert_eq!(booted(s.into_flash()), (SlotId::B, 2, 5), "the higher sequence, in B");
 }
 
+/// Boot as firmware of another range of blob format versions boots
+/// (`Slots::boot_reading`, how a host models an image by its versions
+/// marker): a slot of a version it does not read is refused as that, and
+/// the other slot runs if it reads that one.
+#[test]
+fn boot_reading_a_range_of_versions_skips_a_slot_of_another_version() {
+    use flocktune_firmware::control::safety::sampled::{Cooperation, World};
+    use flocktune_firmware::deploy::blob::BlobError;
+    use flocktune_shared::conditions::UpdateRule;
+    use flocktune_shared::robot::Disturbance;
+    // Slot B newer, and of version 7 (gains under the braking check).
+    let braking = flocktune_shared::GainRecord {
+        robot: flocktune_shared::RobotModel { max_accel: Some(100.0), ..flocktune_shared::RobotModel::PAPER },
+        safety: Some(flocktune_shared::SafetySettings::DEFAULT),
+        world: Some(World {
+            dt: 0.02,
+            update: UpdateRule::Exact,
+            disturbance: Disturbance::NONE,
+            cooperation: Cooperation::Braking,
+            sight: None,
+        }),
+        ..common::record(2)
+    };
+    let blob = common::encoded(&braking);
+    assert_eq!(u16::from_le_bytes([blob[4], blob[5]]), 7);
+    let pair = key();
+    let id = PublicKey(pair.public.to_bytes()).id();
+    let mut out = [0u8; MAX_SIGNED_LEN];
+    let len = seal(&blob, 5, id, common::fleet(), |m| pair.sign(m).to_bytes(), &mut out).unwrap();
+    let mut s = slots(SimFlash::new());
+    s.install(SlotId::A, &signed(1, 4), Some(&keys())).unwrap();
+    s.install(SlotId::B, &out[..len], Some(&keys())).unwrap();
+    let pick =
+        |boot: flocktune_firmware::deploy::slots::Boot| boot.active.map(|(slot, o)| (slot, o.blob.version()));
+    assert_eq!(pick(s.boot(Some(&keys())).unwrap()), Some((SlotId::B, 7)));
+    assert_eq!(pick(s.boot_reading(Some(&keys()), 1..=7).unwrap()), Some((SlotId::B, 7)));
+    // Firmware reading up to 6 runs slot A, and says why not B.
+    let boot = s.boot_reading(Some(&keys()), 1..=6).unwrap();
+    assert!(matches!(boot.refused, [None, Some(TrustError::Blob(BlobError::UnsupportedVersion(7)))]));
+    assert_eq!(pick(boot), Some((SlotId::A, 6)));
+    // Reading 7 alone, slot A's version 6 is refused: B runs.
+    assert_eq!(pick(s.boot_reading(Some(&keys()), 7..=7).unwrap()), Some((SlotId::B, 7)));
+    assert!(s.boot_reading(Some(&keys()), 8..=9).unwrap().active.is_none());
+}
+
 #[test]
 fn layouts_that_are_not_four_whole_separate_sectors_are_refused() {
     let new = |gains, keys, len| Slots::new(SimFlash::new(), Layout { gains, keys, len }).err();

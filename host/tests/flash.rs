@@ -356,6 +356,16 @@ fn a_blob_of_a_version_the_image_does_not_read_is_refused() {
         &["--allow-unverified"],
         &["the image reads gain blob format versions 6 to 7, and the blob is version 1", "legacy-blobs"],
     );
+    // Nor does the host take such an image, its slot holding the blob, to
+    // run it (`Image::running`, as the robot boots: `Slots::boot_reading`),
+    // where an image reading every version runs it.
+    let holding = |text: &[u8]| {
+        let (mut elf, offsets) = elf_with(text, &[(".gain_slot", SLOT_A)]);
+        elf[offsets[0]..offsets[0] + V1_BLOB.len()].copy_from_slice(&V1_BLOB);
+        Image::parse(elf).unwrap().running().unwrap().map(|(slot, o)| (slot, o.blob.version()))
+    };
+    assert_eq!(holding(&text), None);
+    assert_eq!(holding(&marks(true)), Some((flocktune_firmware::deploy::slots::SlotId::A, 1)));
     // Gains under the braking check are version 7, which an image built
     // before it does not read; every other blob stays version 6 for it.
     let world = World {

@@ -1405,7 +1405,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case_with_accelerations_sent() {
         .expect("a high-water line");
     // Within the 16 KiB budget, as the default image (docs/memory.md).
     assert!(used <= stack_budget(), "stack {used} bytes, budget {}", stack_budget());
-    assert_eq!(used, 16_036, "stack high-water of the image with sent accelerations (docs/memory.md)");
+    assert_eq!(used, 16_044, "stack high-water of the image with sent accelerations (docs/memory.md)");
     for (dimension, pinned) in [(2, 613_798), (3, 666_534)] {
         let line = text
             .lines()

@@ -272,15 +272,35 @@ impl<F: NorFlash> Slots<F> {
 
     /// Checks both slots and picks the one to run: the newest valid.
     pub fn boot(&mut self, keys: Option<&TrustedKeys>) -> Result<Boot, SlotsError> {
+        self.boot_reading(keys, crate::deploy::blob::MIN_VERSION..=crate::deploy::blob::VERSION)
+    }
+
+    /// [`Slots::boot`] as firmware that reads the gain blob format
+    /// versions `reads` boots: a slot whose blob is of another version is
+    /// refused ([`BlobError::UnsupportedVersion`]), as that firmware's
+    /// decoder refuses it. For a host that models an image built with
+    /// another range than its own (the image's versions marker).
+    ///
+    /// [`BlobError::UnsupportedVersion`]: crate::deploy::blob::BlobError::UnsupportedVersion
+    pub fn boot_reading(
+        &mut self,
+        keys: Option<&TrustedKeys>,
+        reads: core::ops::RangeInclusive<u16>,
+    ) -> Result<Boot, SlotsError> {
+        // Why a valid blob of a version outside `reads` is refused.
+        let unread = |v| TrustError::Blob(crate::deploy::blob::BlobError::UnsupportedVersion(v));
         // Written into the answer as each slot is opened: a robot's stack
-        // holds one opened blob besides it, not four (each is hundreds of bytes).
+        // holds one opened blob besides it, not four (each is hundreds of
+        // bytes; matched in place, not passed on by value).
         let mut buf = [0u8; MAX_SIGNED_LEN];
         let mut boot = Boot { active: None, refused: [None, None] };
         match trust::open(self.read(SlotId::A, &mut buf)?, keys) {
-            Ok(a) => boot.active = Some((SlotId::A, a)),
+            Ok(a) if reads.contains(&a.blob.version()) => boot.active = Some((SlotId::A, a)),
+            Ok(a) => boot.refused[0] = Some(unread(a.blob.version())),
             Err(e) => boot.refused[0] = Some(e),
         }
         match trust::open(self.read(SlotId::B, &mut buf)?, keys) {
+            Ok(b) if !reads.contains(&b.blob.version()) => boot.refused[1] = Some(unread(b.blob.version())),
             Ok(b) => {
                 if boot.active.as_ref().is_none_or(|(_, a)| newer(&b, a)) {
                     boot.active = Some((SlotId::B, b));

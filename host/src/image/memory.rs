@@ -89,14 +89,20 @@ impl Image {
     /// The gains a robot booted from the image runs, and their slot, found
     /// as it finds them: an image with signed updates runs the newest slot
     /// signed by one of its keys for its fleet (none without keys); one
-    /// without runs the plain blob in slot A. `None` if it runs none.
+    /// without runs the plain blob in slot A; either only of a blob format
+    /// version the image reads (its marker's, [`Self::reads_blob_versions`]).
+    /// `None` if it runs none.
     pub fn running(&self) -> Result<Option<(SlotId, Opened)>, ImageError> {
+        let (oldest, newest) = self.reads_blob_versions();
         let Some(mut slots) = self.slots() else {
             let bytes = self.section(self.sections().slot_a);
-            return Ok(trust::open(&bytes[..trust::stored_len(bytes)], None).ok().map(|o| (SlotId::A, o)));
+            let opened = trust::open(&bytes[..trust::stored_len(bytes)], None).ok();
+            return Ok(opened
+                .filter(|o| (oldest..=newest).contains(&o.blob.version()))
+                .map(|o| (SlotId::A, o)));
         };
         let Some((_, keys)) = self.keys()? else { return Ok(None) };
-        let boot = slots.boot(Some(&keys)).map_err(|_| ImageError::Unreadable)?;
+        let boot = slots.boot_reading(Some(&keys), oldest..=newest).map_err(|_| ImageError::Unreadable)?;
         Ok(boot.active)
     }
 
