@@ -1360,6 +1360,42 @@ fn hil_runs_the_gains_in_the_image_it_is_given_and_fails_when_its_robots_fail() 
     );
 }
 
+/// What the measuring image named by the environment variable `var`
+/// (`bash .ci/run` sets it) prints under `-icount shift=0`, its run
+/// checked to end well.
+fn measuring_run(var: &str) -> String {
+    let measure = PathBuf::from(std::env::var_os(var).unwrap_or_else(|| panic!("bash .ci/run sets {var}")));
+    let out = Command::new("qemu-system-arm")
+        .args(QEMU_MACHINE)
+        .args(["-serial", "null", "-icount", "shift=0", "-kernel"])
+        .arg(&measure)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    println!("{text}");
+    assert!(out.status.success(), "{text}");
+    text
+}
+
+/// The stack high-water mark a measuring run reports, bytes.
+fn high_water(text: &str) -> u64 {
+    text.lines()
+        .find_map(|l| l.strip_prefix("stack high-water: "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("a high-water line")
+}
+
+/// The number that starts the line of a measuring run after `prefix`, and
+/// the rest of that line.
+fn leading_count<'a>(text: &'a str, prefix: &str) -> (u64, &'a str) {
+    let line = text
+        .lines()
+        .find_map(|l| l.strip_prefix(prefix))
+        .unwrap_or_else(|| panic!("a `{prefix}` line: {text}"));
+    (line.split(' ').next().and_then(|n| n.parse().ok()).expect("instructions"), line)
+}
+
 /// The image's stack budget, bytes (`firmware/image/budget.toml`).
 fn stack_budget() -> u64 {
     let budget: toml::Value = toml::from_str(
@@ -1373,19 +1409,7 @@ fn stack_budget() -> u64 {
 #[test]
 fn stack_high_water_mark_and_cost_of_the_worst_case_with_accelerations_sent() {
     let Some(_) = image() else { return };
-    let measure = PathBuf::from(
-        std::env::var_os("FLOCKTUNE_MEASURE_SENDING_IMAGE")
-            .expect("bash .ci/run sets FLOCKTUNE_MEASURE_SENDING_IMAGE"),
-    );
-    let out = Command::new("qemu-system-arm")
-        .args(QEMU_MACHINE)
-        .args(["-serial", "null", "-icount", "shift=0", "-kernel"])
-        .arg(&measure)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    println!("{text}");
-    assert!(out.status.success(), "{text}");
+    let text = measuring_run("FLOCKTUNE_MEASURE_SENDING_IMAGE");
     // Rule S15's worst case: nine sense frames of variant 2 through the
     // link, every neighbour sending, the check past its warm-up, then an
     // update taken.
@@ -1397,21 +1421,13 @@ fn stack_high_water_mark_and_cost_of_the_worst_case_with_accelerations_sent() {
         text.contains("worst case: the update's commit answered Installed { slot: 1, sequence: 8 }"),
         "{text}"
     );
-    let used: u64 = text
-        .lines()
-        .find_map(|l| l.strip_prefix("stack high-water: "))
-        .and_then(|l| l.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .expect("a high-water line");
+    let used = high_water(&text);
     // Within the 16 KiB budget, as the default image (docs/memory.md).
     assert!(used <= stack_budget(), "stack {used} bytes, budget {}", stack_budget());
     assert_eq!(used, 16_044, "stack high-water of the image with sent accelerations (docs/memory.md)");
     for (dimension, pinned) in [(2, 613_798), (3, 666_534)] {
-        let line = text
-            .lines()
-            .find_map(|l| l.strip_prefix(&format!("braking check with accelerations sent, {dimension}-D: ")))
-            .unwrap_or_else(|| panic!("a {dimension}-D line: {text}"));
-        let check: u64 = line.split(' ').next().and_then(|n| n.parse().ok()).expect("instructions");
+        let (check, line) =
+            leading_count(&text, &format!("braking check with accelerations sent, {dimension}-D: "));
         assert_eq!(check, pinned, "{dimension}-D braking check with accelerations sent (docs/results.md)");
         assert!(line.contains("(Infeasible, 64 neighbours kept, 8 walls)"), "{line}");
     }
@@ -1420,18 +1436,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case_with_accelerations_sent() {
 #[test]
 fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let Some(_) = image() else { return };
-    let measure = PathBuf::from(
-        std::env::var_os("FLOCKTUNE_MEASURE_IMAGE").expect("bash .ci/run sets FLOCKTUNE_MEASURE_IMAGE"),
-    );
-    let out = Command::new("qemu-system-arm")
-        .args(QEMU_MACHINE)
-        .args(["-serial", "null", "-icount", "shift=0", "-kernel"])
-        .arg(&measure)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    println!("{text}");
-    assert!(out.status.success(), "{text}");
+    let text = measuring_run("FLOCKTUNE_MEASURE_IMAGE");
     // The worst case with each barrier: the continuous ones filter the
     // command, the sampled ones (the realistic world's) find no command
     // that keeps the crowded frame safe and brake, and so does the braking
@@ -1460,12 +1465,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
             "{text}"
         );
     }
-    let used: u64 = text
-        .lines()
-        .find_map(|l| l.strip_prefix("stack high-water: "))
-        .and_then(|l| l.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .expect("a high-water line");
+    let used = high_water(&text);
     let limit = stack_budget();
     assert!(used > 1024 && used <= limit, "stack {used} bytes, budget {limit}");
     // SysTick counts one tick per 40 instructions under -icount shift=0: checked on a known loop.
@@ -1510,11 +1510,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // every candidate failing (docs/results.md): its instructions, and its
     // stack, which the whole path's high-water mark above covers.
     for (dimension, pinned) in [(2, 640_034), (3, 714_084)] {
-        let line = text
-            .lines()
-            .find_map(|l| l.strip_prefix(&format!("braking check, {dimension}-D: ")))
-            .unwrap_or_else(|| panic!("a {dimension}-D braking check line: {text}"));
-        let check: u64 = line.split(' ').next().and_then(|n| n.parse().ok()).expect("instructions");
+        let (check, line) = leading_count(&text, &format!("braking check, {dimension}-D: "));
         assert_eq!(check, pinned, "{dimension}-D braking check (docs/results.md)");
         assert!(line.contains("(Infeasible, 64 neighbours kept, 0 dropped, 8 walls)"), "{line}");
         let stack: u64 = line
