@@ -45,7 +45,9 @@ impl<const D: usize> BetaAgent<D> {
     /// qhat = P q + (I - P) y, phat = P p.
     ///
     /// Returns `None` where the projection is undefined: a robot exactly at
-    /// a sphere's centre, or a wall whose normal is zero.
+    /// a sphere's centre, or a wall whose normal's squared length is below
+    /// f32's normal range (a normal shorter than about 1.1e-19) or
+    /// overflows it (longer than about 1.8e19).
     pub fn of(own: &AgentState<D>, shape: &ObstacleShape<D>) -> Option<Self> {
         let (q, p) = match shape {
             ObstacleShape::Sphere { centre, radius } => {
@@ -61,10 +63,14 @@ impl<const D: usize> BetaAgent<D> {
                 (q, p)
             }
             ObstacleShape::Wall { point, normal } => {
-                let len = sqrt(normal.norm_squared());
-                if len == 0.0 {
+                let len2 = normal.norm_squared();
+                // Zero or below f32's normal range (where the square root
+                // is far from exact), or overflowing it: no wall the
+                // robot can take a side of.
+                if len2 < f32::MIN_POSITIVE || len2 == f32::INFINITY {
                     return None;
                 }
+                let len = sqrt(len2);
                 let a = normal / len;
                 let q = own.q - a * a.dot(&(own.q - point));
                 let p = own.p - a * a.dot(&own.p);
@@ -87,6 +93,30 @@ impl<const D: usize> Nearest for BetaAgent<D> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_wall_is_the_same_whatever_the_length_of_its_normal_or_none() {
+        use super::*;
+        let own = AgentState { q: Vector::<2>::new(1.0, 2.0), p: Vector::<2>::new(0.5, -1.0) };
+        let wall = |scale: f32| {
+            let normal = Vector::<2>::new(0.0, 1.0) * scale;
+            BetaAgent::of(&own, &ObstacleShape::Wall { point: Vector::<2>::new(0.0, -3.0), normal })
+        };
+        let near = |a: Vector<2>, b: Vector<2>| (a - b).norm() < 1e-4;
+        // Within the approximate square root's error, at any length whose
+        // square f32 holds.
+        for scale in [1.1e-19, 1e-3, 0.5, 1.0, 3.0, 1e3, 1e18, 1.8e19] {
+            let b = wall(scale).unwrap();
+            let ok = near(b.q, Vector::<2>::new(1.0, -3.0)) && near(b.p, Vector::<2>::new(0.5, 0.0));
+            assert!(ok, "normal of length {scale}: {b:?}");
+        }
+        // Beyond (its square overflows, or falls below f32's normal
+        // range), no wall: never one at the robot's own position that
+        // takes a real obstacle's place in the buffer, nor one misplaced.
+        for scale in [0.0, 1e-30, 1e-21, 1e-20, 1e-19, 2e19, 1e30, f32::MAX] {
+            assert!(wall(scale).is_none(), "normal of length {scale}");
+        }
+    }
+
     use super::*;
 
     fn state(q: [f32; 2], p: [f32; 2]) -> AgentState<2> {
