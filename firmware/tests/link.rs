@@ -11,6 +11,8 @@ use flocktune_shared::update::{KeySetRefusal, Mismatch, UpdateRefusal, UpdateRep
 use flocktune_shared::verdict::Uncertified;
 use proptest::prelude::*;
 
+mod common;
+
 fn sense() -> SenseFrame {
     SenseFrame {
         seq: 7,
@@ -446,4 +448,94 @@ fn the_controller_only_answers_are_the_frames_they_stand_for_byte_for_byte() {
     }
     let c = control();
     assert_eq!(bytes(&ControllerAnswer::Control(c)), frame(&RobotFrame::Control(c)));
+}
+
+/// Gains under the sampled filter with the braking check of neighbours
+/// that send their accelerations (rule S15), for a robot with limits.
+fn filtered_blob(dimension: u8) -> flocktune_firmware::deploy::blob::ValidBlob {
+    use flocktune_shared::barriers::{Cooperation, World};
+    use flocktune_shared::conditions::UpdateRule;
+    use flocktune_shared::{Disturbance, GainRecord, RobotModel, SafetySettings};
+    let disturbance = Disturbance { position_noise: 0.01, velocity_noise: 0.02, delay: 1, loss: 0.0 };
+    let record = GainRecord {
+        dimension,
+        robot: RobotModel {
+            radius: 0.5,
+            max_speed: Some(60.0),
+            max_accel: Some(100.0),
+            actuator_lag: Some(0.05),
+        },
+        safety: Some(SafetySettings { margin: 0.2, gamma: 1.0 }),
+        world: Some(World {
+            dt: 0.02,
+            update: UpdateRule::Exact,
+            disturbance,
+            cooperation: Cooperation::BrakingWithAccelerations,
+            sight: None,
+        }),
+        ..common::record(1)
+    };
+    let mut out = [0u8; flocktune_firmware::deploy::blob::MAX_BLOB_LEN];
+    let n = flocktune_firmware::deploy::blob::encode(&record, &mut out).unwrap();
+    flocktune_firmware::deploy::blob::decode(&out[..n]).unwrap()
+}
+
+proptest! {
+    /// A robot that senses for itself (`Stepwise`: each period begun,
+    /// offered what it senses, concluded: the C library's robot) answers
+    /// as a responder answers the frames of the same parts, numbered one
+    /// after another, bit for bit, over a run of periods (the filter's
+    /// recall carried from one to the next), with more neighbours than the
+    /// controller holds; and refuses offers and conclusions out of order.
+    #[test]
+    fn a_robot_sensing_for_itself_answers_as_to_its_frames(
+        frames in prop::collection::vec(sending_frames(), 1..8),
+        dimension in 2u8..=3,
+        filtered in any::<bool>(),
+    ) {
+        use flocktune_firmware::link::hil::{Responder, StepError, Stepwise};
+        let blob = if filtered { filtered_blob(dimension) } else {
+            let mut out = [0u8; flocktune_firmware::deploy::blob::MAX_BLOB_LEN];
+            let record = flocktune_shared::GainRecord { dimension, ..common::record(1) };
+            let n = flocktune_firmware::deploy::blob::encode(&record, &mut out).unwrap();
+            flocktune_firmware::deploy::blob::decode(&out[..n]).unwrap()
+        };
+        let mut framed: Responder<32, 4> = Responder::for_blob(&blob);
+        let mut robot: Stepwise<32, 4> = Stepwise::new();
+        robot.configure(&blob);
+        prop_assert_eq!(robot.conclude(&frames[0].target), Err(StepError::NotBegun));
+        for (seq, frame) in (1u32..).zip(frames) {
+            let frame = SenseFrame { seq, dimension, ..frame };
+            let a = framed.respond(&frame);
+            robot.begin(&frame.own).unwrap();
+            for n in &frame.neighbours {
+                robot.offer_neighbour(n).unwrap();
+            }
+            for o in &frame.obstacles {
+                robot.offer_obstacle(o).unwrap();
+            }
+            let b = robot.conclude(&frame.target).unwrap();
+            prop_assert_eq!(postcard::to_allocvec(&a).unwrap(), postcard::to_allocvec(&b).unwrap());
+            prop_assert_eq!(robot.offer_obstacle(&frame.obstacles.first().copied().unwrap_or(ObstacleFrame::Sphere { centre: [0.0; 3], radius: 1.0 })), Err(StepError::NotBegun));
+        }
+        // Without gains, a period cannot begin.
+        let mut idle: Stepwise<32, 4> = Stepwise::new();
+        prop_assert_eq!(idle.begin(&StateFrame::default()), Err(StepError::Unanswered(ControlStatus::NoGains)));
+    }
+}
+
+/// A robot written in place (`Stepwise::init`, for callers whose stack
+/// cannot hold one twice) is the robot `Stepwise::new` makes, before and
+/// after gains configure it.
+#[test]
+fn a_robot_written_in_place_is_a_new_one() {
+    use flocktune_firmware::link::hil::Stepwise;
+    let mut slot = Box::new(core::mem::MaybeUninit::<Stepwise<64, 8>>::uninit());
+    let placed = Stepwise::init(&mut slot);
+    let mut made: Stepwise<64, 8> = Stepwise::new();
+    assert_eq!(format!("{placed:?}"), format!("{made:?}"));
+    let blob = filtered_blob(3);
+    placed.configure(&blob);
+    made.configure(&blob);
+    assert_eq!(format!("{placed:?}"), format!("{made:?}"));
 }

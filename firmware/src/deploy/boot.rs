@@ -38,9 +38,29 @@ use crate::deploy::trust::{KeyId, Signer};
 use flocktune_shared::digits::{write_decimal, write_hex};
 use flocktune_shared::risk::RiskBound;
 
+/// What every boot line begins with: the program that printed it.
+pub const SOURCE: &str = "flocktune-image: ";
+// Each line's opening, the source first.
 const GAINS_OK: &str = "flocktune-image: gains ok: ";
+const _: () = assert!(starts_with_source(GAINS_OK) && starts_with_source(NO_GAINS));
 const NO_GAINS: &str = "flocktune-image: no valid gains (";
 const NO_GAINS_END: &str = "); commanding zero acceleration";
+
+/// Whether `line` begins with [`SOURCE`] (at compile time).
+const fn starts_with_source(line: &str) -> bool {
+    let (line, source) = (line.as_bytes(), SOURCE.as_bytes());
+    if line.len() < source.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < source.len() {
+        if line[i] != source[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
 const FILTER_ON: &str = "safety filter on, ";
 const CERTIFIED: &str = ", certified";
 const ALSO_ON: &str = ", also on ";

@@ -90,14 +90,16 @@ struct Sensed<'a, I> {
 fn offer<const D: usize, const N: usize, const K: usize>(
     ctl: &mut Controller<D, N, K>,
     n: &impl NeighbourFrame,
-) {
+) -> crate::Sensed {
     let state = agent_state(&n.state());
     #[cfg(feature = "sent-accelerations")]
-    if let Some(a) = n.sent() {
-        ctl.sense_neighbour_sending(state, crate::Vector::<D>::from_fn(|k, _| a[k]));
-        return;
-    }
-    ctl.sense_neighbour(state);
+    let sensed = match n.sent() {
+        Some(a) => ctl.sense_neighbour_sending(state, crate::Vector::<D>::from_fn(|k, _| a[k])),
+        None => ctl.sense_neighbour(state),
+    };
+    #[cfg(not(feature = "sent-accelerations"))]
+    let sensed = ctl.sense_neighbour(state);
+    sensed
 }
 
 fn step<const D: usize, const N: usize, const K: usize>(
@@ -114,7 +116,23 @@ fn step<const D: usize, const N: usize, const K: usize>(
     for o in f.obstacles {
         ctl.sense_obstacle(&obstacle_shape(o));
     }
-    let mut out = ctl.control(&agent_state(f.target));
+    conclude(ctl, recall, pending, filter, f.seq, f.target)
+}
+
+/// The end of a step whose robot, neighbours and obstacles the controller
+/// has sensed: the law towards `target`, then the filter on what the
+/// controller kept, with the robot's recall of its commands (rules S7 and
+/// S9), as the simulator runs them.
+#[inline(always)]
+fn conclude<const D: usize, const N: usize, const K: usize>(
+    ctl: &mut Controller<D, N, K>,
+    recall: &mut Recall<D>,
+    pending: &mut Option<(u32, [f32; 3])>,
+    filter: Option<&SafetyFilter>,
+    seq: u32,
+    target: &StateFrame,
+) -> ControlFrame {
+    let mut out = ctl.control(&agent_state(target));
     // As the simulator does: the law, then the filter on what the
     // controller kept.
     let outcome = if cfg!(feature = "safety-filter") {
@@ -124,9 +142,9 @@ fn step<const D: usize, const N: usize, const K: usize>(
             // simulated robot does (one call either way: the filter's
             // frame is taken once on the stack).
             let sampled = filter.sampled();
-            if let (Some(sampled), Some((seq, u))) = (sampled, *pending) {
+            if let (Some(sampled), Some((last, u))) = (sampled, *pending) {
                 // The last answer's command, unless this frame is that one again.
-                if seq != f.seq {
+                if last != seq {
                     recall.remember(&crate::Vector::<D>::from_fn(|i, _| u[i]), sampled);
                 }
             }
@@ -134,14 +152,14 @@ fn step<const D: usize, const N: usize, const K: usize>(
             if sampled.is_some() {
                 let mut u = [0.0; 3];
                 u[..D].copy_from_slice(out.u.as_slice());
-                *pending = Some((f.seq, u));
+                *pending = Some((seq, u));
             }
             outcome
         })
     } else {
         None
     };
-    let mut reply = control_frame(f.seq, &out);
+    let mut reply = control_frame(seq, &out);
     match outcome {
         Some(Outcome::Modified) => reply.status = ControlStatus::Filtered,
         Some(Outcome::Infeasible) => reply.status = ControlStatus::Braking,
@@ -170,6 +188,25 @@ impl<const N: usize, const K: usize> Responder<N, K> {
             filter,
             recall: (Recall::new(), Recall::new()),
             pending: None,
+        }
+    }
+
+    /// Writes a responder without gains or filter (`Self::new(None,
+    /// None)`) into `slot` and returns it, field by field rather than as a
+    /// value built and moved, which would take its kilobytes on the stack
+    /// too ([`Stepwise::init`]).
+    pub fn init(slot: &mut core::mem::MaybeUninit<Self>) -> &mut Self {
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` comes from `slot`, valid for writes of a `Self`;
+        // each field is written once through a pointer to it, nothing is
+        // read or dropped, and the value is whole once all five are.
+        unsafe {
+            core::ptr::addr_of_mut!((*p).law).write(None);
+            core::ptr::addr_of_mut!((*p).controller).write(Dimensioned::Idle);
+            core::ptr::addr_of_mut!((*p).filter).write(None);
+            core::ptr::addr_of_mut!((*p).recall).write((Recall::new(), Recall::new()));
+            core::ptr::addr_of_mut!((*p).pending).write(None);
+            slot.assume_init_mut()
         }
     }
 
@@ -238,48 +275,119 @@ impl<const N: usize, const K: usize> Responder<N, K> {
     }
 
     fn respond_to(&mut self, frame: Sensed<'_, impl Iterator<Item = impl NeighbourFrame>>) -> ControlFrame {
-        let zero = |status| ControlFrame {
-            seq: frame.seq,
-            u: [0.0; 3],
-            status,
-            dropped_neighbours: 0,
-            dropped_obstacles: 0,
-        };
+        let seq = frame.seq;
+        if let Err(status) = self.prepare(frame.dimension) {
+            return Self::zero(seq, status);
+        }
         let filter = self.filter.as_ref();
+        match &mut self.controller {
+            Dimensioned::Planar(ctl) if frame.dimension == 2 => {
+                step(ctl, &mut self.recall.0, &mut self.pending, filter, frame)
+            }
+            Dimensioned::Spatial(ctl) if frame.dimension == 3 => {
+                step(ctl, &mut self.recall.1, &mut self.pending, filter, frame)
+            }
+            _ => Self::zero(seq, ControlStatus::NoGains),
+        }
+    }
+
+    /// A zero command of `status`, for a step that could not run.
+    fn zero(seq: u32, status: ControlStatus) -> ControlFrame {
+        ControlFrame { seq, u: [0.0; 3], status, dropped_neighbours: 0, dropped_obstacles: 0 }
+    }
+
+    /// Readies the controller for a step of `dimension`: a controller of
+    /// that dimension, a new one (and a fresh recall) when the last step's
+    /// was of the other; or the status such a step is answered with (no
+    /// gains, or a dimension this build does not serve).
+    #[inline(always)]
+    fn prepare(&mut self, dimension: u8) -> Result<(), ControlStatus> {
         let Some(law) = self.law else {
-            return zero(if Self::serves(frame.dimension) {
+            return Err(if Self::serves(dimension) {
                 ControlStatus::NoGains
             } else {
                 ControlStatus::BadDimension
             });
         };
-        match frame.dimension {
+        match dimension {
             2 if cfg!(feature = "planar") => {
                 if !matches!(self.controller, Dimensioned::Planar(_)) {
                     Dimensioned::planar(&mut self.controller, law);
                     (self.recall.0, self.pending) = (Recall::new(), None);
                 }
-                match &mut self.controller {
-                    Dimensioned::Planar(ctl) => {
-                        step(ctl, &mut self.recall.0, &mut self.pending, filter, frame)
-                    }
-                    _ => zero(ControlStatus::NoGains),
-                }
+                Ok(())
             }
             3 if cfg!(feature = "spatial") => {
                 if !matches!(self.controller, Dimensioned::Spatial(_)) {
                     Dimensioned::spatial(&mut self.controller, law);
                     (self.recall.1, self.pending) = (Recall::new(), None);
                 }
-                match &mut self.controller {
-                    Dimensioned::Spatial(ctl) => {
-                        step(ctl, &mut self.recall.1, &mut self.pending, filter, frame)
-                    }
-                    _ => zero(ControlStatus::NoGains),
-                }
+                Ok(())
             }
             // Not a dimension, or not one this build serves.
-            _ => zero(ControlStatus::BadDimension),
+            _ => Err(ControlStatus::BadDimension),
+        }
+    }
+
+    /// Begins a step sensed part by part rather than read from a frame,
+    /// as a robot's own sensing gives it ([`Stepwise`]): the
+    /// robot's own state, then [`Self::offer_neighbour`] and
+    /// [`Self::offer_obstacle`] for each neighbour and obstacle it senses,
+    /// then [`Self::conclude`]. The answer is the one [`Self::respond`]
+    /// gives a frame of the same parts, bit for bit; of more neighbours or
+    /// obstacles than the controller holds, it keeps the nearest, as from a
+    /// frame. (Offers and a conclusion without a step begun act on the
+    /// controller's last step, as [`Controller`]'s own do.) `Err` is the
+    /// status a frame of this dimension would be answered with (no gains,
+    /// or a dimension this build does not serve), and nothing is begun.
+    pub(crate) fn begin(&mut self, dimension: u8, own: &StateFrame) -> Result<(), ControlStatus> {
+        self.prepare(dimension)?;
+        match &mut self.controller {
+            Dimensioned::Planar(ctl) if dimension == 2 => ctl.begin(agent_state(own)),
+            Dimensioned::Spatial(ctl) if dimension == 3 => ctl.begin(agent_state(own)),
+            // `prepare` made the controller of this dimension.
+            _ => return Err(ControlStatus::NoGains),
+        }
+        Ok(())
+    }
+
+    /// Offers the step [`Self::begin`] began a neighbour (with the
+    /// acceleration it sent, where it sent one and the build keeps them:
+    /// rule S15), as [`Controller::sense_neighbour`] takes it; `None`
+    /// where no step was ever begun.
+    pub(crate) fn offer_neighbour(&mut self, neighbour: &impl NeighbourFrame) -> Option<crate::Sensed> {
+        match &mut self.controller {
+            Dimensioned::Planar(ctl) => Some(offer(ctl, neighbour)),
+            Dimensioned::Spatial(ctl) => Some(offer(ctl, neighbour)),
+            Dimensioned::Idle => None,
+        }
+    }
+
+    /// Offers the step [`Self::begin`] began an obstacle, as
+    /// [`Controller::sense_obstacle`] takes it; `None` where no step was
+    /// ever begun.
+    pub(crate) fn offer_obstacle(&mut self, obstacle: &ObstacleFrame) -> Option<crate::Sensed> {
+        match &mut self.controller {
+            Dimensioned::Planar(ctl) => Some(ctl.sense_obstacle(&obstacle_shape(obstacle))),
+            Dimensioned::Spatial(ctl) => Some(ctl.sense_obstacle(&obstacle_shape(obstacle))),
+            Dimensioned::Idle => None,
+        }
+    }
+
+    /// Ends the step [`Self::begin`] began: the command towards `target`,
+    /// through the safety filter where the gains run one, answered as to a
+    /// frame numbered `seq` (a step numbered as the last one answered is
+    /// that one again: its command is remembered once, rule S9).
+    pub(crate) fn conclude(&mut self, seq: u32, target: &StateFrame) -> ControlFrame {
+        let filter = self.filter.as_ref();
+        match &mut self.controller {
+            Dimensioned::Planar(ctl) => {
+                conclude(ctl, &mut self.recall.0, &mut self.pending, filter, seq, target)
+            }
+            Dimensioned::Spatial(ctl) => {
+                conclude(ctl, &mut self.recall.1, &mut self.pending, filter, seq, target)
+            }
+            Dimensioned::Idle => Self::zero(seq, ControlStatus::NoGains),
         }
     }
 
@@ -292,5 +400,122 @@ impl<const N: usize, const K: usize> Responder<N, K> {
             dropped_neighbours: 0,
             dropped_obstacles: 0,
         }
+    }
+}
+
+/// A robot that senses for itself rather than from frames (the C
+/// library's robot): each period a step begun with its own state, offered
+/// every neighbour and obstacle it senses, then concluded with the
+/// target's, in that order. Each begun step is a new period, whose command
+/// the robot applies and recalls (rule S9); of more neighbours or
+/// obstacles than it holds, the nearest are kept. Its answers are those a
+/// [`Responder`] gives to frames of the same parts, numbered one after
+/// another, bit for bit.
+#[derive(Clone, Debug)]
+pub struct Stepwise<const N: usize, const K: usize> {
+    responder: Responder<N, K>,
+    /// The dimension of the gains' flock (0 without gains).
+    dimension: u8,
+    /// The number of the step begun or last concluded.
+    seq: u32,
+    /// Whether a step is begun and not yet concluded.
+    begun: bool,
+}
+
+/// Why a [`Stepwise`] robot's step could not go on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum StepError {
+    /// An offer or a conclusion without a step begun.
+    NotBegun,
+    /// The robot cannot run a step: the status a frame would be answered
+    /// with (no gains it can run, or a dimension the build does not serve).
+    Unanswered(ControlStatus),
+}
+
+impl<const N: usize, const K: usize> Default for Stepwise<N, K> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize, const K: usize> Stepwise<N, K> {
+    /// A robot without gains: every step is `Unanswered(NoGains)`.
+    pub fn new() -> Self {
+        Self { responder: Responder::new(None, None), dimension: 0, seq: 0, begun: false }
+    }
+
+    /// Writes a robot without gains ([`Self::new`]) into `slot` and
+    /// returns it, field by field: a robot is kilobytes, which a value
+    /// built and moved would take on the stack too (3.5 KiB more on the
+    /// Cortex-M4F), and a small robot's task may not have them.
+    pub fn init(slot: &mut core::mem::MaybeUninit<Self>) -> &mut Self {
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` comes from `slot`, valid for writes of a `Self`;
+        // each field is written once through a pointer to it, nothing is
+        // read or dropped, and the value is whole once all four are.
+        unsafe {
+            Responder::<N, K>::init(&mut *core::ptr::addr_of_mut!((*p).responder).cast());
+            core::ptr::addr_of_mut!((*p).dimension).write(0);
+            core::ptr::addr_of_mut!((*p).seq).write(0);
+            core::ptr::addr_of_mut!((*p).begun).write(false);
+            slot.assume_init_mut()
+        }
+    }
+
+    /// Configures the robot in place for `blob` (as
+    /// [`Responder::configure`]: a robot is kilobytes), its recall fresh
+    /// and no step begun.
+    #[inline(never)]
+    pub fn configure(&mut self, blob: &ValidBlob) {
+        self.responder.configure(Some(blob));
+        self.dimension = blob.record().dimension;
+        self.begun = false;
+    }
+
+    /// Begins a period with the robot's own state.
+    pub fn begin(&mut self, own: &StateFrame) -> Result<(), StepError> {
+        self.begun = false;
+        if self.dimension == 0 {
+            return Err(StepError::Unanswered(ControlStatus::NoGains));
+        }
+        self.responder.begin(self.dimension, own).map_err(StepError::Unanswered)?;
+        self.seq = self.seq.wrapping_add(1);
+        self.begun = true;
+        Ok(())
+    }
+
+    /// Ends the period begun, if any, without a command: what a period
+    /// whose own state could not be read leaves (its offers and its
+    /// conclusion are then refused, not made to the period before).
+    pub fn abandon(&mut self) {
+        self.begun = false;
+    }
+
+    /// Offers the period begun a neighbour (with the acceleration it sent,
+    /// if it sent one: rule S15).
+    pub fn offer_neighbour(&mut self, neighbour: &impl NeighbourFrame) -> Result<crate::Sensed, StepError> {
+        if !self.begun {
+            return Err(StepError::NotBegun);
+        }
+        self.responder.offer_neighbour(neighbour).ok_or(StepError::NotBegun)
+    }
+
+    /// Offers the period begun an obstacle.
+    pub fn offer_obstacle(&mut self, obstacle: &ObstacleFrame) -> Result<crate::Sensed, StepError> {
+        if !self.begun {
+            return Err(StepError::NotBegun);
+        }
+        self.responder.offer_obstacle(obstacle).ok_or(StepError::NotBegun)
+    }
+
+    /// Ends the period begun: the command towards `target`, filtered where
+    /// the gains run a filter, answered as to the period's frame.
+    pub fn conclude(&mut self, target: &StateFrame) -> Result<ControlFrame, StepError> {
+        if !self.begun {
+            return Err(StepError::NotBegun);
+        }
+        self.begun = false;
+        Ok(self.responder.conclude(self.seq, target))
     }
 }
