@@ -692,3 +692,57 @@ fn output_piped_into_a_reader_that_stops_ends_quietly() {
     assert!(Path::new(&tuned).join("gains-20.blob").is_file());
     closed(&["plot", &tuned]);
 }
+
+/// `keystore` writes the key sector's bytes for its keys, which a robot
+/// reads back as those keys, their fleet and policy; it never writes over
+/// one of its keys, nor without `--force` over a file of another kind, and
+/// names what is wrong with the keys it is given.
+#[test]
+fn keystore_writes_the_key_sector_a_robot_reads() {
+    use flocktune_firmware::deploy::trust::TrustedKeys;
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
+    for k in ["a", "b"] {
+        let out = flocktune(&["keygen", "-o", &path(k), "--fleet", "lab"]);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    let store = path("keys.bin");
+    let args = ["keystore", "--trust", &path("a.pub"), "--trust", &path("b.pub"), "--threshold", "2"];
+    let out = flocktune(&[&args[..], &["--min-trials", "300", "--epoch", "3", "-o", &store]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("key store of epoch 3 for fleet lab"));
+    let read =
+        TrustedKeys::read(&std::fs::read(&store).unwrap()).unwrap().expect("a key store, not erased flash");
+    assert_eq!(read.keys().len(), 2);
+    assert_eq!((read.fleet().name(), read.epoch(), read.threshold()), ("lab", 3, 2));
+    assert_eq!(read.policy().min_trials(), 300);
+    let shown = flocktune(&["inspect", &store, "--json"]);
+    assert!(shown.status.success(), "{}", stderr(&shown));
+    let v: serde_json::Value = serde_json::from_slice(&shown.stdout).unwrap();
+    assert_eq!(
+        (v["key_store"].as_bool(), v["fleet"].as_str(), v["epoch"].as_u64()),
+        (Some(true), Some("lab"), Some(3))
+    );
+    assert_eq!(v["keys"].as_array().map(Vec::len), Some(2));
+    let mut torn = std::fs::read(&store).unwrap();
+    torn.truncate(40);
+    let torn_path = dir.path().join("torn.bin");
+    std::fs::write(&torn_path, &torn).unwrap();
+    fails_with(&["inspect", torn_path.to_str().unwrap()], &["is not a valid key store", "truncated"]);
+    // Written again over itself, as its kind: fine.
+    let out = flocktune(&[&args[..], &["-o", &store]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    // Never over a key it reads, nor over another kind of file unasked.
+    let a_pub = std::fs::read(path("a.pub")).unwrap();
+    fails_with(&[&args[..], &["-o", &path("a.pub")]].concat(), &["an input of this command"]);
+    assert_eq!(std::fs::read(path("a.pub")).unwrap(), a_pub);
+    let notes = write(dir.path(), "notes.txt", "mine");
+    fails_with(&[&args[..], &["-o", &notes]].concat(), &["a file flocktune did not write", "--force"]);
+    assert_eq!(std::fs::read_to_string(&notes).unwrap(), "mine");
+    // A threshold above the key count is named, and nothing is written.
+    fails_with(
+        &["keystore", "--trust", &path("a.pub"), "--threshold", "2", "-o", &path("one.bin")],
+        &["the keys cannot make a key store", "threshold"],
+    );
+    assert!(!dir.path().join("one.bin").exists());
+}

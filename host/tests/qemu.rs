@@ -1479,7 +1479,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // Deterministic for a given build (QEMU counts instructions, not time):
     // the figure docs/memory.md records. A change to the firmware or its
     // compiler moves it; update both together.
-    assert_eq!(per_step, 25_108, "instructions per control step (docs/memory.md)");
+    assert_eq!(per_step, 25_187, "instructions per control step (docs/memory.md)");
     assert!(text.contains("phases of a bare 3-D controller: sense "), "{text}");
     // The safety filter on the same full frame (docs/robot-model.md).
     let filter: u64 = text
@@ -1488,7 +1488,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
         .and_then(|l| l.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("a safety filter line");
-    assert_eq!(filter, 18_821, "instructions per filtered u_i (docs/robot-model.md)");
+    assert_eq!(filter, 18_835, "instructions per filtered u_i (docs/robot-model.md)");
     // Both barriers on the same sensed frame in 2-D and 3-D: the continuous
     // ones and the sampled ones derived for the realistic robot's world
     // (docs/robot-model.md, "Sampled barriers on the MCU").

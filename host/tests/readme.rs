@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// The documents walked through, in the order a user reads them.
-const WALKED: [&str; 3] = ["README.md", "docs/robot-model.md", "docs/firmware-image.md"];
+const WALKED: [&str; 4] = ["README.md", "docs/robot-model.md", "docs/firmware-image.md", "docs/c-library.md"];
 
 /// Where `firmware/image`'s build leaves the image, from the clone's root.
 const IMAGE_PATH: &str = "firmware/image/target/thumbv7em-none-eabihf/release/flocktune-image";

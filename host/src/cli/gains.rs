@@ -52,6 +52,9 @@ pub(crate) fn inspect(
     if bytes.starts_with(&trust::KEY_SET_MAGIC) {
         return inspect_key_set(path, &bytes, json);
     }
+    if bytes.starts_with(&trust::KEYS_MAGIC) {
+        return inspect_key_store(path, &bytes, json);
+    }
     let keys = if trust.is_empty() {
         None
     } else {
@@ -187,28 +190,57 @@ fn inspect_key_set(path: &Path, bytes: &[u8], json: bool) -> Result<()> {
         Ok(None) => anyhow::bail!("{} holds an erased key store", path.display()),
         Err(e) => anyhow::bail!("{}: {e}", path.display()),
     };
-    let ids: Vec<String> = keys.keys().iter().map(|k| k.id().to_string()).collect();
     let by: Vec<String> = set.signatures().map(|(id, _)| id.to_string()).collect();
+    print_keys(path, "signed key set", bytes.len(), &keys, Some(&by), json);
+    Ok(())
+}
+
+/// `inspect` of a key store file (`flocktune keystore`): the keys it
+/// trusts, read as a robot reads its key sector.
+fn inspect_key_store(path: &Path, bytes: &[u8], json: bool) -> Result<()> {
+    let keys = TrustedKeys::read(bytes)
+        .map_err(|e| anyhow::anyhow!("{} is not a valid key store: {e}", path.display()))?
+        .ok_or_else(|| anyhow::anyhow!("{} is an erased key store: no keys", path.display()))?;
+    print_keys(path, "key store", bytes.len(), &keys, None, json);
+    Ok(())
+}
+
+/// The keys of a signed key set (with who signed it) or a key store.
+fn print_keys(
+    path: &Path,
+    kind: &str,
+    len: usize,
+    keys: &TrustedKeys,
+    signed_by: Option<&[String]>,
+    json: bool,
+) {
+    let ids: Vec<String> = keys.keys().iter().map(|k| k.id().to_string()).collect();
     if json {
-        let v = serde_json::json!({
-            "key_set": true,
+        let mut v = serde_json::json!({
             "fleet": keys.fleet().to_string(),
             "epoch": keys.epoch(),
             "threshold": keys.threshold(),
             "min_trials": keys.policy().min_trials(),
             "keys": ids,
-            "signed_by": by,
         });
+        match signed_by {
+            Some(by) => {
+                v["key_set"] = true.into();
+                v["signed_by"] = by.into();
+            }
+            None => v["key_store"] = true.into(),
+        }
         println!("{v}");
-        return Ok(());
+        return;
     }
-    println!("{}: signed key set, {} bytes", path.display(), bytes.len());
+    println!("{}: {kind}, {len} bytes", path.display());
     println!("fleet          {}", keys.fleet());
     println!("epoch          {}", keys.epoch());
     println!("keys           {} (threshold {} for the next key set)", ids.join(", "), keys.threshold());
     println!("policy         certificates of at least {} trials", keys.policy().min_trials());
-    println!("signed by      {} (checked by the robot against the keys it trusts)", by.join(", "));
-    Ok(())
+    if let Some(by) = signed_by {
+        println!("signed by      {} (checked by the robot against the keys it trusts)", by.join(", "));
+    }
 }
 
 /// A slot's or key sector's name.

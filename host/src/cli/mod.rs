@@ -56,12 +56,12 @@ enum Command {
     /// Tune the six gains (by default CMA-ES for gains safe to flash, certified;
     /// --paper: the paper's genetic algorithm); write gain blobs.
     Optimize(optimize::OptimizeArgs),
-    /// Print every field of a gain blob, signed blob or signed key set, and
+    /// Print every field of a gain blob, signed blob, signed key set or key store, and
     /// whether its gains are certified under the certificate policy; of a
     /// firmware image, the keys, policy and gains a robot booted from it
     /// holds (non-zero exit for a bad file).
     Inspect {
-        /// The file (a gain blob, a signed blob, a signed key set or a firmware image).
+        /// The file (a gain blob, a signed blob, a signed key set, a key store or a firmware image).
         blob: PathBuf,
         /// Print one JSON object.
         #[arg(long)]
@@ -167,6 +167,33 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Write a key store: the keys a robot trusts, their fleet and the
+    /// policy gains are held to, in the bytes an image's key sector holds,
+    /// for firmware that reads them itself (the C library's
+    /// `flocktune_keys_read`, docs/c-library.md).
+    Keystore {
+        /// A public key to trust (repeatable; 1 to 4).
+        #[arg(long = "trust", value_name = "KEY.pub", required = true)]
+        trust: Vec<PathBuf>,
+        /// The fleet [default: the key files'].
+        #[arg(long)]
+        fleet: Option<FleetArg>,
+        /// How many of the keys must sign a key set that replaces them.
+        #[arg(long, default_value_t = 1, value_parser = args::count::<u8>(1, 4), allow_negative_numbers = true)]
+        threshold: u8,
+        /// The fewest verification trials a certificate may rest on.
+        #[arg(long, default_value_t = GainPolicy::DEFAULT_MIN_TRIALS, allow_negative_numbers = true, value_parser = args::count::<u32>(1, i64::from(flocktune::limits::MAX_TRIALS)))]
+        min_trials: u32,
+        /// The key set's epoch (a signed key set replacing it needs a higher one).
+        #[arg(long, default_value_t = 1, value_parser = args::count::<u32>(1, i64::from(u32::MAX)), allow_negative_numbers = true)]
+        epoch: u32,
+        /// The key store to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Write over a file that is no key store (never over a key).
+        #[arg(long)]
+        force: bool,
+    },
     /// Turn a TOML gains file (a blob's twin) into a gain blob; a
     /// certificate that no longer matches the gains is left out, and said so.
     Pack {
@@ -264,6 +291,7 @@ const fn writes_only_its_output(command: &Command) -> bool {
             | Command::Compare(_)
             | Command::Pack { .. }
             | Command::Keygen { .. }
+            | Command::Keystore { .. }
     )
 }
 
@@ -338,6 +366,17 @@ fn run(cli: Cli) -> Result<()> {
                 replay,
             };
             signing::sign(&gains, &key, &output, options)
+        }
+        Command::Keystore { trust, fleet, threshold, min_trials, epoch, output, force } => {
+            signing::keystore(&signing::KeystoreArgs {
+                trust,
+                fleet: fleet.map(|f| f.0),
+                threshold,
+                min_trials,
+                epoch,
+                output,
+                force,
+            })
         }
         Command::Keyset { trust, sign, epoch, fleet, threshold, min_trials, output, force } => {
             signing::keyset(&signing::KeysetArgs {

@@ -1,9 +1,10 @@
-//! `flocktune keygen`, `sign` and `keyset`: key pairs for a fleet, gain
-//! blobs signed for it, and key sets that rotate its keys
-//! (`flocktune::signing`).
+//! `flocktune keygen`, `sign`, `keyset` and `keystore`: key pairs for a
+//! fleet, gain blobs signed for it, key sets that rotate its keys
+//! (`flocktune::signing`), and key stores for firmware that reads its own.
 
 use anyhow::{bail, Context, Result};
 use flocktune::files::{OutputFile, OutputKind};
+use flocktune::image::Provision;
 use flocktune::signing::{self, default_fleet, read_public, read_secret, SecretKey, SignOptions};
 use flocktune_firmware::deploy::policy::GainPolicy;
 use flocktune_firmware::deploy::trust::{FleetId, PublicKey, TrustedKeys};
@@ -134,6 +135,40 @@ pub(crate) fn keyset(args: &KeysetArgs) -> Result<()> {
         args.threshold,
         args.min_trials,
         by.join(", ")
+    );
+    Ok(())
+}
+
+/// `flocktune keystore`'s flags.
+pub(crate) struct KeystoreArgs {
+    pub(crate) trust: Vec<PathBuf>,
+    pub(crate) fleet: Option<FleetId>,
+    pub(crate) threshold: u8,
+    pub(crate) min_trials: u32,
+    pub(crate) epoch: u32,
+    pub(crate) output: PathBuf,
+    pub(crate) force: bool,
+}
+
+/// `flocktune keystore`: the key sector's bytes for `--trust`'s keys, as
+/// `flash --trust` provisions them (`Provision::key_store`), in a file.
+pub(crate) fn keystore(args: &KeystoreArgs) -> Result<()> {
+    let inputs: Vec<&Path> = args.trust.iter().map(PathBuf::as_path).collect();
+    let out = OutputFile::check(&args.output, &inputs, OutputKind::KeyStore, args.force)?;
+    let (keys, fleet) = public_keys(&args.trust, args.fleet)?;
+    let provision = Provision { keys, fleet, threshold: args.threshold, min_trials: Some(args.min_trials) };
+    let (trusted, bytes) =
+        provision.key_store(args.epoch, GainPolicy::DEFAULT).context("the keys cannot make a key store")?;
+    out.write(&bytes)?;
+    let ids: Vec<String> = trusted.keys().iter().map(|k| k.id().to_string()).collect();
+    println!(
+        "wrote {}: key store of epoch {} for fleet {fleet} (keys {}, threshold {}, certificates of at least {} trials; {} bytes)",
+        args.output.display(),
+        args.epoch,
+        ids.join(", "),
+        args.threshold,
+        args.min_trials,
+        bytes.len()
     );
     Ok(())
 }

@@ -32,6 +32,8 @@ pub enum OutputKind {
     SignedBlob,
     /// A signed key set.
     KeySet,
+    /// A key store (the bytes of an image's key sector).
+    KeyStore,
     /// A firmware image (ELF).
     Image,
     /// A figure (PNG or SVG).
@@ -58,6 +60,7 @@ impl OutputKind {
             Self::Blob => "a gain blob",
             Self::SignedBlob => "a signed blob",
             Self::KeySet => "a signed key set",
+            Self::KeyStore => "a key store",
             Self::Image => "a firmware image",
             Self::Figure => "a figure",
         }
@@ -99,6 +102,8 @@ impl FoundKind {
             Self::Output(OutputKind::SignedBlob)
         } else if head.starts_with(&trust::KEY_SET_MAGIC) {
             Self::Output(OutputKind::KeySet)
+        } else if head.starts_with(&trust::KEYS_MAGIC) {
+            Self::Output(OutputKind::KeyStore)
         } else if head.starts_with(b"\x89PNG") || head.starts_with(b"<svg") {
             Self::Output(OutputKind::Figure)
         } else if head.starts_with(SECRET_KEY_HEADER.as_bytes()) {

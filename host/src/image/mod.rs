@@ -177,6 +177,27 @@ pub struct Provision {
     pub min_trials: Option<u32>,
 }
 
+impl Provision {
+    /// The key store of `provision` at `epoch`, its policy the
+    /// provision's fewest trials or else `default_policy`: the keys
+    /// checked as a robot reads them, and the bytes of the key sector
+    /// (what `flash --trust` writes into an image, `keystore` into a file).
+    pub fn key_store(
+        &self,
+        epoch: u32,
+        default_policy: GainPolicy,
+    ) -> Result<(TrustedKeys, Vec<u8>), KeyStoreError> {
+        let policy = match self.min_trials {
+            None => default_policy,
+            Some(n) => GainPolicy::new(n).ok_or(KeyStoreError::MinTrials)?,
+        };
+        let keys = TrustedKeys::new(&self.keys, self.fleet, epoch, self.threshold, policy)?;
+        let mut store = [0u8; trust::MAX_KEY_STORE_LEN];
+        let len = keys.write(&mut store)?;
+        Ok((keys, store[..len].to_vec()))
+    }
+}
+
 impl Image {
     /// The image with `provision`'s keys in key sector A (erased after
     /// them) and key sector B erased; the key set's epoch is one above the
@@ -184,15 +205,8 @@ impl Image {
     pub fn with_keys(mut self, provision: &Provision) -> Result<Self, ImageError> {
         let signed = self.sections().signed.ok_or(ImageError::NoKeySector)?;
         let epoch = self.keys().ok().flatten().map_or(1, |(_, k)| k.epoch().saturating_add(1));
-        let policy = match provision.min_trials {
-            None => self.built_in_policy(),
-            Some(n) => GainPolicy::new(n).ok_or(ImageError::Provision(KeyStoreError::MinTrials))?,
-        };
-        let keys = TrustedKeys::new(&provision.keys, provision.fleet, epoch, provision.threshold, policy)
-            .map_err(ImageError::Provision)?;
-        let mut store = [0u8; trust::MAX_KEY_STORE_LEN];
-        let len = keys.write(&mut store).map_err(ImageError::Provision)?;
-        self.write_section(signed.keys_a, &store[..len]);
+        let (_, store) = provision.key_store(epoch, self.built_in_policy()).map_err(ImageError::Provision)?;
+        self.write_section(signed.keys_a, &store);
         self.write_section(signed.keys_b, &[]);
         Ok(self)
     }
