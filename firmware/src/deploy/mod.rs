@@ -8,10 +8,12 @@
 //! - [`trust`]: signed gain blobs and the keys an image trusts;
 //! - [`slots`]: the two gain slots and two key sectors in NOR flash, booted newest-valid-first;
 //! - [`update`]: gain updates over the link: chunks, the checks, the install;
+//! - [`board`]: the boards an image is built for, and where each keeps its slots;
 //! - [`boot`]: the line the firmware image reports at boot;
 //! - [`build`]: what this build of the firmware runs, by its features.
 
 pub mod blob;
+pub mod board;
 pub mod boot;
 pub mod build;
 pub mod policy;
