@@ -1,4 +1,6 @@
-//! Puts memory.x where cortex-m-rt's link.x finds it, and fixes the
+//! Puts the board's memory map (`memory-mps2-an386.x`, or with the
+//! `board-stm32f405` feature `memory-stm32f405.x`) where cortex-m-rt's
+//! link.x finds it as memory.x, and fixes the
 //! controller's buffer capacities from `FLOCKTUNE_CAPACITY` ("N,K"
 //! neighbours and obstacles; by default as many as a sense frame carries,
 //! which is also the simulator's). The generated constants are checked
@@ -7,14 +9,20 @@ use std::{env, fs, path::PathBuf};
 
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
-    fs::copy("memory.x", out.join("memory.x")).expect("memory.x is readable");
+    let stm32f405 = env::var_os("CARGO_FEATURE_BOARD_STM32F405").is_some();
+    let memory = if stm32f405 { "memory-stm32f405.x" } else { "memory-mps2-an386.x" };
+    fs::copy(memory, out.join("memory.x")).expect("the board's memory map is readable");
     println!("cargo:rustc-link-search={}", out.display());
-    println!("cargo:rerun-if-changed=memory.x");
+    println!("cargo:rerun-if-changed=memory-mps2-an386.x");
+    println!("cargo:rerun-if-changed=memory-stm32f405.x");
     // cortex-m-rt's `device` feature includes device.x, where a device
-    // crate names its interrupt handlers; the image's vectors all point at
-    // the default handler (main.rs), so it names none.
-    fs::write(out.join("device.x"), "/* no named device interrupt handlers */\n")
-        .expect("OUT_DIR is writable");
+    // crate names its interrupt handlers: the STM32F405's peripheral
+    // access crate brings its own; on mps2-an386 the image's vectors all
+    // point at the default handler (main.rs), so it names none.
+    if !stm32f405 {
+        fs::write(out.join("device.x"), "/* no named device interrupt handlers */\n")
+            .expect("OUT_DIR is writable");
+    }
     println!("cargo:rerun-if-env-changed=FLOCKTUNE_CAPACITY");
     println!("cargo:rerun-if-env-changed=FLOCKTUNE_MIN_TRIALS");
     // The built-in certificate policy: the fewest trials a certificate may

@@ -1024,3 +1024,64 @@ fn inspect_reads_an_image_as_a_robot_booted_from_it_would() {
     assert_eq!(v["running"]["slot"], "A");
     assert_eq!(v["running"]["verification"], "certified");
 }
+
+#[test]
+fn an_image_is_held_to_its_boards_memory_map() {
+    use flocktune::image::{Image, ImageError};
+    use flocktune_firmware::deploy::board::Board;
+    let board_marks = |board: Board| {
+        let mut text = marks(true);
+        text.extend_from_slice(&board.mark());
+        text
+    };
+    // The STM32F405's sections at the starts of sectors 1 to 4.
+    let stm32 = [
+        (".gain_slot", 0x0801_0000u32),
+        (".gain_slot_b", 0x0800_8000),
+        (".trusted_keys", 0x0800_C000),
+        (".trusted_keys_b", 0x0800_4000),
+    ];
+    let image = Image::parse(elf_with(&board_marks(Board::Stm32f405), &stm32).0).unwrap();
+    assert_eq!((image.board(), image.sections().slot_a.address), (Board::Stm32f405, 0x0801_0000));
+    // An image without the marker is an mps2-an386 image, as is one with its marker.
+    assert_eq!(Image::parse(signed_elf()).unwrap().board(), Board::Mps2An386);
+    let mut mps2 = vec![(".gain_slot", SLOT_A)];
+    mps2.extend(SIGNED);
+    assert_eq!(
+        Image::parse(elf_with(&board_marks(Board::Mps2An386), &mps2).0).unwrap().board(),
+        Board::Mps2An386
+    );
+    // Sections where the other board keeps them: refused, naming the section and both addresses.
+    let off = Image::parse(elf_with(&board_marks(Board::Stm32f405), &mps2).0).unwrap_err();
+    assert!(matches!(
+        off,
+        ImageError::OffBoard { section: ".gain_slot", board: Board::Stm32f405, address: 0xF_F000 }
+    ));
+    let text = off.to_string();
+    assert!(text.contains("0xff000") && text.contains("stm32f405") && text.contains("0x8010000"), "{text}");
+    let mut swapped = stm32;
+    swapped.swap(0, 1);
+    (swapped[0].0, swapped[1].0) = (".gain_slot", ".gain_slot_b");
+    assert!(matches!(
+        Image::parse(elf_with(&board_marks(Board::Stm32f405), &swapped).0),
+        Err(ImageError::OffBoard { section: ".gain_slot", .. })
+    ));
+    assert!(matches!(
+        Image::parse(elf_with(&board_marks(Board::Mps2An386), &stm32).0),
+        Err(ImageError::OffBoard { board: Board::Mps2An386, .. })
+    ));
+    // A board this flocktune does not know.
+    let mut unknown = board_marks(Board::Stm32f405);
+    *unknown.last_mut().unwrap() = 9;
+    let e = Image::parse(elf_with(&unknown, &stm32).0).unwrap_err();
+    assert!(matches!(e, ImageError::UnknownBoard(Some(9))), "{e:?}");
+    // And flash refuses to write into an image off its board, writing nothing.
+    let b = Bench::new();
+    let blob = b.certified("good", record(PAPER), certificate(0, 0));
+    let image = b.path("off.elf");
+    std::fs::write(&image, elf_with(&board_marks(Board::Stm32f405), &[(".gain_slot", SLOT_A)]).0).unwrap();
+    let output = b.path("out.elf");
+    let out = b.flash_into(&image, &blob, &output, &[]);
+    assert!(!out.status.success() && stderr(&out).contains("memory map"), "{}", stderr(&out));
+    assert!(!output.exists());
+}

@@ -1,16 +1,20 @@
-//! The flocktune controller as firmware for a Cortex-M4F robot MCU, run
-//! under QEMU's mps2-an386 machine.
+//! The flocktune controller as firmware for a Cortex-M4F robot MCU: for
+//! QEMU's mps2-an386 machine, or (feature `board-stm32f405`) for the
+//! STM32F405, which QEMU's netduinoplus2 carries (`stm32f405.rs`). Both
+//! boards run the same code from here on; each has its own memory map
+//! (`memory-*.x`), link and flash device.
 //!
 //! At boot the image reads the keys it trusts from its two key sectors
 //! (`.trusted_keys`, A, which `flocktune flash --trust` provisions, and
 //! `.trusted_keys_b`, B, which a rotation writes: the newest valid one)
-//! and the blobs in its two gain slots (`.gain_slot`, slot A, the last 4
-//! KiB sector of the 1 MiB flash, which `flocktune flash` writes, and
-//! `.gain_slot_b`, slot B; see `memory.x`), checks each as the host does
-//! (`flocktune_firmware::deploy::trust::open`: only a blob signed by one
-//! of its keys for its fleet), runs the newest valid one
-//! (`flocktune_firmware::deploy::slots`), and reports the result over UART0
-//! as one text line ([`flocktune_firmware::deploy::boot::BootLine`], which the host
+//! and the blobs in its two gain slots (`.gain_slot`, slot A, which
+//! `flocktune flash` writes, and `.gain_slot_b`, slot B; each board's
+//! map, `memory-mps2-an386.x` and `memory-stm32f405.x`, says where),
+//! checks each as the host does (`flocktune_firmware::deploy::trust::open`:
+//! only a blob signed by one of its keys for its fleet), runs the newest
+//! valid one (`flocktune_firmware::deploy::slots`), and reports the result
+//! over its link (UART0, or the STM32F405's USART1) as one text line
+//! ([`flocktune_firmware::deploy::boot::BootLine`], which the host
 //! parses). An image whose key sectors are erased or corrupt runs no gains
 //! (it fails closed):
 //!
@@ -56,7 +60,39 @@
 mod flash;
 #[cfg(feature = "measure-stack")]
 mod measure;
+#[cfg(feature = "board-stm32f405")]
+mod stm32f405;
+#[cfg(not(feature = "board-stm32f405"))]
 mod uart;
+
+/// The link to the host: UART0 on mps2-an386, USART1 on the STM32F405.
+#[cfg(not(feature = "board-stm32f405"))]
+type Link = uart::Uart0;
+/// The link to the host: UART0 on mps2-an386, USART1 on the STM32F405.
+#[cfg(feature = "board-stm32f405")]
+type Link = stm32f405::Link;
+
+/// The board this image is built for.
+#[cfg(not(feature = "board-stm32f405"))]
+const BOARD: flocktune_firmware::deploy::board::Board = flocktune_firmware::deploy::board::Board::Mps2An386;
+/// The board this image is built for.
+#[cfg(feature = "board-stm32f405")]
+const BOARD: flocktune_firmware::deploy::board::Board = flocktune_firmware::deploy::board::Board::Stm32f405;
+
+/// Sets the board up and gives its link. Call once, at boot.
+fn take_link() -> Link {
+    #[cfg(not(feature = "board-stm32f405"))]
+    {
+        uart::Uart0::take()
+    }
+    #[cfg(feature = "board-stm32f405")]
+    {
+        stm32f405::take()
+    }
+}
+
+#[cfg(all(feature = "measure-stack", feature = "board-stm32f405"))]
+compile_error!("the stack is measured on mps2-an386 (its SysTick counts the instructions): build measure-stack without board-stm32f405");
 
 #[cfg(not(any(feature = "planar", feature = "spatial")))]
 compile_error!("the image must serve 2-D or 3-D flocks: enable `planar`, `spatial` or both");
@@ -98,6 +134,7 @@ type ImageResponder = Responder<NEIGHBOURS, OBSTACLES>;
 /// UART's receive interrupt, IRQ 0, stays masked and only wakes `wfi`.)
 /// A robot MCU's own table comes from its device crate; cortex-m-rt's
 /// generic one would hold 240 vectors, 832 bytes more.
+#[cfg(not(feature = "board-stm32f405"))]
 #[link_section = ".vector_table.interrupts"]
 #[no_mangle]
 static __INTERRUPTS: [unsafe extern "C" fn(); 32] = [{
@@ -147,8 +184,16 @@ static DIMENSION_MARK: [u8; 39] = if cfg!(feature = "planar") {
 static BLOB_VERSIONS_MARK: [u8; flocktune_firmware::deploy::boot::BLOB_VERSIONS_MARK_LEN] =
     flocktune_firmware::deploy::boot::blob_versions_mark();
 
+/// Says to `flocktune` which board this image is built for: where its
+/// sections must lie, and which QEMU machine runs it (read at boot, so
+/// the linker keeps it).
+#[used]
+static BOARD_MARK: [u8; flocktune_firmware::deploy::board::BOARD_MARK_LEN] = BOARD.mark();
+
 /// Keeps the markers in the image.
 fn keep_marks() {
+    // SAFETY: a read of a static.
+    let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(BOARD_MARK)) };
     // SAFETY: a read of a static.
     let _ = unsafe { core::ptr::read_volatile(core::ptr::addr_of!(POLICY_MARK)) };
     // SAFETY: a read of a static.
@@ -172,7 +217,7 @@ fn unrunnable(blob: &ValidBlob) -> Option<&'static str> {
 
 /// Prints the "no valid gains" line for a blob this image cannot run.
 #[inline(never)]
-fn refuse(uart: &mut uart::Uart0, why: &str) {
+fn refuse(uart: &mut Link, why: &str) {
     // Through `write_str`: a `&str` argument would link `Formatter::pad`.
     let _ = uart.write_str("flocktune-image: no valid gains (");
     let _ = uart.write_str(why);
@@ -218,7 +263,7 @@ fn main() -> ! {
         measure::run();
     }
     keep_marks();
-    let mut uart = uart::Uart0::take();
+    let mut uart = take_link();
     #[cfg(feature = "signed-updates")]
     {
         robot::boot_and_serve(&mut uart)
@@ -233,7 +278,7 @@ fn main() -> ! {
 /// each frame's bytes and gives the reply, `bad` the reply to bytes that
 /// are no frame, and `encode` frames a reply.
 fn serve<R>(
-    uart: &mut uart::Uart0,
+    uart: &mut Link,
     mut answer: impl FnMut(&mut [u8]) -> R,
     bad: fn() -> R,
     encode: fn(&R, &mut [u8], &mut [u8]) -> Result<usize, link::LinkError>,
@@ -259,7 +304,7 @@ fn serve<R>(
 /// The full image: keys, signed blobs in two slots, updates over the link.
 #[cfg(feature = "signed-updates")]
 mod robot {
-    use super::{flash, link, refuse, serve, uart, unrunnable, Write, NEIGHBOURS, OBSTACLES, SLOT_LEN};
+    use super::{flash, link, refuse, serve, unrunnable, Link, Write, NEIGHBOURS, OBSTACLES, SLOT_LEN};
     use cortex_m_semihosting::debug::{self, EXIT_FAILURE};
     use flocktune_firmware::deploy::boot::NoGainsLine;
     use flocktune_firmware::deploy::slots::Slots;
@@ -301,7 +346,7 @@ mod robot {
     static mut TRUSTED_KEYS_B: [u8; KEYS_LEN] = [0xFF; KEYS_LEN];
 
     /// Boots on the newest valid key set and slot and serves the robot's link.
-    pub(crate) fn boot_and_serve(uart: &mut uart::Uart0) -> ! {
+    pub(crate) fn boot_and_serve(uart: &mut Link) -> ! {
         // Keep the sector statics (SlotFlash reaches them through the linker's range).
         let _ = (
             core::ptr::addr_of!(super::GAIN_SLOT_A),
@@ -310,7 +355,7 @@ mod robot {
             core::ptr::addr_of!(TRUSTED_KEYS_B),
         );
         // SAFETY: the only instance; nothing else writes the sectors.
-        let device = unsafe { flash::SlotFlash::take() };
+        let device = unsafe { flash::take() };
         // Built once here, where it then serves the link, and booted in place.
         let mut robot = match Slots::new(device, flash::LAYOUT) {
             Ok(slots) => ImageRobot::unbooted(slots),
@@ -333,7 +378,7 @@ mod robot {
 
     /// Says the slots cannot be read and stops: the layout is fixed at
     /// build time, so a flash error reading it is fatal.
-    fn halt(uart: &mut uart::Uart0) -> ! {
+    fn halt(uart: &mut Link) -> ! {
         let _ = writeln!(uart, "flocktune-image: gain slots unreadable; halting");
         debug::exit(EXIT_FAILURE);
         loop {
@@ -346,7 +391,7 @@ mod robot {
 /// updates.
 #[cfg(not(feature = "signed-updates"))]
 mod controller {
-    use super::{link, refuse, serve, uart, unrunnable, ImageResponder, Write, GAIN_SLOT_A};
+    use super::{link, refuse, serve, unrunnable, ImageResponder, Link, Write, GAIN_SLOT_A};
     use flocktune_firmware::deploy::blob::{self, MAX_BLOB_LEN};
     use flocktune_firmware::deploy::boot::BootLine;
     use flocktune_firmware::deploy::trust::Signer;
@@ -367,7 +412,7 @@ mod controller {
     }
 
     /// Boots on slot A's blob and answers sense frames.
-    pub(crate) fn boot_and_serve(uart: &mut uart::Uart0) -> ! {
+    pub(crate) fn boot_and_serve(uart: &mut Link) -> ! {
         let mut buf = [0u8; MAX_BLOB_LEN];
         let mut responder = match blob::decode(read_slot(&mut buf)) {
             Ok(valid) => match unrunnable(&valid) {

@@ -101,7 +101,7 @@ fn worst_frame() -> Option<Worst> {
 #[inline(never)]
 fn worst_case(signed: &[u8], keys: &TrustedKeys, wire: &[u8]) {
     // SAFETY: the measuring build's only instance.
-    let device = unsafe { crate::flash::SlotFlash::take() };
+    let device = unsafe { crate::flash::take() };
     let Ok(mut slots) = Slots::new(device, crate::flash::LAYOUT) else { return };
     if slots.install_keys(SlotId::A, keys).is_err() || slots.install(SlotId::A, signed, Some(keys)).is_err() {
         hprintln!("worst case: could not install the keys and the signed blob");

@@ -10,6 +10,7 @@
 //! ([`QemuLink::spawn_with_monitor`]) can stop the machine and save its
 //! memory, as a power cut leaves a robot's flash ([`QemuLink::power_cut`]).
 
+use flocktune_firmware::deploy::board::Board;
 use flocktune_firmware::deploy::boot::BootLine;
 use flocktune_firmware::link::{self, FrameReader, LinkError, HOST_SCRATCH, MAX_HOST_WIRE, MAX_ROBOT_WIRE};
 use flocktune_shared::frame::{ControlFrame, ControlStatus, HostFrame, RobotFrame, SenseFrame};
@@ -23,18 +24,25 @@ use std::time::{Duration, Instant};
 
 /// qemu-system-arm's arguments for an mps2-an386 robot with semihosting,
 /// before the UART's `-serial` choice and `-kernel IMAGE`.
-pub const QEMU_MACHINE: [&str; 10] = [
-    "-cpu",
-    "cortex-m4",
-    "-machine",
-    "mps2-an386",
-    "-display",
-    "none",
-    "-monitor",
-    "none",
-    "-semihosting-config",
-    "enable=on,target=native",
-];
+pub const QEMU_MACHINE: [&str; 10] = qemu_machine(Board::Mps2An386);
+
+/// qemu-system-arm's arguments for a robot of `board` with semihosting,
+/// before the UART's `-serial` choice (the first serial port: UART0 of
+/// mps2-an386, USART1 of the STM32F405) and `-kernel IMAGE`.
+pub const fn qemu_machine(board: Board) -> [&'static str; 10] {
+    [
+        "-cpu",
+        "cortex-m4",
+        "-machine",
+        board.qemu_machine(),
+        "-display",
+        "none",
+        "-monitor",
+        "none",
+        "-semihosting-config",
+        "enable=on,target=native",
+    ]
+}
 
 /// Longest boot line read from an image, bytes.
 const MAX_BOOT_LINE: u64 = 4096;
@@ -132,7 +140,9 @@ pub struct Exchange {
 }
 
 impl QemuLink {
-    /// Boots `image` under QEMU (mps2-an386) and waits for its boot line.
+    /// Boots `image` under QEMU (the machine of the board it is built for:
+    /// mps2-an386, or netduinoplus2 for the STM32F405) and waits for its
+    /// boot line.
     pub fn spawn(image: &Path, boot_timeout: Duration) -> Result<Self, HilError> {
         Self::spawn_inner(image, boot_timeout, None)
     }
@@ -144,7 +154,10 @@ impl QemuLink {
     }
 
     fn spawn_inner(image: &Path, boot_timeout: Duration, monitor: Option<&Path>) -> Result<Self, HilError> {
-        let mut args: Vec<String> = QEMU_MACHINE.iter().map(|a| (*a).to_owned()).collect();
+        let elf = crate::files::read_bounded(image, crate::limits::MAX_IMAGE_BYTES)
+            .map_err(|e| HilError::Spawn(format!("cannot read the image: {e}")))?;
+        let board = crate::image::board_of(&elf).map_err(|e| HilError::Spawn(e.to_string()))?;
+        let mut args: Vec<String> = qemu_machine(board).iter().map(|a| (*a).to_owned()).collect();
         if let Some(socket) = monitor {
             // A comma in an option's value is written twice.
             let path =

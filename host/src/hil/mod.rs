@@ -14,7 +14,7 @@ pub mod remote;
 pub mod report;
 pub mod update;
 
-pub use link::{Exchange, Fault, HilError, QemuLink, QEMU_MACHINE};
+pub use link::{qemu_machine, Exchange, Fault, HilError, QemuLink, QEMU_MACHINE};
 pub use remote::{Failure, HilRemote, HilStats};
 pub use report::{compare_with_native, Comparison, HilReport};
 pub use update::{

@@ -12,6 +12,7 @@
 use super::ImageError;
 use crate::files::read_bounded;
 use crate::limits::MAX_IMAGE_BYTES;
+use flocktune_firmware::deploy::board::{Board, BOARD_MARK, BOARD_MARK_LEN, DEPLOYMENT_LAYOUT};
 use flocktune_firmware::deploy::boot::{
     BLOB_VERSIONS_MARK, BLOB_VERSIONS_MARK_LEN, PLANAR_ONLY_MARK, POLICY_MARK, POLICY_MARK_LEN,
     SAFETY_FILTER_MARK, SENT_ACCELERATIONS_MARK, SPATIAL_ONLY_MARK,
@@ -98,6 +99,7 @@ pub struct Image {
     takes_accelerations: bool,
     only_dimension: Option<u8>,
     reads: (u16, u16),
+    board: Board,
 }
 
 /// The gain blob versions an image without the marker of those it reads
@@ -161,6 +163,22 @@ impl Image {
         if highest - lowest > MAX_DEPLOYMENT_SPAN {
             return Err(ImageError::SectionsTooFarApart);
         }
+        let board = board_of(&elf)?;
+        // Each section where its board's map puts it: else the robot's
+        // slots would not be the bytes written here.
+        let expected = [
+            (SLOT_SECTION, Some(sections.slot_a), DEPLOYMENT_LAYOUT.gains[0]),
+            (SLOT_B_SECTION, sections.signed.map(|s| s.slot_b), DEPLOYMENT_LAYOUT.gains[1]),
+            (KEYS_SECTION, sections.signed.map(|s| s.keys_a), DEPLOYMENT_LAYOUT.keys[0]),
+            (KEYS_B_SECTION, sections.signed.map(|s| s.keys_b), DEPLOYMENT_LAYOUT.keys[1]),
+        ];
+        for (name, section, offset) in expected {
+            let Some(section) = section else { continue };
+            let wanted = board.section_address(offset).map(u64::from);
+            if wanted != Some(section.address) {
+                return Err(ImageError::OffBoard { section: name, board, address: section.address });
+            }
+        }
         let policy = find_mark(&elf, &POLICY_MARK)
             .and_then(|at| elf.get(at + POLICY_MARK.len()..at + POLICY_MARK_LEN))
             .and_then(|b| GainPolicy::new(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
@@ -175,7 +193,7 @@ impl Image {
         let reads = find_mark(&elf, &BLOB_VERSIONS_MARK)
             .and_then(|at| elf.get(at + BLOB_VERSIONS_MARK.len()..at + BLOB_VERSIONS_MARK_LEN))
             .map_or(UNMARKED_READS, |b| (u16::from_le_bytes([b[0], b[1]]), u16::from_le_bytes([b[2], b[3]])));
-        Ok(Self { elf, sections, policy, runs_filter, takes_accelerations, only_dimension, reads })
+        Ok(Self { elf, sections, policy, runs_filter, takes_accelerations, only_dimension, reads, board })
     }
 
     /// The file's bytes.
@@ -186,6 +204,12 @@ impl Image {
     /// The file's bytes, owned.
     pub fn into_bytes(self) -> Vec<u8> {
         self.elf
+    }
+
+    /// The board the image is built for (mps2-an386 for an image without
+    /// the board marker).
+    pub fn board(&self) -> Board {
+        self.board
     }
 
     /// Where the deployment sections are.
@@ -244,6 +268,13 @@ impl Image {
 }
 
 /// Where `mark` first appears in `elf`.
+/// The board an image's marker names: mps2-an386 without one.
+pub fn board_of(elf: &[u8]) -> Result<Board, ImageError> {
+    let Some(at) = find_mark(elf, &BOARD_MARK) else { return Ok(Board::Mps2An386) };
+    let byte = elf.get(at + BOARD_MARK_LEN - 1).copied().ok_or(ImageError::UnknownBoard(None))?;
+    Board::from_mark_byte(byte).ok_or(ImageError::UnknownBoard(Some(byte)))
+}
+
 fn find_mark(elf: &[u8], mark: &[u8]) -> Option<usize> {
     elf.windows(mark.len()).position(|w| w == mark)
 }

@@ -23,7 +23,7 @@ pub mod memory;
 pub mod policy;
 
 pub use elf::{
-    Image, Section, Sections, SignedSections, KEYS_B_SECTION, KEYS_SECTION, SECTOR, SLOT_B_SECTION,
+    board_of, Image, Section, Sections, SignedSections, KEYS_B_SECTION, KEYS_SECTION, SECTOR, SLOT_B_SECTION,
     SLOT_SECTION,
 };
 pub use memory::MemoryFlash;
@@ -62,6 +62,19 @@ pub enum ImageError {
     NoPolicyMark,
     /// The deployment memory could not be read as a robot's flash.
     Unreadable,
+    /// The image's board marker names a board this flocktune does not know
+    /// (its number), or is cut short.
+    UnknownBoard(Option<u8>),
+    /// A deployment section is not where the image's board keeps it: the
+    /// robot would not read the bytes written there as its slot.
+    OffBoard {
+        /// The section.
+        section: &'static str,
+        /// The image's board.
+        board: flocktune_firmware::deploy::board::Board,
+        /// Where the image has it.
+        address: u64,
+    },
     /// The gains file is not a valid blob.
     Blob(BlobError),
     /// The image, with the keys it would trust, would not run the blob
@@ -92,6 +105,18 @@ pub enum ImageError {
     },
 }
 
+/// Where `board` keeps the deployment section `name`, as text.
+fn board_section_address(board: flocktune_firmware::deploy::board::Board, name: &str) -> String {
+    use flocktune_firmware::deploy::board::DEPLOYMENT_LAYOUT as L;
+    let offset = match name {
+        elf::SLOT_SECTION => L.gains[0],
+        elf::SLOT_B_SECTION => L.gains[1],
+        elf::KEYS_SECTION => L.keys[0],
+        _ => L.keys[1],
+    };
+    board.section_address(offset).map_or_else(|| "no address".to_owned(), |a| format!("{a:#x}"))
+}
+
 impl fmt::Display for ImageError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -119,6 +144,18 @@ impl fmt::Display for ImageError {
                  neither the blobs nor the key stores this one writes; build it again from firmware/image",
             ),
             Self::Unreadable => f.write_str("the image's gain slots and key sectors cannot be read"),
+            Self::UnknownBoard(Some(n)) => {
+                write!(f, "the image is built for board number {n}, which this flocktune does not know (a newer flocktune built it)")
+            }
+            Self::UnknownBoard(None) => f.write_str("the image's board marker is cut short"),
+            Self::OffBoard { section, board, address } => {
+                let wanted = board_section_address(*board, section);
+                write!(
+                    f,
+                    "the image's {section} section is at {address:#x}, where the {} board's memory map has no such section (it keeps it at {wanted}): its slots would not be where the robot reads them",
+                    board.name()
+                )
+            }
             Self::Blob(e) => write!(f, "not a valid gain blob: {e}"),
             Self::Untrusted(e) => write!(f, "the image would not run these gains: {e}"),
             Self::KeyStore(e) => write!(f, "the image's key sectors: {e}"),
