@@ -1529,7 +1529,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     let number = |after: &str| -> u64 {
         line.split(after).next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap()
     };
-    assert_eq!(number(" instructions"), 2_958_240, "instructions per signature check (docs/memory.md)");
+    assert_eq!(number(" instructions"), 2_958_080, "instructions per signature check (docs/memory.md)");
     let stack = number(" bytes below its caller");
     assert!(stack > 1024 && stack <= limit, "signature check: stack {stack} bytes, budget {limit}");
 }
@@ -1635,4 +1635,154 @@ fn hil_piped_into_a_reader_that_stops_ends_quietly_with_its_folder_written() {
     let err = String::from_utf8_lossy(&done.stderr);
     assert!(!err.contains("panicked") && done.status.code() != Some(101), "{err}");
     assert!(out.join("hil.json").is_file(), "{err}");
+}
+
+/// The STM32F405 board image (`FLOCKTUNE_BOARD_IMAGE`, built by `bash .ci/run`).
+fn board_image() -> Option<PathBuf> {
+    let _ = image()?;
+    Some(PathBuf::from(
+        std::env::var_os("FLOCKTUNE_BOARD_IMAGE").expect("bash .ci/run sets FLOCKTUNE_BOARD_IMAGE"),
+    ))
+}
+
+#[test]
+fn the_stm32f405_image_runs_signed_gains_on_its_board_as_natively_and_keeps_them_when_its_flash_fails() {
+    use flocktune::hil::{push_update, Expected, UpdateError, UpdateOptions};
+    use flocktune_firmware::deploy::board::Board;
+    use flocktune_firmware::deploy::slots::SlotId;
+    use flocktune_shared::update::UpdateRefusal;
+    let Some(board) = board_image() else { return };
+    // Its gain slots and key stores at the starts of flash sectors 1 to 4.
+    let elf = Image::read(&board).unwrap();
+    assert_eq!(elf.board(), Board::Stm32f405);
+    let s = elf.sections();
+    assert_eq!(s.slot_a.address, 0x0801_0000);
+    let signed = s.signed.expect("the board image takes signed updates");
+    let addresses = (signed.slot_b.address, signed.keys_a.address, signed.keys_b.address);
+    assert_eq!(addresses, (0x0800_8000, 0x0800_C000, 0x0800_4000));
+    // Without keys it fails closed, as the other board's image does.
+    let mut link = boot(&board);
+    assert_eq!(link.boot_line, NO_KEYS);
+    let x = link.exchange(&frame(5), Duration::from_secs(10), 0, None).unwrap();
+    assert_eq!(x.reply.status, ControlStatus::NoGains);
+    drop(link);
+    // Table I's gains on 45 robots, 2 of them on the board, 200 steps.
+    let r = flocktune(&[
+        "hil",
+        "--image",
+        board.to_str().unwrap(),
+        "--gains",
+        "paper",
+        "--mcu",
+        "2",
+        "--agents",
+        "45",
+        "--steps",
+        "200",
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", err(&r));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(
+        (v["identical_to_native"].as_bool(), v["max_abs_difference"].as_f64()),
+        (Some(true), Some(0.0))
+    );
+    assert_eq!((v["frames_sent"].as_u64(), v["frames_failed"].as_u64()), (Some(400), Some(0)));
+    // Signed gains flashed into it boot, and a HIL run of its own gains
+    // equals the native one.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (robot, key) = provisioned(&board, d);
+    let line = format!(
+        "flocktune-image: gains ok: 45 robots, 2-D, scenario paper-free, certified, risk per run at most \
+         2.96 % (95 % confidence), signed by key {key}, sequence 1"
+    );
+    let r = flocktune(&["hil", "--image", robot.to_str().unwrap(), "--mcu", "2", "--steps", "200", "--json"]);
+    assert!(r.status.success(), "{}", err(&r));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(
+        (v["gains_from_image"].as_bool(), v["identical_to_native"].as_bool()),
+        (Some(true), Some(true))
+    );
+    // QEMU models the chip's flash as read-only memory and its flash
+    // controller not at all: an update over the link is written, reads
+    // back wrong, and is refused, the running gains kept (tests/board.rs
+    // in the firmware crate runs the same path against a model of the
+    // chip's flash, with power cuts).
+    let mut link = boot(&robot);
+    assert_eq!(link.boot_line, line);
+    let s2 = sign(d, "g", "fleet", 2, "s2");
+    let e = push_update(
+        &mut link,
+        &s2,
+        Expected::Gains { slot: SlotId::B, sequence: 2 },
+        UpdateOptions::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, UpdateError::Refused(UpdateRefusal::Flash)), "{e}");
+    let x = link.exchange(&frame(6), Duration::from_secs(10), 0, None).unwrap();
+    assert_eq!(x.reply.status, ControlStatus::Ok);
+    drop(link);
+    // flash puts its gains into the board image's slot at the board's address.
+    let written = Image::read(&robot).unwrap();
+    let (offset, len) = section(written.bytes(), ".gain_slot");
+    let blob = std::fs::read(d.join("robot.blob")).unwrap();
+    assert!(len >= blob.len() && written.bytes()[offset..offset + blob.len()] == blob[..]);
+    // The raw binary a programmer that wants one takes, made with
+    // docs/robot-board.md's command: it starts at 0x08000000, holds the
+    // gains at slot A's offset, and boots under QEMU as the ELF does.
+    let bin = d.join("robot.bin");
+    let mut objcopy = Command::new("arm-none-eabi-objcopy");
+    objcopy.args(["-O", "binary", "--gap-fill", "0xff"]);
+    for name in [
+        ".vector_table",
+        ".trusted_keys_b",
+        ".gain_slot_b",
+        ".trusted_keys",
+        ".gain_slot",
+        ".text",
+        ".rodata",
+    ] {
+        objcopy.args(["-j", name]);
+    }
+    match objcopy.arg(&robot).arg(&bin).status() {
+        Ok(status) => assert!(status.success()),
+        Err(_) if std::env::var_os("CI").is_some() => {
+            panic!("arm-none-eabi-objcopy is missing (bash .ci/run installs it)")
+        }
+        Err(_) => return eprintln!("arm-none-eabi-objcopy not found: the .bin is not checked"),
+    }
+    let raw = std::fs::read(&bin).unwrap();
+    let code_end = object::File::parse(written.bytes())
+        .unwrap()
+        .section_by_name(".rodata")
+        .map(|s| s.address() + s.size());
+    assert_eq!(Some(raw.len() as u64), code_end.map(|end| end - 0x0800_0000));
+    assert_eq!(raw[0x1_0000..0x1_0000 + blob.len()], blob[..]);
+    assert_eq!(raw[..8], written.bytes()[section(written.bytes(), ".vector_table").0..][..8]);
+    assert_eq!(first_line_of(&bin).as_deref(), Some(line.as_str()));
+}
+
+/// The first line the board image `file` (an ELF or a raw binary) prints
+/// on its link under QEMU's netduinoplus2, within 30 s.
+fn first_line_of(file: &Path) -> Option<String> {
+    use std::io::BufRead;
+    let mut qemu = Command::new("qemu-system-arm")
+        .args(["-machine", "netduinoplus2", "-display", "none", "-monitor", "none", "-serial", "stdio"])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(file)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = qemu.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut line = String::new();
+        let _ = std::io::BufReader::new(stdout).read_line(&mut line);
+        let _ = tx.send(line);
+    });
+    let line = rx.recv_timeout(Duration::from_secs(30)).ok();
+    let _ = qemu.kill();
+    let _ = qemu.wait();
+    line.map(|l| l.trim_end().to_owned())
 }
