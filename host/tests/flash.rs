@@ -39,8 +39,9 @@ fn stdout(out: &Output) -> String {
 }
 
 /// A 32-bit little-endian ARM ELF file: a `.text` holding `text`, then one
-/// erased 4 KiB section per `(name, address)`; returns the file and each
-/// section's offset in it.
+/// erased 4 KiB section per `(name, address)`, each loaded at its address
+/// by a segment of its own (program headers at the end of the file);
+/// returns the file and each section's offset in it.
 fn elf_with(text: &[u8], sections: &[(&str, u32)]) -> (Vec<u8>, Vec<usize>) {
     let mut names = b"\0.text\0.shstrtab\0".to_vec();
     let mut name_at = Vec::new();
@@ -61,11 +62,12 @@ fn elf_with(text: &[u8], sections: &[(&str, u32)]) -> (Vec<u8>, Vec<usize>) {
     for half in [2u16, 40] {
         f.extend_from_slice(&half.to_le_bytes()); // executable, ARM
     }
-    for word in [1u32, 0, 0, sh_offset as u32, 0x0500_0400] {
-        f.extend_from_slice(&word.to_le_bytes()); // version, entry, no program headers, sections, flags
+    let ph_offset = sh_offset + 40 * count as usize;
+    for word in [1u32, 0, ph_offset as u32, sh_offset as u32, 0x0500_0400] {
+        f.extend_from_slice(&word.to_le_bytes()); // version, entry, program headers, sections, flags
     }
-    for half in [52u16, 32, 0, 40, count, 2] {
-        f.extend_from_slice(&half.to_le_bytes()); // header sizes, the sections, names in the third
+    for half in [52u16, 32, sections.len() as u16, 40, count, 2] {
+        f.extend_from_slice(&half.to_le_bytes()); // header sizes, the segments and sections, names in the third
     }
     f.extend_from_slice(text);
     f.resize(first, 0);
@@ -84,6 +86,12 @@ fn elf_with(text: &[u8], sections: &[(&str, u32)]) -> (Vec<u8>, Vec<usize>) {
     section(&mut f, [7, 3, 0, 0, names_offset as u32, names.len() as u32, 0, 0, 1, 0]);
     for (i, (_, address)) in sections.iter().enumerate() {
         section(&mut f, [name_at[i], 1, 3, *address, offsets[i] as u32, SECTOR as u32, 0, 0, 4, 0]);
+    }
+    for (i, (_, address)) in sections.iter().enumerate() {
+        let sector = SECTOR as u32;
+        for w in [1u32, offsets[i] as u32, *address, *address, sector, sector, 6, 4] {
+            f.extend_from_slice(&w.to_le_bytes()); // PT_LOAD, offset, addresses, sizes, RW, aligned
+        }
     }
     (f, offsets)
 }
@@ -303,10 +311,11 @@ fn an_image_is_read_with_every_section_bounded() {
         refused(&marks(false), &[(".gain_slot", SLOT_A), (".trusted_keys", 0xFE000)]),
         ImageError::PartialSections
     ));
-    // Sections far apart: a 4 GiB span would be read into memory.
+    // Sections far apart (a 4 GiB span would be read into memory): not
+    // where any board keeps them, so refused before their span is read.
     let mut far = vec![(".gain_slot", 0xFFFF_F000u32)];
     far.extend([(".gain_slot_b", 0x1000), (".trusted_keys", 0x2000), (".trusted_keys_b", 0x3000)]);
-    assert!(matches!(refused(&marks(false), &far), ImageError::SectionsTooFarApart));
+    assert!(matches!(refused(&marks(false), &far), ImageError::OffBoard { section: ".gain_slot", .. }));
     // Overlapping, or not sector-aligned.
     let mut overlap = vec![(".gain_slot", SLOT_A)];
     overlap.extend([(".gain_slot_b", SLOT_A), (".trusted_keys", 0xFE000), (".trusted_keys_b", 0xFC000)]);
@@ -1028,7 +1037,7 @@ fn inspect_reads_an_image_as_a_robot_booted_from_it_would() {
 #[test]
 fn an_image_is_held_to_its_boards_memory_map() {
     use flocktune::image::{Image, ImageError};
-    use flocktune_firmware::deploy::board::Board;
+    use flocktune_firmware::deploy::board::{Board, BOARD_MARK_LEN};
     let board_marks = |board: Board| {
         let mut text = marks(true);
         text.extend_from_slice(&board.mark());
@@ -1055,7 +1064,12 @@ fn an_image_is_held_to_its_boards_memory_map() {
     let off = Image::parse(elf_with(&board_marks(Board::Stm32f405), &mps2).0).unwrap_err();
     assert!(matches!(
         off,
-        ImageError::OffBoard { section: ".gain_slot", board: Board::Stm32f405, address: 0xF_F000 }
+        ImageError::OffBoard {
+            section: ".gain_slot",
+            board: Board::Stm32f405,
+            address: 0xF_F000,
+            marked: true
+        }
     ));
     let text = off.to_string();
     assert!(text.contains("0xff000") && text.contains("stm32f405") && text.contains("0x8010000"), "{text}");
@@ -1068,8 +1082,35 @@ fn an_image_is_held_to_its_boards_memory_map() {
     ));
     assert!(matches!(
         Image::parse(elf_with(&board_marks(Board::Mps2An386), &stm32).0),
-        Err(ImageError::OffBoard { board: Board::Mps2An386, .. })
+        Err(ImageError::OffBoard { board: Board::Mps2An386, marked: true, .. })
     ));
+    // Without a marker it is taken for an mps2-an386 image, and says so.
+    let e = Image::parse(elf_with(&marks(true), &stm32).0).unwrap_err();
+    assert!(matches!(e, ImageError::OffBoard { board: Board::Mps2An386, marked: false, .. }), "{e:?}");
+    assert!(e.to_string().starts_with("the image carries no board marker"), "{e}");
+    // Sectors and segments: the code in slot A's 64 KiB sector (which the
+    // robot erases whole), slot A loaded elsewhere than its address, two
+    // markers, and a marker in a slot's bytes (data, not the image's).
+    let word = |elf: &[u8], at: usize| u32::from_le_bytes(elf[at..at + 4].try_into().unwrap()) as usize;
+    let (mut shared, _) = elf_with(&board_marks(Board::Stm32f405), &stm32);
+    let text_address = word(&shared, 32) + 40 + 12;
+    shared[text_address..text_address + 4].copy_from_slice(&0x0801_1000u32.to_le_bytes());
+    let e = Image::parse(shared).unwrap_err();
+    assert!(
+        matches!(&e, ImageError::SharesSector { section, deployment: ".gain_slot", sector: 0x0801_0000 } if section == ".text"),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("an update would erase .text too"), "{e}");
+    let (mut moved, _) = elf_with(&board_marks(Board::Stm32f405), &stm32);
+    let paddr = word(&moved, 28) + 12;
+    moved[paddr..paddr + 4].copy_from_slice(&0x0801_4000u32.to_le_bytes());
+    assert!(matches!(Image::parse(moved), Err(ImageError::NotLoaded(".gain_slot"))));
+    let mut twice = board_marks(Board::Stm32f405);
+    twice.extend_from_slice(&Board::Mps2An386.mark());
+    assert!(matches!(Image::parse(elf_with(&twice, &stm32).0), Err(ImageError::BoardMarkedTwice)));
+    let (mut in_slot, offsets) = elf_with(&board_marks(Board::Stm32f405), &stm32);
+    in_slot[offsets[0]..offsets[0] + BOARD_MARK_LEN].copy_from_slice(&Board::Mps2An386.mark());
+    assert_eq!(Image::parse(in_slot).unwrap().board(), Board::Stm32f405);
     // A board this flocktune does not know.
     let mut unknown = board_marks(Board::Stm32f405);
     *unknown.last_mut().unwrap() = 9;

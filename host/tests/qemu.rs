@@ -1753,6 +1753,10 @@ fn the_stm32f405_image_runs_signed_gains_on_its_board_as_natively_and_keeps_them
         Err(_) => return eprintln!("arm-none-eabi-objcopy not found: the .bin is not checked"),
     }
     let raw = std::fs::read(&bin).unwrap();
+    // The command leaves .data out (else objcopy pads the file up to RAM's
+    // address): it holds while the image has no initialised RAM.
+    let data = object::File::parse(written.bytes()).unwrap().section_by_name(".data").map(|s| s.size());
+    assert_eq!(data.unwrap_or(0), 0, "the image has initialised RAM: the .bin command needs it");
     let code_end = object::File::parse(written.bytes())
         .unwrap()
         .section_by_name(".rodata")

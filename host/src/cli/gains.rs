@@ -266,6 +266,7 @@ fn image_json(
 ) -> serde_json::Value {
     serde_json::json!({
         "image": true,
+        "board": image.board().name(),
         "signed_updates": image.has_signed_updates(),
         "safety_filter": image.runs_safety_filter(),
         "dimensions": dimensions,
@@ -307,6 +308,7 @@ fn inspect_image(path: &Path, json: bool) -> Result<()> {
         return Ok(());
     }
     println!("{}: firmware image", path.display());
+    println!("board          {} (QEMU machine {})", image.board().name(), image.board().qemu_machine());
     let (slot, signer) = (slot_name, signer_of);
     let dims: Vec<String> = dimensions.iter().map(|d| format!("{d}-D")).collect();
     println!(

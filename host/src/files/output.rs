@@ -80,6 +80,10 @@ impl FoundKind {
 
     /// What the file `path` holds (`None`: it is empty).
     pub fn of(path: &Path) -> std::io::Result<Option<Self>> {
+        // Not opened unless a regular file: opening a FIFO waits for a writer.
+        if !std::fs::metadata(path)?.is_file() {
+            return Ok(Some(Self::Other));
+        }
         let mut head = [0u8; 64];
         let mut file = std::fs::File::open(path)?;
         let mut n = 0;

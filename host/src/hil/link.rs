@@ -143,6 +143,11 @@ impl QemuLink {
     /// Boots `image` under QEMU (the machine of the board it is built for:
     /// mps2-an386, or netduinoplus2 for the STM32F405) and waits for its
     /// boot line.
+    ///
+    /// QEMU is killed when the link is dropped, and also when the thread
+    /// that spawned it ends (Linux's parent-death signal), so that a
+    /// `flocktune` killed mid-run leaves no QEMU behind: keep a link within
+    /// the thread that made it.
     pub fn spawn(image: &Path, boot_timeout: Duration) -> Result<Self, HilError> {
         Self::spawn_inner(image, boot_timeout, None)
     }
@@ -156,7 +161,7 @@ impl QemuLink {
     fn spawn_inner(image: &Path, boot_timeout: Duration, monitor: Option<&Path>) -> Result<Self, HilError> {
         let elf = crate::files::read_bounded(image, crate::limits::MAX_IMAGE_BYTES)
             .map_err(|e| HilError::Spawn(format!("cannot read the image: {e}")))?;
-        let board = crate::image::board_of(&elf).map_err(|e| HilError::Spawn(e.to_string()))?;
+        let board = crate::image::Image::parse(elf).map_err(|e| HilError::Spawn(e.to_string()))?.board();
         let mut args: Vec<String> = qemu_machine(board).iter().map(|a| (*a).to_owned()).collect();
         if let Some(socket) = monitor {
             // A comma in an option's value is written twice.
@@ -164,10 +169,22 @@ impl QemuLink {
                 socket.to_str().ok_or_else(|| HilError::Spawn("the socket's path is not UTF-8".into()))?;
             args.extend(["-qmp".to_owned(), format!("unix:{},server=on,wait=off", path.replace(',', ",,"))]);
         }
-        let mut child = Command::new("qemu-system-arm")
-            .args(&args)
-            .args(["-serial", "stdio", "-kernel"])
-            .arg(image)
+        let mut command = Command::new("qemu-system-arm");
+        command.args(&args).args(["-serial", "stdio", "-kernel"]).arg(image);
+        let parent = std::process::id();
+        // SAFETY: between fork and exec the closure calls only prctl,
+        // getppid and _exit, which are async-signal-safe.
+        unsafe {
+            std::os::unix::process::CommandExt::pre_exec(&mut command, move || {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+                // The parent died before the signal was set: go with it.
+                if libc::getppid() as u32 != parent {
+                    libc::_exit(1);
+                }
+                Ok(())
+            });
+        }
+        let mut child = command
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::null())

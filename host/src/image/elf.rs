@@ -158,12 +158,8 @@ impl Image {
                 }
             }
         }
-        let lowest = all.iter().map(|s| s.address).min().unwrap_or(0);
-        let highest = all.iter().map(|s| s.address.saturating_add(s.len as u64)).max().unwrap_or(0);
-        if highest - lowest > MAX_DEPLOYMENT_SPAN {
-            return Err(ImageError::SectionsTooFarApart);
-        }
-        let board = board_of(&elf)?;
+        let marked = board_of(&elf, &all)?;
+        let board = marked.unwrap_or(Board::Mps2An386);
         // Each section where its board's map puts it: else the robot's
         // slots would not be the bytes written here.
         let expected = [
@@ -176,21 +172,30 @@ impl Image {
             let Some(section) = section else { continue };
             let wanted = board.section_address(offset).map(u64::from);
             if wanted != Some(section.address) {
-                return Err(ImageError::OffBoard { section: name, board, address: section.address });
+                let (address, marked) = (section.address, marked.is_some());
+                return Err(ImageError::OffBoard { section: name, board, address, marked });
             }
         }
-        let policy = find_mark(&elf, &POLICY_MARK)
+        refuse_unloaded(&elf, &sections)?;
+        refuse_shared_sectors(&file, board, &sections)?;
+        let lowest = all.iter().map(|s| s.address).min().unwrap_or(0);
+        let highest = all.iter().map(|s| s.address.saturating_add(s.len as u64)).max().unwrap_or(0);
+        if highest - lowest > MAX_DEPLOYMENT_SPAN {
+            return Err(ImageError::SectionsTooFarApart);
+        }
+        let find_mark = |mark: &[u8]| find_mark(&elf, mark, &all);
+        let policy = find_mark(&POLICY_MARK)
             .and_then(|at| elf.get(at + POLICY_MARK.len()..at + POLICY_MARK_LEN))
             .and_then(|b| GainPolicy::new(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
             .ok_or(ImageError::NoPolicyMark)?;
-        let runs_filter = find_mark(&elf, &SAFETY_FILTER_MARK).is_some();
-        let takes_accelerations = find_mark(&elf, &SENT_ACCELERATIONS_MARK).is_some();
-        let only_dimension = match (find_mark(&elf, &PLANAR_ONLY_MARK), find_mark(&elf, &SPATIAL_ONLY_MARK)) {
+        let runs_filter = find_mark(&SAFETY_FILTER_MARK).is_some();
+        let takes_accelerations = find_mark(&SENT_ACCELERATIONS_MARK).is_some();
+        let only_dimension = match (find_mark(&PLANAR_ONLY_MARK), find_mark(&SPATIAL_ONLY_MARK)) {
             (Some(_), None) => Some(2),
             (None, Some(_)) => Some(3),
             _ => None,
         };
-        let reads = find_mark(&elf, &BLOB_VERSIONS_MARK)
+        let reads = find_mark(&BLOB_VERSIONS_MARK)
             .and_then(|at| elf.get(at + BLOB_VERSIONS_MARK.len()..at + BLOB_VERSIONS_MARK_LEN))
             .map_or(UNMARKED_READS, |b| (u16::from_le_bytes([b[0], b[1]]), u16::from_le_bytes([b[2], b[3]])));
         Ok(Self { elf, sections, policy, runs_filter, takes_accelerations, only_dimension, reads, board })
@@ -267,14 +272,93 @@ impl Image {
     }
 }
 
-/// Where `mark` first appears in `elf`.
-/// The board an image's marker names: mps2-an386 without one.
-pub fn board_of(elf: &[u8]) -> Result<Board, ImageError> {
-    let Some(at) = find_mark(elf, &BOARD_MARK) else { return Ok(Board::Mps2An386) };
+/// The board an image's marker names (none without one: an mps2-an386
+/// image), read outside its deployment sections `deployment`, whose bytes
+/// are data.
+fn board_of(elf: &[u8], deployment: &[Section]) -> Result<Option<Board>, ImageError> {
+    let mut marks = marks(elf, &BOARD_MARK, deployment);
+    let Some(at) = marks.next() else { return Ok(None) };
+    if marks.next().is_some() {
+        return Err(ImageError::BoardMarkedTwice);
+    }
     let byte = elf.get(at + BOARD_MARK_LEN - 1).copied().ok_or(ImageError::UnknownBoard(None))?;
-    Board::from_mark_byte(byte).ok_or(ImageError::UnknownBoard(Some(byte)))
+    Board::from_mark_byte(byte).map(Some).ok_or(ImageError::UnknownBoard(Some(byte)))
 }
 
-fn find_mark(elf: &[u8], mark: &[u8]) -> Option<usize> {
-    elf.windows(mark.len()).position(|w| w == mark)
+/// Where `mark` appears in `elf` outside the deployment sections
+/// `deployment` (a blob or a key store written there may hold any bytes).
+fn marks<'a>(elf: &'a [u8], mark: &'a [u8], deployment: &'a [Section]) -> impl Iterator<Item = usize> + 'a {
+    let inside =
+        move |at: usize| deployment.iter().any(|s| at + mark.len() > s.offset && at < s.offset + s.len);
+    elf.windows(mark.len()).enumerate().filter(move |(at, w)| *w == mark && !inside(*at)).map(|(at, _)| at)
+}
+
+/// Where `mark` first appears in `elf` outside the deployment sections.
+fn find_mark(elf: &[u8], mark: &[u8], deployment: &[Section]) -> Option<usize> {
+    marks(elf, mark, deployment).next()
+}
+
+/// Refuses an image in which a deployment section's bytes are not what a
+/// load segment puts at the section's address (its physical address: where
+/// a programmer writes them): the roles' names with their sections.
+fn refuse_unloaded(elf: &[u8], sections: &Sections) -> Result<(), ImageError> {
+    use object::read::elf::{FileHeader, ProgramHeader};
+    let roles = [
+        (SLOT_SECTION, Some(sections.slot_a)),
+        (SLOT_B_SECTION, sections.signed.map(|s| s.slot_b)),
+        (KEYS_SECTION, sections.signed.map(|s| s.keys_a)),
+        (KEYS_B_SECTION, sections.signed.map(|s| s.keys_b)),
+    ];
+    let header = object::elf::FileHeader32::<object::Endianness>::parse(elf).ok();
+    let segments =
+        header.and_then(|h| Some((h.endian().ok()?, h.program_headers(h.endian().ok()?, elf).ok()?)));
+    for (name, section) in roles {
+        let Some(section) = section else { continue };
+        let loaded = segments.is_some_and(|(endian, headers)| {
+            headers.iter().any(|ph| {
+                let (offset, size) = (u64::from(ph.p_offset(endian)), u64::from(ph.p_filesz(endian)));
+                let (start, len) = (section.offset as u64, section.len as u64);
+                ph.p_type(endian) == object::elf::PT_LOAD
+                    && offset <= start
+                    && start + len <= offset + size
+                    && u64::from(ph.p_paddr(endian)) + (start - offset) == section.address
+            })
+        });
+        if !loaded {
+            return Err(ImageError::NotLoaded(name));
+        }
+    }
+    Ok(())
+}
+
+/// Refuses an image with another allocated section in a flash sector that
+/// holds a deployment section (the robot erases the whole sector).
+fn refuse_shared_sectors(
+    file: &object::File<'_>,
+    board: Board,
+    sections: &Sections,
+) -> Result<(), ImageError> {
+    let roles = [
+        (KEYS_B_SECTION, sections.signed.map(|s| s.keys_b)),
+        (SLOT_B_SECTION, sections.signed.map(|s| s.slot_b)),
+        (KEYS_SECTION, sections.signed.map(|s| s.keys_a)),
+        (SLOT_SECTION, Some(sections.slot_a)),
+    ];
+    for section in file.sections() {
+        let allocated = matches!(section.flags(), object::SectionFlags::Elf { sh_flags }
+            if sh_flags & u64::from(object::elf::SHF_ALLOC) != 0);
+        let name = section.name_bytes().unwrap_or_default();
+        if !allocated || section.size() == 0 || roles.iter().any(|(role, _)| role.as_bytes() == name) {
+            continue;
+        }
+        let (start, end) = (section.address(), section.address().saturating_add(section.size()));
+        for (sector, (role, present)) in board.deployment_sectors().iter().zip(roles) {
+            let (low, high) = (u64::from(sector.address), u64::from(sector.address) + u64::from(sector.len));
+            if present.is_some() && start < high && low < end {
+                let name = String::from_utf8_lossy(&name[..name.len().min(64)]).into_owned();
+                return Err(ImageError::SharesSector { section: name, deployment: role, sector: low });
+            }
+        }
+    }
+    Ok(())
 }

@@ -23,7 +23,7 @@ pub mod memory;
 pub mod policy;
 
 pub use elf::{
-    board_of, Image, Section, Sections, SignedSections, KEYS_B_SECTION, KEYS_SECTION, SECTOR, SLOT_B_SECTION,
+    Image, Section, Sections, SignedSections, KEYS_B_SECTION, KEYS_SECTION, SECTOR, SLOT_B_SECTION,
     SLOT_SECTION,
 };
 pub use memory::MemoryFlash;
@@ -74,6 +74,26 @@ pub enum ImageError {
         board: flocktune_firmware::deploy::board::Board,
         /// Where the image has it.
         address: u64,
+        /// Whether the image carries a board marker (without one it is
+        /// taken for an mps2-an386 image).
+        marked: bool,
+    },
+    /// The image carries two board markers.
+    BoardMarkedTwice,
+    /// No load segment of the image puts a deployment section's bytes at
+    /// its address: what the robot's programmer writes there is something
+    /// else.
+    NotLoaded(&'static str),
+    /// Another section of the image lies in a flash sector that holds a
+    /// deployment section: the robot erases that sector whole when it
+    /// writes the deployment section, and the other section with it.
+    SharesSector {
+        /// The other section's name (at most 64 bytes of it).
+        section: String,
+        /// The deployment section whose sector it lies in.
+        deployment: &'static str,
+        /// The sector's start.
+        sector: u64,
     },
     /// The gains file is not a valid blob.
     Blob(BlobError),
@@ -117,6 +137,51 @@ fn board_section_address(board: flocktune_firmware::deploy::board::Board, name: 
     board.section_address(offset).map_or_else(|| "no address".to_owned(), |a| format!("{a:#x}"))
 }
 
+impl ImageError {
+    /// The messages of an image whose board or memory map is wrong.
+    fn fmt_board(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::UnknownBoard(Some(n)) => {
+                write!(
+                    f,
+                    "the image's board marker names board number {n}, which this flocktune does not know \
+                     (an image for a newer flocktune's board, or a damaged marker)"
+                )
+            }
+            Self::UnknownBoard(None) => f.write_str("the image's board marker is cut short"),
+            Self::BoardMarkedTwice => {
+                f.write_str("the image carries two board markers, so its board is not known")
+            }
+            Self::NotLoaded(name) => write!(
+                f,
+                "no load segment of the image puts its {name} section's bytes at the section's address: a \
+                 programmer writing the image would put other bytes where the robot reads {name}"
+            ),
+            Self::SharesSector { section, deployment, sector } => write!(
+                f,
+                "the image's {section} section lies in the flash sector at {sector:#x} that holds its \
+                 {deployment} section, which the robot erases whole to write {deployment}: an update \
+                 would erase {section} too"
+            ),
+            Self::OffBoard { section, board, address, marked } => {
+                let wanted = board_section_address(*board, section);
+                if !marked {
+                    f.write_str(
+                        "the image carries no board marker, so it is taken for an mps2-an386 image: ",
+                    )?;
+                }
+                write!(
+                    f,
+                    "the image's {section} section is at {address:#x}, where the {} board's memory map has no \
+                     such section (it keeps it at {wanted}): its slots would not be where the robot reads them",
+                    board.name()
+                )
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
 impl fmt::Display for ImageError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -144,18 +209,11 @@ impl fmt::Display for ImageError {
                  neither the blobs nor the key stores this one writes; build it again from firmware/image",
             ),
             Self::Unreadable => f.write_str("the image's gain slots and key sectors cannot be read"),
-            Self::UnknownBoard(Some(n)) => {
-                write!(f, "the image is built for board number {n}, which this flocktune does not know (a newer flocktune built it)")
-            }
-            Self::UnknownBoard(None) => f.write_str("the image's board marker is cut short"),
-            Self::OffBoard { section, board, address } => {
-                let wanted = board_section_address(*board, section);
-                write!(
-                    f,
-                    "the image's {section} section is at {address:#x}, where the {} board's memory map has no such section (it keeps it at {wanted}): its slots would not be where the robot reads them",
-                    board.name()
-                )
-            }
+            Self::UnknownBoard(_)
+            | Self::BoardMarkedTwice
+            | Self::NotLoaded(_)
+            | Self::SharesSector { .. }
+            | Self::OffBoard { .. } => self.fmt_board(f),
             Self::Blob(e) => write!(f, "not a valid gain blob: {e}"),
             Self::Untrusted(e) => write!(f, "the image would not run these gains: {e}"),
             Self::KeyStore(e) => write!(f, "the image's key sectors: {e}"),
