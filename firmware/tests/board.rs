@@ -88,7 +88,8 @@ impl ChipFlash for ChipModel {
     fn erase_sector(&mut self, number: u8) -> Result<(), PowerLost> {
         let sector = STM32F405_SECTORS[usize::from(number)];
         let len = sector.len as usize;
-        let cut = self.step(len)?;
+        // A torn erase leaves the section itself part erased, part old.
+        let cut = self.step(SECTION_LEN as usize)?;
         self.erased.push(number);
         let from = (sector.address - BASE) as usize;
         self.mem[from..from + cut.unwrap_or(len)].fill(0xFF);
@@ -143,9 +144,10 @@ fn booted(chip: ChipModel) -> (SlotId, u64, u32) {
     (slot, opened.blob.record().seed, opened.signer.sequence().unwrap())
 }
 
-/// A chip with `old` in slot A.
+/// A chip with `old` in slot A, and an older blob (sequence 0) left in slot B.
 fn with_old(old: &[u8]) -> ChipModel {
     let mut s = slots(ChipModel::new());
+    s.install(SlotId::B, &signed(3, 0), Some(&keys())).unwrap();
     s.install(SlotId::A, old, Some(&keys())).unwrap();
     s.into_flash().into_chip()
 }
@@ -195,8 +197,10 @@ fn a_power_cut_at_any_step_of_an_update_on_the_chip_boots_the_old_or_the_new_gai
             outcomes[usize::from(complete)] += 1;
         }
     }
-    // Most cuts keep the old gains; at least one falls after the last byte.
-    assert!(outcomes[0] >= 3 * steps - 1 && outcomes[0] < 3 * steps + 1, "{outcomes:?}");
+    // Every cut keeps the old gains, but the one that tears off only the
+    // last word's padding (when the blob does not fill its last word).
+    let padded = usize::from(new.len() % 4 != 0);
+    assert_eq!(outcomes, [3 * steps - padded, padded]);
 }
 
 #[test]

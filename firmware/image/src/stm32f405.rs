@@ -12,8 +12,10 @@
 //!   Transmit is polled; receive sleeps in `wfi` until USART1's receive
 //!   interrupt (IRQ 37) is pending, masked so no handler runs, as the
 //!   mps2-an386 image does. QEMU connects its first `-serial` to USART1.
-//! - **Flash**: sectors 1 to 4 erased by number and programmed through the
-//!   HAL's `UnlockedFlash` (locked again after each operation), behind
+//! - **Flash**: sectors 1 to 4 erased by number and programmed byte by
+//!   byte through the HAL's `UnlockedFlash` (locked again after each
+//!   operation; the status flags cleared before it and the flash caches
+//!   emptied after it), behind
 //!   `DeploymentFlash`'s map of the four sections. QEMU models no flash
 //!   controller: there its flash is read-only memory, an erase or a program
 //!   changes nothing, and the read-back of an update fails (the update is
@@ -32,8 +34,10 @@ pub const BAUD: u32 = 1_000_000;
 
 /// Sets the clock and the link up, and gives the link. Call once, at boot.
 pub fn take() -> Link {
-    // SAFETY: called once, at boot, before anything else reaches a peripheral;
-    // the flash controller's register block goes to `ChipFlash::take` alone.
+    // SAFETY: called once, at boot, before anything else reaches a
+    // peripheral and before `ChipFlash::take`: the clock set-up writes the
+    // flash's wait states, and after it the flash controller's registers
+    // are `ChipFlash`'s alone.
     let dp = unsafe { pac::Peripherals::steal() };
     let config = if hse_starts(&dp.RCC) { Config::hse(8.MHz()).sysclk(168.MHz()) } else { Config::hsi() };
     let mut rcc = dp.RCC.freeze(config);
@@ -79,9 +83,10 @@ impl Link {
         let _ = nb::block!(self.usart.write(b));
     }
 
-    /// Receives one byte, sleeping until one arrives. A byte received with
-    /// a framing, noise or overrun error is dropped (the frame it belonged
-    /// to then fails its check and is answered `BadFrame`).
+    /// Receives one byte, sleeping until one arrives. A byte the USART
+    /// flags with a framing, noise or overrun error is dropped (on an
+    /// overrun the byte it still holds goes too); the frame they belonged
+    /// to then fails its check and is answered `BadFrame`.
     pub fn read_byte(&mut self) -> u8 {
         loop {
             match self.usart.read() {
@@ -136,22 +141,69 @@ mod flash_controller {
         /// At most one instance may exist; nothing else may reach the flash
         /// controller.
         pub unsafe fn take() -> Self {
-            // SAFETY: as the caller promises; `take` above does not touch FLASH.
+            // SAFETY: as the caller promises. The clock set-up (`take`
+            // above, which runs first) wrote FLASH_ACR's wait states and
+            // is done with it.
             let dp = unsafe { pac::Peripherals::steal() };
             Self { flash: LockedFlash::new(dp.FLASH) }
         }
+    }
+
+    /// Clears the status register's error and end flags (write 1 to
+    /// clear, RM0090 3.8.4): the HAL reads them after an operation but
+    /// leaves them set, and a flag left from one failed operation would
+    /// fail every later one.
+    fn clear_status() {
+        // SAFETY: FLASH_SR's flags are written only here, each write
+        // clearing what it names; the HAL is not mid-operation.
+        let flash = unsafe { &*pac::FLASH::ptr() };
+        flash.sr().write(|w| {
+            w.eop()
+                .clear()
+                .operr()
+                .clear()
+                .wrperr()
+                .clear()
+                .pgaerr()
+                .clear()
+                .pgperr()
+                .clear()
+                .pgserr()
+                .clear()
+        });
+    }
+
+    /// Empties the flash's instruction and data caches after their
+    /// contents may have changed (RM0090 3.5.2: disable, reset, enable):
+    /// else a read-back could return bytes cached before the erase.
+    fn flush_caches() {
+        // SAFETY: FLASH_ACR's cache bits; the wait states and prefetch
+        // the clock set-up chose are kept (read-modify-write).
+        let flash = unsafe { &*pac::FLASH::ptr() };
+        let acr = flash.acr().read();
+        let (instructions, data) = (acr.icen().bit_is_set(), acr.dcen().bit_is_set());
+        flash.acr().modify(|_, w| w.icen().disabled().dcen().disabled());
+        flash.acr().modify(|_, w| w.icrst().reset().dcrst().reset());
+        flash.acr().modify(|_, w| w.icrst().no_reset().dcrst().no_reset());
+        flash.acr().modify(|_, w| w.icen().bit(instructions).dcen().bit(data));
     }
 
     impl flocktune_firmware::deploy::board::ChipFlash for ChipFlash {
         type Error = FlashError;
 
         fn erase_sector(&mut self, number: u8) -> Result<(), FlashError> {
-            self.flash.unlocked().erase(number)
+            clear_status();
+            let erased = self.flash.unlocked().erase(number);
+            flush_caches();
+            erased
         }
 
         fn program(&mut self, address: u32, bytes: &[u8]) -> Result<(), FlashError> {
             let offset = (address - STM32F405_SECTORS[0].address) as usize;
-            self.flash.unlocked().program(offset, bytes.iter())
+            clear_status();
+            let programmed = self.flash.unlocked().program(offset, bytes.iter());
+            flush_caches();
+            programmed
         }
 
         fn read(&mut self, address: u32, bytes: &mut [u8]) {

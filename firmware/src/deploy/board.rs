@@ -9,7 +9,7 @@
 //! 128 KiB, RM0090 section 3.3), each section sits at the start of an erase
 //! sector of its own, which nothing else uses, and [`DeploymentFlash`]
 //! maps the four onto them: erasing a section erases its whole sector,
-//! programming writes the chip's words in place.
+//! programming writes the bytes in place.
 //!
 //! The host reads an image's board from its marker ([`Board::mark`]:
 //! [`BOARD_MARK`] and a byte; an image without one is an mps2-an386
@@ -42,18 +42,20 @@ pub struct EraseSector {
     pub len: u32,
 }
 
-/// A board an image runs on.
+/// A board an image runs on; its number is the byte of its marker
+/// ([`Board::mark`]), fixed once given.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
+#[repr(u8)]
 pub enum Board {
     /// QEMU's mps2-an386 (Arm's Cortex-M4 FPGA board model), budgeted to a
     /// small robot MCU: the sections in the last 16 KiB of a 1 MiB flash,
     /// in 4 KiB sectors.
-    Mps2An386,
+    Mps2An386 = 0,
     /// The STM32F405 (the Crazyflie 2.x's MCU; QEMU's netduinoplus2
     /// carries an STM32F405RGT6): 1 MiB of flash in sectors 0 to 11, the
     /// sections at the starts of sectors 1 to 4.
-    Stm32f405,
+    Stm32f405 = 1,
 }
 
 /// The STM32F405's erase sectors 0 to 11 (RM0090 table 5: four of
@@ -313,5 +315,22 @@ mod tests {
             }
             assert_eq!(Board::from_mark_byte(board.mark()[BOARD_MARK.len()]), Some(board));
         }
+        // The maps as memory-mps2-an386.x and memory-stm32f405.x state them
+        // (key sector B, slot B, key sector A, slot A).
+        let starts = |board: Board| board.deployment_sectors().map(|s| (s.number, s.address, s.len));
+        assert_eq!(
+            starts(Board::Mps2An386),
+            [(0, 0xF_C000, 0x1000), (1, 0xF_D000, 0x1000), (2, 0xF_E000, 0x1000), (3, 0xF_F000, 0x1000)]
+        );
+        assert_eq!(
+            starts(Board::Stm32f405),
+            [
+                (1, 0x0800_4000, 0x4000),
+                (2, 0x0800_8000, 0x4000),
+                (3, 0x0800_C000, 0x4000),
+                (4, 0x0801_0000, 0x1_0000)
+            ]
+        );
+        assert_eq!((Board::Mps2An386.mark()[24], Board::Stm32f405.mark()[24]), (0, 1));
     }
 }
