@@ -23,7 +23,9 @@
 //! - [`output`]: run and optimisation folders: data, figures, reports;
 //! - [`jobs`]: the workflows the CLI runs, as library functions (the
 //!   optimisation job: presets, checkpoints, resume, certification);
-//! - [`stability`]: linear stability of the integrators at given gains.
+//! - [`stability`]: linear stability of the integrators at given gains;
+//! - [`fit`]: whether a real robot's figures fit a scenario's scale, and
+//!   the flags that give that robot and world.
 //!
 //! Equations are restated, with the function implementing each, in
 //! `docs/equations.md`.
@@ -32,6 +34,7 @@
 
 pub mod cluster;
 pub mod files;
+pub mod fit;
 pub mod hil;
 pub mod image;
 pub mod input;

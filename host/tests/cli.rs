@@ -746,3 +746,63 @@ fn keystore_writes_the_key_sector_a_robot_reads() {
     );
     assert!(!dir.path().join("one.bin").exists());
 }
+
+#[test]
+fn robot_maps_a_robots_figures_and_says_what_does_not_fit() {
+    // The realistic preset's robot in SI (one unit as 10 cm): its own flags back.
+    let preset = [
+        "robot",
+        "--rate",
+        "50",
+        "--radius",
+        "0.05",
+        "--spacing",
+        "0.65",
+        "--max-speed",
+        "6",
+        "--max-accel",
+        "10",
+        "--lag",
+        "0.05",
+        "--position-noise",
+        "0.005",
+        "--velocity-noise",
+        "0.005",
+        "--latency",
+        "0.02",
+        "--loss",
+        "0.05",
+    ];
+    let out = flocktune(&preset);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("1 unit = 0.1000 m"), "{text}");
+    assert!(
+        text.contains(
+            "--dt 0.02 --robot-radius 0.5 --max-speed 60 --max-accel 100 --actuator-lag 0.05 \
+             --noise-position 0.05 --noise-velocity 0.05 --delay 1 --loss 0.05"
+        ),
+        "{text}"
+    );
+    assert!(text.contains("caution       braking"), "{text}");
+    let mut json = preset.to_vec();
+    json.push("--json");
+    let out = flocktune(&json);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["findings"].as_array().map(Vec::len), Some(6));
+    assert_eq!(v["mapping"]["disturbance"]["delay"], 1);
+    // Too slow for the target: named, and a non-zero exit.
+    let mut slow = preset.to_vec();
+    slow[8] = "1";
+    fails_with(&slow, &["does not fit this robot: speed"]);
+    let out = flocktune(&slow);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("the flock cannot keep up"));
+    // Figures no robot has.
+    fails_with(&["robot", "--rate", "0", "--radius", "0.05", "--spacing", "0.65"], &["control rate"]);
+    fails_with(&["robot", "--rate", "50", "--radius", "0.05", "--spacing", "0.65", "--loss", "2"], &["loss"]);
+    fails_with(
+        &["robot", "--rate", "50", "--radius", "0.05", "--spacing", "0.65", "--latency", "9"],
+        &["at most 100 control periods"],
+    );
+    fails_with(&["robot", "--rate", "50", "--radius", "0.05"], &["--spacing"]);
+}

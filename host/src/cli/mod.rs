@@ -4,6 +4,7 @@
 mod args;
 mod certify;
 mod compare;
+mod fit;
 mod flash;
 mod gains;
 mod hil;
@@ -241,6 +242,9 @@ enum Command {
     Verify(verify::VerifyArgs),
     /// Print the linear stability of both integrators at the given gains and dt.
     Stability(stability::StabilityArgs),
+    /// Whether a real robot, from its figures in SI units, fits a
+    /// scenario's scale, and the flags that give it (docs/robot-board.md).
+    Robot(fit::RobotCheckArgs),
     /// Draw the best feasible F against strings simulated for several
     /// optimisation folders in one figure (e.g. GA against CMA-ES over seeds).
     Compare(compare::CompareArgs),
@@ -288,6 +292,7 @@ const fn writes_only_its_output(command: &Command) -> bool {
             | Command::Verify(_)
             | Command::Simulate(_)
             | Command::Stability(_)
+            | Command::Robot(_)
             | Command::Compare(_)
             | Command::Pack { .. }
             | Command::Keygen { .. }
@@ -404,6 +409,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Verify(args) => verify::verify_command(args),
         Command::Stability(args) => stability::stability_table(args),
+        Command::Robot(args) => fit::robot_check(args),
         Command::Compare(args) => compare::compare(args),
         Command::Plot { dir, gif } => plot::plot(&dir, gif),
     }
