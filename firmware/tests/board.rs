@@ -14,10 +14,10 @@ use flocktune_firmware::deploy::board::{
     STM32F405_SECTORS,
 };
 use flocktune_firmware::deploy::slots::{SlotId, Slots, SlotsError};
-use flocktune_firmware::deploy::trust::{seal, PublicKey, TrustedKeys, MAX_SIGNED_LEN};
+use flocktune_firmware::deploy::trust::{PublicKey, TrustedKeys};
 
 mod common;
-use common::Tear;
+use common::{PowerLost, Tear};
 
 /// The chip's flash base address.
 const BASE: u32 = 0x0800_0000;
@@ -37,10 +37,6 @@ struct ChipModel {
     erased: Vec<u8>,
 }
 
-/// The controller's answer to an operation after the power went.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct PowerLost;
-
 impl ChipModel {
     /// A chip whose code sectors (0 and 5 to 11) hold a pattern and whose
     /// deployment sectors are erased.
@@ -55,23 +51,7 @@ impl ChipModel {
 
     /// Counts an operation of `len` bytes: `Some(n)` when power goes after n.
     fn step(&mut self, len: usize) -> Result<Option<usize>, PowerLost> {
-        self.operations += 1;
-        match self.budget {
-            Some(0) => Err(PowerLost),
-            Some(1) => {
-                self.budget = Some(0);
-                Ok(Some(match self.tear {
-                    Tear::None => 0,
-                    Tear::Half => len / 2,
-                    Tear::AllButLast => len.saturating_sub(1),
-                }))
-            }
-            Some(n) => {
-                self.budget = Some(n - 1);
-                Ok(None)
-            }
-            None => Ok(None),
-        }
+        common::power_step(&mut self.budget, self.tear, &mut self.operations, len)
     }
 
     fn code_untouched(&self) -> bool {
@@ -125,12 +105,7 @@ fn keys() -> TrustedKeys {
 }
 
 fn signed(seed: u64, sequence: u32) -> Vec<u8> {
-    let blob = common::encoded(&common::record(seed));
-    let pair = key();
-    let id = PublicKey(pair.public.to_bytes()).id();
-    let mut out = [0u8; MAX_SIGNED_LEN];
-    let len = seal(&blob, sequence, id, common::fleet(), |m| pair.sign(m).to_bytes(), &mut out).unwrap();
-    out[..len].to_vec()
+    common::signed_by(&key(), seed, sequence)
 }
 
 fn slots(chip: ChipModel) -> BoardSlots {

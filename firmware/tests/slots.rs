@@ -23,12 +23,7 @@ fn keys() -> TrustedKeys {
 
 /// A signed blob of `record(seed)` with `sequence`.
 fn signed(seed: u64, sequence: u32) -> Vec<u8> {
-    let blob = common::encoded(&common::record(seed));
-    let pair = key();
-    let id = PublicKey(pair.public.to_bytes()).id();
-    let mut out = [0u8; MAX_SIGNED_LEN];
-    let len = seal(&blob, sequence, id, common::fleet(), |m| pair.sign(m).to_bytes(), &mut out).unwrap();
-    out[..len].to_vec()
+    common::signed_by(&key(), seed, sequence)
 }
 
 fn slots(flash: SimFlash) -> Slots<SimFlash> {

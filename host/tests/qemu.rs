@@ -40,6 +40,13 @@ fn image() -> Option<PathBuf> {
     }
 }
 
+/// The image the environment variable `var` names, where the QEMU tests
+/// run at all (`FLOCKTUNE_IMAGE` set; `bash .ci/run` sets both).
+fn other_image(var: &str) -> Option<PathBuf> {
+    let _ = image()?;
+    Some(PathBuf::from(std::env::var_os(var).unwrap_or_else(|| panic!("bash .ci/run sets {var}"))))
+}
+
 /// Boots an image and returns its link (boot line read).
 fn boot(image: &Path) -> QemuLink {
     QemuLink::spawn(image, Duration::from_secs(30)).expect("the image boots")
@@ -1167,10 +1174,7 @@ fn hil_run_under_the_braking_check_equals_the_native_run() {
 /// The full image built with the `sent-accelerations` feature
 /// (`FLOCKTUNE_SENDING_IMAGE`, built by `bash .ci/run`).
 fn sending_image() -> Option<PathBuf> {
-    let _ = image()?;
-    Some(PathBuf::from(
-        std::env::var_os("FLOCKTUNE_SENDING_IMAGE").expect("bash .ci/run sets FLOCKTUNE_SENDING_IMAGE"),
-    ))
+    other_image("FLOCKTUNE_SENDING_IMAGE")
 }
 
 #[test]
@@ -1538,10 +1542,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
 /// `bash .ci/run` at capacity 32/8 for 3-D flocks, without the safety
 /// filter, keys or updates).
 fn controller_image() -> Option<PathBuf> {
-    let _ = image()?;
-    Some(PathBuf::from(
-        std::env::var_os("FLOCKTUNE_CONTROLLER_IMAGE").expect("bash .ci/run sets FLOCKTUNE_CONTROLLER_IMAGE"),
-    ))
+    other_image("FLOCKTUNE_CONTROLLER_IMAGE")
 }
 
 #[test]
@@ -1639,10 +1640,7 @@ fn hil_piped_into_a_reader_that_stops_ends_quietly_with_its_folder_written() {
 
 /// The STM32F405 board image (`FLOCKTUNE_BOARD_IMAGE`, built by `bash .ci/run`).
 fn board_image() -> Option<PathBuf> {
-    let _ = image()?;
-    Some(PathBuf::from(
-        std::env::var_os("FLOCKTUNE_BOARD_IMAGE").expect("bash .ci/run sets FLOCKTUNE_BOARD_IMAGE"),
-    ))
+    other_image("FLOCKTUNE_BOARD_IMAGE")
 }
 
 #[test]

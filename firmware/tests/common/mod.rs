@@ -123,8 +123,46 @@ pub struct SimFlash {
     pub operations: usize,
 }
 
-#[derive(Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PowerLost;
+
+/// Counts an operation of `len` bytes against a power `budget` of
+/// operations: `Some(n)` when the power goes after n of its bytes (torn as
+/// `tear` says), an error for every operation after that.
+pub fn power_step(
+    budget: &mut Option<usize>,
+    tear: Tear,
+    operations: &mut usize,
+    len: usize,
+) -> Result<Option<usize>, PowerLost> {
+    *operations += 1;
+    match *budget {
+        Some(0) => Err(PowerLost),
+        Some(1) => {
+            *budget = Some(0);
+            Ok(Some(match tear {
+                Tear::None => 0,
+                Tear::Half => len / 2,
+                Tear::AllButLast => len.saturating_sub(1),
+            }))
+        }
+        Some(n) => {
+            *budget = Some(n - 1);
+            Ok(None)
+        }
+        None => Ok(None),
+    }
+}
+
+/// `record(seed)` encoded and sealed with `sequence` by `pair` for [`fleet`].
+pub fn signed_by(pair: &salty::Keypair, seed: u64, sequence: u32) -> Vec<u8> {
+    use flocktune_firmware::deploy::trust::{seal, MAX_SIGNED_LEN};
+    let blob = encoded(&record(seed));
+    let id = PublicKey(pair.public.to_bytes()).id();
+    let mut out = [0u8; MAX_SIGNED_LEN];
+    let len = seal(&blob, sequence, id, fleet(), |m| pair.sign(m).to_bytes(), &mut out).unwrap();
+    out[..len].to_vec()
+}
 
 impl NorFlashError for PowerLost {
     fn kind(&self) -> NorFlashErrorKind {
@@ -139,23 +177,7 @@ impl SimFlash {
 
     /// Counts an operation; `Some(n)`: power is lost after n of its `len` bytes.
     fn step(&mut self, len: usize) -> Result<Option<usize>, PowerLost> {
-        self.operations += 1;
-        match self.budget {
-            Some(0) => Err(PowerLost),
-            Some(1) => {
-                self.budget = Some(0);
-                Ok(Some(match self.tear {
-                    Tear::None => 0,
-                    Tear::Half => len / 2,
-                    Tear::AllButLast => len.saturating_sub(1),
-                }))
-            }
-            Some(n) => {
-                self.budget = Some(n - 1);
-                Ok(None)
-            }
-            None => Ok(None),
-        }
+        power_step(&mut self.budget, self.tear, &mut self.operations, len)
     }
 }
 
