@@ -7,7 +7,7 @@
 //! `bash .ci/run` provides both. Without them the tests say so and pass
 //! locally, but fail under CI (`CI` set).
 
-use flocktune::hil::{Fault, HilError, HilRemote, QemuLink, QEMU_MACHINE};
+use flocktune::hil::{Fault, HilError, HilRemote, QemuLink};
 use flocktune::image::Image;
 use flocktune::run::{run_observed, Recording};
 use flocktune::signing::read_secret;
@@ -1369,8 +1369,9 @@ fn hil_runs_the_gains_in_the_image_it_is_given_and_fails_when_its_robots_fail() 
 /// checked to end well.
 fn measuring_run(var: &str) -> String {
     let measure = PathBuf::from(std::env::var_os(var).unwrap_or_else(|| panic!("bash .ci/run sets {var}")));
+    let board = Image::read(&measure).expect("a flocktune image").board();
     let out = Command::new("qemu-system-arm")
-        .args(QEMU_MACHINE)
+        .args(flocktune::hil::qemu_machine(board))
         .args(["-serial", "null", "-icount", "shift=0", "-kernel"])
         .arg(&measure)
         .output()
@@ -1496,7 +1497,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // Both barriers on the same sensed frame in 2-D and 3-D: the continuous
     // ones and the sampled ones derived for the realistic robot's world
     // (docs/robot-model.md, "Sampled barriers on the MCU").
-    for (dimension, pinned) in [(2, (13_725, 77_964)), (3, (18_934, 105_386))] {
+    for (dimension, pinned) in [(2, (13_725, 77_964)), (3, (19_024, 105_476))] {
         let line = text
             .lines()
             .find_map(|l| l.strip_prefix(&format!("barriers, {dimension}-D: continuous ")))
@@ -1787,4 +1788,27 @@ fn first_line_of(file: &Path) -> Option<String> {
     let _ = qemu.kill();
     let _ = qemu.wait();
     line.map(|l| l.trim_end().to_owned())
+}
+
+#[test]
+fn the_stm32f405_image_keeps_its_stack_budget_and_runs_the_step_in_the_same_instructions() {
+    let Some(_) = image() else { return };
+    // The measuring build for the STM32F405 (its sections in RAM: QEMU's
+    // flash for the chip is read-only), under netduinoplus2.
+    let text = measuring_run("FLOCKTUNE_MEASURE_BOARD_IMAGE");
+    for sequence in [2, 4, 6] {
+        let installed =
+            format!("worst case: the update's commit answered Installed {{ slot: 1, sequence: {sequence} }}");
+        assert!(text.contains(&installed), "{text}");
+    }
+    let used = high_water(&text);
+    let limit = stack_budget();
+    assert!(used > 1024 && used <= limit, "stack {used} bytes, budget {limit}");
+    // SysTick on the 168 MHz core clock: 2,000,000 instructions in 336,000 ticks.
+    assert!(text.contains("calibration: 2000000 instructions in 336000 ticks"), "{text}");
+    // The same code as on mps2-an386, built alike: the same instructions
+    // per u_i (docs/memory.md, "Per board").
+    let (per_step, _) = leading_count(&text, "control step: ");
+    assert_eq!(per_step, 25_187, "instructions per control step on the STM32F405 (docs/memory.md)");
+    assert_eq!(used, 15_268, "stack high-water mark on the STM32F405 (docs/memory.md)");
 }

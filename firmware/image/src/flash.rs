@@ -28,7 +28,9 @@ pub const LAYOUT: flocktune_firmware::deploy::slots::Layout =
 pub const LEN: usize = 4 * SECTOR;
 
 /// The device on the STM32F405: its flash controller behind the four
-/// sections' map.
+/// sections' map (in the measuring build, the sections kept in RAM:
+/// QEMU's flash for the chip is read-only, and the measurement commits an
+/// update).
 #[cfg(feature = "board-stm32f405")]
 pub type SlotFlash = flocktune_firmware::deploy::board::DeploymentFlash<crate::stm32f405::ChipFlash>;
 

@@ -91,9 +91,6 @@ fn take_link() -> Link {
     }
 }
 
-#[cfg(all(feature = "measure-stack", feature = "board-stm32f405"))]
-compile_error!("the stack is measured on mps2-an386 (its SysTick counts the instructions): build measure-stack without board-stm32f405");
-
 #[cfg(not(any(feature = "planar", feature = "spatial")))]
 compile_error!("the image must serve 2-D or 3-D flocks: enable `planar`, `spatial` or both");
 

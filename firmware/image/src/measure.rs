@@ -11,12 +11,14 @@
 //! step alone (u_i from a full frame, 1000 times), without and with the
 //! safety filter, with SysTick, which
 //! under `qemu-system-arm -icount shift=0` (one instruction per virtual
-//! nanosecond) counts instructions: SysTick runs on the 25 MHz core clock
-//! of mps2-an386, so one tick is 40 instructions. Last, the check an image
+//! nanosecond) counts instructions: SysTick runs on the core clock (25 MHz
+//! on mps2-an386, one tick 40 instructions; 168 MHz on the STM32F405), and
+//! a loop of known length calibrates ticks to instructions. Last, the check an image
 //! makes of a signed blob at boot (`trust::open` with one trusted key):
 //! its stack, painted the same way, and its instructions. Then it ends the
 //! run.
 
+use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m_semihosting::{debug, hprintln};
 use flocktune_firmware::control::safety::SafetyFilter;
 #[cfg(feature = "signed-updates")]
@@ -264,11 +266,20 @@ impl core::fmt::Display for Instructions {
     }
 }
 
+/// SysTick ticks the calibration loop's 2,000,000 instructions take
+/// ([`time_control`] measures it before anything is timed; 50,000 ticks
+/// on mps2-an386's 25 MHz).
+static CALIBRATION_TICKS: AtomicU32 = AtomicU32::new(50_000);
+
+/// Instructions `ticks` of SysTick are, over `runs` runs, by the calibration.
+fn instructions(ticks: u64, runs: u64) -> u64 {
+    ticks * 2_000_000 / (u64::from(CALIBRATION_TICKS.load(Ordering::Relaxed).max(1)) * runs.max(1))
+}
+
 /// Runs `f` `RUNS` times under SysTick, in batches of `BATCH` each timed
 /// apart (a batch of steps of up to 6.7 million instructions stays within
-/// the counter), and returns instructions per run (one tick is 40
-/// instructions under `-icount shift=0`; checked by the calibration line);
-/// none, said, where a batch overran the counter.
+/// the counter), and returns instructions per run (by the calibration
+/// under `-icount shift=0`); none, said, where a batch overran the counter.
 fn instructions_per_run(mut f: impl FnMut() -> f32) -> Instructions {
     const RUNS: u32 = 1000;
     const BATCH: u32 = 100;
@@ -287,7 +298,7 @@ fn instructions_per_run(mut f: impl FnMut() -> f32) -> Instructions {
         };
         elapsed += u64::from(batch);
     }
-    Instructions(Some(elapsed * 40 / u64::from(RUNS)))
+    Instructions(Some(instructions(elapsed, u64::from(RUNS))))
 }
 
 /// Times `respond(frame)`, the control step alone (after the stack
@@ -308,6 +319,9 @@ fn time_control(worst: &Worst) {
         }
     });
     hprintln!("calibration: 2000000 instructions in {} ticks", calibration.unwrap_or(u32::MAX));
+    if let Some(ticks) = calibration {
+        CALIBRATION_TICKS.store(ticks, Ordering::Relaxed);
+    }
 
     let respond =
         instructions_per_run(|| core::hint::black_box(responder.respond(core::hint::black_box(frame))).u[0]);
@@ -608,7 +622,7 @@ fn measure_signature() {
     let elapsed = ticks(|| {
         core::hint::black_box(trust::open(core::hint::black_box(bytes), Some(&keys)).is_ok());
     })
-    .map_or(u64::MAX, |t| u64::from(t) * 40);
+    .map_or(u64::MAX, |t| instructions(u64::from(t), 1));
     hprintln!(
         "signature check: accepted {}, tampered refused {}; {} instructions, stack {} bytes below its caller ({} bytes signed)",
         ok,

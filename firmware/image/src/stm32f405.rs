@@ -117,12 +117,85 @@ impl core::fmt::Write for Link {
     }
 }
 
-#[cfg(feature = "signed-updates")]
+#[cfg(all(feature = "signed-updates", not(feature = "measure-stack")))]
 pub use flash_controller::ChipFlash;
+#[cfg(all(feature = "signed-updates", feature = "measure-stack"))]
+pub use ram_sections::RamSections as ChipFlash;
+
+/// The measuring build's sections: in RAM with the flash's semantics (an
+/// erase sets a section to 0xFF, programming only clears bits), since
+/// QEMU's flash for the STM32F405 is read-only and the measurement
+/// commits an update. The HAL's flash calls are not in its measured path.
+#[cfg(all(feature = "signed-updates", feature = "measure-stack"))]
+mod ram_sections {
+    use flocktune_firmware::deploy::board::{Board, SECTION_LEN};
+
+    const LEN: usize = SECTION_LEN as usize;
+
+    /// The four sections (in `.bss`; erased at [`RamSections::take`]).
+    static mut SECTIONS: [[u8; LEN]; 4] = [[0; LEN]; 4];
+
+    /// The sections in RAM, addressed as the chip's flash.
+    pub struct RamSections {
+        sections: &'static mut [[u8; LEN]; 4],
+    }
+
+    impl RamSections {
+        /// The sections, erased.
+        ///
+        /// # Safety
+        ///
+        /// At most one instance may exist.
+        pub unsafe fn take() -> Self {
+            // SAFETY: as the caller promises: the one reference to the static.
+            let sections = unsafe { &mut *core::ptr::addr_of_mut!(SECTIONS) };
+            for s in sections.iter_mut() {
+                s.fill(0xFF);
+            }
+            Self { sections }
+        }
+
+        /// The section and the offset in it of chip address `address`.
+        fn at(&mut self, address: u32) -> (&mut [u8; LEN], usize) {
+            let sectors = Board::Stm32f405.deployment_sectors();
+            let i = sectors.iter().position(|s| (s.address..s.address + SECTION_LEN).contains(&address));
+            // DeploymentFlash addresses only inside the sections.
+            let i = i.unwrap_or(0);
+            (&mut self.sections[i], (address - sectors[i].address) as usize)
+        }
+    }
+
+    impl flocktune_firmware::deploy::board::ChipFlash for RamSections {
+        type Error = core::convert::Infallible;
+
+        fn erase_sector(&mut self, number: u8) -> Result<(), Self::Error> {
+            let sectors = Board::Stm32f405.deployment_sectors();
+            if let Some(i) = sectors.iter().position(|s| s.number == number) {
+                self.sections[i].fill(0xFF);
+            }
+            Ok(())
+        }
+
+        fn program(&mut self, address: u32, bytes: &[u8]) -> Result<(), Self::Error> {
+            let (section, from) = self.at(address);
+            for (m, b) in section[from..].iter_mut().zip(bytes) {
+                *m &= b;
+            }
+            Ok(())
+        }
+
+        fn read(&mut self, address: u32, bytes: &mut [u8]) {
+            let (section, from) = self.at(address);
+            for (b, m) in bytes.iter_mut().zip(&section[from..]) {
+                *b = *m;
+            }
+        }
+    }
+}
 
 /// The flash controller's side of the gain slots and key sectors (an
 /// image without signed updates writes no flash).
-#[cfg(feature = "signed-updates")]
+#[cfg(all(feature = "signed-updates", not(feature = "measure-stack")))]
 mod flash_controller {
     use flocktune_firmware::deploy::board::STM32F405_SECTORS;
     use stm32f4xx_hal::flash::{Error as FlashError, FlashExt, LockedFlash};
