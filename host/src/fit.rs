@@ -9,11 +9,12 @@
 //! obstacles and target path) is kept and the robot is scaled into it;
 //! time stays in seconds.
 
+use crate::limits::MAX_ROBOT_FIGURE;
 use crate::sim::target::target_velocity;
 use crate::sim::Integrator;
 use crate::stability;
 use flocktune_shared::robot::{Disturbance, DisturbanceError, RobotError, RobotModel};
-use flocktune_shared::scenario::Scenario;
+use flocktune_shared::scenario::{dt_in_range, Scenario, MAX_DT, MIN_DT};
 use flocktune_shared::Gains;
 use serde::Serialize;
 
@@ -75,14 +76,34 @@ pub enum FitError {
 impl std::fmt::Display for FitError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Self::Rate => f.write_str("the control rate must be a positive finite number of hertz"),
-            Self::Radius => f.write_str("the radius must be a positive finite number of metres"),
-            Self::Spacing => f.write_str("the spacing must be a positive finite number of metres"),
-            Self::MaxSpeed => f.write_str("the top speed must be a positive finite number of m/s"),
-            Self::MaxAccel => f.write_str("the acceleration limit must be a positive finite number of m/s^2"),
-            Self::Lag => f.write_str("the actuator lag must be a positive finite number of seconds"),
-            Self::Noise => f.write_str("a noise's standard deviation must be a finite number, at least 0"),
-            Self::Latency => f.write_str("the latency must be a finite number of seconds, at least 0"),
+            Self::Rate => write!(
+                f,
+                "the control rate must be a number of hertz whose period is from {MIN_DT} to {MAX_DT} s"
+            ),
+            Self::Radius => {
+                write!(f, "the radius must be a number of metres above 0, at most {MAX_ROBOT_FIGURE}")
+            }
+            Self::Spacing => {
+                write!(f, "the spacing must be a number of metres above 0, at most {MAX_ROBOT_FIGURE}")
+            }
+            Self::MaxSpeed => {
+                write!(f, "the top speed must be a number of m/s above 0, at most {MAX_ROBOT_FIGURE}")
+            }
+            Self::MaxAccel => {
+                write!(
+                    f,
+                    "the acceleration limit must be a number of m/s^2 above 0, at most {MAX_ROBOT_FIGURE}"
+                )
+            }
+            Self::Lag => {
+                write!(f, "the actuator lag must be a number of seconds above 0, at most {MAX_ROBOT_FIGURE}")
+            }
+            Self::Noise => {
+                write!(f, "a noise's standard deviation must be a number from 0 to {MAX_ROBOT_FIGURE}")
+            }
+            Self::Latency => {
+                write!(f, "the latency must be a number of seconds from 0 to {MAX_ROBOT_FIGURE}")
+            }
             Self::LatencyTooLong => {
                 write!(f, "the latency must be at most {} control periods", Disturbance::MAX_DELAY)
             }
@@ -199,18 +220,18 @@ impl Fit {
     }
 }
 
-/// A positive finite number, or `error`.
+/// A positive finite number of at most [`MAX_ROBOT_FIGURE`], or `error`.
 fn positive(x: f64, error: FitError) -> Result<f64, FitError> {
-    if x.is_finite() && x > 0.0 {
+    if x.is_finite() && x > 0.0 && x <= MAX_ROBOT_FIGURE {
         Ok(x)
     } else {
         Err(error)
     }
 }
 
-/// A finite number at least 0, or `error`.
+/// A finite number from 0 to [`MAX_ROBOT_FIGURE`], or `error`.
 fn at_least_zero(x: f64, error: FitError) -> Result<f64, FitError> {
-    if x.is_finite() && x >= 0.0 {
+    if x.is_finite() && (0.0..=MAX_ROBOT_FIGURE).contains(&x) {
         Ok(x)
     } else {
         Err(error)
@@ -235,6 +256,9 @@ pub fn target_peak_speed(scenario: &Scenario) -> f64 {
 /// A figure no robot has, or one outside the models' bounds once scaled.
 pub fn map(figures: &RobotFigures, scenario: &Scenario) -> Result<Mapping, FitError> {
     let rate = positive(figures.rate_hz, FitError::Rate)?;
+    if !dt_in_range(1.0 / rate) {
+        return Err(FitError::Rate);
+    }
     let spacing = positive(figures.spacing_m, FitError::Spacing)?;
     let radius = positive(figures.radius_m, FitError::Radius)?;
     let optional = |x: Option<f64>, e| x.map(|x| positive(x, e)).transpose();
@@ -597,9 +621,9 @@ mod tests {
     fn figures_no_robot_has_are_refused() {
         let scenario = Scenario::builtin("paper-free").unwrap();
         let cases: [(Change, FitError); 6] = [
-            (|f| f.rate_hz = 0.0, FitError::Rate),
+            (|f| f.rate_hz = 1e-300, FitError::Rate),
             (|f| f.radius_m = f64::NAN, FitError::Radius),
-            (|f| f.spacing_m = -1.0, FitError::Spacing),
+            (|f| f.spacing_m = 1e300, FitError::Spacing),
             (|f| f.max_speed_m_s = Some(0.0), FitError::MaxSpeed),
             (|f| f.loss = 1.5, FitError::Loss),
             (|f| f.latency_s = 10.0, FitError::LatencyTooLong),

@@ -79,3 +79,7 @@ pub const MAX_RUN_FILE_BYTES: u64 = 1 << 30;
 
 /// Most optimisation folders `flocktune compare` draws in one figure.
 pub const MAX_COMPARED: usize = 64;
+/// Largest figure `flocktune robot` takes of a robot, in its SI unit
+/// (metres, seconds, m/s, m/s^2, hertz): a thousand kilometres, far
+/// beyond any robot, small enough that every ratio stays finite.
+pub const MAX_ROBOT_FIGURE: f64 = 1.0e6;
