@@ -8,9 +8,24 @@
 #include <stdint.h>
 #include <stddef.h>
 
+// Define FLOCKTUNE_CAPACITY_32_8 before including this header to use the
+// library built with feature capacity-32-8 (32 neighbours, 8 obstacles).
+#if defined(FLOCKTUNE_CAPACITY_32_8)
+#define flocktune_robot_init flocktune_robot_init_32_8
+#endif
+
+#if !defined(FLOCKTUNE_CAPACITY_32_8)
 // Neighbours the controller holds in a step; of more offered, the nearest
 // are kept and the rest counted (`flocktune_command::dropped_neighbours`).
 #define FLOCKTUNE_NEIGHBOURS 64
+#endif
+
+#if defined(FLOCKTUNE_CAPACITY_32_8)
+// Neighbours the controller holds in a step (the library built with
+// feature `capacity-32-8`; define `FLOCKTUNE_CAPACITY_32_8` before
+// including the header to use it).
+#define FLOCKTUNE_NEIGHBOURS 32
+#endif
 
 // Obstacles the controller holds in a step (the nearest kept, as for
 // neighbours).
@@ -22,8 +37,15 @@
 // The size of a `flocktune_gains`, in 64-bit words.
 #define FLOCKTUNE_GAINS_WORDS 72
 
+#if !defined(FLOCKTUNE_CAPACITY_32_8)
 // The size of a `flocktune_robot`, in 64-bit words.
 #define FLOCKTUNE_ROBOT_WORDS 486
+#endif
+
+#if defined(FLOCKTUNE_CAPACITY_32_8)
+// The size of a `flocktune_robot`, in 64-bit words (capacity 32/8).
+#define FLOCKTUNE_ROBOT_WORDS 306
+#endif
 
 // Bytes of a boot line buffer that hold any boot line
 // (`flocktune_gains_describe`).
@@ -307,6 +329,7 @@ flocktune_status flocktune_gains_describe(const flocktune_gains *gains,
                                           char *line,
                                           size_t line_len);
 
+#if !defined(FLOCKTUNE_CAPACITY_32_8)
 // Readies `robot` to run `gains`: the controller for their flock's
 // dimension, the safety filter they were verified with (if any), and a
 // fresh recall of its commands. `FLOCKTUNE_UNRUNNABLE_GAINS` (its reason
@@ -321,6 +344,21 @@ flocktune_status flocktune_robot_init(flocktune_robot *robot,
                                       const flocktune_gains *gains,
                                       char *message,
                                       size_t message_len);
+#endif
+
+#if defined(FLOCKTUNE_CAPACITY_32_8)
+// `flocktune_robot_init` of the library built at capacity 32/8, under a
+// name of its own: the header maps `flocktune_robot_init` onto it where
+// `FLOCKTUNE_CAPACITY_32_8` is defined, so that a program whose header
+// and library disagree on the size of a `flocktune_robot` does not link.
+//
+// # Safety
+// As `flocktune_robot_init`.
+flocktune_status flocktune_robot_init_32_8(flocktune_robot *robot,
+                                           const flocktune_gains *gains,
+                                           char *message,
+                                           size_t message_len);
+#endif
 
 // Begins a control period: the robot's own position `q` and velocity `p`
 // (three floats each) as it sensed them. Then offer what it senses, and

@@ -72,7 +72,13 @@ use status::{key_store_status, trust_status};
 
 /// Neighbours the controller holds in a step; of more offered, the nearest
 /// are kept and the rest counted (`flocktune_command::dropped_neighbours`).
+#[cfg(not(feature = "capacity-32-8"))]
 pub const FLOCKTUNE_NEIGHBOURS: usize = 64;
+/// Neighbours the controller holds in a step (the library built with
+/// feature `capacity-32-8`; define `FLOCKTUNE_CAPACITY_32_8` before
+/// including the header to use it).
+#[cfg(feature = "capacity-32-8")]
+pub const FLOCKTUNE_NEIGHBOURS: usize = 32;
 /// Obstacles the controller holds in a step (the nearest kept, as for
 /// neighbours).
 pub const FLOCKTUNE_OBSTACLES: usize = 8;
@@ -81,7 +87,11 @@ pub const FLOCKTUNE_KEYS_WORDS: usize = 22;
 /// The size of a `flocktune_gains`, in 64-bit words.
 pub const FLOCKTUNE_GAINS_WORDS: usize = 72;
 /// The size of a `flocktune_robot`, in 64-bit words.
+#[cfg(not(feature = "capacity-32-8"))]
 pub const FLOCKTUNE_ROBOT_WORDS: usize = 486;
+/// The size of a `flocktune_robot`, in 64-bit words (capacity 32/8).
+#[cfg(feature = "capacity-32-8")]
+pub const FLOCKTUNE_ROBOT_WORDS: usize = 306;
 /// Bytes of a boot line buffer that hold any boot line
 /// (`flocktune_gains_describe`).
 pub const FLOCKTUNE_LINE_LEN: usize = 512;
@@ -464,8 +474,40 @@ pub unsafe extern "C" fn flocktune_gains_describe(
 /// `robot` is null or points to a `flocktune_robot`; `gains` is null or
 /// points to a `flocktune_gains`; `message` is null or points to
 /// `message_len` writable bytes that overlap neither.
+#[cfg(not(feature = "capacity-32-8"))]
 #[no_mangle]
 pub unsafe extern "C" fn flocktune_robot_init(
+    robot: *mut flocktune_robot,
+    gains: *const flocktune_gains,
+    message: *mut core::ffi::c_char,
+    message_len: usize,
+) -> flocktune_status {
+    unsafe { robot_init(robot, gains, message, message_len) }
+}
+
+/// `flocktune_robot_init` of the library built at capacity 32/8, under a
+/// name of its own: the header maps `flocktune_robot_init` onto it where
+/// `FLOCKTUNE_CAPACITY_32_8` is defined, so that a program whose header
+/// and library disagree on the size of a `flocktune_robot` does not link.
+///
+/// # Safety
+/// As `flocktune_robot_init`.
+#[cfg(feature = "capacity-32-8")]
+#[export_name = "flocktune_robot_init_32_8"]
+pub unsafe extern "C" fn flocktune_robot_init(
+    robot: *mut flocktune_robot,
+    gains: *const flocktune_gains,
+    message: *mut core::ffi::c_char,
+    message_len: usize,
+) -> flocktune_status {
+    unsafe { robot_init(robot, gains, message, message_len) }
+}
+
+/// `flocktune_robot_init`, under either name.
+///
+/// # Safety
+/// As `flocktune_robot_init`.
+unsafe fn robot_init(
     robot: *mut flocktune_robot,
     gains: *const flocktune_gains,
     message: *mut core::ffi::c_char,

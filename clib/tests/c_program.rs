@@ -2,7 +2,10 @@
 //! library and its header answers 10,000 random frames (2-D and 3-D,
 //! plain and signed gains, with and without the safety filter, full
 //! buffers and more neighbours and obstacles than they hold) bit for bit
-//! as the Rust controller does.
+//! as the Rust controller does, on the host and on the Cortex-M4F under
+//! QEMU; there, the library's flash, stack and instructions per period
+//! are measured and pinned. Each at the capacity this crate is built with
+//! (64/8, or 32/8 with feature `capacity-32-8`).
 
 use flocktune_firmware::deploy::policy::GainPolicy;
 use flocktune_firmware::deploy::trust::{self, TrustedKeys};
@@ -68,14 +71,31 @@ fn plus(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
-/// A random frame: up to 64 neighbours around the robot (most within the
-/// sensing range 8.4), or where it may `overflow` up to 80 (64 held),
-/// some sending their accelerations, one in a hundred frames a non-finite
-/// one; up to 8 obstacles, or 10 where it may overflow (8 held).
+/// The library's capacities (64/8, or 32/8 with feature `capacity-32-8`).
+const NEIGHBOURS: usize = flocktune_c::FLOCKTUNE_NEIGHBOURS;
+const OBSTACLES: usize = flocktune_c::FLOCKTUNE_OBSTACLES;
+
+/// The C compiler's flags that select the header's capacity.
+fn capacity_flags() -> &'static [&'static str] {
+    if cfg!(feature = "capacity-32-8") {
+        &["-DFLOCKTUNE_CAPACITY_32_8"]
+    } else {
+        &[]
+    }
+}
+
+/// A random frame: up to `NEIGHBOURS` around the robot (most within the
+/// sensing range 8.4), or where it may `overflow` up to 16 more (those
+/// held), some sending their accelerations, one in a hundred frames a
+/// non-finite one; up to `OBSTACLES`, or 2 more where it may overflow.
 fn frame(rng: &mut ChaCha8Rng, overflow: bool) -> Frame {
     let own = StateFrame { q: vector(rng, 50.0), p: vector(rng, 8.0) };
     let target = StateFrame { q: plus(own.q, vector(rng, 30.0)), p: vector(rng, 10.0) };
-    let count = if overflow && rng.gen_bool(0.5) { rng.gen_range(60..=80) } else { rng.gen_range(0..=64) };
+    let count = if overflow && rng.gen_bool(0.5) {
+        rng.gen_range(NEIGHBOURS - 4..=NEIGHBOURS + 16)
+    } else {
+        rng.gen_range(0..=NEIGHBOURS)
+    };
     let mut neighbours: Vec<SentStateFrame> = (0..count)
         .map(|_| SentStateFrame {
             state: StateFrame { q: plus(own.q, vector(rng, 7.0)), p: vector(rng, 8.0) },
@@ -85,7 +105,7 @@ fn frame(rng: &mut ChaCha8Rng, overflow: bool) -> Frame {
     if rng.gen_bool(0.01) && !neighbours.is_empty() {
         neighbours[0].state.q[1] = f32::NAN;
     }
-    let obstacles = (0..rng.gen_range(0..=if overflow { 10 } else { 8 }))
+    let obstacles = (0..rng.gen_range(0..=if overflow { OBSTACLES + 2 } else { OBSTACLES }))
         .map(|_| {
             if rng.gen_bool(0.6) {
                 ObstacleFrame::Sphere {
@@ -105,8 +125,8 @@ fn frame(rng: &mut ChaCha8Rng, overflow: bool) -> Frame {
 /// command; where the frame fits a sense frame, a responder to frames
 /// (`framed`, the image's path) must give the same command.
 fn expected(
-    robot: &mut Stepwise<64, 8>,
-    framed: Option<&mut Responder<64, 8>>,
+    robot: &mut Stepwise<NEIGHBOURS, OBSTACLES>,
+    framed: Option<&mut Responder<NEIGHBOURS, OBSTACLES>>,
     dimension: u8,
     seq: u32,
     f: &Frame,
@@ -189,10 +209,18 @@ fn write_frame(f: &Frame, out: &mut Vec<u8>) {
     }
 }
 
+/// Whether the static library at `path` is the one built at capacity
+/// 32/8 (it names `flocktune_robot_init_32_8`).
+fn is_32_8(path: &Path) -> bool {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    bytes.windows(b"flocktune_robot_init_32_8".len()).any(|w| w == b"flocktune_robot_init_32_8")
+}
+
 /// The static library of this build: `FLOCKTUNE_C_LIBRARY` where it is
 /// set, else the one cargo built with the library this test links (in
-/// the profile's `deps` folder, beside its rlib: the newest there that is
-/// not newer than this test, which cargo links after it).
+/// the profile's `deps` folder, beside its rlib: the newest there of this
+/// build's capacity that is not newer than this test, which cargo links
+/// after it).
 fn host_library() -> PathBuf {
     if let Some(p) = std::env::var_os("FLOCKTUNE_C_LIBRARY") {
         return PathBuf::from(p);
@@ -200,7 +228,7 @@ fn host_library() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let linked = std::fs::metadata(&exe).and_then(|m| m.modified()).unwrap();
     let deps = exe.parent().unwrap();
-    std::fs::read_dir(deps)
+    let mut built: Vec<_> = std::fs::read_dir(deps)
         .unwrap()
         .filter_map(Result::ok)
         .filter(|e| {
@@ -210,31 +238,71 @@ fn host_library() -> PathBuf {
         })
         .filter_map(|e| Some((e.metadata().ok()?.modified().ok()?, e.path())))
         .filter(|(built, _)| *built <= linked)
-        .max()
+        .collect();
+    built.sort();
+    built
+        .into_iter()
+        .rev()
         .map(|(_, p)| p)
+        .find(|p| is_32_8(p) == cfg!(feature = "capacity-32-8"))
         .unwrap_or_else(|| {
-            panic!("no libflocktune_c-*.a in {}: cargo builds it with the crate", deps.display())
+            panic!(
+                "no libflocktune_c-*.a of this capacity in {}: cargo builds it with the crate",
+                deps.display()
+            )
         })
 }
 
-/// The C program built against the static library and its header, if a C
-/// compiler is found (`CC`, or `cc`).
-fn compiled(dir: &Path) -> PathBuf {
+/// Compiles and links `replay.c` with the host's C compiler (`CC`, or
+/// `cc`) against `library`, with the compiler's `flags`, into `exe`.
+fn compile(library: &Path, flags: &[&str], exe: &Path) -> std::process::Output {
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let library = host_library();
-    let exe = dir.join("replay");
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
-    let status = Command::new(&cc)
-        .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-I"])
+    Command::new(&cc)
+        .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"])
+        .args(flags)
+        .arg("-I")
         .arg(manifest.join("include"))
         .arg(manifest.join("tests/c/replay.c"))
-        .arg(&library)
+        .arg(library)
         .args(["-lpthread", "-ldl", "-lm", "-o"])
-        .arg(&exe)
-        .status()
-        .unwrap_or_else(|e| panic!("the C compiler {cc} runs: {e}"));
-    assert!(status.success(), "replay.c compiles and links against {}", library.display());
+        .arg(exe)
+        .output()
+        .unwrap_or_else(|e| panic!("the C compiler {cc} runs: {e}"))
+}
+
+/// The C program built against the static library and its header.
+fn compiled(dir: &Path) -> PathBuf {
+    let library = host_library();
+    let exe = dir.join("replay");
+    let built = compile(&library, capacity_flags(), &exe);
+    assert!(
+        built.status.success(),
+        "replay.c compiles and links against {}: {}",
+        library.display(),
+        String::from_utf8_lossy(&built.stderr)
+    );
     exe
+}
+
+/// A program whose header was configured for another capacity than the
+/// library's (its `flocktune_robot` of another size) does not link.
+#[test]
+fn a_program_for_another_capacity_does_not_link() {
+    let dir = tempfile::tempdir().unwrap();
+    let library = host_library();
+    let (flags, missing): (&[&str], _) = if cfg!(feature = "capacity-32-8") {
+        (&[], "flocktune_robot_init")
+    } else {
+        (&["-DFLOCKTUNE_CAPACITY_32_8"], "flocktune_robot_init_32_8")
+    };
+    let built = compile(&library, flags, &dir.path().join("replay"));
+    let said = String::from_utf8_lossy(&built.stderr);
+    assert!(!built.status.success(), "a program for another capacity linked against {}", library.display());
+    assert!(
+        said.contains(&format!("undefined reference to `{missing}'")),
+        "the link fails on {missing}: {said}"
+    );
 }
 
 /// The recorded input of the C program (the key store, then each run's
@@ -280,13 +348,13 @@ fn recorded() -> (Vec<u8>, Vec<u8>) {
         let line = line.strip_prefix(flocktune_firmware::deploy::boot::SOURCE).unwrap();
         want.extend((line.len() as u32).to_le_bytes());
         want.extend(line.as_bytes());
-        let mut robot: Stepwise<64, 8> = Stepwise::new();
+        let mut robot: Stepwise<NEIGHBOURS, OBSTACLES> = Stepwise::new();
         robot.configure(&opened.blob);
-        let mut framed: Responder<64, 8> = Responder::for_blob(&opened.blob);
+        let mut framed: Responder<NEIGHBOURS, OBSTACLES> = Responder::for_blob(&opened.blob);
         input.extend((FRAMES as u32).to_le_bytes());
         for seq in 1..=FRAMES as u32 {
             let f = frame(&mut rng, *overflow);
-            overflowing += usize::from(f.neighbours.len() > 64 || f.obstacles.len() > 8);
+            overflowing += usize::from(f.neighbours.len() > NEIGHBOURS || f.obstacles.len() > OBSTACLES);
             write_frame(&f, &mut input);
             let framed = (!overflow).then_some(&mut framed);
             let status = expected(&mut robot, framed, record.dimension, seq, &f, &mut want);
@@ -333,16 +401,21 @@ fn c_program_answers_as_the_rust_controller_bit_for_bit() {
     });
 }
 
-/// The static library for the Cortex-M4F (`FLOCKTUNE_C_THUMB_LIBRARY`,
-/// which `.ci/run` builds and sets), or none where it is not set outside CI.
+/// The static library for the Cortex-M4F at this build's capacity
+/// (`FLOCKTUNE_C_THUMB_LIBRARY`, or `FLOCKTUNE_C_THUMB_LIBRARY_32_8` at
+/// 32/8, which `.ci/run` builds and sets), or none where it is not set
+/// outside CI.
 fn thumb_library() -> Option<PathBuf> {
-    match std::env::var_os("FLOCKTUNE_C_THUMB_LIBRARY") {
+    let var = if cfg!(feature = "capacity-32-8") {
+        "FLOCKTUNE_C_THUMB_LIBRARY_32_8"
+    } else {
+        "FLOCKTUNE_C_THUMB_LIBRARY"
+    };
+    match std::env::var_os(var) {
         Some(p) => Some(PathBuf::from(p)),
-        None if std::env::var_os("CI").is_some() => {
-            panic!("FLOCKTUNE_C_THUMB_LIBRARY is not set (bash .ci/run sets it)")
-        }
+        None if std::env::var_os("CI").is_some() => panic!("{var} is not set (bash .ci/run sets it)"),
         None => {
-            eprintln!("FLOCKTUNE_C_THUMB_LIBRARY not set: the C program is not run on the Cortex-M4F (bash .ci/run runs it)");
+            eprintln!("{var} not set: the C program is not run on the Cortex-M4F (bash .ci/run runs it)");
             None
         }
     }
@@ -356,6 +429,7 @@ fn c_program_on_the_cortex_m4f_under_qemu_answers_as_the_rust_controller_bit_for
     let elf = dir.path().join("replay.elf");
     let status = Command::new("arm-none-eabi-gcc")
         .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"])
+        .args(capacity_flags())
         .args(["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"])
         .args(["--specs=rdimon.specs", "-Wl,--no-warn-execstack", "-T"])
         .arg(c.join("mps2-an386.ld"))
@@ -379,4 +453,267 @@ fn c_program_on_the_cortex_m4f_under_qemu_answers_as_the_rust_controller_bit_for
             .output()
             .expect("qemu-system-arm runs")
     });
+}
+
+/// A frame that fills the robot's buffers: `NEIGHBOURS` neighbours inside
+/// the sensing range (7.8), from `nearest` away, moving at up to
+/// `spread` relative to the robot, half of them sending their accelerations,
+/// and `OBSTACLES` obstacles inside the obstacles' range (4.68 from their
+/// surface), none beyond what the buffers hold.
+fn full_frame(rng: &mut ChaCha8Rng, nearest: f32, spread: f32) -> Frame {
+    let own = StateFrame { q: vector(rng, 50.0), p: vector(rng, 8.0) };
+    let target = StateFrame { q: plus(own.q, vector(rng, 30.0)), p: vector(rng, 10.0) };
+    let towards = |rng: &mut ChaCha8Rng, distance: f32| {
+        let v = vector(rng, 1.0);
+        let norm = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-3);
+        [v[0] * distance / norm, v[1] * distance / norm, v[2] * distance / norm]
+    };
+    let neighbours = (0..NEIGHBOURS)
+        .map(|j| {
+            let distance = rng.gen_range(nearest..7.5);
+            let at = towards(rng, distance);
+            SentStateFrame {
+                state: StateFrame { q: plus(own.q, at), p: plus(own.p, vector(rng, spread)) },
+                sent: (j % 2 == 0).then(|| vector(rng, spread * 10.0)),
+            }
+        })
+        .collect();
+    let obstacles = (0..OBSTACLES)
+        .map(|k| {
+            let gap = rng.gen_range(nearest.min(4.0) * 0.5..4.5);
+            if k % 2 == 0 {
+                let radius = rng.gen_range(0.5..3.0);
+                let centre = plus(own.q, towards(rng, radius + gap));
+                ObstacleFrame::Sphere { centre, radius }
+            } else {
+                let normal = towards(rng, 1.0);
+                let point = [-normal[0] * gap, -normal[1] * gap, -normal[2] * gap];
+                ObstacleFrame::Wall { point: plus(own.q, point), normal }
+            }
+        })
+        .collect();
+    Frame { own, target, neighbours, obstacles }
+}
+
+/// The figures of the library on the Cortex-M4F at this build's capacity:
+/// flash and RAM of its sections in the linked program, and per run (2-D
+/// and 3-D, plain, then signed with the safety filter) the stack of each
+/// call and the instructions of a control period.
+#[derive(Debug, PartialEq)]
+struct Footprint {
+    code: u64,
+    constants: u64,
+    ram: u64,
+    keys_stack: u64,
+    runs: Vec<RunFigures>,
+}
+
+#[derive(Debug, PartialEq)]
+struct RunFigures {
+    /// gains_open, describe, robot_init, begin, offer_neighbour,
+    /// offer_obstacle, compute.
+    stack: [u64; 7],
+    /// A whole period, its begin and offers, its compute.
+    instructions: [u64; 3],
+}
+
+/// The runs measured (gains, signed, the nearest neighbour's distance,
+/// the neighbours' speeds relative to the robot):
+/// the paper's gains in 2-D and 3-D; the sampled safety filter with the
+/// braking check (2-D) and with neighbours' sent accelerations (3-D),
+/// signed, in a crowd that makes it brake (the worst case) and, in 3-D,
+/// in one it only filters; and the filter of neighbours that share its
+/// policy (without the braking check) in that calmer crowd.
+fn measured_runs() -> [(GainRecord, bool, f32, f32); 6] {
+    [
+        (record(2, RobotModel::PAPER), false, 1.0, 10.0),
+        (record(3, RobotModel::PAPER), false, 1.0, 10.0),
+        (filtered(2, Cooperation::Braking), true, 1.0, 10.0),
+        (filtered(3, Cooperation::BrakingWithAccelerations), true, 1.0, 10.0),
+        (filtered(3, Cooperation::BrakingWithAccelerations), true, 5.0, 0.5),
+        (filtered(3, Cooperation::Shared), true, 5.0, 0.5),
+    ]
+}
+
+/// Sums the sizes of the input sections of `library`'s members in a GNU
+/// ld map (after garbage collection): code (`.text`), constants
+/// (`.rodata`, unwinding tables) and RAM (`.data`, `.bss`).
+fn library_sections(map: &str, library: &Path) -> (u64, u64, u64) {
+    let member = format!("{}(", library.file_name().unwrap().to_string_lossy());
+    let layout = map.split_once("Linker script and memory map").expect("a GNU ld map").1;
+    let lines: Vec<&str> = layout.lines().collect();
+    let (mut code, mut constants, mut ram) = (0, 0, 0);
+    for (i, line) in lines.iter().enumerate() {
+        // An input section: " .name addr size file", or " .name" with the
+        // rest on the next line.
+        let Some(rest) = line.strip_prefix(' ').filter(|r| r.starts_with('.')) else { continue };
+        let mut words = rest.split_whitespace();
+        let name = words.next().unwrap();
+        let mut tail: Vec<&str> = words.collect();
+        if tail.is_empty() {
+            match lines.get(i + 1) {
+                Some(next) if next.starts_with("                0x") => {
+                    tail = next.split_whitespace().collect()
+                }
+                _ => continue,
+            }
+        }
+        let [_, size, file, ..] = tail[..] else { continue };
+        if !file.contains(&member) {
+            continue;
+        }
+        let size = u64::from_str_radix(size.trim_start_matches("0x"), 16).unwrap();
+        if name.starts_with(".text") {
+            code += size;
+        } else if name.starts_with(".rodata") || name.starts_with(".ARM.ex") {
+            constants += size;
+        } else if name.starts_with(".data") || name.starts_with(".bss") {
+            ram += size;
+        }
+    }
+    (code, constants, ram)
+}
+
+/// The numbers after each of `names` in `line`.
+fn figures<const N: usize>(line: &str, names: [&str; N]) -> [u64; N] {
+    let words: Vec<&str> = line.split_whitespace().collect();
+    names.map(|name| {
+        let at = words.iter().position(|w| *w == name).unwrap_or_else(|| panic!("`{name}` in `{line}`"));
+        words[at + 1].parse().unwrap_or_else(|_| panic!("a number after `{name}` in `{line}`"))
+    })
+}
+
+/// Builds `measure.c` against the Cortex-M4F library, runs it under QEMU
+/// with `-icount shift=0` and reads its figures.
+fn footprint(library: &Path) -> Footprint {
+    let dir = tempfile::tempdir().unwrap();
+    let c = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c");
+    let (elf, map) = (dir.path().join("measure.elf"), dir.path().join("measure.map"));
+    let status = Command::new("arm-none-eabi-gcc")
+        .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"])
+        .args(capacity_flags())
+        .args(["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"])
+        .args(["--specs=rdimon.specs", "-Wl,--no-warn-execstack", "-Wl,--gc-sections"])
+        .arg(format!("-Wl,-Map={}", map.display()))
+        .arg("-T")
+        .arg(c.join("mps2-an386.ld"))
+        .arg("-I")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("include"))
+        .arg(c.join("measure.c"))
+        .arg(c.join("startup.c"))
+        .arg(library)
+        .args(["-lm", "-o"])
+        .arg(&elf)
+        .status()
+        .expect("arm-none-eabi-gcc runs (Debian's gcc-arm-none-eabi)");
+    assert!(status.success(), "measure.c cross-compiles and links against {}", library.display());
+    let (code, constants, ram) = library_sections(&std::fs::read_to_string(&map).unwrap(), library);
+
+    let keys = keys();
+    let store = common::store_of(&keys);
+    let mut input = Vec::new();
+    input.extend((store.len() as u32).to_le_bytes());
+    input.extend(&store);
+    let mut rng = ChaCha8Rng::seed_from_u64(0xf00d);
+    for (record, sign, nearest, spread) in measured_runs() {
+        let plain = encoded(&record);
+        let blob = if sign { signed(&plain) } else { plain };
+        input.push(u8::from(sign));
+        input.extend((blob.len() as u32).to_le_bytes());
+        input.extend(&blob);
+        input.extend(1u32.to_le_bytes());
+        write_frame(&full_frame(&mut rng, nearest, spread), &mut input);
+    }
+    input.push(0);
+    input.extend(u32::MAX.to_le_bytes());
+    let input_path = dir.path().join("frames.bin");
+    std::fs::write(&input_path, &input).unwrap();
+    let args = format!("enable=on,target=native,arg=measure,arg={}", input_path.display());
+    let run = Command::new("qemu-system-arm")
+        .args(["-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none"])
+        .args(["-icount", "shift=0", "-semihosting-config", &args, "-kernel"])
+        .arg(&elf)
+        .output()
+        .expect("qemu-system-arm runs");
+    let text = String::from_utf8_lossy(&run.stdout).into_owned();
+    println!("{text}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(run.status.success(), "measure ran to its end");
+    let line = |prefix: &str| {
+        text.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("a `{prefix}` line: {text}"))
+    };
+    // SysTick counts one tick per 40 instructions on mps2-an386's 25 MHz.
+    assert_eq!(line("calibration:"), "calibration: 2000000 instructions in 50000 ticks");
+    let [keys_stack] = figures(line("keys_read:"), ["stack"]);
+    let runs = (0..measured_runs().len())
+        .map(|r| {
+            let stack = figures(
+                line(&format!("run {r}: stack")),
+                [
+                    "gains_open",
+                    "describe",
+                    "robot_init",
+                    "begin",
+                    "offer_neighbour",
+                    "offer_obstacle",
+                    "compute",
+                ],
+            );
+            let timed = line(&format!("run {r}: instructions"));
+            // Full buffers, none dropped, a command computed.
+            let [status, ..] = figures(timed, ["status"]);
+            assert!(status <= 2, "run {r}: a command computed (filtered or braking): {timed}");
+            assert!(timed.ends_with("dropped 0 0"), "run {r}: nothing dropped: {timed}");
+            RunFigures { stack, instructions: figures(timed, ["period", "offers", "compute"]) }
+        })
+        .collect();
+    Footprint { code, constants, ram, keys_stack, runs }
+}
+
+#[test]
+fn c_library_footprint_on_the_cortex_m4f_under_qemu() {
+    let Some(library) = thumb_library() else { return };
+    let got = footprint(&library);
+    println!("{got:#?}");
+    assert_eq!(got.ram, 0, "the library has no RAM of its own");
+    // The figures of docs/memory.md and docs/c-library.md: a change to the
+    // firmware, the library or the toolchain moves them (measure again and
+    // say so there).
+    assert_eq!(got, pinned(), "the C library's footprint on the Cortex-M4F (docs/memory.md)");
+}
+
+/// The figures `docs/memory.md` records, at this build's capacity.
+fn pinned() -> Footprint {
+    // Per run: the stack of each call, then instructions (period, offers, compute).
+    let run = |stack: [u64; 7], instructions: [u64; 3]| RunFigures { stack, instructions };
+    if cfg!(feature = "capacity-32-8") {
+        Footprint {
+            code: 125_158,
+            constants: 15_946,
+            ram: 0,
+            keys_stack: 2_276,
+            runs: vec![
+                run([4_076, 276, 616, 340, 244, 160, 416], [15_272, 7_396, 7_876]),
+                run([4_076, 276, 616, 244, 244, 184, 440], [16_968, 8_268, 8_700]),
+                run([4_076, 276, 840, 340, 244, 160, 3_232], [314_441, 7_396, 307_045]),
+                run([4_076, 276, 840, 244, 244, 184, 3_552], [326_954, 8_268, 318_686]),
+                run([4_076, 276, 840, 244, 244, 184, 3_120], [262_788, 8_268, 254_520]),
+                run([4_076, 276, 840, 244, 244, 184, 3_120], [36_207, 8_268, 27_939]),
+            ],
+        }
+    } else {
+        Footprint {
+            code: 126_064,
+            constants: 15_946,
+            ram: 0,
+            keys_stack: 2_276,
+            runs: vec![
+                run([4_076, 276, 616, 372, 312, 160, 416], [28_844, 12_846, 15_998]),
+                run([4_076, 276, 616, 244, 328, 184, 440], [31_886, 14_712, 17_174]),
+                run([4_076, 276, 840, 372, 312, 160, 3_232], [575_258, 12_846, 562_412]),
+                run([4_076, 276, 840, 244, 328, 184, 3_552], [677_408, 14_712, 662_696]),
+                run([4_076, 276, 840, 244, 328, 184, 3_120], [511_210, 14_712, 496_498]),
+                run([4_076, 276, 840, 244, 328, 184, 3_120], [64_893, 14_712, 50_181]),
+            ],
+        }
+    }
 }
