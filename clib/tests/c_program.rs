@@ -85,7 +85,7 @@ fn capacity_flags() -> &'static [&'static str] {
 }
 
 /// A random frame: up to `NEIGHBOURS` around the robot (most within the
-/// sensing range 8.4), or where it may `overflow` up to 16 more (those
+/// sensing range 7.8), or where it may `overflow` up to 16 more (those
 /// held), some sending their accelerations, one in a hundred frames a
 /// non-finite one; up to `OBSTACLES`, or 2 more where it may overflow.
 fn frame(rng: &mut ChaCha8Rng, overflow: bool) -> Frame {
