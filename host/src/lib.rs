@@ -42,6 +42,7 @@ pub mod jobs;
 pub mod limits;
 pub mod metrics;
 pub mod optimize;
+pub mod options;
 pub mod output;
 pub mod run;
 pub mod signing;

@@ -5,7 +5,6 @@
 //! which a copy of the image is flashed with.
 
 use super::args::{count, OutArgs, RunArgs};
-use super::spec::build_spec;
 use anyhow::{bail, Context, Result};
 use flocktune::files::{write_atomic, FolderKind, StagedDir};
 use flocktune::hil::flashed::{image_gains, with_run_gains};
@@ -65,7 +64,7 @@ pub(crate) fn hil(mut args: HilArgs) -> Result<()> {
         Image::read(&args.image).with_context(|| format!("firmware image {}", args.image.display()))?;
     let work = tempfile::tempdir().context("cannot create a temporary folder")?;
     let own = image_gains_for_run(&mut args, &image, work.path())?;
-    let spec = build_spec(&args.run)?;
+    let spec = super::run_spec(&args.run)?;
     runnable_on(&spec, &image)?;
     // The image's own gains run in their own world: a flag that changes it
     // would compare the robots with twins in another.

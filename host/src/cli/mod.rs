@@ -1,7 +1,6 @@
 //! The `flocktune` command line: one thin module per subcommand over the
 //! library; errors are reported here, at the edge, with their causes.
 
-mod args;
 mod certify;
 mod compare;
 mod fit;
@@ -11,18 +10,16 @@ mod hil;
 #[cfg(feature = "mpi")]
 mod mpi_job;
 mod optimize;
-mod parse;
 mod plot;
-mod robot;
 mod signing;
 mod simulate;
-mod spec;
 mod stability;
 mod update;
 mod verify;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use flocktune::options::{args, parse, robot, spec};
 use flocktune_firmware::deploy::policy::GainPolicy;
 use std::path::PathBuf;
 
@@ -413,4 +410,23 @@ fn run(cli: Cli) -> Result<()> {
         Command::Compare(args) => compare::compare(args),
         Command::Plot { dir, gif } => plot::plot(&dir, gif),
     }
+}
+
+/// The run `args` ask for, what it departs from said on stderr.
+pub(crate) fn run_spec(args: &args::RunArgs) -> Result<flocktune::sim::RunSpec> {
+    let built = spec::build_spec(args)?;
+    for note in &built.notes {
+        eprintln!("{note}");
+    }
+    Ok(built.spec)
+}
+
+/// A pool of worker threads for runs like `spec` ([`args::pool_for`]),
+/// its note said on stderr.
+pub(crate) fn pool_for(spec: &flocktune::sim::RunSpec, threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let (pool, note) = args::pool_for(spec, threads)?;
+    if let Some(note) = note {
+        eprintln!("{note}");
+    }
+    Ok(pool)
 }

@@ -258,7 +258,7 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     let (spec, flags) = args.job_spec()?;
     let planned = job::plan(&spec)?;
     let pool = match planned.largest_run() {
-        Some(run) => super::args::pool_for(run, flags.threads)?,
+        Some(run) => super::pool_for(run, flags.threads)?,
         None => super::args::pool(flags.threads)?,
     };
     if let Some((target, robot)) = planned.largest_run().and_then(|run| Reach::of(run).outrun_by(run)) {

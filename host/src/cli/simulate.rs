@@ -1,7 +1,6 @@
 //! `flocktune simulate`: one run, its summary, and optionally its folder.
 
 use super::args::{OutArgs, RunArgs};
-use super::spec::build_spec;
 use anyhow::{Context, Result};
 use flocktune::files::{FolderKind, StagedDir};
 use flocktune::metrics::StepMetrics;
@@ -22,7 +21,7 @@ pub(crate) struct SimulateArgs {
 }
 
 pub(crate) fn simulate(args: SimulateArgs) -> Result<()> {
-    let spec = build_spec(&args.run)?;
+    let spec = super::run_spec(&args.run)?;
     if let Some(dir) = &args.out.out {
         let inputs = args.run.input_files();
         flocktune::files::check_folder_inputs(dir, &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>())?;

@@ -2,7 +2,6 @@
 //! and a certified blob.
 
 use super::args::RunArgs;
-use super::spec::build_spec;
 use anyhow::{bail, Context, Result};
 use flocktune::files::{check_replaceable, FolderKind};
 use flocktune::limits::{MAX_TRIALS, MAX_WORST};
@@ -67,7 +66,7 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
         let inputs: Vec<&std::path::Path> = files.iter().map(PathBuf::as_path).collect();
         flocktune::files::check_folder_inputs(dir, &inputs)?;
     }
-    let spec = build_spec(&args.run)?;
+    let spec = super::run_spec(&args.run)?;
     if spec.initial_positions.is_some() {
         bail!("verify draws a random start per trial: --initial-positions does not apply");
     }
@@ -79,7 +78,7 @@ pub(crate) fn verify_command(mut args: VerifyArgs) -> Result<()> {
         }
         _ => None,
     };
-    let pool = super::args::pool_for(&spec, args.run.threads)?;
+    let pool = super::pool_for(&spec, args.run.threads)?;
     let seed = args.run.seed.unwrap_or(1);
     if let Some((target, robot)) = flocktune::metrics::Reach::of(&spec).outrun_by(&spec) {
         eprintln!("warning: {}", flocktune::metrics::Warning::TargetOutruns { target, robot });

@@ -11,14 +11,14 @@ use std::marker::PhantomData;
 /// (negative, too large for any integer type, not a number) is refused
 /// with the allowed range (with `allow_negative_numbers`, "-5" reaches it).
 #[derive(Clone, Copy)]
-pub(crate) struct Count<T> {
+pub struct Count<T> {
     lo: i64,
     hi: i64,
     _t: PhantomData<T>,
 }
 
 /// A count between `lo` and `hi`.
-pub(crate) fn count<T>(lo: i64, hi: i64) -> Count<T> {
+pub fn count<T>(lo: i64, hi: i64) -> Count<T> {
     Count { lo, hi, _t: PhantomData }
 }
 
@@ -26,10 +26,10 @@ pub(crate) fn count<T>(lo: i64, hi: i64) -> Count<T> {
 /// integers cannot hold as strings), so a certificate's recorded seed can
 /// be given back to `verify --seed`.
 #[derive(Clone, Copy)]
-pub(crate) struct Seed;
+pub struct Seed;
 
 /// A seed, 0 to 2^64 - 1.
-pub(crate) fn seed() -> Seed {
+pub fn seed() -> Seed {
     Seed
 }
 
@@ -82,7 +82,7 @@ impl<T: TryFrom<i64> + Clone + Send + Sync + 'static> TypedValueParser for Count
 
 /// A risk bound for `--max-risk`: a probability in (0, 1] ("0.005") or a
 /// percentage in (0, 100] ("0.5%").
-pub(crate) fn risk(text: &str) -> Result<flocktune_shared::risk::RiskBound, String> {
+pub fn risk(text: &str) -> Result<flocktune_shared::risk::RiskBound, String> {
     let t = text.trim();
     let (number, scale) = match t.strip_suffix('%') {
         Some(n) => (n.trim(), 0.01),

@@ -2,34 +2,34 @@
 //! `[disturbance]` tables (for `flash`, over the paper's robot); shared by
 //! every subcommand that simulates or flashes.
 
-use anyhow::{Context, Result};
-use flocktune::sim::preset;
+use super::OptionsError;
+use crate::sim::preset;
 use flocktune_shared::robot::{Disturbance, RobotModel, ValidRobot};
 
 /// The robot: body radius and actuator limits (each flag overrides the
 /// scenario's `[robot]` table; the defaults are the paper's point robot).
 #[derive(clap::Args, Clone, Debug, Default)]
-pub(crate) struct RobotArgs {
+pub struct RobotArgs {
     /// Start from a named robot instead of the scenario's `[robot]` table (or the gains').
     #[arg(long, value_enum)]
-    pub(crate) robot: Option<RobotPreset>,
+    pub robot: Option<RobotPreset>,
     /// Robot radius: robots closer than twice this are in contact [default: the scenario's or the gains', else 0.5].
     #[arg(long, allow_hyphen_values = true)]
-    pub(crate) robot_radius: Option<f32>,
+    pub robot_radius: Option<f32>,
     /// Largest speed ||p_i|| of a robot, or `none` [default: the scenario's or the gains', else none].
     #[arg(long, allow_hyphen_values = true, value_parser = limit)]
-    pub(crate) max_speed: Option<Limit>,
+    pub max_speed: Option<Limit>,
     /// Largest acceleration ||u_i|| (the firmware clamps its command to it), or `none` [default: the scenario's or the gains', else none].
     #[arg(long, allow_hyphen_values = true, value_parser = limit)]
-    pub(crate) max_accel: Option<Limit>,
+    pub max_accel: Option<Limit>,
     /// Time constant of the actuators' first-order lag, or `none` [default: the scenario's or the gains', else none].
     #[arg(long, allow_hyphen_values = true, value_parser = limit)]
-    pub(crate) actuator_lag: Option<Limit>,
+    pub actuator_lag: Option<Limit>,
 }
 
 impl RobotArgs {
     /// `base` with the flags given applied, validated.
-    pub(crate) fn model(&self, base: RobotModel) -> Result<ValidRobot> {
+    pub fn model(&self, base: RobotModel) -> Result<ValidRobot, OptionsError> {
         let base = match self.robot {
             None => base,
             Some(RobotPreset::Paper) => RobotModel::PAPER,
@@ -41,34 +41,34 @@ impl RobotArgs {
             max_accel: self.max_accel.map_or(base.max_accel, |l| l.0),
             actuator_lag: self.actuator_lag.map_or(base.actuator_lag, |l| l.0),
         };
-        model.validate().context("invalid robot model")
+        model.validate().map_err(OptionsError::Robot)
     }
 }
 
 /// The robot being flashed (`flash`): each flag overrides the paper's
 /// point robot, the robot a blob is checked against.
 #[derive(clap::Args, Clone, Debug, Default)]
-pub(crate) struct FlashedRobotArgs {
+pub struct FlashedRobotArgs {
     /// Start from a named robot instead of the paper's.
     #[arg(long, value_enum)]
-    pub(crate) robot: Option<RobotPreset>,
+    pub robot: Option<RobotPreset>,
     /// The robot's radius [default: the named robot's, else the paper's 0.5].
     #[arg(long, allow_hyphen_values = true)]
-    pub(crate) robot_radius: Option<f32>,
+    pub robot_radius: Option<f32>,
     /// The robot's largest speed, or `none` [default: the named robot's, else none].
     #[arg(long, allow_hyphen_values = true, value_parser = limit)]
-    pub(crate) max_speed: Option<Limit>,
+    pub max_speed: Option<Limit>,
     /// The robot's largest acceleration, or `none` [default: the named robot's, else none].
     #[arg(long, allow_hyphen_values = true, value_parser = limit)]
-    pub(crate) max_accel: Option<Limit>,
+    pub max_accel: Option<Limit>,
     /// Time constant of the robot's actuator lag, or `none` [default: the named robot's, else none].
     #[arg(long, allow_hyphen_values = true, value_parser = limit)]
-    pub(crate) actuator_lag: Option<Limit>,
+    pub actuator_lag: Option<Limit>,
 }
 
 impl FlashedRobotArgs {
     /// The robot the flags name, validated.
-    pub(crate) fn model(&self) -> Result<ValidRobot> {
+    pub fn model(&self) -> Result<ValidRobot, OptionsError> {
         RobotArgs {
             robot: self.robot,
             robot_radius: self.robot_radius,
@@ -82,7 +82,7 @@ impl FlashedRobotArgs {
 
 /// A limit given on the command line: a number, or `none` for no limit.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Limit(pub(crate) Option<f32>);
+pub struct Limit(pub Option<f32>);
 
 /// Parses a [`Limit`]: `none`, or a number (checked with the robot model).
 fn limit(text: &str) -> Result<Limit, String> {
@@ -98,30 +98,30 @@ fn limit(text: &str) -> Result<Limit, String> {
 /// Sensing disturbances (each flag overrides the scenario's `[disturbance]`
 /// table; the defaults are the paper's exact, instant, lossless sensing).
 #[derive(clap::Args, Clone, Debug, Default)]
-pub(crate) struct DisturbanceArgs {
+pub struct DisturbanceArgs {
     /// Standard deviation of the Gaussian noise on every sensed position
     /// coordinate (neighbours, obstacles, the target) [default: the scenario's, 0].
     #[arg(long, allow_hyphen_values = true)]
-    pub(crate) noise_position: Option<f32>,
+    pub noise_position: Option<f32>,
     /// Standard deviation of the Gaussian noise on every sensed velocity
     /// coordinate [default: the scenario's, 0].
     #[arg(long, allow_hyphen_values = true)]
-    pub(crate) noise_velocity: Option<f32>,
+    pub noise_velocity: Option<f32>,
     /// Sensing delay: the controller acts on what was sensed this many
     /// controller periods ago [default: the scenario's, 0].
     #[arg(long, allow_negative_numbers = true, value_parser = super::parse::count::<u32>(0, i64::from(Disturbance::MAX_DELAY)))]
-    pub(crate) delay: Option<u32>,
+    pub delay: Option<u32>,
     /// Probability that a neighbour's message is lost at a step [default: the scenario's, 0].
     #[arg(long, allow_hyphen_values = true)]
-    pub(crate) loss: Option<f32>,
+    pub loss: Option<f32>,
     /// Start from named disturbances instead of the scenario's `[disturbance]` table.
     #[arg(long, value_enum)]
-    pub(crate) disturbance: Option<DisturbancePreset>,
+    pub disturbance: Option<DisturbancePreset>,
 }
 
 /// Named robots (docs/robot-model.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub(crate) enum RobotPreset {
+pub enum RobotPreset {
     /// The paper's point robot with radius 0.5: no limits, no lag.
     Paper,
     /// A small wheeled ground robot in the paper's units: speed, traction and motor lag limited.
@@ -130,7 +130,7 @@ pub(crate) enum RobotPreset {
 
 /// Named sensing disturbances (docs/robot-model.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub(crate) enum DisturbancePreset {
+pub enum DisturbancePreset {
     /// Exact, instant, lossless sensing (the paper's).
     None,
     /// Noise 0.05 on positions and velocities, one period of delay, 5 % loss.
@@ -139,7 +139,7 @@ pub(crate) enum DisturbancePreset {
 
 impl DisturbanceArgs {
     /// `base` with the flags given applied, validated.
-    pub(crate) fn model(&self, base: Disturbance) -> Result<Disturbance> {
+    pub fn model(&self, base: Disturbance) -> Result<Disturbance, OptionsError> {
         let base = match self.disturbance {
             None => base,
             Some(DisturbancePreset::None) => Disturbance::NONE,
@@ -151,7 +151,7 @@ impl DisturbanceArgs {
             delay: self.delay.unwrap_or(base.delay),
             loss: self.loss.unwrap_or(base.loss),
         };
-        model.validate().context("invalid disturbance model")?;
+        model.validate().map_err(OptionsError::Disturbance)?;
         Ok(model)
     }
 }
