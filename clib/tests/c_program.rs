@@ -22,6 +22,8 @@ use std::process::Command;
 
 mod common;
 use common::{encoded, record};
+#[path = "../../firmware/tests/golden/mod.rs"]
+mod golden;
 
 /// Frames per run; four runs.
 const FRAMES: usize = 2_500;
@@ -223,7 +225,14 @@ fn is_32_8(path: &Path) -> bool {
 /// after it).
 fn host_library() -> PathBuf {
     if let Some(p) = std::env::var_os("FLOCKTUNE_C_LIBRARY") {
-        return PathBuf::from(p);
+        let p = PathBuf::from(p);
+        assert_eq!(
+            is_32_8(&p),
+            cfg!(feature = "capacity-32-8"),
+            "FLOCKTUNE_C_LIBRARY {} is of another capacity than this test's",
+            p.display()
+        );
+        return p;
     }
     let exe = std::env::current_exe().unwrap();
     let linked = std::fs::metadata(&exe).and_then(|m| m.modified()).unwrap();
@@ -259,6 +268,7 @@ fn compile(library: &Path, flags: &[&str], exe: &Path) -> std::process::Output {
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
     Command::new(&cc)
+        .env("LC_ALL", "C")
         .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"])
         .args(flags)
         .arg("-I")
@@ -455,12 +465,12 @@ fn c_program_on_the_cortex_m4f_under_qemu_answers_as_the_rust_controller_bit_for
     });
 }
 
-/// A frame that fills the robot's buffers: `NEIGHBOURS` neighbours inside
-/// the sensing range (7.8), from `nearest` away, moving at up to
-/// `spread` relative to the robot, half of them sending their accelerations,
-/// and `OBSTACLES` obstacles inside the obstacles' range (4.68 from their
-/// surface), none beyond what the buffers hold.
-fn full_frame(rng: &mut ChaCha8Rng, nearest: f32, spread: f32) -> Frame {
+/// A frame that fills the robot's buffers, and `extra` neighbours and
+/// obstacles more: every neighbour inside the sensing range (7.8), from
+/// `nearest` away, moving at up to `spread` relative to the robot, half of
+/// them sending their accelerations; every obstacle inside the obstacles'
+/// range (4.68 from its surface).
+fn full_frame(rng: &mut ChaCha8Rng, crowd: Crowd) -> Frame {
     let own = StateFrame { q: vector(rng, 50.0), p: vector(rng, 8.0) };
     let target = StateFrame { q: plus(own.q, vector(rng, 30.0)), p: vector(rng, 10.0) };
     let towards = |rng: &mut ChaCha8Rng, distance: f32| {
@@ -468,19 +478,19 @@ fn full_frame(rng: &mut ChaCha8Rng, nearest: f32, spread: f32) -> Frame {
         let norm = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-3);
         [v[0] * distance / norm, v[1] * distance / norm, v[2] * distance / norm]
     };
-    let neighbours = (0..NEIGHBOURS)
+    let neighbours = (0..NEIGHBOURS + crowd.extra.0)
         .map(|j| {
-            let distance = rng.gen_range(nearest..7.5);
+            let distance = rng.gen_range(crowd.nearest..7.5);
             let at = towards(rng, distance);
             SentStateFrame {
-                state: StateFrame { q: plus(own.q, at), p: plus(own.p, vector(rng, spread)) },
-                sent: (j % 2 == 0).then(|| vector(rng, spread * 10.0)),
+                state: StateFrame { q: plus(own.q, at), p: plus(own.p, vector(rng, crowd.spread)) },
+                sent: (j % 2 == 0).then(|| vector(rng, crowd.spread * 10.0)),
             }
         })
         .collect();
-    let obstacles = (0..OBSTACLES)
+    let obstacles = (0..OBSTACLES + crowd.extra.1)
         .map(|k| {
-            let gap = rng.gen_range(nearest.min(4.0) * 0.5..4.5);
+            let gap = rng.gen_range(crowd.nearest.min(4.0) * 0.5..4.5);
             if k % 2 == 0 {
                 let radius = rng.gen_range(0.5..3.0);
                 let centre = plus(own.q, towards(rng, radius + gap));
@@ -493,6 +503,27 @@ fn full_frame(rng: &mut ChaCha8Rng, nearest: f32, spread: f32) -> Frame {
         })
         .collect();
     Frame { own, target, neighbours, obstacles }
+}
+
+/// The crowd of a measured frame ([`full_frame`]).
+#[derive(Clone, Copy)]
+struct Crowd {
+    nearest: f32,
+    spread: f32,
+    /// Neighbours and obstacles beyond the buffers (evicted or dropped).
+    extra: (usize, usize),
+}
+
+/// A crowd it brakes in under the braking check, and one it only filters in.
+const DENSE: Crowd = Crowd { nearest: 1.0, spread: 10.0, extra: (0, 0) };
+const CALM: Crowd = Crowd { nearest: 5.0, spread: 0.5, extra: (0, 0) };
+
+/// One measured run: its blob, whether signed (and checked with the
+/// keys), and its one frame.
+struct Measured {
+    blob: Vec<u8>,
+    signed: bool,
+    crowd: Crowd,
 }
 
 /// The figures of the library on the Cortex-M4F at this build's capacity:
@@ -517,21 +548,30 @@ struct RunFigures {
     instructions: [u64; 3],
 }
 
-/// The runs measured (gains, signed, the nearest neighbour's distance,
-/// the neighbours' speeds relative to the robot):
-/// the paper's gains in 2-D and 3-D; the sampled safety filter with the
-/// braking check (2-D) and with neighbours' sent accelerations (3-D),
-/// signed, in a crowd that makes it brake (the worst case) and, in 3-D,
-/// in one it only filters; and the filter of neighbours that share its
-/// policy (without the braking check) in that calmer crowd.
-fn measured_runs() -> [(GainRecord, bool, f32, f32); 6] {
-    [
-        (record(2, RobotModel::PAPER), false, 1.0, 10.0),
-        (record(3, RobotModel::PAPER), false, 1.0, 10.0),
-        (filtered(2, Cooperation::Braking), true, 1.0, 10.0),
-        (filtered(3, Cooperation::BrakingWithAccelerations), true, 1.0, 10.0),
-        (filtered(3, Cooperation::BrakingWithAccelerations), true, 5.0, 0.5),
-        (filtered(3, Cooperation::Shared), true, 5.0, 0.5),
+/// The runs measured: the paper's gains in 2-D and 3-D; the sampled safety
+/// filter with the braking check (2-D) and with neighbours' sent
+/// accelerations (3-D), signed, in a crowd that makes it brake (the worst
+/// case) and, in 3-D, in one it only filters; the filter of neighbours
+/// that share its policy (without the braking check) in that calmer
+/// crowd; then the paths the full buffers do not take: frames of 16
+/// neighbours and 4 obstacles more than the buffers hold (each offer
+/// evicting the farthest), without and with the filter, and the deepest
+/// way of opening a blob, a certified blob of format version 2.
+fn measured_runs() -> Vec<Measured> {
+    let plain = |record: GainRecord, crowd| Measured { blob: encoded(&record), signed: false, crowd };
+    let sealed =
+        |record: GainRecord, crowd| Measured { blob: signed(&encoded(&record)), signed: true, crowd };
+    let overflowing = Crowd { extra: (16, 4), ..DENSE };
+    vec![
+        plain(record(2, RobotModel::PAPER), DENSE),
+        plain(record(3, RobotModel::PAPER), DENSE),
+        sealed(filtered(2, Cooperation::Braking), DENSE),
+        sealed(filtered(3, Cooperation::BrakingWithAccelerations), DENSE),
+        sealed(filtered(3, Cooperation::BrakingWithAccelerations), CALM),
+        sealed(filtered(3, Cooperation::Shared), CALM),
+        plain(record(3, RobotModel::PAPER), overflowing),
+        sealed(filtered(3, Cooperation::Shared), Crowd { extra: (16, 4), ..CALM }),
+        Measured { blob: golden::GOLDEN_V2_CERTIFIED.to_vec(), signed: false, crowd: DENSE },
     ]
 }
 
@@ -583,22 +623,44 @@ fn figures<const N: usize>(line: &str, names: [&str; N]) -> [u64; N] {
     })
 }
 
-/// Builds `measure.c` against the Cortex-M4F library, runs it under QEMU
-/// with `-icount shift=0` and reads its figures.
-fn footprint(library: &Path) -> Footprint {
-    let dir = tempfile::tempdir().unwrap();
-    let c = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c");
-    let (elf, map) = (dir.path().join("measure.elf"), dir.path().join("measure.map"));
-    let status = Command::new("arm-none-eabi-gcc")
+/// `arm-none-eabi-gcc` for the Cortex-M4F (hard float), at this build's
+/// capacity, with the library's header.
+fn cross_compiler() -> Command {
+    let mut gcc = Command::new("arm-none-eabi-gcc");
+    gcc.env("LC_ALL", "C")
         .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"])
         .args(capacity_flags())
         .args(["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"])
-        .args(["--specs=rdimon.specs", "-Wl,--no-warn-execstack", "-Wl,--gc-sections"])
+        .args(["-Wl,--no-warn-execstack", "-Wl,--gc-sections", "-I"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("include"));
+    gcc
+}
+
+/// Builds `measure.c` against the Cortex-M4F library, runs it under QEMU
+/// with `-icount shift=0` and reads its figures; the flash from the API
+/// alone (`footprint.c`) linked without the C library.
+fn footprint(library: &Path) -> Footprint {
+    let dir = tempfile::tempdir().unwrap();
+    let c = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c");
+    let (api, map) = (dir.path().join("footprint.elf"), dir.path().join("footprint.map"));
+    let status = cross_compiler()
+        .arg("-nostdlib")
         .arg(format!("-Wl,-Map={}", map.display()))
         .arg("-T")
         .arg(c.join("mps2-an386.ld"))
-        .arg("-I")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("include"))
+        .arg(c.join("footprint.c"))
+        .arg(library)
+        .args(["-lgcc", "-o"])
+        .arg(&api)
+        .status()
+        .expect("arm-none-eabi-gcc runs (Debian's gcc-arm-none-eabi)");
+    assert!(status.success(), "footprint.c links against {} alone", library.display());
+    let (code, constants, ram) = library_sections(&std::fs::read_to_string(&map).unwrap(), library);
+
+    let elf = dir.path().join("measure.elf");
+    let status = cross_compiler()
+        .args(["--specs=rdimon.specs", "-T"])
+        .arg(c.join("mps2-an386.ld"))
         .arg(c.join("measure.c"))
         .arg(c.join("startup.c"))
         .arg(library)
@@ -607,7 +669,6 @@ fn footprint(library: &Path) -> Footprint {
         .status()
         .expect("arm-none-eabi-gcc runs (Debian's gcc-arm-none-eabi)");
     assert!(status.success(), "measure.c cross-compiles and links against {}", library.display());
-    let (code, constants, ram) = library_sections(&std::fs::read_to_string(&map).unwrap(), library);
 
     let keys = keys();
     let store = common::store_of(&keys);
@@ -615,14 +676,13 @@ fn footprint(library: &Path) -> Footprint {
     input.extend((store.len() as u32).to_le_bytes());
     input.extend(&store);
     let mut rng = ChaCha8Rng::seed_from_u64(0xf00d);
-    for (record, sign, nearest, spread) in measured_runs() {
-        let plain = encoded(&record);
-        let blob = if sign { signed(&plain) } else { plain };
-        input.push(u8::from(sign));
-        input.extend((blob.len() as u32).to_le_bytes());
-        input.extend(&blob);
+    let runs = measured_runs();
+    for run in &runs {
+        input.push(u8::from(run.signed));
+        input.extend((run.blob.len() as u32).to_le_bytes());
+        input.extend(&run.blob);
         input.extend(1u32.to_le_bytes());
-        write_frame(&full_frame(&mut rng, nearest, spread), &mut input);
+        write_frame(&full_frame(&mut rng, run.crowd), &mut input);
     }
     input.push(0);
     input.extend(u32::MAX.to_le_bytes());
@@ -644,8 +704,10 @@ fn footprint(library: &Path) -> Footprint {
     // SysTick counts one tick per 40 instructions on mps2-an386's 25 MHz.
     assert_eq!(line("calibration:"), "calibration: 2000000 instructions in 50000 ticks");
     let [keys_stack] = figures(line("keys_read:"), ["stack"]);
-    let runs = (0..measured_runs().len())
-        .map(|r| {
+    let runs = runs
+        .iter()
+        .enumerate()
+        .map(|(r, run)| {
             let stack = figures(
                 line(&format!("run {r}: stack")),
                 [
@@ -659,10 +721,12 @@ fn footprint(library: &Path) -> Footprint {
                 ],
             );
             let timed = line(&format!("run {r}: instructions"));
-            // Full buffers, none dropped, a command computed.
+            // Full buffers, the extra ones dropped, a command computed
+            // (plain, filtered, braking, or of an overflowing frame).
             let [status, ..] = figures(timed, ["status"]);
-            assert!(status <= 2, "run {r}: a command computed (filtered or braking): {timed}");
-            assert!(timed.ends_with("dropped 0 0"), "run {r}: nothing dropped: {timed}");
+            assert!([0, 1, 2, 4].contains(&status), "run {r}: a command computed: {timed}");
+            let (n, o) = run.crowd.extra;
+            assert!(timed.ends_with(&format!("dropped {n} {o}")), "run {r}: {n} and {o} dropped: {timed}");
             RunFigures { stack, instructions: figures(timed, ["period", "offers", "compute"]) }
         })
         .collect();
@@ -687,8 +751,8 @@ fn pinned() -> Footprint {
     let run = |stack: [u64; 7], instructions: [u64; 3]| RunFigures { stack, instructions };
     if cfg!(feature = "capacity-32-8") {
         Footprint {
-            code: 125_158,
-            constants: 15_946,
+            code: 118_946,
+            constants: 16_034,
             ram: 0,
             keys_stack: 2_276,
             runs: vec![
@@ -698,12 +762,15 @@ fn pinned() -> Footprint {
                 run([4_076, 276, 840, 244, 244, 184, 3_552], [326_954, 8_268, 318_686]),
                 run([4_076, 276, 840, 244, 244, 184, 3_120], [262_788, 8_268, 254_520]),
                 run([4_076, 276, 840, 244, 244, 184, 3_120], [36_207, 8_268, 27_939]),
+                run([4_076, 276, 616, 244, 352, 216, 440], [23_996, 15_866, 8_130]),
+                run([4_076, 276, 840, 244, 352, 216, 3_120], [44_273, 16_176, 28_097]),
+                run([5_208, 276, 616, 340, 244, 160, 416], [15_648, 7_396, 8_252]),
             ],
         }
     } else {
         Footprint {
-            code: 126_064,
-            constants: 15_946,
+            code: 119_852,
+            constants: 16_034,
             ram: 0,
             keys_stack: 2_276,
             runs: vec![
@@ -713,6 +780,9 @@ fn pinned() -> Footprint {
                 run([4_076, 276, 840, 244, 328, 184, 3_552], [677_408, 14_712, 662_696]),
                 run([4_076, 276, 840, 244, 328, 184, 3_120], [511_210, 14_712, 496_498]),
                 run([4_076, 276, 840, 244, 328, 184, 3_120], [64_893, 14_712, 50_181]),
+                run([4_076, 276, 616, 244, 368, 216, 440], [40_810, 24_262, 16_548]),
+                run([4_076, 276, 840, 244, 368, 208, 3_336], [75_149, 23_782, 51_367]),
+                run([5_208, 276, 616, 372, 312, 160, 416], [28_542, 12_846, 15_696]),
             ],
         }
     }

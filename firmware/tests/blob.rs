@@ -17,10 +17,13 @@ use flocktune_shared::record::{GainRecordV1, GainRecordV2, GainRecordV3, GainRec
 use flocktune_shared::robot::{Disturbance, DisturbanceError, RobotError};
 use flocktune_shared::scenario::{MAX_AGENTS, MAX_STEPS};
 use flocktune_shared::verdict::Uncertified;
+
+mod golden;
 use flocktune_shared::{
     Certificate, FlockParams, GainField, GainRecord, Gains, GainsError, ParamsError, RobotModel,
     SafetySettings,
 };
+use golden::GOLDEN_V2_CERTIFIED;
 
 /// The record of `GOLDEN_V1`, `GOLDEN_V2`, `golden_v4()`, `golden_v5()` and
 /// `golden_v6()`: the paper's robot, unverified.
@@ -244,55 +247,6 @@ const GOLDEN_V2: [u8; 98] = [
     0x00,                               // actuator_lag none
     0x00,                               // certificate none: unverified
     0x1d, 0x0f, 0x75, 0xa8,             // CRC-32/ISO-HDLC of the 94 bytes before
-];
-
-/// The exact bytes of `v2_certified()` as version 2 wrote it: a small ground robot and a safe certificate.
-#[rustfmt::skip]
-const GOLDEN_V2_CERTIFIED: [u8; 154] = [
-    0x46, 0x54, 0x47, 0x42,             // magic "FTGB"
-    0x02, 0x00,                         // version 2
-    0x8e, 0x00,                         // payload length 142
-    0x02,                               // dimension 2
-    0x2d,                               // agents 45 (varint)
-    0x00, 0x00, 0xd0, 0x40,             // d = 6.5
-    0x9a, 0x99, 0xf9, 0x40,             // r = 7.8
-    0xcd, 0xcc, 0xcc, 0x3d,             // eps = 0.1
-    0x00, 0x00, 0xa0, 0x40,             // a = 5
-    0x00, 0x00, 0xa0, 0x40,             // b = 5
-    0xcd, 0xcc, 0x4c, 0x3e,             // h_alpha = 0.2
-    0x66, 0x66, 0x66, 0x3f,             // h_beta = 0.9
-    0x9a, 0x99, 0x79, 0x40,             // d_obs = 3.9
-    0x8f, 0xc2, 0x95, 0x40,             // r_obs = 4.68
-    0x62, 0x07, 0x04, 0x42,             // c1a = 33.00721
-    0x6f, 0x35, 0xc5, 0x41,             // c2a = 24.65109
-    0xc5, 0x09, 0x6b, 0x44,             // c1b = 940.15267
-    0x21, 0x56, 0x61, 0x42,             // c2b = 56.33411
-    0x48, 0x59, 0x38, 0x42,             // c1t = 46.08719
-    0x11, 0xad, 0x0a, 0x42,             // c2t = 34.66901
-    0x0a,                               // scenario name length 10
-    0x70, 0x61, 0x70, 0x65, 0x72, 0x2d, 0x66, 0x72, 0x65, 0x65, // "paper-free"
-    0x00, 0x00, 0x80, 0x3e,             // fitness 0.25
-    0x01,                               // seed 1 (varint)
-    0x00, 0x00, 0x00, 0x3f,             // robot radius 0.5
-    0x01, 0x00, 0x00, 0x70, 0x42,       // max_speed Some(60)
-    0x01, 0x00, 0x00, 0xc8, 0x42,       // max_accel Some(100)
-    0x01, 0xcd, 0xcc, 0x4c, 0x3d,       // actuator_lag Some(0.05)
-    0x01,                               // certificate Some
-    0x0f,                               // certificate scenario name length 15
-    0x70, 0x61, 0x70, 0x65, 0x72, 0x2d, 0x6f, 0x62,
-    0x73, 0x74, 0x61, 0x63, 0x6c, 0x65, 0x73, // "paper-obstacles"
-    0x90, 0x03,                         // steps 400 (varint)
-    0xcd, 0xcc, 0x4c, 0x3d,             // position_noise 0.05
-    0xcd, 0xcc, 0x4c, 0x3d,             // velocity_noise 0.05
-    0x01,                               // delay 1 (varint)
-    0xcd, 0xcc, 0x4c, 0x3d,             // loss 0.05
-    0x64,                               // trials 100 (varint)
-    0x07,                               // seed 7 (varint)
-    0x00,                               // trials_with_contacts 0
-    0x00,                               // trials_with_obstacle_entries 0
-    0x00, 0x00, 0xa0, 0x3f,             // worst_separation 1.25
-    0x01, 0x00, 0x00, 0x20, 0x40,       // worst_clearance Some(2.5)
-    0x87, 0xf8, 0xf0, 0x8d,             // CRC-32/ISO-HDLC of the 150 bytes before
 ];
 
 /// The exact bytes of `record()` as version 4 writes it: `GOLDEN_V2`'s

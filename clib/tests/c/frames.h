@@ -1,6 +1,6 @@
 /* What the C test programs (replay.c, measure.c) share: reading their
- * input (little-endian, written by clib/tests/c_program.rs and
- * clib/tests/cortex_m4f.rs) and offering a recorded frame to a robot.
+ * input (little-endian, written by clib/tests/c_program.rs) and offering
+ * a recorded frame to a robot.
  *
  * A key store is a u32 length and its bytes; a run is a u8 (1: check its
  * blob with the keys, 0: a plain blob), the blob (u32 length, bytes) and

@@ -1,5 +1,5 @@
 /* Measures the flocktune C library on the Cortex-M4F under QEMU's
- * mps2-an386 with -icount shift=0, for clib/tests/cortex_m4f.rs: the
+ * mps2-an386 with -icount shift=0, for clib/tests/c_program.rs: the
  * stack each call takes (its high-water mark below the caller's stack
  * pointer, on a stack painted before the call) and the instructions of a control
  * period (SysTick, calibrated on a loop of known length).
@@ -56,17 +56,20 @@ static inline __attribute__((always_inline)) void paint(uint32_t *sp) {
 }
 
 /* Bytes of stack used below `sp` since `paint`: from the lowest word no
- * longer painted (all of them where the paint was overrun); inlined, so
- * that its own frame is not counted. */
+ * longer painted; inlined, so that its own frame is not counted. A call
+ * that overran the paint ends the measurement. */
 static inline __attribute__((always_inline)) uint32_t used_below(const uint32_t *sp) {
     const volatile uint32_t *w = painted_from;
-    while (*w == PAINT && w < sp) {
+    if (*w != PAINT) {
+        fail("measure: a call used all the painted stack");
+    }
+    while (w < sp && *w == PAINT) {
         w++;
     }
     return (uint32_t)((const char *)sp - (const char *)w);
 }
 
-/* SysTick's ticks (the core clock) since `start`, or a failure where it wrapped. */
+/* Starts SysTick from its reload on the core clock. */
 static void systick_start(void) {
     SYST_CSR = 0;
     SYST_RVR = 0x00FFFFFFu;
@@ -74,6 +77,8 @@ static void systick_start(void) {
     SYST_CSR = SYST_ENABLE_CORE_CLOCK;
 }
 
+/* SysTick's ticks since `start` (its value read after systick_start),
+ * failing where the counter wrapped. */
 static uint32_t systick_stop(uint32_t start) {
     uint32_t end = SYST_CVR;
     uint32_t wrapped = SYST_CSR & SYST_COUNTFLAG;
