@@ -54,6 +54,9 @@ pub const MAX_RETRIES: u32 = 100;
 pub const MAX_DEADLINE_MS: u64 = 600_000;
 /// Every how many steps trajectories are written, at most (`--record-every`).
 pub const MAX_RECORD_EVERY: u32 = MAX_STEPS;
+/// Values (positions and velocities, 8 bytes each) a run kept in memory
+/// may hold (`run::Trajectory`, the Python package's arrays): 1 GiB.
+pub const MAX_KEPT_VALUES: u64 = 1 << 27;
 /// Neighbours at full consensus weight in `stability --neighbours`, at most.
 pub const MAX_STABILITY_NEIGHBOURS: usize = 10_000;
 

@@ -5,7 +5,7 @@
 
 pub mod observer;
 
-pub use observer::{Observer, Recording};
+pub use observer::{Observer, Recording, TooManyValues, Trajectory};
 
 use crate::metrics::{Recorder, StepMetrics, Summary};
 use crate::sim::{NoRemote, Remote, RunSpec, Simulation, SpecError};

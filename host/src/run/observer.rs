@@ -73,3 +73,94 @@ impl Observer for Convergence {
         Ok(())
     }
 }
+
+/// Keeps every `every`-th step's measurements and every robot's position
+/// and velocity, and the last step's, as `simulate --out --record-every`
+/// writes them: in memory, for the Python package's arrays.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    every: u32,
+    /// The steps kept, in order.
+    pub steps: Vec<StepMetrics>,
+    /// Per step kept, per robot, its position (D values each).
+    pub positions: Vec<f64>,
+    /// Per step kept, per robot, its velocity (D values each).
+    pub velocities: Vec<f64>,
+    /// The last step seen, if not kept yet.
+    pending: Option<(StepMetrics, Vec<f64>, Vec<f64>)>,
+}
+
+/// A run whose kept steps would exceed [`crate::limits::MAX_KEPT_VALUES`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TooManyValues {
+    /// The values it would keep.
+    pub values: u64,
+}
+
+impl std::fmt::Display for TooManyValues {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the run would keep {} positions and velocities in memory, more than {} (1 GiB): keep fewer steps (record_every)",
+            self.values,
+            crate::limits::MAX_KEPT_VALUES
+        )
+    }
+}
+
+impl std::error::Error for TooManyValues {}
+
+impl Trajectory {
+    /// Steps kept of a run of `steps` steps: step 0, every `every`-th,
+    /// and the last.
+    pub fn kept_steps(steps: u32, every: u32) -> u64 {
+        let every = every.max(1);
+        u64::from(steps / every) + 1 + u64::from(steps % every != 0)
+    }
+
+    /// Room for the run `spec`, keeping every `every`-th step (at least 1)
+    /// and the last; refused where that exceeds
+    /// [`crate::limits::MAX_KEPT_VALUES`], before anything is allocated.
+    pub fn for_run(spec: &crate::sim::RunSpec, every: u32) -> Result<Self, TooManyValues> {
+        let rows = Self::kept_steps(spec.steps, every);
+        let per_row = 2 * spec.agents as u64 * u64::from(spec.scenario.dimension);
+        let values = rows.saturating_mul(per_row);
+        if values > crate::limits::MAX_KEPT_VALUES {
+            return Err(TooManyValues { values });
+        }
+        let half = (values / 2) as usize;
+        Ok(Self {
+            every: every.max(1),
+            steps: Vec::with_capacity(rows as usize),
+            positions: Vec::with_capacity(half),
+            velocities: Vec::with_capacity(half),
+            pending: None,
+        })
+    }
+
+    /// Keeps the last step seen, if it was not kept.
+    pub fn finish(&mut self) {
+        if let Some((m, q, p)) = self.pending.take() {
+            self.steps.push(m);
+            self.positions.extend(q);
+            self.velocities.extend(p);
+        }
+    }
+}
+
+impl Observer for Trajectory {
+    type Error = Infallible;
+    fn observe<const D: usize>(&mut self, m: &StepMetrics, sim: &Simulation<D>) -> Result<(), Infallible> {
+        let q = sim.positions().iter().flat_map(|q| q.iter().copied());
+        let p = sim.velocities().iter().flat_map(|p| p.iter().copied());
+        if m.step % self.every == 0 {
+            self.pending = None;
+            self.steps.push(m.clone());
+            self.positions.extend(q);
+            self.velocities.extend(p);
+        } else {
+            self.pending = Some((m.clone(), q.collect(), p.collect()));
+        }
+        Ok(())
+    }
+}
