@@ -10,12 +10,12 @@
 //! every error is the library's, raised as a `flocktune.Error`.
 
 use clap::Parser;
+use flocktune::metrics::StepMetrics;
 use flocktune::options::args::RunArgs;
 use flocktune::options::spec::build_spec;
 use flocktune::options::{args, NoteLevel, OptionsError as Refused};
 use flocktune::run::{run_observed, Observer, Trajectory};
 use flocktune::sim::{NoRemote, Simulation};
-use flocktune::metrics::StepMetrics;
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyException, PyTypeError, PyUserWarning};
@@ -24,14 +24,24 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Duration;
 
-pyo3::create_exception!(flocktune, Error, PyException, "A flocktune error: what the library refused, and why.");
+pyo3::create_exception!(
+    flocktune,
+    Error,
+    PyException,
+    "A flocktune error: what the library refused, and why."
+);
 pyo3::create_exception!(
     flocktune,
     OptionsError,
     Error,
     "The options ask for no run: an unknown or malformed value, or values that contradict each other."
 );
-pyo3::create_exception!(flocktune, InputError, Error, "A scenario, gains or start-positions file could not be used.");
+pyo3::create_exception!(
+    flocktune,
+    InputError,
+    Error,
+    "A scenario, gains or start-positions file could not be used."
+);
 pyo3::create_exception!(flocktune, RunError, Error, "The run could not be carried out.");
 
 /// The options of `simulate` as the command line parses them.
@@ -113,7 +123,9 @@ fn parse_options(words: &[String]) -> PyResult<SimulateOptions> {
         if e.kind() == ErrorKind::UnknownArgument {
             if let Some(ContextValue::String(flag)) = e.get(ContextKind::InvalidArg) {
                 let name = flag.trim_start_matches('-').replace('-', "_");
-                return PyTypeError::new_err(format!("simulate() got an unexpected keyword argument '{name}'"));
+                return PyTypeError::new_err(format!(
+                    "simulate() got an unexpected keyword argument '{name}'"
+                ));
             }
         }
         let text = e.render().to_string();
@@ -191,7 +203,9 @@ fn run_watched<T: Send>(
                 }
             };
             // Until the work ends (or panics, dropping its sender).
-            while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = ended.recv_timeout(Duration::from_millis(100)) {
+            while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+                ended.recv_timeout(Duration::from_millis(100))
+            {
                 tick();
             }
             let value = worker.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
@@ -249,12 +263,19 @@ fn json_to_py<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResult<B
 }
 
 /// `kept` as the arrays of a run of `n` robots in `d` dimensions.
-fn arrays(py: Python<'_>, kept: Trajectory, n: usize, d: usize, summary: Bound<'_, PyAny>) -> PyResult<PyRun> {
+fn arrays(
+    py: Python<'_>,
+    kept: Trajectory,
+    n: usize,
+    d: usize,
+    summary: Bound<'_, PyAny>,
+) -> PyResult<PyRun> {
     let rows = kept.steps.len();
     let shape_error = |e: numpy::ndarray::ShapeError| RunError::new_err(e.to_string());
     let positions = Array3::from_shape_vec((rows, n, d), kept.positions).map_err(shape_error)?;
     let velocities = Array3::from_shape_vec((rows, n, d), kept.velocities).map_err(shape_error)?;
-    let per_step = |f: &dyn Fn(&StepMetrics) -> f64| Array1::from_iter(kept.steps.iter().map(f)).into_pyarray(py);
+    let per_step =
+        |f: &dyn Fn(&StepMetrics) -> f64| Array1::from_iter(kept.steps.iter().map(f)).into_pyarray(py);
     let vectors = |f: &dyn Fn(&StepMetrics) -> &[f64]| {
         let flat: Vec<f64> = kept.steps.iter().flat_map(|m| f(m).iter().copied()).collect();
         Array2::from_shape_vec((rows, d), flat).map_err(shape_error)
@@ -273,7 +294,10 @@ fn arrays(py: Python<'_>, kept: Trajectory, n: usize, d: usize, summary: Bound<'
     metrics.set_item("dropped_neighbours", per_step(&|m| f64::from(m.dropped_neighbours)))?;
     metrics.set_item("dropped_obstacles", per_step(&|m| f64::from(m.dropped_obstacles)))?;
     Ok(PyRun {
-        step: Array1::from_iter(kept.steps.iter().map(|m| i64::from(m.step))).into_pyarray(py).into_any().unbind(),
+        step: Array1::from_iter(kept.steps.iter().map(|m| i64::from(m.step)))
+            .into_pyarray(py)
+            .into_any()
+            .unbind(),
         t: per_step(&|m| m.t).into_any().unbind(),
         positions: positions.into_pyarray(py).into_any().unbind(),
         velocities: velocities.into_pyarray(py).into_any().unbind(),
@@ -291,7 +315,11 @@ fn arrays(py: Python<'_>, kept: Trajectory, n: usize, d: usize, summary: Bound<'
 /// it runs.
 #[pyfunction]
 #[pyo3(signature = (*, progress = None, **options))]
-fn simulate(py: Python<'_>, progress: Option<Py<PyAny>>, options: Option<&Bound<'_, PyDict>>) -> PyResult<PyRun> {
+fn simulate(
+    py: Python<'_>,
+    progress: Option<Py<PyAny>>,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<PyRun> {
     let words = words(options)?;
     let options = parse_options(&words)?;
     let built = build_spec(&options.run).map_err(|e| options_error(&e))?;

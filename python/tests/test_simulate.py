@@ -188,3 +188,11 @@ def test_the_stubs_name_every_option():
     function = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "simulate")
     names = [a.arg for a in function.args.kwonlyargs]
     assert names == ["progress"] + [name for name, _ in flocktune.simulate_options()]
+
+
+def test_the_readme_example_runs_as_written(root, capsys):
+    text = (root / "README.md").read_text()
+    block = text.split("```python\n", 1)[1].split("```", 1)[0]
+    exec(compile(block, "README.md", "exec"), {})
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0] == "(401, 45, 2)"

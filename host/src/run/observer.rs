@@ -86,8 +86,11 @@ pub struct Trajectory {
     pub positions: Vec<f64>,
     /// Per step kept, per robot, its velocity (D values each).
     pub velocities: Vec<f64>,
-    /// The last step seen, if not kept yet.
-    pending: Option<(StepMetrics, Vec<f64>, Vec<f64>)>,
+    /// The last step seen, if not kept yet: its measurements, then its
+    /// positions and velocities in buffers reused from step to step.
+    pending: Option<StepMetrics>,
+    pending_q: Vec<f64>,
+    pending_p: Vec<f64>,
 }
 
 /// A run whose kept steps would exceed [`crate::limits::MAX_KEPT_VALUES`].
@@ -135,15 +138,17 @@ impl Trajectory {
             positions: Vec::with_capacity(half),
             velocities: Vec::with_capacity(half),
             pending: None,
+            pending_q: Vec::new(),
+            pending_p: Vec::new(),
         })
     }
 
     /// Keeps the last step seen, if it was not kept.
     pub fn finish(&mut self) {
-        if let Some((m, q, p)) = self.pending.take() {
+        if let Some(m) = self.pending.take() {
             self.steps.push(m);
-            self.positions.extend(q);
-            self.velocities.extend(p);
+            self.positions.extend_from_slice(&self.pending_q);
+            self.velocities.extend_from_slice(&self.pending_p);
         }
     }
 }
@@ -151,15 +156,19 @@ impl Trajectory {
 impl Observer for Trajectory {
     type Error = Infallible;
     fn observe<const D: usize>(&mut self, m: &StepMetrics, sim: &Simulation<D>) -> Result<(), Infallible> {
-        let q = sim.positions().iter().flat_map(|q| q.iter().copied());
-        let p = sim.velocities().iter().flat_map(|p| p.iter().copied());
-        if m.step % self.every == 0 {
+        let (q, p) = if m.step % self.every == 0 {
             self.pending = None;
             self.steps.push(m.clone());
-            self.positions.extend(q);
-            self.velocities.extend(p);
+            (&mut self.positions, &mut self.velocities)
         } else {
-            self.pending = Some((m.clone(), q.collect(), p.collect()));
+            self.pending = Some(m.clone());
+            self.pending_q.clear();
+            self.pending_p.clear();
+            (&mut self.pending_q, &mut self.pending_p)
+        };
+        for (qi, pi) in sim.positions().iter().zip(sim.velocities()) {
+            q.extend_from_slice(qi.as_slice());
+            p.extend_from_slice(pi.as_slice());
         }
         Ok(())
     }
