@@ -48,7 +48,7 @@ def simulate(
     seed: Optional[int] = None,
     steps: Optional[int] = None,
     dt: Optional[float] = None,
-    gains: Optional[Union[str, PathLike]] = None,
+    gains: Optional[Union[str, PathLike, Dict[str, float]]] = None,
     initial_positions: Optional[Union[str, PathLike]] = None,
     integrator: Optional[Literal["paper", "symplectic", "exact"]] = None,
     substeps: Optional[int] = None,

@@ -10,12 +10,14 @@
 //! every error is the library's, raised as a `flocktune.Error`.
 
 use clap::Parser;
+use flocktune::input::GainSource;
 use flocktune::metrics::StepMetrics;
 use flocktune::options::args::RunArgs;
 use flocktune::options::spec::build_spec;
 use flocktune::options::{args, NoteLevel, OptionsError as Refused};
 use flocktune::run::{run_observed, Observer, Trajectory};
 use flocktune::sim::{NoRemote, Simulation};
+use flocktune_shared::Gains;
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyException, PyTypeError, PyUserWarning};
@@ -87,7 +89,7 @@ fn words(options: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
     for (key, value) in options.iter() {
         let key: String = key.extract()?;
         let flag = format!("--{}", key.replace('_', "-"));
-        if value.is_none() {
+        if value.is_none() || (key == "gains" && value.is_instance_of::<PyDict>()) {
             continue;
         }
         if value.is_instance_of::<PyBool>() {
@@ -112,6 +114,35 @@ fn words(options: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
         words.push(text);
     }
     Ok(words)
+}
+
+/// The six gains of a `gains=` dict (`c1a`, `c2a`, `c1b`, `c2b`, `c1t`,
+/// `c2t`, each a number), if `gains` is one; checked with the run.
+fn given_gains(options: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Gains>> {
+    let Some(gains) = options.map(|o| o.get_item("gains")).transpose()?.flatten() else { return Ok(None) };
+    let Ok(gains) = gains.cast::<PyDict>() else { return Ok(None) };
+    const NAMES: [&str; 6] = ["c1a", "c2a", "c1b", "c2b", "c1t", "c2t"];
+    for key in gains.keys() {
+        let key: String = key.extract()?;
+        if !NAMES.contains(&key.as_str()) {
+            return Err(PyTypeError::new_err(format!(
+                "gains: unknown gain '{key}' (the gains are {})",
+                NAMES.join(", ")
+            )));
+        }
+    }
+    let mut values = [0f32; 6];
+    for (value, name) in values.iter_mut().zip(NAMES) {
+        let given = gains
+            .get_item(name)?
+            .ok_or_else(|| PyTypeError::new_err(format!("gains: '{name}' is missing")))?;
+        *value = given
+            .extract::<f64>()
+            .map_err(|_| PyTypeError::new_err(format!("gains: '{name}' is not a number")))?
+            as f32;
+    }
+    let [c1a, c2a, c1b, c2b, c1t, c2t] = values;
+    Ok(Some(Gains { c1a, c2a, c1b, c2b, c1t, c2t }))
 }
 
 /// Parses `words` as the command line's `simulate` options; an unknown
@@ -321,7 +352,11 @@ fn simulate(
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyRun> {
     let words = words(options)?;
-    let options = parse_options(&words)?;
+    let gains = given_gains(options)?;
+    let mut options = parse_options(&words)?;
+    if let Some(gains) = gains {
+        options.run.gains = Some(GainSource::Values(gains));
+    }
     let built = build_spec(&options.run).map_err(|e| options_error(&e))?;
     let warn = py.import("warnings")?.getattr("warn")?;
     for note in &built.notes {

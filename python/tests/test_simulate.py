@@ -196,3 +196,17 @@ def test_the_readme_example_runs_as_written(root, capsys):
     exec(compile(block, "README.md", "exec"), {})
     printed = capsys.readouterr().out.splitlines()
     assert printed[0] == "(401, 45, 2)"
+
+
+def test_gains_as_a_dict_are_those_of_a_file(cli, tmp_path):
+    gains = dict(c1a=33.00721, c2a=24.65109, c1b=940.15267, c2b=56.33411, c1t=46.08719, c2t=34.66901)
+    run = flocktune.simulate(agents=30, steps=40, seed=6, gains=gains)
+    path = tmp_path / "gains.toml"
+    path.write_text("".join(f"{k} = {v!r}\n" for k, v in gains.items()))
+    assert run.summary == json.loads(cli("simulate", "--agents", 30, "--steps", 40, "--seed", 6, "--gains", path, "--json").stdout)
+    with pytest.raises(TypeError, match="unknown gain 'c3a'"):
+        flocktune.simulate(gains=dict(gains, c3a=1.0))
+    with pytest.raises(TypeError, match="'c2t' is missing"):
+        flocktune.simulate(gains={k: v for k, v in gains.items() if k != "c2t"})
+    with pytest.raises(flocktune.InputError, match="the gains given"):
+        flocktune.simulate(gains=dict(gains, c1a=-1.0))

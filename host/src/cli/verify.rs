@@ -137,6 +137,9 @@ pub(crate) fn replay_command(set: &Verified, run: &RunArgs, seed: u64) -> String
         _ if set.label.starts_with("Table I") => "paper".to_owned(),
         flocktune::input::GainSource::File(p) => shell_path(p),
         flocktune::input::GainSource::Paper => "paper".to_owned(),
+        // Not from the command line (the Python package's values): a file
+        // of them is what the command takes.
+        flocktune::input::GainSource::Values(_) => "GAINS.toml".to_owned(),
     };
     let scenario = match &run.scenario {
         Some(flocktune::input::ScenarioSource::File(p)) => shell_path(p),

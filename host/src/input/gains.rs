@@ -21,12 +21,15 @@ use std::fmt;
 use std::path::PathBuf;
 
 /// Where gains come from (`--gains`).
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum GainSource {
     /// The paper's Table I row for the flock size.
     Paper,
     /// A gain blob, a TOML gains file or a blob's twin.
     File(PathBuf),
+    /// The six gains given as values (the Python package's `gains=` dict),
+    /// checked when loaded.
+    Values(Gains),
 }
 
 impl std::fmt::Display for GainSource {
@@ -34,6 +37,7 @@ impl std::fmt::Display for GainSource {
         match self {
             Self::Paper => f.write_str("paper"),
             Self::File(p) => write!(f, "{}", p.display()),
+            Self::Values(_) => f.write_str("the gains given"),
         }
     }
 }
@@ -617,7 +621,7 @@ impl GainSource {
     pub fn load_stored(&self) -> Result<Option<LoadedGains>, InputError> {
         match self {
             Self::Paper => Ok(None),
-            Self::File(_) => self.load(0).map(Some),
+            Self::File(_) | Self::Values(_) => self.load(0).map(Some),
         }
     }
 
@@ -635,6 +639,10 @@ impl GainSource {
             Self::File(path) => {
                 let bytes = read_bounded(path, MAX_GAINS_BYTES)?;
                 parse_gains(&bytes).map_err(|error| InputError::Gains { path: path.clone(), error })
+            }
+            Self::Values(gains) => {
+                let gains = gains.validate().map_err(InputError::GivenGains)?;
+                Ok(LoadedGains { gains, params: None, tuned_for: None, robot: None, blob: None })
             }
         }
     }

@@ -41,6 +41,8 @@ pub enum InputError {
         /// What is wrong.
         error: gains::GainsFileError,
     },
+    /// The gains given as values are invalid.
+    GivenGains(flocktune_shared::GainsError),
     /// `--gains paper` for a flock size without a Table I row.
     NoTableRow {
         /// The flock size.
@@ -66,6 +68,7 @@ impl fmt::Display for InputError {
             ),
             Self::Scenario { path, error } => write!(f, "scenario file {}: {error}", path.display()),
             Self::Gains { path, error } => write!(f, "gains file {}: {error}", path.display()),
+            Self::GivenGains(error) => write!(f, "the gains given: {error}"),
             Self::NoTableRow { agents } => write!(
                 f,
                 "the paper's Table I has no gains for {agents} robots; it has rows for {} \
