@@ -12,6 +12,9 @@ function.
 (201, 45, 2)
 """
 
+import textwrap as _textwrap
+
+from . import _flocktune
 from ._flocktune import (
     Error,
     InputError,
@@ -19,8 +22,29 @@ from ._flocktune import (
     Run,
     RunError,
     __version__,
-    simulate,
     simulate_options,
+)
+
+
+def simulate(*, progress=None, **options):
+    return _flocktune.simulate(progress=progress, **options)
+
+
+def _options_doc():
+    lines = []
+    for name, text in simulate_options():
+        said = " ".join(text.split())
+        lines.append(_textwrap.fill(f"{name}: {said}", 76, initial_indent="    ", subsequent_indent="        ",
+                                    break_on_hyphens=False))
+    return "\n".join(lines)
+
+
+simulate.__doc__ = (
+    _flocktune.simulate.__doc__
+    + "\n\nOptions (the command line's, by the same names; see `flocktune simulate --help`):\n\n"
+    + "    progress: called as progress(step, steps) about ten times a second, and at the end\n"
+    + "    gains: also a dict of the six gains, c1a, c2a, c1b, c2b, c1t, c2t\n"
+    + _options_doc()
 )
 
 __all__ = [

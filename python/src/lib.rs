@@ -20,7 +20,7 @@ use flocktune::sim::{NoRemote, Simulation};
 use flocktune_shared::Gains;
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::IntoPyArray;
-use pyo3::exceptions::{PyException, PyTypeError, PyUserWarning};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyTypeError, PyUserWarning};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
@@ -53,7 +53,7 @@ struct SimulateOptions {
     #[command(flatten)]
     run: RunArgs,
     /// Keep every K-th step (and the last) [default: 1].
-    #[arg(long, value_parser = args::count::<u32>(1, i64::from(flocktune::limits::MAX_RECORD_EVERY)))]
+    #[arg(long, allow_negative_numbers = true, value_parser = args::count::<u32>(1, i64::from(flocktune::limits::MAX_RECORD_EVERY)))]
     record_every: Option<u32>,
 }
 
@@ -77,41 +77,71 @@ fn options_error(e: &Refused) -> PyErr {
     }
 }
 
-/// The command-line words of `options` (keyword arguments): `key=value`
-/// is `--key value` (underscores as hyphens), `True` the flag alone,
-/// `False` and `None` nothing; numbers as Python writes them (its `repr`,
-/// the shortest text that reads back as the same float), paths as
-/// `os.fspath` gives them.
+/// The command-line words of `options` (keyword arguments), one word per
+/// option, `--key=value` (underscores as hyphens), so that no value is
+/// read as a flag; a flag's `True` is `--key` alone, `False` and `None`
+/// nothing. Numbers are written as Rust writes them (the shortest text
+/// that reads back as the same value): ints and anything with
+/// `__index__` (numpy's integers) as integers, other numbers (numpy's
+/// floats) through `float()`; numpy's bool as a bool; paths through
+/// `os.fspath`. An unknown keyword, a flag given anything but a bool, or
+/// an option given a bool, is a `TypeError` naming the keyword.
 fn words(options: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
+    use clap::CommandFactory;
     let mut words = Vec::new();
     let Some(options) = options else { return Ok(words) };
-    let fspath = options.py().import("os")?.getattr("fspath")?;
+    let py = options.py();
+    let command = SimulateOptions::command();
+    let fspath = py.import("os")?.getattr("fspath")?;
+    let index = py.import("operator")?.getattr("index")?;
+    let numpy_bool = py.import("numpy").and_then(|np| np.getattr("bool_")).ok();
     for (key, value) in options.iter() {
         let key: String = key.extract()?;
-        let flag = format!("--{}", key.replace('_', "-"));
-        if value.is_none() || (key == "gains" && value.is_instance_of::<PyDict>()) {
+        if key == "gains" && value.is_instance_of::<PyDict>() {
             continue;
         }
-        if value.is_instance_of::<PyBool>() {
-            if value.extract::<bool>()? {
+        let arg = command
+            .get_arguments()
+            .find(|a| a.get_long().is_some_and(|long| long.replace('-', "_") == key && !key.contains('-')))
+            .ok_or_else(|| {
+                PyTypeError::new_err(format!("simulate() got an unexpected keyword argument '{key}'"))
+            })?;
+        let flag = format!("--{}", arg.get_long().unwrap_or_default());
+        let takes_value = arg.get_action().takes_values();
+        if value.is_none() {
+            continue;
+        }
+        let is_bool = value.is_instance_of::<PyBool>()
+            || numpy_bool.as_ref().is_some_and(|b| value.is_instance(b).unwrap_or(false));
+        if !takes_value {
+            if !is_bool {
+                return Err(PyTypeError::new_err(format!(
+                    "{key} takes True or False, not {}",
+                    value.get_type().name()?
+                )));
+            }
+            if value.is_truthy()? {
                 words.push(flag);
             }
             continue;
         }
-        let text = if value.is_instance_of::<PyString>() {
+        let text = if is_bool {
+            return Err(PyTypeError::new_err(format!("{key} takes a value, not True or False")));
+        } else if value.is_instance_of::<PyString>() {
             value.extract::<String>()?
-        } else if value.is_instance_of::<PyInt>() || value.is_instance_of::<PyFloat>() {
-            value.repr()?.extract::<String>()?
         } else if value.hasattr("__fspath__")? {
             fspath.call1((&value,))?.extract::<String>()?
+        } else if let Ok(whole) = index.call1((&value,)) {
+            whole.str()?.extract::<String>()?
+        } else if let Ok(real) = value.extract::<f64>() {
+            format!("{real:?}")
         } else {
             return Err(PyTypeError::new_err(format!(
                 "{key}: expected a number, a string, a path or a bool, not {}",
                 value.get_type().name()?
             )));
         };
-        words.push(flag);
-        words.push(text);
+        words.push(format!("{flag}={text}"));
     }
     Ok(words)
 }
@@ -145,23 +175,19 @@ fn given_gains(options: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Gains>> {
     Ok(Some(Gains { c1a, c2a, c1b, c2b, c1t, c2t }))
 }
 
-/// Parses `words` as the command line's `simulate` options; an unknown
-/// option is a `TypeError` as Python's own for a keyword, any other
-/// defect a `flocktune.OptionsError` with clap's message.
+/// Parses `words` as the command line's `simulate` options; a defect is
+/// a `flocktune.OptionsError` with clap's message (its lines before the
+/// usage, joined).
 fn parse_options(words: &[String]) -> PyResult<SimulateOptions> {
     SimulateOptions::try_parse_from(words).map_err(|e| {
-        use clap::error::{ContextKind, ContextValue, ErrorKind};
-        if e.kind() == ErrorKind::UnknownArgument {
-            if let Some(ContextValue::String(flag)) = e.get(ContextKind::InvalidArg) {
-                let name = flag.trim_start_matches('-').replace('-', "_");
-                return PyTypeError::new_err(format!(
-                    "simulate() got an unexpected keyword argument '{name}'"
-                ));
-            }
-        }
         let text = e.render().to_string();
-        let first = text.lines().next().unwrap_or("").trim_start_matches("error: ").to_owned();
-        OptionsError::new_err(first)
+        let said: Vec<&str> = text
+            .lines()
+            .take_while(|l| !l.starts_with("Usage:"))
+            .map(|l| l.trim().trim_start_matches("error: "))
+            .filter(|l| !l.is_empty())
+            .collect();
+        OptionsError::new_err(said.join(" "))
     })
 }
 
@@ -200,6 +226,11 @@ impl Observer for Watch<'_> {
 /// checks for signals and calls `progress(at, total)` every tenth of a
 /// second; an exception from either sets `stop`, which the work watches,
 /// and is returned once it ended.
+thread_local! {
+    /// Whether this thread is watching a run ([`run_watched`]).
+    static WATCHING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
 fn run_watched<T: Send>(
     py: Python<'_>,
     progress: Option<&Py<PyAny>>,
@@ -208,7 +239,8 @@ fn run_watched<T: Send>(
     stop: &AtomicBool,
     work: impl FnOnce() -> T + Send,
 ) -> (T, Option<PyErr>) {
-    py.detach(|| {
+    WATCHING.with(|w| w.set(true));
+    let watched = py.detach(|| {
         std::thread::scope(|scope| {
             let (done, ended) = std::sync::mpsc::channel::<()>();
             let worker = scope.spawn(move || {
@@ -244,7 +276,9 @@ fn run_watched<T: Send>(
             tick();
             (value, raised)
         })
-    })
+    });
+    WATCHING.with(|w| w.set(false));
+    watched
 }
 
 /// A finished run: its kept steps' states and measurements as arrays, and
@@ -270,7 +304,8 @@ struct PyRun {
     #[pyo3(get)]
     com: Py<PyAny>,
     /// Per-step measurements (the columns of metrics.csv), each of shape
-    /// (rows,): NaN where a step has none.
+    /// (rows,): float64, NaN where a step has none; counts (pairs, edges,
+    /// components, dropped) int64.
     #[pyo3(get)]
     metrics: Py<PyAny>,
     /// The summary, as `simulate --json` prints it.
@@ -311,19 +346,21 @@ fn arrays(
         let flat: Vec<f64> = kept.steps.iter().flat_map(|m| f(m).iter().copied()).collect();
         Array2::from_shape_vec((rows, d), flat).map_err(shape_error)
     };
+    let counts =
+        |f: &dyn Fn(&StepMetrics) -> i64| Array1::from_iter(kept.steps.iter().map(f)).into_pyarray(py);
     let metrics = PyDict::new(py);
     let none = f64::NAN;
     metrics.set_item("com_error", per_step(&|m| m.com_error))?;
     metrics.set_item("target_distance_sum", per_step(&|m| m.target_distance_sum))?;
     metrics.set_item("min_pair_distance", per_step(&|m| m.min_pair_distance.unwrap_or(none)))?;
-    metrics.set_item("colliding_pairs", per_step(&|m| m.colliding_pairs as f64))?;
+    metrics.set_item("colliding_pairs", counts(&|m| m.colliding_pairs as i64))?;
     metrics.set_item("min_obstacle_clearance", per_step(&|m| m.min_obstacle_clearance.unwrap_or(none)))?;
-    metrics.set_item("edges", per_step(&|m| m.edges as f64))?;
-    metrics.set_item("components", per_step(&|m| m.components as f64))?;
+    metrics.set_item("edges", counts(&|m| m.edges as i64))?;
+    metrics.set_item("components", counts(&|m| m.components as i64))?;
     metrics.set_item("formation_variance", per_step(&|m| m.formation_variance.unwrap_or(none)))?;
     metrics.set_item("iteration_difference", per_step(&|m| m.iteration_difference.unwrap_or(none)))?;
-    metrics.set_item("dropped_neighbours", per_step(&|m| f64::from(m.dropped_neighbours)))?;
-    metrics.set_item("dropped_obstacles", per_step(&|m| f64::from(m.dropped_obstacles)))?;
+    metrics.set_item("dropped_neighbours", counts(&|m| i64::from(m.dropped_neighbours)))?;
+    metrics.set_item("dropped_obstacles", counts(&|m| i64::from(m.dropped_obstacles)))?;
     Ok(PyRun {
         step: Array1::from_iter(kept.steps.iter().map(|m| i64::from(m.step)))
             .into_pyarray(py)
@@ -351,6 +388,16 @@ fn simulate(
     progress: Option<Py<PyAny>>,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyRun> {
+    if WATCHING.with(std::cell::Cell::get) {
+        return Err(PyRuntimeError::new_err(
+            "flocktune.simulate cannot run inside a progress callback of another run",
+        ));
+    }
+    if let Some(progress) = &progress {
+        if !progress.bind(py).is_callable() {
+            return Err(PyTypeError::new_err("progress must be callable as progress(step, steps)"));
+        }
+    }
     let words = words(options)?;
     let gains = given_gains(options)?;
     let mut options = parse_options(&words)?;
@@ -364,6 +411,7 @@ fn simulate(
             NoteLevel::Warning => py.get_type::<PyUserWarning>(),
             _ => py.get_type::<pyo3::exceptions::PyRuntimeWarning>(),
         };
+        // Level 2: the caller of the package's `simulate`.
         warn.call1((note.text.clone(), category, 2))?;
     }
     let spec = built.spec;
@@ -382,6 +430,10 @@ fn simulate(
         Ok(s) => s,
         Err(e) => return Err(RunError::new_err(chain(&e))),
     };
+    // What the command line prints as warnings after the run.
+    for w in &summary.warnings {
+        warn.call1((w.to_string(), py.get_type::<PyUserWarning>(), 2))?;
+    }
     let mut kept = watch.kept;
     kept.finish();
     let summary = json_to_py(py, &summary)?;

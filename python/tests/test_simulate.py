@@ -183,7 +183,7 @@ def test_the_stubs_name_every_option():
     import ast
     import pathlib
 
-    stub = pathlib.Path(flocktune.__file__).with_name("_flocktune.pyi")
+    stub = pathlib.Path(flocktune.__file__).with_name("__init__.pyi")
     tree = ast.parse(stub.read_text())
     function = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "simulate")
     names = [a.arg for a in function.args.kwonlyargs]
@@ -210,3 +210,52 @@ def test_gains_as_a_dict_are_those_of_a_file(cli, tmp_path):
         flocktune.simulate(gains={k: v for k, v in gains.items() if k != "c2t"})
     with pytest.raises(flocktune.InputError, match="the gains given"):
         flocktune.simulate(gains=dict(gains, c1a=-1.0))
+
+
+def test_numpy_scalars_are_numbers():
+    plain = flocktune.simulate(agents=20, steps=10, dt=0.02, seed=3, safety_filter=False)
+    given = flocktune.simulate(
+        agents=np.int64(20), steps=np.int32(10), dt=np.float64(0.02), seed=np.uint64(3), safety_filter=np.bool_(False)
+    )
+    assert np.array_equal(plain.positions, given.positions)
+
+
+def test_values_are_never_read_as_flags_and_types_are_checked():
+    # A value starting with '-' is the value of its option, not a flag.
+    with pytest.raises(flocktune.InputError, match="-g.toml"):
+        flocktune.simulate(gains="-g.toml")
+    with pytest.raises(flocktune.OptionsError, match="is not in"):
+        flocktune.simulate(record_every=-1)
+    with pytest.raises(TypeError, match="safety_filter takes True or False"):
+        flocktune.simulate(safety_filter="yes")
+    with pytest.raises(TypeError, match="agents takes a value"):
+        flocktune.simulate(agents=True)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'seed=5'"):
+        flocktune.simulate(**{"seed=5": True})
+    with pytest.raises(TypeError, match="unexpected keyword argument '_agents'"):
+        flocktune.simulate(**{"_agents": 20})
+    # clap's whole message, the flag it needs named.
+    with pytest.raises(flocktune.OptionsError, match="--braking-check"):
+        flocktune.simulate(send_accelerations=True)
+
+
+def test_a_bad_callback_is_refused_before_the_run():
+    started = time.perf_counter()
+    with pytest.raises(TypeError, match="progress must be callable"):
+        flocktune.simulate(agents=115, steps=100_000, progress=5)
+    assert time.perf_counter() - started < 1
+
+    def nested(k, n):
+        flocktune.simulate(agents=20, steps=5)
+
+    with pytest.raises(RuntimeError, match="inside a progress callback"):
+        flocktune.simulate(agents=115, steps=100_000, record_every=100_000, progress=nested)
+
+
+def test_the_runs_warnings_are_python_warnings_at_the_call():
+    with pytest.warns(UserWarning, match="start in contact") as caught:
+        run = flocktune.simulate(agents=115, steps=5, seed=1)
+    assert run.summary["warnings"]
+    assert all(w.filename == __file__ for w in caught)
+    counts = run.metrics["colliding_pairs"]
+    assert counts.dtype == np.int64 and counts[0] > 0
