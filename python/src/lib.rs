@@ -221,16 +221,16 @@ impl Observer for Watch<'_> {
     }
 }
 
-/// Runs `work` on a thread of its own with the interpreter's lock
-/// released, while this thread (the caller's, where Python sees Ctrl-C)
-/// checks for signals and calls `progress(at, total)` every tenth of a
-/// second; an exception from either sets `stop`, which the work watches,
-/// and is returned once it ended.
 thread_local! {
     /// Whether this thread is watching a run ([`run_watched`]).
     static WATCHING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
+/// Runs `work` on a thread of its own with the interpreter's lock
+/// released, while this thread (the caller's, where Python sees Ctrl-C)
+/// checks for signals and calls `progress(at, total)` every tenth of a
+/// second; an exception from either sets `stop`, which the work watches,
+/// and is returned once it ended.
 fn run_watched<T: Send>(
     py: Python<'_>,
     progress: Option<&Py<PyAny>>,
