@@ -160,7 +160,10 @@ def test_the_interpreter_runs_while_it_simulates():
 def test_ctrl_c_stops_a_long_run_cleanly():
     script = textwrap.dedent(
         """
-        import sys, time, flocktune
+        import signal, sys, time, flocktune
+        # As an interactive interpreter has it, whatever this test was started
+        # with (a shell's background job ignores SIGINT, and Python keeps that).
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         print("started", flush=True)
         try:
             flocktune.simulate(agents=115, steps=100_000, seed=1, record_every=100_000)
