@@ -86,3 +86,18 @@ pub const MAX_COMPARED: usize = 64;
 /// (metres, seconds, m/s, m/s^2, hertz): a thousand kilometres, far
 /// beyond any robot, small enough that every ratio stays finite.
 pub const MAX_ROBOT_FIGURE: f64 = 1.0e6;
+
+/// Most frames a run viewer page holds (`flocktune view`): recorded steps
+/// beyond it are thinned evenly, the first and last kept, so that the page
+/// opens and scrubs quickly (`docs/viewer.md`).
+pub const MAX_VIEW_FRAMES: usize = 2_000;
+/// Most coordinate values (frames x robots x dimension) a run viewer page
+/// holds: about 40 MB of text at single precision, which a browser parses
+/// in well under a second; frames are thinned further to stay within it.
+pub const MAX_VIEW_VALUES: usize = 4_000_000;
+/// Most robots a run viewer page draws: beyond it robots are kept evenly
+/// by index (the robots on firmware images always), so that every frame
+/// still fits [`MAX_VIEW_VALUES`] at least [`MIN_VIEW_FRAMES`] times.
+pub const MAX_VIEW_ROBOTS: usize = 20_000;
+/// Fewest frames a run viewer page keeps when the run recorded as many.
+pub const MIN_VIEW_FRAMES: usize = 60;

@@ -16,6 +16,7 @@ mod simulate;
 mod stability;
 mod update;
 mod verify;
+mod view;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -253,6 +254,9 @@ enum Command {
         #[arg(long)]
         gif: bool,
     },
+    /// Write one self-contained HTML page that plays a run folder back in a
+    /// browser (no network): robots, obstacles, paths, contacts, charts.
+    View(view::ViewArgs),
 }
 
 /// Parses the command line, runs it, and reports an error with its causes.
@@ -409,6 +413,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Robot(args) => fit::robot_check(args),
         Command::Compare(args) => compare::compare(args),
         Command::Plot { dir, gif } => plot::plot(&dir, gif),
+        Command::View(args) => view::view(&args),
     }
 }
 

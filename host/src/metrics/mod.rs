@@ -23,6 +23,20 @@ use flocktune_firmware::TargetTerm;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
+/// The distance below which two robots of radius `robot_radius` are in
+/// contact (their bodies touch): twice the radius. What the recorder counts
+/// as a collision, and what the run viewer marks.
+pub fn contact_distance(robot_radius: f64) -> f64 {
+    2.0 * robot_radius
+}
+
+/// Whether a robot of radius `robot_radius` at signed `clearance` from an
+/// obstacle's surface touches or has entered it (its body reaches the
+/// surface): what `robots_hit_obstacles` counts.
+pub fn touches_obstacle(clearance: f64, robot_radius: f64) -> bool {
+    clearance < robot_radius
+}
+
 /// Measurements of one step k (the state q(k), p(k)).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StepMetrics {

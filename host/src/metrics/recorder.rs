@@ -204,7 +204,7 @@ impl Recorder {
             collided_live: HashSet::new(),
             collided_unfiltered: HashSet::new(),
             hit_obstacle: vec![false; spec.agents],
-            collision_range: 2.0 * spec.robot_radius(),
+            collision_range: super::contact_distance(spec.robot_radius()),
             range: f64::from(spec.params.get().r),
             rest_from: spec.steps - (spec.steps / AT_REST_WINDOW).max(1).min(spec.steps),
             rest_start: None,
@@ -320,7 +320,7 @@ impl Recorder {
             let mut c = f64::INFINITY;
             for (x, hit) in q.iter().zip(self.hit_obstacle.iter_mut()) {
                 let clearance = ob.clearance(x);
-                *hit |= clearance < radius;
+                *hit |= super::touches_obstacle(clearance, radius);
                 c = c.min(clearance);
             }
             self.summary.obstacle_clearances[k] = self.summary.obstacle_clearances[k].min(c);

@@ -83,6 +83,12 @@ pub struct MetricRow {
     pub edges: usize,
     /// Components of the r-disk graph.
     pub components: usize,
+    /// Time t = k dt (`None` in a file without the column).
+    pub t: Option<f64>,
+    /// sum_i ||q_i - q_t||, the integrand of F (`None` without the column).
+    pub target_distance_sum: Option<f64>,
+    /// Pairs in contact at this step (`None` without the column).
+    pub colliding_pairs: Option<u64>,
 }
 
 /// A run folder, loaded (trajectories stay on disk until asked for).
@@ -266,6 +272,8 @@ pub fn parse_metrics(path: &Path, text: &str) -> Result<Vec<MetricRow>, DataErro
             .map(|c| t.column(c));
     let (step, err, pair, clearance, edges, components) =
         (step?, err?, pair?, clearance?, edges?, components?);
+    let [t_column, sum, colliding] =
+        ["t", "target_distance_sum", "colliding_pairs"].map(|c| t.column(c).ok());
     let mut rows = Vec::with_capacity(t.rows.len());
     for r in 0..t.rows.len() {
         let line = t.rows[r].0;
@@ -282,6 +290,9 @@ pub fn parse_metrics(path: &Path, text: &str) -> Result<Vec<MetricRow>, DataErro
             min_obstacle_clearance: t.optional(r, clearance)?,
             edges: t.count(r, edges)? as usize,
             components: t.count(r, components)? as usize,
+            t: t_column.map(|c| t.number(r, c)).transpose()?,
+            target_distance_sum: sum.map(|c| t.number(r, c)).transpose()?,
+            colliding_pairs: colliding.map(|c| t.count(r, c)).transpose()?,
         };
         if rows.last().is_some_and(|p: &MetricRow| p.step >= row.step) {
             return Err(malformed(path, line, "steps out of order"));
