@@ -21,11 +21,11 @@
 //! - [`hil`]: robots on firmware images under QEMU, compared with the native
 //!   run; gain updates over their links;
 //! - [`output`]: run and optimisation folders: data, figures, reports;
-//! - [`options`]: a run's options as the CLI and the Python package give
-//!   them, and the validated run they ask for (a blob's own conditions
-//!   unless an option overrides one);
 //! - [`jobs`]: the workflows the CLI runs, as library functions (the
 //!   optimisation job: presets, checkpoints, resume, certification);
+//! - [`options`]: a run's options as the CLI and the Python package give
+//!   them, and the validated run or job they ask for (a blob's own
+//!   conditions unless an option overrides one);
 //! - [`stability`]: linear stability of the integrators at given gains;
 //! - [`fit`]: whether a real robot's figures fit a scenario's scale, and
 //!   the flags that give that robot and world.

@@ -24,6 +24,19 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 }
 
 #[test]
+fn a_stopped_verification_stops_and_an_unstopped_one_is_verifys() {
+    use flocktune::verify::{verify_until, VerifyError};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let s = spec(20, Scenario::paper_free());
+    let stop = AtomicBool::new(false);
+    let whole = verify_until(&s, 4, 9, &pool(2), &|_| {}, &stop).unwrap();
+    assert_eq!(whole, verify(&s, 4, 9, &pool(2), &|_| {}).unwrap());
+    // Stopped once the first trial is done: the rest end within a step.
+    let stopped = verify_until(&s, 40, 9, &pool(2), &|_| stop.store(true, Ordering::Relaxed), &stop);
+    assert_eq!(stopped, Err(VerifyError::Stopped));
+}
+
+#[test]
 fn a_verification_is_the_same_for_one_and_two_threads() {
     let mut s = spec(20, Scenario::paper_obstacles());
     s.robot = preset::SMALL_GROUND_ROBOT.validate().unwrap();

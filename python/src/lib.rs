@@ -9,7 +9,6 @@
 //! command given the same options run the same run, bit for bit, and
 //! every error is the library's, raised as a `flocktune.Error`.
 
-use clap::Parser;
 use flocktune::input::GainSource;
 use flocktune::metrics::StepMetrics;
 use flocktune::options::args::RunArgs;
@@ -86,25 +85,29 @@ fn options_error(e: &Refused) -> PyErr {
 /// floats) through `float()`; numpy's bool as a bool; paths through
 /// `os.fspath`. An unknown keyword, a flag given anything but a bool, or
 /// an option given a bool, is a `TypeError` naming the keyword.
-fn words(options: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
-    use clap::CommandFactory;
+fn words(options: Option<&Bound<'_, PyDict>>, command: &clap::Command) -> PyResult<Vec<String>> {
     let mut words = Vec::new();
     let Some(options) = options else { return Ok(words) };
     let py = options.py();
-    let command = SimulateOptions::command();
     let fspath = py.import("os")?.getattr("fspath")?;
     let index = py.import("operator")?.getattr("index")?;
     let numpy_bool = py.import("numpy").and_then(|np| np.getattr("bool_")).ok();
     for (key, value) in options.iter() {
         let key: String = key.extract()?;
-        if key == "gains" && value.is_instance_of::<PyDict>() {
+        if key == "gains"
+            && value.is_instance_of::<PyDict>()
+            && command.get_arguments().any(|a| a.get_long() == Some("gains"))
+        {
             continue;
         }
         let arg = command
             .get_arguments()
             .find(|a| a.get_long().is_some_and(|long| long.replace('-', "_") == key && !key.contains('-')))
             .ok_or_else(|| {
-                PyTypeError::new_err(format!("simulate() got an unexpected keyword argument '{key}'"))
+                PyTypeError::new_err(format!(
+                    "{}() got an unexpected keyword argument '{key}'",
+                    command.get_name()
+                ))
             })?;
         let flag = format!("--{}", arg.get_long().unwrap_or_default());
         let takes_value = arg.get_action().takes_values();
@@ -125,25 +128,61 @@ fn words(options: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
             }
             continue;
         }
-        let text = if is_bool {
+        if is_bool {
             return Err(PyTypeError::new_err(format!("{key} takes a value, not True or False")));
-        } else if value.is_instance_of::<PyString>() {
-            value.extract::<String>()?
-        } else if value.hasattr("__fspath__")? {
-            fspath.call1((&value,))?.extract::<String>()?
-        } else if let Ok(whole) = index.call1((&value,)) {
-            whole.str()?.extract::<String>()?
-        } else if let Ok(real) = value.extract::<f64>() {
-            format!("{real:?}")
+        }
+        let listed = value.is_instance_of::<PyList>() || value.is_instance_of::<pyo3::types::PyTuple>();
+        if listed
+            && matches!(arg.get_action(), clap::ArgAction::Append)
+            && arg.get_value_delimiter().is_none()
+        {
+            // A repeatable option (`bound=["c1a=1:10", ...]`): one word each.
+            for item in value.try_iter()? {
+                words.push(format!("{flag}={}", word_value(&key, &item?, &fspath, &index)?));
+            }
+            continue;
+        }
+        let text = if listed && arg.get_value_delimiter().is_some() {
+            // A list option (`agents=[20, 45]`): its values, comma-separated.
+            let mut texts = Vec::new();
+            for item in value.try_iter()? {
+                texts.push(word_value(&key, &item?, &fspath, &index)?);
+            }
+            texts.join(",")
         } else {
-            return Err(PyTypeError::new_err(format!(
-                "{key}: expected a number, a string, a path or a bool, not {}",
-                value.get_type().name()?
-            )));
+            word_value(&key, &value, &fspath, &index)?
         };
         words.push(format!("{flag}={text}"));
     }
     Ok(words)
+}
+
+/// One value of option `key` as its text: a string as is, a path through
+/// `os.fspath`, an integer (anything with `__index__`) in decimal, another
+/// number through `float()` in its shortest form.
+fn word_value(
+    key: &str,
+    value: &Bound<'_, PyAny>,
+    fspath: &Bound<'_, PyAny>,
+    index: &Bound<'_, PyAny>,
+) -> PyResult<String> {
+    if value.is_instance_of::<PyBool>() {
+        return Err(PyTypeError::new_err(format!("{key} takes a value, not True or False")));
+    }
+    if value.is_instance_of::<PyString>() {
+        value.extract::<String>()
+    } else if value.hasattr("__fspath__")? {
+        fspath.call1((value,))?.extract::<String>()
+    } else if let Ok(whole) = index.call1((value,)) {
+        whole.str()?.extract::<String>()
+    } else if let Ok(real) = value.extract::<f64>() {
+        Ok(format!("{real:?}"))
+    } else {
+        Err(PyTypeError::new_err(format!(
+            "{key}: expected a number, a string, a path or a bool, not {}",
+            value.get_type().name()?
+        )))
+    }
 }
 
 /// The six gains of a `gains=` dict (`c1a`, `c2a`, `c1b`, `c2b`, `c1t`,
@@ -178,8 +217,8 @@ fn given_gains(options: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Gains>> {
 /// Parses `words` as the command line's `simulate` options; a defect is
 /// a `flocktune.OptionsError` with clap's message (its lines before the
 /// usage, joined).
-fn parse_options(words: &[String]) -> PyResult<SimulateOptions> {
-    SimulateOptions::try_parse_from(words).map_err(|e| {
+fn parse_options<T: clap::Parser>(words: &[String]) -> PyResult<T> {
+    T::try_parse_from(words).map_err(|e| {
         let text = e.render().to_string();
         let said: Vec<&str> = text
             .lines()
@@ -388,32 +427,16 @@ fn simulate(
     progress: Option<Py<PyAny>>,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyRun> {
-    if WATCHING.with(std::cell::Cell::get) {
-        return Err(PyRuntimeError::new_err(
-            "flocktune.simulate cannot run inside a progress callback of another run",
-        ));
-    }
-    if let Some(progress) = &progress {
-        if !progress.bind(py).is_callable() {
-            return Err(PyTypeError::new_err("progress must be callable as progress(step, steps)"));
-        }
-    }
-    let words = words(options)?;
+    check_call(py, "simulate", progress.as_ref())?;
+    let words = words(options, &<SimulateOptions as clap::CommandFactory>::command())?;
     let gains = given_gains(options)?;
-    let mut options = parse_options(&words)?;
+    let mut options: SimulateOptions = parse_options(&words)?;
     if let Some(gains) = gains {
         options.run.gains = Some(GainSource::Values(gains));
     }
     let built = build_spec(&options.run).map_err(|e| options_error(&e))?;
+    warn_notes(py, &built.notes)?;
     let warn = py.import("warnings")?.getattr("warn")?;
-    for note in &built.notes {
-        let category = match note.level {
-            NoteLevel::Warning => py.get_type::<PyUserWarning>(),
-            _ => py.get_type::<pyo3::exceptions::PyRuntimeWarning>(),
-        };
-        // Level 2: the caller of the package's `simulate`.
-        warn.call1((note.text.clone(), category, 2))?;
-    }
     let spec = built.spec;
     let kept = Trajectory::for_run(&spec, options.record_every.unwrap_or(1))
         .map_err(|e| OptionsError::new_err(e.to_string()))?;
@@ -440,12 +463,571 @@ fn simulate(
     arrays(py, kept, spec.agents, usize::from(spec.scenario.dimension), summary)
 }
 
-/// The command line's options of `simulate`, as keyword names, for the
-/// package's documentation and checks.
+/// The options of `verify` as the command line parses them (those that
+/// say what is verified; not where its report goes).
+#[derive(clap::Parser)]
+#[command(name = "verify", no_binary_name = true, disable_help_flag = true)]
+struct VerifyOptions {
+    #[command(flatten)]
+    run: RunArgs,
+    /// Trials, each a fresh random start and disturbance stream drawn from --seed [default: 100].
+    #[arg(long, default_value_t = 100, allow_negative_numbers = true, value_parser = args::count::<u32>(1, i64::from(flocktune::limits::MAX_TRIALS)))]
+    trials: u32,
+    /// How many of the worst trials to list (smallest separation first) [default: 3].
+    #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = args::count::<usize>(0, flocktune::limits::MAX_WORST as i64))]
+    worst: usize,
+}
+
+/// A verification: every trial's measurements as arrays, and the summary.
+#[pyclass(module = "flocktune", frozen, name = "Verification")]
+struct PyVerification {
+    /// Per trial (in trial order), each measurement of `verify --json`'s
+    /// `trials` as an array of shape (trials,): int64 for counts, float64
+    /// (NaN where a trial has none) for measures, bool for flags; `faults`
+    /// as a list (a dict per trial, None where the run had no faults).
+    #[pyo3(get)]
+    trials: Py<PyAny>,
+    /// The summary, as `verify --json` gives it for the gains.
+    #[pyo3(get)]
+    summary: Py<PyAny>,
+    /// The six gains verified (each the shortest decimal of its `f32`).
+    #[pyo3(get)]
+    gains: Py<PyAny>,
+    /// The seed the trials' seeds were drawn from.
+    #[pyo3(get)]
+    seed: u64,
+}
+
+#[pymethods]
+impl PyVerification {
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let s = self.summary.bind(py);
+        Ok(format!(
+            "<flocktune.Verification {} trials, {} with contacts>",
+            s.get_item("trials")?,
+            s.get_item("trials_with_contacts")?
+        ))
+    }
+}
+
+/// `rows` (dicts with the same keys, as JSON gives them) as a dict of
+/// columns in the rows' key order: int64 where every value is an int,
+/// float64 where each is a number or None (as NaN), bool where each is a
+/// bool, else (and for the keys `listed`) a list.
+fn columns<'py>(py: Python<'py>, rows: &Bound<'py, PyList>, listed: &[&str]) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    let Some(first) = rows.iter().next() else { return Ok(out) };
+    for key in first.cast::<PyDict>()?.keys() {
+        let column: Vec<Bound<'py, PyAny>> =
+            rows.iter().map(|r| r.get_item(&key)).collect::<PyResult<_>>()?;
+        let all = |f: &dyn Fn(&Bound<'py, PyAny>) -> bool| column.iter().all(f);
+        if all(&|v| v.is_instance_of::<pyo3::types::PyInt>() && !v.is_instance_of::<PyBool>()) {
+            let values: Vec<i64> = column.iter().map(|v| v.extract()).collect::<PyResult<_>>()?;
+            out.set_item(&key, Array1::from(values).into_pyarray(py))?;
+        } else if all(&|v| v.is_instance_of::<PyBool>()) {
+            let values: Vec<bool> = column.iter().map(|v| v.extract()).collect::<PyResult<_>>()?;
+            out.set_item(&key, Array1::from(values).into_pyarray(py))?;
+        } else if all(&|v| {
+            v.is_none()
+                || v.is_instance_of::<pyo3::types::PyFloat>()
+                || v.is_instance_of::<pyo3::types::PyInt>()
+        }) && !listed.contains(&key.extract::<String>()?.as_str())
+        {
+            let values: Vec<f64> = column
+                .iter()
+                .map(|v| if v.is_none() { Ok(f64::NAN) } else { v.extract() })
+                .collect::<PyResult<_>>()?;
+            out.set_item(&key, Array1::from(values).into_pyarray(py))?;
+        } else {
+            out.set_item(&key, PyList::new(py, column)?)?;
+        }
+    }
+    Ok(out)
+}
+
+/// Refuses a call from inside another run's progress callback, and a
+/// `progress` that cannot be called.
+fn check_call(py: Python<'_>, name: &str, progress: Option<&Py<PyAny>>) -> PyResult<()> {
+    if WATCHING.with(std::cell::Cell::get) {
+        return Err(PyRuntimeError::new_err(format!(
+            "flocktune.{name} cannot run inside a progress callback of another run"
+        )));
+    }
+    if let Some(progress) = progress {
+        if !progress.bind(py).is_callable() {
+            return Err(PyTypeError::new_err("progress must be callable as progress(done, total)"));
+        }
+    }
+    Ok(())
+}
+
+/// The notes of a run's options as Python warnings at the caller's line.
+fn warn_notes(py: Python<'_>, notes: &[flocktune::options::Note]) -> PyResult<()> {
+    let warn = py.import("warnings")?.getattr("warn")?;
+    for note in notes {
+        let category = match note.level {
+            NoteLevel::Warning => py.get_type::<PyUserWarning>(),
+            _ => py.get_type::<pyo3::exceptions::PyRuntimeWarning>(),
+        };
+        // Level 2: the caller of the package's function.
+        warn.call1((note.text.clone(), category, 2))?;
+    }
+    Ok(())
+}
+
+/// Verifies gains over random trials with the command line's `verify`
+/// options as keyword arguments (`trials`, `worst` and those of a run);
+/// returns a `Verification`. `progress`, if given, is called as
+/// `progress(trials_done, trials)` about ten times a second; Ctrl-C
+/// stops it with `KeyboardInterrupt`. The interpreter's lock is released
+/// while it runs.
 #[pyfunction]
-fn simulate_options(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+#[pyo3(signature = (*, progress = None, **options))]
+fn verify(
+    py: Python<'_>,
+    progress: Option<Py<PyAny>>,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<PyVerification> {
+    check_call(py, "verify", progress.as_ref())?;
+    let words = words(options, &<VerifyOptions as clap::CommandFactory>::command())?;
+    let gains = given_gains(options)?;
+    let mut options: VerifyOptions = parse_options(&words)?;
+    if let Some(gains) = gains {
+        options.run.gains = Some(GainSource::Values(gains));
+    }
+    let built = build_spec(&options.run).map_err(|e| options_error(&e))?;
+    warn_notes(py, &built.notes)?;
+    let spec = built.spec;
+    if spec.initial_positions.is_some() {
+        return Err(OptionsError::new_err(
+            "verify draws a random start per trial: initial_positions does not apply",
+        ));
+    }
+    if let Some((target, robot)) = flocktune::metrics::Reach::of(&spec).outrun_by(&spec) {
+        let text = flocktune::metrics::Warning::TargetOutruns { target, robot }.to_string();
+        py.import("warnings")?.getattr("warn")?.call1((text, py.get_type::<PyUserWarning>(), 2))?;
+    }
+    let pool = args::pool(options.run.threads).map_err(|e| options_error(&e))?;
+    let seed = options.run.seed.unwrap_or(1);
+    let (at, stop) = (AtomicU32::new(0), AtomicBool::new(false));
+    let done = |n: usize| at.store(n as u32, Ordering::Relaxed);
+    let (trials, raised) = run_watched(py, progress.as_ref(), options.trials, &at, &stop, || {
+        flocktune::verify::verify_until(&spec, options.trials, seed, &pool, &done, &stop)
+    });
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    let trials = trials.map_err(|e| RunError::new_err(chain(&e)))?;
+    let summary = flocktune::verify::VerifySummary::of(&trials, options.worst);
+    let rows = json_to_py(py, &trials)?;
+    Ok(PyVerification {
+        trials: columns(py, rows.cast()?, &["faults"])?.into_any().unbind(),
+        summary: json_to_py(py, &summary)?.unbind(),
+        gains: json_to_py(py, spec.gains.get())?.unbind(),
+        seed,
+    })
+}
+
+/// A gain blob (plain or signed): its bytes, validated by the firmware's
+/// own decoder, and every field of it, as `flocktune inspect` shows them.
+#[pyclass(module = "flocktune", frozen, name = "Blob")]
+struct PyBlob {
+    opened: flocktune::input::blob::OpenedBlob,
+    bytes: Vec<u8>,
+    /// Every field, as `inspect --json` prints them (the default policy's verdict).
+    fields: Py<PyDict>,
+}
+
+impl PyBlob {
+    /// `bytes` opened (a signed blob's signature is not checked), from `whence`.
+    fn open(py: Python<'_>, bytes: Vec<u8>, whence: &str) -> PyResult<Self> {
+        use flocktune_firmware::deploy::trust;
+        if bytes.starts_with(&trust::KEY_SET_MAGIC) || bytes.starts_with(&trust::KEYS_MAGIC) {
+            return Err(InputError::new_err(format!("{whence} holds keys, not a gain blob")));
+        }
+        let opened = flocktune::input::blob::open_blob(&bytes, None)
+            .map_err(|e| InputError::new_err(format!("{whence} is not a valid gain blob: {e}")))?;
+        let fields = Self::described(py, &opened, flocktune_firmware::deploy::policy::GainPolicy::DEFAULT)?;
+        Ok(Self { opened, bytes, fields })
+    }
+
+    fn described(
+        py: Python<'_>,
+        opened: &flocktune::input::blob::OpenedBlob,
+        policy: flocktune_firmware::deploy::policy::GainPolicy,
+    ) -> PyResult<Py<PyDict>> {
+        let value = opened.describe(&policy).map_err(|e| Error::new_err(e.to_string()))?;
+        Ok(json_to_py(py, &value)?.cast_into::<PyDict>()?.unbind())
+    }
+
+    /// Field `key` of the description (None if absent).
+    fn field(&self, py: Python<'_>, key: &str) -> PyResult<Py<PyAny>> {
+        Ok(self.fields.bind(py).get_item(key)?.map_or_else(|| py.None(), Bound::unbind))
+    }
+
+    /// A validated record as a (plain) blob.
+    fn of_record(py: Python<'_>, record: &flocktune_shared::GainRecord) -> PyResult<Self> {
+        let bytes =
+            flocktune::input::blob::encode_blob(record).map_err(|e| InputError::new_err(e.to_string()))?;
+        Self::open(py, bytes, "the packed blob")
+    }
+}
+
+#[pymethods]
+impl PyBlob {
+    /// Reads a gain blob file (plain or signed; a signature is not checked).
+    #[staticmethod]
+    fn read(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+        let bytes = flocktune::files::read_bounded(&path, flocktune::limits::MAX_GAINS_BYTES)
+            .map_err(|e| InputError::new_err(e.to_string()))?;
+        Self::open(py, bytes, &path.display().to_string())
+    }
+
+    /// A blob from its bytes.
+    #[staticmethod]
+    fn from_bytes(py: Python<'_>, data: Vec<u8>) -> PyResult<Self> {
+        if data.len() > flocktune::limits::MAX_GAINS_BYTES as usize {
+            return Err(InputError::new_err(format!(
+                "{} bytes: a gains file has at most {}",
+                data.len(),
+                flocktune::limits::MAX_GAINS_BYTES
+            )));
+        }
+        Self::open(py, data, "the bytes")
+    }
+
+    /// Packs a TOML twin (a file, as `flocktune pack` reads it) into a
+    /// blob; a certificate that does not bind the twin's gains is left
+    /// out, with a warning.
+    #[staticmethod]
+    fn pack(py: Python<'_>, twin: std::path::PathBuf) -> PyResult<Self> {
+        let text = flocktune::files::read_text_bounded(&twin, flocktune::limits::MAX_GAINS_BYTES)
+            .map_err(|e| InputError::new_err(e.to_string()))?;
+        Self::from_toml(py, &text).map_err(|e| {
+            let text = e.value(py).to_string();
+            InputError::new_err(format!("gains file {}: {text}", twin.display()))
+        })
+    }
+
+    /// Packs a TOML twin given as text (see `pack`).
+    #[staticmethod]
+    fn from_toml(py: Python<'_>, text: &str) -> PyResult<Self> {
+        let parsed =
+            flocktune::input::gains::parse_twin(text).map_err(|e| InputError::new_err(e.to_string()))?;
+        if let Some(why) = parsed.dropped {
+            let warn = py.import("warnings")?.getattr("warn")?;
+            warn.call1((
+                format!("{why}; the blob is packed without it, as unverified gains"),
+                py.get_type::<PyUserWarning>(),
+                2,
+            ))?;
+        }
+        Self::of_record(py, parsed.blob.record())
+    }
+
+    /// Writes the blob's bytes to `path` (beside it, then renamed into
+    /// place); refuses a secret key, and a file of another kind unless `force`.
+    #[pyo3(signature = (path, *, force = false))]
+    fn write(&self, path: std::path::PathBuf, force: bool) -> PyResult<()> {
+        use flocktune::files::{OutputFile, OutputKind};
+        let kind = if self.opened.envelope.is_some() { OutputKind::SignedBlob } else { OutputKind::Blob };
+        OutputFile::check(&path, &[], kind, force)
+            .and_then(|out| out.write(&self.bytes))
+            .map_err(|e| Error::new_err(chain(&e)))
+    }
+
+    /// Every field, as `flocktune inspect --json` prints them, judged by
+    /// the certificate policy asking for `min_trials` trials.
+    #[pyo3(signature = (*, min_trials = None))]
+    fn inspect(&self, py: Python<'_>, min_trials: Option<u32>) -> PyResult<Py<PyDict>> {
+        use flocktune_firmware::deploy::policy::GainPolicy;
+        let policy = match min_trials {
+            None => GainPolicy::DEFAULT,
+            Some(n) => GainPolicy::new(n).ok_or_else(|| {
+                OptionsError::new_err(format!(
+                    "min_trials {n}: a policy asks for 1 to {} trials",
+                    flocktune::limits::MAX_TRIALS
+                ))
+            })?,
+        };
+        Self::described(py, &self.opened, policy)
+    }
+
+    /// The blob's TOML twin (what `flocktune pack` reads back to the same blob).
+    fn to_toml(&self) -> String {
+        flocktune::input::GainTwin::of(self.opened.blob.record()).to_toml("a gain blob")
+    }
+
+    /// The blob's bytes, as a file holds them.
+    fn __bytes__<'py>(&self, py: Python<'py>) -> Bound<'py, pyo3::types::PyBytes> {
+        pyo3::types::PyBytes::new(py, &self.bytes)
+    }
+
+    /// The six gains, each the shortest decimal that reads back as its
+    /// `f32` (as the twin and `verify --json` write them).
+    #[getter]
+    fn gains(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        Ok(json_to_py(py, &self.opened.blob.record().gains)?.unbind())
+    }
+
+    /// The blob's format version.
+    #[getter]
+    fn version(&self) -> u16 {
+        self.opened.blob.version()
+    }
+
+    /// The flock size it was tuned for.
+    #[getter]
+    fn agents(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.field(py, "agents")
+    }
+
+    /// The scenario it was tuned on.
+    #[getter]
+    fn scenario(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.field(py, "scenario")
+    }
+
+    /// The robot it was made for (radius, limits, lag).
+    #[getter]
+    fn robot(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.field(py, "robot")
+    }
+
+    /// Its certificate (the verification it passed), or None.
+    #[getter]
+    fn certificate(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.field(py, "certificate")
+    }
+
+    /// The conditions its certificate's trials ran under, or None.
+    #[getter]
+    fn conditions(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        let certificate = self.fields.bind(py).get_item("certificate")?;
+        match certificate.filter(|c| !c.is_none()) {
+            Some(c) => Ok(c.get_item("conditions").map_or_else(|_| py.None(), Bound::unbind)),
+            None => Ok(py.None()),
+        }
+    }
+
+    /// The safety filter's settings it carries, or None.
+    #[getter]
+    fn safety(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.field(py, "safety")
+    }
+
+    /// `certified`, `unverified` or why not, under the default policy.
+    #[getter]
+    fn verification(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.field(py, "verification")
+    }
+
+    /// The 95 % upper bound on a run's risk its certificate gives (rule V4), or None.
+    #[getter]
+    fn risk_bound(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.field(py, "risk_bound")
+    }
+
+    /// A signed blob's key, fleet and sequence (its signature not checked), or None.
+    #[getter]
+    fn signed(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.field(py, "signed")
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<PyBlob>().is_ok_and(|o| o.get().bytes == self.bytes)
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(format!(
+            "<flocktune.Blob v{} {} robots, {}>",
+            self.version(),
+            self.agents(py)?,
+            self.verification(py)?
+        ))
+    }
+}
+
+/// The options of `optimize` as the command line parses them.
+#[derive(clap::Parser)]
+#[command(name = "optimize", no_binary_name = true, disable_help_flag = true)]
+struct OptimizeOptions {
+    #[command(flatten)]
+    job: flocktune::options::optimize::OptimizeArgs,
+}
+
+/// An optimisation job's outcome: the gains each flock size ships, their
+/// blobs, and the search's history as arrays.
+#[pyclass(module = "flocktune", frozen, name = "Optimization")]
+struct PyOptimization {
+    /// The flock sizes tuned, in order.
+    #[pyo3(get)]
+    sizes: Vec<usize>,
+    /// Per flock size, the six gains shipped (the verified string, else the best).
+    #[pyo3(get)]
+    best: Py<PyDict>,
+    /// Per flock size, the blob written (`gains-N.blob`).
+    #[pyo3(get)]
+    blobs: Py<PyDict>,
+    /// One row per flock size and generation, the columns of history.csv
+    /// as arrays (int64 counts, float64 scores).
+    #[pyo3(get)]
+    history: Py<PyDict>,
+    /// The optimisation folder written.
+    #[pyo3(get)]
+    out: std::path::PathBuf,
+}
+
+impl PyOptimization {
+    /// The only flock size's entry of `of`; a job of several sizes names them.
+    fn only<'py>(&self, py: Python<'py>, of: &Py<PyDict>, what: &str) -> PyResult<Bound<'py, PyAny>> {
+        match self.sizes.as_slice() {
+            [n] => {
+                of.bind(py).get_item(n)?.ok_or_else(|| RunError::new_err(format!("no {what} for {n} robots")))
+            }
+            sizes => Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "the job tuned {} flock sizes ({sizes:?}): take {what} from its dict by size",
+                sizes.len()
+            ))),
+        }
+    }
+}
+
+#[pymethods]
+impl PyOptimization {
+    /// The six gains shipped, for a job of one flock size.
+    #[getter]
+    fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.only(py, &self.best, "best")
+    }
+
+    /// The blob written, for a job of one flock size.
+    #[getter]
+    fn blob<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.only(py, &self.blobs, "blobs")
+    }
+
+    fn __repr__(&self) -> String {
+        format!("<flocktune.Optimization sizes {:?} in {}>", self.sizes, self.out.display())
+    }
+}
+
+/// Watches a job on a worker thread: counts generations done, stops the
+/// job (after a generation, its checkpoint kept) when the caller asks.
+struct JobWatch<'a> {
+    done: u32,
+    at: &'a AtomicU32,
+    stop: &'a AtomicBool,
+}
+
+impl flocktune::jobs::optimize::Progress for JobWatch<'_> {
+    fn event(&mut self, event: flocktune::jobs::optimize::Event<'_>) {
+        if let flocktune::jobs::optimize::Event::Generation { .. } = event {
+            self.done += 1;
+            self.at.store(self.done, Ordering::Relaxed);
+        }
+    }
+    fn stopped(&mut self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+/// A CSV's columns as arrays: int64 where every cell is an integer, bool
+/// where every cell is `true` or `false`, else float64.
+fn csv_columns<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyDict>> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let out = PyDict::new(py);
+    for (k, name) in header.iter().enumerate() {
+        let cells: Vec<&str> = rows.iter().map(|r| r.get(k).copied().unwrap_or("")).collect();
+        if let Ok(ints) = cells.iter().map(|c| c.parse::<i64>()).collect::<Result<Vec<_>, _>>() {
+            out.set_item(name, Array1::from(ints).into_pyarray(py))?;
+        } else if let Ok(flags) = cells.iter().map(|c| c.parse::<bool>()).collect::<Result<Vec<_>, _>>() {
+            out.set_item(name, Array1::from(flags).into_pyarray(py))?;
+        } else {
+            let reals: Vec<f64> = cells.iter().map(|c| c.parse::<f64>().unwrap_or(f64::NAN)).collect();
+            out.set_item(name, Array1::from(reals).into_pyarray(py))?;
+        }
+    }
+    Ok(out)
+}
+
+/// Tunes the gains with the command line's `optimize` options as keyword
+/// arguments (`out` the folder written, as the command's); returns an
+/// `Optimization`. `progress`, if given, is called as
+/// `progress(generations_done, generations)` about ten times a second.
+/// Ctrl-C (or an exception from `progress`) stops it after the running
+/// generation, its checkpoint kept: `resume=True` continues it. The
+/// interpreter's lock is released while it runs.
+#[pyfunction]
+#[pyo3(signature = (*, progress = None, **options))]
+fn optimize(
+    py: Python<'_>,
+    progress: Option<Py<PyAny>>,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<PyOptimization> {
+    use flocktune::jobs::optimize as job;
+    check_call(py, "optimize", progress.as_ref())?;
+    let words = words(options, &<OptimizeOptions as clap::CommandFactory>::command())?;
+    let options: OptimizeOptions = parse_options(&words)?;
+    let asked = options.job.job().map_err(|e| options_error(&e))?;
+    warn_notes(py, &asked.notes)?;
+    let planned = job::plan(&asked.spec).map_err(|e| OptionsError::new_err(chain(&e)))?;
+    let pool = args::pool(asked.threads).map_err(|e| options_error(&e))?;
+    if let Some((target, robot)) =
+        planned.largest_run().and_then(|run| flocktune::metrics::Reach::of(run).outrun_by(run))
+    {
+        let text = flocktune::metrics::Warning::TargetOutruns { target, robot }.to_string();
+        py.import("warnings")?.getattr("warn")?.call1((text, py.get_type::<PyUserWarning>(), 2))?;
+    }
+    let total = u32::try_from(planned.sizes().len())
+        .unwrap_or(u32::MAX)
+        .saturating_mul(planned.config().generations.saturating_add(1));
+    let run_options = job::RunOptions { out: &asked.out, resume: asked.resume, gif: asked.gif };
+    let (at, stop) = (AtomicU32::new(0), AtomicBool::new(false));
+    let mut watch = JobWatch { done: 0, at: &at, stop: &stop };
+    let (outcomes, raised) = run_watched(py, progress.as_ref(), total, &at, &stop, || {
+        job::run(&planned, &run_options, &pool, &mut watch)
+    });
+    if let Some(e) = raised {
+        // The job stopped after a generation (or ended regardless).
+        if let Err(stopped) = &outcomes {
+            let warn = py.import("warnings")?.getattr("warn")?;
+            warn.call1((chain(stopped), py.get_type::<PyUserWarning>(), 2))?;
+        }
+        return Err(e);
+    }
+    let outcomes = outcomes.map_err(|e| RunError::new_err(chain(&e)))?;
+    let (best, blobs) = (PyDict::new(py), PyDict::new(py));
+    for r in &outcomes {
+        let gains = flocktune_shared::Gains::from_array(r.best().string);
+        best.set_item(r.agents, json_to_py(py, &gains)?)?;
+        let path = asked.out.join(format!("gains-{}.blob", r.agents));
+        blobs.set_item(r.agents, PyBlob::read(py, path)?)?;
+    }
+    let history = csv_columns(py, &flocktune::output::optimization::history_csv(&outcomes))?;
+    Ok(PyOptimization {
+        sizes: outcomes.iter().map(|r| r.agents).collect(),
+        best: best.unbind(),
+        blobs: blobs.unbind(),
+        history: history.unbind(),
+        out: asked.out,
+    })
+}
+
+/// The command line's options of `command` (`simulate`, `verify` or
+/// `optimize`) as (keyword, help) pairs, for the package's documentation
+/// and checks.
+#[pyfunction]
+fn options_of<'py>(py: Python<'py>, command: &str) -> PyResult<Bound<'py, PyList>> {
     use clap::CommandFactory;
-    let command = SimulateOptions::command();
+    let command = match command {
+        "simulate" => SimulateOptions::command(),
+        "verify" => VerifyOptions::command(),
+        "optimize" => OptimizeOptions::command(),
+        other => return Err(pyo3::exceptions::PyValueError::new_err(format!("no command `{other}`"))),
+    };
     let list = PyList::empty(py);
     for arg in command.get_arguments() {
         if let Some(long) = arg.get_long() {
@@ -465,8 +1047,13 @@ fn _flocktune(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InputError", py.get_type::<InputError>())?;
     m.add("RunError", py.get_type::<RunError>())?;
     m.add_class::<PyRun>()?;
+    m.add_class::<PyVerification>()?;
+    m.add_class::<PyBlob>()?;
+    m.add_class::<PyOptimization>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_options, m)?)?;
+    m.add_function(wrap_pyfunction!(verify, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize, m)?)?;
+    m.add_function(wrap_pyfunction!(options_of, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

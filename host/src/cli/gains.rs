@@ -3,9 +3,8 @@
 use anyhow::{Context, Result};
 use flocktune::files::{read_bounded, read_text_bounded, OutputFile, OutputKind};
 use flocktune::input::gains::parse_twin;
-use flocktune::input::GainTwin;
 use flocktune::limits::MAX_GAINS_BYTES;
-use flocktune_firmware::deploy::blob::{self, ValidBlob, VerificationState, MAX_BLOB_LEN};
+use flocktune_firmware::deploy::blob::{self, ValidBlob, VerificationState};
 use flocktune_firmware::deploy::policy::GainPolicy;
 use flocktune_firmware::deploy::trust::{self, FleetId, Signer, TrustedKeys};
 use flocktune_shared::{GainRecord, RobotModel};
@@ -13,9 +12,7 @@ use std::path::{Path, PathBuf};
 
 /// Encodes a validated record.
 pub(crate) fn encode(record: &GainRecord) -> Result<Vec<u8>> {
-    let mut slot = [0u8; MAX_BLOB_LEN];
-    let len = blob::encode(record, &mut slot)?;
-    Ok(slot[..len].to_vec())
+    Ok(flocktune::input::blob::encode_blob(record)?)
 }
 
 /// Reads and validates a (plain, unsigned) blob file with the firmware's own decoder.
@@ -366,35 +363,17 @@ type EnvelopeSummary = Option<(trust::KeyId, u32, Option<FleetId>, bool)>;
 
 /// `inspect --json`: one object.
 fn print_json(valid: &ValidBlob, len: usize, envelope: EnvelopeSummary, policy: &GainPolicy) -> Result<()> {
-    let mut v = serde_json::to_value(GainTwin::of(valid.record()))?;
-    let verdict = policy.judge(valid);
-    v["format_version"] = valid.version().into();
-    v["verification"] = VerificationState::of(&verdict).name().into();
-    v["uncertified_because"] = match verdict {
-        Ok(_) => serde_json::Value::Null,
-        Err(why) => why.to_string().into(),
-    };
-    v["min_trials"] = policy.min_trials().into();
-    // Rule V4: the 95 % upper bound on a run's risk its certificate gives.
-    v["risk_bound"] = valid
-        .verification()
-        .certificate()
-        .and_then(|c| c.risk_bound())
-        .map_or(serde_json::Value::Null, |b| b.probability().into());
-    v["bytes"] = len.into();
-    v["crc_ok"] = true.into();
-    // A version-1 blob stores no robot: its `robot` is the paper's, by default.
-    v["robot_stored"] = (valid.version() >= 2).into();
-    v["signed"] = match envelope {
-        None => serde_json::Value::Null,
-        Some((key, sequence, fleet, checked)) => serde_json::json!({
-            "key": key.to_string(),
-            "fleet": fleet.map(|f| f.to_string()),
-            "sequence": sequence,
-            "signature_checked": checked,
+    let opened = flocktune::input::blob::OpenedBlob {
+        blob: valid.clone(),
+        envelope: envelope.map(|(key, sequence, fleet, checked)| flocktune::input::blob::EnvelopeInfo {
+            key,
+            sequence,
+            fleet,
+            checked,
         }),
+        len,
     };
-    println!("{v}");
+    println!("{}", opened.describe(policy)?);
     Ok(())
 }
 

@@ -420,10 +420,15 @@ fn run(cli: Cli) -> Result<()> {
 /// The run `args` ask for, what it departs from said on stderr.
 pub(crate) fn run_spec(args: &args::RunArgs) -> Result<flocktune::sim::RunSpec> {
     let built = spec::build_spec(args)?;
-    for note in &built.notes {
+    print_notes(&built.notes);
+    Ok(built.spec)
+}
+
+/// What the options depart from, on stderr.
+pub(crate) fn print_notes(notes: &[flocktune::options::Note]) {
+    for note in notes {
         eprintln!("{note}");
     }
-    Ok(built.spec)
 }
 
 /// A pool of worker threads for runs like `spec` ([`args::pool_for`]),

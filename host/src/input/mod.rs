@@ -6,8 +6,10 @@
 //!
 //! - [`scenario`]: built-in scenarios and TOML scenario files;
 //! - [`gains`]: `paper`, gain blobs, TOML gains and blob twins;
+//! - [`blob`]: gain blob files opened, described and encoded;
 //! - [`positions`]: CSV start positions.
 
+pub mod blob;
 pub mod gains;
 pub mod positions;
 pub mod scenario;

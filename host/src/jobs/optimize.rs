@@ -589,6 +589,11 @@ pub enum Event<'a> {
 pub trait Progress {
     /// One event.
     fn event(&mut self, event: Event<'_>);
+    /// Whether the job's caller asks it to stop: asked after each
+    /// generation, once its checkpoint is saved ([`JobError::Stopped`]).
+    fn stopped(&mut self) -> bool {
+        false
+    }
 }
 
 /// No progress shown.
@@ -772,6 +777,9 @@ fn tune(
                 .map_err(|e| give_up(e, dir, agents))?;
             save_checkpoint(dir, fingerprint, &state)?;
             progress.event(Event::Generation { agents, state: &state, generations, rate: rate(&state) });
+            if progress.stopped() && !search.finished(&state) {
+                return Err(JobError::Stopped { agents, generation: state.generation, checkpoint: path });
+            }
             state
         }
     };
@@ -779,6 +787,9 @@ fn tune(
         pool.install(|| search.step(&mut state)).map_err(|e| give_up(e, dir, agents))?;
         save_checkpoint(dir, fingerprint, &state)?;
         progress.event(Event::Generation { agents, state: &state, generations, rate: rate(&state) });
+        if progress.stopped() && !search.finished(&state) {
+            return Err(JobError::Stopped { agents, generation: state.generation, checkpoint: path });
+        }
     }
     let paper = match Gains::paper(agents as u32) {
         Some(g) => {
@@ -891,6 +902,16 @@ pub enum JobError {
         agents: Option<usize>,
         /// Why.
         error: SearchError,
+    },
+    /// Its caller stopped it ([`Progress::stopped`]) after a generation,
+    /// whose checkpoint continues it.
+    Stopped {
+        /// Flock size.
+        agents: usize,
+        /// The last generation finished.
+        generation: u32,
+        /// The checkpoint kept.
+        checkpoint: PathBuf,
     },
     /// The search stopped.
     Search {
@@ -1015,6 +1036,11 @@ impl fmt::Display for JobError {
             Self::Search { agents: Some(n), checkpoint: None, .. } => {
                 write!(f, "{n} robots: the search stopped (its checkpoint is removed)")
             }
+            Self::Stopped { agents, generation, checkpoint } => write!(
+                f,
+                "{agents} robots: stopped by its caller after generation {generation} (resume from {})",
+                checkpoint.display()
+            ),
             Self::Folder(_) | Self::Inputs(_) => f.write_str("the optimisation folder cannot be written"),
             Self::InterruptedRun(path) => write!(
                 f,

@@ -1,11 +1,12 @@
 //! A run's options as the command line and the Python package give them,
 //! and the validated run they ask for: the argument groups `simulate`,
 //! `verify`, `hil` and `optimize` share ([`args`], [`robot`], their value
-//! parsers in [`parse`]), and [`spec::build_spec`], which turns them into
+//! parsers in [`parse`]), `optimize`'s own ([`optimize`]), and [`spec::build_spec`], which turns them into
 //! a [`crate::sim::RunSpec`] with a gain blob's own conditions unless an
 //! option overrides one (rule V5), saying what it departs from.
 
 pub mod args;
+pub mod optimize;
 pub mod parse;
 pub mod robot;
 pub mod spec;
@@ -49,6 +50,8 @@ pub enum OptionsError {
     FilterOfBlob(SpecError),
     /// The worker threads could not be started.
     Threads(rayon::ThreadPoolBuildError),
+    /// `--no-safety-filter` for a job that runs none unless asked (optimize).
+    NoFilterToTurnOff,
 }
 
 /// The flags that apply to sampled barriers only.
@@ -99,6 +102,9 @@ impl fmt::Display for OptionsError {
                 f.write_str("the gains ask for the safety filter (--no-safety-filter runs without it)")
             }
             Self::Threads(_) => f.write_str("cannot start worker threads"),
+            Self::NoFilterToTurnOff => f.write_str(
+                "--no-safety-filter: optimize runs no safety filter unless --safety-filter asks for one",
+            ),
         }
     }
 }

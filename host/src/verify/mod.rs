@@ -26,7 +26,7 @@ use flocktune_shared::conditions::{StartRule, TargetPull, TrialConditions};
 use flocktune_shared::verdict::ClaimDefect;
 use flocktune_shared::{Certificate, GainRecord};
 use std::fmt;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Why a verification cannot run.
 #[derive(Clone, Debug, PartialEq)]
@@ -42,6 +42,8 @@ pub enum VerifyError {
     FixedStart,
     /// Another process of an MPI job failed, or the exchange with it did.
     Cluster(crate::cluster::ClusterError),
+    /// Its caller stopped it (the `stop` flag of [`verify_until`]).
+    Stopped,
 }
 
 impl fmt::Display for VerifyError {
@@ -54,6 +56,7 @@ impl fmt::Display for VerifyError {
                 f.write_str("a verification draws a random start per trial; fixed start positions were given")
             }
             Self::Cluster(e) => e.fmt(f),
+            Self::Stopped => f.write_str("the verification was stopped by its caller"),
         }
     }
 }
@@ -80,6 +83,19 @@ pub fn verify(
     pool: &rayon::ThreadPool,
     done: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<TrialResult>, VerifyError> {
+    verify_until(template, trials, seed, pool, done, &AtomicBool::new(false))
+}
+
+/// [`verify`], stopped with [`VerifyError::Stopped`] within a step of
+/// each running trial once `stop` is set (the Python package's Ctrl-C).
+pub fn verify_until(
+    template: &RunSpec,
+    trials: u32,
+    seed: u64,
+    pool: &rayon::ThreadPool,
+    done: &(dyn Fn(usize) + Sync),
+    stop: &AtomicBool,
+) -> Result<Vec<TrialResult>, VerifyError> {
     if trials == 0 {
         return Err(VerifyError::NoTrials);
     }
@@ -97,10 +113,10 @@ pub fn verify(
             |t| {
                 let t = t as u32;
                 let spec = RunSpec { seed: trial_seed(seed, t), ..template.clone() };
-                let summary = match run_observed(&spec, &mut NoRemote, &mut ()) {
+                let summary = match run_observed(&spec, &mut NoRemote, &mut Until(stop)) {
                     Ok(s) => s,
                     Err(RunError::Spec(e)) => return Err(VerifyError::Spec(e)),
-                    Err(RunError::Observer(never)) => match never {},
+                    Err(RunError::Observer(Stopped)) => return Err(VerifyError::Stopped),
                 };
                 done(finished.fetch_add(1, Ordering::Relaxed) + 1);
                 Ok(TrialResult::of(t, &spec, &summary))
@@ -108,6 +124,26 @@ pub fn verify(
             VerifyError::Cluster,
         )
     })
+}
+
+/// A trial's caller asked it to stop.
+struct Stopped;
+
+/// Watches a trial for its caller's stop.
+struct Until<'a>(&'a AtomicBool);
+
+impl crate::run::Observer for Until<'_> {
+    type Error = Stopped;
+    fn observe<const D: usize>(
+        &mut self,
+        _: &crate::metrics::StepMetrics,
+        _: &crate::sim::Simulation<D>,
+    ) -> Result<(), Stopped> {
+        if self.0.load(Ordering::Relaxed) {
+            return Err(Stopped);
+        }
+        Ok(())
+    }
 }
 
 /// How `spec`'s trials are simulated, as a blob records it beside its certificate.
