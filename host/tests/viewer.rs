@@ -193,6 +193,24 @@ fn pages_play_seek_and_turn_in_chromium() {
     assert_eq!(b.evaluate(&s, "flocktuneViewer.info().thinned").unwrap(), Value::Bool(true));
     positions_match_the_csv(&mut b, &s, &long, 1234);
 
+    // A HIL run, where the firmware image is built and QEMU installed: its robots marked.
+    let image = root().join("firmware/image/target/thumbv7em-none-eabihf/release/flocktune-image");
+    let qemu = Command::new("qemu-system-arm").arg("--version").output().is_ok_and(|o| o.status.success());
+    if image.is_file() && qemu {
+        let args = ["hil", "--image", image.to_str().unwrap(), "--gains", "paper", "--agents", "20"];
+        ok(&flocktune(&[&args[..], &["--steps", "40", "--mcu", "2", "--out", "hil"]].concat(), work.path()));
+        let (page, said) = view(&work.path().join("hil"));
+        assert!(said.contains("the 2 robots on firmware images (0 to 1) marked"), "{said}");
+        let s = b.open(&url(&page), READY, 1280, 900).unwrap();
+        assert_eq!(b.evaluate(&s, "flocktuneViewer.hilRobots()").unwrap(), serde_json::json!([0, 1]));
+        positions_match_the_csv(&mut b, &s, &work.path().join("hil"), 40);
+    } else {
+        eprintln!(
+            "the HIL page is not checked: no firmware image at {} or no qemu-system-arm",
+            image.display()
+        );
+    }
+
     let errors = b.errors();
     assert!(errors.is_empty(), "the pages reported errors: {errors:#?}");
     // The harness does see errors: a console error and an uncaught exception.

@@ -494,7 +494,8 @@ mod tests {
     fn hil_robots_are_read_from_hil_json_and_checked() {
         let (_, dir) = run(5, 1);
         assert_eq!(hil_robots(dir.path(), 20).unwrap(), 0);
-        std::fs::write(dir.path().join("hil.json"), r#"{"mcu_robots": 3, "identical_to_native": true}"#).unwrap();
+        std::fs::write(dir.path().join("hil.json"), r#"{"mcu_robots": 3, "identical_to_native": true}"#)
+            .unwrap();
         assert_eq!(hil_robots(dir.path(), 20).unwrap(), 3);
         let (html, s) = page(dir.path(), &ViewLimits::default()).unwrap();
         assert_eq!(s.hil_robots, 3);
@@ -503,7 +504,10 @@ mod tests {
         let e = hil_robots(dir.path(), 20).unwrap_err().to_string();
         assert!(e.contains("30 robots on firmware images, of 20"), "{e}");
         std::fs::write(dir.path().join("hil.json"), "[").unwrap();
-        assert!(page(dir.path(), &ViewLimits::default()).unwrap_err().to_string().contains("not a HIL report"));
+        assert!(page(dir.path(), &ViewLimits::default())
+            .unwrap_err()
+            .to_string()
+            .contains("not a HIL report"));
     }
 
     #[test]

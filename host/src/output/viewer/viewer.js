@@ -277,6 +277,9 @@
       ctx.fillStyle = bad ? colours.bad : isHil[k] ? colours.hil : colours.robot;
       ctx.fill();
       if (isHil[k]) {
+        // A ring around it, visible however small the disc.
+        ctx.beginPath();
+        ctx.arc(s[0], s[1], Math.max(r + 2 * view.dpr, 5 * view.dpr), 0, 2 * Math.PI);
         ctx.lineWidth = 2 * view.dpr;
         ctx.strokeStyle = bad ? "#600" : "#7a4f00";
         ctx.stroke();
