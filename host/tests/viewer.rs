@@ -303,3 +303,15 @@ fn docs_screenshot() {
     assert!(b.errors().is_empty(), "{:?}", b.errors());
     std::fs::write(root().join("docs/figures/viewer.png"), png).unwrap();
 }
+
+#[test]
+fn a_viewed_run_folder_is_still_redrawn_and_replaced() {
+    let work = tempfile::tempdir().unwrap();
+    let run = simulate(work.path(), "run", &["--steps", "30"]);
+    view(&run);
+    // view.html is one of a run folder's own files: plot and simulate --out still take the folder.
+    ok(&flocktune(&["plot", "run"], work.path()));
+    assert!(run.join("view.html").is_file());
+    simulate(work.path(), "run", &["--steps", "30", "--seed", "2"]);
+    assert!(!run.join("view.html").exists(), "the old run's page went with it");
+}

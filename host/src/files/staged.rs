@@ -38,8 +38,8 @@ const VERIFICATION_FILES: [&str; 7] = [
     "fitness.svg",
 ];
 
-/// Files a run folder holds.
-const RUN_FILES: [&str; 13] = [
+/// Files a run folder holds (`view.html`: the page `flocktune view` writes there).
+const RUN_FILES: [&str; 14] = [
     "summary.json",
     "scenario.json",
     "metrics.csv",
@@ -53,6 +53,7 @@ const RUN_FILES: [&str; 13] = [
     "snapshots.svg",
     "distances.png",
     "distances.svg",
+    "view.html",
 ];
 
 /// Files an optimisation folder holds besides `runs/`, the gain files and checkpoints.
