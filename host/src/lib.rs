@@ -3,8 +3,9 @@
 //!
 //! The modules, from the bottom up (each uses only those above it):
 //!
-//! - [`files`], [`limits`]: atomic files and folders, bounded reads; every
-//!   user-given count's upper bound;
+//! - [`files`], [`limits`], [`notes`]: atomic files and folders, bounded
+//!   reads; every user-given count's upper bound; the notes and warnings
+//!   said beside results;
 //! - [`sim`]: the simulated world (spec, layout, target, obstacles, cell
 //!   list, integrators, remote robots) stepping firmware controllers, a
 //!   step's robots in parallel;
@@ -44,6 +45,7 @@ pub mod input;
 pub mod jobs;
 pub mod limits;
 pub mod metrics;
+pub mod notes;
 pub mod optimize;
 pub mod options;
 pub mod output;

@@ -87,10 +87,11 @@ pub const MAX_COMPARED: usize = 64;
 /// beyond any robot, small enough that every ratio stays finite.
 pub const MAX_ROBOT_FIGURE: f64 = 1.0e6;
 
-/// Most frames a run viewer page holds (`flocktune view`): recorded steps
-/// beyond it are thinned evenly, the first and last kept, so that the page
-/// opens and scrubs quickly (`docs/viewer.md`).
-pub const MAX_VIEW_FRAMES: usize = 2_000;
+/// Most frames a run viewer page holds (`flocktune view`; a run of 2,000
+/// steps and its start whole): recorded steps beyond it are thinned
+/// evenly, the first and last kept, so that the page opens and scrubs
+/// quickly (`docs/viewer.md`).
+pub const MAX_VIEW_FRAMES: usize = 2_001;
 /// Most coordinate values (frames x robots x dimension) a run viewer page
 /// holds: about 40 MB of text at single precision, which a browser parses
 /// in well under a second; frames are thinned further to stay within it.

@@ -711,7 +711,7 @@ fn a_checkpoint_is_resumed_only_when_its_contents_pass_the_checks_a_run_passes()
     std::fs::create_dir_all(&checkpoints).unwrap();
     let path = checkpoint_path(&checkpoints, 20);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
-    let options = RunOptions { out: &out, resume: true, gif: false };
+    let options = RunOptions { out: &out, resume: true, gif: false, stop: None };
     // Edited gains, with a valid CRC: a negative gain, one beyond the box,
     // one not a number; and a count of strings simulated that does not add up.
     type Edit = fn(&mut SearchState);
@@ -790,4 +790,54 @@ fn progress_and_resume_are_plain_lines_when_stderr_is_no_terminal() {
     assert!(o.status.success(), "{err}");
     assert!(err.contains("resumed from") && err.contains("after generation 0 of 2"), "{err}");
     assert!(!err.contains("simulating the initial population"), "{err}");
+}
+
+#[test]
+fn a_stopped_job_keeps_its_checkpoint_and_resumes_to_the_same_blob() {
+    use flocktune::jobs::optimize::{plan, run, Event, JobError, JobSpec, Preset, Progress, RunOptions};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let mut spec = JobSpec::new(Preset::Safe, Scenario::paper_free());
+    spec.agents = vec![20];
+    spec.population = 4;
+    spec.generations = 2;
+    spec.layouts = Some(1);
+    spec.certify_trials = Some(10);
+    spec.seed = 3;
+    let job = plan(&spec).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    run(&job, &RunOptions { out: &whole, resume: false, gif: false, stop: None }, &pool, &mut ()).unwrap();
+    let shipped = std::fs::read(whole.join("gains-20.blob")).unwrap();
+
+    /// Sets the stop flag at the first event `at` picks.
+    struct StopAt<'a> {
+        stop: &'a AtomicBool,
+        at: fn(&Event<'_>) -> bool,
+    }
+    impl Progress for StopAt<'_> {
+        fn event(&mut self, event: Event<'_>) {
+            if (self.at)(&event) {
+                self.stop.store(true, Ordering::Relaxed);
+            }
+        }
+    }
+    let after_first: fn(&Event<'_>) -> bool =
+        |e| matches!(e, Event::Generation { state, .. } if state.generation == 1);
+    let once_tuned: fn(&Event<'_>) -> bool = |e| matches!(e, Event::Tuned { .. });
+    for (what, at, stopped_after) in [("after-generation-1", after_first, 1), ("certifying", once_tuned, 2)] {
+        let out = dir.path().join(what);
+        let stop = AtomicBool::new(false);
+        let options = RunOptions { out: &out, resume: false, gif: false, stop: Some(&stop) };
+        let Err(err) = run(&job, &options, &pool, &mut StopAt { stop: &stop, at }) else {
+            panic!("{what}: the job ran to its end")
+        };
+        let JobError::Stopped { agents: 20, generation, checkpoint } = &err else { panic!("{what}: {err}") };
+        assert_eq!(*generation, stopped_after, "{what}");
+        assert!(checkpoint.exists() && !out.exists(), "{what}: the checkpoint is kept, no folder written");
+        assert!(err.to_string().contains("resume from"), "{what}: {err}");
+        let resumed = RunOptions { out: &out, resume: true, gif: false, stop: None };
+        run(&job, &resumed, &pool, &mut ()).unwrap();
+        assert_eq!(std::fs::read(out.join("gains-20.blob")).unwrap(), shipped, "{what}: the same blob");
+    }
 }

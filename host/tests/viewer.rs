@@ -126,9 +126,12 @@ fn pages_play_seek_and_turn_in_chromium() {
     assert_eq!(b.evaluate(&s, "flocktuneViewer.step()").unwrap().as_u64(), Some(0));
     b.evaluate(&s, "flocktuneViewer.setSpeed(2); flocktuneViewer.play()").unwrap();
     assert_eq!(b.evaluate(&s, "flocktuneViewer.playing()").unwrap(), Value::Bool(true));
-    std::thread::sleep(Duration::from_millis(800));
-    let playing_step = b.evaluate(&s, "flocktuneViewer.step()").unwrap().as_u64().unwrap();
-    assert!(playing_step > 0, "the step did not advance while playing");
+    // Polled, with a deadline that a loaded machine still meets.
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while b.evaluate(&s, "flocktuneViewer.step()").unwrap().as_u64() == Some(0) {
+        assert!(std::time::Instant::now() < deadline, "the step did not advance while playing");
+        std::thread::sleep(Duration::from_millis(50));
+    }
     b.evaluate(&s, "flocktuneViewer.pause()").unwrap();
     let paused = b.evaluate(&s, "flocktuneViewer.step()").unwrap();
     std::thread::sleep(Duration::from_millis(200));
@@ -219,13 +222,17 @@ fn pages_play_seek_and_turn_in_chromium() {
         "console.error('probe-console'); setTimeout(() => { throw new Error('probe-throw'); }, 0); 1",
     )
     .unwrap();
-    std::thread::sleep(Duration::from_millis(100));
-    b.evaluate(&s, "1").unwrap();
-    let seen = b.errors().join("\n");
-    assert!(seen.contains("probe-console") && seen.contains("probe-throw"), "{seen}");
-    let took = started.elapsed();
-    eprintln!("browser test: {took:.1?}");
-    assert!(took < Duration::from_secs(60), "{took:?}");
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    loop {
+        b.evaluate(&s, "1").unwrap();
+        let seen = b.errors().join("\n");
+        if seen.contains("probe-console") && seen.contains("probe-throw") {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "the harness missed the probe errors: {seen}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    eprintln!("browser test: {:.1?}", started.elapsed());
 }
 
 #[test]
@@ -255,7 +262,28 @@ fn bad_input_is_refused_with_a_clear_error() {
     assert!(e.contains("an input of this command"), "{e}");
     assert_eq!(std::fs::read(run.join("metrics.csv")).unwrap(), metrics, "metrics.csv replaced");
     let e = fail(&["view", "run", "--out", "run/report.md"]);
+    assert!(e.contains("must end in .html"), "{e}");
+    let e = fail(&["view", "run", "--out", "run/hil.json"]);
+    assert!(e.contains("must end in .html") && !run.join("hil.json").exists(), "{e}");
+    std::fs::write(run.join("mine.html"), "<html>mine</html>").unwrap();
+    let e = fail(&["view", "run", "--out", "run/mine.html"]);
     assert!(e.contains("is not a viewer page"), "{e}");
+    // A scenario name cannot end the page's data: every `<` is escaped.
+    let named = work.path().join("named.toml");
+    let builtin = std::fs::read_to_string(root().join("scenarios/circle.toml")).unwrap();
+    let renamed: String = builtin
+        .lines()
+        .map(|l| if l.starts_with("name =") { "name = \"<!--<script>\"".to_owned() } else { l.to_owned() })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(&named, renamed).unwrap();
+    let odd = simulate(work.path(), "odd", &["--scenario", named.to_str().unwrap(), "--steps", "20"]);
+    let (page, _) = view(&odd);
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(
+        !html.contains("<!--<script>") && html.contains("\\u003c!--\\u003cscript>"),
+        "the name is escaped"
+    );
     // A malformed CSV is named with its line.
     let bad = work.path().join("bad");
     std::fs::create_dir(&bad).unwrap();
@@ -274,6 +302,13 @@ fn bad_input_is_refused_with_a_clear_error() {
     }
     let html = std::fs::read_to_string(&out).unwrap();
     assert!(html.starts_with(flocktune::output::viewer::PAGE_MARK));
+    std::fs::remove_file(run.join("mine.html")).unwrap();
+    // A view.html of the user's own in a run folder keeps the folder from
+    // being replaced (only a viewer page is flocktune's).
+    std::fs::write(run.join("view.html"), "<html>my notes</html>").unwrap();
+    let e = fail(&["simulate", "--out", "run", "--agents", "20", "--steps", "10"]);
+    assert!(e.contains("view.html"), "{e}");
+    assert_eq!(std::fs::read_to_string(run.join("view.html")).unwrap(), "<html>my notes</html>");
     assert!(
         !html.contains("http://") && !html.contains("https://") && !html.contains("<script src"),
         "network"

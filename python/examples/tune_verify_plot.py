@@ -22,7 +22,7 @@ import flocktune  # noqa: E402
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="tune.png", help="the figure (PNG)")
-    parser.add_argument("--work", default="tune-out", help="the optimisation folder to write (must not exist)")
+    parser.add_argument("--work", default="tune-out", help="the optimisation folder to write (an optimisation folder there is replaced)")
     parser.add_argument("--agents", type=int, default=20, help="flock size (one with a Table I row)")
     parser.add_argument("--generations", type=int, default=6)
     parser.add_argument("--trials", type=int, default=300, help="certification and verification trials")

@@ -27,6 +27,7 @@ from ._flocktune import (
     InputError,
     Optimization,
     OptionsError,
+    OutputError,
     Run,
     RunError,
     Verification,
@@ -77,7 +78,9 @@ _document(verify, _flocktune.verify, "verify",
           "    progress: called as progress(trials_done, trials) about ten times a second, and at the end\n"
           "    gains: also a dict of the six gains, c1a, c2a, c1b, c2b, c1t, c2t\n")
 _document(optimize, _flocktune.optimize, "optimize",
-          "    progress: called as progress(generations_done, generations) about ten times a second\n")
+          "    progress: called as progress(done, total) about ten times a second: generations done\n"
+          "        of the job's, G + 1 per flock size (the initial population the first)\n"
+          "    out: the optimisation folder to write (required)\n")
 
 __all__ = [
     "Blob",
@@ -85,6 +88,7 @@ __all__ = [
     "InputError",
     "Optimization",
     "OptionsError",
+    "OutputError",
     "Run",
     "RunError",
     "Verification",

@@ -20,6 +20,9 @@ class InputError(Error):
 class RunError(Error):
     """The run could not be carried out."""
 
+class OutputError(Error):
+    """An output was refused (an input, a secret key, a file of another kind) or could not be written."""
+
 class Run:
     """A finished run: its kept steps' states and measurements as arrays, and its summary."""
 
@@ -90,7 +93,8 @@ class Blob:
     def from_toml(text: str) -> "Blob":
         """Packs a TOML twin given as text."""
     def write(self, path: Union[str, PathLike], *, force: bool = False) -> None:
-        """Writes the blob beside `path` and renames it into place; never over a secret key."""
+        """Writes the blob beside `path` and renames it into place; never over a secret key
+        (OutputError for a refused or failed write)."""
     def inspect(self, *, min_trials: Optional[int] = None) -> Dict[str, Any]:
         """Every field, as `flocktune inspect --json` prints them."""
     def to_toml(self) -> str:
@@ -450,7 +454,7 @@ def optimize(
     send_accelerations: Optional[bool] = None,
     keep_within_sight: Optional[bool] = None,
     start: Optional[Literal["uniform", "apart"]] = None,
-    out: Optional[Union[str, PathLike]] = None,
+    out: Union[str, PathLike],
     threads: Optional[int] = None,
     resume: Optional[bool] = None,
     gif: Optional[bool] = None,
@@ -462,9 +466,10 @@ def optimize(
     gives a list option's values or a repeatable option's repeats.
 
     Args:
-        progress: called with the generations done and the job's generations (the initial
-            population counts as one per flock size); Ctrl-C stops the job after the
-            running generation, its checkpoint kept (resume=True continues it).
+        progress: called with the generations done and the job's generations (G + 1 per
+            flock size: the initial population is the first); Ctrl-C stops the job after
+            the running generation, or within a step of its certification's trials, its
+            checkpoint kept (resume=True continues it).
         scenario: Built-in scenario or TOML scenario file to tune on
         also_on: Another built-in scenario or scenario file to tune and certify
             the gains for beside --scenario (rule O7): every string is scored on

@@ -44,6 +44,12 @@ pyo3::create_exception!(
     "A scenario, gains or start-positions file could not be used."
 );
 pyo3::create_exception!(flocktune, RunError, Error, "The run could not be carried out.");
+pyo3::create_exception!(
+    flocktune,
+    OutputError,
+    Error,
+    "An output was refused (an input, a secret key, a file of another kind) or could not be written."
+);
 
 /// The options of `simulate` as the command line parses them.
 #[derive(clap::Parser)]
@@ -169,10 +175,15 @@ fn word_value(
     if value.is_instance_of::<PyBool>() {
         return Err(PyTypeError::new_err(format!("{key} takes a value, not True or False")));
     }
+    let utf8 = |text: &Bound<'_, PyAny>| {
+        text.extract::<String>().map_err(|_| {
+            InputError::new_err(format!("{key}: {} is not UTF-8 text, as an option's value must be", text))
+        })
+    };
     if value.is_instance_of::<PyString>() {
-        value.extract::<String>()
+        utf8(value)
     } else if value.hasattr("__fspath__")? {
-        fspath.call1((value,))?.extract::<String>()
+        utf8(&fspath.call1((value,))?)
     } else if let Ok(whole) = index.call1((value,)) {
         whole.str()?.extract::<String>()
     } else if let Ok(real) = value.extract::<f64>() {
@@ -278,8 +289,16 @@ fn run_watched<T: Send>(
     stop: &AtomicBool,
     work: impl FnOnce() -> T + Send,
 ) -> (T, Option<PyErr>) {
+    /// Clears [`WATCHING`] however the watch ends (a panic included).
+    struct Watching;
+    impl Drop for Watching {
+        fn drop(&mut self) {
+            WATCHING.with(|w| w.set(false));
+        }
+    }
     WATCHING.with(|w| w.set(true));
-    let watched = py.detach(|| {
+    let _watching = Watching;
+    py.detach(|| {
         std::thread::scope(|scope| {
             let (done, ended) = std::sync::mpsc::channel::<()>();
             let worker = scope.spawn(move || {
@@ -315,9 +334,7 @@ fn run_watched<T: Send>(
             tick();
             (value, raised)
         })
-    });
-    WATCHING.with(|w| w.set(false));
-    watched
+    })
 }
 
 /// A finished run: its kept steps' states and measurements as arrays, and
@@ -470,12 +487,8 @@ fn simulate(
 struct VerifyOptions {
     #[command(flatten)]
     run: RunArgs,
-    /// Trials, each a fresh random start and disturbance stream drawn from --seed [default: 100].
-    #[arg(long, default_value_t = 100, allow_negative_numbers = true, value_parser = args::count::<u32>(1, i64::from(flocktune::limits::MAX_TRIALS)))]
-    trials: u32,
-    /// How many of the worst trials to list (smallest separation first) [default: 3].
-    #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = args::count::<usize>(0, flocktune::limits::MAX_WORST as i64))]
-    worst: usize,
+    #[command(flatten)]
+    trial: flocktune::options::verify::TrialArgs,
 }
 
 /// A verification: every trial's measurements as arrays, and the summary.
@@ -510,36 +523,111 @@ impl PyVerification {
     }
 }
 
-/// `rows` (dicts with the same keys, as JSON gives them) as a dict of
-/// columns in the rows' key order: int64 where every value is an int,
-/// float64 where each is a number or None (as NaN), bool where each is a
-/// bool, else (and for the keys `listed`) a list.
-fn columns<'py>(py: Python<'py>, rows: &Bound<'py, PyList>, listed: &[&str]) -> PyResult<Bound<'py, PyDict>> {
+/// One column of per-trial values, as built: whole numbers until a value
+/// is not one, then reals (None as NaN), or bools, or (for the keys
+/// listed, and any other) JSON values.
+enum Column {
+    Ints(Vec<i64>),
+    Reals(Vec<f64>),
+    Bools(Vec<bool>),
+    Values(Vec<serde_json::Value>),
+}
+
+impl Column {
+    /// The column after `v` joins it.
+    fn push(self, v: serde_json::Value) -> Self {
+        use serde_json::Value;
+        match (self, v) {
+            (Self::Ints(mut c), Value::Number(n)) if n.as_i64().is_some() => {
+                c.push(n.as_i64().unwrap_or_default());
+                Self::Ints(c)
+            }
+            (Self::Ints(c), v @ (Value::Number(_) | Value::Null)) => {
+                Self::Reals(c.into_iter().map(|x| x as f64).collect()).push(v)
+            }
+            (Self::Reals(mut c), Value::Number(n)) => {
+                c.push(n.as_f64().unwrap_or(f64::NAN));
+                Self::Reals(c)
+            }
+            (Self::Reals(mut c), Value::Null) => {
+                c.push(f64::NAN);
+                Self::Reals(c)
+            }
+            (Self::Bools(mut c), Value::Bool(b)) => {
+                c.push(b);
+                Self::Bools(c)
+            }
+            (Self::Values(mut c), v) => {
+                c.push(v);
+                Self::Values(c)
+            }
+            (Self::Ints(c), v) => Self::Values(c.into_iter().map(Value::from).collect()).push(v),
+            (Self::Reals(c), v) => Self::Values(
+                c.into_iter().map(|x| if x.is_nan() { Value::Null } else { Value::from(x) }).collect(),
+            )
+            .push(v),
+            (Self::Bools(c), v) => Self::Values(c.into_iter().map(Value::from).collect()).push(v),
+        }
+    }
+
+    /// An empty column for a first value `v` (a list for `listed`).
+    fn start(v: &serde_json::Value, listed: bool) -> Self {
+        match v {
+            _ if listed => Self::Values(Vec::new()),
+            serde_json::Value::Bool(_) => Self::Bools(Vec::new()),
+            serde_json::Value::Null => Self::Reals(Vec::new()),
+            serde_json::Value::Number(n) if n.as_i64().is_some() => Self::Ints(Vec::new()),
+            serde_json::Value::Number(_) => Self::Reals(Vec::new()),
+            _ => Self::Values(Vec::new()),
+        }
+    }
+}
+
+/// `rows` (each serialised as `verify --json` writes it) as a dict of
+/// columns in the serialisation's field order: int64 where every value is
+/// an integer, float64 where each is a number or null (as NaN), bool where
+/// each is a bool, else (and for the keys `listed`) a list. Built a row at
+/// a time: no more than the columns are held.
+fn columns<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    rows: &[T],
+    listed: &[&str],
+) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
-    let Some(first) = rows.iter().next() else { return Ok(out) };
-    for key in first.cast::<PyDict>()?.keys() {
-        let column: Vec<Bound<'py, PyAny>> =
-            rows.iter().map(|r| r.get_item(&key)).collect::<PyResult<_>>()?;
-        let all = |f: &dyn Fn(&Bound<'py, PyAny>) -> bool| column.iter().all(f);
-        if all(&|v| v.is_instance_of::<pyo3::types::PyInt>() && !v.is_instance_of::<PyBool>()) {
-            let values: Vec<i64> = column.iter().map(|v| v.extract()).collect::<PyResult<_>>()?;
-            out.set_item(&key, Array1::from(values).into_pyarray(py))?;
-        } else if all(&|v| v.is_instance_of::<PyBool>()) {
-            let values: Vec<bool> = column.iter().map(|v| v.extract()).collect::<PyResult<_>>()?;
-            out.set_item(&key, Array1::from(values).into_pyarray(py))?;
-        } else if all(&|v| {
-            v.is_none()
-                || v.is_instance_of::<pyo3::types::PyFloat>()
-                || v.is_instance_of::<pyo3::types::PyInt>()
-        }) && !listed.contains(&key.extract::<String>()?.as_str())
-        {
-            let values: Vec<f64> = column
+    let Some(first) = rows.first() else { return Ok(out) };
+    // The field order, from the first row as Python's json reads it.
+    let order: Vec<String> = json_to_py(py, first)?.cast::<PyDict>()?.keys().extract()?;
+    let mut built: Vec<Option<Column>> = Vec::new();
+    for (k, row) in rows.iter().enumerate() {
+        let serde_json::Value::Object(mut fields) =
+            serde_json::to_value(row).map_err(|e| RunError::new_err(e.to_string()))?
+        else {
+            return Err(RunError::new_err("a trial is not a JSON object"));
+        };
+        if k == 0 {
+            built = order
                 .iter()
-                .map(|v| if v.is_none() { Ok(f64::NAN) } else { v.extract() })
-                .collect::<PyResult<_>>()?;
-            out.set_item(&key, Array1::from(values).into_pyarray(py))?;
-        } else {
-            out.set_item(&key, PyList::new(py, column)?)?;
+                .map(|key| fields.get(key).map(|v| Column::start(v, listed.contains(&key.as_str()))))
+                .collect();
+        }
+        for (key, column) in order.iter().zip(built.iter_mut()) {
+            let v = fields.remove(key).unwrap_or(serde_json::Value::Null);
+            *column = column.take().map(|c| c.push(v));
+        }
+    }
+    for (key, column) in order.iter().zip(built) {
+        match column {
+            Some(Column::Ints(c)) => out.set_item(key, Array1::from(c).into_pyarray(py))?,
+            Some(Column::Reals(c)) => out.set_item(key, Array1::from(c).into_pyarray(py))?,
+            Some(Column::Bools(c)) => out.set_item(key, Array1::from(c).into_pyarray(py))?,
+            Some(Column::Values(c)) => {
+                let list = PyList::empty(py);
+                for v in &c {
+                    list.append(json_to_py(py, v)?)?;
+                }
+                out.set_item(key, list)?;
+            }
+            None => {}
         }
     }
     Ok(out)
@@ -575,6 +663,16 @@ fn warn_notes(py: Python<'_>, notes: &[flocktune::options::Note]) -> PyResult<()
     Ok(())
 }
 
+/// `e` as the Python exception of its class: what the options ask for
+/// that no verification can do is an `OptionsError`.
+fn verify_error(e: &flocktune::verify::VerifyError) -> PyErr {
+    use flocktune::verify::VerifyError as V;
+    match e {
+        V::NoTrials | V::TooManyTrials(_) | V::FixedStart | V::Spec(_) => OptionsError::new_err(chain(e)),
+        _ => RunError::new_err(chain(e)),
+    }
+}
+
 /// Verifies gains over random trials with the command line's `verify`
 /// options as keyword arguments (`trials`, `worst` and those of a run);
 /// returns a `Verification`. `progress`, if given, is called as
@@ -598,30 +696,28 @@ fn verify(
     let built = build_spec(&options.run).map_err(|e| options_error(&e))?;
     warn_notes(py, &built.notes)?;
     let spec = built.spec;
-    if spec.initial_positions.is_some() {
-        return Err(OptionsError::new_err(
-            "verify draws a random start per trial: initial_positions does not apply",
-        ));
-    }
     if let Some((target, robot)) = flocktune::metrics::Reach::of(&spec).outrun_by(&spec) {
         let text = flocktune::metrics::Warning::TargetOutruns { target, robot }.to_string();
         py.import("warnings")?.getattr("warn")?.call1((text, py.get_type::<PyUserWarning>(), 2))?;
     }
-    let pool = args::pool(options.run.threads).map_err(|e| options_error(&e))?;
+    let (pool, note) = args::pool_for(&spec, options.run.threads).map_err(|e| options_error(&e))?;
+    warn_notes(py, note.as_slice())?;
     let seed = options.run.seed.unwrap_or(1);
     let (at, stop) = (AtomicU32::new(0), AtomicBool::new(false));
-    let done = |n: usize| at.store(n as u32, Ordering::Relaxed);
-    let (trials, raised) = run_watched(py, progress.as_ref(), options.trials, &at, &stop, || {
-        flocktune::verify::verify_until(&spec, options.trials, seed, &pool, &done, &stop)
+    // Trials end on several threads: the count only grows.
+    let done = |n: usize| {
+        at.fetch_max(u32::try_from(n).unwrap_or(u32::MAX), Ordering::Relaxed);
+    };
+    let (trials, raised) = run_watched(py, progress.as_ref(), options.trial.trials, &at, &stop, || {
+        flocktune::verify::verify_until(&spec, options.trial.trials, seed, &pool, &done, &stop)
     });
     if let Some(e) = raised {
         return Err(e);
     }
-    let trials = trials.map_err(|e| RunError::new_err(chain(&e)))?;
-    let summary = flocktune::verify::VerifySummary::of(&trials, options.worst);
-    let rows = json_to_py(py, &trials)?;
+    let trials = trials.map_err(|e| verify_error(&e))?;
+    let summary = flocktune::verify::VerifySummary::of(&trials, options.trial.worst);
     Ok(PyVerification {
-        trials: columns(py, rows.cast()?, &["faults"])?.into_any().unbind(),
+        trials: columns(py, &trials, &["faults"])?.into_any().unbind(),
         summary: json_to_py(py, &summary)?.unbind(),
         gains: json_to_py(py, spec.gains.get())?.unbind(),
         seed,
@@ -634,42 +730,54 @@ fn verify(
 struct PyBlob {
     opened: flocktune::input::blob::OpenedBlob,
     bytes: Vec<u8>,
-    /// Every field, as `inspect --json` prints them (the default policy's verdict).
-    fields: Py<PyDict>,
+    /// Every field, as `inspect --json` prints them (the default policy's
+    /// verdict); each attribute a fresh Python object of one.
+    fields: serde_json::Value,
 }
 
 impl PyBlob {
     /// `bytes` opened (a signed blob's signature is not checked), from `whence`.
-    fn open(py: Python<'_>, bytes: Vec<u8>, whence: &str) -> PyResult<Self> {
+    fn open(bytes: Vec<u8>, whence: &str) -> PyResult<Self> {
         use flocktune_firmware::deploy::trust;
         if bytes.starts_with(&trust::KEY_SET_MAGIC) || bytes.starts_with(&trust::KEYS_MAGIC) {
             return Err(InputError::new_err(format!("{whence} holds keys, not a gain blob")));
         }
         let opened = flocktune::input::blob::open_blob(&bytes, None)
             .map_err(|e| InputError::new_err(format!("{whence} is not a valid gain blob: {e}")))?;
-        let fields = Self::described(py, &opened, flocktune_firmware::deploy::policy::GainPolicy::DEFAULT)?;
+        let fields = opened
+            .describe(&flocktune_firmware::deploy::policy::GainPolicy::DEFAULT)
+            .map_err(|e| Error::new_err(e.to_string()))?;
         Ok(Self { opened, bytes, fields })
     }
 
-    fn described(
-        py: Python<'_>,
-        opened: &flocktune::input::blob::OpenedBlob,
-        policy: flocktune_firmware::deploy::policy::GainPolicy,
-    ) -> PyResult<Py<PyDict>> {
-        let value = opened.describe(&policy).map_err(|e| Error::new_err(e.to_string()))?;
-        Ok(json_to_py(py, &value)?.cast_into::<PyDict>()?.unbind())
+    /// Field `key` of the description, a fresh object (None if absent).
+    fn field(&self, py: Python<'_>, key: &str) -> PyResult<Py<PyAny>> {
+        Ok(json_to_py(py, self.fields.get(key).unwrap_or(&serde_json::Value::Null))?.unbind())
     }
 
-    /// Field `key` of the description (None if absent).
-    fn field(&self, py: Python<'_>, key: &str) -> PyResult<Py<PyAny>> {
-        Ok(self.fields.bind(py).get_item(key)?.map_or_else(|| py.None(), Bound::unbind))
+    /// A TOML twin (`whence`, for messages) packed into a blob; a
+    /// certificate that does not bind its gains left out, with a warning
+    /// at the caller's line.
+    fn packed(py: Python<'_>, text: &str, whence: &str) -> PyResult<Self> {
+        let parsed = flocktune::input::gains::parse_twin(text)
+            .map_err(|e| InputError::new_err(format!("{whence}: {e}")))?;
+        if let Some(why) = parsed.dropped {
+            let warn = py.import("warnings")?.getattr("warn")?;
+            // Level 1: a native method's caller is the frame Python sees first.
+            warn.call1((
+                format!("{whence}: {why}; the blob is packed without it, as unverified gains"),
+                py.get_type::<PyUserWarning>(),
+                1,
+            ))?;
+        }
+        Self::of_record(parsed.blob.record())
     }
 
     /// A validated record as a (plain) blob.
-    fn of_record(py: Python<'_>, record: &flocktune_shared::GainRecord) -> PyResult<Self> {
+    fn of_record(record: &flocktune_shared::GainRecord) -> PyResult<Self> {
         let bytes =
             flocktune::input::blob::encode_blob(record).map_err(|e| InputError::new_err(e.to_string()))?;
-        Self::open(py, bytes, "the packed blob")
+        Self::open(bytes, "the packed blob")
     }
 }
 
@@ -677,23 +785,23 @@ impl PyBlob {
 impl PyBlob {
     /// Reads a gain blob file (plain or signed; a signature is not checked).
     #[staticmethod]
-    fn read(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+    fn read(path: std::path::PathBuf) -> PyResult<Self> {
         let bytes = flocktune::files::read_bounded(&path, flocktune::limits::MAX_GAINS_BYTES)
             .map_err(|e| InputError::new_err(e.to_string()))?;
-        Self::open(py, bytes, &path.display().to_string())
+        Self::open(bytes, &path.display().to_string())
     }
 
-    /// A blob from its bytes.
+    /// A blob from its bytes (a `bytes` object).
     #[staticmethod]
-    fn from_bytes(py: Python<'_>, data: Vec<u8>) -> PyResult<Self> {
-        if data.len() > flocktune::limits::MAX_GAINS_BYTES as usize {
+    fn from_bytes(data: &[u8]) -> PyResult<Self> {
+        if data.len() as u64 > flocktune::limits::MAX_GAINS_BYTES {
             return Err(InputError::new_err(format!(
                 "{} bytes: a gains file has at most {}",
                 data.len(),
                 flocktune::limits::MAX_GAINS_BYTES
             )));
         }
-        Self::open(py, data, "the bytes")
+        Self::open(data.to_vec(), "the bytes")
     }
 
     /// Packs a TOML twin (a file, as `flocktune pack` reads it) into a
@@ -703,26 +811,13 @@ impl PyBlob {
     fn pack(py: Python<'_>, twin: std::path::PathBuf) -> PyResult<Self> {
         let text = flocktune::files::read_text_bounded(&twin, flocktune::limits::MAX_GAINS_BYTES)
             .map_err(|e| InputError::new_err(e.to_string()))?;
-        Self::from_toml(py, &text).map_err(|e| {
-            let text = e.value(py).to_string();
-            InputError::new_err(format!("gains file {}: {text}", twin.display()))
-        })
+        Self::packed(py, &text, &format!("gains file {}", twin.display()))
     }
 
     /// Packs a TOML twin given as text (see `pack`).
     #[staticmethod]
     fn from_toml(py: Python<'_>, text: &str) -> PyResult<Self> {
-        let parsed =
-            flocktune::input::gains::parse_twin(text).map_err(|e| InputError::new_err(e.to_string()))?;
-        if let Some(why) = parsed.dropped {
-            let warn = py.import("warnings")?.getattr("warn")?;
-            warn.call1((
-                format!("{why}; the blob is packed without it, as unverified gains"),
-                py.get_type::<PyUserWarning>(),
-                2,
-            ))?;
-        }
-        Self::of_record(py, parsed.blob.record())
+        Self::packed(py, text, "the twin")
     }
 
     /// Writes the blob's bytes to `path` (beside it, then renamed into
@@ -733,24 +828,26 @@ impl PyBlob {
         let kind = if self.opened.envelope.is_some() { OutputKind::SignedBlob } else { OutputKind::Blob };
         OutputFile::check(&path, &[], kind, force)
             .and_then(|out| out.write(&self.bytes))
-            .map_err(|e| Error::new_err(chain(&e)))
+            .map_err(|e| OutputError::new_err(chain(&e)))
     }
 
     /// Every field, as `flocktune inspect --json` prints them, judged by
-    /// the certificate policy asking for `min_trials` trials.
+    /// the certificate policy asking for `min_trials` trials (as
+    /// `inspect --min-trials`).
     #[pyo3(signature = (*, min_trials = None))]
-    fn inspect(&self, py: Python<'_>, min_trials: Option<u32>) -> PyResult<Py<PyDict>> {
+    fn inspect(&self, py: Python<'_>, min_trials: Option<i64>) -> PyResult<Py<PyAny>> {
         use flocktune_firmware::deploy::policy::GainPolicy;
+        let max = flocktune::limits::MAX_TRIALS;
         let policy = match min_trials {
             None => GainPolicy::DEFAULT,
-            Some(n) => GainPolicy::new(n).ok_or_else(|| {
-                OptionsError::new_err(format!(
-                    "min_trials {n}: a policy asks for 1 to {} trials",
-                    flocktune::limits::MAX_TRIALS
-                ))
-            })?,
+            Some(n) => u32::try_from(n)
+                .ok()
+                .filter(|&n| (1..=max).contains(&n))
+                .and_then(GainPolicy::new)
+                .ok_or_else(|| OptionsError::new_err(format!("--min-trials {n} is not in 1..={max}")))?,
         };
-        Self::described(py, &self.opened, policy)
+        let value = self.opened.describe(&policy).map_err(|e| Error::new_err(e.to_string()))?;
+        Ok(json_to_py(py, &value)?.unbind())
     }
 
     /// The blob's TOML twin (what `flocktune pack` reads back to the same blob).
@@ -803,11 +900,8 @@ impl PyBlob {
     /// The conditions its certificate's trials ran under, or None.
     #[getter]
     fn conditions(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        let certificate = self.fields.bind(py).get_item("certificate")?;
-        match certificate.filter(|c| !c.is_none()) {
-            Some(c) => Ok(c.get_item("conditions").map_or_else(|_| py.None(), Bound::unbind)),
-            None => Ok(py.None()),
-        }
+        let conditions = self.fields.get("certificate").and_then(|c| c.get("conditions"));
+        Ok(json_to_py(py, conditions.unwrap_or(&serde_json::Value::Null))?.unbind())
     }
 
     /// The safety filter's settings it carries, or None.
@@ -834,10 +928,12 @@ impl PyBlob {
         self.field(py, "signed")
     }
 
+    /// Blobs are equal when their bytes are.
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other.cast::<PyBlob>().is_ok_and(|o| o.get().bytes == self.bytes)
     }
 
+    /// `<flocktune.Blob vV N robots, verdict>`.
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         Ok(format!(
             "<flocktune.Blob v{} {} robots, {}>",
@@ -912,54 +1008,56 @@ impl PyOptimization {
     }
 }
 
-/// Watches a job on a worker thread: counts generations done, stops the
-/// job (after a generation, its checkpoint kept) when the caller asks.
+/// Watches a job on a worker thread: counts the generations done (those
+/// a resumed job starts after too), and keeps what its events say.
 struct JobWatch<'a> {
     done: u32,
     at: &'a AtomicU32,
-    stop: &'a AtomicBool,
+    said: Vec<flocktune::options::Note>,
 }
 
 impl flocktune::jobs::optimize::Progress for JobWatch<'_> {
     fn event(&mut self, event: flocktune::jobs::optimize::Event<'_>) {
-        if let flocktune::jobs::optimize::Event::Generation { .. } = event {
-            self.done += 1;
-            self.at.store(self.done, Ordering::Relaxed);
+        use flocktune::jobs::optimize::Event;
+        match event {
+            Event::Started { resumed_from: Some(g), .. } => self.done += g + 1,
+            Event::Generation { .. } => self.done += 1,
+            _ => {}
         }
-    }
-    fn stopped(&mut self) -> bool {
-        self.stop.load(Ordering::Relaxed)
+        self.at.store(self.done, Ordering::Relaxed);
+        self.said.extend(event.said());
     }
 }
 
-/// A CSV's columns as arrays: int64 where every cell is an integer, bool
-/// where every cell is `true` or `false`, else float64.
-fn csv_columns<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyDict>> {
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+/// A history's columns as arrays: int64 counts, float64 scores.
+fn history_arrays<'py>(
+    py: Python<'py>,
+    columns: Vec<(&'static str, flocktune::output::optimization::HistoryColumn)>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use flocktune::output::optimization::HistoryColumn;
     let out = PyDict::new(py);
-    for (k, name) in header.iter().enumerate() {
-        let cells: Vec<&str> = rows.iter().map(|r| r.get(k).copied().unwrap_or("")).collect();
-        if let Ok(ints) = cells.iter().map(|c| c.parse::<i64>()).collect::<Result<Vec<_>, _>>() {
-            out.set_item(name, Array1::from(ints).into_pyarray(py))?;
-        } else if let Ok(flags) = cells.iter().map(|c| c.parse::<bool>()).collect::<Result<Vec<_>, _>>() {
-            out.set_item(name, Array1::from(flags).into_pyarray(py))?;
-        } else {
-            let reals: Vec<f64> = cells.iter().map(|c| c.parse::<f64>().unwrap_or(f64::NAN)).collect();
-            out.set_item(name, Array1::from(reals).into_pyarray(py))?;
+    for (name, column) in columns {
+        match column {
+            HistoryColumn::Counts(v) => {
+                let v: Vec<i64> = v.into_iter().map(|n| i64::try_from(n).unwrap_or(i64::MAX)).collect();
+                out.set_item(name, Array1::from(v).into_pyarray(py))?;
+            }
+            HistoryColumn::Values(v) => out.set_item(name, Array1::from(v).into_pyarray(py))?,
+            _ => return Err(RunError::new_err(format!("history column {name} of an unknown kind"))),
         }
     }
     Ok(out)
 }
 
 /// Tunes the gains with the command line's `optimize` options as keyword
-/// arguments (`out` the folder written, as the command's); returns an
+/// arguments (`out`, the folder to write, is required); returns an
 /// `Optimization`. `progress`, if given, is called as
-/// `progress(generations_done, generations)` about ten times a second.
-/// Ctrl-C (or an exception from `progress`) stops it after the running
-/// generation, its checkpoint kept: `resume=True` continues it. The
-/// interpreter's lock is released while it runs.
+/// `progress(generations_done, generations)` about ten times a second
+/// (G + 1 generations per flock size: the initial population is the
+/// first). Ctrl-C (or an exception from `progress`) stops the job after
+/// the generation it is in, or within a step of its certification's
+/// trials, its checkpoint kept: the same call with `resume=True`
+/// continues it. The interpreter's lock is released while it runs.
 #[pyfunction]
 #[pyo3(signature = (*, progress = None, **options))]
 fn optimize(
@@ -969,12 +1067,20 @@ fn optimize(
 ) -> PyResult<PyOptimization> {
     use flocktune::jobs::optimize as job;
     check_call(py, "optimize", progress.as_ref())?;
+    if !options.is_some_and(|o| o.contains("out").unwrap_or(false)) {
+        return Err(PyTypeError::new_err("optimize() needs out=, the optimisation folder to write"));
+    }
     let words = words(options, &<OptimizeOptions as clap::CommandFactory>::command())?;
     let options: OptimizeOptions = parse_options(&words)?;
     let asked = options.job.job().map_err(|e| options_error(&e))?;
     warn_notes(py, &asked.notes)?;
     let planned = job::plan(&asked.spec).map_err(|e| OptionsError::new_err(chain(&e)))?;
-    let pool = args::pool(asked.threads).map_err(|e| options_error(&e))?;
+    let (pool, note) = match planned.largest_run() {
+        Some(run) => args::pool_for(run, asked.threads),
+        None => args::pool(asked.threads).map(|pool| (pool, None)),
+    }
+    .map_err(|e| options_error(&e))?;
+    warn_notes(py, note.as_slice())?;
     if let Some((target, robot)) =
         planned.largest_run().and_then(|run| flocktune::metrics::Reach::of(run).outrun_by(run))
     {
@@ -984,18 +1090,25 @@ fn optimize(
     let total = u32::try_from(planned.sizes().len())
         .unwrap_or(u32::MAX)
         .saturating_mul(planned.config().generations.saturating_add(1));
-    let run_options = job::RunOptions { out: &asked.out, resume: asked.resume, gif: asked.gif };
     let (at, stop) = (AtomicU32::new(0), AtomicBool::new(false));
-    let mut watch = JobWatch { done: 0, at: &at, stop: &stop };
+    let run_options =
+        job::RunOptions { out: &asked.out, resume: asked.resume, gif: asked.gif, stop: Some(&stop) };
+    let mut watch = JobWatch { done: 0, at: &at, said: Vec::new() };
     let (outcomes, raised) = run_watched(py, progress.as_ref(), total, &at, &stop, || {
         job::run(&planned, &run_options, &pool, &mut watch)
     });
+    warn_notes(py, &watch.said)?;
+    let warn = py.import("warnings")?.getattr("warn")?;
     if let Some(e) = raised {
-        // The job stopped after a generation (or ended regardless).
-        if let Err(stopped) = &outcomes {
-            let warn = py.import("warnings")?.getattr("warn")?;
-            warn.call1((chain(stopped), py.get_type::<PyUserWarning>(), 2))?;
-        }
+        let said = match &outcomes {
+            // Stopped (or failed) while the exception was raised.
+            Err(stopped) => chain(stopped),
+            Ok(_) => format!(
+                "the job had finished when it was stopped: its folder {} is written",
+                asked.out.display()
+            ),
+        };
+        warn.call1((said, py.get_type::<PyUserWarning>(), 2))?;
         return Err(e);
     }
     let outcomes = outcomes.map_err(|e| RunError::new_err(chain(&e)))?;
@@ -1004,9 +1117,9 @@ fn optimize(
         let gains = flocktune_shared::Gains::from_array(r.best().string);
         best.set_item(r.agents, json_to_py(py, &gains)?)?;
         let path = asked.out.join(format!("gains-{}.blob", r.agents));
-        blobs.set_item(r.agents, PyBlob::read(py, path)?)?;
+        blobs.set_item(r.agents, PyBlob::read(path)?)?;
     }
-    let history = csv_columns(py, &flocktune::output::optimization::history_csv(&outcomes))?;
+    let history = history_arrays(py, flocktune::output::optimization::history_columns(&outcomes))?;
     Ok(PyOptimization {
         sizes: outcomes.iter().map(|r| r.agents).collect(),
         best: best.unbind(),
@@ -1046,6 +1159,7 @@ fn _flocktune(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("OptionsError", py.get_type::<OptionsError>())?;
     m.add("InputError", py.get_type::<InputError>())?;
     m.add("RunError", py.get_type::<RunError>())?;
+    m.add("OutputError", py.get_type::<OutputError>())?;
     m.add_class::<PyRun>()?;
     m.add_class::<PyVerification>()?;
     m.add_class::<PyBlob>()?;

@@ -103,8 +103,11 @@ def test_verify_stops_on_ctrl_c():
 
 
 def test_optimize_writes_the_command_lines_folder_and_returns_its_results(cli, tmp_path):
-    ours = flocktune.optimize(**OPTIMIZE, out=tmp_path / "py")
+    # So small a job finds no safe gains: it says so, as the command does on stderr.
+    with pytest.warns(UserWarning, match="UNSAFE: flash will refuse it"):
+        ours = flocktune.optimize(**OPTIMIZE, out=tmp_path / "py")
     assert ours.gains == ours.best[20] == ours.blob.gains
+    assert ours.blob.verification == "unsafe"
     cli("optimize", *flags_of(OPTIMIZE), "--out", tmp_path / "cli")
     assert ours.sizes == [20]
     # The same job: the same blob, byte for byte, and the same history.
@@ -116,7 +119,9 @@ def test_optimize_writes_the_command_lines_folder_and_returns_its_results(cli, t
     for name in history.dtype.names:
         assert np.array_equal(ours.history[name], history[name], equal_nan=True), name
     assert ours.history["generation"].tolist() == [0, 1, 2]
-    assert ours.history["evaluations"].dtype == np.int64
+    # Typed by what each column is, not by what its values look like.
+    assert all(ours.history[k].dtype == np.int64 for k in ("agents", "generation", "evaluations", "feasible"))
+    assert all(ours.history[k].dtype == np.float64 for k in ("best", "mean", "least_violation"))
     assert ours.blob.certificate is not None and ours.blob.conditions["start"] == "apart"
 
 
@@ -144,6 +149,8 @@ def test_a_stopped_job_resumes_to_the_same_gains(tmp_path):
 
 
 def test_optimize_takes_lists_and_refuses_bad_options(tmp_path):
+    with pytest.raises(TypeError, match="needs out="):
+        flocktune.optimize(agents=20)
     with pytest.raises(flocktune.OptionsError, match="--no-safety-filter: optimize runs no safety filter"):
         flocktune.optimize(no_safety_filter=True, out=tmp_path / "o")
     with pytest.raises(flocktune.OptionsError, match="bound"):
@@ -169,6 +176,13 @@ def test_blob_fields_are_those_of_inspect(cli, tmp_path):
     assert blob.risk_bound == printed["risk_bound"] and blob.signed is None
     strict = json.loads(cli("inspect", path, "--json", "--min-trials", 500).stdout)
     assert blob.inspect(min_trials=500) == strict
+    for bad in (0, -1, 10**9):
+        with pytest.raises(flocktune.OptionsError, match="--min-trials"):
+            blob.inspect(min_trials=bad)
+    # Each attribute is a fresh object: the blob does not change.
+    blob.certificate["scenarios"] = []
+    blob.robot["radius"] = 9.0
+    assert blob.certificate == printed["certificate"] and blob.robot == printed["robot"]
 
 
 def test_blobs_pack_write_and_read_back(cli, tmp_path):
@@ -184,9 +198,14 @@ def test_blobs_pack_write_and_read_back(cli, tmp_path):
     # Gains changed in the twin: its certificate no longer binds them.
     changed = blob.to_toml().replace(f"\nc1a = {blob.gains['c1a']}\n", "\nc1a = 1.5\n")
     assert changed != blob.to_toml()
-    with pytest.warns(UserWarning, match="unverified"):
+    with pytest.warns(UserWarning, match="unverified") as said:
         loose = flocktune.Blob.from_toml(changed)
     assert loose.certificate is None and loose.gains["c1a"] == 1.5
+    assert said[0].filename == __file__, "the warning points at the call"
+    edited = tmp_path / "edited.toml"
+    edited.write_text(changed)
+    with pytest.warns(UserWarning, match="edited.toml"):
+        assert flocktune.Blob.pack(edited) == loose
 
 
 def test_signed_blobs_show_their_signer_and_keys_are_never_written_over(cli, tmp_path):
@@ -201,11 +220,13 @@ def test_signed_blobs_show_their_signer_and_keys_are_never_written_over(cli, tmp
     assert blob.inspect() == json.loads(cli("inspect", signed, "--json").stdout)
     key = tmp_path / "fleet.key"
     secret = key.read_bytes()
-    with pytest.raises(flocktune.Error, match="secret key"):
+    with pytest.raises(flocktune.OutputError, match="secret key"):
         job.blob.write(key, force=True)
+    with pytest.raises(flocktune.OutputError, match="cannot write"):
+        job.blob.write(tmp_path / "no-such-folder" / "x.blob")
     assert key.read_bytes() == secret
     # A signed blob is not written over a plain one's file without force, nor the reverse.
-    with pytest.raises(flocktune.Error):
+    with pytest.raises(flocktune.OutputError):
         job.blob.write(signed)
     job.blob.write(signed, force=True)
     assert flocktune.Blob.read(signed) == job.blob

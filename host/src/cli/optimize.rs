@@ -22,7 +22,7 @@ pub(crate) fn optimize(args: OptimizeArgs) -> Result<()> {
     if let Some((target, robot)) = planned.largest_run().and_then(|run| Reach::of(run).outrun_by(run)) {
         eprintln!("warning: {}", flocktune::metrics::Warning::TargetOutruns { target, robot });
     }
-    let options = RunOptions { out: &flags.out, resume: flags.resume, gif: flags.gif };
+    let options = RunOptions { out: &flags.out, resume: flags.resume, gif: flags.gif, stop: None };
     let mut shown = Shown { terminal: std::io::stderr().is_terminal(), bar: None };
     job::run(&planned, &options, &pool, &mut shown)?;
     // In an MPI job, the first process writes the outputs. They are
@@ -78,10 +78,11 @@ impl Progress for Shown {
                     );
                 }
             }
-            Event::NoCheckpoint { agents, checkpoint } => eprintln!(
-                "note: no checkpoint for {agents} robots in {}: starting at generation 0",
-                checkpoint.parent().unwrap_or(checkpoint).display()
-            ),
+            event @ Event::NoCheckpoint { .. } => {
+                if let Some(said) = event.said() {
+                    eprintln!("{said}");
+                }
+            }
             Event::Generation { agents, state, generations, rate } => {
                 let best = &state.population[0].eval;
                 let message = if best.feasible() {
@@ -112,60 +113,18 @@ impl Progress for Shown {
                     state.evaluations,
                     rejection_summary(&state.rejections, constraints),
                 );
-                if !best.eval.feasible() {
-                    eprintln!(
-                        "warning: {agents} robots: no string met every constraint ({}; least violation {:.4}); \
-                         the gains written are the least infeasible, not safe ones",
-                        best.eval.verdict.name(),
-                        best.eval.violation
-                    );
+                let event = Event::Tuned { agents, state, constraints, seconds };
+                if let Some(said) = event.said() {
+                    eprintln!("{said}");
                 }
             }
             Event::Certified { agents, trials, certification: c, seconds } => {
-                eprintln!("{agents} robots: {}, {seconds:.1} s", certified_line(c, trials));
+                eprintln!("{agents} robots: {}, {seconds:.1} s", job::certified_line(c, trials));
             }
             Event::Written { figures, seconds, .. } => {
                 eprintln!("{figures} figures and the reports: {seconds:.2} s");
             }
             _ => {}
         }
-    }
-}
-
-/// What the shipped string's verification found, on each scenario tuned on.
-fn certified_line(c: &flocktune::optimize::certify::Certification, trials: u32) -> String {
-    let s = &c.summary;
-    let on_first = if c.others.is_empty() { " ".to_owned() } else { format!(", on {}, ", c.name) };
-    let mut found = format!(
-        "{on_first}contacts in {} and obstacle entries in {} of them",
-        s.trials_with_contacts, s.trials_with_obstacle_entries
-    );
-    for o in &c.others {
-        found += &format!(
-            "; on {}, contacts in {} and obstacle entries in {}",
-            o.name, o.summary.trials_with_contacts, o.summary.trials_with_obstacle_entries
-        );
-    }
-    let scenarios = if c.others.is_empty() {
-        String::new()
-    } else {
-        format!(" on each of {} scenarios", 1 + c.others.len())
-    };
-    format!(
-        "verified {} string(s) over {trials} unseen trials{scenarios}: the one shipped had{found} ({}; risk per run at \
-         most {}, 95 % confidence)",
-        c.tried,
-        certified_words(c.is_safe(), trials),
-        c.risk().map_or_else(|| "-".to_owned(), |b| b.to_string()),
-    )
-}
-
-/// What a certification's outcome is called: certified only on at least the
-/// default policy's trials (what a robot and `inspect` would call it).
-fn certified_words(safe: bool, trials: u32) -> &'static str {
-    match (safe, trials >= flocktune_firmware::deploy::policy::GainPolicy::DEFAULT_MIN_TRIALS) {
-        (true, true) => "certified",
-        (true, false) => "clean, on fewer trials than the default policy's 100: weak evidence",
-        (false, _) => "UNSAFE: flash will refuse it",
     }
 }

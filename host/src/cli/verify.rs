@@ -4,7 +4,6 @@
 use super::args::RunArgs;
 use anyhow::{bail, Context, Result};
 use flocktune::files::{check_replaceable, FolderKind};
-use flocktune::limits::{MAX_TRIALS, MAX_WORST};
 use flocktune::sim::RunSpec;
 use flocktune::verify::{verify, TrialResult, VerifySummary};
 use flocktune_shared::Gains;
@@ -16,12 +15,8 @@ use std::path::PathBuf;
 pub(crate) struct VerifyArgs {
     #[command(flatten)]
     pub(crate) run: RunArgs,
-    /// Trials, each a fresh random start and disturbance stream drawn from --seed.
-    #[arg(long, default_value_t = 100, allow_negative_numbers = true, value_parser = super::args::count::<u32>(1, i64::from(MAX_TRIALS)))]
-    pub(crate) trials: u32,
-    /// How many of the worst trials to list (smallest separation first).
-    #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = super::args::count::<usize>(0, MAX_WORST as i64))]
-    pub(crate) worst: usize,
+    #[command(flatten)]
+    pub(crate) trial: flocktune::options::verify::TrialArgs,
     /// Print the results as one JSON object on stdout.
     #[arg(long)]
     pub(crate) json: bool,
@@ -225,22 +220,22 @@ fn run_set(
     seed: u64,
     pool: &rayon::ThreadPool,
 ) -> Result<Verified> {
-    let bar = ProgressBar::new(u64::from(args.trials));
+    let bar = ProgressBar::new(u64::from(args.trial.trials));
     if let Ok(style) = ProgressStyle::with_template("{prefix} [{bar:30}] trial {pos}/{len} ETA {eta}") {
         bar.set_style(style.progress_chars("=> "));
     }
     bar.set_prefix(label.to_owned());
     let started = std::time::Instant::now();
-    let trials = verify(spec, args.trials, seed, pool, &|n| bar.set_position(n as u64))?;
+    let trials = verify(spec, args.trial.trials, seed, pool, &|n| bar.set_position(n as u64))?;
     bar.finish_and_clear();
     eprintln!(
         "{label}: {} trials of {} robots x {} steps in {:.2} s",
-        args.trials,
+        args.trial.trials,
         spec.agents,
         spec.steps,
         started.elapsed().as_secs_f64()
     );
-    let summary = VerifySummary::of(&trials, args.worst);
+    let summary = VerifySummary::of(&trials, args.trial.worst);
     let mut set =
         Verified { label: label.to_owned(), spec: spec.clone(), trials, summary, replays: Vec::new() };
     set.replays = set

@@ -24,10 +24,14 @@ pub(crate) fn view(args: &ViewArgs) -> Result<()> {
     super::output_only_from_here();
     println!("{}", summary.out.display());
     let d = &summary.decimation;
+    let size = if summary.bytes < 1_000_000 {
+        format!("{} kB", summary.bytes.div_ceil(1000))
+    } else {
+        format!("{:.1} MB", summary.bytes as f64 / 1e6)
+    };
     eprintln!(
-        "{} ({} MB): {}{}{}",
+        "{} ({size}): {}{}{}",
         if d.thinned() { "thinned" } else { "not thinned" },
-        (summary.bytes as f64 / 1e6 * 10.0).round() / 10.0,
         d.words(),
         if summary.hil_robots > 0 {
             format!(

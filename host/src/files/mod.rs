@@ -116,6 +116,28 @@ pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, ReadError> {
     Ok(bytes)
 }
 
+/// How a page `flocktune view` writes begins.
+pub const VIEW_PAGE_MARK: &str = "<!DOCTYPE html>\n<!-- flocktune run viewer -->";
+
+/// Whether `path` is a regular file that is empty or begins as a viewer
+/// page ([`VIEW_PAGE_MARK`]): one flocktune may write over.
+pub fn is_view_page(path: &Path) -> bool {
+    let Ok(file) = open_regular(path) else { return false };
+    let mut head = Vec::with_capacity(VIEW_PAGE_MARK.len());
+    file.take(VIEW_PAGE_MARK.len() as u64).read_to_end(&mut head).is_ok()
+        && (head.is_empty() || head == VIEW_PAGE_MARK.as_bytes())
+}
+
+/// Opens a regular file to stream it (a pipe or device is refused, as by
+/// [`read_bounded`]: reading it could wait for ever or never end).
+pub fn open_regular(path: &Path) -> Result<std::fs::File, ReadError> {
+    let io = |source| ReadError::Io { path: path.to_owned(), source };
+    if !std::fs::metadata(path).map_err(io)?.is_file() {
+        return Err(ReadError::NotAFile(path.to_owned()));
+    }
+    std::fs::File::open(path).map_err(io)
+}
+
 /// [`read_bounded`], as UTF-8 text.
 pub fn read_text_bounded(path: &Path, limit: u64) -> Result<String, ReadError> {
     String::from_utf8(read_bounded(path, limit)?).map_err(|e| ReadError::Io {

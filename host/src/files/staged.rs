@@ -218,7 +218,10 @@ pub fn check_replaceable(target: &Path, kind: FolderKind) -> Result<(), FolderEr
         let entry = entry.map_err(io(format!("list {}", target.display())))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
-        if !kind.owns(&name, is_dir) {
+        // A `view.html` of a user's own, not a viewer page, is theirs.
+        let foreign_page =
+            kind == FolderKind::Run && name == "view.html" && !super::is_view_page(&entry.path());
+        if !kind.owns(&name, is_dir) || foreign_page {
             return Err(FolderError::Foreign { target: target.to_owned(), entry: name });
         }
         if kind == FolderKind::Optimization && is_dir {

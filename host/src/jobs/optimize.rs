@@ -20,6 +20,7 @@ use crate::files::{
 };
 use crate::limits::{MAX_AGENTS, MAX_CHECKPOINT_BYTES, MAX_FLOCK_SIZES};
 use crate::metrics::Thresholds;
+use crate::notes::{Note, NoteLevel};
 use crate::optimize::certify::{certify_best, Certification};
 use crate::optimize::checkpoint::{Checkpoint, CheckpointError, Fingerprint};
 use crate::optimize::fitness::Problem;
@@ -36,6 +37,7 @@ use flocktune_shared::scenario::Scenario;
 use flocktune_shared::{GainRecord, Gains, SafetySettings};
 use std::fmt;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
 use std::time::Instant;
 
 /// Which defaults a job starts from; every setting given overrides its preset's.
@@ -504,7 +506,8 @@ fn check_flock_sizes(agents: &[usize]) -> Result<(), JobError> {
     Ok(())
 }
 
-/// Where a job writes and whether it continues an interrupted one.
+/// Where a job writes, whether it continues an interrupted one, and what
+/// stops it.
 #[derive(Clone, Copy, Debug)]
 pub struct RunOptions<'a> {
     /// The optimisation folder (built beside it, moved into place when complete).
@@ -513,6 +516,10 @@ pub struct RunOptions<'a> {
     pub resume: bool,
     /// Also draw each flock size's run as an animated GIF.
     pub gif: bool,
+    /// Once set, the job stops ([`JobError::Stopped`]): after the
+    /// generation it is in, its checkpoint kept, or within a step of each
+    /// running trial of its certification.
+    pub stop: Option<&'a AtomicBool>,
 }
 
 /// What a running job reports, in order.
@@ -584,16 +591,52 @@ pub enum Event<'a> {
     },
 }
 
+impl Event<'_> {
+    /// What the event tells the user beyond progress: a resume that found
+    /// no checkpoint (a note); gains that meet no constraint, or whose
+    /// verification found them unsafe or rests on fewer trials than the
+    /// default policy's (warnings).
+    pub fn said(&self) -> Option<Note> {
+        let note = |level, text| Some(Note { level, text });
+        match self {
+            Self::NoCheckpoint { agents, checkpoint } => note(
+                NoteLevel::Note,
+                format!(
+                    "no checkpoint for {agents} robots in {}: starting at generation 0",
+                    checkpoint.parent().unwrap_or(checkpoint).display()
+                ),
+            ),
+            Self::Tuned { agents, state, .. } => {
+                let best = &state.population.first()?.eval;
+                if best.feasible() {
+                    return None;
+                }
+                note(
+                    NoteLevel::Warning,
+                    format!(
+                        "{agents} robots: no string met every constraint ({}; least violation {:.4}); \
+                         the gains written are the least infeasible, not safe ones",
+                        best.verdict.name(),
+                        best.violation
+                    ),
+                )
+            }
+            Self::Certified { agents, trials, certification: c, .. }
+                if !(c.is_safe()
+                    && *trials >= flocktune_firmware::deploy::policy::GainPolicy::DEFAULT_MIN_TRIALS) =>
+            {
+                note(NoteLevel::Warning, format!("{agents} robots: {}", certified_line(c, *trials)))
+            }
+            _ => None,
+        }
+    }
+}
+
 /// Receives a job's [`Event`]s (the CLI shows them as a progress bar on a
 /// terminal, plain lines elsewhere).
 pub trait Progress {
     /// One event.
     fn event(&mut self, event: Event<'_>);
-    /// Whether the job's caller asks it to stop: asked after each
-    /// generation, once its checkpoint is saved ([`JobError::Stopped`]).
-    fn stopped(&mut self) -> bool {
-        false
-    }
 }
 
 /// No progress shown.
@@ -636,7 +679,7 @@ pub fn run(
     }
     let mut outcomes = Vec::with_capacity(job.sizes.len());
     for (size, state) in job.sizes.iter().zip(resumed) {
-        outcomes.push(tune(job, size, state, pool, &dir, progress)?);
+        outcomes.push(tune(job, size, state, pool, (&dir, options.stop), progress)?);
     }
     if !root {
         return Ok(outcomes);
@@ -739,6 +782,14 @@ fn give_up(error: SearchError, dir: &Path, agents: usize) -> JobError {
     JobError::Search { agents: Some(agents), error, checkpoint: None }
 }
 
+/// A stop flag never set.
+static NEVER: AtomicBool = AtomicBool::new(false);
+
+/// Whether `stop` is set.
+fn stopped(stop: Option<&AtomicBool>) -> bool {
+    stop.is_some_and(|s| s.load(AtomicOrdering::Relaxed))
+}
+
 /// Runs (or continues) the search for one flock size, checkpointing every
 /// generation, then certifies its result.
 fn tune(
@@ -746,7 +797,7 @@ fn tune(
     size: &SizePlan,
     resumed: Option<SearchState>,
     pool: &rayon::ThreadPool,
-    dir: &Path,
+    (dir, stop): (&Path, Option<&AtomicBool>),
     progress: &mut dyn Progress,
 ) -> Result<SizeOutcome, JobError> {
     let SizePlan { agents, problem, fingerprint } = size;
@@ -777,7 +828,7 @@ fn tune(
                 .map_err(|e| give_up(e, dir, agents))?;
             save_checkpoint(dir, fingerprint, &state)?;
             progress.event(Event::Generation { agents, state: &state, generations, rate: rate(&state) });
-            if progress.stopped() && !search.finished(&state) {
+            if stopped(stop) {
                 return Err(JobError::Stopped { agents, generation: state.generation, checkpoint: path });
             }
             state
@@ -787,7 +838,7 @@ fn tune(
         pool.install(|| search.step(&mut state)).map_err(|e| give_up(e, dir, agents))?;
         save_checkpoint(dir, fingerprint, &state)?;
         progress.event(Event::Generation { agents, state: &state, generations, rate: rate(&state) });
-        if progress.stopped() && !search.finished(&state) {
+        if stopped(stop) {
             return Err(JobError::Stopped { agents, generation: state.generation, checkpoint: path });
         }
     }
@@ -808,8 +859,13 @@ fn tune(
     });
     let certification = if job.certify_trials > 0 {
         let started = Instant::now();
-        let c = certify_best(problem, &state, job.certify_trials, job.seed, pool)
-            .map_err(|error| JobError::Certify { agents, error })?;
+        let c = certify_best(problem, &state, job.certify_trials, job.seed, pool, stop.unwrap_or(&NEVER))
+            .map_err(|error| match error {
+                VerifyError::Stopped => {
+                    JobError::Stopped { agents, generation: state.generation, checkpoint: path.clone() }
+                }
+                error => JobError::Certify { agents, error },
+            })?;
         progress.event(Event::Certified {
             agents,
             trials: job.certify_trials,
@@ -903,8 +959,8 @@ pub enum JobError {
         /// Why.
         error: SearchError,
     },
-    /// Its caller stopped it ([`Progress::stopped`]) after a generation,
-    /// whose checkpoint continues it.
+    /// Its caller stopped it ([`RunOptions::stop`]) after a generation or
+    /// during its certification; the checkpoint continues it.
     Stopped {
         /// Flock size.
         agents: usize,
@@ -1089,5 +1145,44 @@ impl std::error::Error for JobError {
             Self::Output { error, .. } => Some(error),
             _ => None,
         }
+    }
+}
+
+/// What the shipped string's verification found, on each scenario tuned on,
+/// and what that makes it (rule V4's risk bound).
+pub fn certified_line(c: &Certification, trials: u32) -> String {
+    let s = &c.summary;
+    let on_first = if c.others.is_empty() { " ".to_owned() } else { format!(", on {}, ", c.name) };
+    let mut found = format!(
+        "{on_first}contacts in {} and obstacle entries in {} of them",
+        s.trials_with_contacts, s.trials_with_obstacle_entries
+    );
+    for o in &c.others {
+        found += &format!(
+            "; on {}, contacts in {} and obstacle entries in {}",
+            o.name, o.summary.trials_with_contacts, o.summary.trials_with_obstacle_entries
+        );
+    }
+    let scenarios = if c.others.is_empty() {
+        String::new()
+    } else {
+        format!(" on each of {} scenarios", 1 + c.others.len())
+    };
+    format!(
+        "verified {} string(s) over {trials} unseen trials{scenarios}: the one shipped had{found} ({}; risk per run at \
+         most {}, 95 % confidence)",
+        c.tried,
+        certified_words(c.is_safe(), trials),
+        c.risk().map_or_else(|| "-".to_owned(), |b| b.to_string()),
+    )
+}
+
+/// What a certification's outcome is called: certified only on at least the
+/// default policy's trials (what a robot and `inspect` would call it).
+pub fn certified_words(safe: bool, trials: u32) -> &'static str {
+    match (safe, trials >= flocktune_firmware::deploy::policy::GainPolicy::DEFAULT_MIN_TRIALS) {
+        (true, true) => "certified",
+        (true, false) => "clean, on fewer trials than the default policy's 100: weak evidence",
+        (false, _) => "UNSAFE: flash will refuse it",
     }
 }

@@ -11,7 +11,7 @@
 
 use super::fitness::Problem;
 use super::state::{derive_seed, SearchState};
-use crate::verify::{verify, TrialResult, VerifyError, VerifySummary};
+use crate::verify::{verify_until, TrialResult, VerifyError, VerifySummary};
 use flocktune_shared::Gains;
 
 /// The most strings verified before the best one is shipped unsafe.
@@ -79,13 +79,14 @@ impl Certification {
 
 /// Verifies the final population of `state` (tuned on `problem`) over
 /// `trials` trials on each of its scenarios, drawn from the run's `seed`,
-/// on `pool`.
+/// on `pool`; [`VerifyError::Stopped`] once `stop` is set.
 pub fn certify_best(
     problem: &Problem,
     state: &SearchState,
     trials: u32,
     seed: u64,
     pool: &rayon::ThreadPool,
+    stop: &std::sync::atomic::AtomicBool,
 ) -> Result<Certification, VerifyError> {
     let agents = problem.template.agents;
     let per = problem.layout_seeds.len().max(1);
@@ -95,7 +96,7 @@ pub fn certify_best(
     let run = |gains: Gains, k: usize| -> Result<Option<Vec<TrialResult>>, VerifyError> {
         let Ok(valid) = gains.validate() else { return Ok(None) };
         let spec = problem.spec(valid, k * per);
-        verify(&spec, trials, trial_seed(k), pool, &|_| {}).map(Some)
+        verify_until(&spec, trials, trial_seed(k), pool, &|_| {}, stop).map(Some)
     };
     // Every scenario, or (`stop_unsafe`) up to the first with an unsafe trial.
     let run_all = |gains: Gains, stop_unsafe: bool| -> Result<Option<Vec<Vec<TrialResult>>>, VerifyError> {

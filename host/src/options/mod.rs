@@ -1,7 +1,7 @@
 //! A run's options as the command line and the Python package give them,
 //! and the validated run they ask for: the argument groups `simulate`,
 //! `verify`, `hil` and `optimize` share ([`args`], [`robot`], their value
-//! parsers in [`parse`]), `optimize`'s own ([`optimize`]), and [`spec::build_spec`], which turns them into
+//! parsers in [`parse`]), `optimize`'s own ([`optimize`]) and `verify`'s ([`verify`]), and [`spec::build_spec`], which turns them into
 //! a [`crate::sim::RunSpec`] with a gain blob's own conditions unless an
 //! option overrides one (rule V5), saying what it departs from.
 
@@ -10,6 +10,7 @@ pub mod optimize;
 pub mod parse;
 pub mod robot;
 pub mod spec;
+pub mod verify;
 
 use crate::input::InputError;
 use crate::sim::{Integrator, SpecError};
@@ -130,33 +131,4 @@ impl From<InputError> for OptionsError {
     }
 }
 
-/// What a run's options depart from, said to the user (on stderr by the
-/// command line, as Python warnings by the package).
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Note {
-    /// How much it matters.
-    pub level: NoteLevel,
-    /// What is said.
-    pub text: String,
-}
-
-/// How much a [`Note`] matters.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[non_exhaustive]
-pub enum NoteLevel {
-    /// The run departs from what was given, as asked.
-    Note,
-    /// The run may not be what the user meant (a certificate that does not
-    /// cover it, a share of robots that rounds to none).
-    Warning,
-}
-
-impl fmt::Display for Note {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let level = match self.level {
-            NoteLevel::Note => "note",
-            NoteLevel::Warning => "warning",
-        };
-        write!(f, "{level}: {}", self.text)
-    }
-}
+pub use crate::notes::{Note, NoteLevel};

@@ -147,35 +147,60 @@ pub fn rejection_summary(r: &Rejections, constraints: Constraints) -> String {
     )
 }
 
+/// One column of the search's history: counts, or scores and measures.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum HistoryColumn {
+    /// Whole numbers (flock sizes, generations, strings).
+    Counts(Vec<u64>),
+    /// Scores and measures (NaN where a generation has none).
+    Values(Vec<f64>),
+}
+
+/// The search's history, one row per flock size and generation, as named
+/// columns (those of `history.csv`, in its order).
+pub fn history_columns(outcomes: &[SizeOutcome]) -> Vec<(&'static str, HistoryColumn)> {
+    let rows = || outcomes.iter().flat_map(|r| r.state.history.iter().map(move |h| (r.agents, h)));
+    let counts = |f: &dyn Fn(usize, &crate::optimize::state::GenerationRecord) -> u64| {
+        HistoryColumn::Counts(rows().map(|(n, h)| f(n, h)).collect())
+    };
+    let values = |f: &dyn Fn(&crate::optimize::state::GenerationRecord) -> f64| {
+        HistoryColumn::Values(rows().map(|(_, h)| f(h)).collect())
+    };
+    vec![
+        ("agents", counts(&|n, _| n as u64)),
+        ("generation", counts(&|_, h| u64::from(h.generation))),
+        ("best", values(&|h| h.best)),
+        ("mean", values(&|h| h.mean)),
+        ("worst", values(&|h| h.worst)),
+        ("best_worst_layout", values(&|h| h.best_worst_layout)),
+        ("evaluations", counts(&|_, h| h.evaluations)),
+        ("rejected_not_converged", counts(&|_, h| h.rejections.not_converged)),
+        ("rejected_diverged", counts(&|_, h| h.rejections.diverged)),
+        ("rejected_collision", counts(&|_, h| h.rejections.collision)),
+        ("rejected_obstacle", counts(&|_, h| h.rejections.obstacle)),
+        ("rejected_invalid", counts(&|_, h| h.rejections.invalid_gains)),
+        ("feasible", counts(&|_, h| h.feasible as u64)),
+        ("least_violation", values(&|h| h.least_violation)),
+    ]
+}
+
 /// `history.csv`: one row per flock size and generation.
 pub fn history_csv(outcomes: &[SizeOutcome]) -> String {
-    let mut history = String::from(
-        "agents,generation,best,mean,worst,best_worst_layout,evaluations,\
-         rejected_not_converged,rejected_diverged,rejected_collision,rejected_obstacle,rejected_invalid,\
-         feasible,least_violation\n",
-    );
-    for r in outcomes {
-        for h in &r.state.history {
-            let x = &h.rejections;
-            let _ = writeln!(
-                history,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                r.agents,
-                h.generation,
-                h.best,
-                h.mean,
-                h.worst,
-                h.best_worst_layout,
-                h.evaluations,
-                x.not_converged,
-                x.diverged,
-                x.collision,
-                x.obstacle,
-                x.invalid_gains,
-                h.feasible,
-                h.least_violation
-            );
-        }
+    let columns = history_columns(outcomes);
+    let names: Vec<&str> = columns.iter().map(|(name, _)| *name).collect();
+    let mut history = names.join(",") + "\n";
+    let rows = outcomes.iter().map(|r| r.state.history.len()).sum::<usize>();
+    for row in 0..rows {
+        let cells: Vec<String> = columns
+            .iter()
+            .map(|(_, c)| match c {
+                HistoryColumn::Counts(v) => v[row].to_string(),
+                HistoryColumn::Values(v) => v[row].to_string(),
+            })
+            .collect();
+        history += &cells.join(",");
+        history.push('\n');
     }
     history
 }

@@ -430,8 +430,7 @@ impl RunData {
         f: impl FnMut(usize, &[[f64; 3]]) -> Result<(), E>,
     ) -> Result<(), E> {
         let path = self.dir.join("trajectories.csv");
-        let file = std::fs::File::open(&path)
-            .map_err(|source| DataError::Read(ReadError::Io { path: path.clone(), source }))?;
+        let file = crate::files::open_regular(&path).map_err(DataError::Read)?;
         stream_positions(&path, std::io::BufReader::new(file), &self.metrics, self.summary.agents, f)
     }
 

@@ -147,7 +147,11 @@ mod tests {
         assert_eq!(d.frames.len(), MAX_VIEW_FRAMES);
         assert_eq!((d.frames[0], *d.frames.last().unwrap()), (0, 10_000));
         assert!(d.thinned());
-        assert!(d.words().starts_with("2000 of 10001 recorded steps"), "{}", d.words());
+        assert!(
+            d.words().starts_with(&format!("{MAX_VIEW_FRAMES} of 10001 recorded steps")),
+            "{}",
+            d.words()
+        );
     }
 
     #[test]

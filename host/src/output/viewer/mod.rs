@@ -26,11 +26,10 @@ use crate::output::rundata::{DataError, MetricRow, RunData};
 use flocktune_shared::scenario::Obstacle;
 use serde::Serialize;
 use std::fmt::{self, Write as _};
-use std::io::Read as _;
 use std::path::{Path, PathBuf};
 
 /// How every viewer page begins: what tells a page `view` may replace.
-pub const PAGE_MARK: &str = "<!DOCTYPE html>\n<!-- flocktune run viewer -->";
+pub const PAGE_MARK: &str = crate::files::VIEW_PAGE_MARK;
 
 /// The page's parts, inlined into it.
 const TEMPLATE: &str = include_str!("page.html");
@@ -65,6 +64,8 @@ pub enum ViewError {
     Output(OutputError),
     /// The page names an existing file that is not a viewer page.
     NotAPage(PathBuf),
+    /// The page's name does not end in `.html`.
+    NotHtml(PathBuf),
 }
 
 impl fmt::Display for ViewError {
@@ -82,6 +83,7 @@ impl fmt::Display for ViewError {
                 "{} exists and is not a viewer page: view replaces only a page it wrote; write elsewhere",
                 p.display()
             ),
+            Self::NotHtml(p) => write!(f, "{}: the page's name must end in .html", p.display()),
         }
     }
 }
@@ -121,6 +123,9 @@ pub fn default_page(run_dir: &Path) -> PathBuf {
 /// then renamed into place, keeping within `limits`. Refuses an `out` that
 /// is one of the run's files or an existing file that is no viewer page.
 pub fn write_viewer(run_dir: &Path, out: &Path, limits: &ViewLimits) -> Result<ViewSummary, ViewError> {
+    if !run_dir.is_dir() {
+        return Err(ViewError::NotAFolder(run_dir.to_owned()));
+    }
     check_output(run_dir, out)?;
     let (html, mut summary) = page(run_dir, limits)?;
     crate::files::write_atomic(out, html.as_bytes())
@@ -138,22 +143,17 @@ fn check_output(run_dir: &Path, out: &Path) -> Result<(), ViewError> {
             return Err(ViewError::Output(OutputError::NamesInput { output: out.to_owned(), input }));
         }
     }
+    let is_html = out.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("html"));
+    if !is_html {
+        return Err(ViewError::NotHtml(out.to_owned()));
+    }
     let io = |source| ViewError::Output(OutputError::Io { path: out.to_owned(), source });
     match std::fs::symlink_metadata(out) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
         Err(e) => Err(io(e)),
         Ok(meta) if !meta.file_type().is_file() => Err(ViewError::NotAPage(out.to_owned())),
-        Ok(_) => {
-            let mut head = Vec::with_capacity(PAGE_MARK.len());
-            std::fs::File::open(out)
-                .and_then(|f| f.take(PAGE_MARK.len() as u64).read_to_end(&mut head))
-                .map_err(io)?;
-            if head.is_empty() || head == PAGE_MARK.as_bytes() {
-                Ok(())
-            } else {
-                Err(ViewError::NotAPage(out.to_owned()))
-            }
-        }
+        Ok(_) if crate::files::is_view_page(out) => Ok(()),
+        Ok(_) => Err(ViewError::NotAPage(out.to_owned())),
     }
 }
 
@@ -387,7 +387,7 @@ pub fn page(run_dir: &Path, limits: &ViewLimits) -> Result<(String, ViewSummary)
     };
     // Numbers, maps and strings only: it serialises. `</` is escaped so
     // no string of the run can end the script element.
-    let meta = serde_json::to_string(&meta).unwrap_or_default().replace("</", "<\\/");
+    let meta = serde_json::to_string(&meta).unwrap_or_default().replace('<', "\\u003c");
     let data = format!("{{\"meta\":{meta},\"q\":[{q}]}}");
     let html = assemble(&data);
     let summary = ViewSummary {
@@ -526,6 +526,14 @@ mod tests {
         let e = write_viewer(dir.path(), &dir.path().join("summary.json"), &limits).unwrap_err();
         assert!(matches!(e, ViewError::Output(OutputError::NamesInput { .. })), "{e}");
         let e = write_viewer(dir.path(), dir.path(), &limits).unwrap_err();
+        assert!(matches!(e, ViewError::NotHtml(_)), "{e}");
+        // No run file is written over, even one the run has not.
+        let e = write_viewer(dir.path(), &dir.path().join("hil.json"), &limits).unwrap_err();
+        assert!(matches!(e, ViewError::NotHtml(_)), "{e}");
+        assert!(!dir.path().join("hil.json").exists());
+        let folder = dir.path().join("a.html");
+        std::fs::create_dir(&folder).unwrap();
+        let e = write_viewer(dir.path(), &folder, &limits).unwrap_err();
         assert!(matches!(e, ViewError::NotAPage(_)), "{e}");
         let notes = dir.path().join("notes.html");
         std::fs::write(&notes, "<html>mine</html>").unwrap();

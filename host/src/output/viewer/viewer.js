@@ -425,7 +425,8 @@
     $(name).addEventListener("change", (e) => { state[name] = e.target.checked; draw(); });
   }
   document.addEventListener("keydown", (e) => {
-    if (e.target && e.target.tagName === "SELECT") return;
+    // A focused control takes its own keys (a slider's arrows, a box's space).
+    if (e.target && ["SELECT", "INPUT", "BUTTON", "TEXTAREA"].includes(e.target.tagName)) return;
     if (e.key === " ") { e.preventDefault(); state.playing ? pause() : play(); }
     else if (e.key === "ArrowRight") { pause(); seek(state.frame + 1); }
     else if (e.key === "ArrowLeft") { pause(); seek(state.frame - 1); }
