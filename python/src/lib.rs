@@ -432,6 +432,29 @@ fn arrays(
     })
 }
 
+/// The options of `name` (parsed by `T`, whose run options `run` gives)
+/// and the validated run they ask for, its notes warned at the caller's
+/// line; a call from a progress callback or a `progress` that cannot be
+/// called is refused first.
+fn asked_run<T: clap::Parser>(
+    py: Python<'_>,
+    name: &str,
+    progress: Option<&Py<PyAny>>,
+    options: Option<&Bound<'_, PyDict>>,
+    run: fn(&mut T) -> &mut RunArgs,
+) -> PyResult<(T, flocktune::sim::RunSpec)> {
+    check_call(py, name, progress)?;
+    let words = words(options, &<T as clap::CommandFactory>::command())?;
+    let gains = given_gains(options)?;
+    let mut parsed: T = parse_options(&words)?;
+    if let Some(gains) = gains {
+        run(&mut parsed).gains = Some(GainSource::Values(gains));
+    }
+    let built = build_spec(run(&mut parsed)).map_err(|e| options_error(&e))?;
+    warn_notes(py, &built.notes)?;
+    Ok((parsed, built.spec))
+}
+
 /// Runs one simulation with the command line's `simulate` options as
 /// keyword arguments; returns a `Run`. `progress`, if given, is called as
 /// `progress(step, steps)` about ten times a second; Ctrl-C stops the
@@ -444,17 +467,9 @@ fn simulate(
     progress: Option<Py<PyAny>>,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyRun> {
-    check_call(py, "simulate", progress.as_ref())?;
-    let words = words(options, &<SimulateOptions as clap::CommandFactory>::command())?;
-    let gains = given_gains(options)?;
-    let mut options: SimulateOptions = parse_options(&words)?;
-    if let Some(gains) = gains {
-        options.run.gains = Some(GainSource::Values(gains));
-    }
-    let built = build_spec(&options.run).map_err(|e| options_error(&e))?;
-    warn_notes(py, &built.notes)?;
+    let (options, spec) =
+        asked_run::<SimulateOptions>(py, "simulate", progress.as_ref(), options, |o| &mut o.run)?;
     let warn = py.import("warnings")?.getattr("warn")?;
-    let spec = built.spec;
     let kept = Trajectory::for_run(&spec, options.record_every.unwrap_or(1))
         .map_err(|e| OptionsError::new_err(e.to_string()))?;
     let pool = args::pool(options.run.threads).map_err(|e| options_error(&e))?;
@@ -686,16 +701,8 @@ fn verify(
     progress: Option<Py<PyAny>>,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyVerification> {
-    check_call(py, "verify", progress.as_ref())?;
-    let words = words(options, &<VerifyOptions as clap::CommandFactory>::command())?;
-    let gains = given_gains(options)?;
-    let mut options: VerifyOptions = parse_options(&words)?;
-    if let Some(gains) = gains {
-        options.run.gains = Some(GainSource::Values(gains));
-    }
-    let built = build_spec(&options.run).map_err(|e| options_error(&e))?;
-    warn_notes(py, &built.notes)?;
-    let spec = built.spec;
+    let (options, spec) =
+        asked_run::<VerifyOptions>(py, "verify", progress.as_ref(), options, |o| &mut o.run)?;
     if let Some((target, robot)) = flocktune::metrics::Reach::of(&spec).outrun_by(&spec) {
         let text = flocktune::metrics::Warning::TargetOutruns { target, robot }.to_string();
         py.import("warnings")?.getattr("warn")?.call1((text, py.get_type::<PyUserWarning>(), 2))?;

@@ -4,7 +4,10 @@ the package's runs with."""
 
 import os
 import pathlib
+import signal
 import subprocess
+import sys
+import time
 
 import pytest
 
@@ -29,3 +32,29 @@ def cli():
 @pytest.fixture(scope="session")
 def root():
     return ROOT
+
+
+def interrupted(call):
+    """Runs `call` (one line of Python using flocktune) in a child
+    interpreter that takes SIGINT as an interactive one does (whatever the
+    disposition the tests were started with: a shell's background job
+    ignores SIGINT, and Python keeps that), sends it SIGINT 1.5 s after
+    the call began, and returns whether the call raised
+    KeyboardInterrupt and the seconds from the signal to the child's end."""
+    script = (
+        "import signal, sys, flocktune\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "print('started', flush=True)\n"
+        "try:\n"
+        f"    {call}\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', flush=True)\n"
+        "    sys.exit(3)\n"
+    )
+    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "started"
+    time.sleep(1.5)
+    sent = time.perf_counter()
+    child.send_signal(signal.SIGINT)
+    out, _ = child.communicate(timeout=30)
+    return child.returncode == 3 and "interrupted" in out, time.perf_counter() - sent

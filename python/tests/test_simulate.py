@@ -4,11 +4,6 @@ Ctrl-C, and the interpreter free while it runs."""
 
 import csv
 import json
-import os
-import signal
-import subprocess
-import sys
-import textwrap
 import threading
 import time
 
@@ -16,6 +11,7 @@ import numpy as np
 import pytest
 
 import flocktune
+from conftest import interrupted
 
 
 def read_trajectories(path, d):
@@ -158,28 +154,8 @@ def test_the_interpreter_runs_while_it_simulates():
 
 
 def test_ctrl_c_stops_a_long_run_cleanly():
-    script = textwrap.dedent(
-        """
-        import signal, sys, time, flocktune
-        # As an interactive interpreter has it, whatever this test was started
-        # with (a shell's background job ignores SIGINT, and Python keeps that).
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        print("started", flush=True)
-        try:
-            flocktune.simulate(agents=115, steps=100_000, seed=1, record_every=100_000)
-        except KeyboardInterrupt:
-            print("interrupted", flush=True)
-            sys.exit(3)
-        """
-    )
-    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
-    assert child.stdout.readline().strip() == "started"
-    time.sleep(1.5)
-    sent = time.perf_counter()
-    child.send_signal(signal.SIGINT)
-    out, _ = child.communicate(timeout=30)
-    assert child.returncode == 3 and "interrupted" in out
-    assert time.perf_counter() - sent < 5
+    stopped, took = interrupted("flocktune.simulate(agents=115, steps=100_000, seed=1, record_every=100_000)")
+    assert stopped and took < 5
 
 
 def test_the_stubs_name_every_option():

@@ -6,16 +6,12 @@ the same bytes, never over a key."""
 
 import json
 import math
-import signal
-import subprocess
-import sys
-import textwrap
-import time
 
 import numpy as np
 import pytest
 
 import flocktune
+from conftest import interrupted
 
 VERIFY = dict(agents=20, steps=200, trials=6, seed=5, start="apart")
 # A job small enough for a test, certified on the fewest trials a
@@ -79,27 +75,9 @@ def test_verify_results_do_not_depend_on_threads():
 
 
 def test_verify_stops_on_ctrl_c():
-    script = textwrap.dedent(
-        """
-        import signal, sys, flocktune
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        print("started", flush=True)
-        try:
-            flocktune.verify(agents=115, steps=2000, trials=400, threads=1)
-        except KeyboardInterrupt:
-            print("interrupted", flush=True)
-            sys.exit(3)
-        """
-    )
-    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
-    assert child.stdout.readline().strip() == "started"
-    time.sleep(1.5)
-    sent = time.perf_counter()
-    child.send_signal(signal.SIGINT)
-    out, _ = child.communicate(timeout=30)
-    assert child.returncode == 3 and "interrupted" in out
+    stopped, took = interrupted("flocktune.verify(agents=115, steps=2000, trials=400, threads=1)")
     # Each running trial stops within a step.
-    assert time.perf_counter() - sent < 5
+    assert stopped and took < 5
 
 
 def test_optimize_writes_the_command_lines_folder_and_returns_its_results(cli, tmp_path):

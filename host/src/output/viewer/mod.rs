@@ -238,7 +238,9 @@ pub fn f_so_far(metrics: &[MetricRow], dt: f64) -> Vec<Option<f64>> {
 #[derive(Serialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 enum PageObstacle {
+    /// A sphere (a circle in 2-D): its centre and radius.
     Sphere { centre: [f64; 3], radius: f64 },
+    /// A wall: a point on it and its unit normal.
     Wall { point: [f64; 3], normal: [f64; 3] },
 }
 
@@ -247,6 +249,7 @@ fn decimal(x: f32) -> f64 {
     x.to_string().parse().unwrap_or(f64::from(x))
 }
 
+/// A 2-D or 3-D point as three decimals (z = 0 in 2-D).
 fn padded(p: &[f32]) -> [f64; 3] {
     let mut out = [0.0; 3];
     for (o, &c) in out.iter_mut().zip(p) {
@@ -255,6 +258,7 @@ fn padded(p: &[f32]) -> [f64; 3] {
     out
 }
 
+/// A scenario's obstacle as the page draws it.
 fn page_obstacle(o: &Obstacle) -> PageObstacle {
     match o {
         Obstacle::Sphere { centre, radius } => {
@@ -273,33 +277,61 @@ fn page_obstacle(o: &Obstacle) -> PageObstacle {
 /// What the page knows of the run besides positions.
 #[derive(Serialize)]
 struct Meta<'a> {
+    /// The scenario's name.
     scenario: &'a str,
+    /// 2 or 3.
     dimension: usize,
+    /// Robots in the run.
     agents: usize,
+    /// The robots kept, by index.
     robots: &'a [usize],
+    /// Robots on firmware images (0..K).
     hil_robots: usize,
+    /// A HIL run's verdict against its native run, if it has one.
     identical_to_native: Option<bool>,
+    /// The robots' radius drawn.
     radius: f64,
+    /// Whether the run recorded it.
     radius_recorded: bool,
+    /// The distance below which two robots are in contact.
     contact_distance: f64,
+    /// The clearance below which a robot touches an obstacle.
     touch_clearance: f64,
+    /// The interaction range r (the r-disks).
     range: f64,
+    /// The controller period.
     dt: f64,
+    /// The run's F, if defined.
     cost_f: Option<f64>,
+    /// Pairs that came into contact over the run.
     collisions: usize,
+    /// The run's warnings, as its summary says them.
     warnings: Vec<String>,
+    /// The obstacles.
     obstacles: Vec<PageObstacle>,
+    /// What was kept, in words.
     decimation: String,
+    /// Whether frames or robots were left out.
     thinned: bool,
+    /// Steps the run recorded.
     recorded_frames: usize,
+    /// Per frame: its step.
     steps: Vec<u32>,
+    /// Per frame: its time.
     t: Vec<f64>,
+    /// Per frame: the centre of mass.
     com: Vec<[f64; 3]>,
+    /// Per frame: the target.
     target: Vec<[f64; 3]>,
+    /// Per frame: the CoM error.
     com_error: Vec<Option<f64>>,
+    /// Per frame: F up to its time.
     f_so_far: Vec<Option<f64>>,
+    /// Per frame: the smallest distance between two robots.
     min_pair_distance: Vec<Option<f64>>,
+    /// Per frame: pairs in contact.
     colliding_pairs: Vec<Option<u64>>,
+    /// Per frame: the smallest clearance to an obstacle.
     min_obstacle_clearance: Vec<Option<f64>>,
 }
 
@@ -309,6 +341,7 @@ pub fn touch_clearance(radius: f64) -> f64 {
     radius
 }
 
+/// `v` if it is finite (JSON has no NaN: the page draws none).
 fn finite(v: f64) -> Option<f64> {
     Some(v).filter(|v| v.is_finite())
 }
