@@ -5,7 +5,7 @@
 //! Each is returned in factored form, [`Factored`]: the bump factor is also
 //! the adjacency element the velocity terms use (a_ij, B7; b_ik, B9), so the controller evaluates it once for both.
 
-use crate::control::blocks::{phi, phi_offset, sigma1, sigma_norm_of_squared, Bump};
+use crate::control::blocks::{phi, phi_offset, sigma1, sigma_norm_of_squared, sigma_parts, Bump};
 use crate::control::math::Real;
 use flocktune_shared::FlockParams;
 
@@ -24,6 +24,32 @@ impl<R: Real> Factored<R> {
     #[inline]
     pub fn value(self) -> R {
         self.bump * self.action
+    }
+}
+
+/// One neighbour's or beta-agent's weights in the sums of equation (4),
+/// from its squared distance: what multiplies its relative position and
+/// what multiplies its relative velocity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Weights<R> {
+    /// phi(||z||_s) / sqrt(1 + eps ||z||^2): times q_j - q_i it is the
+    /// gradient term phi_alpha(||q_j - q_i||_s) n_ij (B2, B6), or the
+    /// repulsion phi_beta(||qhat - q_i||_s) nhat_ik (B8).
+    pub gradient: R,
+    /// The adjacency a_ij (B7) or b_ik (B9): times p_j - p_i it is the
+    /// consensus (or damping) term.
+    pub adjacency: R,
+}
+
+impl<R: Real> Weights<R> {
+    /// The weights of an action at squared Euclidean distance `dist2`:
+    /// `action` at the sigma-norm distance, and the sigma-gradient's
+    /// factor, from one square root (B1, B2).
+    #[inline(always)]
+    fn of(dist2: R, eps: R, action: impl FnOnce(R) -> Factored<R>) -> Self {
+        let (z_sigma, inv_s) = sigma_parts(dist2, eps);
+        let f = action(z_sigma);
+        Self { gradient: inv_s * f.bump * f.action, adjacency: f.bump }
     }
 }
 
@@ -70,12 +96,19 @@ impl<R: Real> AlphaAction<R> {
     /// assert_eq!(alpha.phi_alpha(alpha.d_alpha()).value(), 0.0);
     /// assert_eq!(alpha.phi_alpha(1.01 * alpha.r_alpha()).value(), 0.0);
     /// ```
-    #[inline]
+    #[inline(always)]
     pub fn phi_alpha(&self, z: R) -> Factored<R> {
         Factored {
             bump: self.bump.eval(z * self.inv_r_alpha),
             action: phi(z - self.d_alpha, self.a, self.b, self.c),
         }
+    }
+
+    /// A neighbour's [`Weights`] in equation (4) at squared distance
+    /// `dist2` = ||q_j - q_i||^2, with the sigma-norm's `eps` (B1, B2, B6, B7).
+    #[inline(always)]
+    pub fn weights(&self, dist2: R, eps: R) -> Weights<R> {
+        Weights::of(dist2, eps, |z| self.phi_alpha(z))
     }
 
     /// r_a = ||r||_s: the range in sigma-norm.
@@ -117,9 +150,16 @@ impl<R: Real> BetaAction<R> {
     /// assert_eq!(beta.phi_beta(beta.d_beta()).value(), 0.0);
     /// assert!(beta.phi_beta(0.5 * beta.d_beta()).value() < 0.0);
     /// ```
-    #[inline]
+    #[inline(always)]
     pub fn phi_beta(&self, z: R) -> Factored<R> {
         Factored { bump: self.bump.eval(z * self.inv_d_beta), action: sigma1(z - self.d_beta) - R::ONE }
+    }
+
+    /// A beta-agent's [`Weights`] in equation (4) at squared distance
+    /// `dist2` = ||qhat_ik - q_i||^2, with the sigma-norm's `eps` (B1, B2, B8, B9).
+    #[inline(always)]
+    pub fn weights(&self, dist2: R, eps: R) -> Weights<R> {
+        Weights::of(dist2, eps, |z| self.phi_beta(z))
     }
 
     /// d_b = ||d'||_s: the obstacle distance in sigma-norm.

@@ -40,15 +40,15 @@ pub fn sigma_grad<const D: usize>(z: &Vector<D>, eps: f32) -> Vector<D> {
 ///
 /// ```
 /// use flocktune_firmware::control::blocks::{sigma_norm_of_squared, sigma_parts};
-/// let (z, inv_s) = sigma_parts(25.0, 0.1);
+/// let (z, inv_s) = sigma_parts(25.0f32, 0.1);
 /// assert_eq!(z, sigma_norm_of_squared(25.0f32, 0.1));
 /// assert!((inv_s - 1.0 / 3.5f32.sqrt()).abs() < 1e-6);
 /// ```
-#[inline]
-pub fn sigma_parts(n2: f32, eps: f32) -> (f32, f32) {
-    let w = 1.0 + eps * n2;
-    let inv_s = inv_sqrt(w);
-    (n2 / (w * inv_s + 1.0), inv_s)
+#[inline(always)]
+pub fn sigma_parts<R: Real>(n2: R, eps: R) -> (R, R) {
+    let w = R::ONE + eps * n2;
+    let inv_s = w.inv_sqrt();
+    (n2 / (w * inv_s + R::ONE), inv_s)
 }
 
 /// Bump function rho_h(z) (B3): 1 on [0, h], a cosine ramp down
@@ -80,20 +80,24 @@ impl<R: Real> Bump<R> {
     }
 
     /// rho_h(z) (B3); exactly 1 on [0, h] and 0 from 1 on.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, z: R) -> R {
-        if z >= R::ZERO && z <= self.h {
-            R::ONE
-        } else if z > self.h && z < R::ONE {
-            R::HALF * (R::ONE + ((z - self.h) * self.scale).cos())
-        } else {
-            R::ZERO
-        }
+        R::choose(
+            R::both(z.ge(R::ZERO), || z.le(self.h)),
+            || R::ONE,
+            || {
+                R::choose(
+                    R::both(z.gt(self.h), || z.lt(R::ONE)),
+                    || R::HALF * (R::ONE + ((z - self.h) * self.scale).cos()),
+                    || R::ZERO,
+                )
+            },
+        )
     }
 }
 
 /// sigma_1(z) = z / sqrt(1 + z^2) (B4).
-#[inline]
+#[inline(always)]
 pub fn sigma1<R: Real>(z: R) -> R {
     z * (R::ONE + z * z).inv_sqrt()
 }
@@ -106,7 +110,7 @@ pub fn sigma1_vec<const D: usize>(z: &Vector<D>) -> Vector<D> {
 
 /// Action function phi(z) = ((a + b) sigma_1(z + c) + (a - b)) / 2 with
 /// c = |a - b| / sqrt(4ab) (B5); phi(0) = 0.
-#[inline]
+#[inline(always)]
 pub fn phi<R: Real>(z: R, a: R, b: R, c: R) -> R {
     R::HALF * ((a + b) * sigma1(z + c) + (a - b))
 }

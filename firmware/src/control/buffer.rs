@@ -72,6 +72,47 @@ fn shell_sort(words: &mut [u32]) {
     }
 }
 
+/// Sorts `words` ascending as integers, words distinct (each holds its
+/// item's index): on the robot by [`shell_sort`]; on a host, buffers of up
+/// to 32 words by [`rank_sort`], whose comparisons SIMD lanes take several
+/// at a time with no branch to mispredict. Both give the one ascending
+/// order of the words (tested against each other).
+#[inline]
+fn sort_words(words: &mut [u32]) {
+    #[cfg(not(target_os = "none"))]
+    {
+        if words.len() <= 16 {
+            return rank_sort::<16>(words);
+        }
+        if words.len() <= 32 {
+            return rank_sort::<32>(words);
+        }
+    }
+    shell_sort(words)
+}
+
+/// Sorts at most `M` distinct `words` ascending: each word goes to its
+/// rank, the number of words below it (a counting sort by comparisons,
+/// M x n of them, over a copy padded to `M` with words above every other).
+/// Longer input is left as it is.
+#[cfg(not(target_os = "none"))]
+fn rank_sort<const M: usize>(words: &mut [u32]) {
+    let n = words.len();
+    if n > M {
+        return;
+    }
+    let mut padded = [u32::MAX; M];
+    padded[..n].copy_from_slice(words);
+    for &w in &padded[..n] {
+        // Words above and padding count nothing: u32::MAX is below none.
+        let rank = padded.iter().fold(0u32, |rank, &v| rank + u32::from(v < w)) as usize;
+        // Distinct words' ranks are 0..n, each once.
+        if let Some(slot) = words.get_mut(rank) {
+            *slot = w;
+        }
+    }
+}
+
 /// Sorts each run of words with equal truncated keys (`key_mask` keeps the
 /// key bits) by `farther`: insertion sort, the runs being short (ties).
 fn sort_ties(words: &mut [u32], key_mask: u32, farther: &impl Fn(u32, u32) -> bool) {
@@ -264,7 +305,7 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
         let items = self.items.as_slice();
         let order = &mut self.words[..items.len()];
         if self.arrangement != Arrangement::Sorted {
-            shell_sort(order);
+            sort_words(order);
             sort_ties(order, !Self::INDEX_MASK, &Self::farther(items));
             self.arrangement = Arrangement::Sorted;
         }
@@ -352,6 +393,41 @@ impl<T: Nearest, const N: usize> Default for NearestBuffer<T, N> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The host's sort of small buffers gives Shell's sort's order, word
+    /// for word, for distinct words of every length it takes (u32::MAX,
+    /// its padding, among them).
+    #[cfg(not(target_os = "none"))]
+    #[test]
+    fn rank_sort_gives_shell_sorts_order() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(26);
+        for case in 0..20_000 {
+            let n = rng.gen_range(0..=33);
+            let mut words: Vec<u32, 40> = Vec::new();
+            while words.len() < n {
+                let w = match rng.gen_range(0..4) {
+                    0 => u32::MAX - rng.gen_range(0..3),
+                    1 => rng.gen_range(0..8),
+                    _ => rng.gen(),
+                };
+                if !words.contains(&w) {
+                    let _ = words.push(w);
+                }
+            }
+            let mut expected = words.clone();
+            shell_sort(&mut expected);
+            assert!(expected.windows(2).all(|p| p[0] < p[1]), "case {case}");
+            let mut got = words.clone();
+            sort_words(&mut got);
+            assert_eq!(got, expected, "case {case}");
+            if n <= 16 {
+                let mut got = words.clone();
+                rank_sort::<16>(&mut got);
+                assert_eq!(got, expected, "case {case}");
+            }
+        }
+    }
 
     /// The buffer's ranked items, copied out.
     fn ranked<T: Nearest, const N: usize>(b: &mut NearestBuffer<T, N>) -> Vec<T, 64> {

@@ -1,7 +1,6 @@
 //! One robot's controller: fixed-capacity sensing buffers and the control law
 //! of equation (4) (`docs/equations.md`).
 
-use crate::control::blocks::sigma_parts;
 #[cfg(feature = "sent-accelerations")]
 use crate::control::buffer::Placed;
 use crate::control::buffer::{NearestBuffer, Ranked};
@@ -91,6 +90,20 @@ pub struct Controller<const D: usize, const N: usize, const K: usize> {
     non_finite: bool,
     total_dropped_neighbours: u32,
     total_dropped_obstacles: u32,
+}
+
+/// The sums of equation (4) over a robot's neighbours and beta-agents,
+/// before the gains weigh them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Sums<const D: usize> {
+    /// sum_j phi_alpha(||q_j - q_i||_s) n_ij.
+    pub(crate) gradient: Vector<D>,
+    /// sum_j a_ij (p_j - p_i).
+    pub(crate) consensus: Vector<D>,
+    /// sum_k phi_beta(||qhat_ik - q_i||_s) nhat_ik.
+    pub(crate) repulsion: Vector<D>,
+    /// sum_k b_ik (phat_ik - p_i).
+    pub(crate) damping: Vector<D>,
 }
 
 #[allow(clippy::eq_op)] // c - c on purpose: it is NaN for a non-finite c.
@@ -255,49 +268,57 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     /// Neighbours and beta-agents are summed nearest first, so the same
     /// sensed set gives bit-identical output on every target.
     pub fn control(&mut self, target: &AgentState<D>) -> Control<D> {
-        let mut out = Control {
-            u: Vector::<D>::zeros(),
-            status: Status::Ok,
-            dropped_neighbours: self.dropped_neighbours,
-            dropped_obstacles: self.dropped_obstacles,
-            saturated: false,
-        };
-        if self.non_finite || !(finite(&target.q) && finite(&target.p)) {
+        let mut out = self.zeroed(Status::Ok);
+        if !self.input_finite(target) {
             out.status = Status::NonFiniteInput;
             return out;
         }
         let law = &self.law;
-        let (eps, g) = (law.params.eps, &law.gains);
+        let eps = law.params.eps;
         let own = &self.own;
         let mut gradient = Vector::<D>::zeros();
         let mut consensus = Vector::<D>::zeros();
         for nb in self.neighbours.ranked() {
-            // ||q_j - q_i||_s, and n_ij = (q_j - q_i) * inv_s (B2).
-            let (z_sigma, inv_s) = sigma_parts(nb.dist2, eps);
-            // Its bump factor is the adjacency a_ij (B7).
-            let phi_alpha = law.alpha.phi_alpha(z_sigma);
-            gradient += (nb.q - own.q) * (inv_s * phi_alpha.bump * phi_alpha.action);
-            consensus += (nb.p - own.p) * phi_alpha.bump;
+            let w = law.alpha.weights(nb.dist2, eps);
+            gradient += (nb.q - own.q) * w.gradient;
+            consensus += (nb.p - own.p) * w.adjacency;
         }
         let mut repulsion = Vector::<D>::zeros();
         let mut damping = Vector::<D>::zeros();
         for beta in self.obstacles.ranked() {
-            let (z_sigma, inv_s) = sigma_parts(beta.dist2, eps);
-            // Its bump factor is b_ik (B9).
-            let phi_beta = law.beta.phi_beta(z_sigma);
-            repulsion += (beta.q - own.q) * (inv_s * phi_beta.bump * phi_beta.action);
-            damping += (beta.p - own.p) * phi_beta.bump;
+            let w = law.beta.weights(beta.dist2, eps);
+            repulsion += (beta.q - own.q) * w.gradient;
+            damping += (beta.p - own.p) * w.adjacency;
         }
-        let gamma = law.target.feedback(own, target);
-        let u = gradient * g.c1a + consensus * g.c2a + repulsion * g.c1b + damping * g.c2b
-            - gamma.position * g.c1t
-            - gamma.velocity * g.c2t;
-        if finite(&u) {
-            (out.u, out.saturated) = limit_norm(u, law.max_accel);
-        } else {
-            out.status = Status::Overflow;
-        }
+        let u = equation_4(law, own, Sums { gradient, consensus, repulsion, damping }, target);
+        settle(&mut out, u, law.max_accel);
         out
+    }
+
+    /// Whether this step's own state, sensed items and `target` are all
+    /// finite; where not, [`Controller::control`] outputs zero.
+    #[inline(always)]
+    pub(crate) fn input_finite(&self, target: &AgentState<D>) -> bool {
+        !(self.non_finite || !(finite(&target.q) && finite(&target.p)))
+    }
+
+    /// The step's output with u zero and `status`.
+    #[inline(always)]
+    pub(crate) fn zeroed(&self, status: Status) -> Control<D> {
+        Control {
+            u: Vector::<D>::zeros(),
+            status,
+            dropped_neighbours: self.dropped_neighbours,
+            dropped_obstacles: self.dropped_obstacles,
+            saturated: false,
+        }
+    }
+
+    /// The items this step sums, nearest first: neighbours and
+    /// beta-agents, with the robot's own state.
+    #[inline]
+    pub(crate) fn sensed(&mut self) -> (&AgentState<D>, Ranked<'_, Neighbour<D>>, Ranked<'_, BetaAgent<D>>) {
+        (&self.own, self.neighbours.ranked(), self.obstacles.ranked())
     }
 
     /// The robot's own state, as given to [`Controller::begin`].
@@ -346,6 +367,33 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     /// Obstacles dropped for lack of room since this controller was made.
     pub const fn total_dropped_obstacles(&self) -> u32 {
         self.total_dropped_obstacles
+    }
+}
+
+/// u_i of equation (4) from its sums over neighbours and beta-agents and
+/// the target term, for a robot at `own` under `law` (before rule R1's limit).
+#[inline(always)]
+pub(crate) fn equation_4<const D: usize>(
+    law: &ControlLaw,
+    own: &AgentState<D>,
+    sums: Sums<D>,
+    target: &AgentState<D>,
+) -> Vector<D> {
+    let g = &law.gains;
+    let gamma = law.target.feedback(own, target);
+    sums.gradient * g.c1a + sums.consensus * g.c2a + sums.repulsion * g.c1b + sums.damping * g.c2b
+        - gamma.position * g.c1t
+        - gamma.velocity * g.c2t
+}
+
+/// A step's output from its u: limited to the robot's acceleration
+/// (rule R1), or zero with [`Status::Overflow`] where u overflowed.
+#[inline(always)]
+pub(crate) fn settle<const D: usize>(out: &mut Control<D>, u: Vector<D>, max_accel: f32) {
+    if finite(&u) {
+        (out.u, out.saturated) = limit_norm(u, max_accel);
+    } else {
+        out.status = Status::Overflow;
     }
 }
 

@@ -14,10 +14,13 @@
 //!   exact at 0 and pi.
 //!
 //! [`Real`] lets the scalar equations of [`crate::control::blocks`] and
-//! [`crate::control::action`] be written once and evaluated in both precisions: in
-//! `f32` with the functions above (what the controller runs) and in `f64`
-//! with libm's correctly rounded ones (what the host's stability analysis
-//! uses).
+//! [`crate::control::action`] be written once and evaluated in three
+//! forms: in `f32` with the functions above (what the controller runs), in
+//! `f64` with libm's correctly rounded ones (what the host's stability
+//! analysis uses), and in [`crate::control::lanes::Lanes`], several `f32`
+//! robots at once, each lane to the bit what `f32` gives. A branch of an
+//! equation is written as [`Real::choose`] on a [`Real::Mask`]: a scalar
+//! takes one branch, lanes compute both and select per lane.
 
 use core::ops::{Add, Div, Mul, Neg, Sub};
 use micromath::F32;
@@ -28,14 +31,11 @@ use micromath::F32;
 /// [`cos`], so generic code evaluated in `f32` performs exactly the
 /// operations of the controller; `f64` uses libm.
 pub trait Real:
-    Copy
-    + PartialOrd
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Mul<Output = Self>
-    + Div<Output = Self>
-    + Neg<Output = Self>
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
 {
+    /// The outcome of a comparison: `bool` for a scalar, one flag per lane
+    /// for lanes.
+    type Mask: Copy;
     /// 0.
     const ZERO: Self;
     /// 1.
@@ -54,9 +54,60 @@ pub trait Real:
     fn abs(self) -> Self;
     /// The value of an `f32` (exact in both precisions).
     fn from_f32(x: f32) -> Self;
+    /// `self < other`.
+    fn lt(self, other: Self) -> Self::Mask;
+    /// `self <= other`.
+    fn le(self, other: Self) -> Self::Mask;
+    /// `self > other`.
+    fn gt(self, other: Self) -> Self::Mask;
+    /// `self >= other`.
+    fn ge(self, other: Self) -> Self::Mask;
+    /// `first` and `second()`: a scalar evaluates `second` only where
+    /// `first` holds (as `&&`), lanes evaluate both.
+    fn both(first: Self::Mask, second: impl FnOnce() -> Self::Mask) -> Self::Mask;
+    /// `then()` where `mask` holds, `otherwise()` where it does not: a
+    /// scalar evaluates only the branch it takes (the same instructions as
+    /// an `if`), lanes evaluate both and select each lane's.
+    fn choose(mask: Self::Mask, then: impl FnOnce() -> Self, otherwise: impl FnOnce() -> Self) -> Self;
+}
+
+/// The comparisons and the branch of a scalar type, for [`Real`].
+macro_rules! scalar_branches {
+    () => {
+        type Mask = bool;
+        #[inline]
+        fn lt(self, other: Self) -> bool {
+            self < other
+        }
+        #[inline]
+        fn le(self, other: Self) -> bool {
+            self <= other
+        }
+        #[inline]
+        fn gt(self, other: Self) -> bool {
+            self > other
+        }
+        #[inline]
+        fn ge(self, other: Self) -> bool {
+            self >= other
+        }
+        #[inline]
+        fn both(first: bool, second: impl FnOnce() -> bool) -> bool {
+            first && second()
+        }
+        #[inline]
+        fn choose(mask: bool, then: impl FnOnce() -> Self, otherwise: impl FnOnce() -> Self) -> Self {
+            if mask {
+                then()
+            } else {
+                otherwise()
+            }
+        }
+    };
 }
 
 impl Real for f32 {
+    scalar_branches!();
     const ZERO: Self = 0.0;
     const ONE: Self = 1.0;
     const HALF: Self = 0.5;
@@ -84,6 +135,7 @@ impl Real for f32 {
 }
 
 impl Real for f64 {
+    scalar_branches!();
     const ZERO: Self = 0.0;
     const ONE: Self = 1.0;
     const HALF: Self = 0.5;

@@ -12,6 +12,8 @@
 //! - [`buffer`]: the fixed-capacity nearest-first sensing buffer;
 //! - [`law`]: the validated control law and its derived constants;
 //! - [`controller`]: one robot's controller, capacities as const generics;
+//! - [`lanes`]: equation (4) for several robots at once, each lane to the
+//!   bit the robot's own;
 //! - [`safety`]: the on-board safety filter (barrier certificates, an exact small QP).
 
 pub mod action;
@@ -19,6 +21,7 @@ pub mod blocks;
 pub mod buffer;
 pub mod controller;
 pub mod gamma;
+pub mod lanes;
 pub mod law;
 pub mod math;
 pub mod neighbour;

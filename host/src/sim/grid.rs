@@ -221,6 +221,19 @@ impl<const D: usize> Grid<D> {
         self.scan_around(slot, 0, f);
     }
 
+    /// The slots of the 3^D cells around the robot in slot `slot` as runs
+    /// of consecutive slots, in [`Grid::for_each_candidate_of_slot`]'s
+    /// order, `slot` itself among them (for the caller to skip): what a
+    /// scan on lanes reads. Only when every bucket is one cell; a folded
+    /// cell list reports nothing and returns `false`.
+    #[inline]
+    pub fn candidate_runs_of_slot(&self, slot: usize, f: impl FnMut(core::ops::Range<usize>)) -> bool {
+        if self.exact {
+            self.runs_exact(slot, 0, f);
+        }
+        self.exact
+    }
+
     /// Reports the slots k >= `from`, k != `slot`, in the 3^D cells around
     /// the robot in slot `slot`.
     #[inline]
@@ -235,6 +248,18 @@ impl<const D: usize> Grid<D> {
     /// [`Grid::scan_around`] when every bucket is one cell.
     #[inline]
     fn scan_exact(&self, slot: usize, from: usize, mut f: impl FnMut(usize)) {
+        self.runs_exact(slot, from, |run| {
+            for k in run {
+                if k != slot {
+                    f(k);
+                }
+            }
+        });
+    }
+
+    /// The runs of slots k >= `from` of [`Grid::scan_exact`], `slot` among them.
+    #[inline]
+    fn runs_exact(&self, slot: usize, from: usize, mut f: impl FnMut(core::ops::Range<usize>)) {
         let (home, dims) = (self.sorted_cells[slot], self.folds);
         // Rows along axis 0 are contiguous: one run per row.
         let (x_lo, x_hi) = ((home[0] - 1).max(0), (home[0] + 1).min(dims[0] - 1));
@@ -253,10 +278,8 @@ impl<const D: usize> Grid<D> {
             let first = self.bucket(&cell);
             let last = first + (x_hi - x_lo) as usize;
             let run = (self.starts[first] as usize).max(from)..self.starts[last + 1] as usize;
-            for k in run {
-                if k != slot {
-                    f(k);
-                }
+            if !run.is_empty() {
+                f(run);
             }
         }
     }
@@ -324,6 +347,29 @@ impl<const D: usize> Grid<D> {
     #[inline]
     fn for_each_pair_of_slot(&self, slot: usize, range2: f64, mut f: impl FnMut(usize, usize, f64)) {
         let qi = self.sorted_q[slot];
+        if self.exact {
+            // Eight candidates' distances at a time, those within range
+            // then listed without a branch per candidate (in slot order).
+            const GROUP: usize = 8;
+            self.runs_exact(slot, slot + 1, |run| {
+                for start in run.clone().step_by(GROUP) {
+                    let len = GROUP.min(run.end - start);
+                    let mut d2 = [0.0; GROUP];
+                    for (k, d) in d2.iter_mut().enumerate().take(len) {
+                        *d = (self.sorted_q[start + k] - qi).norm_squared();
+                    }
+                    let (mut near, mut count) = ([0usize; GROUP], 0);
+                    for (k, d) in d2.iter().enumerate().take(len) {
+                        near[count] = k;
+                        count += usize::from(*d < range2);
+                    }
+                    for &k in &near[..count] {
+                        f(slot, start + k, d2[k].sqrt());
+                    }
+                }
+            });
+            return;
+        }
         self.scan_around(slot, slot + 1, |l| {
             let d2 = (self.sorted_q[l] - qi).norm_squared();
             if d2 < range2 {

@@ -45,14 +45,15 @@ pub use spec::{Barriers, CheckedSpec, Cooperation, RunSpec, SpecError};
 
 use crate::limits::MAX_WORLD;
 use actuator::Actuator;
+use flocktune_firmware::control::lanes::ControllerLanes;
 use flocktune_firmware::control::safety::memory::NeighbourMemory;
 use flocktune_firmware::control::safety::sampled::Recall;
 use flocktune_firmware::control::safety::SafetyFilter;
-use flocktune_firmware::{AgentState, ControlLaw, Controller, Vector};
+use flocktune_firmware::{AgentState, Control, ControlLaw, Controller, Status, Vector};
 use flocktune_shared::frame::{FRAME_NEIGHBOURS, FRAME_OBSTACLES};
 use flocktune_shared::scenario::TargetPath;
 use grid::Grid;
-use perception::{control_robot, Own, Perception, Tally};
+use perception::{filter_robot, Own, Perception, Tally};
 use rayon::prelude::*;
 use sensing::{History, Sensing};
 use target::{target_position, target_velocity, WorldVector};
@@ -83,6 +84,110 @@ fn memories_in_slot_order<'a, const D: usize>(
 
 /// The controller every simulated robot runs.
 pub type RobotController<const D: usize> = Controller<D, NEIGHBOUR_CAPACITY, OBSTACLE_CAPACITY>;
+
+/// How many robots' control laws a step computes at once, on lanes
+/// (`flocktune_firmware::control::lanes`): eight `f32` lanes fill two SSE
+/// or one AVX register.
+pub const CONTROL_LANES: usize = 8;
+
+/// The controllers of [`CONTROL_LANES`] robots, stepped together.
+type RobotLanes<const D: usize> = ControllerLanes<D, NEIGHBOUR_CAPACITY, OBSTACLE_CAPACITY, CONTROL_LANES>;
+
+/// What each group of robots' step reads: the world sensed, the filter,
+/// the robots' recalls, the step and the slots' robots.
+struct Stepping<'a, const D: usize> {
+    world: &'a Perception<'a, D>,
+    safety: Option<&'a SafetyFilter>,
+    recalls: &'a [Recall<D>],
+    step: u32,
+    order: &'a [u32],
+}
+
+impl<const D: usize> Stepping<'_, D> {
+    /// The step of the robots in slots `first..`, one per element of
+    /// `outs` (their commands) and `memories`: each senses into a lane of
+    /// `lanes`, the control law runs on the lanes, then each robot's
+    /// safety filter; returns what they count towards the step's tally.
+    fn group(
+        &self,
+        lanes: &mut RobotLanes<D>,
+        first: usize,
+        outs: &mut [(WorldVector<D>, bool)],
+        memories: &mut [Option<&mut Memory<D>>],
+    ) -> Tally {
+        let (world, fates) = (self.world, self.world.fates);
+        // Which of the group's robots run a controller, by lane.
+        let mut live = heapless::Vec::<(usize, usize), CONTROL_LANES>::new();
+        let mut targets = [AgentState { q: Vector::<D>::zeros(), p: Vector::<D>::zeros() }; CONTROL_LANES];
+        for (m, memory) in memories.iter_mut().enumerate() {
+            let slot = first + m;
+            let i = self.order[slot] as usize;
+            // Rule F1: a dead robot runs no controller (it brakes, below).
+            if fates.get(i).is_some_and(|f| f.dead_at(self.step)) {
+                outs[m] = (WorldVector::<D>::zeros(), false);
+                continue;
+            }
+            let lane = live.len();
+            if let Some(ctl) = lanes.robot(lane) {
+                targets[lane] = world.sense(i, slot, ctl, memory.as_deref_mut());
+                let _ = live.push((m, i));
+            }
+        }
+        let mut controls = [idle_control::<D>(); CONTROL_LANES];
+        control_lanes(lanes, &targets[..live.len()], &mut controls);
+        let mut tally = Tally::default();
+        for (lane, &(m, i)) in live.iter().enumerate() {
+            // Rule F3: some robots run no filter.
+            let unfiltered = fates.get(i) == Some(&faults::Fate::Unfiltered);
+            let filter = if unfiltered { None } else { self.safety };
+            let own = Own { recall: self.recalls.get(i), memory: memories[m].as_deref_mut() };
+            if let Some(ctl) = lanes.robot(lane) {
+                let (u, saturated, counted) = filter_robot(world, filter, own, ctl, controls[lane]);
+                outs[m] = (u, saturated);
+                tally = tally + counted;
+            }
+        }
+        tally
+    }
+}
+
+/// [`ControllerLanes::control`], compiled for AVX where the CPU has it
+/// (eight lanes in one register instead of two): the same operations in
+/// the same order, so the same bits (Rust fuses no multiply and add).
+fn control_lanes<const D: usize>(
+    lanes: &mut RobotLanes<D>,
+    targets: &[AgentState<D>],
+    out: &mut [Control<D>],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: this CPU has AVX, checked above.
+        return unsafe { control_lanes_avx(lanes, targets, out) };
+    }
+    lanes.control(targets, out)
+}
+
+/// [`ControllerLanes::control`] with AVX enabled.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn control_lanes_avx<const D: usize>(
+    lanes: &mut RobotLanes<D>,
+    targets: &[AgentState<D>],
+    out: &mut [Control<D>],
+) -> usize {
+    lanes.control(targets, out)
+}
+
+/// A control output before any robot's is computed (overwritten by each).
+fn idle_control<const D: usize>() -> Control<D> {
+    Control {
+        u: Vector::<D>::zeros(),
+        status: Status::Ok,
+        dropped_neighbours: 0,
+        dropped_obstacles: 0,
+        saturated: false,
+    }
+}
 
 /// Flocks smaller than this are stepped on the calling thread: below it
 /// handing robots to other threads costs more than it saves.
@@ -378,7 +483,7 @@ impl<const D: usize> Simulation<D> {
         };
         let (law, safety) = (self.law, self.safety);
         let (order, n) = (grid.order(), q.len());
-        let (fates, step, recalls) = (&self.fates, self.step, &self.recalls);
+        let (step, recalls) = (self.step, &self.recalls);
         // Each robot's memory of its neighbours, in slot order (none: no
         // sampled barriers).
         let mut memories = memories_in_slot_order(&mut self.memories, order);
@@ -387,27 +492,18 @@ impl<const D: usize> Simulation<D> {
         // its slot.
         let slots = &mut self.by_slot;
         slots.resize(n, (WorldVector::<D>::zeros(), false));
+        // Robots in groups of CONTROL_LANES neighbouring slots, whose
+        // control law is computed on lanes (each robot's bits its own).
+        let stepping = Stepping { world: &world, safety: safety.as_ref(), recalls, step, order };
         let tally = slots
-            .par_iter_mut()
-            .zip(memories.par_iter_mut())
+            .par_chunks_mut(CONTROL_LANES)
+            .zip(memories.par_chunks_mut(CONTROL_LANES))
             .enumerate()
-            .with_min_len(grain(n))
+            .with_min_len(grain(n).div_ceil(CONTROL_LANES))
             .map_init(
-                || Controller::new(law),
-                |ctl, (slot, (out, memory))| {
-                    let i = order[slot] as usize;
-                    // Rule F1: a dead robot runs no controller (it brakes, below).
-                    if fates.get(i).is_some_and(|f| f.dead_at(step)) {
-                        *out = (WorldVector::<D>::zeros(), false);
-                        return Tally::default();
-                    }
-                    // Rule F3: some robots run no filter.
-                    let unfiltered = fates.get(i) == Some(&faults::Fate::Unfiltered);
-                    let filter = if unfiltered { None } else { safety.as_ref() };
-                    let own = Own { recall: recalls.get(i), memory: memory.as_deref_mut() };
-                    let (u, saturated, tally) = control_robot(&world, filter, own, ctl, i, slot);
-                    *out = (u, saturated);
-                    tally
+                || Box::new(RobotLanes::<D>::new(law)),
+                |lanes, (group, (outs, memories))| {
+                    stepping.group(lanes, group * CONTROL_LANES, outs, memories)
                 },
             )
             .reduce(Tally::default, |a, b| a + b);

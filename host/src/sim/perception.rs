@@ -1,15 +1,21 @@
 //! What the robots sense in one step, and one robot's step from it: its
 //! controller fed its own state, its neighbours, its obstacles and the
-//! target, then the control law and the safety filter.
+//! target, then (after the control law, computed for several robots at
+//! once) the safety filter.
 
 use super::grid::Grid;
 use super::sensing::Sensing;
 use super::target::WorldVector;
 use super::world::{sensed_vector, WorldObstacle};
 use super::{Memory, RobotController};
+use flocktune_firmware::control::lanes::Lanes;
+use flocktune_firmware::control::math::Real;
 use flocktune_firmware::control::safety::sampled::Recall;
 use flocktune_firmware::control::safety::{Outcome, SafetyFilter};
-use flocktune_firmware::{AgentState, ObstacleShape, Status, Vector};
+use flocktune_firmware::{AgentState, Control, ObstacleShape, Status, Vector};
+
+/// How many candidates the range test of a scan takes at once.
+const SCAN_LANES: usize = 8;
 
 /// What the controllers of one step counted, summed over robots.
 #[derive(Clone, Copy, Debug, Default)]
@@ -137,14 +143,44 @@ impl<const D: usize> Perception<'_, D> {
                 }
             });
         } else if self.sensed_finite {
-            // Out-of-range candidates pruned by the controller's own test.
-            self.grid.for_each_candidate_of_slot(slot, |slot| {
-                let other = self.sensed[slot];
-                if !ctl.out_of_range(&other.q) && !hidden(slot) {
-                    let sent = offer(ctl, order[slot] as usize, other);
-                    hear(order[slot] as usize, other, sent);
+            // Out-of-range candidates pruned by the controller's own test,
+            // SCAN_LANES consecutive slots at a time.
+            let own = slot;
+            let scanned = self.grid.candidate_runs_of_slot(own, |run| {
+                for start in run.clone().step_by(SCAN_LANES) {
+                    let group = start..(start + SCAN_LANES).min(run.end);
+                    let mut q = [Lanes::<SCAN_LANES>::ZERO; D];
+                    for (k, s) in group.clone().enumerate() {
+                        for (c, qc) in q.iter_mut().enumerate() {
+                            qc.0[k] = self.sensed[s].q[c];
+                        }
+                    }
+                    let far = ctl.out_of_range_lanes(&q);
+                    // The lanes in range, listed without a branch per lane.
+                    let (mut near, mut count) = ([0usize; SCAN_LANES], 0);
+                    for (k, &out) in far.iter().enumerate().take(group.len()) {
+                        near[count] = k;
+                        count += usize::from(!out);
+                    }
+                    for &k in &near[..count] {
+                        let slot = group.start + k;
+                        if slot != own && !hidden(slot) {
+                            let other = self.sensed[slot];
+                            let sent = offer(ctl, order[slot] as usize, other);
+                            hear(order[slot] as usize, other, sent);
+                        }
+                    }
                 }
             });
+            if !scanned {
+                self.grid.for_each_candidate_of_slot(slot, |slot| {
+                    let other = self.sensed[slot];
+                    if !ctl.out_of_range(&other.q) && !hidden(slot) {
+                        let sent = offer(ctl, order[slot] as usize, other);
+                        hear(order[slot] as usize, other, sent);
+                    }
+                });
+            }
         } else {
             self.grid.for_each_candidate_of_slot(slot, |slot| {
                 if !hidden(slot) {
@@ -191,21 +227,19 @@ pub(super) struct Own<'a, const D: usize> {
     pub(super) memory: Option<&'a mut Memory<D>>,
 }
 
-/// One robot's step: senses for robot `i` in slot `slot`, runs the control
-/// law and the safety filter on `ctl` (scratch), and returns its command,
-/// whether it saturated, and what it counts towards the step's tally.
+/// The rest of one robot's step once its control law gave `out` (from
+/// what [`Perception::sense`] fed `ctl`): the safety filter on `ctl`, and
+/// the robot's command, whether it saturated, and what it counts towards
+/// the step's tally.
 #[inline]
-pub(super) fn control_robot<const D: usize>(
+pub(super) fn filter_robot<const D: usize>(
     world: &Perception<'_, D>,
     safety: Option<&SafetyFilter>,
     own: Own<'_, D>,
     ctl: &mut RobotController<D>,
-    i: usize,
-    slot: usize,
+    mut out: Control<D>,
 ) -> (WorldVector<D>, bool, Tally) {
     let Own { recall, mut memory } = own;
-    let target = world.sense(i, slot, ctl, memory.as_deref_mut());
-    let mut out = ctl.control(&target);
     let mut tally = Tally::default();
     let period = world.observed;
     if let Some(m) = memory.as_deref_mut() {
