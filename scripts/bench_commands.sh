@@ -22,7 +22,7 @@ scenario_100k="$data/paper-density-100000.toml"  # 100,000 robots at the paper's
 
 sim1000="$bin simulate --agents 1000 --steps 400 --gains $gains --json"
 ga115="$bin optimize --paper --agents 115 --out $work/ga"
-big="$bin simulate --scenario $scenario_100k --gains $gains --json"
+big="$bin simulate --scenario $scenario_100k --agents 100000 --gains $gains --json"
 hyperfine --style basic --runs "$runs" --warmup 1 --export-json "$work/times.json" \
     --output null --prepare "rm -rf $work/ga" \
     -n "simulate 1000 robots x 400 steps, 1 thread" "$sim1000 --threads 1" \

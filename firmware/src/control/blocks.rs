@@ -79,6 +79,12 @@ impl<R: Real> Bump<R> {
         Self { h, scale: R::PI / (R::ONE - h) }
     }
 
+    /// The cosine ramp of rho_h on (h, 1) (B3): (1 + cos(pi (z - h) / (1 - h))) / 2.
+    #[inline(always)]
+    fn ramp(&self, z: R) -> R {
+        R::HALF * (R::ONE + ((z - self.h) * self.scale).cos())
+    }
+
     /// rho_h(z) (B3); exactly 1 on [0, h] and 0 from 1 on.
     #[inline(always)]
     pub fn eval(&self, z: R) -> R {
@@ -86,11 +92,7 @@ impl<R: Real> Bump<R> {
             R::both(z.ge(R::ZERO), || z.le(self.h)),
             || R::ONE,
             || {
-                R::choose(
-                    R::both(z.gt(self.h), || z.lt(R::ONE)),
-                    || R::HALF * (R::ONE + ((z - self.h) * self.scale).cos()),
-                    || R::ZERO,
-                )
+                R::choose(R::both(z.gt(self.h), || z.lt(R::ONE)), || self.ramp(z), || R::ZERO)
             },
         )
     }
