@@ -90,6 +90,7 @@ fn every_documented_command_runs_as_written_in_order() {
     let all: Vec<Example> = WALKED.iter().flat_map(|d| examples(d)).collect();
     assert!(all.len() >= 30, "only {} commands found", all.len());
     let mut ran = 0;
+    let mut checked_blob = false;
     for ex in &all {
         if needs_image(&ex.command) && image.is_none() {
             eprintln!("skipped (no FLOCKTUNE_IMAGE): {}:{}: {}", ex.doc, ex.line, ex.command);
@@ -119,9 +120,23 @@ fn every_documented_command_runs_as_written_in_order() {
             }
         }
         assert!(!err.contains("panicked"), "{}:{}: {err}", ex.doc, ex.line);
+        // The main job's blob, byte for byte as before the control law
+        // went onto SIMD lanes (host/tests/golden.rs).
+        if ex.command.split('#').next().map(str::trim) == Some("flocktune optimize") {
+            let blob = std::fs::read(at.join("out/gains-45.blob")).unwrap();
+            let golden = std::fs::read(root().join("host/tests/golden/gains-45.blob")).unwrap();
+            assert!(
+                blob == golden,
+                "{}:{}: out/gains-45.blob differs from host/tests/golden/gains-45.blob",
+                ex.doc,
+                ex.line
+            );
+            checked_blob = true;
+        }
         ran += 1;
     }
     assert!(ran >= 20, "only {ran} commands ran");
+    assert!(checked_blob, "the README's main job (`flocktune optimize`) did not run");
 }
 
 #[test]

@@ -91,9 +91,7 @@ impl<R: Real> Bump<R> {
         R::choose(
             R::both(z.ge(R::ZERO), || z.le(self.h)),
             || R::ONE,
-            || {
-                R::choose(R::both(z.gt(self.h), || z.lt(R::ONE)), || self.ramp(z), || R::ZERO)
-            },
+            || R::choose(R::both(z.gt(self.h), || z.lt(R::ONE)), || self.ramp(z), || R::ZERO),
         )
     }
 }
