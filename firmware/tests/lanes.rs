@@ -211,3 +211,93 @@ fn a_robots_output_is_the_same_in_any_lane() {
         }
     }
 }
+
+/// Lanes whose robots were given controllers of other laws (gains, target
+/// terms, limits) each compute with their own robot's law.
+#[test]
+fn each_lane_computes_with_its_own_robots_law() {
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    for case in 0..300 {
+        let laws: Vec<ControlLaw> = (0..8)
+            .map(|_| {
+                let gains =
+                    Gains::paper([20, 45, 60, 90, 115][rng.gen_range(0..5)]).unwrap().validate().unwrap();
+                let term = if rng.gen_bool(0.5) { TargetTerm::Linear } else { TargetTerm::Bounded };
+                let law = ControlLaw::new(FlockParams::PAPER.validate().unwrap(), gains, term);
+                let robot = RobotModel { max_accel: Some(rng.gen_range(0.5..30.0)), ..RobotModel::PAPER };
+                if rng.gen_bool(0.5) {
+                    law.for_robot(robot.validate().unwrap())
+                } else {
+                    law
+                }
+            })
+            .collect();
+        let mut lanes: ControllerLanes<2, 8, 2, 8> = ControllerLanes::new(laws[0]);
+        let frames: Vec<Frame<2>> = (0..8).map(|_| frame(&mut rng, 14, 4)).collect();
+        for (k, f) in frames.iter().enumerate() {
+            let robot = lanes.robot(k).unwrap();
+            *robot = Controller::new(laws[k]);
+            feed(robot, f);
+        }
+        let targets: Vec<AgentState<2>> = frames.iter().map(|f| f.target).collect();
+        let mut out = vec![lanes.robot(0).unwrap().control(&targets[0]); 8];
+        lanes.control(&targets, &mut out);
+        for (k, f) in frames.iter().enumerate() {
+            let mut alone: Controller<2, 8, 2> = Controller::new(laws[k]);
+            feed(&mut alone, f);
+            assert_same_bits(&out[k], &alone.control(&f.target), case, k);
+        }
+    }
+}
+
+/// The range test on lanes flags what the scalar test flags, at random
+/// and at the range's edge (r^2 reached exactly, and a few ulps either
+/// side), in 2-D and 3-D.
+#[test]
+fn the_range_test_on_lanes_is_the_scalar_one() {
+    fn check<const D: usize>(seed: u64) -> (u32, u32) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let law = ControlLaw::new(
+            FlockParams::PAPER.validate().unwrap(),
+            Gains::paper(45).unwrap().validate().unwrap(),
+            TargetTerm::Linear,
+        );
+        let r = FlockParams::PAPER.r;
+        let mut ctl: Controller<D, 8, 2> = Controller::new(law);
+        let (mut near, mut far) = (0, 0);
+        for _ in 0..20_000 {
+            let own = AgentState { q: vector(&mut rng, 50.0), p: Vector::<D>::zeros() };
+            ctl.begin(own);
+            let mut q = [flocktune_firmware::control::lanes::Lanes::<8>::splat(0.0); D];
+            let mut points = [Vector::<D>::zeros(); 8];
+            for (k, point) in points.iter_mut().enumerate() {
+                *point = match rng.gen_range(0..3) {
+                    0 => own.q + vector(&mut rng, 12.0),
+                    // On an axis at r, nudged by up to 4 ulps.
+                    _ => {
+                        let mut d = Vector::<D>::zeros();
+                        let c = rng.gen_range(0..D);
+                        d[c] = f32::from_bits((r.to_bits() as i32 + rng.gen_range(-4..=4)) as u32);
+                        own.q + d
+                    }
+                };
+                for c in 0..D {
+                    q[c].0[k] = point[c];
+                }
+            }
+            let flags = ctl.out_of_range_lanes(&q);
+            for (k, point) in points.iter().enumerate() {
+                assert_eq!(flags[k], ctl.out_of_range(point), "{point:?} from {:?}", own.q);
+                if flags[k] {
+                    far += 1;
+                } else {
+                    near += 1;
+                }
+            }
+        }
+        (near, far)
+    }
+    for (near, far) in [check::<2>(7), check::<3>(8)] {
+        assert!(near > 10_000 && far > 10_000, "{near} in range, {far} out");
+    }
+}

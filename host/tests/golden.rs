@@ -1,4 +1,4 @@
-//! Golden runs: `simulate --json` of five worlds, byte for byte as the
+//! Golden runs: `simulate --json` of six worlds, byte for byte as the
 //! build before the control law went onto SIMD lanes wrote them (commit
 //! e03d8b1, `host/tests/golden/`). The host now computes equation (4) for
 //! eight robots at once; each lane must be the robot's scalar bits, so
@@ -104,6 +104,31 @@ fn a_crowd_on_two_threads_runs_as_before() {
             "60",
             "--threads",
             "2",
+        ],
+    );
+}
+
+/// Rule F1's dying robots (silent, F2) leave holes in their lane groups,
+/// and F3's unfiltered ones skip the filter after the lanes.
+#[test]
+fn dying_silent_and_unfiltered_robots_run_as_before() {
+    same_as_golden(
+        "faults",
+        &[
+            "--agents",
+            "45",
+            "--robot",
+            "small-ground",
+            "--disturbance",
+            "realistic",
+            "--safety-filter",
+            "--dying",
+            "0.1",
+            "--silent",
+            "--unfiltered",
+            "0.3",
+            "--steps",
+            "150",
         ],
     );
 }

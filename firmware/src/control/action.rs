@@ -66,6 +66,23 @@ pub struct AlphaAction<R> {
     bump: Bump<R>,
 }
 
+impl AlphaAction<f32> {
+    /// `L` robots' constants side by side: lane k of each is
+    /// `actions[k]`'s, put together by `join` (for
+    /// [`crate::control::lanes::Lanes`], each lane its own robot's law).
+    pub fn joined<S, const L: usize>(actions: [&Self; L], join: impl Fn([f32; L]) -> S) -> AlphaAction<S> {
+        AlphaAction {
+            r_alpha: join(actions.map(|a| a.r_alpha)),
+            inv_r_alpha: join(actions.map(|a| a.inv_r_alpha)),
+            d_alpha: join(actions.map(|a| a.d_alpha)),
+            a: join(actions.map(|a| a.a)),
+            b: join(actions.map(|a| a.b)),
+            c: join(actions.map(|a| a.c)),
+            bump: Bump::joined(actions.map(|a| &a.bump), &join),
+        }
+    }
+}
+
 impl<R: Real> AlphaAction<R> {
     /// The constants of phi_alpha for `params` (assumed valid: see
     /// [`flocktune_shared::FlockParams::validate`]).
@@ -128,6 +145,18 @@ pub struct BetaAction<R> {
     d_beta: R,
     inv_d_beta: R,
     bump: Bump<R>,
+}
+
+impl BetaAction<f32> {
+    /// `L` robots' constants side by side: lane k of each is
+    /// `actions[k]`'s, put together by `join` (see [`AlphaAction::joined`]).
+    pub fn joined<S, const L: usize>(actions: [&Self; L], join: impl Fn([f32; L]) -> S) -> BetaAction<S> {
+        BetaAction {
+            d_beta: join(actions.map(|a| a.d_beta)),
+            inv_d_beta: join(actions.map(|a| a.inv_d_beta)),
+            bump: Bump::joined(actions.map(|a| &a.bump), &join),
+        }
+    }
 }
 
 impl<R: Real> BetaAction<R> {

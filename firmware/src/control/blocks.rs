@@ -73,6 +73,14 @@ pub struct Bump<R> {
     scale: R,
 }
 
+impl Bump<f32> {
+    /// `L` bumps side by side: lane k of each constant is `bumps[k]`'s,
+    /// put together by `join` (for [`crate::control::lanes::Lanes`]).
+    pub fn joined<S, const L: usize>(bumps: [&Self; L], join: impl Fn([f32; L]) -> S) -> Bump<S> {
+        Bump { h: join(bumps.map(|b| b.h)), scale: join(bumps.map(|b| b.scale)) }
+    }
+}
+
 impl<R: Real> Bump<R> {
     /// rho_h for a width `h` in (0, 1).
     pub fn new(h: R) -> Self {

@@ -103,6 +103,10 @@ fn rank_sort<const M: usize>(words: &mut [u32]) {
     }
     let mut padded = [u32::MAX; M];
     padded[..n].copy_from_slice(words);
+    debug_assert!(
+        padded[..n].iter().enumerate().all(|(i, w)| !padded[..i].contains(w)),
+        "rank words are distinct (each holds its item's index)"
+    );
     for &w in &padded[..n] {
         // Words above and padding count nothing: u32::MAX is below none.
         let rank = padded.iter().fold(0u32, |rank, &v| rank + u32::from(v < w)) as usize;

@@ -299,7 +299,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     /// finite; where not, [`Controller::control`] outputs zero.
     #[inline(always)]
     pub(crate) fn input_finite(&self, target: &AgentState<D>) -> bool {
-        !(self.non_finite || !(finite(&target.q) && finite(&target.p)))
+        !self.non_finite && finite(&target.q) && finite(&target.p)
     }
 
     /// The step's output with u zero and `status`.

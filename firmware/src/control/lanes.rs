@@ -22,7 +22,7 @@
 
 use crate::control::action::{AlphaAction, BetaAction};
 use crate::control::controller::{equation_4, settle, Control, Controller, Status, Sums};
-use crate::control::math::Real;
+use crate::control::math::{refine_inv_sqrt, Real};
 use crate::{AgentState, ControlLaw, Vector};
 use core::ops::{Add, BitAnd, Div, Mul, Neg, Sub};
 
@@ -159,14 +159,11 @@ impl<const L: usize> Real for Lanes<L> {
     #[inline(always)]
     fn inv_sqrt(self) -> Self {
         let x = self;
-        let mut y = Self(core::array::from_fn(|k| {
+        // micromath's estimate, lane by lane.
+        let estimate = Self(core::array::from_fn(|k| {
             f32::from_bits(0x5f37_5a86u32.wrapping_sub(x.0[k].to_bits() >> 1))
         }));
-        let half_x = Self::HALF * x;
-        let three_halves = Self::splat(1.5);
-        y = y * (three_halves - half_x * y * y);
-        y = y * (three_halves - half_x * y * y);
-        let y = y * (three_halves - half_x * y * y);
+        let y = refine_inv_sqrt(x, estimate);
         Self::select(
             x.gt(Self::ZERO),
             y,
@@ -329,21 +326,14 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
 #[derive(Clone, Debug)]
 pub struct ControllerLanes<const D: usize, const N: usize, const K: usize, const L: usize> {
     robots: [Controller<D, N, K>; L],
-    eps: Lanes<L>,
-    alpha: AlphaAction<Lanes<L>>,
-    beta: BetaAction<Lanes<L>>,
 }
 
 impl<const D: usize, const N: usize, const K: usize, const L: usize> ControllerLanes<D, N, K, L> {
-    /// `L` controllers with empty buffers running `law`.
+    /// `L` controllers with empty buffers running `law` (each lane then
+    /// computes with its own robot's law, so a lane given another
+    /// controller is still exact).
     pub fn new(law: ControlLaw) -> Self {
-        let params = law.params();
-        Self {
-            robots: core::array::from_fn(|_| Controller::new(law)),
-            eps: Lanes::splat(params.eps),
-            alpha: AlphaAction::new(params),
-            beta: BetaAction::new(params),
-        }
+        Self { robots: core::array::from_fn(|_| Controller::new(law)) }
     }
 
     /// The controller of lane `lane` (none beyond `L`), to feed it this
@@ -357,7 +347,7 @@ impl<const D: usize, const N: usize, const K: usize, const L: usize> ControllerL
     /// `targets.len()` and `out.len()`: robot `k` given `targets[k]`, its
     /// output in `out[k]`, each exactly as [`Controller::control`] gives
     /// it. Returns `n`.
-    #[inline]
+    #[inline(always)]
     pub fn control(&mut self, targets: &[AgentState<D>], out: &mut [Control<D>]) -> usize {
         let n = L.min(targets.len()).min(out.len());
         // Robots whose input is not finite output zero, as alone.
@@ -373,7 +363,11 @@ impl<const D: usize, const N: usize, const K: usize, const L: usize> ControllerL
                 own_p[c].0[k] = robot.own().p[c];
             }
         }
-        let (eps, alpha, beta) = (self.eps, self.alpha, self.beta);
+        // Each lane's constants its own robot's law's.
+        let laws = self.robots.each_ref().map(Controller::law);
+        let eps = Lanes(laws.map(|law| law.params.eps));
+        let alpha = AlphaAction::joined(laws.map(ControlLaw::alpha), Lanes);
+        let beta = BetaAction::joined(laws.map(ControlLaw::beta), Lanes);
         let mut gradient = [Lanes::ZERO; D];
         let mut consensus = [Lanes::ZERO; D];
         let mut repulsion = [Lanes::ZERO; D];

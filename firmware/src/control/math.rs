@@ -173,16 +173,23 @@ impl Real for f64 {
 #[inline]
 pub fn inv_sqrt(x: f32) -> f32 {
     if x > 0.0 {
-        let mut y = F32(x).invsqrt().0;
-        let half_x = 0.5 * x;
-        y *= 1.5 - half_x * y * y;
-        y *= 1.5 - half_x * y * y;
-        y * (1.5 - half_x * y * y)
+        refine_inv_sqrt(x, F32(x).invsqrt().0)
     } else if x == 0.0 {
         f32::INFINITY
     } else {
         f32::NAN
     }
+}
+
+/// Three Newton steps y <- y (3/2 - x y^2 / 2) from an estimate `y` of
+/// 1 / sqrt(x): [`inv_sqrt`]'s refinement, in any [`Real`] (lanes too).
+#[inline(always)]
+pub fn refine_inv_sqrt<R: Real>(x: R, estimate: R) -> R {
+    let (half_x, three_halves) = (R::HALF * x, R::from_f32(1.5));
+    let mut y = estimate;
+    y = y * (three_halves - half_x * y * y);
+    y = y * (three_halves - half_x * y * y);
+    y * (three_halves - half_x * y * y)
 }
 
 /// Square root of `x >= 0`, as x / sqrt(x) with [`inv_sqrt`].

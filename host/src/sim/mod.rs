@@ -127,6 +127,7 @@ impl<const D: usize> Stepping<'_, D> {
                 outs[m] = (WorldVector::<D>::zeros(), false);
                 continue;
             }
+            // A group has at most CONTROL_LANES robots, so a lane for each.
             let lane = live.len();
             if let Some(ctl) = lanes.robot(lane) {
                 targets[lane] = world.sense(i, slot, ctl, memory.as_deref_mut());
@@ -167,10 +168,15 @@ fn control_lanes<const D: usize>(
     lanes.control(targets, out)
 }
 
-/// [`ControllerLanes::control`] with AVX enabled.
+/// [`ControllerLanes::control`] with AVX enabled (inlined into it, so
+/// its lanes take AVX's eight-wide registers).
+///
+/// # Safety
+///
+/// The CPU must have AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-fn control_lanes_avx<const D: usize>(
+unsafe fn control_lanes_avx<const D: usize>(
     lanes: &mut RobotLanes<D>,
     targets: &[AgentState<D>],
     out: &mut [Control<D>],
