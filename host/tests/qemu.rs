@@ -1430,7 +1430,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case_with_accelerations_sent() {
     // Within the 16 KiB budget, as the default image (docs/memory.md).
     assert!(used <= stack_budget(), "stack {used} bytes, budget {}", stack_budget());
     assert_eq!(used, 16_044, "stack high-water of the image with sent accelerations (docs/memory.md)");
-    for (dimension, pinned) in [(2, 613_798), (3, 666_534)] {
+    for (dimension, pinned) in [(2, 613_798), (3, 666_242)] {
         let (check, line) =
             leading_count(&text, &format!("braking check with accelerations sent, {dimension}-D: "));
         assert_eq!(check, pinned, "{dimension}-D braking check with accelerations sent (docs/results.md)");
@@ -1514,7 +1514,7 @@ fn stack_high_water_mark_and_cost_of_the_worst_case() {
     // The braking check (rule S14) on the same frame past its warm-up,
     // every candidate failing (docs/results.md): its instructions, and its
     // stack, which the whole path's high-water mark above covers.
-    for (dimension, pinned) in [(2, 640_034), (3, 714_084)] {
+    for (dimension, pinned) in [(2, 640_034), (3, 714_052)] {
         let (check, line) = leading_count(&text, &format!("braking check, {dimension}-D: "));
         assert_eq!(check, pinned, "{dimension}-D braking check (docs/results.md)");
         assert!(line.contains("(Infeasible, 64 neighbours kept, 0 dropped, 8 walls)"), "{line}");
