@@ -314,11 +314,10 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
         }
     }
 
-    /// The items this step sums, nearest first: neighbours and
-    /// beta-agents, with the robot's own state.
+    /// The items this step sums, nearest first: neighbours and beta-agents.
     #[inline]
-    pub(crate) fn sensed(&mut self) -> (&AgentState<D>, Ranked<'_, Neighbour<D>>, Ranked<'_, BetaAgent<D>>) {
-        (&self.own, self.neighbours.ranked(), self.obstacles.ranked())
+    pub(crate) fn sensed(&mut self) -> (Ranked<'_, Neighbour<D>>, Ranked<'_, BetaAgent<D>>) {
+        (self.neighbours.ranked(), self.obstacles.ranked())
     }
 
     /// The robot's own state, as given to [`Controller::begin`].

@@ -20,7 +20,7 @@
 //! the host simulator steps its robots `L` at a time with them, and the
 //! tests hold them to the scalar controller bit for bit.
 
-use crate::control::action::{AlphaAction, BetaAction};
+use crate::control::action::{AlphaAction, BetaAction, Weights};
 use crate::control::controller::{equation_4, settle, Control, Controller, Status, Sums};
 use crate::control::math::{refine_inv_sqrt, Real};
 use crate::{AgentState, ControlLaw, Vector};
@@ -292,6 +292,35 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     }
 }
 
+/// Two of equation (4)'s sums for `L` robots, rank by rank, nearest first
+/// in every lane (each robot's sum in its own order, as alone): `next(k)`
+/// gives lane k's next item (position, velocity, squared distance),
+/// `weigh` its [`Weights`]; lanes not `active`, or out of items, are masked.
+#[inline(always)]
+fn sum_by_rank<const D: usize, const L: usize>(
+    active: &[bool; L],
+    mut next: impl FnMut(usize) -> Option<(Vector<D>, Vector<D>, f32)>,
+    weigh: impl Fn(Lanes<L>) -> Weights<Lanes<L>>,
+    own: (&LaneVector<D, L>, &LaneVector<D, L>),
+    sums: (&mut LaneVector<D, L>, &mut LaneVector<D, L>),
+) {
+    loop {
+        let mut rank = Gathered::<D, L>::empty();
+        for (k, _) in active.iter().enumerate().filter(|(_, &a)| a) {
+            if let Some((q, p, dist2)) = next(k) {
+                rank.put(k, &q, &p, dist2);
+            }
+        }
+        if !rank.present.contains(&true) {
+            return;
+        }
+        let mask = LaneMask::from_flags(rank.present);
+        let w = weigh(rank.dist2);
+        accumulate(sums.0, mask, &rank.q, own.0, w.gradient);
+        accumulate(sums.1, mask, &rank.p, own.1, w.adjacency);
+    }
+}
+
 /// `L` robots' controllers under one control law, whose equation (4) is
 /// computed for all of them at once on [`Lanes`].
 ///
@@ -372,47 +401,12 @@ impl<const D: usize, const N: usize, const K: usize, const L: usize> ControllerL
         let mut consensus = [Lanes::ZERO; D];
         let mut repulsion = [Lanes::ZERO; D];
         let mut damping = [Lanes::ZERO; D];
-        {
-            let mut sensed = self.robots.each_mut().map(|r| r.sensed());
-            // Rank by rank, nearest first in every lane: each robot's sums
-            // in its own order, as alone.
-            loop {
-                let mut rank = Gathered::<D, L>::empty();
-                for (k, (_, neighbours, _)) in sensed.iter_mut().enumerate().take(n) {
-                    if !active[k] {
-                        continue;
-                    }
-                    if let Some(nb) = neighbours.next() {
-                        rank.put(k, &nb.q, &nb.p, nb.dist2);
-                    }
-                }
-                if !rank.present.contains(&true) {
-                    break;
-                }
-                let mask = LaneMask::from_flags(rank.present);
-                let w = alpha.weights(rank.dist2, eps);
-                accumulate(&mut gradient, mask, &rank.q, &own_q, w.gradient);
-                accumulate(&mut consensus, mask, &rank.p, &own_p, w.adjacency);
-            }
-            loop {
-                let mut rank = Gathered::<D, L>::empty();
-                for (k, (_, _, obstacles)) in sensed.iter_mut().enumerate().take(n) {
-                    if !active[k] {
-                        continue;
-                    }
-                    if let Some(b) = obstacles.next() {
-                        rank.put(k, &b.q, &b.p, b.dist2);
-                    }
-                }
-                if !rank.present.contains(&true) {
-                    break;
-                }
-                let mask = LaneMask::from_flags(rank.present);
-                let w = beta.weights(rank.dist2, eps);
-                accumulate(&mut repulsion, mask, &rank.q, &own_q, w.gradient);
-                accumulate(&mut damping, mask, &rank.p, &own_p, w.adjacency);
-            }
-        }
+        let mut sensed = self.robots.each_mut().map(|r| r.sensed());
+        let own = (&own_q, &own_p);
+        let neighbour = |k: usize| sensed[k].0.next().map(|nb| (nb.q, nb.p, nb.dist2));
+        sum_by_rank(&active, neighbour, |d2| alpha.weights(d2, eps), own, (&mut gradient, &mut consensus));
+        let beta_agent = |k: usize| sensed[k].1.next().map(|b| (b.q, b.p, b.dist2));
+        sum_by_rank(&active, beta_agent, |d2| beta.weights(d2, eps), own, (&mut repulsion, &mut damping));
         let lane = |v: &LaneVector<D, L>, k: usize| Vector::<D>::from_fn(|c, _| v[c].0[k]);
         for k in 0..n {
             let robot = &self.robots[k];
