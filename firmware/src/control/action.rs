@@ -42,13 +42,11 @@ pub struct Weights<R> {
 }
 
 impl<R: Real> Weights<R> {
-    /// The weights of an action at squared Euclidean distance `dist2`:
-    /// `action` at the sigma-norm distance, and the sigma-gradient's
-    /// factor, from one square root (B1, B2).
+    /// The weights of an action `f` at a sigma-norm distance whose
+    /// sigma-gradient factor is `inv_s` (B1, B2; both from
+    /// [`sigma_parts`]'s one square root).
     #[inline(always)]
-    fn of(dist2: R, eps: R, action: impl FnOnce(R) -> Factored<R>) -> Self {
-        let (z_sigma, inv_s) = sigma_parts(dist2, eps);
-        let f = action(z_sigma);
+    fn of(f: Factored<R>, inv_s: R) -> Self {
         Self { gradient: inv_s * f.bump * f.action, adjacency: f.bump }
     }
 }
@@ -125,7 +123,8 @@ impl<R: Real> AlphaAction<R> {
     /// `dist2` = ||q_j - q_i||^2, with the sigma-norm's `eps` (B1, B2, B6, B7).
     #[inline(always)]
     pub fn weights(&self, dist2: R, eps: R) -> Weights<R> {
-        Weights::of(dist2, eps, |z| self.phi_alpha(z))
+        let (z_sigma, inv_s) = sigma_parts(dist2, eps);
+        Weights::of(self.phi_alpha(z_sigma), inv_s)
     }
 
     /// r_a = ||r||_s: the range in sigma-norm.
@@ -188,7 +187,8 @@ impl<R: Real> BetaAction<R> {
     /// `dist2` = ||qhat_ik - q_i||^2, with the sigma-norm's `eps` (B1, B2, B8, B9).
     #[inline(always)]
     pub fn weights(&self, dist2: R, eps: R) -> Weights<R> {
-        Weights::of(dist2, eps, |z| self.phi_beta(z))
+        let (z_sigma, inv_s) = sigma_parts(dist2, eps);
+        Weights::of(self.phi_beta(z_sigma), inv_s)
     }
 
     /// d_b = ||d'||_s: the obstacle distance in sigma-norm.

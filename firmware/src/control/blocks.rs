@@ -96,10 +96,20 @@ impl<R: Real> Bump<R> {
     /// rho_h(z) (B3); exactly 1 on [0, h] and 0 from 1 on.
     #[inline(always)]
     pub fn eval(&self, z: R) -> R {
+        // The branch past h inlined always, as every step of the law (out
+        // of line, lanes would take narrower registers than their caller's).
         R::choose(
             R::both(z.ge(R::ZERO), || z.le(self.h)),
             || R::ONE,
-            || R::choose(R::both(z.gt(self.h), || z.lt(R::ONE)), || self.ramp(z), || R::ZERO),
+            #[inline(always)]
+            || {
+                R::choose(
+                    R::both(z.gt(self.h), || z.lt(R::ONE)),
+                    #[inline(always)]
+                    || self.ramp(z),
+                    || R::ZERO,
+                )
+            },
         )
     }
 }

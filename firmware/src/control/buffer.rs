@@ -96,6 +96,7 @@ fn sort_words(words: &mut [u32]) {
 /// M x n of them, over a copy padded to `M` with words above every other).
 /// Longer input is left as it is.
 #[cfg(not(target_os = "none"))]
+#[inline(always)]
 fn rank_sort<const M: usize>(words: &mut [u32]) {
     let n = words.len();
     if n > M {
@@ -109,7 +110,11 @@ fn rank_sort<const M: usize>(words: &mut [u32]) {
     );
     for &w in &padded[..n] {
         // Words above and padding count nothing: u32::MAX is below none.
-        let rank = padded.iter().fold(0u32, |rank, &v| rank + u32::from(v < w)) as usize;
+        let mut rank = 0u32;
+        for &v in &padded {
+            rank += u32::from(v < w);
+        }
+        let rank = rank as usize;
         // Distinct words' ranks are 0..n, each once.
         if let Some(slot) = words.get_mut(rank) {
             *slot = w;
@@ -119,6 +124,7 @@ fn rank_sort<const M: usize>(words: &mut [u32]) {
 
 /// Sorts each run of words with equal truncated keys (`key_mask` keeps the
 /// key bits) by `farther`: insertion sort, the runs being short (ties).
+#[cfg_attr(not(target_os = "none"), inline(always))]
 fn sort_ties(words: &mut [u32], key_mask: u32, farther: &impl Fn(u32, u32) -> bool) {
     for i in 1..words.len() {
         let w = words[i];
@@ -255,7 +261,16 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
             self.arrangement = Arrangement::Arrival;
             return Placed::Kept(k);
         };
-        // Full: the farthest of the N kept items and the offered one goes.
+        self.offer_full(item, key)
+    }
+
+    /// [`NearestBuffer::offer_placed`] into a full buffer: the farthest of
+    /// the N kept items and the offered one (whose truncated key is `key`)
+    /// goes. Out of line on hosted targets, where a full buffer is rare and
+    /// the offer's usual path is inlined into the caller's scan.
+    #[cfg_attr(not(target_os = "none"), cold, inline(never))]
+    #[cfg_attr(target_os = "none", inline)]
+    fn offer_full(&mut self, item: T, key: u32) -> Placed<T> {
         let (items, words) = (self.items.as_mut_slice(), &mut self.words[..]);
         if self.arrangement != Arrangement::Heap {
             heapify(words, &Self::farther(items));
@@ -305,6 +320,7 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
     /// heap took the 64/8 control step from 29,498 to 24,936 instructions
     /// and the 32/8 one from 31,012 to 19,805, and link none of core's
     /// sort code (`docs/benchmarks.md`).
+    #[cfg_attr(not(target_os = "none"), inline(always))]
     pub fn ranked(&mut self) -> Ranked<'_, T> {
         let items = self.items.as_slice();
         let order = &mut self.words[..items.len()];

@@ -156,7 +156,11 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     }
 
     /// Senses another robot; it counts as a neighbour while ||q_j - q_i|| < r.
-    #[inline]
+    ///
+    /// Inlined into the caller's scan on hosted targets (a simulation
+    /// offers every robot's neighbours through it).
+    #[cfg_attr(not(target_os = "none"), inline(always))]
+    #[cfg_attr(target_os = "none", inline)]
     pub fn sense_neighbour(&mut self, other: AgentState<D>) -> Sensed {
         if !(finite(&other.q) && finite(&other.p)) {
             self.non_finite = true;
@@ -179,6 +183,7 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     /// its actuators applied with its state (rule S15), which the braking
     /// check takes as known.
     #[cfg(feature = "sent-accelerations")]
+    #[cfg_attr(not(target_os = "none"), inline(always))]
     pub fn sense_neighbour_sending(&mut self, other: AgentState<D>, applied: Vector<D>) -> Sensed {
         if !(finite(&other.q) && finite(&other.p) && finite(&applied)) {
             self.non_finite = true;
@@ -315,7 +320,8 @@ impl<const D: usize, const N: usize, const K: usize> Controller<D, N, K> {
     }
 
     /// The items this step sums, nearest first: neighbours and beta-agents.
-    #[inline]
+    #[cfg_attr(not(target_os = "none"), inline(always))]
+    #[cfg_attr(target_os = "none", inline)]
     pub(crate) fn sensed(&mut self) -> (Ranked<'_, Neighbour<D>>, Ranked<'_, BetaAgent<D>>) {
         (self.neighbours.ranked(), self.obstacles.ranked())
     }

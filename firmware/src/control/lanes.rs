@@ -401,12 +401,34 @@ impl<const D: usize, const N: usize, const K: usize, const L: usize> ControllerL
         let mut consensus = [Lanes::ZERO; D];
         let mut repulsion = [Lanes::ZERO; D];
         let mut damping = [Lanes::ZERO; D];
+        // Each robot's buffers ranked in this function's own loop (an array
+        // map's closure may be compiled out of line, for narrower registers
+        // than this function's); the map below then finds them ranked.
+        for robot in self.robots.iter_mut().take(n) {
+            let _ = robot.sensed();
+        }
         let mut sensed = self.robots.each_mut().map(|r| r.sensed());
         let own = (&own_q, &own_p);
-        let neighbour = |k: usize| sensed[k].0.next().map(|nb| (nb.q, nb.p, nb.dist2));
-        sum_by_rank(&active, neighbour, |d2| alpha.weights(d2, eps), own, (&mut gradient, &mut consensus));
-        let beta_agent = |k: usize| sensed[k].1.next().map(|b| (b.q, b.p, b.dist2));
-        sum_by_rank(&active, beta_agent, |d2| beta.weights(d2, eps), own, (&mut repulsion, &mut damping));
+        // Closures inlined always, as every step of the law: compiled out of
+        // line they would take narrower registers than their caller's.
+        sum_by_rank(
+            &active,
+            #[inline(always)]
+            |k| sensed[k].0.next().map(|nb| (nb.q, nb.p, nb.dist2)),
+            #[inline(always)]
+            |d2| alpha.weights(d2, eps),
+            own,
+            (&mut gradient, &mut consensus),
+        );
+        sum_by_rank(
+            &active,
+            #[inline(always)]
+            |k| sensed[k].1.next().map(|b| (b.q, b.p, b.dist2)),
+            #[inline(always)]
+            |d2| beta.weights(d2, eps),
+            own,
+            (&mut repulsion, &mut damping),
+        );
         let lane = |v: &LaneVector<D, L>, k: usize| Vector::<D>::from_fn(|c, _| v[c].0[k]);
         for k in 0..n {
             let robot = &self.robots[k];

@@ -22,6 +22,12 @@ use rayon::prelude::*;
 /// Cell coordinates of a robot.
 type Cell<const D: usize> = [i64; D];
 
+/// The most rows of cells around a cell: 3^(D - 1) for D <= 3.
+const MAX_RUNS: usize = 9;
+
+/// Runs of consecutive slots: the rows of cells around a robot.
+pub type Runs = heapless::Vec<core::ops::Range<usize>, MAX_RUNS>;
+
 /// The cell list, rebuilt from the positions once per step.
 #[derive(Clone, Debug)]
 pub struct Grid<const D: usize> {
@@ -121,10 +127,11 @@ impl<const D: usize> Grid<D> {
     /// Bins the robots at positions `q`.
     pub fn rebuild(&mut self, q: &[WorldVector<D>]) {
         let n = q.len();
-        // Maps over robots run on the installed pool (each result is the
-        // same for any thread count: min and max are exact); the counting
-        // sort's two passes run on this thread.
-        let grain = super::grain(n);
+        // Maps over robots run on the installed pool in flocks of at least
+        // LIGHT_PARALLEL_MIN_ROBOTS (each result is the same for any thread
+        // count: min and max are exact); the counting sort's two passes run
+        // on this thread.
+        let grain = super::light_grain(n);
         let lo = q
             .par_iter()
             .with_min_len(grain)
@@ -225,13 +232,11 @@ impl<const D: usize> Grid<D> {
     /// of consecutive slots, in [`Grid::for_each_candidate_of_slot`]'s
     /// order, `slot` itself among them (for the caller to skip): what a
     /// scan on lanes reads. Only when every bucket is one cell; a folded
-    /// cell list reports nothing and returns `false`.
-    #[inline]
-    pub fn candidate_runs_of_slot(&self, slot: usize, f: impl FnMut(core::ops::Range<usize>)) -> bool {
-        if self.exact {
-            self.runs_exact(slot, 0, f);
-        }
-        self.exact
+    /// cell list has none (`None`). Inlined always, so that a caller's
+    /// build for wider registers scans with them.
+    #[inline(always)]
+    pub fn candidate_runs_of_slot(&self, slot: usize) -> Option<Runs> {
+        self.exact.then(|| self.runs_exact(slot, 0))
     }
 
     /// Reports the slots k >= `from`, k != `slot`, in the 3^D cells around
@@ -248,18 +253,27 @@ impl<const D: usize> Grid<D> {
     /// [`Grid::scan_around`] when every bucket is one cell.
     #[inline]
     fn scan_exact(&self, slot: usize, from: usize, mut f: impl FnMut(usize)) {
-        self.runs_exact(slot, from, |run| {
+        for run in self.runs_exact(slot, from) {
             for k in run {
                 if k != slot {
                     f(k);
                 }
             }
-        });
+        }
     }
 
-    /// The runs of slots k >= `from` of [`Grid::scan_exact`], `slot` among them.
-    #[inline]
-    fn runs_exact(&self, slot: usize, from: usize, mut f: impl FnMut(core::ops::Range<usize>)) {
+    /// The runs of slots k >= `from` of [`Grid::scan_exact`], `slot` among
+    /// them: a list rather than a callback, so that the caller's loop over
+    /// them is its own code (and takes its registers).
+    #[inline(always)]
+    fn runs_exact(&self, slot: usize, from: usize) -> Runs {
+        const {
+            assert!(
+                D >= 1 && 3usize.pow(D as u32 - 1) <= MAX_RUNS,
+                "a cell has at most MAX_RUNS rows around it"
+            )
+        };
+        let mut runs = Runs::new();
         let (home, dims) = (self.sorted_cells[slot], self.folds);
         // Rows along axis 0 are contiguous: one run per row.
         let (x_lo, x_hi) = ((home[0] - 1).max(0), (home[0] + 1).min(dims[0] - 1));
@@ -278,10 +292,13 @@ impl<const D: usize> Grid<D> {
             let first = self.bucket(&cell);
             let last = first + (x_hi - x_lo) as usize;
             let run = (self.starts[first] as usize).max(from)..self.starts[last + 1] as usize;
+            // At most 3^(D - 1) <= MAX_RUNS rows (asserted above): the push
+            // always succeeds.
             if !run.is_empty() {
-                f(run);
+                let _ = runs.push(run);
             }
         }
+        runs
     }
 
     /// [`Grid::scan_around`] when cells are folded: the same rows, each
@@ -351,7 +368,7 @@ impl<const D: usize> Grid<D> {
             // Eight candidates' distances at a time, those within range
             // then listed without a branch per candidate (in slot order).
             const GROUP: usize = 8;
-            self.runs_exact(slot, slot + 1, |run| {
+            for run in self.runs_exact(slot, slot + 1) {
                 for start in run.clone().step_by(GROUP) {
                     let len = GROUP.min(run.end - start);
                     let mut d2 = [0.0; GROUP];
@@ -367,7 +384,7 @@ impl<const D: usize> Grid<D> {
                         f(slot, start + k, d2[k].sqrt());
                     }
                 }
-            });
+            }
             return;
         }
         self.scan_around(slot, slot + 1, |l| {

@@ -108,7 +108,69 @@ impl<const D: usize> Stepping<'_, D> {
     /// `outs` (their commands) and `memories`: each senses into a lane of
     /// `lanes`, the control law runs on the lanes, then each robot's
     /// safety filter; returns what they count towards the step's tally.
+    ///
+    /// Compiled for AVX2 or AVX where the CPU has it (eight lanes in one
+    /// register instead of two, the sensing and ranking with them): the
+    /// same operations in the same order, so the same bits (Rust fuses no
+    /// multiply and add).
     fn group(
+        &self,
+        lanes: &mut RobotLanes<D>,
+        first: usize,
+        outs: &mut [(WorldVector<D>, bool)],
+        memories: &mut [Option<&mut Memory<D>>],
+    ) -> Tally {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: this CPU has AVX2, checked above.
+                return unsafe { self.group_avx2(lanes, first, outs, memories) };
+            }
+            if std::arch::is_x86_feature_detected!("avx") {
+                // SAFETY: this CPU has AVX, checked above.
+                return unsafe { self.group_avx(lanes, first, outs, memories) };
+            }
+        }
+        self.group_inline(lanes, first, outs, memories)
+    }
+
+    /// [`Stepping::group`] with AVX2 enabled (its steps inlined into it).
+    ///
+    /// # Safety
+    ///
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn group_avx2(
+        &self,
+        lanes: &mut RobotLanes<D>,
+        first: usize,
+        outs: &mut [(WorldVector<D>, bool)],
+        memories: &mut [Option<&mut Memory<D>>],
+    ) -> Tally {
+        self.group_inline(lanes, first, outs, memories)
+    }
+
+    /// [`Stepping::group`] with AVX enabled (its steps inlined into it).
+    ///
+    /// # Safety
+    ///
+    /// The CPU must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn group_avx(
+        &self,
+        lanes: &mut RobotLanes<D>,
+        first: usize,
+        outs: &mut [(WorldVector<D>, bool)],
+        memories: &mut [Option<&mut Memory<D>>],
+    ) -> Tally {
+        self.group_inline(lanes, first, outs, memories)
+    }
+
+    /// The body of [`Stepping::group`], inlined into each of its builds.
+    #[inline(always)]
+    fn group_inline(
         &self,
         lanes: &mut RobotLanes<D>,
         first: usize,
@@ -135,7 +197,7 @@ impl<const D: usize> Stepping<'_, D> {
             }
         }
         let mut controls = [idle_control::<D>(); CONTROL_LANES];
-        control_lanes(lanes, &targets[..live.len()], &mut controls);
+        lanes.control(&targets[..live.len()], &mut controls);
         let mut tally = Tally::default();
         for (lane, &(m, i)) in live.iter().enumerate() {
             // Rule F3: some robots run no filter.
@@ -150,38 +212,6 @@ impl<const D: usize> Stepping<'_, D> {
         }
         tally
     }
-}
-
-/// [`ControllerLanes::control`], compiled for AVX where the CPU has it
-/// (eight lanes in one register instead of two): the same operations in
-/// the same order, so the same bits (Rust fuses no multiply and add).
-fn control_lanes<const D: usize>(
-    lanes: &mut RobotLanes<D>,
-    targets: &[AgentState<D>],
-    out: &mut [Control<D>],
-) -> usize {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: this CPU has AVX, checked above.
-        return unsafe { control_lanes_avx(lanes, targets, out) };
-    }
-    lanes.control(targets, out)
-}
-
-/// [`ControllerLanes::control`] with AVX enabled (inlined into it, so
-/// its lanes take AVX's eight-wide registers).
-///
-/// # Safety
-///
-/// The CPU must have AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn control_lanes_avx<const D: usize>(
-    lanes: &mut RobotLanes<D>,
-    targets: &[AgentState<D>],
-    out: &mut [Control<D>],
-) -> usize {
-    lanes.control(targets, out)
 }
 
 /// A control output before any robot's is computed (overwritten by each).
@@ -202,11 +232,32 @@ pub const PARALLEL_MIN_ROBOTS: usize = 512;
 /// Robots per parallel work item (at least).
 const PARALLEL_GRAIN: usize = 128;
 
+/// The fewest robots for which the light maps of a step (binning the
+/// positions, converting the broadcast states: a few nanoseconds a robot)
+/// are split over threads: below it, handing the work over costs more
+/// than it saves.
+pub const LIGHT_PARALLEL_MIN_ROBOTS: usize = 16_384;
+
+/// Robots per parallel work item of the light maps (at least).
+const LIGHT_PARALLEL_GRAIN: usize = 4_096;
+
 /// The fewest robots a parallel work item takes in a flock of `n`: all of
 /// them (one item, on the calling thread) below [`PARALLEL_MIN_ROBOTS`].
 pub(crate) const fn grain(n: usize) -> usize {
     if n >= PARALLEL_MIN_ROBOTS {
         PARALLEL_GRAIN
+    } else if n == 0 {
+        1
+    } else {
+        n
+    }
+}
+
+/// The fewest robots a work item of a light map takes in a flock of `n`
+/// (see [`LIGHT_PARALLEL_MIN_ROBOTS`]): all of them below it.
+pub(crate) const fn light_grain(n: usize) -> usize {
+    if n >= LIGHT_PARALLEL_MIN_ROBOTS {
+        LIGHT_PARALLEL_GRAIN
     } else if n == 0 {
         1
     } else {
@@ -232,7 +283,7 @@ fn broadcast<const D: usize>(
     sensed
         .par_iter_mut()
         .zip(grid.order().par_iter())
-        .with_min_len(grain(n))
+        .with_min_len(light_grain(n))
         .map(|(s, j)| {
             *s = state(j);
             s.q.iter().chain(s.p.iter()).all(|x| x.is_finite())
@@ -266,6 +317,10 @@ pub struct Simulation<const D: usize> {
     applied: Vec<WorldVector<D>>,
     /// Scratch controllers of the remote robots (one each, all sensed at once).
     remote_controllers: Vec<RobotController<D>>,
+    /// Scratch controllers of a flock stepped on the calling thread (below
+    /// PARALLEL_MIN_ROBOTS), kept from step to step: each step empties
+    /// their buffers, and nothing else of theirs is read.
+    lanes: Option<Box<RobotLanes<D>>>,
     /// The last step's commands and saturation flags, in the grid's slot order.
     by_slot: Vec<(WorldVector<D>, bool)>,
     /// Per robot, the last step's ||q(k+1) - q(k)|| and ||q(k+1)||.
@@ -336,6 +391,7 @@ impl<const D: usize> Simulation<D> {
             motion: vec![(0.0, 0.0); n],
             by_slot: Vec::with_capacity(n),
             remote_controllers: Vec::new(),
+            lanes: None,
             max_speed: spec.robot.get().max_speed.map(spec::widen),
             sensing,
             reach2: (f64::from(params.r) + sensing.reach()).powi(2),
@@ -501,18 +557,29 @@ impl<const D: usize> Simulation<D> {
         // Robots in groups of CONTROL_LANES neighbouring slots, whose
         // control law is computed on lanes (each robot's bits its own).
         let stepping = Stepping { world: &world, safety: safety.as_ref(), recalls, step, order };
-        let tally = slots
-            .par_chunks_mut(CONTROL_LANES)
-            .zip(memories.par_chunks_mut(CONTROL_LANES))
-            .enumerate()
-            .with_min_len(grain(n).div_ceil(CONTROL_LANES))
-            .map_init(
-                || Box::new(RobotLanes::<D>::new(law)),
-                |lanes, (group, (outs, memories))| {
-                    stepping.group(lanes, group * CONTROL_LANES, outs, memories)
+        let tally = if n < PARALLEL_MIN_ROBOTS {
+            // One work item: the simulation's own lanes, not built anew.
+            let lanes = self.lanes.get_or_insert_with(|| Box::new(RobotLanes::<D>::new(law)));
+            slots.chunks_mut(CONTROL_LANES).zip(memories.chunks_mut(CONTROL_LANES)).enumerate().fold(
+                Tally::default(),
+                |tally, (group, (outs, memories))| {
+                    tally + stepping.group(lanes, group * CONTROL_LANES, outs, memories)
                 },
             )
-            .reduce(Tally::default, |a, b| a + b);
+        } else {
+            slots
+                .par_chunks_mut(CONTROL_LANES)
+                .zip(memories.par_chunks_mut(CONTROL_LANES))
+                .enumerate()
+                .with_min_len(grain(n).div_ceil(CONTROL_LANES))
+                .map_init(
+                    || Box::new(RobotLanes::<D>::new(law)),
+                    |lanes, (group, (outs, memories))| {
+                        stepping.group(lanes, group * CONTROL_LANES, outs, memories)
+                    },
+                )
+                .reduce(Tally::default, |a, b| a + b)
+        };
         control_remote(remote, &world, grid, law, &mut self.remote_controllers, slots, self.step);
         self.brake_the_dead();
         self.remember_commands();

@@ -68,8 +68,8 @@ pub(super) struct Perception<'a, const D: usize> {
 impl<const D: usize> Perception<'_, D> {
     /// Feeds robot `i` (in slot `slot` of the grid) its own state, its
     /// neighbours and its obstacles; returns the target's state as it
-    /// senses it.
-    #[inline]
+    /// senses it (inlined into each build of the step that calls it).
+    #[inline(always)]
     pub(super) fn sense(
         &self,
         i: usize,
@@ -105,7 +105,7 @@ impl<const D: usize> Perception<'_, D> {
     /// [`Perception::sense`], with `offer` giving the controller robot j's
     /// sensed state and saying what j sent with it (rule S15), which the
     /// robot remembers with the state (S13).
-    #[inline]
+    #[inline(always)]
     fn sense_offering(
         &self,
         i: usize,
@@ -146,33 +146,34 @@ impl<const D: usize> Perception<'_, D> {
             // Out-of-range candidates pruned by the controller's own test,
             // SCAN_LANES consecutive slots at a time.
             let own = slot;
-            let scanned = self.grid.candidate_runs_of_slot(own, |run| {
-                for start in run.clone().step_by(SCAN_LANES) {
-                    let group = start..(start + SCAN_LANES).min(run.end);
-                    let mut q = [Lanes::<SCAN_LANES>::ZERO; D];
-                    for (k, s) in group.clone().enumerate() {
-                        for (c, qc) in q.iter_mut().enumerate() {
-                            qc.0[k] = self.sensed[s].q[c];
+            if let Some(runs) = self.grid.candidate_runs_of_slot(own) {
+                for run in runs {
+                    for start in run.clone().step_by(SCAN_LANES) {
+                        let group = start..(start + SCAN_LANES).min(run.end);
+                        let mut q = [Lanes::<SCAN_LANES>::ZERO; D];
+                        for (k, s) in group.clone().enumerate() {
+                            for (c, qc) in q.iter_mut().enumerate() {
+                                qc.0[k] = self.sensed[s].q[c];
+                            }
                         }
-                    }
-                    let far = ctl.out_of_range_lanes(&q);
-                    // The lanes in range, listed without a branch per lane.
-                    let (mut near, mut count) = ([0usize; SCAN_LANES], 0);
-                    for (k, &out) in far.iter().enumerate().take(group.len()) {
-                        near[count] = k;
-                        count += usize::from(!out);
-                    }
-                    for &k in &near[..count] {
-                        let slot = group.start + k;
-                        if slot != own && !hidden(slot) {
-                            let other = self.sensed[slot];
-                            let sent = offer(ctl, order[slot] as usize, other);
-                            hear(order[slot] as usize, other, sent);
+                        let far = ctl.out_of_range_lanes(&q);
+                        // The lanes in range, listed without a branch per lane.
+                        let (mut near, mut count) = ([0usize; SCAN_LANES], 0);
+                        for (k, &out) in far.iter().enumerate().take(group.len()) {
+                            near[count] = k;
+                            count += usize::from(!out);
+                        }
+                        for &k in &near[..count] {
+                            let slot = group.start + k;
+                            if slot != own && !hidden(slot) {
+                                let other = self.sensed[slot];
+                                let sent = offer(ctl, order[slot] as usize, other);
+                                hear(order[slot] as usize, other, sent);
+                            }
                         }
                     }
                 }
-            });
-            if !scanned {
+            } else {
                 self.grid.for_each_candidate_of_slot(slot, |slot| {
                     let other = self.sensed[slot];
                     if !ctl.out_of_range(&other.q) && !hidden(slot) {
