@@ -19,17 +19,27 @@ fn root() -> PathBuf {
 /// `simulate --json` with `args`, from the repository's root, against
 /// `host/tests/golden/{name}.json`.
 fn same_as_golden(name: &str, args: &[&str]) {
-    let out = Command::new(env!("CARGO_BIN_EXE_flocktune"))
-        .arg("simulate")
-        .arg("--json")
-        .args(args)
-        .current_dir(root())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
     let golden = std::fs::read(root().join("host/tests/golden").join(format!("{name}.json"))).unwrap();
+    // The step built for the CPU's widest registers, then for each
+    // narrower one (FLOCKTUNE_SIMD; the CPU may lack the wider ones, then
+    // two runs coincide): the same bits from each.
+    for registers in [None, Some("avx"), Some("baseline")] {
+        same_as_golden_on(name, args, registers, &golden);
+    }
+}
+
+/// [`same_as_golden`] with FLOCKTUNE_SIMD set to `registers` (or unset).
+fn same_as_golden_on(name: &str, args: &[&str], registers: Option<&str>, golden: &[u8]) {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_flocktune"));
+    command.arg("simulate").arg("--json").args(args).current_dir(root()).env_remove("FLOCKTUNE_SIMD");
+    if let Some(registers) = registers {
+        command.env("FLOCKTUNE_SIMD", registers);
+    }
+    let out = command.output().unwrap();
+    let name = format!("{name} (FLOCKTUNE_SIMD={})", registers.unwrap_or("unset"));
+    assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
     if out.stdout != golden {
-        let (got, want) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&golden));
+        let (got, want) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(golden));
         let at = got.chars().zip(want.chars()).take_while(|(a, b)| a == b).count();
         panic!(
             "{name}: simulate --json {} differs from its golden run from character {at}:\n got  {}\n want {}",
@@ -131,4 +141,20 @@ fn dying_silent_and_unfiltered_robots_run_as_before() {
             "150",
         ],
     );
+}
+
+/// A value of FLOCKTUNE_SIMD that names no registers is refused before
+/// any work, with the variable and the values it takes named.
+#[test]
+fn an_unknown_register_width_is_refused() {
+    let out = Command::new(env!("CARGO_BIN_EXE_flocktune"))
+        .args(["simulate", "--json", "--steps", "5"])
+        .env("FLOCKTUNE_SIMD", "avx512")
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("FLOCKTUNE_SIMD=\"avx512\" names no registers: use baseline, avx or avx2"), "{err}");
 }

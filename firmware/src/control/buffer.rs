@@ -266,9 +266,9 @@ impl<T: Nearest, const N: usize> NearestBuffer<T, N> {
 
     /// [`NearestBuffer::offer_placed`] into a full buffer: the farthest of
     /// the N kept items and the offered one (whose truncated key is `key`)
-    /// goes. Out of line on hosted targets, where a full buffer is rare and
-    /// the offer's usual path is inlined into the caller's scan.
-    #[cfg_attr(not(target_os = "none"), cold, inline(never))]
+    /// goes. Out of line on hosted targets, so that the offer's usual path
+    /// stays small enough to inline into the caller's scan.
+    #[cfg_attr(not(target_os = "none"), inline(never))]
     #[cfg_attr(target_os = "none", inline)]
     fn offer_full(&mut self, item: T, key: u32) -> Placed<T> {
         let (items, words) = (self.items.as_mut_slice(), &mut self.words[..]);

@@ -262,6 +262,11 @@ enum Command {
 /// Parses the command line, runs it, and reports an error with its causes.
 pub(crate) fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    // A value of FLOCKTUNE_SIMD naming no registers is refused, not ignored.
+    if let Err(e) = flocktune::sim::Registers::chosen() {
+        eprintln!("error: {e}");
+        return std::process::ExitCode::FAILURE;
+    }
     #[cfg(feature = "mpi")]
     let job = match mpi_job::join() {
         Ok(job) => job,

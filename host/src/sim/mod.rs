@@ -45,6 +45,7 @@ pub use spec::{Barriers, CheckedSpec, Cooperation, RunSpec, SpecError};
 
 use crate::limits::MAX_WORLD;
 use actuator::Actuator;
+use core::fmt;
 use flocktune_firmware::control::lanes::ControllerLanes;
 use flocktune_firmware::control::safety::memory::NeighbourMemory;
 use flocktune_firmware::control::safety::sampled::Recall;
@@ -103,6 +104,106 @@ struct Stepping<'a, const D: usize> {
     order: &'a [u32],
 }
 
+/// The registers each group of robots' step is built for (the sensing,
+/// ranking and control law of eight robots on lanes): the widest the CPU
+/// has, or narrower where the environment variable [`REGISTERS_VARIABLE`]
+/// names narrower ones. Every build gives the same bits; the variable is
+/// there to check that on one machine.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[non_exhaustive]
+pub enum Registers {
+    /// The architecture's baseline (SSE2 on x86-64): four f32 lanes a register.
+    Baseline,
+    /// AVX: eight f32 lanes a register.
+    Avx,
+    /// AVX2: AVX with eight-lane integer operations.
+    Avx2,
+}
+
+/// The environment variable that narrows [`Registers`]: `baseline`,
+/// `avx` or `avx2` (never wider than the CPU's).
+pub const REGISTERS_VARIABLE: &str = "FLOCKTUNE_SIMD";
+
+/// A value of [`REGISTERS_VARIABLE`] that names no [`Registers`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum RegistersError {
+    /// The value the variable holds.
+    Unknown(String),
+}
+
+impl fmt::Display for RegistersError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Unknown(value) => {
+                write!(f, "{REGISTERS_VARIABLE}={value:?} names no registers: use baseline, avx or avx2")
+            }
+        }
+    }
+}
+
+impl std::error::Error for RegistersError {}
+
+impl Registers {
+    /// The widest registers this CPU has.
+    pub fn of_cpu() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Self::Avx2;
+            }
+            if std::arch::is_x86_feature_detected!("avx") {
+                return Self::Avx;
+            }
+        }
+        Self::Baseline
+    }
+
+    /// The registers a step uses: the CPU's widest, narrowed to those
+    /// [`REGISTERS_VARIABLE`] names where it is set.
+    pub fn chosen() -> Result<Self, RegistersError> {
+        let cpu = Self::of_cpu();
+        let Some(value) = std::env::var_os(REGISTERS_VARIABLE) else { return Ok(cpu) };
+        let named = match value.to_str() {
+            Some("baseline") => Self::Baseline,
+            Some("avx") => Self::Avx,
+            Some("avx2") => Self::Avx2,
+            _ => return Err(RegistersError::Unknown(value.to_string_lossy().into_owned())),
+        };
+        Ok(named.min(cpu))
+    }
+
+    /// [`Registers::chosen`], read once per process (a value it refuses,
+    /// which the command line refuses at its start, leaves the CPU's widest).
+    fn of_process() -> Self {
+        static CHOSEN: std::sync::OnceLock<Registers> = std::sync::OnceLock::new();
+        *CHOSEN.get_or_init(|| Self::chosen().unwrap_or_else(|_| Self::of_cpu()))
+    }
+}
+
+/// A build of [`Stepping::group`] with a target feature enabled (the
+/// group's steps inlined into it, so they take its registers).
+macro_rules! group_with_feature {
+    ($name:ident, $feature:literal) => {
+        #[doc = concat!("[`Stepping::group`] with ", $feature, " enabled.")]
+        ///
+        /// # Safety
+        ///
+        #[doc = concat!("The CPU must have ", $feature, ".")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        unsafe fn $name(
+            &self,
+            lanes: &mut RobotLanes<D>,
+            first: usize,
+            outs: &mut [(WorldVector<D>, bool)],
+            memories: &mut [Option<&mut Memory<D>>],
+        ) -> Tally {
+            self.group_inline(lanes, first, outs, memories)
+        }
+    };
+}
+
 impl<const D: usize> Stepping<'_, D> {
     /// The step of the robots in slots `first..`, one per element of
     /// `outs` (their commands) and `memories`: each senses into a lane of
@@ -110,9 +211,9 @@ impl<const D: usize> Stepping<'_, D> {
     /// safety filter; returns what they count towards the step's tally.
     ///
     /// Compiled for AVX2 or AVX where the CPU has it (eight lanes in one
-    /// register instead of two, the sensing and ranking with them): the
-    /// same operations in the same order, so the same bits (Rust fuses no
-    /// multiply and add).
+    /// register instead of two, the sensing and ranking with them; see
+    /// [`Registers`]): the same operations in the same order, so the same
+    /// bits (Rust fuses no multiply and add).
     fn group(
         &self,
         lanes: &mut RobotLanes<D>,
@@ -120,53 +221,19 @@ impl<const D: usize> Stepping<'_, D> {
         outs: &mut [(WorldVector<D>, bool)],
         memories: &mut [Option<&mut Memory<D>>],
     ) -> Tally {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: this CPU has AVX2, checked above.
-                return unsafe { self.group_avx2(lanes, first, outs, memories) };
-            }
-            if std::arch::is_x86_feature_detected!("avx") {
-                // SAFETY: this CPU has AVX, checked above.
-                return unsafe { self.group_avx(lanes, first, outs, memories) };
-            }
+        match Registers::of_process() {
+            // SAFETY: the registers chosen are never wider than the CPU's.
+            #[cfg(target_arch = "x86_64")]
+            Registers::Avx2 => unsafe { self.group_avx2(lanes, first, outs, memories) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Registers::Avx => unsafe { self.group_avx(lanes, first, outs, memories) },
+            _ => self.group_inline(lanes, first, outs, memories),
         }
-        self.group_inline(lanes, first, outs, memories)
     }
 
-    /// [`Stepping::group`] with AVX2 enabled (its steps inlined into it).
-    ///
-    /// # Safety
-    ///
-    /// The CPU must have AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn group_avx2(
-        &self,
-        lanes: &mut RobotLanes<D>,
-        first: usize,
-        outs: &mut [(WorldVector<D>, bool)],
-        memories: &mut [Option<&mut Memory<D>>],
-    ) -> Tally {
-        self.group_inline(lanes, first, outs, memories)
-    }
-
-    /// [`Stepping::group`] with AVX enabled (its steps inlined into it).
-    ///
-    /// # Safety
-    ///
-    /// The CPU must have AVX.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn group_avx(
-        &self,
-        lanes: &mut RobotLanes<D>,
-        first: usize,
-        outs: &mut [(WorldVector<D>, bool)],
-        memories: &mut [Option<&mut Memory<D>>],
-    ) -> Tally {
-        self.group_inline(lanes, first, outs, memories)
-    }
+    group_with_feature!(group_avx2, "avx2");
+    group_with_feature!(group_avx, "avx");
 
     /// The body of [`Stepping::group`], inlined into each of its builds.
     #[inline(always)]
@@ -318,8 +385,9 @@ pub struct Simulation<const D: usize> {
     /// Scratch controllers of the remote robots (one each, all sensed at once).
     remote_controllers: Vec<RobotController<D>>,
     /// Scratch controllers of a flock stepped on the calling thread (below
-    /// PARALLEL_MIN_ROBOTS), kept from step to step: each step empties
-    /// their buffers, and nothing else of theirs is read.
+    /// PARALLEL_MIN_ROBOTS), kept from step to step: each step begins them
+    /// afresh (their own states, buffers and counts of the step), and all
+    /// were made with `law`, which a simulation never changes.
     lanes: Option<Box<RobotLanes<D>>>,
     /// The last step's commands and saturation flags, in the grid's slot order.
     by_slot: Vec<(WorldVector<D>, bool)>,
