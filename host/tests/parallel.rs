@@ -8,7 +8,8 @@
 use flocktune::input::scenario::parse_scenario;
 use flocktune::run::{run_observed, Recording};
 use flocktune::sim::{
-    preset, Integrator, NoRemote, Remote, RunSpec, SensedRobot, Simulation, PARALLEL_MIN_ROBOTS,
+    preset, Integrator, NoRemote, Remote, RunSpec, SensedRobot, Simulation, LIGHT_PARALLEL_MIN_ROBOTS,
+    PARALLEL_MIN_ROBOTS,
 };
 use flocktune_firmware::Vector;
 use flocktune_shared::robot::{RobotModel, SafetySettings};
@@ -51,6 +52,15 @@ fn same_for_any_thread_count(spec: &RunSpec) -> (Recording, String) {
         assert!(one.0 == other.0, "steps or states differ on {threads} threads");
     }
     one
+}
+
+/// A flock large enough that the step's light maps (binning, the
+/// broadcast states) are split over threads too.
+#[test]
+fn a_flock_whose_light_maps_run_in_parallel_is_the_same_on_any_thread_count() {
+    let (recording, _) =
+        same_for_any_thread_count(&spec(Scenario::paper_free(), LIGHT_PARALLEL_MIN_ROBOTS + 100, 3));
+    assert_eq!(recording.steps.len(), 4);
 }
 
 #[test]
