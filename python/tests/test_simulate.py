@@ -4,6 +4,10 @@ Ctrl-C, and the interpreter free while it runs."""
 
 import csv
 import json
+import os
+import pathlib
+import subprocess
+import sys
 import threading
 import time
 
@@ -115,6 +119,39 @@ def test_errors_are_exceptions_with_the_librarys_messages(root, tmp_path):
         flocktune.simulate(agents=100_000, steps=10_000, gains=gains)
     for cls in (flocktune.OptionsError, flocktune.InputError, flocktune.RunError):
         assert issubclass(cls, flocktune.Error)
+
+
+def test_the_registers_variable_is_checked_at_each_run(monkeypatch, tmp_path):
+    # FLOCKTUNE_SIMD naming no registers is refused, as on the command line.
+    monkeypatch.setenv("FLOCKTUNE_SIMD", "avx512")
+    said = 'FLOCKTUNE_SIMD="avx512" names no registers: use baseline, avx or avx2'
+    with pytest.raises(flocktune.OptionsError, match=said):
+        flocktune.simulate(steps=2)
+    with pytest.raises(flocktune.OptionsError, match=said):
+        flocktune.verify(steps=2, trials=1)
+    with pytest.raises(flocktune.OptionsError, match=said):
+        flocktune.optimize(out=tmp_path / "opt")
+    assert not (tmp_path / "opt").exists()
+    # Steps are fixed to their registers at a process's first run: naming
+    # others later is refused rather than ignored (where the CPU has AVX,
+    # so that baseline and avx2 differ).
+    cpu = pathlib.Path("/proc/cpuinfo")
+    if not (cpu.exists() and "avx" in cpu.read_text().split()):
+        return
+    child = (
+        "import os, flocktune\n"
+        "flocktune.simulate(steps=2)\n"
+        "os.environ['FLOCKTUNE_SIMD'] = 'avx2'\n"
+        "try:\n"
+        "    flocktune.simulate(steps=2)\n"
+        "except flocktune.OptionsError as e:\n"
+        "    print(e)\n"
+    )
+    env = dict(os.environ, FLOCKTUNE_SIMD="baseline")
+    done = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "FLOCKTUNE_SIMD now names avx" in done.stdout, done.stdout
+    assert "fixed to baseline at its first run" in done.stdout, done.stdout
 
 
 def test_progress_is_reported_and_can_stop_the_run():

@@ -124,12 +124,20 @@ pub enum Registers {
 /// `avx` or `avx2` (never wider than the CPU's).
 pub const REGISTERS_VARIABLE: &str = "FLOCKTUNE_SIMD";
 
-/// A value of [`REGISTERS_VARIABLE`] that names no [`Registers`].
+/// A value of [`REGISTERS_VARIABLE`] that cannot be followed.
 #[derive(Clone, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum RegistersError {
-    /// The value the variable holds.
+    /// The value names no [`Registers`]; it is the value the variable holds.
     Unknown(String),
+    /// The value names other registers than those this process's steps
+    /// were fixed to at its first run ([`Registers::fixed`]).
+    Changed {
+        /// The registers the process's steps use.
+        fixed: Registers,
+        /// The registers the variable names now (narrowed to the CPU's).
+        named: Registers,
+    },
 }
 
 impl fmt::Display for RegistersError {
@@ -138,6 +146,13 @@ impl fmt::Display for RegistersError {
             Self::Unknown(value) => {
                 write!(f, "{REGISTERS_VARIABLE}={value:?} names no registers: use baseline, avx or avx2")
             }
+            Self::Changed { fixed, named } => write!(
+                f,
+                "{REGISTERS_VARIABLE} now names {} registers, but this process's steps were fixed to {} at its \
+                 first run (set it before the first run, or start a new process)",
+                named.name(),
+                fixed.name()
+            ),
         }
     }
 }
@@ -173,13 +188,38 @@ impl Registers {
         Ok(named.min(cpu))
     }
 
-    /// [`Registers::chosen`], read once per process (a value it refuses,
-    /// which the command line refuses at its start, leaves the CPU's widest).
+    /// The value of [`REGISTERS_VARIABLE`] that names these registers.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Baseline => "baseline",
+            Self::Avx => "avx",
+            Self::Avx2 => "avx2",
+        }
+    }
+
+    /// The registers of every step this process takes: [`Registers::chosen`]
+    /// at the first call (or the first step), then the same; an error where
+    /// the variable names no registers, or others than those fixed. The
+    /// command line calls it at its start, the Python package at each run.
+    pub fn fixed() -> Result<Self, RegistersError> {
+        let named = Self::chosen()?;
+        let fixed = *PROCESS_REGISTERS.get_or_init(|| named);
+        if fixed != named {
+            return Err(RegistersError::Changed { fixed, named });
+        }
+        Ok(fixed)
+    }
+
+    /// [`Registers::fixed`] without its checks, for a step: the registers
+    /// fixed, or [`Registers::chosen`] fixed now (a value it refuses, which
+    /// every entry point refuses first, leaves the CPU's widest).
     fn of_process() -> Self {
-        static CHOSEN: std::sync::OnceLock<Registers> = std::sync::OnceLock::new();
-        *CHOSEN.get_or_init(|| Self::chosen().unwrap_or_else(|_| Self::of_cpu()))
+        *PROCESS_REGISTERS.get_or_init(|| Self::chosen().unwrap_or_else(|_| Self::of_cpu()))
     }
 }
+
+/// The registers this process's steps use, fixed once ([`Registers::fixed`]).
+static PROCESS_REGISTERS: std::sync::OnceLock<Registers> = std::sync::OnceLock::new();
 
 /// A build of [`Stepping::group`] with a target feature enabled (the
 /// group's steps inlined into it, so they take its registers).
