@@ -47,6 +47,8 @@ fn gif(bencher: Bencher, agents: usize) {
     bencher.bench_local(|| figures::animation::write_gif(&data, &dir.path().join("run.gif")).unwrap());
 }
 
+mod common;
+
 fn main() {
-    divan::main();
+    common::main();
 }

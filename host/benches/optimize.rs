@@ -47,6 +47,8 @@ fn default_optimisation(bencher: Bencher, threads: usize) {
         .bench_local(|| pool.install(|| optimise(&config, &problem)));
 }
 
+mod common;
+
 fn main() {
-    divan::main();
+    common::main();
 }

@@ -60,6 +60,8 @@ fn symplectic(bencher: Bencher, agents: usize) {
     bench_steps(bencher, agents, 1, Integrator::Symplectic { substeps: 10 });
 }
 
+mod common;
+
 fn main() {
-    divan::main();
+    common::main();
 }

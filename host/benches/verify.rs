@@ -34,6 +34,8 @@ fn hundred_trials(bencher: Bencher, (realistic, threads): (bool, usize)) {
         .bench_local(|| verify(&spec, TRIALS, 1, &pool, &|_| {}).unwrap());
 }
 
+mod common;
+
 fn main() {
-    divan::main();
+    common::main();
 }

@@ -12,7 +12,7 @@ class Error(Exception):
     """A flocktune error: what the library refused, and why."""
 
 class OptionsError(Error):
-    """The options ask for no run: an unknown or malformed value, or values that contradict each other."""
+    """The options ask for no run: an unknown or malformed value, values that contradict each other, or a FLOCKTUNE_SIMD naming no registers or others than the process's steps were fixed to."""
 
 class InputError(Error):
     """A scenario, gains or start-positions file could not be used."""

@@ -650,15 +650,15 @@ fn columns<'py, T: serde::Serialize>(
 
 /// Refuses a call from inside another run's progress callback, a
 /// `progress` that cannot be called, and a `FLOCKTUNE_SIMD` that names no
-/// registers or others than the process's runs were fixed to
-/// (`sim::Registers::fixed`).
+/// registers or others than the process's steps were fixed to
+/// (`sim::Registers::checked`).
 fn check_call(py: Python<'_>, name: &str, progress: Option<&Py<PyAny>>) -> PyResult<()> {
     if WATCHING.with(std::cell::Cell::get) {
         return Err(PyRuntimeError::new_err(format!(
             "flocktune.{name} cannot run inside a progress callback of another run"
         )));
     }
-    flocktune::sim::Registers::fixed().map_err(|e| OptionsError::new_err(e.to_string()))?;
+    flocktune::sim::Registers::checked().map_err(|e| OptionsError::new_err(e.to_string()))?;
     if let Some(progress) = progress {
         if !progress.bind(py).is_callable() {
             return Err(PyTypeError::new_err("progress must be callable as progress(done, total)"));

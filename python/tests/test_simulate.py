@@ -121,7 +121,7 @@ def test_errors_are_exceptions_with_the_librarys_messages(root, tmp_path):
         assert issubclass(cls, flocktune.Error)
 
 
-def test_the_registers_variable_is_checked_at_each_run(monkeypatch, tmp_path):
+def test_a_registers_variable_naming_none_is_refused(monkeypatch, tmp_path):
     # FLOCKTUNE_SIMD naming no registers is refused, as on the command line.
     monkeypatch.setenv("FLOCKTUNE_SIMD", "avx512")
     said = 'FLOCKTUNE_SIMD="avx512" names no registers: use baseline, avx or avx2'
@@ -132,26 +132,66 @@ def test_the_registers_variable_is_checked_at_each_run(monkeypatch, tmp_path):
     with pytest.raises(flocktune.OptionsError, match=said):
         flocktune.optimize(out=tmp_path / "opt")
     assert not (tmp_path / "opt").exists()
-    # Steps are fixed to their registers at a process's first run: naming
-    # others later is refused rather than ignored (where the CPU has AVX,
-    # so that baseline and avx2 differ).
-    cpu = pathlib.Path("/proc/cpuinfo")
-    if not (cpu.exists() and "avx" in cpu.read_text().split()):
-        return
-    child = (
-        "import os, flocktune\n"
-        "flocktune.simulate(steps=2)\n"
-        "os.environ['FLOCKTUNE_SIMD'] = 'avx2'\n"
-        "try:\n"
-        "    flocktune.simulate(steps=2)\n"
-        "except flocktune.OptionsError as e:\n"
-        "    print(e)\n"
+
+
+def in_child(lines, **env):
+    """Runs `lines` of Python in a fresh interpreter with `env` added,
+    returning what it printed (checked to have exited 0)."""
+    done = subprocess.run(
+        [sys.executable, "-c", "\n".join(lines)],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, **env),
     )
-    env = dict(os.environ, FLOCKTUNE_SIMD="baseline")
-    done = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, env=env)
     assert done.returncode == 0, done.stderr
-    assert "FLOCKTUNE_SIMD now names avx" in done.stdout, done.stdout
-    assert "fixed to baseline at its first run" in done.stdout, done.stdout
+    return done.stdout
+
+
+CPU = pathlib.Path("/proc/cpuinfo")
+
+
+@pytest.mark.skipif(
+    not (CPU.exists() and "avx" in CPU.read_text().split()),
+    reason="baseline and avx2 coincide without AVX",
+)
+def test_registers_are_fixed_by_a_processs_first_step_not_by_a_refused_call():
+    # Naming other registers after the first run is refused, not ignored;
+    # so is unsetting the variable. The same value again runs.
+    said = in_child(
+        [
+            "import os, flocktune",
+            "flocktune.simulate(steps=2)",
+            "flocktune.simulate(steps=2)",
+            "for value in ('avx2', None):",
+            "    if value: os.environ['FLOCKTUNE_SIMD'] = value",
+            "    else: del os.environ['FLOCKTUNE_SIMD']",
+            "    try:",
+            "        flocktune.simulate(steps=2)",
+            "    except flocktune.OptionsError as e:",
+            "        print(e)",
+        ],
+        FLOCKTUNE_SIMD="baseline",
+    ).splitlines()
+    assert len(said) == 2, said
+    assert said[0].startswith("FLOCKTUNE_SIMD now names avx"), said
+    assert said[1].startswith("FLOCKTUNE_SIMD is unset now (the CPU's widest registers, avx"), said
+    for line in said:
+        assert "steps were fixed to baseline by its first step" in line, said
+    # A call refused before its run fixes nothing; empty is unset.
+    said = in_child(
+        [
+            "import os, flocktune",
+            "try:",
+            "    flocktune.simulate(agents=0)",
+            "except flocktune.OptionsError:",
+            "    pass",
+            "os.environ['FLOCKTUNE_SIMD'] = ''",
+            "flocktune.simulate(steps=2)",
+            "print('ran')",
+        ],
+        FLOCKTUNE_SIMD="baseline",
+    )
+    assert said == "ran\n", said
 
 
 def test_progress_is_reported_and_can_stop_the_run():

@@ -263,7 +263,7 @@ enum Command {
 pub(crate) fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     // A value of FLOCKTUNE_SIMD naming no registers is refused, not ignored.
-    if let Err(e) = flocktune::sim::Registers::fixed() {
+    if let Err(e) = flocktune::sim::Registers::checked() {
         eprintln!("error: {e}");
         return std::process::ExitCode::FAILURE;
     }

@@ -129,14 +129,17 @@ pub const REGISTERS_VARIABLE: &str = "FLOCKTUNE_SIMD";
 #[non_exhaustive]
 pub enum RegistersError {
     /// The value names no [`Registers`]; it is the value the variable holds.
-    Unknown(String),
-    /// The value names other registers than those this process's steps
-    /// were fixed to at its first run ([`Registers::fixed`]).
+    Unknown(std::ffi::OsString),
+    /// The variable asks for other registers than those this process's
+    /// steps were fixed to by its first step ([`Registers::checked`]).
     Changed {
         /// The registers the process's steps use.
         fixed: Registers,
-        /// The registers the variable names now (narrowed to the CPU's).
-        named: Registers,
+        /// The registers the variable names now (`None`: it is unset or empty).
+        named: Option<Registers>,
+        /// The registers that asks for on this CPU (the CPU's widest for
+        /// `None`, otherwise `named` narrowed to the CPU's).
+        chosen: Registers,
     },
 }
 
@@ -144,15 +147,34 @@ impl fmt::Display for RegistersError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Unknown(value) => {
-                write!(f, "{REGISTERS_VARIABLE}={value:?} names no registers: use baseline, avx or avx2")
+                // A value of any length and bytes, shown escaped and cut short.
+                let shown = format!("{value:?}");
+                let cut: String = shown.chars().take(40).collect();
+                let shown = if cut.len() < shown.len() { cut + "...\"" } else { shown };
+                write!(f, "{REGISTERS_VARIABLE}={shown} names no registers: use baseline, avx or avx2")
             }
-            Self::Changed { fixed, named } => write!(
-                f,
-                "{REGISTERS_VARIABLE} now names {} registers, but this process's steps were fixed to {} at its \
-                 first run (set it before the first run, or start a new process)",
-                named.name(),
-                fixed.name()
-            ),
+            Self::Changed { fixed, named, chosen } => {
+                match named {
+                    None => write!(
+                        f,
+                        "{REGISTERS_VARIABLE} is unset now (the CPU's widest registers, {})",
+                        chosen.name()
+                    )?,
+                    Some(n) if n == chosen => write!(f, "{REGISTERS_VARIABLE} now names {}", n.name())?,
+                    Some(n) => write!(
+                        f,
+                        "{REGISTERS_VARIABLE} now names {} ({} on this CPU)",
+                        n.name(),
+                        chosen.name()
+                    )?,
+                }
+                write!(
+                    f,
+                    ", but this process's steps were fixed to {} by its first step (or that of the process it \
+                     was forked from): set the variable before the first run, or run in a new process",
+                    fixed.name()
+                )
+            }
         }
     }
 }
@@ -174,18 +196,24 @@ impl Registers {
         Self::Baseline
     }
 
-    /// The registers a step uses: the CPU's widest, narrowed to those
-    /// [`REGISTERS_VARIABLE`] names where it is set.
+    /// The registers [`REGISTERS_VARIABLE`] names (`None` where it is unset
+    /// or empty).
+    fn named() -> Result<Option<Self>, RegistersError> {
+        let Some(value) = std::env::var_os(REGISTERS_VARIABLE) else { return Ok(None) };
+        match value.to_str() {
+            Some("") => Ok(None),
+            Some("baseline") => Ok(Some(Self::Baseline)),
+            Some("avx") => Ok(Some(Self::Avx)),
+            Some("avx2") => Ok(Some(Self::Avx2)),
+            _ => Err(RegistersError::Unknown(value)),
+        }
+    }
+
+    /// The registers [`REGISTERS_VARIABLE`] asks for: the CPU's widest,
+    /// narrowed to those it names where it is set and not empty.
     pub fn chosen() -> Result<Self, RegistersError> {
         let cpu = Self::of_cpu();
-        let Some(value) = std::env::var_os(REGISTERS_VARIABLE) else { return Ok(cpu) };
-        let named = match value.to_str() {
-            Some("baseline") => Self::Baseline,
-            Some("avx") => Self::Avx,
-            Some("avx2") => Self::Avx2,
-            _ => return Err(RegistersError::Unknown(value.to_string_lossy().into_owned())),
-        };
-        Ok(named.min(cpu))
+        Ok(Self::named()?.map_or(cpu, |named| named.min(cpu)))
     }
 
     /// The value of [`REGISTERS_VARIABLE`] that names these registers.
@@ -197,28 +225,36 @@ impl Registers {
         }
     }
 
-    /// The registers of every step this process takes: [`Registers::chosen`]
-    /// at the first call (or the first step), then the same; an error where
-    /// the variable names no registers, or others than those fixed. The
-    /// command line calls it at its start, the Python package at each run.
-    pub fn fixed() -> Result<Self, RegistersError> {
-        let named = Self::chosen()?;
-        let fixed = *PROCESS_REGISTERS.get_or_init(|| named);
-        if fixed != named {
-            return Err(RegistersError::Changed { fixed, named });
+    /// The registers the next step uses: [`Registers::chosen`], refused
+    /// where this process's steps were fixed to others already (by its
+    /// first step, which fixes them for the process). Fixes nothing. The
+    /// command line calls it at its start and the Python package before
+    /// each run; a library caller that steps should too, since a step
+    /// itself cannot refuse.
+    ///
+    /// # Errors
+    ///
+    /// [`RegistersError::Unknown`] for a value that names no registers;
+    /// [`RegistersError::Changed`] for registers other than those fixed.
+    pub fn checked() -> Result<Self, RegistersError> {
+        let named = Self::named()?;
+        let cpu = Self::of_cpu();
+        let chosen = named.map_or(cpu, |named| named.min(cpu));
+        match PROCESS_REGISTERS.get() {
+            Some(&fixed) if fixed != chosen => Err(RegistersError::Changed { fixed, named, chosen }),
+            _ => Ok(chosen),
         }
-        Ok(fixed)
     }
 
-    /// [`Registers::fixed`] without its checks, for a step: the registers
-    /// fixed, or [`Registers::chosen`] fixed now (a value it refuses, which
-    /// every entry point refuses first, leaves the CPU's widest).
+    /// The registers of this process's steps, fixed by the first:
+    /// [`Registers::chosen`] then (a value it refuses, which
+    /// [`Registers::checked`] refuses first, leaves the CPU's widest).
     fn of_process() -> Self {
         *PROCESS_REGISTERS.get_or_init(|| Self::chosen().unwrap_or_else(|_| Self::of_cpu()))
     }
 }
 
-/// The registers this process's steps use, fixed once ([`Registers::fixed`]).
+/// The registers this process's steps use, fixed by its first step.
 static PROCESS_REGISTERS: std::sync::OnceLock<Registers> = std::sync::OnceLock::new();
 
 /// A build of [`Stepping::group`] with a target feature enabled (the
