@@ -212,8 +212,14 @@ impl Registers {
     /// The registers [`REGISTERS_VARIABLE`] asks for: the CPU's widest,
     /// narrowed to those it names where it is set and not empty.
     pub fn chosen() -> Result<Self, RegistersError> {
+        Self::named().map(Self::narrowed)
+    }
+
+    /// The registers `named` asks for on this CPU: the CPU's widest for
+    /// `None`, otherwise those named, never wider than the CPU's.
+    fn narrowed(named: Option<Self>) -> Self {
         let cpu = Self::of_cpu();
-        Ok(Self::named()?.map_or(cpu, |named| named.min(cpu)))
+        named.map_or(cpu, |named| named.min(cpu))
     }
 
     /// The value of [`REGISTERS_VARIABLE`] that names these registers.
@@ -238,8 +244,7 @@ impl Registers {
     /// [`RegistersError::Changed`] for registers other than those fixed.
     pub fn checked() -> Result<Self, RegistersError> {
         let named = Self::named()?;
-        let cpu = Self::of_cpu();
-        let chosen = named.map_or(cpu, |named| named.min(cpu));
+        let chosen = Self::narrowed(named);
         match PROCESS_REGISTERS.get() {
             Some(&fixed) if fixed != chosen => Err(RegistersError::Changed { fixed, named, chosen }),
             _ => Ok(chosen),
